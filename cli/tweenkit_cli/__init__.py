@@ -1,0 +1,1 @@
+"""Command-line interface of tweenkit (Typer). The library lives in ``tweenkit``."""

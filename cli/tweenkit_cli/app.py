@@ -1,0 +1,158 @@
+"""The ``tweenkit`` command: a thin Typer app over the library.
+
+Each command parses its options, makes one library call and renders the
+result. Exit codes are mapped in exactly one place, :func:`main`:
+0 success, 1 findings over a threshold, 2 usage error or bad input.
+Reports go to stdout (or ``-o``); messages go to stderr.
+
+Heavy modules (numpy, pygltflib, the library itself) are imported inside the
+commands, so ``tweenkit --help`` stays fast.
+"""
+from __future__ import annotations
+
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
+
+app = typer.Typer(
+    name="tweenkit",
+    help="Resample glTF rotation animations exactly, and report what it cost.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+class Method(str, Enum):
+    auto = "auto"
+    slerp = "slerp"
+    lerp = "lerp"
+    euler = "euler"
+
+
+class Order(str, Enum):
+    XYZ = "XYZ"
+    XZY = "XZY"
+    YXZ = "YXZ"
+    YZX = "YZX"
+    ZXY = "ZXY"
+    ZYX = "ZYX"
+
+
+class Format(str, Enum):
+    text = "text"
+    json = "json"
+
+
+def _version(value: bool):
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"tweenkit {version('tweenkit')}")
+        raise typer.Exit(EXIT_OK)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+):
+    """Resample glTF rotation animations exactly, and report what it cost."""
+
+
+@app.command()
+def resample(
+    input: Path = typer.Argument(..., help="Input .gltf or .glb file.", show_default=False),
+    output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                          help="Output .glb or .gltf (+ .bin); the extension picks the container."),
+    fps: float = typer.Option(30.0, "--fps", help="Target frames per second."),
+    method: Method = typer.Option(Method.auto, "--method", case_sensitive=False,
+                                  help="auto follows each sampler's own interpolation; slerp, lerp and euler "
+                                       "shape the in-betweens of LINEAR rotation samplers."),
+    euler_order: Order = typer.Option(Order.XYZ, "--euler-order", case_sensitive=False,
+                                      help="Euler order for --method euler (XYZ: X first, fixed axes)."),
+    animation: Optional[List[str]] = typer.Option(None, "--animation",
+                                                  help="Resample only this animation (name or index); repeatable."),
+    in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
+):
+    """Re-interpolate every animation onto a uniform frame grid and write the result."""
+    from tweenkit import ResampleOptions, UsageError, load, resample as do_resample, save
+
+    if in_place and output is not None and output.resolve() != input.resolve():
+        raise UsageError("--in-place and -o name different files; give one of them")
+    if output is None and not in_place:
+        raise UsageError("give -o OUTPUT, or --in-place to replace the input")
+    target = input if in_place else output
+    if not in_place and target.resolve() == input.resolve():
+        raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
+    scene = load(input)
+    opts = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
+                           animations=tuple(animation) if animation else None)
+    new, summary = do_resample(scene, opts)
+    written = save(new, target, overwrite_inputs=in_place)
+    from .render import resample_summary
+
+    resample_summary(input, target, summary, written)
+    return EXIT_OK
+
+
+@app.command()
+def inspect(
+    input: Path = typer.Argument(..., help="Input .gltf or .glb file.", show_default=False),
+    format: Format = typer.Option(Format.text, "--format", case_sensitive=False, help="Report format."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),
+):
+    """List animations, channels per path, interpolations, key counts, durations and source fps."""
+    from tweenkit import describe, load
+
+    from .render import emit, inspect_json, inspect_text
+
+    info = describe(load(input))
+    emit(inspect_json(info) if format is Format.json else inspect_text(info), output)
+    return EXIT_OK
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run the CLI on ``argv`` (default ``sys.argv[1:]``); return the exit code.
+
+    The error boundary: library errors and usage errors become one line on
+    stderr and exit code 2, with no traceback.
+    """
+    from tweenkit.errors import TweenkitError
+
+    args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
+    try:
+        rv = app(args=args, prog_name="tweenkit", standalone_mode=False)
+    except typer.Exit as exc:
+        return int(getattr(exc, "exit_code", 0) or 0)
+    except typer.TyperException as exc:  # click-style usage errors (Typer vendors click)
+        ctx = getattr(exc, "ctx", None)
+        where = ctx.command_path if ctx is not None else "tweenkit"
+        text = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        print(f"{where}: error: {_one_line(text)}", file=sys.stderr)
+        return EXIT_USAGE
+    except (typer.Abort, KeyboardInterrupt):
+        print("tweenkit: aborted", file=sys.stderr)
+        return 130
+    except TweenkitError as exc:
+        print(f"tweenkit: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError:
+        print("tweenkit: error: out of memory", file=sys.stderr)
+        return EXIT_USAGE
+    return rv if isinstance(rv, int) else EXIT_OK
+
+
+def run() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""Rendering of library results: text (rich) and JSON. No computation here."""
+from __future__ import annotations
+
+import io
+import json
+import sys
+from pathlib import Path
+
+
+def emit(text: str, output: Path | None) -> None:
+    """Write a report to ``output`` atomically, or to stdout."""
+    if output is None:
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        sys.stdout.flush()
+        return
+    from tweenkit.io.files import write_atomically
+
+    write_atomically([(output, text.encode("utf-8"))])
+
+
+def _console(file):
+    from rich.console import Console
+
+    # Respect NO_COLOR (rich does) and never colour a file or pipe.
+    return Console(file=file, highlight=False, soft_wrap=False, width=120 if not file.isatty() else None)
+
+
+def messages(lines) -> None:
+    for line in lines:
+        print(line, file=sys.stderr)
+
+
+def resample_summary(src: Path, dst: Path, summary, written) -> None:
+    keys_in = sum(c["keys_in"] for a in summary.animations for c in a["channels"])
+    keys_out = sum(c["keys_out"] for a in summary.animations for c in a["channels"])
+    channels = sum(len(a["channels"]) for a in summary.animations)
+    lines = [f"{src} -> {dst}: {len(summary.animations)} animation(s), {channels} channel(s) at "
+             f"{summary.fps:g} fps (--method {summary.method}), {keys_in} keys in, {keys_out} keys out"]
+    lines += [f"note: {n}" for n in list(summary.notes) + list(written.notes)]
+    messages(lines)
+
+
+def inspect_json(info: dict) -> str:
+    return json.dumps(info, indent=2)
+
+
+def inspect_text(info: dict) -> str:
+    from rich.table import Table
+
+    buf = io.StringIO()
+    console = _console(buf)
+    console.print(f"{info['file']} ({info['format']}): {len(info['nodes'])} nodes, "
+                  f"{len(info['animations'])} animation(s)")
+    for a in info["animations"]:
+        fps = "-" if a["estimated_fps"] is None else f"{a['estimated_fps']:g}"
+        paths = ", ".join(f"{k} {v}" for k, v in a["channels_by_path"].items()) or "none"
+        console.print(f"\n[bold]{a['animation']}[/bold] (#{a['index']}): {a['start']:g}–{a['end']:g} s, "
+                      f"duration {a['duration']:g} s, ~{fps} fps{'' if a['uniform_keys'] else ' (non-uniform keys)'}, "
+                      f"{a['keys']} keys; channels: {paths}")
+        table = Table(show_edge=False, pad_edge=False)
+        for col in ("node", "path", "interpolation", "keys", "start", "end"):
+            table.add_column(col, justify="right" if col in ("keys", "start", "end") else "left")
+        for c in a["channels"]:
+            path = c["path"] + (" (pointer)" if c["pointer"] else "")
+            table.add_row(c["node"], path, c["interpolation"], str(c["keys"]), f"{c['start']:g}", f"{c['end']:g}")
+        console.print(table)
+        for p in a["passthrough"]:
+            console.print(f"  carried through unchanged: {p['where']} ({p['target']}): {p['reason']}")
+    return buf.getvalue()

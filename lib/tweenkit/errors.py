@@ -1,0 +1,43 @@
+"""Exception classes. The CLI maps them to messages and exit codes in one place.
+
+Every error that concerns a file names the file and the place in it: a JSON
+pointer (RFC 6901) for glTF, a prim path for USD. ``str(error)`` is the
+one-line message a user sees.
+"""
+from __future__ import annotations
+
+from os import PathLike
+
+
+class TweenkitError(Exception):
+    """Base class of every error tweenkit raises on purpose."""
+
+
+class UsageError(TweenkitError):
+    """The caller asked for something impossible (bad option, bad value)."""
+
+
+class InputError(TweenkitError):
+    """An input file is unreadable or invalid.
+
+    ``file`` is the path as given, ``where`` a JSON pointer (``/accessors/3``)
+    or a USD prim path; either may be empty when unknown.
+    """
+
+    def __init__(self, file: str | PathLike | None, where: str | None, message: str):
+        self.file = str(file) if file is not None else ""
+        self.where = where or ""
+        self.message = message
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        parts = [p for p in (self.file, self.where) if p]
+        return ": ".join(parts + [self.message])
+
+
+class OutputError(TweenkitError):
+    """An output could not be written; nothing was left behind."""
+
+
+class MissingDependencyError(TweenkitError):
+    """An optional module is needed for this job and is not installed."""

@@ -1,0 +1,39 @@
+"""File formats: read a path into a :class:`~tweenkit.scene.Scene`, write one back.
+
+The format is chosen by extension. USD support is imported lazily (pxr is heavy).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import InputError, UsageError
+
+GLTF_SUFFIXES = (".gltf", ".glb")
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def load(path):
+    """Read a glTF file into a Scene."""
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix in GLTF_SUFFIXES:
+        if not p.exists():
+            raise InputError(p, "", "no such file")
+        if p.is_dir():
+            raise InputError(p, "", "is a folder, not a file")
+        from .gltf_read import read
+
+        return read(p)
+    if suffix in USD_SUFFIXES:
+        raise UsageError(f"{p}: USD input is not supported yet")
+    raise UsageError(f"{p}: unknown file type {suffix or '(none)'!r}; expected .gltf or .glb")
+
+
+def save(scene, path, *, overwrite_inputs: bool = False):
+    """Write a Scene (read from glTF) to ``.glb`` or ``.gltf``; returns a WriteResult."""
+    p = Path(path)
+    if p.suffix.lower() in GLTF_SUFFIXES:
+        from .gltf_write import write
+
+        return write(scene, p, overwrite_inputs=overwrite_inputs)
+    raise UsageError(f"{p}: unknown output type {p.suffix or '(none)'!r}; expected .glb or .gltf")

@@ -1,0 +1,68 @@
+"""Atomic output: every file goes to a temporary name in its target folder and is
+renamed into place only once all of them are written, so a failure leaves
+nothing behind (and never a half-written file under the real name).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from ..errors import OutputError
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """True when both paths exist and name the same file."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def write_atomically(files: list[tuple[Path, bytes | Path]]) -> list[Path]:
+    """Write ``(target, content)`` pairs; content is bytes, or a Path to copy.
+
+    Targets are renamed into place in the order given (put the main file
+    last, so it never refers to a resource not yet there). Raises
+    :class:`OutputError` and removes every temporary file on failure.
+    """
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for target, content in files:
+            target = Path(target)
+            folder = target.parent if str(target.parent) else Path(".")
+            if not folder.is_dir():
+                raise OutputError(f"{target}: cannot write: folder {folder} does not exist")
+            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+            temps.append((Path(tmp), target))
+            with os.fdopen(fd, "wb") as fh:
+                if isinstance(content, (bytes, bytearray, memoryview)):
+                    fh.write(content)
+                else:
+                    with open(content, "rb") as src:
+                        shutil.copyfileobj(src, fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+            mode = 0o666 & ~_umask()
+            os.chmod(tmp, mode)
+        done = []
+        for tmp, target in temps:
+            os.replace(tmp, target)
+            done.append(target)
+        return done
+    except OSError as exc:
+        raise OutputError(f"{exc.filename or ''}: cannot write: {exc.strerror or exc}") from None
+    finally:
+        for tmp, _ in temps:
+            if tmp.exists():
+                try:
+                    tmp.unlink()
+                except OSError:
+                    pass
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

@@ -1,0 +1,368 @@
+""":class:`~tweenkit.scene.Scene` -> glTF 2.0 (``.glb``, or ``.gltf`` + ``.bin``).
+
+The writer starts from the source document's own JSON, so everything that is
+not animation data (nodes, meshes and their accessor data, skins, materials,
+textures, images, cameras, extensions, extras, unknown properties) survives as
+it was. Animation samplers of untouched channels keep their accessors; new
+tracks get new accessors (float32, with exact min/max), all channels of an
+animation sharing one time accessor. Accessors and bufferViews that only the
+old animation data used are dropped. All binary data is gathered into one
+buffer: the GLB chunk, or ``<name>.bin`` next to a ``.gltf``. External images
+are embedded into a ``.glb`` or copied next to a ``.gltf``, so the output
+opens on its own wherever it is written.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import os
+import struct
+import urllib.parse
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, OutputError, UsageError
+from ..scene import Scene
+from . import accessors as A
+from .files import same_file, write_atomically
+from .gltf_read import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
+
+#: Extensions whose references to accessors and bufferViews this writer knows
+#: (and remaps), or that reference none. With any other extension in use the
+#: writer drops nothing, so indices an unknown extension holds stay valid.
+KNOWN_EXTENSIONS = {
+    "KHR_animation_pointer", "KHR_lights_punctual", "KHR_materials_anisotropy",
+    "KHR_materials_clearcoat", "KHR_materials_dispersion", "KHR_materials_emissive_strength",
+    "KHR_materials_ior", "KHR_materials_iridescence", "KHR_materials_sheen",
+    "KHR_materials_specular", "KHR_materials_transmission", "KHR_materials_unlit",
+    "KHR_materials_variants", "KHR_materials_volume", "KHR_materials_pbrSpecularGlossiness",
+    "KHR_mesh_quantization", "KHR_texture_basisu", "KHR_texture_transform", "KHR_xmp_json_ld",
+    "KHR_node_visibility", "EXT_texture_webp", "EXT_texture_avif", "EXT_mesh_gpu_instancing",
+    "KHR_draco_mesh_compression", "EXT_lights_image_based",
+}
+#: Extensions that point into buffers directly; consolidating buffers would break them.
+UNSUPPORTED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_meshopt_compression"}
+
+MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
+        ".ktx2": "image/ktx2", ".avif": "image/avif"}
+WIDTH_TYPE = {1: "SCALAR", 3: "VEC3", 4: "VEC4"}
+
+
+@dataclass
+class WriteResult:
+    files: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+class _Builder:
+    """Collects new accessors (bytes + JSON) while animations are rebuilt."""
+
+    def __init__(self, first_index: int):
+        self.first = first_index
+        self.accessors: list[dict] = []
+        self.data: list[bytes] = []
+        self._times: dict[bytes, int] = {}
+
+    def add(self, values: np.ndarray, minmax: bool = True) -> int:
+        raw, lo, hi = A.encode_float(values)
+        acc = {"componentType": A.FLOAT, "count": int(values.shape[0]),
+               "type": WIDTH_TYPE[values.shape[1] if values.ndim > 1 else 1]}
+        if minmax:
+            acc["min"], acc["max"] = lo, hi
+        self.accessors.append(acc)
+        self.data.append(raw)
+        return self.first + len(self.accessors) - 1
+
+    def times(self, t: np.ndarray) -> int:
+        key = np.ascontiguousarray(t, dtype="<f4").tobytes()
+        if key not in self._times:
+            self._times[key] = self.add(np.asarray(t)[:, None])
+        return self._times[key]
+
+
+def _output_elements(track, path: str) -> np.ndarray:
+    """Sampler output elements ``(count, width)``: CUBICSPLINE interleaves
+    in-tangent, value, out-tangent per key; weights are one scalar per target."""
+    if track.interpolation == "CUBICSPLINE":
+        v = np.stack([track.in_tangents, track.values, track.out_tangents], axis=1)
+    else:
+        v = track.values[:, None, :]
+    return v.reshape(-1, 1 if path == "weights" else v.shape[-1])
+
+
+def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Builder) -> list[dict]:
+    src_anims = d.get("animations") or []
+    out = []
+    for anim in scene.animations:
+        src = src_anims[anim.index] if 0 <= anim.index < len(src_anims) else {}
+        src_channels = src.get("channels") or []
+        src_samplers = src.get("samplers") or []
+        new = {k: v for k, v in src.items() if k not in ("channels", "samplers")}
+        if anim.name and "name" not in new:
+            new["name"] = anim.name
+        samplers: list[dict] = []
+        reuse: dict[int, int] = {}
+        entries = []  # (source channel index, channel json)
+
+        def reuse_sampler(si: int) -> int:
+            if si not in reuse:
+                reuse[si] = len(samplers)
+                samplers.append(copy.deepcopy(src_samplers[si]))
+            return reuse[si]
+
+        for ch in anim.channels:
+            ci = ch.source.get("channel")
+            cj = copy.deepcopy(src_channels[ci]) if ci is not None and ci < len(src_channels) else {
+                "target": ({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": ch.pointer}}}
+                           if ch.pointer else {"node": ch.node, "path": ch.path})}
+            if doc.original_tracks.get((anim.index, ci)) is ch.track:
+                cj["sampler"] = reuse_sampler(ch.source["sampler"])
+            else:
+                si = ch.source.get("sampler")
+                sj = {k: copy.deepcopy(v) for k, v in (src_samplers[si].items() if si is not None and si < len(src_samplers) else [])
+                      if k not in ("input", "output", "interpolation")}
+                track = ch.track
+                sj["input"] = builder.times(track.times)
+                sj["output"] = builder.add(_output_elements(track, ch.path))
+                sj["interpolation"] = track.interpolation
+                cj["sampler"] = len(samplers)
+                samplers.append(sj)
+            entries.append((ci if ci is not None else 1 << 30, cj))
+        for p in anim.passthrough:
+            cj = copy.deepcopy(src_channels[p.source["channel"]])
+            cj["sampler"] = reuse_sampler(p.source["sampler"])
+            entries.append((p.source["channel"], cj))
+        entries.sort(key=lambda e: e[0])
+        new["channels"] = [cj for _, cj in entries]
+        new["samplers"] = samplers
+        if new["channels"]:
+            out.append(new)
+    return out
+
+
+def _accessor_refs(d: dict, include_animations: bool) -> set[int]:
+    refs: set[int] = set()
+    for mesh in d.get("meshes") or []:
+        for prim in mesh.get("primitives") or []:
+            refs.update(v for v in (prim.get("attributes") or {}).values() if isinstance(v, int))
+            if isinstance(prim.get("indices"), int):
+                refs.add(prim["indices"])
+            for tgt in prim.get("targets") or []:
+                refs.update(v for v in tgt.values() if isinstance(v, int))
+    for skin in d.get("skins") or []:
+        if isinstance(skin.get("inverseBindMatrices"), int):
+            refs.add(skin["inverseBindMatrices"])
+    for node in d.get("nodes") or []:
+        inst = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
+        refs.update(v for v in (inst.get("attributes") or {}).values() if isinstance(v, int))
+    if include_animations:
+        for anim in d.get("animations") or []:
+            for s in anim.get("samplers") or []:
+                refs.update(s.get(k) for k in ("input", "output") if isinstance(s.get(k), int))
+    return refs
+
+
+def _remap_accessors(d: dict, m: dict[int, int]) -> None:
+    def r(v):
+        return m[v] if isinstance(v, int) and v in m else v
+
+    for mesh in d.get("meshes") or []:
+        for prim in mesh.get("primitives") or []:
+            attrs = prim.get("attributes") or {}
+            for k in attrs:
+                attrs[k] = r(attrs[k])
+            if "indices" in prim:
+                prim["indices"] = r(prim["indices"])
+            for tgt in prim.get("targets") or []:
+                for k in tgt:
+                    tgt[k] = r(tgt[k])
+    for skin in d.get("skins") or []:
+        if "inverseBindMatrices" in skin:
+            skin["inverseBindMatrices"] = r(skin["inverseBindMatrices"])
+    for node in d.get("nodes") or []:
+        inst = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
+        attrs = inst.get("attributes") or {}
+        for k in attrs:
+            attrs[k] = r(attrs[k])
+    for anim in d.get("animations") or []:
+        for s in anim.get("samplers") or []:
+            for k in ("input", "output"):
+                if k in s:
+                    s[k] = r(s[k])
+
+
+def _view_sites(d: dict):
+    """Yield (container, key) for every known bufferView reference."""
+    for acc in d.get("accessors") or []:
+        if "bufferView" in acc:
+            yield acc, "bufferView"
+        sp = acc.get("sparse")
+        if sp:
+            for part in ("indices", "values"):
+                if part in sp:
+                    yield sp[part], "bufferView"
+    for img in d.get("images") or []:
+        if "bufferView" in img:
+            yield img, "bufferView"
+    for mesh in d.get("meshes") or []:
+        for prim in mesh.get("primitives") or []:
+            draco = (prim.get("extensions") or {}).get("KHR_draco_mesh_compression")
+            if draco and "bufferView" in draco:
+                yield draco, "bufferView"
+
+
+def _pad(blob: bytearray, residue: int = 0) -> None:
+    while len(blob) % 4 != residue % 4:
+        blob.append(0)
+
+
+def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], WriteResult]:
+    """Compute the output files for ``scene`` at ``path`` without writing anything."""
+    doc = scene.document
+    if not isinstance(doc, GltfDocument):
+        raise UsageError(f"{path}: writing a {scene.format} scene as glTF is not supported yet")
+    glb = path.suffix.lower() == ".glb"
+    result = WriteResult()
+    d = copy.deepcopy(doc.raw)
+    used = set(d.get("extensionsUsed") or [])
+    bad = used & UNSUPPORTED_EXTENSIONS
+    if bad:
+        raise InputError(doc.path, "/extensionsUsed",
+                         f"{sorted(bad)[0]} buffers are not supported; decompress the file first")
+    unknown = sorted(used - KNOWN_EXTENSIONS - UNSUPPORTED_EXTENSIONS)
+
+    old_accessors = d.get("accessors") or []
+    builder = _Builder(len(old_accessors))
+    anim_refs_before = _accessor_refs({"animations": d.get("animations")}, True)
+    d["animations"] = _rebuild_animations(scene, doc, d, builder)
+    if not d["animations"]:
+        del d["animations"]
+
+    # Accessors: drop old ones that only the replaced animation data used.
+    if unknown:
+        drop = set()
+        result.notes.append(f"extensions {', '.join(unknown)} are not known to tweenkit; "
+                            "old animation accessors were kept so their indices stay valid")
+    else:
+        drop = anim_refs_before - _accessor_refs(d, True)
+    keep = [i for i in range(len(old_accessors)) if i not in drop]
+    amap = {old: new for new, old in enumerate(keep)}
+    for j in range(len(builder.accessors)):
+        amap[builder.first + j] = len(keep) + j
+    _remap_accessors(d, amap)
+    dropped_views = set()
+    for i in drop:
+        acc = old_accessors[i]
+        dropped_views.add(acc.get("bufferView"))
+        sp = acc.get("sparse") or {}
+        for part in ("indices", "values"):
+            dropped_views.add((sp.get(part) or {}).get("bufferView"))
+    d["accessors"] = [old_accessors[i] for i in keep] + builder.accessors
+    if not d["accessors"]:
+        del d["accessors"]
+
+    # BufferViews: drop the ones only dropped accessors used, then consolidate buffers.
+    old_views = d.get("bufferViews") or []
+    still = {c[k] for c, k in _view_sites(d)}
+    vdrop = {v for v in dropped_views if isinstance(v, int) and v not in still}
+    vkeep = [i for i in range(len(old_views)) if i not in vdrop]
+    vmap = {old: new for new, old in enumerate(vkeep)}
+    for c, k in _view_sites(d):
+        if isinstance(c[k], int) and c[k] in vmap:
+            c[k] = vmap[c[k]]
+    blob = bytearray()
+    views = []
+    for i in vkeep:
+        v = dict(old_views[i])
+        start = int(v.get("byteOffset", 0))
+        data = doc.buffer(v.get("buffer"), where=f"/bufferViews/{i}/buffer")
+        chunk = data[start:start + int(v["byteLength"])]
+        _pad(blob, start)
+        v["buffer"], v["byteOffset"] = 0, len(blob)
+        blob.extend(chunk)
+        views.append(v)
+    for j, raw in enumerate(builder.data):
+        _pad(blob)
+        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(raw)})
+        blob.extend(raw)
+        d["accessors"][len(keep) + j]["bufferView"] = len(views) - 1
+
+    files: list[tuple[Path, bytes | Path]] = []
+    for ii, img in enumerate(d.get("images") or []):
+        uri = img.get("uri")
+        if not uri or uri.startswith("data:"):
+            continue
+        src = doc.resource_path(uri)
+        if not src.is_file():
+            raise InputError(doc.path, f"/images/{ii}/uri", f"cannot read {uri!r}: no such file")
+        if glb:
+            _pad(blob)
+            data = src.read_bytes()
+            views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
+            blob.extend(data)
+            del img["uri"]
+            img["bufferView"] = len(views) - 1
+            img.setdefault("mimeType", MIME.get(src.suffix.lower(), "image/png"))
+        else:
+            rel = urllib.parse.unquote(uri)
+            safe = not os.path.isabs(rel) and ".." not in Path(rel).parts
+            dest = path.parent / (rel if safe else src.name)
+            if not safe:
+                img["uri"] = urllib.parse.quote(src.name)
+            if not same_file(dest, src):
+                files.append((dest, src))
+    if views:
+        d["bufferViews"] = views
+    else:
+        d.pop("bufferViews", None)
+    src_buffers = d.get("buffers") or []
+    if blob:
+        buf = {k: v for k, v in (src_buffers[0].items() if src_buffers else []) if k in ("name", "extras")}
+        buf["byteLength"] = len(blob)
+        if not glb:
+            bin_path = path.with_suffix(".bin")
+            buf["uri"] = urllib.parse.quote(bin_path.name)
+            files.insert(0, (bin_path, bytes(blob)))
+        d["buffers"] = [buf]
+    else:
+        d.pop("buffers", None)
+
+    try:
+        text = json.dumps(d, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
+    except ValueError as exc:
+        raise OutputError(f"{path}: cannot write: {exc}") from None
+    if glb:
+        text += b" " * (-len(text) % 4)
+        body = struct.pack("<II", len(text), CHUNK_JSON) + text
+        if blob:
+            blob.extend(b"\0" * (-len(blob) % 4))
+            body += struct.pack("<II", len(blob), CHUNK_BIN) + bytes(blob)
+        files.append((path, struct.pack("<III", GLB_MAGIC, 2, 12 + len(body)) + body))
+    else:
+        files.append((path, text))
+    return files, result
+
+
+def write(scene: Scene, path, *, overwrite_inputs: bool = False) -> WriteResult:
+    """Write ``scene`` to ``path`` (``.glb`` or ``.gltf``) atomically.
+
+    Refuses to replace any file the source document reads (the glTF itself,
+    its buffers, its images) unless ``overwrite_inputs`` is set.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in (".glb", ".gltf"):
+        raise UsageError(f"{path}: output must end in .glb or .gltf")
+    files, result = build(scene, path)
+    doc = scene.document
+    if not overwrite_inputs:
+        inputs = [doc.path] + [doc.resource_path(b["uri"]) for b in doc.raw.get("buffers") or []
+                               if isinstance(b.get("uri"), str) and not b["uri"].startswith("data:")]
+        for target, _ in files:
+            for src in inputs:
+                if same_file(target, src):
+                    raise UsageError(f"{target}: refusing to overwrite an input file "
+                                     f"(of {doc.path}); use --in-place to replace the input")
+    result.files = write_atomically(files)
+    return result

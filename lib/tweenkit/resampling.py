@@ -1,0 +1,192 @@
+"""Resampling onto a frame grid: the pure core, independent of file formats.
+
+Grid: ``t_k = t_start + k / fps`` over each animation's whole time range
+``[t_start, t_end]`` (seconds), and the last frame is exactly ``t_end`` even
+when it falls between grid points. Times are rounded to float32 *before*
+curves are evaluated, so every written key is the curve's value at the time
+a player will read back.
+
+Methods (see :data:`METHODS`) shape the in-betweens of LINEAR rotation
+tracks. STEP and CUBICSPLINE tracks are always evaluated as glTF defines
+them, whatever the method, and the result says so in its notes.
+Translation, scale and weights are evaluated by their own interpolation.
+STEP stays STEP; everything else is written LINEAR.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import euler as E
+from . import quat as Q
+from .curves import Track, bracket
+from .errors import UsageError
+from .scene import Animation, Scene
+
+METHODS = {
+    "auto": "follow each track's own interpolation (glTF: slerp, STEP or CUBICSPLINE)",
+    "slerp": "spherical interpolation between the bracketing source keys",
+    "lerp": "normalized linear interpolation (nlerp) between the bracketing source keys",
+    "euler": "linear interpolation of unwrapped Euler angles in --euler-order",
+}
+
+
+@dataclass(frozen=True)
+class ResampleOptions:
+    """Every knob of :func:`resample`, with its unit and default.
+
+    fps: output frames per second (> 0). method: one of :data:`METHODS`.
+    euler_order: order for ``method="euler"`` (XYZ = X first, fixed axes).
+    animations: names or indices of the animations to resample; ``None`` means
+    all. Others are written back unchanged.
+    """
+
+    fps: float = 30.0
+    method: str = "auto"
+    euler_order: str = "XYZ"
+    animations: tuple = None
+
+    def validated(self) -> "ResampleOptions":
+        try:
+            fps = float(self.fps)
+        except (TypeError, ValueError):
+            raise UsageError(f"--fps must be a number, got {self.fps!r}") from None
+        if not np.isfinite(fps) or fps <= 0:
+            raise UsageError(f"--fps must be a positive number, got {self.fps!r}")
+        if self.method not in METHODS:
+            raise UsageError(f"--method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        try:
+            order = E.check_order(self.euler_order)
+        except ValueError:
+            raise UsageError(f"--euler-order must be one of {', '.join(E.ORDERS)}, "
+                             f"got {self.euler_order!r}") from None
+        return ResampleOptions(fps, self.method, order, self.animations)
+
+
+DEFAULTS = ResampleOptions()
+
+
+def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
+    """Grid times (float64 values of float32 numbers), strictly increasing.
+
+    ``t_start + k / fps`` for every ``k`` with the time below ``t_end``, then
+    ``t_end`` itself. A grid point within 1e-6 frame of ``t_end`` *is* the
+    end; a point that rounds to the same float32 as ``t_end`` is dropped.
+    Raises :class:`UsageError` when float32 cannot tell neighbouring frames
+    apart (absurd fps for the time range).
+    """
+    span = float(t_end) - float(t_start)
+    if span <= 0:
+        return np.array([np.float32(t_start)], dtype=np.float64)
+    n = int(np.floor(span * fps + 1e-6))
+    t = t_start + np.arange(n + 1, dtype=np.float64) / fps
+    t = t[t < t_end - 1e-6 / fps]
+    t = np.append(t, t_end).astype(np.float32)
+    if len(t) > 1 and t[-1] <= t[-2]:
+        t = np.delete(t, -2)
+    if np.any(np.diff(t) <= 0):
+        raise UsageError(f"{fps:g} fps is too fine for float32 key times up to {t_end:g} s")
+    return t.astype(np.float64)
+
+
+def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str) -> np.ndarray:
+    """LINEAR rotation track evaluated at ``t`` with an explicit method."""
+    keys = Q.unflip(track.values)
+    if track.keys == 1:
+        return np.repeat(keys[:1], len(t), axis=0)
+    k, s = bracket(track.times, t)
+    if method == "slerp":
+        out = Q.slerp(keys[k], keys[k + 1], s)
+    elif method == "lerp":
+        out = Q.nlerp(keys[k], keys[k + 1], s)
+    else:
+        ang = E.decompose(keys, order).angles
+        a = ang[k] + s[:, None] * (ang[k + 1] - ang[k])
+        out = E.to_quat(a, order)
+    out[t <= track.times[0]] = keys[0]
+    out[t >= track.times[-1]] = keys[-1]
+    return out
+
+
+def finish_rotations(q: np.ndarray) -> np.ndarray:
+    """Unit float32-representable rotations with no neighbours in opposite hemispheres."""
+    q, _ = Q.normalize(q, return_mask=True)
+    q = Q.unflip(q).astype(np.float32).astype(np.float64)
+    return Q.normalize(q, return_mask=True)[0]
+
+
+def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str = "XYZ") -> tuple[Track, str]:
+    """One track on the grid ``t``; returns the new track and how it was evaluated."""
+    explicit = method != "auto" and track.rotation and track.interpolation == "LINEAR"
+    if explicit:
+        values = _rotation_inbetweens(track, t, method, order)
+        how = method
+    else:
+        values = track.evaluate(t)
+        how = {"STEP": "step", "LINEAR": "slerp" if track.rotation else "lerp",
+               "CUBICSPLINE": "cubicspline"}[track.interpolation]
+    if track.rotation:
+        values = finish_rotations(values)
+    interp = "STEP" if track.interpolation == "STEP" else "LINEAR"
+    meta = dict(track.meta, evaluated=how, source_interpolation=track.interpolation, keys_in=track.keys)
+    return Track(t, values, interp, track.rotation, meta=meta), how
+
+
+def _selected(anim: Animation, wanted) -> bool:
+    if wanted is None:
+        return True
+    return any(w == anim.name or (str(w).isdigit() and int(w) == anim.index) for w in wanted)
+
+
+@dataclass
+class ResampleSummary:
+    """What a resample did, as data: per animation, the grid and per-channel evaluation."""
+
+    fps: float
+    method: str
+    animations: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+
+
+def resample(scene: Scene, options: ResampleOptions = DEFAULTS) -> tuple[Scene, ResampleSummary]:
+    """Resample every selected animation of ``scene``; returns the new scene and a summary.
+
+    Unselected animations are kept as they are (same tracks). Pass-through
+    channels (targets tweenkit does not resample) stay untouched and are
+    listed in the notes.
+    """
+    opts = options.validated()
+    if opts.animations is not None:
+        names = {a.name for a in scene.animations} | {str(a.index) for a in scene.animations}
+        missing = [w for w in opts.animations if str(w) not in names]
+        if missing:
+            have = ", ".join(repr(a.label) for a in scene.animations) or "none"
+            raise UsageError(f"{scene.path}: no animation named {missing[0]!r} (animations: {have})")
+    summary = ResampleSummary(opts.fps, opts.method)
+    out = []
+    for anim in scene.animations:
+        if not _selected(anim, opts.animations):
+            out.append(anim)
+            summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
+            continue
+        t = frame_times(anim.start, anim.end, opts.fps)
+        channels = []
+        info = {"animation": anim.label, "index": anim.index, "start": float(t[0]), "end": float(t[-1]),
+                "frames": len(t), "channels": []}
+        for ch in anim.channels:
+            track, how = resample_track(ch.track, t, opts.method, opts.euler_order)
+            channels.append(ch.with_track(track))
+            info["channels"].append({"node": ch.node, "node_name": scene.node_name(ch.node), "path": ch.path,
+                                     "where": ch.where, "interpolation_in": ch.track.interpolation,
+                                     "interpolation_out": track.interpolation, "evaluated": how,
+                                     "keys_in": ch.track.keys, "keys_out": track.keys})
+            if (opts.method not in ("auto", how) and ch.path == "rotation"):
+                summary.notes.append(
+                    f"{ch.where} ({scene.node_name(ch.node)} rotation): {ch.track.interpolation} sampler "
+                    f"evaluated as the spec defines it, not with --method {opts.method}")
+        for p in anim.passthrough:
+            summary.notes.append(f"{p.where} ({p.target}): carried through unchanged: {p.reason}")
+        summary.animations.append(info)
+        out.append(Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
+    return scene.replace_animations(out), summary
