@@ -343,7 +343,7 @@ class GltfWriter:
 # the assets
 # --------------------------------------------------------------------------
 
-def make_tank():
+def make_tank(directory=HERE):
     g = GltfWriter("tank")
     m_hull = g.material("hull", (0.33, 0.42, 0.18))
     m_wheel = g.material("wheel", (0.08, 0.08, 0.08), roughness=0.9)
@@ -393,10 +393,10 @@ def make_tank():
         tracks.append((w, t_wheel, wheel_out,
                        {"axis": [1, 0, 0], "degrees": wheel_deg.tolist()}))
     g.animation("aim", tracks)
-    return g.write()
+    return g.write(directory)
 
 
-def make_gimbal_demo():
+def make_gimbal_demo(directory=HERE):
     g = GltfWriter("gimbal_demo")
     mat = g.material("gimbal", (0.8, 0.5, 0.1))
     mesh = g.mesh("gimbal", box([0.6, 0.2, 1.0]), mat)
@@ -420,10 +420,10 @@ def make_gimbal_demo():
         "euler_order": "xyz (extrinsic, R = Rz*Ry*Rx)",
         "euler_degrees": euler.tolist(),
     })])
-    return g.write()
+    return g.write(directory)
 
 
-def make_flip_demo():
+def make_flip_demo(directory=HERE):
     g = GltfWriter("flip_demo")
     mat = g.material("flipper", (0.15, 0.45, 0.8))
     mesh = g.mesh("flipper", box([1.0, 0.2, 0.4]), mat)
@@ -442,12 +442,17 @@ def make_flip_demo():
         "degrees": degrees.tolist(),
         "negated_keys": list(range(1, len(times), 2)),
     })])
-    return g.write()
+    return g.write(directory)
 
 
-def main():
+def main(argv=None):
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Regenerate tweenkit's sample glTF assets.")
+    ap.add_argument("--out", default=HERE, help="folder to write into (default: next to this script)")
+    out = ap.parse_args(argv).out
     for make in (make_tank, make_gimbal_demo, make_flip_demo):
-        print("wrote", os.path.relpath(make(), os.getcwd()))
+        print("wrote", os.path.relpath(make(out), os.getcwd()))
 
 
 if __name__ == "__main__":

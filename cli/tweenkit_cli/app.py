@@ -83,12 +83,14 @@ def resample(
 ):
     """Re-interpolate every animation onto a uniform frame grid and write the result."""
     from tweenkit import ResampleOptions, UsageError, load, resample as do_resample, save
+    from tweenkit.io import output_format
 
     if in_place and output is not None and output.resolve() != input.resolve():
         raise UsageError("--in-place and -o name different files; give one of them")
     if output is None and not in_place:
         raise UsageError("give -o OUTPUT, or --in-place to replace the input")
     target = input if in_place else output
+    output_format(target)
     if not in_place and target.resolve() == input.resolve():
         raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
     scene = load(input)

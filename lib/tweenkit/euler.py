@@ -156,6 +156,16 @@ def decompose(q, order: str = "XYZ") -> Decomposition:
         branch = np.concatenate([[0], np.cumsum(d_cross < d_same - 1e-12) % 2]).astype(bool)
         angles = np.where(branch[:, None], alt, angles)
         angles = np.unwrap(angles, axis=0)
+        # The whole sequence has a twin on the other branch. Keep the one whose
+        # middle angle stays nearer 0 (what an animator would have keyed), with
+        # every angle's first frame in (-π, π].
+        twin = angles + np.array([np.pi, 0.0, np.pi])
+        twin[:, 1] = np.pi - angles[:, 1]
+        seqs = []
+        for seq in (angles, twin):
+            seq = seq - 2 * np.pi * np.round(seq[:1] / (2 * np.pi))
+            seqs.append(seq)
+        angles = min(seqs, key=lambda s: float(np.mean(np.abs(s[:, 1]))))
     return Decomposition(o, angles, marg, singular)
 
 

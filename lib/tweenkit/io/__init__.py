@@ -29,11 +29,17 @@ def load(path):
     raise UsageError(f"{p}: unknown file type {suffix or '(none)'!r}; expected .gltf or .glb")
 
 
-def save(scene, path, *, overwrite_inputs: bool = False):
-    """Write a Scene (read from glTF) to ``.glb`` or ``.gltf``; returns a WriteResult."""
+def output_format(path) -> str:
+    """The format an output path asks for ("gltf"), or UsageError; call it before heavy work."""
     p = Path(path)
     if p.suffix.lower() in GLTF_SUFFIXES:
-        from .gltf_write import write
-
-        return write(scene, p, overwrite_inputs=overwrite_inputs)
+        return "gltf"
     raise UsageError(f"{p}: unknown output type {p.suffix or '(none)'!r}; expected .glb or .gltf")
+
+
+def save(scene, path, *, overwrite_inputs: bool = False):
+    """Write a Scene (read from glTF) to ``.glb`` or ``.gltf``; returns a WriteResult."""
+    output_format(path)
+    from .gltf_write import write
+
+    return write(scene, Path(path), overwrite_inputs=overwrite_inputs)

@@ -20,18 +20,30 @@ def same_file(a: Path, b: Path) -> bool:
         return False
 
 
-def write_atomically(files: list[tuple[Path, bytes | Path]]) -> list[Path]:
+def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None = None) -> list[Path]:
     """Write ``(target, content)`` pairs; content is bytes, or a Path to copy.
 
     Targets are renamed into place in the order given (put the main file
-    last, so it never refers to a resource not yet there). Raises
-    :class:`OutputError` and removes every temporary file on failure.
+    last, so it never refers to a resource not yet there). Missing folders
+    are created only below ``root`` (an existing folder, e.g. for a texture
+    subfolder next to a .gltf). Raises :class:`OutputError` and removes every
+    temporary file and created folder on failure.
     """
     temps: list[tuple[Path, Path]] = []
+    created: list[Path] = []
+    fresh: list[Path] = []
+    ok = False
     try:
         for target, content in files:
             target = Path(target)
             folder = target.parent if str(target.parent) else Path(".")
+            if not folder.is_dir() and root is not None and Path(root).is_dir() \
+                    and Path(root).resolve() in folder.resolve().parents:
+                missing = [folder] + [p for p in folder.parents if not p.exists()]
+                for d in reversed(missing):
+                    if not d.exists():
+                        d.mkdir()
+                        created.append(d)
             if not folder.is_dir():
                 raise OutputError(f"{target}: cannot write: folder {folder} does not exist")
             fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
@@ -47,9 +59,14 @@ def write_atomically(files: list[tuple[Path, bytes | Path]]) -> list[Path]:
             mode = 0o666 & ~_umask()
             os.chmod(tmp, mode)
         done = []
+        fresh = []
         for tmp, target in temps:
+            existed = target.exists()
             os.replace(tmp, target)
             done.append(target)
+            if not existed:
+                fresh.append(target)
+        ok = True
         return done
     except OSError as exc:
         raise OutputError(f"{exc.filename or ''}: cannot write: {exc.strerror or exc}") from None
@@ -58,6 +75,19 @@ def write_atomically(files: list[tuple[Path, bytes | Path]]) -> list[Path]:
             if tmp.exists():
                 try:
                     tmp.unlink()
+                except OSError:
+                    pass
+        if not ok:
+            # Files this call created are removed again; a rename cannot be undone
+            # for files it replaced, which is why the main file goes last.
+            for target in fresh:
+                try:
+                    target.unlink()
+                except OSError:
+                    pass
+            for d in reversed(created):
+                try:
+                    d.rmdir()
                 except OSError:
                     pass
 

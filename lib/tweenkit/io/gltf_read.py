@@ -11,6 +11,7 @@ import json
 import re
 import struct
 import urllib.parse
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -136,7 +137,10 @@ def load_document(path) -> GltfDocument:
     path = Path(path)
     doc, blob, is_glb = _read_container(path)
     try:
-        gltf = GLTF2.from_dict(doc)
+        with warnings.catch_warnings():
+            # dataclasses_json warns about every optional field a file leaves out.
+            warnings.simplefilter("ignore")
+            gltf = GLTF2.from_dict(doc)
     except Exception as exc:  # pygltflib raises assorted types on schema surprises
         raise InputError(path, "", f"not a valid glTF document ({type(exc).__name__}: {exc})") from None
     return GltfDocument(path=path, raw=doc, gltf=gltf, glb_blob=blob, is_glb=is_glb)

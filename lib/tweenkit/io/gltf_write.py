@@ -364,5 +364,5 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False) -> WriteResult:
                 if same_file(target, src):
                     raise UsageError(f"{target}: refusing to overwrite an input file "
                                      f"(of {doc.path}); use --in-place to replace the input")
-    result.files = write_atomically(files)
+    result.files = write_atomically(files, root=path.parent)
     return result

@@ -1,0 +1,127 @@
+"""The tweenkit command: exit codes, one-line messages, safety of files. Calls main() directly."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import tweenkit as tk
+from tweenkit_cli.app import main
+
+ROOT = Path(__file__).resolve().parents[2]
+TANK = ROOT / "samples" / "tank.gltf"
+
+
+def run(capsys, *args):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_resample_writes_a_valid_file(tmp_path, capsys, validate):
+    out = tmp_path / "tank_30.glb"
+    code, stdout, err = run(capsys, "resample", TANK, "-o", out, "--fps", "30")
+    assert code == 0 and stdout == ""
+    assert "6 channel(s) at 30 fps" in err and "366 keys out" in err
+    assert validate([out])[str(out)]["numErrors"] == 0
+    assert tk.load(out).animations[0].channels[0].track.keys == 61
+
+
+@pytest.mark.parametrize("method", ["auto", "slerp", "lerp", "euler"])
+def test_every_method(tmp_path, capsys, method):
+    out = tmp_path / f"t_{method}.gltf"
+    code, _, err = run(capsys, "resample", TANK, "-o", out, "--method", method, "--euler-order", "ZXY")
+    assert code == 0, err
+    assert out.exists() and out.with_suffix(".bin").exists()
+
+
+def test_animation_selection(tmp_path, capsys):
+    code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "a.glb", "--animation", "nope")
+    assert code == 2 and "no animation named 'nope'" in err and "'aim'" in err
+    assert not (tmp_path / "a.glb").exists()
+    code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "a.glb", "--animation", "aim")
+    assert code == 0
+
+
+@pytest.mark.parametrize("args,text", [
+    (["resample", "missing.glb", "-o", "{tmp}/x.glb"], "missing.glb: no such file"),
+    (["resample", str(TANK)], "give -o OUTPUT, or --in-place"),
+    (["resample", str(TANK), "-o", "{tmp}/x.glb", "--fps", "0"], "--fps must be a positive number"),
+    (["resample", str(TANK), "-o", "{tmp}/x.glb", "--fps", "nan"], "--fps must be a positive number"),
+    (["resample", str(TANK), "-o", "{tmp}/x.glb", "--method", "cubic"], "Invalid value for '--method'"),
+    (["resample", str(TANK), "-o", "{tmp}/x.obj"], "unknown output type '.obj'; expected .glb or .gltf"),
+    (["resample", str(TANK), "-o", "{tmp}/nodir/x.glb"], "folder"),
+    (["resample", str(TANK), "-o", str(TANK)], "refusing to overwrite the input"),
+    (["inspect", "{tmp}/notes.txt"], "unknown file type"),
+    (["frobnicate"], "No such command"),
+])
+def test_usage_and_input_errors_exit_2_with_one_line(tmp_path, capsys, args, text):
+    (tmp_path / "notes.txt").write_text("hello")
+    before = TANK.read_bytes()
+    code, out, err = run(capsys, *[a.format(tmp=tmp_path) for a in args])
+    assert code == 2
+    assert text in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert out == ""
+    assert TANK.read_bytes() == before
+    assert not list(tmp_path.glob("x.*")) and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_bad_gltf_names_pointer(tmp_path, capsys):
+    doc = json.loads(TANK.read_text())
+    doc["animations"][0]["samplers"][0]["output"] = 500
+    bad = tmp_path / "bad.gltf"
+    bad.write_text(json.dumps(doc))
+    (tmp_path / "tank.bin").write_bytes((TANK.parent / "tank.bin").read_bytes())
+    code, _, err = run(capsys, "resample", bad, "-o", tmp_path / "o.glb")
+    assert code == 2
+    assert err.strip() == f"tweenkit: error: {bad}: /accessors/500: accessor 500 does not exist (17 accessors)"
+
+
+def test_in_place(tmp_path, capsys):
+    for name in ("tank.gltf", "tank.bin"):
+        (tmp_path / name).write_bytes((TANK.parent / name).read_bytes())
+    target = tmp_path / "tank.gltf"
+    code, _, err = run(capsys, "resample", target, "--in-place", "--fps", "10")
+    assert code == 0, err
+    assert tk.load(target).animations[0].channels[0].track.keys == 21
+    code, _, err = run(capsys, "resample", target, "--in-place", "-o", tmp_path / "other.glb")
+    assert code == 2 and "--in-place and -o" in err
+
+
+def test_inspect_text_and_json(tmp_path, capsys):
+    code, out, _ = run(capsys, "inspect", TANK)
+    assert code == 0
+    assert "aim" in out and "turret" in out and "barrel" in out and "LINEAR" in out
+    code, out, _ = run(capsys, "inspect", TANK, "--format", "json")
+    info = json.loads(out)
+    (anim,) = info["animations"]
+    assert anim["channels_by_path"] == {"rotation": 6}
+    assert anim["duration"] == 2.0 and anim["uniform_keys"] is False
+    assert info["nodes"][:2] == ["tank", "hull"]
+    target = tmp_path / "report.json"
+    code, out, _ = run(capsys, "inspect", TANK, "--format", "json", "-o", target)
+    assert code == 0 and out == "" and json.loads(target.read_text()) == info
+
+
+def test_help_is_fast_and_light():
+    # The start-up path must not import numpy, pygltflib, pxr, trimesh, scipy or matplotlib.
+    code = ("import sys; from tweenkit_cli.app import main; rc = main(['--help']); "
+            "heavy = [m for m in ('numpy', 'pygltflib', 'pxr', 'trimesh', 'scipy', 'matplotlib') if m in sys.modules]; "
+            "print(heavy); sys.exit(rc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+    assert "resample" in proc.stdout and "inspect" in proc.stdout
+
+
+def test_console_script_no_traceback(tmp_path):
+    exe = Path(sys.executable).parent / "tweenkit"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "tweenkit_cli"]
+    proc = subprocess.run(cmd + ["resample", str(tmp_path / "none.glb"), "-o", str(tmp_path / "o.glb")],
+                          capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().endswith("none.glb: no such file") and "Traceback" not in proc.stderr

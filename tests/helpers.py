@@ -1,0 +1,51 @@
+"""Test helpers: the corpus location, the Khronos glTF-Validator and the bench scene generator.
+
+The validator is the npm package gltf-validator, installed by `.ci/run` into
+tests/validator/node_modules and driven by tests/validator/validate.js (one
+node process for many files).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("TWEENKIT_SHARED", ROOT.parent / "shared"))
+CORPUS = SHARED / "corpus"
+VALIDATOR_DIR = ROOT / "tests" / "validator"
+
+
+def corpus_gltf_files() -> list[Path]:
+    """Every glTF document under corpus/gltf, sorted."""
+    return sorted(p for p in (CORPUS / "gltf").rglob("*") if p.suffix.lower() in (".gltf", ".glb"))
+
+
+def run_validator(paths) -> dict[str, dict]:
+    """Validate files in one node process; returns {str(path): summary}."""
+    node = shutil.which("node")
+    if node is None or not (VALIDATOR_DIR / "node_modules" / "gltf-validator").is_dir():
+        pytest.fail("the Khronos validator is missing: run `npm install --prefix tests/validator` "
+                    "(bash .ci/run does this)")
+    paths = [str(p) for p in paths]
+    out = {}
+    for i in range(0, len(paths), 200):
+        proc = subprocess.run([node, str(VALIDATOR_DIR / "validate.js"), *paths[i:i + 200]],
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        out.update(json.loads(proc.stdout))
+    return out
+
+
+def make_scene(tmp_path: Path, name: str, *args: str) -> Path:
+    """Run shared/bench/make_scene.py with ``args``; returns the .glb path."""
+    import sys
+
+    out = tmp_path / name
+    subprocess.run([sys.executable, str(SHARED / "bench" / "make_scene.py"), str(out), *args],
+                   check=True, timeout=300)
+    return out

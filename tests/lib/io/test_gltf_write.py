@@ -1,0 +1,213 @@
+"""glTF writing: what survives, what is dropped, containers, resources, atomicity."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+import tweenkit as tk
+from gltf_builder import Builder, quats_about_y
+from helpers import CORPUS, corpus_gltf_files, run_validator
+from tweenkit.errors import OutputError, UsageError
+from tweenkit.io import accessors as A
+
+KEPT = ("asset", "scene", "scenes", "nodes", "materials", "textures", "samplers", "cameras",
+        "extensionsUsed", "extensionsRequired", "extensions", "extras")
+
+
+def _resolved(scene):
+    """The document's non-animation content with accessor/image references replaced by data."""
+    doc = scene.document
+    raw = json.loads(json.dumps(doc.raw))
+
+    def data(i):
+        return A.decode(doc.gltf, i, doc.buffer).tolist()
+
+    for mesh in raw.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            prim["attributes"] = {k: data(v) for k, v in prim.get("attributes", {}).items()}
+            if "indices" in prim:
+                prim["indices"] = data(prim["indices"])
+            prim["targets"] = [{k: data(v) for k, v in t.items()} for t in prim.get("targets", [])]
+    for skin in raw.get("skins", []):
+        if "inverseBindMatrices" in skin:
+            skin["inverseBindMatrices"] = data(skin["inverseBindMatrices"])
+    images = []
+    for i, img in enumerate(raw.get("images", [])):
+        if "bufferView" in img:
+            v = raw["bufferViews"][img["bufferView"]]
+            blob = doc.buffer(v["buffer"])
+            images.append(blob[v.get("byteOffset", 0):v.get("byteOffset", 0) + v["byteLength"]])
+        elif img["uri"].startswith("data:"):
+            images.append(doc.resource(img["uri"], where=""))
+        else:
+            images.append(doc.resource_path(img["uri"]).read_bytes())
+    return {k: raw.get(k) for k in KEPT}, raw.get("meshes"), raw.get("skins"), images
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+@pytest.mark.parametrize("src", corpus_gltf_files(), ids=lambda p: str(p.relative_to(CORPUS / "gltf")))
+def test_everything_but_animation_survives(tmp_path, src, suffix):
+    scene = tk.load(src)
+    new, _ = tk.resample(scene, tk.ResampleOptions(fps=30))
+    out = tmp_path / "out" / (src.stem + suffix)
+    out.parent.mkdir()
+    tk.save(new, out)
+    back = tk.load(out)
+    a, b = _resolved(scene), _resolved(back)
+    assert a[0] == b[0]          # nodes, materials, textures, extensions... as they were
+    assert a[1] == b[1]          # mesh data, decoded
+    assert a[2] == b[2]          # skins and inverse bind matrices
+    assert a[3] == b[3]          # image bytes
+    # Old animation data is gone: every accessor is used by a mesh, a skin, or an animation.
+    used = set()
+    for m in back.document.raw.get("meshes", []):
+        for p in m["primitives"]:
+            used |= set(p["attributes"].values()) | ({p["indices"]} if "indices" in p else set())
+            for t in p.get("targets", []):
+                used |= set(t.values())
+    used |= {s["inverseBindMatrices"] for s in back.document.raw.get("skins", []) if "inverseBindMatrices" in s}
+    used |= {s[k] for an in back.document.raw.get("animations", []) for s in an["samplers"] for k in ("input", "output")}
+    src_unused = len(scene.document.raw.get("accessors", [])) - len(
+        {i for i in range(len(scene.document.raw.get("accessors", [])))} & (_all_refs(scene.document.raw)))
+    assert len(back.document.raw.get("accessors", [])) - len(used) == src_unused
+
+
+def _all_refs(raw):
+    refs = set()
+    for m in raw.get("meshes", []):
+        for p in m["primitives"]:
+            refs |= set(p["attributes"].values()) | ({p["indices"]} if "indices" in p else set())
+            for t in p.get("targets", []):
+                refs |= set(t.values())
+    refs |= {s["inverseBindMatrices"] for s in raw.get("skins", []) if "inverseBindMatrices" in s}
+    refs |= {s[k] for an in raw.get("animations", []) for s in an["samplers"] for k in ("input", "output")}
+    return refs
+
+
+def test_gltf_output_elsewhere_copies_images_and_validates(tmp_path):
+    src = CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_01.gltf"
+    out = tmp_path / "elsewhere" / "node01.gltf"
+    out.parent.mkdir()
+    new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
+    tk.save(new, out)
+    assert (out.parent / "node01.bin").is_file()
+    assert (out.parent / "Textures" / "BaseColor_Cube.png").read_bytes() == \
+        (src.parent / "Textures" / "BaseColor_Cube.png").read_bytes()
+    glb = tmp_path / "node01.glb"
+    tk.save(new, glb)
+    raw = tk.load(glb).document.raw
+    assert all("uri" not in img for img in raw["images"]) and raw["images"][0]["mimeType"] == "image/png"
+    rep = run_validator([out, glb])
+    for path in (out, glb):
+        assert rep[str(path)]["numErrors"] == 0 and rep[str(path)]["numWarnings"] == 0, rep[str(path)]
+
+
+def _pointer_file(tmp_path):
+    b = Builder()
+    b.node(name="a")
+    b.doc["materials"] = [{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1]}}]
+    b.doc["extensionsUsed"] = ["KHR_animation_pointer"]
+    t = b.accessor([0.0, 0.5, 2.0], minmax=True)
+    q = b.accessor(quats_about_y([0, 80, 150]))
+    c = b.accessor(np.tile([1.0, 0.5, 0.25, 1.0], (3, 1)))
+    b.animation([("/nodes/0/rotation", None, t, q, "LINEAR"),
+                 ("/materials/0/pbrMetallicRoughness/baseColorFactor", None, t, c, "LINEAR")])
+    return b.write(tmp_path / "ptr.glb")
+
+
+def test_pointer_rotations_written_back_as_pointers(tmp_path):
+    src = _pointer_file(tmp_path)
+    new, summary = tk.resample(tk.load(src), tk.ResampleOptions(fps=10))
+    assert any("carried through unchanged" in n for n in summary.notes)
+    out = tmp_path / "ptr_10.glb"
+    tk.save(new, out)
+    raw = tk.load(out).document.raw
+    ch = raw["animations"][0]["channels"]
+    assert ch[0]["target"] == {"path": "pointer",
+                               "extensions": {"KHR_animation_pointer": {"pointer": "/nodes/0/rotation"}}}
+    assert ch[1]["target"]["extensions"]["KHR_animation_pointer"]["pointer"].startswith("/materials/0/")
+    samplers = raw["animations"][0]["samplers"]
+    assert raw["accessors"][samplers[ch[0]["sampler"]]["input"]]["count"] == 21
+    assert raw["accessors"][samplers[ch[1]["sampler"]]["input"]]["count"] == 3  # carried through as it was
+    rep = run_validator([out])[str(out)]
+    assert rep["numErrors"] == 0, rep
+
+
+def test_time_accessor_is_shared_and_min_max_exact(tmp_path):
+    src = tk.load(CORPUS / "gltf" / "BlenderIO_03_skinned_cylinder" / "03_skinned_cylinder.gltf")
+    new, _ = tk.resample(src, tk.ResampleOptions(fps=25))
+    out = tk.save(new, tmp_path / "c.glb").files[-1]
+    back = tk.load(out)
+    raw = back.document.raw
+    anim = raw["animations"][0]
+    assert len({s["input"] for s in anim["samplers"]}) == 1
+    for s in anim["samplers"]:
+        for k in ("input", "output"):
+            acc = raw["accessors"][s[k]]
+            vals = A.decode(back.document.gltf, s[k], back.document.buffer).astype(np.float32)
+            assert acc["min"] == vals.min(axis=0).tolist() and acc["max"] == vals.max(axis=0).tolist()
+
+
+def test_refuses_to_overwrite_inputs(tmp_path):
+    b = Builder()
+    b.node(name="n")
+    t = b.accessor([0.0, 1.0], minmax=True)
+    b.animation([(0, "rotation", t, b.accessor(quats_about_y([0, 90])), "LINEAR")])
+    src = b.write(tmp_path / "a.gltf")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
+    with pytest.raises(UsageError, match="refusing to overwrite an input"):
+        tk.save(new, src)
+    # An output b.gltf writes b.bin: refuse when b.bin is the input's buffer.
+    doc = json.loads(src.read_text())
+    doc["buffers"][0]["uri"] = "b.bin"
+    src.write_text(json.dumps(doc))
+    (tmp_path / "a.bin").rename(tmp_path / "b.bin")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
+    with pytest.raises(UsageError, match=r"b\.bin: refusing to overwrite an input"):
+        tk.save(new, tmp_path / "b.gltf")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    tk.save(new, src, overwrite_inputs=True)
+    assert tk.load(src).animations[0].channels[0].track.keys == 31
+
+
+def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
+    src = CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_01.gltf"
+    new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
+    with pytest.raises(OutputError):
+        tk.save(new, tmp_path / "no" / "such" / "dir.glb")
+    real = os.replace
+    calls = []
+
+    def failing(a, b):
+        calls.append(b)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device", str(b))
+        return real(a, b)
+
+    monkeypatch.setattr(os, "replace", failing)
+    with pytest.raises(OutputError, match="No space left"):
+        tk.save(new, tmp_path / "x.gltf")
+    monkeypatch.undo()
+    left = sorted(p.name for p in tmp_path.rglob("*"))
+    assert not [n for n in left if n.endswith(".tmp")]
+    assert "x.gltf" not in left and "x.bin" not in left
+
+
+def test_unknown_extension_keeps_old_accessors(tmp_path):
+    b = Builder()
+    b.node(name="n")
+    b.doc["extensionsUsed"] = ["VENDOR_mystery"]
+    b.doc["extensions"] = {"VENDOR_mystery": {"accessor": 1}}
+    t = b.accessor([0.0, 1.0], minmax=True)
+    b.animation([(0, "rotation", t, b.accessor(quats_about_y([0, 90])), "LINEAR")])
+    new, _ = tk.resample(tk.load(b.write(tmp_path / "u.glb")), tk.ResampleOptions(fps=4))
+    res = tk.save(new, tmp_path / "u4.glb")
+    raw = tk.load(tmp_path / "u4.glb").document.raw
+    assert len(raw["accessors"]) == 4 and raw["extensions"] == {"VENDOR_mystery": {"accessor": 1}}
+    assert any("VENDOR_mystery" in n for n in res.notes)
