@@ -90,3 +90,15 @@ def test_resampled_output_is_valid_and_exact(src, fps, resampled):
             else:
                 scale = max(1.0, float(np.abs(ref).max()))
                 assert np.abs(ref - c_out.track.values).max() <= MAX_RELATIVE * scale, c_src.where
+
+
+def test_pointer_cubic_and_step_files_are_covered():
+    by_name = {p.name: p for p in FILES}
+    ptr = tk.load(by_name["24_animation_pointer.gltf"]).animations[0]
+    kinds = Counter(c.path for c in ptr.channels if c.pointer)
+    assert kinds == {"rotation": 15, "translation": 6, "scale": 1, "weights": 1}
+    assert len(ptr.passthrough) == 47  # materials, cameras, lights, mesh weights
+    cubic = tk.load(by_name["01_cs_rotate.gltf"]).animations[0].channels[0].track
+    assert cubic.interpolation == "CUBICSPLINE" and cubic.rotation
+    step = tk.load(by_name["colored_cube_animated.glb"]).animations[0].channels
+    assert {c.track.interpolation for c in step} == {"STEP"}
