@@ -22,7 +22,7 @@ def _console(file):
     from rich.console import Console
 
     # Respect NO_COLOR (rich does) and never colour a file or pipe.
-    return Console(file=file, highlight=False, soft_wrap=False, width=120 if not file.isatty() else None)
+    return Console(file=file, highlight=False, soft_wrap=True, width=120 if not file.isatty() else None)
 
 
 def messages(lines) -> None:

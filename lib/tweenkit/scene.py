@@ -90,13 +90,26 @@ class Animation:
 
 
 @dataclass
+class Skin:
+    """A skin: joint node indices and their inverse bind matrices ``(J, 4, 4)``."""
+
+    index: int
+    joints: list[int]
+    inverse_bind: np.ndarray
+
+
+@dataclass
 class Scene:
+    """A scene. ``document`` is the reader's own handle; it also offers geometry
+    (``mesh_positions(mesh)``, ``skinned_vertices(mesh)``) for the metrics."""
+
     path: Path
     format: str
     nodes: list[Node]
     animations: list[Animation]
     document: Any = None
     notes: list[str] = field(default_factory=list)
+    skins: list[Skin] = field(default_factory=list)
 
     def node_name(self, index: int) -> str:
         if 0 <= index < len(self.nodes) and self.nodes[index].name:

@@ -20,7 +20,7 @@ import numpy as np
 from .. import quat as Q
 from ..curves import INTERPOLATIONS, Track
 from ..errors import InputError
-from ..scene import Animation, Channel, Node, PassThrough, Scene
+from ..scene import Animation, Channel, Node, PassThrough, Scene, Skin
 from . import accessors as A
 
 GLB_MAGIC = 0x46546C67
@@ -44,6 +44,7 @@ class GltfDocument:
     #: tell untouched channels (written back with their own accessors) from new ones.
     original_tracks: dict = field(default_factory=dict)
     _buffers: dict = field(default_factory=dict)
+    _geometry: dict = field(default_factory=dict)
 
     def buffer(self, index, *, file: str = "", where: str = "") -> bytes:
         """Bytes of buffer ``index`` (GLB chunk, data URI or external file)."""
@@ -85,6 +86,61 @@ class GltfDocument:
 
     def resource_path(self, uri: str) -> Path:
         return self.path.parent / urllib.parse.unquote(uri)
+
+    # Geometry, for the error metrics (format-neutral protocol: USD offers the same).
+
+    def _attribute(self, prim, name: str, where: str):
+        index = (prim.attributes.__dict__ if hasattr(prim.attributes, "__dict__") else prim.attributes).get(name)
+        if index is None:
+            return None
+        return A.decode(self.gltf, index, self.buffer, file=str(self.path))
+
+    def mesh_positions(self, mesh: int) -> np.ndarray:
+        """All POSITION vertices of a mesh, ``(V, 3)`` in the mesh node's space."""
+        key = ("positions", mesh)
+        if key not in self._geometry:
+            self._geometry[key] = self._mesh_positions(mesh)
+        return self._geometry[key]
+
+    def _mesh_positions(self, mesh: int) -> np.ndarray:
+        meshes = self.gltf.meshes or []
+        if not 0 <= mesh < len(meshes):
+            return np.zeros((0, 3))
+        parts = [self._attribute(p, "POSITION", f"/meshes/{mesh}") for p in meshes[mesh].primitives or []]
+        parts = [p for p in parts if p is not None and p.shape[1] == 3]
+        return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+    def skinned_vertices(self, mesh: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions ``(V, 3)``, joint slots ``(V, K)`` (int) and weights ``(V, K)`` of a
+        skinned mesh's primitives (JOINTS_n / WEIGHTS_n sets side by side)."""
+        key = ("skinned", mesh)
+        if key not in self._geometry:
+            self._geometry[key] = self._skinned_vertices(mesh)
+        return self._geometry[key]
+
+    def _skinned_vertices(self, mesh: int):
+        pos, joints, weights = [], [], []
+        for prim in (self.gltf.meshes or [])[mesh].primitives or []:
+            p = self._attribute(prim, "POSITION", "")
+            js, ws, n = [], [], 0
+            while True:
+                j = self._attribute(prim, f"JOINTS_{n}", "")
+                w = self._attribute(prim, f"WEIGHTS_{n}", "")
+                if j is None or w is None:
+                    break
+                js.append(j)
+                ws.append(w)
+                n += 1
+            if p is None or not js:
+                continue
+            pos.append(p)
+            joints.append(np.concatenate(js, axis=1).astype(np.int64))
+            weights.append(np.concatenate(ws, axis=1))
+        if not pos:
+            return np.zeros((0, 3)), np.zeros((0, 4), np.int64), np.zeros((0, 4))
+        k = max(j.shape[1] for j in joints)
+        pad = lambda a: np.pad(a, ((0, 0), (0, k - a.shape[1])))  # noqa: E731
+        return np.concatenate(pos), np.concatenate([pad(j) for j in joints]), np.concatenate([pad(w) for w in weights])
 
 
 def _read_container(path: Path) -> tuple[dict, bytes | None, bool]:
@@ -253,18 +309,43 @@ def _track(doc: GltfDocument, anim_i: int, sampler_i: int, path: str, node: Node
             raise InputError(file, ow, f"output has {out.shape[0]} elements, expected {keys * per_key} "
                              f"for {keys} {interp} keys")
         values = out.reshape(keys, per_key, out.shape[1])
+    inp = g.accessors[s.input]
     meta = {"input": s.input, "output": s.output, "output_type": int(acc.componentType),
-            "normalized": bool(acc.normalized), "sampler": sampler_i}
+            "normalized": bool(acc.normalized), "sampler": sampler_i,
+            "input_has_bounds": inp.min is not None and inp.max is not None}
     rotation = path == "rotation"
     if interp == "CUBICSPLINE":
+        if rotation:
+            dev = np.abs(np.linalg.norm(values[:, 1], axis=1) - 1.0)
+            meta["max_norm_error"] = float(dev.max())
+            meta["max_norm_error_key"] = int(np.argmax(dev))
         return Track(times, values[:, 1], interp, rotation, values[:, 0], values[:, 2], meta=meta)
     values = values[:, 0]
     if rotation:
+        dev = np.abs(np.linalg.norm(values, axis=1) - 1.0)
+        meta["max_norm_error"] = float(dev.max())
+        meta["max_norm_error_key"] = int(np.argmax(dev))
         values, zero = Q.normalize(values, return_mask=True)
         if np.any(zero):
             k = int(np.argmax(zero))
             raise InputError(file, ow, f"rotation key {k} is a zero-length quaternion")
     return Track(times, values, interp, rotation, meta=meta)
+
+
+def _skins(doc: GltfDocument) -> list[Skin]:
+    skins = []
+    for i, sk in enumerate(doc.gltf.skins or []):
+        joints = list(sk.joints or [])
+        if sk.inverseBindMatrices is not None:
+            ibm = A.decode(doc.gltf, sk.inverseBindMatrices, doc.buffer, file=str(doc.path))
+            if ibm.shape != (len(joints), 16):
+                raise InputError(doc.path, f"/skins/{i}/inverseBindMatrices",
+                                 f"expected {len(joints)} MAT4 matrices, got {ibm.shape[0]}")
+            ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major in the file
+        else:
+            ibm = np.broadcast_to(np.eye(4), (len(joints), 4, 4)).copy()
+        skins.append(Skin(index=i, joints=joints, inverse_bind=ibm))
+    return skins
 
 
 def read(path) -> Scene:
@@ -291,4 +372,5 @@ def read(path) -> Scene:
                                            pointer=pointer_or_reason,
                                            source={"channel": ci, "sampler": ch.sampler}))
         animations.append(result)
-    return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc)
+    return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc,
+                 skins=_skins(doc))

@@ -1,0 +1,151 @@
+"""Renderings of the error report (``compare``, ``resample --report``) and of ``check`` results."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import xml.etree.ElementTree as ET
+
+from .render import _console
+
+CHANNEL_COLUMNS = ("animation", "node", "node_index", "path", "keys_in", "keys_out", "max_angle_deg",
+                   "mean_angle_deg", "rms_angle_deg", "worst_time", "max_distance", "distance_time",
+                   "shell_distance", "max_value_error")
+
+
+def _worst_first(channels):
+    return sorted(channels, key=lambda c: (-(c["max_angle_deg"] if c["max_angle_deg"] is not None else -1),
+                                           -c["max_distance"]))
+
+
+def _fmt(v, digits=4):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def report_json(data: dict) -> str:
+    return json.dumps(data, indent=2)
+
+
+def report_csv(data: dict) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CHANNEL_COLUMNS)
+    for c in data["channels"]:
+        w.writerow(["" if c[k] is None else c[k] for k in CHANNEL_COLUMNS])
+    return buf.getvalue()
+
+
+def report_markdown(data: dict) -> str:
+    s = data["summary"]
+    lines = [f"# tweenkit error report", "",
+             f"- reference: `{data['reference']}`", f"- candidate: `{data['candidate']}`",
+             f"- channels: {s['channels']}, max angle {_fmt(s['max_angle_deg'])}°, "
+             f"max distance {_fmt(s['max_distance'])}"
+             + (f", max skinned-vertex error {_fmt(s['max_vertex_error'])}" if s.get("max_vertex_error") is not None else ""),
+             "", "| animation | node | path | keys in | keys out | max ° | mean ° | rms ° | worst time (s) | max distance |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for c in _worst_first(data["channels"]):
+        lines.append(f"| {c['animation']} | {c['node']} | {c['path']} | {c['keys_in']} | {c['keys_out']} | "
+                     f"{_fmt(c['max_angle_deg'])} | {_fmt(c['mean_angle_deg'])} | {_fmt(c['rms_angle_deg'])} | "
+                     f"{_fmt(c['worst_time'])} | {_fmt(c['max_distance'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def report_text(data: dict, top: int = 20) -> str:
+    from rich.table import Table
+
+    buf = io.StringIO()
+    con = _console(buf)
+    s = data["summary"]
+    con.print(f"{data['candidate']} vs {data['reference']}: {s['channels']} channel(s); "
+              f"max angle {_fmt(s['max_angle_deg'])}°"
+              + (f" ({s['worst']['animation']} / {s['worst']['node']} at {_fmt(s['worst']['time'])} s)"
+                 if s.get("worst") else "")
+              + f"; max distance {_fmt(s['max_distance'])}"
+              + (f" ({s['worst_distance']['node']} at {_fmt(s['worst_distance']['time'])} s)"
+                 if s.get("worst_distance") else "")
+              + (f"; max skinned-vertex error {_fmt(s['max_vertex_error'])} ({s['worst_vertex']['node']})"
+                 if s.get("max_vertex_error") is not None else ""))
+    table = Table(show_edge=False, pad_edge=False)
+    for col, right in (("animation", False), ("node", False), ("path", False), ("keys", True), ("max °", True),
+                       ("mean °", True), ("rms °", True), ("worst s", True), ("max dist", True), ("shell", True)):
+        table.add_column(col, justify="right" if right else "left")
+    channels = _worst_first(data["channels"])
+    for c in channels[:top]:
+        table.add_row(c["animation"], c["node"], c["path"], f"{c['keys_in']}→{c['keys_out']}",
+                      _fmt(c["max_angle_deg"]), _fmt(c["mean_angle_deg"]), _fmt(c["rms_angle_deg"]),
+                      _fmt(c["worst_time"]), _fmt(c["max_distance"]), _fmt(c["shell_distance"], 3))
+    con.print(table)
+    if len(channels) > top:
+        con.print(f"… {len(channels) - top} more channel(s); --format json/csv lists all")
+    return buf.getvalue()
+
+
+REPORT_FORMATS = {"text": report_text, "json": report_json, "csv": report_csv, "markdown": report_markdown}
+
+
+# check ---------------------------------------------------------------------------------------
+
+
+def check_json(results, summary) -> str:
+    return json.dumps({"files": [r.to_dict() for r in results], "summary": summary}, indent=2)
+
+
+def check_junit(results, summary) -> str:
+    """JUnit XML: one testcase per file and animation; failures name channel, figure and threshold."""
+    suite = ET.Element("testsuite", name="tweenkit check")
+    cases = failures = errors = 0
+    for r in results:
+        if r.status == "error":
+            case = ET.SubElement(suite, "testcase", classname=r.file, name="(file)")
+            ET.SubElement(case, "error", message=r.error or "unreadable", type="InputError").text = r.error
+            cases += 1
+            errors += 1
+            continue
+        groups = {a: [] for a in r.animations}
+        file_level = []
+        for f in r.findings:
+            (groups[f.animation] if f.animation in groups else file_level).append(f)
+        for name, found in [("(file)", file_level)] + list(groups.items()):
+            if name == "(file)" and not found:
+                continue
+            case = ET.SubElement(suite, "testcase", classname=r.file, name=name)
+            cases += 1
+            bad = [f for f in found if f.severity == "error" or (r.status == "failed" and f.severity == "warning")]
+            if bad:
+                failures += 1
+                el = ET.SubElement(case, "failure", message=bad[0].message, type=bad[0].code)
+                el.text = "\n".join(f"[{f.severity}] {f.code}: {f.message}" for f in bad)
+            others = [f for f in found if f not in bad]
+            if others:
+                ET.SubElement(case, "system-out").text = "\n".join(
+                    f"[{f.severity}] {f.code}: {f.message}" for f in others)
+    suite.set("tests", str(cases))
+    suite.set("failures", str(failures))
+    suite.set("errors", str(errors))
+    ET.indent(suite)
+    return ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n"
+
+
+def check_text(results, summary) -> str:
+    buf = io.StringIO()
+    con = _console(buf)
+    mark = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}
+    for r in results:
+        if r.status == "error":
+            con.print(f"{mark[r.status]:5} {r.error}", markup=False)
+            continue
+        con.print(f"{mark[r.status]:5} {r.file}: max angle {_fmt(r.summary.get('max_angle_deg'))}°, "
+                  f"max distance {_fmt(r.summary.get('max_distance'))}, {len(r.findings)} finding(s)", markup=False)
+        for f in sorted(r.findings, key=lambda f: ("error", "warning", "info").index(f.severity)):
+            con.print(f"      {f.severity}: {f.code}: {f.message}", markup=False)
+    con.print(f"{summary['files']} file(s): {summary['passed']} passed, {summary['failed']} failed, "
+              f"{summary['errors']} error(s)", markup=False)
+    return buf.getvalue()
+
+
+CHECK_FORMATS = {"text": check_text, "json": check_json, "junit": check_junit}

@@ -1,0 +1,328 @@
+"""What a resample cost: angular, world-space (shell distance) and skinned-vertex error.
+
+Every figure compares the *reference* curve, as its format defines it, with
+the *candidate*, as a player evaluates it (glTF Appendix C for both). Both are
+sampled on the dense set of :mod:`tweenkit.sampling`: every key of either
+side, the midpoints between neighbouring keys, and a 240 Hz grid over the
+animation's whole range. Means and RMS are over those samples (the grid
+dominates, so they approximate time averages).
+
+* **Angle** (degrees): the rotation angle of ``q_ref⁻¹ q_cand`` per channel.
+* **Shell distance** (scene units), in ACL's sense: three virtual vertices at
+  distance ``d`` on the node's local X, Y and Z axes are carried through the
+  full hierarchy (translation, rotation, scale of every ancestor) under the
+  reference and under the candidate; the error is the largest distance between
+  the two positions of a vertex. ``d`` defaults to the radius of what the node
+  moves: its own mesh, the skinned vertices it influences (measured in the
+  joint's bind space), or its descendants' meshes (bounded through their rest
+  transforms); 1 unit when it moves nothing. ``shell_distance`` overrides it.
+* **Skinned vertices** (scene units): the largest displacement of any skinned
+  vertex, ``Σ w_k · W_joint_k · IBM_k · v``, between reference and candidate,
+  at every key and midpoint (the 240 Hz grid is skipped there: cost is per
+  vertex). Morph targets are not included.
+
+The metric that turns two world transforms into a distance is a named,
+swappable object (:class:`ShellMetric`), as in ACL.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from . import quat as Q
+from .pose import channel_map, world_matrices
+from .sampling import dense_times
+from .scene import Animation, Scene
+
+#: Time samples evaluated at once; bounds memory for long, large scenes.
+CHUNK = 2048
+#: Fallback shell distance (scene units) for a node that moves no geometry.
+FALLBACK_SHELL = 1.0
+
+
+class ShellMetric:
+    """Distance between virtual vertices at ``d`` on the local axes, after two world transforms."""
+
+    name = "shell"
+
+    def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d: float) -> np.ndarray:
+        """Per-sample error ``(T,)`` for world matrices ``(T, 4, 4)``."""
+        # p = W @ (d e_i, 1): column i of the linear part times d, plus the translation.
+        diff = w_ref - w_cand
+        lin = np.linalg.norm(d * diff[:, :3, :3] + diff[:, :3, 3:4], axis=1)  # (T, 3) per axis
+        return lin.max(axis=1)
+
+
+@dataclass
+class ChannelError:
+    animation: str
+    animation_index: int
+    node: str
+    node_index: int
+    path: str
+    keys_in: int
+    keys_out: int
+    max_angle_deg: float | None
+    mean_angle_deg: float | None
+    rms_angle_deg: float | None
+    worst_time: float | None
+    max_distance: float
+    distance_time: float
+    shell_distance: float
+    max_value_error: float | None = None
+
+
+@dataclass
+class SkinError:
+    animation: str
+    animation_index: int
+    node: str
+    node_index: int
+    skin: int
+    vertices: int
+    max_vertex_error: float
+    time: float
+
+
+@dataclass
+class Report:
+    reference: str
+    candidate: str
+    fps: float | None
+    method: str | None
+    channels: list[ChannelError] = field(default_factory=list)
+    skins: list[SkinError] = field(default_factory=list)
+    shell_distance: float | None = None
+    metric: str = ShellMetric.name
+
+    @property
+    def summary(self) -> dict:
+        rot = [c for c in self.channels if c.max_angle_deg is not None]
+        worst = max(rot, key=lambda c: c.max_angle_deg, default=None)
+        far = max(self.channels, key=lambda c: c.max_distance, default=None)
+        skin = max(self.skins, key=lambda s: s.max_vertex_error, default=None)
+        return {
+            "channels": len(self.channels),
+            "max_angle_deg": worst.max_angle_deg if worst else 0.0,
+            "max_distance": far.max_distance if far else 0.0,
+            "shell_distance": self.shell_distance,
+            "metric": self.metric,
+            "worst": ({"animation": worst.animation, "node": worst.node, "node_index": worst.node_index,
+                       "path": worst.path, "time": worst.worst_time} if worst else None),
+            "worst_distance": ({"animation": far.animation, "node": far.node, "node_index": far.node_index,
+                                "time": far.distance_time} if far else None),
+            "max_vertex_error": skin.max_vertex_error if skin else None,
+            "worst_vertex": ({"animation": skin.animation, "node": skin.node, "time": skin.time}
+                             if skin else None),
+        }
+
+    def to_dict(self) -> dict:
+        return {"reference": self.reference, "candidate": self.candidate, "fps": self.fps,
+                "method": self.method, "channels": [asdict(c) for c in self.channels],
+                "skins": [asdict(s) for s in self.skins], "summary": self.summary}
+
+
+def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
+    """Radius of all geometry below each node, in its own space, bounded through rest transforms."""
+    from .pose import topological, trs_matrices
+
+    out: dict[int, float] = {}
+    for i in reversed(topological(scene)):
+        r = own.get(i, 0.0)
+        for c in scene.nodes[i].children:
+            if c in out and out[c] > 0:
+                n = scene.nodes[c]
+                m = n.matrix if n.matrix is not None else trs_matrices(
+                    n.translation[None], n.rotation[None], n.scale[None])[0]
+                stretch = float(np.linalg.norm(m[:3, :3], 2))
+                r = max(r, float(np.linalg.norm(m[:3, 3])) + stretch * out[c])
+        out[i] = r
+    return out
+
+
+def default_shell_distances(scene: Scene) -> dict[int, float]:
+    """Shell distance per node (see the module docstring), scene units."""
+    doc = scene.document
+    own: dict[int, float] = {}
+    if doc is not None and hasattr(doc, "mesh_positions"):
+        radius_of_mesh: dict[int, float] = {}
+        for n in scene.nodes:
+            if n.mesh is None:
+                continue
+            if n.mesh not in radius_of_mesh:
+                v = doc.mesh_positions(n.mesh)
+                radius_of_mesh[n.mesh] = float(np.linalg.norm(v, axis=1).max()) if len(v) else 0.0
+            if n.skin is None:
+                own[n.index] = max(own.get(n.index, 0.0), radius_of_mesh[n.mesh])
+        for n in scene.nodes:
+            if n.skin is None or n.mesh is None or not 0 <= n.skin < len(scene.skins):
+                continue
+            skin = scene.skins[n.skin]
+            pos, joints, weights = doc.skinned_vertices(n.mesh)
+            for slot, joint in enumerate(skin.joints):
+                influenced = np.any((joints == slot) & (weights > 0), axis=1)
+                if not np.any(influenced) or not 0 <= joint < len(scene.nodes):
+                    continue
+                local = pos[influenced] @ skin.inverse_bind[slot][:3, :3].T + skin.inverse_bind[slot][:3, 3]
+                own[joint] = max(own.get(joint, 0.0), float(np.linalg.norm(local, axis=1).max()))
+    sub = _subtree_radius(scene, own)
+    return {i: (sub.get(i, 0.0) or FALLBACK_SHELL) for i in range(len(scene.nodes))}
+
+
+def _match(ref: Scene, cand: Scene) -> list[tuple[Animation, Animation | None]]:
+    by_name = {a.name: a for a in cand.animations if a.name}
+    pairs = []
+    for a in ref.animations:
+        b = by_name.get(a.name) if a.name else None
+        if b is None and a.index < len(cand.animations):
+            b = cand.animations[a.index]
+        pairs.append((a, b))
+    return pairs
+
+
+def _node_map(ref: Scene, cand: Scene) -> dict[int, int]:
+    """Reference node index -> candidate node index (same index when names agree, else by name)."""
+    names = {}
+    for n in cand.nodes:
+        names.setdefault(n.name, n.index)
+    out = {}
+    for n in ref.nodes:
+        if n.index < len(cand.nodes) and cand.nodes[n.index].name == n.name:
+            out[n.index] = n.index
+        elif n.name in names:
+            out[n.index] = names[n.name]
+    return out
+
+
+def _tracks_in_ref_space(anim: Animation | None, node_map: dict[int, int]) -> dict:
+    inv = {c: r for r, c in node_map.items()}
+    return {(inv[k[0]], k[1]): t for k, t in channel_map(anim).items() if k[0] in inv}
+
+
+def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None = None,
+            fps: float | None = None, method: str | None = None, metric: ShellMetric | None = None,
+            skinned: bool = True) -> Report:
+    """Compare ``candidate`` with ``reference`` animation by animation (matched by name, then index)."""
+    metric = metric or ShellMetric()
+    report = Report(str(reference.path), str(candidate.path), fps, method,
+                    shell_distance=shell_distance, metric=metric.name)
+    node_map = _node_map(reference, candidate)
+    shells = ({i: float(shell_distance) for i in range(len(reference.nodes))} if shell_distance is not None
+              else default_shell_distances(reference))
+    for a, b in _match(reference, candidate):
+        ref_tracks = channel_map(a)
+        cand_tracks = _tracks_in_ref_space(b, node_map)
+        keys = [t.times for t in ref_tracks.values()] + [t.times for t in cand_tracks.values()]
+        if not keys:
+            continue
+        t = dense_times(keys)
+        channels = sorted(set(ref_tracks) | set(cand_tracks))
+        nodes = sorted({n for n, _ in channels})
+        stats = {k: _Accum() for k in channels}
+        dist = {n: _Accum() for n in nodes}
+        for lo in range(0, len(t), CHUNK):
+            tc = t[lo:lo + CHUNK]
+            for key in channels:
+                rv = _values(reference, ref_tracks, key, tc)
+                cv = _values(reference, cand_tracks, key, tc)
+                if key[1] == "rotation":
+                    stats[key].add(np.degrees(Q.angle(rv, cv)), tc)
+                else:
+                    width = min(rv.shape[1], cv.shape[1])
+                    stats[key].add(np.abs(rv[:, :width] - cv[:, :width]).max(axis=1), tc)
+            w_ref = world_matrices(reference, ref_tracks, tc, nodes)
+            w_cand = world_matrices(reference, cand_tracks, tc, nodes)
+            for n in nodes:
+                dist[n].add(metric(w_ref[n], w_cand[n], shells[n]), tc)
+        for key in channels:
+            node, path = key
+            s, dd = stats[key], dist[node]
+            rot = path == "rotation"
+            report.channels.append(ChannelError(
+                animation=a.label, animation_index=a.index, node=reference.node_name(node), node_index=node,
+                path=path, keys_in=ref_tracks[key].keys if key in ref_tracks else 0,
+                keys_out=cand_tracks[key].keys if key in cand_tracks else 0,
+                max_angle_deg=s.max if rot else None, mean_angle_deg=s.mean if rot else None,
+                rms_angle_deg=s.rms if rot else None, worst_time=s.time,
+                max_distance=dd.max, distance_time=dd.time, shell_distance=shells[node],
+                max_value_error=None if rot else s.max))
+        if skinned:
+            report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
+    return report
+
+
+class _Accum:
+    """Running max (with its time), mean and RMS over chunks."""
+
+    def __init__(self):
+        self.max, self.time, self.n, self.sum, self.sq = 0.0, None, 0, 0.0, 0.0
+
+    def add(self, e: np.ndarray, t: np.ndarray):
+        if len(e) == 0:
+            return
+        i = int(np.argmax(e))
+        if self.time is None or e[i] > self.max:
+            self.max, self.time = float(e[i]), float(t[i])
+        self.n += len(e)
+        self.sum += float(e.sum())
+        self.sq += float((e * e).sum())
+
+    @property
+    def mean(self):
+        return self.sum / self.n if self.n else 0.0
+
+    @property
+    def rms(self):
+        return float(np.sqrt(self.sq / self.n)) if self.n else 0.0
+
+
+def _values(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:
+    track = tracks.get(key)
+    if track is not None:
+        return track.evaluate(t)
+    node = scene.nodes[key[0]]
+    rest = {"rotation": node.rotation, "translation": node.translation, "scale": node.scale}.get(key[1])
+    if rest is None:  # weights without a rest value in the scene model: the mesh defaults, unknown here
+        other = next(iter(tracks.values()), None)
+        rest = np.zeros(other.values.shape[1] if other is not None else 1)
+    return np.broadcast_to(rest, (len(t), len(rest)))
+
+
+def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict) -> list[SkinError]:
+    doc = scene.document
+    out = []
+    if doc is None or not hasattr(doc, "skinned_vertices"):
+        return out
+    keys = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
+    t = dense_times(keys, rate=0.0)
+    skinned = [n for n in scene.nodes if n.skin is not None and n.mesh is not None and 0 <= n.skin < len(scene.skins)]
+    joints_all = sorted({j for n in skinned for j in scene.skins[n.skin].joints if 0 <= j < len(scene.nodes)})
+    if not joints_all:
+        return out
+    w_ref = world_matrices(scene, ref_tracks, t, joints_all)
+    w_cand = world_matrices(scene, cand_tracks, t, joints_all)
+    for n in skinned:
+        skin = scene.skins[n.skin]
+        pos, joints, weights = doc.skinned_vertices(n.mesh)
+        if not len(pos) or not skin.joints or any(j not in w_ref for j in skin.joints):
+            continue
+        joints = np.clip(joints, 0, len(skin.joints) - 1)
+        homog = np.concatenate([pos, np.ones((len(pos), 1))], axis=1)
+        best, when = 0.0, float(t[0])
+        d_joint = np.stack([(w_ref[j] - w_cand[j]) @ skin.inverse_bind[s]
+                            for s, j in enumerate(skin.joints)], axis=1)[:, :, :3, :]  # (T, J, 3, 4)
+        # Σ_k w_k ΔJ_{j_k} v in time chunks, without materializing (T, V, K, 3, 4).
+        step = max(1, (1 << 22) // max(1, len(pos) * 12))
+        for lo in range(0, len(t), step):
+            dj = d_joint[lo:lo + step]
+            disp = np.zeros((len(dj), len(pos), 3))
+            for k in range(joints.shape[1]):
+                disp += weights[None, :, k, None] * np.einsum("tvij,vj->tvi", dj[:, joints[:, k]], homog)
+            err = np.linalg.norm(disp, axis=2).max(axis=1)
+            i = int(np.argmax(err))
+            if err[i] > best:
+                best, when = float(err[i]), float(t[lo + i])
+        out.append(SkinError(anim.label, anim.index, scene.node_name(n.index), n.index, n.skin,
+                             len(pos), best, when))
+    return out

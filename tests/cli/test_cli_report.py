@@ -1,0 +1,134 @@
+"""compare, resample --report and check: formats, exit codes, JUnit, pyproject defaults."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from tweenkit_cli.app import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLES = ROOT / "samples"
+TANK = SAMPLES / "tank.gltf"
+
+
+def run(capsys, *args):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def tank5(tmp_path, capsys):
+    out = tmp_path / "tank5.glb"
+    report = tmp_path / "r.json"
+    code, _, err = run(capsys, "resample", TANK, "-o", out, "--fps", "5", "--report", report)
+    assert code == 0, err
+    return out, json.loads(report.read_text())
+
+
+def test_resample_report_and_compare_agree(tank5, capsys):
+    out, report = tank5
+    assert report["fps"] == 5.0 and report["method"] == "auto"
+    assert report["reference"] == str(TANK) and report["candidate"] == str(out)
+    keys = {"animation", "node", "node_index", "path", "keys_in", "keys_out", "max_angle_deg",
+            "mean_angle_deg", "rms_angle_deg", "worst_time", "max_distance"}
+    assert all(keys <= set(c) for c in report["channels"])
+    s = report["summary"]
+    assert s["channels"] == 6 and s["max_angle_deg"] > 1 and s["worst"]["animation"] == "aim"
+    code, stdout, _ = run(capsys, "compare", TANK, out, "--format", "json")
+    assert code == 0
+    cmp = json.loads(stdout)
+    assert [c["max_angle_deg"] for c in cmp["channels"]] == pytest.approx(
+        [c["max_angle_deg"] for c in report["channels"]], rel=1e-6)
+
+
+def test_compare_formats_and_threshold(tank5, capsys):
+    out, report = tank5
+    code, text, _ = run(capsys, "compare", TANK, out)
+    assert code == 0 and "max angle" in text
+    rows = [l.split("│") for l in text.splitlines() if "rotation" in l]
+    worst = [float(r[4]) for r in rows]
+    assert len(rows) == 6 and worst == sorted(worst, reverse=True)  # worst channels first
+    code, text, _ = run(capsys, "compare", TANK, out, "--format", "csv")
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert len(rows) == 6 and float(rows[0]["max_angle_deg"]) > 0
+    code, text, _ = run(capsys, "compare", TANK, out, "--format", "markdown")
+    assert text.startswith("# tweenkit error report") and "| animation | node |" in text
+    code, _, _ = run(capsys, "compare", TANK, out, "--max-angle", "0.01")
+    assert code == 1
+    code, _, _ = run(capsys, "compare", TANK, out, "--max-angle", "90")
+    assert code == 0
+    code, _, err = run(capsys, "compare", TANK, "missing.glb")
+    assert code == 2 and "missing.glb: no such file" in err
+
+
+def test_check_exit_codes_and_json(tmp_path, capsys):
+    code, out, _ = run(capsys, "check", TANK, "--format", "json")
+    data = json.loads(out)
+    assert code == 0 and data["files"][0]["status"] == "passed" and data["summary"]["passed"] == 1
+    code, out, _ = run(capsys, "check", TANK, "--fps", "3", "--max-angle", "0.5", "--format", "json")
+    data = json.loads(out)
+    assert code == 1 and data["files"][0]["status"] == "failed"
+    f = data["files"][0]["findings"][0]
+    assert f["code"] == "TWEENKIT_MAX_ANGLE_EXCEEDED" and f["severity"] == "error" and "exceeds --max-angle 0.5" in f["message"]
+    assert set(f) >= {"code", "severity", "message", "pointer", "animation", "node", "time"}
+    # A bad file is an error (exit 2) and does not stop the others.
+    bad = tmp_path / "bad.gltf"
+    bad.write_text("{")
+    code, out, _ = run(capsys, "check", TANK, bad, SAMPLES / "flip_demo.gltf", "--format", "json")
+    data = json.loads(out)
+    assert code == 2
+    assert [r["status"] for r in data["files"]] == ["error", "passed", "passed"]
+    assert "invalid JSON" in data["files"][0]["error"]
+    assert data["summary"] == {**data["summary"], "files": 3, "passed": 2, "errors": 1}
+
+
+def test_check_strict_fails_on_warnings(capsys):
+    flip = SAMPLES / "flip_demo.gltf"
+    code, _, _ = run(capsys, "check", flip)
+    assert code == 0
+    code, out, _ = run(capsys, "check", flip, "--strict")
+    assert code == 1 and "TWEENKIT_ROTATION_HEMISPHERE_FLIP" in out
+
+
+def test_check_junit_is_well_formed(tmp_path, capsys):
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(b"glTF\x02\x00\x00\x00\x10")
+    target = tmp_path / "junit.xml"
+    code, out, _ = run(capsys, "check", TANK, bad, "--fps", "3", "--max-angle", "0.5",
+                       "--format", "junit", "-o", target)
+    assert code == 2 and out == ""
+    root = ET.parse(target).getroot()
+    assert root.tag == "testsuite" and root.get("errors") == "1" and root.get("failures") == "1"
+    cases = root.findall("testcase")
+    assert {(c.get("classname"), c.get("name")) for c in cases} == {(str(TANK), "aim"), (str(bad), "(file)")}
+    failure = next(c for c in cases if c.get("name") == "aim").find("failure")
+    assert "exceeds --max-angle 0.5°" in failure.get("message") and "rotation" in failure.get("message")
+
+
+def test_check_reads_pyproject_defaults(tmp_path, capsys, monkeypatch):
+    (tmp_path / "pyproject.toml").write_text('[tool.tweenkit]\nfps = 3\nmax-angle = 0.5\n')
+    sub = tmp_path / "deep" / "er"
+    sub.mkdir(parents=True)
+    monkeypatch.chdir(sub)
+    code, out, _ = run(capsys, "check", TANK, "--format", "json")
+    assert code == 1  # 3 fps with a 0.5 degree limit fails the tank
+    code, out, _ = run(capsys, "check", TANK, "--format", "json", "--max-angle", "45")
+    assert code == 0  # the command line wins
+    (tmp_path / "pyproject.toml").write_text('[tool.tweenkit]\nfps = "fast"\n')
+    code, _, err = run(capsys, "check", TANK)
+    assert code == 2 and "tool.tweenkit.fps: expected float" in err
+
+
+def test_check_folder_and_glob(tmp_path, capsys):
+    code, out, _ = run(capsys, "check", SAMPLES, "--format", "json")
+    assert code == 0 and len(json.loads(out)["files"]) == 3
+    code, out, _ = run(capsys, "check", str(SAMPLES / "*_demo.gltf"), "--format", "json")
+    assert [Path(f["file"]).name for f in json.loads(out)["files"]] == ["flip_demo.gltf", "gimbal_demo.gltf"]
+    code, out, _ = run(capsys, "check", str(tmp_path / "*.glb"), "--format", "json")
+    assert code == 2 and "pattern matches no file" in json.loads(out)["files"][0]["error"]
