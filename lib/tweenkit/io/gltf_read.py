@@ -11,7 +11,6 @@ import json
 import re
 import struct
 import urllib.parse
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -188,15 +187,12 @@ def _parse_json(path: Path, raw: bytes) -> dict:
 
 def load_document(path) -> GltfDocument:
     """Parse ``path`` into a :class:`GltfDocument` (buffers are read on demand)."""
-    from pygltflib import GLTF2
+    from .gltf_model import gltf_from_dict
 
     path = Path(path)
     doc, blob, is_glb = _read_container(path)
     try:
-        with warnings.catch_warnings():
-            # dataclasses_json warns about every optional field a file leaves out.
-            warnings.simplefilter("ignore")
-            gltf = GLTF2.from_dict(doc)
+        gltf = gltf_from_dict(doc)
     except Exception as exc:  # pygltflib raises assorted types on schema surprises
         raise InputError(path, "", f"not a valid glTF document ({type(exc).__name__}: {exc})") from None
     return GltfDocument(path=path, raw=doc, gltf=gltf, glb_blob=blob, is_glb=is_glb)
