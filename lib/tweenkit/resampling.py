@@ -67,6 +67,14 @@ class ResampleOptions:
 DEFAULTS = ResampleOptions()
 
 
+def _float32_count(lo: float, hi: float) -> int:
+    """How many float32 values lie in ``[float32(lo), float32(hi)]``."""
+    def ordinal(x):
+        i = int(np.float32(x).view(np.int32))
+        return i if i >= 0 else -(i & 0x7FFFFFFF)
+    return ordinal(hi) - ordinal(lo) + 1
+
+
 def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
     """Grid times (float64 values of float32 numbers), strictly increasing.
 
@@ -76,12 +84,29 @@ def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
     Raises :class:`UsageError` when float32 cannot tell neighbouring frames
     apart (absurd fps for the time range).
     """
+    try:
+        fps = float(fps)
+    except (TypeError, ValueError):
+        raise UsageError(f"fps must be a number, got {fps!r}") from None
+    if not np.isfinite(fps) or fps <= 0:
+        raise UsageError(f"fps must be a positive number, got {fps!r}")
     span = float(t_end) - float(t_start)
     if span <= 0:
         return np.array([np.float32(t_start)], dtype=np.float64)
+    # Refuse before allocating the grid when float32 certainly cannot hold it: a
+    # window at the coarse (largest-magnitude) end holding more than twice as many
+    # grid points as float32 values must have neighbours that round together.
+    if abs(t_end) >= abs(t_start):
+        lo, hi = max(t_start, t_end - abs(t_end) / 2), t_end
+    else:
+        lo, hi = t_start, min(t_end, t_start + abs(t_start) / 2)
+    if (hi - lo) * fps > 2 * (_float32_count(lo, hi) + 2):
+        raise UsageError(f"{fps:g} fps is too fine for float32 key times up to {t_end:g} s")
     n = int(np.floor(span * fps + 1e-6))
     t = t_start + np.arange(n + 1, dtype=np.float64) / fps
-    t = t[t < t_end - 1e-6 / fps]
+    keep = t < t_end - 1e-6 / fps
+    keep[0] = True  # the first frame is t_start even when the range is under 1e-6 frame
+    t = t[keep]
     t = np.append(t, t_end).astype(np.float32)
     if len(t) > 1 and t[-1] <= t[-2]:
         t = np.delete(t, -2)
@@ -119,7 +144,12 @@ def finish_rotations(q: np.ndarray) -> np.ndarray:
 def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str = "XYZ") -> tuple[Track, str]:
     """One track on the grid ``t``; returns the new track and how it was evaluated."""
     explicit = method != "auto" and track.rotation and track.interpolation == "LINEAR"
-    if explicit:
+    if method == "euler" and hasattr(track, "evaluate_authored_euler"):
+        # Authored Euler tracks (USD rotate ops) interpolate their own angles, in
+        # their own order, without re-unwrapping.
+        values = track.evaluate_authored_euler(t)
+        how = "euler (authored order)"
+    elif explicit:
         values = _rotation_inbetweens(track, t, method, order)
         how = method
     else:

@@ -52,7 +52,7 @@ def test_animation_selection(tmp_path, capsys):
     (["resample", str(TANK), "-o", "{tmp}/x.glb", "--fps", "0"], "--fps must be a positive number"),
     (["resample", str(TANK), "-o", "{tmp}/x.glb", "--fps", "nan"], "--fps must be a positive number"),
     (["resample", str(TANK), "-o", "{tmp}/x.glb", "--method", "cubic"], "Invalid value for '--method'"),
-    (["resample", str(TANK), "-o", "{tmp}/x.obj"], "unknown output type '.obj'; expected .glb or .gltf"),
+    (["resample", str(TANK), "-o", "{tmp}/x.obj"], "unknown output type '.obj'; expected .glb, .gltf, .usd"),
     (["resample", str(TANK), "-o", "{tmp}/nodir/x.glb"], "folder"),
     (["resample", str(TANK), "-o", str(TANK)], "refusing to overwrite the input"),
     (["inspect", "{tmp}/notes.txt"], "unknown file type"),

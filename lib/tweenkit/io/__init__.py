@@ -13,7 +13,7 @@ USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
 def load(path):
-    """Read a glTF file into a Scene."""
+    """Read a glTF or USD file into a Scene."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix in GLTF_SUFFIXES:
@@ -25,21 +25,31 @@ def load(path):
 
         return read(p)
     if suffix in USD_SUFFIXES:
-        raise UsageError(f"{p}: USD input is not supported yet")
-    raise UsageError(f"{p}: unknown file type {suffix or '(none)'!r}; expected .gltf or .glb")
+        if not p.exists():
+            raise InputError(p, "", "no such file")
+        from .usd_read import read as read_usd  # pxr is heavy: only when a USD file is read
+
+        return read_usd(p)
+    raise UsageError(f"{p}: unknown file type {suffix or '(none)'!r}; expected .gltf, .glb or .usd*")
 
 
 def output_format(path) -> str:
-    """The format an output path asks for ("gltf"), or UsageError; call it before heavy work."""
+    """The format an output path asks for ("gltf" or "usd"), or UsageError; call it before heavy work."""
     p = Path(path)
     if p.suffix.lower() in GLTF_SUFFIXES:
         return "gltf"
-    raise UsageError(f"{p}: unknown output type {p.suffix or '(none)'!r}; expected .glb or .gltf")
+    if p.suffix.lower() in USD_SUFFIXES:
+        return "usd"
+    raise UsageError(f"{p}: unknown output type {p.suffix or '(none)'!r}; "
+                     "expected .glb, .gltf, .usd, .usda, .usdc or .usdz")
 
 
-def save(scene, path, *, overwrite_inputs: bool = False):
-    """Write a Scene (read from glTF) to ``.glb`` or ``.gltf``; returns a WriteResult."""
-    output_format(path)
+def save(scene, path, *, overwrite_inputs: bool = False, **options):
+    """Write a Scene to ``.glb``/``.gltf`` or ``.usd*``; returns a WriteResult."""
+    if output_format(path) == "usd":
+        from .usd_write import write as write_usd
+
+        return write_usd(scene, Path(path), overwrite_inputs=overwrite_inputs, **options)
     from .gltf_write import write
 
     return write(scene, Path(path), overwrite_inputs=overwrite_inputs)
