@@ -218,6 +218,11 @@ def inspect(
     return EXIT_OK
 
 
+from .gimbal_cmd import gimbal  # noqa: E402  (plain functions, registered here)
+
+app.command("gimbal")(gimbal)
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 

@@ -23,6 +23,8 @@ _EXPORTS = {
     "ResampleOptions": "resampling", "DEFAULTS": "resampling", "METHODS": "resampling",
     "frame_times": "resampling", "resample": "resampling",
     "describe": "summary",
+    "measure": "metrics", "check_file": "check", "CheckOptions": "check",
+    "find_gimbal": "gimbal", "GimbalOptions": "gimbal",
 }
 
 __all__ = sorted(_EXPORTS)

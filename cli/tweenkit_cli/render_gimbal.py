@@ -1,0 +1,239 @@
+"""Rendering of ``tweenkit gimbal`` findings: text (rich), JSON, CSV and PNG plots. No analysis here.
+
+``results`` is a list of ``(path, findings, error)``: ``findings`` is the
+list of :class:`tweenkit.gimbal.GimbalFinding` of a readable file (and
+``error`` is ``None``), or ``None`` with ``error`` the one-line message of an
+unreadable one.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from pathlib import Path
+
+from .render import emit  # noqa: F401  (re-exported for gimbal_cmd)
+
+#: The CSV columns, in order (stable; documented in the README).
+CSV_COLUMNS = ("file", "animation", "node", "order", "min_margin_deg", "worst_time", "flagged",
+               "recommended_order", "recommended_margin_deg", "euler_vs_slerp_deg")
+
+#: Decimals written for degrees and for seconds (JSON and CSV).
+DEG_DECIMALS, TIME_DECIMALS = 4, 6
+
+#: At most this many intervals or flip times are listed per channel in the text report.
+TEXT_LIST_MAX = 4
+
+
+def one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _d(x: float) -> float:
+    return round(float(x), DEG_DECIMALS) + 0.0  # + 0.0: no -0.0
+
+
+def _t(x: float) -> float:
+    return round(float(x), TIME_DECIMALS) + 0.0
+
+
+def _entry(f) -> dict:
+    e = f.to_dict()
+    for k in ("min_margin_deg", "euler_vs_slerp_deg", "recommended_margin_deg"):
+        e[k] = _d(e[k])
+    e["worst_time"] = _t(e["worst_time"])
+    e["intervals"] = [[_t(a), _t(b)] for a, b in e["intervals"]]
+    e["euler_flips"] = [_t(x) for x in e["euler_flips"]]
+    return e
+
+
+def gimbal_json(results) -> str:
+    files = []
+    for path, findings, error in results:
+        if error is not None:
+            files.append({"file": str(path), "error": one_line(error), "channels": []})
+        else:
+            files.append({"file": str(path), "channels": [_entry(f) for f in findings]})
+    return json.dumps({"files": files}, indent=2)
+
+
+def gimbal_csv(results) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    for path, findings, _ in results:
+        for f in findings or ():
+            e = _entry(f)
+            w.writerow([str(path), e["animation"], e["node"], e["order"], e["min_margin_deg"], e["worst_time"],
+                        "true" if e["flagged"] else "false", e["recommended_order"],
+                        e["recommended_margin_deg"], e["euler_vs_slerp_deg"]])
+    return buf.getvalue()
+
+
+def _deg(x: float) -> str:
+    """Degrees for people: whole degrees from 10° up, else two decimals."""
+    return f"{x:.0f}°" if x >= 10 else f"{x:.2f}°"
+
+
+def _num(x: float) -> str:
+    return f"{x:.3f}".rstrip("0").rstrip(".") or "0"
+
+
+def _sec(x: float) -> str:
+    return _num(x) + " s"
+
+
+def _listed(items, fmt) -> str:
+    shown = ", ".join(fmt(x) for x in items[:TEXT_LIST_MAX])
+    return shown + (f", … (+{len(items) - TEXT_LIST_MAX} more)" if len(items) > TEXT_LIST_MAX else "")
+
+
+def suggestion(f) -> str:
+    """The one-line advice for a flagged finding."""
+    if f.recommended_order != f.order and f.recommended_margin_deg >= f.margin_threshold_deg:
+        return f"re-key in {f.recommended_order} (margin {_deg(f.recommended_margin_deg)}) or keep quaternions"
+    return (f"no Euler order stays {f.margin_threshold_deg:g}° clear of lock (best {f.recommended_order}, "
+            f"margin {_deg(f.recommended_margin_deg)}): keep quaternions")
+
+
+def _console(buf):
+    from rich.console import Console
+
+    return Console(file=buf, highlight=False, soft_wrap=False, width=120, force_terminal=False)
+
+
+def _key(path, f):
+    return (str(path), f.animation_index, f.node_index, f.where, f.order)
+
+
+def gimbal_text(results, threshold: float) -> str:
+    from rich.markup import escape
+    from rich.table import Table
+
+    rows = [(path, f) for path, fs, _ in results if fs for f in fs]
+    flagged = sorted((r for r in rows if r[1].flagged), key=lambda r: (r[1].min_margin_deg, _key(*r)))
+    others = sorted((r for r in rows if not r[1].flagged), key=lambda r: _key(*r))
+    readable = sum(1 for _, fs, e in results if e is None)
+    bad = len(results) - readable
+    channels = len({(str(p), f.animation_index, f.where) for p, f in rows})
+    orders = sorted({f.order for _, f in rows}, key="XYZ XZY YXZ YZX ZXY ZYX".split().index)
+    buf = io.StringIO()
+    con = _console(buf)
+    head = f"gimbal: {readable} file(s), {channels} rotation channel(s)"
+    if len(orders) == 1:
+        head += f" in {orders[0]}: {len(flagged)} flagged"
+    elif orders:
+        head += f" in {len(orders)} orders ({', '.join(orders)}): {len(flagged)} of {len(rows)} flagged"
+    head += f" (margin < {threshold:g}°)" if rows else ""
+    con.print(escape(head + (f"; {bad} unreadable input(s), see stderr" if bad else "")), soft_wrap=True)
+    if flagged:
+        con.print("\n[bold]flagged, worst first[/bold]")
+        for n, (path, f) in enumerate(flagged, 1):
+            con.print(escape(f"{n:>3}. {path} · {f.animation} · {f.node} · {f.order}: "
+                             f"min margin {_deg(f.min_margin_deg)} at {_sec(f.worst_time)}"), soft_wrap=True)
+            details = [f"below {threshold:g}°: " + _listed(f.intervals, lambda iv: f"{_num(iv[0])}–{_sec(iv[1])}")]
+            if f.euler_flips:
+                details.append(f"Euler flips: {len(f.euler_flips)} (" + _listed(f.euler_flips, _sec) + ")")
+            if f.euler_method_applies:
+                details.append(f"--method euler strays {_deg(f.euler_vs_slerp_deg)} from slerp")
+            else:
+                details.append(f"{f.interpolation} sampler: --method euler does not apply")
+            con.print(escape("     " + " · ".join(details)), soft_wrap=True)
+            con.print(escape(f"     → {suggestion(f)}"), soft_wrap=True)
+    if others:
+        con.print("\n[bold]not flagged[/bold]")
+        table = Table(show_edge=False, pad_edge=False)
+        for col in ("file", "animation", "node", "order", "min margin", "at", "euler vs slerp", "best order"):
+            table.add_column(col, justify="right" if col in ("min margin", "at", "euler vs slerp") else "left")
+        for path, f in others:
+            dev = _deg(f.euler_vs_slerp_deg) if f.euler_method_applies else "n/a"
+            table.add_row(escape(str(path)), escape(f.animation), escape(f.node), f.order,
+                          _deg(f.min_margin_deg), _sec(f.worst_time), dev,
+                          f"{f.recommended_order} ({_deg(f.recommended_margin_deg)})")
+        con.print(table)
+    if not rows and readable:
+        con.print("no rotation channels")
+    return buf.getvalue()
+
+
+def _safe(part: str, limit: int = 60) -> str:
+    s = re.sub(r"[^A-Za-z0-9._-]+", "_", str(part)).strip("._")
+    return s[:limit] or "_"
+
+
+def plot_name(path, f) -> str:
+    """``<file stem>__<animation>__<node>__<order>.png``, each part reduced to ``[A-Za-z0-9._-]``."""
+    return "__".join(_safe(p) for p in (Path(path).stem, f.animation, f.node, f.order)) + ".png"
+
+
+def _figure_png(path, f) -> bytes:
+    import numpy as np
+
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        from tweenkit.errors import MissingDependencyError
+
+        raise MissingDependencyError("--plot needs matplotlib: pip install matplotlib") from None
+    s = f.samples
+    thr = f.margin_threshold_deg
+    ang = np.degrees(s.angles)
+    fig = Figure(figsize=(9, 5.5), dpi=100)
+    FigureCanvasAgg(fig)
+    top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
+    # The lock zone: the middle angle within the threshold of ±90° (+ k·180° once unwrapped).
+    b_lo, b_hi = float(min(ang[:, 1].min(), -90.0)), float(max(ang[:, 1].max(), 90.0))
+    first = True
+    for k in range(int(np.floor((b_lo - 90) / 180)), int(np.ceil((b_hi - 90) / 180)) + 1):
+        c = 90.0 + 180.0 * k
+        top.axhspan(c - thr, c + thr, color="tab:red", alpha=0.12, lw=0,
+                    label=f"lock zone: middle angle within {thr:g}° of ±90°" if first else None)
+        first = False
+    lo, hi = float(min(ang.min(), b_lo)), float(max(ang.max(), b_hi))
+    for a, b in f.intervals:
+        for ax in (top, bottom):
+            ax.axvspan(a, b, color="tab:red", alpha=0.08, lw=0)
+    names = ("first", "middle", "last")
+    for n, axis in enumerate(f.order):
+        top.plot(s.times, ang[:, n], lw=1.4, label=f"{axis} ({names[n]})")
+    for x in f.euler_flips:
+        top.axvline(x, color="0.4", ls=":", lw=1)
+    top.axvline(f.worst_time, color="tab:red", ls="--", lw=1,
+                label=f"worst: {f.min_margin_deg:.2f}° at {f.worst_time:.3f} s")
+    top.set_ylim(lo - 15, hi + 15)
+    top.set_ylabel("angle (°, unwrapped)")
+    top.legend(loc="best", fontsize=7, ncol=2, framealpha=0.8)
+    top.set_title(f"{Path(path).name} · {f.animation} · {f.node} · {f.order}", fontsize=10)
+    bottom.plot(s.times, np.degrees(s.margin), color="k", lw=1.2)
+    bottom.axhline(thr, color="tab:red", ls="--", lw=1)
+    bottom.set_ylim(0, 90)
+    bottom.set_ylabel("margin (°)")
+    bottom.set_xlabel("time (s)")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def write_plots(path, findings, folder: Path, taken=()) -> list[Path]:
+    """One PNG per finding (each must carry ``samples``) into ``folder``; names never repeat within a run."""
+    if not findings:
+        return []
+    from tweenkit.io.files import write_atomically
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    taken = set(taken)
+    out = []
+    for f in findings:
+        name = plot_name(path, f)
+        n = 2
+        while name in taken:
+            name = plot_name(path, f)[:-4] + f"__{n}.png"
+            n += 1
+        taken.add(name)
+        out.append((folder / name, _figure_png(path, f)))
+    write_atomically(out)
+    return [p for p, _ in out]
