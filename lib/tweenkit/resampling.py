@@ -134,10 +134,11 @@ def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str) -
     return out
 
 
-def finish_rotations(q: np.ndarray) -> np.ndarray:
-    """Unit float32-representable rotations with no neighbours in opposite hemispheres."""
+def finish_rotations(q: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Unit float32-representable rotations with no neighbours (along ``axis``, time)
+    in opposite hemispheres."""
     q, _ = Q.normalize(q, return_mask=True)
-    q = Q.unflip(q).astype(np.float32).astype(np.float64)
+    q = Q.unflip(q, axis=axis).astype(np.float32).astype(np.float64)
     return Q.normalize(q, return_mask=True)[0]
 
 
@@ -161,6 +162,36 @@ def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str
     interp = "STEP" if track.interpolation == "STEP" else "LINEAR"
     meta = dict(track.meta, evaluated=how, source_interpolation=track.interpolation, keys_in=track.keys)
     return Track(t, values, interp, track.rotation, meta=meta), how
+
+
+def _batchable(track: Track, method: str) -> bool:
+    # Exactly Track: subclasses (USD Euler ops) define their own evaluation.
+    return (type(track) is Track and track.interpolation == "LINEAR" and track.keys >= 2
+            and (not track.rotation or method in ("auto", "slerp", "lerp")))
+
+
+def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list[tuple[Track, str]]:
+    """All channels of one animation on grid ``t``: LINEAR ones batched by kind
+    (:mod:`tweenkit.kernels`), the rest one by one through :func:`resample_track`."""
+    from .kernels import evaluate_linear_many
+
+    results: list = [None] * len(channels)
+    groups: dict[tuple, list[int]] = {}
+    for i, ch in enumerate(channels):
+        tr = ch.track
+        if _batchable(tr, method):
+            groups.setdefault((tr.rotation, tr.values.shape[1]), []).append(i)
+        else:
+            results[i] = resample_track(tr, t, method, order)
+    for (rotation, _), idx in groups.items():
+        tracks = [channels[i].track for i in idx]
+        how = ("lerp" if method == "lerp" else "slerp") if rotation else "lerp"
+        finish = (lambda q: finish_rotations(q, axis=1)) if rotation else None
+        values = evaluate_linear_many(tracks, t, "lerp" if method == "lerp" else "slerp", finish)
+        for i, tr, v in zip(idx, tracks, values):
+            meta = dict(tr.meta, evaluated=how, source_interpolation=tr.interpolation, keys_in=tr.keys)
+            results[i] = (Track(t, v, "LINEAR", tr.rotation, meta=meta), how)
+    return results
 
 
 def _selected(anim: Animation, wanted) -> bool:
@@ -201,17 +232,17 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS) -> tuple[Scene, 
             summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
             continue
         t = frame_times(anim.start, anim.end, opts.fps)
-        channels = []
         info = {"animation": anim.label, "index": anim.index, "start": float(t[0]), "end": float(t[-1]),
                 "frames": len(t), "channels": []}
-        for ch in anim.channels:
-            track, how = resample_track(ch.track, t, opts.method, opts.euler_order)
+        results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
+        channels = []
+        for ch, (track, how) in zip(anim.channels, results):
             channels.append(ch.with_track(track))
             info["channels"].append({"node": ch.node, "node_name": scene.node_name(ch.node), "path": ch.path,
                                      "where": ch.where, "interpolation_in": ch.track.interpolation,
                                      "interpolation_out": track.interpolation, "evaluated": how,
                                      "keys_in": ch.track.keys, "keys_out": track.keys})
-            if (opts.method not in ("auto", how) and ch.path == "rotation"):
+            if opts.method != "auto" and ch.path == "rotation" and ch.track.interpolation != "LINEAR":
                 summary.notes.append(
                     f"{ch.where} ({scene.node_name(ch.node)} rotation): {ch.track.interpolation} sampler "
                     f"evaluated as the spec defines it, not with --method {opts.method}")

@@ -42,80 +42,97 @@ OUTPUT_FORMATS = {
 }
 
 
-def _get(obj, name, default=None):
-    value = getattr(obj, name, default)
-    return default if value is None else value
+#: Refuse accessors whose decoded size would exceed this (bytes) before allocating anything.
+MAX_DECODED_BYTES = 1 << 33
 
 
-def decode(doc, index: int, buffers, *, file: str = "") -> np.ndarray:
-    """Decode accessor ``index`` of pygltflib document ``doc`` to a float64 ``(count, width)`` array.
+def _int(obj: dict, key: str, default, file, where, minimum=0) -> int:
+    v = obj.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
+        raise InputError(file, f"{where}/{key}", f"expected an integer ≥ {minimum}, got {v!r}")
+    return v
 
-    ``buffers(i)`` returns the bytes of buffer ``i``. Raises
-    :class:`~tweenkit.errors.InputError` with the accessor's JSON pointer
-    for unresolved references and data that runs past its buffer.
+
+def _obj(doc: dict, name: str, index, file, ref_where, what) -> dict:
+    arr = doc.get(name)
+    arr = arr if isinstance(arr, list) else []
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(arr):
+        raise InputError(file, ref_where, f"{what} {index!r} does not exist ({len(arr)} {name})")
+    obj = arr[index]
+    if not isinstance(obj, dict):
+        raise InputError(file, f"/{name}/{index}", f"expected an object, got {type(obj).__name__}")
+    return obj
+
+
+def decode(doc: dict, index, buffers, *, file: str = "", where: str = "") -> np.ndarray:
+    """Decode accessor ``index`` of the raw glTF JSON ``doc`` to a float64 ``(count, width)`` array.
+
+    ``buffers(i, where=...)`` returns the bytes of buffer ``i``. ``where`` is
+    the JSON pointer of the reference (for "does not exist"). Raises
+    :class:`~tweenkit.errors.InputError` with a JSON pointer for unresolved
+    references, wrong types, absurd counts and data that runs past its buffer.
     """
-    where = f"/accessors/{index}"
-    accessors = doc.accessors or []
-    if not isinstance(index, int) or not 0 <= index < len(accessors):
-        raise InputError(file, where, f"accessor {index} does not exist ({len(accessors)} accessors)")
-    acc = accessors[index]
-    ctype = acc.componentType
+    aw = f"/accessors/{index}"
+    acc = _obj(doc, "accessors", index, file, where or aw, "accessor")
+    ctype = acc.get("componentType")
     if ctype not in COMPONENT_DTYPE:
-        raise InputError(file, where + "/componentType", f"unknown componentType {ctype}")
-    if acc.type not in TYPE_WIDTH:
-        raise InputError(file, where + "/type", f"unknown accessor type {acc.type!r}")
-    width = TYPE_WIDTH[acc.type]
+        raise InputError(file, aw + "/componentType", f"unknown componentType {ctype!r}")
+    if acc.get("type") not in TYPE_WIDTH:
+        raise InputError(file, aw + "/type", f"unknown accessor type {acc.get('type')!r}")
+    width = TYPE_WIDTH[acc["type"]]
     dtype = COMPONENT_DTYPE[ctype]
-    count = int(acc.count or 0)
-    if count < 1:
-        raise InputError(file, where + "/count", f"count must be at least 1, got {count}")
-    if acc.type.startswith("MAT") and dtype.itemsize < 4:
-        raise InputError(file, where, "matrix accessors with 1- or 2-byte components are not supported")
-
-    if acc.bufferView is None:
-        raw = np.zeros((count, width), dtype=dtype)
+    count = _int(acc, "count", None, file, aw, minimum=1)
+    if count * width * 8 > MAX_DECODED_BYTES:
+        raise InputError(file, aw + "/count", f"count {count} is too large to decode")
+    if acc["type"].startswith("MAT") and dtype.itemsize < 4:
+        raise InputError(file, aw, "matrix accessors with 1- or 2-byte components are not supported")
+    if "bufferView" in acc:
+        raw = _read_view(doc, acc["bufferView"], _int(acc, "byteOffset", 0, file, aw), count, width, dtype,
+                         buffers, file=file, where=aw)
     else:
-        raw = _read_view(doc, acc.bufferView, int(_get(acc, "byteOffset", 0)), count, width, dtype,
-                         buffers, file=file, where=where)
-    sparse = acc.sparse
-    if sparse is not None and int(_get(sparse, "count", 0)) > 0:
-        raw = raw.copy()
-        n = int(sparse.count)
-        sw = where + "/sparse"
-        ict = sparse.indices.componentType
+        raw = np.zeros((count, width), dtype=dtype)
+    sparse = acc.get("sparse")
+    if sparse is not None:
+        sw = aw + "/sparse"
+        if not isinstance(sparse, dict) or not isinstance(sparse.get("indices"), dict) \
+                or not isinstance(sparse.get("values"), dict):
+            raise InputError(file, sw, "sparse needs count, indices and values objects")
+        n = _int(sparse, "count", None, file, sw, minimum=1)
+        if n > count:
+            raise InputError(file, sw + "/count", f"sparse count {n} exceeds accessor count {count}")
+        ind, val = sparse["indices"], sparse["values"]
+        ict = ind.get("componentType")
         if ict not in (5121, 5123, 5125):
-            raise InputError(file, sw + "/indices/componentType", f"invalid sparse index componentType {ict}")
-        idx = _read_view(doc, sparse.indices.bufferView, int(_get(sparse.indices, "byteOffset", 0)),
-                         n, 1, COMPONENT_DTYPE[ict], buffers, file=file, where=sw + "/indices",
-                         strided=False)[:, 0]
-        vals = _read_view(doc, sparse.values.bufferView, int(_get(sparse.values, "byteOffset", 0)),
+            raise InputError(file, sw + "/indices/componentType", f"invalid sparse index componentType {ict!r}")
+        idx = _read_view(doc, ind.get("bufferView"), _int(ind, "byteOffset", 0, file, sw + "/indices"),
+                         n, 1, COMPONENT_DTYPE[ict], buffers, file=file, where=sw + "/indices", strided=False)[:, 0]
+        vals = _read_view(doc, val.get("bufferView"), _int(val, "byteOffset", 0, file, sw + "/values"),
                           n, width, dtype, buffers, file=file, where=sw + "/values", strided=False)
-        if n and idx.max() >= count:
+        if idx.max() >= count:
             raise InputError(file, sw + "/indices", f"sparse index {int(idx.max())} is out of range (count {count})")
+        raw = raw.copy()
         raw[idx.astype(np.int64)] = vals
     out = raw.astype(np.float64)
-    if acc.normalized:
+    if acc.get("normalized", False):
         if ctype not in NORMALIZED:
-            raise InputError(file, where + "/normalized", f"{COMPONENT_NAME[ctype]} cannot be normalized")
+            raise InputError(file, aw + "/normalized", f"{COMPONENT_NAME[ctype]} cannot be normalized")
         div, low = NORMALIZED[ctype]
-        out = np.maximum(out / div, low)
+        out /= div
+        np.maximum(out, low, out=out)
     return out
 
 
 def _read_view(doc, view_index, byte_offset, count, width, dtype, buffers, *, file, where, strided=True):
-    views = doc.bufferViews or []
-    if not isinstance(view_index, int) or not 0 <= view_index < len(views):
-        raise InputError(file, where + "/bufferView", f"bufferView {view_index} does not exist")
-    view = views[view_index]
+    view = _obj(doc, "bufferViews", view_index, file, where + "/bufferView", "bufferView")
     vw = f"/bufferViews/{view_index}"
-    data = buffers(view.buffer, file=file, where=vw + "/buffer")
-    start = int(_get(view, "byteOffset", 0))
-    length = int(view.byteLength or 0)
+    data = buffers(view.get("buffer"), file=file, where=vw + "/buffer")
+    start = _int(view, "byteOffset", 0, file, vw)
+    length = _int(view, "byteLength", None, file, vw, minimum=1)
     if start + length > len(data):
-        raise InputError(file, vw, f"bufferView runs past the end of buffer {view.buffer} "
+        raise InputError(file, vw, f"bufferView runs past the end of buffer {view.get('buffer')} "
                          f"({start + length} > {len(data)} bytes)")
     elem = dtype.itemsize * width
-    stride = int(_get(view, "byteStride", 0)) if strided else 0
+    stride = _int(view, "byteStride", 0, file, vw) if strided else 0
     stride = stride or elem
     need = byte_offset + stride * (count - 1) + elem
     if need > length:

@@ -30,13 +30,55 @@ CHUNK_BIN = 0x004E4942
 NODE_POINTER = re.compile(r"^/nodes/(\d+)/(rotation|translation|scale|weights)$")
 
 
+class JsonView:
+    """Typed access to the raw glTF JSON: every wrong type is an InputError with its pointer."""
+
+    def __init__(self, path: Path, raw: dict):
+        self.path = path
+        self.raw = raw
+
+    def fail(self, where: str, message: str):
+        raise InputError(self.path, where, message)
+
+    def list(self, obj: dict, key: str, where: str) -> list:
+        v = obj.get(key, [])
+        if not isinstance(v, list):
+            self.fail(f"{where}/{key}", f"expected an array, got {type(v).__name__}")
+        return v
+
+    def item(self, name: str, index, where: str) -> dict:
+        """``raw[name][index]`` as a dict, or "does not exist" at ``where``."""
+        arr = self.list(self.raw, name, "")
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(arr):
+            self.fail(where, f"{name[:-1] if name != 'accessors' else 'accessor'} {index!r} does not exist "
+                             f"({len(arr)} {name})")
+        obj = arr[index]
+        if not isinstance(obj, dict):
+            self.fail(f"/{name}/{index}", f"expected an object, got {type(obj).__name__}")
+        return obj
+
+    def int(self, obj: dict, key: str, where: str, default=None, *, minimum: int = 0):
+        v = obj.get(key, default)
+        if v is None and default is None and key not in obj:
+            return None
+        if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
+            self.fail(f"{where}/{key}", f"expected an integer ≥ {minimum}, got {v!r}")
+        return v
+
+    def str(self, obj: dict, key: str, where: str, default=None):
+        v = obj.get(key, default)
+        if v is not None and not isinstance(v, str):
+            self.fail(f"{where}/{key}", f"expected a string, got {v!r}")
+        return v
+
+
 @dataclass
 class GltfDocument:
-    """A loaded glTF: the pygltflib document plus lazily resolved buffers."""
+    """A loaded glTF: the raw JSON (source of truth for reading and writing),
+    lazily resolved buffers, and pygltflib's document model on demand."""
 
     path: Path
     raw: dict
-    gltf: object
     glb_blob: bytes | None
     is_glb: bool
     #: (animation index, channel index) -> the Track as read, so a writer can
@@ -44,26 +86,54 @@ class GltfDocument:
     original_tracks: dict = field(default_factory=dict)
     _buffers: dict = field(default_factory=dict)
     _geometry: dict = field(default_factory=dict)
+    _accessors: dict = field(default_factory=dict)
+    _gltf: object = None
+
+    @property
+    def json(self) -> JsonView:
+        return JsonView(self.path, self.raw)
+
+    @property
+    def gltf(self):
+        """pygltflib's ``GLTF2`` for this document, built on first use (it is not on the
+        hot path: 15,000 accessors cost ~0.3 s even without dataclasses_json)."""
+        if self._gltf is None:
+            from .gltf_model import gltf_from_dict
+
+            try:
+                self._gltf = gltf_from_dict(self.raw)
+            except Exception as exc:  # pygltflib raises assorted types on schema surprises
+                raise InputError(self.path, "", f"not a valid glTF document ({type(exc).__name__}: {exc})") from None
+        return self._gltf
+
+    def accessor(self, index, *, where: str = "") -> np.ndarray:
+        """Decoded accessor (float64 ``(count, width)``), cached: shared time accessors decode once."""
+        key = index if isinstance(index, int) and not isinstance(index, bool) else None
+        if key is not None and key in self._accessors:
+            return self._accessors[key]
+        out = A.decode(self.raw, index, self.buffer, file=str(self.path), where=where)
+        if key is not None:
+            out.setflags(write=False)
+            self._accessors[key] = out
+        return out
 
     def buffer(self, index, *, file: str = "", where: str = "") -> bytes:
         """Bytes of buffer ``index`` (GLB chunk, data URI or external file)."""
         if index in self._buffers:
             return self._buffers[index]
-        file = file or str(self.path)
-        buffers = self.gltf.buffers or []
-        if not isinstance(index, int) or not 0 <= index < len(buffers):
-            raise InputError(file, where or f"/buffers/{index}", f"buffer {index} does not exist")
-        buf = buffers[index]
+        j = self.json
         bw = f"/buffers/{index}"
-        if buf.uri is None:
+        buf = j.item("buffers", index, where or bw)
+        uri = j.str(buf, "uri", bw)
+        if uri is None:
             if not (self.is_glb and index == 0 and self.glb_blob is not None):
-                raise InputError(file, bw, "buffer has no uri and there is no GLB binary chunk")
+                j.fail(bw, "buffer has no uri and there is no GLB binary chunk")
             data = self.glb_blob
         else:
-            data = self.resource(buf.uri, where=bw + "/uri")
-        if buf.byteLength is not None and len(data) < buf.byteLength:
-            raise InputError(file, bw + "/byteLength",
-                             f"buffer holds {len(data)} bytes, byteLength says {buf.byteLength}")
+            data = self.resource(uri, where=bw + "/uri")
+        length = j.int(buf, "byteLength", bw, 0)
+        if len(data) < length:
+            j.fail(bw + "/byteLength", f"buffer holds {len(data)} bytes, byteLength says {length}")
         self._buffers[index] = data
         return data
 
@@ -88,26 +158,27 @@ class GltfDocument:
 
     # Geometry, for the error metrics (format-neutral protocol: USD offers the same).
 
-    def _attribute(self, prim, name: str, where: str):
-        index = (prim.attributes.__dict__ if hasattr(prim.attributes, "__dict__") else prim.attributes).get(name)
+    def _attribute(self, prim: dict, name: str, where: str):
+        attrs = prim.get("attributes") if isinstance(prim, dict) else None
+        index = attrs.get(name) if isinstance(attrs, dict) else None
         if index is None:
             return None
-        return A.decode(self.gltf, index, self.buffer, file=str(self.path))
+        return self.accessor(index, where=f"{where}/attributes/{name}")
+
+    def _primitives(self, mesh: int):
+        j = self.json
+        m = j.item("meshes", mesh, f"/meshes/{mesh}")
+        for pi, prim in enumerate(j.list(m, "primitives", f"/meshes/{mesh}")):
+            yield f"/meshes/{mesh}/primitives/{pi}", prim
 
     def mesh_positions(self, mesh: int) -> np.ndarray:
         """All POSITION vertices of a mesh, ``(V, 3)`` in the mesh node's space."""
         key = ("positions", mesh)
         if key not in self._geometry:
-            self._geometry[key] = self._mesh_positions(mesh)
+            parts = [self._attribute(p, "POSITION", w) for w, p in self._primitives(mesh)]
+            parts = [p for p in parts if p is not None and p.shape[1] == 3]
+            self._geometry[key] = np.concatenate(parts) if parts else np.zeros((0, 3))
         return self._geometry[key]
-
-    def _mesh_positions(self, mesh: int) -> np.ndarray:
-        meshes = self.gltf.meshes or []
-        if not 0 <= mesh < len(meshes):
-            return np.zeros((0, 3))
-        parts = [self._attribute(p, "POSITION", f"/meshes/{mesh}") for p in meshes[mesh].primitives or []]
-        parts = [p for p in parts if p is not None and p.shape[1] == 3]
-        return np.concatenate(parts) if parts else np.zeros((0, 3))
 
     def skinned_vertices(self, mesh: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions ``(V, 3)``, joint slots ``(V, K)`` (int) and weights ``(V, K)`` of a
@@ -119,12 +190,12 @@ class GltfDocument:
 
     def _skinned_vertices(self, mesh: int):
         pos, joints, weights = [], [], []
-        for prim in (self.gltf.meshes or [])[mesh].primitives or []:
-            p = self._attribute(prim, "POSITION", "")
+        for where, prim in self._primitives(mesh):
+            p = self._attribute(prim, "POSITION", where)
             js, ws, n = [], [], 0
             while True:
-                j = self._attribute(prim, f"JOINTS_{n}", "")
-                w = self._attribute(prim, f"WEIGHTS_{n}", "")
+                j = self._attribute(prim, f"JOINTS_{n}", where)
+                w = self._attribute(prim, f"WEIGHTS_{n}", where)
                 if j is None or w is None:
                     break
                 js.append(j)
@@ -186,129 +257,143 @@ def _parse_json(path: Path, raw: bytes) -> dict:
 
 
 def load_document(path) -> GltfDocument:
-    """Parse ``path`` into a :class:`GltfDocument` (buffers are read on demand)."""
-    from .gltf_model import gltf_from_dict
-
+    """Parse ``path`` into a :class:`GltfDocument` (buffers and accessors are read on demand)."""
     path = Path(path)
     doc, blob, is_glb = _read_container(path)
-    try:
-        gltf = gltf_from_dict(doc)
-    except Exception as exc:  # pygltflib raises assorted types on schema surprises
-        raise InputError(path, "", f"not a valid glTF document ({type(exc).__name__}: {exc})") from None
-    return GltfDocument(path=path, raw=doc, gltf=gltf, glb_blob=blob, is_glb=is_glb)
+    return GltfDocument(path=path, raw=doc, glb_blob=blob, is_glb=is_glb)
 
 
-def _vec(value, n, default):
+def _vec(j: JsonView, obj: dict, key: str, n: int, default, where: str) -> np.ndarray:
+    value = obj.get(key)
     if value is None:
         return np.array(default, dtype=np.float64)
-    arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    return arr if arr.size == n else np.array(default, dtype=np.float64)
+    try:
+        arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        j.fail(f"{where}/{key}", f"expected {n} numbers, got {value!r}")
+    if arr.size != n or not np.all(np.isfinite(arr)):
+        j.fail(f"{where}/{key}", f"expected {n} finite numbers, got {value!r}")
+    return arr
 
 
 def _nodes(doc: GltfDocument) -> list[Node]:
-    g = doc.gltf
-    meshes = g.meshes or []
+    j = doc.json
+    meshes = j.list(doc.raw, "meshes", "")
     nodes = []
-    for i, n in enumerate(g.nodes or []):
+    for i, n in enumerate(j.list(doc.raw, "nodes", "")):
+        nw = f"/nodes/{i}"
+        if not isinstance(n, dict):
+            j.fail(nw, f"expected an object, got {type(n).__name__}")
         matrix = None
-        if n.matrix is not None and len(n.matrix) == 16:
-            m = np.asarray(n.matrix, dtype=np.float64).reshape(4, 4).T  # glTF stores column-major
+        if n.get("matrix") is not None:
+            m = _vec(j, n, "matrix", 16, np.eye(4).ravel(), nw).reshape(4, 4).T  # column-major in the file
             if not np.allclose(m, np.eye(4)):
                 matrix = m
+        mesh = j.int(n, "mesh", nw)
         targets = 0
-        if isinstance(n.mesh, int) and 0 <= n.mesh < len(meshes):
-            targets = max((len(p.targets or []) for p in meshes[n.mesh].primitives or []), default=0)
+        if mesh is not None and mesh < len(meshes) and isinstance(meshes[mesh], dict):
+            prims = meshes[mesh].get("primitives") or []
+            targets = max((len(p.get("targets") or []) for p in prims if isinstance(p, dict)), default=0)
+        children = j.list(n, "children", nw)
+        for ci, c in enumerate(children):
+            if isinstance(c, bool) or not isinstance(c, int):
+                j.fail(f"{nw}/children/{ci}", f"expected a node index, got {c!r}")
+        name = j.str(n, "name", nw, "") or ""
         nodes.append(Node(
-            index=i, name=n.name or "", children=list(n.children or []),
-            translation=_vec(n.translation, 3, [0, 0, 0]),
-            rotation=_vec(n.rotation, 4, [0, 0, 0, 1]),
-            scale=_vec(n.scale, 3, [1, 1, 1]),
-            matrix=matrix, mesh=n.mesh, skin=n.skin, morph_targets=targets,
+            index=i, name=name, children=list(children),
+            translation=_vec(j, n, "translation", 3, [0, 0, 0], nw),
+            rotation=_vec(j, n, "rotation", 4, [0, 0, 0, 1], nw),
+            scale=_vec(j, n, "scale", 3, [1, 1, 1], nw),
+            matrix=matrix, mesh=mesh, skin=j.int(n, "skin", nw), morph_targets=targets,
         ))
     for node in nodes:
         for c in node.children:
-            if isinstance(c, int) and 0 <= c < len(nodes):
+            if 0 <= c < len(nodes):
                 nodes[c].parent = node.index
     return nodes
 
 
-def _target(doc: GltfDocument, ch, where: str):
+def _target(doc: GltfDocument, ch: dict, where: str):
     """(node, path, pointer) for a channel tweenkit resamples, or (None, target, reason)."""
-    t = ch.target
-    if t is None:
-        raise InputError(doc.path, where + "/target", "channel has no target")
-    if t.path == "pointer":
-        ext = (t.extensions or {}).get("KHR_animation_pointer") or {}
+    j = doc.json
+    t = ch.get("target")
+    if not isinstance(t, dict):
+        j.fail(where + "/target", "channel has no target object")
+    path = t.get("path")
+    if path == "pointer":
+        exts = t.get("extensions") if isinstance(t.get("extensions"), dict) else {}
+        ext = exts.get("KHR_animation_pointer") if isinstance(exts.get("KHR_animation_pointer"), dict) else {}
         pointer = ext.get("pointer")
         if not isinstance(pointer, str):
-            raise InputError(doc.path, where + "/target/extensions/KHR_animation_pointer",
-                             "pointer channel without a pointer string")
+            j.fail(where + "/target/extensions/KHR_animation_pointer", "pointer channel without a pointer string")
         m = NODE_POINTER.match(pointer)
         if m is None:
             return None, pointer, "KHR_animation_pointer target other than a node transform or weights"
         return int(m.group(1)), m.group(2), pointer
-    if t.path not in ("rotation", "translation", "scale", "weights"):
-        return None, str(t.path), f"unknown target path {t.path!r}"
-    if t.node is None:
-        return None, str(t.path), "channel target has no node"
-    return t.node, t.path, None
+    if path not in ("rotation", "translation", "scale", "weights"):
+        return None, str(path), f"unknown target path {path!r}"
+    node = t.get("node")
+    if node is None:
+        return None, str(path), "channel target has no node"
+    if isinstance(node, bool) or not isinstance(node, int):
+        j.fail(where + "/target/node", f"expected a node index, got {node!r}")
+    return node, path, None
 
 
-def _track(doc: GltfDocument, anim_i: int, sampler_i: int, path: str, node: Node) -> Track:
-    g = doc.gltf
-    file = str(doc.path)
+def _track(doc: GltfDocument, anim_i: int, sampler_i, path: str, node: Node, samplers: list,
+           ref_where: str) -> Track:
+    j = doc.json
     sw = f"/animations/{anim_i}/samplers/{sampler_i}"
-    samplers = g.animations[anim_i].samplers or []
-    if not isinstance(sampler_i, int) or not 0 <= sampler_i < len(samplers):
-        raise InputError(file, sw, f"sampler {sampler_i} does not exist")
+    if isinstance(sampler_i, bool) or not isinstance(sampler_i, int) or not 0 <= sampler_i < len(samplers):
+        j.fail(ref_where, f"sampler {sampler_i!r} does not exist ({len(samplers)} samplers)")
     s = samplers[sampler_i]
-    interp = s.interpolation or "LINEAR"
+    if not isinstance(s, dict):
+        j.fail(sw, f"expected an object, got {type(s).__name__}")
+    interp = s.get("interpolation", "LINEAR")
     if interp not in INTERPOLATIONS:
-        raise InputError(file, sw + "/interpolation", f"unknown interpolation {interp!r}")
-    buffers = doc.buffer
-    times = A.decode(g, s.input, buffers, file=file)
+        j.fail(sw + "/interpolation", f"unknown interpolation {interp!r}")
+    inp, outp = s.get("input"), s.get("output")
+    times = doc.accessor(inp, where=sw + "/input")
+    iw = f"/accessors/{inp}"
     if times.shape[1] != 1:
-        raise InputError(file, f"/accessors/{s.input}", "animation input must be SCALAR")
+        j.fail(iw, "animation input must be SCALAR")
     times = times[:, 0]
     if not np.all(np.isfinite(times)):
-        raise InputError(file, f"/accessors/{s.input}", "animation input holds NaN or infinite times")
-    if np.any(np.diff(times) <= 0):
-        k = int(np.argmax(np.diff(times) <= 0)) + 1
-        raise InputError(file, f"/accessors/{s.input}",
-                         f"animation input times must increase strictly (key {k}: {times[k]:g} after {times[k - 1]:g})")
-    out = A.decode(g, s.output, buffers, file=file)
-    ow = f"/accessors/{s.output}"
-    acc = g.accessors[s.output]
+        j.fail(iw, "animation input holds NaN or infinite times")
+    steps = np.diff(times)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0)) + 1
+        j.fail(iw, f"animation input times must increase strictly (key {k}: {times[k]:g} after {times[k - 1]:g})")
+    out = doc.accessor(outp, where=sw + "/output")
+    ow = f"/accessors/{outp}"
+    acc = doc.raw["accessors"][outp]
     want_type, formats = A.OUTPUT_FORMATS[path]
-    if acc.type != want_type or (acc.componentType, bool(acc.normalized)) not in formats:
-        raise InputError(file, ow, f"invalid output format for {path}: {acc.type} "
-                         f"{A.COMPONENT_NAME.get(acc.componentType, acc.componentType)}"
-                         f"{' normalized' if acc.normalized else ''}")
+    ctype, normalized = acc.get("componentType"), bool(acc.get("normalized", False))
+    if acc.get("type") != want_type or (ctype, normalized) not in formats:
+        j.fail(ow, f"invalid output format for {path}: {acc.get('type')} "
+                   f"{A.COMPONENT_NAME.get(ctype, ctype)}{' normalized' if normalized else ''}")
     if not np.all(np.isfinite(out)):
-        raise InputError(file, ow, "animation output holds NaN or infinite values")
+        j.fail(ow, "animation output holds NaN or infinite values")
     keys = len(times)
     per_key = 3 if interp == "CUBICSPLINE" else 1
     if interp == "CUBICSPLINE" and keys < 2:
-        raise InputError(file, sw, "CUBICSPLINE needs at least 2 keys")
+        j.fail(sw, "CUBICSPLINE needs at least 2 keys")
     if path == "weights":
         total = out.shape[0]
         if total % (keys * per_key):
-            raise InputError(file, ow, f"{total} weights do not divide into {keys} keys"
-                             f"{' × 3 (CUBICSPLINE)' if per_key == 3 else ''}")
+            j.fail(ow, f"{total} weights do not divide into {keys} keys"
+                       f"{' × 3 (CUBICSPLINE)' if per_key == 3 else ''}")
         width = total // (keys * per_key)
         if node.morph_targets and width != node.morph_targets:
-            raise InputError(file, ow, f"{width} weights per key, but node {node.index} has "
-                             f"{node.morph_targets} morph targets")
+            j.fail(ow, f"{width} weights per key, but node {node.index} has {node.morph_targets} morph targets")
         values = out.reshape(keys, per_key, width)
     else:
         if out.shape[0] != keys * per_key:
-            raise InputError(file, ow, f"output has {out.shape[0]} elements, expected {keys * per_key} "
-                             f"for {keys} {interp} keys")
+            j.fail(ow, f"output has {out.shape[0]} elements, expected {keys * per_key} for {keys} {interp} keys")
         values = out.reshape(keys, per_key, out.shape[1])
-    inp = g.accessors[s.input]
-    meta = {"input": s.input, "output": s.output, "output_type": int(acc.componentType),
-            "normalized": bool(acc.normalized), "sampler": sampler_i,
-            "input_has_bounds": inp.min is not None and inp.max is not None}
+    inp_acc = doc.raw["accessors"][inp]
+    meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": normalized,
+            "sampler": sampler_i, "input_has_bounds": "min" in inp_acc and "max" in inp_acc}
     rotation = path == "rotation"
     if interp == "CUBICSPLINE":
         if rotation:
@@ -318,55 +403,64 @@ def _track(doc: GltfDocument, anim_i: int, sampler_i: int, path: str, node: Node
         return Track(times, values[:, 1], interp, rotation, values[:, 0], values[:, 2], meta=meta)
     values = values[:, 0]
     if rotation:
-        dev = np.abs(np.linalg.norm(values, axis=1) - 1.0)
+        norms = np.sqrt(np.einsum("ij,ij->i", values, values))
+        dev = np.abs(norms - 1.0)
         meta["max_norm_error"] = float(dev.max())
         meta["max_norm_error_key"] = int(np.argmax(dev))
-        values, zero = Q.normalize(values, return_mask=True)
-        if np.any(zero):
-            k = int(np.argmax(zero))
-            raise InputError(file, ow, f"rotation key {k} is a zero-length quaternion")
+        if np.any(norms < Q.ZERO_NORM):
+            j.fail(ow, f"rotation key {int(np.argmax(norms < Q.ZERO_NORM))} is a zero-length quaternion")
+        values = values / norms[:, None]
     return Track(times, values, interp, rotation, meta=meta)
 
 
 def _skins(doc: GltfDocument) -> list[Skin]:
+    j = doc.json
     skins = []
-    for i, sk in enumerate(doc.gltf.skins or []):
-        joints = list(sk.joints or [])
-        if sk.inverseBindMatrices is not None:
-            ibm = A.decode(doc.gltf, sk.inverseBindMatrices, doc.buffer, file=str(doc.path))
+    for i, sk in enumerate(j.list(doc.raw, "skins", "")):
+        sw = f"/skins/{i}"
+        if not isinstance(sk, dict):
+            j.fail(sw, f"expected an object, got {type(sk).__name__}")
+        joints = j.list(sk, "joints", sw)
+        ibm_index = sk.get("inverseBindMatrices")
+        if ibm_index is not None:
+            ibm = doc.accessor(ibm_index, where=sw + "/inverseBindMatrices")
             if ibm.shape != (len(joints), 16):
-                raise InputError(doc.path, f"/skins/{i}/inverseBindMatrices",
-                                 f"expected {len(joints)} MAT4 matrices, got {ibm.shape[0]}")
+                j.fail(sw + "/inverseBindMatrices", f"expected {len(joints)} MAT4 matrices, got {ibm.shape[0]}")
             ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major in the file
         else:
             ibm = np.broadcast_to(np.eye(4), (len(joints), 4, 4)).copy()
-        skins.append(Skin(index=i, joints=joints, inverse_bind=ibm))
+        skins.append(Skin(index=i, joints=list(joints), inverse_bind=ibm))
     return skins
 
 
 def read(path) -> Scene:
     """Read a ``.gltf`` or ``.glb`` into a :class:`Scene` with ``document`` set."""
     doc = load_document(path)
-    g = doc.gltf
+    j = doc.json
     nodes = _nodes(doc)
     animations = []
-    for ai, anim in enumerate(g.animations or []):
+    for ai, anim in enumerate(j.list(doc.raw, "animations", "")):
         aw = f"/animations/{ai}"
-        result = Animation(name=anim.name or "", index=ai)
-        for ci, ch in enumerate(anim.channels or []):
+        if not isinstance(anim, dict):
+            j.fail(aw, f"expected an object, got {type(anim).__name__}")
+        result = Animation(name=j.str(anim, "name", aw, "") or "", index=ai)
+        samplers = j.list(anim, "samplers", aw)
+        for ci, ch in enumerate(j.list(anim, "channels", aw)):
             where = f"{aw}/channels/{ci}"
+            if not isinstance(ch, dict):
+                j.fail(where, f"expected an object, got {type(ch).__name__}")
             node, path_or_target, pointer_or_reason = _target(doc, ch, where)
             if node is None:
                 result.passthrough.append(PassThrough(where, path_or_target, pointer_or_reason,
-                                                      source={"channel": ci, "sampler": ch.sampler}))
+                                                      source={"channel": ci, "sampler": ch.get("sampler")}))
                 continue
-            if not isinstance(node, int) or not 0 <= node < len(nodes):
-                raise InputError(doc.path, where + "/target/node", f"node {node} does not exist")
-            track = _track(doc, ai, ch.sampler, path_or_target, nodes[node])
+            if not 0 <= node < len(nodes):
+                j.fail(where + "/target/node", f"node {node} does not exist")
+            track = _track(doc, ai, ch.get("sampler"), path_or_target, nodes[node], samplers, where + "/sampler")
             doc.original_tracks[(ai, ci)] = track
             result.channels.append(Channel(node=node, path=path_or_target, track=track, where=where,
                                            pointer=pointer_or_reason,
-                                           source={"channel": ci, "sampler": ch.sampler}))
+                                           source={"channel": ci, "sampler": ch.get("sampler")}))
         animations.append(result)
     return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc,
                  skins=_skins(doc))

@@ -13,7 +13,6 @@ opens on its own wherever it is written.
 """
 from __future__ import annotations
 
-import copy
 import json
 import os
 import struct
@@ -56,6 +55,15 @@ class WriteResult:
     notes: list[str] = field(default_factory=list)
 
 
+def _clone(obj):
+    """Copy of a JSON value (dicts, lists, scalars): copy.deepcopy without the memo, ~4x faster."""
+    if isinstance(obj, dict):
+        return {k: _clone(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_clone(v) for v in obj]
+    return obj
+
+
 class _Builder:
     """Collects new accessors (bytes + JSON) while animations are rebuilt."""
 
@@ -64,6 +72,7 @@ class _Builder:
         self.accessors: list[dict] = []
         self.data: list[bytes] = []
         self._times: dict[bytes, int] = {}
+        self._times_by_id: dict[int, tuple[np.ndarray, int]] = {}
 
     def add(self, values: np.ndarray, minmax: bool = True) -> int:
         raw, lo, hi = A.encode_float(values)
@@ -76,9 +85,14 @@ class _Builder:
         return self.first + len(self.accessors) - 1
 
     def times(self, t: np.ndarray) -> int:
+        """One accessor per distinct time array (channels of an animation share theirs)."""
+        hit = self._times_by_id.get(id(t))
+        if hit is not None and hit[0] is t:
+            return hit[1]
         key = np.ascontiguousarray(t, dtype="<f4").tobytes()
         if key not in self._times:
             self._times[key] = self.add(np.asarray(t)[:, None])
+        self._times_by_id[id(t)] = (t, self._times[key])
         return self._times[key]
 
 
@@ -109,19 +123,19 @@ def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Buil
         def reuse_sampler(si: int) -> int:
             if si not in reuse:
                 reuse[si] = len(samplers)
-                samplers.append(copy.deepcopy(src_samplers[si]))
+                samplers.append(_clone(src_samplers[si]))
             return reuse[si]
 
         for ch in anim.channels:
             ci = ch.source.get("channel")
-            cj = copy.deepcopy(src_channels[ci]) if ci is not None and ci < len(src_channels) else {
+            cj = _clone(src_channels[ci]) if ci is not None and ci < len(src_channels) else {
                 "target": ({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": ch.pointer}}}
                            if ch.pointer else {"node": ch.node, "path": ch.path})}
             if doc.original_tracks.get((anim.index, ci)) is ch.track:
                 cj["sampler"] = reuse_sampler(ch.source["sampler"])
             else:
                 si = ch.source.get("sampler")
-                sj = {k: copy.deepcopy(v) for k, v in (src_samplers[si].items() if si is not None and si < len(src_samplers) else [])
+                sj = {k: _clone(v) for k, v in (src_samplers[si].items() if si is not None and si < len(src_samplers) else [])
                       if k not in ("input", "output", "interpolation")}
                 track = ch.track
                 sj["input"] = builder.times(track.times)
@@ -131,7 +145,7 @@ def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Buil
                 samplers.append(sj)
             entries.append((ci if ci is not None else 1 << 30, cj))
         for p in anim.passthrough:
-            cj = copy.deepcopy(src_channels[p.source["channel"]])
+            cj = _clone(src_channels[p.source["channel"]])
             cj["sampler"] = reuse_sampler(p.source["sampler"])
             entries.append((p.source["channel"], cj))
         entries.sort(key=lambda e: e[0])
@@ -225,7 +239,11 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         raise UsageError(f"{path}: writing a {scene.format} scene as glTF is not supported yet")
     glb = path.suffix.lower() == ".glb"
     result = WriteResult()
-    d = copy.deepcopy(doc.raw)
+    # Copy only what this writer changes; the rest is shared with the source, read-only.
+    d = dict(doc.raw)
+    for key in ("meshes", "skins", "nodes", "images", "buffers"):
+        if key in d:
+            d[key] = _clone(d[key])
     used = set(d.get("extensionsUsed") or [])
     bad = used & UNSUPPORTED_EXTENSIONS
     if bad:
@@ -259,7 +277,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         sp = acc.get("sparse") or {}
         for part in ("indices", "values"):
             dropped_views.add((sp.get(part) or {}).get("bufferView"))
-    d["accessors"] = [old_accessors[i] for i in keep] + builder.accessors
+    d["accessors"] = [_clone(old_accessors[i]) for i in keep] + builder.accessors
     if not d["accessors"]:
         del d["accessors"]
 
@@ -283,12 +301,6 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         v["buffer"], v["byteOffset"] = 0, len(blob)
         blob.extend(chunk)
         views.append(v)
-    for j, raw in enumerate(builder.data):
-        _pad(blob)
-        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(raw)})
-        blob.extend(raw)
-        d["accessors"][len(keep) + j]["bufferView"] = len(views) - 1
-
     files: list[tuple[Path, bytes | Path]] = []
     for ii, img in enumerate(d.get("images") or []):
         uri = img.get("uri")
@@ -313,6 +325,19 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
                 img["uri"] = urllib.parse.quote(src.name)
             if not same_file(dest, src):
                 files.append((dest, src))
+
+    # New data: 4-aligned views packed behind the kept ones, assembled in one join.
+    _pad(blob)
+    parts, offset = [bytes(blob)], len(blob)
+    for acc, raw in zip(d["accessors"][len(keep):], builder.data):
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(raw)})
+        acc["bufferView"] = len(views) - 1
+        parts.append(raw)
+        offset += len(raw)
+        if offset % 4:
+            parts.append(b"\0" * (-offset % 4))
+            offset += -offset % 4
+    blob = b"".join(parts)
     if views:
         d["bufferViews"] = views
     else:
@@ -324,7 +349,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         if not glb:
             bin_path = path.with_suffix(".bin")
             buf["uri"] = urllib.parse.quote(bin_path.name)
-            files.insert(0, (bin_path, bytes(blob)))
+            files.insert(0, (bin_path, blob))
         d["buffers"] = [buf]
     else:
         d.pop("buffers", None)
@@ -337,8 +362,8 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         text += b" " * (-len(text) % 4)
         body = struct.pack("<II", len(text), CHUNK_JSON) + text
         if blob:
-            blob.extend(b"\0" * (-len(blob) % 4))
-            body += struct.pack("<II", len(blob), CHUNK_BIN) + bytes(blob)
+            pad = b"\0" * (-len(blob) % 4)
+            body = b"".join([body, struct.pack("<II", len(blob) + len(pad), CHUNK_BIN), blob, pad])
         files.append((path, struct.pack("<III", GLB_MAGIC, 2, 12 + len(body)) + body))
     else:
         files.append((path, text))

@@ -49,8 +49,6 @@ def test_normalized_rotation_outputs(tmp_path, dtype):
 
 
 def test_normalized_decoding_follows_the_spec(tmp_path):
-    from pygltflib import GLTF2
-
     from tweenkit.io import accessors as A
 
     b = Builder()
@@ -58,7 +56,7 @@ def test_normalized_decoding_follows_the_spec(tmp_path):
     raw = np.array([[-128, -127, 0, 127]], dtype="<i1")
     b.doc["accessors"].append({"componentType": 5120, "normalized": True, "count": 1, "type": "VEC4",
                                "bufferView": b.view(raw.tobytes())})
-    doc = GLTF2.from_dict(json.loads(json.dumps({**b.doc, "buffers": [{"byteLength": 4}]})))
+    doc = json.loads(json.dumps({**b.doc, "buffers": [{"byteLength": 4}]}))
     out = A.decode(doc, 0, lambda i, **kw: bytes(b.blob))
     assert out.tolist() == [[-1.0, -1.0, 0.0, 1.0]]  # max(c / 127, -1)
 
@@ -155,8 +153,14 @@ def _broken(tmp_path, mutate):
 
 
 @pytest.mark.parametrize("mutate,pointer,text", [
-    (lambda d: d["animations"][0]["samplers"][0].update(output=99), "/accessors/99", "does not exist"),
-    (lambda d: d["animations"][0]["channels"][0].update(sampler=5), "/animations/0/samplers/5", "does not exist"),
+    (lambda d: d["animations"][0]["samplers"][0].update(output=99), "/animations/0/samplers/0/output",
+     "accessor 99 does not exist (2 accessors)"),
+    (lambda d: d["animations"][0]["channels"][0].update(sampler=5), "/animations/0/channels/0/sampler",
+     "sampler 5 does not exist (1 samplers)"),
+    (lambda d: d["accessors"][1].update(count="many"), "/accessors/1/count", "expected an integer"),
+    (lambda d: d["accessors"][1].update(count=10 ** 12), "/accessors/1/count", "too large"),
+    (lambda d: d["nodes"][0].update(rotation=[0, 0, "x", 1]), "/nodes/0/rotation", "expected 4"),
+    (lambda d: d.update(animations={"a": 1}), "/animations", "expected an array"),
     (lambda d: d["animations"][0]["channels"][0]["target"].update(node=7), "/animations/0/channels/0/target/node",
      "does not exist"),
     (lambda d: d["accessors"][1].update(count=40), "/accessors/1", "runs past the end"),

@@ -24,7 +24,7 @@ def _resolved(scene):
     raw = json.loads(json.dumps(doc.raw))
 
     def data(i):
-        return A.decode(doc.gltf, i, doc.buffer).tolist()
+        return A.decode(doc.raw, i, doc.buffer).tolist()
 
     for mesh in raw.get("meshes", []):
         for prim in mesh.get("primitives", []):
@@ -148,7 +148,7 @@ def test_time_accessor_is_shared_and_min_max_exact(tmp_path):
     for s in anim["samplers"]:
         for k in ("input", "output"):
             acc = raw["accessors"][s[k]]
-            vals = A.decode(back.document.gltf, s[k], back.document.buffer).astype(np.float32)
+            vals = A.decode(back.document.raw, s[k], back.document.buffer).astype(np.float32)
             assert acc["min"] == vals.min(axis=0).tolist() and acc["max"] == vals.max(axis=0).tolist()
 
 
