@@ -115,7 +115,8 @@ def evaluate(track: Track, t) -> np.ndarray:
         return Q.normalize(out, return_mask=True)[0] if track.rotation else out
     k, s = bracket(track.times, t)
     if track.interpolation == "STEP":
-        out = v[np.where(s >= 1.0, k + 1, k)]
+        # Compare times, not s: (t - t_k) / t_d can round up to 1.0 just below t_{k+1}.
+        out = v[np.where(t >= track.times[k + 1], k + 1, k)]
     elif track.interpolation == "LINEAR":
         if track.rotation:
             out = Q.slerp(v[k], v[k + 1], s)

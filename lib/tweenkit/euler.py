@@ -103,8 +103,10 @@ def from_quat(q, order: str = "XYZ") -> np.ndarray:
     Sign-blind (``q`` and ``-q`` agree). At lock the last angle is 0.
     """
     q = Q.as_quat(q)
-    angles, _ = _from_matrix(Q.to_matrix(q), order)
-    return angles
+    # Flatten to (N, 3, 3): the locked-frame fix-up assigns through a boolean mask,
+    # which a 0-d result (a single quaternion) does not support.
+    angles, _ = _from_matrix(Q.to_matrix(q).reshape(-1, 3, 3), order)
+    return angles.reshape(q.shape[:-1] + (3,))
 
 
 def margin(angles) -> np.ndarray:
@@ -114,8 +116,10 @@ def margin(angles) -> np.ndarray:
     first, since ``π - b`` with ``a + π, c + π`` is the same rotation.
     """
     b = np.asarray(angles, dtype=np.float64)[..., 1]
-    folded = np.arcsin(np.clip(np.sin(b), -1.0, 1.0))
-    return np.pi / 2 - np.abs(folded)
+    # Distance to the nearest lock π/2 + kπ, by remainder: folding through
+    # arcsin(sin b) is flat at lock and returned 0 for margins below ~1.5e-8.
+    r = np.mod(b - np.pi / 2, np.pi)
+    return np.minimum(r, np.pi - r)
 
 
 def _wrap(x: np.ndarray) -> np.ndarray:

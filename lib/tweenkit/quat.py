@@ -192,7 +192,10 @@ def from_axis_angle(axis, angle) -> np.ndarray:
     if np.any(n < ZERO_NORM):
         raise ValueError("Expected `axis` to be non-zero.")
     half = 0.5 * np.asarray(angle, dtype=np.float64)[..., None]
-    return np.concatenate(np.broadcast_arrays(axis / n * np.sin(half), np.cos(half)), axis=-1)
+    xyz = axis / n * np.sin(half)
+    # Broadcast the leading axes only: w is one component, not three.
+    w = np.broadcast_to(np.cos(half), xyz.shape[:-1] + (1,))
+    return np.concatenate([xyz, w], axis=-1)
 
 
 def to_axis_angle(q) -> tuple[np.ndarray, np.ndarray]:
