@@ -21,7 +21,8 @@ def same_file(a: Path, b: Path) -> bool:
 
 
 def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None = None) -> list[Path]:
-    """Write ``(target, content)`` pairs; content is bytes, or a Path to copy.
+    """Write ``(target, content)`` pairs; content is bytes, a list of bytes-like pieces
+    (written in order, never joined), or a Path to copy.
 
     Targets are renamed into place in the order given (put the main file
     last, so it never refers to a resource not yet there). Missing folders
@@ -51,6 +52,9 @@ def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None =
             with os.fdopen(fd, "wb") as fh:
                 if isinstance(content, (bytes, bytearray, memoryview)):
                     fh.write(content)
+                elif isinstance(content, (list, tuple)):
+                    for piece in content:
+                        fh.write(piece)
                 else:
                     with open(content, "rb") as src:
                         shutil.copyfileobj(src, fh)

@@ -340,45 +340,86 @@ def _target(doc: GltfDocument, ch: dict, where: str):
     return node, path, None
 
 
-def _track(doc: GltfDocument, anim_i: int, sampler_i, path: str, node: Node, samplers: list,
-           ref_where: str) -> Track:
+@dataclass
+class _Spec:
+    """One channel to read: where it is, what it targets, and its sampler's parts."""
+
+    anim: int
+    channel: int
+    where: str
+    node: int
+    path: str
+    pointer: str | None
+    sampler: int
+    sw: str
+    interp: str
+    inp: int
+    outp: int
+
+
+def _spec(doc: GltfDocument, ai: int, ci: int, ch: dict, node: int, path: str, pointer, samplers: list) -> _Spec:
     j = doc.json
-    sw = f"/animations/{anim_i}/samplers/{sampler_i}"
-    if isinstance(sampler_i, bool) or not isinstance(sampler_i, int) or not 0 <= sampler_i < len(samplers):
-        j.fail(ref_where, f"sampler {sampler_i!r} does not exist ({len(samplers)} samplers)")
-    s = samplers[sampler_i]
+    where = f"/animations/{ai}/channels/{ci}"
+    si = ch.get("sampler")
+    if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
+        j.fail(where + "/sampler", f"sampler {si!r} does not exist ({len(samplers)} samplers)")
+    sw = f"/animations/{ai}/samplers/{si}"
+    s = samplers[si]
     if not isinstance(s, dict):
         j.fail(sw, f"expected an object, got {type(s).__name__}")
     interp = s.get("interpolation", "LINEAR")
     if interp not in INTERPOLATIONS:
         j.fail(sw + "/interpolation", f"unknown interpolation {interp!r}")
-    inp, outp = s.get("input"), s.get("output")
-    times = doc.accessor(inp, where=sw + "/input")
-    iw = f"/accessors/{inp}"
-    if times.shape[1] != 1:
-        j.fail(iw, "animation input must be SCALAR")
-    times = times[:, 0]
-    if not np.all(np.isfinite(times)):
-        j.fail(iw, "animation input holds NaN or infinite times")
-    steps = np.diff(times)
+    return _Spec(ai, ci, where, node, path, pointer, si, sw, interp, s.get("input"), s.get("output"))
+
+
+def _check_inputs(doc: GltfDocument, specs: list[_Spec]) -> dict[int, np.ndarray]:
+    """Decode every input accessor once and check them all together:
+    SCALAR, finite, strictly increasing (one vectorized pass over the concatenation)."""
+    j = doc.json
+    times: dict[int, np.ndarray] = {}
+    for sp in specs:
+        if sp.inp not in times:
+            a = doc.accessor(sp.inp, where=sp.sw + "/input")
+            if a.shape[1] != 1:
+                j.fail(f"/accessors/{sp.inp}", "animation input must be SCALAR")
+            times[sp.inp] = a[:, 0]
+    if not times:
+        return times
+    keys = list(times)
+    cat = np.concatenate([times[k] for k in keys])
+    ends = np.cumsum([len(times[k]) for k in keys])
+    if not np.all(np.isfinite(cat)):
+        bad = int(np.searchsorted(ends, int(np.argmax(~np.isfinite(cat))), side="right"))
+        j.fail(f"/accessors/{keys[bad]}", "animation input holds NaN or infinite times")
+    steps = np.diff(cat)
+    steps[ends[:-1] - 1] = 1.0  # the jump from one accessor to the next is not a step
     if np.any(steps <= 0):
-        k = int(np.argmax(steps <= 0)) + 1
-        j.fail(iw, f"animation input times must increase strictly (key {k}: {times[k]:g} after {times[k - 1]:g})")
-    out = doc.accessor(outp, where=sw + "/output")
-    ow = f"/accessors/{outp}"
-    acc = doc.raw["accessors"][outp]
-    want_type, formats = A.OUTPUT_FORMATS[path]
+        pos = int(np.argmax(steps <= 0))
+        acc = int(np.searchsorted(ends, pos, side="right"))
+        t = times[keys[acc]]
+        k = pos + 1 - (ends[acc - 1] if acc else 0)
+        j.fail(f"/accessors/{keys[acc]}",
+               f"animation input times must increase strictly (key {k}: {t[k]:g} after {t[k - 1]:g})")
+    return times
+
+
+def _outputs(doc: GltfDocument, sp: _Spec, times: np.ndarray, node: Node):
+    """Values (keys, per_key, width) of one channel's output, with format and count checks."""
+    j = doc.json
+    out = doc.accessor(sp.outp, where=sp.sw + "/output")
+    ow = f"/accessors/{sp.outp}"
+    acc = doc.raw["accessors"][sp.outp]
+    want_type, formats = A.OUTPUT_FORMATS[sp.path]
     ctype, normalized = acc.get("componentType"), bool(acc.get("normalized", False))
     if acc.get("type") != want_type or (ctype, normalized) not in formats:
-        j.fail(ow, f"invalid output format for {path}: {acc.get('type')} "
+        j.fail(ow, f"invalid output format for {sp.path}: {acc.get('type')} "
                    f"{A.COMPONENT_NAME.get(ctype, ctype)}{' normalized' if normalized else ''}")
-    if not np.all(np.isfinite(out)):
-        j.fail(ow, "animation output holds NaN or infinite values")
     keys = len(times)
-    per_key = 3 if interp == "CUBICSPLINE" else 1
-    if interp == "CUBICSPLINE" and keys < 2:
-        j.fail(sw, "CUBICSPLINE needs at least 2 keys")
-    if path == "weights":
+    per_key = 3 if sp.interp == "CUBICSPLINE" else 1
+    if sp.interp == "CUBICSPLINE" and keys < 2:
+        j.fail(sp.sw, "CUBICSPLINE needs at least 2 keys")
+    if sp.path == "weights":
         total = out.shape[0]
         if total % (keys * per_key):
             j.fail(ow, f"{total} weights do not divide into {keys} keys"
@@ -386,31 +427,56 @@ def _track(doc: GltfDocument, anim_i: int, sampler_i, path: str, node: Node, sam
         width = total // (keys * per_key)
         if node.morph_targets and width != node.morph_targets:
             j.fail(ow, f"{width} weights per key, but node {node.index} has {node.morph_targets} morph targets")
-        values = out.reshape(keys, per_key, width)
-    else:
-        if out.shape[0] != keys * per_key:
-            j.fail(ow, f"output has {out.shape[0]} elements, expected {keys * per_key} for {keys} {interp} keys")
-        values = out.reshape(keys, per_key, out.shape[1])
-    inp_acc = doc.raw["accessors"][inp]
-    meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": normalized,
-            "sampler": sampler_i, "input_has_bounds": "min" in inp_acc and "max" in inp_acc}
-    rotation = path == "rotation"
-    if interp == "CUBICSPLINE":
+        return out.reshape(keys, per_key, width), ctype, normalized
+    if out.shape[0] != keys * per_key:
+        j.fail(ow, f"output has {out.shape[0]} elements, expected {keys * per_key} for {keys} {sp.interp} keys")
+    return out.reshape(keys, per_key, out.shape[1]), ctype, normalized
+
+
+def _tracks(doc: GltfDocument, specs: list[_Spec], nodes: list[Node]) -> list[Track]:
+    """Tracks for all channels; the numeric checks run once over all data, not per channel."""
+    j = doc.json
+    times = _check_inputs(doc, specs)
+    parts = [_outputs(doc, sp, times[sp.inp], nodes[sp.node]) for sp in specs]
+    seen: set[int] = set()
+    for sp, (values, _, _) in zip(specs, parts):
+        if sp.outp not in seen:
+            seen.add(sp.outp)
+            if not np.all(np.isfinite(values)):
+                j.fail(f"/accessors/{sp.outp}", "animation output holds NaN or infinite values")
+    # Rotation keys (LINEAR/STEP: the values; CUBICSPLINE: the spline vertices), normalized in one pass.
+    rot = [i for i, sp in enumerate(specs) if sp.path == "rotation"]
+    norm_of: dict[int, np.ndarray] = {}
+    if rot:
+        key_values = [parts[i][0][:, 1 if specs[i].interp == "CUBICSPLINE" else 0] for i in rot]
+        cat = np.concatenate(key_values)
+        norms = np.sqrt(np.einsum("ij,ij->i", cat, cat))
+        offsets = np.concatenate([[0], np.cumsum([len(v) for v in key_values])])
+        for n, i in enumerate(rot):
+            norm_of[i] = norms[offsets[n]:offsets[n + 1]]
+    tracks = []
+    for i, (sp, (values, ctype, normalized)) in enumerate(zip(specs, parts)):
+        inp_acc = doc.raw["accessors"][sp.inp]
+        meta = {"input": sp.inp, "output": sp.outp, "output_type": ctype, "normalized": normalized,
+                "sampler": sp.sampler, "input_has_bounds": "min" in inp_acc and "max" in inp_acc}
+        t = times[sp.inp]
+        rotation = sp.path == "rotation"
         if rotation:
-            dev = np.abs(np.linalg.norm(values[:, 1], axis=1) - 1.0)
-            meta["max_norm_error"] = float(dev.max())
-            meta["max_norm_error_key"] = int(np.argmax(dev))
-        return Track(times, values[:, 1], interp, rotation, values[:, 0], values[:, 2], meta=meta)
-    values = values[:, 0]
-    if rotation:
-        norms = np.sqrt(np.einsum("ij,ij->i", values, values))
-        dev = np.abs(norms - 1.0)
-        meta["max_norm_error"] = float(dev.max())
-        meta["max_norm_error_key"] = int(np.argmax(dev))
-        if np.any(norms < Q.ZERO_NORM):
-            j.fail(ow, f"rotation key {int(np.argmax(norms < Q.ZERO_NORM))} is a zero-length quaternion")
-        values = values / norms[:, None]
-    return Track(times, values, interp, rotation, meta=meta)
+            norms = norm_of[i]
+            dev = np.abs(norms - 1.0)
+            k = int(np.argmax(dev))
+            meta["max_norm_error"], meta["max_norm_error_key"] = float(dev[k]), k
+        if sp.interp == "CUBICSPLINE":
+            tracks.append(Track(t, values[:, 1], sp.interp, rotation, values[:, 0], values[:, 2], meta=meta))
+            continue
+        v = values[:, 0]
+        if rotation:
+            if np.any(norms < Q.ZERO_NORM):
+                j.fail(f"/accessors/{sp.outp}",
+                       f"rotation key {int(np.argmax(norms < Q.ZERO_NORM))} is a zero-length quaternion")
+            v = v / norms[:, None]
+        tracks.append(Track(t, v, sp.interp, rotation, meta=meta))
+    return tracks
 
 
 def _skins(doc: GltfDocument) -> list[Skin]:
@@ -438,7 +504,7 @@ def read(path) -> Scene:
     doc = load_document(path)
     j = doc.json
     nodes = _nodes(doc)
-    animations = []
+    animations, specs = [], []
     for ai, anim in enumerate(j.list(doc.raw, "animations", "")):
         aw = f"/animations/{ai}"
         if not isinstance(anim, dict):
@@ -456,11 +522,12 @@ def read(path) -> Scene:
                 continue
             if not 0 <= node < len(nodes):
                 j.fail(where + "/target/node", f"node {node} does not exist")
-            track = _track(doc, ai, ch.get("sampler"), path_or_target, nodes[node], samplers, where + "/sampler")
-            doc.original_tracks[(ai, ci)] = track
-            result.channels.append(Channel(node=node, path=path_or_target, track=track, where=where,
-                                           pointer=pointer_or_reason,
-                                           source={"channel": ci, "sampler": ch.get("sampler")}))
+            specs.append(_spec(doc, ai, ci, ch, node, path_or_target, pointer_or_reason, samplers))
         animations.append(result)
+    for sp, track in zip(specs, _tracks(doc, specs, nodes)):
+        doc.original_tracks[(sp.anim, sp.channel)] = track
+        animations[sp.anim].channels.append(Channel(
+            node=sp.node, path=sp.path, track=track, where=sp.where, pointer=sp.pointer,
+            source={"channel": sp.channel, "sampler": sp.sampler}))
     return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc,
                  skins=_skins(doc))

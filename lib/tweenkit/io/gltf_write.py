@@ -65,23 +65,26 @@ def _clone(obj):
 
 
 class _Builder:
-    """Collects new accessors (bytes + JSON) while animations are rebuilt."""
+    """Collects new accessors while animations are rebuilt; encodes them at the end.
+
+    Encoding is batched: arrays of one shape are stacked once into float32,
+    their min/max taken along one axis, and written as one contiguous run of
+    4-aligned views. A per-accessor loop costs ~20 µs each, which is most of
+    the write time for files with 10,000 channels.
+    """
 
     def __init__(self, first_index: int):
         self.first = first_index
         self.accessors: list[dict] = []
-        self.data: list[bytes] = []
+        self._pending: list[np.ndarray] = []
         self._times: dict[bytes, int] = {}
         self._times_by_id: dict[int, tuple[np.ndarray, int]] = {}
 
-    def add(self, values: np.ndarray, minmax: bool = True) -> int:
-        raw, lo, hi = A.encode_float(values)
-        acc = {"componentType": A.FLOAT, "count": int(values.shape[0]),
-               "type": WIDTH_TYPE[values.shape[1] if values.ndim > 1 else 1]}
-        if minmax:
-            acc["min"], acc["max"] = lo, hi
-        self.accessors.append(acc)
-        self.data.append(raw)
+    def add(self, values: np.ndarray) -> int:
+        values = values if values.ndim > 1 else values[:, None]
+        self.accessors.append({"componentType": A.FLOAT, "count": int(values.shape[0]),
+                               "type": WIDTH_TYPE[values.shape[1]]})
+        self._pending.append(values)
         return self.first + len(self.accessors) - 1
 
     def times(self, t: np.ndarray) -> int:
@@ -94,6 +97,23 @@ class _Builder:
             self._times[key] = self.add(np.asarray(t)[:, None])
         self._times_by_id[id(t)] = (t, self._times[key])
         return self._times[key]
+
+    def encode(self) -> list[tuple[bytes, list[int]]]:
+        """(bytes, [accessor positions]) runs; every accessor's data is a multiple of 4 bytes.
+        Sets each new accessor's exact min/max (taken from the float32 values)."""
+        groups: dict[tuple, list[int]] = {}
+        for i, v in enumerate(self._pending):
+            groups.setdefault(v.shape, []).append(i)
+        runs = []
+        for shape, members in groups.items():
+            stacked = np.stack([self._pending[i] for i in members], dtype="<f4", casting="same_kind")
+            lo, hi = stacked.min(axis=1), stacked.max(axis=1)
+            for n, i in enumerate(members):
+                self.accessors[i]["min"] = lo[n].tolist()
+                self.accessors[i]["max"] = hi[n].tolist()
+            runs.append((stacked.tobytes(), members))
+        self._pending = []
+        return runs
 
 
 def _output_elements(track, path: str) -> np.ndarray:
@@ -326,30 +346,30 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
             if not same_file(dest, src):
                 files.append((dest, src))
 
-    # New data: 4-aligned views packed behind the kept ones, assembled in one join.
+    # New data: 4-aligned views packed behind the kept ones, in a few large runs.
     _pad(blob)
     parts, offset = [bytes(blob)], len(blob)
-    for acc, raw in zip(d["accessors"][len(keep):], builder.data):
-        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(raw)})
-        acc["bufferView"] = len(views) - 1
+    new_accessors = d["accessors"][len(keep):]
+    for raw, members in builder.encode():
+        each = len(raw) // len(members)
+        for n, i in enumerate(members):
+            views.append({"buffer": 0, "byteOffset": offset + n * each, "byteLength": each})
+            new_accessors[i]["bufferView"] = len(views) - 1
         parts.append(raw)
         offset += len(raw)
-        if offset % 4:
-            parts.append(b"\0" * (-offset % 4))
-            offset += -offset % 4
-    blob = b"".join(parts)
+    blob_length = offset
     if views:
         d["bufferViews"] = views
     else:
         d.pop("bufferViews", None)
     src_buffers = d.get("buffers") or []
-    if blob:
+    if blob_length:
         buf = {k: v for k, v in (src_buffers[0].items() if src_buffers else []) if k in ("name", "extras")}
-        buf["byteLength"] = len(blob)
+        buf["byteLength"] = blob_length
         if not glb:
             bin_path = path.with_suffix(".bin")
             buf["uri"] = urllib.parse.quote(bin_path.name)
-            files.insert(0, (bin_path, blob))
+            files.insert(0, (bin_path, parts))
         d["buffers"] = [buf]
     else:
         d.pop("buffers", None)
@@ -360,11 +380,12 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         raise OutputError(f"{path}: cannot write: {exc}") from None
     if glb:
         text += b" " * (-len(text) % 4)
-        body = struct.pack("<II", len(text), CHUNK_JSON) + text
-        if blob:
-            pad = b"\0" * (-len(blob) % 4)
-            body = b"".join([body, struct.pack("<II", len(blob) + len(pad), CHUNK_BIN), blob, pad])
-        files.append((path, struct.pack("<III", GLB_MAGIC, 2, 12 + len(body)) + body))
+        pieces = [struct.pack("<II", len(text), CHUNK_JSON), text]
+        if blob_length:
+            pad = b"\0" * (-blob_length % 4)
+            pieces += [struct.pack("<II", blob_length + len(pad), CHUNK_BIN), *parts, pad]
+        total = 12 + sum(len(p) for p in pieces)
+        files.append((path, [struct.pack("<III", GLB_MAGIC, 2, total), *pieces]))
     else:
         files.append((path, text))
     return files, result
