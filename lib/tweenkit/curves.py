@@ -44,8 +44,14 @@ class Track:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        self.times = np.asarray(self.times, dtype=np.float64).reshape(-1)
-        self.values = np.asarray(self.values, dtype=np.float64)
+        times = np.asarray(self.times, dtype=np.float64)
+        # Keep the very array when it is already 1-D: tracks that share a time accessor
+        # share the object, and the kernels and the writer key their sharing on it.
+        self.times = times if times.ndim == 1 else times.reshape(-1)
+        # float32 values (as stored in files and written back) stay float32; maths on
+        # them widens to float64 where it matters.
+        values = np.asarray(self.values)
+        self.values = values if values.dtype == np.float32 else values.astype(np.float64, copy=False)
         if self.values.ndim == 1:
             self.values = self.values[:, None]
         if self.interpolation not in INTERPOLATIONS:

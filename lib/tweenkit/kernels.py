@@ -11,10 +11,13 @@ vectors of one width) are evaluated together:
   the concatenation stays sorted. Channels that share a time accessor share
   the work. Local parameters ``s`` are computed from the unshifted times, so
   the shift costs no precision.
-* **Slerp** is a float64 kernel working in place on preallocated arrays:
-  one ``arccos`` and three ``sin`` per output key, the short arc taken per
-  interval, and the plain lerp below 1e-6 rad where ``sin`` would divide
-  by ~0. At ``s = 0`` it returns the first key exactly (weights 1 and 0).
+* **Slerp** works in place, in the keys' own precision (float32 as stored
+  in files: half the memory traffic, and numpy's SIMD float32 ``sin``): one
+  ``arccos`` and three ``sin`` per output key, the short arc taken per
+  interval, and the plain lerp where ``sin θ`` is too small to divide by.
+  At ``s = 0`` it returns the first key exactly (weights 1 and 0). In
+  float32 the weights err by ~1e-7 relative, below the float32 rounding of
+  the written keys; the tests bound the result against the float64 curve.
 
 Results equal :func:`tweenkit.curves.evaluate` (to rounding) for LINEAR
 tracks with at least two keys; callers route everything else there.
@@ -50,29 +53,35 @@ def _bracket_many(times_list: list[np.ndarray], t: np.ndarray):
 
 
 def slerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Slerp rows of ``a`` towards ``b`` (both ``(N, 4)`` unit, float64) by ``s`` ``(N,)``.
+    """Slerp rows of ``a`` towards ``b`` (both ``(N, 4)`` unit, same float dtype) by ``s`` ``(N,)``.
 
     Overwrites ``a`` with the result and ``b`` with scratch; returns ``a``.
     Takes the short arc per row.
     """
+    s = np.array(s, dtype=a.dtype)       # a private copy: it is overwritten below
     d = np.einsum("ij,ij->i", a, b)
-    neg = d < 0
-    b[neg] *= -1.0
+    sign = np.copysign(1.0, d).astype(a.dtype, copy=False)   # the short arc: blend towards ±b
     np.abs(d, out=d)
     np.minimum(d, 1.0, out=d)
     theta = np.arccos(d, out=d)
     sin_t = np.sin(theta)
-    small = sin_t < 1e-6
-    wa = np.multiply(1.0 - s, theta)
-    np.sin(wa, out=wa)
+    tiny = np.finfo(a.dtype).eps ** 0.5 if a.dtype == np.float32 else 1e-6
+    small = sin_t < tiny
     wb = np.multiply(s, theta)
     np.sin(wb, out=wb)
-    safe = np.where(small, 1.0, sin_t)
-    wa /= safe
-    wb /= safe
+    np.subtract(1.0, s, out=s)            # s := 1 - s
+    wa = np.multiply(s, theta, out=theta)
+    np.sin(wa, out=wa)
     if np.any(small):
-        wa[small] = 1.0 - s[small]
-        wb[small] = s[small]
+        sin_t[small] = 1.0
+        wa[small] = s[small]
+        wb[small] = 1.0 - s[small]
+        wa[~small] /= sin_t[~small]
+        wb[~small] /= sin_t[~small]
+    else:
+        wa /= sin_t
+        wb /= sin_t
+    wb *= sign
     a *= wa[:, None]
     b *= wb[:, None]
     a += b
@@ -81,6 +90,7 @@ def slerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def nlerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Normalized lerp on the short arc, in place in ``a`` (``b`` is scratch)."""
+    s = s.astype(a.dtype, copy=False)
     neg = np.einsum("ij,ij->i", a, b) < 0
     b[neg] *= -1.0
     b -= a
@@ -125,7 +135,7 @@ def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=No
         np.cumsum(lens[:-1], out=vstart[1:])
         values = np.concatenate([tr.values for tr in chunk])
         idx = (local[which] + vstart[:, None]).ravel()
-        ss = s[which].ravel()
+        ss = s[which].ravel().astype(values.dtype)
         a = values[idx]
         b = values[idx + 1]
         if chunk[0].rotation:
@@ -149,3 +159,18 @@ def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=No
         for i in range(len(chunk)):
             out[lo + i] = res[i]
     return out
+
+
+def finish_rotations(q: np.ndarray, axis: int = 1) -> np.ndarray:
+    """In place: unit length, and no neighbours along ``axis`` (time) in opposite
+    hemispheres, for a stack of rotation sequences ``(..., T, 4)``; returns float32."""
+    q = q.astype(np.float32, copy=False)
+    n = np.sqrt(np.einsum("...j,...j->...", q, q))
+    n[n < 1e-12] = 1.0
+    q /= n[..., None]
+    q = np.moveaxis(q, axis, -2)
+    d = np.einsum("...j,...j->...", q[..., 1:, :], q[..., :-1, :])
+    np.copysign(1.0, d, out=d)
+    np.cumprod(d, axis=-1, out=d)
+    q[..., 1:, :] *= d[..., None]
+    return np.moveaxis(q, -2, axis)

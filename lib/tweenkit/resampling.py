@@ -174,6 +174,7 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
     """All channels of one animation on grid ``t``: LINEAR ones batched by kind
     (:mod:`tweenkit.kernels`), the rest one by one through :func:`resample_track`."""
     from .kernels import evaluate_linear_many
+    from .kernels import finish_rotations as finish_rotations_many
 
     results: list = [None] * len(channels)
     groups: dict[tuple, list[int]] = {}
@@ -186,7 +187,7 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
     for (rotation, _), idx in groups.items():
         tracks = [channels[i].track for i in idx]
         how = ("lerp" if method == "lerp" else "slerp") if rotation else "lerp"
-        finish = (lambda q: finish_rotations(q, axis=1)) if rotation else None
+        finish = finish_rotations_many if rotation else None
         values = evaluate_linear_many(tracks, t, "lerp" if method == "lerp" else "slerp", finish)
         for i, tr, v in zip(idx, tracks, values):
             meta = dict(tr.meta, evaluated=how, source_interpolation=tr.interpolation, keys_in=tr.keys)

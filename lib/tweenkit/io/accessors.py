@@ -64,8 +64,13 @@ def _obj(doc: dict, name: str, index, file, ref_where, what) -> dict:
     return obj
 
 
-def decode(doc: dict, index, buffers, *, file: str = "", where: str = "") -> np.ndarray:
+def decode(doc: dict, index, buffers, *, file: str = "", where: str = "", float32: bool = False) -> np.ndarray:
     """Decode accessor ``index`` of the raw glTF JSON ``doc`` to a float64 ``(count, width)`` array.
+
+    With ``float32``, FLOAT data comes back as float32 instead, and as a
+    read-only view of the buffer (no copy) when it is tightly packed and not
+    sparse: animation data is stored in float32, so widening it only costs
+    memory.
 
     ``buffers(i, where=...)`` returns the bytes of buffer ``i``. ``where`` is
     the JSON pointer of the reference (for "does not exist"). Raises
@@ -112,6 +117,8 @@ def decode(doc: dict, index, buffers, *, file: str = "", where: str = "") -> np.
             raise InputError(file, sw + "/indices", f"sparse index {int(idx.max())} is out of range (count {count})")
         raw = raw.copy()
         raw[idx.astype(np.int64)] = vals
+    if float32 and ctype == FLOAT:
+        return raw
     out = raw.astype(np.float64)
     if acc.get("normalized", False):
         if ctype not in NORMALIZED:

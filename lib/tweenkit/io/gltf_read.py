@@ -26,6 +26,9 @@ GLB_MAGIC = 0x46546C67
 CHUNK_JSON = 0x4E4F534A
 CHUNK_BIN = 0x004E4942
 
+#: Rotation keys closer than this to unit length are used as stored (float32 rounding).
+UNIT_SLACK = 1e-6
+
 #: KHR_animation_pointer targets that are node properties tweenkit resamples.
 NODE_POINTER = re.compile(r"^/nodes/(\d+)/(rotation|translation|scale|weights)$")
 
@@ -106,14 +109,16 @@ class GltfDocument:
                 raise InputError(self.path, "", f"not a valid glTF document ({type(exc).__name__}: {exc})") from None
         return self._gltf
 
-    def accessor(self, index, *, where: str = "") -> np.ndarray:
-        """Decoded accessor (float64 ``(count, width)``), cached: shared time accessors decode once."""
-        key = index if isinstance(index, int) and not isinstance(index, bool) else None
+    def accessor(self, index, *, where: str = "", float32: bool = False) -> np.ndarray:
+        """Decoded accessor (float64 ``(count, width)``, or float32 for FLOAT data when
+        ``float32``), cached and read-only: shared time accessors decode once."""
+        key = (index, float32) if isinstance(index, int) and not isinstance(index, bool) else None
         if key is not None and key in self._accessors:
             return self._accessors[key]
-        out = A.decode(self.raw, index, self.buffer, file=str(self.path), where=where)
+        out = A.decode(self.raw, index, self.buffer, file=str(self.path), where=where, float32=float32)
         if key is not None:
-            out.setflags(write=False)
+            if out.flags.writeable:
+                out.setflags(write=False)
             self._accessors[key] = out
         return out
 
@@ -407,7 +412,7 @@ def _check_inputs(doc: GltfDocument, specs: list[_Spec]) -> dict[int, np.ndarray
 def _outputs(doc: GltfDocument, sp: _Spec, times: np.ndarray, node: Node):
     """Values (keys, per_key, width) of one channel's output, with format and count checks."""
     j = doc.json
-    out = doc.accessor(sp.outp, where=sp.sw + "/output")
+    out = doc.accessor(sp.outp, where=sp.sw + "/output", float32=True)
     ow = f"/accessors/{sp.outp}"
     acc = doc.raw["accessors"][sp.outp]
     want_type, formats = A.OUTPUT_FORMATS[sp.path]
@@ -450,7 +455,8 @@ def _tracks(doc: GltfDocument, specs: list[_Spec], nodes: list[Node]) -> list[Tr
     if rot:
         key_values = [parts[i][0][:, 1 if specs[i].interp == "CUBICSPLINE" else 0] for i in rot]
         cat = np.concatenate(key_values)
-        norms = np.sqrt(np.einsum("ij,ij->i", cat, cat))
+        # float32 norms resolve 1e-7: enough for the 1e-6 slack and the validator's 0.00769.
+        norms = np.sqrt(np.einsum("ij,ij->i", cat, cat)).astype(np.float64)
         offsets = np.concatenate([[0], np.cumsum([len(v) for v in key_values])])
         for n, i in enumerate(rot):
             norm_of[i] = norms[offsets[n]:offsets[n + 1]]
@@ -474,7 +480,10 @@ def _tracks(doc: GltfDocument, specs: list[_Spec], nodes: list[Node]) -> list[Tr
             if np.any(norms < Q.ZERO_NORM):
                 j.fail(f"/accessors/{sp.outp}",
                        f"rotation key {int(np.argmax(norms < Q.ZERO_NORM))} is a zero-length quaternion")
-            v = v / norms[:, None]
+            # Normalizing never changes a rotation; only keys off unit beyond float32
+            # rounding need it (and a copy) for component-wise blends to stay unit.
+            if meta["max_norm_error"] > UNIT_SLACK:
+                v = (v / norms[:, None]).astype(v.dtype)
         tracks.append(Track(t, v, sp.interp, rotation, meta=meta))
     return tracks
 

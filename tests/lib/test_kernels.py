@@ -1,0 +1,87 @@
+"""The batched kernels equal the reference curve evaluation (glTF Appendix C)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from tweenkit import quat as Q
+from tweenkit.curves import Track
+from tweenkit.kernels import evaluate_linear_many, finish_rotations, nlerp_inplace, slerp_inplace
+
+#: float32 keys and a float32 kernel: ~1e-5 degrees; the spec bound used everywhere is 1e-3.
+F32_DEG = 1e-3
+
+
+def _rot_track(rng, keys, t0=0.0, t1=3.0, dtype=np.float32):
+    t = np.sort(rng.uniform(t0, t1, keys))
+    t[0], t[-1] = t0, t1
+    t = np.unique(t.astype(np.float32)).astype(np.float64)
+    q = Q.normalize(rng.normal(size=(len(t), 4)))
+    return Track(t, q.astype(dtype), "LINEAR", True)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_slerp_kernel_matches_reference(dtype):
+    rng = np.random.default_rng(4)
+    a = Q.normalize(rng.normal(size=(20000, 4)))
+    b = Q.normalize(rng.normal(size=(20000, 4)))
+    keep = np.abs(np.sum(a * b, axis=1)) > 1e-3   # exactly 180 degrees apart has two short arcs
+    a, b = a[keep], b[keep]
+    s = rng.random(len(a))
+    ref = Q.slerp(a, b, s)
+    got = slerp_inplace(a.astype(dtype), b.astype(dtype), s)
+    tol = F32_DEG if dtype == np.float32 else 1e-9
+    assert np.degrees(Q.angle(ref, got.astype(np.float64))).max() < tol
+    # Exactly the first key at s = 0, and tiny angles stay finite.
+    a32 = a[:100].astype(dtype)
+    assert np.array_equal(slerp_inplace(a32.copy(), b[:100].astype(dtype), np.zeros(100)), a32)
+    near = Q.normalize(a[:100] + 1e-9)
+    out = slerp_inplace(a[:100].astype(dtype), near.astype(dtype), np.full(100, 0.3))
+    assert np.all(np.isfinite(out)) and np.allclose(np.linalg.norm(out, axis=1), 1, atol=1e-6)
+
+
+def test_nlerp_kernel_matches_reference():
+    rng = np.random.default_rng(5)
+    a = Q.normalize(rng.normal(size=(5000, 4)))
+    b = Q.normalize(rng.normal(size=(5000, 4)))
+    s = rng.random(5000)
+    got = nlerp_inplace(a.copy(), b.copy(), s)
+    assert np.degrees(Q.angle(Q.nlerp(a, b, s), got)).max() < 1e-9
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(st.integers(0, 10_000), st.integers(2, 40), st.integers(1, 6), st.booleans())
+def test_batched_rotations_equal_the_spec_curve(seed, keys, channels, shared):
+    rng = np.random.default_rng(seed)
+    tracks = [_rot_track(rng, keys, t0=rng.uniform(0, 1), t1=rng.uniform(1.5, 4)) for _ in range(channels)]
+    if shared:  # channels sharing one time array (one accessor) take the shared path
+        base = tracks[0].times
+        tracks = [Track(base, Q.normalize(rng.normal(size=(len(base), 4))).astype(np.float32), "LINEAR", True)
+                  for _ in range(channels)]
+        assert all(tr.times is base for tr in tracks)
+    t = np.linspace(-0.5, 4.5, 97)
+    for tr, got in zip(tracks, evaluate_linear_many(tracks, t)):
+        ref = tr.evaluate(t)
+        assert np.degrees(Q.angle(ref, got.astype(np.float64))).max() < F32_DEG
+
+
+def test_batched_vectors_and_clamping():
+    rng = np.random.default_rng(2)
+    tracks = [Track(np.array([0.5, 1.0, 2.5]), rng.normal(size=(3, 3)), "LINEAR", False) for _ in range(3)]
+    t = np.array([0.0, 0.5, 0.75, 1.0, 2.0, 2.5, 9.0])
+    for tr, got in zip(tracks, evaluate_linear_many(tracks, t)):
+        assert np.allclose(got, tr.evaluate(t), atol=1e-12)
+        assert np.array_equal(got[0], tr.values[0]) and np.array_equal(got[-1], tr.values[-1])
+        assert np.array_equal(got[3], tr.values[1])  # a key time returns the key itself
+
+
+def test_finish_rotations_unit_and_continuous():
+    rng = np.random.default_rng(9)
+    q = Q.normalize(rng.normal(size=(5, 50, 4))) * rng.uniform(0.5, 2, size=(5, 50, 1))
+    q[:, 1::2] *= -1
+    out = finish_rotations(q.copy(), axis=1)
+    assert out.dtype == np.float32
+    assert np.allclose(np.linalg.norm(out, axis=2), 1, atol=1e-6)
+    assert np.all(np.sum(out[:, 1:] * out[:, :-1], axis=2) >= 0)
+    assert np.degrees(Q.angle(Q.normalize(q), out.astype(np.float64))).max() < F32_DEG
