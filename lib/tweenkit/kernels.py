@@ -104,13 +104,15 @@ def nlerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
     return a
 
 
-def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=None) -> list[np.ndarray]:
+def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=None,
+                         dtype=None) -> list[np.ndarray]:
     """Evaluate LINEAR tracks (≥ 2 keys each, same value width) at frame times ``t``.
 
     ``method``: "slerp" or "lerp" for rotations (x, y, z, w), ignored for
     vectors (always lerp). Returns one ``(T, C)`` float64 array per track,
     with the end keys returned exactly at and beyond the ends. ``finish``, if
     given, maps each batch's ``(tracks, T, C)`` array to its final form.
+    ``dtype`` forces the working precision (default: the keys' own).
     """
     t = np.asarray(t, dtype=np.float64)
     out: list[np.ndarray | None] = [None] * len(tracks)
@@ -134,6 +136,8 @@ def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=No
         vstart = np.zeros(len(chunk), dtype=np.int64)
         np.cumsum(lens[:-1], out=vstart[1:])
         values = np.concatenate([tr.values for tr in chunk])
+        if dtype is not None:
+            values = values.astype(dtype, copy=False)
         idx = (local[which] + vstart[:, None]).ravel()
         ss = s[which].ravel().astype(values.dtype)
         a = values[idx]
@@ -174,3 +178,25 @@ def finish_rotations(q: np.ndarray, axis: int = 1) -> np.ndarray:
     np.cumprod(d, axis=-1, out=d)
     q[..., 1:, :] *= d[..., None]
     return np.moveaxis(q, -2, axis)
+
+
+def batchable(track) -> bool:
+    """LINEAR, at least two keys, and exactly a plain Track (subclasses evaluate themselves)."""
+    from .curves import Track
+
+    return type(track) is Track and track.interpolation == "LINEAR" and track.keys >= 2
+
+
+def evaluate_tracks(tracks: dict, t: np.ndarray, dtype=np.float64) -> dict:
+    """``{key: Track}`` -> ``{key: values at t}``, per glTF Appendix C; LINEAR tracks batched
+    by kind, in ``dtype`` (float64 by default: measurements want the exact curve)."""
+    out, groups = {}, {}
+    for key, tr in tracks.items():
+        if batchable(tr):
+            groups.setdefault((tr.rotation, tr.values.shape[1]), []).append(key)
+        else:
+            out[key] = tr.evaluate(t)
+    for keys in groups.values():
+        for key, v in zip(keys, evaluate_linear_many([tracks[k] for k in keys], t, dtype=dtype)):
+            out[key] = v
+    return out

@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import quat as Q
+from .kernels import evaluate_tracks
 from .pose import channel_map, world_matrices
 from .sampling import dense_times
 from .scene import Animation, Scene
@@ -223,16 +224,18 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         dist = {n: _Accum() for n in nodes}
         for lo in range(0, len(t), CHUNK):
             tc = t[lo:lo + CHUNK]
+            ref_vals = evaluate_tracks(ref_tracks, tc)
+            cand_vals = evaluate_tracks(cand_tracks, tc)
             for key in channels:
-                rv = _values(reference, ref_tracks, key, tc)
-                cv = _values(reference, cand_tracks, key, tc)
+                rv = ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc)
+                cv = cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc)
                 if key[1] == "rotation":
                     stats[key].add(np.degrees(Q.angle(rv, cv)), tc)
                 else:
                     width = min(rv.shape[1], cv.shape[1])
                     stats[key].add(np.abs(rv[:, :width] - cv[:, :width]).max(axis=1), tc)
-            w_ref = world_matrices(reference, ref_tracks, tc, nodes)
-            w_cand = world_matrices(reference, cand_tracks, tc, nodes)
+            w_ref = world_matrices(reference, ref_tracks, tc, nodes, ref_vals)
+            w_cand = world_matrices(reference, cand_tracks, tc, nodes, cand_vals)
             for n in nodes:
                 dist[n].add(metric(w_ref[n], w_cand[n], shells[n]), tc)
         for key in channels:
@@ -289,6 +292,29 @@ def _values(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:
     return np.broadcast_to(rest, (len(t), len(rest)))
 
 
+def _skin_influences(doc, mesh: int, skin: int, n_joints: int):
+    """Per joint slot: (vertex indices, weights) of the vertices it moves, and homogeneous
+    positions ``(V, 4)``; cached per mesh and skin."""
+    cache = getattr(doc, "_geometry", {})
+    key = ("skin-influences", mesh, skin)
+    if key not in cache:
+        pos, joints, weights = doc.skinned_vertices(mesh)
+        joints = np.clip(joints, 0, n_joints - 1)
+        # (vertex, joint) pairs with their summed weights: a joint listed twice for one
+        # vertex counts once, with both weights.
+        pair = (np.arange(len(pos))[:, None] * n_joints + joints).ravel()
+        uniq, inverse = np.unique(pair, return_inverse=True)
+        summed = np.bincount(inverse, weights=weights.ravel(), minlength=len(uniq))
+        keep = summed != 0
+        v_idx, flat_j, flat_w = uniq[keep] // n_joints, uniq[keep] % n_joints, summed[keep]
+        order = np.argsort(flat_j, kind="stable")
+        bounds = np.searchsorted(flat_j[order], np.arange(n_joints + 1))
+        per_joint = [(v_idx[order[bounds[j]:bounds[j + 1]]], flat_w[order[bounds[j]:bounds[j + 1]]])
+                     for j in range(n_joints)]
+        cache[key] = (per_joint, np.concatenate([pos, np.ones((len(pos), 1))], axis=1))
+    return cache[key]
+
+
 def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict) -> list[SkinError]:
     doc = scene.document
     out = []
@@ -300,29 +326,39 @@ def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: d
     joints_all = sorted({j for n in skinned for j in scene.skins[n.skin].joints if 0 <= j < len(scene.nodes)})
     if not joints_all:
         return out
-    w_ref = world_matrices(scene, ref_tracks, t, joints_all)
-    w_cand = world_matrices(scene, cand_tracks, t, joints_all)
+    w_ref = world_matrices(scene, ref_tracks, t, joints_all, evaluate_tracks(ref_tracks, t))
+    w_cand = world_matrices(scene, cand_tracks, t, joints_all, evaluate_tracks(cand_tracks, t))
+    by_skin: dict[int, list] = {}
     for n in skinned:
-        skin = scene.skins[n.skin]
-        pos, joints, weights = doc.skinned_vertices(n.mesh)
-        if not len(pos) or not skin.joints or any(j not in w_ref for j in skin.joints):
-            continue
-        joints = np.clip(joints, 0, len(skin.joints) - 1)
-        homog = np.concatenate([pos, np.ones((len(pos), 1))], axis=1)
-        best, when = 0.0, float(t[0])
+        if scene.skins[n.skin].joints and all(j in w_ref for j in scene.skins[n.skin].joints):
+            by_skin.setdefault(n.skin, []).append(n)
+    for skin_index, members in by_skin.items():
+        skin = scene.skins[skin_index]
         d_joint = np.stack([(w_ref[j] - w_cand[j]) @ skin.inverse_bind[s]
                             for s, j in enumerate(skin.joints)], axis=1)[:, :, :3, :]  # (T, J, 3, 4)
-        # Σ_k w_k ΔJ_{j_k} v in time chunks, without materializing (T, V, K, 3, 4).
-        step = max(1, (1 << 22) // max(1, len(pos) * 12))
-        for lo in range(0, len(t), step):
-            dj = d_joint[lo:lo + step]
-            disp = np.zeros((len(dj), len(pos), 3))
-            for k in range(joints.shape[1]):
-                disp += weights[None, :, k, None] * np.einsum("tvij,vj->tvi", dj[:, joints[:, k]], homog)
-            err = np.linalg.norm(disp, axis=2).max(axis=1)
-            i = int(np.argmax(err))
-            if err[i] > best:
-                best, when = float(err[i]), float(t[lo + i])
-        out.append(SkinError(anim.label, anim.index, scene.node_name(n.index), n.index, n.skin,
-                             len(pos), best, when))
+        # All meshes bound to this skin at once; Σ_k w_k ΔJ_{j_k} v joint by joint over the
+        # vertices each joint moves, so the cost is per influence, not per vertex and joint.
+        parts = [_skin_influences(doc, n.mesh, skin_index, len(skin.joints)) for n in members]
+        sizes = [len(h) for _, h in parts]
+        if not sum(sizes):
+            continue
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        homog = np.concatenate([h for _, h in parts])
+        disp = np.zeros((len(homog), len(t), 3))   # vertex-major: fancy indexing picks whole rows
+        for slot in range(len(skin.joints)):
+            verts = np.concatenate([pj[slot][0] + st for (pj, _), st in zip(parts, starts)])
+            if not len(verts):
+                continue
+            wts = np.concatenate([pj[slot][1] for pj, _ in parts])
+            # A vertex appears once per joint (duplicates were merged), so += is safe.
+            disp[verts] += wts[:, None, None] * np.einsum("tik,nk->nti", d_joint[:, slot], homog[verts])
+        err = np.sqrt(np.einsum("vti,vti->vt", disp, disp))          # (V, T)
+        for n, st, size in zip(members, starts, sizes):
+            if not size:
+                continue
+            e = err[st:st + size].max(axis=0)
+            i = int(np.argmax(e))
+            out.append(SkinError(anim.label, anim.index, scene.node_name(n.index), n.index, skin_index,
+                                 size, float(e[i]), float(t[i])))
+    out.sort(key=lambda e: e.node_index)
     return out

@@ -30,8 +30,9 @@ def channel_map(anim: Animation | None) -> dict[tuple[int, str], object]:
     return {(c.node, c.path): c.track for c in anim.channels}
 
 
-def local_matrices(scene: Scene, tracks: dict, node: int, t: np.ndarray) -> np.ndarray:
-    """Local matrices of ``node`` at times ``t`` under the given (node, path) -> Track map."""
+def local_matrices(scene: Scene, tracks: dict, node: int, t: np.ndarray, values: dict | None = None) -> np.ndarray:
+    """Local matrices of ``node`` at times ``t`` under the given (node, path) -> Track map.
+    ``values`` may hold the tracks already evaluated at ``t`` (same keys)."""
     n = scene.nodes[node]
     animated = [(node, p) in tracks for p in ("translation", "rotation", "scale")]
     if n.matrix is not None and not any(animated):
@@ -39,7 +40,10 @@ def local_matrices(scene: Scene, tracks: dict, node: int, t: np.ndarray) -> np.n
     parts = []
     for path, rest in (("translation", n.translation), ("rotation", n.rotation), ("scale", n.scale)):
         track = tracks.get((node, path))
-        parts.append(track.evaluate(t) if track is not None else np.broadcast_to(rest, (len(t), len(rest))))
+        if values is not None and (node, path) in values:
+            parts.append(values[(node, path)])
+        else:
+            parts.append(track.evaluate(t) if track is not None else np.broadcast_to(rest, (len(t), len(rest))))
     return trs_matrices(*parts)
 
 
@@ -58,8 +62,10 @@ def topological(scene: Scene) -> list[int]:
     return order
 
 
-def world_matrices(scene: Scene, tracks: dict, t: np.ndarray, wanted=None) -> dict[int, np.ndarray]:
-    """World matrices at ``t`` for ``wanted`` nodes (default all) and, necessarily, their ancestors."""
+def world_matrices(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None
+                   ) -> dict[int, np.ndarray]:
+    """World matrices at ``t`` for ``wanted`` nodes (default all) and, necessarily, their ancestors.
+    ``values``: the tracks already evaluated at ``t``, to skip evaluating them again."""
     need = set(range(len(scene.nodes))) if wanted is None else set()
     for w in wanted or ():
         i = w
@@ -70,7 +76,7 @@ def world_matrices(scene: Scene, tracks: dict, t: np.ndarray, wanted=None) -> di
     for i in topological(scene):
         if i not in need:
             continue
-        local = local_matrices(scene, tracks, i, t)
+        local = local_matrices(scene, tracks, i, t, values)
         p = scene.nodes[i].parent
         out[i] = local if p is None or p not in out else out[p] @ local
     return out
