@@ -16,6 +16,7 @@ from typing import List, Optional
 
 import typer
 
+from . import usd_cmd
 from .options import Format, Method, Order
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
@@ -48,9 +49,9 @@ def _root(
 
 @app.command()
 def resample(
-    input: Path = typer.Argument(..., help="Input .gltf or .glb file.", show_default=False),
+    input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd/.usda/.usdc/.usdz file.", show_default=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output",
-                                          help="Output .glb or .gltf (+ .bin); the extension picks the container."),
+                                          help="Output .glb, .gltf (+ .bin) or .usd*; the extension picks the format."),
     fps: float = typer.Option(30.0, "--fps", help="Target frames per second."),
     method: Method = typer.Option(Method.auto, "--method", case_sensitive=False,
                                   help="auto follows each sampler's own interpolation; slerp, lerp and euler "
@@ -65,6 +66,8 @@ def resample(
     shell_distance: Optional[float] = typer.Option(None, "--shell-distance",
                                                    help="Virtual-vertex distance for --report (scene units); "
                                                         "default: the size of what each node moves."),
+    write_orient: bool = usd_cmd.WRITE_ORIENT,
+    flatten: bool = usd_cmd.FLATTEN,
 ):
     """Re-interpolate every animation onto a uniform frame grid and write the result."""
     from tweenkit import ResampleOptions, UsageError, load, resample as do_resample, save
@@ -78,6 +81,7 @@ def resample(
     output_format(target)
     if not in_place and target.resolve() == input.resolve():
         raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
+    save_options = usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten)
     scene = load(input)
     opts = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
                            animations=tuple(animation) if animation else None)
@@ -88,7 +92,7 @@ def resample(
 
         measured = measure(scene, new, shell_distance=shell_distance, fps=opts.fps, method=opts.method)
         measured.candidate = str(target)
-    written = save(new, target, overwrite_inputs=in_place)
+    written = save(new, target, overwrite_inputs=in_place, **save_options)
     from .render import emit, resample_summary
 
     if measured is not None:
@@ -101,7 +105,7 @@ def resample(
 
 @app.command()
 def inspect(
-    input: Path = typer.Argument(..., help="Input .gltf or .glb file.", show_default=False),
+    input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd* file.", show_default=False),
     format: Format = typer.Option(Format.text, "--format", case_sensitive=False, help="Report format."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),
 ):

@@ -157,6 +157,8 @@ def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str
         values = track.evaluate(t)
         how = {"STEP": "step", "LINEAR": "slerp" if track.rotation else "lerp",
                "CUBICSPLINE": "cubicspline"}[track.interpolation]
+        if hasattr(track, "evaluate_authored_euler"):
+            how = "euler (as authored)"
     if track.rotation:
         values = finish_rotations(values)
     interp = "STEP" if track.interpolation == "STEP" else "LINEAR"
