@@ -68,6 +68,11 @@ def resample(
                                                         "default: the size of what each node moves."),
     write_orient: bool = usd_cmd.WRITE_ORIENT,
     flatten: bool = usd_cmd.FLATTEN,
+    reduce_keys: bool = typer.Option(False, "--reduce",
+                                     help="Then drop redundant frames, keeping the error against the SOURCE "
+                                          "curve within --max-angle (see `tweenkit reduce`)."),
+    max_angle: Optional[float] = typer.Option(None, "--max-angle",
+                                              help="Bound for --reduce, degrees (default 0.05)."),
 ):
     """Re-interpolate every animation onto a uniform frame grid and write the result."""
     from tweenkit import ResampleOptions, UsageError, load, resample as do_resample, save
@@ -86,6 +91,15 @@ def resample(
     opts = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
                            animations=tuple(animation) if animation else None)
     new, summary = do_resample(scene, opts)
+    if max_angle is not None and not reduce_keys:
+        raise UsageError("--max-angle applies to --reduce; give --reduce too")
+    reduced = None
+    if reduce_keys:
+        from tweenkit.reduce import ReduceOptions, reduce_scene
+
+        ropts = ReduceOptions(max_angle=0.05 if max_angle is None else max_angle, animations=opts.animations)
+        # The guarantee is relative to the original source, not to the frame grid.
+        new, reduced = reduce_scene(new, ropts, reference=scene)
     measured = None
     if report is not None:
         from tweenkit.metrics import measure
@@ -100,6 +114,13 @@ def resample(
 
         emit(report_json(measured.to_dict()), report)
     resample_summary(input, target, summary, written)
+    if reduced is not None:
+        from .reduce_cmd import summary_lines
+        from .render import messages
+
+        messages(summary_lines(input, target, reduced, []))
+        if not reduced.bound_met:
+            return EXIT_FINDINGS
     return EXIT_OK
 
 
@@ -120,11 +141,13 @@ def inspect(
 
 
 from .gimbal_cmd import gimbal  # noqa: E402  (plain functions, registered here)
+from .reduce_cmd import reduce  # noqa: E402
 from .report_cmds import check, compare  # noqa: E402
 
 app.command("compare")(compare)
 app.command("check")(check)
 app.command("gimbal")(gimbal)
+app.command("reduce")(reduce)
 
 
 def _one_line(text: str) -> str:

@@ -25,6 +25,8 @@ _EXPORTS = {
     "describe": "summary",
     "measure": "metrics", "check_file": "check", "CheckOptions": "check",
     "find_gimbal": "gimbal", "GimbalOptions": "gimbal",
+    # Not "reduce": the module tweenkit.reduce would shadow a function of that name.
+    "reduce_scene": "reduce", "ReduceOptions": "reduce",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -1,0 +1,140 @@
+"""``tweenkit reduce INPUT -o OUTPUT``: drop keys within a guaranteed error bound.
+
+A plain function with Typer-annotated parameters; ``app.py`` registers it
+with ``app.command("reduce")(reduce)``. Heavy modules (numpy, the library)
+are imported inside the function, so ``tweenkit --help`` stays fast. The
+exit code is returned: 0 when every channel is within its bound, 1 when a
+bound could not be met (the file is still written, keeping every key where
+it was needed), 2 for usage errors and bad input (raised, mapped in
+``app.main``).
+
+Messages go to stderr: one line per channel (keys before and after, the
+achieved error), then the overall line. ``--report`` writes the summary as
+JSON (format in the README).
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
+
+#: How each path's error is printed: (suffix, format).
+_UNITS = {"rotation": ("°", "{:.4g}"), "translation": (" units", "{:.3g}"),
+          "scale": (" (ratio)", "{:.3g}"), "weights": ("", "{:.3g}")}
+
+
+def _err(path: str, value: float | None) -> str:
+    suffix, fmt = _UNITS.get(path, ("", "{:.3g}"))
+    return "-" if value is None else fmt.format(value) + suffix
+
+
+def _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant):
+    """CLI flags -> ReduceOptions. With --max-distance, per-path bounds not given are off
+    (the world-space bound replaces them); without it, they take the library defaults."""
+    from tweenkit.reduce import DEFAULTS, ReduceOptions
+
+    world = max_distance is not None
+
+    def pick(given, default):
+        return given if given is not None else (None if world else default)
+
+    return ReduceOptions(max_angle=pick(max_angle, DEFAULTS.max_angle), max_distance=max_distance,
+                         max_translation=pick(max_translation, DEFAULTS.max_translation),
+                         max_scale=pick(max_scale, DEFAULTS.max_scale), shell_distance=shell_distance,
+                         keep_constant=keep_constant).validated()
+
+
+def summary_lines(src: Path, dst: Path, summary, notes) -> list[str]:
+    """stderr lines for a :class:`tweenkit.reduce.ReduceSummary`: one per channel, the
+    overall line, ``note:`` lines, and a ``warning:`` when a bound was not met."""
+    lines = []
+    for c in summary.channels:
+        dist = "" if c.max_distance is None else f", shell {c.max_distance:.3g} units"
+        mark = "" if c.within_bound else "  [bound not met]"
+        out = c.interpolation_out or "dropped"
+        lines.append(f"  {c.animation} / {c.node} {c.path} ({c.interpolation_in} -> {out}): "
+                     f"{c.keys_in} -> {c.keys_out} keys ({c.action}), max {_err(c.path, c.max_error)}{dist}{mark}")
+    o = summary.options
+    bounds = [f"--max-angle {o.max_angle:g}°" if o.max_angle is not None else None,
+              f"--max-translation {o.max_translation:g}" if o.max_translation is not None else None,
+              f"--max-scale {o.max_scale:g}" if o.max_scale is not None else None,
+              f"--max-distance {o.max_distance:g}" if o.max_distance is not None else None]
+    achieved = [f"{p} {_err(p, summary.max_error(p))}" for p in ("rotation", "translation", "scale", "weights")
+                if any(c.path == p for c in summary.channels)]
+    d = summary.to_dict()["summary"]
+    if d["max_distance"] is not None:
+        achieved.append(f"shell {d['max_distance']:.3g} units")
+    anims = len({c.animation_index for c in summary.channels})
+    pct = 100.0 * d["ratio"]
+    lines.append(f"{src} -> {dst}: {anims} animation(s), {d['channels']} channel(s), {d['keys_in']} keys in, "
+                 f"{d['keys_out']} keys out ({pct:.1f}%); max error {', '.join(achieved) or '-'} "
+                 f"(bounds: {', '.join(b for b in bounds if b)})")
+    lines += [f"note: {n}" for n in notes]
+    bad = [c for c in summary.channels if not c.within_bound]
+    if bad:
+        worst = max(bad, key=lambda c: (c.max_error / c.bound) if c.bound else c.max_error)
+        lines.append(f"warning: {len(bad)} channel(s) could not meet the bound even keeping every key there, "
+                     f"e.g. {worst.animation} / {worst.node} {worst.path}: {_err(worst.path, worst.max_error)} "
+                     f"at {worst.error_time:g} s")
+    return lines
+
+
+def reduce(
+    input: Path = typer.Argument(..., help="Input .gltf or .glb file.", show_default=False),
+    output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                          help="Output .glb or .gltf (+ .bin); the extension picks the container."),
+    max_angle: Optional[float] = typer.Option(None, "--max-angle", metavar="DEG",
+                                              help="Rotation bound in degrees (default 0.05; off when only "
+                                                   "--max-distance is given)."),
+    max_distance: Optional[float] = typer.Option(None, "--max-distance", metavar="UNITS",
+                                                 help="World-space bound (scene units) on virtual vertices at the "
+                                                      "shell distance, through the hierarchy."),
+    max_translation: Optional[float] = typer.Option(None, "--max-translation", metavar="UNITS",
+                                                    help="Translation bound, Euclidean distance in scene units "
+                                                         "(default 1e-4; off when only --max-distance is given)."),
+    max_scale: Optional[float] = typer.Option(None, "--max-scale", metavar="RATIO",
+                                              help="Scale bound, relative error per component "
+                                                   "(default 1e-4; off when only --max-distance is given)."),
+    shell_distance: Optional[float] = typer.Option(None, "--shell-distance", metavar="D",
+                                                   help="Virtual-vertex distance for --max-distance (scene units); "
+                                                        "default: the size of what each node moves."),
+    keep_constant: bool = typer.Option(False, "--keep-constant",
+                                       help="Keep constant tracks (as one key) even when they equal the rest pose."),
+    report: Optional[Path] = typer.Option(None, "--report", metavar="FILE.json",
+                                          help="Also write the reduction summary (JSON) here."),
+    in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
+) -> int:
+    """Drop redundant keys while the dense error to the source stays within the bounds."""
+    from tweenkit import UsageError, load, save
+    from tweenkit.io import output_format
+
+    if in_place and output is not None and output.resolve() != input.resolve():
+        raise UsageError("--in-place and -o name different files; give one of them")
+    if output is None and not in_place:
+        raise UsageError("give -o OUTPUT, or --in-place to replace the input")
+    target = input if in_place else output
+    output_format(target)
+    if not in_place and target.resolve() == input.resolve():
+        raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
+    if report is not None and report.resolve() in (input.resolve(), target.resolve()):
+        raise UsageError(f"--report {report}: names the input or the output; give another file")
+    opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant)
+
+    from tweenkit.reduce import reduce as do_reduce
+
+    scene = load(input)
+    new, summary = do_reduce(scene, opts)
+    written = save(new, target, overwrite_inputs=in_place)
+    from .render import emit, messages
+
+    if report is not None:
+        data = {"input": str(input), "output": str(target), **summary.to_dict()}
+        emit(json.dumps(data, indent=2), report)
+    messages(summary_lines(input, target, summary, list(summary.notes) + list(written.notes)))
+    sys.stderr.flush()
+    return EXIT_OK if summary.bound_met else EXIT_FINDINGS

@@ -1,0 +1,186 @@
+"""``tweenkit reduce``: messages, the JSON report, exit codes and the safety of files.
+
+The command lives in ``tweenkit_cli/reduce_cmd.py``; it is registered here
+when ``app.py`` does not (yet) register it. Tests call ``main()`` directly.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import tweenkit as tk
+from helpers import make_scene
+from tweenkit.metrics import measure
+from tweenkit_cli.app import app, main
+from tweenkit_cli.reduce_cmd import reduce
+
+if "reduce" not in [c.name for c in app.registered_commands]:
+    app.command("reduce")(reduce)
+
+ROOT = Path(__file__).resolve().parents[2]
+TANK = ROOT / "samples" / "tank.gltf"
+
+
+def run(capsys, *args):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def flips(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli_reduce")
+    return make_scene(d, "f.glb", "--nodes", "10", "--keys", "300", "--duration", "10", "--flips")
+
+
+def test_reduce_writes_a_valid_file_and_a_report(tmp_path, capsys, validate, flips):
+    out, rep = tmp_path / "r.glb", tmp_path / "r.json"
+    code, stdout, err = run(capsys, "reduce", flips, "-o", out, "--max-angle", "0.1", "--report", rep)
+    assert code == 0, err
+    assert stdout == ""
+    lines = err.rstrip().splitlines()
+    assert len(lines) == 11  # one per channel, then the overall line
+    assert lines[0].startswith("  bench / joint_0000 rotation (LINEAR -> LINEAR): 300 -> ")
+    assert "(reduced), max " in lines[0] and lines[0].endswith("°")
+    assert lines[-1].startswith(f"{flips} -> {out}: 1 animation(s), 10 channel(s), 3000 keys in, ")
+    assert "max error rotation " in lines[-1] and "(bounds: --max-angle 0.1°" in lines[-1]
+    assert validate([out])[str(out)]["numErrors"] == 0
+
+    data = json.loads(rep.read_text())
+    assert data["input"] == str(flips) and data["output"] == str(out)
+    assert data["options"]["max_angle_deg"] == 0.1 and data["options"]["max_distance"] is None
+    s = data["summary"]
+    assert s["channels"] == 10 and s["keys_in"] == 3000 and s["bound_met"] is True
+    assert s["keys_out"] == sum(c["keys_out"] for c in data["channels"]) < 3000
+    assert set(data["channels"][0]) == {
+        "animation", "animation_index", "node", "node_index", "path", "where", "interpolation_in",
+        "interpolation_out", "action", "keys_in", "keys_out", "bound", "unit", "max_error", "error_time",
+        "within_bound", "max_distance"}
+    # The report's achieved error is the error report's, measured on the written file.
+    measured = measure(tk.load(flips), tk.load(out), skinned=False)
+    assert measured.summary["max_angle_deg"] <= 0.1
+    assert s["max_angle_deg"] == pytest.approx(measured.summary["max_angle_deg"], rel=1e-6, abs=1e-9)
+    back = tk.load(out).animations[0].channels
+    assert [c.track.keys for c in back] == [c["keys_out"] for c in data["channels"]]
+
+
+def test_default_bounds_and_gltf_output(tmp_path, capsys):
+    out = tmp_path / "t.gltf"
+    code, _, err = run(capsys, "reduce", TANK, "-o", out)
+    assert code == 0, err
+    assert out.exists() and out.with_suffix(".bin").exists()
+    assert "42 keys in, 22 keys out" in err
+    assert "(bounds: --max-angle 0.05°, --max-translation 0.0001, --max-scale 0.0001)" in err
+
+
+def test_max_distance_alone_replaces_the_other_bounds(tmp_path, capsys, flips):
+    out, rep = tmp_path / "d.glb", tmp_path / "d.json"
+    code, _, err = run(capsys, "reduce", flips, "-o", out, "--max-distance", "0.005", "--report", rep)
+    assert code == 0, err
+    assert "(bounds: --max-distance 0.005)" in err and ", shell " in err
+    data = json.loads(rep.read_text())
+    assert data["options"]["max_angle_deg"] is None and data["options"]["max_translation"] is None
+    measured = measure(tk.load(flips), tk.load(out), skinned=False)
+    assert max(c.max_distance for c in measured.channels) <= 0.005
+    assert data["summary"]["max_distance"] <= 0.005
+
+
+def test_keep_constant(tmp_path, capsys, corpus):
+    src = corpus / "gltf" / "RiggedFigure" / "RiggedFigure.glb"
+    for flag, action in (([], "dropped"), (["--keep-constant"], None)):
+        rep = tmp_path / "k.json"
+        code, _, err = run(capsys, "reduce", src, "-o", tmp_path / "k.glb", "--report", rep, *flag)
+        assert code == 0, err
+        actions = {c["action"] for c in json.loads(rep.read_text())["channels"]}
+        assert ("dropped" in actions) == (action == "dropped")
+
+
+def test_bound_below_float32_keeps_channels_unchanged(tmp_path, capsys):
+    # float32 storage alone costs ~1e-6 degrees: below that, only the source itself is
+    # within the bound, so channels are written unchanged.
+    out, rep = tmp_path / "t.glb", tmp_path / "t.json"
+    code, stdout, err = run(capsys, "reduce", TANK, "-o", out, "--max-angle", "1e-9", "--report", rep)
+    assert code == 0 and stdout == "", err
+    data = json.loads(rep.read_text())
+    assert {c["action"] for c in data["channels"]} == {"kept"}
+    assert data["summary"]["keys_out"] == data["summary"]["keys_in"] == 42
+    assert data["summary"]["max_angle_deg"] == 0.0
+
+
+def test_unmet_bounds_are_reported(capsys):
+    # Only a reduction against another curve (resample --reduce) can miss: say so.
+    from tweenkit.reduce import ReduceOptions, reduce_scene
+    from tweenkit_cli.reduce_cmd import summary_lines
+
+    src = tk.load(TANK)
+    coarse, _ = tk.resample(src, tk.ResampleOptions(fps=3))
+    _, summary = reduce_scene(coarse, ReduceOptions(max_angle=0.05), reference=src)
+    assert not summary.bound_met
+    lines = summary_lines(TANK, Path("x.glb"), summary, [])
+    assert any(line.endswith("[bound not met]") for line in lines)
+    assert lines[-1].startswith("warning: ") and "could not meet the bound" in lines[-1]
+
+
+@pytest.mark.parametrize("args,text", [
+    (["reduce", "missing.glb", "-o", "{tmp}/x.glb"], "missing.glb: no such file"),
+    (["reduce", str(TANK)], "give -o OUTPUT, or --in-place"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "-1"], "--max-angle must be a non-negative number"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "nan"], "--max-angle must be a non-negative number"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-scale", "inf"], "--max-scale must be a non-negative number"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-distance", "1", "--shell-distance", "0"],
+     "--shell-distance must be a positive number"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.obj"], "unknown output type '.obj'"),
+    (["reduce", str(TANK), "-o", str(TANK)], "refusing to overwrite the input"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--report", str(TANK)], "names the input or the output"),
+    (["reduce", str(TANK), "--in-place", "-o", "{tmp}/x.glb"], "--in-place and -o"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "abc"], "Invalid value for '--max-angle'"),
+])
+def test_usage_and_input_errors_exit_2_with_one_line(tmp_path, capsys, args, text):
+    before = TANK.read_bytes()
+    code, out, err = run(capsys, *[a.format(tmp=tmp_path) for a in args])
+    assert code == 2
+    assert text in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert out == ""
+    assert TANK.read_bytes() == before
+    assert not list(tmp_path.glob("x.*")) and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_in_place(tmp_path, capsys):
+    for name in ("tank.gltf", "tank.bin"):
+        (tmp_path / name).write_bytes((TANK.parent / name).read_bytes())
+    target = tmp_path / "tank.gltf"
+    code, _, err = run(capsys, "reduce", target, "--in-place")
+    assert code == 0, err
+    assert sum(c.track.keys for c in tk.load(target).animations[0].channels) == 22
+    # Reducing again changes nothing more.
+    code, _, err = run(capsys, "reduce", target, "--in-place")
+    assert code == 0 and "22 keys in, 22 keys out" in err
+
+
+def test_module_is_light_to_import():
+    code = ("import sys; import tweenkit_cli.reduce_cmd; "
+            "print([m for m in ('numpy', 'pygltflib', 'scipy') if m in sys.modules])")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+
+
+def test_resample_then_reduce_against_the_source(tmp_path, capsys):
+    import tweenkit as tk
+    from tweenkit.metrics import measure
+
+    tank = Path(__file__).resolve().parents[2] / "samples" / "tank.gltf"
+    out = tmp_path / "t.glb"
+    code = main(["resample", str(tank), "-o", str(out), "--fps", "60", "--reduce", "--max-angle", "0.01"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "726 keys in, 22 keys out" in err
+    report = measure(tk.load(tank), tk.load(out))
+    assert report.summary["max_angle_deg"] <= 0.01
+    code = main(["resample", str(tank), "-o", str(out), "--max-angle", "0.01"])
+    assert code == 2 and "--max-angle applies to --reduce" in capsys.readouterr().err
