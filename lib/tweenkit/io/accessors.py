@@ -44,6 +44,9 @@ OUTPUT_FORMATS = {
 
 #: Refuse accessors whose decoded size would exceed this (bytes) before allocating anything.
 MAX_DECODED_BYTES = 1 << 33
+#: The same for accessors without a bufferView (all zeros): nothing in the file backs
+#: their size, so a lower cap (256 MiB decoded) keeps a hostile count from taking the machine.
+MAX_IMPLICIT_BYTES = 1 << 28
 
 
 def _int(obj: dict, key: str, default, file, where, minimum=0) -> int:
@@ -54,8 +57,9 @@ def _int(obj: dict, key: str, default, file, where, minimum=0) -> int:
 
 
 def _obj(doc: dict, name: str, index, file, ref_where, what) -> dict:
-    arr = doc.get(name)
-    arr = arr if isinstance(arr, list) else []
+    arr = doc.get(name, [])
+    if not isinstance(arr, list):
+        raise InputError(file, f"/{name}", f"expected an array, got {type(arr).__name__}")
     if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(arr):
         raise InputError(file, ref_where, f"{what} {index!r} does not exist ({len(arr)} {name})")
     obj = arr[index]
@@ -80,14 +84,14 @@ def decode(doc: dict, index, buffers, *, file: str = "", where: str = "", float3
     aw = f"/accessors/{index}"
     acc = _obj(doc, "accessors", index, file, where or aw, "accessor")
     ctype = acc.get("componentType")
-    if ctype not in COMPONENT_DTYPE:
-        raise InputError(file, aw + "/componentType", f"unknown componentType {ctype!r}")
-    if acc.get("type") not in TYPE_WIDTH:
+    if isinstance(ctype, bool) or not isinstance(ctype, int) or ctype not in COMPONENT_DTYPE:
+        raise InputError(file, aw + "/componentType", f"unknown componentType {ctype!r}"[:200])
+    if not isinstance(acc.get("type"), str) or acc.get("type") not in TYPE_WIDTH:
         raise InputError(file, aw + "/type", f"unknown accessor type {acc.get('type')!r}")
     width = TYPE_WIDTH[acc["type"]]
     dtype = COMPONENT_DTYPE[ctype]
     count = _int(acc, "count", None, file, aw, minimum=1)
-    if count * width * 8 > MAX_DECODED_BYTES:
+    if count * width * 8 > (MAX_DECODED_BYTES if "bufferView" in acc else MAX_IMPLICIT_BYTES):
         raise InputError(file, aw + "/count", f"count {count} is too large to decode")
     if acc["type"].startswith("MAT") and dtype.itemsize < 4:
         raise InputError(file, aw, "matrix accessors with 1- or 2-byte components are not supported")
@@ -107,7 +111,7 @@ def decode(doc: dict, index, buffers, *, file: str = "", where: str = "", float3
             raise InputError(file, sw + "/count", f"sparse count {n} exceeds accessor count {count}")
         ind, val = sparse["indices"], sparse["values"]
         ict = ind.get("componentType")
-        if ict not in (5121, 5123, 5125):
+        if isinstance(ict, bool) or ict not in (5121, 5123, 5125):
             raise InputError(file, sw + "/indices/componentType", f"invalid sparse index componentType {ict!r}")
         idx = _read_view(doc, ind.get("bufferView"), _int(ind, "byteOffset", 0, file, sw + "/indices"),
                          n, 1, COMPONENT_DTYPE[ict], buffers, file=file, where=sw + "/indices", strided=False)[:, 0]

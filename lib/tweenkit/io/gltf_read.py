@@ -52,6 +52,8 @@ class JsonView:
     def item(self, name: str, index, where: str) -> dict:
         """``raw[name][index]`` as a dict, or "does not exist" at ``where``."""
         arr = self.list(self.raw, name, "")
+        if isinstance(index, bool) or not isinstance(index, int):
+            self.fail(where, f"expected an index into /{name}, got {index!r}"[:200])
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(arr):
             self.fail(where, f"{name[:-1] if name != 'accessors' else 'accessor'} {index!r} does not exist "
                              f"({len(arr)} {name})")
@@ -124,9 +126,11 @@ class GltfDocument:
 
     def buffer(self, index, *, file: str = "", where: str = "") -> bytes:
         """Bytes of buffer ``index`` (GLB chunk, data URI or external file)."""
+        j = self.json
+        if isinstance(index, bool) or not isinstance(index, int):
+            j.fail(where or "/buffers", f"expected a buffer index, got {index!r}"[:200])
         if index in self._buffers:
             return self._buffers[index]
-        j = self.json
         bw = f"/buffers/{index}"
         buf = j.item("buffers", index, where or bw)
         uri = j.str(buf, "uri", bw)
@@ -253,18 +257,36 @@ def _parse_json(path: Path, raw: bytes) -> dict:
         doc = json.loads(raw.decode("utf-8-sig"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(path, "", f"not a glTF file: invalid JSON ({exc})") from None
+    except RecursionError:
+        raise InputError(path, "", "not a glTF file: invalid JSON (nested too deeply)") from None
     if not isinstance(doc, dict):
         raise InputError(path, "", "not a glTF file: the top level is not a JSON object")
-    version = str((doc.get("asset") or {}).get("version", ""))
+    asset = doc.get("asset")
+    if not isinstance(asset, dict):
+        raise InputError(path, "/asset", f"expected an object with a version, got {asset!r}"[:200])
+    version = str(asset.get("version", ""))
     if not version.startswith("2."):
         raise InputError(path, "/asset/version", f"glTF version {version or 'missing'} is not supported (expected 2.x)")
     return doc
+
+
+#: Extensions that change how buffer data must be decoded; a file that *requires*
+#: one cannot be read or rewritten faithfully without a decoder tweenkit lacks.
+UNDECODABLE_EXTENSIONS = ("EXT_meshopt_compression", "KHR_meshopt_compression", "KHR_draco_mesh_compression")
 
 
 def load_document(path) -> GltfDocument:
     """Parse ``path`` into a :class:`GltfDocument` (buffers and accessors are read on demand)."""
     path = Path(path)
     doc, blob, is_glb = _read_container(path)
+    required = doc.get("extensionsRequired", [])
+    if not isinstance(required, list):
+        raise InputError(path, "/extensionsRequired", f"expected an array, got {type(required).__name__}")
+    for i, name in enumerate(required):
+        if name in UNDECODABLE_EXTENSIONS:
+            raise InputError(path, f"/extensionsRequired/{i}",
+                             f"{name} is required by this file and tweenkit cannot decode it; "
+                             "decompress the file first (e.g. gltfpack without -c, or glTF-Transform)")
     return GltfDocument(path=path, raw=doc, glb_blob=blob, is_glb=is_glb)
 
 
@@ -297,8 +319,10 @@ def _nodes(doc: GltfDocument) -> list[Node]:
         mesh = j.int(n, "mesh", nw)
         targets = 0
         if mesh is not None and mesh < len(meshes) and isinstance(meshes[mesh], dict):
-            prims = meshes[mesh].get("primitives") or []
-            targets = max((len(p.get("targets") or []) for p in prims if isinstance(p, dict)), default=0)
+            prims = j.list(meshes[mesh], "primitives", f"/meshes/{mesh}")
+            for pi, p in enumerate(prims):
+                if isinstance(p, dict):
+                    targets = max(targets, len(j.list(p, "targets", f"/meshes/{mesh}/primitives/{pi}")))
         children = j.list(n, "children", nw)
         for ci, c in enumerate(children):
             if isinstance(c, bool) or not isinstance(c, int):
@@ -312,10 +336,37 @@ def _nodes(doc: GltfDocument) -> list[Node]:
             matrix=matrix, mesh=mesh, skin=j.int(n, "skin", nw), morph_targets=targets,
         ))
     for node in nodes:
-        for c in node.children:
-            if 0 <= c < len(nodes):
-                nodes[c].parent = node.index
+        for ci, c in enumerate(node.children):
+            if not 0 <= c < len(nodes):
+                j.fail(f"/nodes/{node.index}/children/{ci}", f"node {c} does not exist ({len(nodes)} nodes)")
+            if nodes[c].parent is not None and nodes[c].parent != node.index:
+                j.fail(f"/nodes/{node.index}/children/{ci}", f"node {c} already has parent {nodes[c].parent}")
+            nodes[c].parent = node.index
+    _refuse_loops(j, nodes)
     return nodes
+
+
+def _refuse_loops(j: JsonView, nodes: list[Node]) -> None:
+    """The hierarchy must be a forest (the validator's NODE_LOOP): every parent chain ends."""
+    state = [0] * len(nodes)  # 0 unseen, 1 on the current chain, 2 known to end
+    for start in range(len(nodes)):
+        chain, i = [], start
+        while i is not None and state[i] == 0:
+            state[i] = 1
+            chain.append(i)
+            i = nodes[i].parent
+        if i is not None and state[i] == 1:
+            loop, k = [i], nodes[i].parent
+            while k != i:
+                loop.append(k)
+                k = nodes[k].parent
+            # Name the edge leaving the loop's smallest node: the same pointer whichever node started the walk.
+            p = min(loop)
+            child = next(c for c in nodes[p].children if c in loop)
+            j.fail(f"/nodes/{p}/children/{nodes[p].children.index(child)}",
+                   f"node {child} is its own ancestor (a loop in the hierarchy)")
+        for k in chain:
+            state[k] = 2
 
 
 def _target(doc: GltfDocument, ch: dict, where: str):
@@ -375,6 +426,10 @@ def _spec(doc: GltfDocument, ai: int, ci: int, ch: dict, node: int, path: str, p
     interp = s.get("interpolation", "LINEAR")
     if interp not in INTERPOLATIONS:
         j.fail(sw + "/interpolation", f"unknown interpolation {interp!r}")
+    for key in ("input", "output"):
+        v = s.get(key)
+        if isinstance(v, bool) or not isinstance(v, int):
+            j.fail(f"{sw}/{key}", f"expected an accessor index, got {v!r}"[:200])
     return _Spec(ai, ci, where, node, path, pointer, si, sw, interp, s.get("input"), s.get("output"))
 
 

@@ -252,11 +252,93 @@ def _pad(blob: bytearray, residue: int = 0) -> None:
         blob.append(0)
 
 
+def _check_writable(doc: GltfDocument) -> None:
+    """Type-check every part of the JSON this writer walks (the reader only needed the
+    animation data), so a malformed mesh or image is an InputError with its pointer."""
+    j = doc.json
+    raw = doc.raw
+
+    def objects(name):
+        for i, o in enumerate(j.list(raw, name, "")):
+            if not isinstance(o, dict):
+                j.fail(f"/{name}/{i}", f"expected an object, got {type(o).__name__}")
+            yield f"/{name}/{i}", o
+
+    def index_map(obj, key, where):
+        m = obj.get(key, {})
+        if not isinstance(m, dict):
+            j.fail(f"{where}/{key}", f"expected an object, got {type(m).__name__}")
+        for k, v in m.items():
+            if isinstance(v, bool) or not isinstance(v, int):
+                j.fail(f"{where}/{key}/{k}", f"expected an accessor index, got {v!r}"[:200])
+
+    def ext(obj, where):
+        e = obj.get("extensions", {})
+        if not isinstance(e, dict):
+            j.fail(f"{where}/extensions", f"expected an object, got {type(e).__name__}")
+        for name, body in e.items():
+            if not isinstance(body, dict):
+                j.fail(f"{where}/extensions/{name}", f"expected an object, got {type(body).__name__}")
+        return e
+
+    for mw, mesh in objects("meshes"):
+        for pi, prim in enumerate(j.list(mesh, "primitives", mw)):
+            pw = f"{mw}/primitives/{pi}"
+            if not isinstance(prim, dict):
+                j.fail(pw, f"expected an object, got {type(prim).__name__}")
+            index_map(prim, "attributes", pw)
+            j.int(prim, "indices", pw)
+            for ti, tgt in enumerate(j.list(prim, "targets", pw)):
+                if not isinstance(tgt, dict):
+                    j.fail(f"{pw}/targets/{ti}", f"expected an object, got {type(tgt).__name__}")
+                index_map({"t": tgt}, "t", f"{pw}/targets/{ti}")
+            draco = ext(prim, pw).get("KHR_draco_mesh_compression")
+            if draco is not None:
+                j.int(draco, "bufferView", f"{pw}/extensions/KHR_draco_mesh_compression")
+    for sw, skin in objects("skins"):
+        j.int(skin, "inverseBindMatrices", sw)
+    for nw, node in objects("nodes"):
+        inst = ext(node, nw).get("EXT_mesh_gpu_instancing")
+        if inst is not None:
+            index_map(inst, "attributes", f"{nw}/extensions/EXT_mesh_gpu_instancing")
+    for iw, img in objects("images"):
+        j.str(img, "uri", iw)
+        j.int(img, "bufferView", iw)
+    for vw, view in objects("bufferViews"):
+        j.int(view, "buffer", vw, None)
+        if "buffer" not in view:
+            j.fail(vw + "/buffer", "bufferView has no buffer")
+        j.int(view, "byteOffset", vw)
+        j.int(view, "byteLength", vw, minimum=1)
+        if "byteLength" not in view:
+            j.fail(vw + "/byteLength", "bufferView has no byteLength")
+    for aw, acc in objects("accessors"):
+        j.int(acc, "bufferView", aw)
+        sparse = acc.get("sparse")
+        if sparse is not None:
+            if not isinstance(sparse, dict):
+                j.fail(aw + "/sparse", f"expected an object, got {type(sparse).__name__}")
+            for part in ("indices", "values"):
+                if not isinstance(sparse.get(part), dict):
+                    j.fail(f"{aw}/sparse/{part}", "expected an object")
+                j.int(sparse[part], "bufferView", f"{aw}/sparse/{part}")
+    for aw, anim in objects("animations"):
+        for si, smp in enumerate(j.list(anim, "samplers", aw)):
+            if not isinstance(smp, dict):
+                j.fail(f"{aw}/samplers/{si}", f"expected an object, got {type(smp).__name__}")
+        for ci, ch in enumerate(j.list(anim, "channels", aw)):
+            if not isinstance(ch, dict):
+                j.fail(f"{aw}/channels/{ci}", f"expected an object, got {type(ch).__name__}")
+    for bw, buf in objects("buffers"):
+        j.str(buf, "uri", bw)
+
+
 def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], WriteResult]:
     """Compute the output files for ``scene`` at ``path`` without writing anything."""
     doc = scene.document
     if not isinstance(doc, GltfDocument):
         raise UsageError(f"{path}: writing a {scene.format} scene as glTF is not supported yet")
+    _check_writable(doc)
     glb = path.suffix.lower() == ".glb"
     result = WriteResult()
     # Copy only what this writer changes; the rest is shared with the source, read-only.
