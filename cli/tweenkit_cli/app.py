@@ -18,6 +18,7 @@ import typer
 
 from . import usd_cmd
 from .options import Format, Method, Order
+from .report_cmds import dask_option, is_batch, jobs_option, quiet_option, resample_tree, suffix_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -49,7 +50,9 @@ def _root(
 
 @app.command()
 def resample(
-    input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd/.usda/.usdc/.usdz file.", show_default=False),
+    inputs: List[Path] = typer.Argument(..., metavar="INPUT", show_default=False,
+                                        help="Input .gltf, .glb or .usd/.usda/.usdc/.usdz file; or folders "
+                                             "(recursive), glob patterns or several files, with -o OUTDIR."),
     output: Optional[Path] = typer.Option(None, "-o", "--output",
                                           help="Output .glb, .gltf (+ .bin) or .usd*; the extension picks the format."),
     fps: float = typer.Option(30.0, "--fps", help="Target frames per second."),
@@ -73,10 +76,31 @@ def resample(
                                           "curve within --max-angle (see `tweenkit reduce`)."),
     max_angle: Optional[float] = typer.Option(None, "--max-angle",
                                               help="Bound for --reduce, degrees (default 0.05)."),
+    suffix: Optional[str] = suffix_option(),
+    jobs: Optional[int] = jobs_option(),
+    quiet: bool = quiet_option(),
+    dask_scheduler: Optional[str] = dask_option(),
 ):
-    """Re-interpolate every animation onto a uniform frame grid and write the result."""
+    """Re-interpolate every animation onto a uniform frame grid and write the result.
+
+    With a folder, a glob pattern or several inputs, -o names an output folder and the input tree is
+    mirrored below it.
+    """
     from tweenkit import ResampleOptions, UsageError, load, resample as do_resample, save
     from tweenkit.io import output_format
+
+    if is_batch(inputs):
+        if max_angle is not None and not reduce_keys:
+            raise UsageError("--max-angle applies to --reduce; give --reduce too")
+        usd = {k: True for k, on in (("write_orient", write_orient), ("flatten", flatten)) if on}
+        return resample_tree(inputs, output, fps=fps, method=method.value, euler_order=euler_order.value,
+                             animation=animation, in_place=in_place, report=report, suffix=suffix, jobs=jobs,
+                             quiet=quiet, dask_scheduler=dask_scheduler, save_options=usd,
+                             reduce_max_angle=(0.05 if max_angle is None else max_angle) if reduce_keys else None)
+    if suffix is not None:
+        raise UsageError("--suffix is for a folder, a pattern or several inputs; "
+                         "for one file the -o extension picks the container")
+    input = inputs[0]
 
     if in_place and output is not None and output.resolve() != input.resolve():
         raise UsageError("--in-place and -o name different files; give one of them")
@@ -113,7 +137,8 @@ def resample(
         from .render_report import report_json
 
         emit(report_json(measured.to_dict()), report)
-    resample_summary(input, target, summary, written)
+    if not quiet:
+        resample_summary(input, target, summary, written)
     if reduced is not None:
         from .reduce_cmd import summary_lines
         from .render import messages

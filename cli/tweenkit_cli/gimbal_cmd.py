@@ -5,15 +5,25 @@ with ``app.command("gimbal")(gimbal)``. Heavy modules (numpy, matplotlib,
 the library) are imported inside the function, so ``tweenkit --help`` stays
 fast. The exit code is returned: 2 when any input is unreadable, else 1 when
 any channel is flagged, else 0. A bad file is reported and the batch goes on.
+
+The per-file work is :func:`gimbal_file` (module level, so that
+:mod:`tweenkit.batch` can run it in worker processes or on a Dask cluster);
+the command collects its results in path order, names and writes the plots
+here, and renders the report.
 """
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
 from enum import Enum
+from functools import partial
 from pathlib import Path
 from typing import List, Optional
 
 import typer
+
+from .report_cmds import (_finished_line, _internal_error, batch_inputs, check_html_target, check_plot_top,
+                          dask_option, html_option, jobs_option, plot_top_option, progress_bars, quiet_option)
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -37,9 +47,14 @@ def gimbal(
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),
     plot: Optional[Path] = typer.Option(None, "--plot", metavar="DIR",
                                         help="Write one PNG per flagged channel into DIR (created if missing)."),
+    jobs: Optional[int] = jobs_option(),
+    quiet: bool = quiet_option(),
+    dask_scheduler: Optional[str] = dask_option(),
+    html: Optional[Path] = html_option(),
+    plot_top: int = plot_top_option(),
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
-    from tweenkit.errors import TweenkitError, UsageError
+    from tweenkit.errors import UsageError
     from tweenkit.gimbal import check_margin, check_orders
     from tweenkit.inputs import expand
 
@@ -48,30 +63,45 @@ def gimbal(
     if plot is not None and plot.exists() and not plot.is_dir():
         raise UsageError(f"--plot {plot}: not a folder")
 
-    from tweenkit import load
-    from tweenkit.gimbal import analyze
+    plot_top = check_plot_top(plot_top)
+    check_html_target(html)
+    if plot is not None:
+        try:
+            import matplotlib  # noqa: F401  (the workers draw; say it here, once)
+        except ImportError:
+            from tweenkit.errors import MissingDependencyError
+
+            raise MissingDependencyError("--plot needs matplotlib: pip install matplotlib") from None
+
+    from tweenkit.batch import Runner
 
     from . import render_gimbal as R
 
-    files, missing = expand(inputs)
+    runner = Runner(jobs, dask_scheduler)
+    files, missing = expand(batch_inputs(inputs, dask_scheduler))
     results = []      # (path, findings or None, error message or None): files by path, then missing inputs
     errors = []
     plots = []
-    for path in files:
-        try:
-            findings = analyze(load(path), orders, threshold, keep_samples=plot is not None)
-        except TweenkitError as exc:  # unreadable or invalid: report it and go on
-            results.append((path, None, str(exc)))
-            errors.append(str(exc))
-            continue
-        if plot is not None:
-            plots += R.write_plots(path, [f for f in findings if f.flagged], plot, taken={p.name for p in plots})
-            for f in findings:
-                f.samples = None  # keep a large batch's memory flat
-        results.append((path, findings, None))
-    for e in missing:
-        results.append((Path(e.file), None, str(e)))
-        errors.append(str(e))
+    work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot is not None)
+
+    def crashed(path, exc):
+        return GimbalFileResult(path, None, _internal_error(path, exc))
+
+    with runner, progress_bars(quiet, items=len(files)) as bars:
+        for r in runner.imap(work, files, progress=bars.task("gimbal"), on_error=crashed):
+            if r.error is not None:  # unreadable or invalid: report it and go on
+                results.append((r.path, None, r.error))
+                errors.append(r.error)
+                continue
+            if plot is not None:
+                plots += R.write_pngs(r.path, [f for f in r.findings if f.flagged], r.pngs, plot,
+                                      taken={p.name for p in plots})
+                r.pngs = []  # keep a large batch's memory flat
+            results.append((r.path, r.findings, None))
+        for e in missing:
+            results.append((Path(e.file), None, str(e)))
+            errors.append(str(e))
+        page = gimbal_html(runner, results, threshold, plot_top, bars.task("plots")) if html is not None else None
 
     for message in errors:
         print(f"tweenkit: error: {R.one_line(message)}", file=sys.stderr)
@@ -81,10 +111,63 @@ def gimbal(
         report = R.gimbal_csv(results)
     else:
         report = R.gimbal_text(results, threshold)
+    if page is not None:
+        from tweenkit.html_report import write_page
+
+        write_page(page, html)
     R.emit(report, output)
-    if plots:
+    if plots and not quiet:
         print(f"gimbal: wrote {len(plots)} plot(s) to {plot}", file=sys.stderr)
+    if page is not None and not quiet:
+        print(f"gimbal: wrote {html}", file=sys.stderr)
+    _finished_line("gimbal", len(files), runner.stats, bars.enabled)
     if errors:
         return EXIT_USAGE
     flagged = any(f.flagged for _, fs, _ in results if fs for f in fs)
     return EXIT_FINDINGS if flagged else EXIT_OK
+
+
+@dataclass
+class GimbalFileResult:
+    """What :func:`gimbal_file` found in one file: the findings (without their samples) and the PNG
+    of each flagged finding, in order; or the one-line error of an unreadable file."""
+
+    path: Path
+    findings: list | None
+    error: str | None = None
+    pngs: list = field(default_factory=list)
+
+
+def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False) -> GimbalFileResult:
+    """The gimbal findings of one file, and with ``plot`` the PNG of each flagged one (drawn here, in the
+    worker). Never raises for a bad input: it comes back as ``error``."""
+    from tweenkit import load
+    from tweenkit.errors import TweenkitError
+    from tweenkit.gimbal import analyze
+
+    try:
+        findings = analyze(load(path), orders, threshold, keep_samples=plot)
+    except TweenkitError as exc:
+        return GimbalFileResult(path, None, str(exc))
+    pngs = []
+    if plot:
+        from .render_gimbal import _figure_png
+
+        pngs = [_figure_png(path, f) for f in findings if f.flagged]
+    for f in findings:
+        f.samples = None  # the dense samples stay in the worker
+    return GimbalFileResult(path, findings, None, pngs)
+
+
+def gimbal_html(runner, results, threshold: float, plot_top: int, progress=None) -> str:
+    """The --html page of a gimbal batch; the plots are drawn on the runner's workers."""
+    from functools import partial
+
+    from tweenkit import html_report as H
+
+    keys = H.plot_keys_gimbal(H.gimbal_ranking(results), plot_top)
+    jobs = H.plot_jobs(keys, H.plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
+    done = runner.map(partial(H.gimbal_figures, lock_margin=threshold), jobs, progress=progress,
+                      on_error=lambda job, exc: {})
+    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
+    return H.gimbal_page(results, threshold, figures, plot_top=plot_top, stats=runner.stats)

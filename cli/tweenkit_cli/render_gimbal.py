@@ -219,21 +219,30 @@ def _figure_png(path, f) -> bytes:
 
 def write_plots(path, findings, folder: Path, taken=()) -> list[Path]:
     """One PNG per finding (each must carry ``samples``) into ``folder``; names never repeat within a run."""
+    return write_pngs(path, findings, [_figure_png(path, f) for f in findings], folder, taken)
+
+
+def write_pngs(path, findings, pngs, folder: Path, taken=()) -> list[Path]:
+    """Write ``pngs[i]`` (drawn by :func:`_figure_png`, e.g. in a worker) for ``findings[i]`` into
+    ``folder`` (created if missing), named by :func:`plot_name`; a name already in ``taken`` (or
+    earlier in this call) gets ``__2``, ``__3``, … Atomic per call."""
     if not findings:
         return []
+    if len(pngs) != len(findings):
+        raise ValueError(f"Expected one PNG per finding ({len(findings)}), got {len(pngs)}.")
     from tweenkit.io.files import write_atomically
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     taken = set(taken)
     out = []
-    for f in findings:
+    for f, png in zip(findings, pngs):
         name = plot_name(path, f)
         n = 2
         while name in taken:
             name = plot_name(path, f)[:-4] + f"__{n}.png"
             n += 1
         taken.add(name)
-        out.append((folder / name, _figure_png(path, f)))
+        out.append((folder / name, png))
     write_atomically(out)
     return [p for p, _ in out]

@@ -2,9 +2,17 @@
 
 Plain functions with Typer-annotated parameters, registered in ``app.py``.
 Heavy modules are imported inside the functions.
+
+Also the batch plumbing the batch commands share (``check``, ``gimbal`` and
+``resample DIR -o OUTDIR``): the ``--jobs``/``--quiet``/``--dask-scheduler``
+and ``--html``/``--plot-top`` options, the progress bar (rich, on stderr,
+only when stderr is a terminal and ``--quiet`` is not given) and the
+``--html`` writer. The per-file work itself is :mod:`tweenkit.batch`.
 """
 from __future__ import annotations
 
+import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import List, Optional
 
@@ -13,6 +21,127 @@ import typer
 from .options import CheckFormat, Method, ReportFormat
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
+
+
+# batch options (shared with gimbal_cmd and the resample tree) ----------------------------------
+
+
+def jobs_option():
+    return typer.Option(None, "--jobs", metavar="N", show_default=False,
+                        help="Work on N files at once in local worker processes (0: one per CPU). Default 1.")
+
+
+def quiet_option():
+    return typer.Option(False, "--quiet", help="No progress bar and no notes on stderr (errors still go there).")
+
+
+def dask_option():
+    return typer.Option(None, "--dask-scheduler", metavar="tcp://HOST:PORT", show_default=False,
+                        help="Run the per-file work on this Dask cluster (needs tweenkit's dask extra); "
+                             "its workers need the same tweenkit and the input files at the same paths.")
+
+
+def html_option():
+    return typer.Option(None, "--html", metavar="FILE", show_default=False,
+                        help="Also write a self-contained HTML page with plots of the worst channels.")
+
+
+def plot_top_option():
+    return typer.Option(20, "--plot-top", metavar="N",
+                        help="Plots on the --html page: the worst N channels (the rest are in a table).")
+
+
+def check_plot_top(plot_top: int) -> int:
+    from tweenkit.errors import UsageError
+
+    if plot_top is None or int(plot_top) < 0:
+        raise UsageError(f"--plot-top must be 0 or more, got {plot_top!r}")
+    return int(plot_top)
+
+
+def check_html_target(html: Path | None) -> None:
+    """Fail before the work when the --html folder does not exist."""
+    if html is None:
+        return
+    from tweenkit.errors import UsageError
+
+    folder = html.parent if str(html.parent) else Path(".")
+    if html.is_dir():
+        raise UsageError(f"--html {html}: is a folder; give a file name")
+    if not folder.is_dir():
+        raise UsageError(f"--html {html}: folder {folder} does not exist")
+
+
+def batch_inputs(inputs, dask_scheduler):
+    """The inputs as given; for a cluster, relative paths made absolute (its workers do not share our folder)."""
+    if dask_scheduler is None:
+        return list(inputs)
+    from tweenkit.batch import absolute_inputs
+
+    return absolute_inputs(inputs)
+
+
+def _stderr_is_tty() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+class BatchProgress:
+    """Progress callbacks for :mod:`tweenkit.batch`, drawn as rich bars on stderr when enabled."""
+
+    def __init__(self, progress=None):
+        self._progress = progress
+        self._tasks: dict[str, int] = {}
+
+    @property
+    def enabled(self) -> bool:
+        return self._progress is not None
+
+    def task(self, label: str):
+        """A ``progress(done, total, item)`` callback for one phase, or ``None`` when disabled."""
+        if self._progress is None:
+            return None
+        bar = self._progress
+
+        def update(done, total, item):
+            if label not in self._tasks:
+                self._tasks[label] = bar.add_task(label, total=total)
+            bar.update(self._tasks[label], total=total, completed=done)
+
+        return update
+
+    def note(self, text: str) -> None:
+        if self._progress is not None:
+            self._progress.console.print(text, markup=False, highlight=False)
+
+
+@contextmanager
+def progress_bars(quiet: bool, *, items: int = 2):
+    """A :class:`BatchProgress`: live bars on stderr for a batch of ``items`` >= 2 when stderr is a
+    terminal and not ``quiet``; otherwise callbacks that are ``None`` (nothing is drawn)."""
+    if quiet or items < 2 or not _stderr_is_tty():
+        yield BatchProgress(None)
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
+        TimeRemainingColumn
+
+    console = Console(file=sys.stderr)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TimeRemainingColumn(), console=console, transient=True) as bar:
+        yield BatchProgress(bar)
+
+
+def _finished_line(command: str, files: int, stats, shown: bool) -> None:
+    """``check: 44 file(s) in 5.0 s on 2 worker processes`` on stderr, after a progress bar was shown."""
+    if shown:
+        print(f"{command}: {stats.describe(files, 'file')}", file=sys.stderr)
+
+
+def _internal_error(item, exc) -> str:
+    return f"{item}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}"
 
 
 def compare(
@@ -25,18 +154,38 @@ def compare(
     max_angle: Optional[float] = typer.Option(None, "--max-angle", help="Exit 1 above this angle (degrees)."),
     max_distance: Optional[float] = typer.Option(None, "--max-distance",
                                                  help="Exit 1 above this world-space distance (scene units)."),
+    html: Optional[Path] = html_option(),
+    plot_top: int = plot_top_option(),
+    quiet: bool = quiet_option(),
 ):
     """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned vertices."""
+    import time
+
     from tweenkit import load
     from tweenkit.metrics import measure
 
     from .render import emit
     from .render_report import REPORT_FORMATS
 
+    plot_top = check_plot_top(plot_top)
+    check_html_target(html)
+    t0 = time.perf_counter()
     ref = load(reference)
     cand = load(candidate)
     report = measure(ref, cand, shell_distance=shell_distance)
     data = report.to_dict()
+    if html is not None:
+        from tweenkit import html_report as H
+        from tweenkit.batch import BatchStats
+
+        chans = [c for c in H._worst_first(data["channels"]) if c["path"] == "rotation"
+                 and c["max_angle_deg"] is not None][:plot_top]
+        keys = [(c["animation_index"], c["node_index"]) for c in chans]
+        figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)})
+        stats = BatchStats(items=1, elapsed=time.perf_counter() - t0)
+        H.write_page(H.compare_page(data, figures, plot_top=plot_top, stats=stats), html)
+        if not quiet:
+            print(f"compare: wrote {html} ({len(figures)} plot(s))", file=sys.stderr)
     emit(REPORT_FORMATS[format.value](data), output)
     s = data["summary"]
     over = (max_angle is not None and s["max_angle_deg"] > max_angle) or \
@@ -57,9 +206,14 @@ def check(
     strict: Optional[bool] = typer.Option(None, "--strict/--no-strict", help="Fail on warnings too."),
     format: CheckFormat = typer.Option(CheckFormat.text, "--format", case_sensitive=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the result here instead of stdout."),
+    jobs: Optional[int] = jobs_option(),
+    quiet: bool = quiet_option(),
+    dask_scheduler: Optional[str] = dask_option(),
+    html: Optional[Path] = html_option(),
+    plot_top: int = plot_top_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
-    from tweenkit.check import CHECK_DEFAULTS, CheckOptions, check_files, exit_code, summarize
+    from tweenkit.check import CHECK_DEFAULTS, CheckOptions, exit_code, summarize
     from tweenkit.config import load_defaults
     from tweenkit.inputs import expand
 
@@ -77,7 +231,146 @@ def check(
     from tweenkit.resampling import ResampleOptions
 
     ResampleOptions(fps=opts.fps, method=opts.method, euler_order=opts.euler_order).validated()
-    files, missing = expand(inputs)
-    results = check_files(files, opts, missing)
+    plot_top = check_plot_top(plot_top)
+    check_html_target(html)
+    from tweenkit.batch import Runner
+
+    runner = Runner(jobs, dask_scheduler)
+    files, missing = expand(batch_inputs(inputs, dask_scheduler))
+    with runner, progress_bars(quiet, items=len(files)) as bars:
+        results = run_check(runner, files, missing, opts, bars.task("check"))
+        page = None
+        if html is not None:
+            page = check_html(runner, results, opts, plot_top, bars.task("plots"))
+    if page is not None:
+        from tweenkit.html_report import write_page
+
+        write_page(page, html)
+        if not quiet:
+            print(f"check: wrote {html}", file=sys.stderr)
+    _finished_line("check", len(files), runner.stats, bars.enabled)
     emit(CHECK_FORMATS[format.value](results, summarize(results)), output)
     return exit_code(results)
+
+
+def run_check(runner, files, missing, opts, progress=None):
+    """``tweenkit.check.check_files`` on a :class:`tweenkit.batch.Runner`: the same results, in the same order."""
+    from functools import partial
+
+    from tweenkit.check import FileResult, check_file
+
+    work = partial(check_file, options=opts)
+    if hasattr(opts, "rules"):  # the rule configuration, validated once for the batch (as check_files does)
+        work = partial(check_file, options=opts, config=opts.rules())
+    ran = runner.map(work, files, progress=progress,
+                     on_error=lambda item, exc: FileResult(str(item), "error", _internal_error(item, exc)))
+    results = [FileResult(e.file, "error", str(e)) for e in missing] + ran
+    return sorted(results, key=lambda r: r.file)
+
+
+def check_html(runner, results, opts, plot_top: int, progress=None) -> str:
+    """The --html page of a check: the worst ``plot_top`` rotation channels are drawn on the runner's workers."""
+    from functools import partial
+
+    from tweenkit import html_report as H
+    from tweenkit.check import summarize
+
+    keys = H.plot_keys_check(H.check_ranking(results), plot_top)
+    jobs = H.plot_jobs(keys, H.plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
+    done = runner.map(partial(H.check_figures, options=opts), jobs, progress=progress,
+                      on_error=lambda job, exc: {})
+    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
+    return H.check_page(results, summarize(results), figures, plot_top=plot_top, options=opts, stats=runner.stats)
+
+
+# resample DIR -o OUTDIR ------------------------------------------------------------------------
+
+
+def suffix_option():
+    return typer.Option(None, "--suffix", metavar=".glb|.gltf", show_default=False,
+                        help="With a folder, a pattern or several inputs: the container of every output "
+                             "(default: each input's own extension).")
+
+
+def is_batch(inputs) -> bool:
+    """True when ``resample`` was given a folder, a glob pattern or several inputs (the tree mode)."""
+    import glob
+
+    inputs = list(inputs)
+    return len(inputs) != 1 or Path(inputs[0]).is_dir() or glob.has_magic(str(inputs[0]))
+
+
+def resample_tree(inputs, output: Optional[Path], *, fps: float, method: str, euler_order: str, animation,
+                  in_place: bool = False, report: Optional[Path] = None, suffix: Optional[str] = None,
+                  jobs: Optional[int] = None, quiet: bool = False, dask_scheduler: Optional[str] = None,
+                  save_options: Optional[dict] = None, reduce_max_angle: Optional[float] = None) -> int:
+    """``tweenkit resample DIR|GLOB|FILE... -o OUTDIR``: mirror the input tree below OUTDIR.
+
+    stderr gets the single-file summary line (and its notes) per file, an
+    error line per bad file and a total; exit 2 when any file failed, else 1 when a
+    reduction missed its bound, else 0. ``save_options`` (USD ``write_orient``/``flatten``)
+    apply to the USD outputs; ``reduce_max_angle`` (degrees) reduces each file as
+    ``resample --reduce --max-angle`` does.
+    """
+    from tweenkit.batch import Runner, check_suffix, resample_tree as run_tree
+    from tweenkit.errors import UsageError
+    from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES
+    from tweenkit.resampling import ResampleOptions
+
+    if in_place:
+        raise UsageError("--in-place takes one file; for a folder, pattern or several inputs give -o OUTDIR")
+    if report is not None:
+        raise UsageError("--report takes one file; for a batch, `tweenkit check INPUT... --format json` "
+                         "measures every file")
+    if output is None:
+        raise UsageError("a folder, a pattern or several inputs need -o OUTDIR, the folder to write into")
+    if output.exists() and not output.is_dir():
+        raise UsageError(f"-o {output}: not a folder; a batch writes into a folder")
+    if not output.exists() and output.suffix.lower() in GLTF_SUFFIXES + USD_SUFFIXES:
+        raise UsageError(f"-o {output}: a batch writes into a folder; give a folder name "
+                         "(--suffix picks the container)")
+    suffix = check_suffix(suffix)
+    opts = ResampleOptions(fps=fps, method=method, euler_order=euler_order,
+                           animations=tuple(animation) if animation else None).validated()
+    reduce_options = None
+    if reduce_max_angle is not None:
+        from tweenkit.reduce import ReduceOptions
+
+        reduce_options = ReduceOptions(max_angle=reduce_max_angle, animations=opts.animations).validated()
+    Runner(jobs, dask_scheduler)  # check --jobs / --dask-scheduler before any work
+    inputs = batch_inputs(inputs, dask_scheduler)
+    if dask_scheduler is not None:
+        from tweenkit.batch import absolute_inputs
+
+        output = Path(absolute_inputs([output])[0])
+    from tweenkit.batch import BatchStats, plan_tree
+
+    stats = BatchStats()
+    planned = len(plan_tree(inputs, output, suffix)[0])
+    with progress_bars(quiet, items=planned) as bars:
+        results = run_tree(inputs, output, opts, suffix=suffix, jobs=jobs, scheduler=dask_scheduler,
+                           progress=bars.task("resample"), stats=stats, save_options=save_options,
+                           reduce_options=reduce_options)
+    bad = missed = 0
+    for r in results:
+        if r.status != "ok":
+            bad += 1
+            print(f"tweenkit: error: {' '.join(str(r.message).split())}", file=sys.stderr)
+            continue
+        if r.bound_met is False:
+            missed += 1
+            print(f"warning: {r.input}: the reduction did not meet --max-angle {reduce_options.max_angle:g}° "
+                  "on every channel (see `tweenkit reduce`)", file=sys.stderr)
+        if not quiet:
+            reduced = "" if r.reduced_keys is None else f", reduced to {r.reduced_keys} keys"
+            print(f"{r.input} -> {r.output}: {r.animations} animation(s), {r.channels} channel(s) at "
+                  f"{r.fps:g} fps (--method {r.method}), {r.keys_in} keys in, {r.keys_out} keys out{reduced}",
+                  file=sys.stderr)
+            for n in r.notes:
+                print(f"note: {n}", file=sys.stderr)
+    if not quiet:
+        print(f"resample: {len(results) - bad} of {len(results)} file(s) written below {output}"
+              + (f", {bad} error(s)" if bad else "")
+              + (f" in {stats.elapsed:.1f} s {stats.where}" if bars.enabled else ""),
+              file=sys.stderr)
+    return EXIT_USAGE if bad else (EXIT_FINDINGS if missed else EXIT_OK)
