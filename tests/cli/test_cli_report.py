@@ -83,8 +83,10 @@ def test_check_exit_codes_and_json(tmp_path, capsys):
     code, out, _ = run(capsys, "check", TANK, bad, SAMPLES / "flip_demo.gltf", "--format", "json")
     data = json.loads(out)
     assert code == 2
-    assert [r["status"] for r in data["files"]] == ["error", "passed", "passed"]
-    assert "invalid JSON" in data["files"][0]["error"]
+    assert [r["file"] for r in data["files"]] == sorted(r["file"] for r in data["files"])  # sorted by path
+    status = {Path(r["file"]).name: r["status"] for r in data["files"]}
+    assert status == {"bad.gltf": "error", "tank.gltf": "passed", "flip_demo.gltf": "passed"}
+    assert "invalid JSON" in next(r["error"] for r in data["files"] if r["file"] == str(bad))
     assert data["summary"] == {**data["summary"], "files": 3, "passed": 2, "errors": 1}
 
 
