@@ -1,27 +1,82 @@
-"""Animation data rules: small classes with a code, a default severity and a description
-(usdchecker style). ``check_scene`` runs them and returns findings as data.
+"""Animation data rules: small classes with a code, a default severity and a
+one-line description (usdchecker style). They return findings as data; the
+library never prints or warns.
 
-Where the Khronos glTF-Validator has a code for the same condition, the rule
-uses that exact code string. Hard spec violations that make a file unreadable
-(non-increasing times, count mismatches, unresolved references, NaN) are
-raised by the reader as :class:`~tweenkit.errors.InputError` instead.
+Two kinds of rule, by what they read:
+
+* **Document rules** (``scope = "document"``, glTF only) read the raw JSON
+  and the decoded accessors of a :class:`~tweenkit.io.gltf_read.GltfDocument`
+  (:class:`DocumentContext`). They work on files the strict reader
+  (:func:`tweenkit.load`) refuses, so a file with non-increasing times, a
+  count mismatch or an unresolved reference gets findings instead of a bare
+  error. Where the Khronos glTF-Validator has a code for the condition, the
+  rule uses that exact code string. Like the validator, the data rules
+  (negative or non-increasing times, non-unit quaternions, NaN) only read
+  accessors that hold data (a ``bufferView`` or ``sparse``); an animation
+  accessor without data reads as zeros, which
+  ``TWEENKIT_SAMPLER_ACCESSOR_WITHOUT_DATA`` reports when the zeros break the
+  sampler.
+* **Scene rules** (``scope = "scene"``) read a loaded
+  :class:`~tweenkit.scene.Scene` (glTF or USD, :class:`SceneContext`): what
+  the validator leaves open (hemisphere flips, zero-length paths, redundant
+  keys, key density against the target fps, gaps, channel ranges, USD Euler
+  jumps and time-code rate).
+
+``threshold`` and ``check`` pseudo-rules are emitted by :mod:`tweenkit.check`
+(the error thresholds, and the note that a refused file was not measured);
+they are listed here so they can be listed and configured like the others.
+
+Configuration (:class:`RuleConfig`): ``ignore`` and ``only`` take codes or
+``fnmatch`` patterns (``TWEENKIT_*``); ``severity`` maps a code (or pattern)
+to ``error``, ``warning``, ``info`` or ``off``.
+
+USD metadata the USD rules read (see :mod:`tweenkit.io.usd_read`): a rotation
+track's ``ops`` (a list of :class:`~tweenkit.io.usd_curves.RotationOp`:
+``op_type``, ``name``, ``times`` in seconds, ``values`` in radians,
+``animated``), the channel's ``source["prim"]``, and the document's
+``tcps`` / ``tcps_source`` (the resolved timeCodesPerSecond and where it came
+from; ``"timeCodesPerSecond"`` in the source means it was authored).
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import fnmatch
+import re
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from .scene import Scene
+from .errors import InputError, UsageError
 
 SEVERITIES = ("error", "warning", "info")
+#: What ``--severity CODE=LEVEL`` accepts.
+LEVELS = SEVERITIES + ("off",)
 
 #: The validator's tolerance on |‖q‖ - 1| for rotation outputs.
 UNIT_TOLERANCE = 0.00769
+#: Two keys are duplicates when every component differs by at most this
+#: (rotations compared up to sign: q and -q are the same rotation).
+DUPLICATE_TOLERANCE = 1e-6
+#: A rotation path whose un-normalized length comes below this "passes through zero".
+ZERO_PATH_TOLERANCE = 1e-2
+#: A gap between keys longer than this many median spacings is reported.
+GAP_FACTOR = 10.0
+#: Samples per interval when looking for a CUBICSPLINE rotation's smallest length.
+CUBIC_SAMPLES = 64
+#: Time tolerance (seconds) for "starts after" / "ends before" its animation.
+TIME_TOLERANCE = 1e-6
+
+_GLTF_PATHS = ("translation", "rotation", "scale", "weights")
+_INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
+_TRS = ("translation", "rotation", "scale")
 
 
 @dataclass
 class Finding:
+    """One thing a rule found. ``pointer`` is the JSON pointer (glTF) or prim /
+    attribute path (USD) of the problem; ``channel`` the channel's own pointer
+    when the finding concerns one channel; ``time`` is seconds and ``key`` the
+    key index, when the finding concerns a key."""
+
     code: str
     severity: str
     message: str
@@ -30,74 +85,756 @@ class Finding:
     node: str | None = None
     time: float | None = None
     key: int | None = None
+    channel: str | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 class Rule:
+    """A rule: ``code``, default ``severity``, one-line ``description`` and ``scope``
+    (``"document"``, ``"scene"``, ``"threshold"`` or ``"check"``). ``check`` yields
+    findings for a :class:`DocumentContext` or :class:`SceneContext`."""
+
     code = ""
     severity = "error"
     description = ""
+    scope = "scene"
+    #: True when the code is the Khronos glTF-Validator's own.
+    validator = False
 
-    def check(self, scene: Scene):  # pragma: no cover - interface
-        raise NotImplementedError
+    def check(self, ctx):  # pragma: no cover - interface
+        return iter(())
 
     def finding(self, message: str, **where) -> Finding:
         return Finding(self.code, self.severity, message, **where)
 
 
-def _channels(scene: Scene):
-    for anim in scene.animations:
-        for ch in anim.channels:
-            yield anim, ch
+# ---------------------------------------------------------------------------------------------
+# Safe access to raw JSON (any value may have any type)
 
 
-class NonUnitQuaternion(Rule):
-    code = "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"
-    severity = "error"
-    description = f"rotation keys must be unit quaternions (|‖q‖ - 1| ≤ {UNIT_TOLERANCE})"
-
-    def check(self, scene):
-        for anim, ch in _channels(scene):
-            err = ch.track.meta.get("max_norm_error")
-            if ch.path == "rotation" and err is not None and err > UNIT_TOLERANCE:
-                k = ch.track.meta.get("max_norm_error_key", 0)
-                yield self.finding(
-                    f"{anim.label} / {scene.node_name(ch.node)} rotation: key {k} has length "
-                    f"{1 + err:.5f} (or {1 - err:.5f}), off unit by {err:.5f}",
-                    pointer=f"/accessors/{ch.track.meta.get('output')}", animation=anim.label,
-                    node=scene.node_name(ch.node), time=float(ch.track.times[k]), key=k)
+def _list(v) -> list:
+    return v if isinstance(v, list) else []
 
 
-class InputWithoutBounds(Rule):
+def _dict(v) -> dict:
+    return v if isinstance(v, dict) else {}
+
+
+def _index(v) -> int | None:
+    return v if isinstance(v, int) and not isinstance(v, bool) and v >= 0 else None
+
+
+def _g(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _span(times, k0: int, k1: int) -> str:
+    if times is None or not 0 <= k0 < len(times) or not 0 <= k1 < len(times):
+        return ""
+    return f" ({_g(times[k0])}–{_g(times[k1])} s)"
+
+
+def _at(times, k: int) -> str:
+    return f" at {_g(times[k])} s" if times is not None and 0 <= k < len(times) else ""
+
+
+def _time(times, k: int):
+    return float(times[k]) if times is not None and 0 <= k < len(times) else None
+
+
+# ---------------------------------------------------------------------------------------------
+# The document model the document rules share
+
+
+@dataclass
+class SamplerInfo:
+    anim: "AnimInfo"
+    index: int
+    where: str
+    raw: dict
+    interpolation: object
+    input: object
+    output: object
+    users: list = field(default_factory=list)
+
+    @property
+    def interp(self) -> str | None:
+        """The interpolation when it is one glTF knows, else None."""
+        return self.interpolation if isinstance(self.interpolation, str) and \
+            self.interpolation in _INTERPOLATIONS else None
+
+    @property
+    def per_key(self) -> int:
+        return 3 if self.interpolation == "CUBICSPLINE" else 1
+
+
+@dataclass
+class ChannelInfo:
+    anim: "AnimInfo"
+    index: int
+    where: str
+    raw: dict
+    sampler_ref: object
+    sampler: SamplerInfo | None
+    node_ref: object
+    node: int | None
+    path: str | None
+    pointer: str | None
+    node_where: str
+    raw_path: object = None
+
+
+@dataclass
+class AnimInfo:
+    index: int
+    label: str
+    where: str
+    samplers: list = field(default_factory=list)
+    channels: list = field(default_factory=list)
+
+
+_NODE_POINTER = re.compile(r"^/nodes/(\d+)/(rotation|translation|scale|weights)$")
+
+
+def _node_pointer(pointer: str):
+    m = _NODE_POINTER.match(pointer)
+    return (int(m.group(1)), m.group(2)) if m else (None, None)
+
+
+class DocumentContext:
+    """Raw glTF JSON plus decoded accessors, for the document rules; tolerant of any
+    value of any type (a rule skips what it cannot read; the strict reader says why).
+
+    ``data(i)`` decodes accessor ``i`` through the document (cached there) and
+    returns None when it cannot; the failure is kept, and :meth:`unreadable`
+    returns the first one no finding explains (a rule calls :meth:`explain` for
+    an accessor whose decoding failure its finding accounts for).
+    """
+
+    def __init__(self, doc, fps: float | None = None):
+        self.doc = doc
+        self.file = str(doc.path)
+        self.raw = doc.raw if isinstance(doc.raw, dict) else {}
+        self.fps = fps
+        self.accessors = _list(self.raw.get("accessors"))
+        self.nodes = _list(self.raw.get("nodes"))
+        self.meshes = _list(self.raw.get("meshes"))
+        self.views = _list(self.raw.get("bufferViews"))
+        self._failed: dict[int, InputError] = {}
+        self._explained: set[int] = set()
+        self.animations = self._model()
+
+    # structure
+
+    def _model(self) -> list[AnimInfo]:
+        out = []
+        for ai, anim in enumerate(_list(self.raw.get("animations"))):
+            anim = _dict(anim)
+            name = anim.get("name")
+            info = AnimInfo(ai, name if isinstance(name, str) and name else f"animation_{ai}", f"/animations/{ai}")
+            for si, s in enumerate(_list(anim.get("samplers"))):
+                s = _dict(s)
+                info.samplers.append(SamplerInfo(info, si, f"{info.where}/samplers/{si}", s,
+                                                 s.get("interpolation", "LINEAR"), s.get("input"), s.get("output")))
+            for ci, ch in enumerate(_list(anim.get("channels"))):
+                ch = _dict(ch)
+                where = f"{info.where}/channels/{ci}"
+                ref = ch.get("sampler")
+                si = _index(ref)
+                sampler = info.samplers[si] if si is not None and si < len(info.samplers) else None
+                target = _dict(ch.get("target"))
+                path, pointer, node_ref, node_where = target.get("path"), None, target.get("node"), where + "/target/node"
+                if path == "pointer":
+                    ext = _dict(_dict(target.get("extensions")).get("KHR_animation_pointer"))
+                    pointer = ext.get("pointer") if isinstance(ext.get("pointer"), str) else None
+                    node_ref, path = _node_pointer(pointer) if pointer else (None, None)
+                    node_where = where + "/target/extensions/KHR_animation_pointer/pointer"
+                elif not (isinstance(path, str) and path in _GLTF_PATHS):
+                    path = None
+                n = _index(node_ref)
+                node = n if n is not None and n < len(self.nodes) else None
+                c = ChannelInfo(info, ci, where, ch, ref, sampler, node_ref, node, path, pointer, node_where,
+                                target.get("path"))
+                info.channels.append(c)
+                if sampler is not None:
+                    sampler.users.append(c)
+            out.append(info)
+        return out
+
+    def samplers(self):
+        for a in self.animations:
+            yield from a.samplers
+
+    def channels(self):
+        for a in self.animations:
+            yield from a.channels
+
+    def accessor(self, i) -> dict | None:
+        i = _index(i)
+        if i is None or i >= len(self.accessors) or not isinstance(self.accessors[i], dict):
+            return None
+        return self.accessors[i]
+
+    def count(self, i) -> int | None:
+        c = _dict(self.accessor(i)).get("count")
+        return c if isinstance(c, int) and not isinstance(c, bool) else None
+
+    def has_data(self, i) -> bool:
+        """The accessor holds data (a bufferView or sparse); without, it reads as zeros."""
+        acc = self.accessor(i)
+        return acc is not None and (acc.get("bufferView") is not None or acc.get("sparse") is not None)
+
+    def data(self, i) -> np.ndarray | None:
+        """Decoded accessor ``(count, width)`` float64, or None (unresolved, no data, undecodable)."""
+        i = _index(i)
+        if i is None or self.accessor(i) is None or not self.has_data(i) or i in self._failed:
+            return None
+        if not _known(self.accessor(i)):
+            self._failed[i] = InputError(self.file, f"/accessors/{i}", f"unknown accessor format {_format(self.accessor(i))}")
+            return None
+        try:
+            return self.doc.accessor(i, where=f"/accessors/{i}")
+        except InputError as exc:
+            self._failed[i] = exc
+            return None
+
+    def explain(self, i) -> None:
+        i = _index(i)
+        if i is not None:
+            self._explained.add(i)
+
+    def unreadable(self) -> InputError | None:
+        """The first accessor decoding failure that no finding explains."""
+        for i, exc in sorted(self._failed.items()):
+            if i not in self._explained:
+                return exc
+        return None
+
+    def times(self, s: SamplerInfo) -> np.ndarray | None:
+        t = self.data(s.input)
+        return t[:, 0] if t is not None and t.shape[1] == 1 else None
+
+    def node_name(self, n) -> str:
+        n = _index(n)
+        if n is not None and n < len(self.nodes):
+            name = _dict(self.nodes[n]).get("name")
+            if isinstance(name, str) and name:
+                return name
+        return f"node_{n}"
+
+    def morph_targets(self, n) -> int | None:
+        """Morph target count of node ``n``'s mesh; None when it has no (resolvable) mesh."""
+        node = _dict(self.nodes[n]) if _index(n) is not None and n < len(self.nodes) else {}
+        m = _index(node.get("mesh"))
+        if m is None or m >= len(self.meshes):
+            return None
+        prims = _list(_dict(self.meshes[m]).get("primitives"))
+        return max((len(_list(_dict(p).get("targets"))) for p in prims), default=0)
+
+    # messages
+
+    def subject(self, c: ChannelInfo) -> str:
+        if c.path is None and c.pointer:
+            what = c.pointer
+        else:
+            node = self.node_name(c.node) if c.node is not None else \
+                ("(no target node)" if c.node_ref is None else f"node {c.node_ref!r}")
+            what = f"{node} {c.path or repr(c.raw_path)}"
+        return f"{c.anim.label} / {what} (channel {c.index})"
+
+    def sampler_subject(self, s: SamplerInfo) -> str:
+        users = ", ".join(self.subject(c).split(" / ", 1)[1] for c in s.users[:3])
+        more = f" and {len(s.users) - 3} more" if len(s.users) > 3 else ""
+        return f"{s.anim.label} sampler {s.index}" + (f" ({users}{more})" if users else "")
+
+    def message(self, pointer: str, subject: str, text: str) -> str:
+        return f"{self.file}: {pointer}: {subject}: {text}"
+
+    def where(self, c: ChannelInfo, **kw) -> dict:
+        return dict(animation=c.anim.label, node=self.node_name(c.node) if c.node is not None else None,
+                    channel=c.where, **kw)
+
+    def swhere(self, s: SamplerInfo, **kw) -> dict:
+        c = s.users[0] if s.users else None
+        return dict(animation=s.anim.label,
+                    node=self.node_name(c.node) if c is not None and c.node is not None else None,
+                    channel=c.where if c is not None else None, **kw)
+
+
+# ---------------------------------------------------------------------------------------------
+# Document rules: the validator's animation codes
+
+
+class DocumentRule(Rule):
+    scope = "document"
+    validator = True
+
+
+class UnresolvedReference(DocumentRule):
+    code = "UNRESOLVED_REFERENCE"
+    description = "a channel's sampler or target node, or a sampler's input or output accessor, does not exist"
+
+    def check(self, ctx: DocumentContext):
+        for s in ctx.samplers():
+            for key in ("input", "output"):
+                ref = getattr(s, key)
+                if _index(ref) is not None and ctx.accessor(ref) is None:
+                    p = f"{s.where}/{key}"
+                    yield self.finding(ctx.message(p, ctx.sampler_subject(s),
+                                                   f"{key} accessor {ref} does not exist ({len(ctx.accessors)} accessors)"),
+                                       pointer=p, **ctx.swhere(s))
+        for c in ctx.channels():
+            if _index(c.sampler_ref) is not None and c.sampler is None:
+                p = f"{c.where}/sampler"
+                yield self.finding(ctx.message(p, ctx.subject(c), f"sampler {c.sampler_ref} does not exist "
+                                               f"({len(c.anim.samplers)} samplers)"), pointer=p, **ctx.where(c))
+            if _index(c.node_ref) is not None and c.node is None:
+                yield self.finding(ctx.message(c.node_where, ctx.subject(c),
+                                               f"target node {c.node_ref} does not exist ({len(ctx.nodes)} nodes)"),
+                                   pointer=c.node_where, **ctx.where(c))
+
+
+class DuplicateTargets(DocumentRule):
+    code = "ANIMATION_DUPLICATE_TARGETS"
+    description = "two channels of one animation target the same node property"
+
+    def check(self, ctx):
+        for a in ctx.animations:
+            first: dict = {}
+            for c in a.channels:
+                if c.node is None or c.path is None:
+                    continue  # other KHR_animation_pointer targets: the validator does not compare them either
+                key = (c.node, c.path)
+                if key in first:
+                    o = first[key]
+                    p = f"{o.where}/target"
+                    yield self.finding(ctx.message(p, ctx.subject(o), f"same target as channel {c.index}; "
+                                                   "players apply only one of them"), pointer=p, **ctx.where(o))
+                else:
+                    first[key] = c
+
+
+class TargetNodeMatrix(DocumentRule):
+    code = "ANIMATION_CHANNEL_TARGET_NODE_MATRIX"
+    description = "a channel animates translation, rotation or scale of a node defined by a matrix"
+
+    def check(self, ctx):
+        for c in ctx.channels():
+            if c.node is not None and c.path in _TRS and "matrix" in _dict(ctx.nodes[c.node]):
+                p = f"{c.where}/target"
+                yield self.finding(ctx.message(p, ctx.subject(c), f"node {c.node} has a matrix; TRS channels "
+                                               "cannot animate it"), pointer=p, **ctx.where(c))
+
+
+class WeightsNoMorphs(DocumentRule):
+    code = "ANIMATION_CHANNEL_TARGET_NODE_WEIGHTS_NO_MORPHS"
+    description = "a weights channel targets a node whose mesh has no morph targets"
+
+    def check(self, ctx):
+        for c in ctx.channels():
+            if c.node is not None and c.path == "weights" and not ctx.morph_targets(c.node):
+                p = f"{c.where}/target"
+                why = "has no mesh" if ctx.morph_targets(c.node) is None else "has a mesh without morph targets"
+                yield self.finding(ctx.message(p, ctx.subject(c), f"node {c.node} {why}"), pointer=p, **ctx.where(c))
+
+
+class TargetNodeSkin(DocumentRule):
+    code = "ANIMATION_CHANNEL_TARGET_NODE_SKIN"
+    severity = "warning"
+    description = "translation, rotation or scale animated on a skinned mesh node has no effect"
+
+    def check(self, ctx):
+        for c in ctx.channels():
+            node = _dict(ctx.nodes[c.node]) if c.node is not None else {}
+            if c.path in _TRS and node.get("skin") is not None and node.get("mesh") is not None and not c.pointer:
+                p = f"{c.where}/target/path"
+                yield self.finding(ctx.message(p, ctx.subject(c), f"node {c.node} is a skinned mesh; its own "
+                                               "transform does not move it (animate its joints)"), pointer=p,
+                                   **ctx.where(c))
+
+
+class SamplerAccessorWithByteStride(DocumentRule):
+    code = "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE"
+    description = "an animation sampler accessor's bufferView defines byteStride"
+
+    def check(self, ctx):
+        for s in ctx.samplers():
+            for key in ("input", "output"):
+                acc = ctx.accessor(getattr(s, key))
+                v = _index(_dict(acc).get("bufferView"))
+                if v is not None and v < len(ctx.views) and _dict(ctx.views[v]).get("byteStride") is not None:
+                    p = f"{s.where}/{key}"
+                    yield self.finding(ctx.message(p, ctx.sampler_subject(s),
+                                                   f"{key} accessor {getattr(s, key)} uses bufferView {v}, which has "
+                                                   f"byteStride {ctx.views[v].get('byteStride')!r}"),
+                                       pointer=p, **ctx.swhere(s))
+
+
+def _format(acc: dict) -> str:
+    from .io.accessors import COMPONENT_NAME
+
+    ct = acc.get("componentType")
+    name = COMPONENT_NAME.get(ct, repr(ct)) if isinstance(ct, int) else repr(ct)
+    return f"{acc.get('type')!s} {name}{' normalized' if acc.get('normalized') else ''}"
+
+
+def _known(acc: dict) -> bool:
+    from .io.accessors import COMPONENT_DTYPE, TYPE_WIDTH
+
+    ct, ty = acc.get("componentType"), acc.get("type")
+    return isinstance(ct, int) and ct in COMPONENT_DTYPE and isinstance(ty, str) and ty in TYPE_WIDTH
+
+
+class InputInvalidFormat(DocumentRule):
+    code = "ANIMATION_SAMPLER_INPUT_ACCESSOR_INVALID_FORMAT"
+    description = "an animation input accessor is not SCALAR FLOAT"
+
+    def check(self, ctx):
+        for s in ctx.samplers():
+            acc = ctx.accessor(s.input)
+            if acc is None:
+                continue
+            if acc.get("type") != "SCALAR" or acc.get("componentType") != 5126 or acc.get("normalized"):
+                ctx.explain(s.input)
+                p = f"{s.where}/input"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s),
+                                               f"input accessor {s.input} is {_format(acc)}; expected SCALAR FLOAT"),
+                                   pointer=p, **ctx.swhere(s))
+
+
+class InputWithoutBounds(DocumentRule):
     code = "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS"
-    severity = "error"
     description = "animation input accessors must define min and max"
 
-    def check(self, scene):
+    def check(self, ctx):
+        for s in ctx.samplers():
+            acc = ctx.accessor(s.input)
+            if acc is not None and ("min" not in acc or "max" not in acc):
+                p = f"{s.where}/input"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"input accessor {s.input} has no "
+                                               f"{'min/max' if 'min' not in acc and 'max' not in acc else ('min' if 'min' not in acc else 'max')}"),
+                                   pointer=p, **ctx.swhere(s))
+
+
+class InputTooFewElements(DocumentRule):
+    code = "ANIMATION_SAMPLER_INPUT_ACCESSOR_TOO_FEW_ELEMENTS"
+    description = "a CUBICSPLINE sampler has fewer than 2 keys"
+
+    def check(self, ctx):
+        for s in ctx.samplers():
+            n = ctx.count(s.input)
+            if s.interpolation == "CUBICSPLINE" and n is not None and n < 2:
+                p = f"{s.where}/input"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"CUBICSPLINE needs at least 2 keys, "
+                                               f"input accessor {s.input} has {n}"), pointer=p, **ctx.swhere(s))
+
+
+def _output_spec(ctx: DocumentContext, c: ChannelInfo):
+    """(accessor type, allowed formats) for a channel's output, or None when unknown."""
+    from .io.accessors import OUTPUT_FORMATS
+
+    return OUTPUT_FORMATS.get(c.path) if c.path in OUTPUT_FORMATS else None
+
+
+class OutputInvalidFormat(DocumentRule):
+    code = "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_FORMAT"
+    description = "an animation output accessor's type or component type does not fit the target path"
+
+    def check(self, ctx):
         seen = set()
-        for anim, ch in _channels(scene):
-            acc = ch.track.meta.get("input")
-            if ch.track.meta.get("input_has_bounds") is False and acc not in seen:
-                seen.add(acc)
-                yield self.finding(f"{anim.label}: input accessor {acc} has no min/max",
-                                   pointer=f"/accessors/{acc}", animation=anim.label,
-                                   node=scene.node_name(ch.node))
+        for c in ctx.channels():
+            spec = _output_spec(ctx, c)
+            acc = ctx.accessor(c.sampler.output) if c.sampler is not None else None
+            if spec is None or acc is None:
+                continue
+            want, formats = spec
+            ct, norm = acc.get("componentType"), bool(acc.get("normalized", False))
+            ok = acc.get("type") == want and isinstance(ct, int) and not isinstance(ct, bool) and (ct, norm) in formats
+            if not ok and (c.sampler.output, c.path) not in seen:
+                seen.add((c.sampler.output, c.path))
+                ctx.explain(c.sampler.output)
+                p = f"{c.where}/sampler"
+                yield self.finding(ctx.message(p, ctx.subject(c), f"output accessor {c.sampler.output} is "
+                                               f"{_format(acc)}, not a valid {c.path} output ({want} FLOAT"
+                                               f"{' or normalized integers' if len(formats) > 1 else ''})"),
+                                   pointer=p, **ctx.where(c))
 
 
-class NegativeInput(Rule):
+class OutputInvalidCount(DocumentRule):
+    code = "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_COUNT"
+    description = "an animation output accessor's count does not match its input (× 3 for CUBICSPLINE, × morph targets)"
+
+    def check(self, ctx):
+        for c in ctx.channels():
+            s = c.sampler
+            if s is None or c.path is None or c.node is None or s.interp is None:
+                continue
+            keys, have = ctx.count(s.input), ctx.count(s.output)
+            if keys is None or have is None or keys < 1 or have < 1 or ctx.accessor(s.output) is None:
+                continue  # an empty accessor is TWEENKIT_SAMPLER_ACCESSOR_EMPTY's (the validator skips it too)
+            width = 1
+            if c.path == "weights":
+                width = ctx.morph_targets(c.node)
+                if not width:
+                    continue
+            want = keys * s.per_key * width
+            if have != want:
+                p = f"{c.where}/sampler"
+                detail = f"{keys} {s.interpolation} key(s)" + (" × 3" if s.per_key == 3 else "") + \
+                    (f" × {width} morph targets" if c.path == "weights" else "")
+                yield self.finding(ctx.message(p, ctx.subject(c), f"output accessor {s.output} has {have} "
+                                               f"element(s); {detail} need {want}"), pointer=p, **ctx.where(c))
+
+
+def _input_data(ctx: DocumentContext):
+    """(sampler, times) once per input accessor that holds data (first sampler using it)."""
+    seen = set()
+    for s in ctx.samplers():
+        i = _index(s.input)
+        if i is None or i in seen or not ctx.has_data(i):
+            continue
+        seen.add(i)
+        t = ctx.times(s)
+        if t is not None:
+            yield s, t
+
+
+class InputNegative(DocumentRule):
     code = "ACCESSOR_ANIMATION_INPUT_NEGATIVE"
-    severity = "error"
     description = "animation key times must not be negative"
 
-    def check(self, scene):
-        for anim, ch in _channels(scene):
-            if ch.track.times[0] < 0:
-                yield self.finding(f"{anim.label} / {scene.node_name(ch.node)} {ch.path}: key 0 at "
-                                   f"{ch.track.times[0]:g} s is negative",
-                                   pointer=f"/accessors/{ch.track.meta.get('input')}", animation=anim.label,
-                                   node=scene.node_name(ch.node), time=float(ch.track.times[0]), key=0)
+    def check(self, ctx):
+        for s, t in _input_data(ctx):
+            bad = np.flatnonzero(t < 0)
+            if len(bad):
+                k = int(bad[0])
+                p = f"{s.where}/input"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"key {k} at {_g(t[k])} s is negative"
+                                               + (f" ({len(bad)} negative keys)" if len(bad) > 1 else "")),
+                                   pointer=p, **ctx.swhere(s, time=float(t[k]), key=k))
+
+
+class InputNonIncreasing(DocumentRule):
+    code = "ACCESSOR_ANIMATION_INPUT_NON_INCREASING"
+    description = "animation key times must increase strictly"
+
+    def check(self, ctx):
+        for s, t in _input_data(ctx):
+            bad = np.flatnonzero(t[1:] <= t[:-1]) + 1
+            if len(bad):
+                k = int(bad[0])
+                p = f"{s.where}/input"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"key {k} at {_g(t[k])} s is not after "
+                                               f"key {k - 1} at {_g(t[k - 1])} s"
+                                               + (f" ({len(bad)} such keys)" if len(bad) > 1 else "")),
+                                   pointer=p, **ctx.swhere(s, time=float(t[k]), key=k))
+
+
+class InvalidFloat(DocumentRule):
+    code = "ACCESSOR_INVALID_FLOAT"
+    description = "an animation accessor holds NaN or infinite values"
+
+    def check(self, ctx):
+        seen = set()
+        for s in ctx.samplers():
+            for key in ("input", "output"):
+                i = _index(getattr(s, key))
+                if i is None or i in seen:
+                    continue
+                seen.add(i)
+                a = ctx.data(i)
+                if a is None:
+                    continue
+                bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+                if len(bad):
+                    e = int(bad[0])
+                    t = ctx.times(s)
+                    k = e if key == "input" else (e // (len(a) // len(t)) if t is not None and len(t)
+                                                  and len(a) % len(t) == 0 else None)
+                    p = f"{s.where}/{key}"
+                    yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"{key} accessor {i} element {e} "
+                                                   + (f"(key {k}{_at(t, k)}) " if k is not None else "")
+                                                   + f"is {a[e].tolist()}"
+                                                   + (f"; {len(bad)} such elements" if len(bad) > 1 else "")),
+                                       pointer=p, **ctx.swhere(s, time=_time(t, k) if k is not None else None,
+                                                               key=k))
+
+
+class NonUnitQuaternion(DocumentRule):
+    code = "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"
+    description = f"rotation keys must be unit quaternions (|‖q‖ - 1| ≤ {UNIT_TOLERANCE}; CUBICSPLINE: the values)"
+
+    def check(self, ctx):
+        seen = set()
+        for c in ctx.channels():
+            s = c.sampler
+            if c.path != "rotation" or s is None or s.interp is None or (_index(s.output), s.per_key) in seen:
+                continue
+            out = ctx.data(s.output)
+            if out is None or out.shape[1] != 4:
+                continue
+            seen.add((_index(s.output), s.per_key))
+            if s.per_key == 3:
+                if len(out) % 3:
+                    continue
+                out = out[1::3]
+            with np.errstate(invalid="ignore"):
+                n = np.sqrt(np.einsum("ij,ij->i", out, out))
+                dev = np.abs(n - 1.0)
+            bad = np.flatnonzero(dev > UNIT_TOLERANCE)  # NaN compares False: ACCESSOR_INVALID_FLOAT's job
+            if not len(bad):
+                continue
+            k = int(bad[0])
+            t = ctx.times(s)
+            worst = int(bad[np.argmax(dev[bad])])
+            zero = int(np.sum(n[bad] < 1e-12))
+            p = f"{c.where}/sampler"
+            what = "zero-length" if n[k] < 1e-12 else f"length {n[k]:.6g}"
+            yield self.finding(ctx.message(p, ctx.subject(c), f"key {k}{_at(t, k)} is {what} (tolerance "
+                                           f"{UNIT_TOLERANCE}); {len(bad)} of {len(n)} key(s) non-unit, worst key "
+                                           f"{worst} length {n[worst]:.6g}" + (f", {zero} zero-length" if zero else "")),
+                               pointer=p, **ctx.where(c, time=_time(t, k), key=k))
+
+
+# Document rules beyond the validator
+
+
+class SamplerAccessorWithoutData(DocumentRule):
+    code = "TWEENKIT_SAMPLER_ACCESSOR_WITHOUT_DATA"
+    validator = False
+    description = ("an animation accessor without bufferView or sparse reads as zeros: key times all 0, "
+                   "or zero-length rotations")
+
+    def check(self, ctx):
+        seen = set()
+        for s in ctx.samplers():
+            i = _index(s.input)
+            n = ctx.count(i)
+            if ctx.accessor(i) is not None and not ctx.has_data(i) and n is not None and n >= 2 and i not in seen:
+                seen.add(i)
+                p = f"{s.where}/input"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"input accessor {i} has no bufferView: "
+                                               f"its {n} key times are all 0"), pointer=p, **ctx.swhere(s, key=1, time=0.0))
+        for c in ctx.channels():
+            s = c.sampler
+            if c.path == "rotation" and s is not None and ctx.accessor(s.output) is not None \
+                    and not ctx.has_data(s.output) and (c.where, s.output) not in seen:
+                seen.add((c.where, s.output))
+                p = f"{c.where}/sampler"
+                yield self.finding(ctx.message(p, ctx.subject(c), f"output accessor {s.output} has no bufferView: "
+                                               "every rotation key is a zero-length quaternion"),
+                                   pointer=p, **ctx.where(c, key=0))
+
+
+class UnknownInterpolation(DocumentRule):
+    code = "TWEENKIT_SAMPLER_INTERPOLATION_UNKNOWN"
+    validator = False
+    description = "a sampler's interpolation is not STEP, LINEAR or CUBICSPLINE"
+
+    def check(self, ctx):
+        for s in ctx.samplers():
+            if s.interp is None:
+                p = f"{s.where}/interpolation"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"interpolation {s.interpolation!r} is "
+                                               "not STEP, LINEAR or CUBICSPLINE"), pointer=p, **ctx.swhere(s))
+
+
+class SamplerAccessorEmpty(DocumentRule):
+    code = "TWEENKIT_SAMPLER_ACCESSOR_EMPTY"
+    validator = False
+    description = "a sampler's input or output accessor has count 0 (or no valid count): the sampler has no keys"
+
+    def check(self, ctx):
+        for s in ctx.samplers():
+            for key in ("input", "output"):
+                i = getattr(s, key)
+                acc = ctx.accessor(i)
+                if acc is None:
+                    continue
+                n = acc.get("count")
+                if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+                    ctx.explain(i)
+                    if key == "input":
+                        ctx.explain(s.output)  # an output without keys is moot
+                    p = f"{s.where}/{key}"
+                    yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"{key} accessor {i} has count "
+                                                   f"{n!r}: no keys"), pointer=p, **ctx.swhere(s))
+
+
+# ---------------------------------------------------------------------------------------------
+# Scene rules
+
+
+class SceneContext:
+    """A loaded scene (glTF or USD) and the target fps of a check (None: not known)."""
+
+    def __init__(self, scene, fps: float | None = None):
+        self.scene = scene
+        self.fps = fps
+        self.file = str(scene.path)
+
+    def channels(self):
+        for anim in self.scene.animations:
+            for ch in anim.channels:
+                yield anim, ch
+
+    def pointer(self, anim, ch, part: str = "output") -> str:
+        """glTF: the sampler's ``input`` / ``output`` pointer; USD: the attribute path."""
+        s = ch.track.meta.get("sampler") if isinstance(ch.track.meta, dict) else None
+        if self.scene.format == "gltf" and s is not None:
+            return f"/animations/{anim.index}/samplers/{s}/{part}"
+        return ch.where
+
+    def subject(self, anim, ch) -> str:
+        i = ch.source.get("channel") if isinstance(ch.source, dict) else None
+        tail = f" (channel {i})" if i is not None and self.scene.format == "gltf" else ""
+        return f"{anim.label} / {self.scene.node_name(ch.node)} {ch.path}{tail}"
+
+    def message(self, pointer: str, subject: str, text: str) -> str:
+        return f"{self.file}: {pointer}: {subject}: {text}"
+
+    def where(self, anim, ch, **kw) -> dict:
+        return dict(animation=anim.label, node=self.scene.node_name(ch.node), channel=ch.where or None, **kw)
+
+
+def _aligned(values: np.ndarray, rotation: bool) -> np.ndarray:
+    """Values with each rotation key's sign matched to the previous one (q ≡ -q)."""
+    if not rotation or len(values) < 2:
+        return values
+    from . import quat as Q
+
+    return Q.unflip(values)
+
+
+def _same_as_previous(track) -> np.ndarray:
+    """(K-1,) bool: key k equals key k-1 (rotations up to sign; CUBICSPLINE: tangents too)."""
+    v = _aligned(track.values, track.rotation)
+    same = np.all(np.abs(np.diff(v, axis=0)) <= DUPLICATE_TOLERANCE, axis=1)
+    if track.interpolation == "CUBICSPLINE":
+        for tan in (track.in_tangents, track.out_tangents):
+            same &= np.all(np.abs(tan[1:]) <= DUPLICATE_TOLERANCE, axis=1) & \
+                np.all(np.abs(tan[:-1]) <= DUPLICATE_TOLERANCE, axis=1)
+    return same
+
+
+def _constant(track) -> bool:
+    return track.keys >= 2 and bool(np.all(_same_as_previous(track)))
+
+
+def _cubic_min_length(tr, chunk: int = 2048) -> np.ndarray:
+    """Smallest length of the un-normalized Hermite curve per interval (sampled), ``(K-1,)``."""
+    s = np.linspace(0, 1, CUBIC_SAMPLES + 1)[None, :, None]
+    h00, h10, h01, h11 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+    out = []
+    for a in range(0, tr.keys - 1, chunk):
+        b = min(a + chunk, tr.keys - 1)
+        td = np.diff(tr.times[a:b + 1])[:, None, None]
+        p = (h00 * tr.values[a:b, None] + td * h10 * tr.out_tangents[a:b, None]
+             + h01 * tr.values[a + 1:b + 1, None] + td * h11 * tr.in_tangents[a + 1:b + 1, None])
+        out.append(np.min(np.linalg.norm(p, axis=2), axis=1))
+    return np.concatenate(out) if out else np.zeros(0)
 
 
 class OppositeHemispheres(Rule):
@@ -105,23 +842,443 @@ class OppositeHemispheres(Rule):
     severity = "warning"
     description = "adjacent rotation keys in opposite hemispheres (dot < 0) spin nlerp players the long way"
 
-    def check(self, scene):
-        for anim, ch in _channels(scene):
-            if ch.path != "rotation" or ch.track.keys < 2:
+    def check(self, ctx: SceneContext):
+        for anim, ch in ctx.channels():
+            tr = ch.track
+            if ch.path != "rotation" or tr.keys < 2 or tr.interpolation == "STEP":
                 continue
-            d = np.sum(ch.track.values[1:] * ch.track.values[:-1], axis=1)
+            d = np.einsum("ij,ij->i", tr.values[1:], tr.values[:-1])
             bad = np.flatnonzero(d < 0)
             if len(bad):
                 k = int(bad[0]) + 1
-                yield self.finding(f"{anim.label} / {scene.node_name(ch.node)} rotation: {len(bad)} adjacent "
-                                   f"key pair(s) with dot < 0, first at key {k}",
-                                   pointer=f"/accessors/{ch.track.meta.get('output')}", animation=anim.label,
-                                   node=scene.node_name(ch.node), time=float(ch.track.times[k]), key=k)
+                p = ctx.pointer(anim, ch)
+                yield self.finding(ctx.message(p, ctx.subject(anim, ch), f"keys {k - 1}→{k}{_span(tr.times, k - 1, k)} "
+                                               f"are in opposite hemispheres (dot {d[k - 1]:.3g}); {len(bad)} such "
+                                               f"pair(s) of {tr.keys - 1}"),
+                                   pointer=p, **ctx.where(anim, ch, time=float(tr.times[k]), key=k))
 
 
-RULES: tuple[Rule, ...] = (NonUnitQuaternion(), InputWithoutBounds(), NegativeInput(), OppositeHemispheres())
+class ThroughZero(Rule):
+    code = "TWEENKIT_ROTATION_THROUGH_ZERO"
+    severity = "warning"
+    description = (f"a rotation's interpolation passes within {ZERO_PATH_TOLERANCE} of a zero-length quaternion "
+                   "(antipodal LINEAR keys under nlerp; CUBICSPLINE tangents)")
+
+    def check(self, ctx: SceneContext):
+        for anim, ch in ctx.channels():
+            tr = ch.track
+            if ch.path != "rotation" or tr.keys < 2 or tr.interpolation == "STEP":
+                continue
+            if tr.interpolation == "LINEAR":
+                # Componentwise lerp between unit keys: smallest length sqrt((1 + dot) / 2) at the midpoint.
+                d = np.einsum("ij,ij->i", tr.values[1:], tr.values[:-1])
+                low = np.sqrt(np.clip((1 + d) / 2, 0, None))
+                how = "antipodal keys: a componentwise lerp (nlerp) passes through zero at the midpoint"
+            else:
+                low = _cubic_min_length(tr)
+                how = "the Hermite curve comes close to zero, where its normalized rotation is undefined"
+            bad = np.flatnonzero(low < ZERO_PATH_TOLERANCE)
+            if len(bad):
+                k = int(bad[0])
+                p = ctx.pointer(anim, ch)
+                yield self.finding(ctx.message(p, ctx.subject(anim, ch), f"between keys {k}→{k + 1}"
+                                               f"{_span(tr.times, k, k + 1)} the length falls to {low[k]:.3g}: {how}"
+                                               + (f"; {len(bad)} such interval(s)" if len(bad) > 1 else "")),
+                                   pointer=p, **ctx.where(anim, ch, time=float(tr.times[k]), key=k))
 
 
-def check_scene(scene: Scene, rules=RULES) -> list[Finding]:
-    """Run every rule over a scene; findings in rule order."""
-    return [f for rule in rules for f in rule.check(scene)]
+def _per_animation(rule: Rule, ctx: SceneContext, hits: dict, what: str, saved: str | None = None):
+    """One finding per animation for per-channel hits ``{id(anim): (anim, [(channel, keys saved, key, text)])}``:
+    the message counts them and names the first (or the one that saves most)."""
+    for anim, items in hits.values():
+        if not items:
+            continue
+        ch, n, k, text = max(items, key=lambda x: x[1]) if saved else items[0]
+        p = ctx.pointer(anim, ch, "input" if saved is None else "output")
+        total = sum(x[1] for x in items)
+        head = f"{len(items)} channel(s) {what}" + (f"; {total} {saved}" if saved else "")
+        names = ", ".join(f"{ctx.scene.node_name(c.node)} {c.path}" for c, *_ in items[:4])
+        names += f" and {len(items) - 4} more" if len(items) > 4 else ""
+        yield rule.finding(ctx.message(p, ctx.subject(anim, ch), f"{text}; {head} in {anim.label} ({names})"),
+                           pointer=p, **ctx.where(anim, ch, time=float(ch.track.times[k]), key=k))
+
+
+class DuplicateKeys(Rule):
+    code = "TWEENKIT_DUPLICATE_KEYS"
+    severity = "info"
+    description = "consecutive keys that repeat their neighbours add nothing to the curve and could be saved"
+
+    def check(self, ctx: SceneContext):
+        hits: dict = {}
+        for anim in ctx.scene.animations:
+            for ch in anim.channels:
+                tr = ch.track
+                if tr.keys < 3 or tr.interpolation == "CUBICSPLINE" or _constant(tr):
+                    continue
+                same = _same_as_previous(tr)
+                if tr.interpolation == "STEP":
+                    redundant = np.flatnonzero(same) + 1  # a STEP key equal to the previous changes nothing
+                else:
+                    redundant = np.flatnonzero(same[:-1] & same[1:]) + 1  # equal to both neighbours
+                if len(redundant):
+                    k = int(redundant[0])
+                    hits.setdefault(id(anim), (anim, []))[1].append(
+                        (ch, len(redundant), k, f"{len(redundant)} of {tr.keys} keys repeat their neighbours "
+                                                f"(first: key {k}{_at(tr.times, k)})"))
+        yield from _per_animation(self, ctx, hits, "with repeated keys", "keys could be saved")
+
+
+class ConstantTrack(Rule):
+    code = "TWEENKIT_CONSTANT_TRACK"
+    severity = "info"
+    description = "every key of a channel holds the same value: one key would do"
+
+    def check(self, ctx: SceneContext):
+        hits: dict = {}
+        for anim in ctx.scene.animations:
+            for ch in anim.channels:
+                tr = ch.track
+                if _constant(tr):
+                    hits.setdefault(id(anim), (anim, []))[1].append(
+                        (ch, tr.keys - 1, 0, f"all {tr.keys} keys hold the same value{_span(tr.times, 0, tr.keys - 1)}"))
+        yield from _per_animation(self, ctx, hits, "hold one value", "keys could be saved")
+
+
+class DenserThanFps(Rule):
+    code = "TWEENKIT_KEYS_DENSER_THAN_FPS"
+    severity = "warning"
+    description = "source keys are denser than the target fps: resampling drops motion between frames (aliasing)"
+
+    def check(self, ctx: SceneContext):
+        if not ctx.fps:
+            return
+        for anim in ctx.scene.animations:
+            dense = []
+            for ch in anim.channels:
+                tr = ch.track
+                if tr.keys < 3 or _constant(tr):
+                    continue
+                med = float(np.median(np.diff(tr.times)))
+                if med > 0 and 1.0 / med > ctx.fps * (1 + 1e-3):
+                    dense.append((med, ch))
+            if dense:
+                med, ch = min(dense, key=lambda x: x[0])
+                p = ctx.pointer(anim, ch, "input")
+                yield self.finding(ctx.message(p, ctx.subject(anim, ch), f"keys every {med * 1000:.3g} ms (~{1 / med:.4g} "
+                                               f"fps) are denser than the {ctx.fps:g} fps target: {ch.track.keys} keys "
+                                               f"over {_g(ch.track.end - ch.track.start)} s become about "
+                                               f"{int((ch.track.end - ch.track.start) * ctx.fps) + 1} frames"
+                                               + (f"; {len(dense)} channel(s) of {anim.label} are denser"
+                                                  if len(dense) > 1 else "")),
+                                   pointer=p, **ctx.where(anim, ch, time=float(ch.track.times[0]), key=0))
+
+
+class LongGap(Rule):
+    code = "TWEENKIT_LONG_KEY_GAP"
+    severity = "warning"
+    description = f"a gap between keys longer than {GAP_FACTOR:g}× the channel's median key spacing"
+
+    def check(self, ctx: SceneContext):
+        for anim, ch in ctx.channels():
+            tr = ch.track
+            if tr.keys < 4 or _constant(tr):
+                continue
+            dt = np.diff(tr.times)
+            med = float(np.median(dt))
+            if med <= 0:
+                continue
+            k = int(np.argmax(dt))
+            if dt[k] > GAP_FACTOR * med:
+                n = int(np.sum(dt > GAP_FACTOR * med))
+                p = ctx.pointer(anim, ch, "input")
+                yield self.finding(ctx.message(p, ctx.subject(anim, ch), f"keys {k}→{k + 1}{_span(tr.times, k, k + 1)} "
+                                               f"are {_g(dt[k])} s apart, {dt[k] / med:.3g}× the median spacing "
+                                               f"{_g(med)} s" + (f"; {n} such gaps" if n > 1 else "")),
+                                   pointer=p, **ctx.where(anim, ch, time=float(tr.times[k]), key=k))
+
+
+class ChannelStartsLate(Rule):
+    code = "TWEENKIT_CHANNEL_STARTS_AFTER_ANIMATION"
+    severity = "info"
+    description = "a channel's first key comes after its animation starts (players hold the first value until then)"
+
+    def check(self, ctx: SceneContext):
+        hits: dict = {}
+        for anim in ctx.scene.animations:
+            start = anim.start
+            for ch in anim.channels:
+                tr = ch.track
+                if tr.keys >= 2 and tr.start > start + TIME_TOLERANCE:
+                    hits.setdefault(id(anim), (anim, []))[1].append(
+                        (ch, 1, 0, f"key 0 at {_g(tr.start)} s comes {_g(tr.start - start)} s after the "
+                                   f"animation starts at {_g(start)} s"))
+        yield from _per_animation(self, ctx, hits, "start late")
+
+
+class ChannelEndsEarly(Rule):
+    code = "TWEENKIT_CHANNEL_ENDS_BEFORE_ANIMATION"
+    severity = "info"
+    description = "a channel's last key comes before its animation ends (players hold the last value after it)"
+
+    def check(self, ctx: SceneContext):
+        hits: dict = {}
+        for anim in ctx.scene.animations:
+            end = anim.end
+            for ch in anim.channels:
+                tr = ch.track
+                if tr.keys >= 2 and tr.end < end - TIME_TOLERANCE:
+                    k = tr.keys - 1
+                    hits.setdefault(id(anim), (anim, []))[1].append(
+                        (ch, 1, k, f"key {k} at {_g(tr.end)} s comes {_g(end - tr.end)} s before the "
+                                   f"animation ends at {_g(end)} s"))
+        yield from _per_animation(self, ctx, hits, "end early")
+
+
+_EULER_OPS = {"rotateX", "rotateY", "rotateZ", "rotateXYZ", "rotateXZY", "rotateYXZ", "rotateYZX",
+              "rotateZXY", "rotateZYX"}
+
+
+class UsdEulerJump(Rule):
+    code = "TWEENKIT_USD_EULER_JUMP"
+    severity = "warning"
+    description = ("an authored USD rotate* op jumps 180° or more between samples: USD interpolates the angle "
+                   "itself, so the in-between spins the long way")
+
+    def check(self, ctx: SceneContext):
+        if ctx.scene.format != "usd":
+            return
+        for anim, ch in ctx.channels():
+            for op in getattr(ch.track, "ops", None) or ():
+                if getattr(op, "op_type", None) not in _EULER_OPS or not getattr(op, "animated", False):
+                    continue
+                v = np.asarray(op.values, dtype=np.float64).reshape(len(op.times), -1)
+                if len(v) < 2:
+                    continue
+                jump = np.degrees(np.abs(np.diff(v, axis=0)))
+                bad = np.flatnonzero(np.any(jump >= 180.0 - 1e-9, axis=1))
+                if not len(bad):
+                    continue
+                k = int(bad[0]) + 1
+                worst = float(jump[k - 1].max())
+                prim = ch.source.get("prim") if isinstance(ch.source, dict) else None
+                p = f"{prim}.{op.name}" if prim else ch.where
+                yield self.finding(ctx.message(p, ctx.subject(anim, ch), f"{op.op_type} samples {k - 1}→{k}"
+                                               f"{_span(op.times, k - 1, k)} jump {worst:.4g}°; "
+                                               f"{len(bad)} such jump(s)"),
+                                   pointer=p, **ctx.where(anim, ch, time=float(op.times[k]), key=k))
+
+
+class UsdTcpsNotAuthored(Rule):
+    code = "TWEENKIT_USD_TCPS_NOT_AUTHORED"
+    severity = "warning"
+    description = "an animated USD stage has no authored timeCodesPerSecond (tools disagree on the fallback)"
+
+    def check(self, ctx: SceneContext):
+        scene = ctx.scene
+        if scene.format != "usd" or not any(ch.track.keys >= 2 for _, ch in ctx.channels()):
+            return
+        doc = scene.document
+        source = getattr(doc, "tcps_source", None)
+        if source is not None:
+            authored = "timeCodesPerSecond" in str(source)
+        else:
+            layer = getattr(doc, "root_layer", None)
+            try:
+                authored = bool(layer.HasTimeCodesPerSecond()) if layer is not None else True
+            except Exception:  # noqa: BLE001 - an unexpected layer object: nothing to say
+                authored = True
+        if not authored:
+            tcps = getattr(doc, "tcps", None)
+            got = f"{source}: {tcps:g} time codes per second" if isinstance(tcps, (int, float)) and source \
+                else "the fallback"
+            yield self.finding(ctx.message("/", "stage", f"animated, but timeCodesPerSecond is not authored; "
+                                           f"tweenkit used {got}"), pointer="/")
+
+
+# Pseudo-rules: emitted by tweenkit.check, listed and configured like the others.
+
+
+class MaxAngleExceeded(Rule):
+    code = "TWEENKIT_MAX_ANGLE_EXCEEDED"
+    scope = "threshold"
+    description = "the resampled curve strays from the source by more than --max-angle (degrees)"
+
+
+class MaxDistanceExceeded(Rule):
+    code = "TWEENKIT_MAX_DISTANCE_EXCEEDED"
+    scope = "threshold"
+    description = "a virtual vertex at the shell distance strays by more than --max-distance (scene units)"
+
+
+class NotMeasured(Rule):
+    code = "TWEENKIT_NOT_MEASURED"
+    severity = "info"
+    scope = "check"
+    description = "spec errors stop tweenkit from reading the animation, so it was not resampled or measured"
+
+
+#: Every rule, in the order findings are reported.
+RULES: tuple[Rule, ...] = (
+    UnresolvedReference(), SamplerAccessorEmpty(), UnknownInterpolation(), InputInvalidFormat(), InputWithoutBounds(),
+    InputTooFewElements(), SamplerAccessorWithByteStride(), OutputInvalidFormat(), OutputInvalidCount(),
+    DuplicateTargets(), TargetNodeMatrix(), WeightsNoMorphs(), TargetNodeSkin(),
+    InputNegative(), InputNonIncreasing(), InvalidFloat(), NonUnitQuaternion(), SamplerAccessorWithoutData(),
+    OppositeHemispheres(), ThroughZero(), DuplicateKeys(), ConstantTrack(), DenserThanFps(), LongGap(),
+    ChannelStartsLate(), ChannelEndsEarly(), UsdEulerJump(), UsdTcpsNotAuthored(),
+    MaxAngleExceeded(), MaxDistanceExceeded(), NotMeasured(),
+)
+RULES_BY_CODE = {r.code: r for r in RULES}
+CODES = tuple(RULES_BY_CODE)
+
+
+# ---------------------------------------------------------------------------------------------
+# Configuration
+
+
+def split_codes(value) -> tuple[str, ...]:
+    """``"A,B"``, ``["A", "B,C"]`` or None -> ``("A", "B", "C")`` (upper-cased, blanks dropped)."""
+    if value is None:
+        return ()
+    items = [value] if isinstance(value, str) else list(value)
+    out = []
+    for item in items:
+        out += [p.strip().upper() for p in str(item).split(",") if p.strip()]
+    return tuple(out)
+
+
+def match_codes(pattern: str) -> list[str]:
+    """Codes matching a code or fnmatch pattern (``TWEENKIT_*``), in rule order."""
+    return [c for c in CODES if fnmatch.fnmatchcase(c, pattern.upper())]
+
+
+def check_codes(patterns, what: str) -> tuple[str, ...]:
+    """Patterns that each match some code; UsageError naming ``what`` otherwise."""
+    patterns = split_codes(patterns)
+    for p in patterns:
+        if not match_codes(p):
+            raise UsageError(f"{what}: unknown rule code {p!r}; `tweenkit rules` lists them")
+    return patterns
+
+
+def parse_severity(value, what: str = "--severity") -> tuple[tuple[str, str], ...]:
+    """``"A=warning,B=off"``, ``["A=warning"]``, ``{"A": "warning"}`` or ``[("A", "warning")]``
+    -> ``(("A", "warning"), ...)``."""
+    if value is None:
+        return ()
+    if isinstance(value, dict):
+        pairs = list(value.items())
+    elif not isinstance(value, str) and all(isinstance(v, (tuple, list)) and len(v) == 2 for v in value):
+        pairs = [tuple(v) for v in value]
+    else:
+        pairs = []
+        for item in split_codes(value):
+            code, eq, level = item.partition("=")
+            if not eq:
+                raise UsageError(f"{what}: expected CODE=LEVEL ({'|'.join(LEVELS)}), got {item!r}")
+            pairs.append((code, level))
+    out = []
+    for code, level in pairs:
+        code, level = str(code).strip().upper(), str(level).strip().lower()
+        if level not in LEVELS:
+            raise UsageError(f"{what}: {code}={level!r}: the level must be one of {', '.join(LEVELS)}")
+        check_codes([code], what)
+        out.append((code, level))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class RuleConfig:
+    """Which rules run and at what severity.
+
+    ``only`` (None: all) keeps the codes it matches; ``ignore`` drops the
+    codes it matches; ``severity`` sets a level per code or pattern, in order
+    (a later entry wins), and ``off`` drops the rule. Entries are codes or
+    fnmatch patterns (``TWEENKIT_*``).
+    """
+
+    ignore: tuple = ()
+    only: tuple | None = None
+    severity: tuple = ()
+
+    def level(self, code: str) -> str | None:
+        """The effective severity of ``code``, or None when it is switched off."""
+        if self.only is not None and not any(fnmatch.fnmatchcase(code, p) for p in self.only):
+            return None
+        if any(fnmatch.fnmatchcase(code, p) for p in self.ignore):
+            return None
+        rule = RULES_BY_CODE.get(code)
+        level = rule.severity if rule is not None else "error"
+        for pattern, lv in self.severity:
+            if fnmatch.fnmatchcase(code, pattern):
+                level = lv
+        return None if level == "off" else level
+
+    def apply(self, findings) -> list[Finding]:
+        out = []
+        for f in findings:
+            lv = self.level(f.code)
+            if lv is not None:
+                out.append(f if lv == f.severity else replace(f, severity=lv))
+        return out
+
+    def enabled(self, rules=RULES):
+        return [r for r in rules if self.level(r.code) is not None]
+
+
+ALL_RULES = RuleConfig()
+
+
+def make_config(ignore=None, only=None, severity=None) -> RuleConfig:
+    """A validated :class:`RuleConfig` from CLI-style values (UsageError on unknown codes or levels)."""
+    only_codes = check_codes(only, "--only") if only is not None else ()
+    return RuleConfig(check_codes(ignore, "--ignore"), only_codes or None, parse_severity(severity))
+
+
+# ---------------------------------------------------------------------------------------------
+# Running the rules
+
+
+def check_document(doc, config: RuleConfig = ALL_RULES, fps: float | None = None,
+                   rules=RULES) -> tuple[list[Finding], InputError | None]:
+    """Run the document rules over a :class:`~tweenkit.io.gltf_read.GltfDocument`.
+
+    Returns the findings (configured severities) and the first accessor that
+    could not be decoded with no finding to explain it (its InputError), or None.
+    """
+    ctx = DocumentContext(doc, fps)
+    found = []
+    for rule in config.enabled(rules):
+        if rule.scope == "document":
+            found += list(rule.check(ctx))
+    return config.apply(found), ctx.unreadable()
+
+
+def scene_findings(scene, config: RuleConfig = ALL_RULES, fps: float | None = None, rules=RULES) -> list[Finding]:
+    """Run the scene rules over a loaded :class:`~tweenkit.scene.Scene` (glTF or USD)."""
+    ctx = SceneContext(scene, fps)
+    found = []
+    for rule in config.enabled(rules):
+        if rule.scope == "scene":
+            found += list(rule.check(ctx))
+    return config.apply(found)
+
+
+def check_scene(scene, rules=RULES, config: RuleConfig = ALL_RULES, fps: float | None = None) -> list[Finding]:
+    """Every rule over a loaded scene: the document rules too when it is glTF. Findings in rule order."""
+    found = []
+    if scene.format == "gltf" and scene.document is not None:
+        found, _ = check_document(scene.document, config, fps, rules)
+    return found + scene_findings(scene, config, fps, rules)
+
+
+def sort_findings(findings) -> list[Finding]:
+    """Errors first, then warnings, then infos; rule order within a severity."""
+    rank = {s: i for i, s in enumerate(SEVERITIES)}
+    return sorted(findings, key=lambda f: rank.get(f.severity, len(rank)))
+
+
+def describe_rules(config: RuleConfig = ALL_RULES) -> list[dict]:
+    """Every rule as data: code, default severity, effective severity ("off" when disabled),
+    scope, whether the code is the validator's, and the description."""
+    return [{"code": r.code, "severity": r.severity, "effective": config.level(r.code) or "off",
+             "scope": r.scope, "validator": r.validator, "description": r.description} for r in RULES]
