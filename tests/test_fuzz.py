@@ -412,17 +412,10 @@ def cases(n: int, seed: int = 0):
         yield make_case(seeds[i % len(seeds)], i, rng)
 
 
-#: Crashes in modules other developers own, with the fixes proposed in the issue-6 report: the
-#: reader, the writer and the metrics trust the JSON's types and cross-references. A fuzz run that
-#: finds only these is an expected failure (xfail); anything else fails. Matched on where the
-#: exception escaped: (file, function), "" for any function. Remove entries as the fixes land.
-KNOWN = (
-    ("gltf_write.py", "reuse_sampler"),         # pass-through channel whose sampler is missing or not an index
-    ("gltf_write.py", "build"),                 # no "accessors" array; extensionsUsed not an array
-    ("metrics.py", "default_shell_distances"),  # skin joints, POSITION, JOINTS_n, WEIGHTS_n that disagree
-    ("gltf_read.py", "<lambda>"),               # JOINTS_n and WEIGHTS_n of different widths (np.pad)
-    ("gltf_read.py", "_skinned_vertices"),
-)
+#: Crash signatures, matched on where the exception escaped: (file, function), "" for any
+#: function. A fuzz run that finds only these is an expected failure (xfail); anything else
+#: fails. None are open: add one only together with an issue that tracks its fix.
+KNOWN: tuple[tuple[str, str], ...] = ()
 
 
 def known(problem: str) -> bool:

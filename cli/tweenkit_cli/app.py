@@ -10,7 +10,9 @@ commands, so ``tweenkit --help`` stays fast.
 """
 from __future__ import annotations
 
+import os
 import sys
+import traceback
 from pathlib import Path
 from typing import List, Optional
 
@@ -44,6 +46,8 @@ def _version(value: bool):
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
+    debug: bool = typer.Option(False, "--debug",
+                               help="Also print the traceback of an error (or set TWEENKIT_DEBUG=1)."),
 ):
     """Resample glTF rotation animations exactly, and report what it cost."""
 
@@ -80,6 +84,10 @@ def resample(
     jobs: Optional[int] = jobs_option(),
     quiet: bool = quiet_option(),
     dask_scheduler: Optional[str] = dask_option(),
+    force: bool = typer.Option(False, "--force",
+                               help="Resample a file with spec errors anyway, repairing what has one well-defined "
+                                    "repair (non-unit keys, hemisphere flips, missing min/max, byteStride); "
+                                    "says what it repaired."),
 ):
     """Re-interpolate every animation onto a uniform frame grid and write the result.
 
@@ -95,7 +103,7 @@ def resample(
         usd = {k: True for k, on in (("write_orient", write_orient), ("flatten", flatten)) if on}
         return resample_tree(inputs, output, fps=fps, method=method.value, euler_order=euler_order.value,
                              animation=animation, in_place=in_place, report=report, suffix=suffix, jobs=jobs,
-                             quiet=quiet, dask_scheduler=dask_scheduler, save_options=usd,
+                             quiet=quiet, dask_scheduler=dask_scheduler, save_options=usd, force=force,
                              reduce_max_angle=(0.05 if max_angle is None else max_angle) if reduce_keys else None)
     if suffix is not None:
         raise UsageError("--suffix is for a folder, a pattern or several inputs; "
@@ -111,10 +119,13 @@ def resample(
     if not in_place and target.resolve() == input.resolve():
         raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
     save_options = usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten)
-    scene = load(input)
+    from tweenkit.repair import load_for_resample
+
+    scene, repairs = load_for_resample(input, force=force)
     opts = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
                            animations=tuple(animation) if animation else None)
     new, summary = do_resample(scene, opts)
+    summary.notes[:0] = [f"repaired: {r}" for r in repairs]
     if max_angle is not None and not reduce_keys:
         raise UsageError("--max-angle applies to --reduce; give --reduce too")
     reduced = None
@@ -172,6 +183,9 @@ from .report_cmds import check, compare  # noqa: E402
 app.command("compare")(compare)
 app.command("check")(check)
 app.command("gimbal")(gimbal)
+from .rules_cmd import rules  # noqa: E402
+
+app.command("rules")(rules)
 app.command("reduce")(reduce)
 
 
@@ -188,6 +202,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     from tweenkit.errors import TweenkitError
 
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
+    debug = os.environ.get("TWEENKIT_DEBUG", "") not in ("", "0")
+    head = args[: args.index("--")] if "--" in args else args
+    if "--debug" in head:  # anywhere before "--": main() takes it, Typer never sees it
+        args.remove("--debug")
+        debug = True
     try:
         rv = app(args=args, prog_name="tweenkit", standalone_mode=False)
     except typer.Exit as exc:
@@ -202,10 +221,18 @@ def main(argv: Optional[List[str]] = None) -> int:
         print("tweenkit: aborted", file=sys.stderr)
         return 130
     except TweenkitError as exc:
+        if debug:
+            traceback.print_exc()
         print(f"tweenkit: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:
         print("tweenkit: error: out of memory", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:  # noqa: BLE001 - a bug, not a bad input: one line, never a bare traceback
+        if debug:
+            traceback.print_exc()
+        print(f"tweenkit: internal error: {type(exc).__name__}: {_one_line(exc)} (a bug in tweenkit; "
+              "--debug shows the traceback)", file=sys.stderr)
         return EXIT_USAGE
     return rv if isinstance(rv, int) else EXIT_OK
 

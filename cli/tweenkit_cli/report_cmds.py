@@ -211,6 +211,13 @@ def check(
     dask_scheduler: Optional[str] = dask_option(),
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
+    ignore: Optional[str] = typer.Option(None, "--ignore", metavar="CODE,...",
+                                         help="Skip these rules: codes or patterns such as 'TWEENKIT_*', "
+                                              "comma-separated (`tweenkit rules` lists them)."),
+    only: Optional[str] = typer.Option(None, "--only", metavar="CODE,...",
+                                       help="Apply only these rules (codes or patterns, comma-separated)."),
+    severity: Optional[List[str]] = typer.Option(None, "--severity", metavar="CODE=error|warning|info|off",
+                                                 help="Set a rule's severity (off: skip it); repeatable."),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
     from tweenkit.check import CHECK_DEFAULTS, CheckOptions, exit_code, summarize
@@ -220,14 +227,12 @@ def check(
     from .render import emit
     from .render_report import CHECK_FORMATS
 
-    conf = load_defaults()
-    given = {"fps": fps, "method": method.value if method else None, "max_angle": max_angle,
-             "max_distance": max_distance, "shell_distance": shell_distance, "strict": strict}
-    fields = {k: getattr(CHECK_DEFAULTS, k) for k in given}
-    fields.update({k: conf[k] for k in given if k in conf})
-    fields.update({k: v for k, v in given.items() if v is not None})
-    fields["euler_order"] = conf.get("euler_order", CHECK_DEFAULTS.euler_order)
-    opts = CheckOptions(**fields)
+    from tweenkit.check import options_from
+
+    opts = options_from(load_defaults(), {
+        "fps": fps, "method": method.value if method else None, "max_angle": max_angle,
+        "max_distance": max_distance, "shell_distance": shell_distance, "strict": strict,
+        "ignore": ignore, "only": only, "severity": severity})
     from tweenkit.resampling import ResampleOptions
 
     ResampleOptions(fps=opts.fps, method=opts.method, euler_order=opts.euler_order).validated()
@@ -303,7 +308,8 @@ def is_batch(inputs) -> bool:
 def resample_tree(inputs, output: Optional[Path], *, fps: float, method: str, euler_order: str, animation,
                   in_place: bool = False, report: Optional[Path] = None, suffix: Optional[str] = None,
                   jobs: Optional[int] = None, quiet: bool = False, dask_scheduler: Optional[str] = None,
-                  save_options: Optional[dict] = None, reduce_max_angle: Optional[float] = None) -> int:
+                  save_options: Optional[dict] = None, reduce_max_angle: Optional[float] = None,
+                  force: bool = False) -> int:
     """``tweenkit resample DIR|GLOB|FILE... -o OUTDIR``: mirror the input tree below OUTDIR.
 
     stderr gets the single-file summary line (and its notes) per file, an
@@ -350,7 +356,7 @@ def resample_tree(inputs, output: Optional[Path], *, fps: float, method: str, eu
     with progress_bars(quiet, items=planned) as bars:
         results = run_tree(inputs, output, opts, suffix=suffix, jobs=jobs, scheduler=dask_scheduler,
                            progress=bars.task("resample"), stats=stats, save_options=save_options,
-                           reduce_options=reduce_options)
+                           reduce_options=reduce_options, force=force)
     bad = missed = 0
     for r in results:
         if r.status != "ok":

@@ -616,7 +616,8 @@ def _key(p) -> str:
     return os.path.normcase(os.path.abspath(p))
 
 
-def resample_file(pair, options=None, save_options: dict | None = None, reduce_options=None) -> ResampleResult:
+def resample_file(pair, options=None, save_options: dict | None = None, reduce_options=None,
+                  force: bool = False) -> ResampleResult:
     """Resample ``pair = (input, output)`` and write the output; never raises for a bad input.
 
     ``save_options`` go to :func:`tweenkit.save` for USD outputs only (``write_orient``, ``flatten``).
@@ -630,8 +631,11 @@ def resample_file(pair, options=None, save_options: dict | None = None, reduce_o
     options = options or DEFAULTS
     extra = dict(save_options or {}) if dst.suffix.lower() in USD_SUFFIXES else {}
     try:
-        scene = load(src)
+        from .repair import load_for_resample
+
+        scene, repairs = load_for_resample(src, force=force)
         new, summary = resample(scene, options)
+        summary.notes[:0] = [f"repaired: {r}" for r in repairs]
         reduced = None
         if reduce_options is not None:
             from .reduce import reduce_scene
@@ -655,7 +659,7 @@ def resample_file(pair, options=None, save_options: dict | None = None, reduce_o
 def resample_tree(inputs, outdir, options=None, *, suffix: str | None = None, jobs: int = 1,
                   scheduler: str | None = None, progress: Callable | None = None,
                   stats: BatchStats | None = None, save_options: dict | None = None,
-                  reduce_options=None) -> list[ResampleResult]:
+                  reduce_options=None, force: bool = False) -> list[ResampleResult]:
     """Resample every file named by ``inputs`` into ``outdir``, mirroring the input tree.
 
     See :func:`plan_tree` for the output names. ``options`` is a
@@ -683,7 +687,7 @@ def resample_tree(inputs, outdir, options=None, *, suffix: str | None = None, jo
         if reduce_options is not None:
             reduce_options = reduce_options.validated()
         results = run(partial(resample_file, options=options, save_options=save_options,
-                              reduce_options=reduce_options),
+                              reduce_options=reduce_options, force=force),
                       [(str(a), str(b)) for a, b in pairs],
                       jobs, scheduler, progress, on_error=failed, stats=stats)
     finally:

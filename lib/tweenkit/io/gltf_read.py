@@ -33,6 +33,12 @@ UNIT_SLACK = 1e-6
 NODE_POINTER = re.compile(r"^/nodes/(\d+)/(rotation|translation|scale|weights)$")
 
 
+#: Top-level glTF arrays -> the name of one element, for messages.
+SINGULAR = {"accessors": "accessor", "animations": "animation", "buffers": "buffer", "bufferViews": "bufferView",
+            "cameras": "camera", "images": "image", "materials": "material", "meshes": "mesh", "nodes": "node",
+            "samplers": "sampler", "scenes": "scene", "skins": "skin", "textures": "texture"}
+
+
 class JsonView:
     """Typed access to the raw glTF JSON: every wrong type is an InputError with its pointer."""
 
@@ -55,8 +61,7 @@ class JsonView:
         if isinstance(index, bool) or not isinstance(index, int):
             self.fail(where, f"expected an index into /{name}, got {index!r}"[:200])
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(arr):
-            self.fail(where, f"{name[:-1] if name != 'accessors' else 'accessor'} {index!r} does not exist "
-                             f"({len(arr)} {name})")
+            self.fail(where, f"{SINGULAR.get(name, name)} {index!r} does not exist ({len(arr)} {name})")
         obj = arr[index]
         if not isinstance(obj, dict):
             self.fail(f"/{name}/{index}", f"expected an object, got {type(obj).__name__}")
@@ -212,6 +217,11 @@ class GltfDocument:
                 n += 1
             if p is None or not js:
                 continue
+            for n, (jj, ww) in enumerate(zip(js, ws)):
+                if p.shape[1] != 3 or len(jj) != len(p) or len(ww) != len(p) or jj.shape[1] != ww.shape[1]:
+                    raise InputError(self.path, f"{where}/attributes/JOINTS_{n}",
+                                     f"JOINTS_{n} ({jj.shape[0]}×{jj.shape[1]}), WEIGHTS_{n} ({ww.shape[0]}×"
+                                     f"{ww.shape[1]}) and POSITION ({p.shape[0]}×{p.shape[1]}) do not match")
             pos.append(p)
             joints.append(np.concatenate(js, axis=1).astype(np.int64))
             weights.append(np.concatenate(ws, axis=1))
@@ -551,6 +561,10 @@ def _skins(doc: GltfDocument) -> list[Skin]:
         if not isinstance(sk, dict):
             j.fail(sw, f"expected an object, got {type(sk).__name__}")
         joints = j.list(sk, "joints", sw)
+        n_nodes = len(j.list(doc.raw, "nodes", ""))
+        for ji, jn in enumerate(joints):
+            if isinstance(jn, bool) or not isinstance(jn, int) or not 0 <= jn < n_nodes:
+                j.fail(f"{sw}/joints/{ji}", f"expected a node index below {n_nodes}, got {jn!r}")
         ibm_index = sk.get("inverseBindMatrices")
         if ibm_index is not None:
             ibm = doc.accessor(ibm_index, where=sw + "/inverseBindMatrices")
@@ -581,6 +595,9 @@ def read(path) -> Scene:
                 j.fail(where, f"expected an object, got {type(ch).__name__}")
             node, path_or_target, pointer_or_reason = _target(doc, ch, where)
             if node is None:
+                si = ch.get("sampler")
+                if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
+                    j.fail(where + "/sampler", f"sampler {si!r} does not exist ({len(samplers)} samplers)")
                 result.passthrough.append(PassThrough(where, path_or_target, pointer_or_reason,
                                                       source={"channel": ci, "sampler": ch.get("sampler")}))
                 continue

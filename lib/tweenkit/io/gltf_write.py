@@ -295,6 +295,9 @@ def _check_writable(doc: GltfDocument) -> None:
             draco = ext(prim, pw).get("KHR_draco_mesh_compression")
             if draco is not None:
                 j.int(draco, "bufferView", f"{pw}/extensions/KHR_draco_mesh_compression")
+    for i, name in enumerate(j.list(raw, "extensionsUsed", "")):
+        if not isinstance(name, str):
+            j.fail(f"/extensionsUsed/{i}", f"expected an extension name, got {name!r}"[:200])
     for sw, skin in objects("skins"):
         j.int(skin, "inverseBindMatrices", sw)
     for nw, node in objects("nodes"):
@@ -431,7 +434,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     # New data: 4-aligned views packed behind the kept ones, in a few large runs.
     _pad(blob)
     parts, offset = [bytes(blob)], len(blob)
-    new_accessors = d["accessors"][len(keep):]
+    new_accessors = d.get("accessors", [])[len(keep):]
     for raw, members in builder.encode():
         each = len(raw) // len(members)
         for n, i in enumerate(members):
