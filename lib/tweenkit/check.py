@@ -179,8 +179,10 @@ def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig 
     try:
         new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
                                                  euler_order=options.euler_order))
+        # check thresholds angles and shell distances; the skinned-vertex figure (the costliest
+        # measurement, per vertex) belongs to compare and resample --report.
         report = measure(scene, new, shell_distance=options.shell_distance, fps=options.fps,
-                         method=options.method)
+                         method=options.method, skinned=False)
     except InputError as exc:
         return FileResult(str(path), "error", str(exc), sort_findings(findings), animations=labels)
     except TweenkitError as exc:
