@@ -287,7 +287,11 @@ class DocumentContext:
         return acc is not None and (acc.get("bufferView") is not None or acc.get("sparse") is not None)
 
     def data(self, i) -> np.ndarray | None:
-        """Decoded accessor ``(count, width)`` float64, or None (unresolved, no data, undecodable)."""
+        """Decoded accessor ``(count, width)``, or None (unresolved, no data, undecodable).
+
+        FLOAT data comes as the stored float32 (a zero-copy view the reader shares):
+        the checks here compare stored values, and float32 resolves the validator's
+        tolerances with room to spare."""
         i = _index(i)
         if i is None or self.accessor(i) is None or not self.has_data(i) or i in self._failed:
             return None
@@ -295,7 +299,7 @@ class DocumentContext:
             self._failed[i] = InputError(self.file, f"/accessors/{i}", f"unknown accessor format {_format(self.accessor(i))}")
             return None
         try:
-            return self.doc.accessor(i, where=f"/accessors/{i}")
+            return self.doc.accessor(i, where=f"/accessors/{i}", float32=True)
         except InputError as exc:
             self._failed[i] = exc
             return None

@@ -143,10 +143,12 @@ def scaling(work: Path) -> list[dict]:
         src = make(work, f"scale_{nodes}_{keys}.glb", "--nodes", str(nodes), "--keys", str(keys),
                    "--duration", str(max(10.0, keys / 30.0)))
         out = work / "scale_out.glb"
-        # In-process timing of load + resample + save isolates the work from start-up.
-        code = ("import time,sys; import tweenkit as tk; t=time.perf_counter(); s=tk.load(sys.argv[1]); "
-                "n,_=tk.resample(s, tk.ResampleOptions(fps=30)); tk.save(n, sys.argv[2]); "
-                "print(time.perf_counter()-t)")
+        # In-process timing of load + resample + save, after one warm-up pass (lazy imports),
+        # isolates the work from start-up.
+        code = ("import time,sys; import tweenkit as tk\n"
+                "def go():\n"
+                "    s=tk.load(sys.argv[1]); n,_=tk.resample(s, tk.ResampleOptions(fps=30)); tk.save(n, sys.argv[2])\n"
+                "go(); t=time.perf_counter(); go(); print(time.perf_counter()-t)")
         secs = min(float(subprocess.run([sys.executable, "-c", code, str(src), str(out)], check=True,
                                         capture_output=True, text=True).stdout) for _ in range(3))
         rows.append({"case": label, "channels": nodes, "keys_per_channel": keys,
