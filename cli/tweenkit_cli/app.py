@@ -19,7 +19,7 @@ from typing import List, Optional
 import typer
 
 from . import usd_cmd
-from .options import Format, Method, Order
+from .options import Format, Method, Order, output_target
 from .report_cmds import dask_option, is_batch, jobs_option, quiet_option, resample_tree, suffix_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
@@ -94,8 +94,7 @@ def resample(
     With a folder, a glob pattern or several inputs, -o names an output folder and the input tree is
     mirrored below it.
     """
-    from tweenkit import ResampleOptions, UsageError, load, resample as do_resample, save
-    from tweenkit.io import output_format
+    from tweenkit import ResampleOptions, UsageError, resample as do_resample, save
 
     if is_batch(inputs):
         if max_angle is not None and not reduce_keys:
@@ -110,14 +109,7 @@ def resample(
                          "for one file the -o extension picks the container")
     input = inputs[0]
 
-    if in_place and output is not None and output.resolve() != input.resolve():
-        raise UsageError("--in-place and -o name different files; give one of them")
-    if output is None and not in_place:
-        raise UsageError("give -o OUTPUT, or --in-place to replace the input")
-    target = input if in_place else output
-    output_format(target)
-    if not in_place and target.resolve() == input.resolve():
-        raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
+    target = output_target(input, output, in_place)
     save_options = usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten)
     from tweenkit.repair import load_for_resample
 

@@ -21,6 +21,8 @@ from typing import Optional
 
 import typer
 
+from .options import output_target
+
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
 #: How each path's error is printed: (suffix, format).
@@ -111,16 +113,8 @@ def reduce(
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
     from tweenkit import UsageError, load, save
-    from tweenkit.io import output_format
 
-    if in_place and output is not None and output.resolve() != input.resolve():
-        raise UsageError("--in-place and -o name different files; give one of them")
-    if output is None and not in_place:
-        raise UsageError("give -o OUTPUT, or --in-place to replace the input")
-    target = input if in_place else output
-    output_format(target)
-    if not in_place and target.resolve() == input.resolve():
-        raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
+    target = output_target(input, output, in_place)
     if report is not None and report.resolve() in (input.resolve(), target.resolve()):
         raise UsageError(f"--report {report}: names the input or the output; give another file")
     opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant)

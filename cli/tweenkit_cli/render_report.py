@@ -41,7 +41,7 @@ def report_csv(data: dict) -> str:
 
 def report_markdown(data: dict) -> str:
     s = data["summary"]
-    lines = [f"# tweenkit error report", "",
+    lines = ["# tweenkit error report", "",
              f"- reference: `{data['reference']}`", f"- candidate: `{data['candidate']}`",
              f"- channels: {s['channels']}, max angle {_fmt(s['max_angle_deg'])}°, "
              f"max distance {_fmt(s['max_distance'])}"

@@ -220,7 +220,7 @@ def check(
                                                  help="Set a rule's severity (off: skip it); repeatable."),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
-    from tweenkit.check import CHECK_DEFAULTS, CheckOptions, exit_code, summarize
+    from tweenkit.check import exit_code, summarize
     from tweenkit.config import load_defaults
     from tweenkit.inputs import expand
 

@@ -624,7 +624,7 @@ def resample_file(pair, options=None, save_options: dict | None = None, reduce_o
     ``reduce_options`` (a :class:`tweenkit.reduce.ReduceOptions`) then drop redundant frames within
     their bounds of the *source* curves, as ``resample --reduce`` does.
     """
-    from .io import USD_SUFFIXES, load, save
+    from .io import USD_SUFFIXES, save
     from .resampling import DEFAULTS, resample
 
     src, dst = (Path(p) for p in pair)

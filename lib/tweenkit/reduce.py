@@ -640,12 +640,6 @@ class _Channel:
 
 # --------------------------------------------------------------------------- one animation
 
-def _selected(anim: Animation, wanted) -> bool:
-    if wanted is None:
-        return True
-    return any(w == anim.name or (str(w).isdigit() and int(w) == anim.index) for w in wanted)
-
-
 def _match(reference: Scene, anim: Animation) -> Animation | None:
     """The reference animation for ``anim``: by name, then by index (as ``measure`` matches)."""
     if anim.name:
@@ -937,17 +931,12 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
     opts = options.validated()
     same = reference is None or reference is scene
     reference = scene if reference is None else reference
-    if opts.animations is not None:
-        names = {a.name for a in scene.animations} | {str(a.index) for a in scene.animations}
-        missing = [w for w in opts.animations if str(w) not in names]
-        if missing:
-            have = ", ".join(repr(a.label) for a in scene.animations) or "none"
-            raise UsageError(f"{scene.path}: no animation named {missing[0]!r} (animations: {have})")
+    scene.check_animation_names(opts.animations)
     summary = ReduceSummary(opts)
     shells = _shells(reference, opts) if opts.max_distance is not None else None
     out = []
     for anim in scene.animations:
-        if not _selected(anim, opts.animations) or not anim.channels:
+        if not anim.selected(opts.animations) or not anim.channels:
             out.append(anim)
             if anim.channels:
                 summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")

@@ -197,12 +197,6 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
     return results
 
 
-def _selected(anim: Animation, wanted) -> bool:
-    if wanted is None:
-        return True
-    return any(w == anim.name or (str(w).isdigit() and int(w) == anim.index) for w in wanted)
-
-
 @dataclass
 class ResampleSummary:
     """What a resample did, as data: per animation, the grid and per-channel evaluation."""
@@ -221,16 +215,11 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS) -> tuple[Scene, 
     listed in the notes.
     """
     opts = options.validated()
-    if opts.animations is not None:
-        names = {a.name for a in scene.animations} | {str(a.index) for a in scene.animations}
-        missing = [w for w in opts.animations if str(w) not in names]
-        if missing:
-            have = ", ".join(repr(a.label) for a in scene.animations) or "none"
-            raise UsageError(f"{scene.path}: no animation named {missing[0]!r} (animations: {have})")
+    scene.check_animation_names(opts.animations)
     summary = ResampleSummary(opts.fps, opts.method)
     out = []
     for anim in scene.animations:
-        if not _selected(anim, opts.animations):
+        if not anim.selected(opts.animations):
             out.append(anim)
             summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
             continue

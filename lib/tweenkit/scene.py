@@ -88,6 +88,12 @@ class Animation:
     def label(self) -> str:
         return self.name or f"animation_{self.index}"
 
+    def selected(self, wanted) -> bool:
+        """Whether ``wanted`` (names or indices; ``None``: all) picks this animation."""
+        if wanted is None:
+            return True
+        return any(w == self.name or (str(w).isdigit() and int(w) == self.index) for w in wanted)
+
 
 @dataclass
 class Skin:
@@ -110,6 +116,18 @@ class Scene:
     document: Any = None
     notes: list[str] = field(default_factory=list)
     skins: list[Skin] = field(default_factory=list)
+
+    def check_animation_names(self, wanted) -> None:
+        """UsageError when ``wanted`` names an animation this scene does not have."""
+        if wanted is None:
+            return
+        names = {a.name for a in self.animations} | {str(a.index) for a in self.animations}
+        missing = [w for w in wanted if str(w) not in names]
+        if missing:
+            from .errors import UsageError
+
+            have = ", ".join(repr(a.label) for a in self.animations) or "none"
+            raise UsageError(f"{self.path}: no animation named {missing[0]!r} (animations: {have})")
 
     def node_name(self, index: int) -> str:
         if 0 <= index < len(self.nodes) and self.nodes[index].name:
