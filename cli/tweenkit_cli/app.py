@@ -169,6 +169,7 @@ def inspect(
 
 
 from .gimbal_cmd import gimbal  # noqa: E402  (plain functions, registered here)
+from .convert_cmd import convert  # noqa: E402
 from .reduce_cmd import reduce  # noqa: E402
 from .report_cmds import check, compare  # noqa: E402
 
@@ -179,6 +180,7 @@ from .rules_cmd import rules  # noqa: E402
 
 app.command("rules")(rules)
 app.command("reduce")(reduce)
+app.command("convert")(convert)
 
 
 def _one_line(text: str) -> str:

@@ -1,0 +1,28 @@
+"""``tweenkit convert INPUT OUTPUT [--fps F]``: glTF <-> USD, one line over
+:func:`tweenkit.io.convert.convert`. Registered by the app as
+``app.command("convert")(convert)``."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+
+def convert(
+    input: Path = typer.Argument(..., metavar="INPUT", show_default=False,
+                                 help="Input .gltf/.glb, or .usd/.usda/.usdc/.usdz."),
+    output: Path = typer.Argument(..., metavar="OUTPUT", show_default=False,
+                                  help="Output in the other format: .usda/.usdc/.usd, or .glb/.gltf (+ .bin)."),
+    fps: Optional[float] = typer.Option(None, "--fps",
+                                        help="Resample to this rate first (also the USD timeCodesPerSecond); "
+                                             "default: keep every key as it is."),
+):
+    """Convert between glTF and USD: nodes, meshes, skins (UsdSkel) and animations, keys unchanged."""
+    from tweenkit.io.convert import convert as do_convert
+
+    result = do_convert(input, output, fps=fps)
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"{input} -> {', '.join(str(f) for f in result.files)}", file=sys.stderr)

@@ -1,0 +1,69 @@
+"""`tweenkit convert INPUT OUTPUT [--fps F]`: calls main() directly."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pxr")
+
+import tweenkit as tk  # noqa: E402
+from tweenkit_cli.app import app, main  # noqa: E402
+from tweenkit_cli.convert_cmd import convert  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+TANK = ROOT / "samples" / "tank.gltf"
+
+# The lead registers the command in app.py; until then (and harmlessly after) register it here.
+if not any(getattr(c, "name", None) == "convert" or getattr(c.callback, "__name__", "") == "convert"
+           for c in app.registered_commands):
+    app.command("convert")(convert)
+
+
+def run(capsys, *args):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_convert_gltf_to_usd_and_back(tmp_path, capsys, validate):
+    usd, back = tmp_path / "tank.usda", tmp_path / "tank.gltf"
+    code, out, err = run(capsys, "convert", TANK, usd)
+    assert code == 0 and out == ""
+    assert "note: 4 materials not converted" in err and str(usd) in err
+    code, out, err = run(capsys, "convert", usd, back)
+    assert code == 0 and out == ""
+    assert (tmp_path / "tank.bin").exists()
+    assert validate([back])[str(back)]["numErrors"] == 0
+    keys = lambda path: sorted(c.track.keys for c in tk.load(path).animations[0].channels)  # noqa: E731
+    assert keys(back) == keys(TANK)  # no resampling
+
+
+def test_convert_fps(tmp_path, capsys):
+    usd = tmp_path / "tank.usdc"
+    code, _, _ = run(capsys, "convert", TANK, usd, "--fps", "30")
+    assert code == 0
+    from pxr import Usd
+
+    assert Usd.Stage.Open(str(usd)).GetTimeCodesPerSecond() == 30.0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["convert", TANK, "x.glb"], "between glTF and USD"),
+    (["convert", TANK, "x.usda", "--fps", "0"], "--fps must be a positive number"),
+    (["convert", "missing.glb", "x.usda"], "no such file"),
+    (["convert", TANK, "x.txt"], "unknown output type"),
+])
+def test_convert_usage_errors_exit_2(tmp_path, capsys, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *args)
+    assert code == 2 and out == "" and message in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_convert_refusal_names_the_place(tmp_path, capsys):
+    src = ROOT.parent / "shared" / "corpus" / "gltf" / "AnimatedMorphCube" / "AnimatedMorphCube.glb"
+    if not src.exists():
+        pytest.skip("corpus not found")
+    code, _, err = run(capsys, "convert", src, tmp_path / "m.usda")
+    assert code == 2 and "/meshes/0/primitives/0: morph targets" in err
