@@ -223,6 +223,7 @@ class DocumentContext:
         self.meshes = _list(self.raw.get("meshes"))
         self.views = _list(self.raw.get("bufferViews"))
         self._failed: dict[int, InputError] = {}
+        self._data: dict[int, np.ndarray | None] = {}
         self._explained: set[int] = set()
         self.animations = self._model()
 
@@ -293,6 +294,12 @@ class DocumentContext:
         the checks here compare stored values, and float32 resolves the validator's
         tolerances with room to spare."""
         i = _index(i)
+        if i in self._data:  # every rule asks again for the same accessors
+            return self._data[i]
+        self._data[i] = out = self._decode(i)
+        return out
+
+    def _decode(self, i) -> np.ndarray | None:
         if i is None or self.accessor(i) is None or not self.has_data(i) or i in self._failed:
             return None
         if not _known(self.accessor(i)):
