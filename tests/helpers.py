@@ -49,3 +49,19 @@ def make_scene(tmp_path: Path, name: str, *args: str) -> Path:
     subprocess.run([sys.executable, str(SHARED / "bench" / "make_scene.py"), str(out), *args],
                    check=True, timeout=300)
     return out
+
+
+def sample_tree(tmp_path: Path) -> Path:
+    """``assets/``: the three samples two levels deep (vehicles/tracked/tank, demos/gimbal_demo,
+    demos/flip_demo) and a broken demos/broken.gltf, for batch tests to add to."""
+    import shutil
+
+    samples = ROOT / "samples"
+    d = tmp_path / "assets"
+    (d / "vehicles" / "tracked").mkdir(parents=True)
+    (d / "demos").mkdir()
+    for name, sub in (("tank", "vehicles/tracked"), ("gimbal_demo", "demos"), ("flip_demo", "demos")):
+        for suffix in (".gltf", ".bin"):
+            shutil.copy(samples / (name + suffix), d / sub / (name + suffix))
+    (d / "demos" / "broken.gltf").write_text("{not json")
+    return d

@@ -184,13 +184,12 @@ def _figure_png(path, f) -> bytes:
     FigureCanvasAgg(fig)
     top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
     # The lock zone: the middle angle within the threshold of ±90° (+ k·180° once unwrapped).
-    b_lo, b_hi = float(min(ang[:, 1].min(), -90.0)), float(max(ang[:, 1].max(), 90.0))
-    first = True
-    for k in range(int(np.floor((b_lo - 90) / 180)), int(np.ceil((b_hi - 90) / 180)) + 1):
-        c = 90.0 + 180.0 * k
-        top.axhspan(c - thr, c + thr, color="tab:red", alpha=0.12, lw=0,
-                    label=f"lock zone: middle angle within {thr:g}° of ±90°" if first else None)
-        first = False
+    from tweenkit.gimbal import lock_bands
+
+    bands, b_lo, b_hi = lock_bands([ang[:, 1]], thr)
+    for i, (z0, z1) in enumerate(bands):
+        top.axhspan(z0, z1, color="tab:red", alpha=0.12, lw=0,
+                    label=f"lock zone: middle angle within {thr:g}° of ±90°" if i == 0 else None)
     lo, hi = float(min(ang.min(), b_lo)), float(max(ang.max(), b_hi))
     for a, b in f.intervals:
         for ax in (top, bottom):

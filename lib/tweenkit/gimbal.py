@@ -222,6 +222,20 @@ class GimbalFinding:
         }
 
 
+def lock_bands(middle_deg, margin_deg: float) -> tuple[list[tuple[float, float]], float, float]:
+    """The gimbal-lock zones a plot of unwrapped Euler angles shades, in degrees.
+
+    ``middle_deg`` is one or more arrays of the middle angle. Returns the bands
+    ``(c - margin, c + margin)`` for every lock ``c = 90° + k·180°`` over the range the
+    middle angle spans (at least ±90°), and that range ``(lo, hi)``.
+    """
+    arrays = [np.asarray(m, dtype=np.float64) for m in middle_deg]
+    lo = min(min(float(a.min()) for a in arrays), -90.0)
+    hi = max(max(float(a.max()) for a in arrays), 90.0)
+    ks = range(int(np.floor((lo - 90) / 180)), int(np.ceil((hi - 90) / 180)) + 1)
+    return [(90.0 + 180.0 * k - margin_deg, 90.0 + 180.0 * k + margin_deg) for k in ks], lo, hi
+
+
 def authored_order(channel: Channel, file=None) -> str | None:
     """The Euler order a channel was authored in, or ``None``.
 

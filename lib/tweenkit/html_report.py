@@ -41,7 +41,6 @@ from __future__ import annotations
 import base64
 import html
 import io
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -240,14 +239,12 @@ def figure(curves: Curves, fmt: str = "png", *, alt: str = "") -> str:
         lo = min(float(x.min()) for x in curves_deg)
         hi = max(float(x.max()) for x in curves_deg)
         # The bands are about the middle angle: only over the range it spans (at least ±90°).
-        b_lo = min(min(float(x[:, 1].min()) for x in curves_deg), -90.0)
-        b_hi = max(max(float(x[:, 1].max()) for x in curves_deg), 90.0)
-        first = True
-        for k in range(int(math.floor((b_lo - 90) / 180)), int(math.ceil((b_hi - 90) / 180)) + 1):
-            centre = 90.0 + 180.0 * k
-            ax_e.axhspan(centre - thr, centre + thr, color="tab:red", alpha=0.12, lw=0,
-                         label=f"lock zone (middle angle within {thr:g}° of ±90°)" if first else None)
-            first = False
+        from .gimbal import lock_bands
+
+        bands, b_lo, b_hi = lock_bands([x[:, 1] for x in curves_deg], thr)
+        for i, (z0, z1) in enumerate(bands):
+            ax_e.axhspan(z0, z1, color="tab:red", alpha=0.12, lw=0,
+                         label=f"lock zone (middle angle within {thr:g}° of ±90°)" if i == 0 else None)
         names = ("first", "middle", "last")
         for n, axis in enumerate(c.order):
             colour = f"C{n}"

@@ -166,17 +166,21 @@ def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=No
 
 
 def finish_rotations(q: np.ndarray, axis: int = 1) -> np.ndarray:
-    """In place: unit length, and no neighbours along ``axis`` (time) in opposite
-    hemispheres, for a stack of rotation sequences ``(..., T, 4)``; returns float32."""
+    """In place: unit length (zero-length entries become the identity), and no neighbours
+    along ``axis`` (time) in opposite hemispheres, for a stack of rotation sequences
+    ``(..., T, 4)``; returns float32."""
     q = q.astype(np.float32, copy=False)
     n = np.sqrt(np.einsum("...j,...j->...", q, q))
-    n[n < 1e-12] = 1.0
+    zero = n < 1e-12
+    n[zero] = 1.0
     q /= n[..., None]
+    q[zero] = (0.0, 0.0, 0.0, 1.0)   # no direction to keep: the identity, as quat.normalize does
     q = np.moveaxis(q, axis, -2)
-    d = np.einsum("...j,...j->...", q[..., 1:, :], q[..., :-1, :])
+    # The neighbour dot in float64: a float32 sum can round a tiny negative dot to +0.
+    d = np.einsum("...j,...j->...", q[..., 1:, :], q[..., :-1, :], dtype=np.float64)
     np.copysign(1.0, d, out=d)
     np.cumprod(d, axis=-1, out=d)
-    q[..., 1:, :] *= d[..., None]
+    q[..., 1:, :] *= d[..., None].astype(np.float32)
     return np.moveaxis(q, -2, axis)
 
 

@@ -135,11 +135,12 @@ def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str) -
 
 
 def finish_rotations(q: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Unit float32-representable rotations with no neighbours (along ``axis``, time)
-    in opposite hemispheres."""
-    q, _ = Q.normalize(q, return_mask=True)
-    q = Q.unflip(q, axis=axis).astype(np.float32).astype(np.float64)
-    return Q.normalize(q, return_mask=True)[0]
+    """Unit, float32-representable rotations (float64 array) with no neighbours along
+    ``axis`` (time) in opposite hemispheres; zero-length entries become the identity.
+    One track's view of :func:`tweenkit.kernels.finish_rotations`."""
+    from .kernels import finish_rotations as finish_many
+
+    return finish_many(np.asarray(q, dtype=np.float64), axis=axis).astype(np.float64)
 
 
 def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str = "XYZ") -> tuple[Track, str]:
@@ -167,9 +168,9 @@ def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str
 
 
 def _batchable(track: Track, method: str) -> bool:
-    # Exactly Track: subclasses (USD Euler ops) define their own evaluation.
-    return (type(track) is Track and track.interpolation == "LINEAR" and track.keys >= 2
-            and (not track.rotation or method in ("auto", "slerp", "lerp")))
+    from .kernels import batchable
+
+    return batchable(track) and (not track.rotation or method in ("auto", "slerp", "lerp"))
 
 
 def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list[tuple[Track, str]]:

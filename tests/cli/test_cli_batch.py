@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import sample_tree
+
 from tweenkit_cli.app import app, main
 from tweenkit_cli.gimbal_cmd import gimbal
 
@@ -38,13 +40,7 @@ def run(capsys, *args):
 @pytest.fixture
 def tree(tmp_path):
     """Three good files two levels deep, a broken one, a truncated GLB and an unrelated file."""
-    d = tmp_path / "assets"
-    (d / "vehicles" / "tracked").mkdir(parents=True)
-    (d / "demos").mkdir()
-    for name, sub in (("tank", "vehicles/tracked"), ("gimbal_demo", "demos"), ("flip_demo", "demos")):
-        for suffix in (".gltf", ".bin"):
-            shutil.copy(SAMPLES / (name + suffix), d / sub / (name + suffix))
-    (d / "demos" / "broken.gltf").write_text("{not json")
+    d = sample_tree(tmp_path)
     (d / "vehicles" / "truncated.glb").write_bytes(b"glTF\x02\x00\x00\x00\x10")
     (d / "notes.txt").write_text("not an asset")
     return d

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import socket
 import sys
 import time
@@ -17,6 +16,8 @@ from functools import partial
 from pathlib import Path
 
 import pytest
+
+from helpers import sample_tree
 
 from tweenkit import batch
 from tweenkit.check import CheckOptions, check_file
@@ -58,13 +59,7 @@ def as_error(item, exc):
 @pytest.fixture
 def assets(tmp_path):
     """samples in a tree (two levels), a broken file and an unrelated file."""
-    d = tmp_path / "assets"
-    (d / "vehicles" / "tracked").mkdir(parents=True)
-    (d / "demos").mkdir()
-    for name, sub in (("tank", "vehicles/tracked"), ("gimbal_demo", "demos"), ("flip_demo", "demos")):
-        for suffix in (".gltf", ".bin"):
-            shutil.copy(SAMPLES / (name + suffix), d / sub / (name + suffix))
-    (d / "demos" / "broken.gltf").write_text("{not json")
+    d = sample_tree(tmp_path)
     (d / "README.txt").write_text("not an asset")
     return d
 
