@@ -66,6 +66,17 @@ class Track:
             self.in_tangents = np.asarray(self.in_tangents, dtype=np.float64).reshape(self.values.shape)
             self.out_tangents = np.asarray(self.out_tangents, dtype=np.float64).reshape(self.values.shape)
 
+    @classmethod
+    def trusted(cls, times: np.ndarray, values: np.ndarray, interpolation: str, rotation: bool,
+                meta: dict) -> "Track":
+        """A non-CUBICSPLINE track from arrays already in final form (``times`` 1-D float64,
+        ``values`` ``(K, C)`` float32 or float64, matching lengths), without the checks and
+        conversions of the constructor: the kernels make thousands of these per file."""
+        track = cls.__new__(cls)
+        track.__dict__.update(times=times, values=values, interpolation=interpolation, rotation=rotation,
+                              in_tangents=None, out_tangents=None, meta=meta)
+        return track
+
     @property
     def keys(self) -> int:
         return len(self.times)

@@ -6,11 +6,11 @@ overhead per channel, which dominates files with thousands of channels. Here
 all channels of an animation that share a kind (LINEAR rotation, or LINEAR
 vectors of one width) are evaluated together:
 
-* **Brackets** for every (channel, frame) pair come from ONE ``searchsorted``
-  over the concatenated key times, each channel shifted by ``c · span`` so
-  the concatenation stays sorted. Channels that share a time accessor share
-  the work. Local parameters ``s`` are computed from the unshifted times, so
-  the shift costs no precision.
+* **Brackets** for every (channel, frame) pair come from one pass over
+  all key times at once (:class:`Brackets`: each key's place in the sorted
+  frame grid, then a cumulative count per channel), bracketed once per
+  distinct time array: channels that share a time accessor share the work,
+  across rotations and vectors alike.
 * **Slerp** works in place, in the keys' own precision (float32 as stored
   in files: half the memory traffic, and numpy's SIMD float32 ``sin``): one
   ``arccos`` and three ``sin`` per output key, the short arc taken per
@@ -30,26 +30,89 @@ import numpy as np
 BATCH_SAMPLES = 1 << 20
 
 
-def _bracket_many(times_list: list[np.ndarray], t: np.ndarray):
-    """Per unique time array: global interval index ``(U, T)`` into the concatenation,
-    local ``s`` ``(U, T)``, and the concatenated times."""
-    lens = np.fromiter((len(x) for x in times_list), dtype=np.int64, count=len(times_list))
-    starts = np.zeros(len(lens), dtype=np.int64)
-    np.cumsum(lens[:-1], out=starts[1:])
-    allt = np.concatenate(times_list)
-    lo = min(float(allt.min()), float(t.min()))
-    span = max(float(allt.max()), float(t.max())) - lo + 1.0
-    shift = np.repeat(np.arange(len(lens), dtype=np.float64) * span, lens)
-    keyed = (allt - lo) + shift
-    query = (t[None, :] - lo) + (np.arange(len(lens), dtype=np.float64) * span)[:, None]
-    g = np.searchsorted(keyed, query.ravel(), side="right").reshape(query.shape) - 1
-    np.clip(g, starts[:, None], (starts + lens - 2)[:, None], out=g)
-    t0 = allt[g]
-    dt = allt[g + 1] - t0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(dt > 0, (t[None, :] - t0) / dt, 0.0)
-    np.clip(s, 0.0, 1.0, out=s)
-    return g - starts[:, None], s
+def _keys_at_or_before(times_list, allt: np.ndarray, lens: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``(U, T)``: how many keys of each time array are ``<= t_j`` (``t`` sorted).
+
+    Few long arrays (more keys than frames per row): one exact ``searchsorted``
+    of the frames into each row. Many short ones: each key's place in the
+    grid, then a cumulative count per row (one ``searchsorted`` into the short
+    grid and one ``bincount`` for all rows).
+    """
+    n = len(times_list)
+    if len(allt) > n * len(t):
+        g = np.empty((n, len(t)), dtype=np.int64)
+        for i, x in enumerate(times_list):
+            g[i] = np.searchsorted(x, t, side="right")
+        return g
+    width = len(t) + 1
+    pos = np.searchsorted(t, allt, side="left")          # key <= t_j  <=>  j >= pos
+    pos += np.repeat(np.arange(n, dtype=np.int64) * width, lens)
+    counts = np.bincount(pos, minlength=n * width).reshape(n, width)[:, :-1]
+    return np.cumsum(counts, axis=1)
+
+
+class Brackets:
+    """Bracketing interval and local parameter of every frame, for many key-time arrays.
+
+    ``Brackets(times_list, t)`` holds, per unique time array ``u`` (keys
+    ``x_u``, non-decreasing seconds) and frame ``j``: the interval ``k`` with
+    ``x_u[k] <= t_j < x_u[k+1]`` (clipped to ``[0, K_u - 2]``, as
+    :func:`tweenkit.curves.bracket`) and ``s = (t_j - x_u[k]) / (x_u[k+1] - x_u[k])``
+    clipped to ``[0, 1]`` (0 for zero-length intervals).
+
+    The interval index is the count of keys ``<= t_j`` minus one
+    (:func:`_keys_at_or_before`), with exact comparisons: no shifted
+    concatenation that could round two times together. ``row[id(times)]``
+    maps a track's time array to its row; tracks that share an accessor share
+    a row.
+    """
+
+    def __init__(self, times_list: list[np.ndarray], t: np.ndarray):
+        self.times_list = times_list          # keeps the arrays (and their ids) alive
+        t = np.asarray(t, dtype=np.float64)
+        inverse = None
+        if len(t) > 1 and np.any(t[1:] < t[:-1]):   # counting needs a sorted grid
+            order = np.argsort(t, kind="stable")
+            inverse = np.empty_like(order)
+            inverse[order] = np.arange(len(t))
+            t = t[order]
+        self.row = {id(x): i for i, x in enumerate(times_list)}
+        n = len(times_list)
+        lens = np.fromiter((len(x) for x in times_list), dtype=np.int64, count=n)
+        starts = np.zeros(n, dtype=np.int64)
+        np.cumsum(lens[:-1], out=starts[1:])
+        allt = np.concatenate(times_list) if n else np.zeros(0)
+        g = _keys_at_or_before(times_list, allt, lens, t)
+        g -= 1
+        np.clip(g, 0, (lens - 2)[:, None], out=g)
+        g += starts[:, None]                                # global index into allt
+        t0 = np.take(allt, g)
+        g += 1
+        dt = np.take(allt, g)
+        g -= 1
+        dt -= t0
+        s = np.subtract(t[None, :], t0, out=t0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(s, dt, out=s, where=dt > 0)
+        s[dt <= 0] = 0.0
+        np.clip(s, 0.0, 1.0, out=s)
+        g -= starts[:, None]
+        if inverse is not None:
+            g, s = g[:, inverse], s[:, inverse]
+        self.local, self.s = g, s
+        self.first = allt[starts] if n else np.zeros(0)
+        self.last = allt[starts + lens - 1] if n else np.zeros(0)
+
+    @classmethod
+    def of(cls, tracks, t: np.ndarray) -> "Brackets":
+        """Brackets for the distinct time arrays of ``tracks`` (by identity)."""
+        uniq = {}
+        for tr in tracks:
+            uniq.setdefault(id(tr.times), tr.times)
+        return cls(list(uniq.values()), t)
+
+    def rows(self, tracks) -> np.ndarray:
+        return np.fromiter((self.row[id(tr.times)] for tr in tracks), dtype=np.int64, count=len(tracks))
 
 
 def slerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -105,43 +168,42 @@ def nlerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=None,
-                         dtype=None) -> list[np.ndarray]:
+                         dtype=None, brackets: Brackets | None = None) -> list[np.ndarray]:
     """Evaluate LINEAR tracks (≥ 2 keys each, same value width) at frame times ``t``.
 
     ``method``: "slerp" or "lerp" for rotations (x, y, z, w), ignored for
-    vectors (always lerp). Returns one ``(T, C)`` float64 array per track,
-    with the end keys returned exactly at and beyond the ends. ``finish``, if
-    given, maps each batch's ``(tracks, T, C)`` array to its final form.
-    ``dtype`` forces the working precision (default: the keys' own).
+    vectors (always lerp). Returns one ``(T, C)`` array per track (views of
+    one stacked result), with the end keys returned exactly at and beyond the
+    ends. ``finish``, if given, maps each batch's ``(tracks, T, C)`` array to
+    its final form. ``dtype`` forces the working precision (default: the
+    keys' own). ``brackets``: precomputed :class:`Brackets` on ``t`` covering
+    these tracks' time arrays (callers evaluating several kinds of tracks
+    that share time accessors bracket once).
     """
     t = np.asarray(t, dtype=np.float64)
-    out: list[np.ndarray | None] = [None] * len(tracks)
     if not tracks:
         return []
+    if brackets is None:
+        brackets = Brackets.of(tracks, t)
+    out: list[np.ndarray] = []
     per = max(1, BATCH_SAMPLES // max(1, len(t)))
     for lo in range(0, len(tracks), per):
         chunk = tracks[lo:lo + per]
-        # Share brackets between tracks that use the same time array.
-        uniq: dict[int, int] = {}
-        times_list = []
-        which = np.empty(len(chunk), dtype=np.int64)
-        for i, tr in enumerate(chunk):
-            key = id(tr.times)
-            if key not in uniq:
-                uniq[key] = len(times_list)
-                times_list.append(tr.times)
-            which[i] = uniq[key]
-        local, s = _bracket_many(times_list, t)
-        lens = np.fromiter((tr.keys for tr in chunk), dtype=np.int64, count=len(chunk))
+        rows = brackets.rows(chunk)
+        lens = np.fromiter((len(tr.times) for tr in chunk), dtype=np.int64, count=len(chunk))
         vstart = np.zeros(len(chunk), dtype=np.int64)
         np.cumsum(lens[:-1], out=vstart[1:])
         values = np.concatenate([tr.values for tr in chunk])
         if dtype is not None:
             values = values.astype(dtype, copy=False)
-        idx = (local[which] + vstart[:, None]).ravel()
-        ss = s[which].ravel().astype(values.dtype)
-        a = values[idx]
-        b = values[idx + 1]
+        # np.take, not fancy indexing: ~10x faster for row gathers of this size.
+        idx = np.take(brackets.local, rows, axis=0)
+        idx += vstart[:, None]
+        idx = idx.ravel()
+        ss = np.take(brackets.s, rows, axis=0).ravel().astype(values.dtype, copy=False)
+        a = np.take(values, idx, axis=0)
+        idx += 1
+        b = np.take(values, idx, axis=0)
         if chunk[0].rotation:
             res = slerp_inplace(a, b, ss) if method == "slerp" else nlerp_inplace(a, b, ss)
         else:
@@ -150,18 +212,16 @@ def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=No
             a += b
             res = a
         res = res.reshape(len(chunk), len(t), -1)
-        first = np.array([tr.times[0] for tr in chunk])
-        last = np.array([tr.times[-1] for tr in chunk])
-        before = t[None, :] <= first[:, None]
-        after = t[None, :] >= last[:, None]
+        # Exactly the end keys at and beyond the ends (s = 1 only approximates the last key).
+        before = t[None, :] <= brackets.first[rows][:, None]
+        after = t[None, :] >= brackets.last[rows][:, None]
         if before.any():
             res[before] = values[np.broadcast_to(vstart[:, None], before.shape)[before]]
         if after.any():
             res[after] = values[np.broadcast_to((vstart + lens - 1)[:, None], after.shape)[after]]
         if finish is not None:
             res = finish(res)
-        for i in range(len(chunk)):
-            out[lo + i] = res[i]
+        out.extend(res)
     return out
 
 
@@ -170,17 +230,25 @@ def finish_rotations(q: np.ndarray, axis: int = 1) -> np.ndarray:
     along ``axis`` (time) in opposite hemispheres, for a stack of rotation sequences
     ``(..., T, 4)``; returns float32."""
     q = q.astype(np.float32, copy=False)
-    n = np.sqrt(np.einsum("...j,...j->...", q, q))
+    n = np.einsum("...j,...j->...", q, q)
+    np.sqrt(n, out=n)
     zero = n < 1e-12
-    n[zero] = 1.0
+    if zero.any():
+        n[zero] = 1.0
     q /= n[..., None]
-    q[zero] = (0.0, 0.0, 0.0, 1.0)   # no direction to keep: the identity, as quat.normalize does
+    if zero.any():
+        q[zero] = (0.0, 0.0, 0.0, 1.0)   # no direction to keep: the identity, as quat.normalize does
     q = np.moveaxis(q, axis, -2)
-    # The neighbour dot in float64: a float32 sum can round a tiny negative dot to +0.
-    d = np.einsum("...j,...j->...", q[..., 1:, :], q[..., :-1, :], dtype=np.float64)
-    np.copysign(1.0, d, out=d)
-    np.cumprod(d, axis=-1, out=d)
-    q[..., 1:, :] *= d[..., None].astype(np.float32)
+    d = np.einsum("...j,...j->...", q[..., 1:, :], q[..., :-1, :])
+    # Where the float32 sum is near zero its sign may be rounding (a -1.8e-54 dot of
+    # subnormal components sums to +0): redo those in float64, as the rules measure it.
+    unsure = np.abs(d) < 1e-5
+    if unsure.any():
+        d[unsure] = np.einsum("ij,ij->i", q[..., 1:, :][unsure], q[..., :-1, :][unsure], dtype=np.float64)
+    if (d < 0).any():
+        np.copysign(1.0, d, out=d)
+        np.cumprod(d, axis=-1, out=d)
+        q[..., 1:, :] *= d[..., None]
     return np.moveaxis(q, -2, axis)
 
 
@@ -200,7 +268,9 @@ def evaluate_tracks(tracks: dict, t: np.ndarray, dtype=np.float64) -> dict:
             groups.setdefault((tr.rotation, tr.values.shape[1]), []).append(key)
         else:
             out[key] = tr.evaluate(t)
+    brackets = Brackets.of([tracks[k] for keys in groups.values() for k in keys], t) if groups else None
     for keys in groups.values():
-        for key, v in zip(keys, evaluate_linear_many([tracks[k] for k in keys], t, dtype=dtype)):
+        for key, v in zip(keys, evaluate_linear_many([tracks[k] for k in keys], t, dtype=dtype,
+                                                     brackets=brackets)):
             out[key] = v
     return out

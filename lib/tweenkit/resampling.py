@@ -176,7 +176,7 @@ def _batchable(track: Track, method: str) -> bool:
 def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list[tuple[Track, str]]:
     """All channels of one animation on grid ``t``: LINEAR ones batched by kind
     (:mod:`tweenkit.kernels`), the rest one by one through :func:`resample_track`."""
-    from .kernels import evaluate_linear_many
+    from .kernels import Brackets, evaluate_linear_many
     from .kernels import finish_rotations as finish_rotations_many
 
     results: list = [None] * len(channels)
@@ -187,14 +187,18 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
             groups.setdefault((tr.rotation, tr.values.shape[1]), []).append(i)
         else:
             results[i] = resample_track(tr, t, method, order)
+    # One bracketing for every batched channel: a node's rotation and translation usually
+    # share their time accessor.
+    brackets = Brackets.of([channels[i].track for idx in groups.values() for i in idx], t) if groups else None
     for (rotation, _), idx in groups.items():
         tracks = [channels[i].track for i in idx]
         how = ("lerp" if method == "lerp" else "slerp") if rotation else "lerp"
         finish = finish_rotations_many if rotation else None
-        values = evaluate_linear_many(tracks, t, "lerp" if method == "lerp" else "slerp", finish)
+        values = evaluate_linear_many(tracks, t, "lerp" if method == "lerp" else "slerp", finish,
+                                      brackets=brackets)
         for i, tr, v in zip(idx, tracks, values):
             meta = dict(tr.meta, evaluated=how, source_interpolation=tr.interpolation, keys_in=tr.keys)
-            results[i] = (Track(t, v, "LINEAR", tr.rotation, meta=meta), how)
+            results[i] = (Track.trusted(t, v, "LINEAR", tr.rotation, meta), how)
     return results
 
 

@@ -55,7 +55,8 @@ class Channel:
     source: dict = field(default_factory=dict)
 
     def with_track(self, track: Track) -> "Channel":
-        return replace(self, track=track)
+        # Direct construction: dataclasses.replace costs ~10x more, per channel.
+        return type(self)(self.node, self.path, track, self.where, self.pointer, self.source)
 
 
 @dataclass

@@ -7,7 +7,8 @@ from hypothesis import given, settings, strategies as st
 
 from tweenkit import quat as Q
 from tweenkit.curves import Track
-from tweenkit.kernels import evaluate_linear_many, finish_rotations, nlerp_inplace, slerp_inplace
+from tweenkit.curves import bracket
+from tweenkit.kernels import Brackets, evaluate_linear_many, finish_rotations, nlerp_inplace, slerp_inplace
 
 #: float32 keys and a float32 kernel: ~1e-5 degrees; the spec bound used everywhere is 1e-3.
 F32_DEG = 1e-3
@@ -85,3 +86,28 @@ def test_finish_rotations_unit_and_continuous():
     assert np.allclose(np.linalg.norm(out, axis=2), 1, atol=1e-6)
     assert np.all(np.sum(out[:, 1:] * out[:, :-1], axis=2) >= 0)
     assert np.degrees(Q.angle(Q.normalize(q), out.astype(np.float64))).max() < F32_DEG
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(st.integers(0, 10_000), st.integers(2, 30), st.integers(1, 8), st.integers(1, 60), st.booleans(),
+       st.booleans())
+def test_brackets_equal_the_single_track_bracket(seed, keys, arrays, frames, repeats, shuffled):
+    """Both counting strategies (few long arrays, many short ones), repeated key times
+    (zero-length intervals), frames on keys and outside the range, and unsorted frames."""
+    rng = np.random.default_rng(seed)
+    times_list = []
+    for _ in range(arrays):
+        x = np.sort(rng.uniform(-1, 3, keys))
+        if repeats:
+            x[1::3] = x[::3][:len(x[1::3])]   # zero-length intervals
+            x = np.sort(x)
+        times_list.append(x)
+    t = np.sort(np.concatenate([rng.uniform(-2, 4, frames), rng.choice(np.concatenate(times_list), 3)]))
+    if shuffled:
+        t = rng.permutation(t)
+    b = Brackets(times_list, t)
+    for i, x in enumerate(times_list):
+        k, s = bracket(x, t)
+        assert np.array_equal(b.local[i], k)
+        assert np.allclose(b.s[i], s, atol=1e-12, rtol=0)
+        assert b.first[i] == x[0] and b.last[i] == x[-1]
