@@ -26,33 +26,45 @@ swappable object (:class:`ShellMetric`), as in ACL.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import quat as Q
 from .kernels import evaluate_tracks
-from .pose import channel_map, world_matrices
+from .pose import channel_map, world_matrices, world_stack
 from .sampling import dense_times
 from .scene import Animation, Scene
 
 #: Time samples evaluated at once; bounds memory for long, large scenes.
 CHUNK = 2048
+#: Node-samples per chunk for the world-matrix stacks (~64 MB per (N, T, 4, 4) float64 stack).
+SAMPLE_BUDGET = 1 << 19
 #: Fallback shell distance (scene units) for a node that moves no geometry.
 FALLBACK_SHELL = 1.0
 
 
 class ShellMetric:
-    """Distance between virtual vertices at ``d`` on the local axes, after two world transforms."""
+    """Distance between virtual vertices at ``d`` on the local axes, after two world transforms.
+
+    A metric maps world matrices ``(T, 4, 4)`` of one node and its distance ``d``
+    to a per-sample error ``(T,)``. One with ``stacked = True`` (this one) also
+    takes stacks ``(N, T, 4, 4)`` with ``d`` of shape ``(N,)`` and returns
+    ``(N, T)``; :func:`measure` then calls it once for all nodes. A subclass
+    that overrides ``__call__`` for single nodes only sets ``stacked = False``.
+    """
 
     name = "shell"
+    stacked = True
 
-    def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d: float) -> np.ndarray:
-        """Per-sample error ``(T,)`` for world matrices ``(T, 4, 4)``."""
+    def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d) -> np.ndarray:
         # p = W @ (d e_i, 1): column i of the linear part times d, plus the translation.
-        diff = w_ref - w_cand
-        lin = np.linalg.norm(d * diff[:, :3, :3] + diff[:, :3, 3:4], axis=1)  # (T, 3) per axis
-        return lin.max(axis=1)
+        diff = w_ref[..., :3, :] - w_cand[..., :3, :]
+        v = diff[..., :3]
+        v *= np.asarray(d, dtype=np.float64)[..., None, None, None]
+        v += diff[..., 3:4]
+        sq = np.einsum("...ij,...ij->...j", v, v)        # squared distance per axis vertex
+        return np.sqrt(sq.max(axis=-1))
 
 
 @dataclass
@@ -119,9 +131,11 @@ class Report:
         }
 
     def to_dict(self) -> dict:
+        # vars(), not dataclasses.asdict: the records hold plain values, and asdict's deep
+        # copy costs ~10x more per channel.
         return {"reference": self.reference, "candidate": self.candidate, "fps": self.fps,
-                "method": self.method, "channels": [asdict(c) for c in self.channels],
-                "skins": [asdict(s) for s in self.skins], "summary": self.summary}
+                "method": self.method, "channels": [dict(vars(c)) for c in self.channels],
+                "skins": [dict(vars(s)) for s in self.skins], "summary": self.summary}
 
 
 def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
@@ -220,64 +234,90 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         t = dense_times(keys)
         channels = sorted(set(ref_tracks) | set(cand_tracks))
         nodes = sorted({n for n, _ in channels})
-        stats = {k: _Accum() for k in channels}
-        dist = {n: _Accum() for n in nodes}
-        for lo in range(0, len(t), CHUNK):
-            tc = t[lo:lo + CHUNK]
+        stats = _Rows(len(channels))
+        dist = _Rows(len(nodes))
+        node_shells = np.array([shells[n] for n in nodes], dtype=np.float64)
+        rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
+        vec_rows: dict[int, list[int]] = {}
+        # Chunks bound the (nodes, samples, 4, 4) world stacks.
+        chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
+        for lo in range(0, len(t), chunk):
+            tc = t[lo:lo + chunk]
             ref_vals = evaluate_tracks(ref_tracks, tc)
             cand_vals = evaluate_tracks(cand_tracks, tc)
-            for key in channels:
-                rv = ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc)
-                cv = cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc)
-                if key[1] == "rotation":
-                    stats[key].add(np.degrees(Q.angle(rv, cv)), tc)
-                else:
-                    width = min(rv.shape[1], cv.shape[1])
-                    stats[key].add(np.abs(rv[:, :width] - cv[:, :width]).max(axis=1), tc)
-            w_ref = world_matrices(reference, ref_tracks, tc, nodes, ref_vals)
-            w_cand = world_matrices(reference, cand_tracks, tc, nodes, cand_vals)
-            for n in nodes:
-                dist[n].add(metric(w_ref[n], w_cand[n], shells[n]), tc)
-        for key in channels:
+            rv = [ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc) for key in channels]
+            cv = [cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc) for key in channels]
+            err = np.empty((len(channels), len(tc)))
+            if rot_rows:
+                err[rot_rows] = np.degrees(Q.angle(np.stack([rv[k] for k in rot_rows]),
+                                                   np.stack([cv[k] for k in rot_rows])))
+            if lo == 0:
+                for k, key in enumerate(channels):
+                    if key[1] != "rotation":
+                        vec_rows.setdefault(min(rv[k].shape[1], cv[k].shape[1]), []).append(k)
+            for width, ks in vec_rows.items():
+                diff = np.stack([rv[k][:, :width] for k in ks]) - np.stack([cv[k][:, :width] for k in ks])
+                err[ks] = np.abs(diff).max(axis=2)
+            stats.add(err, tc)
+            row_ref, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals)
+            row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals)
+            pick_ref = [row_ref[n] for n in nodes]
+            pick_cand = [row_cand[n] for n in nodes]
+            if getattr(metric, "stacked", False):
+                dist.add(metric(w_ref[pick_ref], w_cand[pick_cand], node_shells), tc)
+            else:
+                dist.add(np.stack([metric(w_ref[r], w_cand[c], s)
+                                   for r, c, s in zip(pick_ref, pick_cand, node_shells)]), tc)
+        row_of_node = {n: k for k, n in enumerate(nodes)}
+        s, dd = stats.result(), dist.result()
+        for k, key in enumerate(channels):
             node, path = key
-            s, dd = stats[key], dist[node]
+            j = row_of_node[node]
             rot = path == "rotation"
             report.channels.append(ChannelError(
                 animation=a.label, animation_index=a.index, node=reference.node_name(node), node_index=node,
                 path=path, keys_in=ref_tracks[key].keys if key in ref_tracks else 0,
                 keys_out=cand_tracks[key].keys if key in cand_tracks else 0,
-                max_angle_deg=s.max if rot else None, mean_angle_deg=s.mean if rot else None,
-                rms_angle_deg=s.rms if rot else None, worst_time=s.time,
-                max_distance=dd.max, distance_time=dd.time, shell_distance=shells[node],
-                max_value_error=None if rot else s.max))
+                max_angle_deg=s.max[k] if rot else None, mean_angle_deg=s.mean[k] if rot else None,
+                rms_angle_deg=s.rms[k] if rot else None, worst_time=s.time[k],
+                max_distance=dd.max[j], distance_time=dd.time[j], shell_distance=shells[node],
+                max_value_error=None if rot else s.max[k]))
         if skinned:
             report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
     return report
 
 
-class _Accum:
-    """Running max (with its time), mean and RMS over chunks."""
+class _Rows:
+    """Running per-row max (with its time, the first where it occurs), mean and RMS of
+    errors ``(rows, samples)`` added chunk by chunk."""
 
-    def __init__(self):
-        self.max, self.time, self.n, self.sum, self.sq = 0.0, None, 0, 0.0, 0.0
+    def __init__(self, rows: int):
+        self.max = np.zeros(rows)
+        self.time = np.full(rows, np.nan)
+        self.n = 0
+        self.sum = np.zeros(rows)
+        self.sq = np.zeros(rows)
 
     def add(self, e: np.ndarray, t: np.ndarray):
-        if len(e) == 0:
+        if e.shape[1] == 0:
             return
-        i = int(np.argmax(e))
-        if self.time is None or e[i] > self.max:
-            self.max, self.time = float(e[i]), float(t[i])
-        self.n += len(e)
-        self.sum += float(e.sum())
-        self.sq += float((e * e).sum())
+        i = np.argmax(e, axis=1)
+        top = e[np.arange(len(e)), i]
+        better = np.isnan(self.time) | (top > self.max)
+        self.max[better] = top[better]
+        self.time[better] = t[i[better]]
+        self.n += e.shape[1]
+        self.sum += e.sum(axis=1)
+        self.sq += np.einsum("ij,ij->i", e, e)
 
-    @property
-    def mean(self):
-        return self.sum / self.n if self.n else 0.0
+    def result(self):
+        """Plain floats per row: ``.max``, ``.time`` (None without samples), ``.mean``, ``.rms``."""
+        from types import SimpleNamespace
 
-    @property
-    def rms(self):
-        return float(np.sqrt(self.sq / self.n)) if self.n else 0.0
+        n = max(self.n, 1)
+        return SimpleNamespace(max=self.max.tolist(),
+                               time=[None if np.isnan(x) else x for x in self.time.tolist()],
+                               mean=(self.sum / n).tolist(), rms=np.sqrt(self.sq / n).tolist())
 
 
 def _values(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:

@@ -62,21 +62,69 @@ def topological(scene: Scene) -> list[int]:
     return order
 
 
-def world_matrices(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None
-                   ) -> dict[int, np.ndarray]:
-    """World matrices at ``t`` for ``wanted`` nodes (default all) and, necessarily, their ancestors.
-    ``values``: the tracks already evaluated at ``t``, to skip evaluating them again."""
-    need = set(range(len(scene.nodes))) if wanted is None else set()
-    for w in wanted or ():
+def _needed(scene: Scene, wanted) -> set[int]:
+    """``wanted`` nodes (default all) and their ancestors."""
+    if wanted is None:
+        return set(range(len(scene.nodes)))
+    need: set[int] = set()
+    for w in wanted:
         i = w
         while i is not None and i not in need:
             need.add(i)
             i = scene.nodes[i].parent
-    out: dict[int, np.ndarray] = {}
-    for i in topological(scene):
-        if i not in need:
-            continue
-        local = local_matrices(scene, tracks, i, t, values)
+    return need
+
+
+def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None
+                ) -> tuple[dict[int, int], np.ndarray]:
+    """World matrices at ``t`` of ``wanted`` nodes (default all) and their ancestors, stacked:
+    ``(row of node, (N, T, 4, 4))``. ``values``: tracks already evaluated at ``t``.
+
+    All local TRS matrices are built in one vectorized pass, then the hierarchy
+    is walked one depth level at a time (one batched product per level, not one
+    per node).
+    """
+    need = _needed(scene, wanted)
+    order = [i for i in topological(scene) if i in need]
+    row = {node: k for k, node in enumerate(order)}
+    n, m = len(order), len(t)
+    parts = {"translation": np.empty((n, m, 3)), "rotation": np.empty((n, m, 4)), "scale": np.empty((n, m, 3))}
+    fixed = []
+    for k, i in enumerate(order):
+        node = scene.nodes[i]
+        if node.matrix is not None and not any((i, p) in tracks for p in parts):
+            fixed.append(k)
+        for path, out in parts.items():
+            key = (i, path)
+            if values is not None and key in values:
+                out[k] = values[key]
+            elif key in tracks:
+                out[k] = tracks[key].evaluate(t)
+            else:
+                out[k] = getattr(node, path)
+    local = trs_matrices(parts["translation"].reshape(-1, 3), parts["rotation"].reshape(-1, 4),
+                         parts["scale"].reshape(-1, 3)).reshape(n, m, 4, 4)
+    for k in fixed:
+        local[k] = scene.nodes[order[k]].matrix
+    # Depth levels: a parent always precedes its children in ``order``.
+    depth = np.zeros(n, dtype=np.int64)
+    parent = np.full(n, -1, dtype=np.int64)
+    for k, i in enumerate(order):
         p = scene.nodes[i].parent
-        out[i] = local if p is None or p not in out else out[p] @ local
-    return out
+        if p is not None and p in row and row[p] < k:
+            parent[k] = row[p]
+            depth[k] = depth[row[p]] + 1
+    world = local
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        ks = np.flatnonzero(depth == d)
+        world[ks] = np.matmul(world[parent[ks]], local[ks])
+    return row, world
+
+
+def world_matrices(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None
+                   ) -> dict[int, np.ndarray]:
+    """World matrices ``(T, 4, 4)`` at ``t`` for ``wanted`` nodes (default all) and, necessarily,
+    their ancestors. ``values``: the tracks already evaluated at ``t``, to skip evaluating them
+    again. Views of :func:`world_stack`'s stack."""
+    row, world = world_stack(scene, tracks, t, wanted, values)
+    return {node: world[k] for node, k in row.items()}
