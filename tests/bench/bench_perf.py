@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Performance harness: tweenkit against its peers, side by side, in one run.
 
-    python tests/bench/bench_perf.py [--runs 5] [--work DIR] [--skip-scaling]
+    python tests/bench/bench_perf.py [--runs 5] [--work DIR] [--skip-scaling] [--this-python]
 
 It generates the cases with shared/bench/make_scene.py, installs or locates
 the peers (npm gltfpack 1.3 and the Khronos gltf-validator), runs each peer
@@ -16,8 +16,11 @@ and tweenkit alternately ``--runs`` times and prints medians and ratios:
 * ``tweenkit --help`` start-up time;
 * a scaling table (10x, 100x, 1000x keys and channels).
 
-Not collected by pytest (tests/bench is in norecursedirs). Timings are
-medians; the machine is shared, so compare ratios, not seconds.
+tweenkit is timed as users run it: this checkout ``pip install``-ed into a
+venv under the work folder (see :func:`install_tweenkit`); ``--this-python``
+times the current interpreter's copy instead. Not collected by pytest
+(tests/bench is in norecursedirs). Timings are medians; the machine is
+shared, so compare ratios, not seconds.
 """
 from __future__ import annotations
 
@@ -38,9 +41,35 @@ SHARED = Path(os.environ.get("TWEENKIT_SHARED", ROOT.parent / "shared"))
 VALIDATOR = ROOT / "tests" / "validator"
 
 
+#: The tweenkit command under test; set by main() (an installed copy unless --this-python).
+TWEENKIT: list[str] = []
+
+
 def tweenkit_cmd() -> list[str]:
+    if TWEENKIT:
+        return TWEENKIT
     exe = Path(sys.executable).parent / "tweenkit"
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "tweenkit_cli"]
+
+
+def install_tweenkit(work: Path) -> list[str]:
+    """tweenkit as users run it: this checkout ``pip install``-ed (not editable) into a venv
+    of its own under ``work``, refreshed on every run.
+
+    A pip install compiles the bytecode; a development checkout run with
+    ``PYTHONDONTWRITEBYTECODE=1`` (as on these machines) recompiles every module on every
+    start (~50 ms), and an editable install adds its import finder (~12 ms). Neither is
+    what a pipeline pays, so neither belongs in a whole-process comparison.
+    """
+    venv = work / "venv"
+    py = venv / "bin" / "python"
+    if not py.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", str(ROOT)], check=True, capture_output=True)
+    else:
+        subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--force-reinstall", str(ROOT)],
+                       check=True, capture_output=True)
+    return [str(venv / "bin" / "tweenkit")]
 
 
 def ensure_gltfpack(work: Path) -> list[str]:
@@ -162,9 +191,13 @@ def main(argv=None) -> int:
     ap.add_argument("--work", type=Path, default=None, help="cache folder for generated scenes and peers")
     ap.add_argument("--skip-scaling", action="store_true")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--this-python", action="store_true",
+                    help="time the tweenkit of this interpreter instead of a fresh installed copy")
     a = ap.parse_args(argv)
     work = a.work or Path(tempfile.gettempdir()) / "tweenkit-bench"
     work.mkdir(parents=True, exist_ok=True)
+    if not a.this_python:
+        TWEENKIT[:] = install_tweenkit(work)
     gltfpack = ensure_gltfpack(work)
     p1 = make(work, "p1.glb", "--nodes", "200", "--keys", "5000", "--duration", "60")
     p2 = make(work, "p2.glb", "--nodes", "5000", "--keys", "100", "--duration", "10", "--translations")
