@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .curves import Track
+
 #: Output samples per batch; bounds the temporaries (~100 MB at float64 x 4 x a few).
 BATCH_SAMPLES = 1 << 20
 
@@ -167,6 +169,33 @@ def nlerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
     return a
 
 
+def _set_ends(res: np.ndarray, t: np.ndarray, first: np.ndarray, last: np.ndarray, values: np.ndarray,
+              vstart: np.ndarray, lens: np.ndarray) -> None:
+    """In place: row ``r`` of ``res`` ``(N, T, C)`` takes its first key at frames ``t <= first[r]``
+    and its last key at frames ``t >= last[r]``.
+
+    On a sorted grid those frames are a prefix and a suffix of each row (usually one frame
+    each), so only they are touched; otherwise (N, T) masks do it.
+    """
+    n, m = res.shape[:2]
+    if m > 1 and np.any(t[1:] < t[:-1]):
+        before = t[None, :] <= first[:, None]
+        after = t[None, :] >= last[:, None]
+        res[before] = values[np.broadcast_to(vstart[:, None], before.shape)[before]]
+        res[after] = values[np.broadcast_to((vstart + lens - 1)[:, None], after.shape)[after]]
+        return
+    for counts, key, from_end in ((np.searchsorted(t, first, side="right"), vstart, False),
+                                  (m - np.searchsorted(t, last, side="left"), vstart + lens - 1, True)):
+        total = int(counts.sum())
+        if total == 0:
+            continue
+        r = np.repeat(np.arange(n), counts)
+        # Position within each row's run: 0, 1, ... counted from its start.
+        offset = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+        col = (m - 1 - offset) if from_end else offset
+        res[r, col] = np.take(values, np.repeat(key, counts), axis=0)
+
+
 def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=None,
                          dtype=None, brackets: Brackets | None = None) -> list[np.ndarray]:
     """Evaluate LINEAR tracks (≥ 2 keys each, same value width) at frame times ``t``.
@@ -213,12 +242,7 @@ def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=No
             res = a
         res = res.reshape(len(chunk), len(t), -1)
         # Exactly the end keys at and beyond the ends (s = 1 only approximates the last key).
-        before = t[None, :] <= brackets.first[rows][:, None]
-        after = t[None, :] >= brackets.last[rows][:, None]
-        if before.any():
-            res[before] = values[np.broadcast_to(vstart[:, None], before.shape)[before]]
-        if after.any():
-            res[after] = values[np.broadcast_to((vstart + lens - 1)[:, None], after.shape)[after]]
+        _set_ends(res, t, np.take(brackets.first, rows), np.take(brackets.last, rows), values, vstart, lens)
         if finish is not None:
             res = finish(res)
         out.extend(res)
@@ -254,9 +278,7 @@ def finish_rotations(q: np.ndarray, axis: int = 1) -> np.ndarray:
 
 def batchable(track) -> bool:
     """LINEAR, at least two keys, and exactly a plain Track (subclasses evaluate themselves)."""
-    from .curves import Track
-
-    return type(track) is Track and track.interpolation == "LINEAR" and track.keys >= 2
+    return type(track) is Track and track.interpolation == "LINEAR" and len(track.times) >= 2
 
 
 def evaluate_tracks(tracks: dict, t: np.ndarray, dtype=np.float64) -> dict:

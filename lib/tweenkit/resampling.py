@@ -22,6 +22,8 @@ from . import euler as E
 from . import quat as Q
 from .curves import Track, bracket
 from .errors import UsageError
+from .kernels import Brackets, batchable, evaluate_linear_many
+from .kernels import finish_rotations as finish_rotations_many
 from .scene import Animation, Scene
 
 METHODS = {
@@ -167,23 +169,15 @@ def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str
     return Track(t, values, interp, track.rotation, meta=meta), how
 
 
-def _batchable(track: Track, method: str) -> bool:
-    from .kernels import batchable
-
-    return batchable(track) and (not track.rotation or method in ("auto", "slerp", "lerp"))
-
-
 def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list[tuple[Track, str]]:
     """All channels of one animation on grid ``t``: LINEAR ones batched by kind
     (:mod:`tweenkit.kernels`), the rest one by one through :func:`resample_track`."""
-    from .kernels import Brackets, evaluate_linear_many
-    from .kernels import finish_rotations as finish_rotations_many
-
     results: list = [None] * len(channels)
     groups: dict[tuple, list[int]] = {}
+    batch_rotations = method in ("auto", "slerp", "lerp")
     for i, ch in enumerate(channels):
         tr = ch.track
-        if _batchable(tr, method):
+        if batchable(tr) and (batch_rotations or not tr.rotation):
             groups.setdefault((tr.rotation, tr.values.shape[1]), []).append(i)
         else:
             results[i] = resample_track(tr, t, method, order)

@@ -75,6 +75,12 @@ def test_batched_vectors_and_clamping():
         assert np.allclose(got, tr.evaluate(t), atol=1e-12)
         assert np.array_equal(got[0], tr.values[0]) and np.array_equal(got[-1], tr.values[-1])
         assert np.array_equal(got[3], tr.values[1])  # a key time returns the key itself
+    # Several frames beyond each end, and an unsorted grid, clamp exactly too.
+    for grid in (np.array([-3.0, -1.0, 0.5, 1.7, 2.5, 4.0, 9.0]), np.array([9.0, 0.0, 1.7, -1.0, 2.5, 0.5])):
+        for tr, got in zip(tracks, evaluate_linear_many(tracks, grid)):
+            assert np.allclose(got, tr.evaluate(grid), atol=1e-12)
+            ends = (grid <= 0.5) | (grid >= 2.5)
+            assert np.array_equal(got[ends], tr.evaluate(grid)[ends])
 
 
 def test_finish_rotations_unit_and_continuous():
