@@ -779,17 +779,35 @@ class SamplerAccessorEmpty(DocumentRule):
 
 
 class SceneContext:
-    """A loaded scene (glTF or USD) and the target fps of a check (None: not known)."""
+    """A loaded scene (glTF or USD) and the target fps of a check (None: not known).
+
+    ``items`` lists ``(animation, channel)`` in rule order; :attr:`cols` holds the
+    per-track arrays the rules share (:class:`~tweenkit.rule_data.TrackColumns`,
+    indexed like ``items``), computed on first use.
+    """
 
     def __init__(self, scene, fps: float | None = None):
         self.scene = scene
         self.fps = fps
         self.file = str(scene.path)
+        self.items = [(anim, ch) for anim in scene.animations for ch in anim.channels]
+        self._cols = None
+
+    @property
+    def cols(self):
+        if self._cols is None:
+            from .rule_data import TrackColumns
+
+            self._cols = TrackColumns([ch.track for _, ch in self.items])
+        return self._cols
 
     def channels(self):
-        for anim in self.scene.animations:
-            for ch in anim.channels:
-                yield anim, ch
+        return iter(self.items)
+
+    def indexed(self, mask):
+        """``(i, animation, channel)`` for the tracks where ``mask`` (per track) holds, in order."""
+        for i in np.flatnonzero(mask).tolist():
+            yield (i,) + self.items[i]
 
     def pointer(self, anim, ch, part: str = "output") -> str:
         """glTF: the sampler's ``input`` / ``output`` pointer; USD: the attribute path."""
@@ -808,30 +826,6 @@ class SceneContext:
 
     def where(self, anim, ch, **kw) -> dict:
         return dict(animation=anim.label, node=self.scene.node_name(ch.node), channel=ch.where or None, **kw)
-
-
-def _aligned(values: np.ndarray, rotation: bool) -> np.ndarray:
-    """Values with each rotation key's sign matched to the previous one (q ≡ -q)."""
-    if not rotation or len(values) < 2:
-        return values
-    from . import quat as Q
-
-    return Q.unflip(values)
-
-
-def _same_as_previous(track) -> np.ndarray:
-    """(K-1,) bool: key k equals key k-1 (rotations up to sign; CUBICSPLINE: tangents too)."""
-    v = _aligned(track.values, track.rotation)
-    same = np.all(np.abs(np.diff(v, axis=0)) <= DUPLICATE_TOLERANCE, axis=1)
-    if track.interpolation == "CUBICSPLINE":
-        for tan in (track.in_tangents, track.out_tangents):
-            same &= np.all(np.abs(tan[1:]) <= DUPLICATE_TOLERANCE, axis=1) & \
-                np.all(np.abs(tan[:-1]) <= DUPLICATE_TOLERANCE, axis=1)
-    return same
-
-
-def _constant(track) -> bool:
-    return track.keys >= 2 and bool(np.all(_same_as_previous(track)))
 
 
 def _cubic_min_length(tr, chunk: int = 2048) -> np.ndarray:
@@ -854,7 +848,9 @@ class OppositeHemispheres(Rule):
     description = "adjacent rotation keys in opposite hemispheres (dot < 0) spin nlerp players the long way"
 
     def check(self, ctx: SceneContext):
-        for anim, ch in ctx.channels():
+        cols = ctx.cols
+        # The screen clears most tracks; the rest are checked here, in their stored dtype.
+        for _, anim, ch in ctx.indexed(~cols.screened | cols.hemisphere_suspect):
             tr = ch.track
             if ch.path != "rotation" or tr.keys < 2 or tr.interpolation == "STEP":
                 continue
@@ -876,7 +872,8 @@ class ThroughZero(Rule):
                    "(antipodal LINEAR keys under nlerp; CUBICSPLINE tangents)")
 
     def check(self, ctx: SceneContext):
-        for anim, ch in ctx.channels():
+        cols = ctx.cols
+        for _, anim, ch in ctx.indexed(~cols.screened | cols.through_zero_suspect):
             tr = ch.track
             if ch.path != "rotation" or tr.keys < 2 or tr.interpolation == "STEP":
                 continue
@@ -921,21 +918,22 @@ class DuplicateKeys(Rule):
 
     def check(self, ctx: SceneContext):
         hits: dict = {}
-        for anim in ctx.scene.animations:
-            for ch in anim.channels:
-                tr = ch.track
-                if tr.keys < 3 or tr.interpolation == "CUBICSPLINE" or _constant(tr):
-                    continue
-                same = _same_as_previous(tr)
-                if tr.interpolation == "STEP":
-                    redundant = np.flatnonzero(same) + 1  # a STEP key equal to the previous changes nothing
-                else:
-                    redundant = np.flatnonzero(same[:-1] & same[1:]) + 1  # equal to both neighbours
-                if len(redundant):
-                    k = int(redundant[0])
-                    hits.setdefault(id(anim), (anim, []))[1].append(
-                        (ch, len(redundant), k, f"{len(redundant)} of {tr.keys} keys repeat their neighbours "
-                                                f"(first: key {k}{_at(tr.times, k)})"))
+        cols = ctx.cols
+        # Only a track with some key equal to its predecessor can repeat a neighbour.
+        for i, anim, ch in ctx.indexed((cols.keys >= 3) & ~cols.constant & cols.any_same):
+            tr = ch.track
+            if tr.interpolation == "CUBICSPLINE":
+                continue
+            same = cols.same(i)
+            if tr.interpolation == "STEP":
+                redundant = np.flatnonzero(same) + 1  # a STEP key equal to the previous changes nothing
+            else:
+                redundant = np.flatnonzero(same[:-1] & same[1:]) + 1  # equal to both neighbours
+            if len(redundant):
+                k = int(redundant[0])
+                hits.setdefault(id(anim), (anim, []))[1].append(
+                    (ch, len(redundant), k, f"{len(redundant)} of {tr.keys} keys repeat their neighbours "
+                                            f"(first: key {k}{_at(tr.times, k)})"))
         yield from _per_animation(self, ctx, hits, "with repeated keys", "keys could be saved")
 
 
@@ -946,12 +944,10 @@ class ConstantTrack(Rule):
 
     def check(self, ctx: SceneContext):
         hits: dict = {}
-        for anim in ctx.scene.animations:
-            for ch in anim.channels:
-                tr = ch.track
-                if _constant(tr):
-                    hits.setdefault(id(anim), (anim, []))[1].append(
-                        (ch, tr.keys - 1, 0, f"all {tr.keys} keys hold the same value{_span(tr.times, 0, tr.keys - 1)}"))
+        for _, anim, ch in ctx.indexed(ctx.cols.constant):
+            tr = ch.track
+            hits.setdefault(id(anim), (anim, []))[1].append(
+                (ch, tr.keys - 1, 0, f"all {tr.keys} keys hold the same value{_span(tr.times, 0, tr.keys - 1)}"))
         yield from _per_animation(self, ctx, hits, "hold one value", "keys could be saved")
 
 
@@ -963,15 +959,14 @@ class DenserThanFps(Rule):
     def check(self, ctx: SceneContext):
         if not ctx.fps:
             return
-        for anim in ctx.scene.animations:
-            dense = []
-            for ch in anim.channels:
-                tr = ch.track
-                if tr.keys < 3 or _constant(tr):
-                    continue
-                med = float(np.median(np.diff(tr.times)))
-                if med > 0 and 1.0 / med > ctx.fps * (1 + 1e-3):
-                    dense.append((med, ch))
+        cols = ctx.cols
+        med = cols.median_dt
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fast = (cols.keys >= 3) & ~cols.constant & (med > 0) & (1.0 / med > ctx.fps * (1 + 1e-3))
+        by_anim: dict = {}
+        for i, anim, ch in ctx.indexed(fast):
+            by_anim.setdefault(id(anim), (anim, []))[1].append((float(med[i]), ch))
+        for anim, dense in by_anim.values():
             if dense:
                 med, ch = min(dense, key=lambda x: x[0])
                 p = ctx.pointer(anim, ch, "input")
@@ -990,10 +985,12 @@ class LongGap(Rule):
     description = f"a gap between keys longer than {GAP_FACTOR:g}× the channel's median key spacing"
 
     def check(self, ctx: SceneContext):
-        for anim, ch in ctx.channels():
+        cols = ctx.cols
+        with np.errstate(invalid="ignore"):
+            gap = (cols.keys >= 4) & ~cols.constant & (cols.median_dt > 0) & \
+                (cols.max_dt > GAP_FACTOR * cols.median_dt)
+        for _, anim, ch in ctx.indexed(gap):
             tr = ch.track
-            if tr.keys < 4 or _constant(tr):
-                continue
             dt = np.diff(tr.times)
             med = float(np.median(dt))
             if med <= 0:

@@ -502,3 +502,55 @@ def test_sort_findings_puts_errors_first():
     fs = [Finding("A", "info", ""), Finding("B", "error", ""), Finding("C", "warning", ""), Finding("D", "error", "")]
     assert [f.code for f in sort_findings(fs)] == ["B", "D", "C", "A"]
     assert RuleConfig() == ALL_RULES
+
+
+# ---------------------------------------------------------------------------------------------
+# the shared per-file columns equal the per-track / per-accessor definitions
+
+
+def _random_tracks(rng, n=60):
+    """Tracks of mixed interpolation, dtype, width and length, with repeats, sign flips and
+    near-antipodal keys; some share a times array."""
+    from tweenkit.curves import Track
+
+    out, times = [], None
+    for _ in range(n):
+        k = int(rng.choice([1, 2, 3, 5, 9]))
+        interp = str(rng.choice(["LINEAR", "LINEAR", "STEP", "CUBICSPLINE"]))
+        rot = bool(rng.random() < 0.5)
+        t = times if times is not None and len(times) == k and rng.random() < 0.5 else \
+            np.cumsum(rng.choice([1 / 30, 1 / 24, 0.5], size=k))
+        times = t
+        v = rng.normal(size=(k, 4 if rot else int(rng.choice([1, 3]))))
+        v = v[np.sort(rng.integers(0, max(1, k // 2), k))] if rng.random() < 0.5 else v  # repeats
+        if rot:
+            v /= np.linalg.norm(v, axis=1, keepdims=True)
+            v *= np.where(rng.random((k, 1)) < 0.3, -1.0, 1.0)  # hemisphere flips
+            if k > 1 and rng.random() < 0.2:
+                v[-1] = -v[-2] * (1 + 1e-5)  # antipodal neighbours
+        v = v.astype(np.float32) if rng.random() < 0.6 else v
+        tan = dict(in_tangents=np.zeros(v.shape), out_tangents=rng.normal(size=v.shape) * (rng.random() < 0.5)) \
+            if interp == "CUBICSPLINE" else {}
+        out.append(Track(t, v, interp, rot, **tan))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_track_columns_equal_the_per_track_definitions(seed):
+    from tweenkit.rule_data import TrackColumns, same_as_previous_reference
+
+    tracks = _random_tracks(np.random.default_rng(seed))
+    cols = TrackColumns(tracks)
+    for i, tr in enumerate(tracks):
+        same = same_as_previous_reference(tr)
+        assert np.array_equal(cols.same(i), same)
+        assert cols.constant[i] == (tr.keys >= 2 and bool(np.all(same)))
+        assert cols.any_same[i] == bool(np.any(same))
+        dt = np.diff(tr.times)
+        if len(dt):
+            assert cols.median_dt[i] == float(np.median(dt)) and cols.max_dt[i] == float(np.max(dt))
+        if cols.screened[i]:
+            # a track the screens clear has no negative dot and no LINEAR interval through zero
+            d = np.einsum("ij,ij->i", tr.values[1:], tr.values[:-1])
+            assert cols.hemisphere_suspect[i] or not np.any(d < 0)
+            assert cols.through_zero_suspect[i] or not np.any(np.sqrt(np.clip((1 + d) / 2, 0, None)) < 1e-2)
