@@ -64,7 +64,8 @@ class ShellMetric:
         v *= np.asarray(d, dtype=np.float64)[..., None, None, None]
         v += diff[..., 3:4]
         sq = np.einsum("...ij,...ij->...j", v, v)        # squared distance per axis vertex
-        return np.sqrt(sq.max(axis=-1))
+        # Elementwise maxima of the three columns: a reduction along a length-3 axis is slow.
+        return np.sqrt(np.maximum(np.maximum(sq[..., 0], sq[..., 1]), sq[..., 2]))
 
 
 @dataclass
@@ -257,7 +258,8 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
                         vec_rows.setdefault(min(rv[k].shape[1], cv[k].shape[1]), []).append(k)
             for width, ks in vec_rows.items():
                 diff = np.stack([rv[k][:, :width] for k in ks]) - np.stack([cv[k][:, :width] for k in ks])
-                err[ks] = np.abs(diff).max(axis=2)
+                np.abs(diff, out=diff)
+                err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
             stats.add(err, tc)
             row_ref, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals)
             row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals)
@@ -285,6 +287,14 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         if skinned:
             report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
     return report
+
+
+def _column_max(a: np.ndarray) -> np.ndarray:
+    """``a.max(axis=-1)`` for a short last axis, as elementwise maxima (much faster)."""
+    out = a[..., 0].copy()
+    for i in range(1, a.shape[-1]):
+        np.maximum(out, a[..., i], out=out)
+    return out
 
 
 class _Rows:

@@ -16,9 +16,12 @@ from .scene import Animation, Scene
 def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """``T · R · S`` for stacks ``(T, 3)``, ``(T, 4)``, ``(T, 3)``."""
     n = len(rotation)
-    m = np.zeros((n, 4, 4))
-    m[:, :3, :3] = Q.to_matrix(Q.normalize(rotation, return_mask=True)[0]) * scale[:, None, :]
+    m = np.empty((n, 4, 4))
+    lin = m[:, :3, :3]
+    Q.to_matrix(Q.normalize(rotation, return_mask=True)[0], out=lin)
+    lin *= scale[:, None, :]
     m[:, :3, 3] = translation
+    m[:, 3, :3] = 0.0
     m[:, 3, 3] = 1.0
     return m
 

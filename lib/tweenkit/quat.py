@@ -129,14 +129,18 @@ def rotate(q, v) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
-def to_matrix(q) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` of unit quaternions (Rodrigues' formula)."""
+def to_matrix(q, out: np.ndarray | None = None) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions (Rodrigues' formula).
+
+    ``out``: write into this ``(..., 3, 3)`` array (or view, e.g. the linear
+    block of 4x4 transforms) instead of a new one.
+    """
     q = as_quat(q)
     x, y, z, w = np.moveaxis(q, -1, 0)
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
-    m = np.empty(q.shape[:-1] + (3, 3))
+    m = np.empty(q.shape[:-1] + (3, 3)) if out is None else out
     m[..., 0, 0] = 1 - 2 * (yy + zz)
     m[..., 0, 1] = 2 * (xy - wz)
     m[..., 0, 2] = 2 * (xz + wy)
