@@ -64,28 +64,87 @@ def _clone(obj):
     return obj
 
 
+#: Sampler keys a rebuilt sampler sets itself; any other key of the source sampler is kept.
+SAMPLER_DATA = ("input", "output", "interpolation")
+#: Rows of keys reduced per block by :func:`_extremes`: ~256 KiB, so a block stays in cache.
+BLOCK_BYTES = 1 << 18
+#: float32 -0.0 as bits.
+NEG_ZERO_BITS = 0x80000000
+
+
+def _extremes(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-accessor ``(min, max)`` over the keys of ``stacked`` (float32, ``(accessors, keys,
+    width)``), each ``(accessors, width)``, bit for bit what ``stacked.min(axis=1)`` and
+    ``stacked.max(axis=1)`` give.
+
+    numpy reduces the middle axis with a 3- or 4-element inner loop (~6 ns an element);
+    each cache-sized block is transposed so the keys are contiguous and reduced with SIMD
+    instead (~10x faster). Both give the same value, except which zero wins a ±0 tie:
+    a block holding a -0.0 is reduced the old way, so the output stays byte-identical.
+    Width 1 is contiguous already and reduced directly. NaN propagates either way.
+    """
+    n, keys, width = stacked.shape
+    if width == 1 or n == 0 or keys == 0:
+        return stacked.min(axis=1), stacked.max(axis=1)
+    lo = np.empty((n, width), stacked.dtype)
+    hi = np.empty((n, width), stacked.dtype)
+    step = max(1, BLOCK_BYTES // (keys * width * stacked.itemsize))
+    buf = np.empty((min(step, n), width, keys), stacked.dtype)
+    bits = stacked.view(np.uint32)
+    for a in range(0, n, step):
+        b = min(n, a + step)
+        if (bits[a:b] == NEG_ZERO_BITS).any():
+            lo[a:b] = stacked[a:b].min(axis=1)
+            hi[a:b] = stacked[a:b].max(axis=1)
+            continue
+        t = buf[:b - a]
+        t[...] = stacked[a:b].transpose(0, 2, 1)
+        t.min(axis=2, out=lo[a:b])
+        t.max(axis=2, out=hi[a:b])
+    return lo, hi
+
+
+class _Run:
+    """New accessors of one shape, stacked: their values and exact min/max (float32)."""
+
+    def __init__(self, members: list[int], stacked: np.ndarray):
+        self.members = members          # accessor positions in the builder, ascending
+        self.stacked = stacked          # (len(members), count, width), little-endian float32
+        self.lo, self.hi = _extremes(stacked)
+
+    @property
+    def data(self) -> memoryview:
+        """The run's bytes, without a copy."""
+        return memoryview(self.stacked).cast("B")
+
+    def finite(self) -> bool:
+        return bool(np.isfinite(self.lo).all() and np.isfinite(self.hi).all())
+
+
 class _Builder:
     """Collects new accessors while animations are rebuilt; encodes them at the end.
 
     Encoding is batched: arrays of one shape are stacked once into float32,
-    their min/max taken along one axis, and written as one contiguous run of
-    4-aligned views. A per-accessor loop costs ~20 µs each, which is most of
-    the write time for files with 10,000 channels.
+    their min/max taken for all of them at once, and written as one contiguous
+    run of 4-aligned views; their JSON is formatted per run from the stacked
+    numbers. A per-accessor loop costs ~20 µs each, which is most of the write
+    time for files with 10,000 channels.
     """
 
     def __init__(self, first_index: int):
         self.first = first_index
-        self.accessors: list[dict] = []
         self._pending: list[np.ndarray] = []
         self._times: dict[bytes, int] = {}
         self._times_by_id: dict[int, tuple[np.ndarray, int]] = {}
+        self.runs: list[_Run] = []
+
+    def __len__(self) -> int:
+        return len(self._pending)
 
     def add(self, values: np.ndarray) -> int:
-        values = values if values.ndim > 1 else values[:, None]
-        self.accessors.append({"componentType": A.FLOAT, "count": int(values.shape[0]),
-                               "type": WIDTH_TYPE[values.shape[1]]})
-        self._pending.append(values)
-        return self.first + len(self.accessors) - 1
+        """Index (in the source's accessor numbering, past its end) of a new FLOAT accessor."""
+        self._pending.append(values if values.ndim > 1 else values[:, None])
+        return self.first + len(self._pending) - 1
 
     def times(self, t: np.ndarray) -> int:
         """One accessor per distinct time array (channels of an animation share theirs)."""
@@ -98,22 +157,50 @@ class _Builder:
         self._times_by_id[id(t)] = (t, self._times[key])
         return self._times[key]
 
-    def encode(self) -> list[tuple[bytes, list[int]]]:
-        """(bytes, [accessor positions]) runs; every accessor's data is a multiple of 4 bytes.
-        Sets each new accessor's exact min/max (taken from the float32 values)."""
+    def encode(self) -> list[_Run]:
+        """Stack the pending arrays into runs, one per shape in order of first use; every
+        accessor's data is a multiple of 4 bytes (float32)."""
         groups: dict[tuple, list[int]] = {}
         for i, v in enumerate(self._pending):
             groups.setdefault(v.shape, []).append(i)
-        runs = []
-        for shape, members in groups.items():
-            stacked = np.stack([self._pending[i] for i in members], dtype="<f4", casting="same_kind")
-            lo, hi = stacked.min(axis=1), stacked.max(axis=1)
-            for n, i in enumerate(members):
-                self.accessors[i]["min"] = lo[n].tolist()
-                self.accessors[i]["max"] = hi[n].tolist()
-            runs.append((stacked.tobytes(), members))
-        self._pending = []
-        return runs
+        self.runs = [_Run(members, np.stack([self._pending[i] for i in members], dtype="<f4",
+                                            casting="same_kind"))
+                     for members in groups.values()]
+        return self.runs
+
+    def finite(self) -> bool:
+        return all(r.finite() for r in self.runs)
+
+    def accessor_dicts(self, views: list[int]) -> list[dict]:
+        """The new accessors as JSON objects (``views``: each run's first bufferView)."""
+        out: list[dict] = [None] * len(self._pending)
+        for run, first_view in zip(self.runs, views):
+            _, count, width = run.stacked.shape
+            for n, i in enumerate(run.members):
+                out[i] = {"componentType": A.FLOAT, "count": count, "type": WIDTH_TYPE[width],
+                          "min": run.lo[n].tolist(), "max": run.hi[n].tolist(),
+                          "bufferView": first_view + n}
+        return out
+
+    def accessor_json(self, views: list[int]) -> str:
+        """:meth:`accessor_dicts` as compact JSON items joined by commas, exactly as
+        ``json.dumps`` writes them (floats by ``repr``), formatted a run at a time.
+        Only for finite min/max (see :meth:`finite`)."""
+        out = np.empty(len(self._pending), dtype=object)
+        for run, first_view in zip(self.runs, views):
+            n, count, width = run.stacked.shape
+            nums = ",".join(["%r"] * width)
+            item = (f'{{"componentType":{A.FLOAT},"count":{count},"type":"{WIDTH_TYPE[width]}",'
+                    f'"min":[{nums}],"max":[{nums}],"bufferView":%d}}\n')
+            # %r of a Python float is float.__repr__, what json writes; %d of a float64
+            # view index (< 2**53) prints the integer.
+            args = np.empty((n, 2 * width + 1), np.float64)
+            args[:, :width] = run.lo
+            args[:, width:2 * width] = run.hi
+            args[:, -1] = np.arange(first_view, first_view + n)
+            text = (item * n) % tuple(args.ravel().tolist())
+            out[run.members] = text.split("\n")[:-1]
+        return ",".join(out.tolist())
 
 
 def _output_elements(track, path: str) -> np.ndarray:
@@ -121,14 +208,24 @@ def _output_elements(track, path: str) -> np.ndarray:
     in-tangent, value, out-tangent per key; weights are one scalar per target."""
     if track.interpolation == "CUBICSPLINE":
         v = np.stack([track.in_tangents, track.values, track.out_tangents], axis=1)
+    elif path != "weights" and track.values.ndim == 2:
+        return track.values  # (count, width) as it is: what the reshape below gives
     else:
         v = track.values[:, None, :]
     return v.reshape(-1, 1 if path == "weights" else v.shape[-1])
 
 
-def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Builder) -> list[dict]:
+def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict,
+                        builder: _Builder) -> tuple[list[dict], list[dict]]:
+    """(animations JSON, the samplers that reference the builder's new accessors).
+
+    JSON taken from the source is copied one level deep, enough for the keys set
+    here and by the remapping afterwards; nested values stay shared, read-only.
+    """
     src_anims = d.get("animations") or []
+    original = doc.original_tracks
     out = []
+    fresh: list[dict] = []
     for anim in scene.animations:
         src = src_anims[anim.index] if 0 <= anim.index < len(src_anims) else {}
         src_channels = src.get("channels") or []
@@ -143,29 +240,31 @@ def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Buil
         def reuse_sampler(si: int) -> int:
             if si not in reuse:
                 reuse[si] = len(samplers)
-                samplers.append(_clone(src_samplers[si]))
+                samplers.append(dict(src_samplers[si]))
             return reuse[si]
 
         for ch in anim.channels:
-            ci = ch.source.get("channel")
-            cj = _clone(src_channels[ci]) if ci is not None and ci < len(src_channels) else {
+            source = ch.source
+            ci = source.get("channel")
+            cj = dict(src_channels[ci]) if ci is not None and ci < len(src_channels) else {
                 "target": ({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": ch.pointer}}}
                            if ch.pointer else {"node": ch.node, "path": ch.path})}
-            if doc.original_tracks.get((anim.index, ci)) is ch.track:
-                cj["sampler"] = reuse_sampler(ch.source["sampler"])
+            track = ch.track
+            if original.get((anim.index, ci)) is track:
+                cj["sampler"] = reuse_sampler(source["sampler"])
             else:
-                si = ch.source.get("sampler")
-                sj = {k: _clone(v) for k, v in (src_samplers[si].items() if si is not None and si < len(src_samplers) else [])
-                      if k not in ("input", "output", "interpolation")}
-                track = ch.track
+                si = source.get("sampler")
+                sj = {k: v for k, v in src_samplers[si].items() if k not in SAMPLER_DATA} \
+                    if si is not None and si < len(src_samplers) else {}
                 sj["input"] = builder.times(track.times)
                 sj["output"] = builder.add(_output_elements(track, ch.path))
                 sj["interpolation"] = track.interpolation
                 cj["sampler"] = len(samplers)
                 samplers.append(sj)
+                fresh.append(sj)
             entries.append((ci if ci is not None else 1 << 30, cj))
         for p in anim.passthrough:
-            cj = _clone(src_channels[p.source["channel"]])
+            cj = dict(src_channels[p.source["channel"]])
             cj["sampler"] = reuse_sampler(p.source["sampler"])
             entries.append((p.source["channel"], cj))
         entries.sort(key=lambda e: e[0])
@@ -173,10 +272,19 @@ def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Buil
         new["samplers"] = samplers
         if new["channels"]:
             out.append(new)
-    return out
+    return out, fresh
 
 
-def _accessor_refs(d: dict, include_animations: bool) -> set[int]:
+def _anim_refs(animations, skip=()) -> set[int]:
+    """Accessors the animation samplers reference (except the samplers in ``skip``)."""
+    skip = {id(s) for s in skip}
+    vals = [s.get(k) for anim in animations or [] for s in anim.get("samplers") or []
+            if id(s) not in skip for k in ("input", "output")]
+    return {v for v in vals if isinstance(v, int)}
+
+
+def _accessor_refs(d: dict) -> set[int]:
+    """Accessors referenced by meshes, skins and instanced nodes."""
     refs: set[int] = set()
     for mesh in d.get("meshes") or []:
         for prim in mesh.get("primitives") or []:
@@ -189,16 +297,14 @@ def _accessor_refs(d: dict, include_animations: bool) -> set[int]:
         if isinstance(skin.get("inverseBindMatrices"), int):
             refs.add(skin["inverseBindMatrices"])
     for node in d.get("nodes") or []:
-        inst = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
-        refs.update(v for v in (inst.get("attributes") or {}).values() if isinstance(v, int))
-    if include_animations:
-        for anim in d.get("animations") or []:
-            for s in anim.get("samplers") or []:
-                refs.update(s.get(k) for k in ("input", "output") if isinstance(s.get(k), int))
+        if "extensions" in node:
+            inst = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
+            refs.update(v for v in (inst.get("attributes") or {}).values() if isinstance(v, int))
     return refs
 
 
-def _remap_accessors(d: dict, m: dict[int, int]) -> None:
+def _remap_accessors(d: dict, m: dict[int, int], skip=()) -> None:
+    """Renumber accessor references through ``m`` (except in the samplers in ``skip``)."""
     def r(v):
         return m[v] if isinstance(v, int) and v in m else v
 
@@ -216,12 +322,16 @@ def _remap_accessors(d: dict, m: dict[int, int]) -> None:
         if "inverseBindMatrices" in skin:
             skin["inverseBindMatrices"] = r(skin["inverseBindMatrices"])
     for node in d.get("nodes") or []:
-        inst = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
-        attrs = inst.get("attributes") or {}
-        for k in attrs:
-            attrs[k] = r(attrs[k])
+        if "extensions" in node:
+            inst = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
+            attrs = inst.get("attributes") or {}
+            for k in attrs:
+                attrs[k] = r(attrs[k])
+    skip = {id(s) for s in skip}
     for anim in d.get("animations") or []:
         for s in anim.get("samplers") or []:
+            if id(s) in skip:
+                continue
             for k in ("input", "output"):
                 if k in s:
                     s[k] = r(s[k])
@@ -252,9 +362,24 @@ def _pad(blob: bytearray, residue: int = 0) -> None:
         blob.append(0)
 
 
+def _all_of(objs, kind=dict) -> bool:
+    """True when ``objs`` is a list of exactly ``kind`` (a C-speed pass, no per-item Python)."""
+    return type(objs) is list and set(map(type, objs)) <= {kind}
+
+
+def _ints_ok(values: list, minimum: int) -> bool:
+    """True when every value is an ``int`` (not a bool) ≥ ``minimum``."""
+    return set(map(type, values)) <= {int} and (not values or min(values) >= minimum)
+
+
 def _check_writable(doc: GltfDocument) -> None:
     """Type-check every part of the JSON this writer walks (the reader only needed the
-    animation data), so a malformed mesh or image is an InputError with its pointer."""
+    animation data), so a malformed mesh or image is an InputError with its pointer.
+
+    Long arrays (nodes, bufferViews, accessors, animations) are first checked in a few
+    C-speed passes; only when one fails is it walked item by item, which finds the
+    first bad item and raises the same error as always.
+    """
     j = doc.json
     raw = doc.raw
 
@@ -281,6 +406,30 @@ def _check_writable(doc: GltfDocument) -> None:
                 j.fail(f"{where}/extensions/{name}", f"expected an object, got {type(body).__name__}")
         return e
 
+    def check_node(nw, node):
+        inst = ext(node, nw).get("EXT_mesh_gpu_instancing")
+        if inst is not None:
+            index_map(inst, "attributes", f"{nw}/extensions/EXT_mesh_gpu_instancing")
+
+    def check_view(vw, view):
+        j.int(view, "buffer", vw, None)
+        if "buffer" not in view:
+            j.fail(vw + "/buffer", "bufferView has no buffer")
+        j.int(view, "byteOffset", vw)
+        j.int(view, "byteLength", vw, minimum=1)
+        if "byteLength" not in view:
+            j.fail(vw + "/byteLength", "bufferView has no byteLength")
+
+    def check_sparse(aw, acc):
+        sparse = acc.get("sparse")
+        if sparse is not None:
+            if not isinstance(sparse, dict):
+                j.fail(aw + "/sparse", f"expected an object, got {type(sparse).__name__}")
+            for part in ("indices", "values"):
+                if not isinstance(sparse.get(part), dict):
+                    j.fail(f"{aw}/sparse/{part}", "expected an object")
+                j.int(sparse[part], "bufferView", f"{aw}/sparse/{part}")
+
     for mw, mesh in objects("meshes"):
         for pi, prim in enumerate(j.list(mesh, "primitives", mw)):
             pw = f"{mw}/primitives/{pi}"
@@ -300,40 +449,87 @@ def _check_writable(doc: GltfDocument) -> None:
             j.fail(f"/extensionsUsed/{i}", f"expected an extension name, got {name!r}"[:200])
     for sw, skin in objects("skins"):
         j.int(skin, "inverseBindMatrices", sw)
-    for nw, node in objects("nodes"):
-        inst = ext(node, nw).get("EXT_mesh_gpu_instancing")
-        if inst is not None:
-            index_map(inst, "attributes", f"{nw}/extensions/EXT_mesh_gpu_instancing")
+
+    nodes = raw.get("nodes", [])
+    if _all_of(nodes):  # only a node with extensions can fail now
+        for i in [i for i, node in enumerate(nodes) if "extensions" in node]:
+            check_node(f"/nodes/{i}", nodes[i])
+    else:
+        for nw, node in objects("nodes"):
+            check_node(nw, node)
     for iw, img in objects("images"):
         j.str(img, "uri", iw)
         j.int(img, "bufferView", iw)
-    for vw, view in objects("bufferViews"):
-        j.int(view, "buffer", vw, None)
-        if "buffer" not in view:
-            j.fail(vw + "/buffer", "bufferView has no buffer")
-        j.int(view, "byteOffset", vw)
-        j.int(view, "byteLength", vw, minimum=1)
-        if "byteLength" not in view:
-            j.fail(vw + "/byteLength", "bufferView has no byteLength")
-    for aw, acc in objects("accessors"):
-        j.int(acc, "bufferView", aw)
-        sparse = acc.get("sparse")
-        if sparse is not None:
-            if not isinstance(sparse, dict):
-                j.fail(aw + "/sparse", f"expected an object, got {type(sparse).__name__}")
-            for part in ("indices", "values"):
-                if not isinstance(sparse.get(part), dict):
-                    j.fail(f"{aw}/sparse/{part}", "expected an object")
-                j.int(sparse[part], "bufferView", f"{aw}/sparse/{part}")
-    for aw, anim in objects("animations"):
-        for si, smp in enumerate(j.list(anim, "samplers", aw)):
-            if not isinstance(smp, dict):
-                j.fail(f"{aw}/samplers/{si}", f"expected an object, got {type(smp).__name__}")
-        for ci, ch in enumerate(j.list(anim, "channels", aw)):
-            if not isinstance(ch, dict):
-                j.fail(f"{aw}/channels/{ci}", f"expected an object, got {type(ch).__name__}")
+
+    views = raw.get("bufferViews", [])
+    if not (_all_of(views) and _ints_ok([v.get("buffer") for v in views], 0)
+            and _ints_ok([v.get("byteOffset", 0) for v in views], 0)
+            and _ints_ok([v.get("byteLength") for v in views], 1)):
+        for vw, view in objects("bufferViews"):
+            check_view(vw, view)
+
+    accessors = raw.get("accessors", [])
+    if _all_of(accessors) and _ints_ok([a.get("bufferView", 0) for a in accessors], 0):
+        for i in [i for i, acc in enumerate(accessors) if acc.get("sparse") is not None]:
+            check_sparse(f"/accessors/{i}", accessors[i])
+    else:
+        for aw, acc in objects("accessors"):
+            j.int(acc, "bufferView", aw)
+            check_sparse(aw, acc)
+
+    anims = raw.get("animations", [])
+    if not (_all_of(anims) and all(_all_of(a.get("samplers", [])) and _all_of(a.get("channels", []))
+                                   for a in anims)):
+        for aw, anim in objects("animations"):
+            for si, smp in enumerate(j.list(anim, "samplers", aw)):
+                if not isinstance(smp, dict):
+                    j.fail(f"{aw}/samplers/{si}", f"expected an object, got {type(smp).__name__}")
+            for ci, ch in enumerate(j.list(anim, "channels", aw)):
+                if not isinstance(ch, dict):
+                    j.fail(f"{aw}/channels/{ci}", f"expected an object, got {type(ch).__name__}")
     for bw, buf in objects("buffers"):
         j.str(buf, "uri", bw)
+
+
+def _encoder():
+    """The one JSON encoding of this writer: compact, UTF-8, no NaN or infinity."""
+    return json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode
+
+
+def _dumps(d: dict, literal: dict) -> str:
+    """``json.dumps(d)`` with :func:`_encoder`'s settings, where the array under each key
+    of ``literal`` is given instead by a function returning its items as JSON texts (each
+    a comma-joined run of items, or empty): the same text, without building and walking
+    tens of thousands of small objects. Keys are encoded in order, so the first value
+    that cannot be written is the one reported, as with one ``json.dumps``."""
+    enc = _encoder()
+    items = []
+    for k, v in d.items():
+        if k in literal:
+            items.append(f"{enc(k)}:[{','.join(p for p in literal[k]() if p)}]")
+        else:
+            items.append(f"{enc(k)}:{enc(v)}")
+    return "{" + ",".join(items) + "}"
+
+
+def _new_views(runs: list[_Run], first_offset: int) -> tuple[list[int], str, int]:
+    """BufferViews for the runs packed from ``first_offset`` on, one per accessor:
+    (each run's first view position among them, their JSON items, end offset)."""
+    firsts, offsets, lengths = [], [], []
+    offset, count = first_offset, 0
+    for run in runs:
+        n = len(run.members)
+        each = run.stacked.nbytes // n
+        firsts.append(count)
+        offsets.append(offset + each * np.arange(n, dtype=np.int64))
+        lengths.append(np.full(n, each, dtype=np.int64))
+        offset += run.stacked.nbytes
+        count += n
+    if not count:
+        return firsts, "", offset
+    args = np.stack([np.concatenate(offsets), np.concatenate(lengths)], axis=1).ravel().tolist()
+    text = ('{"buffer":0,"byteOffset":%d,"byteLength":%d},' * count) % tuple(args)
+    return firsts, text[:-1], offset
 
 
 def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], WriteResult]:
@@ -346,9 +542,11 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     result = WriteResult()
     # Copy only what this writer changes; the rest is shared with the source, read-only.
     d = dict(doc.raw)
-    for key in ("meshes", "skins", "nodes", "images", "buffers"):
+    for key in ("meshes", "skins", "images"):
         if key in d:
             d[key] = _clone(d[key])
+    if "nodes" in d:  # only instancing extensions are remapped
+        d["nodes"] = [_clone(n) if "extensions" in n else n for n in d["nodes"]]
     used = set(d.get("extensionsUsed") or [])
     bad = used & UNSUPPORTED_EXTENSIONS
     if bad:
@@ -358,23 +556,27 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
 
     old_accessors = d.get("accessors") or []
     builder = _Builder(len(old_accessors))
-    anim_refs_before = _accessor_refs({"animations": d.get("animations")}, True)
-    d["animations"] = _rebuild_animations(scene, doc, d, builder)
+    anim_refs_before = _anim_refs(d.get("animations"))
+    d["animations"], fresh = _rebuild_animations(scene, doc, d, builder)
     if not d["animations"]:
         del d["animations"]
 
-    # Accessors: drop old ones that only the replaced animation data used.
+    # Accessors: drop old ones that only the replaced animation data used. New samplers
+    # reference only new accessors, so they play no part in what is dropped.
     if unknown:
         drop = set()
         result.notes.append(f"extensions {', '.join(unknown)} are not known to tweenkit; "
                             "old animation accessors were kept so their indices stay valid")
     else:
-        drop = anim_refs_before - _accessor_refs(d, True)
+        drop = anim_refs_before - _accessor_refs(d) - _anim_refs(d.get("animations"), fresh)
     keep = [i for i in range(len(old_accessors)) if i not in drop]
     amap = {old: new for new, old in enumerate(keep)}
-    for j in range(len(builder.accessors)):
-        amap[builder.first + j] = len(keep) + j
-    _remap_accessors(d, amap)
+    _remap_accessors(d, amap, skip=fresh)
+    shift = len(keep) - builder.first  # new accessors follow the kept ones
+    if shift:
+        for s in fresh:
+            s["input"] += shift
+            s["output"] += shift
     dropped_views = set()
     for i in drop:
         acc = old_accessors[i]
@@ -382,8 +584,9 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         sp = acc.get("sparse") or {}
         for part in ("indices", "values"):
             dropped_views.add((sp.get(part) or {}).get("bufferView"))
-    d["accessors"] = [_clone(old_accessors[i]) for i in keep] + builder.accessors
-    if not d["accessors"]:
+    d["accessors"] = [_clone(old_accessors[i]) if "sparse" in old_accessors[i] else dict(old_accessors[i])
+                      for i in keep]
+    if not d["accessors"] and not len(builder):
         del d["accessors"]
 
     # BufferViews: drop the ones only dropped accessors used, then consolidate buffers.
@@ -431,19 +634,13 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
             if not same_file(dest, src):
                 files.append((dest, src))
 
-    # New data: 4-aligned views packed behind the kept ones, in a few large runs.
+    # New data: 4-aligned views packed behind the kept ones, one run per shape.
     _pad(blob)
-    parts, offset = [bytes(blob)], len(blob)
-    new_accessors = d.get("accessors", [])[len(keep):]
-    for raw, members in builder.encode():
-        each = len(raw) // len(members)
-        for n, i in enumerate(members):
-            views.append({"buffer": 0, "byteOffset": offset + n * each, "byteLength": each})
-            new_accessors[i]["bufferView"] = len(views) - 1
-        parts.append(raw)
-        offset += len(raw)
-    blob_length = offset
-    if views:
+    runs = builder.encode()
+    firsts, views_text, blob_length = _new_views(runs, len(blob))
+    first_views = [len(views) + f for f in firsts]
+    parts = [blob, *(run.data for run in runs)]
+    if views or runs:
         d["bufferViews"] = views
     else:
         d.pop("bufferViews", None)
@@ -460,15 +657,24 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         d.pop("buffers", None)
 
     try:
-        text = json.dumps(d, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
+        if builder.finite():
+            enc = _encoder()
+            literal = {"accessors": lambda: [enc(d["accessors"])[1:-1], builder.accessor_json(first_views)],
+                       "bufferViews": lambda: [enc(views)[1:-1], views_text]} if runs else {}
+            text = _dumps(d, literal)
+        else:  # let json name the bad number, as for any other
+            if runs:
+                d["accessors"] = d["accessors"] + builder.accessor_dicts(first_views)
+            text = _dumps(d, {})
     except ValueError as exc:
         raise OutputError(f"{path}: cannot write: {exc}") from None
+    text = text.encode()
     if glb:
-        text += b" " * (-len(text) % 4)
-        pieces = [struct.pack("<II", len(text), CHUNK_JSON), text]
+        pad = b" " * (-len(text) % 4)
+        pieces = [struct.pack("<II", len(text) + len(pad), CHUNK_JSON), text, pad]
         if blob_length:
-            pad = b"\0" * (-blob_length % 4)
-            pieces += [struct.pack("<II", blob_length + len(pad), CHUNK_BIN), *parts, pad]
+            zeros = b"\0" * (-blob_length % 4)
+            pieces += [struct.pack("<II", blob_length + len(zeros), CHUNK_BIN), *parts, zeros]
         total = 12 + sum(len(p) for p in pieces)
         files.append((path, [struct.pack("<III", GLB_MAGIC, 2, total), *pieces]))
     else:
