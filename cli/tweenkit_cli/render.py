@@ -18,6 +18,26 @@ def emit(text: str, output: Path | None) -> None:
     write_atomically([(output, text.encode("utf-8"))])
 
 
+def records_json(obj, depth: int, indent: int = 2, _level: int = 0) -> str:
+    """JSON indented like ``json.dumps(indent=2)`` for the first ``depth`` levels of nesting,
+    with everything deeper (each channel, finding, ... record) on one line of its own.
+
+    Same document, one record per line (easy to grep and diff), and the records go
+    through json's C encoder: ``indent`` forces the pure-Python one, ~3x slower on the
+    megabytes a corpus check writes.
+    """
+    if _level >= depth or not isinstance(obj, (dict, list)) or not obj:
+        return json.dumps(obj)
+    pad, end = " " * (indent * (_level + 1)), " " * (indent * _level)
+    if isinstance(obj, dict):
+        # Non-string keys become strings as json.dumps makes them (1 -> "1", True -> "true").
+        items = [f"{pad}{json.dumps(k if isinstance(k, str) else json.dumps(k))}: "
+                 f"{records_json(v, depth, indent, _level + 1)}" for k, v in obj.items()]
+        return "{\n" + ",\n".join(items) + "\n" + end + "}"
+    items = [pad + records_json(v, depth, indent, _level + 1) for v in obj]
+    return "[\n" + ",\n".join(items) + "\n" + end + "]"
+
+
 def _console(file):
     from rich.console import Console
 

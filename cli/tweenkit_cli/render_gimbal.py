@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import re
 from pathlib import Path
 
-from .render import emit  # noqa: F401  (re-exported for gimbal_cmd)
+from .render import emit, records_json  # noqa: F401  (emit re-exported for gimbal_cmd)
 
 #: The CSV columns, in order (stable; documented in the README).
 CSV_COLUMNS = ("file", "animation", "node", "order", "min_margin_deg", "worst_time", "flagged",
@@ -55,7 +54,7 @@ def gimbal_json(results) -> str:
             files.append({"file": str(path), "error": one_line(error), "channels": []})
         else:
             files.append({"file": str(path), "channels": [_entry(f) for f in findings]})
-    return json.dumps({"files": files}, indent=2)
+    return records_json({"files": files}, depth=4)
 
 
 def gimbal_csv(results) -> str:

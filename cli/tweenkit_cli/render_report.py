@@ -3,10 +3,9 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import xml.etree.ElementTree as ET
 
-from .render import _console
+from .render import _console, records_json
 
 CHANNEL_COLUMNS = ("animation", "node", "node_index", "path", "keys_in", "keys_out", "max_angle_deg",
                    "mean_angle_deg", "rms_angle_deg", "worst_time", "max_distance", "distance_time",
@@ -27,7 +26,7 @@ def _fmt(v, digits=4):
 
 
 def report_json(data: dict) -> str:
-    return json.dumps(data, indent=2)
+    return records_json(data, depth=2)
 
 
 def report_csv(data: dict) -> str:
@@ -92,7 +91,7 @@ REPORT_FORMATS = {"text": report_text, "json": report_json, "csv": report_csv, "
 
 
 def check_json(results, summary) -> str:
-    return json.dumps({"files": [r.to_dict() for r in results], "summary": summary}, indent=2)
+    return records_json({"files": [r.to_dict() for r in results], "summary": summary}, depth=4)
 
 
 def check_junit(results, summary) -> str:

@@ -134,3 +134,18 @@ def test_check_folder_and_glob(tmp_path, capsys):
     assert [Path(f["file"]).name for f in json.loads(out)["files"]] == ["flip_demo.gltf", "gimbal_demo.gltf"]
     code, out, _ = run(capsys, "check", str(tmp_path / "*.glb"), "--format", "json")
     assert code == 2 and "pattern matches no file" in json.loads(out)["files"][0]["error"]
+
+
+def test_records_json_is_the_same_document_one_record_per_line():
+    import json
+
+    from tweenkit_cli.render import records_json
+
+    doc = {"files": [{"file": "a.glb", "channels": [{"node": "n", "max": 0.1 + 0.2, "t": None}] * 3,
+                      "findings": [], "n": {1: True}}],
+           "summary": {"files": 1, "weird \"key\"": [1, 2.5e-300, "é"]}}
+    for depth in range(6):
+        assert json.loads(records_json(doc, depth)) == json.loads(json.dumps(doc))
+    lines = records_json(doc, 4).splitlines()
+    assert sum(line.strip().startswith('{"node"') for line in lines) == 3   # each record on its own line
+    assert records_json(doc, 10) == json.dumps(doc, indent=2)               # deep enough: json's own layout
