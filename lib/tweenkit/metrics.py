@@ -157,6 +157,24 @@ def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
     return out
 
 
+def _bind_space_radii(pos: np.ndarray, joints: np.ndarray, weights: np.ndarray, inverse_bind: np.ndarray,
+                      chunk: int = 1 << 18) -> np.ndarray:
+    """Per joint slot: the largest distance from the joint of a vertex it influences
+    (weight > 0), in the joint's bind space (``IBM · v``); -1 for slots that move nothing.
+    All influences at once (in chunks), not one pass over the vertices per slot."""
+    out = np.full(len(inverse_bind), -1.0)
+    v, k = np.nonzero(weights > 0)
+    slot = joints[v, k].astype(np.int64)
+    keep = (slot >= 0) & (slot < len(inverse_bind))
+    v, slot = v[keep], slot[keep]
+    for lo in range(0, len(v), chunk):
+        s, vv = slot[lo:lo + chunk], v[lo:lo + chunk]
+        m = inverse_bind[s]
+        local = np.einsum("nij,nj->ni", m[:, :3, :3], pos[vv]) + m[:, :3, 3]
+        np.maximum.at(out, s, np.sqrt(np.einsum("ni,ni->n", local, local)))
+    return out
+
+
 def default_shell_distances(scene: Scene) -> dict[int, float]:
     """Shell distance per node (see the module docstring), scene units."""
     doc = scene.document
@@ -175,13 +193,10 @@ def default_shell_distances(scene: Scene) -> dict[int, float]:
             if n.skin is None or n.mesh is None or not 0 <= n.skin < len(scene.skins):
                 continue
             skin = scene.skins[n.skin]
-            pos, joints, weights = doc.skinned_vertices(n.mesh)
+            radius = _bind_space_radii(*doc.skinned_vertices(n.mesh), np.asarray(skin.inverse_bind))
             for slot, joint in enumerate(skin.joints):
-                influenced = np.any((joints == slot) & (weights > 0), axis=1)
-                if not np.any(influenced) or not 0 <= joint < len(scene.nodes):
-                    continue
-                local = pos[influenced] @ skin.inverse_bind[slot][:3, :3].T + skin.inverse_bind[slot][:3, 3]
-                own[joint] = max(own.get(joint, 0.0), float(np.linalg.norm(local, axis=1).max()))
+                if slot < len(radius) and radius[slot] >= 0 and 0 <= joint < len(scene.nodes):
+                    own[joint] = max(own.get(joint, 0.0), float(radius[slot]))
     sub = _subtree_radius(scene, own)
     return {i: (sub.get(i, 0.0) or FALLBACK_SHELL) for i in range(len(scene.nodes))}
 
