@@ -130,3 +130,22 @@ def test_identical_files_report_zero(tmp_path):
     path = b.write(tmp_path / "a.glb")
     report = measure(tk.load(path), tk.load(path))
     assert report.summary["max_angle_deg"] == 0.0 and report.summary["max_distance"] == 0.0
+
+
+def test_chunking_does_not_change_the_figures(monkeypatch):
+    """The (nodes x samples) budget splits time into chunks; maxima and their times stay the
+    same, and means and RMS only move by summation order."""
+    import tweenkit.metrics as M
+
+    src = tk.load(CORPUS / "gltf" / "RiggedFigure" / "RiggedFigure.glb")
+    new, _ = tk.resample(src, tk.ResampleOptions(fps=10))
+    whole = measure(src, new, skinned=False)
+    monkeypatch.setattr(M, "SAMPLE_BUDGET", 1)   # 64-sample chunks
+    monkeypatch.setattr(M, "CHUNK", 64)
+    parts = measure(src, new, skinned=False)
+    assert len(whole.channels) == len(parts.channels) > 10
+    for a, b in zip(whole.channels, parts.channels):
+        assert (a.max_distance, a.distance_time, a.worst_time) == (b.max_distance, b.distance_time, b.worst_time)
+        assert a.max_angle_deg == b.max_angle_deg
+        if a.rms_angle_deg is not None:
+            assert np.isclose(a.rms_angle_deg, b.rms_angle_deg, rtol=1e-12)
