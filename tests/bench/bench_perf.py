@@ -10,6 +10,8 @@ and tweenkit alternately ``--runs`` times and prints medians and ratios:
 * P1 (200 nodes x 5000 keys, 60 s) and P2 (5000 nodes x 100 keys, 10 s,
   translations) resampled to 30 fps: wall time and peak RSS of the whole
   process, ``gltfpack -af 30 -noq`` vs ``tweenkit resample --fps 30``;
+* that the P1 and P2 outputs pass the validator and that their rotation keys
+  lie on the source's spec curve;
 * ``tweenkit check`` over the corpus glTF files in one process vs the
   validator over the same files in one node process;
 * the slerp kernel's throughput (output keys/s, one core);
@@ -149,16 +151,48 @@ def kernel_throughput(n: int = 2_000_000, repeat: int = 5) -> dict[str, float]:
     return {"slerp_kernel_keys_per_s": n / best, "resample_keys_per_s": 200 * 1801 / e2e}
 
 
+def verify_outputs(pairs: dict[str, tuple[Path, Path]]) -> dict[str, dict]:
+    """The timed outputs are right, not just fast: validator errors and warnings, and the
+    largest angle (degrees) between each written rotation key and the source's spec curve
+    (glTF Appendix C) at that key's time."""
+    import numpy as np
+
+    import tweenkit as tk
+    from tweenkit import quat as Q
+
+    ensure_validator()
+    node = shutil.which("node")
+    out = {}
+    for name, (src, dst) in pairs.items():
+        rep = json.loads(subprocess.run([node, str(VALIDATOR / "validate.js"), str(dst)], check=True,
+                                        capture_output=True, text=True).stdout)[str(dst)]
+        a, b = tk.load(src), tk.load(dst)
+        worst = 0.0
+        for ca, cb in zip(a.animations[0].channels, b.animations[0].channels):
+            if ca.path == "rotation":
+                ref = ca.track.evaluate(cb.track.times)
+                worst = max(worst, float(np.degrees(Q.angle(ref, cb.track.values.astype(np.float64))).max()))
+        out[name] = {"validator_errors": rep["numErrors"], "validator_warnings": rep["numWarnings"],
+                     "max_key_angle_deg": worst}
+    return out
+
+
+def ensure_validator() -> None:
+    if shutil.which("node") is None:
+        raise SystemExit("node is needed for the Khronos validator")
+    if not (VALIDATOR / "node_modules" / "gltf-validator").is_dir():
+        subprocess.run(["npm", "install", "--prefix", str(VALIDATOR), "--no-audit", "--no-fund"], check=True,
+                       capture_output=True)
+
+
 def help_time(runs: int) -> float:
     return statistics.median(timed(tweenkit_cmd() + ["--help"])[0] for _ in range(runs))
 
 
 def check_vs_validator(runs: int) -> dict:
     files = sorted(str(p) for p in (SHARED / "corpus" / "gltf").rglob("*") if p.suffix in (".gltf", ".glb"))
+    ensure_validator()
     node = shutil.which("node")
-    if node is None or not (VALIDATOR / "node_modules" / "gltf-validator").is_dir():
-        subprocess.run(["npm", "install", "--prefix", str(VALIDATOR), "--no-audit", "--no-fund"], check=True,
-                       capture_output=True)
     res = alternate({"validator": [node, str(VALIDATOR / "validate.js"), *files],
                      "tweenkit check": tweenkit_cmd() + ["check", *files, "--format", "json"]}, runs)
     return {"files": len(files), **{k: v[0] for k, v in res.items()}}
@@ -213,6 +247,11 @@ def main(argv=None) -> int:
                          "time_ratio": tw / gw, "memory_ratio": tm / gm}
         print(f"{name}: gltfpack {gw:.3f} s {gm:.0f} MiB | tweenkit {tw:.3f} s {tm:.0f} MiB | "
               f"time {tw / gw:.2f}x, memory {tm / gm:.2f}x")
+    ok = verify_outputs({name: (src, work / f"{name}_tk.glb") for name, src in (("P1", p1), ("P2", p2))})
+    figures["outputs"] = ok
+    for name, v in ok.items():
+        print(f"{name} output: {v['validator_errors']} validator errors, {v['validator_warnings']} warnings; "
+              f"keys within {v['max_key_angle_deg']:.2e} deg of the source's spec curve")
     cv = check_vs_validator(a.runs)
     figures["check"] = {**cv, "ratio": cv["tweenkit check"] / cv["validator"]}
     print(f"check over {cv['files']} corpus files: validator {cv['validator']:.2f} s | tweenkit check "
