@@ -122,8 +122,9 @@ class TrackColumns:
         same = np.all(np.abs(np.diff(v, axis=0)) <= DUPLICATE_TOLERANCE, axis=1)[inner]
         for j, i in enumerate(idx.tolist()):
             self._same[i] = same[offsets[j]:offsets[j] + keys[j] - 1]
-        self.constant[idx] = np.add.reduceat(~same, offsets) == 0
-        self.any_same[idx] = np.add.reduceat(same, offsets) > 0
+        bounds = np.append(offsets, len(same))
+        self.constant[idx] = ~segment_any(~same, bounds)
+        self.any_same[idx] = segment_any(same, bounds)
 
     @staticmethod
     def _unflip(q, dots, keys, starts, inner) -> np.ndarray:
@@ -145,8 +146,9 @@ class TrackColumns:
         hemi = ((dots < slack) | wild)[inner]
         zero = ((dots < THROUGH_ZERO_DOT + slack) | wild)[inner]
         self.screened[idx] = True
-        self.hemisphere_suspect[idx] = np.add.reduceat(hemi, offsets) > 0
-        self.through_zero_suspect[idx] = np.add.reduceat(zero, offsets) > 0
+        bounds = np.append(offsets, len(hemi))
+        self.hemisphere_suspect[idx] = segment_any(hemi, bounds)
+        self.through_zero_suspect[idx] = segment_any(zero, bounds)
 
     # key spacing
 
@@ -166,3 +168,198 @@ class TrackColumns:
             top.append(float(np.max(dt)) if len(dt) else np.nan)
         self.median_dt = np.array(med, dtype=np.float64)[self.times_index] if tracks else np.zeros(0)
         self.max_dt = np.array(top, dtype=np.float64)[self.times_index] if tracks else np.zeros(0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Document rules: columns over the raw glTF JSON and the accessors' stored floats
+
+#: Index columns: -1 where a JSON value is not an index (not an int, a bool, negative);
+#: :data:`HUGE` for an int index beyond any list (still an index, one that resolves to nothing).
+HUGE = 1 << 62
+
+
+def _all_small_ints(values: list):
+    """``values`` as int64 when every one is an int within ±:data:`HUGE` (the usual case,
+    checked in C), else None."""
+    if set(map(type, values)) <= {int}:
+        try:
+            out = np.array(values, dtype=np.int64)
+        except OverflowError:  # a JSON integer beyond 64 bits
+            return None
+        if not len(out) or (out.max() < HUGE and out.min() > -HUGE):
+            return out
+    return None
+
+
+def index_column(values: list) -> np.ndarray:
+    """int64 column of JSON values read as indices (``rules._index``): -1 for "not an
+    index", :data:`HUGE` for ints too large for int64 arithmetic."""
+    out = _all_small_ints(values)
+    if out is None:
+        return np.array([(v if v < HUGE else HUGE) if type(v) is int and v >= 0 else -1 for v in values],
+                        dtype=np.int64)
+    out[out < 0] = -1
+    return out
+
+
+def int_column(values: list, default: int = -1) -> np.ndarray:
+    """int64 column of JSON ints within ±:data:`HUGE`; ``default`` for anything else."""
+    out = _all_small_ints(values)
+    if out is None:
+        return np.array([v if type(v) is int and -HUGE < v < HUGE else default for v in values], dtype=np.int64)
+    return out
+
+
+def segment_any(mask: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Per segment ``[offsets[j], offsets[j+1])`` of ``mask``: some entry is True.
+    (Positions and a binary search: much faster than ``np.logical_or.reduceat`` on
+    bools when few entries are True, and empty segments come out False.)"""
+    pos = np.flatnonzero(mask)
+    return np.searchsorted(pos, offsets[1:]) > np.searchsorted(pos, offsets[:-1])
+
+
+def take(column: np.ndarray, index: np.ndarray, fill) -> np.ndarray:
+    """``column[index]``, with ``fill`` where ``index`` is outside ``[0, len(column))``."""
+    ok = (index >= 0) & (index < len(column))
+    out = np.full(len(index), fill, dtype=column.dtype)
+    out[ok] = column[index[ok]]
+    return out
+
+
+class AccessorColumns:
+    """Per accessor of a glTF (``raw["accessors"]``), for screening the document rules.
+
+    ``exists`` (a JSON object), ``count`` (the JSON int, -1 when not a
+    non-negative int), ``has_data`` (a bufferView or sparse), ``plain``
+    (dict, int ``count >= 1``, known ``type``, no other surprise the rules
+    report on), and ``fast``: the accessor is tightly packed FLOAT data with no
+    sparse part that :func:`tweenkit.io.accessors.decode` reads without error
+    as a float32 view of its buffer, starting on a 4-byte boundary. For those,
+    ``buffer``, ``start`` (float32 elements into the buffer), ``width`` and
+    ``size`` (float32 elements) locate the data, and :meth:`floats` returns it
+    without decoding anything. Every other accessor is left to the rules'
+    exact per-accessor path. Only accessors ``used`` (by animation samplers) can be
+    fast: the buffers of the others are not read.
+    """
+
+    def __init__(self, doc, accessors: list, views: list, raw: dict, used: np.ndarray):
+        from .io.accessors import MAX_DECODED_BYTES, TYPE_WIDTH
+
+        n = len(accessors)
+        self.n = n
+        acc = [a if isinstance(a, dict) else {} for a in accessors]
+        self.exists = np.array([isinstance(a, dict) for a in accessors], dtype=bool)
+        self.count = index_column([a.get("count") for a in acc])
+        self.has_data = np.array([a.get("bufferView") is not None or a.get("sparse") is not None for a in acc],
+                                 dtype=bool) & self.exists
+        types = [a.get("type") for a in acc]
+        self._types = types
+        self.ctype = int_column([a.get("componentType") for a in acc])
+        self.normalized = np.array([bool(a.get("normalized", False)) for a in acc], dtype=bool)
+        self._output_ok: dict = {}
+        self.width = np.array([TYPE_WIDTH.get(t, 0) if type(t) is str else 0 for t in types], dtype=np.int64)
+        floats = np.array([type(c) is int and c == 5126 for c in (a.get("componentType") for a in acc)],
+                          dtype=bool)
+        self.scalar_float = floats & (self.width == 1) & np.array(
+            [types[i] == "SCALAR" and not a.get("normalized") for i, a in enumerate(acc)], dtype=bool)
+        self.bounds = np.array(["min" in a and "max" in a for a in acc], dtype=bool)
+        self.plain = self.exists & (self.count >= 1) & (self.count < HUGE) & (self.width > 0)
+
+        # Where the float data is: the same checks decode() makes, column by column.
+        view = index_column([a.get("bufferView") if "bufferView" in a else None for a in acc])
+        offset = int_column([a.get("byteOffset", 0) for a in acc])
+        no_sparse = np.array([a.get("sparse") is None for a in acc], dtype=bool)
+        vd = [v if isinstance(v, dict) else {} for v in views]
+        v_ok = np.array([isinstance(v, dict) for v in views], dtype=bool)
+        v_buffer = index_column([v.get("buffer") for v in vd])
+        v_offset = int_column([v.get("byteOffset", 0) for v in vd])
+        v_length = int_column([v.get("byteLength") for v in vd])
+        v_stride = int_column([v.get("byteStride", 0) for v in vd])
+        v_has_stride = np.array([v.get("byteStride") is not None for v in vd], dtype=bool)
+        self.strided_view = take(v_has_stride & v_ok, view, False)  # ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE
+        if not isinstance(raw.get("bufferViews", []), list):
+            view = np.full(n, -1, dtype=np.int64)
+        elem = 4 * self.width
+        count = self.count
+        start = take(v_offset, view, -1)
+        length = take(v_length, view, -1)
+        stride = take(v_stride, view, -1)
+        self.buffer = take(v_buffer, view, -1)
+        self.fast = (used & self.plain & floats & no_sparse & (view >= 0) & take(v_ok, view, False)
+                     & (offset >= 0) & (start >= 0) & (length >= 1) & ((stride == 0) | (stride == elem))
+                     & (count <= MAX_DECODED_BYTES // (8 * np.maximum(self.width, 1)))  # no overflow
+                     & (offset + elem * count <= length) & ((start + offset) % 4 == 0) & (self.buffer >= 0))
+        self.start = np.where(self.fast, (start + offset) // 4, 0)
+        self.size = np.where(self.fast, count * self.width, 0)
+        self._f32: dict = {}
+        view_end = take(v_offset + v_length, view, HUGE)
+        for b in np.unique(self.buffer[self.fast]).tolist():
+            data = self._buffer(doc, b)
+            on_b = self.fast & (self.buffer == b)
+            # A buffer the reader cannot load, or a bufferView past its end: decode() raises.
+            self.fast &= ~on_b | (view_end <= (len(data) if data is not None else -1))
+            if data is not None:
+                self._f32[b] = np.frombuffer(data, dtype="<f4", count=len(data) // 4)
+        self.start[~self.fast] = 0
+        self.size[~self.fast] = 0
+
+    def output_ok(self, path: str) -> np.ndarray:
+        """Per accessor: its type and (componentType, normalized) fit an output of ``path``
+        (:data:`tweenkit.io.accessors.OUTPUT_FORMATS`)."""
+        if path not in self._output_ok:
+            from .io.accessors import OUTPUT_FORMATS
+
+            want, formats = OUTPUT_FORMATS[path]
+            ok = np.zeros(self.n, dtype=bool)
+            for ct, norm in formats:
+                ok |= (self.ctype == ct) & (self.normalized == norm)
+            self._output_ok[path] = ok & np.array([t == want for t in self._types], dtype=bool)
+        return self._output_ok[path]
+
+    @staticmethod
+    def _buffer(doc, b: int):
+        """The bytes of buffer ``b``, or None when the reader cannot load it (the exact path
+        reports why)."""
+        from .errors import InputError
+
+        try:
+            return doc.buffer(b)
+        except InputError:
+            return None
+
+    def nonfinite(self, index: np.ndarray) -> np.ndarray:
+        """Per fast accessor of ``index``: some stored float is NaN or infinite.
+
+        Reads the buffers in place: the accessors' element ranges are merged into runs
+        of adjacent or overlapping ranges (usually a handful per file), each run is
+        tested in one call, and the (rare) bad positions are mapped back to accessors."""
+        index = np.asarray(index, dtype=np.int64)
+        out = np.zeros(len(index), dtype=bool)
+        for b in np.unique(self.buffer[index]).tolist():
+            on = np.flatnonzero(self.buffer[index] == b)
+            start, end = self.start[index[on]], self.start[index[on]] + self.size[index[on]]
+            order = np.argsort(start, kind="stable")
+            s, e = start[order], np.maximum.accumulate(end[order])
+            first = np.flatnonzero(np.concatenate([[True], s[1:] > e[:-1]]))  # a run starts here
+            last = np.concatenate([first[1:], [len(s)]]) - 1
+            f32, bad = self._f32[b], []
+            for rs, re_ in zip(s[first].tolist(), e[last].tolist()):
+                run = f32[rs:re_]
+                if not np.isfinite(run).all():
+                    bad.append(np.flatnonzero(~np.isfinite(run)) + rs)
+            if bad:
+                pos = np.concatenate(bad)
+                out[on] = np.searchsorted(pos, end) > np.searchsorted(pos, start)
+        return out
+
+    def floats(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The stored float32 components of fast accessors ``index``, concatenated, and
+        each accessor's offset into the result (``len(index) + 1`` entries)."""
+        index = np.asarray(index, dtype=np.int64)
+        sizes = self.size[index]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        if not len(index):
+            return np.zeros(0, dtype=np.float32), offsets
+        pieces = [self._f32[b][s:s + k] for b, s, k in
+                  zip(self.buffer[index].tolist(), self.start[index].tolist(), sizes.tolist())]
+        return np.concatenate(pieces), offsets

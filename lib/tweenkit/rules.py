@@ -46,6 +46,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from .errors import InputError, UsageError
+from .rule_data import AccessorColumns, TrackColumns, index_column, segment_any, take
 
 SEVERITIES = ("error", "warning", "info")
 #: What ``--severity CODE=LEVEL`` accepts.
@@ -157,7 +158,14 @@ class SamplerInfo:
     interpolation: object
     input: object
     output: object
-    users: list = field(default_factory=list)
+    #: Global sampler number (over all animations) and the context, for :attr:`users`.
+    gid: int = -1
+    ctx: "DocumentContext | None" = field(default=None, repr=False, compare=False)
+
+    @property
+    def users(self) -> list:
+        """The channels that use this sampler, in order."""
+        return self.ctx.users(self.gid) if self.ctx is not None else []
 
     @property
     def interp(self) -> str | None:
@@ -191,11 +199,17 @@ class AnimInfo:
     index: int
     label: str
     where: str
-    samplers: list = field(default_factory=list)
-    channels: list = field(default_factory=list)
+    #: Its samplers and channels: how many, and where they start in the context's columns.
+    n_samplers: int = 0
+    n_channels: int = 0
+    first_sampler: int = 0
+    first_channel: int = 0
 
 
 _NODE_POINTER = re.compile(r"^/nodes/(\d+)/(rotation|translation|scale|weights)$")
+#: Target path -> code in the channel columns (-1: none glTF knows).
+_PATH_CODE = {p: i for i, p in enumerate(_GLTF_PATHS)}
+_ROTATION, _WEIGHTS = _PATH_CODE["rotation"], _PATH_CODE["weights"]
 
 
 def _node_pointer(pointer: str):
@@ -203,14 +217,38 @@ def _node_pointer(pointer: str):
     return (int(m.group(1)), m.group(2)) if m else (None, None)
 
 
+def _target(ch: dict, where: str, n_nodes: int):
+    """(node_ref, node, path, pointer, node_where, raw path) of a channel's target."""
+    target = _dict(ch.get("target"))
+    path, pointer, node_ref, node_where = target.get("path"), None, target.get("node"), where + "/target/node"
+    if path == "pointer":
+        ext = _dict(_dict(target.get("extensions")).get("KHR_animation_pointer"))
+        pointer = ext.get("pointer") if isinstance(ext.get("pointer"), str) else None
+        node_ref, path = _node_pointer(pointer) if pointer else (None, None)
+        node_where = where + "/target/extensions/KHR_animation_pointer/pointer"
+    elif not (isinstance(path, str) and path in _GLTF_PATHS):
+        path = None
+    n = _index(node_ref)
+    return node_ref, (n if n is not None and n < n_nodes else None), path, pointer, node_where, target.get("path")
+
+
 class DocumentContext:
     """Raw glTF JSON plus decoded accessors, for the document rules; tolerant of any
     value of any type (a rule skips what it cannot read; the strict reader says why).
 
+    The samplers and channels of all animations are numbered globally and held as
+    columns (``s_*`` per sampler, ``c_*`` per channel, numpy arrays, -1 for "none");
+    a rule screens them with numpy and builds :class:`SamplerInfo` /
+    :class:`ChannelInfo` (:meth:`sampler_at`, :meth:`channel_at`) only for the few
+    that may give a finding. :attr:`acc` holds the per-accessor columns
+    (:class:`~tweenkit.rule_data.AccessorColumns`).
+
     ``data(i)`` decodes accessor ``i`` through the document (cached there) and
     returns None when it cannot; the failure is kept, and :meth:`unreadable`
     returns the first one no finding explains (a rule calls :meth:`explain` for
-    an accessor whose decoding failure its finding accounts for).
+    an accessor whose decoding failure its finding accounts for). Only accessors
+    that are not :attr:`acc`'s ``fast`` ones can fail, so a rule that skips a
+    fast accessor its screen clears loses no failure.
     """
 
     def __init__(self, doc, fps: float | None = None):
@@ -225,52 +263,122 @@ class DocumentContext:
         self._failed: dict[int, InputError] = {}
         self._data: dict[int, np.ndarray | None] = {}
         self._explained: set[int] = set()
-        self.animations = self._model()
+        self._samplers: dict[int, SamplerInfo] = {}
+        self._channels: dict[int, ChannelInfo] = {}
+        self._acc = None
+        self._users = None
+        self._screens: dict = {}
+        self._model()
 
     # structure
 
-    def _model(self) -> list[AnimInfo]:
-        out = []
+    def _model(self) -> None:
+        """``animations`` (AnimInfo per animation), and the sampler and channel columns."""
+        out, s_raw, c_raw = [], [], []
         for ai, anim in enumerate(_list(self.raw.get("animations"))):
             anim = _dict(anim)
             name = anim.get("name")
-            info = AnimInfo(ai, name if isinstance(name, str) and name else f"animation_{ai}", f"/animations/{ai}")
-            for si, s in enumerate(_list(anim.get("samplers"))):
-                s = _dict(s)
-                info.samplers.append(SamplerInfo(info, si, f"{info.where}/samplers/{si}", s,
-                                                 s.get("interpolation", "LINEAR"), s.get("input"), s.get("output")))
-            for ci, ch in enumerate(_list(anim.get("channels"))):
-                ch = _dict(ch)
-                where = f"{info.where}/channels/{ci}"
-                ref = ch.get("sampler")
-                si = _index(ref)
-                sampler = info.samplers[si] if si is not None and si < len(info.samplers) else None
-                target = _dict(ch.get("target"))
-                path, pointer, node_ref, node_where = target.get("path"), None, target.get("node"), where + "/target/node"
-                if path == "pointer":
-                    ext = _dict(_dict(target.get("extensions")).get("KHR_animation_pointer"))
-                    pointer = ext.get("pointer") if isinstance(ext.get("pointer"), str) else None
-                    node_ref, path = _node_pointer(pointer) if pointer else (None, None)
-                    node_where = where + "/target/extensions/KHR_animation_pointer/pointer"
-                elif not (isinstance(path, str) and path in _GLTF_PATHS):
-                    path = None
-                n = _index(node_ref)
-                node = n if n is not None and n < len(self.nodes) else None
-                c = ChannelInfo(info, ci, where, ch, ref, sampler, node_ref, node, path, pointer, node_where,
-                                target.get("path"))
-                info.channels.append(c)
-                if sampler is not None:
-                    sampler.users.append(c)
-            out.append(info)
-        return out
+            samplers = [s if isinstance(s, dict) else {} for s in _list(anim.get("samplers"))]
+            channels = [c if isinstance(c, dict) else {} for c in _list(anim.get("channels"))]
+            out.append(AnimInfo(ai, name if isinstance(name, str) and name else f"animation_{ai}",
+                                f"/animations/{ai}", len(samplers), len(channels), len(s_raw), len(c_raw)))
+            s_raw += samplers
+            c_raw += channels
+        self.animations, self._s_raw, self._c_raw = out, s_raw, c_raw
+        n_s = np.array([a.n_samplers for a in out], dtype=np.int64)
+        n_c = np.array([a.n_channels for a in out], dtype=np.int64)
+        first_s = np.array([a.first_sampler for a in out], dtype=np.int64)
+
+        # samplers: input and output accessor (index_column: -1 when not an index), interpolation
+        self.s_anim = np.repeat(np.arange(len(out)), n_s)
+        self.s_input = index_column([s.get("input") for s in s_raw])
+        self.s_output = index_column([s.get("output") for s in s_raw])
+        interp = [s.get("interpolation", "LINEAR") for s in s_raw]
+        self.s_known = np.array([isinstance(x, str) and x in _INTERPOLATIONS for x in interp], dtype=bool)
+        self.s_cubic = np.array([x == "CUBICSPLINE" for x in interp], dtype=bool)
+
+        # channels: global sampler (-1: none), target node (-1: none) and path code (-1: none)
+        self.c_anim = np.repeat(np.arange(len(out)), n_c)
+        self.c_sampler_ref = index_column([c.get("sampler") for c in c_raw])
+        own_n, own_first = n_s[self.c_anim], first_s[self.c_anim]
+        self.c_sampler = np.where((self.c_sampler_ref >= 0) & (self.c_sampler_ref < own_n),
+                                  own_first + np.minimum(self.c_sampler_ref, own_n), -1)
+        targets = [t if isinstance(t, dict) else {} for t in (c.get("target") for c in c_raw)]
+        paths = [t.get("path") for t in targets]
+        self.c_node_ref = index_column([t.get("node") for t in targets])
+        self.c_path = np.array([_PATH_CODE.get(p, -1) if type(p) is str else -1 for p in paths], dtype=np.int64)
+        self.c_pointer = np.array([p == "pointer" for p in paths], dtype=bool)
+        for h in np.flatnonzero(self.c_pointer).tolist():  # KHR_animation_pointer: rare, read one by one
+            c = self.channel_at(h)
+            self.c_node_ref[h] = index_column([c.node_ref])[0]
+            self.c_path[h] = _PATH_CODE.get(c.path, -1)
+        self.c_node = np.where((self.c_node_ref >= 0) & (self.c_node_ref < len(self.nodes)), self.c_node_ref, -1)
+
+    def sampler_at(self, g: int) -> SamplerInfo:
+        """The SamplerInfo of global sampler ``g`` (built on first use)."""
+        s = self._samplers.get(g)
+        if s is None:
+            a = self.animations[int(self.s_anim[g])]
+            si, raw = g - a.first_sampler, self._s_raw[g]
+            s = self._samplers[g] = SamplerInfo(a, si, f"{a.where}/samplers/{si}", raw,
+                                                raw.get("interpolation", "LINEAR"), raw.get("input"),
+                                                raw.get("output"), g, self)
+        return s
+
+    def channel_at(self, h: int) -> ChannelInfo:
+        """The ChannelInfo of global channel ``h`` (built on first use)."""
+        c = self._channels.get(h)
+        if c is None:
+            a = self.animations[int(self.c_anim[h])]
+            ci, raw = h - a.first_channel, self._c_raw[h]
+            where = f"{a.where}/channels/{ci}"
+            g = int(self.c_sampler[h])
+            c = self._channels[h] = ChannelInfo(a, ci, where, raw, raw.get("sampler"),
+                                                self.sampler_at(g) if g >= 0 else None,
+                                                *_target(raw, where, len(self.nodes)))
+        return c
+
+    def users(self, g: int) -> list[ChannelInfo]:
+        """The channels of global sampler ``g``, in order."""
+        if self._users is None:
+            order = np.argsort(self.c_sampler, kind="stable")
+            self._users = order, self.c_sampler[order]
+        order, sorted_s = self._users
+        lo, hi = np.searchsorted(sorted_s, [g, g + 1])
+        return [self.channel_at(h) for h in order[lo:hi].tolist()]
+
+    def sampler_items(self, mask):
+        """SamplerInfo of the samplers where ``mask`` holds, in order."""
+        return [self.sampler_at(g) for g in np.flatnonzero(mask).tolist()]
+
+    def channel_items(self, mask):
+        """ChannelInfo of the channels where ``mask`` holds, in order."""
+        return [self.channel_at(h) for h in np.flatnonzero(mask).tolist()]
 
     def samplers(self):
-        for a in self.animations:
-            yield from a.samplers
+        return iter(self.sampler_items(np.ones(len(self.s_input), dtype=bool)))
 
     def channels(self):
-        for a in self.animations:
-            yield from a.channels
+        return iter(self.channel_items(np.ones(len(self.c_sampler), dtype=bool)))
+
+    @property
+    def acc(self):
+        """Per-accessor columns (:class:`~tweenkit.rule_data.AccessorColumns`), built on first use
+        (reading only the buffers that animation accessors use)."""
+        if self._acc is None:
+            used = np.zeros(len(self.accessors), dtype=bool)
+            for refs in (self.s_input, self.s_output):
+                used[refs[(refs >= 0) & (refs < len(used))]] = True
+            self._acc = AccessorColumns(self.doc, self.accessors, self.views, self.raw, used)
+        return self._acc
+
+    def screen(self, name: str, make):
+        """A per-file screen, computed once by ``make()`` and shared by the rules that use it."""
+        if name not in self._screens:
+            self._screens[name] = make()
+        return self._screens[name]
+
+    # accessors
 
     def accessor(self, i) -> dict | None:
         i = _index(i)
@@ -379,8 +487,22 @@ class DocumentContext:
 
 
 class DocumentRule(Rule):
+    """A document rule. Its ``check`` screens the context's columns with numpy for the
+    samplers or channels that may give a finding (a superset: a screen may pass too
+    many, never too few) and runs its per-item test and message on those only."""
+
     scope = "document"
     validator = True
+
+
+def _missing(ctx: DocumentContext, refs: np.ndarray) -> np.ndarray:
+    """Per reference: an index (``refs >= 0``) to no accessor object."""
+    return (refs >= 0) & ~take(ctx.acc.exists, refs, False)
+
+
+def _at_acc(ctx: DocumentContext, column: np.ndarray, refs: np.ndarray, fill) -> np.ndarray:
+    """``column[refs]`` over accessor references, ``fill`` where a reference resolves to nothing."""
+    return take(column, refs, fill)
 
 
 class UnresolvedReference(DocumentRule):
@@ -388,7 +510,7 @@ class UnresolvedReference(DocumentRule):
     description = "a channel's sampler or target node, or a sampler's input or output accessor, does not exist"
 
     def check(self, ctx: DocumentContext):
-        for s in ctx.samplers():
+        for s in ctx.sampler_items(_missing(ctx, ctx.s_input) | _missing(ctx, ctx.s_output)):
             for key in ("input", "output"):
                 ref = getattr(s, key)
                 if _index(ref) is not None and ctx.accessor(ref) is None:
@@ -396,11 +518,12 @@ class UnresolvedReference(DocumentRule):
                     yield self.finding(ctx.message(p, ctx.sampler_subject(s),
                                                    f"{key} accessor {ref} does not exist ({len(ctx.accessors)} accessors)"),
                                        pointer=p, **ctx.swhere(s))
-        for c in ctx.channels():
+        dangling = ((ctx.c_sampler_ref >= 0) & (ctx.c_sampler < 0)) | ((ctx.c_node_ref >= 0) & (ctx.c_node < 0))
+        for c in ctx.channel_items(dangling):
             if _index(c.sampler_ref) is not None and c.sampler is None:
                 p = f"{c.where}/sampler"
                 yield self.finding(ctx.message(p, ctx.subject(c), f"sampler {c.sampler_ref} does not exist "
-                                               f"({len(c.anim.samplers)} samplers)"), pointer=p, **ctx.where(c))
+                                               f"({c.anim.n_samplers} samplers)"), pointer=p, **ctx.where(c))
             if _index(c.node_ref) is not None and c.node is None:
                 yield self.finding(ctx.message(c.node_where, ctx.subject(c),
                                                f"target node {c.node_ref} does not exist ({len(ctx.nodes)} nodes)"),
@@ -412,19 +535,27 @@ class DuplicateTargets(DocumentRule):
     description = "two channels of one animation target the same node property"
 
     def check(self, ctx):
-        for a in ctx.animations:
-            first: dict = {}
-            for c in a.channels:
-                if c.node is None or c.path is None:
-                    continue  # other KHR_animation_pointer targets: the validator does not compare them either
-                key = (c.node, c.path)
-                if key in first:
-                    o = first[key]
-                    p = f"{o.where}/target"
-                    yield self.finding(ctx.message(p, ctx.subject(o), f"same target as channel {c.index}; "
-                                                   "players apply only one of them"), pointer=p, **ctx.where(o))
-                else:
-                    first[key] = c
+        # Other KHR_animation_pointer targets (no node property) are not compared: the validator
+        # does not compare them either.
+        targeted = np.flatnonzero((ctx.c_node >= 0) & (ctx.c_path >= 0))
+        key = (ctx.c_anim[targeted] * (len(ctx.nodes) + 1) + ctx.c_node[targeted]) * len(_GLTF_PATHS) \
+            + ctx.c_path[targeted]
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        later = np.flatnonzero(first[inverse] != np.arange(len(key)))  # not the first with its target
+        for j in later.tolist():
+            o, c = ctx.channel_at(int(targeted[first[inverse[j]]])), ctx.channel_at(int(targeted[j]))
+            p = f"{o.where}/target"
+            yield self.finding(ctx.message(p, ctx.subject(o), f"same target as channel {c.index}; "
+                                           "players apply only one of them"), pointer=p, **ctx.where(o))
+
+
+def _node_flags(ctx: DocumentContext, test) -> np.ndarray:
+    """Per channel: its target node exists and ``test(node dict)`` holds."""
+    flags = np.array([bool(test(_dict(n))) for n in ctx.nodes], dtype=bool)
+    return (ctx.c_node >= 0) & flags[np.maximum(ctx.c_node, 0)] if len(flags) else np.zeros(len(ctx.c_node), bool)
+
+
+_TRS_CODES = [_PATH_CODE[p] for p in _TRS]
 
 
 class TargetNodeMatrix(DocumentRule):
@@ -432,7 +563,7 @@ class TargetNodeMatrix(DocumentRule):
     description = "a channel animates translation, rotation or scale of a node defined by a matrix"
 
     def check(self, ctx):
-        for c in ctx.channels():
+        for c in ctx.channel_items(np.isin(ctx.c_path, _TRS_CODES) & _node_flags(ctx, lambda n: "matrix" in n)):
             if c.node is not None and c.path in _TRS and "matrix" in _dict(ctx.nodes[c.node]):
                 p = f"{c.where}/target"
                 yield self.finding(ctx.message(p, ctx.subject(c), f"node {c.node} has a matrix; TRS channels "
@@ -444,7 +575,7 @@ class WeightsNoMorphs(DocumentRule):
     description = "a weights channel targets a node whose mesh has no morph targets"
 
     def check(self, ctx):
-        for c in ctx.channels():
+        for c in ctx.channel_items((ctx.c_node >= 0) & (ctx.c_path == _WEIGHTS)):
             if c.node is not None and c.path == "weights" and not ctx.morph_targets(c.node):
                 p = f"{c.where}/target"
                 why = "has no mesh" if ctx.morph_targets(c.node) is None else "has a mesh without morph targets"
@@ -457,7 +588,8 @@ class TargetNodeSkin(DocumentRule):
     description = "translation, rotation or scale animated on a skinned mesh node has no effect"
 
     def check(self, ctx):
-        for c in ctx.channels():
+        skinned = _node_flags(ctx, lambda n: n.get("skin") is not None and n.get("mesh") is not None)
+        for c in ctx.channel_items(np.isin(ctx.c_path, _TRS_CODES) & skinned):
             node = _dict(ctx.nodes[c.node]) if c.node is not None else {}
             if c.path in _TRS and node.get("skin") is not None and node.get("mesh") is not None and not c.pointer:
                 p = f"{c.where}/target/path"
@@ -471,7 +603,9 @@ class SamplerAccessorWithByteStride(DocumentRule):
     description = "an animation sampler accessor's bufferView defines byteStride"
 
     def check(self, ctx):
-        for s in ctx.samplers():
+        strided = ctx.acc.strided_view
+        for s in ctx.sampler_items(_at_acc(ctx, strided, ctx.s_input, False)
+                                   | _at_acc(ctx, strided, ctx.s_output, False)):
             for key in ("input", "output"):
                 acc = ctx.accessor(getattr(s, key))
                 v = _index(_dict(acc).get("bufferView"))
@@ -503,7 +637,8 @@ class InputInvalidFormat(DocumentRule):
     description = "an animation input accessor is not SCALAR FLOAT"
 
     def check(self, ctx):
-        for s in ctx.samplers():
+        a = ctx.acc
+        for s in ctx.sampler_items(_at_acc(ctx, a.exists & ~a.scalar_float, ctx.s_input, False)):
             acc = ctx.accessor(s.input)
             if acc is None:
                 continue
@@ -520,7 +655,8 @@ class InputWithoutBounds(DocumentRule):
     description = "animation input accessors must define min and max"
 
     def check(self, ctx):
-        for s in ctx.samplers():
+        a = ctx.acc
+        for s in ctx.sampler_items(_at_acc(ctx, a.exists & ~a.bounds, ctx.s_input, False)):
             acc = ctx.accessor(s.input)
             if acc is not None and ("min" not in acc or "max" not in acc):
                 p = f"{s.where}/input"
@@ -534,7 +670,8 @@ class InputTooFewElements(DocumentRule):
     description = "a CUBICSPLINE sampler has fewer than 2 keys"
 
     def check(self, ctx):
-        for s in ctx.samplers():
+        # count -1 in the column: not a non-negative int (the test below reads the JSON itself)
+        for s in ctx.sampler_items(ctx.s_cubic & (_at_acc(ctx, ctx.acc.count, ctx.s_input, 2) < 2)):
             n = ctx.count(s.input)
             if s.interpolation == "CUBICSPLINE" and n is not None and n < 2:
                 p = f"{s.where}/input"
@@ -549,13 +686,28 @@ def _output_spec(ctx: DocumentContext, c: ChannelInfo):
     return OUTPUT_FORMATS.get(c.path) if c.path in OUTPUT_FORMATS else None
 
 
+def _channel_output(ctx: DocumentContext) -> np.ndarray:
+    """Per channel: its sampler's output accessor reference (-1: no sampler or not an index)."""
+    return take(ctx.s_output, ctx.c_sampler, -1)
+
+
+def _channel_input(ctx: DocumentContext) -> np.ndarray:
+    return take(ctx.s_input, ctx.c_sampler, -1)
+
+
 class OutputInvalidFormat(DocumentRule):
     code = "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_FORMAT"
     description = "an animation output accessor's type or component type does not fit the target path"
 
     def check(self, ctx):
+        out = _channel_output(ctx)
+        fits = np.zeros(len(out), dtype=bool)
+        for path, code in _PATH_CODE.items():
+            on = ctx.c_path == code
+            if on.any():
+                fits[on] = _at_acc(ctx, ctx.acc.output_ok(path), out[on], False)
         seen = set()
-        for c in ctx.channels():
+        for c in ctx.channel_items((ctx.c_path >= 0) & ~fits & ~_missing(ctx, out) & (out >= 0)):
             spec = _output_spec(ctx, c)
             acc = ctx.accessor(c.sampler.output) if c.sampler is not None else None
             if spec is None or acc is None:
@@ -573,12 +725,21 @@ class OutputInvalidFormat(DocumentRule):
                                    pointer=p, **ctx.where(c))
 
 
+#: Counts at or above this go to the exact test (no int64 overflow in ``keys * 3``).
+_COUNT_SCREEN_LIMIT = 1 << 40
+
+
 class OutputInvalidCount(DocumentRule):
     code = "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_COUNT"
     description = "an animation output accessor's count does not match its input (× 3 for CUBICSPLINE, × morph targets)"
 
     def check(self, ctx):
-        for c in ctx.channels():
+        keys = _at_acc(ctx, ctx.acc.count, _channel_input(ctx), -1)
+        have = _at_acc(ctx, ctx.acc.count, _channel_output(ctx), -1)
+        per_key = np.where(take(ctx.s_cubic, ctx.c_sampler, False), 3, 1)
+        odd = (keys >= _COUNT_SCREEN_LIMIT) | (have >= _COUNT_SCREEN_LIMIT) | (ctx.c_path == _WEIGHTS)
+        maybe = (ctx.c_sampler >= 0) & (ctx.c_path >= 0) & (ctx.c_node >= 0) & take(ctx.s_known, ctx.c_sampler, False)
+        for c in ctx.channel_items(maybe & (odd | (have != keys * per_key))):
             s = c.sampler
             if s is None or c.path is None or c.node is None or s.interp is None:
                 continue
@@ -599,14 +760,46 @@ class OutputInvalidCount(DocumentRule):
                                                f"element(s); {detail} need {want}"), pointer=p, **ctx.where(c))
 
 
-def _input_data(ctx: DocumentContext):
-    """(sampler, times) once per input accessor that holds data (first sampler using it)."""
-    seen = set()
-    for s in ctx.samplers():
-        i = _index(s.input)
-        if i is None or i in seen or not ctx.has_data(i):
-            continue
-        seen.add(i)
+# Data rules. Fast accessors (tightly packed FLOAT, see rule_data.AccessorColumns) are screened
+# together from their stored floats; the per-accessor test below runs on the rest and on the
+# fast ones a screen flags. The screens are computed once per file (ctx.screen).
+
+
+def _first_uses(refs: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(positions, references) of the first occurrence of each valid reference, in order."""
+    pos = np.flatnonzero(valid)
+    _, first = np.unique(refs[pos], return_index=True)
+    pos = np.sort(pos[first])
+    return pos, refs[pos]
+
+
+def _input_screen(ctx: DocumentContext) -> dict:
+    """Per accessor: fast SCALAR data with a negative time / a step that does not increase
+    (the same float32 comparisons the rules make)."""
+    a = ctx.acc
+    idx = np.unique(ctx.s_input[(ctx.s_input >= 0) & (ctx.s_input < a.n)])
+    idx = idx[a.fast[idx] & (a.width[idx] == 1)]
+    t, off = a.floats(idx)
+    negative = np.zeros(a.n, dtype=bool)
+    stalls = np.zeros(a.n, dtype=bool)
+    if len(idx):
+        negative[idx] = segment_any(t < 0, off)
+        steps = np.concatenate([[False], t[1:] <= t[:-1]])
+        steps[off[:-1]] = False  # from one accessor into the next: not a step
+        stalls[idx] = segment_any(steps, off)
+    return {"clear": a.fast & (a.width == 1), "negative": negative, "stalls": stalls}
+
+
+def _input_data(ctx: DocumentContext, flagged: str):
+    """(sampler, times) once per input accessor that holds data (first sampler using it),
+    for the accessors the input screen does not clear of ``flagged``."""
+    a = ctx.acc
+    scr = ctx.screen("inputs", lambda: _input_screen(ctx))
+    has = _at_acc(ctx, a.has_data, ctx.s_input, False)
+    pos, refs = _first_uses(ctx.s_input, has)
+    keep = ~scr["clear"][refs] | scr[flagged][refs]
+    for g in pos[keep].tolist():
+        s = ctx.sampler_at(g)
         t = ctx.times(s)
         if t is not None:
             yield s, t
@@ -617,7 +810,7 @@ class InputNegative(DocumentRule):
     description = "animation key times must not be negative"
 
     def check(self, ctx):
-        for s, t in _input_data(ctx):
+        for s, t in _input_data(ctx, "negative"):
             bad = np.flatnonzero(t < 0)
             if len(bad):
                 k = int(bad[0])
@@ -632,7 +825,7 @@ class InputNonIncreasing(DocumentRule):
     description = "animation key times must increase strictly"
 
     def check(self, ctx):
-        for s, t in _input_data(ctx):
+        for s, t in _input_data(ctx, "stalls"):
             bad = np.flatnonzero(t[1:] <= t[:-1]) + 1
             if len(bad):
                 k = int(bad[0])
@@ -643,34 +836,69 @@ class InputNonIncreasing(DocumentRule):
                                    pointer=p, **ctx.swhere(s, time=float(t[k]), key=k))
 
 
+def _finite_screen(ctx: DocumentContext) -> np.ndarray:
+    """Per accessor: fast, and every stored float finite."""
+    a = ctx.acc
+    refs = np.concatenate([ctx.s_input, ctx.s_output])
+    idx = np.unique(refs[(refs >= 0) & (refs < a.n)])
+    idx = idx[a.fast[idx]]
+    clear = np.zeros(a.n, dtype=bool)
+    clear[idx] = ~a.nonfinite(idx)
+    return clear
+
+
 class InvalidFloat(DocumentRule):
     code = "ACCESSOR_INVALID_FLOAT"
     description = "an animation accessor holds NaN or infinite values"
 
     def check(self, ctx):
-        seen = set()
-        for s in ctx.samplers():
-            for key in ("input", "output"):
-                i = _index(getattr(s, key))
-                if i is None or i in seen:
-                    continue
-                seen.add(i)
-                a = ctx.data(i)
-                if a is None:
-                    continue
-                bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-                if len(bad):
-                    e = int(bad[0])
-                    t = ctx.times(s)
-                    k = e if key == "input" else (e // (len(a) // len(t)) if t is not None and len(t)
-                                                  and len(a) % len(t) == 0 else None)
-                    p = f"{s.where}/{key}"
-                    yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"{key} accessor {i} element {e} "
-                                                   + (f"(key {k}{_at(t, k)}) " if k is not None else "")
-                                                   + f"is {a[e].tolist()}"
-                                                   + (f"; {len(bad)} such elements" if len(bad) > 1 else "")),
-                                       pointer=p, **ctx.swhere(s, time=_time(t, k) if k is not None else None,
-                                                               key=k))
+        clear = ctx.screen("finite", lambda: _finite_screen(ctx))
+        # Sampler references in rule order (input, output of sampler 0, then of sampler 1, ...),
+        # each accessor at its first use; the screen clears the fast, finite ones.
+        refs = np.stack([ctx.s_input, ctx.s_output], axis=1).reshape(-1)
+        pos, refs = _first_uses(refs, refs >= 0)
+        for p_ in pos[~_at_acc(ctx, clear, refs, False)].tolist():
+            s, key = ctx.sampler_at(p_ // 2), ("input", "output")[p_ % 2]
+            i = _index(getattr(s, key))
+            a = ctx.data(i)
+            if a is None:
+                continue
+            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+            if len(bad):
+                e = int(bad[0])
+                t = ctx.times(s)
+                k = e if key == "input" else (e // (len(a) // len(t)) if t is not None and len(t)
+                                              and len(a) % len(t) == 0 else None)
+                p = f"{s.where}/{key}"
+                yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"{key} accessor {i} element {e} "
+                                               + (f"(key {k}{_at(t, k)}) " if k is not None else "")
+                                               + f"is {a[e].tolist()}"
+                                               + (f"; {len(bad)} such elements" if len(bad) > 1 else "")),
+                                   pointer=p, **ctx.swhere(s, time=_time(t, k) if k is not None else None,
+                                                           key=k))
+
+
+#: The unit screen flags keys within this of the tolerance (float32 norms are good to ~1e-7).
+_UNIT_SCREEN_MARGIN = 1e-4
+
+
+def _unit_screen(ctx: DocumentContext) -> np.ndarray:
+    """Per accessor: fast VEC4 data whose every row is a unit quaternion well inside the
+    tolerance (so no key set of it, values or CUBICSPLINE triplets, can be non-unit)."""
+    a = ctx.acc
+    out = _channel_output(ctx)[ctx.c_path == _ROTATION]
+    idx = np.unique(out[(out >= 0) & (out < a.n)])
+    idx = idx[a.fast[idx] & (a.width[idx] == 4)]
+    v, off = a.floats(idx)
+    q = v.reshape(-1, 4)
+    clear = np.zeros(a.n, dtype=bool)
+    if len(idx):
+        # squared norms in float32 (error ~1e-7, far inside the margin); no sqrt needed
+        n2 = np.einsum("ij,ij->i", q, q)
+        lo, hi = (1 - UNIT_TOLERANCE + _UNIT_SCREEN_MARGIN) ** 2, (1 + UNIT_TOLERANCE - _UNIT_SCREEN_MARGIN) ** 2
+        near = ~((n2 >= lo) & (n2 <= hi))  # NaN and inf count as near: the exact test decides
+        clear[idx] = ~segment_any(near, off // 4)
+    return clear
 
 
 class NonUnitQuaternion(DocumentRule):
@@ -678,8 +906,9 @@ class NonUnitQuaternion(DocumentRule):
     description = f"rotation keys must be unit quaternions (|‖q‖ - 1| ≤ {UNIT_TOLERANCE}; CUBICSPLINE: the values)"
 
     def check(self, ctx):
+        clear = ctx.screen("unit", lambda: _unit_screen(ctx))
         seen = set()
-        for c in ctx.channels():
+        for c in ctx.channel_items((ctx.c_path == _ROTATION) & ~_at_acc(ctx, clear, _channel_output(ctx), False)):
             s = c.sampler
             if c.path != "rotation" or s is None or s.interp is None or (_index(s.output), s.per_key) in seen:
                 continue
@@ -719,8 +948,10 @@ class SamplerAccessorWithoutData(DocumentRule):
                    "or zero-length rotations")
 
     def check(self, ctx):
+        a = ctx.acc
+        empty = a.exists & ~a.has_data
         seen = set()
-        for s in ctx.samplers():
+        for s in ctx.sampler_items(_at_acc(ctx, empty, ctx.s_input, False)):
             i = _index(s.input)
             n = ctx.count(i)
             if ctx.accessor(i) is not None and not ctx.has_data(i) and n is not None and n >= 2 and i not in seen:
@@ -728,7 +959,7 @@ class SamplerAccessorWithoutData(DocumentRule):
                 p = f"{s.where}/input"
                 yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"input accessor {i} has no bufferView: "
                                                f"its {n} key times are all 0"), pointer=p, **ctx.swhere(s, key=1, time=0.0))
-        for c in ctx.channels():
+        for c in ctx.channel_items((ctx.c_path == _ROTATION) & _at_acc(ctx, empty, _channel_output(ctx), False)):
             s = c.sampler
             if c.path == "rotation" and s is not None and ctx.accessor(s.output) is not None \
                     and not ctx.has_data(s.output) and (c.where, s.output) not in seen:
@@ -745,7 +976,7 @@ class UnknownInterpolation(DocumentRule):
     description = "a sampler's interpolation is not STEP, LINEAR or CUBICSPLINE"
 
     def check(self, ctx):
-        for s in ctx.samplers():
+        for s in ctx.sampler_items(~ctx.s_known):
             if s.interp is None:
                 p = f"{s.where}/interpolation"
                 yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"interpolation {s.interpolation!r} is "
@@ -758,7 +989,9 @@ class SamplerAccessorEmpty(DocumentRule):
     description = "a sampler's input or output accessor has count 0 (or no valid count): the sampler has no keys"
 
     def check(self, ctx):
-        for s in ctx.samplers():
+        a = ctx.acc
+        keyless = a.exists & (a.count < 1)  # count -1: not a non-negative int
+        for s in ctx.sampler_items(_at_acc(ctx, keyless, ctx.s_input, False) | _at_acc(ctx, keyless, ctx.s_output, False)):
             for key in ("input", "output"):
                 i = getattr(s, key)
                 acc = ctx.accessor(i)
@@ -796,8 +1029,6 @@ class SceneContext:
     @property
     def cols(self):
         if self._cols is None:
-            from .rule_data import TrackColumns
-
             self._cols = TrackColumns([ch.track for _, ch in self.items])
         return self._cols
 
