@@ -65,7 +65,7 @@ def _clone(obj):
 
 
 #: Sampler keys a rebuilt sampler sets itself; any other key of the source sampler is kept.
-SAMPLER_DATA = ("input", "output", "interpolation")
+SAMPLER_DATA = frozenset(("input", "output", "interpolation"))
 #: Rows of keys reduced per block by :func:`_extremes`: ~256 KiB, so a block stays in cache.
 BLOCK_BYTES = 1 << 18
 #: float32 -0.0 as bits.
@@ -80,28 +80,37 @@ def _extremes(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     numpy reduces the middle axis with a 3- or 4-element inner loop (~6 ns an element);
     each cache-sized block is transposed so the keys are contiguous and reduced with SIMD
     instead (~10x faster). Both give the same value, except which zero wins a ±0 tie:
-    a block holding a -0.0 is reduced the old way, so the output stays byte-identical.
-    Width 1 is contiguous already and reduced directly. NaN propagates either way.
+    a block with a zero extreme that holds a -0.0 is reduced again the old way, so the
+    output stays byte-identical. Width 1 is contiguous already and reduced directly.
+    NaN propagates either way.
     """
     n, keys, width = stacked.shape
-    if width == 1 or n == 0 or keys == 0:
+    if width == 1 or n == 0:
         return stacked.min(axis=1), stacked.max(axis=1)
     lo = np.empty((n, width), stacked.dtype)
     hi = np.empty((n, width), stacked.dtype)
     step = max(1, BLOCK_BYTES // (keys * width * stacked.itemsize))
     buf = np.empty((min(step, n), width, keys), stacked.dtype)
-    bits = stacked.view(np.uint32)
     for a in range(0, n, step):
         b = min(n, a + step)
-        if (bits[a:b] == NEG_ZERO_BITS).any():
-            lo[a:b] = stacked[a:b].min(axis=1)
-            hi[a:b] = stacked[a:b].max(axis=1)
-            continue
         t = buf[:b - a]
         t[...] = stacked[a:b].transpose(0, 2, 1)
         t.min(axis=2, out=lo[a:b])
         t.max(axis=2, out=hi[a:b])
+        if not (lo[a:b].all() and hi[a:b].all()) and (t.view(np.uint32) == NEG_ZERO_BITS).any():
+            lo[a:b] = stacked[a:b].min(axis=1)
+            hi[a:b] = stacked[a:b].max(axis=1)
     return lo, hi
+
+
+def _stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """``np.stack(arrays)`` as little-endian float32 (``same_kind`` casting), for arrays of
+    one 2-D shape: concatenated into place, which skips the per-array view ``np.stack``
+    makes (~1 µs each, 10 ms for 10,000 channels)."""
+    count, width = arrays[0].shape
+    out = np.empty((len(arrays), count, width), dtype="<f4")
+    np.concatenate(arrays, axis=0, out=out.reshape(len(arrays) * count, width), casting="same_kind")
+    return out
 
 
 class _Run:
@@ -143,7 +152,9 @@ class _Builder:
 
     def add(self, values: np.ndarray) -> int:
         """Index (in the source's accessor numbering, past its end) of a new FLOAT accessor."""
-        self._pending.append(values if values.ndim > 1 else values[:, None])
+        values = values if values.ndim > 1 else values[:, None]
+        WIDTH_TYPE[values.shape[1]]  # an unsupported width fails here, before anything else
+        self._pending.append(values)
         return self.first + len(self._pending) - 1
 
     def times(self, t: np.ndarray) -> int:
@@ -163,9 +174,7 @@ class _Builder:
         groups: dict[tuple, list[int]] = {}
         for i, v in enumerate(self._pending):
             groups.setdefault(v.shape, []).append(i)
-        self.runs = [_Run(members, np.stack([self._pending[i] for i in members], dtype="<f4",
-                                            casting="same_kind"))
-                     for members in groups.values()]
+        self.runs = [_Run(members, _stack([self._pending[i] for i in members])) for members in groups.values()]
         return self.runs
 
     def finite(self) -> bool:
@@ -205,27 +214,37 @@ class _Builder:
 
 def _output_elements(track, path: str) -> np.ndarray:
     """Sampler output elements ``(count, width)``: CUBICSPLINE interleaves
-    in-tangent, value, out-tangent per key; weights are one scalar per target."""
+    in-tangent, value, out-tangent per key; weights are one scalar per target.
+    (Otherwise they are the values themselves, ``(count, width)`` already.)"""
     if track.interpolation == "CUBICSPLINE":
         v = np.stack([track.in_tangents, track.values, track.out_tangents], axis=1)
-    elif path != "weights" and track.values.ndim == 2:
-        return track.values  # (count, width) as it is: what the reshape below gives
     else:
         v = track.values[:, None, :]
     return v.reshape(-1, 1 if path == "weights" else v.shape[-1])
 
 
-def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict,
-                        builder: _Builder) -> tuple[list[dict], list[dict]]:
-    """(animations JSON, the samplers that reference the builder's new accessors).
+class _Rebuilt:
+    """The rebuilt animations JSON, and which of its samplers are new and which copied."""
 
-    JSON taken from the source is copied one level deep, enough for the keys set
-    here and by the remapping afterwards; nested values stay shared, read-only.
+    def __init__(self):
+        self.animations: list[dict] = []
+        self.fresh: list[dict] = []    # samplers referencing the builder's new accessors
+        self.reused: list[dict] = []   # samplers copied from the source, old accessors
+
+
+def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Builder) -> _Rebuilt:
+    """Animations JSON for ``scene``: channels in source order, untouched tracks with their
+    own samplers, new tracks with new samplers and accessors.
+
+    JSON taken from the source is copied one level deep where a key changes (a channel
+    whose sampler index stays the same is the source's own object); nested values stay
+    shared and are never written to. This loop runs once per channel (10,000 in a big
+    file), so it does as little per channel as it can.
     """
     src_anims = d.get("animations") or []
     original = doc.original_tracks
-    out = []
-    fresh: list[dict] = []
+    times, add = builder.times, builder.add
+    done = _Rebuilt()
     for anim in scene.animations:
         src = src_anims[anim.index] if 0 <= anim.index < len(src_anims) else {}
         src_channels = src.get("channels") or []
@@ -235,51 +254,76 @@ def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict,
             new["name"] = anim.name
         samplers: list[dict] = []
         reuse: dict[int, int] = {}
-        entries = []  # (source channel index, channel json)
+        keys: list[int] = []         # source channel index of each channel, for the order
+        channels: list[dict] = []
 
         def reuse_sampler(si: int) -> int:
             if si not in reuse:
                 reuse[si] = len(samplers)
                 samplers.append(dict(src_samplers[si]))
+                done.reused.append(samplers[-1])
             return reuse[si]
 
+        def channel(cj: dict, sampler: int) -> dict:
+            old = cj.get("sampler")
+            if type(old) is int and old == sampler:
+                return cj
+            cj = dict(cj)
+            cj["sampler"] = sampler
+            return cj
+
+        aindex, n_src, n_smp = anim.index, len(src_channels), len(src_samplers)
         for ch in anim.channels:
             source = ch.source
             ci = source.get("channel")
-            cj = dict(src_channels[ci]) if ci is not None and ci < len(src_channels) else {
-                "target": ({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": ch.pointer}}}
-                           if ch.pointer else {"node": ch.node, "path": ch.path})}
             track = ch.track
-            if original.get((anim.index, ci)) is track:
-                cj["sampler"] = reuse_sampler(source["sampler"])
+            if original.get((aindex, ci)) is track:
+                sampler = reuse_sampler(source["sampler"])
             else:
                 si = source.get("sampler")
-                sj = {k: v for k, v in src_samplers[si].items() if k not in SAMPLER_DATA} \
-                    if si is not None and si < len(src_samplers) else {}
-                sj["input"] = builder.times(track.times)
-                sj["output"] = builder.add(_output_elements(track, ch.path))
-                sj["interpolation"] = track.interpolation
-                cj["sampler"] = len(samplers)
+                ssrc = src_samplers[si] if si is not None and si < n_smp else {}
+                values = track.values if track.interpolation != "CUBICSPLINE" and ch.path != "weights" \
+                    and track.values.ndim == 2 else _output_elements(track, ch.path)
+                if ssrc.keys() <= SAMPLER_DATA:  # nothing else of the source sampler to keep
+                    sj = {"input": times(track.times), "output": add(values),
+                          "interpolation": track.interpolation}
+                else:
+                    sj = {k: v for k, v in ssrc.items() if k not in SAMPLER_DATA}
+                    sj["input"] = times(track.times)
+                    sj["output"] = add(values)
+                    sj["interpolation"] = track.interpolation
+                sampler = len(samplers)
                 samplers.append(sj)
-                fresh.append(sj)
-            entries.append((ci if ci is not None else 1 << 30, cj))
+                done.fresh.append(sj)
+            if ci is not None and ci < n_src:
+                channels.append(channel(src_channels[ci], sampler))
+            else:
+                target = ({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": ch.pointer}}}
+                          if ch.pointer else {"node": ch.node, "path": ch.path})
+                channels.append({"target": target, "sampler": sampler})
+            keys.append(ci if ci is not None else 1 << 30)
         for p in anim.passthrough:
-            cj = dict(src_channels[p.source["channel"]])
-            cj["sampler"] = reuse_sampler(p.source["sampler"])
-            entries.append((p.source["channel"], cj))
-        entries.sort(key=lambda e: e[0])
-        new["channels"] = [cj for _, cj in entries]
+            channels.append(channel(src_channels[p.source["channel"]], reuse_sampler(p.source["sampler"])))
+            keys.append(p.source["channel"])
+        if any(a > b for a, b in zip(keys, keys[1:])):  # stable, as sorting (key, channel) pairs
+            channels = [channels[i] for i in sorted(range(len(keys)), key=keys.__getitem__)]
+        new["channels"] = channels
         new["samplers"] = samplers
         if new["channels"]:
-            out.append(new)
-    return out, fresh
+            done.animations.append(new)
+    return done
 
 
-def _anim_refs(animations, skip=()) -> set[int]:
-    """Accessors the animation samplers reference (except the samplers in ``skip``)."""
-    skip = {id(s) for s in skip}
-    vals = [s.get(k) for anim in animations or [] for s in anim.get("samplers") or []
-            if id(s) not in skip for k in ("input", "output")]
+def _anim_refs(animations) -> set[int]:
+    """Accessors the animations' samplers reference."""
+    return _sampler_refs([s for anim in animations or [] for s in anim.get("samplers") or []])
+
+
+def _sampler_refs(samplers: list[dict]) -> set[int]:
+    """The integers (bools too, as ``isinstance`` counts them) under input and output."""
+    vals = [s.get("input") for s in samplers] + [s.get("output") for s in samplers]
+    if set(map(type, vals)) <= {int, bool}:
+        return set(vals)
     return {v for v in vals if isinstance(v, int)}
 
 
@@ -303,8 +347,9 @@ def _accessor_refs(d: dict) -> set[int]:
     return refs
 
 
-def _remap_accessors(d: dict, m: dict[int, int], skip=()) -> None:
-    """Renumber accessor references through ``m`` (except in the samplers in ``skip``)."""
+def _remap_accessors(d: dict, m: dict[int, int], samplers: list[dict]) -> None:
+    """Renumber the accessor references of meshes, skins, instanced nodes and ``samplers``
+    through ``m``."""
     def r(v):
         return m[v] if isinstance(v, int) and v in m else v
 
@@ -327,14 +372,10 @@ def _remap_accessors(d: dict, m: dict[int, int], skip=()) -> None:
             attrs = inst.get("attributes") or {}
             for k in attrs:
                 attrs[k] = r(attrs[k])
-    skip = {id(s) for s in skip}
-    for anim in d.get("animations") or []:
-        for s in anim.get("samplers") or []:
-            if id(s) in skip:
-                continue
-            for k in ("input", "output"):
-                if k in s:
-                    s[k] = r(s[k])
+    for s in samplers:
+        for k in ("input", "output"):
+            if k in s:
+                s[k] = r(s[k])
 
 
 def _view_sites(d: dict):
@@ -557,7 +598,8 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     old_accessors = d.get("accessors") or []
     builder = _Builder(len(old_accessors))
     anim_refs_before = _anim_refs(d.get("animations"))
-    d["animations"], fresh = _rebuild_animations(scene, doc, d, builder)
+    rebuilt = _rebuild_animations(scene, doc, d, builder)
+    d["animations"] = rebuilt.animations
     if not d["animations"]:
         del d["animations"]
 
@@ -568,22 +610,22 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         result.notes.append(f"extensions {', '.join(unknown)} are not known to tweenkit; "
                             "old animation accessors were kept so their indices stay valid")
     else:
-        drop = anim_refs_before - _accessor_refs(d) - _anim_refs(d.get("animations"), fresh)
-    keep = [i for i in range(len(old_accessors)) if i not in drop]
+        drop = anim_refs_before - _accessor_refs(d) - _sampler_refs(rebuilt.reused)
+    keep = [i for i in range(len(old_accessors)) if i not in drop] if drop else range(len(old_accessors))
     amap = {old: new for new, old in enumerate(keep)}
-    _remap_accessors(d, amap, skip=fresh)
+    _remap_accessors(d, amap, rebuilt.reused)
     shift = len(keep) - builder.first  # new accessors follow the kept ones
     if shift:
-        for s in fresh:
+        for s in rebuilt.fresh:
             s["input"] += shift
             s["output"] += shift
-    dropped_views = set()
-    for i in drop:
-        acc = old_accessors[i]
-        dropped_views.add(acc.get("bufferView"))
+    dropped = [old_accessors[i] for i in drop]
+    dropped_views = {acc.get("bufferView") for acc in dropped}
+    for acc in dropped:
         sp = acc.get("sparse") or {}
-        for part in ("indices", "values"):
-            dropped_views.add((sp.get(part) or {}).get("bufferView"))
+        if sp:
+            for part in ("indices", "values"):
+                dropped_views.add((sp.get(part) or {}).get("bufferView"))
     d["accessors"] = [_clone(old_accessors[i]) if "sparse" in old_accessors[i] else dict(old_accessors[i])
                       for i in keep]
     if not d["accessors"] and not len(builder):

@@ -211,3 +211,74 @@ def test_unknown_extension_keeps_old_accessors(tmp_path):
     raw = tk.load(tmp_path / "u4.glb").document.raw
     assert len(raw["accessors"]) == 4 and raw["extensions"] == {"VENDOR_mystery": {"accessor": 1}}
     assert any("VENDOR_mystery" in n for n in res.notes)
+
+
+@pytest.mark.parametrize("width", [1, 3, 4])
+@pytest.mark.parametrize("keys", [1, 2, 301, 1801])
+def test_extremes_match_numpy_bit_for_bit(width, keys):
+    # The blocked min/max must give the very bits of stacked.min/max(axis=1), the sign of
+    # a zero included (it is written to the JSON), whatever mix of ±0 and NaN the keys hold.
+    from tweenkit.io.gltf_write import _extremes
+
+    rng = np.random.default_rng(keys * 10 + width)
+    for trial in range(4):
+        stacked = rng.standard_normal((97, keys, width)).astype(np.float32)
+        if trial >= 1:  # zeros of both signs
+            stacked[rng.random(stacked.shape) < 0.3] = 0.0
+            stacked[rng.random(stacked.shape) < 0.3] = -0.0
+            # rows of one sign (zeros keep theirs), so a zero is the minimum or the maximum
+            stacked[::2] = np.where(stacked[::2] == 0, stacked[::2], np.abs(stacked[::2]))
+            stacked[1::4] = np.where(stacked[1::4] == 0, stacked[1::4], -np.abs(stacked[1::4]))
+        if trial == 3:
+            stacked[5, keys // 2, 0] = np.nan
+        lo, hi = _extremes(stacked)
+        assert lo.tobytes() == stacked.min(axis=1).tobytes()
+        assert hi.tobytes() == stacked.max(axis=1).tobytes()
+
+
+def test_json_pieces_match_json_dumps():
+    # The writer formats new accessors and bufferViews itself; the text must be what
+    # json.dumps would write for the same objects.
+    from tweenkit.io.gltf_write import _Builder, _dumps, _encoder, _new_views
+
+    b = _Builder(2)
+    b.times(np.array([0.0, 0.5, 1.0]))
+    b.add(np.array([[0.0, -0.0, 1e-7, 1.0], [3.5, -2.25, 1e20, 0.1]], np.float32))
+    b.add(np.array([[-0.0, 0.0, 5.0], [1.0, 2.0, 3.0]]))
+    b.add(np.array([[1.0, 2.0, 3.0, 4.0], [0.0, -1e-30, 2.0, 3.0]], np.float32))
+    runs = b.encode()
+    firsts, views_text, end = _new_views(runs, 16)
+    first_views = [7 + f for f in firsts]
+    d = {"asset": {"version": "2.0"}, "accessors": [{"count": 1}], "bufferViews": [{"buffer": 0}], "x": "é"}
+    enc = _encoder()
+    text = _dumps(d, {"accessors": lambda: [enc(d["accessors"])[1:-1], b.accessor_json(first_views)],
+                      "bufferViews": lambda: [enc(d["bufferViews"])[1:-1], views_text]})
+    accessors = d["accessors"] + b.accessor_dicts(first_views)
+    views = json.loads("[" + views_text + "]")
+    assert [v["byteOffset"] for v in views] == [16, 28, 60, 92]  # times, two VEC4, one VEC3
+    assert end == 116
+    expected = dict(d, accessors=accessors, bufferViews=d["bufferViews"] + views)
+    assert text == json.dumps(expected, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    assert '"min":[-0.0,0.0,3.0]' in text and '1.0000000200408773e+20' in text
+
+
+def test_malformed_buffer_view_named_by_pointer(tmp_path):
+    # The long arrays are type-checked in bulk first; a bad item still gets its own pointer.
+    from tweenkit.errors import InputError
+
+    src = CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_01.gltf"
+    new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
+    raw = new.document.raw
+    for key, bad, where in (("bufferViews", lambda v: v.update(byteLength=0), "/bufferViews/1/byteLength"),
+                            ("bufferViews", lambda v: v.pop("buffer"), "/bufferViews/1/buffer"),
+                            ("accessors", lambda a: a.update(bufferView=True), "/accessors/1/bufferView"),
+                            ("accessors", lambda a: a.update(sparse=[]), "/accessors/1/sparse")):
+        saved = raw[key][1]
+        raw[key][1] = dict(saved)
+        bad(raw[key][1])
+        try:
+            with pytest.raises(InputError, match=where):
+                tk.save(new, tmp_path / "out.glb")
+        finally:
+            raw[key][1] = saved
+    tk.save(new, tmp_path / "out.glb")
