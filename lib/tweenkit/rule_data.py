@@ -218,6 +218,14 @@ def segment_any(mask: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return np.searchsorted(pos, offsets[1:]) > np.searchsorted(pos, offsets[:-1])
 
 
+def _objects(items: list) -> tuple[list, np.ndarray]:
+    """``items`` with ``{}`` for anything not a JSON object, and which ones were objects."""
+    if all(type(o) is dict for o in items):
+        return items, np.ones(len(items), dtype=bool)
+    return [o if isinstance(o, dict) else {} for o in items], np.array([isinstance(o, dict) for o in items],
+                                                                       dtype=bool)
+
+
 def take(column: np.ndarray, index: np.ndarray, fill) -> np.ndarray:
     """``column[index]``, with ``fill`` where ``index`` is outside ``[0, len(column))``."""
     ok = (index >= 0) & (index < len(column))
@@ -247,30 +255,27 @@ class AccessorColumns:
 
         n = len(accessors)
         self.n = n
-        acc = [a if isinstance(a, dict) else {} for a in accessors]
-        self.exists = np.array([isinstance(a, dict) for a in accessors], dtype=bool)
+        acc, self.exists = _objects(accessors)
         self.count = index_column([a.get("count") for a in acc])
-        self.has_data = np.array([a.get("bufferView") is not None or a.get("sparse") is not None for a in acc],
-                                 dtype=bool) & self.exists
+        views_raw = [a.get("bufferView") for a in acc]
+        no_sparse = np.array([a.get("sparse") is None for a in acc], dtype=bool)
+        self.has_data = (np.array([v is not None for v in views_raw], dtype=bool) | ~no_sparse) & self.exists
         types = [a.get("type") for a in acc]
         self._types = types
         self.ctype = int_column([a.get("componentType") for a in acc])
         self.normalized = np.array([bool(a.get("normalized", False)) for a in acc], dtype=bool)
         self._output_ok: dict = {}
         self.width = np.array([TYPE_WIDTH.get(t, 0) if type(t) is str else 0 for t in types], dtype=np.int64)
-        floats = np.array([type(c) is int and c == 5126 for c in (a.get("componentType") for a in acc)],
-                          dtype=bool)
-        self.scalar_float = floats & (self.width == 1) & np.array(
-            [types[i] == "SCALAR" and not a.get("normalized") for i, a in enumerate(acc)], dtype=bool)
+        floats = self.ctype == 5126
+        # not SCALAR FLOAT: ANIMATION_SAMPLER_INPUT_ACCESSOR_INVALID_FORMAT (SCALAR is the one width-1 type)
+        self.scalar_float = floats & (self.width == 1) & ~self.normalized
         self.bounds = np.array(["min" in a and "max" in a for a in acc], dtype=bool)
         self.plain = self.exists & (self.count >= 1) & (self.count < HUGE) & (self.width > 0)
 
         # Where the float data is: the same checks decode() makes, column by column.
-        view = index_column([a.get("bufferView") if "bufferView" in a else None for a in acc])
+        view = index_column(views_raw)
         offset = int_column([a.get("byteOffset", 0) for a in acc])
-        no_sparse = np.array([a.get("sparse") is None for a in acc], dtype=bool)
-        vd = [v if isinstance(v, dict) else {} for v in views]
-        v_ok = np.array([isinstance(v, dict) for v in views], dtype=bool)
+        vd, v_ok = _objects(views)
         v_buffer = index_column([v.get("buffer") for v in vd])
         v_offset = int_column([v.get("byteOffset", 0) for v in vd])
         v_length = int_column([v.get("byteLength") for v in vd])
@@ -351,6 +356,17 @@ class AccessorColumns:
                 pos = np.concatenate(bad)
                 out[on] = np.searchsorted(pos, end) > np.searchsorted(pos, start)
         return out
+
+    def chunks(self, index: np.ndarray, limit: int = 1 << 18):
+        """:meth:`floats` of fast accessors ``index`` in consecutive groups of about ``limit``
+        floats (an accessor is never split): ``(group, floats, offsets)`` per group. Groups keep
+        the temporaries of a screen small (cache-sized) whatever the file's size."""
+        index = np.asarray(index, dtype=np.int64)
+        ends = np.cumsum(self.size[index])
+        cut = np.searchsorted(ends, np.arange(limit, ends[-1] if len(ends) else 0, limit), side="left") + 1
+        for group in np.split(index, np.unique(cut[cut < len(index)])):
+            if len(group):
+                yield (group,) + self.floats(group)
 
     def floats(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The stored float32 components of fast accessors ``index``, concatenated, and

@@ -889,15 +889,16 @@ def _unit_screen(ctx: DocumentContext) -> np.ndarray:
     out = _channel_output(ctx)[ctx.c_path == _ROTATION]
     idx = np.unique(out[(out >= 0) & (out < a.n)])
     idx = idx[a.fast[idx] & (a.width[idx] == 4)]
-    v, off = a.floats(idx)
-    q = v.reshape(-1, 4)
     clear = np.zeros(a.n, dtype=bool)
-    if len(idx):
+    lo, hi = (1 - UNIT_TOLERANCE + _UNIT_SCREEN_MARGIN) ** 2, (1 + UNIT_TOLERANCE - _UNIT_SCREEN_MARGIN) ** 2
+    for group, v, off in a.chunks(idx):
         # squared norms in float32 (error ~1e-7, far inside the margin); no sqrt needed
-        n2 = np.einsum("ij,ij->i", q, q)
-        lo, hi = (1 - UNIT_TOLERANCE + _UNIT_SCREEN_MARGIN) ** 2, (1 + UNIT_TOLERANCE - _UNIT_SCREEN_MARGIN) ** 2
-        near = ~((n2 >= lo) & (n2 <= hi))  # NaN and inf count as near: the exact test decides
-        clear[idx] = ~segment_any(near, off // 4)
+        sq = v * v
+        n2 = (sq[0::4] + sq[1::4]) + (sq[2::4] + sq[3::4])
+        if n2.min() >= lo and n2.max() <= hi:  # the usual case; NaN fails both tests
+            clear[group] = True
+        else:
+            clear[group] = ~segment_any(~((n2 >= lo) & (n2 <= hi)), off // 4)  # NaN, inf: the exact test
     return clear
 
 

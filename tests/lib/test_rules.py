@@ -554,3 +554,59 @@ def test_track_columns_equal_the_per_track_definitions(seed):
             d = np.einsum("ij,ij->i", tr.values[1:], tr.values[:-1])
             assert cols.hemisphere_suspect[i] or not np.any(d < 0)
             assert cols.through_zero_suspect[i] or not np.any(np.sqrt(np.clip((1 + d) / 2, 0, None)) < 1e-2)
+
+
+def _random_layout_file(tmp_path, rng, i):
+    """A glTF whose animation accessors vary in layout (strides, offsets, sparse, no bufferView,
+    normalized integers) and hold some bad data (NaN, negative or stalled times, non-unit keys)."""
+    b = Builder()
+    b.node(name="n")
+    chans = []
+    for c in range(6):
+        k = int(rng.choice([1, 2, 5, 40]))
+        t = np.cumsum(rng.random(k)) - rng.choice([0.0, 0.5])
+        if k > 1 and rng.random() < 0.3:
+            t[-1] = t[0]
+        layout = [dict(), dict(stride=8), dict(byte_offset=2), dict(byte_offset=4), dict(no_view=True)]
+        ti = b.accessor(t, minmax=True, **layout[int(rng.integers(len(layout)))] if rng.random() < 0.4 else {})
+        q = rng.normal(size=(k, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        q[rng.random(k) < 0.2] *= rng.choice([1.007, 1.0078, 0.5])
+        dt = str(rng.choice(["f4", "f4", "i2"]))
+        if dt == "f4" and rng.random() < 0.2:
+            q[0, 0] = np.nan
+        sparse = ([0], [[0, 0, 0, 1]]) if rng.random() < 0.15 else None
+        oi = b.accessor(q, dtype=dt, normalized=dt != "f4", sparse=sparse,
+                        **(dict(stride=20) if rng.random() < 0.15 else {}))
+        chans.append((0, "rotation", ti, oi, "LINEAR"))
+    b.animation(chans)
+    return b.write(tmp_path / f"layout{i}.gltf")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_document_screens_clear_only_what_the_exact_tests_clear(tmp_path, seed):
+    from tweenkit.rules import DocumentContext, _finite_screen, _input_screen, _unit_screen
+
+    rng = np.random.default_rng(seed)
+    for i in range(8):
+        doc = load_document(_random_layout_file(tmp_path, rng, i))
+        ctx = DocumentContext(doc)
+        a = ctx.acc
+        finite, unit, inputs = _finite_screen(ctx), _unit_screen(ctx), _input_screen(ctx)
+        for j in range(a.n):
+            if not a.fast[j]:
+                assert not finite[j] and not unit[j] and not inputs["clear"][j]
+                continue
+            data = doc.accessor(j, float32=True)  # a fast accessor decodes, to exactly its stored floats
+            assert np.array_equal(data.reshape(-1), a.floats([j])[0], equal_nan=True)
+            assert finite[j] == bool(np.all(np.isfinite(data)))
+            if unit[j]:
+                assert np.all(np.abs(np.linalg.norm(data, axis=1) - 1) <= UNIT_TOLERANCE)
+            if inputs["clear"][j]:
+                t = data[:, 0]
+                assert inputs["negative"][j] == bool(np.any(t < 0))
+                assert inputs["stalls"][j] == bool(np.any(t[1:] <= t[:-1]))
+        # groups of chunks() cover the accessors in order, each once
+        idx = np.flatnonzero(a.fast)
+        groups = list(a.chunks(idx, limit=64))
+        assert np.array_equal(np.concatenate([g for g, _, _ in groups]) if groups else idx, idx)
