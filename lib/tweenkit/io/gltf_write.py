@@ -66,60 +66,58 @@ def _clone(obj):
 
 #: Sampler keys a rebuilt sampler sets itself; any other key of the source sampler is kept.
 SAMPLER_DATA = frozenset(("input", "output", "interpolation"))
-#: Rows of keys reduced per block by :func:`_extremes`: ~256 KiB, so a block stays in cache.
+#: Accessors stacked and reduced per block by :func:`_stack_extremes`: ~256 KiB, so a
+#: block is still in cache when it is transposed and reduced.
 BLOCK_BYTES = 1 << 18
 #: float32 -0.0 as bits.
 NEG_ZERO_BITS = 0x80000000
 
 
-def _extremes(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-accessor ``(min, max)`` over the keys of ``stacked`` (float32, ``(accessors, keys,
-    width)``), each ``(accessors, width)``, bit for bit what ``stacked.min(axis=1)`` and
+def _stack_extremes(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(stacked, min, max)`` for 2-D arrays of one shape ``(keys, width)``: ``stacked`` is
+    ``np.stack(arrays)`` as little-endian float32 (``same_kind`` casting), ``min``/``max``
+    are ``(len(arrays), width)``, bit for bit what ``stacked.min(axis=1)`` and
     ``stacked.max(axis=1)`` give.
 
-    numpy reduces the middle axis with a 3- or 4-element inner loop (~6 ns an element);
-    each cache-sized block is transposed so the keys are contiguous and reduced with SIMD
-    instead (~10x faster). Both give the same value, except which zero wins a ±0 tie:
-    a block with a zero extreme that holds a -0.0 is reduced again the old way, so the
-    output stays byte-identical. Width 1 is contiguous already and reduced directly.
-    NaN propagates either way.
+    One pass over cache-sized blocks: a block is concatenated into place (which skips the
+    per-array view ``np.stack`` makes, ~1 µs each), then reduced while still in cache.
+    numpy reduces the middle axis with a 3- or 4-element inner loop (~6 ns an element),
+    so the block is transposed first, making the keys contiguous for SIMD (~10x faster).
+    Both reductions give the same value, except which zero wins a ±0 tie: a block with a
+    zero extreme that holds a -0.0 is reduced again the old way, so the output stays
+    byte-identical. Width 1 is contiguous already and reduced directly. NaN propagates
+    either way.
     """
-    n, keys, width = stacked.shape
-    if width == 1 or n == 0:
-        return stacked.min(axis=1), stacked.max(axis=1)
+    keys, width = arrays[0].shape
+    n = len(arrays)
+    stacked = np.empty((n, keys, width), dtype="<f4")
+    if width == 1:
+        np.concatenate(arrays, axis=0, out=stacked.reshape(n * keys, width), casting="same_kind")
+        return stacked, stacked.min(axis=1), stacked.max(axis=1)
     lo = np.empty((n, width), stacked.dtype)
     hi = np.empty((n, width), stacked.dtype)
     step = max(1, BLOCK_BYTES // (keys * width * stacked.itemsize))
     buf = np.empty((min(step, n), width, keys), stacked.dtype)
     for a in range(0, n, step):
         b = min(n, a + step)
-        t = buf[:b - a]
-        t[...] = stacked[a:b].transpose(0, 2, 1)
+        block, t = stacked[a:b], buf[:b - a]
+        np.concatenate(arrays[a:b], axis=0, out=block.reshape((b - a) * keys, width), casting="same_kind")
+        t[...] = block.transpose(0, 2, 1)
         t.min(axis=2, out=lo[a:b])
         t.max(axis=2, out=hi[a:b])
         if not (lo[a:b].all() and hi[a:b].all()) and (t.view(np.uint32) == NEG_ZERO_BITS).any():
-            lo[a:b] = stacked[a:b].min(axis=1)
-            hi[a:b] = stacked[a:b].max(axis=1)
-    return lo, hi
-
-
-def _stack(arrays: list[np.ndarray]) -> np.ndarray:
-    """``np.stack(arrays)`` as little-endian float32 (``same_kind`` casting), for arrays of
-    one 2-D shape: concatenated into place, which skips the per-array view ``np.stack``
-    makes (~1 µs each, 10 ms for 10,000 channels)."""
-    count, width = arrays[0].shape
-    out = np.empty((len(arrays), count, width), dtype="<f4")
-    np.concatenate(arrays, axis=0, out=out.reshape(len(arrays) * count, width), casting="same_kind")
-    return out
+            lo[a:b] = block.min(axis=1)
+            hi[a:b] = block.max(axis=1)
+    return stacked, lo, hi
 
 
 class _Run:
     """New accessors of one shape, stacked: their values and exact min/max (float32)."""
 
-    def __init__(self, members: list[int], stacked: np.ndarray):
-        self.members = members          # accessor positions in the builder, ascending
-        self.stacked = stacked          # (len(members), count, width), little-endian float32
-        self.lo, self.hi = _extremes(stacked)
+    def __init__(self, members: list[int], arrays: list[np.ndarray]):
+        self.members = members  # accessor positions in the builder, ascending
+        # stacked: (len(members), count, width), little-endian float32; lo, hi: (len(members), width)
+        self.stacked, self.lo, self.hi = _stack_extremes(arrays)
 
     @property
     def data(self) -> memoryview:
@@ -174,7 +172,7 @@ class _Builder:
         groups: dict[tuple, list[int]] = {}
         for i, v in enumerate(self._pending):
             groups.setdefault(v.shape, []).append(i)
-        self.runs = [_Run(members, _stack([self._pending[i] for i in members])) for members in groups.values()]
+        self.runs = [_Run(members, [self._pending[i] for i in members]) for members in groups.values()]
         return self.runs
 
     def finite(self) -> bool:

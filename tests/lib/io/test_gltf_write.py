@@ -215,10 +215,10 @@ def test_unknown_extension_keeps_old_accessors(tmp_path):
 
 @pytest.mark.parametrize("width", [1, 3, 4])
 @pytest.mark.parametrize("keys", [1, 2, 301, 1801])
-def test_extremes_match_numpy_bit_for_bit(width, keys):
-    # The blocked min/max must give the very bits of stacked.min/max(axis=1), the sign of
+def test_stacked_extremes_match_numpy_bit_for_bit(width, keys):
+    # The blocked stack and min/max must give the very bits of stacked.min/max(axis=1), the sign of
     # a zero included (it is written to the JSON), whatever mix of ±0 and NaN the keys hold.
-    from tweenkit.io.gltf_write import _extremes
+    from tweenkit.io.gltf_write import _stack_extremes
 
     rng = np.random.default_rng(keys * 10 + width)
     for trial in range(4):
@@ -231,7 +231,9 @@ def test_extremes_match_numpy_bit_for_bit(width, keys):
             stacked[1::4] = np.where(stacked[1::4] == 0, stacked[1::4], -np.abs(stacked[1::4]))
         if trial == 3:
             stacked[5, keys // 2, 0] = np.nan
-        lo, hi = _extremes(stacked)
+        arrays = list(stacked.astype(np.float64) if trial == 2 else stacked)
+        out, lo, hi = _stack_extremes(arrays)
+        assert out.dtype == np.dtype("<f4") and out.tobytes() == stacked.tobytes()
         assert lo.tobytes() == stacked.min(axis=1).tobytes()
         assert hi.tobytes() == stacked.max(axis=1).tobytes()
 
