@@ -9,6 +9,9 @@ are mapped to float per glTF 2.0 §3.11 (``max(c / 127, -1)`` for BYTE,
 """
 from __future__ import annotations
 
+from functools import cached_property
+from itertools import repeat
+
 import numpy as np
 
 from ..errors import InputError
@@ -154,6 +157,190 @@ def _read_view(doc, view_index, byte_offset, count, width, dtype, buffers, *, fi
         return base[byte_offset:byte_offset + elem * count].view(dtype).reshape(count, width)
     rows = np.lib.stride_tricks.as_strided(base[byte_offset:], shape=(count, elem), strides=(stride, 1))
     return np.ascontiguousarray(rows).view(dtype).reshape(count, width)
+
+
+#: Offsets, lengths and counts above this (bytes or elements) take the general path:
+#: int64 arithmetic on them stays exact, and no real buffer is that large.
+_LAYOUT_LIMIT = 1 << 48
+
+
+def _ints(values: list, minimum: int) -> np.ndarray:
+    """int64 column of JSON values: ``-1`` where a value is not an int ``>= minimum``
+    (bools, floats, None and the like), or is beyond :data:`_LAYOUT_LIMIT`."""
+    out = None
+    if set(map(type, values)) <= {int}:
+        try:
+            out = np.fromiter(values, dtype=np.int64, count=len(values))
+        except OverflowError:  # a JSON integer beyond 64 bits
+            pass
+    if out is None:
+        out = np.fromiter((v if type(v) is int and abs(v) < _LAYOUT_LIMIT else -1 for v in values),
+                          dtype=np.int64, count=len(values))
+    out[(out < minimum) | (out > _LAYOUT_LIMIT)] = -1
+    return out
+
+
+def _is_none(v) -> bool:
+    return v is None
+
+
+def _column(items: list[dict], key: str, default=None) -> list:
+    return list(map(dict.get, items, repeat(key), repeat(default)))
+
+
+def _dicts(raw: dict, name: str) -> tuple[list[dict], np.ndarray]:
+    """``raw[name]`` as a list of dicts ({} for anything else) and which entries were dicts."""
+    items = raw.get(name)
+    if not isinstance(items, list):
+        return [], np.zeros(0, dtype=bool)
+    if set(map(type, items)) <= {dict}:
+        return items, np.ones(len(items), dtype=bool)
+    is_dict = np.array([type(o) is dict for o in items], dtype=bool)
+    return (items if is_dict.all() else [o if type(o) is dict else {} for o in items]), is_dict
+
+
+#: accessor.type -> code (``len(TYPE_CODE)``: unknown); per code the width (0: unknown type)
+#: and whether it is a matrix.
+TYPE_CODE = {name: i for i, name in enumerate(TYPE_WIDTH)}
+_CODE_WIDTH = np.array(list(TYPE_WIDTH.values()) + [0], dtype=np.int64)
+_CODE_MATRIX = np.array([name.startswith("MAT") for name in TYPE_WIDTH] + [False])
+#: componentType - 5120 -> itemsize (0: unknown componentType).
+_ITEMSIZE = np.array([COMPONENT_DTYPE[c].itemsize if c in COMPONENT_DTYPE else 0 for c in range(5120, 5127)] + [0])
+
+
+class Layout:
+    """Where every accessor of one file lives, validated for all accessors at once.
+
+    :func:`decode` checks one accessor at a time with a dozen dict lookups and
+    type tests; a file with 15,000 accessors pays that 15,000 times. Here each
+    field becomes a column (one pass over the accessors per field, one over the
+    bufferViews) and numpy checks the columns together. ``simple[i]`` is True
+    when accessor ``i`` is the common case, on which :func:`decode` raises
+    nothing and reads a tightly packed slice of one buffer: no sparse part, no
+    byteStride other than the element size, every field present where required,
+    of the right type and in range, the data inside its bufferView. The one check
+    left is the buffer's actual length (``buffer_need`` bytes; buffers load on
+    demand). Every other accessor goes to :func:`decode`, which stays the single
+    source of error messages.
+
+    Per accessor, as numpy columns (``*_a``) and as lists (for one accessor at a
+    time): ``buffer`` index, ``start`` (bytes into the buffer), ``count``
+    (elements), ``width`` (components), ``ctype`` (componentType, -1 when not an
+    int), ``normalized`` (the JSON flag's truth value), ``type`` (the JSON value)
+    and ``type_code_a`` (its :data:`TYPE_CODE`). Built once per document: like
+    the decoded-accessor cache, it assumes the JSON is not edited after loading.
+    """
+
+    def __init__(self, raw: dict):
+        accs, acc_is_dict = _dicts(raw, "accessors")
+        views, view_is_dict = _dicts(raw, "bufferViews")
+        buffers = raw.get("buffers")
+        n_buffers = len(buffers) if isinstance(buffers, list) else 0
+        self.n = len(accs)
+        n_views = len(views)
+        if not n_views:  # one stand-in view, never valid, keeps the indexing below simple
+            views, view_is_dict = [{}], np.zeros(1, dtype=bool)
+
+        # bufferViews: buffer index, byteOffset, byteLength, byteStride.
+        vbuf = _ints(_column(views, "buffer"), 0)
+        voff = _ints(_column(views, "byteOffset", 0), 0)
+        vlen = _ints(_column(views, "byteLength"), 1)
+        vstride = _ints(_column(views, "byteStride", 0), 0)
+        view_ok = view_is_dict & (vbuf >= 0) & (vbuf < n_buffers) & (voff >= 0) & (vlen >= 1) & (vstride >= 0)
+
+        # accessors: bufferView, byteOffset, componentType, type, count, sparse, normalized.
+        types = _column(accs, "type")
+        unknown = len(TYPE_CODE)
+        if set(map(type, types)) <= {str}:
+            code = np.fromiter(map(TYPE_CODE.get, types, repeat(unknown)), dtype=np.int64, count=self.n)
+        else:
+            code = np.fromiter((TYPE_CODE.get(t, unknown) if type(t) is str else unknown for t in types),
+                               dtype=np.int64, count=self.n)
+        width, is_mat = _CODE_WIDTH[code], _CODE_MATRIX[code]
+        ctype = _ints(_column(accs, "componentType"), 0)
+        known = (ctype >= 5120) & (ctype <= 5126)
+        itemsize = np.where(known, _ITEMSIZE[np.where(known, ctype - 5120, 7)], 0)
+        count = _ints(_column(accs, "count"), 1)
+        aoff = _ints(_column(accs, "byteOffset", 0), 0)
+        bv = _ints(_column(accs, "bufferView"), 0)
+        no_sparse = ~np.fromiter(map(dict.__contains__, accs, repeat("sparse")), dtype=bool, count=self.n)
+        if not no_sparse.all():  # "sparse": null reads as no sparse part
+            no_sparse = np.fromiter(map(_is_none, _column(accs, "sparse")), dtype=bool, count=self.n)
+
+        ok = (acc_is_dict & (itemsize > 0) & (width > 0) & (count >= 1) & (aoff >= 0) & no_sparse
+              & (bv >= 0) & (bv < n_views) & ~(is_mat & (itemsize < 4)))
+        # decode's size cap, divided out so nothing overflows: count * width * 8 <= MAX_DECODED_BYTES.
+        ok &= count <= MAX_DECODED_BYTES // (8 * np.maximum(width, 1))
+        v = np.where(ok, bv, 0)
+        elem = itemsize * width
+        ok &= view_ok[v] & ((vstride[v] == 0) | (vstride[v] == elem))
+        ok &= aoff + elem * count <= vlen[v]  # the data fits its bufferView
+
+        self.simple_a, self.buffer_a = ok, vbuf[v]
+        self.start_a = voff[v] + aoff
+        self.buffer_need_a = voff[v] + vlen[v]  # decode's "bufferView runs past the end of buffer"
+        self.ctype_a, self.width_a, self.count_a, self.type_code_a = ctype, width, count, code
+        self.normalized_a = np.fromiter(map(bool, _column(accs, "normalized", False)), dtype=bool, count=self.n)
+        self.type = types
+
+    # Lists of the columns, made on first use (one accessor at a time is a list index away).
+    simple = cached_property(lambda self: self.simple_a.tolist())
+    buffer = cached_property(lambda self: self.buffer_a.tolist())
+    start = cached_property(lambda self: self.start_a.tolist())
+    buffer_need = cached_property(lambda self: self.buffer_need_a.tolist())
+    count = cached_property(lambda self: self.count_a.tolist())
+    width = cached_property(lambda self: self.width_a.tolist())
+    ctype = cached_property(lambda self: self.ctype_a.tolist())
+    normalized = cached_property(lambda self: self.normalized_a.tolist())
+
+    def raw(self, i: int, data: bytes) -> np.ndarray | None:
+        """Accessor ``i``'s stored components ``(count, width)``, a read-only view of
+        ``data`` (its buffer), or None when :func:`decode` must handle it."""
+        if not self.simple[i] or self.buffer_need[i] > len(data):
+            return None
+        count, width = self.count[i], self.width[i]
+        return np.frombuffer(data, dtype=COMPONENT_DTYPE[self.ctype[i]], count=count * width,
+                             offset=self.start[i]).reshape(count, width)
+
+    def raws(self, indices: list[int], buffer, *, flat: bool = False) -> list[np.ndarray] | None:
+        """:meth:`raw` for many accessors (``flat``: as 1-D arrays), or None unless every
+        one is simple and inside its buffer. ``buffer(b)`` loads buffer ``b`` (it may
+        raise InputError)."""
+        if not indices:
+            return []
+        idx = np.asarray(indices, dtype=np.int64)
+        if idx.min() < 0 or idx.max() >= self.n or not self.simple_a[idx].all():
+            return None
+        used, which = np.unique(self.buffer_a[idx], return_inverse=True)
+        data = [buffer(b) for b in used.tolist()]
+        if np.any(self.buffer_need_a[idx] > np.array([len(d) for d in data])[which]):
+            return None
+        start, count, width = self.start_a[idx].tolist(), self.count_a[idx].tolist(), self.width_a[idx].tolist()
+        ctypes = self.ctype_a[idx]
+        frombuffer = np.frombuffer
+        if len(data) == 1 and (ctypes == ctypes[0]).all():  # the usual file: one buffer, one componentType
+            d, dtype = data[0], COMPONENT_DTYPE[int(ctypes[0])]
+            if flat:
+                return [frombuffer(d, dtype, c * w, s) for s, c, w in zip(start, count, width)]
+            return [frombuffer(d, dtype, c * w, s).reshape(c, w) for s, c, w in zip(start, count, width)]
+        out = [frombuffer(data[k], COMPONENT_DTYPE[t], c * w, s)
+               for k, t, s, c, w in zip(which.tolist(), ctypes.tolist(), start, count, width)]
+        return out if flat else [a.reshape(c, w) for a, c, w in zip(out, count, width)]
+
+    def finish(self, i: int, raw: np.ndarray, float32: bool) -> np.ndarray | None:
+        """What :func:`decode` returns for the stored components ``raw`` of accessor ``i``,
+        or None when it would raise (a FLOAT accessor marked normalized, widened)."""
+        ctype = self.ctype[i]
+        if float32 and ctype == FLOAT:
+            return raw
+        out = raw.astype(np.float64)
+        if self.normalized[i]:
+            if ctype not in NORMALIZED:
+                return None
+            div, low = NORMALIZED[ctype]
+            out /= div
+            np.maximum(out, low, out=out)
+        return out
 
 
 def encode_float(values: np.ndarray) -> tuple[bytes, list[float], list[float]]:
