@@ -7,12 +7,17 @@ and accessors are decoded here with numpy. Every failure is an
 from __future__ import annotations
 
 import base64
+import gc
 import json
+import os
 import re
 import struct
 import urllib.parse
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from itertools import chain, repeat
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -98,10 +103,23 @@ class GltfDocument:
     _geometry: dict = field(default_factory=dict)
     _accessors: dict = field(default_factory=dict)
     _gltf: object = None
+    #: Input accessor -> its times (float64, 1-D) as read(); accessor() serves them lazily.
+    _times: dict = field(default_factory=dict, repr=False, compare=False)
+    _json: JsonView | None = field(default=None, repr=False, compare=False)
+    _layout: A.Layout | None = field(default=None, repr=False, compare=False)
 
     @property
     def json(self) -> JsonView:
-        return JsonView(self.path, self.raw)
+        if self._json is None or self._json.raw is not self.raw:
+            self._json = JsonView(self.path, self.raw)
+        return self._json
+
+    @property
+    def layout(self) -> A.Layout:
+        """The accessor table of this file, validated in one vectorized pass (built on first use)."""
+        if self._layout is None:
+            self._layout = A.Layout(self.raw)
+        return self._layout
 
     @property
     def gltf(self):
@@ -120,14 +138,33 @@ class GltfDocument:
         """Decoded accessor (float64 ``(count, width)``, or float32 for FLOAT data when
         ``float32``), cached and read-only: shared time accessors decode once."""
         key = (index, float32) if isinstance(index, int) and not isinstance(index, bool) else None
-        if key is not None and key in self._accessors:
-            return self._accessors[key]
-        out = A.decode(self.raw, index, self.buffer, file=str(self.path), where=where, float32=float32)
+        out = None
+        if key is not None:
+            if key in self._accessors:
+                return self._accessors[key]
+            if not float32 and index in self._times:
+                t = self._times[index]
+                out = t.reshape(len(t), 1)
+            else:
+                out = self._simple(index, float32)
+        if out is None:
+            out = A.decode(self.raw, index, self.buffer, file=str(self.path), where=where, float32=float32)
         if key is not None:
             if out.flags.writeable:
                 out.setflags(write=False)
             self._accessors[key] = out
         return out
+
+    def _simple(self, index: int, float32: bool) -> np.ndarray | None:
+        """Accessor ``index`` by the layout table when it is a plain packed one, else None.
+        Loading its buffer may raise: the same error decode() would raise first."""
+        lay = self.layout
+        if not (0 <= index < lay.n and lay.simple[index]):
+            return None
+        b = lay.buffer[index]
+        data = self._buffers[b] if b in self._buffers else self.buffer(b)
+        raw = lay.raw(index, data)
+        return None if raw is None else lay.finish(index, raw, float32)
 
     def buffer(self, index, *, file: str = "", where: str = "") -> bytes:
         """Bytes of buffer ``index`` (GLB chunk, data URI or external file)."""
@@ -233,33 +270,48 @@ class GltfDocument:
 
 
 def _read_container(path: Path) -> tuple[dict, bytes | None, bool]:
+    """(JSON, GLB binary chunk or None, is GLB) of a ``.gltf`` or ``.glb`` file."""
     try:
-        data = path.read_bytes()
+        with path.open("rb") as f:
+            if f.read(4) != b"glTF":
+                f.seek(0)
+                return _parse_json(path, f.read()), None, False
+            js, blob = _glb_chunks(path, f, os.fstat(f.fileno()).st_size)
     except OSError as exc:
         raise InputError(path, "", f"cannot read file: {exc.strerror or exc}") from None
-    if data[:4] == b"glTF":
-        if len(data) < 20:
-            raise InputError(path, "", "truncated GLB header")
-        _, version, length = struct.unpack_from("<III", data, 0)
-        if version != 2:
-            raise InputError(path, "", f"GLB version {version} is not supported (expected 2)")
-        if length > len(data):
-            raise InputError(path, "", f"GLB header says {length} bytes, file has {len(data)}")
-        off, js, blob = 12, None, None
-        while off + 8 <= length:
-            clen, ctype = struct.unpack_from("<II", data, off)
-            chunk = data[off + 8: off + 8 + clen]
-            if len(chunk) < clen:
+    return _parse_json(path, js), blob, True
+
+
+def _glb_chunks(path: Path, f, size: int) -> tuple[bytes, bytes | None]:
+    """The first JSON and BIN chunks of the GLB open as ``f`` (``size`` bytes).
+
+    Each chunk is read straight into its own bytes object: reading the file whole
+    and then slicing the chunks out would copy a 20 MB binary chunk twice."""
+    if size < 20:
+        raise InputError(path, "", "truncated GLB header")
+    _, version, length = struct.unpack("<III", b"glTF" + f.read(8))
+    if version != 2:
+        raise InputError(path, "", f"GLB version {version} is not supported (expected 2)")
+    if length > size:
+        raise InputError(path, "", f"GLB header says {length} bytes, file has {size}")
+    off, js, blob = 12, None, None
+    while off + 8 <= length:
+        f.seek(off)
+        clen, ctype = struct.unpack("<II", f.read(8))
+        if off + 8 + clen > size:
+            raise InputError(path, "", f"GLB chunk at byte {off} is truncated")
+        if (ctype == CHUNK_JSON and js is None) or (ctype == CHUNK_BIN and blob is None):
+            chunk = f.read(clen)
+            if len(chunk) < clen:  # the file shrank while being read
                 raise InputError(path, "", f"GLB chunk at byte {off} is truncated")
-            if ctype == CHUNK_JSON and js is None:
+            if ctype == CHUNK_JSON:
                 js = chunk
-            elif ctype == CHUNK_BIN and blob is None:
+            else:
                 blob = chunk
-            off += 8 + clen
-        if js is None:
-            raise InputError(path, "", "GLB has no JSON chunk")
-        return _parse_json(path, js), blob, True
-    return _parse_json(path, data), None, False
+        off += 8 + clen
+    if js is None:
+        raise InputError(path, "", "GLB has no JSON chunk")
+    return js, blob
 
 
 def _parse_json(path: Path, raw: bytes) -> dict:
@@ -314,6 +366,135 @@ def _vec(j: JsonView, obj: dict, key: str, n: int, default, where: str) -> np.nd
 
 
 def _nodes(doc: GltfDocument) -> list[Node]:
+    """The node table with rest transforms and parents. The common case (every field
+    well-formed) is read in a few vectorized passes; anything unusual goes through
+    :func:`_nodes_checked`, which reports the first problem in file order."""
+    nodes = _nodes_fast(doc)
+    return nodes if nodes is not None else _nodes_checked(doc)
+
+
+class _Unusual(Exception):
+    """A fast path met something it leaves to the checked path (never escapes this module)."""
+
+
+#: Marks a key a node does not have (a JSON null is a value, and an invalid one).
+_ABSENT = object()
+
+
+def _index_column(items: list[dict], key: str) -> list:
+    """Optional index ``key`` of each object: the int (≥ 0), or None when absent."""
+    col = [o.get(key, _ABSENT) for o in items]
+    kinds = set(map(type, col))
+    if not kinds <= {int, object}:
+        raise _Unusual
+    if int in kinds and min(v for v in col if v is not _ABSENT) < 0:
+        raise _Unusual
+    return [None if v is _ABSENT else v for v in col] if object in kinds else col
+
+
+def _vector_rows(items: list[dict], key: str, default: list) -> list[np.ndarray]:
+    """Optional vector ``key`` (len(default) finite numbers) of each object, one float64
+    row view per object (a fresh default row when absent), converted in one numpy call."""
+    n = len(default)
+    out = np.empty((len(items), n))
+    out[:] = default
+    col = [o.get(key) for o in items]
+    have = [i for i, v in enumerate(col) if v is not None]
+    if have:
+        vals = [col[i] for i in have]
+        if set(map(type, vals)) != {list} or any(len(v) != n for v in vals) \
+                or not set(map(type, chain.from_iterable(vals))) <= {int, float}:
+            raise _Unusual
+        try:
+            arr = np.array(vals, dtype=np.float64)
+        except OverflowError:  # an integer beyond float64
+            raise _Unusual from None
+        if not np.isfinite(arr).all():
+            raise _Unusual
+        out[have] = arr
+    return list(out)
+
+
+def _morph_targets(meshes: list, mesh: int) -> int:
+    """The most morph targets any primitive of ``mesh`` has (0 for a missing mesh)."""
+    if not (mesh < len(meshes) and isinstance(meshes[mesh], dict)):
+        return 0
+    prims = meshes[mesh].get("primitives", [])
+    if type(prims) is not list:
+        raise _Unusual
+    targets = 0
+    for p in prims:
+        if isinstance(p, dict):
+            t = p.get("targets", [])
+            if type(t) is not list:
+                raise _Unusual
+            targets = max(targets, len(t))
+    return targets
+
+
+def _parents(children: list[list[int]]) -> list[int | None] | None:
+    """Each node's parent, or None when the children lists are not a forest
+    (an index out of range, a node with two parents, or a loop)."""
+    n = len(children)
+    try:
+        flat = np.fromiter(chain.from_iterable(children), dtype=np.int64)
+    except OverflowError:  # an index beyond 64 bits
+        return None
+    parent = np.full(n, -1, dtype=np.int64)
+    if flat.size:
+        if flat.min() < 0 or flat.max() >= n:
+            return None
+        owner = np.repeat(np.arange(n), [len(c) for c in children])
+        parent[flat] = owner
+        if not np.array_equal(parent[flat], owner):  # a second parent overwrote the first
+            return None
+        # Pointer doubling: after k rounds up[i] is the 2**k-th ancestor; every chain of a
+        # forest ends within n steps, so anything still pointing somewhere sits on a loop.
+        up = parent
+        for _ in range(n.bit_length()):
+            up = np.where(up >= 0, up[np.maximum(up, 0)], -1)
+        if (up >= 0).any():
+            return None
+    return [None if p < 0 else p for p in parent.tolist()]
+
+
+def _nodes_fast(doc: GltfDocument) -> list[Node] | None:
+    """:func:`_nodes_checked`'s result for well-formed nodes, or None for anything unusual."""
+    raw = doc.raw
+    items, meshes = raw.get("nodes", []), raw.get("meshes", [])
+    if type(items) is not list or type(meshes) is not list or not all(type(n) is dict for n in items):
+        return None
+    try:
+        names = [n.get("name", "") for n in items]
+        if not set(map(type, names)) <= {str, type(None)}:
+            return None
+        children = [n.get("children", []) for n in items]
+        if not set(map(type, children)) <= {list} or not set(map(type, chain.from_iterable(children))) <= {int}:
+            return None
+        mesh, skin = _index_column(items, "mesh"), _index_column(items, "skin")
+        targets = {m: _morph_targets(meshes, m) for m in set(mesh) - {None}}
+        translation = _vector_rows(items, "translation", [0.0, 0.0, 0.0])
+        rotation = _vector_rows(items, "rotation", [0.0, 0.0, 0.0, 1.0])
+        scale = _vector_rows(items, "scale", [1.0, 1.0, 1.0])
+        matrix = [None] * len(items)
+        j = doc.json
+        for i, n in enumerate(items):
+            if n.get("matrix") is not None:  # rare: one at a time, as the checked path does
+                m = _vec(j, n, "matrix", 16, None, f"/nodes/{i}").reshape(4, 4).T  # column-major in the file
+                matrix[i] = None if np.allclose(m, np.eye(4)) else m
+    except (_Unusual, InputError):
+        return None
+    parents = _parents(children)
+    if parents is None:
+        return None
+    return [Node(index=i, name=names[i] or "", parent=parents[i], children=list(children[i]),
+                 translation=translation[i], rotation=rotation[i], scale=scale[i], matrix=matrix[i],
+                 mesh=mesh[i], skin=skin[i], morph_targets=0 if mesh[i] is None else targets[mesh[i]])
+            for i in range(len(items))]
+
+
+def _nodes_checked(doc: GltfDocument) -> list[Node]:
+    """Nodes one at a time with every check, raising the first problem in file order."""
     j = doc.json
     meshes = j.list(doc.raw, "meshes", "")
     nodes = []
@@ -406,8 +587,7 @@ def _target(doc: GltfDocument, ch: dict, where: str):
     return node, path, None
 
 
-@dataclass
-class _Spec:
+class _Spec(NamedTuple):
     """One channel to read: where it is, what it targets, and its sampler's parts."""
 
     anim: int
@@ -417,10 +597,13 @@ class _Spec:
     path: str
     pointer: str | None
     sampler: int
-    sw: str
     interp: str
     inp: int
     outp: int
+
+    @property
+    def sw(self) -> str:
+        return f"/animations/{self.anim}/samplers/{self.sampler}"
 
 
 def _spec(doc: GltfDocument, ai: int, ci: int, ch: dict, node: int, path: str, pointer, samplers: list) -> _Spec:
@@ -440,37 +623,133 @@ def _spec(doc: GltfDocument, ai: int, ci: int, ch: dict, node: int, path: str, p
         v = s.get(key)
         if isinstance(v, bool) or not isinstance(v, int):
             j.fail(f"{sw}/{key}", f"expected an accessor index, got {v!r}"[:200])
-    return _Spec(ai, ci, where, node, path, pointer, si, sw, interp, s.get("input"), s.get("output"))
+    return _Spec(ai, ci, where, node, path, pointer, si, interp, s.get("input"), s.get("output"))
 
 
-def _check_inputs(doc: GltfDocument, specs: list[_Spec]) -> dict[int, np.ndarray]:
-    """Decode every input accessor once and check them all together:
-    SCALAR, finite, strictly increasing (one vectorized pass over the concatenation)."""
+#: Target paths a channel names directly (no KHR_animation_pointer).
+_NODE_PATHS = ("rotation", "translation", "scale", "weights")
+
+
+def _clean_samplers(samplers: list) -> list[tuple | None]:
+    """Per sampler, (interpolation, input, output) when :func:`_spec` raises nothing for it, else None."""
+    parts = [(s.get("interpolation", "LINEAR"), s.get("input"), s.get("output")) if type(s) is dict else None
+             for s in samplers]
+    return [p if p is not None and p[0] in INTERPOLATIONS and type(p[1]) is int and type(p[2]) is int else None
+            for p in parts]
+
+
+def _animations(doc: GltfDocument, n_nodes: int) -> tuple[list[Animation], list[tuple]]:
+    """Animations (pass-through channels filled in) and the channels to read, in file order,
+    as :class:`_Spec` fields (plain tuples on the common path).
+
+    The common channel (a node's TRS or weights through a well-formed sampler) is
+    recognised with a few dict lookups, the samplers checked once per animation;
+    every other channel takes the full per-channel checks, so the first problem
+    found is the one the file order gives.
+    """
+    j = doc.json
+    animations, specs = [], []
+    for ai, anim in enumerate(j.list(doc.raw, "animations", "")):
+        aw = f"/animations/{ai}"
+        if not isinstance(anim, dict):
+            j.fail(aw, f"expected an object, got {type(anim).__name__}")
+        result = Animation(name=j.str(anim, "name", aw, "") or "", index=ai)
+        samplers = j.list(anim, "samplers", aw)
+        clean, n_samplers = _clean_samplers(samplers), len(samplers)
+        for ci, ch in enumerate(j.list(anim, "channels", aw)):
+            where = f"{aw}/channels/{ci}"
+            t = ch.get("target") if type(ch) is dict else None
+            if type(t) is dict:
+                node, path, si = t.get("node"), t.get("path"), ch.get("sampler")
+                if type(node) is int and 0 <= node < n_nodes and path in _NODE_PATHS \
+                        and type(si) is int and 0 <= si < n_samplers and clean[si] is not None:
+                    specs.append((ai, ci, where, node, path, None, si, *clean[si]))
+                    continue
+            if not isinstance(ch, dict):
+                j.fail(where, f"expected an object, got {type(ch).__name__}")
+            node, path_or_target, pointer_or_reason = _target(doc, ch, where)
+            if node is None:
+                si = ch.get("sampler")
+                if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
+                    j.fail(where + "/sampler", f"sampler {si!r} does not exist ({len(samplers)} samplers)")
+                result.passthrough.append(PassThrough(where, path_or_target, pointer_or_reason,
+                                                      source={"channel": ci, "sampler": ch.get("sampler")}))
+                continue
+            if not 0 <= node < n_nodes:
+                j.fail(where + "/target/node", f"node {node} does not exist")
+            specs.append(_spec(doc, ai, ci, ch, node, path_or_target, pointer_or_reason, samplers))
+        animations.append(result)
+    return animations, specs
+
+
+def _buffer_of(doc: GltfDocument):
+    """``doc.buffer`` with its cache looked at first (the loader asks per accessor)."""
+    cache = doc._buffers
+    return lambda b: cache[b] if b in cache else doc.buffer(b)
+
+
+def _input_times(doc: GltfDocument, order: list[int]) -> list[np.ndarray] | None:
+    """Stored times (float32, 1-D) of the input accessors ``order`` when each is a plain
+    packed FLOAT SCALAR inside its buffer; None otherwise, and when a buffer fails to
+    load (the checked path then reports the first problem in channel order)."""
+    lay = doc.layout
+    idx = np.asarray(order, dtype=np.int64)
+    if idx.min() < 0 or idx.max() >= lay.n:
+        return None
+    if not ((lay.ctype_a[idx] == A.FLOAT).all() and (lay.width_a[idx] == 1).all()
+            and not lay.normalized_a[idx].any()):
+        return None
+    try:
+        return lay.raws(order, _buffer_of(doc), flat=True)
+    except InputError:
+        return None
+
+
+def _checked_times(doc: GltfDocument, specs: list[tuple]) -> dict[int, np.ndarray]:
+    """Input accessors decoded one at a time in channel order, each checked SCALAR."""
     j = doc.json
     times: dict[int, np.ndarray] = {}
-    for sp in specs:
+    for sp in map(_Spec._make, specs):
         if sp.inp not in times:
             a = doc.accessor(sp.inp, where=sp.sw + "/input")
             if a.shape[1] != 1:
                 j.fail(f"/accessors/{sp.inp}", "animation input must be SCALAR")
             times[sp.inp] = a[:, 0]
-    if not times:
-        return times
-    keys = list(times)
-    cat = np.concatenate([times[k] for k in keys])
-    ends = np.cumsum([len(times[k]) for k in keys])
-    if not np.all(np.isfinite(cat)):
+    return times
+
+
+def _check_inputs(doc: GltfDocument, specs: list[tuple]) -> dict[int, np.ndarray]:
+    """Decode every input accessor once and check them all together:
+    SCALAR, finite, strictly increasing (one vectorized pass over the concatenation).
+
+    The times of all inputs live in one read-only float64 array; each input's times
+    are a view of it, the same object for every channel that shares the input."""
+    j = doc.json
+    keys = list(dict.fromkeys(sp[8] for sp in specs))
+    if not keys:
+        return {}
+    parts = _input_times(doc, keys)
+    if parts is None:
+        parts = list(_checked_times(doc, specs).values())  # same order: first use
+    cat = np.concatenate(parts, dtype=np.float64)
+    cat.setflags(write=False)
+    ends = np.cumsum([len(p) for p in parts])
+    bounds = ends.tolist()
+    times = dict(zip(keys, map(cat.__getitem__, map(slice, [0] + bounds[:-1], bounds))))
+    if not np.isfinite(cat).all():
         bad = int(np.searchsorted(ends, int(np.argmax(~np.isfinite(cat))), side="right"))
         j.fail(f"/accessors/{keys[bad]}", "animation input holds NaN or infinite times")
-    steps = np.diff(cat)
-    steps[ends[:-1] - 1] = 1.0  # the jump from one accessor to the next is not a step
-    if np.any(steps <= 0):
-        pos = int(np.argmax(steps <= 0))
+    # t[k+1] <= t[k] is the same test as diff <= 0 for finite floats, without the float64 diff.
+    steps_bad = cat[1:] <= cat[:-1]
+    steps_bad[ends[:-1] - 1] = False  # the jump from one accessor to the next is not a step
+    if steps_bad.any():
+        pos = int(np.argmax(steps_bad))
         acc = int(np.searchsorted(ends, pos, side="right"))
         t = times[keys[acc]]
         k = pos + 1 - (ends[acc - 1] if acc else 0)
         j.fail(f"/accessors/{keys[acc]}",
                f"animation input times must increase strictly (key {k}: {t[k]:g} after {t[k - 1]:g})")
+    doc._times.update(times)
     return times
 
 
@@ -503,53 +782,212 @@ def _outputs(doc: GltfDocument, sp: _Spec, times: np.ndarray, node: Node):
     return out.reshape(keys, per_key, out.shape[1]), ctype, normalized
 
 
-def _tracks(doc: GltfDocument, specs: list[_Spec], nodes: list[Node]) -> list[Track]:
+def _checked_outputs(doc: GltfDocument, specs: list[tuple], times: dict, nodes: list[Node]) -> list:
+    """:func:`_outputs` channel by channel, raising the first problem in order, as
+    (values, componentType, normalized) with values as :func:`_output_values` gives them."""
+    out = []
+    for sp in map(_Spec._make, specs):
+        values, ctype, normalized = _outputs(doc, sp, times[sp.inp], nodes[sp.node])
+        out.append((values if sp.interp == "CUBICSPLINE" else values[:, 0], ctype, normalized))
+    return out
+
+
+def _decoded_outputs(doc: GltfDocument, order: list[int]) -> dict[int, np.ndarray] | None:
+    """Output accessors ``order`` as accessor(float32=True) returns them (and cached
+    there), or None when any fails to decode (the checked path reports it in order)."""
+    lay = doc.layout
+    try:
+        raws = lay.raws(order, _buffer_of(doc))
+        if raws is None:  # something unusual (sparse, strided, no data...): one at a time
+            return {o: doc.accessor(o, float32=True) for o in order}
+    except InputError:
+        return None
+    if (lay.ctype_a[order] == A.FLOAT).all():  # stored float32 is what accessor(float32=True) gives
+        outs = dict(zip(order, raws))
+    else:
+        outs = {}
+        for o, raw in zip(order, raws):
+            if lay.ctype[o] != A.FLOAT:  # normalized integers, widened to float64
+                raw = lay.finish(o, raw, True)
+                if raw is None:
+                    return None
+                raw.setflags(write=False)
+            outs[o] = raw
+    doc._accessors.update(zip(zip(order, repeat(True)), outs.values()))
+    return outs
+
+
+#: Target path -> code, and per code whether (type code, componentType - 5120, normalized)
+#: is an allowed animation output (the core spec's table, A.OUTPUT_FORMATS).
+_PATH_CODE = {path: i for i, path in enumerate(_NODE_PATHS)}
+_OUTPUT_OK = np.zeros((len(_NODE_PATHS), len(A.TYPE_CODE) + 1, 8, 2), dtype=bool)
+for _path, (_type, _formats) in A.OUTPUT_FORMATS.items():
+    for _ctype, _normalized in _formats:
+        _OUTPUT_OK[_PATH_CODE[_path], A.TYPE_CODE[_type], _ctype - 5120, int(_normalized)] = True
+
+
+def _output_values(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list | None:
+    """Per channel, (values, componentType, normalized): values ``(keys, width)`` for
+    STEP/LINEAR, ``(keys, 3, width)`` (in-tangent, value, out-tangent) for CUBICSPLINE.
+    Decoded and checked (format, counts) for all channels in one vectorized pass; None
+    when anything fails (:func:`_checked_outputs` then reports the first problem in order)."""
+    order = list(dict.fromkeys(sp[9] for sp in specs))
+    outs = _decoded_outputs(doc, order)
+    if outs is None:
+        return None
+    lay = doc.layout
+    cols = list(zip(*specs))
+    path = np.fromiter(map(_PATH_CODE.__getitem__, cols[4]), dtype=np.int64, count=len(specs))
+    cubic = np.array([i == "CUBICSPLINE" for i in cols[7]], dtype=bool)
+    inp, outp = np.array(cols[8], dtype=np.int64), np.array(cols[9], dtype=np.int64)
+    ctype = lay.ctype_a[outp]
+    if not _OUTPUT_OK[path, lay.type_code_a[outp], ctype - 5120, lay.normalized_a[outp].astype(np.int64)].all():
+        return None
+    keys, total = lay.count_a[inp], lay.count_a[outp]  # decoded arrays have count rows
+    span = np.where(cubic, 3, 1) * keys
+    weights = path == _PATH_CODE["weights"]
+    if (cubic & (keys < 2)).any() or (~weights & (total != span)).any():
+        return None
+    if weights.any():
+        morph = np.array([nodes[n].morph_targets for n in cols[3]], dtype=np.int64)
+        width = total // span
+        if ((total % span != 0) | (morph != 0) & (width != morph))[weights].any():
+            return None
+    types, norms = lay.ctype, lay.normalized
+    meta = [(types[o], norms[o]) for o in cols[9]]
+    out = []
+    if not (cubic.any() or weights.any()):  # the usual file: each output as decoded
+        seen = set()
+        for o, k, c_n in zip(cols[9], keys.tolist(), meta):
+            a = outs[o]
+            if k < 2 or o in seen:  # the view _outputs gives: its own object, strides made canonical
+                a = a.reshape(k, 1, a.shape[1])[:, 0]
+            seen.add(o)
+            out.append((a, *c_n))
+        return out
+    for (_, _, _, _, p, _, _, interp, _, o), k, (c, n) in zip(specs, keys.tolist(), meta):
+        a = outs[o]
+        per_key = 3 if interp == "CUBICSPLINE" else 1
+        width = a.shape[0] // (k * per_key) if p == "weights" else a.shape[1]
+        values = a.reshape(k, per_key, width)
+        out.append((values if per_key == 3 else values[:, 0], c, n))
+    return out
+
+
+def _all_finite(arrays, batch: int = 1 << 18) -> bool:
+    """Whether every value of every array is finite, checked ``batch`` values at a time
+    (one numpy call per batch, not per array; batches small enough to stay in cache)."""
+    group, size = [], 0
+    for a in arrays:
+        group.append(a.reshape(-1))
+        size += a.size
+        if size >= batch:
+            if not np.isfinite(group[0] if len(group) == 1 else np.concatenate(group)).all():
+                return False
+            group, size = [], 0
+    return not group or bool(np.isfinite(np.concatenate(group)).all())
+
+
+def _segment_max(values: np.ndarray, lengths: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """For consecutive segments of ``values`` (lengths ≥ 1, no NaN): each one's maximum
+    and the index within the segment of its first occurrence (argmax per segment)."""
+    if min(lengths) == max(lengths):  # equal lengths: a 2-D argmax
+        rows = values.reshape(len(lengths), lengths[0])
+        at = rows.argmax(axis=1)
+        return rows[np.arange(len(lengths)), at], at
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    top = np.maximum.reduceat(values, starts)
+    hit = values == np.repeat(top, lengths)
+    first = np.minimum.reduceat(np.where(hit, np.arange(len(values)), len(values)), starts)
+    return top, first - starts
+
+
+#: Rotation keys per batch of the norm computation (1 MiB of float32 quaternions).
+_NORM_BATCH = 1 << 16
+
+
+def _rotation_norms(key_values: list[np.ndarray]):
+    """Norm statistics of rotation keys ``key_values`` (one ``(K, 4)`` array per channel).
+
+    Returns (all norms finite, [(max |norm - 1|, its key)] per channel, {channel: norms}
+    for the channels whose norms are needed later: a zero-length key or one off unit
+    beyond :data:`UNIT_SLACK`). Norms are float64 copies of the float32 (or, when any
+    channel's keys are float64, float64) norms of the keys as stored, computed exactly
+    as ``np.sqrt(np.einsum("ij,ij->i", q, q))`` over the concatenation, but a batch of
+    channels at a time so the temporaries stay small."""
+    dtype = np.result_type(*{v.dtype for v in key_values})
+    finite, stats, kept = True, [], {}
+    group, size = [], 0
+    for n, v in enumerate(key_values):
+        group.append(v)
+        size += len(v)
+        if size < _NORM_BATCH and n + 1 < len(key_values):
+            continue
+        cat = np.concatenate(group, dtype=dtype)
+        norms = np.sqrt(np.einsum("ij,ij->i", cat, cat)).astype(np.float64)
+        finite = finite and bool(np.isfinite(norms).all())
+        lengths = [len(g) for g in group]
+        top, at = _segment_max(np.abs(norms - 1.0), lengths)
+        stats += zip(top.tolist(), at.tolist())
+        offsets = np.cumsum([0] + lengths).tolist()
+        zero = np.logical_or.reduceat(norms < Q.ZERO_NORM, offsets[:-1])
+        first = n + 1 - len(group)
+        for k in np.flatnonzero(zero | (top > UNIT_SLACK)).tolist():
+            kept[first + k] = norms[offsets[k]:offsets[k + 1]]
+        group, size = [], 0
+    return finite, stats, kept
+
+
+def _tracks(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list[Track]:
     """Tracks for all channels; the numeric checks run once over all data, not per channel."""
     j = doc.json
+    if not specs:
+        return []
     times = _check_inputs(doc, specs)
-    parts = [_outputs(doc, sp, times[sp.inp], nodes[sp.node]) for sp in specs]
-    seen: set[int] = set()
+    parts = _output_values(doc, specs, nodes) or _checked_outputs(doc, specs, times, nodes)
+    # Rotation keys (LINEAR/STEP: the values; CUBICSPLINE: the spline vertices) in one pass.
+    rot = [i for i, sp in enumerate(specs) if sp[4] == "rotation"]
+    finite, stats, kept = _rotation_norms(
+        [parts[i][0][:, 1] if specs[i][7] == "CUBICSPLINE" else parts[i][0] for i in rot]) if rot else (True, [], {})
+    # Every output value must be finite. Finite norms vouch for LINEAR/STEP rotation outputs;
+    # the others are checked directly. On any doubt, the per-output check names the first.
+    covered = {specs[i][9] for i in rot if specs[i][7] != "CUBICSPLINE"} if finite else set()
+    first_use = {}
     for sp, (values, _, _) in zip(specs, parts):
-        if sp.outp not in seen:
-            seen.add(sp.outp)
-            if not np.all(np.isfinite(values)):
-                j.fail(f"/accessors/{sp.outp}", "animation output holds NaN or infinite values")
-    # Rotation keys (LINEAR/STEP: the values; CUBICSPLINE: the spline vertices), normalized in one pass.
-    rot = [i for i, sp in enumerate(specs) if sp.path == "rotation"]
-    norm_of: dict[int, np.ndarray] = {}
-    if rot:
-        key_values = [parts[i][0][:, 1 if specs[i].interp == "CUBICSPLINE" else 0] for i in rot]
-        cat = np.concatenate(key_values)
-        # float32 norms resolve 1e-7: enough for the 1e-6 slack and the validator's 0.00769.
-        norms = np.sqrt(np.einsum("ij,ij->i", cat, cat)).astype(np.float64)
-        offsets = np.concatenate([[0], np.cumsum([len(v) for v in key_values])])
-        for n, i in enumerate(rot):
-            norm_of[i] = norms[offsets[n]:offsets[n + 1]]
+        if sp[9] not in covered:
+            first_use.setdefault(sp[9], values)
+    if not _all_finite(first_use.values()):
+        seen: set[int] = set()
+        for sp, (values, _, _) in zip(specs, parts):
+            if sp[9] not in seen:
+                seen.add(sp[9])
+                if not np.all(np.isfinite(values)):
+                    j.fail(f"/accessors/{sp[9]}", "animation output holds NaN or infinite values")
+    error_of = dict(zip(rot, stats))
+    norms_of = {rot[k]: norms for k, norms in kept.items()}
+    accessors = doc.raw.get("accessors")
+    bounds = {k: "min" in accessors[k] and "max" in accessors[k] for k in times}
     tracks = []
-    for i, (sp, (values, ctype, normalized)) in enumerate(zip(specs, parts)):
-        inp_acc = doc.raw["accessors"][sp.inp]
-        meta = {"input": sp.inp, "output": sp.outp, "output_type": ctype, "normalized": normalized,
-                "sampler": sp.sampler, "input_has_bounds": "min" in inp_acc and "max" in inp_acc}
-        t = times[sp.inp]
-        rotation = sp.path == "rotation"
+    for i, ((_, _, _, _, path, _, si, interp, inp, outp), (v, ctype, normalized)) in enumerate(zip(specs, parts)):
+        meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": normalized,
+                "sampler": si, "input_has_bounds": bounds[inp]}
+        rotation = path == "rotation"
         if rotation:
-            norms = norm_of[i]
-            dev = np.abs(norms - 1.0)
-            k = int(np.argmax(dev))
-            meta["max_norm_error"], meta["max_norm_error_key"] = float(dev[k]), k
-        if sp.interp == "CUBICSPLINE":
-            tracks.append(Track(t, values[:, 1], sp.interp, rotation, values[:, 0], values[:, 2], meta=meta))
+            meta["max_norm_error"], meta["max_norm_error_key"] = error_of[i]
+        if interp == "CUBICSPLINE":
+            tracks.append(Track(times[inp], v[:, 1], interp, rotation, v[:, 0], v[:, 2], meta=meta))
             continue
-        v = values[:, 0]
-        if rotation:
+        if i in norms_of:
+            norms = norms_of[i]
             if np.any(norms < Q.ZERO_NORM):
-                j.fail(f"/accessors/{sp.outp}",
+                j.fail(f"/accessors/{outp}",
                        f"rotation key {int(np.argmax(norms < Q.ZERO_NORM))} is a zero-length quaternion")
             # Normalizing never changes a rotation; only keys off unit beyond float32
             # rounding need it (and a copy) for component-wise blends to stay unit.
             if meta["max_norm_error"] > UNIT_SLACK:
                 v = (v / norms[:, None]).astype(v.dtype)
-        tracks.append(Track(t, v, sp.interp, rotation, meta=meta))
+        tracks.append(Track(times[inp], v, interp, rotation, meta=meta))
     return tracks
 
 
@@ -579,36 +1017,33 @@ def _skins(doc: GltfDocument) -> list[Skin]:
 
 def read(path) -> Scene:
     """Read a ``.gltf`` or ``.glb`` into a :class:`Scene` with ``document`` set."""
-    doc = load_document(path)
-    j = doc.json
-    nodes = _nodes(doc)
-    animations, specs = [], []
-    for ai, anim in enumerate(j.list(doc.raw, "animations", "")):
-        aw = f"/animations/{ai}"
-        if not isinstance(anim, dict):
-            j.fail(aw, f"expected an object, got {type(anim).__name__}")
-        result = Animation(name=j.str(anim, "name", aw, "") or "", index=ai)
-        samplers = j.list(anim, "samplers", aw)
-        for ci, ch in enumerate(j.list(anim, "channels", aw)):
-            where = f"{aw}/channels/{ci}"
-            if not isinstance(ch, dict):
-                j.fail(where, f"expected an object, got {type(ch).__name__}")
-            node, path_or_target, pointer_or_reason = _target(doc, ch, where)
-            if node is None:
-                si = ch.get("sampler")
-                if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
-                    j.fail(where + "/sampler", f"sampler {si!r} does not exist ({len(samplers)} samplers)")
-                result.passthrough.append(PassThrough(where, path_or_target, pointer_or_reason,
-                                                      source={"channel": ci, "sampler": ch.get("sampler")}))
-                continue
-            if not 0 <= node < len(nodes):
-                j.fail(where + "/target/node", f"node {node} does not exist")
-            specs.append(_spec(doc, ai, ci, ch, node, path_or_target, pointer_or_reason, samplers))
-        animations.append(result)
-    for sp, track in zip(specs, _tracks(doc, specs, nodes)):
-        doc.original_tracks[(sp.anim, sp.channel)] = track
-        animations[sp.anim].channels.append(Channel(
-            node=sp.node, path=sp.path, track=track, where=sp.where, pointer=sp.pointer,
-            source={"channel": sp.channel, "sampler": sp.sampler}))
-    return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc,
-                 skins=_skins(doc))
+    with _gc_paused():
+        doc = load_document(path)
+        nodes = _nodes(doc)
+        animations, specs = _animations(doc, len(nodes))
+        tracks = _tracks(doc, specs, nodes)
+        original = doc.original_tracks
+        for (ai, ci, where, node, path_, pointer, si, _, _, _), track in zip(specs, tracks):
+            original[(ai, ci)] = track
+            animations[ai].channels.append(Channel(node=node, path=path_, track=track, where=where,
+                                                   pointer=pointer, source={"channel": ci, "sampler": si}))
+        return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc,
+                     skins=_skins(doc))
+
+
+@contextmanager
+def _gc_paused():
+    """Hold off the cyclic garbage collector while a file is read.
+
+    Reading builds acyclic containers by the ten thousand (the JSON tree, then a
+    track, a channel and their dicts per channel). The collector runs every 700
+    new containers and, as they survive, walks the whole growing heap again: a
+    quarter of the load time of a 10,000-channel file, with nothing to free.
+    Nothing read here forms a cycle, so pausing it loses nothing."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
