@@ -87,8 +87,10 @@ class TrackColumns:
             else:
                 # One group per stored dtype and width: the comparisons run in the stored dtype.
                 groups.setdefault((t.values.dtype.str, t.values.shape[1], bool(t.rotation)), []).append(i)
-        for (_, _, rotation), idx in groups.items():
-            self._group(np.array(idx, dtype=np.int64), rotation)
+        # Non-finite or huge keys overflow the products; the library reports data, it does not warn.
+        with np.errstate(over="ignore", invalid="ignore"):
+            for (_, _, rotation), idx in groups.items():
+                self._group(np.array(idx, dtype=np.int64), rotation)
         self._spacing(tracks)
 
     # key equality

@@ -500,11 +500,6 @@ def _missing(ctx: DocumentContext, refs: np.ndarray) -> np.ndarray:
     return (refs >= 0) & ~take(ctx.acc.exists, refs, False)
 
 
-def _at_acc(ctx: DocumentContext, column: np.ndarray, refs: np.ndarray, fill) -> np.ndarray:
-    """``column[refs]`` over accessor references, ``fill`` where a reference resolves to nothing."""
-    return take(column, refs, fill)
-
-
 class UnresolvedReference(DocumentRule):
     code = "UNRESOLVED_REFERENCE"
     description = "a channel's sampler or target node, or a sampler's input or output accessor, does not exist"
@@ -604,8 +599,7 @@ class SamplerAccessorWithByteStride(DocumentRule):
 
     def check(self, ctx):
         strided = ctx.acc.strided_view
-        for s in ctx.sampler_items(_at_acc(ctx, strided, ctx.s_input, False)
-                                   | _at_acc(ctx, strided, ctx.s_output, False)):
+        for s in ctx.sampler_items(take(strided, ctx.s_input, False) | take(strided, ctx.s_output, False)):
             for key in ("input", "output"):
                 acc = ctx.accessor(getattr(s, key))
                 v = _index(_dict(acc).get("bufferView"))
@@ -638,7 +632,7 @@ class InputInvalidFormat(DocumentRule):
 
     def check(self, ctx):
         a = ctx.acc
-        for s in ctx.sampler_items(_at_acc(ctx, a.exists & ~a.scalar_float, ctx.s_input, False)):
+        for s in ctx.sampler_items(take(a.exists & ~a.scalar_float, ctx.s_input, False)):
             acc = ctx.accessor(s.input)
             if acc is None:
                 continue
@@ -656,7 +650,7 @@ class InputWithoutBounds(DocumentRule):
 
     def check(self, ctx):
         a = ctx.acc
-        for s in ctx.sampler_items(_at_acc(ctx, a.exists & ~a.bounds, ctx.s_input, False)):
+        for s in ctx.sampler_items(take(a.exists & ~a.bounds, ctx.s_input, False)):
             acc = ctx.accessor(s.input)
             if acc is not None and ("min" not in acc or "max" not in acc):
                 p = f"{s.where}/input"
@@ -671,7 +665,7 @@ class InputTooFewElements(DocumentRule):
 
     def check(self, ctx):
         # count -1 in the column: not a non-negative int (the test below reads the JSON itself)
-        for s in ctx.sampler_items(ctx.s_cubic & (_at_acc(ctx, ctx.acc.count, ctx.s_input, 2) < 2)):
+        for s in ctx.sampler_items(ctx.s_cubic & (take(ctx.acc.count, ctx.s_input, 2) < 2)):
             n = ctx.count(s.input)
             if s.interpolation == "CUBICSPLINE" and n is not None and n < 2:
                 p = f"{s.where}/input"
@@ -705,7 +699,7 @@ class OutputInvalidFormat(DocumentRule):
         for path, code in _PATH_CODE.items():
             on = ctx.c_path == code
             if on.any():
-                fits[on] = _at_acc(ctx, ctx.acc.output_ok(path), out[on], False)
+                fits[on] = take(ctx.acc.output_ok(path), out[on], False)
         seen = set()
         for c in ctx.channel_items((ctx.c_path >= 0) & ~fits & ~_missing(ctx, out) & (out >= 0)):
             spec = _output_spec(ctx, c)
@@ -734,8 +728,8 @@ class OutputInvalidCount(DocumentRule):
     description = "an animation output accessor's count does not match its input (× 3 for CUBICSPLINE, × morph targets)"
 
     def check(self, ctx):
-        keys = _at_acc(ctx, ctx.acc.count, _channel_input(ctx), -1)
-        have = _at_acc(ctx, ctx.acc.count, _channel_output(ctx), -1)
+        keys = take(ctx.acc.count, _channel_input(ctx), -1)
+        have = take(ctx.acc.count, _channel_output(ctx), -1)
         per_key = np.where(take(ctx.s_cubic, ctx.c_sampler, False), 3, 1)
         odd = (keys >= _COUNT_SCREEN_LIMIT) | (have >= _COUNT_SCREEN_LIMIT) | (ctx.c_path == _WEIGHTS)
         maybe = (ctx.c_sampler >= 0) & (ctx.c_path >= 0) & (ctx.c_node >= 0) & take(ctx.s_known, ctx.c_sampler, False)
@@ -795,7 +789,7 @@ def _input_data(ctx: DocumentContext, flagged: str):
     for the accessors the input screen does not clear of ``flagged``."""
     a = ctx.acc
     scr = ctx.screen("inputs", lambda: _input_screen(ctx))
-    has = _at_acc(ctx, a.has_data, ctx.s_input, False)
+    has = take(a.has_data, ctx.s_input, False)
     pos, refs = _first_uses(ctx.s_input, has)
     keep = ~scr["clear"][refs] | scr[flagged][refs]
     for g in pos[keep].tolist():
@@ -857,7 +851,7 @@ class InvalidFloat(DocumentRule):
         # each accessor at its first use; the screen clears the fast, finite ones.
         refs = np.stack([ctx.s_input, ctx.s_output], axis=1).reshape(-1)
         pos, refs = _first_uses(refs, refs >= 0)
-        for p_ in pos[~_at_acc(ctx, clear, refs, False)].tolist():
+        for p_ in pos[~take(clear, refs, False)].tolist():
             s, key = ctx.sampler_at(p_ // 2), ("input", "output")[p_ % 2]
             i = _index(getattr(s, key))
             a = ctx.data(i)
@@ -893,8 +887,9 @@ def _unit_screen(ctx: DocumentContext) -> np.ndarray:
     lo, hi = (1 - UNIT_TOLERANCE + _UNIT_SCREEN_MARGIN) ** 2, (1 + UNIT_TOLERANCE - _UNIT_SCREEN_MARGIN) ** 2
     for group, v, off in a.chunks(idx):
         # squared norms in float32 (error ~1e-7, far inside the margin); no sqrt needed
-        sq = v * v
-        n2 = (sq[0::4] + sq[1::4]) + (sq[2::4] + sq[3::4])
+        with np.errstate(over="ignore", invalid="ignore"):  # huge or inf keys: the exact test's
+            sq = v * v
+            n2 = (sq[0::4] + sq[1::4]) + (sq[2::4] + sq[3::4])
         if n2.min() >= lo and n2.max() <= hi:  # the usual case; NaN fails both tests
             clear[group] = True
         else:
@@ -909,7 +904,7 @@ class NonUnitQuaternion(DocumentRule):
     def check(self, ctx):
         clear = ctx.screen("unit", lambda: _unit_screen(ctx))
         seen = set()
-        for c in ctx.channel_items((ctx.c_path == _ROTATION) & ~_at_acc(ctx, clear, _channel_output(ctx), False)):
+        for c in ctx.channel_items((ctx.c_path == _ROTATION) & ~take(clear, _channel_output(ctx), False)):
             s = c.sampler
             if c.path != "rotation" or s is None or s.interp is None or (_index(s.output), s.per_key) in seen:
                 continue
@@ -952,7 +947,7 @@ class SamplerAccessorWithoutData(DocumentRule):
         a = ctx.acc
         empty = a.exists & ~a.has_data
         seen = set()
-        for s in ctx.sampler_items(_at_acc(ctx, empty, ctx.s_input, False)):
+        for s in ctx.sampler_items(take(empty, ctx.s_input, False)):
             i = _index(s.input)
             n = ctx.count(i)
             if ctx.accessor(i) is not None and not ctx.has_data(i) and n is not None and n >= 2 and i not in seen:
@@ -960,7 +955,7 @@ class SamplerAccessorWithoutData(DocumentRule):
                 p = f"{s.where}/input"
                 yield self.finding(ctx.message(p, ctx.sampler_subject(s), f"input accessor {i} has no bufferView: "
                                                f"its {n} key times are all 0"), pointer=p, **ctx.swhere(s, key=1, time=0.0))
-        for c in ctx.channel_items((ctx.c_path == _ROTATION) & _at_acc(ctx, empty, _channel_output(ctx), False)):
+        for c in ctx.channel_items((ctx.c_path == _ROTATION) & take(empty, _channel_output(ctx), False)):
             s = c.sampler
             if c.path == "rotation" and s is not None and ctx.accessor(s.output) is not None \
                     and not ctx.has_data(s.output) and (c.where, s.output) not in seen:
@@ -992,7 +987,7 @@ class SamplerAccessorEmpty(DocumentRule):
     def check(self, ctx):
         a = ctx.acc
         keyless = a.exists & (a.count < 1)  # count -1: not a non-negative int
-        for s in ctx.sampler_items(_at_acc(ctx, keyless, ctx.s_input, False) | _at_acc(ctx, keyless, ctx.s_output, False)):
+        for s in ctx.sampler_items(take(keyless, ctx.s_input, False) | take(keyless, ctx.s_output, False)):
             for key in ("input", "output"):
                 i = getattr(s, key)
                 acc = ctx.accessor(i)
