@@ -180,6 +180,11 @@ class TrackColumns:
 HUGE = 1 << 62
 
 
+#: Element ranges closer than this (float32 elements) are tested as one run, gap included:
+#: one call over a few extra floats is cheaper than one call per accessor.
+BRIDGE = 1 << 12
+
+
 def _all_small_ints(values: list):
     """``values`` as int64 when every one is an int within ±:data:`HUGE` (the usual case,
     checked in C), else None."""
@@ -338,8 +343,9 @@ class AccessorColumns:
         """Per fast accessor of ``index``: some stored float is NaN or infinite.
 
         Reads the buffers in place: the accessors' element ranges are merged into runs
-        of adjacent or overlapping ranges (usually a handful per file), each run is
-        tested in one call, and the (rare) bad positions are mapped back to accessors."""
+        (ranges that overlap, touch or lie within :data:`BRIDGE` floats of each other;
+        usually a handful per file), each run is tested in one call, and the (rare) bad
+        positions are mapped back to the accessors that hold them."""
         index = np.asarray(index, dtype=np.int64)
         out = np.zeros(len(index), dtype=bool)
         for b in np.unique(self.buffer[index]).tolist():
@@ -347,7 +353,7 @@ class AccessorColumns:
             start, end = self.start[index[on]], self.start[index[on]] + self.size[index[on]]
             order = np.argsort(start, kind="stable")
             s, e = start[order], np.maximum.accumulate(end[order])
-            first = np.flatnonzero(np.concatenate([[True], s[1:] > e[:-1]]))  # a run starts here
+            first = np.flatnonzero(np.concatenate([[True], s[1:] > e[:-1] + BRIDGE]))  # a run starts here
             last = np.concatenate([first[1:], [len(s)]]) - 1
             f32, bad = self._f32[b], []
             for rs, re_ in zip(s[first].tolist(), e[last].tolist()):

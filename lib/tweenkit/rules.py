@@ -769,19 +769,21 @@ def _first_uses(refs: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.nda
 
 def _input_screen(ctx: DocumentContext) -> dict:
     """Per accessor: fast SCALAR data with a negative time / a step that does not increase
-    (the same float32 comparisons the rules make)."""
+    (the same float32 comparisons the rules make) / only finite times."""
     a = ctx.acc
     idx = np.unique(ctx.s_input[(ctx.s_input >= 0) & (ctx.s_input < a.n)])
     idx = idx[a.fast[idx] & (a.width[idx] == 1)]
     t, off = a.floats(idx)
     negative = np.zeros(a.n, dtype=bool)
     stalls = np.zeros(a.n, dtype=bool)
+    finite = np.zeros(a.n, dtype=bool)
     if len(idx):
         negative[idx] = segment_any(t < 0, off)
         steps = np.concatenate([[False], t[1:] <= t[:-1]])
         steps[off[:-1]] = False  # from one accessor into the next: not a step
         stalls[idx] = segment_any(steps, off)
-    return {"clear": a.fast & (a.width == 1), "negative": negative, "stalls": stalls}
+        finite[idx] = ~segment_any(~np.isfinite(t), off)
+    return {"clear": a.fast & (a.width == 1), "negative": negative, "stalls": stalls, "finite": finite}
 
 
 def _input_data(ctx: DocumentContext, flagged: str):
@@ -831,13 +833,15 @@ class InputNonIncreasing(DocumentRule):
 
 
 def _finite_screen(ctx: DocumentContext) -> np.ndarray:
-    """Per accessor: fast, and every stored float finite."""
+    """Per accessor: fast, and every stored float finite. The input screen has read the
+    times, and rotations the unit screen clears are finite (their squared norms are in
+    range); the rest are read from the buffers."""
     a = ctx.acc
+    clear = ctx.screen("unit", lambda: _unit_screen(ctx)) | ctx.screen("inputs", lambda: _input_screen(ctx))["finite"]
     refs = np.concatenate([ctx.s_input, ctx.s_output])
     idx = np.unique(refs[(refs >= 0) & (refs < a.n)])
-    idx = idx[a.fast[idx]]
-    clear = np.zeros(a.n, dtype=bool)
-    clear[idx] = ~a.nonfinite(idx)
+    rest = idx[a.fast[idx] & ~clear[idx]]
+    clear[rest] = ~a.nonfinite(rest)
     return clear
 
 
