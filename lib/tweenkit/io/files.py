@@ -4,6 +4,7 @@ nothing behind (and never a half-written file under the real name).
 """
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import tempfile
@@ -53,8 +54,7 @@ def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None =
                 if isinstance(content, (bytes, bytearray, memoryview)):
                     fh.write(content)
                 elif isinstance(content, (list, tuple)):
-                    for piece in content:
-                        fh.write(piece)
+                    _write_pieces(fh, content)
                 else:
                     with open(content, "rb") as src:
                         shutil.copyfileobj(src, fh)
@@ -94,6 +94,40 @@ def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None =
                     d.rmdir()
                 except OSError:
                     pass
+
+
+def _write_pieces(fh, pieces) -> None:
+    """Write bytes-like pieces (bytes, memoryviews, C-contiguous arrays) in order.
+
+    A glTF with 10,000 channels hands over 10,000 small arrays: they are gathered by
+    ``os.writev``, one system call per :data:`IOV_BATCH` pieces, instead of a call and
+    a copy through the file buffer each. A short write (a signal, a full disk) goes on
+    from the first byte not written. Without ``writev`` (Windows) each piece is written.
+    """
+    if not hasattr(os, "writev"):
+        for piece in pieces:
+            fh.write(piece)
+        return
+    fh.flush()
+    fd = fh.fileno()
+    pending = list(pieces)
+    start = 0
+    while start < len(pending):
+        batch = pending[start:start + IOV_BATCH]
+        done = os.writev(fd, batch)
+        if not done and any(memoryview(piece).nbytes for piece in batch):
+            raise OSError(errno.EIO, "the write made no progress", str(fh.name))
+        for piece in batch:  # advance past what was written
+            size = memoryview(piece).nbytes
+            if done < size:
+                pending[start] = memoryview(piece).cast("B")[done:]
+                break
+            done -= size
+            start += 1
+
+
+#: Pieces per ``writev`` call: Linux and macOS take up to 1024 (IOV_MAX).
+IOV_BATCH = 1024
 
 
 def _umask() -> int:

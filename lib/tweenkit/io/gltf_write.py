@@ -66,63 +66,69 @@ def _clone(obj):
 
 #: Sampler keys a rebuilt sampler sets itself; any other key of the source sampler is kept.
 SAMPLER_DATA = frozenset(("input", "output", "interpolation"))
-#: Accessors stacked and reduced per block by :func:`_stack_extremes`: ~256 KiB, so a
-#: block is still in cache when it is transposed and reduced.
+#: Accessors reduced per block by :func:`_extremes`: ~256 KiB, so a block is still in
+#: cache when it is transposed and reduced.
 BLOCK_BYTES = 1 << 18
 #: float32 -0.0 as bits.
 NEG_ZERO_BITS = 0x80000000
+F4 = np.dtype("<f4")
 
 
-def _stack_extremes(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(stacked, min, max)`` for 2-D arrays of one shape ``(keys, width)``: ``stacked`` is
-    ``np.stack(arrays)`` as little-endian float32 (``same_kind`` casting), ``min``/``max``
-    are ``(len(arrays), width)``, bit for bit what ``stacked.min(axis=1)`` and
-    ``stacked.max(axis=1)`` give.
+def _as_float32(arrays: list[np.ndarray]) -> list[np.ndarray]:
+    """Each array as C-contiguous little-endian float32 (``same_kind`` casting, as the
+    stacking it replaces did). The resampler's arrays already are: they are written
+    as they are, by reference, so no 46 MB stacked copy is ever allocated."""
+    return [v if v.dtype == F4 and v.flags.c_contiguous else
+            np.ascontiguousarray(v.astype(F4, casting="same_kind")) for v in arrays]
 
-    One pass over cache-sized blocks: a block is concatenated into place (which skips the
-    per-array view ``np.stack`` makes, ~1 µs each), then reduced while still in cache.
-    numpy reduces the middle axis with a 3- or 4-element inner loop (~6 ns an element),
-    so the block is transposed first, making the keys contiguous for SIMD (~10x faster).
-    Both reductions give the same value, except which zero wins a ±0 tie: a block with a
-    zero extreme that holds a -0.0 is reduced again the old way, so the output stays
-    byte-identical. Width 1 is contiguous already and reduced directly. NaN propagates
-    either way.
+
+def _extremes(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(min, max)`` over the keys of float32 arrays of one shape ``(keys, width)``, each
+    ``(len(arrays), width)``, bit for bit what ``stacked.min(axis=1)`` and
+    ``stacked.max(axis=1)`` give for ``stacked = np.stack(arrays)``.
+
+    Cache-sized blocks of arrays are concatenated into one scratch buffer and reduced
+    there. numpy reduces the middle axis with a 3- or 4-element inner loop (~6 ns an
+    element), so the block is transposed first, making the keys contiguous for SIMD
+    (~10x faster). Both reductions give the same value, except which zero wins a ±0 tie:
+    a block with a zero extreme that holds a -0.0 is reduced again the old way, so the
+    output stays byte-identical. Width 1 is contiguous already and reduced directly.
+    NaN propagates either way.
     """
     keys, width = arrays[0].shape
     n = len(arrays)
-    stacked = np.empty((n, keys, width), dtype="<f4")
     if width == 1:
-        np.concatenate(arrays, axis=0, out=stacked.reshape(n * keys, width), casting="same_kind")
-        return stacked, stacked.min(axis=1), stacked.max(axis=1)
-    lo = np.empty((n, width), stacked.dtype)
-    hi = np.empty((n, width), stacked.dtype)
-    step = max(1, BLOCK_BYTES // (keys * width * stacked.itemsize))
-    buf = np.empty((min(step, n), width, keys), stacked.dtype)
+        stacked = np.concatenate(arrays, axis=0).reshape(n, keys, width)
+        return stacked.min(axis=1), stacked.max(axis=1)
+    lo = np.empty((n, width), F4)
+    hi = np.empty((n, width), F4)
+    step = max(1, BLOCK_BYTES // (keys * width * F4.itemsize))
+    scratch = np.empty((min(step, n), keys, width), F4)
+    buf = np.empty((min(step, n), width, keys), F4)
     for a in range(0, n, step):
         b = min(n, a + step)
-        block, t = stacked[a:b], buf[:b - a]
-        np.concatenate(arrays[a:b], axis=0, out=block.reshape((b - a) * keys, width), casting="same_kind")
+        block, t = scratch[:b - a], buf[:b - a]
+        np.concatenate(arrays[a:b], axis=0, out=block.reshape((b - a) * keys, width))
         t[...] = block.transpose(0, 2, 1)
         t.min(axis=2, out=lo[a:b])
         t.max(axis=2, out=hi[a:b])
         if not (lo[a:b].all() and hi[a:b].all()) and (t.view(np.uint32) == NEG_ZERO_BITS).any():
             lo[a:b] = block.min(axis=1)
             hi[a:b] = block.max(axis=1)
-    return stacked, lo, hi
+    return lo, hi
 
 
 class _Run:
-    """New accessors of one shape, stacked: their values and exact min/max (float32)."""
+    """New accessors of one shape, written back to back: their float32 values and exact
+    min/max."""
 
     def __init__(self, members: list[int], arrays: list[np.ndarray]):
         self.members = members  # accessor positions in the builder, ascending
-        # stacked: (len(members), count, width), little-endian float32; lo, hi: (len(members), width)
-        self.stacked, self.lo, self.hi = _stack_extremes(arrays)
-
-    @property
-    def data(self) -> memoryview:
-        """The run's bytes, without a copy."""
-        return memoryview(self.stacked).cast("B")
+        self.arrays = _as_float32(arrays)  # each (count, width)
+        self.count, self.width = self.arrays[0].shape
+        self.each = self.count * self.width * F4.itemsize  # bytes per accessor
+        self.nbytes = self.each * len(self.arrays)
+        self.lo, self.hi = _extremes(self.arrays)  # (len(members), width) each
 
     def finite(self) -> bool:
         return bool(np.isfinite(self.lo).all() and np.isfinite(self.hi).all())
@@ -131,11 +137,10 @@ class _Run:
 class _Builder:
     """Collects new accessors while animations are rebuilt; encodes them at the end.
 
-    Encoding is batched: arrays of one shape are stacked once into float32,
-    their min/max taken for all of them at once, and written as one contiguous
-    run of 4-aligned views; their JSON is formatted per run from the stacked
-    numbers. A per-accessor loop costs ~20 µs each, which is most of the write
-    time for files with 10,000 channels.
+    Encoding is batched: arrays of one shape form one run, their min/max taken
+    for all of them at once, written back to back as 4-aligned views; their JSON
+    is formatted a run at a time. A per-accessor loop costs ~20 µs each, which is
+    most of the write time for files with 10,000 channels.
     """
 
     def __init__(self, first_index: int):
@@ -182,7 +187,7 @@ class _Builder:
         """The new accessors as JSON objects (``views``: each run's first bufferView)."""
         out: list[dict] = [None] * len(self._pending)
         for run, first_view in zip(self.runs, views):
-            _, count, width = run.stacked.shape
+            count, width = run.count, run.width
             for n, i in enumerate(run.members):
                 out[i] = {"componentType": A.FLOAT, "count": count, "type": WIDTH_TYPE[width],
                           "min": run.lo[n].tolist(), "max": run.hi[n].tolist(),
@@ -195,7 +200,7 @@ class _Builder:
         Only for finite min/max (see :meth:`finite`)."""
         out = np.empty(len(self._pending), dtype=object)
         for run, first_view in zip(self.runs, views):
-            n, count, width = run.stacked.shape
+            n, count, width = len(run.members), run.count, run.width
             nums = ",".join(["%r"] * width)
             item = (f'{{"componentType":{A.FLOAT},"count":{count},"type":"{WIDTH_TYPE[width]}",'
                     f'"min":[{nums}],"max":[{nums}],"bufferView":%d}}\n')
@@ -535,20 +540,30 @@ def _encoder():
     return json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode
 
 
-def _dumps(d: dict, literal: dict) -> str:
-    """``json.dumps(d)`` with :func:`_encoder`'s settings, where the array under each key
-    of ``literal`` is given instead by a function returning its items as JSON texts (each
-    a comma-joined run of items, or empty): the same text, without building and walking
-    tens of thousands of small objects. Keys are encoded in order, so the first value
-    that cannot be written is the one reported, as with one ``json.dumps``."""
+def _dumps(d: dict, literal: dict) -> list[bytes]:
+    """``json.dumps(d).encode()`` with :func:`_encoder`'s settings, as a list of pieces to
+    be written in order, where the array under each key of ``literal`` is given instead
+    by a function returning its items as JSON texts (each a comma-joined run of items, or
+    empty): the same bytes, without building and walking tens of thousands of small
+    objects, nor joining megabytes of text only to copy it again. Keys are encoded in
+    order, so the first value that cannot be written is the one reported, as with one
+    ``json.dumps``; so is the first character UTF-8 cannot take (a lone surrogate)."""
     enc = _encoder()
-    items = []
+    out = ["{"]
     for k, v in d.items():
+        if len(out) > 1:
+            out.append(",")
+        out.append(enc(k) + ":")
         if k in literal:
-            items.append(f"{enc(k)}:[{','.join(p for p in literal[k]() if p)}]")
+            items = [p for p in literal[k]() if p]
+            out += ["[", *[x for i, p in enumerate(items) for x in ((",", p) if i else (p,))], "]"]
         else:
-            items.append(f"{enc(k)}:{enc(v)}")
-    return "{" + ",".join(items) + "}"
+            out.append(enc(v))
+    out.append("}")
+    try:
+        return [p.encode() for p in out]
+    except UnicodeEncodeError:
+        return ["".join(out).encode()]  # raises again, the position counted in the whole text
 
 
 def _new_views(runs: list[_Run], first_offset: int) -> tuple[list[int], str, int]:
@@ -558,11 +573,10 @@ def _new_views(runs: list[_Run], first_offset: int) -> tuple[list[int], str, int
     offset, count = first_offset, 0
     for run in runs:
         n = len(run.members)
-        each = run.stacked.nbytes // n
         firsts.append(count)
-        offsets.append(offset + each * np.arange(n, dtype=np.int64))
-        lengths.append(np.full(n, each, dtype=np.int64))
-        offset += run.stacked.nbytes
+        offsets.append(offset + run.each * np.arange(n, dtype=np.int64))
+        lengths.append(np.full(n, run.each, dtype=np.int64))
+        offset += run.nbytes
         count += n
     if not count:
         return firsts, "", offset
@@ -679,7 +693,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     runs = builder.encode()
     firsts, views_text, blob_length = _new_views(runs, len(blob))
     first_views = [len(views) + f for f in firsts]
-    parts = [blob, *(run.data for run in runs)]
+    parts = [blob, *(v for run in runs for v in run.arrays)]  # bytes-like, written in order
     if views or runs:
         d["bufferViews"] = views
     else:
@@ -706,16 +720,16 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
             if runs:
                 d["accessors"] = d["accessors"] + builder.accessor_dicts(first_views)
             text = _dumps(d, {})
-    except ValueError as exc:
+    except ValueError as exc:  # UnicodeEncodeError included
         raise OutputError(f"{path}: cannot write: {exc}") from None
-    text = text.encode()
     if glb:
-        pad = b" " * (-len(text) % 4)
-        pieces = [struct.pack("<II", len(text) + len(pad), CHUNK_JSON), text, pad]
+        size = sum(len(t) for t in text)
+        pad = b" " * (-size % 4)
+        pieces = [struct.pack("<II", size + len(pad), CHUNK_JSON), *text, pad]
         if blob_length:
             zeros = b"\0" * (-blob_length % 4)
             pieces += [struct.pack("<II", blob_length + len(zeros), CHUNK_BIN), *parts, zeros]
-        total = 12 + sum(len(p) for p in pieces)
+        total = 12 + 8 + size + len(pad) + (8 + blob_length + len(zeros) if blob_length else 0)
         files.append((path, [struct.pack("<III", GLB_MAGIC, 2, total), *pieces]))
     else:
         files.append((path, text))

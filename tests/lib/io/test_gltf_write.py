@@ -215,10 +215,10 @@ def test_unknown_extension_keeps_old_accessors(tmp_path):
 
 @pytest.mark.parametrize("width", [1, 3, 4])
 @pytest.mark.parametrize("keys", [1, 2, 301, 1801])
-def test_stacked_extremes_match_numpy_bit_for_bit(width, keys):
-    # The blocked stack and min/max must give the very bits of stacked.min/max(axis=1), the sign of
+def test_extremes_match_numpy_bit_for_bit(width, keys):
+    # The blocked min/max must give the very bits of stacked.min/max(axis=1), the sign of
     # a zero included (it is written to the JSON), whatever mix of ±0 and NaN the keys hold.
-    from tweenkit.io.gltf_write import _stack_extremes
+    from tweenkit.io.gltf_write import _as_float32, _extremes
 
     rng = np.random.default_rng(keys * 10 + width)
     for trial in range(4):
@@ -231,9 +231,9 @@ def test_stacked_extremes_match_numpy_bit_for_bit(width, keys):
             stacked[1::4] = np.where(stacked[1::4] == 0, stacked[1::4], -np.abs(stacked[1::4]))
         if trial == 3:
             stacked[5, keys // 2, 0] = np.nan
-        arrays = list(stacked.astype(np.float64) if trial == 2 else stacked)
-        out, lo, hi = _stack_extremes(arrays)
-        assert out.dtype == np.dtype("<f4") and out.tobytes() == stacked.tobytes()
+        arrays = _as_float32(list(stacked.astype(np.float64) if trial == 2 else stacked))
+        assert b"".join(a.tobytes() for a in arrays) == stacked.tobytes()
+        lo, hi = _extremes(arrays)
         assert lo.tobytes() == stacked.min(axis=1).tobytes()
         assert hi.tobytes() == stacked.max(axis=1).tobytes()
 
@@ -253,8 +253,8 @@ def test_json_pieces_match_json_dumps():
     first_views = [7 + f for f in firsts]
     d = {"asset": {"version": "2.0"}, "accessors": [{"count": 1}], "bufferViews": [{"buffer": 0}], "x": "é"}
     enc = _encoder()
-    text = _dumps(d, {"accessors": lambda: [enc(d["accessors"])[1:-1], b.accessor_json(first_views)],
-                      "bufferViews": lambda: [enc(d["bufferViews"])[1:-1], views_text]})
+    text = b"".join(_dumps(d, {"accessors": lambda: [enc(d["accessors"])[1:-1], b.accessor_json(first_views)],
+                               "bufferViews": lambda: [enc(d["bufferViews"])[1:-1], views_text]})).decode()
     accessors = d["accessors"] + b.accessor_dicts(first_views)
     views = json.loads("[" + views_text + "]")
     assert [v["byteOffset"] for v in views] == [16, 28, 60, 92]  # times, two VEC4, one VEC3
@@ -284,3 +284,27 @@ def test_malformed_buffer_view_named_by_pointer(tmp_path):
         finally:
             raw[key][1] = saved
     tk.save(new, tmp_path / "out.glb")
+
+
+def test_pieces_survive_short_writes(tmp_path, monkeypatch):
+    # Many small arrays go out through os.writev; a short write carries on where it stopped.
+    from tweenkit.io import files
+
+    if not hasattr(os, "writev"):
+        pytest.skip("no writev here")
+    pieces = [b"head", np.arange(12, dtype="<f4").reshape(4, 3), b"", bytearray(b"xy"),
+              *[np.full((3, 4), i, dtype="<f4") for i in range(2500)]]
+    expected = b"".join(bytes(memoryview(p).cast("B")) for p in pieces)
+    real = os.writev
+    calls = []
+
+    def short(fd, buffers):
+        calls.append(len(buffers))
+        data = b"".join(bytes(memoryview(b).cast("B")) for b in buffers)
+        return real(fd, [data[:max(1, len(data) // 3 - 5)]])
+
+    monkeypatch.setattr(os, "writev", short)
+    out = tmp_path / "p.bin"
+    files.write_atomically([(out, pieces)])
+    assert out.read_bytes() == expected
+    assert max(calls) <= files.IOV_BATCH and len(calls) > 3
