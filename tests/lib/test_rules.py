@@ -610,3 +610,15 @@ def test_document_screens_clear_only_what_the_exact_tests_clear(tmp_path, seed):
         idx = np.flatnonzero(a.fast)
         groups = list(a.chunks(idx, limit=64))
         assert np.array_equal(np.concatenate([g for g, _, _ in groups]) if groups else idx, idx)
+
+
+def test_json_columns_read_values_like_the_per_item_helpers():
+    from tweenkit.rule_data import HUGE, index_column, int_column, segment_any
+
+    values = [0, 3, -1, True, False, None, 2.0, "1", [1], 10 ** 30, -10 ** 30, 2 ** 62]
+    # rules._index: a non-negative int that is not a bool; too large for int64 stays "an index"
+    assert index_column(values).tolist() == [0, 3, -1, -1, -1, -1, -1, -1, -1, HUGE, -1, HUGE]
+    assert int_column(values).tolist() == [0, 3, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1]
+    assert index_column([1, 2]).tolist() == [1, 2] and index_column([]).tolist() == []
+    mask = np.array([False, True, False, False, True])
+    assert segment_any(mask, np.array([0, 1, 2, 2, 4, 5])).tolist() == [False, True, False, False, True]
