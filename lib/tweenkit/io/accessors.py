@@ -10,7 +10,7 @@ are mapped to float per glTF 2.0 §3.11 (``max(c / 127, -1)`` for BYTE,
 from __future__ import annotations
 
 from functools import cached_property
-from itertools import repeat
+from itertools import chain, repeat
 
 import numpy as np
 
@@ -164,19 +164,22 @@ def _read_view(doc, view_index, byte_offset, count, width, dtype, buffers, *, fi
 _LAYOUT_LIMIT = 1 << 48
 
 
-def _ints(values: list, minimum: int) -> np.ndarray:
-    """int64 column of JSON values: ``-1`` where a value is not an int ``>= minimum``
-    (bools, floats, None and the like), or is beyond :data:`_LAYOUT_LIMIT`."""
+def _int_table(columns: list[list], minimums: tuple[int, ...]) -> np.ndarray:
+    """``(len(columns), n)`` int64 table of JSON value columns: ``-1`` where a value is not
+    an int ``>=`` its column's minimum (bools, floats, None and the like), or is beyond
+    :data:`_LAYOUT_LIMIT`. One conversion for all columns (few numpy calls for small files)."""
+    flat = list(chain.from_iterable(columns))
     out = None
-    if set(map(type, values)) <= {int}:
+    if set(map(type, flat)) <= {int}:
         try:
-            out = np.fromiter(values, dtype=np.int64, count=len(values))
+            out = np.fromiter(flat, dtype=np.int64, count=len(flat))
         except OverflowError:  # a JSON integer beyond 64 bits
             pass
     if out is None:
-        out = np.fromiter((v if type(v) is int and abs(v) < _LAYOUT_LIMIT else -1 for v in values),
-                          dtype=np.int64, count=len(values))
-    out[(out < minimum) | (out > _LAYOUT_LIMIT)] = -1
+        out = np.fromiter((v if type(v) is int and abs(v) < _LAYOUT_LIMIT else -1 for v in flat),
+                          dtype=np.int64, count=len(flat))
+    out = out.reshape(len(columns), -1)
+    out[(out < np.array(minimums)[:, None]) | (out > _LAYOUT_LIMIT)] = -1
     return out
 
 
@@ -241,14 +244,15 @@ class Layout:
         if not n_views:  # one stand-in view, never valid, keeps the indexing below simple
             views, view_is_dict = [{}], np.zeros(1, dtype=bool)
 
-        # bufferViews: buffer index, byteOffset, byteLength, byteStride.
-        vbuf = _ints(_column(views, "buffer"), 0)
-        voff = _ints(_column(views, "byteOffset", 0), 0)
-        vlen = _ints(_column(views, "byteLength"), 1)
-        vstride = _ints(_column(views, "byteStride", 0), 0)
-        view_ok = view_is_dict & (vbuf >= 0) & (vbuf < n_buffers) & (voff >= 0) & (vlen >= 1) & (vstride >= 0)
+        # bufferViews: buffer index, byteOffset, byteLength, byteStride (-1: missing or invalid).
+        vt = _int_table([_column(views, "buffer"), _column(views, "byteOffset", 0), _column(views, "byteLength"),
+                         _column(views, "byteStride", 0)], (0, 0, 1, 0))
+        view_ok = view_is_dict & (vt.min(axis=0) >= 0) & (vt[0] < n_buffers)
 
-        # accessors: bufferView, byteOffset, componentType, type, count, sparse, normalized.
+        # accessors: componentType, count, byteOffset, bufferView; type, sparse, normalized.
+        at = _int_table([_column(accs, "componentType"), _column(accs, "count"), _column(accs, "byteOffset", 0),
+                         _column(accs, "bufferView")], (0, 1, 0, 0))
+        ctype, count, aoff, bv = at
         types = _column(accs, "type")
         unknown = len(TYPE_CODE)
         if set(map(type, types)) <= {str}:
@@ -257,31 +261,31 @@ class Layout:
             code = np.fromiter((TYPE_CODE.get(t, unknown) if type(t) is str else unknown for t in types),
                                dtype=np.int64, count=self.n)
         width, is_mat = _CODE_WIDTH[code], _CODE_MATRIX[code]
-        ctype = _ints(_column(accs, "componentType"), 0)
-        known = (ctype >= 5120) & (ctype <= 5126)
-        itemsize = np.where(known, _ITEMSIZE[np.where(known, ctype - 5120, 7)], 0)
-        count = _ints(_column(accs, "count"), 1)
-        aoff = _ints(_column(accs, "byteOffset", 0), 0)
-        bv = _ints(_column(accs, "bufferView"), 0)
+        itemsize = _ITEMSIZE[np.clip(ctype - 5120, -1, 7)]  # -1 and 7: the unknown entry
         no_sparse = ~np.fromiter(map(dict.__contains__, accs, repeat("sparse")), dtype=bool, count=self.n)
         if not no_sparse.all():  # "sparse": null reads as no sparse part
             no_sparse = np.fromiter(map(_is_none, _column(accs, "sparse")), dtype=bool, count=self.n)
+        normalized = np.fromiter(map(bool, _column(accs, "normalized", False)), dtype=bool, count=self.n)
 
-        ok = (acc_is_dict & (itemsize > 0) & (width > 0) & (count >= 1) & (aoff >= 0) & no_sparse
-              & (bv >= 0) & (bv < n_views) & ~(is_mat & (itemsize < 4)))
+        ok = (acc_is_dict & (at.min(axis=0) >= 0) & (itemsize > 0) & (width > 0) & no_sparse & (bv < n_views)
+              & ~(is_mat & (itemsize < 4)))
         # decode's size cap, divided out so nothing overflows: count * width * 8 <= MAX_DECODED_BYTES.
         ok &= count <= MAX_DECODED_BYTES // (8 * np.maximum(width, 1))
         v = np.where(ok, bv, 0)
+        vbuf, voff, vlen, vstride = vt[:, v]
         elem = itemsize * width
-        ok &= view_ok[v] & ((vstride[v] == 0) | (vstride[v] == elem))
-        ok &= aoff + elem * count <= vlen[v]  # the data fits its bufferView
+        ok &= view_ok[v] & ((vstride == 0) | (vstride == elem)) & (aoff + elem * count <= vlen)
 
-        self.simple_a, self.buffer_a = ok, vbuf[v]
-        self.start_a = voff[v] + aoff
-        self.buffer_need_a = voff[v] + vlen[v]  # decode's "bufferView runs past the end of buffer"
+        self.simple_a, self.buffer_a = ok, vbuf
+        self.start_a = voff + aoff
+        self.buffer_need_a = voff + vlen  # decode's "bufferView runs past the end of buffer"
         self.ctype_a, self.width_a, self.count_a, self.type_code_a = ctype, width, count, code
-        self.normalized_a = np.fromiter(map(bool, _column(accs, "normalized", False)), dtype=bool, count=self.n)
+        self.normalized_a = normalized
         self.type = types
+        #: Simple FLOAT accessors (stored float32 is what decode(float32=True) returns), and
+        #: among them the SCALAR, not normalized ones (what animation inputs must be).
+        self.float_a = ok & (ctype == FLOAT)
+        self.times_a = self.float_a & (width == 1) & ~normalized
 
     # Lists of the columns, made on first use (one accessor at a time is a list index away).
     simple = cached_property(lambda self: self.simple_a.tolist())
@@ -302,14 +306,29 @@ class Layout:
         return np.frombuffer(data, dtype=COMPONENT_DTYPE[self.ctype[i]], count=count * width,
                              offset=self.start[i]).reshape(count, width)
 
-    def raws(self, indices: list[int], buffer, *, flat: bool = False) -> list[np.ndarray] | None:
+    def raws(self, indices: list[int], buffer, *, flat: bool = False, require: np.ndarray | None = None):
         """:meth:`raw` for many accessors (``flat``: as 1-D arrays), or None unless every
-        one is simple and inside its buffer. ``buffer(b)`` loads buffer ``b`` (it may
+        one is simple (and marked in the boolean column ``require``, by default
+        ``simple_a``) and inside its buffer. ``buffer(b)`` loads buffer ``b`` (it may
         raise InputError)."""
         if not indices:
             return []
+        if min(indices) < 0 or max(indices) >= self.n:
+            return None
+        require = self.simple_a if require is None else require
+        if len(indices) <= 32:  # a small file: list lookups beat a dozen numpy calls
+            if not all(require[indices].tolist()):
+                return None
+            buffers, start, count, width, ctype, need = (self.buffer, self.start, self.count, self.width,
+                                                         self.ctype, self.buffer_need)
+            data = {b: buffer(b) for b in dict.fromkeys(buffers[i] for i in indices)}
+            if any(need[i] > len(data[buffers[i]]) for i in indices):
+                return None
+            out = [np.frombuffer(data[buffers[i]], COMPONENT_DTYPE[ctype[i]], count[i] * width[i], start[i])
+                   for i in indices]
+            return out if flat else [a.reshape(count[i], width[i]) for a, i in zip(out, indices)]
         idx = np.asarray(indices, dtype=np.int64)
-        if idx.min() < 0 or idx.max() >= self.n or not self.simple_a[idx].all():
+        if not require[idx].all():
             return None
         used, which = np.unique(self.buffer_a[idx], return_inverse=True)
         data = [buffer(b) for b in used.tolist()]

@@ -487,10 +487,11 @@ def _nodes_fast(doc: GltfDocument) -> list[Node] | None:
     parents = _parents(children)
     if parents is None:
         return None
-    return [Node(index=i, name=names[i] or "", parent=parents[i], children=list(children[i]),
-                 translation=translation[i], rotation=rotation[i], scale=scale[i], matrix=matrix[i],
-                 mesh=mesh[i], skin=skin[i], morph_targets=0 if mesh[i] is None else targets[mesh[i]])
-            for i in range(len(items))]
+    targets[None] = 0
+    return [Node(index=i, name=name or "", parent=parent, children=list(ch), translation=t, rotation=r, scale=s,
+                 matrix=m, mesh=me, skin=sk, morph_targets=targets[me])
+            for i, (name, parent, ch, t, r, s, m, me, sk) in enumerate(
+                zip(names, parents, children, translation, rotation, scale, matrix, mesh, skin))]
 
 
 def _nodes_checked(doc: GltfDocument) -> list[Node]:
@@ -693,14 +694,8 @@ def _input_times(doc: GltfDocument, order: list[int]) -> list[np.ndarray] | None
     packed FLOAT SCALAR inside its buffer; None otherwise, and when a buffer fails to
     load (the checked path then reports the first problem in channel order)."""
     lay = doc.layout
-    idx = np.asarray(order, dtype=np.int64)
-    if idx.min() < 0 or idx.max() >= lay.n:
-        return None
-    if not ((lay.ctype_a[idx] == A.FLOAT).all() and (lay.width_a[idx] == 1).all()
-            and not lay.normalized_a[idx].any()):
-        return None
     try:
-        return lay.raws(order, _buffer_of(doc), flat=True)
+        return lay.raws(order, _buffer_of(doc), flat=True, require=lay.times_a)
     except InputError:
         return None
 
@@ -782,14 +777,16 @@ def _outputs(doc: GltfDocument, sp: _Spec, times: np.ndarray, node: Node):
     return out.reshape(keys, per_key, out.shape[1]), ctype, normalized
 
 
-def _checked_outputs(doc: GltfDocument, specs: list[tuple], times: dict, nodes: list[Node]) -> list:
-    """:func:`_outputs` channel by channel, raising the first problem in order, as
-    (values, componentType, normalized) with values as :func:`_output_values` gives them."""
-    out = []
+def _checked_outputs(doc: GltfDocument, specs: list[tuple], times: dict, nodes: list[Node]) -> tuple[list, list, list]:
+    """:func:`_outputs` channel by channel, raising the first problem in order; the
+    values, componentTypes and normalized flags as :func:`_output_values` gives them."""
+    values, ctypes, normalized = [], [], []
     for sp in map(_Spec._make, specs):
-        values, ctype, normalized = _outputs(doc, sp, times[sp.inp], nodes[sp.node])
-        out.append((values if sp.interp == "CUBICSPLINE" else values[:, 0], ctype, normalized))
-    return out
+        v, ctype, norm = _outputs(doc, sp, times[sp.inp], nodes[sp.node])
+        values.append(v if sp.interp == "CUBICSPLINE" else v[:, 0])
+        ctypes.append(ctype)
+        normalized.append(norm)
+    return values, ctypes, normalized
 
 
 def _decoded_outputs(doc: GltfDocument, order: list[int]) -> dict[int, np.ndarray] | None:
@@ -802,7 +799,7 @@ def _decoded_outputs(doc: GltfDocument, order: list[int]) -> dict[int, np.ndarra
             return {o: doc.accessor(o, float32=True) for o in order}
     except InputError:
         return None
-    if (lay.ctype_a[order] == A.FLOAT).all():  # stored float32 is what accessor(float32=True) gives
+    if lay.float_a[order].all():  # stored float32 is what accessor(float32=True) gives
         outs = dict(zip(order, raws))
     else:
         outs = {}
@@ -826,8 +823,8 @@ for _path, (_type, _formats) in A.OUTPUT_FORMATS.items():
         _OUTPUT_OK[_PATH_CODE[_path], A.TYPE_CODE[_type], _ctype - 5120, int(_normalized)] = True
 
 
-def _output_values(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list | None:
-    """Per channel, (values, componentType, normalized): values ``(keys, width)`` for
+def _output_values(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> tuple[list, list, list] | None:
+    """Per channel lists of values, componentType and normalized: values ``(keys, width)`` for
     STEP/LINEAR, ``(keys, 3, width)`` (in-tangent, value, out-tangent) for CUBICSPLINE.
     Decoded and checked (format, counts) for all channels in one vectorized pass; None
     when anything fails (:func:`_checked_outputs` then reports the first problem in order)."""
@@ -853,25 +850,27 @@ def _output_values(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> 
         width = total // span
         if ((total % span != 0) | (morph != 0) & (width != morph))[weights].any():
             return None
-    types, norms = lay.ctype, lay.normalized
-    meta = [(types[o], norms[o]) for o in cols[9]]
-    out = []
+    ctypes = list(map(lay.ctype.__getitem__, cols[9]))
+    normalized = list(map(lay.normalized.__getitem__, cols[9]))
     if not (cubic.any() or weights.any()):  # the usual file: each output as decoded
-        seen = set()
-        for o, k, c_n in zip(cols[9], keys.tolist(), meta):
+        if len(order) == len(specs) and keys.min() >= 2:
+            return list(map(outs.__getitem__, cols[9])), ctypes, normalized
+        values, seen = [], set()
+        for o, k in zip(cols[9], keys.tolist()):
             a = outs[o]
             if k < 2 or o in seen:  # the view _outputs gives: its own object, strides made canonical
                 a = a.reshape(k, 1, a.shape[1])[:, 0]
             seen.add(o)
-            out.append((a, *c_n))
-        return out
-    for (_, _, _, _, p, _, _, interp, _, o), k, (c, n) in zip(specs, keys.tolist(), meta):
+            values.append(a)
+        return values, ctypes, normalized
+    values = []
+    for (_, _, _, _, p, _, _, interp, _, o), k in zip(specs, keys.tolist()):
         a = outs[o]
         per_key = 3 if interp == "CUBICSPLINE" else 1
         width = a.shape[0] // (k * per_key) if p == "weights" else a.shape[1]
-        values = a.reshape(k, per_key, width)
-        out.append((values if per_key == 3 else values[:, 0], c, n))
-    return out
+        v = a.reshape(k, per_key, width)
+        values.append(v if per_key == 3 else v[:, 0])
+    return values, ctypes, normalized
 
 
 def _all_finite(arrays, batch: int = 1 << 18) -> bool:
@@ -945,38 +944,41 @@ def _tracks(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list[Tr
     if not specs:
         return []
     times = _check_inputs(doc, specs)
-    parts = _output_values(doc, specs, nodes) or _checked_outputs(doc, specs, times, nodes)
+    values, ctypes, normalized = _output_values(doc, specs, nodes) or _checked_outputs(doc, specs, times, nodes)
     # Rotation keys (LINEAR/STEP: the values; CUBICSPLINE: the spline vertices) in one pass.
     rot = [i for i, sp in enumerate(specs) if sp[4] == "rotation"]
     finite, stats, kept = _rotation_norms(
-        [parts[i][0][:, 1] if specs[i][7] == "CUBICSPLINE" else parts[i][0] for i in rot]) if rot else (True, [], {})
+        [values[i][:, 1] if specs[i][7] == "CUBICSPLINE" else values[i] for i in rot]) if rot else (True, [], {})
     # Every output value must be finite. Finite norms vouch for LINEAR/STEP rotation outputs;
     # the others are checked directly. On any doubt, the per-output check names the first.
     covered = {specs[i][9] for i in rot if specs[i][7] != "CUBICSPLINE"} if finite else set()
     first_use = {}
-    for sp, (values, _, _) in zip(specs, parts):
+    for sp, v in zip(specs, values):
         if sp[9] not in covered:
-            first_use.setdefault(sp[9], values)
+            first_use.setdefault(sp[9], v)
     if not _all_finite(first_use.values()):
         seen: set[int] = set()
-        for sp, (values, _, _) in zip(specs, parts):
+        for sp, v in zip(specs, values):
             if sp[9] not in seen:
                 seen.add(sp[9])
-                if not np.all(np.isfinite(values)):
+                if not np.all(np.isfinite(v)):
                     j.fail(f"/accessors/{sp[9]}", "animation output holds NaN or infinite values")
-    error_of = dict(zip(rot, stats))
+    errors = [None] * len(specs)  # (max |norm - 1|, its key) of rotation channels
+    for i, e in zip(rot, stats):
+        errors[i] = e
     norms_of = {rot[k]: norms for k, norms in kept.items()}
     accessors = doc.raw.get("accessors")
     bounds = {k: "min" in accessors[k] and "max" in accessors[k] for k in times}
     tracks = []
-    for i, ((_, _, _, _, path, _, si, interp, inp, outp), (v, ctype, normalized)) in enumerate(zip(specs, parts)):
-        meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": normalized,
+    append = tracks.append
+    for i, ((_, _, _, _, path, _, si, interp, inp, outp), v, ctype, norm, error) in enumerate(
+            zip(specs, values, ctypes, normalized, errors)):
+        meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": norm,
                 "sampler": si, "input_has_bounds": bounds[inp]}
-        rotation = path == "rotation"
-        if rotation:
-            meta["max_norm_error"], meta["max_norm_error_key"] = error_of[i]
+        if error is not None:
+            meta["max_norm_error"], meta["max_norm_error_key"] = error
         if interp == "CUBICSPLINE":
-            tracks.append(Track(times[inp], v[:, 1], interp, rotation, v[:, 0], v[:, 2], meta=meta))
+            append(Track(times[inp], v[:, 1], interp, error is not None, v[:, 0], v[:, 2], meta=meta))
             continue
         if i in norms_of:
             norms = norms_of[i]
@@ -987,7 +989,7 @@ def _tracks(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list[Tr
             # rounding need it (and a copy) for component-wise blends to stay unit.
             if meta["max_norm_error"] > UNIT_SLACK:
                 v = (v / norms[:, None]).astype(v.dtype)
-        tracks.append(Track(times[inp], v, interp, rotation, meta=meta))
+        append(Track(times[inp], v, interp, error is not None, meta=meta))
     return tracks
 
 
