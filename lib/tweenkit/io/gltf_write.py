@@ -112,7 +112,7 @@ def _extremes(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         t[...] = block.transpose(0, 2, 1)
         t.min(axis=2, out=lo[a:b])
         t.max(axis=2, out=hi[a:b])
-        if not (lo[a:b].all() and hi[a:b].all()) and (t.view(np.uint32) == NEG_ZERO_BITS).any():
+        if not (lo[a:b].all() and hi[a:b].all()) and (t.view("<u4") == NEG_ZERO_BITS).any():
             lo[a:b] = block.min(axis=1)
             hi[a:b] = block.max(axis=1)
     return lo, hi
@@ -172,8 +172,8 @@ class _Builder:
         return self._times[key]
 
     def encode(self) -> list[_Run]:
-        """Stack the pending arrays into runs, one per shape in order of first use; every
-        accessor's data is a multiple of 4 bytes (float32)."""
+        """Group the pending arrays into runs, one per shape in order of first use, and take
+        their min/max; every accessor's data is a multiple of 4 bytes (float32)."""
         groups: dict[tuple, list[int]] = {}
         for i, v in enumerate(self._pending):
             groups.setdefault(v.shape, []).append(i)
