@@ -159,6 +159,10 @@ def _read_view(doc, view_index, byte_offset, count, width, dtype, buffers, *, fi
     return np.ascontiguousarray(rows).view(dtype).reshape(count, width)
 
 
+#: Files with at most this many accessors check them one at a time (:func:`plain`):
+#: below it, building the :class:`Layout` table costs more than it saves.
+FEW_ACCESSORS = 32
+
 #: Offsets, lengths and counts above this (bytes or elements) take the general path:
 #: int64 arithmetic on them stays exact, and no real buffer is that large.
 _LAYOUT_LIMIT = 1 << 48
@@ -297,15 +301,6 @@ class Layout:
     ctype = cached_property(lambda self: self.ctype_a.tolist())
     normalized = cached_property(lambda self: self.normalized_a.tolist())
 
-    def raw(self, i: int, data: bytes) -> np.ndarray | None:
-        """Accessor ``i``'s stored components ``(count, width)``, a read-only view of
-        ``data`` (its buffer), or None when :func:`decode` must handle it."""
-        if not self.simple[i] or self.buffer_need[i] > len(data):
-            return None
-        count, width = self.count[i], self.width[i]
-        return np.frombuffer(data, dtype=COMPONENT_DTYPE[self.ctype[i]], count=count * width,
-                             offset=self.start[i]).reshape(count, width)
-
     def raws(self, indices: list[int], buffer, *, flat: bool = False, require: np.ndarray | None = None):
         """:meth:`raw` for many accessors (``flat``: as 1-D arrays), or None unless every
         one is simple (and marked in the boolean column ``require``, by default
@@ -347,19 +342,72 @@ class Layout:
         return out if flat else [a.reshape(c, w) for a, c, w in zip(out, count, width)]
 
     def finish(self, i: int, raw: np.ndarray, float32: bool) -> np.ndarray | None:
-        """What :func:`decode` returns for the stored components ``raw`` of accessor ``i``,
-        or None when it would raise (a FLOAT accessor marked normalized, widened)."""
-        ctype = self.ctype[i]
-        if float32 and ctype == FLOAT:
-            return raw
-        out = raw.astype(np.float64)
-        if self.normalized[i]:
-            if ctype not in NORMALIZED:
-                return None
-            div, low = NORMALIZED[ctype]
-            out /= div
-            np.maximum(out, low, out=out)
-        return out
+        """:func:`finish` for accessor ``i``."""
+        return finish(raw, self.ctype[i], self.normalized[i], float32)
+
+    def one(self, i: int) -> tuple | None:
+        """:func:`plain`'s answer for accessor ``i``, from the table."""
+        if not self.simple[i]:
+            return None
+        return (self.buffer[i], self.start[i], self.buffer_need[i], self.count[i], self.width[i], self.ctype[i],
+                self.normalized[i])
+
+
+def finish(raw: np.ndarray, ctype: int, normalized: bool, float32: bool) -> np.ndarray | None:
+    """What :func:`decode` returns for the stored components ``raw`` of a simple accessor,
+    or None when it would raise (a FLOAT accessor marked normalized, widened)."""
+    if float32 and ctype == FLOAT:
+        return raw
+    out = raw.astype(np.float64)
+    if normalized:
+        if ctype not in NORMALIZED:
+            return None
+        div, low = NORMALIZED[ctype]
+        out /= div
+        np.maximum(out, low, out=out)
+    return out
+
+
+def _index(obj: dict, key: str, default, minimum: int):
+    """``obj[key]`` when it is an int in ``[minimum, _LAYOUT_LIMIT)``, else None (as :func:`_int_table`)."""
+    v = obj.get(key, default)
+    return v if type(v) is int and minimum <= v < _LAYOUT_LIMIT else None
+
+
+def plain(raw: dict, i: int) -> tuple | None:
+    """One accessor by :class:`Layout`'s rules, in plain Python (for files with a few
+    accessors, where a dozen numpy calls cost more than the checks themselves):
+    (buffer, start, buffer_need, count, width, componentType, normalized) when accessor
+    ``i`` is simple, else None."""
+    accs, views, buffers = raw.get("accessors"), raw.get("bufferViews"), raw.get("buffers")
+    if not isinstance(accs, list) or not isinstance(views, list) or not 0 <= i < len(accs) \
+            or type(accs[i]) is not dict:
+        return None
+    a = accs[i]
+    ctype, count, aoff, bv = (_index(a, "componentType", None, 0), _index(a, "count", None, 1),
+                              _index(a, "byteOffset", 0, 0), _index(a, "bufferView", None, 0))
+    t = a.get("type")
+    if ctype is None or count is None or aoff is None or bv is None or type(t) is not str or t not in TYPE_WIDTH \
+            or ctype not in COMPONENT_DTYPE or a.get("sparse") is not None or bv >= len(views):
+        return None
+    width, itemsize = TYPE_WIDTH[t], COMPONENT_DTYPE[ctype].itemsize
+    if (t.startswith("MAT") and itemsize < 4) or count > MAX_DECODED_BYTES // (8 * width):
+        return None
+    v = views[bv]
+    if type(v) is not dict:
+        return None
+    vbuf, voff, vlen, vstride = (_index(v, "buffer", None, 0), _index(v, "byteOffset", 0, 0),
+                                 _index(v, "byteLength", None, 1), _index(v, "byteStride", 0, 0))
+    elem = itemsize * width
+    if vbuf is None or voff is None or vlen is None or vstride not in (0, elem) \
+            or vbuf >= (len(buffers) if isinstance(buffers, list) else 0) or aoff + elem * count > vlen:
+        return None
+    return vbuf, voff + aoff, voff + vlen, count, width, ctype, bool(a.get("normalized", False))
+
+
+def view(data: bytes, start: int, count: int, width: int, ctype: int) -> np.ndarray:
+    """Stored components ``(count, width)`` of a simple accessor: a read-only view of ``data``."""
+    return np.frombuffer(data, dtype=COMPONENT_DTYPE[ctype], count=count * width, offset=start).reshape(count, width)
 
 
 def encode_float(values: np.ndarray) -> tuple[bytes, list[float], list[float]]:

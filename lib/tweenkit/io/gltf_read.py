@@ -155,16 +155,26 @@ class GltfDocument:
             self._accessors[key] = out
         return out
 
+    def few_accessors(self) -> bool:
+        """Whether this file has so few accessors that checking one at a time beats the table."""
+        accs = self.raw.get("accessors")
+        return self._layout is None and (not isinstance(accs, list) or len(accs) <= A.FEW_ACCESSORS)
+
     def _simple(self, index: int, float32: bool) -> np.ndarray | None:
-        """Accessor ``index`` by the layout table when it is a plain packed one, else None.
+        """Accessor ``index`` by the layout rules when it is a plain packed one, else None.
         Loading its buffer may raise: the same error decode() would raise first."""
-        lay = self.layout
-        if not (0 <= index < lay.n and lay.simple[index]):
+        if self.few_accessors():
+            one = A.plain(self.raw, index)
+        else:
+            lay = self.layout
+            one = lay.one(index) if 0 <= index < lay.n else None
+        if one is None:
             return None
-        b = lay.buffer[index]
+        b, start, need, count, width, ctype, normalized = one
         data = self._buffers[b] if b in self._buffers else self.buffer(b)
-        raw = lay.raw(index, data)
-        return None if raw is None else lay.finish(index, raw, float32)
+        if need > len(data):
+            return None
+        return A.finish(A.view(data, start, count, width, ctype), ctype, normalized, float32)
 
     def buffer(self, index, *, file: str = "", where: str = "") -> bytes:
         """Bytes of buffer ``index`` (GLB chunk, data URI or external file)."""
@@ -373,6 +383,11 @@ def _nodes(doc: GltfDocument) -> list[Node]:
     return nodes if nodes is not None else _nodes_checked(doc)
 
 
+#: Files with at most this many nodes read them one at a time: the vectorized passes
+#: cost a few dozen numpy calls whatever the count.
+FEW_NODES = 32
+
+
 class _Unusual(Exception):
     """A fast path met something it leaves to the checked path (never escapes this module)."""
 
@@ -462,7 +477,8 @@ def _nodes_fast(doc: GltfDocument) -> list[Node] | None:
     """:func:`_nodes_checked`'s result for well-formed nodes, or None for anything unusual."""
     raw = doc.raw
     items, meshes = raw.get("nodes", []), raw.get("meshes", [])
-    if type(items) is not list or type(meshes) is not list or not all(type(n) is dict for n in items):
+    if type(items) is not list or len(items) <= FEW_NODES or type(meshes) is not list \
+            or not all(type(n) is dict for n in items):
         return None
     try:
         names = [n.get("name", "") for n in items]
@@ -633,10 +649,8 @@ _NODE_PATHS = ("rotation", "translation", "scale", "weights")
 
 def _clean_samplers(samplers: list) -> list[tuple | None]:
     """Per sampler, (interpolation, input, output) when :func:`_spec` raises nothing for it, else None."""
-    parts = [(s.get("interpolation", "LINEAR"), s.get("input"), s.get("output")) if type(s) is dict else None
-             for s in samplers]
-    return [p if p is not None and p[0] in INTERPOLATIONS and type(p[1]) is int and type(p[2]) is int else None
-            for p in parts]
+    return [p if type(s) is dict and (p := (s.get("interpolation", "LINEAR"), s.get("input"), s.get("output")))[0]
+            in INTERPOLATIONS and type(p[1]) is int and type(p[2]) is int else None for s in samplers]
 
 
 def _animations(doc: GltfDocument, n_nodes: int) -> tuple[list[Animation], list[tuple]]:
@@ -723,7 +737,7 @@ def _check_inputs(doc: GltfDocument, specs: list[tuple]) -> dict[int, np.ndarray
     keys = list(dict.fromkeys(sp[8] for sp in specs))
     if not keys:
         return {}
-    parts = _input_times(doc, keys)
+    parts = None if doc.few_accessors() else _input_times(doc, keys)
     if parts is None:
         parts = list(_checked_times(doc, specs).values())  # same order: first use
     cat = np.concatenate(parts, dtype=np.float64)
@@ -913,28 +927,45 @@ def _rotation_norms(key_values: list[np.ndarray]):
     for the channels whose norms are needed later: a zero-length key or one off unit
     beyond :data:`UNIT_SLACK`). Norms are float64 copies of the float32 (or, when any
     channel's keys are float64, float64) norms of the keys as stored, computed exactly
-    as ``np.sqrt(np.einsum("ij,ij->i", q, q))`` over the concatenation, but a batch of
-    channels at a time so the temporaries stay small."""
+    as ``np.sqrt(np.einsum("ij,ij->i", q, q))`` over the concatenation: einsum sums each
+    row on its own, so the same holds a batch of channels at a time (temporaries stay
+    small), and a long channel already contiguous in that dtype is used as it is."""
     dtype = np.result_type(*{v.dtype for v in key_values})
     finite, stats, kept = True, [], {}
-    group, size = [], 0
-    for n, v in enumerate(key_values):
-        group.append(v)
-        size += len(v)
-        if size < _NORM_BATCH and n + 1 < len(key_values):
-            continue
-        cat = np.concatenate(group, dtype=dtype)
-        norms = np.sqrt(np.einsum("ij,ij->i", cat, cat)).astype(np.float64)
-        finite = finite and bool(np.isfinite(norms).all())
+    group: list[np.ndarray] = []
+    size = first = 0
+
+    def flush():
+        nonlocal finite, group, size, first
+        if not group:
+            return
+        cat = group[0] if len(group) == 1 and group[0].dtype == dtype and group[0].flags.c_contiguous \
+            else np.concatenate(group, dtype=dtype)
+        squares = np.einsum("ij,ij->i", cat, cat)
+        norms = np.sqrt(squares, out=squares).astype(np.float64)
+        dev = np.subtract(norms, 1.0)
         lengths = [len(g) for g in group]
-        top, at = _segment_max(np.abs(norms - 1.0), lengths)
-        stats += zip(top.tolist(), at.tolist())
+        top, at = _segment_max(np.abs(dev, out=dev), lengths)
+        finite = finite and bool(np.isfinite(top).all())  # a NaN or infinite norm tops its channel
+        stats.extend(zip(top.tolist(), at.tolist()))
         offsets = np.cumsum([0] + lengths).tolist()
         zero = np.logical_or.reduceat(norms < Q.ZERO_NORM, offsets[:-1])
-        first = n + 1 - len(group)
         for k in np.flatnonzero(zero | (top > UNIT_SLACK)).tolist():
             kept[first + k] = norms[offsets[k]:offsets[k + 1]]
+        first += len(group)
         group, size = [], 0
+
+    for v in key_values:
+        if len(v) >= _NORM_BATCH // 16:  # long enough to go alone
+            flush()
+            group = [v]
+            flush()
+            continue
+        group.append(v)
+        size += len(v)
+        if size >= _NORM_BATCH:
+            flush()
+    flush()
     return finite, stats, kept
 
 
@@ -944,7 +975,8 @@ def _tracks(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list[Tr
     if not specs:
         return []
     times = _check_inputs(doc, specs)
-    values, ctypes, normalized = _output_values(doc, specs, nodes) or _checked_outputs(doc, specs, times, nodes)
+    values, ctypes, normalized = (None if doc.few_accessors() else _output_values(doc, specs, nodes)) \
+        or _checked_outputs(doc, specs, times, nodes)
     # Rotation keys (LINEAR/STEP: the values; CUBICSPLINE: the spline vertices) in one pass.
     rot = [i for i, sp in enumerate(specs) if sp[4] == "rotation"]
     finite, stats, kept = _rotation_norms(

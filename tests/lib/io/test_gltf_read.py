@@ -206,3 +206,128 @@ def test_zero_length_rotation_key(tmp_path):
     b.animation([(0, "rotation", t, q, "LINEAR")])
     with pytest.raises(InputError, match="/accessors/1: rotation key 1 is a zero-length quaternion"):
         tk.load(b.write(tmp_path / "z.glb"))
+
+
+# ---------------------------------------------------------------------------------------------
+# The reader's vectorized passes and its one-at-a-time checked path must agree exactly: the
+# fast passes handle the common case, and everything unusual falls back to the checked code.
+
+from tweenkit.io import accessors as A  # noqa: E402
+from tweenkit.io import gltf_read as R  # noqa: E402
+
+
+def _describe(scene) -> list:
+    """Everything a Scene holds that the two paths produce, arrays with dtype, shape and bytes."""
+    def arr(a):
+        return None if a is None else (a.dtype.str, a.shape, np.ascontiguousarray(a).tobytes())
+
+    out = [(n.index, n.name, n.parent, n.children, arr(n.translation), arr(n.rotation), arr(n.scale),
+            arr(n.matrix), n.mesh, n.skin, n.morph_targets) for n in scene.nodes]
+    tracks = [c.track for a in scene.animations for c in a.channels]
+    for a in scene.animations:
+        out.append((a.name, a.index, [(p.where, p.target, p.reason) for p in a.passthrough]))
+        for c in a.channels:
+            t = c.track
+            out.append((c.node, c.path, c.where, c.pointer, c.source, arr(t.times), arr(t.values), t.interpolation,
+                        t.rotation, arr(t.in_tangents), arr(t.out_tangents), sorted(t.meta.items())))
+    first = {}
+    out.append([first.setdefault(id(t.times), i) for i, t in enumerate(tracks)])  # shared time arrays
+    return out
+
+
+def _checked_only(monkeypatch):
+    """Send the reader down its one-at-a-time path everywhere."""
+    monkeypatch.setattr(R, "_nodes_fast", lambda doc: None)
+    monkeypatch.setattr(R, "_input_times", lambda doc, order: None)
+    monkeypatch.setattr(R, "_output_values", lambda doc, specs, nodes: None)
+    monkeypatch.setattr(R.GltfDocument, "_simple", lambda self, index, float32: None)
+
+
+def _big_scene(tmp_path, mutate=None):
+    """More than FEW_NODES nodes and FEW_ACCESSORS accessors, with shared inputs and outputs,
+    every interpolation, weights, normalized and strided outputs, single-key and non-unit keys."""
+    b = Builder()
+    count = R.FEW_NODES + 8
+    for i in range(count):
+        b.node(name=f"n{i}", translation=[0.0, 0.5, 0.0], **({"children": [i + 1]} if i % 5 and i + 1 < count else {}))
+    b.doc["meshes"] = [{"primitives": [{"attributes": {}, "targets": [{}, {}]}]}]
+    b.doc["nodes"][3]["mesh"] = 0
+    t = b.accessor(TIMES, minmax=True)
+    one = b.accessor([0.5])
+    channels = []
+    for i in range(A.FEW_ACCESSORS + 4):
+        n = i % (R.FEW_NODES + 8)
+        kind = i % 6
+        if kind == 0:
+            channels.append((n, "rotation", t, b.accessor(quats_about_y(DEG + i)), "LINEAR"))
+        elif kind == 1:
+            channels.append((n, "rotation", t, b.accessor(quats_about_y(DEG) * 1.01, dtype="i2", normalized=True),
+                             "STEP"))
+        elif kind == 2:
+            channels.append((n, "translation", b.accessor(TIMES + i, minmax=True),
+                             b.accessor(np.arange(12.0).reshape(4, 3), stride=16), "LINEAR"))
+        elif kind == 3:
+            channels.append((n, "scale", one, b.accessor([[1.0, 2.0, 3.0]]), "LINEAR"))
+        elif kind == 4:
+            channels.append((3, "weights", t, b.accessor(np.linspace(0, 1, 8)), "LINEAR"))
+        else:
+            channels.append((n, "rotation", t, b.accessor(np.tile(quats_about_y(DEG), (3, 1)) * 0.5), "CUBICSPLINE"))
+    b.animation(channels)
+    b.doc["animations"][0]["samplers"].append(dict(b.doc["animations"][0]["samplers"][0]))
+    b.doc["animations"][0]["channels"].append({"sampler": 0, "target": {"node": 1, "path": "rotation"}})
+    if mutate:
+        mutate(b)
+    return b.write(tmp_path / "big.glb")
+
+
+def test_fast_and_checked_paths_give_the_same_scene(tmp_path, monkeypatch):
+    path = _big_scene(tmp_path)
+    doc = R.load_document(path)
+    nodes = R._nodes_fast(doc)
+    assert nodes is not None and not doc.few_accessors()  # the file takes the vectorized passes
+    specs = R._animations(doc, len(nodes))[1]
+    R._check_inputs(doc, specs)
+    assert R._output_values(doc, specs, nodes) is not None
+    fast = _describe(tk.load(path))
+    _checked_only(monkeypatch)
+    assert _describe(tk.load(path)) == fast
+
+
+@pytest.mark.parametrize("mutate", [
+    lambda b: b.doc["accessors"][1].update(count=2),                           # output count
+    lambda b: b.doc["accessors"][2].update(type="VEC3"),                       # output format
+    lambda b: b.doc["nodes"][7].update(children=[2]),                          # two parents
+    lambda b: b.doc["nodes"][9].update(children=[9]),                          # a loop
+    lambda b: b.doc["nodes"][4].update(translation=[0, 0, float("nan")]),      # rest transform
+    lambda b: b.doc["bufferViews"][2].update(byteLength=3),                    # view too short
+    lambda b: b.doc["animations"][0]["samplers"][5].update(input=999),         # unresolved input
+    lambda b: b.blob.__setitem__(slice(0, 4), np.float32(np.nan).tobytes()),   # NaN time
+    lambda b: b.blob.__setitem__(slice(8, 12), np.float32(-1).tobytes()),      # decreasing times
+])
+def test_fast_and_checked_paths_raise_the_same_error(tmp_path, monkeypatch, mutate):
+    path = _big_scene(tmp_path, mutate)
+    with pytest.raises(InputError) as fast:
+        tk.load(path)
+    _checked_only(monkeypatch)
+    with pytest.raises(InputError) as checked:
+        tk.load(path)
+    assert str(fast.value) == str(checked.value) and fast.value.where == checked.value.where
+
+
+def test_layout_table_and_plain_checks_agree(tmp_path):
+    """Layout (numpy, many accessors) and plain (Python, a few) classify every accessor alike."""
+    from helpers import corpus_gltf_files
+
+    raws = [R.load_document(p).raw for p in corpus_gltf_files()[:12]]
+    raws.append(R.load_document(_big_scene(tmp_path)).raw)
+    odd = json.loads(json.dumps(raws[-1]))
+    for i, value in enumerate([True, -1, 2 ** 70, 1.0, None, "x", 10 ** 12]):
+        odd["accessors"][i]["count" if i % 2 else "byteOffset"] = value
+        odd["bufferViews"][i + 8]["byteStride" if i % 2 else "buffer"] = value
+    odd["accessors"][9]["sparse"] = None
+    odd["accessors"][10] = []
+    odd["bufferViews"][11] = "view"
+    raws.append(odd)
+    for raw in raws:
+        lay = A.Layout(raw)
+        assert [lay.one(i) for i in range(lay.n)] == [A.plain(raw, i) for i in range(lay.n)]
