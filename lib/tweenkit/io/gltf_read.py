@@ -969,11 +969,13 @@ def _rotation_norms(key_values: list[np.ndarray]):
     return finite, stats, kept
 
 
-def _tracks(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list[Track]:
-    """Tracks for all channels; the numeric checks run once over all data, not per channel."""
+def _channels(doc: GltfDocument, specs: list[tuple], nodes: list[Node], animations: list[Animation]) -> None:
+    """A track and a channel for every channel ``specs`` names, added to ``animations``
+    (and the tracks to ``doc.original_tracks``); the numeric checks run once over all
+    data, not per channel."""
     j = doc.json
     if not specs:
-        return []
+        return
     times = _check_inputs(doc, specs)
     values, ctypes, normalized = (None if doc.few_accessors() else _output_values(doc, specs, nodes)) \
         or _checked_outputs(doc, specs, times, nodes)
@@ -998,31 +1000,33 @@ def _tracks(doc: GltfDocument, specs: list[tuple], nodes: list[Node]) -> list[Tr
     errors = [None] * len(specs)  # (max |norm - 1|, its key) of rotation channels
     for i, e in zip(rot, stats):
         errors[i] = e
-    norms_of = {rot[k]: norms for k, norms in kept.items()}
+    norms_of = [None] * len(specs)  # the norms of channels that need them below
+    for k, norms in kept.items():
+        norms_of[rot[k]] = norms
     accessors = doc.raw.get("accessors")
     bounds = {k: "min" in accessors[k] and "max" in accessors[k] for k in times}
-    tracks = []
-    append = tracks.append
-    for i, ((_, _, _, _, path, _, si, interp, inp, outp), v, ctype, norm, error) in enumerate(
-            zip(specs, values, ctypes, normalized, errors)):
+    original = doc.original_tracks
+    for (ai, ci, where, node, path, pointer, si, interp, inp, outp), v, ctype, norm, error, norms in zip(
+            specs, values, ctypes, normalized, errors, norms_of):
         meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": norm,
                 "sampler": si, "input_has_bounds": bounds[inp]}
         if error is not None:
             meta["max_norm_error"], meta["max_norm_error_key"] = error
         if interp == "CUBICSPLINE":
-            append(Track(times[inp], v[:, 1], interp, error is not None, v[:, 0], v[:, 2], meta=meta))
-            continue
-        if i in norms_of:
-            norms = norms_of[i]
-            if np.any(norms < Q.ZERO_NORM):
-                j.fail(f"/accessors/{outp}",
-                       f"rotation key {int(np.argmax(norms < Q.ZERO_NORM))} is a zero-length quaternion")
-            # Normalizing never changes a rotation; only keys off unit beyond float32
-            # rounding need it (and a copy) for component-wise blends to stay unit.
-            if meta["max_norm_error"] > UNIT_SLACK:
-                v = (v / norms[:, None]).astype(v.dtype)
-        append(Track(times[inp], v, interp, error is not None, meta=meta))
-    return tracks
+            track = Track(times[inp], v[:, 1], interp, error is not None, v[:, 0], v[:, 2], meta=meta)
+        else:
+            if norms is not None:
+                if np.any(norms < Q.ZERO_NORM):
+                    j.fail(f"/accessors/{outp}",
+                           f"rotation key {int(np.argmax(norms < Q.ZERO_NORM))} is a zero-length quaternion")
+                # Normalizing never changes a rotation; only keys off unit beyond float32
+                # rounding need it (and a copy) for component-wise blends to stay unit.
+                if meta["max_norm_error"] > UNIT_SLACK:
+                    v = (v / norms[:, None]).astype(v.dtype)
+            track = Track(times[inp], v, interp, error is not None, meta=meta)
+        original[(ai, ci)] = track
+        animations[ai].channels.append(Channel(node=node, path=path, track=track, where=where, pointer=pointer,
+                                               source={"channel": ci, "sampler": si}))
 
 
 def _skins(doc: GltfDocument) -> list[Skin]:
@@ -1055,12 +1059,7 @@ def read(path) -> Scene:
         doc = load_document(path)
         nodes = _nodes(doc)
         animations, specs = _animations(doc, len(nodes))
-        tracks = _tracks(doc, specs, nodes)
-        original = doc.original_tracks
-        for (ai, ci, where, node, path_, pointer, si, _, _, _), track in zip(specs, tracks):
-            original[(ai, ci)] = track
-            animations[ai].channels.append(Channel(node=node, path=path_, track=track, where=where,
-                                                   pointer=pointer, source={"channel": ci, "sampler": si}))
+        _channels(doc, specs, nodes, animations)
         return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc,
                      skins=_skins(doc))
 
