@@ -928,44 +928,28 @@ def _rotation_norms(key_values: list[np.ndarray]):
     beyond :data:`UNIT_SLACK`). Norms are float64 copies of the float32 (or, when any
     channel's keys are float64, float64) norms of the keys as stored, computed exactly
     as ``np.sqrt(np.einsum("ij,ij->i", q, q))`` over the concatenation: einsum sums each
-    row on its own, so the same holds a batch of channels at a time (temporaries stay
-    small), and a long channel already contiguous in that dtype is used as it is."""
+    row on its own, so the same holds a batch of channels at a time (about
+    :data:`_NORM_BATCH` keys, so the temporaries stay small)."""
     dtype = np.result_type(*{v.dtype for v in key_values})
+    lengths = list(map(len, key_values))
+    ends = np.cumsum(lengths)
+    # A batch: the channels whose last key falls in the same block of _NORM_BATCH keys.
+    block = (ends - 1) // _NORM_BATCH
+    cuts = [0] + (np.flatnonzero(block[1:] != block[:-1]) + 1).tolist() + [len(key_values)]
     finite, stats, kept = True, [], {}
-    group: list[np.ndarray] = []
-    size = first = 0
-
-    def flush():
-        nonlocal finite, group, size, first
-        if not group:
-            return
-        cat = group[0] if len(group) == 1 and group[0].dtype == dtype and group[0].flags.c_contiguous \
-            else np.concatenate(group, dtype=dtype)
+    for first, stop in zip(cuts[:-1], cuts[1:]):
+        group, sizes = key_values[first:stop], lengths[first:stop]
+        cat = np.concatenate(group, dtype=dtype)
         squares = np.einsum("ij,ij->i", cat, cat)
         norms = np.sqrt(squares, out=squares).astype(np.float64)
         dev = np.subtract(norms, 1.0)
-        lengths = [len(g) for g in group]
-        top, at = _segment_max(np.abs(dev, out=dev), lengths)
+        top, at = _segment_max(np.abs(dev, out=dev), sizes)
         finite = finite and bool(np.isfinite(top).all())  # a NaN or infinite norm tops its channel
         stats.extend(zip(top.tolist(), at.tolist()))
-        offsets = np.cumsum([0] + lengths).tolist()
+        offsets = [0, *np.cumsum(sizes).tolist()]
         zero = np.logical_or.reduceat(norms < Q.ZERO_NORM, offsets[:-1])
         for k in np.flatnonzero(zero | (top > UNIT_SLACK)).tolist():
             kept[first + k] = norms[offsets[k]:offsets[k + 1]]
-        first += len(group)
-        group, size = [], 0
-
-    for v in key_values:
-        if len(v) >= _NORM_BATCH // 16:  # long enough to go alone
-            flush()
-            group = [v]
-            flush()
-            continue
-        group.append(v)
-        size += len(v)
-        if size >= _NORM_BATCH:
-            flush()
-    flush()
     return finite, stats, kept
 
 
