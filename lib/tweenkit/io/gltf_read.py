@@ -368,6 +368,8 @@ def _vec(j: JsonView, obj: dict, key: str, n: int, default, where: str) -> np.nd
         return np.array(default, dtype=np.float64)
     try:
         arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    except OverflowError:   # a JSON integer beyond float64 (json.loads keeps it exact)
+        j.fail(f"{where}/{key}", f"expected {n} finite numbers, got an integer too large for a float")
     except (TypeError, ValueError):
         j.fail(f"{where}/{key}", f"expected {n} numbers, got {value!r}")
     if arr.size != n or not np.all(np.isfinite(arr)):

@@ -169,6 +169,9 @@ def _broken(tmp_path, mutate):
      "/animations/0/samplers/0/interpolation", "unknown interpolation"),
     (lambda d: d["buffers"][0].update(uri="missing.bin"), "/buffers/0/uri", "cannot read"),
     (lambda d: d["asset"].update(version="1.0"), "/asset/version", "not supported"),
+    # json.loads keeps huge integers exact; float64 cannot hold them.
+    (lambda d: d["nodes"][0].update(translation=[10 ** 400, 0, 0]), "/nodes/0/translation", "too large"),
+    (lambda d: d["nodes"][0].update(matrix=[1] * 15 + [10 ** 400]), "/nodes/0/matrix", "too large"),
 ])
 def test_bad_input_names_file_and_pointer(tmp_path, mutate, pointer, text):
     path = _broken(tmp_path, mutate)
