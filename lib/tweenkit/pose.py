@@ -19,7 +19,8 @@ def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarra
     m = np.empty((n, 4, 4))
     lin = m[:, :3, :3]
     Q.to_matrix(Q.normalize(rotation, return_mask=True)[0], out=lin)
-    lin *= scale[:, None, :]
+    if not (scale == 1.0).all():   # unit scale is the common case: skip a strided pass
+        lin *= scale[:, None, :]
     m[:, :3, 3] = translation
     m[:, 3, :3] = 0.0
     m[:, 3, 3] = 1.0

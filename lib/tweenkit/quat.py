@@ -245,7 +245,8 @@ def angle(a, b=None) -> np.ndarray:
     """
     a = as_quat(a, "a")
     r = a if b is None else mul(conj(a), as_quat(b, "b"))
-    return 2.0 * np.arctan2(np.linalg.norm(r[..., :3], axis=-1), np.abs(r[..., 3]))
+    v = r[..., :3]
+    return 2.0 * np.arctan2(np.sqrt(np.einsum("...i,...i->...", v, v)), np.abs(r[..., 3]))
 
 
 def unflip(q, axis: int = 0) -> np.ndarray:
