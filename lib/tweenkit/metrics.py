@@ -40,6 +40,8 @@ from .scene import Animation, Scene
 CHUNK = 2048
 #: Node-samples per chunk for the world-matrix stacks (~64 MB per (N, T, 4, 4) float64 stack).
 SAMPLE_BUDGET = 1 << 19
+#: Above this many node-samples an animation is measured per root subtree (:func:`_sample_groups`).
+SPLIT_BUDGET = 1 << 24
 #: Fallback shell distance (scene units) for a node that moves no geometry.
 FALLBACK_SHELL = 1.0
 
@@ -231,6 +233,77 @@ def _tracks_in_ref_space(anim: Animation | None, node_map: dict[int, int]) -> di
     return {(inv[k[0]], k[1]): t for k, t in channel_map(anim).items() if k[0] in inv}
 
 
+def _sample_groups(scene: Scene, channels: list, nodes: list, samples: int) -> list[tuple[set, list]]:
+    """``(channels, nodes)`` groups measured on dense sets of their own.
+
+    One group (the animation's whole dense set) unless that costs more than
+    :data:`SPLIT_BUDGET` node-samples; then one group per root subtree. A
+    node's error depends only on the curves of its own chain (itself and its
+    ancestors), so its subtree's keys, midpoints and grid are the whole dense
+    set it needs; the keys of unrelated subtrees only add samples. Without the
+    split, thousands of channels with distinct key times make the union (and
+    the cost) grow with the square of the channel count.
+    """
+    if samples * max(1, len(nodes)) <= SPLIT_BUDGET:
+        return [(set(channels), nodes)]
+    def root(i: int) -> int:
+        seen = set()
+        while scene.nodes[i].parent is not None and i not in seen:
+            seen.add(i)
+            i = scene.nodes[i].parent
+        return i
+    groups: dict[int, tuple[set, list]] = {}
+    for n in nodes:
+        groups.setdefault(root(n), (set(), []))[1].append(n)
+    for key in channels:
+        groups[root(key[0])][0].add(key)
+    return list(groups.values())
+
+
+def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channels: list, nodes: list,
+                   t: np.ndarray, shells: dict, metric) -> tuple[dict, dict]:
+    """Errors of ``channels`` and shell distances of ``nodes`` over the samples ``t``:
+    ``{channel: (max, time, mean, rms)}`` and ``{node: (max distance, time)}``."""
+    stats = _Rows(len(channels))
+    dist = _Rows(len(nodes))
+    node_shells = np.array([shells[n] for n in nodes], dtype=np.float64)
+    rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
+    vec_rows: dict[int, list[int]] = {}
+    # Chunks bound the (nodes, samples, 4, 4) world stacks.
+    chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
+    for lo in range(0, len(t), chunk):
+        tc = t[lo:lo + chunk]
+        ref_vals = evaluate_tracks(ref_tracks, tc)
+        cand_vals = evaluate_tracks(cand_tracks, tc)
+        rv = [ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc) for key in channels]
+        cv = [cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc) for key in channels]
+        err = np.empty((len(channels), len(tc)))
+        if rot_rows:
+            err[rot_rows] = np.degrees(Q.angle(np.stack([rv[k] for k in rot_rows]),
+                                               np.stack([cv[k] for k in rot_rows])))
+        if lo == 0:
+            for k, key in enumerate(channels):
+                if key[1] != "rotation":
+                    vec_rows.setdefault(min(rv[k].shape[1], cv[k].shape[1]), []).append(k)
+        for width, ks in vec_rows.items():
+            diff = np.stack([rv[k][:, :width] for k in ks]) - np.stack([cv[k][:, :width] for k in ks])
+            np.abs(diff, out=diff)
+            err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
+        stats.add(err, tc)
+        row_ref, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals)
+        row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals)
+        pick_ref = [row_ref[n] for n in nodes]
+        pick_cand = [row_cand[n] for n in nodes]
+        if getattr(metric, "stacked", False):
+            dist.add(metric(w_ref[pick_ref], w_cand[pick_cand], node_shells), tc)
+        else:
+            dist.add(np.stack([metric(w_ref[r], w_cand[c], s)
+                               for r, c, s in zip(pick_ref, pick_cand, node_shells)]), tc)
+    s, dd = stats.result(), dist.result()
+    return ({key: (s.max[k], s.time[k], s.mean[k], s.rms[k]) for k, key in enumerate(channels)},
+            {n: (dd.max[j], dd.time[j]) for j, n in enumerate(nodes)})
+
+
 def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None = None,
             fps: float | None = None, method: str | None = None, metric: ShellMetric | None = None,
             skinned: bool = True) -> Report:
@@ -247,58 +320,31 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         keys = [t.times for t in ref_tracks.values()] + [t.times for t in cand_tracks.values()]
         if not keys:
             continue
-        t = dense_times(keys)
         channels = sorted(set(ref_tracks) | set(cand_tracks))
         nodes = sorted({n for n, _ in channels})
-        stats = _Rows(len(channels))
-        dist = _Rows(len(nodes))
-        node_shells = np.array([shells[n] for n in nodes], dtype=np.float64)
-        rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
-        vec_rows: dict[int, list[int]] = {}
-        # Chunks bound the (nodes, samples, 4, 4) world stacks.
-        chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
-        for lo in range(0, len(t), chunk):
-            tc = t[lo:lo + chunk]
-            ref_vals = evaluate_tracks(ref_tracks, tc)
-            cand_vals = evaluate_tracks(cand_tracks, tc)
-            rv = [ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc) for key in channels]
-            cv = [cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc) for key in channels]
-            err = np.empty((len(channels), len(tc)))
-            if rot_rows:
-                err[rot_rows] = np.degrees(Q.angle(np.stack([rv[k] for k in rot_rows]),
-                                                   np.stack([cv[k] for k in rot_rows])))
-            if lo == 0:
-                for k, key in enumerate(channels):
-                    if key[1] != "rotation":
-                        vec_rows.setdefault(min(rv[k].shape[1], cv[k].shape[1]), []).append(k)
-            for width, ks in vec_rows.items():
-                diff = np.stack([rv[k][:, :width] for k in ks]) - np.stack([cv[k][:, :width] for k in ks])
-                np.abs(diff, out=diff)
-                err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
-            stats.add(err, tc)
-            row_ref, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals)
-            row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals)
-            pick_ref = [row_ref[n] for n in nodes]
-            pick_cand = [row_cand[n] for n in nodes]
-            if getattr(metric, "stacked", False):
-                dist.add(metric(w_ref[pick_ref], w_cand[pick_cand], node_shells), tc)
-            else:
-                dist.add(np.stack([metric(w_ref[r], w_cand[c], s)
-                                   for r, c, s in zip(pick_ref, pick_cand, node_shells)]), tc)
-        row_of_node = {n: k for k, n in enumerate(nodes)}
-        s, dd = stats.result(), dist.result()
-        for k, key in enumerate(channels):
+        t = dense_times(keys)
+        per_channel: dict = {}
+        per_node: dict = {}
+        for g_channels, g_nodes in _sample_groups(reference, channels, nodes, len(t)):
+            sub_ref = {k: v for k, v in ref_tracks.items() if k in g_channels}
+            sub_cand = {k: v for k, v in cand_tracks.items() if k in g_channels}
+            tg = t if len(g_nodes) == len(nodes) else dense_times(
+                [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
+            s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
+            per_channel.update(s)
+            per_node.update(dd)
+        for key in channels:
             node, path = key
-            j = row_of_node[node]
+            (e_max, e_time, e_mean, e_rms), (d_max, d_time) = per_channel[key], per_node[node]
             rot = path == "rotation"
             report.channels.append(ChannelError(
                 animation=a.label, animation_index=a.index, node=reference.node_name(node), node_index=node,
                 path=path, keys_in=ref_tracks[key].keys if key in ref_tracks else 0,
                 keys_out=cand_tracks[key].keys if key in cand_tracks else 0,
-                max_angle_deg=s.max[k] if rot else None, mean_angle_deg=s.mean[k] if rot else None,
-                rms_angle_deg=s.rms[k] if rot else None, worst_time=s.time[k],
-                max_distance=dd.max[j], distance_time=dd.time[j], shell_distance=shells[node],
-                max_value_error=None if rot else s.max[k]))
+                max_angle_deg=e_max if rot else None, mean_angle_deg=e_mean if rot else None,
+                rms_angle_deg=e_rms if rot else None, worst_time=e_time,
+                max_distance=d_max, distance_time=d_time, shell_distance=shells[node],
+                max_value_error=None if rot else e_max))
         if skinned:
             report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
     return report

@@ -149,3 +149,33 @@ def test_chunking_does_not_change_the_figures(monkeypatch):
         assert a.max_angle_deg == b.max_angle_deg
         if a.rms_angle_deg is not None:
             assert np.isclose(a.rms_angle_deg, b.rms_angle_deg, rtol=1e-12)
+
+
+def test_large_animations_are_measured_per_root_subtree(monkeypatch):
+    """Past the budget, each root subtree is measured on its own dense set: the figures of
+    a subtree equal those of measuring it alone, whatever the other subtrees' keys."""
+    import tweenkit.metrics as M
+
+    rng = np.random.default_rng(7)
+    parents = {1: 0, 3: 2}                      # two chains: 0 -> 1 and 2 -> 3
+    # Different ranges and keys per chain: measured together, each chain would be sampled
+    # on the other's keys and grid too.
+    src = {(i, "rotation"): _random_rotation_track(rng, keys=9 + 3 * i, duration=2.0 if i < 2 else 3.7)
+           for i in range(4)}
+    out = {k: Track(np.linspace(0, tr.end, 7), tr.evaluate(np.linspace(0, tr.end, 7)), "LINEAR", True)
+           for k, tr in src.items()}
+    monkeypatch.setattr(M, "SPLIT_BUDGET", 0)
+    both = measure(_scene(src, parents), _scene(out, parents))
+    for chain in ((0, 1), (2, 3)):
+        own = {c: q for c, q in parents.items() if c in chain}
+        alone = measure(_scene({k: v for k, v in src.items() if k[0] in chain}, own),
+                        _scene({k: v for k, v in out.items() if k[0] in chain}, own))
+        got = {c.node_index: c for c in both.channels if c.node_index in chain}
+        for c in alone.channels:
+            if c.node_index not in chain:
+                continue
+            g = got[c.node_index]
+            # The means are over the samples: they tell which dense set was used.
+            assert (g.max_angle_deg, g.worst_time, g.mean_angle_deg, g.max_distance, g.distance_time) == \
+                (c.max_angle_deg, c.worst_time, c.mean_angle_deg, c.max_distance, c.distance_time)
+            assert g.max_angle_deg > 0.01
