@@ -40,7 +40,7 @@ from .scene import Animation, Scene
 CHUNK = 2048
 #: Node-samples per chunk for the world-matrix stacks (~64 MB per (N, T, 4, 4) float64 stack).
 SAMPLE_BUDGET = 1 << 19
-#: Above this many node-samples an animation is measured per root subtree (:func:`_sample_groups`).
+#: Above this many node-samples an animation is measured per root subtree (:func:`splits_by_subtree`).
 SPLIT_BUDGET = 1 << 24
 #: Fallback shell distance (scene units) for a node that moves no geometry.
 FALLBACK_SHELL = 1.0
@@ -233,30 +233,49 @@ def _tracks_in_ref_space(anim: Animation | None, node_map: dict[int, int]) -> di
     return {(inv[k[0]], k[1]): t for k, t in channel_map(anim).items() if k[0] in inv}
 
 
-def _sample_groups(scene: Scene, channels: list, nodes: list, samples: int) -> list[tuple[set, list]]:
+def root_of(scene: Scene, node: int) -> int:
+    """The top ancestor of ``node`` (a cycle, which readers refuse, stops the walk)."""
+    seen = set()
+    while scene.nodes[node].parent is not None and node not in seen:
+        seen.add(node)
+        node = scene.nodes[node].parent
+    return node
+
+
+def splits_by_subtree(scene: Scene, ref_tracks: dict) -> bool:
+    """Whether an animation with these reference tracks ``{(node, path): Track}`` is
+    measured per root subtree: when its dense set (of the reference's keys) times its
+    animated nodes exceeds :data:`SPLIT_BUDGET` node-samples.
+
+    The reference alone decides, so every comparison against one source splits alike
+    (``tweenkit reduce`` verifies on the very sets ``measure`` samples).
+    """
+    if not ref_tracks:
+        return False
+    nodes = {n for n, _ in ref_tracks}
+    if len(nodes) < 2:
+        return False
+    return len(dense_times([t.times for t in ref_tracks.values()])) * len(nodes) > SPLIT_BUDGET
+
+
+def _sample_groups(scene: Scene, channels: list, nodes: list, split: bool) -> list[tuple[set, list]]:
     """``(channels, nodes)`` groups measured on dense sets of their own.
 
-    One group (the animation's whole dense set) unless that costs more than
-    :data:`SPLIT_BUDGET` node-samples; then one group per root subtree. A
-    node's error depends only on the curves of its own chain (itself and its
+    One group (the animation's whole dense set) unless ``split``
+    (:func:`splits_by_subtree`); then one group per root subtree. A node's
+    error depends only on the curves of its own chain (itself and its
     ancestors), so its subtree's keys, midpoints and grid are the whole dense
     set it needs; the keys of unrelated subtrees only add samples. Without the
     split, thousands of channels with distinct key times make the union (and
     the cost) grow with the square of the channel count.
     """
-    if samples * max(1, len(nodes)) <= SPLIT_BUDGET:
+    if not split:
         return [(set(channels), nodes)]
-    def root(i: int) -> int:
-        seen = set()
-        while scene.nodes[i].parent is not None and i not in seen:
-            seen.add(i)
-            i = scene.nodes[i].parent
-        return i
     groups: dict[int, tuple[set, list]] = {}
     for n in nodes:
-        groups.setdefault(root(n), (set(), []))[1].append(n)
+        groups.setdefault(root_of(scene, n), (set(), []))[1].append(n)
     for key in channels:
-        groups[root(key[0])][0].add(key)
+        groups[root_of(scene, key[0])][0].add(key)
     return list(groups.values())
 
 
@@ -322,13 +341,14 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
             continue
         channels = sorted(set(ref_tracks) | set(cand_tracks))
         nodes = sorted({n for n, _ in channels})
-        t = dense_times(keys)
+        split = splits_by_subtree(reference, ref_tracks)
+        t = None if split else dense_times(keys)
         per_channel: dict = {}
         per_node: dict = {}
-        for g_channels, g_nodes in _sample_groups(reference, channels, nodes, len(t)):
+        for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
             sub_ref = {k: v for k, v in ref_tracks.items() if k in g_channels}
             sub_cand = {k: v for k, v in cand_tracks.items() if k in g_channels}
-            tg = t if len(g_nodes) == len(nodes) else dense_times(
+            tg = t if not split else dense_times(
                 [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
             s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
             per_channel.update(s)

@@ -509,6 +509,13 @@ class _Channel:
                     source_interpolation=self.src.interpolation)
         self.track = Track(times, values, interp, self.rotation, meta=meta)
 
+    def release(self) -> None:
+        """Drop the sample and candidate arrays once the result is final; a part of a large
+        animation is done before the next one starts, and only the outcome is reported."""
+        self.st = self.sr = self.ct = self.cv = self.s0 = None
+        self._cm = self._ver = None
+        self._cache = {}
+
     def finish(self) -> bool:
         """A CUBICSPLINE whose LINEAR form needs more keys than it has stays as it is
         (exact). Returns True when that happened."""
@@ -915,6 +922,31 @@ def _reduce_with_distance(job: _AnimationJob, shells: dict, D: float) -> tuple[l
     return works, dist
 
 
+def _parts(reference: Scene, anim: Animation, ref_anim: Animation, same: bool):
+    """``(channel indices, animation part, reference part)`` to reduce independently.
+
+    The whole animation, unless ``measure`` samples it per root subtree
+    (:func:`tweenkit.metrics.splits_by_subtree`, decided by the reference
+    alone); then one part per subtree, so each part's dense set and its
+    verification are exactly the ones ``measure`` will use.
+    """
+    from .metrics import root_of, splits_by_subtree
+
+    if not splits_by_subtree(reference, channel_map(ref_anim)):
+        return [(list(range(len(anim.channels))), anim, ref_anim)]
+    groups: dict[int, list[int]] = {}
+    for i, ch in enumerate(anim.channels):
+        groups.setdefault(root_of(reference, ch.node), []).append(i)
+    parts = []
+    for root, idx in groups.items():
+        part = Animation(anim.name, anim.index, [anim.channels[i] for i in idx], [], dict(anim.source))
+        ref_part = part if same else Animation(
+            ref_anim.name, ref_anim.index, [c for c in ref_anim.channels if root_of(reference, c.node) == root],
+            [], dict(ref_anim.source))
+        parts.append((idx, part, ref_part))
+    return parts
+
+
 # --------------------------------------------------------------------------- public API
 
 def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
@@ -944,13 +976,19 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
         ref_anim = anim if same else _match(reference, anim)
         if ref_anim is None:
             raise UsageError(f"{reference.path}: no animation matches {anim.label!r} of {scene.path}")
-        job = _AnimationJob(scene, reference, anim, ref_anim, opts, same)
-        dist = {}
+        works, dist = [None] * len(anim.channels), {}
+        for idx, part, ref_part in _parts(reference, anim, ref_anim, same):
+            job = _AnimationJob(scene, reference, part, ref_part, opts, same)
+            if opts.max_distance is not None:
+                got, d = _reduce_with_distance(job, shells, opts.max_distance)
+                dist.update(d)
+            else:
+                got = job.run(job.bounds(), {})
+            for i, w in zip(idx, got):
+                w.release()
+                works[i] = w
         if opts.max_distance is not None:
-            works, dist = _reduce_with_distance(job, shells, opts.max_distance)
             summary.distances[anim.label] = max((e for e, _ in dist.values()), default=0.0)
-        else:
-            works = job.run(job.bounds(), {})
         channels = []
         for ch, w in zip(anim.channels, works):
             if w.track is not None:

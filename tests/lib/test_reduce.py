@@ -456,3 +456,43 @@ def test_corpus_outputs_pass_the_validator(corpus_reduced):
 def test_robot_reduces_a_lot(corpus_reduced):
     summary = corpus_reduced["Robot/robot.glb"][3]
     assert summary.keys_out < 0.1 * summary.keys_in
+
+
+@pytest.mark.parametrize("max_distance", [None, 0.01])
+def test_large_animations_reduce_per_root_subtree(tmp_path, monkeypatch, max_distance):
+    """Past the split budget, reduce works per root subtree on the very dense sets measure
+    then samples: the bounds hold when measured, and each subtree's keys are what reducing
+    it alone gives."""
+    import tweenkit.metrics as M
+
+    src = tk.load(make_scene(tmp_path, "two.glb", "--nodes", "40", "--keys", "60", "--duration", "3",
+                             "--seed", "11", "--translations"))
+    monkeypatch.setattr(M, "SPLIT_BUDGET", 0)
+    assert M.splits_by_subtree(src, channel_map(src.animations[0]))
+    opts = ReduceOptions(max_angle=0.05, max_distance=max_distance)
+    import tweenkit.reduce as R
+
+    jobs = []
+    init = R._AnimationJob.__init__
+
+    def counting(self, *a, **kw):
+        init(self, *a, **kw)
+        jobs.append({c.node for c in self.anim.channels})
+
+    monkeypatch.setattr(R._AnimationJob, "__init__", counting)
+    out, summary = reduce(src, opts)
+    assert sorted(min(n) for n in jobs) == [0, 20]   # one job per chain, each on its own keys
+    report = measure(src, out, skinned=False)
+    worst = max(c.max_angle_deg for c in report.channels if c.max_angle_deg is not None)
+    assert worst <= 0.05 * (1 + 1e-6) and all(r.within_bound for r in summary.channels)
+    if max_distance is not None:
+        assert max(c.max_distance for c in report.channels) <= max_distance * (1 + 1e-6)
+    assert sum(r.keys_out for r in summary.channels) < sum(r.keys_in for r in summary.channels)
+    # The first subtree (nodes 0..19) reduced on its own gives the same keys.
+    anim = src.animations[0]
+    first = Animation(anim.name, anim.index, [c for c in anim.channels if c.node < 20])
+    alone, _ = reduce(src.replace_animations([first]), opts)
+    got = {(c.node, c.path): c.track for c in out.animations[0].channels if c.node < 20}
+    for c in alone.animations[0].channels:
+        assert np.array_equal(got[(c.node, c.path)].times, c.track.times)
+        assert np.array_equal(got[(c.node, c.path)].values, c.track.values)
