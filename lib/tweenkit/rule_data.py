@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import median, sorted_unique
+
 #: Two keys are duplicates when every component differs by at most this
 #: (rotations compared up to sign). Same value as ``rules.DUPLICATE_TOLERANCE``.
 DUPLICATE_TOLERANCE = 1e-6
@@ -166,7 +168,7 @@ class TrackColumns:
         med, top = [], []
         for times in self.unique_times:
             dt = np.diff(times)
-            med.append(float(np.median(dt)) if len(dt) else np.nan)
+            med.append(median(dt) if len(dt) else np.nan)
             top.append(float(np.max(dt)) if len(dt) else np.nan)
         self.median_dt = np.array(med, dtype=np.float64)[self.times_index] if tracks else np.zeros(0)
         self.max_dt = np.array(top, dtype=np.float64)[self.times_index] if tracks else np.zeros(0)
@@ -305,7 +307,7 @@ class AccessorColumns:
         self.size = np.where(self.fast, count * self.width, 0)
         self._f32: dict = {}
         view_end = take(v_offset + v_length, view, HUGE)
-        for b in np.unique(self.buffer[self.fast]).tolist():
+        for b in sorted_unique(self.buffer[self.fast]).tolist():
             data = self._buffer(doc, b)
             on_b = self.fast & (self.buffer == b)
             # A buffer the reader cannot load, or a bufferView past its end: decode() raises.
@@ -348,7 +350,7 @@ class AccessorColumns:
         positions are mapped back to the accessors that hold them."""
         index = np.asarray(index, dtype=np.int64)
         out = np.zeros(len(index), dtype=bool)
-        for b in np.unique(self.buffer[index]).tolist():
+        for b in sorted_unique(self.buffer[index]).tolist():
             on = np.flatnonzero(self.buffer[index] == b)
             start, end = self.start[index[on]], self.start[index[on]] + self.size[index[on]]
             order = np.argsort(start, kind="stable")
@@ -372,7 +374,7 @@ class AccessorColumns:
         index = np.asarray(index, dtype=np.int64)
         ends = np.cumsum(self.size[index])
         cut = np.searchsorted(ends, np.arange(limit, ends[-1] if len(ends) else 0, limit), side="left") + 1
-        for group in np.split(index, np.unique(cut[cut < len(index)])):
+        for group in np.split(index, sorted_unique(cut[cut < len(index)])):
             if len(group):
                 yield (group,) + self.floats(group)
 

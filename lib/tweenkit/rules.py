@@ -45,6 +45,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from .arrays import median, sorted_unique
 from .errors import InputError, UsageError
 from .rule_data import AccessorColumns, TrackColumns, index_column, segment_any, take
 
@@ -771,7 +772,7 @@ def _input_screen(ctx: DocumentContext) -> dict:
     """Per accessor: fast SCALAR data with a negative time / a step that does not increase
     (the same float32 comparisons the rules make) / only finite times."""
     a = ctx.acc
-    idx = np.unique(ctx.s_input[(ctx.s_input >= 0) & (ctx.s_input < a.n)])
+    idx = sorted_unique(ctx.s_input[(ctx.s_input >= 0) & (ctx.s_input < a.n)])
     idx = idx[a.fast[idx] & (a.width[idx] == 1)]
     t, off = a.floats(idx)
     negative = np.zeros(a.n, dtype=bool)
@@ -839,7 +840,7 @@ def _finite_screen(ctx: DocumentContext) -> np.ndarray:
     a = ctx.acc
     clear = ctx.screen("unit", lambda: _unit_screen(ctx)) | ctx.screen("inputs", lambda: _input_screen(ctx))["finite"]
     refs = np.concatenate([ctx.s_input, ctx.s_output])
-    idx = np.unique(refs[(refs >= 0) & (refs < a.n)])
+    idx = sorted_unique(refs[(refs >= 0) & (refs < a.n)])
     rest = idx[a.fast[idx] & ~clear[idx]]
     clear[rest] = ~a.nonfinite(rest)
     return clear
@@ -885,7 +886,7 @@ def _unit_screen(ctx: DocumentContext) -> np.ndarray:
     tolerance (so no key set of it, values or CUBICSPLINE triplets, can be non-unit)."""
     a = ctx.acc
     out = _channel_output(ctx)[ctx.c_path == _ROTATION]
-    idx = np.unique(out[(out >= 0) & (out < a.n)])
+    idx = sorted_unique(out[(out >= 0) & (out < a.n)])
     idx = idx[a.fast[idx] & (a.width[idx] == 4)]
     clear = np.zeros(a.n, dtype=bool)
     lo, hi = (1 - UNIT_TOLERANCE + _UNIT_SCREEN_MARGIN) ** 2, (1 + UNIT_TOLERANCE - _UNIT_SCREEN_MARGIN) ** 2
@@ -1223,7 +1224,7 @@ class LongGap(Rule):
         for _, anim, ch in ctx.indexed(gap):
             tr = ch.track
             dt = np.diff(tr.times)
-            med = float(np.median(dt))
+            med = median(dt)
             if med <= 0:
                 continue
             k = int(np.argmax(dt))

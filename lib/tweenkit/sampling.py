@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import sorted_unique
+
 #: Samples per second of the uniform part of the dense set.
 DENSE_RATE = 240.0
 
@@ -33,5 +35,5 @@ def dense_times(key_times, start: float | None = None, end: float | None = None,
             parts.append(0.5 * (k[1:] + k[:-1]))
     n = max(int(np.ceil((hi - lo) * rate)), 1)
     parts.append(np.linspace(lo, hi, n + 1))
-    t = np.unique(np.concatenate(parts))
+    t = sorted_unique(np.concatenate(parts))
     return t[(t >= lo) & (t <= hi)]

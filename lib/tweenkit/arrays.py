@@ -1,0 +1,34 @@
+"""Small array helpers the hot paths share.
+
+They exist for start-up time, not speed: in numpy 2.4 a plain ``np.unique``
+asks ``np.ma.is_masked`` first, and ``np.median`` checks for NaN through
+``numpy.ma`` too, so the first call of either in a process imports
+``numpy.ma`` (~13 ms). A one-file ``tweenkit resample`` or ``check`` pays that
+for nothing; these give the same values for the integer indices and finite
+times they are used on.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def sorted_unique(values) -> np.ndarray:
+    """Sorted distinct values of an array, flattened (as ``np.unique``; NaNs are not merged)."""
+    out = np.sort(np.asarray(values).reshape(-1))
+    if len(out) > 1:
+        keep = np.empty(len(out), dtype=bool)
+        keep[0] = True
+        np.not_equal(out[1:], out[:-1], out=keep[1:])
+        out = out[keep]
+    return out
+
+
+def median(values) -> float:
+    """Median of a non-empty 1-D array of finite numbers, as ``np.median`` computes it
+    (the mean of the two middle values when the count is even)."""
+    a = np.asarray(values, dtype=np.float64).reshape(-1)
+    k = len(a) // 2
+    if len(a) % 2:
+        return float(np.partition(a, k)[k])
+    part = np.partition(a, (k - 1, k))
+    return float(np.mean(part[k - 1:k + 1]))
