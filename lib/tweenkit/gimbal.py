@@ -177,8 +177,8 @@ class OrderResult:
     samples: GimbalSamples | None = field(default=None, repr=False, compare=False)
 
 
-@dataclass
-class GimbalFinding:
+@dataclass(kw_only=True)
+class GimbalFinding(OrderResult):
     """One rotation channel in one Euler order: where it is, and :class:`OrderResult`'s figures.
 
     ``authored_order`` is the order the source stores the channel in (USD
@@ -195,19 +195,7 @@ class GimbalFinding:
     where: str
     interpolation: str
     authored_order: str | None
-    order: str
     margin_threshold_deg: float
-    min_margin_deg: float
-    worst_time: float
-    flagged: bool
-    intervals: list
-    euler_flips: list
-    euler_vs_slerp_deg: float
-    euler_method_applies: bool
-    recommended_order: str
-    recommended_margin_deg: float
-    margins_deg: dict
-    samples: GimbalSamples | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict:
         """The stable JSON entry of this finding (the keys ``tweenkit gimbal --format json`` writes)."""
@@ -364,15 +352,10 @@ def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float 
             for r in analyze_track(ch.track, wanted, opts.margin_deg, rate=opts.rate,
                                    flip_window=opts.flip_window, keep_samples=opts.keep_samples):
                 findings.append(GimbalFinding(
-                    file=str(scene.path), animation=anim.label, animation_index=anim.index,
+                    **vars(r), file=str(scene.path), animation=anim.label, animation_index=anim.index,
                     node=scene.node_name(ch.node), node_index=ch.node, where=ch.where,
-                    interpolation=ch.track.interpolation, authored_order=authored, order=r.order,
-                    margin_threshold_deg=opts.margin_deg, min_margin_deg=r.min_margin_deg,
-                    worst_time=r.worst_time, flagged=r.flagged, intervals=r.intervals,
-                    euler_flips=r.euler_flips, euler_vs_slerp_deg=r.euler_vs_slerp_deg,
-                    euler_method_applies=r.euler_method_applies, recommended_order=r.recommended_order,
-                    recommended_margin_deg=r.recommended_margin_deg, margins_deg=r.margins_deg,
-                    samples=r.samples))
+                    interpolation=ch.track.interpolation, authored_order=authored,
+                    margin_threshold_deg=opts.margin_deg))
     return findings
 
 
