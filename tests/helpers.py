@@ -65,3 +65,25 @@ def sample_tree(tmp_path: Path) -> Path:
             shutil.copy(samples / (name + suffix), d / sub / (name + suffix))
     (d / "demos" / "broken.gltf").write_text("{not json")
     return d
+
+
+def rotation_file(tmp_path: Path, name: str = "f.gltf", quats=None, times=(0.0, 0.5, 1.0), edit=None) -> Path:
+    """One node ``arm``, one LINEAR rotation channel (animation ``wave``; default 0 -> 90
+    degrees about Y), written as ``.gltf`` + ``.bin`` or ``.glb`` by the suffix;
+    ``edit(doc)`` changes the JSON after writing."""
+    import numpy as np
+
+    from gltf_builder import Builder, quats_about_y
+
+    b = Builder()
+    b.node(name="arm")
+    q = quats_about_y(np.linspace(0, 90, len(times))) if quats is None else quats
+    t = b.accessor(np.asarray(times, dtype=np.float64), minmax=True)
+    o = b.accessor(q)
+    b.animation([(0, "rotation", t, o, "LINEAR")], name="wave")
+    path = b.write(Path(tmp_path) / name)
+    if edit is not None:
+        doc = json.loads(path.read_text())
+        edit(doc)
+        path.write_text(json.dumps(doc))
+    return path

@@ -118,19 +118,7 @@ def test_batch_usage_errors_exit_2_with_one_line(capsys, tree, tmp_path, args, t
     assert code == 2 and text in err and out == "" and err.count("\n") == 1
 
 
-# a real Dask cluster on loopback ----------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    from distributed import LocalCluster
-
-    c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                     dashboard_address=None, silence_logs=40)
-    try:
-        yield c.scheduler_address
-    finally:
-        c.close(timeout=30)
+# a real Dask cluster on loopback (the `cluster` fixture is in conftest.py) -------------------
 
 
 def test_a_dask_cluster_gives_the_same_reports(capsys, tree, cluster, monkeypatch):

@@ -7,12 +7,11 @@ tests/lib/test_check.py).
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
-import numpy as np
 import pytest
 
-from gltf_builder import Builder, quats_about_y
+from gltf_builder import quats_about_y
+from helpers import rotation_file
 from tweenkit.rules import CODES, RULES_BY_CODE
 from tweenkit_cli.app import app, main
 from tweenkit_cli.rules_cmd import rules
@@ -43,16 +42,6 @@ def _options(command: str) -> set[str]:
 wired_check = pytest.mark.skipif("--ignore" not in _options("check"),
                                  reason="check --ignore/--only/--severity not registered yet (see the report)")
 wired_force = pytest.mark.skipif("--force" not in _options("resample"), reason="resample --force not registered yet")
-
-
-def rotation_file(tmp_path, name="f.gltf", quats=None, times=(0.0, 0.5, 1.0)) -> Path:
-    b = Builder()
-    b.node(name="arm")
-    q = quats_about_y(np.linspace(0, 90, len(times))) if quats is None else quats
-    t = b.accessor(np.asarray(times, dtype=np.float64), minmax=True)
-    o = b.accessor(q)
-    b.animation([(0, "rotation", t, o, "LINEAR")], name="wave")
-    return b.write(tmp_path / name)
 
 
 def non_unit(tmp_path, name="n.gltf"):

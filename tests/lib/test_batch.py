@@ -156,19 +156,7 @@ def test_an_unreachable_scheduler_is_a_cluster_error():
     assert time.perf_counter() - t0 < 15
 
 
-# a real Dask cluster on loopback ----------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    from distributed import LocalCluster
-
-    c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                     dashboard_address=None, silence_logs=40)
-    try:
-        yield c.scheduler_address
-    finally:
-        c.close(timeout=30)
+# a real Dask cluster on loopback (the `cluster` fixture is in conftest.py) -------------------
 
 
 def test_dask_results_are_identical(cluster, assets):

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gltf_builder import Builder, quats_about_y
-from helpers import CORPUS
+from gltf_builder import quats_about_y
+from helpers import CORPUS, rotation_file
 from tweenkit import load, save
 from tweenkit.check import CHECK_DEFAULTS, CheckOptions, check_file, check_files, exit_code, options_from
 from tweenkit.config import load_defaults
@@ -25,21 +25,6 @@ def animation_code(code: str, pointer: str) -> bool:
     """The codes the verdict comparison covers: the validator's animation codes."""
     return code.startswith(("ACCESSOR_ANIMATION_", "ANIMATION_")) or \
         (code == "UNRESOLVED_REFERENCE" and pointer.startswith("/animations"))
-
-
-def rotation_file(tmp_path, name="f.gltf", quats=None, times=(0.0, 0.5, 1.0), edit=None) -> Path:
-    b = Builder()
-    b.node(name="arm")
-    q = quats_about_y(np.linspace(0, 90, len(times))) if quats is None else quats
-    t = b.accessor(np.asarray(times, dtype=np.float64), minmax=True)
-    o = b.accessor(q)
-    b.animation([(0, "rotation", t, o, "LINEAR")], name="wave")
-    path = b.write(tmp_path / name, "external" if name.endswith(".gltf") else "glb")
-    if edit is not None:
-        doc = json.loads(path.read_text())
-        edit(doc)
-        path.write_text(json.dumps(doc))
-    return path
 
 
 def non_unit(tmp_path, name="n.gltf"):
