@@ -87,3 +87,26 @@ def rotation_file(tmp_path: Path, name: str = "f.gltf", quats=None, times=(0.0, 
         edit(doc)
         path.write_text(json.dumps(doc))
     return path
+
+
+def run_cli(capsys, *args) -> tuple[int, str, str]:
+    """``tweenkit ARGS`` through ``main()`` (no subprocess): exit code, stdout, stderr."""
+    from tweenkit_cli.app import main
+
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_clean_refusal(capsys, tmp_path: Path, args, text: str, untouched: Path) -> None:
+    """``tweenkit ARGS`` (``{tmp}`` in an argument is ``tmp_path``) exits 2 with one line on
+    stderr holding ``text``, no traceback and nothing on stdout; ``untouched`` keeps its
+    bytes, and no output ``x.*`` or temporary file is left in ``tmp_path``."""
+    before = untouched.read_bytes()
+    code, out, err = run_cli(capsys, *[str(a).format(tmp=tmp_path) for a in args])
+    assert code == 2
+    assert text in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert out == ""
+    assert untouched.read_bytes() == before
+    assert not list(tmp_path.glob("x.*")) and not list(tmp_path.glob(".*.tmp"))

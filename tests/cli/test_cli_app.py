@@ -9,16 +9,10 @@ from pathlib import Path
 import pytest
 
 import tweenkit as tk
-from tweenkit_cli.app import main
+from helpers import assert_clean_refusal, run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
 TANK = ROOT / "samples" / "tank.gltf"
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_resample_writes_a_valid_file(tmp_path, capsys, validate):
@@ -60,14 +54,7 @@ def test_animation_selection(tmp_path, capsys):
 ])
 def test_usage_and_input_errors_exit_2_with_one_line(tmp_path, capsys, args, text):
     (tmp_path / "notes.txt").write_text("hello")
-    before = TANK.read_bytes()
-    code, out, err = run(capsys, *[a.format(tmp=tmp_path) for a in args])
-    assert code == 2
-    assert text in err
-    assert err.count("\n") == 1 and "Traceback" not in err
-    assert out == ""
-    assert TANK.read_bytes() == before
-    assert not list(tmp_path.glob("x.*")) and not list(tmp_path.glob(".*.tmp"))
+    assert_clean_refusal(capsys, tmp_path, args, text, TANK)
 
 
 def test_bad_gltf_names_pointer(tmp_path, capsys):

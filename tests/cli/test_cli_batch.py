@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from helpers import sample_tree
+from helpers import sample_tree, run_cli as run
 
-from tweenkit_cli.app import app, main
+from tweenkit_cli.app import app
 from tweenkit_cli.gimbal_cmd import gimbal
 
 if not any((c.name or getattr(c.callback, "__name__", None)) == "gimbal" for c in app.registered_commands):
@@ -29,12 +29,6 @@ ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "samples"
 TANK = SAMPLES / "tank.gltf"
 CHROMIUM = os.environ.get("TWEENKIT_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture

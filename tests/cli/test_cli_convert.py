@@ -8,7 +8,8 @@ import pytest
 pytest.importorskip("pxr")
 
 import tweenkit as tk  # noqa: E402
-from tweenkit_cli.app import app, main  # noqa: E402
+from helpers import run_cli as run  # noqa: E402
+from tweenkit_cli.app import app  # noqa: E402
 from tweenkit_cli.convert_cmd import convert  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -18,12 +19,6 @@ TANK = ROOT / "samples" / "tank.gltf"
 if not any(getattr(c, "name", None) == "convert" or getattr(c.callback, "__name__", "") == "convert"
            for c in app.registered_commands):
     app.command("convert")(convert)
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_convert_gltf_to_usd_and_back(tmp_path, capsys, validate):

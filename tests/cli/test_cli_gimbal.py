@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from helpers import CORPUS
-from tweenkit_cli.app import app, main
+from helpers import CORPUS, run_cli
+from tweenkit_cli.app import app
 from tweenkit_cli.gimbal_cmd import gimbal
 from tweenkit_cli.render_gimbal import CSV_COLUMNS
 
@@ -35,9 +35,7 @@ KEYS = ["animation", "animation_index", "node", "node_index", "order", "min_marg
 
 
 def run(capsys, *args):
-    code = main(["gimbal", *[str(a) for a in args]])
-    out, err = capsys.readouterr()
-    return code, out, err
+    return run_cli(capsys, "gimbal", *args)
 
 
 def run_json(capsys, *args):

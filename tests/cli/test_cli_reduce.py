@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import tweenkit as tk
-from helpers import make_scene
+from helpers import assert_clean_refusal, make_scene, run_cli as run
 from tweenkit.metrics import measure
 from tweenkit_cli.app import app, main
 from tweenkit_cli.reduce_cmd import reduce
@@ -23,12 +23,6 @@ if "reduce" not in [c.name for c in app.registered_commands]:
 
 ROOT = Path(__file__).resolve().parents[2]
 TANK = ROOT / "samples" / "tank.gltf"
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")
@@ -140,14 +134,7 @@ def test_unmet_bounds_are_reported(capsys):
     (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "abc"], "Invalid value for '--max-angle'"),
 ])
 def test_usage_and_input_errors_exit_2_with_one_line(tmp_path, capsys, args, text):
-    before = TANK.read_bytes()
-    code, out, err = run(capsys, *[a.format(tmp=tmp_path) for a in args])
-    assert code == 2
-    assert text in err
-    assert err.count("\n") == 1 and "Traceback" not in err
-    assert out == ""
-    assert TANK.read_bytes() == before
-    assert not list(tmp_path.glob("x.*")) and not list(tmp_path.glob(".*.tmp"))
+    assert_clean_refusal(capsys, tmp_path, args, text, TANK)
 
 
 def test_in_place(tmp_path, capsys):

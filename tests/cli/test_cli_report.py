@@ -9,17 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from tweenkit_cli.app import main
+from helpers import run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "samples"
 TANK = SAMPLES / "tank.gltf"
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture

@@ -17,15 +17,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib" / "io"))
 from test_usd_read import euler_stage, skel_stage, spin_stage  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
+from helpers import run_cli as run  # noqa: E402
 from tweenkit.errors import UsageError  # noqa: E402
 from tweenkit_cli import usd_cmd  # noqa: E402
-from tweenkit_cli.app import main  # noqa: E402
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_resample_usd(tmp_path, capsys):
