@@ -50,12 +50,7 @@ class ResampleOptions:
     animations: tuple = None
 
     def validated(self) -> "ResampleOptions":
-        try:
-            fps = float(self.fps)
-        except (TypeError, ValueError):
-            raise UsageError(f"--fps must be a number, got {self.fps!r}") from None
-        if not np.isfinite(fps) or fps <= 0:
-            raise UsageError(f"--fps must be a positive number, got {self.fps!r}")
+        fps = _positive_fps(self.fps, "--fps")
         if self.method not in METHODS:
             raise UsageError(f"--method must be one of {', '.join(METHODS)}, got {self.method!r}")
         try:
@@ -67,6 +62,17 @@ class ResampleOptions:
 
 
 DEFAULTS = ResampleOptions()
+
+
+def _positive_fps(value, name: str) -> float:
+    """``value`` as a finite positive float, or a :class:`UsageError` naming ``name``."""
+    try:
+        fps = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(fps) or fps <= 0:
+        raise UsageError(f"{name} must be a positive number, got {value!r}")
+    return fps
 
 
 def _float32_count(lo: float, hi: float) -> int:
@@ -86,12 +92,7 @@ def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
     Raises :class:`UsageError` when float32 cannot tell neighbouring frames
     apart (absurd fps for the time range).
     """
-    try:
-        fps = float(fps)
-    except (TypeError, ValueError):
-        raise UsageError(f"fps must be a number, got {fps!r}") from None
-    if not np.isfinite(fps) or fps <= 0:
-        raise UsageError(f"fps must be a positive number, got {fps!r}")
+    fps = _positive_fps(fps, "fps")
     span = float(t_end) - float(t_start)
     if span <= 0:
         return np.array([np.float32(t_start)], dtype=np.float64)
