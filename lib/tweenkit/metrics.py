@@ -33,7 +33,7 @@ import numpy as np
 from . import quat as Q
 from .kernels import evaluate_tracks
 from .pose import channel_map, world_matrices, world_stack
-from .sampling import dense_times
+from .sampling import DENSE_RATE, dense_times
 from .scene import Animation, Scene
 
 #: Time samples evaluated at once; bounds memory for long, large scenes.
@@ -244,18 +244,21 @@ def root_of(scene: Scene, node: int) -> int:
 
 def splits_by_subtree(scene: Scene, ref_tracks: dict) -> bool:
     """Whether an animation with these reference tracks ``{(node, path): Track}`` is
-    measured per root subtree: when its dense set (of the reference's keys) times its
-    animated nodes exceeds :data:`SPLIT_BUDGET` node-samples.
+    measured per root subtree: when the size bound of its dense set (the reference's
+    keys and as many midpoints, plus the grid) times its animated nodes exceeds
+    :data:`SPLIT_BUDGET` node-samples.
 
     The reference alone decides, so every comparison against one source splits alike
-    (``tweenkit reduce`` verifies on the very sets ``measure`` samples).
+    (``tweenkit reduce`` verifies on the very sets ``measure`` samples). A bound, not
+    the set itself: deciding must not cost the sort it is meant to spare.
     """
-    if not ref_tracks:
-        return False
     nodes = {n for n, _ in ref_tracks}
     if len(nodes) < 2:
         return False
-    return len(dense_times([t.times for t in ref_tracks.values()])) * len(nodes) > SPLIT_BUDGET
+    tracks = ref_tracks.values()
+    span = max(t.end for t in tracks) - min(t.start for t in tracks)
+    samples = 2 * sum(t.keys for t in tracks) + DENSE_RATE * span + 1
+    return samples * len(nodes) > SPLIT_BUDGET
 
 
 def _sample_groups(scene: Scene, channels: list, nodes: list, split: bool) -> list[tuple[set, list]]:
