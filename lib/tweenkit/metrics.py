@@ -326,6 +326,15 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
             {n: (dd.max[j], dd.time[j]) for j, n in enumerate(nodes)})
 
 
+def node_distances(reference: Scene, ref_tracks: dict, cand_tracks: dict, nodes: list, t: np.ndarray,
+                   shells: dict, metric: ShellMetric | None = None) -> dict[int, tuple[float, float]]:
+    """Largest shell error of each of ``nodes`` over the samples ``t`` and its time:
+    ``{node: (distance, seconds)}``, as :func:`measure` computes it (tracks keyed
+    ``(node, path)`` in ``reference``'s node space)."""
+    return _measure_group(reference, ref_tracks, cand_tracks, [], list(nodes), t, shells,
+                          metric or ShellMetric())[1]
+
+
 def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None = None,
             fps: float | None = None, method: str | None = None, metric: ShellMetric | None = None,
             skinned: bool = True) -> Report:

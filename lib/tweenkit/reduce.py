@@ -125,8 +125,6 @@ MAX_ROUNDS = 8
 LOOSEN_CAP = 4.0
 #: Reference times used to estimate lever arms for ``max_distance``.
 ARM_SAMPLES = 121
-#: Time samples evaluated at once for world matrices (memory bound).
-CHUNK = 2048
 
 
 @dataclass(frozen=True)
@@ -781,24 +779,13 @@ class _AnimationJob:
 
     def node_distances(self, works, shells: dict) -> dict[int, tuple[float, float]]:
         """Largest shell error per animated node on the exact dense set of ``measure``."""
-        from .metrics import ShellMetric
+        from .metrics import node_distances
 
-        metric = ShellMetric()
         cand = self.candidate_tracks(works)
         keys = [t.times for t in self.ref_tracks.values()] + [t.times for t in cand.values()]
         t = np.union1d(dense_times(keys), self.s0)
         nodes = sorted({n for n, _ in self.ref_tracks} | {n for n, _ in cand})
-        best = {n: (0.0, float(t[0])) for n in nodes}
-        for lo in range(0, len(t), CHUNK):
-            tc = t[lo:lo + CHUNK]
-            w_ref = world_matrices(self.reference, self.ref_tracks, tc, nodes)
-            w_cand = world_matrices(self.reference, cand, tc, nodes)
-            for n in nodes:
-                e = metric(w_ref[n], w_cand[n], shells[n])
-                i = int(np.argmax(e))
-                if e[i] > best[n][0]:
-                    best[n] = (float(e[i]), float(tc[i]))
-        return best
+        return node_distances(self.reference, self.ref_tracks, cand, nodes, t, shells)
 
     def chains(self) -> dict[int, list[tuple[int, str]]]:
         """For each animated node, the animated (node, path) transform channels on its chain to the root."""
