@@ -28,8 +28,12 @@ import numpy as np
 
 from .curves import Track
 
-#: Output samples per batch; bounds the temporaries (~100 MB at float64 x 4 x a few).
-BATCH_SAMPLES = 1 << 20
+#: Output samples per batch (a batch takes whole tracks, so at least one track). Small
+#: enough that a batch's temporaries (two (N, 4) key gathers, weights, indices: ~2 MB at
+#: float32) stay in a core's L2 cache and their pages are reused batch after batch
+#: instead of first-touched: on the P1 case (200 tracks x 1801 frames) 2^15 resamples
+#: ~15 ms faster than 2^20 and peaks ~30 MB lower; 2^14..2^16 measure the same.
+BATCH_SAMPLES = 1 << 15
 
 
 def _keys_at_or_before(times_list, allt: np.ndarray, lens: np.ndarray, t: np.ndarray) -> np.ndarray:
