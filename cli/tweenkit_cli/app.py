@@ -232,5 +232,12 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 
 def run() -> None:
-    """Console-script entry point."""
+    """Console-script entry point.
+
+    Before numpy is first imported: one OpenBLAS thread, unless the user chose
+    otherwise. OpenBLAS starts its thread pool when numpy loads, and those
+    threads cost CPU on every start (~35 ms of CPU, ~20 ms of wall time on the
+    2-core bench machine); tweenkit's matrix products are stacked 4×4 ones
+    that never reach BLAS threading (see the README, Performance)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     sys.exit(main())
