@@ -61,13 +61,20 @@ class ShellMetric:
 
     def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d) -> np.ndarray:
         # p = W @ (d e_i, 1): column i of the linear part times d, plus the translation.
-        diff = w_ref[..., :3, :] - w_cand[..., :3, :]
-        v = diff[..., :3]
-        v *= np.asarray(d, dtype=np.float64)[..., None, None, None]
-        v += diff[..., 3:4]
-        sq = np.einsum("...ij,...ij->...j", v, v)        # squared distance per axis vertex
-        # Elementwise maxima of the three columns: a reduction along a length-3 axis is slow.
-        return np.sqrt(np.maximum(np.maximum(sq[..., 0], sq[..., 1]), sq[..., 2]))
+        # Worked in planes (row, column, ...): each step is then one contiguous pass.
+        lead = w_ref.shape[:-2]
+        k = len(lead)
+        axes = (k, k + 1, *range(k))
+        diff = np.empty((3, 4) + lead)
+        np.subtract(w_ref[..., :3, :].transpose(axes), w_cand[..., :3, :].transpose(axes), out=diff)
+        v = diff[:, :3]
+        v *= np.asarray(d, dtype=np.float64)[(...,) + (None,) * (k - 1)]   # d per node, over samples
+        v += diff[:, 3:4]
+        v *= v
+        sq = v[0] + v[1]                       # squared distance per axis vertex: (3, ...)
+        sq += v[2]
+        # Elementwise maxima of the three vertices: a reduction along a length-3 axis is slow.
+        return np.sqrt(np.maximum(np.maximum(sq[0], sq[1]), sq[2]))
 
 
 @dataclass
@@ -316,7 +323,14 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
         row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals)
         pick_ref = [row_ref[n] for n in nodes]
         pick_cand = [row_cand[n] for n in nodes]
-        if getattr(metric, "stacked", False):
+        stacked = getattr(metric, "stacked", False)
+        if stacked and len(nodes) == len(w_ref) and row_ref == row_cand:
+            # Every row is measured: the whole stacks, then the rows in ``nodes`` order
+            # (gathering (N, T, 4, 4) first would copy both stacks).
+            by_row = np.empty(len(nodes))
+            by_row[pick_ref] = node_shells
+            dist.add(metric(w_ref, w_cand, by_row)[pick_ref], tc)
+        elif stacked:
             dist.add(metric(w_ref[pick_ref], w_cand[pick_cand], node_shells), tc)
         else:
             dist.add(np.stack([metric(w_ref[r], w_cand[c], s)

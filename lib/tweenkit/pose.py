@@ -14,16 +14,62 @@ from .scene import Animation, Scene
 
 
 def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """``T · R · S`` for stacks ``(T, 3)``, ``(T, 4)``, ``(T, 3)``."""
-    n = len(rotation)
+    """``T · R · S`` for stacks ``(T, 3)``, ``(T, 4)``, ``(T, 3)``; a zero-length rotation
+    counts as the identity (as :func:`tweenkit.quat.normalize` with ``return_mask``)."""
+    return trs_planar(np.asarray(translation, dtype=np.float64).T, np.asarray(rotation, dtype=np.float64).T,
+                      np.asarray(scale, dtype=np.float64).T)
+
+
+#: Samples per block in :func:`trs_planar`: its ~25 temporaries then stay in cache.
+TRS_BLOCK = 4096
+
+
+def trs_planar(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``T · R · S`` ``(n, 4, 4)`` from component planes ``(3, n)``, ``(4, n)``, ``(3, n)``
+    (x, y, z, w rows for the rotation, which need not be unit).
+
+    Planes, not ``(n, 4)`` rows: every product below is then one contiguous pass,
+    and the ``(n, 4, 4)`` layout is written once at the end. The rotation is
+    ``I + s [...]`` with ``s = 2 / |q|²`` (Rodrigues' formula for a non-unit
+    ``q``), so no square root and no normalized copy of ``q`` is needed; a
+    zero-length ``q`` gets ``s = 0``, the identity.
+    """
+    n = rotation.shape[1]
     m = np.empty((n, 4, 4))
-    lin = m[:, :3, :3]
-    Q.to_matrix(Q.normalize(rotation, return_mask=True)[0], out=lin)
-    if not (scale == 1.0).all():   # unit scale is the common case: skip a strided pass
-        lin *= scale[:, None, :]
-    m[:, :3, 3] = translation
     m[:, 3, :3] = 0.0
     m[:, 3, 3] = 1.0
+    unit_scale = bool((scale == 1.0).all())   # the common case: skip the scale pass
+    lin = np.empty((3, 4, min(n, TRS_BLOCK)))
+    for lo in range(0, n, TRS_BLOCK):
+        hi = min(n, lo + TRS_BLOCK)
+        x, y, z, w = rotation[:, lo:hi]
+        out = lin[:, :, :hi - lo]
+        n2 = x * x
+        n2 += y * y
+        n2 += z * z
+        n2 += w * w
+        n2[n2 < Q.ZERO_NORM ** 2] = np.inf   # s = 2 / inf = 0: the identity
+        s = np.divide(2.0, n2, out=n2)
+        xs, ys, zs = x * s, y * s, z * s
+        xx, yy, zz = x * xs, y * ys, z * zs
+        xy, xz, yz = x * ys, x * zs, y * zs
+        wx, wy, wz = w * xs, w * ys, w * zs
+        np.subtract(1.0, yy, out=out[0, 0])
+        out[0, 0] -= zz
+        np.subtract(xy, wz, out=out[0, 1])
+        np.add(xz, wy, out=out[0, 2])
+        np.add(xy, wz, out=out[1, 0])
+        np.subtract(1.0, xx, out=out[1, 1])
+        out[1, 1] -= zz
+        np.subtract(yz, wx, out=out[1, 2])
+        np.subtract(xz, wy, out=out[2, 0])
+        np.add(yz, wx, out=out[2, 1])
+        np.subtract(1.0, xx, out=out[2, 2])
+        out[2, 2] -= yy
+        if not unit_scale:
+            out[:, :3] *= scale[None, :, lo:hi]
+        out[:, 3] = translation[:, lo:hi]
+        m[lo:hi, :3, :] = out.transpose(2, 0, 1)
     return m
 
 
@@ -86,13 +132,20 @@ def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: 
 
     All local TRS matrices are built in one vectorized pass, then the hierarchy
     is walked one depth level at a time (one batched product per level, not one
-    per node).
+    per node). Rows are ordered by depth, so each level is one contiguous slice
+    that the product writes in place.
     """
     need = _needed(scene, wanted)
-    order = [i for i in topological(scene) if i in need]
+    topo = [i for i in topological(scene) if i in need]
+    level: dict[int, int] = {}
+    for i in topo:   # a parent precedes its children in topological order
+        p = scene.nodes[i].parent
+        level[i] = level[p] + 1 if p is not None and p in level else 0
+    order = sorted(topo, key=level.__getitem__)      # stable: topological within a level
     row = {node: k for k, node in enumerate(order)}
     n, m = len(order), len(t)
-    parts = {"translation": np.empty((n, m, 3)), "rotation": np.empty((n, m, 4)), "scale": np.empty((n, m, 3))}
+    # Component planes (C, nodes, samples): see trs_planar.
+    parts = {"translation": np.empty((3, n, m)), "rotation": np.empty((4, n, m)), "scale": np.empty((3, n, m))}
     fixed = []
     for k, i in enumerate(order):
         node = scene.nodes[i]
@@ -101,27 +154,22 @@ def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: 
         for path, out in parts.items():
             key = (i, path)
             if values is not None and key in values:
-                out[k] = values[key]
+                out[:, k] = values[key].T
             elif key in tracks:
-                out[k] = tracks[key].evaluate(t)
+                out[:, k] = tracks[key].evaluate(t).T
             else:
-                out[k] = getattr(node, path)
-    local = trs_matrices(parts["translation"].reshape(-1, 3), parts["rotation"].reshape(-1, 4),
-                         parts["scale"].reshape(-1, 3)).reshape(n, m, 4, 4)
+                out[:, k] = np.asarray(getattr(node, path), dtype=np.float64)[:, None]
+    world = trs_planar(parts["translation"].reshape(3, -1), parts["rotation"].reshape(4, -1),
+                       parts["scale"].reshape(3, -1)).reshape(n, m, 4, 4)
     for k in fixed:
-        local[k] = scene.nodes[order[k]].matrix
-    # Depth levels: a parent always precedes its children in ``order``.
-    depth = np.zeros(n, dtype=np.int64)
-    parent = np.full(n, -1, dtype=np.int64)
-    for k, i in enumerate(order):
-        p = scene.nodes[i].parent
-        if p is not None and p in row and row[p] < k:
-            parent[k] = row[p]
-            depth[k] = depth[row[p]] + 1
-    world = local
-    for d in range(1, int(depth.max(initial=0)) + 1):
-        ks = np.flatnonzero(depth == d)
-        world[ks] = np.matmul(world[parent[ks]], local[ks])
+        world[k] = scene.nodes[order[k]].matrix
+    depth = np.fromiter((level[i] for i in order), dtype=np.int64, count=n)
+    parent = np.fromiter((row[scene.nodes[i].parent] if level[i] else -1 for i in order), dtype=np.int64, count=n)
+    bounds = np.searchsorted(depth, np.arange(int(depth.max(initial=0)) + 2))
+    for lo, hi in zip(bounds[1:-1], bounds[2:]):
+        level_rows = world[lo:hi]
+        # W_child = W_parent · M_child; the parents' rows are all above ``lo``.
+        np.matmul(world[parent[lo:hi]], level_rows, out=level_rows)
     return row, world
 
 
