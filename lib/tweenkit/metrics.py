@@ -32,7 +32,7 @@ import numpy as np
 
 from . import quat as Q
 from .kernels import evaluate_tracks
-from .pose import channel_map, world_matrices, world_stack
+from .pose import channel_map, world_matrices, world_plan, world_stack
 from .sampling import DENSE_RATE, dense_times
 from .scene import Animation, Scene
 
@@ -152,16 +152,24 @@ def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
     """Radius of all geometry below each node, in its own space, bounded through rest transforms."""
     from .pose import topological, trs_matrices
 
+    nodes = scene.nodes
+    if not nodes:
+        return {}
+    # Every node's rest matrix, its offset and its largest stretch, in one pass each.
+    rest = trs_matrices(np.array([n.translation for n in nodes], dtype=np.float64),
+                        np.array([n.rotation for n in nodes], dtype=np.float64),
+                        np.array([n.scale for n in nodes], dtype=np.float64))
+    for n in nodes:
+        if n.matrix is not None:
+            rest[n.index] = n.matrix
+    offset = np.linalg.norm(rest[:, :3, 3], axis=1).tolist()
+    stretch = np.linalg.norm(rest[:, :3, :3], 2, axis=(1, 2)).tolist()
     out: dict[int, float] = {}
     for i in reversed(topological(scene)):
         r = own.get(i, 0.0)
-        for c in scene.nodes[i].children:
-            if c in out and out[c] > 0:
-                n = scene.nodes[c]
-                m = n.matrix if n.matrix is not None else trs_matrices(
-                    n.translation[None], n.rotation[None], n.scale[None])[0]
-                stretch = float(np.linalg.norm(m[:3, :3], 2))
-                r = max(r, float(np.linalg.norm(m[:3, 3])) + stretch * out[c])
+        for c in nodes[i].children:
+            if out.get(c, 0.0) > 0:
+                r = max(r, offset[c] + stretch[c] * out[c])
         out[i] = r
     return out
 
@@ -298,6 +306,7 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     node_shells = np.array([shells[n] for n in nodes], dtype=np.float64)
     rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
     vec_rows: dict[int, list[int]] = {}
+    plan = world_plan(reference, nodes)
     # Chunks bound the (nodes, samples, 4, 4) world stacks.
     chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
     for lo in range(0, len(t), chunk):
@@ -319,8 +328,8 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
             np.abs(diff, out=diff)
             err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
         stats.add(err, tc)
-        row_ref, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals)
-        row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals)
+        row_ref, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals, plan)
+        row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals, plan)
         pick_ref = [row_ref[n] for n in nodes]
         pick_cand = [row_cand[n] for n in nodes]
         stacked = getattr(metric, "stacked", False)

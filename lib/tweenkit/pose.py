@@ -7,6 +7,8 @@ seconds. A node with an authored ``matrix`` and no animation keeps it.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from . import quat as Q
@@ -125,16 +127,20 @@ def _needed(scene: Scene, wanted) -> set[int]:
     return need
 
 
-def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None
-                ) -> tuple[dict[int, int], np.ndarray]:
-    """World matrices at ``t`` of ``wanted`` nodes (default all) and their ancestors, stacked:
-    ``(row of node, (N, T, 4, 4))``. ``values``: tracks already evaluated at ``t``.
+class WorldPlan(NamedTuple):
+    """The row layout of a :func:`world_stack`: ``order`` (node per row, by depth, then
+    topological), ``row`` (node -> row), ``parent`` (parent row per row, -1 at the top)
+    and ``levels`` (``(lo, hi)`` row slices of depth 1, 2, ...)."""
 
-    All local TRS matrices are built in one vectorized pass, then the hierarchy
-    is walked one depth level at a time (one batched product per level, not one
-    per node). Rows are ordered by depth, so each level is one contiguous slice
-    that the product writes in place.
-    """
+    order: list
+    row: dict
+    parent: np.ndarray
+    levels: list
+
+
+def world_plan(scene: Scene, wanted=None) -> WorldPlan:
+    """The rows of ``wanted`` nodes (default all) and their ancestors; depends on the
+    hierarchy alone, so one plan serves every stack of a comparison."""
     need = _needed(scene, wanted)
     topo = [i for i in topological(scene) if i in need]
     level: dict[int, int] = {}
@@ -143,6 +149,25 @@ def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: 
         level[i] = level[p] + 1 if p is not None and p in level else 0
     order = sorted(topo, key=level.__getitem__)      # stable: topological within a level
     row = {node: k for k, node in enumerate(order)}
+    n = len(order)
+    depth = np.fromiter((level[i] for i in order), dtype=np.int64, count=n)
+    parent = np.fromiter((row[scene.nodes[i].parent] if level[i] else -1 for i in order), dtype=np.int64, count=n)
+    bounds = np.searchsorted(depth, np.arange(int(depth.max(initial=0)) + 2)).tolist()
+    return WorldPlan(order, row, parent, list(zip(bounds[1:-1], bounds[2:])))
+
+
+def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,
+                plan: WorldPlan | None = None) -> tuple[dict[int, int], np.ndarray]:
+    """World matrices at ``t`` of ``wanted`` nodes (default all) and their ancestors, stacked:
+    ``(row of node, (N, T, 4, 4))``. ``values``: tracks already evaluated at ``t``.
+    ``plan``: :func:`world_plan` of ``wanted``, when the caller reuses one.
+
+    All local TRS matrices are built in one vectorized pass, then the hierarchy
+    is walked one depth level at a time (one batched product per level, not one
+    per node). Rows are ordered by depth, so each level is one contiguous slice
+    that the product writes in place.
+    """
+    order, row, parent, levels = plan or world_plan(scene, wanted)
     n, m = len(order), len(t)
     # Component planes (C, nodes, samples): see trs_planar.
     parts = {"translation": np.empty((3, n, m)), "rotation": np.empty((4, n, m)), "scale": np.empty((3, n, m))}
@@ -163,10 +188,7 @@ def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: 
                        parts["scale"].reshape(3, -1)).reshape(n, m, 4, 4)
     for k in fixed:
         world[k] = scene.nodes[order[k]].matrix
-    depth = np.fromiter((level[i] for i in order), dtype=np.int64, count=n)
-    parent = np.fromiter((row[scene.nodes[i].parent] if level[i] else -1 for i in order), dtype=np.int64, count=n)
-    bounds = np.searchsorted(depth, np.arange(int(depth.max(initial=0)) + 2))
-    for lo, hi in zip(bounds[1:-1], bounds[2:]):
+    for lo, hi in levels:
         level_rows = world[lo:hi]
         # W_child = W_parent · M_child; the parents' rows are all above ``lo``.
         np.matmul(world[parent[lo:hi]], level_rows, out=level_rows)

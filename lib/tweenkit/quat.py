@@ -244,9 +244,30 @@ def angle(a, b=None) -> np.ndarray:
     ``acos`` of a dot product loses half the digits.
     """
     a = as_quat(a, "a")
-    r = a if b is None else mul(conj(a), as_quat(b, "b"))
-    v = r[..., :3]
-    return 2.0 * np.arctan2(np.sqrt(np.einsum("...i,...i->...", v, v)), np.abs(r[..., 3]))
+    if b is None:
+        v = a[..., :3]
+        return 2.0 * np.arctan2(np.sqrt(np.einsum("...i,...i->...", v, v)), np.abs(a[..., 3]))
+    b = as_quat(b, "b")
+    if a.ndim == 1 and b.ndim == 1:   # one pair: work on (1, 4) so the steps below stay arrays
+        return angle(a[None], b[None])[0]
+    # r = a* b without stacking it: w = a · b, v = a_w b_v - b_w a_v - a_v × b_v.
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    w = ax * bx
+    w += ay * by
+    w += az * bz
+    w += aw * bw
+    sq = None
+    for p, q, r1, r2, s1, s2 in ((bx, ax, ay, bz, az, by), (by, ay, az, bx, ax, bz), (bz, az, ax, by, ay, bx)):
+        c = aw * p
+        c -= bw * q
+        c -= r1 * r2
+        c += s1 * s2
+        c *= c
+        sq = c if sq is None else np.add(sq, c, out=sq)
+    np.sqrt(sq, out=sq)
+    np.abs(w, out=w)
+    return np.multiply(2.0, np.arctan2(sq, w, out=sq), out=sq)
 
 
 def unflip(q, axis: int = 0) -> np.ndarray:

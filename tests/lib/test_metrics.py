@@ -87,6 +87,7 @@ def test_parent_error_moves_child_vertices():
 def test_shell_metric_is_swappable():
     class Origin(ShellMetric):
         name = "origin"
+        stacked = False   # called per node, with (T, 4, 4) matrices
 
         def __call__(self, w_ref, w_cand, d):
             return np.linalg.norm(w_ref[:, :3, 3] - w_cand[:, :3, 3], axis=1)
@@ -97,6 +98,23 @@ def test_shell_metric_is_swappable():
     report = measure(_scene({(0, "rotation"): src}), _scene({(0, "rotation"): out}), metric=Origin())
     assert report.summary["metric"] == "origin"
     assert report.channels[0].max_distance == 0.0  # a root rotation never moves its origin
+
+
+@pytest.mark.parametrize("lead", [(7,), (3, 5)])
+def test_shell_metric_is_the_largest_virtual_vertex_distance(lead):
+    rng = np.random.default_rng(len(lead))
+    w_ref, w_cand = (rng.normal(size=lead + (4, 4)) for _ in range(2))
+    d = rng.uniform(0.1, 3.0, lead[:-1]) if len(lead) > 1 else 1.7
+    got = ShellMetric()(w_ref, w_cand, d)
+    dd = np.broadcast_to(np.asarray(d)[..., None] if len(lead) > 1 else d, lead)
+    want = np.zeros(lead)
+    for axis in range(3):   # the vertex d e_axis, carried by each transform
+        v = np.zeros(lead + (4,))
+        v[..., axis] = dd
+        v[..., 3] = 1.0
+        gap = np.einsum("...ij,...j->...i", w_ref - w_cand, v)[..., :3]
+        want = np.maximum(want, np.linalg.norm(gap, axis=-1))
+    assert got.shape == lead and np.allclose(got, want, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("name", ["RiggedSimple/RiggedSimple.gltf", "Robot/robot.glb"])

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 
 from tweenkit.curves import Track
-from tweenkit.pose import world_matrices, world_stack
+from tweenkit.pose import world_matrices, world_plan, world_stack
 from tweenkit.scene import Node, Scene
 
 
@@ -53,6 +53,8 @@ def test_world_stack_equals_the_per_node_chain(seed, count):
     wanted = sorted(rng.choice(count, size=max(1, count // 2), replace=False).tolist())
     row, stack = world_stack(scene, tracks, t, wanted)
     got = world_matrices(scene, tracks, t, wanted)
+    row_planned, planned = world_stack(scene, tracks, t, wanted, plan=world_plan(scene, wanted))
+    assert row_planned == row and np.array_equal(planned, stack)
     for node in wanted:
         ref = _chain_reference(scene, tracks, t, node)
         assert np.allclose(stack[row[node]], ref, atol=1e-9 * max(1.0, np.abs(ref).max()))
