@@ -36,41 +36,68 @@ from .curves import Track
 BATCH_SAMPLES = 1 << 15
 
 
-def _keys_at_or_before(times_list, allt: np.ndarray, lens: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """``(U, T)``: how many keys of each time array are ``<= t_j`` (``t`` sorted).
+#: Rows per bracketing block: at most this many key times and (rows x frames) results,
+#: so a block's key times, indices and gathers stay in a core's L2 cache (one row at least).
+BRACKET_BLOCK = 1 << 16
 
-    Few long arrays (more keys than frames per row): one exact ``searchsorted``
-    of the frames into each row. Many short ones: each key's place in the
-    grid, then a cumulative count per row (one ``searchsorted`` into the short
-    grid and one ``bincount`` for all rows).
+
+def _row_blocks(lens: np.ndarray, frames: int):
+    """``(lo, hi)`` ranges of consecutive rows holding about :data:`BRACKET_BLOCK` key
+    times and :data:`BRACKET_BLOCK` results each (one row at least)."""
+    n = len(lens)
+    ends = np.cumsum(lens)
+    per = max(1, BRACKET_BLOCK // max(1, frames))
+    lo = 0
+    while lo < n:
+        hi = int(np.searchsorted(ends, ends[lo] - lens[lo] + BRACKET_BLOCK, side="right"))
+        hi = min(max(hi, lo + 1), lo + per, n)
+        yield lo, hi
+        lo = hi
+
+
+def _interval_starts(times_list, allt: np.ndarray, lens: np.ndarray, starts: np.ndarray, t: np.ndarray,
+                     out: np.ndarray) -> None:
+    """Into ``out`` ``(U, T)``: the index into ``allt`` (the rows concatenated; row ``u``
+    at ``starts[u]``) of the key starting frame ``t_j``'s interval, ``clip(c - 1, 0, K_u - 2)``
+    per row for ``c`` = the count of the row's keys ``<= t_j`` (``t`` sorted).
+
+    Few long arrays (more keys than frames per row): one exact ``searchsorted`` of the
+    frames into each row. Many short ones: each key's place in the grid, then one
+    cumulative count over all rows (a row's keys beyond the last frame fall into the next
+    row's first bin, which counts every earlier row's keys anyway: the running total is
+    ``starts[u]`` plus row ``u``'s own count).
     """
-    n = len(times_list)
-    if len(allt) > n * len(t):
-        g = np.empty((n, len(t)), dtype=np.int64)
+    n, m = out.shape
+    if len(allt) > n * m:
         for i, x in enumerate(times_list):
-            g[i] = np.searchsorted(x, t, side="right")
-        return g
-    width = len(t) + 1
-    pos = np.searchsorted(t, allt, side="left")          # key <= t_j  <=>  j >= pos
-    pos += np.repeat(np.arange(n, dtype=np.int64) * width, lens)
-    counts = np.bincount(pos, minlength=n * width).reshape(n, width)[:, :-1]
-    return np.cumsum(counts, axis=1)
+            out[i] = np.searchsorted(x, t, side="right")
+        out += starts[:, None]
+    else:
+        pos = np.searchsorted(t, allt, side="left")          # key <= t_j  <=>  j >= pos
+        pos += np.repeat(np.arange(n, dtype=np.int64) * m, lens)
+        counts = np.bincount(pos, minlength=n * m + 1)[:n * m]
+        np.cumsum(counts, out=out.reshape(-1))
+    out -= 1
+    np.maximum(out, starts[:, None], out=out)   # np.clip, in half the time of its broadcast loop
+    np.minimum(out, (starts + lens - 2)[:, None], out=out)
 
 
 class Brackets:
     """Bracketing interval and local parameter of every frame, for many key-time arrays.
 
     ``Brackets(times_list, t)`` holds, per unique time array ``u`` (keys
-    ``x_u``, non-decreasing seconds) and frame ``j``: the interval ``k`` with
+    ``x_u``, non-decreasing float64 seconds, as :class:`Track` holds them) and frame ``j``: the interval ``k`` with
     ``x_u[k] <= t_j < x_u[k+1]`` (clipped to ``[0, K_u - 2]``, as
     :func:`tweenkit.curves.bracket`) and ``s = (t_j - x_u[k]) / (x_u[k+1] - x_u[k])``
     clipped to ``[0, 1]`` (0 for zero-length intervals).
 
     The interval index is the count of keys ``<= t_j`` minus one
-    (:func:`_keys_at_or_before`), with exact comparisons: no shifted
-    concatenation that could round two times together. ``row[id(times)]``
-    maps a track's time array to its row; tracks that share an accessor share
-    a row.
+    (:func:`_interval_starts`), with exact comparisons: no shifted
+    concatenation that could round two times together. Rows are worked a
+    cache-sized block at a time (:func:`_row_blocks`): the binary searches,
+    then the gathers of the interval ends, read key times that are still in
+    cache. ``row[id(times)]`` maps a track's time array to its row; tracks
+    that share an accessor share a row.
     """
 
     def __init__(self, times_list: list[np.ndarray], t: np.ndarray):
@@ -85,29 +112,35 @@ class Brackets:
         self.row = {id(x): i for i, x in enumerate(times_list)}
         n = len(times_list)
         lens = np.fromiter((len(x) for x in times_list), dtype=np.int64, count=n)
-        starts = np.zeros(n, dtype=np.int64)
-        np.cumsum(lens[:-1], out=starts[1:])
-        allt = np.concatenate(times_list) if n else np.zeros(0)
-        g = _keys_at_or_before(times_list, allt, lens, t)
-        g -= 1
-        np.clip(g, 0, (lens - 2)[:, None], out=g)
-        g += starts[:, None]                                # global index into allt
-        t0 = np.take(allt, g)
-        g += 1
-        dt = np.take(allt, g)
-        g -= 1
-        dt -= t0
-        s = np.subtract(t[None, :], t0, out=t0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(s, dt, out=s, where=dt > 0)
-        s[dt <= 0] = 0.0
-        np.clip(s, 0.0, 1.0, out=s)
-        g -= starts[:, None]
+        g = np.empty((n, len(t)), dtype=np.int64)
+        s = np.empty((n, len(t)), dtype=np.float64)
+        self.first, self.last = np.zeros(n), np.zeros(n)
+        for lo, hi in _row_blocks(lens, len(t)):
+            rows, gb, sb, lb = times_list[lo:hi], g[lo:hi], s[lo:hi], lens[lo:hi]
+            allt = np.concatenate(rows)
+            starts = np.zeros(hi - lo, dtype=np.int64)
+            np.cumsum(lb[:-1], out=starts[1:])
+            _interval_starts(rows, allt, lb, starts, t, gb)   # global index into allt
+            t0 = np.take(allt, gb)
+            gb += 1
+            dt = np.take(allt, gb)
+            gb -= 1
+            dt -= t0
+            np.subtract(t[None, :], t0, out=sb)
+            empty = dt <= 0                                   # zero-length intervals: s = 0
+            if empty.any():
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    np.divide(sb, dt, out=sb, where=~empty)
+                sb[empty] = 0.0
+            else:
+                np.divide(sb, dt, out=sb)
+            np.clip(sb, 0.0, 1.0, out=sb)
+            gb -= starts[:, None]
+            self.first[lo:hi] = allt[starts]
+            self.last[lo:hi] = allt[starts + lb - 1]
         if inverse is not None:
             g, s = g[:, inverse], s[:, inverse]
         self.local, self.s = g, s
-        self.first = allt[starts] if n else np.zeros(0)
-        self.last = allt[starts + lens - 1] if n else np.zeros(0)
 
     @classmethod
     def of(cls, tracks, t: np.ndarray) -> "Brackets":

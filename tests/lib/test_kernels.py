@@ -94,6 +94,15 @@ def test_finish_rotations_unit_and_continuous():
     assert np.degrees(Q.angle(Q.normalize(q), out.astype(np.float64))).max() < F32_DEG
 
 
+def _assert_brackets_equal_the_single_track_bracket(times_list, t):
+    b = Brackets(times_list, t)
+    for i, x in enumerate(times_list):
+        k, s = bracket(x, t)
+        assert np.array_equal(b.local[i], k)
+        assert np.allclose(b.s[i], s, atol=1e-12, rtol=0)
+        assert b.first[i] == x[0] and b.last[i] == x[-1]
+
+
 @settings(max_examples=80, deadline=None, derandomize=True)
 @given(st.integers(0, 10_000), st.integers(2, 30), st.integers(1, 8), st.integers(1, 60), st.booleans(),
        st.booleans())
@@ -111,9 +120,19 @@ def test_brackets_equal_the_single_track_bracket(seed, keys, arrays, frames, rep
     t = np.sort(np.concatenate([rng.uniform(-2, 4, frames), rng.choice(np.concatenate(times_list), 3)]))
     if shuffled:
         t = rng.permutation(t)
-    b = Brackets(times_list, t)
-    for i, x in enumerate(times_list):
-        k, s = bracket(x, t)
-        assert np.array_equal(b.local[i], k)
-        assert np.allclose(b.s[i], s, atol=1e-12, rtol=0)
-        assert b.first[i] == x[0] and b.last[i] == x[-1]
+    _assert_brackets_equal_the_single_track_bracket(times_list, t)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_brackets_in_small_row_blocks(monkeypatch, seed):
+    """Rows worked a few at a time (a tiny block), long and short rows mixed so blocks
+    take both counting strategies: the same result as one row at a time."""
+    import tweenkit.kernels as K
+
+    monkeypatch.setattr(K, "BRACKET_BLOCK", 24)
+    rng = np.random.default_rng(seed)
+    times_list = [np.sort(rng.uniform(-1, 3, k)) for k in rng.choice([2, 3, 7, 40, 90], 25)]
+    t = np.sort(np.concatenate([rng.uniform(-2, 4, int(rng.integers(1, 12))), times_list[0][:2]]))
+    if seed % 2:
+        t = rng.permutation(t)
+    _assert_brackets_equal_the_single_track_bracket(times_list, t)
