@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import quat as Q
+from .curves import Track
 from .kernels import evaluate_tracks
 from .pose import channel_map, world_matrices, world_plan, world_stack
 from .sampling import DENSE_RATE, dense_times
@@ -307,12 +308,14 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
     vec_rows: dict[int, list[int]] = {}
     plan = world_plan(reference, nodes)
+    ref_const, ref_live = _split_constant(ref_tracks)
+    cand_const, cand_live = _split_constant(cand_tracks)
     # Chunks bound the (nodes, samples, 4, 4) world stacks.
     chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
     for lo in range(0, len(t), chunk):
         tc = t[lo:lo + chunk]
-        ref_vals = evaluate_tracks(ref_tracks, tc)
-        cand_vals = evaluate_tracks(cand_tracks, tc)
+        ref_vals = _evaluate(ref_live, ref_const, tc)
+        cand_vals = _evaluate(cand_live, cand_const, tc)
         rv = [ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc) for key in channels]
         cv = [cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc) for key in channels]
         err = np.empty((len(channels), len(tc)))
@@ -444,6 +447,29 @@ class _Rows:
         return SimpleNamespace(max=self.max.tolist(),
                                time=[None if np.isnan(x) else x for x in self.time.tolist()],
                                mean=(self.sum / n).tolist(), rms=np.sqrt(self.sq / n).tolist())
+
+
+def _split_constant(tracks: dict) -> tuple[dict, dict]:
+    """``({key: value}, {key: Track})``: the tracks whose curve is one value everywhere
+    (STEP or LINEAR with every key equal: a player returns that key at any time), and
+    the rest. A quarter of the corpus's track samples are such curves (baked rest
+    poses); they need no bracketing and no interpolation."""
+    const, live = {}, {}
+    for key, tr in tracks.items():
+        v = tr.values
+        if type(tr) is Track and tr.interpolation != "CUBICSPLINE" and len(v) and (v == v[0]).all():
+            const[key] = v[0].astype(np.float64)
+        else:
+            live[key] = tr
+    return const, live
+
+
+def _evaluate(live: dict, const: dict, t: np.ndarray) -> dict:
+    """Both halves of :func:`_split_constant` at ``t``; constant ones as read-only broadcasts."""
+    out = evaluate_tracks(live, t)
+    for key, v in const.items():
+        out[key] = np.broadcast_to(v, (len(t), len(v)))
+    return out
 
 
 def _values(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:
