@@ -6,7 +6,8 @@ result. Exit codes are mapped in exactly one place, :func:`main`:
 Reports go to stdout (or ``-o``); messages go to stderr.
 
 Heavy modules (numpy, pygltflib, the library itself) are imported inside the
-commands, so ``tweenkit --help`` stays fast.
+commands, so ``tweenkit --help`` stays fast; a run of one command imports and
+builds only that command (:data:`COMMANDS`, :func:`build_app`).
 """
 from __future__ import annotations
 
@@ -24,14 +25,47 @@ from .report_cmds import dask_option, is_batch, jobs_option, quiet_option, resam
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
-app = typer.Typer(
-    name="tweenkit",
-    help="Resample glTF rotation animations exactly, and report what it cost.",
-    add_completion=False,
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
+#: Command name -> (module of this package, function), in ``--help`` order. The commands
+#: are plain functions; :func:`build_app` imports and registers them.
+COMMANDS = {
+    "resample": ("app", "resample"),
+    "inspect": ("app", "inspect"),
+    "compare": ("report_cmds", "compare"),
+    "check": ("report_cmds", "check"),
+    "gimbal": ("gimbal_cmd", "gimbal"),
+    "rules": ("rules_cmd", "rules"),
+    "reduce": ("reduce_cmd", "reduce"),
+    "convert": ("convert_cmd", "convert"),
+}
+
+
+def build_app(names=COMMANDS) -> typer.Typer:
+    """A Typer app with the commands ``names`` (default: all of :data:`COMMANDS`)."""
+    from importlib import import_module
+
+    new = typer.Typer(
+        name="tweenkit",
+        help="Resample glTF rotation animations exactly, and report what it cost.",
+        add_completion=False,
+        no_args_is_help=True,
+        pretty_exceptions_enable=False,
+        context_settings={"help_option_names": ["-h", "--help"]},
+    )
+    new.callback()(_root)
+    for name in names:
+        module, function = COMMANDS[name]
+        new.command(name)(getattr(import_module(f"{__package__}.{module}"), function))
+    return new
+
+
+def __getattr__(name: str):
+    """``app``, the whole command set, is built on first use (tests, ``--help``): a run of one
+    command builds only that one (:func:`main`), without importing the other commands'
+    modules or letting Typer build their click commands (~8 ms of a P1 resample)."""
+    if name == "app":
+        globals()["app"] = built = build_app()
+        return built
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _version(value: bool):
@@ -42,7 +76,6 @@ def _version(value: bool):
         raise typer.Exit(EXIT_OK)
 
 
-@app.callback()
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
@@ -52,7 +85,6 @@ def _root(
     """Resample glTF rotation animations exactly, and report what it cost."""
 
 
-@app.command()
 def resample(
     inputs: List[Path] = typer.Argument(..., metavar="INPUT", show_default=False,
                                         help="Input .gltf, .glb or .usd/.usda/.usdc/.usdz file; or folders "
@@ -152,7 +184,6 @@ def resample(
     return EXIT_OK
 
 
-@app.command()
 def inspect(
     input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd* file.", show_default=False),
     format: Format = typer.Option(Format.text, "--format", case_sensitive=False, help="Report format."),
@@ -166,21 +197,6 @@ def inspect(
     info = describe(load(input))
     emit(inspect_json(info) if format is Format.json else inspect_text(info), output)
     return EXIT_OK
-
-
-from .gimbal_cmd import gimbal  # noqa: E402  (plain functions, registered here)
-from .convert_cmd import convert  # noqa: E402
-from .reduce_cmd import reduce  # noqa: E402
-from .report_cmds import check, compare  # noqa: E402
-
-app.command("compare")(compare)
-app.command("check")(check)
-app.command("gimbal")(gimbal)
-from .rules_cmd import rules  # noqa: E402
-
-app.command("rules")(rules)
-app.command("reduce")(reduce)
-app.command("convert")(convert)
 
 
 def _one_line(text: str) -> str:
@@ -202,7 +218,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         args.remove("--debug")
         debug = True
     try:
-        rv = app(args=args, prog_name="tweenkit", standalone_mode=False)
+        # One command named first: an app of just that command (the same parsing, help and
+        # errors for it); anything else (--help, --version, a typo) goes to the whole app.
+        cli = build_app([args[0]]) if args[0] in COMMANDS else __getattr__("app")
+        rv = cli(args=args, prog_name="tweenkit", standalone_mode=False)
     except typer.Exit as exc:
         return int(getattr(exc, "exit_code", 0) or 0)
     except typer.TyperException as exc:  # click-style usage errors (Typer vendors click)

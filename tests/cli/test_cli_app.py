@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -103,6 +104,26 @@ def test_help_is_fast_and_light():
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == "[]"
     assert "resample" in proc.stdout and "inspect" in proc.stdout
+
+
+def test_one_command_builds_only_itself():
+    # A run of one command imports no other command's module; its help is the whole app's.
+    code = ("import sys; from tweenkit_cli.app import main; rc = main(['resample', '--help']); "
+            "print(sorted(m for m in sys.modules if m.endswith('_cmd'))); sys.exit(rc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "COLUMNS": "100"})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "['tweenkit_cli.usd_cmd']"  # resample's own options
+    from typer.testing import CliRunner
+
+    from tweenkit_cli.app import COMMANDS, app, build_app
+
+    assert [c.name for c in app.registered_commands][:len(COMMANDS)] == list(COMMANDS)
+    runner = CliRunner()
+    for name in COMMANDS:
+        whole = runner.invoke(app, [name, "--help"], prog_name="tweenkit", terminal_width=100)
+        alone = runner.invoke(build_app([name]), [name, "--help"], prog_name="tweenkit", terminal_width=100)
+        assert whole.exit_code == alone.exit_code == 0 and whole.output == alone.output
 
 
 def test_console_script_no_traceback(tmp_path):
