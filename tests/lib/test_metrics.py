@@ -197,3 +197,26 @@ def test_large_animations_are_measured_per_root_subtree(monkeypatch):
             assert (g.max_angle_deg, g.worst_time, g.mean_angle_deg, g.max_distance, g.distance_time) == \
                 (c.max_angle_deg, c.worst_time, c.mean_angle_deg, c.max_distance, c.distance_time)
             assert g.max_angle_deg > 0.01
+
+
+def test_constant_curves_are_broadcast_exactly():
+    from tweenkit.kernels import evaluate_tracks
+    from tweenkit.metrics import _evaluate, _split_constant
+
+    q = np.array([0.0, 0.0, 0.6, 0.9], dtype=np.float32)   # non-unit, as files may hold
+    times = np.array([0.0, 0.5, 2.0])
+    tangent = np.ones((3, 4))
+    tracks = {
+        (0, "rotation"): Track(times, np.tile(q, (3, 1)), "LINEAR", True),
+        (0, "translation"): Track(times, np.tile([1.0, 2.0, 3.0], (3, 1)), "STEP", False),
+        # equal points with non-zero tangents: a curve that moves, not a constant
+        (1, "rotation"): Track(times, np.tile(q, (3, 1)), "CUBICSPLINE", True, in_tangents=tangent,
+                               out_tangents=tangent),
+        (1, "translation"): Track(times, [[0.0, 0, 0], [1, 0, 0], [0, 0, 0]], "LINEAR", False),
+    }
+    const, live = _split_constant(tracks)
+    assert set(const) == {(0, "rotation"), (0, "translation")}
+    t = np.linspace(-1.0, 3.0, 41)
+    got, want = _evaluate(live, const, t), evaluate_tracks(tracks, t)
+    for key in tracks:
+        assert np.array_equal(got[key], want[key]), key
