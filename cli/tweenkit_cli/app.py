@@ -257,6 +257,10 @@ def run() -> None:
     otherwise. OpenBLAS starts its thread pool when numpy loads, and those
     threads cost CPU on every start (~35 ms of CPU, ~20 ms of wall time on the
     2-core bench machine); tweenkit's matrix products are stacked 4×4 ones
-    that never reach BLAS threading (see the README, Performance)."""
+    that never reach BLAS threading (see the README, Performance). And
+    glibc's malloc keeps freed blocks for reuse (:mod:`.malloc_tuning`)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from .malloc_tuning import tune_malloc
+
+    tune_malloc()
     sys.exit(main())
