@@ -768,16 +768,32 @@ def _first_uses(refs: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.nda
     return pos, refs[pos]
 
 
+def _read_by_the_reader(idx: np.ndarray, known: dict) -> np.ndarray:
+    """Which accessors of ``idx`` the reader has measured (keys of ``known``)."""
+    return np.fromiter(map(known.__contains__, idx.tolist()), dtype=bool, count=len(idx))
+
+
 def _input_screen(ctx: DocumentContext) -> dict:
     """Per accessor: fast SCALAR data with a negative time / a step that does not increase
-    (the same float32 comparisons the rules make) / only finite times."""
+    (the same float32 comparisons the rules make) / only finite times.
+
+    Inputs the reader has checked (``checked_times``: finite, strictly increasing, the
+    stored floats widened exactly to float64) need no second pass: their first time says
+    whether any is negative."""
     a = ctx.acc
     idx = sorted_unique(ctx.s_input[(ctx.s_input >= 0) & (ctx.s_input < a.n)])
     idx = idx[a.fast[idx] & (a.width[idx] == 1)]
-    t, off = a.floats(idx)
     negative = np.zeros(a.n, dtype=bool)
     stalls = np.zeros(a.n, dtype=bool)
     finite = np.zeros(a.n, dtype=bool)
+    known = getattr(ctx.doc, "checked_times", None)
+    if known:
+        have = _read_by_the_reader(idx, known)
+        negative[idx[have]] = np.fromiter((known[i][0] < 0 for i in idx[have].tolist()), dtype=bool,
+                                          count=int(have.sum()))
+        finite[idx[have]] = True
+        idx = idx[~have]
+    t, off = a.floats(idx)
     if len(idx):
         negative[idx] = segment_any(t < 0, off)
         steps = np.concatenate([[False], t[1:] <= t[:-1]])
@@ -883,12 +899,22 @@ _UNIT_SCREEN_MARGIN = 1e-4
 
 def _unit_screen(ctx: DocumentContext) -> np.ndarray:
     """Per accessor: fast VEC4 data whose every row is a unit quaternion well inside the
-    tolerance (so no key set of it, values or CUBICSPLINE triplets, can be non-unit)."""
+    tolerance (so no key set of it, values or CUBICSPLINE triplets, can be non-unit).
+
+    The reader has measured the outputs of its LINEAR and STEP rotation channels
+    (``unit_error``: the largest |‖q‖ − 1| of the stored rows, float32 norms like the
+    exact test's); the same bounds clear those without reading them again."""
     a = ctx.acc
     out = _channel_output(ctx)[ctx.c_path == _ROTATION]
     idx = sorted_unique(out[(out >= 0) & (out < a.n)])
     idx = idx[a.fast[idx] & (a.width[idx] == 4)]
     clear = np.zeros(a.n, dtype=bool)
+    known = getattr(ctx.doc, "unit_error", None)
+    if known:  # measured by the reader: every stored row within the screen's bounds
+        have = _read_by_the_reader(idx, known)
+        err = np.fromiter(map(known.__getitem__, idx[have].tolist()), dtype=np.float64, count=int(have.sum()))
+        clear[idx[have]] = err <= UNIT_TOLERANCE - _UNIT_SCREEN_MARGIN   # NaN: False
+        idx = idx[~have]
     lo, hi = (1 - UNIT_TOLERANCE + _UNIT_SCREEN_MARGIN) ** 2, (1 + UNIT_TOLERANCE - _UNIT_SCREEN_MARGIN) ** 2
     for group, v, off in a.chunks(idx):
         # squared norms in float32 (error ~1e-7, far inside the margin); no sqrt needed

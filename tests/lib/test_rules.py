@@ -622,3 +622,16 @@ def test_json_columns_read_values_like_the_per_item_helpers():
     assert index_column([1, 2]).tolist() == [1, 2] and index_column([]).tolist() == []
     mask = np.array([False, True, False, False, True])
     assert segment_any(mask, np.array([0, 1, 2, 2, 4, 5])).tolist() == [False, True, False, False, True]
+
+
+@pytest.mark.parametrize("scale, times", [(1.0, (0.0, 0.5, 1.0)), (1.0 + UNIT_TOLERANCE * 0.99, (0.0, 0.5, 1.0)),
+                                          (1.01, (-0.5, 0.5, 1.0)), (0.98, (-1.0, 0.0, 2.0))])
+def test_screens_fed_by_the_reader_find_the_same(tmp_path, scale, times):
+    """The unit and input screens take the reader's measurements (unit_error, checked_times)
+    when the document was read: the findings equal those of a bare document."""
+    path = rotation_file(tmp_path, times=times, quats=quats_about_y(np.linspace(0, 90, 3)) * scale)
+    doc = load(path).document
+    assert doc.unit_error and doc.checked_times
+    read, _ = check_document(doc, ALL_RULES)
+    bare, _ = check_document(load_document(path), ALL_RULES)
+    assert [f.message for f in read] == [f.message for f in bare]

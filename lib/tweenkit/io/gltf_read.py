@@ -105,6 +105,9 @@ class GltfDocument:
     _gltf: object = None
     #: Input accessor -> its times (float64, 1-D) as read(); accessor() serves them lazily.
     _times: dict = field(default_factory=dict, repr=False, compare=False)
+    #: Output accessor of a LINEAR or STEP rotation channel -> max |‖q‖ − 1| over its stored
+    #: rows (NaN or inf when one is not finite), as read() measured them.
+    unit_error: dict = field(default_factory=dict, repr=False, compare=False)
     _json: JsonView | None = field(default=None, repr=False, compare=False)
     _layout: A.Layout | None = field(default=None, repr=False, compare=False)
 
@@ -113,6 +116,12 @@ class GltfDocument:
         if self._json is None or self._json.raw is not self.raw:
             self._json = JsonView(self.path, self.raw)
         return self._json
+
+    @property
+    def checked_times(self) -> dict:
+        """Input accessor -> its times (float64, 1-D), for the inputs read() decoded and found
+        finite and strictly increasing (empty before read())."""
+        return self._times
 
     @property
     def layout(self) -> A.Layout:
@@ -984,8 +993,11 @@ def _channels(doc: GltfDocument, specs: list[tuple], nodes: list[Node], animatio
                 if not np.all(np.isfinite(v)):
                     j.fail(f"/accessors/{sp[9]}", "animation output holds NaN or infinite values")
     errors = [None] * len(specs)  # (max |norm - 1|, its key) of rotation channels
+    unit_error = doc.unit_error
     for i, e in zip(rot, stats):
         errors[i] = e
+        if specs[i][7] != "CUBICSPLINE":  # its values are every stored row of the output
+            unit_error[specs[i][9]] = e[0]
     norms_of = [None] * len(specs)  # the norms of channels that need them below
     for k, norms in kept.items():
         norms_of[rot[k]] = norms
