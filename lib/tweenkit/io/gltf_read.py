@@ -94,7 +94,7 @@ class GltfDocument:
 
     path: Path
     raw: dict
-    glb_blob: bytes | None
+    glb_blob: bytes | memoryview | None
     is_glb: bool
     #: (animation index, channel index) -> the Track as read, so a writer can
     #: tell untouched channels (written back with their own accessors) from new ones.
@@ -320,7 +320,9 @@ def _glb_chunks(path: Path, f, size: int) -> tuple[bytes, bytes | None]:
         if off + 8 + clen > size:
             raise InputError(path, "", f"GLB chunk at byte {off} is truncated")
         if (ctype == CHUNK_JSON and js is None) or (ctype == CHUNK_BIN and blob is None):
-            chunk = f.read(clen)
+            chunk = _mapped(f, off + 8, clen) if ctype == CHUNK_BIN and clen >= MAP_MIN_BYTES else None
+            if chunk is None:
+                chunk = f.read(clen)
             if len(chunk) < clen:  # the file shrank while being read
                 raise InputError(path, "", f"GLB chunk at byte {off} is truncated")
             if ctype == CHUNK_JSON:
@@ -331,6 +333,32 @@ def _glb_chunks(path: Path, f, size: int) -> tuple[bytes, bytes | None]:
     if js is None:
         raise InputError(path, "", "GLB has no JSON chunk")
     return js, blob
+
+
+#: BIN chunks at least this large are mapped (read-only, POSIX), not read into a copy.
+MAP_MIN_BYTES = 1 << 20
+
+
+def _mapped(f, start: int, length: int) -> memoryview | None:
+    """``length`` bytes of the open file ``f`` from byte ``start`` as a read-only view of a
+    memory map, or None where mapping is not available or fails (the caller reads instead).
+
+    Reading a 20 MB chunk copies it out of the page cache into fresh memory, and every
+    page of the copy is first touched then; a mapping shares the cached pages. The
+    mapping outlives ``f`` and keeps the file's data as it was when mapped even after
+    an atomic writer renames a new file over it (the old inode lives on while mapped).
+    Only POSIX systems map: on Windows a mapped file cannot be replaced (``--in-place``)."""
+    if os.name != "posix":
+        return None
+    import mmap
+
+    try:
+        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    except (OSError, ValueError):  # not a regular file, no mmap support, ...
+        return None
+    if len(mm) < start + length:
+        return None
+    return memoryview(mm)[start:start + length]
 
 
 def _parse_json(path: Path, raw: bytes) -> dict:

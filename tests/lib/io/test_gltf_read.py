@@ -201,6 +201,30 @@ def test_garbage_files(tmp_path, content, text):
         tk.load(path)
 
 
+def test_mapped_bin_chunk(tmp_path, monkeypatch):
+    """A BIN chunk from MAP_MIN_BYTES up is a view of a memory map (POSIX): it reads the same,
+    keeps the data it had when another file is renamed over the input (as --in-place does),
+    and a range past the end of the file is not mapped (the reader reads, and reports a
+    chunk cut short as it always has)."""
+    import os
+
+    from tweenkit.io import gltf_read
+
+    monkeypatch.setattr(gltf_read, "MAP_MIN_BYTES", 64)
+    path = rotation_file(tmp_path)
+    read = tk.load(path).animations[0].channels[0].track.values.copy()
+    scene = tk.load(path)
+    assert isinstance(scene.document.glb_blob, memoryview) == (os.name == "posix")
+    other = tmp_path / "other.glb"
+    other.write_bytes(path.read_bytes().replace(b"spinner", b"spunner"))
+    os.replace(other, path)
+    assert np.array_equal(scene.animations[0].channels[0].track.values, read)
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        assert gltf_read._mapped(f, size - 64, 65) is None
+        assert (gltf_read._mapped(f, size - 64, 64) is not None) == (os.name == "posix")
+
+
 def test_zero_length_rotation_key(tmp_path):
     b = Builder()
     b.node(name="n")
