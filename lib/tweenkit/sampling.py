@@ -7,6 +7,13 @@ included). For piecewise slerp the error between two key-interpolated
 curves peaks inside an interval, so keys and midpoints catch the corners and
 the grid bounds what falls between (at 240 Hz a rotation of 360°/s moves
 1.5° between samples).
+
+Keys and midpoints are kept at their exact times. A grid point within
+:data:`GRID_MERGE` of a grid step (4.2 µs at 240 Hz) of one of them is the
+same sample and is not added again: 24, 30 and 60 fps keys and their
+midpoints all fall on the 240 Hz grid, a float32 rounding away from it, and
+counting them twice weighted the means and RMS towards the keys (and cost
+a fifth of the corpus's samples).
 """
 from __future__ import annotations
 
@@ -16,6 +23,8 @@ from .arrays import sorted_unique
 
 #: Samples per second of the uniform part of the dense set.
 DENSE_RATE = 240.0
+#: Grid points closer than this fraction of a grid step to a key or midpoint are dropped.
+GRID_MERGE = 1e-3
 
 
 def dense_times(key_times, start: float | None = None, end: float | None = None,
@@ -34,6 +43,13 @@ def dense_times(key_times, start: float | None = None, end: float | None = None,
         if k.size > 1:
             parts.append(0.5 * (k[1:] + k[:-1]))
     n = max(int(np.ceil((hi - lo) * rate)), 1)
-    parts.append(np.linspace(lo, hi, n + 1))
-    t = sorted_unique(np.concatenate(parts))
+    anchors = sorted_unique(np.concatenate(parts))
+    grid = np.linspace(lo, hi, n + 1)
+    # A grid point within GRID_MERGE of a step from a key or midpoint is that sample again:
+    # keys stored as float32 (1/30 s is 0.033333335) land a rounding away from the
+    # float64 grid (8/240 s), and every 24, 30 or 60 fps key and midpoint falls on the 240 Hz grid.
+    right = np.searchsorted(anchors, grid)
+    gap = np.minimum(np.abs(grid - anchors[np.maximum(right - 1, 0)]),
+                     np.abs(anchors[np.minimum(right, len(anchors) - 1)] - grid))
+    t = sorted_unique(np.concatenate([anchors, grid[gap > (GRID_MERGE / rate if rate > 0 else 0.0)]]))
     return t[(t >= lo) & (t <= hi)]
