@@ -453,14 +453,27 @@ def _split_constant(tracks: dict) -> tuple[dict, dict]:
     """``({key: value}, {key: Track})``: the tracks whose curve is one value everywhere
     (STEP or LINEAR with every key equal: a player returns that key at any time), and
     the rest. A quarter of the corpus's track samples are such curves (baked rest
-    poses); they need no bracketing and no interpolation."""
+    poses); they need no bracketing and no interpolation. Tested a value width at a
+    time over all keys at once."""
     const, live = {}, {}
+    by_width: dict[int, list] = {}
     for key, tr in tracks.items():
-        v = tr.values
-        if type(tr) is Track and tr.interpolation != "CUBICSPLINE" and len(v) and (v == v[0]).all():
-            const[key] = v[0].astype(np.float64)
+        if type(tr) is Track and tr.interpolation != "CUBICSPLINE" and len(tr.values):
+            by_width.setdefault(tr.values.shape[1], []).append((key, tr))
         else:
             live[key] = tr
+    for group in by_width.values():
+        values = np.concatenate([tr.values for _, tr in group])
+        lens = np.fromiter((len(tr.values) for _, tr in group), dtype=np.int64, count=len(group))
+        starts = np.zeros(len(group), dtype=np.int64)
+        np.cumsum(lens[:-1], out=starts[1:])
+        same = (values == np.repeat(values[starts], lens, axis=0)).all(axis=1)
+        flat = np.logical_and.reduceat(same, starts).tolist()
+        for (key, tr), is_flat in zip(group, flat):
+            if is_flat:
+                const[key] = tr.values[0].astype(np.float64)
+            else:
+                live[key] = tr
     return const, live
 
 

@@ -33,7 +33,10 @@ def dense_times(key_times, start: float | None = None, end: float | None = None,
 
     ``key_times`` is an iterable of 1-D arrays (one per curve).
     """
-    keys = [np.asarray(k, dtype=np.float64).reshape(-1) for k in key_times]
+    # Curves of one animation usually share their time arrays (one accessor, one frame
+    # grid): each distinct array once, since a repeat adds no sample.
+    distinct = {id(k): k for k in key_times}.values()
+    keys = [np.asarray(k, dtype=np.float64).reshape(-1) for k in distinct]
     keys = [k for k in keys if k.size]
     allk = np.concatenate(keys) if keys else np.zeros(1)
     lo = float(allk.min()) if start is None else float(start)
