@@ -9,7 +9,9 @@ and tweenkit alternately ``--runs`` times and prints medians and ratios:
 
 * P1 (200 nodes x 5000 keys, 60 s) and P2 (5000 nodes x 100 keys, 10 s,
   translations) resampled to 30 fps: wall time and peak RSS of the whole
-  process, ``gltfpack -af 30 -noq`` vs ``tweenkit resample --fps 30``;
+  process, ``gltfpack -af 30 -noq`` vs ``tweenkit resample --fps 30``, and
+  the "floor" (floor.py: start Python, import numpy, read the input, parse
+  its JSON, write tweenkit's output size atomically with fsync; no work);
 * that the P1 and P2 outputs pass the validator and that their rotation keys
   lie on the source's spec curve;
 * ``tweenkit check`` over the corpus glTF files in one process vs the
@@ -72,6 +74,15 @@ def install_tweenkit(work: Path) -> list[str]:
         subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--force-reinstall", str(ROOT)],
                        check=True, capture_output=True)
     return [str(venv / "bin" / "tweenkit")]
+
+
+def floor_python() -> str:
+    """The interpreter (and numpy) tweenkit runs on: the installed copy's venv, or this one."""
+    if TWEENKIT:
+        py = Path(TWEENKIT[0]).parent / "python"
+        if py.exists():
+            return str(py)
+    return sys.executable
 
 
 def ensure_gltfpack(work: Path) -> list[str]:
@@ -239,14 +250,17 @@ def main(argv=None) -> int:
                           f"{platform.platform()}"}
     print(figures["machine"])
     for name, src in (("P1", p1), ("P2", p2)):
+        resample = tweenkit_cmd() + ["resample", str(src), "-o", str(work / f"{name}_tk.glb"), "--fps", "30"]
+        timed(resample)   # warm-up, and the output size the floor writes
+        floor = [floor_python(), str(ROOT / "tests" / "bench" / "floor.py"), str(src),
+                 str((work / f"{name}_tk.glb").stat().st_size), str(work / f"{name}_floor.glb")]
         res = alternate({"gltfpack": gltfpack + ["-i", str(src), "-o", str(work / f"{name}_gp.glb"), "-af", "30", "-noq"],
-                         "tweenkit": tweenkit_cmd() + ["resample", str(src), "-o", str(work / f"{name}_tk.glb"),
-                                                       "--fps", "30"]}, a.runs)
-        (gw, gm), (tw, tm) = res["gltfpack"], res["tweenkit"]
+                         "tweenkit": resample, "floor": floor}, a.runs)
+        (gw, gm), (tw, tm), (fw, _) = res["gltfpack"], res["tweenkit"], res["floor"]
         figures[name] = {"gltfpack_s": gw, "gltfpack_mib": gm, "tweenkit_s": tw, "tweenkit_mib": tm,
-                         "time_ratio": tw / gw, "memory_ratio": tm / gm}
+                         "time_ratio": tw / gw, "memory_ratio": tm / gm, "floor_s": fw, "floor_ratio": fw / gw}
         print(f"{name}: gltfpack {gw:.3f} s {gm:.0f} MiB | tweenkit {tw:.3f} s {tm:.0f} MiB | "
-              f"time {tw / gw:.2f}x, memory {tm / gm:.2f}x")
+              f"time {tw / gw:.2f}x, memory {tm / gm:.2f}x | floor {fw:.3f} s ({fw / gw:.2f}x)")
     ok = verify_outputs({name: (src, work / f"{name}_tk.glb") for name, src in (("P1", p1), ("P2", p2))})
     figures["outputs"] = ok
     for name, v in ok.items():
