@@ -19,6 +19,11 @@ vectors of one width) are evaluated together:
   float32 the weights err by ~1e-7 relative, below the float32 rounding of
   the written keys; the tests bound the result against the float64 curve.
 
+* **Shared time arrays** (:func:`evaluate_tracks`, the measurement's dense
+  float64 evaluation): the tracks of one kind that share an accessor's times
+  are worked as one ``(frames, components, tracks)`` block, and a slerp's arc
+  (``arccos``, ``sin θ``) is worked once per interval, not per frame.
+
 Results equal :func:`tweenkit.curves.evaluate` (to rounding) for LINEAR
 tracks with at least two keys; callers route everything else there.
 """
@@ -154,27 +159,27 @@ class Brackets:
         return np.fromiter((self.row[id(tr.times)] for tr in tracks), dtype=np.int64, count=len(tracks))
 
 
-def slerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Slerp rows of ``a`` towards ``b`` (both ``(N, 4)`` unit, same float dtype) by ``s`` ``(N,)``.
-
-    Overwrites ``a`` with the result and ``b`` with scratch; returns ``a``.
-    Takes the short arc per row.
-    """
-    s = np.array(s, dtype=a.dtype)       # a private copy: it is overwritten below
-    d = np.einsum("ij,ij->i", a, b)
-    sign = np.copysign(1.0, d).astype(a.dtype, copy=False)   # the short arc: blend towards ±b
+def _arcs(d: np.ndarray):
+    """From dot products ``d`` (overwritten): ``(theta, sin_t, small, sign)`` of the short arcs,
+    ``small`` where ``sin θ`` is too small to divide by, ``sign`` the side of ``b`` to blend to."""
+    sign = np.copysign(1.0, d).astype(d.dtype, copy=False)   # the short arc: blend towards ±b
     np.abs(d, out=d)
     np.minimum(d, 1.0, out=d)
     theta = np.arccos(d, out=d)
     sin_t = np.sin(theta)
-    tiny = np.finfo(a.dtype).eps ** 0.5 if a.dtype == np.float32 else 1e-6
-    small = sin_t < tiny
+    tiny = np.finfo(d.dtype).eps ** 0.5 if d.dtype == np.float32 else 1e-6
+    return theta, sin_t, sin_t < tiny, sign
+
+
+def _weights(s: np.ndarray, theta: np.ndarray, sin_t: np.ndarray, small, sign: np.ndarray):
+    """Slerp weights ``(wa, wb)`` for parameters ``s`` on arcs from :func:`_arcs` (``small``
+    may be ``None``: none); overwrites ``s``, ``theta`` and ``sin_t``, which must be private."""
     wb = np.multiply(s, theta)
     np.sin(wb, out=wb)
     np.subtract(1.0, s, out=s)            # s := 1 - s
     wa = np.multiply(s, theta, out=theta)
     np.sin(wa, out=wa)
-    if np.any(small):
+    if small is not None and np.any(small):
         sin_t[small] = 1.0
         wa[small] = s[small]
         wb[small] = 1.0 - s[small]
@@ -184,6 +189,17 @@ def slerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
         wa /= sin_t
         wb /= sin_t
     wb *= sign
+    return wa, wb
+
+
+def slerp_inplace(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Slerp rows of ``a`` towards ``b`` (both ``(N, 4)`` unit, same float dtype) by ``s`` ``(N,)``.
+
+    Overwrites ``a`` with the result and ``b`` with scratch; returns ``a``.
+    Takes the short arc per row.
+    """
+    s = np.array(s, dtype=a.dtype)       # a private copy: it is overwritten below
+    wa, wb = _weights(s, *_arcs(np.einsum("ij,ij->i", a, b)))
     a *= wa[:, None]
     b *= wb[:, None]
     a += b
@@ -318,18 +334,92 @@ def batchable(track) -> bool:
     return type(track) is Track and track.interpolation == "LINEAR" and len(track.times) >= 2
 
 
+def _group_slerp_weights(keys: np.ndarray, loc: np.ndarray, s: np.ndarray):
+    """Slerp weights ``(T, n)`` for ``n`` rotation tracks sharing one time array:
+    ``keys`` ``(K, n * 4)``, the frames' intervals ``loc`` and parameters ``s`` ``(T,)``.
+
+    The arc (dot, ``arccos``, ``sin θ``) belongs to an interval, not a frame: it is
+    worked once per interval and track, then gathered per frame (dense frames share
+    intervals), with the same operations on the same key pairs as :func:`slerp_inplace`.
+    """
+    n = keys.shape[1] // 4
+    k0, k1 = int(loc.min()), int(loc.max())
+    theta, sin_t, small, sign = _arcs(np.einsum("ij,ij->i", keys[k0:k1 + 1].reshape(-1, 4),
+                                                keys[k0 + 1:k1 + 2].reshape(-1, 4)))
+    at = loc - k0 if k0 else loc
+    shape = (k1 + 1 - k0, n)
+    per_frame = [np.take(x.reshape(shape), at, axis=0) for x in (theta, sin_t, sign)]
+    sf = np.empty_like(per_frame[0])
+    sf[...] = s[:, None]
+    small = np.take(small.reshape(shape), at, axis=0) if small.any() else None
+    return _weights(sf, per_frame[0], per_frame[1], small, per_frame[2])
+
+
+def _evaluate_shared(tracks, loc: np.ndarray, s: np.ndarray, ends, dtype) -> np.ndarray:
+    """LINEAR tracks of one kind sharing one time array, at the frames with intervals ``loc``
+    and parameters ``s`` ``(T,)``: ``(n, T, C)``, a (non-contiguous) view.
+
+    Works in a ``(T, C, n)`` layout: the gathers copy whole key rows of all tracks,
+    and every per-frame weight multiplies a contiguous run of tracks. ``ends``: the
+    frames (slices or masks) taking the first and the last key exactly.
+    """
+    n, width = len(tracks), tracks[0].values.shape[1]
+    keys = (np.concatenate([tr.values for tr in tracks], axis=1) if n > 1 else tracks[0].values
+            ).astype(dtype, copy=False)                               # (K, n * C)
+    planes = keys.reshape(len(keys), n, width).transpose(0, 2, 1).copy()   # (K, C, n)
+    a = np.take(planes, loc, axis=0)
+    b = np.take(planes, loc + 1, axis=0)
+    s = s.astype(dtype, copy=False)
+    if tracks[0].rotation:
+        wa, wb = _group_slerp_weights(keys, loc, s)
+        a *= wa[:, None, :]
+        b *= wb[:, None, :]
+    else:
+        b -= a
+        b *= s[:, None, None]
+    a += b
+    a[ends[0]] = planes[0]
+    a[ends[1]] = planes[-1]
+    return a.transpose(2, 0, 1)
+
+
 def evaluate_tracks(tracks: dict, t: np.ndarray, dtype=np.float64) -> dict:
-    """``{key: Track}`` -> ``{key: values at t}``, per glTF Appendix C; LINEAR tracks batched
-    by kind, in ``dtype`` (float64 by default: measurements want the exact curve)."""
+    """``{key: Track}`` -> ``{key: values at t}``, per glTF Appendix C, in ``dtype`` (float64
+    by default: measurements want the exact curve); the values may be non-contiguous views.
+
+    LINEAR tracks (:func:`batchable`) are evaluated a group at a time: the tracks of one
+    kind (rotation, or vectors of one width) that share a time array (an accessor), one
+    bracketing for all groups. Rotations are slerped (the glTF curve). Equal, bit for bit,
+    to :func:`evaluate_linear_many` with ``method="slerp"``; the rest go through
+    :meth:`Track.evaluate`.
+    """
+    t = np.asarray(t, dtype=np.float64)
     out, groups = {}, {}
     for key, tr in tracks.items():
-        if batchable(tr):
-            groups.setdefault((tr.rotation, tr.values.shape[1]), []).append(key)
+        if type(tr) is Track and tr.interpolation == "LINEAR" and len(tr.times) >= 2:   # batchable()
+            groups.setdefault((id(tr.times), tr.rotation, tr.values.shape[1]), []).append(key)
         else:
             out[key] = tr.evaluate(t)
-    brackets = Brackets.of([tracks[k] for keys in groups.values() for k in keys], t) if groups else None
-    for keys in groups.values():
-        for key, v in zip(keys, evaluate_linear_many([tracks[k] for k in keys], t, dtype=dtype,
-                                                     brackets=brackets)):
-            out[key] = v
+    if not groups:
+        return out
+    times = {}
+    for (i, _, _), keys in groups.items():
+        times.setdefault(i, tracks[keys[0]].times)
+    brackets = Brackets(list(times.values()), t)
+    if len(t) > 1 and np.any(t[1:] < t[:-1]):
+        def ends(r):
+            return t <= brackets.first[r], t >= brackets.last[r]
+    else:   # a sorted grid: a prefix and a suffix
+        before = np.searchsorted(t, brackets.first, side="right").tolist()
+        after = np.searchsorted(t, brackets.last, side="left").tolist()
+
+        def ends(r):
+            return slice(0, before[r]), slice(after[r], None)
+    per = max(1, BATCH_SAMPLES // max(1, len(t)))   # a group's temporaries stay small
+    for (i, _, _), keys in groups.items():
+        r = brackets.row[i]
+        for lo in range(0, len(keys), per):
+            part = keys[lo:lo + per]
+            out.update(zip(part, _evaluate_shared([tracks[k] for k in part], brackets.local[r], brackets.s[r],
+                                                  ends(r), dtype)))
     return out

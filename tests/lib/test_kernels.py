@@ -136,3 +136,38 @@ def test_brackets_in_small_row_blocks(monkeypatch, seed):
     if seed % 2:
         t = rng.permutation(t)
     _assert_brackets_equal_the_single_track_bracket(times_list, t)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.integers(0, 10_000), st.integers(2, 30), st.integers(1, 5), st.booleans(), st.booleans())
+def test_evaluate_tracks_equals_the_batched_slerp_bit_for_bit(seed, keys, arrays, shuffled, near):
+    """Tracks grouped by shared time array (rotations and vectors, several widths): the same
+    bits as evaluate_linear_many, including clamped frames, an unsorted grid and arcs too
+    short to divide by; non-batchable tracks evaluate as the spec curve."""
+    from tweenkit.kernels import evaluate_tracks
+
+    rng = np.random.default_rng(seed)
+    tracks = {}
+    for a in range(arrays):
+        x = np.unique(np.round(np.sort(rng.uniform(0, 3, keys)), 2))
+        if len(x) < 2:
+            x = np.array([0.0, 1.0])
+        for c in range(int(rng.integers(1, 4))):
+            q = Q.normalize(rng.normal(size=(len(x), 4)))
+            if near:
+                q[1::2] = Q.normalize(q[::2][:len(q[1::2])] + 1e-9)   # sin(theta) ~ 0
+            tracks[(a, c, "rotation")] = Track(x, q.astype(np.float32), "LINEAR", True)
+            tracks[(a, c, "translation")] = Track(x, rng.normal(size=(len(x), 3)).astype(np.float32))
+        tracks[(a, "weights")] = Track(x, rng.normal(size=(len(x), 2)))
+    tracks["step"] = Track([0.0, 1.0], [[1.0], [2.0]], "STEP")
+    tracks["single"] = Track([0.5], [[0.0, 0.0, 0.0, 1.0]], "LINEAR", True)
+    t = np.linspace(-0.5, 3.5, 61)
+    if shuffled:
+        t = rng.permutation(t)
+    got = evaluate_tracks(tracks, t)
+    assert got.keys() == tracks.keys()
+    for key, tr in tracks.items():
+        want = evaluate_linear_many([tr], t, dtype=np.float64)[0] if len(tr.times) > 1 and \
+            tr.interpolation == "LINEAR" else tr.evaluate(t)
+        assert got[key].dtype == np.float64 and got[key].shape == want.shape
+        assert np.array_equal(got[key], want) and np.array_equal(np.signbit(got[key]), np.signbit(want)), key
