@@ -137,13 +137,23 @@ def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig 
     """Judge one file; never raises for a bad input (it becomes ``status="error"``).
 
     ``config`` overrides ``options.rules()`` (pass it when judging many files).
+
+    The cyclic garbage collector is paused for the file (see
+    :func:`tweenkit.io.gltf_read.gc_paused`): a file's rules, resample and
+    measurement build ~10⁴ short-lived containers, and the collector walked the
+    survivors ~50 times over the corpus (8-19 ms) for nothing to free.
     """
+    from .io.gltf_read import gc_paused
+
+    with gc_paused():
+        return _check_file(Path(path), options, options.rules() if config is None else config)
+
+
+def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileResult:
     from .io import GLTF_SUFFIXES, load
     from .metrics import measure
     from .resampling import ResampleOptions, resample
 
-    path = Path(path)
-    config = options.rules() if config is None else config
     scene, refusal = None, None
     try:
         scene = load(path)

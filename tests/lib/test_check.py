@@ -81,6 +81,24 @@ def test_not_json_and_truncated_glb_are_errors(tmp_path):
     assert exit_code(results) == 2
 
 
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_the_collector_is_paused_per_file_and_restored(tmp_path, enabled):
+    """check_file pauses the cyclic collector and leaves it as it found it, also after a
+    file that cannot be read."""
+    import gc
+
+    bad = tmp_path / "bad.gltf"
+    bad.write_text("{")
+    was = gc.isenabled()
+    try:
+        gc.enable() if enabled else gc.disable()
+        for path in (rotation_file(tmp_path), bad):
+            check_file(path)
+            assert gc.isenabled() == enabled
+    finally:
+        gc.enable() if was else gc.disable()
+
 def test_findings_come_errors_first(tmp_path):
     q = quats_about_y([0, 30, 60, 90])
     q[2] *= -1  # a hemisphere flip (warning)

@@ -1081,7 +1081,7 @@ def _skins(doc: GltfDocument) -> list[Skin]:
 
 def read(path) -> Scene:
     """Read a ``.gltf`` or ``.glb`` into a :class:`Scene` with ``document`` set."""
-    with _gc_paused():
+    with gc_paused():
         doc = load_document(path)
         nodes = _nodes(doc)
         animations, specs = _animations(doc, len(nodes))
@@ -1091,14 +1091,15 @@ def read(path) -> Scene:
 
 
 @contextmanager
-def _gc_paused():
-    """Hold off the cyclic garbage collector while a file is read.
+def gc_paused():
+    """Hold off the cyclic garbage collector while a file is read (or checked).
 
     Reading builds acyclic containers by the ten thousand (the JSON tree, then a
     track, a channel and their dicts per channel). The collector runs every 700
     new containers and, as they survive, walks the whole growing heap again: a
     quarter of the load time of a 10,000-channel file, with nothing to free.
-    Nothing read here forms a cycle, so pausing it loses nothing."""
+    Nothing read here forms a cycle, so pausing it loses nothing; what a caller
+    does inside may, and is collected once the pause ends. Nests."""
     enabled = gc.isenabled()
     gc.disable()
     try:
