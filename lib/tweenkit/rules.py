@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import fnmatch
 import re
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -90,7 +90,12 @@ class Finding:
     channel: str | None = None
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        # Every field is a str, number or None: a shallow dict in field order is what
+        # dataclasses.asdict returns, without its recursive copy (~10 µs per finding).
+        return {name: getattr(self, name) for name in _FINDING_FIELDS}
+
+
+_FINDING_FIELDS = tuple(f.name for f in fields(Finding))
 
 
 class Rule:
