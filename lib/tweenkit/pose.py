@@ -130,7 +130,8 @@ def _needed(scene: Scene, wanted) -> set[int]:
 class WorldPlan(NamedTuple):
     """The row layout of a :func:`world_stack`: ``order`` (node per row, by depth, then
     topological), ``row`` (node -> row), ``parent`` (parent row per row, -1 at the top)
-    and ``levels`` (``(lo, hi)`` row slices of depth 1, 2, ...)."""
+    and ``levels`` (``(lo, hi, parents)`` per depth 1, 2, ...: the rows ``lo:hi`` and their
+    parents' rows, a slice when those are one row or consecutive, else an index array)."""
 
     order: list
     row: dict
@@ -153,7 +154,18 @@ def world_plan(scene: Scene, wanted=None) -> WorldPlan:
     depth = np.fromiter((level[i] for i in order), dtype=np.int64, count=n)
     parent = np.fromiter((row[scene.nodes[i].parent] if level[i] else -1 for i in order), dtype=np.int64, count=n)
     bounds = np.searchsorted(depth, np.arange(int(depth.max(initial=0)) + 2)).tolist()
-    return WorldPlan(order, row, parent, list(zip(bounds[1:-1], bounds[2:])))
+    levels = []
+    for lo, hi in zip(bounds[1:-1], bounds[2:]):
+        up = parent[lo:hi]
+        first = int(up[0])
+        # Parents that are one row, or consecutive rows in order, are a slice: no gather copy.
+        if (up == first).all():
+            levels.append((lo, hi, slice(first, first + 1)))
+        elif (up == np.arange(first, first + hi - lo)).all():
+            levels.append((lo, hi, slice(first, first + hi - lo)))
+        else:
+            levels.append((lo, hi, up))
+    return WorldPlan(order, row, parent, levels)
 
 
 def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,
@@ -188,10 +200,10 @@ def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: 
                        parts["scale"].reshape(3, -1)).reshape(n, m, 4, 4)
     for k in fixed:
         world[k] = scene.nodes[order[k]].matrix
-    for lo, hi in levels:
+    for lo, hi, up in levels:
         level_rows = world[lo:hi]
         # W_child = W_parent · M_child; the parents' rows are all above ``lo``.
-        np.matmul(world[parent[lo:hi]], level_rows, out=level_rows)
+        np.matmul(world[up], level_rows, out=level_rows)
     return row, world
 
 
