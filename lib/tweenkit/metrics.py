@@ -62,20 +62,17 @@ class ShellMetric:
 
     def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d) -> np.ndarray:
         # p = W @ (d e_i, 1): column i of the linear part times d, plus the translation.
-        # Worked in planes (row, column, ...): each step is then one contiguous pass.
-        lead = w_ref.shape[:-2]
-        k = len(lead)
-        axes = (k, k + 1, *range(k))
-        diff = np.empty((3, 4) + lead)
-        np.subtract(w_ref[..., :3, :].transpose(axes), w_cand[..., :3, :].transpose(axes), out=diff)
-        v = diff[:, :3]
-        v *= np.asarray(d, dtype=np.float64)[(...,) + (None,) * (k - 1)]   # d per node, over samples
-        v += diff[:, 3:4]
-        v *= v
-        sq = v[0] + v[1]                       # squared distance per axis vertex: (3, ...)
-        sq += v[2]
-        # Elementwise maxima of the three vertices: a reduction along a length-3 axis is slow.
-        return np.sqrt(np.maximum(np.maximum(sq[0], sq[1]), sq[2]))
+        diff = w_ref[..., :3, :] - w_cand[..., :3, :]
+        shift = diff[..., 3]
+        k = diff.ndim - 2
+        scale = np.asarray(d, dtype=np.float64)[(...,) + (None,) * max(k - 1, 0)][..., None]  # d per node
+        worst = None
+        for axis in range(3):   # a column at a time: no (..., 3, 3) temporaries, no length-3 reduction
+            gap = diff[..., axis] * scale
+            gap += shift
+            sq = np.einsum("...i,...i->...", gap, gap)
+            worst = sq if worst is None else np.maximum(worst, sq, out=worst)
+        return np.sqrt(worst, out=worst)
 
 
 @dataclass
