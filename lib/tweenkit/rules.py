@@ -42,6 +42,7 @@ from __future__ import annotations
 import fnmatch
 import re
 from dataclasses import dataclass, field, fields, replace
+from functools import partial
 
 import numpy as np
 
@@ -1160,11 +1161,14 @@ class ThroughZero(Rule):
 
 def _per_animation(rule: Rule, ctx: SceneContext, hits: dict, what: str, saved: str | None = None):
     """One finding per animation for per-channel hits ``{id(anim): (anim, [(channel, keys saved, key, text)])}``:
-    the message counts them and names the first (or the one that saves most)."""
+    the message counts them and names the first (or the one that saves most). ``text`` may be
+    a callable of no arguments: only the named hit's text is then formatted."""
     for anim, items in hits.values():
         if not items:
             continue
         ch, n, k, text = max(items, key=lambda x: x[1]) if saved else items[0]
+        if callable(text):
+            text = text()
         p = ctx.pointer(anim, ch, "input" if saved is None else "output")
         total = sum(x[1] for x in items)
         head = f"{len(items)} channel(s) {what}" + (f"; {total} {saved}" if saved else "")
@@ -1207,11 +1211,16 @@ class ConstantTrack(Rule):
 
     def check(self, ctx: SceneContext):
         hits: dict = {}
+        # Robot has 1,597 constant tracks of 1,806; the message names one per animation, so only
+        # its text is formatted (the floats of _span are most of this rule's cost).
         for _, anim, ch in ctx.indexed(ctx.cols.constant):
             tr = ch.track
-            hits.setdefault(id(anim), (anim, []))[1].append(
-                (ch, tr.keys - 1, 0, f"all {tr.keys} keys hold the same value{_span(tr.times, 0, tr.keys - 1)}"))
+            hits.setdefault(id(anim), (anim, []))[1].append((ch, tr.keys - 1, 0, partial(_constant_text, tr)))
         yield from _per_animation(self, ctx, hits, "hold one value", "keys could be saved")
+
+
+def _constant_text(tr) -> str:
+    return f"all {tr.keys} keys hold the same value{_span(tr.times, 0, tr.keys - 1)}"
 
 
 class DenserThanFps(Rule):
