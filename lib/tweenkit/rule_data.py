@@ -72,8 +72,11 @@ class TrackColumns:
     def __init__(self, tracks: list):
         self.tracks = tracks
         n = len(tracks)
-        self.keys = np.array([t.keys for t in tracks], dtype=np.int64)
-        self._same: list = [None] * n
+        self.keys = np.fromiter((len(t.times) for t in tracks), dtype=np.int64, count=n)
+        self._same: list = [None] * n   # per track, or None: a slice of a group's mask (see same)
+        self._groups: list = []         # per group, its concatenated mask
+        self._group_of = np.zeros(n, dtype=np.int64)
+        self._offset = np.zeros(n, dtype=np.int64)
         self.constant = np.zeros(n, dtype=bool)
         self.any_same = np.zeros(n, dtype=bool)
         self.hemisphere_suspect = np.zeros(n, dtype=bool)
@@ -81,14 +84,15 @@ class TrackColumns:
         #: The rotation screens were computed for the track (non-cubic, ≥ 2 keys, width 4).
         self.screened = np.zeros(n, dtype=bool)
         groups: dict = {}
-        for i, t in enumerate(tracks):
-            if t.keys < 2:
+        for i, t, k in zip(range(n), tracks, self.keys.tolist()):
+            if k < 2:
                 self._same[i] = np.zeros(0, dtype=bool)
             elif t.interpolation == "CUBICSPLINE":
                 self._cubic(i, t)
             else:
                 # One group per stored dtype and width: the comparisons run in the stored dtype.
-                groups.setdefault((t.values.dtype.str, t.values.shape[1], bool(t.rotation)), []).append(i)
+                v = t.values
+                groups.setdefault((v.dtype.str, v.shape[1], bool(t.rotation)), []).append(i)
         # Non-finite or huge keys overflow the products; the library reports data, it does not warn.
         with np.errstate(over="ignore", invalid="ignore"):
             for (_, _, rotation), idx in groups.items():
@@ -99,7 +103,11 @@ class TrackColumns:
 
     def same(self, i: int) -> np.ndarray:
         """``(K-1,)`` bool of track ``i``: key k equals key k-1 (read-only use)."""
-        return self._same[i]
+        same = self._same[i]
+        if same is None:   # cut out on demand: the rules ask for a few tracks only
+            at = int(self._offset[i])
+            same = self._groups[int(self._group_of[i])][at:at + int(self.keys[i]) - 1]
+        return same
 
     def _cubic(self, i: int, t) -> None:
         """CUBICSPLINE tracks (rare): the per-track definition; not screened."""
@@ -124,8 +132,9 @@ class TrackColumns:
             if q.shape[1] == 4:
                 self._screens(idx, q, dots, inner, offsets)
         same = np.all(np.abs(np.diff(v, axis=0)) <= DUPLICATE_TOLERANCE, axis=1)[inner]
-        for j, i in enumerate(idx.tolist()):
-            self._same[i] = same[offsets[j]:offsets[j] + keys[j] - 1]
+        self._group_of[idx] = len(self._groups)
+        self._offset[idx] = offsets
+        self._groups.append(same)
         bounds = np.append(offsets, len(same))
         self.constant[idx] = ~segment_any(~same, bounds)
         self.any_same[idx] = segment_any(same, bounds)
@@ -165,13 +174,45 @@ class TrackColumns:
             index.append(j)
         self.times_index = np.array(index, dtype=np.int64)
         self.unique_times = [arr for _, arr in sorted(unique.values(), key=lambda x: x[0])]
-        med, top = [], []
-        for times in self.unique_times:
-            dt = np.diff(times)
-            med.append(median(dt) if len(dt) else np.nan)
-            top.append(float(np.max(dt)) if len(dt) else np.nan)
-        self.median_dt = np.array(med, dtype=np.float64)[self.times_index] if tracks else np.zeros(0)
-        self.max_dt = np.array(top, dtype=np.float64)[self.times_index] if tracks else np.zeros(0)
+        med, top = _segment_spacing(self.unique_times)
+        self.median_dt = med[self.times_index] if tracks else np.zeros(0)
+        self.max_dt = top[self.times_index] if tracks else np.zeros(0)
+
+
+def _segment_spacing(arrays: list) -> tuple[np.ndarray, np.ndarray]:
+    """Median (:func:`tweenkit.arrays.median`) and largest key spacing of each array (NaN for
+    one key), float64. Finite spacings: one diff and one sort over the concatenation (each
+    array's spacings sorted within its segment; the middle ones averaged as ``median`` does);
+    otherwise each array on its own."""
+    n = len(arrays)
+    med, top = np.full(n, np.nan), np.full(n, np.nan)
+    if not n:
+        return med, top
+    lens = np.fromiter(map(len, arrays), dtype=np.int64, count=n)
+    cat = np.concatenate(arrays, dtype=np.float64)
+    dt = cat[1:] - cat[:-1]   # np.diff's arithmetic; the joins between arrays are dropped next
+    inner = np.ones(len(dt), dtype=bool)
+    inner[np.cumsum(lens)[:-1] - 1] = False
+    dt = dt[inner]
+    if not np.isfinite(dt).all():
+        for j, times in enumerate(arrays):
+            d = np.diff(times)
+            if len(d):
+                med[j], top[j] = median(d), float(np.max(d))
+        return med, top
+    m = lens - 1                       # spacings per array
+    has = np.flatnonzero(m > 0)
+    if not len(has):
+        return med, top
+    starts = _segment_starts(m)
+    seg = np.repeat(np.arange(n), m)
+    v = dt[np.lexsort((dt, seg))]      # by array, then by spacing
+    top[has] = v[starts[has] + m[has] - 1]
+    med[has] = v[starts[has] + m[has] // 2]
+    even = has[m[has] % 2 == 0]
+    mid = starts[even] + m[even] // 2
+    med[even] = (v[mid - 1] + v[mid]) / 2
+    return med, top
 
 
 # ---------------------------------------------------------------------------------------------
