@@ -188,7 +188,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
     findings += scene_findings(scene, config, options.fps)
     try:
         new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
-                                                 euler_order=options.euler_order))
+                                                 euler_order=options.euler_order), summary=False)
         # check thresholds angles and shell distances; the skinned-vertex figure (the costliest
         # measurement, per vertex) belongs to compare and resample --report.
         report = measure(scene, new, shell_distance=options.shell_distance, fps=options.fps,

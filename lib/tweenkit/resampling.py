@@ -191,9 +191,10 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
         finish = finish_rotations_many if rotation else None
         values = evaluate_linear_many(tracks, t, "lerp" if method == "lerp" else "slerp", finish,
                                       brackets=brackets)
-        for i, tr, v in zip(idx, tracks, values):
-            meta = dict(tr.meta, evaluated=how, source_interpolation=tr.interpolation, keys_in=tr.keys)
-            results[i] = (Track.trusted(t, v, "LINEAR", tr.rotation, meta), how)
+        trusted = Track.trusted
+        for i, tr, v in zip(idx, tracks, values):   # as resample_track's meta; every one is LINEAR
+            meta = {**tr.meta, "evaluated": how, "source_interpolation": "LINEAR", "keys_in": len(tr.times)}
+            results[i] = (trusted(t, v, "LINEAR", tr.rotation, meta), how)
     return results
 
 
@@ -207,15 +208,21 @@ class ResampleSummary:
     notes: list = field(default_factory=list)
 
 
-def resample(scene: Scene, options: ResampleOptions = DEFAULTS) -> tuple[Scene, ResampleSummary]:
+def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
+             summary: bool = True) -> tuple[Scene, ResampleSummary | None]:
     """Resample every selected animation of ``scene``; returns the new scene and a summary.
 
     Unselected animations are kept as they are (same tracks). Pass-through
     channels (targets tweenkit does not resample) stay untouched and are
-    listed in the notes.
+    listed in the notes. ``summary=False`` returns None for the summary and
+    skips building it (``check`` measures the new scene and needs no summary:
+    a dict per channel).
     """
     opts = options.validated()
     scene.check_animation_names(opts.animations)
+    if not summary:
+        return scene.replace_animations([_resample_animation(anim, opts)[0] if anim.selected(opts.animations)
+                                         else anim for anim in scene.animations]), None
     summary = ResampleSummary(opts.fps, opts.method)
     out = []
     for anim in scene.animations:
@@ -223,13 +230,10 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS) -> tuple[Scene, 
             out.append(anim)
             summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
             continue
-        t = frame_times(anim.start, anim.end, opts.fps)
+        new, t, results = _resample_animation(anim, opts)
         info = {"animation": anim.label, "index": anim.index, "start": float(t[0]), "end": float(t[-1]),
                 "frames": len(t), "channels": []}
-        results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
-        channels = []
         for ch, (track, how) in zip(anim.channels, results):
-            channels.append(ch.with_track(track))
             info["channels"].append({"node": ch.node, "node_name": scene.node_name(ch.node), "path": ch.path,
                                      "where": ch.where, "interpolation_in": ch.track.interpolation,
                                      "interpolation_out": track.interpolation, "evaluated": how,
@@ -241,5 +245,13 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS) -> tuple[Scene, 
         for p in anim.passthrough:
             summary.notes.append(f"{p.where} ({p.target}): carried through unchanged: {p.reason}")
         summary.animations.append(info)
-        out.append(Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
+        out.append(new)
     return scene.replace_animations(out), summary
+
+
+def _resample_animation(anim: Animation, opts: ResampleOptions) -> tuple[Animation, np.ndarray, list]:
+    """The resampled animation, its grid and ``(track, how)`` per channel."""
+    t = frame_times(anim.start, anim.end, opts.fps)
+    results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
+    channels = [ch.with_track(track) for ch, (track, _) in zip(anim.channels, results)]
+    return Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)), t, results
