@@ -992,6 +992,10 @@ def _rotation_norms(key_values: list[np.ndarray]):
     return finite, stats, kept
 
 
+#: Value dtypes a :class:`Track` keeps as they are.
+_TRACK_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
 def _channels(doc: GltfDocument, specs: list[tuple], nodes: list[Node], animations: list[Animation]) -> None:
     """A track and a channel for every channel ``specs`` names, added to ``animations``
     (and the tracks to ``doc.original_tracks``); the numeric checks run once over all
@@ -1032,14 +1036,16 @@ def _channels(doc: GltfDocument, specs: list[tuple], nodes: list[Node], animatio
     accessors = doc.raw.get("accessors")
     bounds = {k: "min" in accessors[k] and "max" in accessors[k] for k in times}
     original = doc.original_tracks
+    trusted, ndarray = Track.trusted, np.ndarray
     for (ai, ci, where, node, path, pointer, si, interp, inp, outp), v, ctype, norm, error, norms in zip(
             specs, values, ctypes, normalized, errors, norms_of):
         meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": norm,
                 "sampler": si, "input_has_bounds": bounds[inp]}
         if error is not None:
             meta["max_norm_error"], meta["max_norm_error_key"] = error
+        t = times[inp]
         if interp == "CUBICSPLINE":
-            track = Track(times[inp], v[:, 1], interp, error is not None, v[:, 0], v[:, 2], meta=meta)
+            track = Track(t, v[:, 1], interp, error is not None, v[:, 0], v[:, 2], meta=meta)
         else:
             if norms is not None:
                 if np.any(norms < Q.ZERO_NORM):
@@ -1049,10 +1055,14 @@ def _channels(doc: GltfDocument, specs: list[tuple], nodes: list[Node], animatio
                 # rounding need it (and a copy) for component-wise blends to stay unit.
                 if meta["max_norm_error"] > UNIT_SLACK:
                     v = (v / norms[:, None]).astype(v.dtype)
-            track = Track(times[inp], v, interp, error is not None, meta=meta)
+            # The times are 1-D float64 views; values already in the constructor's final form
+            # (2-D float32 or float64, one row per key) skip its checks and conversions.
+            if type(v) is ndarray and v.ndim == 2 and v.dtype in _TRACK_DTYPES and 0 < len(v) == len(t):
+                track = trusted(t, v, interp, error is not None, meta)
+            else:
+                track = Track(t, v, interp, error is not None, meta=meta)
         original[(ai, ci)] = track
-        animations[ai].channels.append(Channel(node=node, path=path, track=track, where=where, pointer=pointer,
-                                               source={"channel": ci, "sampler": si}))
+        animations[ai].channels.append(Channel(node, path, track, where, pointer, {"channel": ci, "sampler": si}))
 
 
 def _skins(doc: GltfDocument) -> list[Skin]:
