@@ -242,6 +242,9 @@ def _set_ends(res: np.ndarray, t: np.ndarray, first: np.ndarray, last: np.ndarra
         total = int(counts.sum())
         if total == 0:
             continue
+        if total == n and counts.max() == 1:   # the usual case: one end frame per row
+            res[:, m - 1 if from_end else 0] = np.take(values, key, axis=0)
+            continue
         r = np.repeat(np.arange(n), counts)
         # Position within each row's run: 0, 1, ... counted from its start.
         offset = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
