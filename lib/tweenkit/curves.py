@@ -72,9 +72,9 @@ class Track:
         """A non-CUBICSPLINE track from arrays already in final form (``times`` 1-D float64,
         ``values`` ``(K, C)`` float32 or float64, matching lengths), without the checks and
         conversions of the constructor: the kernels make thousands of these per file."""
-        track = cls.__new__(cls)
-        track.__dict__.update(times=times, values=values, interpolation=interpolation, rotation=rotation,
-                              in_tangents=None, out_tangents=None, meta=meta)
+        track = object.__new__(cls)   # a fresh __dict__ in field order: half the time of update(**kw)
+        track.__dict__ = {"times": times, "values": values, "interpolation": interpolation, "rotation": rotation,
+                          "in_tangents": None, "out_tangents": None, "meta": meta}
         return track
 
     @property

@@ -22,7 +22,7 @@ from . import euler as E
 from . import quat as Q
 from .curves import Track, bracket
 from .errors import UsageError
-from .kernels import Brackets, batchable, evaluate_linear_many
+from .kernels import Brackets, evaluate_linear_many
 from .kernels import finish_rotations as finish_rotations_many
 from .scene import Animation, Scene
 
@@ -174,19 +174,21 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
     """All channels of one animation on grid ``t``: LINEAR ones batched by kind
     (:mod:`tweenkit.kernels`), the rest one by one through :func:`resample_track`."""
     results: list = [None] * len(channels)
-    groups: dict[tuple, list[int]] = {}
+    groups: dict[tuple, tuple[list[int], list[Track]]] = {}
     batch_rotations = method in ("auto", "slerp", "lerp")
     for i, ch in enumerate(channels):
         tr = ch.track
-        if batchable(tr) and (batch_rotations or not tr.rotation):
-            groups.setdefault((tr.rotation, tr.values.shape[1]), []).append(i)
+        if type(tr) is Track and tr.interpolation == "LINEAR" and len(tr.times) >= 2 \
+                and (batch_rotations or not tr.rotation):   # batchable(tr), inlined: once per channel
+            idx, tracks = groups.setdefault((tr.rotation, tr.values.shape[1]), ([], []))
+            idx.append(i)
+            tracks.append(tr)
         else:
             results[i] = resample_track(tr, t, method, order)
     # One bracketing for every batched channel: a node's rotation and translation usually
     # share their time accessor.
-    brackets = Brackets.of([channels[i].track for idx in groups.values() for i in idx], t) if groups else None
-    for (rotation, _), idx in groups.items():
-        tracks = [channels[i].track for i in idx]
+    brackets = Brackets.of([tr for _, tracks in groups.values() for tr in tracks], t) if groups else None
+    for (rotation, _), (idx, tracks) in groups.items():
         how = ("lerp" if method == "lerp" else "slerp") if rotation else "lerp"
         finish = finish_rotations_many if rotation else None
         values = evaluate_linear_many(tracks, t, "lerp" if method == "lerp" else "slerp", finish,
