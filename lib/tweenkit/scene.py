@@ -77,13 +77,14 @@ class Animation:
     passthrough: list[PassThrough] = field(default_factory=list)
     source: dict = field(default_factory=dict)
 
+    # The first and last key times of the tracks (Track.start / Track.end), one float() each.
     @property
     def start(self) -> float:
-        return min((c.track.start for c in self.channels), default=0.0)
+        return float(min([c.track.times[0] for c in self.channels])) if self.channels else 0.0
 
     @property
     def end(self) -> float:
-        return max((c.track.end for c in self.channels), default=0.0)
+        return float(max([c.track.times[-1] for c in self.channels])) if self.channels else 0.0
 
     @property
     def label(self) -> str:
