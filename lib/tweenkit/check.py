@@ -106,14 +106,17 @@ class FileResult:
 def _threshold_findings(report, opts: CheckOptions, config: RuleConfig) -> list[Finding]:
     out = []
     angle, dist = RULES_BY_CODE["TWEENKIT_MAX_ANGLE_EXCEEDED"], RULES_BY_CODE["TWEENKIT_MAX_DISTANCE_EXCEEDED"]
+
+    def where(c) -> str:   # formatted for the few channels over a threshold only
+        return f"{report.reference}: {c.animation} / {c.node} {c.path}"
+
     for c in report.channels:
-        where = f"{report.reference}: {c.animation} / {c.node} {c.path}"
         if opts.max_angle is not None and c.max_angle_deg is not None and c.max_angle_deg > opts.max_angle:
-            out.append(angle.finding(f"{where}: {c.max_angle_deg:.4g}° at {c.worst_time:g} s exceeds "
+            out.append(angle.finding(f"{where(c)}: {c.max_angle_deg:.4g}° at {c.worst_time:g} s exceeds "
                                      f"--max-angle {opts.max_angle:g}°",
                                      animation=c.animation, node=c.node, time=c.worst_time))
         if opts.max_distance is not None and c.max_distance > opts.max_distance and c.path == "rotation":
-            out.append(dist.finding(f"{where}: {c.max_distance:.4g} units at {c.distance_time:g} s (shell "
+            out.append(dist.finding(f"{where(c)}: {c.max_distance:.4g} units at {c.distance_time:g} s (shell "
                                     f"{c.shell_distance:g}) exceeds --max-distance {opts.max_distance:g}",
                                     animation=c.animation, node=c.node, time=c.distance_time))
     return config.apply(out)
