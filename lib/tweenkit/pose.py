@@ -82,23 +82,6 @@ def channel_map(anim: Animation | None) -> dict[tuple[int, str], object]:
     return {(c.node, c.path): c.track for c in anim.channels}
 
 
-def local_matrices(scene: Scene, tracks: dict, node: int, t: np.ndarray, values: dict | None = None) -> np.ndarray:
-    """Local matrices of ``node`` at times ``t`` under the given (node, path) -> Track map.
-    ``values`` may hold the tracks already evaluated at ``t`` (same keys)."""
-    n = scene.nodes[node]
-    animated = [(node, p) in tracks for p in ("translation", "rotation", "scale")]
-    if n.matrix is not None and not any(animated):
-        return np.broadcast_to(n.matrix, (len(t), 4, 4)).copy()
-    parts = []
-    for path, rest in (("translation", n.translation), ("rotation", n.rotation), ("scale", n.scale)):
-        track = tracks.get((node, path))
-        if values is not None and (node, path) in values:
-            parts.append(values[(node, path)])
-        else:
-            parts.append(track.evaluate(t) if track is not None else np.broadcast_to(rest, (len(t), len(rest))))
-    return trs_matrices(*parts)
-
-
 def topological(scene: Scene) -> list[int]:
     """Node indices with every parent before its children (cycles are cut)."""
     order, seen = [], set()

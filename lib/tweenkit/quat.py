@@ -130,19 +130,15 @@ def rotate(q, v) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
-def to_matrix(q, out: np.ndarray | None = None) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` of unit quaternions (Rodrigues' formula).
-
-    ``out``: write into this ``(..., 3, 3)`` array (or view, e.g. the linear
-    block of 4x4 transforms) instead of a new one.
-    """
+def to_matrix(q) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions (Rodrigues' formula)."""
     q = as_quat(q)
     # Scaled by sqrt(2), each product p_i p_j is already 2 q_i q_j: fewer passes per entry.
     x, y, z, w = np.moveaxis(q * np.sqrt(2.0), -1, 0)
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
-    m = np.empty(q.shape[:-1] + (3, 3)) if out is None else out
+    m = np.empty(q.shape[:-1] + (3, 3))
     np.subtract(1.0, np.add(yy, zz), out=m[..., 0, 0])
     np.subtract(xy, wz, out=m[..., 0, 1])
     np.add(xz, wy, out=m[..., 0, 2])

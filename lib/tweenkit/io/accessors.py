@@ -408,15 +408,3 @@ def plain(raw: dict, i: int) -> tuple | None:
 def view(data: bytes, start: int, count: int, width: int, ctype: int) -> np.ndarray:
     """Stored components ``(count, width)`` of a simple accessor: a read-only view of ``data``."""
     return np.frombuffer(data, dtype=COMPONENT_DTYPE[ctype], count=count * width, offset=start).reshape(count, width)
-
-
-def encode_float(values: np.ndarray) -> tuple[bytes, list[float], list[float]]:
-    """Little-endian float32 bytes of ``values`` ``(count, width)`` with exact min/max.
-
-    min and max are taken from the float32 values, so they match what a
-    reader decodes bit for bit.
-    """
-    arr = np.ascontiguousarray(values, dtype="<f4")
-    if arr.ndim == 1:
-        arr = arr[:, None]
-    return arr.tobytes(), [float(v) for v in arr.min(axis=0)], [float(v) for v in arr.max(axis=0)]
