@@ -305,6 +305,7 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
     vec_rows: dict[int, list[int]] = {}
     plan = world_plan(reference, nodes)
+    pick = [plan.row[n] for n in nodes]
     ref_const, ref_live = _split_constant(ref_tracks)
     cand_const, cand_live = _split_constant(cand_tracks)
     # Chunks bound the (nodes, samples, 4, 4) world stacks.
@@ -328,22 +329,20 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
             np.abs(diff, out=diff)
             err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
         stats.add(err, tc)
-        row_ref, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals, plan)
-        row_cand, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals, plan)
-        pick_ref = [row_ref[n] for n in nodes]
-        pick_cand = [row_cand[n] for n in nodes]
+        # One plan: both stacks have the same rows.
+        _, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals, plan)
+        _, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals, plan)
         stacked = getattr(metric, "stacked", False)
-        if stacked and len(nodes) == len(w_ref) and row_ref == row_cand:
+        if stacked and len(nodes) == len(w_ref):
             # Every row is measured: the whole stacks, then the rows in ``nodes`` order
             # (gathering (N, T, 4, 4) first would copy both stacks).
             by_row = np.empty(len(nodes))
-            by_row[pick_ref] = node_shells
-            dist.add(metric(w_ref, w_cand, by_row)[pick_ref], tc)
+            by_row[pick] = node_shells
+            dist.add(metric(w_ref, w_cand, by_row)[pick], tc)
         elif stacked:
-            dist.add(metric(w_ref[pick_ref], w_cand[pick_cand], node_shells), tc)
+            dist.add(metric(w_ref[pick], w_cand[pick], node_shells), tc)
         else:
-            dist.add(np.stack([metric(w_ref[r], w_cand[c], s)
-                               for r, c, s in zip(pick_ref, pick_cand, node_shells)]), tc)
+            dist.add(np.stack([metric(w_ref[r], w_cand[r], s) for r, s in zip(pick, node_shells)]), tc)
     s, dd = stats.result(), dist.result()
     return ({key: (s.max[k], s.time[k], s.mean[k], s.rms[k]) for k, key in enumerate(channels)},
             {n: (dd.max[j], dd.time[j]) for j, n in enumerate(nodes)})
