@@ -22,7 +22,7 @@ from . import euler as E
 from . import quat as Q
 from .curves import Track, bracket
 from .errors import UsageError
-from .kernels import Brackets, evaluate_linear_many
+from .kernels import Brackets, batchable, evaluate_linear_many
 from .kernels import finish_rotations as finish_rotations_many
 from .scene import Animation, Scene
 
@@ -178,8 +178,7 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
     batch_rotations = method in ("auto", "slerp", "lerp")
     for i, ch in enumerate(channels):
         tr = ch.track
-        if type(tr) is Track and tr.interpolation == "LINEAR" and len(tr.times) >= 2 \
-                and (batch_rotations or not tr.rotation):   # batchable(tr), inlined: once per channel
+        if batchable(tr) and (batch_rotations or not tr.rotation):
             idx, tracks = groups.setdefault((tr.rotation, tr.values.shape[1]), ([], []))
             idx.append(i)
             tracks.append(tr)
