@@ -99,15 +99,16 @@ def convert(input_path, output_path, fps: float | None = None) -> WriteResult:
         raise UsageError(f"{dst}: would overwrite the input")
     if out_fmt == "usd" and dst.suffix.lower() == ".usdz":
         raise UsageError(f"{dst}: .usdz output is not supported by convert; write .usda or .usdc")
+    resampling = None
     if fps is not None:
-        fps = float(fps)
-        if not np.isfinite(fps) or fps <= 0:
-            raise UsageError(f"--fps must be a positive number, got {fps!r}")
-    scene = load(src)
-    if fps is not None and scene.animations:
-        from ..resampling import ResampleOptions, resample
+        from ..resampling import ResampleOptions
 
-        scene, _ = resample(scene, ResampleOptions(fps=fps))
+        resampling = ResampleOptions(fps=fps).validated()   # before the input is read
+    scene = load(src)
+    if resampling is not None and scene.animations:
+        from ..resampling import resample
+
+        scene, _ = resample(scene, resampling)
     if out_fmt == "usd":
         return _gltf_to_usd(scene, dst, fps)
     return _usd_to_gltf(scene, dst, fps is not None)
