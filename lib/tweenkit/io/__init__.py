@@ -12,8 +12,12 @@ GLTF_SUFFIXES = (".gltf", ".glb")
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
-def load(path):
-    """Read a glTF or USD file into a Scene."""
+def load(path, *, uri_root=None):
+    """Read a glTF or USD file into a Scene.
+
+    ``uri_root``: the folder a glTF's buffer and image URIs may resolve into, for a
+    trusted tree; by default only the glTF's own folder (:mod:`tweenkit.io.resources`).
+    """
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix in GLTF_SUFFIXES:
@@ -23,7 +27,7 @@ def load(path):
             raise InputError(p, "", "is a folder, not a file")
         from .gltf_read import read
 
-        return read(p)
+        return read(p, uri_root=uri_root)
     if suffix in USD_SUFFIXES:
         if not p.exists():
             raise InputError(p, "", "no such file")

@@ -26,6 +26,8 @@ from ..curves import INTERPOLATIONS, Track
 from ..errors import InputError
 from ..scene import Animation, Channel, Node, PassThrough, Scene, Skin
 from . import accessors as A
+from . import resources
+from .resources import MAP_MIN_BYTES, is_data_uri
 
 GLB_MAGIC = 0x46546C67
 CHUNK_JSON = 0x4E4F534A
@@ -110,6 +112,8 @@ class GltfDocument:
     unit_error: dict = field(default_factory=dict, repr=False, compare=False)
     _json: JsonView | None = field(default=None, repr=False, compare=False)
     _layout: A.Layout | None = field(default=None, repr=False, compare=False)
+    #: The folder every buffer and image URI must resolve into; None: the file's own folder.
+    uri_root: str | None = None
 
     @property
     def json(self) -> JsonView:
@@ -195,21 +199,22 @@ class GltfDocument:
         bw = f"/buffers/{index}"
         buf = j.item("buffers", index, where or bw)
         uri = j.str(buf, "uri", bw)
+        length = j.int(buf, "byteLength", bw, 0)
         if uri is None:
             if not (self.is_glb and index == 0 and self.glb_blob is not None):
                 j.fail(bw, "buffer has no uri and there is no GLB binary chunk")
             data = self.glb_blob
         else:
-            data = self.resource(uri, where=bw + "/uri")
-        length = j.int(buf, "byteLength", bw, 0)
+            data = self.resource(uri, where=bw + "/uri", length=length)
         if len(data) < length:
             j.fail(bw + "/byteLength", f"buffer holds {len(data)} bytes, byteLength says {length}")
         self._buffers[index] = data
         return data
 
-    def resource(self, uri: str, *, where: str) -> bytes:
-        """Bytes behind a buffer or image URI: a data URI or a file relative to the glTF."""
-        if uri.startswith("data:"):
+    def resource(self, uri: str, *, where: str, length: int | None = None) -> bytes:
+        """Bytes behind a buffer or image URI: a data URI, or a regular file inside the root
+        (:mod:`tweenkit.io.resources`); ``length`` bounds the read to a buffer's byteLength."""
+        if is_data_uri(uri):
             head, _, payload = uri.partition(",")
             try:
                 if head.endswith(";base64"):
@@ -217,14 +222,11 @@ class GltfDocument:
                 return urllib.parse.unquote_to_bytes(payload)
             except ValueError as exc:
                 raise InputError(self.path, where, f"undecodable data URI ({exc})") from None
-        path = self.resource_path(uri)
-        try:
-            return path.read_bytes()
-        except OSError as exc:
-            raise InputError(self.path, where, f"cannot read {uri!r}: {exc.strerror or exc}") from None
+        return resources.read(self.path, uri, where, length=length, uri_root=self.uri_root)
 
-    def resource_path(self, uri: str) -> Path:
-        return self.path.parent / urllib.parse.unquote(uri)
+    def resource_path(self, uri: str, where: str = "") -> Path:
+        """The real path of a file URI of this document; refused when it leads outside the root."""
+        return resources.resolve(self.path, uri, where, self.uri_root)
 
     # Geometry, for the error metrics (format-neutral protocol: USD offers the same).
 
@@ -289,16 +291,25 @@ class GltfDocument:
 
 
 def _read_container(path: Path) -> tuple[dict, bytes | None, bool]:
-    """(JSON, GLB binary chunk or None, is GLB) of a ``.gltf`` or ``.glb`` file."""
+    """(JSON, GLB binary chunk or None, is GLB) of a ``.gltf`` or ``.glb`` file, which must be
+    a regular file (a FIFO or a device is refused before it is read)."""
     try:
-        with path.open("rb") as f:
+        with resources.open_input(path) as f:
+            size = os.fstat(f.fileno()).st_size
             if f.read(4) != b"glTF":
+                if size > MAX_JSON_BYTES:
+                    raise InputError(path, "", f"{size} bytes of JSON is more than the "
+                                               f"{MAX_JSON_BYTES >> 20} MiB tweenkit reads")
                 f.seek(0)
-                return _parse_json(path, f.read()), None, False
-            js, blob = _glb_chunks(path, f, os.fstat(f.fileno()).st_size)
+                return _parse_json(path, f.read(size)), None, False
+            js, blob = _glb_chunks(path, f, size)
     except OSError as exc:
         raise InputError(path, "", f"cannot read file: {exc.strerror or exc}") from None
     return _parse_json(path, js), blob, True
+
+
+#: The largest glTF JSON (a ``.gltf`` file or a GLB's JSON chunk) tweenkit parses: 1 GiB.
+MAX_JSON_BYTES = 1 << 30
 
 
 def _glb_chunks(path: Path, f, size: int) -> tuple[bytes, bytes | None]:
@@ -333,10 +344,6 @@ def _glb_chunks(path: Path, f, size: int) -> tuple[bytes, bytes | None]:
     if js is None:
         raise InputError(path, "", "GLB has no JSON chunk")
     return js, blob
-
-
-#: BIN chunks at least this large are mapped (read-only, POSIX), not read into a copy.
-MAP_MIN_BYTES = 1 << 20
 
 
 def _mapped(f, start: int, length: int) -> memoryview | None:
@@ -384,8 +391,11 @@ def _parse_json(path: Path, raw: bytes) -> dict:
 UNDECODABLE_EXTENSIONS = ("EXT_meshopt_compression", "KHR_meshopt_compression", "KHR_draco_mesh_compression")
 
 
-def load_document(path) -> GltfDocument:
-    """Parse ``path`` into a :class:`GltfDocument` (buffers and accessors are read on demand)."""
+def load_document(path, *, uri_root=None) -> GltfDocument:
+    """Parse ``path`` into a :class:`GltfDocument` (buffers and accessors are read on demand).
+
+    ``uri_root``: the folder buffer and image URIs may resolve into (a trusted tree);
+    default, the folder of ``path`` (:mod:`tweenkit.io.resources`)."""
     path = Path(path)
     doc, blob, is_glb = _read_container(path)
     required = doc.get("extensionsRequired", [])
@@ -396,7 +406,8 @@ def load_document(path) -> GltfDocument:
             raise InputError(path, f"/extensionsRequired/{i}",
                              f"{name} is required by this file and tweenkit cannot decode it; "
                              "decompress the file first (e.g. gltfpack without -c, or glTF-Transform)")
-    return GltfDocument(path=path, raw=doc, glb_blob=blob, is_glb=is_glb)
+    return GltfDocument(path=path, raw=doc, glb_blob=blob, is_glb=is_glb,
+                        uri_root=None if uri_root is None else str(uri_root))
 
 
 def _vec(j: JsonView, obj: dict, key: str, n: int, default, where: str) -> np.ndarray:
@@ -1089,10 +1100,11 @@ def _skins(doc: GltfDocument) -> list[Skin]:
     return skins
 
 
-def read(path) -> Scene:
-    """Read a ``.gltf`` or ``.glb`` into a :class:`Scene` with ``document`` set."""
+def read(path, *, uri_root=None) -> Scene:
+    """Read a ``.gltf`` or ``.glb`` into a :class:`Scene` with ``document`` set
+    (``uri_root``: see :func:`load_document`)."""
     with gc_paused():
-        doc = load_document(path)
+        doc = load_document(path, uri_root=uri_root)
         nodes = _nodes(doc)
         animations, specs = _animations(doc, len(nodes))
         _channels(doc, specs, nodes, animations)
