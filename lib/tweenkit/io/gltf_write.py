@@ -14,7 +14,6 @@ opens on its own wherever it is written.
 from __future__ import annotations
 
 import json
-import os
 import struct
 import urllib.parse
 from dataclasses import dataclass, field
@@ -27,6 +26,8 @@ from ..scene import Scene
 from . import accessors as A
 from .files import same_file, write_atomically
 from .gltf_read import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
+from .placement import ImagePlacer
+from .resources import is_data_uri
 
 #: Extensions whose references to accessors and bufferViews this writer knows
 #: (and remaps), or that reference none. With any other extension in use the
@@ -658,35 +659,36 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         v = dict(old_views[i])
         start = int(v.get("byteOffset", 0))
         data = doc.buffer(v.get("buffer"), where=f"/bufferViews/{i}/buffer")
-        chunk = data[start:start + int(v["byteLength"])]
+        end = start + int(v["byteLength"])
+        if end > len(data):  # the reader's refusal, for data only copied, never decoded
+            raise InputError(doc.path, f"/bufferViews/{i}", f"bufferView runs past the end of buffer "
+                                                           f"{v.get('buffer')} ({end} > {len(data)} bytes)")
+        chunk = data[start:end]
         _pad(blob, start)
         v["buffer"], v["byteOffset"] = 0, len(blob)
         blob.extend(chunk)
         views.append(v)
     files: list[tuple[Path, bytes | Path]] = []
+    bin_path = path.with_suffix(".bin")
+    placer = None if glb else ImagePlacer(path.parent, reserved=(path, bin_path))
     for ii, img in enumerate(d.get("images") or []):
         uri = img.get("uri")
-        if not uri or uri.startswith("data:"):
+        if not uri or is_data_uri(uri):
             continue
-        src = doc.resource_path(uri)
-        if not src.is_file():
-            raise InputError(doc.path, f"/images/{ii}/uri", f"cannot read {uri!r}: no such file")
+        where = f"/images/{ii}/uri"
+        src = doc.resource_path(uri, where)
+        data = doc.resource(uri, where=where)
         if glb:
             _pad(blob)
-            data = src.read_bytes()
             views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
             blob.extend(data)
             del img["uri"]
             img["bufferView"] = len(views) - 1
             img.setdefault("mimeType", MIME.get(src.suffix.lower(), "image/png"))
         else:
-            rel = urllib.parse.unquote(uri)
-            safe = not os.path.isabs(rel) and ".." not in Path(rel).parts
-            dest = path.parent / (rel if safe else src.name)
-            if not safe:
-                img["uri"] = urllib.parse.quote(src.name)
-            if not same_file(dest, src):
-                files.append((dest, src))
+            img["uri"], dest = placer.place(uri, src, data)
+            if dest is not None:
+                files.append((dest, data))
 
     # New data: 4-aligned views packed behind the kept ones, one run per shape.
     _pad(blob)
@@ -703,7 +705,6 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         buf = {k: v for k, v in (src_buffers[0].items() if src_buffers else []) if k in ("name", "extras")}
         buf["byteLength"] = blob_length
         if not glb:
-            bin_path = path.with_suffix(".bin")
             buf["uri"] = urllib.parse.quote(bin_path.name)
             files.insert(0, (bin_path, parts))
         d["buffers"] = [buf]
@@ -748,8 +749,9 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False) -> WriteResult:
     files, result = build(scene, path)
     doc = scene.document
     if not overwrite_inputs:
-        inputs = [doc.path] + [doc.resource_path(b["uri"]) for b in doc.raw.get("buffers") or []
-                               if isinstance(b.get("uri"), str) and not b["uri"].startswith("data:")]
+        inputs = [doc.path] + [doc.resource_path(obj["uri"], f"/{kind}/{i}/uri")
+                               for kind in ("buffers", "images") for i, obj in enumerate(doc.raw.get(kind) or [])
+                               if isinstance(obj.get("uri"), str) and not is_data_uri(obj["uri"])]
         for target, _ in files:
             for src in inputs:
                 if same_file(target, src):
