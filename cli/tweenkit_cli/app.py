@@ -14,13 +14,14 @@ from __future__ import annotations
 import os
 import sys
 import traceback
+from contextlib import contextmanager
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
 from . import usd_cmd
-from .options import Format, Method, Order, output_target
+from .options import Format, Method, Order, force_option, output_target, uri_root_option
 from .report_cmds import dask_option, is_batch, jobs_option, quiet_option, resample_tree, suffix_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
@@ -116,10 +117,8 @@ def resample(
     jobs: Optional[int] = jobs_option(),
     quiet: bool = quiet_option(),
     dask_scheduler: Optional[str] = dask_option(),
-    force: bool = typer.Option(False, "--force",
-                               help="Resample a file with spec errors anyway, repairing what has one well-defined "
-                                    "repair (non-unit keys, hemisphere flips, missing min/max, byteStride); "
-                                    "says what it repaired."),
+    force: bool = force_option(),
+    uri_root: Optional[Path] = uri_root_option(),
 ):
     """Re-interpolate every animation onto a uniform frame grid and write the result.
 
@@ -143,9 +142,9 @@ def resample(
 
     target = output_target(input, output, in_place)
     save_options = usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten)
-    from tweenkit.repair import load_for_resample
+    from tweenkit.repair import load_checked
 
-    scene, repairs = load_for_resample(input, force=force)
+    scene, repairs = load_checked(input, force=force)
     opts = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
                            animations=tuple(animation) if animation else None)
     new, summary = do_resample(scene, opts)
@@ -188,6 +187,7 @@ def inspect(
     input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd* file.", show_default=False),
     format: Format = typer.Option(Format.text, "--format", case_sensitive=False, help="Report format."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),
+    uri_root: Optional[Path] = uri_root_option(),
 ):
     """List animations, channels per path, interpolations, key counts, durations and source fps."""
     from tweenkit import describe, load
@@ -203,13 +203,48 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+class Stopped(BaseException):
+    """SIGTERM or SIGHUP arrived: unwinds like KeyboardInterrupt, so every temporary is removed."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _stop(signum, frame):
+    raise Stopped(signum)
+
+
+@contextmanager
+def _signals_stop():
+    """SIGTERM and SIGHUP raise :class:`Stopped` while a command runs (main thread only),
+    as SIGINT raises KeyboardInterrupt; the previous handlers come back afterwards."""
+    import signal
+    import threading
+
+    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {n: signal.signal(getattr(signal, n), _stop) for n in names}
+    try:
+        yield
+    finally:
+        for n, handler in old.items():
+            signal.signal(getattr(signal, n), handler)
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the CLI on ``argv`` (default ``sys.argv[1:]``); return the exit code.
 
     The error boundary: library errors and usage errors become one line on
-    stderr and exit code 2, with no traceback.
+    stderr and exit code 2, with no traceback. Everything a command writes is one
+    transaction (:func:`tweenkit.io.files.transaction`): it lands only when the
+    command returns; an error, SIGINT, SIGTERM or SIGHUP removes every temporary
+    and leaves earlier files as they were (exit 130, 143, 129 for the signals).
     """
     from tweenkit.errors import TweenkitError
+    from tweenkit.io.files import transaction
 
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     debug = os.environ.get("TWEENKIT_DEBUG", "") not in ("", "0")
@@ -217,11 +252,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     if "--debug" in head:  # anywhere before "--": main() takes it, Typer never sees it
         args.remove("--debug")
         debug = True
+    saved_env = {k: os.environ.get(k) for k in RUN_ENV}
     try:
-        # One command named first: an app of just that command (the same parsing, help and
-        # errors for it); anything else (--help, --version, a typo) goes to the whole app.
-        cli = build_app([args[0]]) if args[0] in COMMANDS else __getattr__("app")
-        rv = cli(args=args, prog_name="tweenkit", standalone_mode=False)
+        with _signals_stop(), transaction():
+            # One command named first: an app of just that command (the same parsing, help and
+            # errors for it); anything else (--help, --version, a typo) goes to the whole app.
+            cli = build_app([args[0]]) if args[0] in COMMANDS else __getattr__("app")
+            rv = cli(args=args, prog_name="tweenkit", standalone_mode=False)
     except typer.Exit as exc:
         return int(getattr(exc, "exit_code", 0) or 0)
     except typer.TyperException as exc:  # click-style usage errors (Typer vendors click)
@@ -231,8 +268,13 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"{where}: error: {_one_line(text)}", file=sys.stderr)
         return EXIT_USAGE
     except (typer.Abort, KeyboardInterrupt):
-        print("tweenkit: aborted", file=sys.stderr)
+        print("tweenkit: aborted; nothing half-written was left", file=sys.stderr)
         return 130
+    except Stopped as exc:
+        import signal
+
+        print(f"tweenkit: stopped by {signal.Signals(exc.signum).name}; nothing half-written was left", file=sys.stderr)
+        return 128 + exc.signum
     except TweenkitError as exc:
         if debug:
             traceback.print_exc()
@@ -247,7 +289,17 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"tweenkit: internal error: {type(exc).__name__}: {_one_line(exc)} (a bug in tweenkit; "
               "--debug shows the traceback)", file=sys.stderr)
         return EXIT_USAGE
+    finally:
+        for k, v in saved_env.items():  # options that set them (--uri-root) last for one run
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     return rv if isinstance(rv, int) else EXIT_OK
+
+
+#: Environment variables an option may set for one run of :func:`main`.
+RUN_ENV = ("TWEENKIT_URI_ROOT",)
 
 
 def run() -> None:

@@ -620,20 +620,24 @@ def resample_file(pair, options=None, save_options: dict | None = None, reduce_o
                   force: bool = False) -> ResampleResult:
     """Resample ``pair = (input, output)`` and write the output; never raises for a bad input.
 
+    The output is its own transaction (:func:`tweenkit.io.files.transaction`): it lands
+    complete as soon as this file is done, whatever happens to the rest of the batch.
+
     ``save_options`` go to :func:`tweenkit.save` for USD outputs only (``write_orient``, ``flatten``).
     ``reduce_options`` (a :class:`tweenkit.reduce.ReduceOptions`) then drop redundant frames within
     their bounds of the *source* curves, as ``resample --reduce`` does.
     """
     from .io import USD_SUFFIXES, save
+    from .io.files import transaction
     from .resampling import DEFAULTS, resample
 
     src, dst = (Path(p) for p in pair)
     options = options or DEFAULTS
     extra = dict(save_options or {}) if dst.suffix.lower() in USD_SUFFIXES else {}
     try:
-        from .repair import load_for_resample
+        from .repair import load_checked
 
-        scene, repairs = load_for_resample(src, force=force)
+        scene, repairs = load_checked(src, force=force)
         new, summary = resample(scene, options)
         summary.notes[:0] = [f"repaired: {r}" for r in repairs]
         reduced = None
@@ -641,7 +645,8 @@ def resample_file(pair, options=None, save_options: dict | None = None, reduce_o
             from .reduce import reduce_scene
 
             new, reduced = reduce_scene(new, reduce_options, reference=scene)
-        written = save(new, dst, **extra)
+        with transaction():
+            written = save(new, dst, **extra)
     except InputError as exc:
         return ResampleResult(str(src), str(dst), "error", " ".join(str(exc).split()))
     except TweenkitError as exc:

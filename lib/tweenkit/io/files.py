@@ -1,13 +1,25 @@
-"""Atomic output: every file goes to a temporary name in its target folder and is
-renamed into place only once all of them are written, so a failure leaves
-nothing behind (and never a half-written file under the real name).
+"""Atomic output, one transaction per command.
+
+Every file goes to a temporary name in its target folder (``.NAME.XXXX.tmp``),
+written and fsync'd in full, and is renamed into place only once *all* the files
+of the transaction are written. A failure anywhere (a full disk, a report that
+cannot be written, an exception, SIGINT, SIGTERM, SIGHUP turned into one by the
+CLI) removes every temporary and leaves earlier files as they were: a file
+that a commit had already replaced is put back from a hard-link backup.
+
+:func:`write_atomically` is what every writer calls. Outside a transaction it
+is one on its own; inside :func:`transaction` (the CLI opens one around each
+command, the batch runner one per file) it only *stages*: the files land when
+the transaction ends without an error.
 """
 from __future__ import annotations
 
+import contextvars
 import errno
 import os
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import OutputError
@@ -21,79 +33,160 @@ def same_file(a: Path, b: Path) -> bool:
         return False
 
 
+_current: contextvars.ContextVar = contextvars.ContextVar("tweenkit_transaction", default=None)
+
+
+class Transaction:
+    """Files staged under temporary names, renamed into place together by :meth:`commit`."""
+
+    def __init__(self):
+        self._staged: list[tuple[Path, Path]] = []   # (temporary, target), in rename order
+        self._created: list[Path] = []                # folders this transaction made
+
+    @property
+    def targets(self) -> list[Path]:
+        return [target for _, target in self._staged]
+
+    def stage(self, files, root: Path | None = None) -> list[Path]:
+        """Write ``(target, content)`` pairs to temporary files now (content: bytes, a list of
+        bytes-like pieces written in order, or a Path to copy). Missing folders are made
+        below ``root`` only. Raises :class:`OutputError` naming the target."""
+        out = []
+        for target, content in files:
+            target = Path(target)
+            folder = target.parent if str(target.parent) else Path(".")
+            try:
+                self._make_folder(folder, root)
+                if not folder.is_dir():
+                    raise OutputError(f"{target}: cannot write: folder {folder} does not exist")
+                fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+                self._staged.append((Path(tmp), target))
+                with os.fdopen(fd, "wb") as fh:
+                    if isinstance(content, (bytes, bytearray, memoryview)):
+                        fh.write(content)
+                    elif isinstance(content, (list, tuple)):
+                        _write_pieces(fh, content)
+                    else:
+                        with open(content, "rb") as src:
+                            shutil.copyfileobj(src, fh)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                os.chmod(tmp, 0o666 & ~_umask())
+            except OSError as exc:
+                raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
+            out.append(target)
+        return out
+
+    def _make_folder(self, folder: Path, root: Path | None) -> None:
+        if folder.is_dir() or root is None or not Path(root).is_dir() \
+                or Path(root).resolve() not in folder.resolve().parents:
+            return
+        for d in reversed([folder, *folder.parents]):
+            if not d.exists():
+                d.mkdir()
+                self._created.append(d)
+
+    def commit(self) -> list[Path]:
+        """Rename every staged file into place, in staging order. A failure puts back
+        what was already replaced (from hard-link backups), removes what was new, and
+        raises :class:`OutputError` naming the file."""
+        done: list[tuple[Path, bool, Path | None]] = []   # (target, existed, backup of what it replaced)
+        current, backup = None, None
+        try:
+            for tmp, current in self._staged:
+                existed = os.path.lexists(current)
+                backup = _backup(current) if existed else None
+                os.replace(tmp, current)
+                done.append((current, existed, backup))
+                backup = None
+        except BaseException as exc:
+            if backup:
+                _quietly(os.unlink, backup)
+            for target, existed, old in reversed(done):
+                if old:
+                    _quietly(os.replace, old, target)
+                elif not existed:
+                    _quietly(os.unlink, target)
+            self.abort()
+            if isinstance(exc, OSError):
+                raise OutputError(f"{current}: cannot write: {exc.strerror or exc}") from None
+            raise
+        for _, _, old in done:
+            if old:
+                _quietly(os.unlink, old)
+        targets = self.targets
+        self._staged, self._created = [], []
+        return targets
+
+    def abort(self) -> None:
+        """Remove every temporary file and every folder this transaction made."""
+        for tmp, _ in self._staged:
+            _quietly(os.unlink, tmp)
+        for d in reversed(self._created):
+            _quietly(os.rmdir, d)
+        self._staged, self._created = [], []
+
+
+@contextmanager
+def transaction():
+    """A :class:`Transaction` that :func:`write_atomically` stages into while it is open;
+    committed when the block ends normally, aborted on any exception (KeyboardInterrupt
+    and SystemExit included). Transactions nest independently: an inner one commits at
+    its own end (a batch commits file by file inside a command's transaction)."""
+    tx = Transaction()
+    token = _current.set(tx)
+    try:
+        yield tx
+    except BaseException:
+        tx.abort()
+        raise
+    else:
+        tx.commit()
+    finally:
+        _current.reset(token)
+
+
 def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None = None) -> list[Path]:
     """Write ``(target, content)`` pairs; content is bytes, a list of bytes-like pieces
     (written in order, never joined), or a Path to copy.
 
-    Targets are renamed into place in the order given (put the main file
-    last, so it never refers to a resource not yet there). Missing folders
-    are created only below ``root`` (an existing folder, e.g. for a texture
-    subfolder next to a .gltf). Raises :class:`OutputError` and removes every
-    temporary file and created folder on failure.
+    Targets are renamed into place in the order given (put the main file last, so it
+    never refers to a resource not yet there). Missing folders are created only below
+    ``root`` (an existing folder, e.g. for a texture subfolder next to a .gltf). Inside
+    a :func:`transaction` the files are staged and land when it ends; otherwise at once.
+    Raises :class:`OutputError` naming the file and removes every temporary file and
+    created folder on failure.
     """
-    temps: list[tuple[Path, Path]] = []
-    created: list[Path] = []
-    fresh: list[Path] = []
-    ok = False
+    tx = _current.get()
+    if tx is not None:
+        return tx.stage(files, root)
+    with transaction() as tx:
+        tx.stage(files, root)
+    return [Path(t) for t, _ in files]
+
+
+def _backup(target: Path) -> Path | None:
+    """A hard link to the file ``target`` names now (to put back on rollback), or None
+    when there is none or links are not possible there (the replace then cannot be undone)."""
+    if not os.path.isfile(target) or os.path.islink(target):
+        return None
+    for n in range(100):
+        name = target.with_name(f".{target.name}.{os.getpid()}.{n}.bak")
+        try:
+            os.link(target, name)
+            return name
+        except FileExistsError:
+            continue
+        except OSError:
+            return None
+    return None
+
+
+def _quietly(fn, *args) -> None:
     try:
-        for target, content in files:
-            target = Path(target)
-            folder = target.parent if str(target.parent) else Path(".")
-            if not folder.is_dir() and root is not None and Path(root).is_dir() \
-                    and Path(root).resolve() in folder.resolve().parents:
-                missing = [folder] + [p for p in folder.parents if not p.exists()]
-                for d in reversed(missing):
-                    if not d.exists():
-                        d.mkdir()
-                        created.append(d)
-            if not folder.is_dir():
-                raise OutputError(f"{target}: cannot write: folder {folder} does not exist")
-            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-            temps.append((Path(tmp), target))
-            with os.fdopen(fd, "wb") as fh:
-                if isinstance(content, (bytes, bytearray, memoryview)):
-                    fh.write(content)
-                elif isinstance(content, (list, tuple)):
-                    _write_pieces(fh, content)
-                else:
-                    with open(content, "rb") as src:
-                        shutil.copyfileobj(src, fh)
-                fh.flush()
-                os.fsync(fh.fileno())
-            mode = 0o666 & ~_umask()
-            os.chmod(tmp, mode)
-        done = []
-        fresh = []
-        for tmp, target in temps:
-            existed = target.exists()
-            os.replace(tmp, target)
-            done.append(target)
-            if not existed:
-                fresh.append(target)
-        ok = True
-        return done
-    except OSError as exc:
-        raise OutputError(f"{exc.filename or ''}: cannot write: {exc.strerror or exc}") from None
-    finally:
-        for tmp, _ in temps:
-            if tmp.exists():
-                try:
-                    tmp.unlink()
-                except OSError:
-                    pass
-        if not ok:
-            # Files this call created are removed again; a rename cannot be undone
-            # for files it replaced, which is why the main file goes last.
-            for target in fresh:
-                try:
-                    target.unlink()
-                except OSError:
-                    pass
-            for d in reversed(created):
-                try:
-                    d.rmdir()
-                except OSError:
-                    pass
+        fn(*args)
+    except OSError:
+        pass
 
 
 def _write_pieces(fh, pieces) -> None:
