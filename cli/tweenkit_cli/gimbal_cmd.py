@@ -22,6 +22,7 @@ from typing import List, Optional
 
 import typer
 
+from .options import force_option, uri_root_option
 from .report_cmds import (_finished_line, _internal_error, batch_inputs, check_html_target, check_plot_top,
                           dask_option, html_option, jobs_option, plot_top_option, progress_bars, quiet_option)
 
@@ -52,6 +53,8 @@ def gimbal(
     dask_scheduler: Optional[str] = dask_option(),
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
+    force: bool = force_option(),
+    uri_root: Optional[Path] = uri_root_option(),
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
     from tweenkit.errors import UsageError
@@ -82,7 +85,7 @@ def gimbal(
     results = []      # (path, findings or None, error message or None): files by path, then missing inputs
     errors = []
     plots = []
-    work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot is not None)
+    work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot is not None, force=force)
 
     def crashed(path, exc):
         return GimbalFileResult(path, None, _internal_error(path, exc))
@@ -138,15 +141,17 @@ class GimbalFileResult:
     pngs: list = field(default_factory=list)
 
 
-def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False) -> GimbalFileResult:
+def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
+                force: bool = False) -> GimbalFileResult:
     """The gimbal findings of one file, and with ``plot`` the PNG of each flagged one (drawn here, in the
-    worker). Never raises for a bad input: it comes back as ``error``."""
-    from tweenkit import load
+    worker). Never raises for a bad input: it comes back as ``error``. The file is read as every
+    command reads it (:func:`tweenkit.repair.load_checked`)."""
     from tweenkit.errors import TweenkitError
     from tweenkit.gimbal import analyze
+    from tweenkit.repair import load_checked
 
     try:
-        findings = analyze(load(path), orders, threshold, keep_samples=plot)
+        findings = analyze(load_checked(path, force=force)[0], orders, threshold, keep_samples=plot)
     except TweenkitError as exc:
         return GimbalFileResult(path, None, str(exc))
     pngs = []

@@ -56,3 +56,36 @@ def output_target(input, output, in_place: bool):
     if not in_place and target.resolve() == input.resolve():
         raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
     return target
+
+
+def uri_root_option():
+    """``--uri-root DIR``: sets ``$TWEENKIT_URI_ROOT`` for this run (``main`` restores it), which
+    the reader and the local worker processes of a batch take (:mod:`tweenkit.io.resources`)."""
+    import typer
+
+    return typer.Option(None, "--uri-root", metavar="DIR", show_default=False, callback=_set_uri_root,
+                        help="Trust this tree: a glTF's buffer and image URIs may resolve anywhere inside DIR "
+                             "(absolute paths and ../ included). Default: only the glTF's own folder.")
+
+
+def _set_uri_root(value):
+    if value is None:
+        return value
+    import os
+    from pathlib import Path
+
+    from tweenkit import UsageError
+    from tweenkit.io.resources import URI_ROOT_ENV
+
+    if not Path(value).is_dir():
+        raise UsageError(f"--uri-root {value}: not a folder")
+    os.environ[URI_ROOT_ENV] = os.path.realpath(value)
+    return value
+
+
+def force_option():
+    import typer
+
+    return typer.Option(False, "--force",
+                        help="Read a file with spec errors anyway, repairing what has one well-defined repair "
+                             "(non-unit keys, missing min/max, byteStride); says what it repaired.")

@@ -21,7 +21,7 @@ from typing import Optional
 
 import typer
 
-from .options import output_target
+from .options import force_option, output_target, uri_root_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -110,9 +110,12 @@ def reduce(
     report: Optional[Path] = typer.Option(None, "--report", metavar="FILE.json",
                                           help="Also write the reduction summary (JSON) here."),
     in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
+    force: bool = force_option(),
+    uri_root: Optional[Path] = uri_root_option(),
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
-    from tweenkit import UsageError, load, save
+    from tweenkit import UsageError, save
+    from tweenkit.repair import load_checked
 
     target = output_target(input, output, in_place)
     if report is not None and report.resolve() in (input.resolve(), target.resolve()):
@@ -121,8 +124,9 @@ def reduce(
 
     from tweenkit.reduce import reduce as do_reduce
 
-    scene = load(input)
+    scene, repairs = load_checked(input, force=force)
     new, summary = do_reduce(scene, opts)
+    summary.notes[:0] = [f"repaired: {r}" for r in repairs]
     written = save(new, target, overwrite_inputs=in_place)
     from .render import emit, messages
 

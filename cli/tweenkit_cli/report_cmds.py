@@ -18,7 +18,7 @@ from typing import List, Optional
 
 import typer
 
-from .options import CheckFormat, Method, ReportFormat
+from .options import CheckFormat, Method, ReportFormat, force_option, uri_root_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -157,12 +157,14 @@ def compare(
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
     quiet: bool = quiet_option(),
+    force: bool = force_option(),
+    uri_root: Optional[Path] = uri_root_option(),
 ):
     """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned vertices."""
     import time
 
-    from tweenkit import load
     from tweenkit.metrics import measure
+    from tweenkit.repair import load_checked
 
     from .render import emit
     from .render_report import REPORT_FORMATS
@@ -170,8 +172,8 @@ def compare(
     plot_top = check_plot_top(plot_top)
     check_html_target(html)
     t0 = time.perf_counter()
-    ref = load(reference)
-    cand = load(candidate)
+    ref, _ = load_checked(reference, force=force)
+    cand, _ = load_checked(candidate, force=force)
     report = measure(ref, cand, shell_distance=shell_distance)
     data = report.to_dict()
     if html is not None:
@@ -218,6 +220,7 @@ def check(
                                        help="Apply only these rules (codes or patterns, comma-separated)."),
     severity: Optional[List[str]] = typer.Option(None, "--severity", metavar="CODE=error|warning|info|off",
                                                  help="Set a rule's severity (off: skip it); repeatable."),
+    uri_root: Optional[Path] = uri_root_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
     from tweenkit.check import exit_code, summarize

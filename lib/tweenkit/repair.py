@@ -1,7 +1,7 @@
 """Before a resample: refuse a file with spec errors, or (``force``) repair what
 has one well-defined repair and say what was repaired.
 
-:func:`load_for_resample` reads the input, then runs the document rules
+:func:`load_checked` reads the input, then runs the document rules
 (:mod:`tweenkit.rules`) on a glTF input. A file the reader refuses (non-increasing
 times, count mismatches, unresolved references, NaN, …) is refused with the
 reader's own one-line message, ``force`` or not. Otherwise, without ``force``,
@@ -79,7 +79,7 @@ def _refusal(path, errors: list[Finding], tail: str) -> InputError:
     return InputError(path, first.pointer, f"{first.code}: {_detail(first, str(path))}{more}; {tail}")
 
 
-def load_for_resample(path, *, force: bool = False, config: RuleConfig = ALL_RULES):
+def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, uri_root=None):
     """``(scene, repairs)`` for a resample of ``path``.
 
     Raises :class:`~tweenkit.errors.InputError` for an unreadable file, for
@@ -90,7 +90,7 @@ def load_for_resample(path, *, force: bool = False, config: RuleConfig = ALL_RUL
 
     path = Path(path)
     try:
-        scene = load(path)
+        scene = load(path, uri_root=uri_root)
     except InputError as exc:
         if not force:
             raise

@@ -560,6 +560,31 @@ def _node_flags(ctx: DocumentContext, test) -> np.ndarray:
 _TRS_CODES = [_PATH_CODE[p] for p in _TRS]
 
 
+class BufferViewTooLong(DocumentRule):
+    code = "BUFFER_VIEW_TOO_LONG"
+    description = "a bufferView runs past the byteLength of its buffer (its data would be cut or invented)"
+
+    def check(self, ctx):
+        buffers = _list(ctx.raw.get("buffers"))
+        if not ctx.views or not buffers:
+            return
+        blen = np.array([_int_or(_dict(b).get("byteLength"), -1) for b in buffers], dtype=np.int64)
+        vb = np.array([_int_or(_dict(v).get("buffer"), -1) for v in ctx.views], dtype=np.int64)
+        off = np.array([_int_or(_dict(v).get("byteOffset", 0), 0) for v in ctx.views], dtype=np.int64)
+        vlen = np.array([_int_or(_dict(v).get("byteLength"), 0) for v in ctx.views], dtype=np.int64)
+        known = (vb >= 0) & (vb < len(blen))
+        cap = np.where(known, blen[np.clip(vb, 0, len(blen) - 1)], -1)
+        for i in np.flatnonzero(known & (cap >= 0) & (off + vlen > cap)).tolist():
+            p = f"/bufferViews/{i}/byteLength"
+            yield self.finding(f"{ctx.file}: {p}: bufferView {i} (bytes {off[i]} to {off[i] + vlen[i]}) does not fit "
+                               f"buffer {vb[i]} (byteLength {cap[i]})", pointer=p)
+
+
+def _int_or(v, default: int) -> int:
+    """``v`` when it is a usable non-negative int (not a bool, below 2^62), else ``default``."""
+    return v if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < (1 << 62) else default
+
+
 class TargetNodeMatrix(DocumentRule):
     code = "ANIMATION_CHANNEL_TARGET_NODE_MATRIX"
     description = "a channel animates translation, rotation or scale of a node defined by a matrix"
@@ -1401,7 +1426,7 @@ class NotMeasured(Rule):
 RULES: tuple[Rule, ...] = (
     UnresolvedReference(), SamplerAccessorEmpty(), UnknownInterpolation(), InputInvalidFormat(), InputWithoutBounds(),
     InputTooFewElements(), SamplerAccessorWithByteStride(), OutputInvalidFormat(), OutputInvalidCount(),
-    DuplicateTargets(), TargetNodeMatrix(), WeightsNoMorphs(), TargetNodeSkin(),
+    DuplicateTargets(), BufferViewTooLong(), TargetNodeMatrix(), WeightsNoMorphs(), TargetNodeSkin(),
     InputNegative(), InputNonIncreasing(), InvalidFloat(), NonUnitQuaternion(), SamplerAccessorWithoutData(),
     OppositeHemispheres(), ThroughZero(), DuplicateKeys(), ConstantTrack(), DenserThanFps(), LongGap(),
     ChannelStartsLate(), ChannelEndsEarly(), UsdEulerJump(), UsdTcpsNotAuthored(),

@@ -16,7 +16,7 @@ from tweenkit import load, save
 from tweenkit.check import CHECK_DEFAULTS, CheckOptions, check_file, check_files, exit_code, options_from
 from tweenkit.config import load_defaults
 from tweenkit.errors import InputError, UsageError
-from tweenkit.repair import REPAIRABLE, load_for_resample, repair_scene
+from tweenkit.repair import REPAIRABLE, load_checked, repair_scene
 
 INVALID = CORPUS / "invalid"
 
@@ -245,11 +245,11 @@ def test_magnum_cases_give_clear_findings(name, codes):
 def test_resample_refuses_spec_errors_and_force_repairs_them(tmp_path):
     p = non_unit(tmp_path)
     with pytest.raises(InputError) as info:
-        load_for_resample(p)
+        load_checked(p)
     msg = str(info.value)
     assert msg.startswith(f"{p}: /animations/0/channels/0/sampler: ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED")
     assert "--force" in msg and "\n" not in msg
-    scene, repairs = load_for_resample(p, force=True)
+    scene, repairs = load_checked(p, force=True)
     assert [r.code for r in repairs] == ["ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"]
     assert "normalized 1 non-unit key(s)" in str(repairs[0])
     q = scene.animations[0].channels[0].track.values
@@ -258,7 +258,7 @@ def test_resample_refuses_spec_errors_and_force_repairs_them(tmp_path):
 
 def test_force_writes_a_file_without_the_errors(tmp_path, validate):
     src = INVALID / "magnum-GltfImporter-animation" / "animation-patching.gltf"
-    scene, repairs = load_for_resample(src, force=True)
+    scene, repairs = load_checked(src, force=True)
     codes = {r.code for r in repairs}
     assert codes == {"ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION",
                      "TWEENKIT_ROTATION_HEMISPHERE_FLIP", "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS"}
@@ -275,7 +275,7 @@ def test_force_cannot_repair_everything(tmp_path):
                    (rotation_file(tmp_path, "b.gltf", times=(-1.0, 0.0, 1.0)), "--force cannot repair "
                                                                                   "ACCESSOR_ANIMATION_INPUT_NEGATIVE")):
         with pytest.raises(InputError, match=why):
-            load_for_resample(p, force=True)
+            load_checked(p, force=True)
     assert set(REPAIRABLE) == {"ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION",
                                "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS",
                                "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE"}
@@ -285,7 +285,7 @@ def test_force_unflips_without_changing_the_curve(tmp_path):
     q = quats_about_y([0, 60, 120, 180, 240])
     q[1::2] *= -1
     p = rotation_file(tmp_path, quats=q, times=(0, 1, 2, 3, 4))
-    scene, repairs = load_for_resample(p)
+    scene, repairs = load_checked(p)
     assert repairs == []  # a warning is not refused
     fixed, repairs = repair_scene(scene)
     assert [r.code for r in repairs] == ["TWEENKIT_ROTATION_HEMISPHERE_FLIP"]
@@ -298,6 +298,6 @@ def test_force_unflips_without_changing_the_curve(tmp_path):
 
 def test_usd_and_clean_files_are_not_touched(tmp_path):
     p = rotation_file(tmp_path)
-    scene, repairs = load_for_resample(p, force=True)
+    scene, repairs = load_checked(p, force=True)
     assert repairs == [] and scene.animations[0].channels[0].track is \
         scene.document.original_tracks[(0, 0)]

@@ -79,11 +79,13 @@ WRAPPER_KEY = "tweenkit:wrapper"
 NAME_KEY = "gltfName"
 
 
-def convert(input_path, output_path, fps: float | None = None) -> WriteResult:
+def convert(input_path, output_path, fps: float | None = None, force: bool = False) -> WriteResult:
     """Convert ``input_path`` (glTF or USD) to ``output_path`` (the other format).
 
     ``fps``: resample every animation to this rate first (and use it as the
-    USD timeCodesPerSecond); ``None`` keeps the keys as they are.
+    USD timeCodesPerSecond); ``None`` keeps the keys as they are. The input is
+    read as every command reads it (:func:`tweenkit.repair.load_checked`): spec
+    errors are refused, or with ``force`` repaired where they have one repair.
     """
     from . import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
 
@@ -104,14 +106,16 @@ def convert(input_path, output_path, fps: float | None = None) -> WriteResult:
         from ..resampling import ResampleOptions
 
         resampling = ResampleOptions(fps=fps).validated()   # before the input is read
-    scene = load(src)
+    from ..repair import load_checked
+
+    scene, repairs = load_checked(src, force=force)
     if resampling is not None and scene.animations:
         from ..resampling import resample
 
         scene, _ = resample(scene, resampling)
-    if out_fmt == "usd":
-        return _gltf_to_usd(scene, dst, fps)
-    return _usd_to_gltf(scene, dst, fps is not None)
+    result = _gltf_to_usd(scene, dst, fps) if out_fmt == "usd" else _usd_to_gltf(scene, dst, fps is not None)
+    result.notes[:0] = [f"repaired: {r}" for r in repairs]
+    return result
 
 
 # ---------------------------------------------------------------------------------------------
