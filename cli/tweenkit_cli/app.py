@@ -204,7 +204,8 @@ def _one_line(text: str) -> str:
 
 
 class Stopped(BaseException):
-    """SIGTERM or SIGHUP arrived: unwinds like KeyboardInterrupt, so every temporary is removed."""
+    """SIGINT, SIGTERM or SIGHUP arrived: unwinds the command (Typer would turn a KeyboardInterrupt
+    into a plain exit code, and the transaction would not know), so every temporary is removed."""
 
     def __init__(self, signum: int):
         super().__init__(signum)
@@ -217,12 +218,14 @@ def _stop(signum, frame):
 
 @contextmanager
 def _signals_stop():
-    """SIGTERM and SIGHUP raise :class:`Stopped` while a command runs (main thread only),
-    as SIGINT raises KeyboardInterrupt; the previous handlers come back afterwards."""
+    """SIGINT, SIGTERM and SIGHUP raise :class:`Stopped` while a command runs (main thread
+    only); the previous handlers come back afterwards. A signal the caller ignores
+    (``nohup``: SIGHUP) stays ignored."""
     import signal
     import threading
 
-    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)
+             and signal.getsignal(getattr(signal, n)) is not signal.SIG_IGN]
     if threading.current_thread() is not threading.main_thread():
         yield
         return

@@ -92,11 +92,14 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
     try:
         scene = load(path, uri_root=uri_root)
     except InputError as exc:
-        if not force:
+        # Nothing that stops the reader is repairable. The reader's message points at the
+        # exact field; the codes check gives the same file follow it.
+        errors = _document_errors(path, config, uri_root) if path.suffix.lower() in GLTF_SUFFIXES else []
+        codes = f" ({', '.join(dict.fromkeys(e.code for e in errors))})" if errors else ""
+        if not force and not codes:
             raise
-        # The reader's message says what is wrong; nothing that stops the reader is repairable.
-        raise InputError(exc.file, exc.where, f"{exc.message}; --force cannot repair this "
-                                              "(tweenkit cannot read the animation)") from None
+        tail = "; --force cannot repair this (tweenkit cannot read the animation)" if force else ""
+        raise InputError(exc.file, exc.where, f"{exc.message}{codes}{tail}") from None
     findings: list[Finding] = []
     if scene.format == "gltf" and path.suffix.lower() in GLTF_SUFFIXES:
         findings, unreadable = check_document(scene.document, config)
@@ -115,6 +118,18 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
     if not force:
         return scene, []
     return repair_scene(scene, findings)
+
+
+def _document_errors(path: Path, config: RuleConfig, uri_root) -> list[Finding]:
+    """The error findings of the document rules on a glTF the reader refused; empty when
+    even its JSON cannot be read."""
+    from .io.gltf_read import load_document
+
+    try:
+        doc = load_document(path, uri_root=uri_root)
+    except InputError:
+        return []
+    return [f for f in check_document(doc, config)[0] if f.severity == "error"]
 
 
 def _sampler_refs(findings, code: str) -> set[tuple[int, int]]:

@@ -66,7 +66,9 @@ def test_bad_gltf_names_pointer(tmp_path, capsys):
     (tmp_path / "tank.bin").write_bytes((TANK.parent / "tank.bin").read_bytes())
     code, _, err = run(capsys, "resample", bad, "-o", tmp_path / "o.glb")
     assert code == 2
-    assert err.strip() == f"tweenkit: error: {bad}: /animations/0/samplers/0/output: accessor 500 does not exist (17 accessors)"
+    # The reader's pointer and message, then the code check gives the same file.
+    assert err.strip() == (f"tweenkit: error: {bad}: /animations/0/samplers/0/output: accessor 500 does not exist "
+                           "(17 accessors) (UNRESOLVED_REFERENCE)")
 
 
 def test_in_place(tmp_path, capsys):

@@ -60,18 +60,22 @@ class Transaction:
                 if not folder.is_dir():
                     raise OutputError(f"{target}: cannot write: folder {folder} does not exist")
                 fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+                try:
+                    with os.fdopen(fd, "wb") as fh:
+                        if isinstance(content, (bytes, bytearray, memoryview)):
+                            fh.write(content)
+                        elif isinstance(content, (list, tuple)):
+                            _write_pieces(fh, content)
+                        else:
+                            with open(content, "rb") as src:
+                                shutil.copyfileobj(src, fh)
+                        fh.flush()
+                        os.fsync(fh.fileno())
+                    os.chmod(tmp, 0o666 & ~_umask())
+                except BaseException:  # a half-written file is never staged, whatever stopped it
+                    _quietly(os.unlink, tmp)
+                    raise
                 self._staged.append((Path(tmp), target))
-                with os.fdopen(fd, "wb") as fh:
-                    if isinstance(content, (bytes, bytearray, memoryview)):
-                        fh.write(content)
-                    elif isinstance(content, (list, tuple)):
-                        _write_pieces(fh, content)
-                    else:
-                        with open(content, "rb") as src:
-                            shutil.copyfileobj(src, fh)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-                os.chmod(tmp, 0o666 & ~_umask())
             except OSError as exc:
                 raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
             out.append(target)
