@@ -2,9 +2,10 @@
 
 Grid: ``t_k = t_start + k / fps`` over each animation's whole time range
 ``[t_start, t_end]`` (seconds), and the last frame is exactly ``t_end`` even
-when it falls between grid points. Times are rounded to float32 *before*
-curves are evaluated, so every written key is the curve's value at the time
-a player will read back.
+when it falls between grid points (an end within 0.1% of a frame of a grid
+point replaces that point: :func:`frame_times`). Times are rounded to
+float32 *before* curves are evaluated, so every written key is the curve's
+value at the time a player will read back.
 
 Methods (see :data:`METHODS`) shape the in-betweens of LINEAR rotation
 tracks. STEP and CUBICSPLINE tracks are always evaluated as glTF defines
@@ -24,6 +25,7 @@ from .curves import Track, bracket
 from .errors import UsageError
 from .kernels import Brackets, batchable, evaluate_linear_many
 from .kernels import finish_rotations as finish_rotations_many
+from .sampling import GRID_MERGE
 from .scene import Animation, Scene
 
 METHODS = {
@@ -86,11 +88,15 @@ def _float32_count(lo: float, hi: float) -> int:
 def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
     """Grid times (float64 values of float32 numbers), strictly increasing.
 
-    ``t_start + k / fps`` for every ``k`` with the time below ``t_end``, then
-    ``t_end`` itself. A grid point within 1e-6 frame of ``t_end`` *is* the
-    end; a point that rounds to the same float32 as ``t_end`` is dropped.
-    Raises :class:`UsageError` when float32 cannot tell neighbouring frames
-    apart (absurd fps for the time range).
+    ``t_start + k / fps`` for every ``k`` more than
+    :data:`~tweenkit.sampling.GRID_MERGE` of a frame (0.1%, the dense
+    measurement's tolerance) below ``t_end``, then ``t_end`` itself, compared
+    as the float32 numbers written. So an end a rounding off frame ``k``
+    (float32 end times such as 3.3333335 for 100 / 30) replaces that frame:
+    ``k + 1`` frames, the last one ``t_end``. No two frames are that close,
+    except the two ends of a range shorter than the tolerance (one frame when
+    float32 cannot tell them apart). Raises :class:`UsageError` when float32
+    cannot tell neighbouring frames apart (absurd fps for the time range).
     """
     fps = _positive_fps(fps, "fps")
     span = float(t_end) - float(t_start)
@@ -105,12 +111,14 @@ def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
         lo, hi = t_start, min(t_end, t_start + abs(t_start) / 2)
     if (hi - lo) * fps > 2 * (_float32_count(lo, hi) + 2):
         raise UsageError(f"{fps:g} fps is too fine for float32 key times up to {t_end:g} s")
-    n = int(np.floor(span * fps + 1e-6))
-    t = t_start + np.arange(n + 1, dtype=np.float64) / fps
-    keep = t < t_end - 1e-6 / fps
-    keep[0] = True  # the first frame is t_start even when the range is under 1e-6 frame
-    t = t[keep]
-    t = np.append(t, t_end).astype(np.float32)
+    n = int(np.floor(span * fps + GRID_MERGE))
+    t = (t_start + np.arange(n + 1, dtype=np.float64) / fps).astype(np.float32)
+    end = np.float32(t_end)
+    # Grid points within GRID_MERGE of a frame of the end are the end (float32 end times
+    # routinely land a rounding away from frame k), compared as the float32 numbers written.
+    keep = np.float64(end) - t.astype(np.float64) > GRID_MERGE / fps
+    keep[0] = True  # the first frame is t_start even when the range is under the tolerance
+    t = np.append(t[keep], end)
     if len(t) > 1 and t[-1] <= t[-2]:
         t = np.delete(t, -2)
     if np.any(np.diff(t) <= 0):

@@ -23,7 +23,9 @@ from .arrays import sorted_unique
 
 #: Samples per second of the uniform part of the dense set.
 DENSE_RATE = 240.0
-#: Grid points closer than this fraction of a grid step to a key or midpoint are dropped.
+#: Times closer than this fraction of a grid step are one sample: a dense grid point this
+#: close to a key or midpoint is dropped, and a frame grid point this close to the end time
+#: is replaced by it (:func:`tweenkit.resampling.frame_times`).
 GRID_MERGE = 1e-3
 
 

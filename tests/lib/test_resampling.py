@@ -14,6 +14,7 @@ from tweenkit import quat as Q
 from tweenkit.curves import Track
 from tweenkit.errors import UsageError
 from tweenkit.resampling import finish_rotations, frame_times, resample_track
+from tweenkit.sampling import GRID_MERGE
 
 from _rot import ANGLE_TOL, F32_ANGLE_TOL, F32_NORM_TOL, PROPS, axis_quat, max_angle
 
@@ -44,7 +45,9 @@ def assert_grid(t, t0, t1, fps):
     assert np.all(d > 0)
     tol = 2 * f32_ulp(max(abs(t0), abs(t1)))  # each end of an interval rounds by <= half an ulp
     np.testing.assert_allclose(d[:-1], 1.0 / fps, rtol=0, atol=tol)
-    assert d[-1] <= 1.0 / fps * (1 + 1e-6) + tol
+    assert d[-1] <= 1.0 / fps * (1 + GRID_MERGE) + tol  # an end this close to a frame replaced it
+    if f32(t1) - f32(t0) > GRID_MERGE / fps:  # else the two ends are all there is
+        assert d.min() > GRID_MERGE / fps
     # Interior frames are exactly the float32 grid t0 + k / fps.
     k = np.arange(len(t) - 1)
     np.testing.assert_array_equal(t[:-1], (t0 + k / fps).astype(f32))
@@ -58,10 +61,15 @@ def assert_grid(t, t0, t1, fps):
     (0.1, 2.0, 24, 47),               # does not start at 0
     (-1.0, 1.0, 7, 15),               # negative times, 1/7 is not a float
     (0.0, 10.0 / 3.0, 3, 11),         # t1 is the float64 nearest 10/3, the grid point 10 * (1/3) too
-    (0.0, 1.0 + 1e-8, 30, 31),        # within 1e-6 frame of a grid point: that point is the end
+    (0.0, 1.0 + 1e-8, 30, 31),        # within 0.1% of a frame of a grid point: that point is the end
     (0.0, 1.0 - 1e-8, 30, 31),        # ... from below
-    (0.0, 1.0 + 1e-7, 30, 32),        # 3e-6 frame past: a separate (float32-distinct) last frame
+    (0.0, 1.0 + 1e-7, 30, 31),        # 3e-6 frame past, float32-distinct: still the end, not one more
     (0.0, 1.0 - 1e-7, 30, 31),
+    (0.0, 1.0 + 4e-5, 30, 32),        # 1.2e-3 frame past: a separate last frame
+    (0.0, 1.0 - 4e-5, 30, 31),        # 1.2e-3 frame short: frames 0..29, then the end
+    (0.0, 1.0 + 3e-5, 30, 31),        # 0.9e-3 frame past: the end
+    (0.0, 1.0 - 3e-5, 30, 31),
+    (0.0, 1e-5, 30, 2),               # a whole range under the tolerance: its two ends
     (100.0, 101.0 + 1e-7, 30, 31),    # float32 cannot tell 101 from 101 + 1e-7: one frame, not two
     (1000.0, 1001.0 + 2e-5, 30, 31),  # 6e-4 frame past the grid, but the same float32 number
     (0.0, 1.0, 1e6, 1_000_001),       # fine but legal: 1 us frames, float32 resolves them near 1 s
@@ -81,6 +89,71 @@ def test_frame_times_properties(t0, span, fps):
     assert_grid(t, t0, t1, fps)
     # As many frames as grid points below the end, plus the end (give or take the snap at the end).
     assert abs(len(t) - (np.ceil(span * fps) + 1)) <= 1
+
+
+def f32_steps(x, n: int) -> float:
+    """The float32 number ``n`` steps from float32(x) (negative: below)."""
+    v = f32(x)
+    for _ in range(abs(n)):
+        v = np.nextafter(v, f32(np.inf if n > 0 else -np.inf))
+    return float(v)
+
+
+def assert_end_replaces(t, t0, t1, fps, frames):
+    """Issue #20: strictly increasing float32 times ending exactly at float32(t1), no two
+    within GRID_MERGE of a frame, and exactly the grid's ``frames``."""
+    np.testing.assert_array_equal(t, t.astype(f32))
+    assert t[0] == f32(t0) and t[-1] == f32(t1)
+    assert np.all(np.diff(t) > GRID_MERGE / fps)
+    assert len(t) == frames
+
+
+@pytest.mark.parametrize("fps", [24.0, 30.0, 60.0])
+@pytest.mark.parametrize("k", [1, 7, 24, 100, 101, 127, 1000, 7201])
+@pytest.mark.parametrize("steps", [-3, -2, -1, 0, 1, 2, 3])
+@pytest.mark.parametrize("t0", [0.0, 0.25, -1.5])
+def test_end_a_float32_rounding_off_a_frame_replaces_it(t0, k, fps, steps):
+    # Exporters accumulating frame times in float32 end a few float32 steps off frame k
+    # (gltfpack's Robot_Dance ends at 3.3333335, frame 100 at 30 fps is 3.3333333).
+    # Past 5 minutes (k = 7201 at 24 fps) a float32 step is 3e-5 s, 0.7 of the tolerance at
+    # 24 fps: two steps past frame k are a frame of their own.
+    t0 = float(f32(t0))
+    grid_k = float(f32(t0 + k / fps))
+    t1 = f32_steps(grid_k, steps)
+    past = t1 - grid_k > GRID_MERGE / fps
+    assert past == (k == 7201 and (steps == 3 or steps == 2 and fps == 24.0))  # the table is what it says
+    t = frame_times(t0, t1, fps)
+    assert_end_replaces(t, t0, t1, fps, k + 1 + past)
+    np.testing.assert_array_equal(t[:-1], (t0 + np.arange(k + past) / fps).astype(f32))
+
+
+def test_robot_dance_end_of_issue_20():
+    t = frame_times(0.0, float(f32(3.3333335)), 30.0)
+    assert len(t) == 101 and t[-1] == f32(3.3333335) and t[-2] == f32(99 / 30)
+
+
+@PROPS
+@given(st.floats(-100.0, 100.0, allow_subnormal=False), st.floats(0.0, 60.0, allow_subnormal=False),
+       st.one_of(st.sampled_from([24.0, 30.0, 60.0]), st.floats(1.0, 240.0)),
+       st.integers(-3, 3))
+def test_frame_times_end_near_a_frame_properties(t0, span, fps, steps):
+    # Random ranges and rates, the end nudged a few float32 steps: exactly the grid points
+    # more than GRID_MERGE of a frame below the end, then the end.
+    t0 = float(f32(t0))
+    t1 = f32_steps(t0 + span, steps)
+    if t1 < t0:
+        t1 = t0
+    t = frame_times(t0, t1, fps)
+    assert_grid(t, t0, t1, fps)
+    if f32(t1) == f32(t0):
+        assert len(t) == 1
+        return
+    x = (t1 - t0) * fps - GRID_MERGE  # grid points k < x are kept
+    slack = 4 * f32_ulp(max(abs(t0), abs(t1))) * fps  # float32 rounding of t_k and the end
+    expected = {max(int(np.ceil(x)), 1) + 1}
+    if abs(x - round(x)) < slack:  # on the boundary: either side of it is right
+        expected |= {max(int(round(x)), 1) + 1, max(int(round(x)) + 1, 1) + 1}
+    assert len(t) in expected
 
 
 @pytest.mark.parametrize("t0, t1", [(0.5, 0.5), (-3.0, -3.0), (0.0, 0.0)])
