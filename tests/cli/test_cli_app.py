@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 import tweenkit as tk
-from helpers import assert_clean_refusal, run_cli as run
+from helpers import assert_clean_refusal, rotation_file, run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
 TANK = ROOT / "samples" / "tank.gltf"
@@ -23,6 +23,23 @@ def test_resample_writes_a_valid_file(tmp_path, capsys, validate):
     assert "6 channel(s) at 30 fps" in err and "366 keys out" in err
     assert validate([out])[str(out)]["numErrors"] == 0
     assert tk.load(out).animations[0].channels[0].track.keys == 61
+
+
+def test_end_a_float32_step_past_a_frame_is_that_frame(tmp_path, capsys, validate):
+    # Issue #20: a clip ending one float32 step after 100/30 s (as float32-accumulating
+    # exporters and gltfpack write it) has 101 frames at 30 fps, not frame 100 and the end.
+    import numpy as np
+
+    end = np.nextafter(np.float32(100 / 30), np.float32(np.inf))
+    src = rotation_file(tmp_path, "late.gltf", times=(0.0, 1.5, float(end)))
+    out = tmp_path / "late_30.glb"
+    code, _, err = run(capsys, "resample", src, "-o", out, "--fps", "30")
+    assert code == 0, err
+    assert validate([out])[str(out)]["numErrors"] == 0
+    t = tk.load(out).animations[0].channels[0].track.times
+    assert len(t) == 101
+    assert np.float32(t[-1]) == end and np.float32(t[-2]) == np.float32(99 / 30)
+    assert np.all(np.diff(t) > 0.9 / 30)
 
 
 @pytest.mark.parametrize("method", ["auto", "slerp", "lerp", "euler"])

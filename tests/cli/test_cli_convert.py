@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("pxr")
 
 import tweenkit as tk  # noqa: E402
-from helpers import run_cli as run  # noqa: E402
+from helpers import rotation_file, run_cli as run  # noqa: E402
 from tweenkit_cli.app import app  # noqa: E402
 from tweenkit_cli.convert_cmd import convert  # noqa: E402
 
@@ -41,6 +41,23 @@ def test_convert_fps(tmp_path, capsys):
     from pxr import Usd
 
     assert Usd.Stage.Open(str(usd)).GetTimeCodesPerSecond() == 30.0
+
+
+def test_convert_fps_end_a_float32_step_past_a_frame(tmp_path, capsys):
+    # Issue #20: the end replaces frame 100, so the codes are 0, 1, ..., 100 (snapped),
+    # not ..., 99.9999976, 100.0000048 (two codes a rounding apart stop the snapping).
+    import numpy as np
+    from pxr import Usd
+
+    end = np.nextafter(np.float32(100 / 30), np.float32(np.inf))
+    src = rotation_file(tmp_path, "late.gltf", times=(0.0, 1.5, float(end)))
+    usd = tmp_path / "late.usda"
+    code, _, err = run(capsys, "convert", src, usd, "--fps", "30")
+    assert code == 0, err
+    stage = Usd.Stage.Open(str(usd))
+    sampled = [a.GetTimeSamples() for prim in stage.Traverse()
+               for a in prim.GetAttributes() if a.GetNumTimeSamples() > 1]
+    assert sampled and all(codes == [float(k) for k in range(101)] for codes in sampled)
 
 
 @pytest.mark.parametrize("args, message", [
