@@ -231,7 +231,8 @@ def write_pngs(path, findings, pngs, folder: Path, taken=()) -> list[Path]:
     from tweenkit.io.files import write_atomically
 
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    # Missing folders are made by the command's transaction, and removed again if it fails.
+    root = next(p for p in [folder, *folder.parents] if p.is_dir()) if folder.parents else Path(".")
     taken = set(taken)
     out = []
     for f, png in zip(findings, pngs):
@@ -242,5 +243,5 @@ def write_pngs(path, findings, pngs, folder: Path, taken=()) -> list[Path]:
             n += 1
         taken.add(name)
         out.append((folder / name, png))
-    write_atomically(out)
+    write_atomically(out, root=root)
     return [p for p, _ in out]
