@@ -1,9 +1,50 @@
-"""Shared fixtures; the helpers themselves live in helpers.py."""
+"""Shared fixtures and the test tiers; the helpers themselves live in helpers.py.
+
+Tiers (markers, set here from what each test uses):
+
+* ``corpus``: needs ``../shared`` (the corpus or the scene generator);
+* ``external``: needs a tool beyond Python: Node.js and the Khronos validator,
+  headless Chromium, a Dask cluster, the peers (gltfpack), or a subprocess run.
+
+``pytest -m "not corpus and not external"`` is the fast unit tier. Outside CI a
+missing tool skips its tests with the reason; in CI (``CI=true``) it fails them.
+"""
 from __future__ import annotations
+
+import inspect
 
 import pytest
 
-from helpers import CORPUS, run_validator
+from helpers import CORPUS, SHARED, require, run_validator
+
+#: Names in a test's source that mean it reads ../shared.
+_CORPUS_NAMES = ("CORPUS", "corpus_gltf_files", "make_scene", "SHARED", "sample_tree_corpus")
+#: Names in a test's source that mean it runs something outside this Python process.
+_EXTERNAL_NAMES = ("run_validator", "validate(", "_chromium", "CHROMIUM", "gltfpack", "subprocess", "tweenkit(", "_check_in_browser",
+                   "cluster", "LocalCluster")
+
+
+def _source(fn, cache={}) -> str:  # noqa: B006 - a per-run cache
+    if fn not in cache:
+        try:
+            cache[fn] = inspect.getsource(fn)
+        except (OSError, TypeError):
+            cache[fn] = ""
+    return cache[fn]
+
+
+def pytest_collection_modifyitems(config, items):
+    shared = str(SHARED)
+    for item in items:
+        fn = getattr(item, "function", None)
+        src = _source(fn) if fn is not None else ""
+        names = set(getattr(item, "fixturenames", ()))
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if "corpus" in names or any(n in src for n in _CORPUS_NAMES) \
+                or any(shared in str(v) for v in params.values()):
+            item.add_marker(pytest.mark.corpus)
+        if names & {"validate", "cluster"} or any(n in src for n in _EXTERNAL_NAMES):
+            item.add_marker(pytest.mark.external)
 
 
 @pytest.fixture(scope="session")
@@ -13,15 +54,17 @@ def validate():
 
 @pytest.fixture(scope="session")
 def corpus():
-    if not (CORPUS / "gltf").is_dir():
-        pytest.fail(f"corpus not found at {CORPUS} (set TWEENKIT_SHARED to the shared/ folder)")
+    require((CORPUS / "gltf").is_dir(), f"corpus not found at {CORPUS} (set TWEENKIT_SHARED to the shared/ folder)")
     return CORPUS
 
 
 @pytest.fixture(scope="module")
 def cluster():
     """The address of a real Dask cluster on loopback (2 worker processes), per test module."""
-    from distributed import LocalCluster
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        require(False, "Dask's distributed is not installed (pip install -e '.[test]')")
 
     c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                      dashboard_address=None, silence_logs=40)

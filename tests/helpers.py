@@ -14,6 +14,19 @@ from pathlib import Path
 
 import pytest
 
+#: In CI (``CI=true``, as .ci/run runs) a missing tool fails its tests; elsewhere they skip, saying why.
+IN_CI = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def require(ok: bool, reason: str) -> None:
+    """Skip the calling test with ``reason`` unless ``ok``; in CI fail instead (CI must run everything)."""
+    if ok:
+        return
+    if IN_CI:
+        pytest.fail(reason + " (CI=true: every test must run)")
+    pytest.skip(reason)
+
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("TWEENKIT_SHARED", ROOT.parent / "shared"))
 CORPUS = SHARED / "corpus"
@@ -28,9 +41,9 @@ def corpus_gltf_files() -> list[Path]:
 def run_validator(paths) -> dict[str, dict]:
     """Validate files in one node process; returns {str(path): summary}."""
     node = shutil.which("node")
-    if node is None or not (VALIDATOR_DIR / "node_modules" / "gltf-validator").is_dir():
-        pytest.fail("the Khronos validator is missing: run `npm install --prefix tests/validator` "
-                    "(bash .ci/run does this)")
+    require(node is not None and (VALIDATOR_DIR / "node_modules" / "gltf-validator").is_dir(),
+            "the Khronos validator is missing: needs Node.js and `npm install --prefix tests/validator` "
+            "(bash .ci/run does this)")
     paths = [str(p) for p in paths]
     out = {}
     for i in range(0, len(paths), 200):
@@ -46,6 +59,8 @@ def make_scene(tmp_path: Path, name: str, *args: str) -> Path:
     import sys
 
     out = tmp_path / name
+    require((SHARED / "bench" / "make_scene.py").is_file(),
+            f"the scene generator is not at {SHARED / 'bench'} (set TWEENKIT_SHARED to the shared/ folder)")
     subprocess.run([sys.executable, str(SHARED / "bench" / "make_scene.py"), str(out), *args],
                    check=True, timeout=300)
     return out

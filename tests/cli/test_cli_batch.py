@@ -17,13 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import sample_tree, run_cli as run
-
-from tweenkit_cli.app import app
-from tweenkit_cli.gimbal_cmd import gimbal
-
-if not any((c.name or getattr(c.callback, "__name__", None)) == "gimbal" for c in app.registered_commands):
-    app.command("gimbal")(gimbal)
+from helpers import require, sample_tree, run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "samples"
@@ -150,9 +144,9 @@ window.addEventListener("load", function () {
 
 
 def _chromium(tmp_path, page: Path, *flags) -> subprocess.CompletedProcess:
-    if not Path(CHROMIUM).is_file():
-        pytest.fail(f"headless Chromium not found ({CHROMIUM}): the --html tests need it. Install it with "
-                    "`apt-get update && apt-get install -y chromium` (.ci/run does), or set TWEENKIT_CHROMIUM")
+    require(Path(CHROMIUM).is_file(), f"headless Chromium not found ({CHROMIUM}): the --html tests need it. "
+                                      "Install it with `apt-get update && apt-get install -y chromium` (.ci/run "
+                                      "does), or set TWEENKIT_CHROMIUM")
     profile = tmp_path / f"chromium-profile-{len(list(tmp_path.glob('chromium-profile-*')))}"
     cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",

@@ -9,16 +9,10 @@ pytest.importorskip("pxr")
 
 import tweenkit as tk  # noqa: E402
 from helpers import rotation_file, run_cli as run  # noqa: E402
-from tweenkit_cli.app import app  # noqa: E402
-from tweenkit_cli.convert_cmd import convert  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TANK = ROOT / "samples" / "tank.gltf"
 
-# The lead registers the command in app.py; until then (and harmlessly after) register it here.
-if not any(getattr(c, "name", None) == "convert" or getattr(c.callback, "__name__", "") == "convert"
-           for c in app.registered_commands):
-    app.command("convert")(convert)
 
 
 def test_convert_gltf_to_usd_and_back(tmp_path, capsys, validate):

@@ -14,10 +14,6 @@ from gltf_builder import quats_about_y
 from helpers import rotation_file, run_cli as run
 from tweenkit.rules import CODES, RULES_BY_CODE
 from tweenkit_cli.app import app
-from tweenkit_cli.rules_cmd import rules
-
-if "rules" not in [c.name for c in app.registered_commands]:
-    app.command("rules")(rules)
 
 
 def _options(command: str) -> set[str]:
