@@ -38,12 +38,19 @@ pxr (usd-core) is imported lazily, inside the functions. What becomes what:
   with ``UsdSkel.Cache``), matched by joint path.
 
 Refused, as :class:`~tweenkit.errors.InputError` naming the prim or attribute
-path: syntax errors, layers or references that cannot be opened, blocked
+path: an input that is not a regular file (a FIFO, a device, a socket, or a
+symlink to one: checked with ``os.stat`` before pxr sees the path, so it never
+blocks), a sublayer / reference / payload whose local path is one of those,
+syntax errors, layers or references that cannot be opened, blocked
 (``None``) samples in an animated op or SkelAnimation attribute, values that
 are not numbers of the op's type, NaN or infinite values, zero-length
 quaternions, and SkelAnimation samples whose array length differs from the
 joint count. Samples outside the declared start/end are read (they are part
 of what USD evaluates) and a note says so.
+
+USD's own messages never reach stderr: every pxr call runs inside
+:func:`~tweenkit.io.usd_diagnostics.captured`; a failure is one InputError line
+(USD's first error, trimmed), warnings of a file that reads are one note.
 
 The scene model composes ``T · R · S`` per node; op stacks in another order
 (scale before rotate, pivots) are exact for each channel's own values but
@@ -52,7 +59,9 @@ only approximate for world-space metrics.
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -62,6 +71,7 @@ from .. import quat as Q
 from ..curves import Track
 from ..errors import InputError, MissingDependencyError
 from ..scene import Animation, Channel, Node, PassThrough, Scene, Skin
+from .usd_diagnostics import captured, one_line
 from .usd_curves import (AXIS_OPS, EULER3_OPS, ROTATION_OPS, EulerOpTrack, MatrixScaleTrack,
                          OpStackTrack, RotationOp, matrix_trs)
 
@@ -181,6 +191,8 @@ class UsdDocument:
     xform_ops: dict = field(default_factory=dict)
     mesh_prims: list = field(default_factory=list)
     skinning: dict = field(default_factory=dict)
+    #: notes on what USD itself reported while the file was read (also in ``Scene.notes``)
+    diagnostics: list = field(default_factory=list)
     _geometry: dict = field(default_factory=dict)
 
     def seconds(self, codes) -> np.ndarray:
@@ -194,7 +206,8 @@ class UsdDocument:
         (a Boundable without points gives its extent's corners)."""
         key = ("positions", mesh)
         if key not in self._geometry:
-            self._geometry[key] = self._points(mesh)
+            with captured():  # evaluated on demand, after read(): USD's messages stay quiet here too
+                self._geometry[key] = self._points(mesh)
         return self._geometry[key]
 
     def _points(self, mesh: int) -> np.ndarray:
@@ -245,7 +258,7 @@ _BLOCK = re.compile(r"Error in '[^']*' at line \d+ in file [^:]*: '?")
 
 def _tf_message(exc: Exception) -> tuple[str, str]:
     """(prim path, one-line message) from a Tf error (parser errors name both)."""
-    text = str(exc)
+    text = str(exc)[:20000]  # a failing call can carry thousands of errors
     where = ""
     m = _WHERE.search(text)
     if m:
@@ -257,29 +270,129 @@ def _tf_message(exc: Exception) -> tuple[str, str]:
         msg = f"line {line.group(1)}:{line.group(2)}: {line.group(3).strip()}"
     else:
         msg = _WHERE.sub("", blocks[-1] if blocks else text).strip(" '\n\t")
-    return where, " ".join(_INTERNAL.sub("", msg).split())
+    return where, one_line(_INTERNAL.sub("", msg))
 
 
-def open_stage(path: Path):
-    """(stage, root layer, tcps, tcps source): the root layer's rate is checked first."""
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a folder"))
+
+
+def _not_regular(path) -> str | None:
+    """Why ``path`` is not a regular file USD may open (None when it is one, or is missing).
+
+    ``os.stat`` follows symlinks and never opens the file, so a FIFO or a device
+    (``/dev/zero``, a symlink to one) cannot block or stream forever here.
+    """
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return f"cannot be examined: {exc.strerror or exc}"
+    if stat.S_ISREG(st.st_mode):
+        return None
+    kind = next((what for test, what in _KINDS if test(st.st_mode)), None)
+    return f"is {kind}, not a regular file" if kind else "is not a regular file"
+
+
+def check_input_file(path: Path) -> None:
+    """InputError unless ``path`` is a regular, readable file (checked before pxr sees it)."""
+    why = _not_regular(path)
+    if why is not None:
+        raise InputError(path, "", why)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise InputError(path, "", "no such file") from None
+    except OSError as exc:
+        raise InputError(path, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):  # replaced between the stat and the open
+            raise InputError(path, "", "is not a regular file")
+    finally:
+        os.close(fd)
+
+
+#: Layers followed when checking what a file sublayers / references before composing.
+MAX_DEPENDENCY_LAYERS = 10000
+
+
+def _check_dependencies(pxr, root, path: Path) -> list:
+    """Refuse a stage whose sublayers, references or payloads name a local path that is not a
+    regular file (a FIFO would block composition, a device stream forever); returns the
+    dependency layers opened on the way (kept alive so composing reuses them).
+
+    Followed: asset paths Sdf lists as composition dependencies of each layer
+    (``GetCompositionAssetDependencies``), anchored to their layer. Not followed:
+    paths only a custom resolver or search path resolves, paths inside a package
+    (``a.usdz[b.usd]``), value-clip assets and variable expressions.
+    """
+    Sdf, Tf = pxr.Sdf, pxr.Tf
+    kept, seen, todo = [], {root.identifier}, [root]
+    while todo and len(seen) < MAX_DEPENDENCY_LAYERS:
+        layer = todo.pop()
+        try:
+            deps = list(layer.GetCompositionAssetDependencies())
+        except Exception:  # noqa: BLE001 - older pxr: composition reports what it finds
+            return kept
+        for asset in deps:
+            if not asset or "[" in asset or "://" in asset or asset.startswith("`"):
+                continue
+            try:
+                full = Sdf.ComputeAssetPathRelativeToLayer(layer, asset)
+            except Exception:  # noqa: BLE001
+                continue
+            if not full or "[" in full or full in seen or not os.path.isabs(full):
+                continue
+            seen.add(full)
+            why = _not_regular(full)
+            if why is not None:
+                where = "/" if asset in list(layer.subLayerPaths) else ""
+                raise InputError(path, where, f"layer {layer.identifier} refers to {asset} ({full}), which {why}")
+            if not os.path.isfile(full):
+                continue  # missing: composition reports it (and read() refuses it)
+            try:
+                dep = Sdf.Layer.FindOrOpen(full)
+            except Tf.ErrorException:
+                continue  # composition reports it
+            if dep is not None:
+                kept.append(dep)
+                todo.append(dep)
+    return kept
+
+
+def open_stage(path: Path, diag=None):
+    """(stage, root layer, tcps, tcps source): the root layer's rate is checked first.
+
+    Call it inside :func:`~tweenkit.io.usd_diagnostics.captured` (``diag``, whose
+    first error completes a message when pxr fails without raising)."""
     pxr = pxr_modules()
     Sdf, Usd, Tf = pxr.Sdf, pxr.Usd, pxr.Tf
+
+    def said(prefix: str) -> str:
+        first = diag.poll().first_error() if diag is not None else None
+        return f"{prefix}{first}" if first else ""
+
+    check_input_file(path)
     try:
         root = Sdf.Layer.FindOrOpen(str(path))
     except Tf.ErrorException as exc:
         where, msg = _tf_message(exc)
         raise InputError(path, where, f"not a readable USD layer: {msg}") from None
     if root is None:
-        raise InputError(path, "", "not a readable USD layer (unknown format or empty file)")
+        raise InputError(path, "", "not a readable USD layer" + (said(": ") or
+                                                                 " (unknown format or empty file)"))
     tcps, source = resolve_tcps(root, None)  # before anything can query time samples
     root.Reload()  # a layer already open in this process may be stale (a file rewritten since)
+    deps = _check_dependencies(pxr, root, path)  # before composing opens them
     try:
         stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
     except Tf.ErrorException as exc:
         where, msg = _tf_message(exc)
         raise InputError(path, where, f"cannot compose the stage: {msg}") from None
     if stage is None:
-        raise InputError(path, "", "cannot compose the stage")
+        raise InputError(path, "", "cannot compose the stage" + said(": "))
+    del deps
     _check_layer_rates(stage, path)
     for layer in stage.GetUsedLayers():
         if not layer.anonymous and layer is not root:
@@ -451,7 +564,7 @@ class _Builder:
             p = p.GetParent()
         return None
 
-    def times(self, codes: np.ndarray) -> np.ndarray:
+    def times(self, codes: np.ndarray, where: str = "") -> np.ndarray:
         return self.doc.seconds(codes)
 
     # xformables
@@ -488,7 +601,7 @@ class _Builder:
                 self.samples_span.append((str(attr.GetPath()), float(codes[0]), float(codes[-1])))
             if op_type in ROTATION_OPS:
                 rot_ops.append(RotationOp(entry["name"], op_type, entry["inverted"], entry["precision"],
-                                          entry["type_name"], self.times(codes),
+                                          entry["type_name"], self.times(codes, str(attr.GetPath())),
                                           _rotation_values(op_type, raw, attr, codes, self.file), animated))
                 entry["rotation_index"] = len(rot_ops) - 1
                 if op_type == "transform" and animated and matrix_op is None:
@@ -528,16 +641,18 @@ class _Builder:
             translate = (entry, codes, raw[:, :3, 3])
         if translate is not None:
             entry, codes, raw = translate
-            track = Track(self.times(codes), raw, "LINEAR", False, meta={"usd_attributes": [entry["name"]]})
+            track = Track(self.times(codes, f"{prim_path}.{entry['name']}"), raw, "LINEAR", False,
+                          meta={"usd_attributes": [entry["name"]]})
             self.add_channel(self.xform, node, "translation", track, f"{prim_path}.{entry['name']}", source)
         if scale is not None:
             entry, codes, raw = scale
-            track = Track(self.times(codes), raw, "LINEAR", False, meta={"usd_attributes": [entry["name"]]})
+            track = Track(self.times(codes, f"{prim_path}.{entry['name']}"), raw, "LINEAR", False,
+                          meta={"usd_attributes": [entry["name"]]})
             self.add_channel(self.xform, node, "scale", track, f"{prim_path}.{entry['name']}", source)
         elif matrix_op is not None:
             entry, codes, raw = matrix_op
             mats = raw
-            track = MatrixScaleTrack(self.times(codes), matrix_trs(mats)[2], "LINEAR", False,
+            track = MatrixScaleTrack(self.times(codes, f"{prim_path}.{entry['name']}"), matrix_trs(mats)[2], "LINEAR", False,
                                      meta={"usd_attributes": [entry["name"]]}, matrices=mats)
             self.add_channel(self.xform, node, "scale", track, f"{prim_path}.{entry['name']}", source)
 
@@ -629,7 +744,7 @@ class _Builder:
                     raise InputError(self.file, where, f"value at time code {c:g} holds NaN or infinite numbers")
                 data.append(arr)
             data = np.stack(data)  # (K, J, C)
-            times = self.times(codes)
+            times = self.times(codes, str(attr.GetPath()))
             type_name = str(attr.GetTypeName())
             for j, token in enumerate(joints):
                 values = data[:, j]
@@ -788,10 +903,30 @@ def _instance_notes(pxr, stage) -> list[str]:
 
 
 def read(path) -> Scene:
-    """Read a USD file into a :class:`Scene` with ``document`` a :class:`UsdDocument`."""
+    """Read a USD file into a :class:`Scene` with ``document`` a :class:`UsdDocument`.
+
+    Only a regular file is opened (a FIFO or device is refused before pxr sees
+    it). USD's own messages never reach stderr
+    (:func:`~tweenkit.io.usd_diagnostics.captured`): a failure becomes one
+    :class:`~tweenkit.errors.InputError`, warnings of a file that reads become
+    one note in ``Scene.notes``.
+    """
     path = Path(path)
+    check_input_file(path)
     pxr = pxr_modules()
-    stage, root, tcps, tcps_source = open_stage(path)
+    with captured() as diag:
+        try:
+            scene = _read(pxr, path, diag)
+        except pxr.Tf.ErrorException as exc:  # e.g. a corrupt value in a crate file, read lazily
+            where, msg = _tf_message(exc)
+            raise InputError(path, where, f"USD cannot read it: {msg}") from None
+    scene.document.diagnostics = diag.notes(f"reading {path.name}")
+    scene.notes.extend(scene.document.diagnostics)
+    return scene
+
+
+def _read(pxr, path: Path, diag) -> Scene:
+    stage, root, tcps, tcps_source = open_stage(path, diag)
     notes = _composition_problems(stage, path)
     start = root.startTimeCode if root.HasStartTimeCode() else None
     end = root.endTimeCode if root.HasEndTimeCode() else None
