@@ -8,7 +8,10 @@ pxr (usd-core) is imported lazily, inside the functions. What becomes what:
   that is not a finite positive number is refused (usd-core 26.11 never
   returns from a time-sample query on a root layer with tcps = 0). Every
   layer the stage uses is checked the same way. Time codes become seconds
-  (``code / tcps``) here; nothing past this module sees time codes.
+  (``code / tcps``) here; nothing past this module sees time codes. A rate
+  that makes a sample's time infinite, or maps distinct samples of one
+  attribute to one time in seconds (float64 or float32), is refused too
+  (:func:`check_seconds`): ``timeCodesPerSecond = 1e300`` would merge keys.
 * **Nodes.** Every Xformable prim is a node; its parent is the nearest
   Xformable ancestor (none with ``!resetXformStack!``). The rest transform
   is the local transform at the default time (or, when an op has no default
@@ -148,6 +151,36 @@ def resolve_tcps(root, session=None) -> tuple[float, str]:
                          f"{label.split()[-1]} is {value:g}; expected a finite positive number "
                          "(time codes cannot be converted to seconds)")
     return float(value), label
+
+
+def check_seconds(file, doc, codes, seconds, where: str) -> None:
+    """Refuse a rate that turns authored time codes into unusable seconds: not finite (in
+    float64 or float32), or distinct samples mapped to one time (in float64 or float32, the
+    precision of glTF times), which would silently collapse keys. ``where`` in the message
+    is ``/`` (the stage's metadata); the attribute is named in the text."""
+    codes = np.asarray(codes, dtype=np.float64)
+    seconds = np.asarray(seconds, dtype=np.float64)
+    if not len(codes):
+        return
+    source = doc.tcps_source.split()
+    if source[-1].endswith("PerSecond"):  # "root layer timeCodesPerSecond"
+        what = f"the {' '.join(source[:-1])}'s {source[-1]} = {doc.tcps:g}"
+    else:
+        what = f"timeCodesPerSecond = {doc.tcps:g} (USD's fallback)"
+    with np.errstate(over="ignore", invalid="ignore"):
+        s32 = seconds.astype(np.float32)
+    bad = ~(np.isfinite(seconds) & np.isfinite(s32))
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise InputError(file, "/", f"{what} makes time code {codes[k]:g} of {where or 'an attribute'} "
+                         f"{seconds[k]:g} s, which is not a finite time in float32")
+    distinct = np.diff(codes) > 0
+    merged = distinct & ~((np.diff(seconds) > 0) & (np.diff(s32) > 0))
+    if np.any(merged):
+        k = int(np.argmax(merged))
+        raise InputError(file, "/", f"{what} maps the distinct time samples {codes[k]:g} and {codes[k + 1]:g} "
+                         f"of {where or 'an attribute'} to one time in seconds ({s32[k]:g} s in float32); "
+                         "tweenkit refuses to collapse keys")
 
 
 def _check_layer_rates(stage, path: Path):
@@ -565,7 +598,9 @@ class _Builder:
         return None
 
     def times(self, codes: np.ndarray, where: str = "") -> np.ndarray:
-        return self.doc.seconds(codes)
+        seconds = self.doc.seconds(codes)
+        check_seconds(self.file, self.doc, codes, seconds, where)
+        return seconds
 
     # xformables
 
