@@ -60,17 +60,16 @@ empty nodes.
 from __future__ import annotations
 
 import json
-import os
 import struct
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .. import quat as Q
-from ..errors import OutputError, UsageError
+from ..errors import InputError, OutputError, UsageError
 from ..curves import Track
 from .files import same_file, write_atomically
+from .usd_diagnostics import captured, tf_error_text
 from .usd_write import WriteResult, _codes  # seconds -> time codes, float32 rounding snapped (0.8, not 0.80000001)
 
 #: USD time codes per second when --fps is not given.
@@ -109,9 +108,22 @@ def convert(input_path, output_path, fps: float | None = None) -> WriteResult:
         from ..resampling import resample
 
         scene, _ = resample(scene, resampling)
-    if out_fmt == "usd":
-        return _gltf_to_usd(scene, dst, fps)
-    return _usd_to_gltf(scene, dst, fps is not None)
+    from .usd_read import pxr_modules
+
+    pxr = pxr_modules()
+    with captured() as diag:  # USD's own messages: one error line or one note, never stderr
+        try:
+            if out_fmt == "usd":
+                result = _gltf_to_usd(scene, dst, fps)
+            else:
+                result = _usd_to_gltf(scene, dst, fps is not None)
+        except pxr.Tf.ErrorException as exc:
+            if out_fmt == "usd":
+                raise OutputError(f"{dst}: cannot write: USD failed while building the stage: "
+                                  f"{tf_error_text(exc)}") from None
+            raise InputError(src, "", f"USD cannot read it: {tf_error_text(exc)}") from None
+    result.notes.extend(diag.notes(f"converting {src.name}"))
+    return result
 
 
 # ---------------------------------------------------------------------------------------------
@@ -516,21 +528,14 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
 
 
 def _export_usd(stage, dst: Path, notes) -> WriteResult:
-    folder = dst.parent if str(dst.parent) else Path(".")
-    if not folder.is_dir():
-        raise OutputError(f"{dst}: cannot write: folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{dst.stem}.", suffix=dst.suffix, dir=folder)
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
-        # The extension picks the format (.usd: crate, pxr's default).
-        if not stage.GetRootLayer().Export(str(tmp)):
-            raise OutputError(f"{dst}: cannot write: USD export failed")
-        data = tmp.read_bytes()
-    finally:
-        tmp.unlink(missing_ok=True)
-    files = write_atomically([(dst, data)])
-    return WriteResult(files, notes)
+    """The stage's root layer as bytes (in memory, or in a private temporary folder: never
+    next to ``dst``), then written atomically; a full disk or a read-only folder is one
+    OutputError naming ``dst`` (the extension picks the format; .usd: crate, pxr's default)."""
+    from .usd_read import pxr_modules
+    from .usd_write import export_bytes, write_output
+
+    data = export_bytes(pxr_modules(), stage.GetRootLayer(), dst)
+    return WriteResult(write_output(dst, data), notes)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -794,7 +799,7 @@ def _usd_to_gltf(scene, dst: Path, resampled: bool) -> WriteResult:
     UsdGeom = pxr.UsdGeom
     doc = scene.document
     stage = doc.stage
-    notes: list[str] = []
+    notes: list[str] = list(getattr(doc, "diagnostics", []))  # what USD said while the input was read
     prims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Xformable)]
     if len(prims) > len(scene.nodes) or any(scene.nodes[i].name != p.GetName() for i, p in enumerate(prims)):
         raise OutputError(f"{scene.path}: the prims and the scene's nodes do not match")  # reader changed

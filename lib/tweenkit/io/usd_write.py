@@ -34,16 +34,25 @@ never edited) and authors the resampled channels there, with the Sdf API:
   paths are re-anchored when the output is in another folder.
 * startTimeCode / endTimeCode are kept when authored (a note says when new
   frames lie outside them) and authored from the new frames when not.
-* **Files.** The layer is exported to a temporary file in the target folder
-  and renamed into place (:func:`tweenkit.io.files.write_atomically`).
-  ``.usdz`` output repackages a ``.usdz`` input with its other files as they
-  were, or packages a layer and its dependencies (``UsdUtils``).
+* **Files.** The layer becomes bytes in memory (``.usda``: ``ExportToString``)
+  or in a private temporary folder that is always removed (``.usdc``/``.usd``:
+  pxr's export; ``.usdz``: the package), and those bytes are written by
+  :func:`tweenkit.io.files.write_atomically` (a temporary file in the target
+  folder, renamed into place). ``.usdz`` output repackages a ``.usdz`` input
+  with its other files as they were, or packages a layer and its dependencies
+  (``UsdUtils``).
+* **Failures** (a full disk, a read-only folder, pxr refusing the export) are
+  one :class:`~tweenkit.errors.OutputError` naming the target; USD's own
+  messages are captured (:mod:`tweenkit.io.usd_diagnostics`), never printed,
+  and nothing is left behind.
 """
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -55,6 +64,7 @@ from ..errors import OutputError, UsageError
 from ..scene import Scene
 from .files import same_file, write_atomically
 from .usd_curves import AXIS_OPS, EULER3_OPS, compose, lerp_samples, matrix_trs, trs_matrix
+from .usd_diagnostics import captured, tf_error_text
 from .usd_read import UsdDocument, pxr_modules
 
 #: A resampled rotation within this many degrees of the source curve at every frame is
@@ -463,60 +473,119 @@ def _reanchor(pxr, layer, src_dir: Path, dst_dir: Path, package: Path | None, ab
     pxr.UsdUtils.ModifyAssetPaths(layer, fix)
 
 
-def _export(pxr, layer, target: Path) -> bytes:
-    """The layer's bytes in the target's format (exported to a temporary file next to the target)."""
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise OutputError(f"{target}: cannot write: folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=folder)
-    os.close(fd)
-    try:
-        if not layer.Export(tmp):
-            raise OutputError(f"{target}: USD could not export the layer")
-        return Path(tmp).read_bytes()
-    except pxr.Tf.ErrorException as exc:
-        raise OutputError(f"{target}: USD could not export the layer: {' '.join(str(exc).split())}") from None
-    finally:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+@contextmanager
+def private_dir(target: Path):
+    """A private temporary folder for pxr's own file exports, always removed afterwards.
 
-
-def _usdz_bytes(pxr, layer, doc: UsdDocument, target: Path) -> bytes:
-    """A .usdz: the input package's files with the new root layer, or a new package."""
-    work = Path(tempfile.mkdtemp(prefix=".tweenkit-usdz-", dir=target.parent if str(target.parent) else "."))
+    It lives in the system's temporary folder, not next to the target: the target's
+    folder only ever receives :func:`write_output`'s one temporary file.
+    """
     try:
-        pkg = work / "out.usdz"
-        if doc.path.suffix.lower() == ".usdz":
-            zf = pxr.Sdf.ZipFile.Open(str(doc.path))
-            names = list(zf.GetFileNames())
-            root_name = names[0]
-            files = work / "files"
-            for name in names[1:]:
-                dest = files / name
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                dest.write_bytes(bytes(zf.GetFile(name)))
-            root_file = files / root_name
-            root_file.parent.mkdir(parents=True, exist_ok=True)
-            if not layer.Export(str(root_file)):
-                raise OutputError(f"{target}: USD could not export the root layer")
-            writer = pxr.Sdf.ZipFileWriter.CreateNew(str(pkg))
-            for name in names:
-                writer.AddFile(str(files / name), name)
-            writer.Save()
-        else:
-            _reanchor(pxr, layer, doc.path.parent, work, None, absolute=True)
-            root_file = work / (target.stem + ".usdc")
-            if not layer.Export(str(root_file)):
-                raise OutputError(f"{target}: USD could not export the root layer")
-            if not pxr.UsdUtils.CreateNewUsdzPackage(pxr.Sdf.AssetPath(str(root_file)), str(pkg)):
-                raise OutputError(f"{target}: UsdUtils could not package the layer and its dependencies")
-        return pkg.read_bytes()
-    except pxr.Tf.ErrorException as exc:
-        raise OutputError(f"{target}: cannot write the package: {' '.join(str(exc).split())}") from None
+        work = Path(tempfile.mkdtemp(prefix="tweenkit-usd-"))
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot write: no temporary folder for USD's export "
+                          f"({tempfile.gettempdir()}: {exc.strerror or exc})") from None
+    try:
+        yield work
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def _failed(target: Path, doing: str, diag=None, exc=None, where: Path | None = None) -> OutputError:
+    """One OutputError line: what failed, and the first thing USD said about it."""
+    why = tf_error_text(exc) if exc is not None else (diag.poll().first_error() if diag is not None else None)
+    place = f" (exporting to a temporary file in {tempfile.gettempdir()})" if where is not None else ""
+    return OutputError(f"{target}: cannot write: {doing}{place}" + (f": {why}" if why else ""))
+
+
+def _pxr_export(pxr, layer, path: Path, target: Path, diag, doing: str) -> None:
+    """``layer.Export(path)``; a failure (full disk, ...) is one OutputError naming ``target``."""
+    try:
+        ok = layer.Export(str(path))
+    except pxr.Tf.ErrorException as exc:
+        raise _failed(target, doing, exc=exc, where=path) from None
+    if not ok:
+        raise _failed(target, doing, diag, where=path)
+
+
+def _read_back(path: Path, target: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot write: reading back USD's export failed: "
+                          f"{exc.strerror or exc}") from None
+
+
+def export_bytes(pxr, layer, target: Path, diag=None) -> bytes:
+    """The layer's bytes in the target's format, made in memory or in a private temporary
+    folder (never in the target's folder). ``.usda`` is ``ExportToString`` (the same
+    bytes as ``Export``); other suffixes are exported by pxr to a file of that suffix
+    (``.usd``: crate, pxr's default) and read back. Call inside
+    :func:`~tweenkit.io.usd_diagnostics.captured` (``diag``)."""
+    if target.suffix.lower() == ".usda":
+        try:
+            return layer.ExportToString().encode("utf-8")
+        except pxr.Tf.ErrorException as exc:
+            raise _failed(target, "USD could not export the layer", exc=exc) from None
+    with private_dir(target) as work:
+        tmp = work / ("layer" + target.suffix.lower())
+        _pxr_export(pxr, layer, tmp, target, diag, "USD could not export the layer")
+        return _read_back(tmp, target)
+
+
+_CANNOT_WRITE = re.compile(r"^(.*?): cannot write: (.*)$", re.S)
+
+
+def write_output(target: Path, data) -> list[Path]:
+    """:func:`~tweenkit.io.files.write_atomically` of one file; its OutputError always names
+    ``target`` (for some failures it names the temporary file, or no file at all)."""
+    try:
+        return write_atomically([(target, data)])
+    except OutputError as exc:
+        text = str(exc)
+        m = _CANNOT_WRITE.match(text)
+        if m and m.group(1) != str(target):
+            text = f"{target}: cannot write: {m.group(2)}"
+        elif not m and str(target) not in text:
+            text = f"{target}: {text}"
+        raise OutputError(text) from None
+
+
+def _usdz_bytes(pxr, layer, doc: UsdDocument, target: Path, diag=None) -> bytes:
+    """A .usdz: the input package's files with the new root layer, or a new package."""
+    with private_dir(target) as work:
+        pkg = work / "out.usdz"
+        try:
+            if doc.path.suffix.lower() == ".usdz":
+                zf = pxr.Sdf.ZipFile.Open(str(doc.path))
+                names = list(zf.GetFileNames())
+                root_name = names[0]
+                files = work / "files"
+                for name in names[1:]:
+                    dest = files / name
+                    dest.parent.mkdir(parents=True, exist_ok=True)
+                    dest.write_bytes(bytes(zf.GetFile(name)))
+                root_file = files / root_name
+                root_file.parent.mkdir(parents=True, exist_ok=True)
+                _pxr_export(pxr, layer, root_file, target, diag, "USD could not export the root layer")
+                writer = pxr.Sdf.ZipFileWriter.CreateNew(str(pkg))
+                for name in names:
+                    writer.AddFile(str(files / name), name)
+                if not writer.Save():
+                    raise _failed(target, "USD could not write the package", diag, where=pkg)
+            else:
+                _reanchor(pxr, layer, doc.path.parent, work, None, absolute=True)
+                root_file = work / (target.stem + ".usdc")
+                _pxr_export(pxr, layer, root_file, target, diag, "USD could not export the root layer")
+                if not pxr.UsdUtils.CreateNewUsdzPackage(pxr.Sdf.AssetPath(str(root_file)), str(pkg)):
+                    raise _failed(target, "UsdUtils could not package the layer and its dependencies", diag,
+                                  where=pkg)
+        except pxr.Tf.ErrorException as exc:
+            raise _failed(target, "cannot build the package", exc=exc, where=pkg) from None
+        except OSError as exc:
+            raise OutputError(f"{target}: cannot write: building the package in {work.parent} failed: "
+                              f"{exc.strerror or exc}") from None
+        return _read_back(pkg, target)
 
 
 def _input_files(doc: UsdDocument) -> list[Path]:
@@ -587,15 +656,19 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False, write_orient: b
         if same_file(target, f) and not (overwrite_inputs and f == doc.path):
             raise UsageError(f"{target}: refusing to overwrite an input file ({f})")
     pxr = pxr_modules()
-    layer, notes = build_layer(scene, target, opts)
-    notes = list(dict.fromkeys(list(scene.notes) + notes))  # what the reader noticed, then the writer
-    if target.suffix.lower() == ".usdz":
-        data = _usdz_bytes(pxr, layer, doc, target)
-    else:
-        if not opts.flatten:
-            package = doc.path if doc.path.suffix.lower() == ".usdz" else None
-            _reanchor(pxr, layer, doc.path.parent, target.parent if str(target.parent) else Path("."),
-                      package, absolute=False)
-        data = _export(pxr, layer, target)
-    files = write_atomically([(target, data)])
-    return WriteResult(files=files, notes=notes)
+    with captured() as diag:  # USD's messages: one OutputError line or one note, never stderr
+        try:
+            layer, notes = build_layer(scene, target, opts)
+            notes = list(dict.fromkeys(list(scene.notes) + notes))  # what the reader noticed, then the writer
+            if target.suffix.lower() == ".usdz":
+                data = _usdz_bytes(pxr, layer, doc, target, diag)
+            else:
+                if not opts.flatten:
+                    package = doc.path if doc.path.suffix.lower() == ".usdz" else None
+                    _reanchor(pxr, layer, doc.path.parent, target.parent if str(target.parent) else Path("."),
+                              package, absolute=False)
+                data = export_bytes(pxr, layer, target, diag)
+        except pxr.Tf.ErrorException as exc:
+            raise _failed(target, "USD failed while building the output", exc=exc) from None
+    files = write_output(target, data)
+    return WriteResult(files=files, notes=notes + diag.notes(f"writing {target.name}"))
