@@ -186,8 +186,8 @@ class _Session:
             self.partial = lines.pop()[:MAX_CHARS * 4]  # an unterminated last line: wait for its end
             uncounted = 0
         else:
-            lines.pop()  # cut by READ_BYTES: counted with the rest
-            uncounted = _count_lines(fd, self.offset + len(head), end) + 1
+            lines.pop()  # cut by READ_BYTES: its newline is counted with the rest
+            uncounted = _count_lines(fd, self.offset + len(head), end)
         self.offset = end
         if top is None:
             return
