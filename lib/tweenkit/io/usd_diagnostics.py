@@ -139,21 +139,35 @@ class _Session:
             self.delegate = UsdUtils.CoalescingDiagnosticDelegate()
         except Exception:  # noqa: BLE001 - pxr missing or without the class: fd capture still works
             self.delegate = None
-        _flush_std()
-        self.file = tempfile.TemporaryFile(prefix="tweenkit-usd-stderr-")
-        self.saved = os.dup(2)
-        os.dup2(self.file.fileno(), 2)
+        self.file = None
+        self.saved = None
         self.offset = 0
         self.partial = b""
+        if not hasattr(os, "pread"):  # no positional reads (Windows): Tf's messages only
+            return
+        _flush_std()
+        try:
+            self.file = tempfile.TemporaryFile(prefix="tweenkit-usd-stderr-")
+        except OSError:  # no temporary file possible: Tf's messages are still captured
+            return
+        try:
+            self.saved = os.dup(2)
+        except OSError:  # fd 2 was closed: it is closed again afterwards
+            self.saved = None
+        os.dup2(self.file.fileno(), 2)
 
     def close(self) -> None:
         try:
             self.poll()
         finally:
-            _flush_std()
-            os.dup2(self.saved, 2)
-            os.close(self.saved)
-            self.file.close()
+            if self.file is not None:
+                _flush_std()
+                if self.saved is not None:
+                    os.dup2(self.saved, 2)
+                    os.close(self.saved)
+                else:
+                    os.close(2)
+                self.file.close()
             self.delegate = None
 
     def poll(self) -> None:
@@ -173,6 +187,8 @@ class _Session:
         self._read_raw(top)
 
     def _read_raw(self, top) -> None:
+        if self.file is None:
+            return
         _flush_std()
         fd = self.file.fileno()
         end = os.fstat(fd).st_size
