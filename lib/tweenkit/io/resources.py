@@ -170,16 +170,16 @@ def open_input(path: Path):
 
 
 def check_input(path: Path) -> None:
-    """Raise :class:`InputError` unless ``path`` exists and is a regular file (or a symlink
-    to one); for readers that open the file themselves (USD)."""
+    """Raise :class:`InputError` unless ``path`` is a regular, readable file (or a symlink to
+    one); for readers that open the file themselves (pxr). Never blocks."""
     try:
-        st = os.stat(path)
+        os.close(open_regular(path))
+    except _NotRegular as exc:
+        raise InputError(path, "", f"is {exc}, not a regular file") from None
+    except FileNotFoundError:
+        raise InputError(path, "", "no such file") from None
     except OSError as exc:
-        raise InputError(path, "", "no such file" if isinstance(exc, FileNotFoundError)
-                         else f"cannot read file: {exc.strerror or exc}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise InputError(path, "", "is a folder, not a file" if stat.S_ISDIR(st.st_mode)
-                         else f"is {kind_of(st.st_mode)}, not a regular file")
+        raise InputError(path, "", f"cannot read file: {exc.strerror or exc}") from None
 
 
 def _read_exactly(fd: int, n: int) -> bytes | memoryview:

@@ -8,7 +8,10 @@ pxr (usd-core) is imported lazily, inside the functions. What becomes what:
   that is not a finite positive number is refused (usd-core 26.11 never
   returns from a time-sample query on a root layer with tcps = 0). Every
   layer the stage uses is checked the same way. Time codes become seconds
-  (``code / tcps``) here; nothing past this module sees time codes.
+  (``code / tcps``) here; nothing past this module sees time codes. A rate
+  that makes a sample's time infinite, or maps distinct samples of one
+  attribute to one time in seconds (float64 or float32), is refused too
+  (:func:`check_seconds`): ``timeCodesPerSecond = 1e300`` would merge keys.
 * **Nodes.** Every Xformable prim is a node; its parent is the nearest
   Xformable ancestor (none with ``!resetXformStack!``). The rest transform
   is the local transform at the default time (or, when an op has no default
@@ -38,12 +41,19 @@ pxr (usd-core) is imported lazily, inside the functions. What becomes what:
   with ``UsdSkel.Cache``), matched by joint path.
 
 Refused, as :class:`~tweenkit.errors.InputError` naming the prim or attribute
-path: syntax errors, layers or references that cannot be opened, blocked
+path: an input that is not a regular file (a FIFO, a device, a socket, or a
+symlink to one: checked with ``os.stat`` before pxr sees the path, so it never
+blocks), a sublayer / reference / payload whose local path is one of those,
+syntax errors, layers or references that cannot be opened, blocked
 (``None``) samples in an animated op or SkelAnimation attribute, values that
 are not numbers of the op's type, NaN or infinite values, zero-length
 quaternions, and SkelAnimation samples whose array length differs from the
 joint count. Samples outside the declared start/end are read (they are part
 of what USD evaluates) and a note says so.
+
+USD's own messages never reach stderr: every pxr call runs inside
+:func:`~tweenkit.io.usd_diagnostics.captured`; a failure is one InputError line
+(USD's first error, trimmed), warnings of a file that reads are one note.
 
 The scene model composes ``T · R · S`` per node; op stacks in another order
 (scale before rotate, pivots) are exact for each channel's own values but
@@ -52,7 +62,9 @@ only approximate for world-space metrics.
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -62,6 +74,8 @@ from .. import quat as Q
 from ..curves import Track
 from ..errors import InputError, MissingDependencyError
 from ..scene import Animation, Channel, Node, PassThrough, Scene, Skin
+from .resources import check_input, kind_of
+from .usd_diagnostics import captured, one_line
 from .usd_curves import (AXIS_OPS, EULER3_OPS, ROTATION_OPS, EulerOpTrack, MatrixScaleTrack,
                          OpStackTrack, RotationOp, matrix_trs)
 
@@ -140,6 +154,36 @@ def resolve_tcps(root, session=None) -> tuple[float, str]:
     return float(value), label
 
 
+def check_seconds(file, doc, codes, seconds, where: str) -> None:
+    """Refuse a rate that turns authored time codes into unusable seconds: not finite (in
+    float64 or float32), or distinct samples mapped to one time (in float64 or float32, the
+    precision of glTF times), which would silently collapse keys. ``where`` in the message
+    is ``/`` (the stage's metadata); the attribute is named in the text."""
+    codes = np.asarray(codes, dtype=np.float64)
+    seconds = np.asarray(seconds, dtype=np.float64)
+    if not len(codes):
+        return
+    source = doc.tcps_source.split()
+    if source[-1].endswith("PerSecond"):  # "root layer timeCodesPerSecond"
+        what = f"the {' '.join(source[:-1])}'s {source[-1]} = {doc.tcps:g}"
+    else:
+        what = f"timeCodesPerSecond = {doc.tcps:g} (USD's fallback)"
+    with np.errstate(over="ignore", invalid="ignore"):
+        s32 = seconds.astype(np.float32)
+    bad = ~(np.isfinite(seconds) & np.isfinite(s32))
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise InputError(file, "/", f"{what} makes time code {codes[k]:g} of {where or 'an attribute'} "
+                         f"{seconds[k]:g} s, which is not a finite time in float32")
+    distinct = np.diff(codes) > 0
+    merged = distinct & ~((np.diff(seconds) > 0) & (np.diff(s32) > 0))
+    if np.any(merged):
+        k = int(np.argmax(merged))
+        raise InputError(file, "/", f"{what} maps the distinct time samples {codes[k]:g} and {codes[k + 1]:g} "
+                         f"of {where or 'an attribute'} to one time in seconds ({s32[k]:g} s in float32); "
+                         "tweenkit refuses to collapse keys")
+
+
 def _check_layer_rates(stage, path: Path):
     """Refuse a stage when any layer it uses declares a rate that is not finite and positive."""
     for layer in stage.GetUsedLayers():
@@ -181,6 +225,8 @@ class UsdDocument:
     xform_ops: dict = field(default_factory=dict)
     mesh_prims: list = field(default_factory=list)
     skinning: dict = field(default_factory=dict)
+    #: notes on what USD itself reported while the file was read (also in ``Scene.notes``)
+    diagnostics: list = field(default_factory=list)
     _geometry: dict = field(default_factory=dict)
 
     def seconds(self, codes) -> np.ndarray:
@@ -194,7 +240,8 @@ class UsdDocument:
         (a Boundable without points gives its extent's corners)."""
         key = ("positions", mesh)
         if key not in self._geometry:
-            self._geometry[key] = self._points(mesh)
+            with captured():  # evaluated on demand, after read(): USD's messages stay quiet here too
+                self._geometry[key] = self._points(mesh)
         return self._geometry[key]
 
     def _points(self, mesh: int) -> np.ndarray:
@@ -245,7 +292,7 @@ _BLOCK = re.compile(r"Error in '[^']*' at line \d+ in file [^:]*: '?")
 
 def _tf_message(exc: Exception) -> tuple[str, str]:
     """(prim path, one-line message) from a Tf error (parser errors name both)."""
-    text = str(exc)
+    text = str(exc)[:20000]  # a failing call can carry thousands of errors
     where = ""
     m = _WHERE.search(text)
     if m:
@@ -257,29 +304,104 @@ def _tf_message(exc: Exception) -> tuple[str, str]:
         msg = f"line {line.group(1)}:{line.group(2)}: {line.group(3).strip()}"
     else:
         msg = _WHERE.sub("", blocks[-1] if blocks else text).strip(" '\n\t")
-    return where, " ".join(_INTERNAL.sub("", msg).split())
+    return where, one_line(_INTERNAL.sub("", msg))
 
 
-def open_stage(path: Path):
-    """(stage, root layer, tcps, tcps source): the root layer's rate is checked first."""
+def _not_regular(path) -> str | None:
+    """Why ``path`` is not a regular file USD may open (None when it is one, or is missing).
+
+    ``os.stat`` follows symlinks and never opens the file, so a FIFO or a device
+    (``/dev/zero``, a symlink to one) cannot block or stream forever here.
+    """
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return f"cannot be examined: {exc.strerror or exc}"
+    return None if stat.S_ISREG(st.st_mode) else f"is {kind_of(st.st_mode)}, not a regular file"
+
+
+#: Layers followed when checking what a file sublayers / references before composing.
+MAX_DEPENDENCY_LAYERS = 10000
+
+
+def _check_dependencies(pxr, root, path: Path) -> list:
+    """Refuse a stage whose sublayers, references or payloads name a local path that is not a
+    regular file (a FIFO would block composition, a device stream forever); returns the
+    dependency layers opened on the way (kept alive so composing reuses them).
+
+    Followed: asset paths Sdf lists as composition dependencies of each layer
+    (``GetCompositionAssetDependencies``), anchored to their layer. Not followed:
+    paths only a custom resolver or search path resolves, paths inside a package
+    (``a.usdz[b.usd]``), value-clip assets and variable expressions.
+    """
+    Sdf, Tf = pxr.Sdf, pxr.Tf
+    kept, seen, todo = [], {root.identifier}, [root]
+    while todo and len(seen) < MAX_DEPENDENCY_LAYERS:
+        layer = todo.pop()
+        try:
+            deps = list(layer.GetCompositionAssetDependencies())
+        except Exception:  # noqa: BLE001 - older pxr: composition reports what it finds
+            return kept
+        for asset in deps:
+            if not asset or "[" in asset or "://" in asset or asset.startswith("`"):
+                continue
+            try:
+                full = Sdf.ComputeAssetPathRelativeToLayer(layer, asset)
+            except Exception:  # noqa: BLE001
+                continue
+            if not full or "[" in full or full in seen or not os.path.isabs(full):
+                continue
+            seen.add(full)
+            why = _not_regular(full)
+            if why is not None:
+                where = "/" if asset in list(layer.subLayerPaths) else ""
+                raise InputError(path, where, f"layer {layer.identifier} refers to {asset} ({full}), which {why}")
+            if not os.path.isfile(full):
+                continue  # missing: composition reports it (and read() refuses it)
+            try:
+                dep = Sdf.Layer.FindOrOpen(full)
+            except Tf.ErrorException:
+                continue  # composition reports it
+            if dep is not None:
+                kept.append(dep)
+                todo.append(dep)
+    return kept
+
+
+def open_stage(path: Path, diag=None):
+    """(stage, root layer, tcps, tcps source): the root layer's rate is checked first.
+
+    Call it inside :func:`~tweenkit.io.usd_diagnostics.captured` (``diag``, whose
+    first error completes a message when pxr fails without raising)."""
     pxr = pxr_modules()
     Sdf, Usd, Tf = pxr.Sdf, pxr.Usd, pxr.Tf
+
+    def said(prefix: str) -> str:
+        first = diag.poll().first_error() if diag is not None else None
+        return f"{prefix}{first}" if first else ""
+
+    check_input(path)
     try:
         root = Sdf.Layer.FindOrOpen(str(path))
     except Tf.ErrorException as exc:
         where, msg = _tf_message(exc)
         raise InputError(path, where, f"not a readable USD layer: {msg}") from None
     if root is None:
-        raise InputError(path, "", "not a readable USD layer (unknown format or empty file)")
+        raise InputError(path, "", "not a readable USD layer" + (said(": ") or
+                                                                 " (unknown format or empty file)"))
     tcps, source = resolve_tcps(root, None)  # before anything can query time samples
     root.Reload()  # a layer already open in this process may be stale (a file rewritten since)
+    deps = _check_dependencies(pxr, root, path)  # before composing opens them
     try:
         stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
     except Tf.ErrorException as exc:
         where, msg = _tf_message(exc)
         raise InputError(path, where, f"cannot compose the stage: {msg}") from None
     if stage is None:
-        raise InputError(path, "", "cannot compose the stage")
+        raise InputError(path, "", "cannot compose the stage" + said(": "))
+    del deps
     _check_layer_rates(stage, path)
     for layer in stage.GetUsedLayers():
         if not layer.anonymous and layer is not root:
@@ -451,8 +573,10 @@ class _Builder:
             p = p.GetParent()
         return None
 
-    def times(self, codes: np.ndarray) -> np.ndarray:
-        return self.doc.seconds(codes)
+    def times(self, codes: np.ndarray, where: str = "") -> np.ndarray:
+        seconds = self.doc.seconds(codes)
+        check_seconds(self.file, self.doc, codes, seconds, where)
+        return seconds
 
     # xformables
 
@@ -488,7 +612,7 @@ class _Builder:
                 self.samples_span.append((str(attr.GetPath()), float(codes[0]), float(codes[-1])))
             if op_type in ROTATION_OPS:
                 rot_ops.append(RotationOp(entry["name"], op_type, entry["inverted"], entry["precision"],
-                                          entry["type_name"], self.times(codes),
+                                          entry["type_name"], self.times(codes, str(attr.GetPath())),
                                           _rotation_values(op_type, raw, attr, codes, self.file), animated))
                 entry["rotation_index"] = len(rot_ops) - 1
                 if op_type == "transform" and animated and matrix_op is None:
@@ -528,16 +652,18 @@ class _Builder:
             translate = (entry, codes, raw[:, :3, 3])
         if translate is not None:
             entry, codes, raw = translate
-            track = Track(self.times(codes), raw, "LINEAR", False, meta={"usd_attributes": [entry["name"]]})
+            track = Track(self.times(codes, f"{prim_path}.{entry['name']}"), raw, "LINEAR", False,
+                          meta={"usd_attributes": [entry["name"]]})
             self.add_channel(self.xform, node, "translation", track, f"{prim_path}.{entry['name']}", source)
         if scale is not None:
             entry, codes, raw = scale
-            track = Track(self.times(codes), raw, "LINEAR", False, meta={"usd_attributes": [entry["name"]]})
+            track = Track(self.times(codes, f"{prim_path}.{entry['name']}"), raw, "LINEAR", False,
+                          meta={"usd_attributes": [entry["name"]]})
             self.add_channel(self.xform, node, "scale", track, f"{prim_path}.{entry['name']}", source)
         elif matrix_op is not None:
             entry, codes, raw = matrix_op
             mats = raw
-            track = MatrixScaleTrack(self.times(codes), matrix_trs(mats)[2], "LINEAR", False,
+            track = MatrixScaleTrack(self.times(codes, f"{prim_path}.{entry['name']}"), matrix_trs(mats)[2], "LINEAR", False,
                                      meta={"usd_attributes": [entry["name"]]}, matrices=mats)
             self.add_channel(self.xform, node, "scale", track, f"{prim_path}.{entry['name']}", source)
 
@@ -629,7 +755,7 @@ class _Builder:
                     raise InputError(self.file, where, f"value at time code {c:g} holds NaN or infinite numbers")
                 data.append(arr)
             data = np.stack(data)  # (K, J, C)
-            times = self.times(codes)
+            times = self.times(codes, str(attr.GetPath()))
             type_name = str(attr.GetTypeName())
             for j, token in enumerate(joints):
                 values = data[:, j]
@@ -788,10 +914,30 @@ def _instance_notes(pxr, stage) -> list[str]:
 
 
 def read(path) -> Scene:
-    """Read a USD file into a :class:`Scene` with ``document`` a :class:`UsdDocument`."""
+    """Read a USD file into a :class:`Scene` with ``document`` a :class:`UsdDocument`.
+
+    Only a regular file is opened (a FIFO or device is refused before pxr sees
+    it). USD's own messages never reach stderr
+    (:func:`~tweenkit.io.usd_diagnostics.captured`): a failure becomes one
+    :class:`~tweenkit.errors.InputError`, warnings of a file that reads become
+    one note in ``Scene.notes``.
+    """
     path = Path(path)
+    check_input(path)
     pxr = pxr_modules()
-    stage, root, tcps, tcps_source = open_stage(path)
+    with captured() as diag:
+        try:
+            scene = _read(pxr, path, diag)
+        except pxr.Tf.ErrorException as exc:  # e.g. a corrupt value in a crate file, read lazily
+            where, msg = _tf_message(exc)
+            raise InputError(path, where, f"USD cannot read it: {msg}") from None
+    scene.document.diagnostics = diag.notes(f"reading {path.name}")
+    scene.notes.extend(scene.document.diagnostics)
+    return scene
+
+
+def _read(pxr, path: Path, diag) -> Scene:
+    stage, root, tcps, tcps_source = open_stage(path, diag)
     notes = _composition_problems(stage, path)
     start = root.startTimeCode if root.HasStartTimeCode() else None
     end = root.endTimeCode if root.HasEndTimeCode() else None
