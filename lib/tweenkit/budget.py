@@ -1,0 +1,175 @@
+"""Work budgets: every command computes the size of its work before allocating it.
+
+A *sample* is one value of one curve at one time (a morph-weights channel is
+one curve per target), or one node's world transform at one time, or one
+skinned vertex at one time. Before a command evaluates anything it computes
+how many samples the work needs (from key counts and time ranges alone, no
+allocation) and calls :func:`check`; over the limit it raises one
+:class:`~tweenkit.errors.InputError` naming the file, the place (animation
+pointer or USD prim path), the count, the limit and what to change.
+
+Two kinds of work, one limit:
+
+* **Chunked** work (the error metrics of ``compare``, ``check`` and
+  ``resample --report``) evaluates its samples a chunk at a time, so its
+  memory is bounded by the chunk, not by the clip. The limit,
+  :data:`MAX_SAMPLES`, bounds its total work (time).
+* **Held** work keeps all its samples in memory at once (the resampled frames
+  of ``resample``/``check``/``convert --fps``, the gimbal analysis and its
+  plots, key reduction, skinned-vertex error, the USD time samples of
+  ``convert``). It may use ``1 /`` :data:`HELD_DIVISOR` of the limit: at the
+  default that is 6.25 M samples, a few GB at the few hundred bytes a
+  sample of those commands costs at most.
+
+The limit is :data:`MAX_SAMPLES` unless the environment variable
+``TWEENKIT_MAX_SAMPLES`` says otherwise, and a library caller (or the CLI's
+``--max-samples``) raises it for a block of work with :func:`limit`::
+
+    with tweenkit.budget.limit(10**9):
+        report = tweenkit.measure(a, b)
+
+:func:`limit` is a context variable: it applies to this thread and task, and
+:mod:`tweenkit.batch` passes it on to its worker processes.
+"""
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from contextvars import ContextVar
+
+import numpy as np
+
+from .errors import InputError, UsageError
+
+#: Default limit on the samples one piece of work may evaluate (see the module docstring).
+MAX_SAMPLES = 100_000_000
+#: Held (not chunked) work may use this fraction of the limit: ``limit // HELD_DIVISOR``.
+HELD_DIVISOR = 16
+#: Environment variable that replaces :data:`MAX_SAMPLES`.
+ENV = "TWEENKIT_MAX_SAMPLES"
+#: What a refusal says about raising the limit.
+RAISE_HINT = f"or raise the limit with --max-samples N (or {ENV}=N)"
+
+_override: ContextVar[int | None] = ContextVar("tweenkit_max_samples", default=None)
+
+
+def positive_count(value, name: str = "--max-samples") -> int:
+    """``value`` as a positive whole number (``1e9`` and ``1_000`` are accepted), or UsageError."""
+    try:
+        if isinstance(value, str):
+            text = value.strip().replace("_", "")
+            n = int(text) if text.lstrip("+").isdigit() else float(text)
+        else:
+            n = value
+        if isinstance(n, bool):
+            raise ValueError
+        if isinstance(n, float):
+            if not np.isfinite(n) or n != int(n):
+                raise ValueError
+            n = int(n)
+        n = int(n) if isinstance(n, (int, np.integer)) else None
+        if n is None:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise UsageError(f"{name} must be a positive whole number, got {value!r}") from None
+    if n < 1:
+        raise UsageError(f"{name} must be a positive whole number, got {value!r}")
+    return n
+
+
+def max_samples() -> int:
+    """The limit in force: :func:`limit`'s, else ``TWEENKIT_MAX_SAMPLES``, else :data:`MAX_SAMPLES`."""
+    n = _override.get()
+    if n is not None:
+        return n
+    env = os.environ.get(ENV, "").strip()
+    return positive_count(env, ENV) if env else MAX_SAMPLES
+
+
+@contextmanager
+def limit(n):
+    """Use ``n`` (a positive whole number) as the limit inside the block; ``None`` changes nothing."""
+    if n is None:
+        yield max_samples()
+        return
+    token = _override.set(positive_count(n))
+    try:
+        yield _override.get()
+    finally:
+        _override.reset(token)
+
+
+def check(file, where: str | None, count, what: str, hint: str, *, held: bool = False) -> None:
+    """Refuse work of ``count`` samples over the limit (``count == limit`` passes).
+
+    ``what`` says what was counted ("1 curve x 300,000,001 frames"), ``hint``
+    what to change first ("use a lower --fps"); ``held``: the work keeps all
+    its samples in memory (limit ``// HELD_DIVISOR``). Raises
+    :class:`InputError` ``(file, where, message)``; returns None otherwise.
+    """
+    total = max_samples()
+    lim = max(1, total // HELD_DIVISOR) if held else total
+    count = int(count)
+    if count <= lim:
+        return
+    kind = (f"the limit for work held in memory, {lim:,} (--max-samples {total:,} / {HELD_DIVISOR})"
+            if held else f"the limit of {lim:,}")
+    raise InputError(file, where, f"{what} = {count:,} samples, over {kind}; {hint}, {RAISE_HINT}")
+
+
+# counting without allocating ------------------------------------------------------------------
+
+
+def dense_count(key_times, start: float | None = None, end: float | None = None, rate: float = 240.0) -> int:
+    """An upper bound of ``len(tweenkit.sampling.dense_times(key_times, start, end, rate))``:
+    every key, every midpoint and every grid point, without building the set."""
+    distinct = {id(k): k for k in key_times}.values()
+    sizes = [int(np.size(k)) for k in distinct]
+    sizes = [s for s in sizes if s]
+    if not sizes:
+        return 1 + _grid_points(0.0, 0.0, rate)
+    lo = min(float(np.min(k)) for k in distinct if np.size(k)) if start is None else float(start)
+    hi = max(float(np.max(k)) for k in distinct if np.size(k)) if end is None else float(end)
+    return sum(2 * s - 1 for s in sizes) + _grid_points(lo, hi, rate)
+
+
+def _grid_points(lo: float, hi: float, rate: float) -> int:
+    span = (hi - lo) * rate
+    if not np.isfinite(span):
+        return 2 ** 62
+    return max(int(np.ceil(span)), 1) + 1
+
+
+def frame_count(start: float, end: float, fps: float) -> int:
+    """An upper bound of the frames of ``tweenkit.resampling.frame_times(start, end, fps)``."""
+    span = (float(end) - float(start)) * float(fps)
+    if not np.isfinite(span):
+        return 2 ** 62
+    return max(int(np.floor(max(span, 0.0) + 1e-6)), 0) + 2
+
+
+def curves(track, path: str) -> int:
+    """Curves of a channel: one, or one per morph target for weights."""
+    if path == "weights":
+        v = getattr(track, "values", None)
+        return int(v.shape[1]) if v is not None and v.ndim == 2 else 1
+    return 1
+
+
+def animation_where(anim) -> str:
+    """Where an animation is, for messages: its USD prim, else ``/animations/N`` (glTF), else its channels' place."""
+    prim = (anim.source or {}).get("prim")
+    if prim:
+        return str(prim)
+    first = next((c.where for c in anim.channels if c.where), "")
+    if first.startswith("/animations/") or not first:
+        return f"/animations/{anim.index}"
+    return first.rsplit(".", 1)[0]
+
+
+def check_resample(scene, anim, fps: float) -> None:
+    """The frames x curves a resample of ``anim`` at ``fps`` holds (held work)."""
+    frames = frame_count(anim.start, anim.end, fps)
+    n = sum(curves(c.track, c.path) for c in anim.channels)
+    check(scene.path, animation_where(anim), frames * n,
+          f"resampling at {fps:g} fps: {n:,} curve(s) x {frames:,} frames", "use a lower --fps", held=True)
