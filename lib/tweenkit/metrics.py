@@ -27,6 +27,7 @@ swappable object (:class:`ShellMetric`), as in ACL.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from . import quat as Q
 from .curves import Track
 from .kernels import evaluate_tracks
 from .pose import channel_map, world_matrices, world_plan, world_stack
-from .sampling import DENSE_RATE, dense_times
+from .sampling import DENSE_RATE, dense_chunks, dense_times
 from .scene import Animation, Scene
 
 #: Time samples evaluated at once; bounds memory for long, large scenes.
@@ -298,7 +299,10 @@ def _sample_groups(scene: Scene, channels: list, nodes: list, split: bool) -> li
 def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channels: list, nodes: list,
                    t: np.ndarray, shells: dict, metric) -> tuple[dict, dict]:
     """Errors of ``channels`` and shell distances of ``nodes`` over the samples ``t``:
-    ``{channel: (max, time, mean, rms)}`` and ``{node: (max distance, time)}``."""
+    ``{channel: (max, time, mean, rms)}`` and ``{node: (max distance, time)}``.
+
+    ``t`` is an array, or a function ``t(size)`` yielding the samples in pieces of
+    ``size`` (:func:`tweenkit.sampling.dense_chunks`: the set is never held whole)."""
     stats = _Rows(len(channels))
     dist = _Rows(len(nodes))
     node_shells = np.array([shells[n] for n in nodes], dtype=np.float64)
@@ -310,8 +314,8 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     cand_const, cand_live = _split_constant(cand_tracks)
     # Chunks bound the (nodes, samples, 4, 4) world stacks.
     chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
-    for lo in range(0, len(t), chunk):
-        tc = t[lo:lo + chunk]
+    pieces = (t[lo:lo + chunk] for lo in range(0, len(t), chunk)) if isinstance(t, np.ndarray) else t(chunk)
+    for lo, tc in enumerate(pieces):
         ref_vals = _evaluate(ref_live, ref_const, tc)
         cand_vals = _evaluate(cand_live, cand_const, tc)
         rv = [ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc) for key in channels]
@@ -376,14 +380,15 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         channels = sorted(set(ref_tracks) | set(cand_tracks))
         nodes = sorted({n for n, _ in channels})
         split = splits_by_subtree(reference, ref_tracks)
-        t = None if split else dense_times(keys)
+        _check_budget(reference, a, ref_tracks, cand_tracks, channels, nodes, split)
+        t = None if split else partial(dense_chunks, keys)
         per_channel: dict = {}
         per_node: dict = {}
         for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
             sub_ref = {k: v for k, v in ref_tracks.items() if k in g_channels}
             sub_cand = {k: v for k, v in cand_tracks.items() if k in g_channels}
-            tg = t if not split else dense_times(
-                [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
+            tg = t if not split else partial(
+                dense_chunks, [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
             s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
             per_channel.update(s)
             per_node.update(dd)
@@ -402,6 +407,30 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         if skinned:
             report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
     return report
+
+
+def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict, channels: list,
+                  nodes: list, split: bool) -> None:
+    """Refuse, before any sample is made, a measurement of more than the budget's samples:
+    dense times x (curves compared + nodes carried through the hierarchy), per sample group
+    (chunked work: memory is bounded by :data:`CHUNK`, the limit bounds the time)."""
+    from .budget import check, curves, dense_count
+
+    total, times, width_all = 0, 0, 0
+    for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
+        keys = [v.times for k, v in ref_tracks.items() if k in g_channels] + \
+            [v.times for k, v in cand_tracks.items() if k in g_channels]
+        n_t = dense_count(keys)
+        width = sum(curves(ref_tracks.get(k) or cand_tracks.get(k), k[1]) for k in g_channels)
+        total += n_t * (width + len(g_nodes))
+        width_all += width
+        times = max(times, n_t)
+    from .budget import animation_where
+
+    check(reference.path, animation_where(anim), total,
+          f"error metrics: ({width_all:,} curve(s) + {len(nodes):,} node(s)) x up to {times:,} dense "
+          f"samples ({DENSE_RATE:g} Hz over {anim.end - anim.start:g} s, keys and midpoints)",
+          "shorten the animation's time range")
 
 
 def _column_max(a: np.ndarray) -> np.ndarray:
@@ -522,11 +551,18 @@ def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: d
     if doc is None or not hasattr(doc, "skinned_vertices"):
         return out
     keys = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
-    t = dense_times(keys, rate=0.0)
     skinned = [n for n in scene.nodes if n.skin is not None and n.mesh is not None and 0 <= n.skin < len(scene.skins)]
     joints_all = sorted({j for n in skinned for j in scene.skins[n.skin].joints if 0 <= j < len(scene.nodes)})
     if not joints_all:
         return out
+    from .budget import animation_where, check, dense_count
+
+    n_t = dense_count(keys, rate=0.0)
+    verts = sum(int(doc.skinned_vertices(n.mesh)[0].shape[0]) for n in skinned)
+    check(scene.path, animation_where(anim), n_t * (verts + len(joints_all)),
+          f"skinned-vertex error: ({verts:,} skinned vertices + {len(joints_all):,} joints) x up to {n_t:,} "
+          "key and midpoint times", "reduce the keys (`tweenkit reduce`) first", held=True)
+    t = dense_times(keys, rate=0.0)
     w_ref = world_matrices(scene, ref_tracks, t, joints_all, evaluate_tracks(ref_tracks, t))
     w_cand = world_matrices(scene, cand_tracks, t, joints_all, evaluate_tracks(cand_tracks, t))
     by_skin: dict[int, list] = {}
