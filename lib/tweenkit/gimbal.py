@@ -331,6 +331,36 @@ def analyze_track(track: Track, orders=("XYZ",), margin_deg: float = 10.0, *, ra
     return results
 
 
+def check_budget(file, where: str, track: Track, orders: int, rate: float = DENSE_RATE) -> None:
+    """Refuse, before sampling, a track whose analysis would hold more than the budget's samples:
+    its dense times x (the six decompositions for the recommendation + the ``orders`` analysed).
+    Held work (:mod:`tweenkit.budget`): every sample is kept until the track is done."""
+    from .budget import check, dense_count
+
+    n_t = dense_count([track.times], rate=rate)
+    check(file, where, n_t * (len(E.ORDERS) + orders),
+          f"gimbal analysis: up to {n_t:,} dense samples ({rate:g} Hz over {track.end - track.start:g} s) "
+          f"x {len(E.ORDERS) + orders} Euler decompositions", "shorten the channel's time range", held=True)
+
+
+def _check_scene_budget(scene: Scene, opts: GimbalOptions) -> None:
+    """Every rotation channel's :func:`check_budget`, before any is analysed; with
+    ``keep_samples`` also the samples the findings keep until the plots are drawn."""
+    from .budget import animation_where, check, dense_count
+
+    per_order = len(opts.orders) if opts.orders else 1
+    kept, where = 0, None
+    for anim in scene.animations:
+        for ch in anim.channels:
+            if ch.path == "rotation":
+                check_budget(scene.path, ch.where, ch.track, per_order, opts.rate)
+                kept += dense_count([ch.track.times], rate=opts.rate) * per_order
+                where = where or animation_where(anim)
+    if opts.keep_samples:
+        check(scene.path, where, kept, "gimbal plots: the dense samples kept for every rotation channel",
+              "plot fewer files or channels", held=True)
+
+
 def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float = DENSE_RATE,
             flip_window: float = FLIP_WINDOW, keep_samples: bool = False) -> list[GimbalFinding]:
     """Gimbal findings for every rotation channel of every animation of ``scene``.
@@ -342,6 +372,7 @@ def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float 
     options.
     """
     opts = GimbalOptions(orders, margin_deg, rate, flip_window, keep_samples).validated()
+    _check_scene_budget(scene, opts)
     findings = []
     for anim in scene.animations:
         for ch in anim.channels:

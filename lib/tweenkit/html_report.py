@@ -172,6 +172,11 @@ def rotation_curves(reference, candidate, animation_index: int, node_index: int,
     lo, hi = float(alltimes.min()), float(alltimes.max())
     own = [tr.times for tr in (ref_tracks.get(key), cand_tracks.get(key)) if tr is not None]
     extra = [np.asarray([x for x in extra_times if x is not None and lo <= x <= hi], dtype=np.float64)]
+    from .budget import animation_where, check, dense_count
+
+    n_t = dense_count(own + extra, start=lo, end=hi)
+    check(reference.path, animation_where(a), 4 * n_t, f"plot of node {node_index}: up to {n_t:,} dense samples "
+          "x (2 curves + 2 Euler decompositions)", "plot fewer channels (--plot-top)", held=True)
     t = dense_times(own + extra, start=lo, end=hi)
     rv = _values(reference, ref_tracks, key, t)
     cv = _values(reference, cand_tracks, key, t)
@@ -198,6 +203,9 @@ def gimbal_curves(scene, animation_index: int, where: str, order: str, *,
     if ch is None:
         raise LookupError(f"rotation channel {where or '?'} of animation {animation_index} not in {scene.path}")
     track = ch.track
+    from .gimbal import check_budget
+
+    check_budget(scene.path, ch.where, track, 2)
     t = dense_times([track.times])
     q = Q.normalize(track.evaluate(t), return_mask=True)[0]
     cand = None

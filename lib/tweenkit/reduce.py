@@ -664,6 +664,20 @@ def _rest(scene: Scene, node: int, path: str):
     return {"rotation": n.rotation, "translation": n.translation, "scale": n.scale}.get(path)
 
 
+def _check_budget(scene: Scene, anim: Animation, keys: list) -> None:
+    """Refuse, before sampling, a reduction that would hold more than the budget's samples: every
+    channel keeps its reference values on the animation's dense set until the animation is done,
+    and the verification samples the set again (held work, :mod:`tweenkit.budget`)."""
+    from .budget import animation_where, check, curves, dense_count
+
+    n_t = dense_count(keys)
+    width = sum(curves(c.track, c.path) for c in anim.channels)
+    check(scene.path, animation_where(anim), n_t * (width + 1),
+          f"key reduction: ({width:,} curve(s) + the verification) x up to {n_t:,} dense samples "
+          f"(240 Hz over {anim.end - anim.start:g} s, keys and midpoints)",
+          "shorten the animation's time range", held=True)
+
+
 class _AnimationJob:
     def __init__(self, scene: Scene, reference: Scene, anim: Animation, ref_anim: Animation | None,
                  opts: ReduceOptions, same: bool):
@@ -671,6 +685,7 @@ class _AnimationJob:
         self.ref_anim = ref_anim
         self.ref_tracks = channel_map(ref_anim)
         keys = [t.times for t in self.ref_tracks.values()] + [c.track.times for c in anim.channels]
+        _check_budget(scene, anim, keys)
         self.s0 = dense_times(keys)
         self.same = same
 

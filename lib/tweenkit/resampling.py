@@ -221,6 +221,11 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
     """
     opts = options.validated()
     scene.check_animation_names(opts.animations)
+    from .budget import check_resample  # the frames it will hold, before any is made
+
+    for anim in scene.animations:
+        if anim.selected(opts.animations):
+            check_resample(scene, anim, opts.fps)
     if not summary:
         return scene.replace_animations([_resample_animation(anim, opts)[0] if anim.selected(opts.animations)
                                          else anim for anim in scene.animations]), None

@@ -109,6 +109,11 @@ def convert(input_path, output_path, fps: float | None = None) -> WriteResult:
         from ..resampling import resample
 
         scene, _ = resample(scene, resampling)
+    from ..budget import animation_where, check, curves
+
+    for anim in scene.animations:  # every key becomes a time sample (a Python value) before the write
+        n = sum(c.track.keys * curves(c.track, c.path) for c in anim.channels)
+        check(src, animation_where(anim), n, "time samples to write", "convert with a lower --fps", held=True)
     if out_fmt == "usd":
         return _gltf_to_usd(scene, dst, fps)
     return _usd_to_gltf(scene, dst, fps is not None)
