@@ -219,6 +219,7 @@ class Runner:
 
         results: dict[int, Any] = {}
         state = {"next": 0, "done": 0}
+        limit = _budget_limit()
 
         def finish(i, out):
             results[i] = out
@@ -245,7 +246,7 @@ class Runner:
                 pool, started = self._pool, self._started
                 batch, todo = todo, []
             token = uuid.uuid4().hex
-            futures = {pool.submit(_call, func, items[i], (token, i)): i for i in batch}
+            futures = {pool.submit(_call, func, items[i], (token, i), limit): i for i in batch}
             began: set[int] = set()
             broken: list[int] = []
             pending = set(futures)
@@ -337,11 +338,12 @@ class Runner:
         from distributed import as_completed
 
         self._probe(client, func)
+        limit = _budget_limit()
         token = uuid.uuid4().hex[:12]
         order = _by_cost(items)
         futures = {}
         for rank, i in enumerate(order):
-            f = client.submit(_call, func, items[i], None, key=f"tweenkit-{token}-{i}", pure=False,
+            f = client.submit(_call, func, items[i], None, limit, key=f"tweenkit-{token}-{i}", pure=False,
                               priority=len(order) - rank)
             futures[f] = i
         results: dict[int, Any] = {}
@@ -396,12 +398,16 @@ class _Raised:
     exc: BaseException
 
 
-def _call(func, item, tag):
-    """Run ``func(item)`` in a worker; an exception comes back as :class:`_Raised` (picklable)."""
+def _call(func, item, tag, limit=None):
+    """Run ``func(item)`` in a worker; an exception comes back as :class:`_Raised` (picklable).
+    ``limit``: the caller's :func:`tweenkit.budget.max_samples`, in force in the worker too."""
+    from . import budget
+
     if tag is not None and _STARTED is not None:
         _STARTED.put(tag)
     try:
-        return func(item)
+        with budget.limit(limit):
+            return func(item)
     except Exception as exc:  # noqa: BLE001
         import pickle
 
@@ -415,6 +421,13 @@ def _call(func, item, tag):
             if hasattr(exc, "add_note"):
                 exc.add_note(f"in the worker:\n{text}")
         return _Raised(exc)
+
+
+def _budget_limit() -> int:
+    """The sample limit in force here (``--max-samples``, ``TWEENKIT_MAX_SAMPLES`` or the default), for the workers."""
+    from .budget import max_samples
+
+    return max_samples()
 
 
 def _worker_probe(modules):
