@@ -20,7 +20,7 @@ from typing import List, Optional
 import typer
 
 from . import usd_cmd
-from .options import Format, Method, Order, output_target
+from .options import Format, Method, Order, max_samples_option, output_target, sample_budget
 from .report_cmds import dask_option, is_batch, jobs_option, quiet_option, resample_tree, suffix_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
@@ -120,12 +120,20 @@ def resample(
                                help="Resample a file with spec errors anyway, repairing what has one well-defined "
                                     "repair (non-unit keys, hemisphere flips, missing min/max, byteStride); "
                                     "says what it repaired."),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Re-interpolate every animation onto a uniform frame grid and write the result.
 
     With a folder, a glob pattern or several inputs, -o names an output folder and the input tree is
     mirrored below it.
     """
+    with sample_budget(max_samples):
+        return _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance,
+                         write_orient, flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force)
+
+
+def _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance, write_orient,
+              flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force) -> int:
     from tweenkit import ResampleOptions, UsageError, resample as do_resample, save
 
     if is_batch(inputs):

@@ -9,6 +9,8 @@ from typing import Optional
 
 import typer
 
+from .options import max_samples_option, sample_budget
+
 
 def convert(
     input: Path = typer.Argument(..., metavar="INPUT", show_default=False,
@@ -18,11 +20,13 @@ def convert(
     fps: Optional[float] = typer.Option(None, "--fps",
                                         help="Resample to this rate first (also the USD timeCodesPerSecond); "
                                              "default: keep every key as it is."),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Convert between glTF and USD: nodes, meshes, skins (UsdSkel) and animations, keys unchanged."""
     from tweenkit.io.convert import convert as do_convert
 
-    result = do_convert(input, output, fps=fps)
+    with sample_budget(max_samples):
+        result = do_convert(input, output, fps=fps)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     print(f"{input} -> {', '.join(str(f) for f in result.files)}", file=sys.stderr)

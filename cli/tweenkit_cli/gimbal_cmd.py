@@ -22,6 +22,7 @@ from typing import List, Optional
 
 import typer
 
+from .options import max_samples_option, sample_budget
 from .report_cmds import (_finished_line, _internal_error, batch_inputs, check_html_target, check_plot_top,
                           dask_option, html_option, jobs_option, plot_top_option, progress_bars, quiet_option)
 
@@ -52,6 +53,7 @@ def gimbal(
     dask_scheduler: Optional[str] = dask_option(),
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
+    max_samples: Optional[int] = max_samples_option(),
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
     from tweenkit.errors import UsageError
@@ -87,7 +89,7 @@ def gimbal(
     def crashed(path, exc):
         return GimbalFileResult(path, None, _internal_error(path, exc))
 
-    with runner, progress_bars(quiet, items=len(files)) as bars:
+    with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
         for r in runner.imap(work, files, progress=bars.task("gimbal"), on_error=crashed):
             if r.error is not None:  # unreadable or invalid: report it and go on
                 results.append((r.path, None, r.error))

@@ -56,3 +56,19 @@ def output_target(input, output, in_place: bool):
     if not in_place and target.resolve() == input.resolve():
         raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
     return target
+
+
+def max_samples_option():
+    """``--max-samples N``, shared by every command that samples curves (see :mod:`tweenkit.budget`)."""
+    import typer
+
+    return typer.Option(None, "--max-samples", metavar="N", show_default=False,
+                        help="Refuse work of more than N samples (default 100000000, or TWEENKIT_MAX_SAMPLES; "
+                             "work held in memory at once gets N/16). Raise it for very long clips.")
+
+
+def sample_budget(max_samples):
+    """The context in which a command works: ``--max-samples`` (validated), or the default/env limit."""
+    from tweenkit.budget import limit
+
+    return limit(max_samples)

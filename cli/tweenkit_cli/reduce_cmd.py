@@ -21,7 +21,7 @@ from typing import Optional
 
 import typer
 
-from .options import output_target
+from .options import max_samples_option, output_target, sample_budget
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -110,6 +110,7 @@ def reduce(
     report: Optional[Path] = typer.Option(None, "--report", metavar="FILE.json",
                                           help="Also write the reduction summary (JSON) here."),
     in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
+    max_samples: Optional[int] = max_samples_option(),
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
     from tweenkit import UsageError, load, save
@@ -121,8 +122,9 @@ def reduce(
 
     from tweenkit.reduce import reduce as do_reduce
 
-    scene = load(input)
-    new, summary = do_reduce(scene, opts)
+    with sample_budget(max_samples):
+        scene = load(input)
+        new, summary = do_reduce(scene, opts)
     written = save(new, target, overwrite_inputs=in_place)
     from .render import emit, messages
 

@@ -18,7 +18,7 @@ from typing import List, Optional
 
 import typer
 
-from .options import CheckFormat, Method, ReportFormat
+from .options import CheckFormat, Method, ReportFormat, max_samples_option, sample_budget
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -157,8 +157,18 @@ def compare(
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
     quiet: bool = quiet_option(),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned vertices."""
+    plot_top = check_plot_top(plot_top)
+    check_html_target(html)
+    with sample_budget(max_samples):
+        return _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html,
+                        plot_top, quiet)
+
+
+def _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html, plot_top,
+             quiet) -> int:
     import time
 
     from tweenkit import load
@@ -167,8 +177,6 @@ def compare(
     from .render import emit
     from .render_report import REPORT_FORMATS
 
-    plot_top = check_plot_top(plot_top)
-    check_html_target(html)
     t0 = time.perf_counter()
     ref = load(reference)
     cand = load(candidate)
@@ -218,6 +226,7 @@ def check(
                                        help="Apply only these rules (codes or patterns, comma-separated)."),
     severity: Optional[List[str]] = typer.Option(None, "--severity", metavar="CODE=error|warning|info|off",
                                                  help="Set a rule's severity (off: skip it); repeatable."),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
     from tweenkit.check import exit_code, summarize
@@ -242,7 +251,7 @@ def check(
 
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
-    with runner, progress_bars(quiet, items=len(files)) as bars:
+    with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
         results = run_check(runner, files, missing, opts, bars.task("check"))
         page = None
         if html is not None:
