@@ -1,0 +1,138 @@
+"""The sample budget: one limit, its override, the boundary, and the dense set in chunks."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from helpers import rotation_file
+from tweenkit import budget
+from tweenkit.errors import InputError, UsageError
+
+
+def test_count_equal_to_the_limit_passes_and_one_more_is_refused():
+    with budget.limit(1000):
+        budget.check("f.gltf", "/animations/0", 1000, "work", "do less")
+        with pytest.raises(InputError) as info:
+            budget.check("f.gltf", "/animations/0", 1001, "work", "do less")
+    e = info.value
+    assert (e.file, e.where) == ("f.gltf", "/animations/0")
+    assert "1,001" in e.message and "1,000" in e.message and "--max-samples" in e.message
+    assert budget.ENV in e.message
+
+
+def test_held_work_gets_a_sixteenth_of_the_limit():
+    with budget.limit(16 * 1000):
+        budget.check("f", "", 1000, "work", "do less", held=True)
+        with pytest.raises(InputError, match="16,000 / 16"):
+            budget.check("f", "", 1001, "work", "do less", held=True)
+
+
+def test_environment_variable_and_context_manager(monkeypatch):
+    monkeypatch.delenv(budget.ENV, raising=False)
+    assert budget.max_samples() == budget.MAX_SAMPLES
+    monkeypatch.setenv(budget.ENV, "1234")
+    assert budget.max_samples() == 1234
+    with budget.limit(99):
+        assert budget.max_samples() == 99
+        with budget.limit(None):
+            assert budget.max_samples() == 99
+    assert budget.max_samples() == 1234
+    monkeypatch.setenv(budget.ENV, "lots")
+    with pytest.raises(UsageError, match=budget.ENV):
+        budget.max_samples()
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, "x", "", True, float("inf")])
+def test_the_limit_is_a_positive_whole_number(bad):
+    with pytest.raises(UsageError, match="positive whole number"):
+        with budget.limit(bad):
+            pass
+
+
+def test_dense_count_bounds_the_dense_set():
+    from tweenkit.sampling import dense_times
+
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        keys = [np.sort(rng.uniform(0, rng.uniform(0, 20), rng.integers(1, 50))) for _ in range(3)]
+        for rate in (240.0, 0.0, 30.0):
+            assert len(dense_times(keys, rate=rate)) <= budget.dense_count(keys, rate=rate)
+
+
+def test_dense_chunks_are_the_dense_set_in_pieces(monkeypatch):
+    import tweenkit.sampling as S
+
+    rng = np.random.default_rng(2)
+    for case in range(100):
+        base = float(rng.choice([0.0, 1e4]))  # far from 0: float32 keys a rounding off the grid
+        keys = [(base + np.arange(rng.integers(1, 40)) / rng.choice([24, 30, 60])).astype(np.float32)
+                .astype(np.float64) for _ in range(2)] + [base + np.sort(rng.uniform(0, 5, 7))]
+        rate = float(rng.choice([240.0, 0.0, 13.0]))
+        kw = {} if case % 3 else {"start": base - 0.25, "end": float(max(k.max() for k in keys)) + 0.5}
+        size = int(rng.choice([1, 5, 64, 4096]))
+        monkeypatch.setattr(S, "GRID_BLOCK", int(rng.choice([1, 7, 1 << 16])))
+        pieces = list(S.dense_chunks(keys, size, rate=rate, **kw))
+        assert all(len(p) == size for p in pieces[:-1])
+        got, want = np.concatenate(pieces), S.dense_times(keys, rate=rate, **kw)
+        assert np.array_equal(got.view(np.int64), want.view(np.int64))
+
+
+LONG = (0.0, 1e7)
+
+
+@pytest.fixture
+def long_scene(tmp_path):
+    from tweenkit import load
+
+    return load(rotation_file(tmp_path, "long.gltf", times=LONG))
+
+
+def test_every_library_entry_point_refuses_the_long_clip_before_allocating(long_scene):
+    import tracemalloc
+
+    from tweenkit.gimbal import analyze
+    from tweenkit.metrics import measure
+    from tweenkit.reduce import reduce
+    from tweenkit.resampling import ResampleOptions, resample
+
+    calls = [lambda: measure(long_scene, long_scene), lambda: analyze(long_scene),
+             lambda: analyze(long_scene, keep_samples=True), lambda: reduce(long_scene),
+             lambda: resample(long_scene, ResampleOptions(fps=30))]
+    for call in calls:
+        tracemalloc.start()
+        with pytest.raises(InputError) as info:
+            call()
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak < 20 * 2 ** 20
+        assert info.value.file.endswith("long.gltf") and info.value.where.startswith("/animations/0")
+        assert "over the limit" in info.value.message
+
+
+def test_a_raised_limit_lets_a_long_clip_through_with_memory_bounded_by_the_chunk(tmp_path):
+    """A 2-hour clip (1.7 M dense samples) is over a limit of 1 M; raised, the chunked measure
+    keeps its memory at the chunk's size, far below what the dense set would need (14 MB)."""
+    import tracemalloc
+
+    from tweenkit import load
+    from tweenkit.metrics import measure
+
+    scene = load(rotation_file(tmp_path, "two_hours.gltf", times=(0.0, 7200.0)))
+    with budget.limit(1_000_000), pytest.raises(InputError, match="over the limit of 1,000,000"):
+        measure(scene, scene)
+    with budget.limit(10_000_000):
+        tracemalloc.start()
+        report = measure(scene, scene)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    assert report.summary["max_angle_deg"] == 0.0
+    assert peak < 8 * 2 ** 20
+
+
+def test_plot_curves_refuse_what_they_would_hold(long_scene):
+    from tweenkit.html_report import gimbal_curves, rotation_curves
+
+    with pytest.raises(InputError, match="over the limit"):
+        rotation_curves(long_scene, long_scene, 0, 0)
+    with pytest.raises(InputError, match="over the limit"):
+        gimbal_curves(long_scene, 0, long_scene.animations[0].channels[0].where, "XYZ")
