@@ -21,7 +21,8 @@ from typing import List, Optional
 import typer
 
 from . import usd_cmd
-from .options import Format, Method, Order, force_option, output_target, uri_root_option
+from .options import (Format, Method, Order, force_option, max_samples_option, output_target, sample_budget,
+                      uri_root_option)
 from .report_cmds import dask_option, is_batch, jobs_option, quiet_option, resample_tree, suffix_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
@@ -119,12 +120,20 @@ def resample(
     dask_scheduler: Optional[str] = dask_option(),
     force: bool = force_option(),
     uri_root: Optional[Path] = uri_root_option(),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Re-interpolate every animation onto a uniform frame grid and write the result.
 
     With a folder, a glob pattern or several inputs, -o names an output folder and the input tree is
     mirrored below it.
     """
+    with sample_budget(max_samples):
+        return _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance,
+                         write_orient, flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force)
+
+
+def _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance, write_orient,
+              flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force) -> int:
     from tweenkit import ResampleOptions, UsageError, resample as do_resample, save
 
     if is_batch(inputs):

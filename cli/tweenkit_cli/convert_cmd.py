@@ -9,7 +9,7 @@ from typing import Optional
 
 import typer
 
-from .options import force_option, uri_root_option
+from .options import force_option, max_samples_option, sample_budget, uri_root_option
 
 
 def convert(
@@ -22,11 +22,13 @@ def convert(
                                              "default: keep every key as it is."),
     force: bool = force_option(),
     uri_root: Optional[Path] = uri_root_option(),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Convert between glTF and USD: nodes, meshes, skins (UsdSkel) and animations, keys unchanged."""
     from tweenkit.io.convert import convert as do_convert
 
-    result = do_convert(input, output, fps=fps, force=force)
+    with sample_budget(max_samples):
+        result = do_convert(input, output, fps=fps, force=force)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     print(f"{input} -> {', '.join(str(f) for f in result.files)}", file=sys.stderr)

@@ -21,7 +21,7 @@ from typing import Optional
 
 import typer
 
-from .options import force_option, output_target, uri_root_option
+from .options import force_option, max_samples_option, output_target, sample_budget, uri_root_option
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -112,6 +112,7 @@ def reduce(
     in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
     force: bool = force_option(),
     uri_root: Optional[Path] = uri_root_option(),
+    max_samples: Optional[int] = max_samples_option(),
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
     from tweenkit import UsageError, save
@@ -124,8 +125,9 @@ def reduce(
 
     from tweenkit.reduce import reduce as do_reduce
 
-    scene, repairs = load_checked(input, force=force)
-    new, summary = do_reduce(scene, opts)
+    with sample_budget(max_samples):
+        scene, repairs = load_checked(input, force=force)
+        new, summary = do_reduce(scene, opts)
     summary.notes[:0] = [f"repaired: {r}" for r in repairs]
     written = save(new, target, overwrite_inputs=in_place)
     from .render import emit, messages

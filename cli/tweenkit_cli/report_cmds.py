@@ -18,7 +18,8 @@ from typing import List, Optional
 
 import typer
 
-from .options import CheckFormat, Method, ReportFormat, force_option, uri_root_option
+from .options import (CheckFormat, Method, ReportFormat, force_option, max_samples_option, sample_budget,
+                      uri_root_option)
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -159,8 +160,18 @@ def compare(
     quiet: bool = quiet_option(),
     force: bool = force_option(),
     uri_root: Optional[Path] = uri_root_option(),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned vertices."""
+    plot_top = check_plot_top(plot_top)
+    check_html_target(html)
+    with sample_budget(max_samples):
+        return _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html,
+                        plot_top, quiet, force)
+
+
+def _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html, plot_top,
+             quiet, force) -> int:
     import time
 
     from tweenkit.metrics import measure
@@ -169,8 +180,6 @@ def compare(
     from .render import emit
     from .render_report import REPORT_FORMATS
 
-    plot_top = check_plot_top(plot_top)
-    check_html_target(html)
     t0 = time.perf_counter()
     ref, _ = load_checked(reference, force=force)
     cand, _ = load_checked(candidate, force=force)
@@ -221,6 +230,7 @@ def check(
     severity: Optional[List[str]] = typer.Option(None, "--severity", metavar="CODE=error|warning|info|off",
                                                  help="Set a rule's severity (off: skip it); repeatable."),
     uri_root: Optional[Path] = uri_root_option(),
+    max_samples: Optional[int] = max_samples_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
     from tweenkit.check import exit_code, summarize
@@ -245,7 +255,7 @@ def check(
 
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
-    with runner, progress_bars(quiet, items=len(files)) as bars:
+    with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
         results = run_check(runner, files, missing, opts, bars.task("check"))
         page = None
         if html is not None:

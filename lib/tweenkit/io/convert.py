@@ -112,6 +112,11 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
         from ..resampling import resample
 
         scene, _ = resample(scene, resampling)
+    from ..budget import animation_where, check, curves
+
+    for anim in scene.animations:  # every key becomes a time sample (a Python value) before the write
+        n = sum(c.track.keys * curves(c.track, c.path) for c in anim.channels)
+        check(src, animation_where(anim), n, "time samples to write", "convert with a lower --fps", held=True)
     from .usd_read import pxr_modules
 
     pxr = pxr_modules()
