@@ -18,8 +18,10 @@ Two kinds of work, one limit:
   of ``resample``/``check``/``convert --fps``, the gimbal analysis and its
   plots, key reduction, skinned-vertex error, the USD time samples of
   ``convert``). It may use ``1 /`` :data:`HELD_DIVISOR` of the limit: at the
-  default that is 6.25 M samples, a few GB at the few hundred bytes a
-  sample of those commands costs at most.
+  default that is 25 M samples: a 10-minute, 60-bone mocap take at 120 fps
+  (8.6 M resampled curve-frames, 17 M reduce samples) fits, and memory stays
+  under ~6 GB at what a sample costs at most (reduce ~250 B per curve-sample,
+  gimbal ~500 B per dense sample, counted 7 times).
 
 The limit is :data:`MAX_SAMPLES` unless the environment variable
 ``TWEENKIT_MAX_SAMPLES`` says otherwise, and a library caller (or the CLI's
@@ -44,7 +46,7 @@ from .errors import InputError, UsageError
 #: Default limit on the samples one piece of work may evaluate (see the module docstring).
 MAX_SAMPLES = 100_000_000
 #: Held (not chunked) work may use this fraction of the limit: ``limit // HELD_DIVISOR``.
-HELD_DIVISOR = 16
+HELD_DIVISOR = 4
 #: Environment variable that replaces :data:`MAX_SAMPLES`.
 ENV = "TWEENKIT_MAX_SAMPLES"
 #: What a refusal says about raising the limit.

@@ -22,7 +22,7 @@ import numpy as np
 from . import euler as E
 from . import quat as Q
 from .curves import Track, bracket
-from .errors import UsageError
+from .errors import InputError, UsageError
 from .kernels import Brackets, batchable, evaluate_linear_many
 from .kernels import finish_rotations as finish_rotations_many
 from .sampling import GRID_MERGE
@@ -235,7 +235,7 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
         if anim.selected(opts.animations):
             check_resample(scene, anim, opts.fps)
     if not summary:
-        return scene.replace_animations([_resample_animation(anim, opts)[0] if anim.selected(opts.animations)
+        return scene.replace_animations([_resample_animation(anim, opts, scene.path)[0] if anim.selected(opts.animations)
                                          else anim for anim in scene.animations]), None
     summary = ResampleSummary(opts.fps, opts.method)
     out = []
@@ -244,7 +244,7 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
             out.append(anim)
             summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
             continue
-        new, t, results = _resample_animation(anim, opts)
+        new, t, results = _resample_animation(anim, opts, scene.path)
         info = {"animation": anim.label, "index": anim.index, "start": float(t[0]), "end": float(t[-1]),
                 "frames": len(t), "channels": []}
         for ch, (track, how) in zip(anim.channels, results):
@@ -263,9 +263,15 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
     return scene.replace_animations(out), summary
 
 
-def _resample_animation(anim: Animation, opts: ResampleOptions) -> tuple[Animation, np.ndarray, list]:
-    """The resampled animation, its grid and ``(track, how)`` per channel."""
-    t = frame_times(anim.start, anim.end, opts.fps)
+def _resample_animation(anim: Animation, opts: ResampleOptions, file=None) -> tuple[Animation, np.ndarray, list]:
+    """The resampled animation, its grid and ``(track, how)`` per channel. A grid float32
+    cannot hold is an :class:`InputError` naming ``file`` and the animation."""
+    try:
+        t = frame_times(anim.start, anim.end, opts.fps)
+    except UsageError as exc:
+        from .budget import animation_where
+
+        raise InputError(file, animation_where(anim), f"{exc}; use a lower --fps") from None
     results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
     channels = [ch.with_track(track) for ch, (track, _) in zip(anim.channels, results)]
     return Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)), t, results

@@ -79,14 +79,14 @@ def test_max_samples_is_validated(capsys, long_clip, bad):
 
 def test_raising_the_limit_lets_a_long_clip_through(capsys, tmp_path, monkeypatch):
     """Two hours: 1.7 M dense samples, over a limit of 1 M, through at 50 M (flag or env);
-    ten minutes in gimbal: 144 k samples x 7 decompositions, held (limit / 16)."""
+    ten minutes in gimbal: 144 k samples x 7 decompositions, held (limit / 4)."""
     f = rotation_file(tmp_path, "two_hours.gltf", times=(0.0, 7200.0))
     g = rotation_file(tmp_path, "ten_minutes.gltf", times=(0.0, 600.0))
     monkeypatch.setenv("TWEENKIT_MAX_SAMPLES", "1000000")
     code, _, err = run_cli(capsys, "compare", f, f)
     assert code == 2 and "over the limit of 1,000,000" in err
     code, _, err = run_cli(capsys, "gimbal", g)
-    assert code == 2 and "over the limit for work held in memory, 62,500" in err
+    assert code == 2 and "over the limit for work held in memory, 250,000" in err
     code, out, err = run_cli(capsys, "compare", f, f, "--max-samples", "50000000")
     assert code == 0, err
     monkeypatch.setenv("TWEENKIT_MAX_SAMPLES", "20000000")

@@ -20,10 +20,10 @@ def test_count_equal_to_the_limit_passes_and_one_more_is_refused():
     assert budget.ENV in e.message
 
 
-def test_held_work_gets_a_sixteenth_of_the_limit():
-    with budget.limit(16 * 1000):
+def test_held_work_gets_a_quarter_of_the_limit():
+    with budget.limit(4 * 1000):
         budget.check("f", "", 1000, "work", "do less", held=True)
-        with pytest.raises(InputError, match="16,000 / 16"):
+        with pytest.raises(InputError, match="4,000 / 4"):
             budget.check("f", "", 1001, "work", "do less", held=True)
 
 
