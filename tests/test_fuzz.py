@@ -366,7 +366,7 @@ def _where(exc: BaseException) -> str:
 
 def _locate_check_crash(path: Path) -> list[str]:
     """check's batch runner turns a crash into an "internal error" result; find where it was."""
-    from tweenkit.check import check_file
+    from tweenkit.pipelines.check import check_file
 
     try:
         check_file(path)

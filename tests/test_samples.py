@@ -9,8 +9,8 @@ import numpy as np
 
 import tweenkit as tk
 from helpers import run_validator
-from tweenkit import euler as E
-from tweenkit import quat as Q
+from tweenkit.maths import euler as E
+from tweenkit.maths import quat as Q
 
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 ASSETS = ("tank", "gimbal_demo", "flip_demo")

@@ -21,9 +21,24 @@ from typing import List, Optional
 import typer
 
 from . import usd_cmd
-from .options import (Format, Method, Order, force_option, max_samples_option, output_target, sample_budget,
-                      uri_root_option)
-from .report_cmds import dask_option, is_batch, jobs_option, quiet_option, resample_tree, suffix_option
+from .options import (
+    Format,
+    Method,
+    Order,
+    force_option,
+    max_samples_option,
+    output_target,
+    sample_budget,
+    uri_root_option,
+)
+from .report_cmds import (
+    dask_option,
+    is_batch,
+    jobs_option,
+    quiet_option,
+    resample_tree,
+    suffix_option,
+)
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -134,7 +149,8 @@ def resample(
 
 def _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance, write_orient,
               flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force) -> int:
-    from tweenkit import ResampleOptions, UsageError, resample as do_resample, save
+    from tweenkit import ResampleOptions, UsageError, save
+    from tweenkit import resample as do_resample
 
     if is_batch(inputs):
         if max_angle is not None and not reduce_keys:
@@ -151,7 +167,7 @@ def _resample(inputs, output, fps, method, euler_order, animation, in_place, rep
 
     target = output_target(input, output, in_place)
     save_options = usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten)
-    from tweenkit.repair import load_checked
+    from tweenkit.operations.repair import load_checked
 
     scene, repairs = load_checked(input, force=force)
     opts = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
@@ -162,14 +178,14 @@ def _resample(inputs, output, fps, method, euler_order, animation, in_place, rep
         raise UsageError("--max-angle applies to --reduce; give --reduce too")
     reduced = None
     if reduce_keys:
-        from tweenkit.reduce import ReduceOptions, reduce_scene
+        from tweenkit.operations.reduce import ReduceOptions, reduce_scene
 
         ropts = ReduceOptions(max_angle=0.05 if max_angle is None else max_angle, animations=opts.animations)
         # The guarantee is relative to the original source, not to the frame grid.
         new, reduced = reduce_scene(new, ropts, reference=scene)
     measured = None
     if report is not None:
-        from tweenkit.metrics import measure
+        from tweenkit.measurement.metrics import measure
 
         measured = measure(scene, new, shell_distance=shell_distance, fps=opts.fps, method=opts.method)
         measured.candidate = str(target)

@@ -7,7 +7,7 @@ fast. The exit code is returned: 2 when any input is unreadable, else 1 when
 any channel is flagged, else 0. A bad file is reported and the batch goes on.
 
 The per-file work is :func:`gimbal_file` (module level, so that
-:mod:`tweenkit.batch` can run it in worker processes or on a Dask cluster);
+:mod:`tweenkit.parallel.batch` can run it in worker processes or on a Dask cluster);
 the command collects its results in path order, names and writes the plots
 here, and renders the report.
 """
@@ -23,8 +23,19 @@ from typing import List, Optional
 import typer
 
 from .options import force_option, max_samples_option, sample_budget, uri_root_option
-from .report_cmds import (_finished_line, _internal_error, batch_inputs, check_html_target, check_plot_top,
-                          dask_option, html_option, jobs_option, plot_top_option, progress_bars, quiet_option)
+from .report_cmds import (
+    _finished_line,
+    _internal_error,
+    batch_inputs,
+    check_html_target,
+    check_plot_top,
+    dask_option,
+    html_option,
+    jobs_option,
+    plot_top_option,
+    progress_bars,
+    quiet_option,
+)
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -59,8 +70,8 @@ def gimbal(
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
     from tweenkit.errors import UsageError
-    from tweenkit.gimbal import check_margin, check_orders
-    from tweenkit.inputs import expand
+    from tweenkit.measurement.gimbal import check_margin, check_orders
+    from tweenkit.pipelines.inputs import expand
 
     orders = check_orders(order)
     threshold = check_margin(margin)
@@ -77,7 +88,7 @@ def gimbal(
 
             raise MissingDependencyError("--plot needs matplotlib: pip install matplotlib") from None
 
-    from tweenkit.batch import Runner
+    from tweenkit.parallel.batch import Runner
 
     from . import render_gimbal as R
 
@@ -116,7 +127,7 @@ def gimbal(
     else:
         report = R.gimbal_text(results, threshold)
     if page is not None:
-        from tweenkit.html_report import write_page
+        from tweenkit.report.html import write_page
 
         write_page(page, html)
     R.emit(report, output)
@@ -146,10 +157,10 @@ def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
                 force: bool = False) -> GimbalFileResult:
     """The gimbal findings of one file, and with ``plot`` the PNG of each flagged one (drawn here, in the
     worker). Never raises for a bad input: it comes back as ``error``. The file is read as every
-    command reads it (:func:`tweenkit.repair.load_checked`)."""
+    command reads it (:func:`tweenkit.operations.repair.load_checked`)."""
     from tweenkit.errors import TweenkitError
-    from tweenkit.gimbal import analyze
-    from tweenkit.repair import load_checked
+    from tweenkit.measurement.gimbal import analyze
+    from tweenkit.operations.repair import load_checked
 
     try:
         findings = analyze(load_checked(path, force=force)[0], orders, threshold, keep_samples=plot)
@@ -169,7 +180,7 @@ def gimbal_html(runner, results, threshold: float, plot_top: int, progress=None)
     """The --html page of a gimbal batch; the plots are drawn on the runner's workers."""
     from functools import partial
 
-    from tweenkit import html_report as H
+    from tweenkit.report import html as H
 
     keys = H.plot_keys_gimbal(H.gimbal_ranking(results), plot_top)
     jobs = H.plot_jobs(keys, H.plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))

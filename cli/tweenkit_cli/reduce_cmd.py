@@ -21,7 +21,13 @@ from typing import Optional
 
 import typer
 
-from .options import force_option, max_samples_option, output_target, sample_budget, uri_root_option
+from .options import (
+    force_option,
+    max_samples_option,
+    output_target,
+    sample_budget,
+    uri_root_option,
+)
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -38,7 +44,7 @@ def _err(path: str, value: float | None) -> str:
 def _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant):
     """CLI flags -> ReduceOptions. With --max-distance, per-path bounds not given are off
     (the world-space bound replaces them); without it, they take the library defaults."""
-    from tweenkit.reduce import DEFAULTS, ReduceOptions
+    from tweenkit.operations.reduce import DEFAULTS, ReduceOptions
 
     world = max_distance is not None
 
@@ -52,7 +58,7 @@ def _options(max_angle, max_distance, max_translation, max_scale, shell_distance
 
 
 def summary_lines(src: Path, dst: Path, summary, notes) -> list[str]:
-    """stderr lines for a :class:`tweenkit.reduce.ReduceSummary`: one per channel, the
+    """stderr lines for a :class:`tweenkit.operations.reduce.ReduceSummary`: one per channel, the
     overall line, ``note:`` lines, and a ``warning:`` when a bound was not met."""
     lines = []
     for c in summary.channels:
@@ -116,14 +122,14 @@ def reduce(
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
     from tweenkit import UsageError, save
-    from tweenkit.repair import load_checked
+    from tweenkit.operations.repair import load_checked
 
     target = output_target(input, output, in_place)
     if report is not None and report.resolve() in (input.resolve(), target.resolve()):
         raise UsageError(f"--report {report}: names the input or the output; give another file")
     opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant)
 
-    from tweenkit.reduce import reduce as do_reduce
+    from tweenkit.operations.reduce import reduce as do_reduce
 
     with sample_budget(max_samples):
         scene, repairs = load_checked(input, force=force)

@@ -1,7 +1,7 @@
 """Rendering of ``tweenkit gimbal`` findings: text (rich), JSON, CSV and PNG plots. No analysis here.
 
 ``results`` is a list of ``(path, findings, error)``: ``findings`` is the
-list of :class:`tweenkit.gimbal.GimbalFinding` of a readable file (and
+list of :class:`tweenkit.measurement.gimbal.GimbalFinding` of a readable file (and
 ``error`` is ``None``), or ``None`` with ``error`` the one-line message of an
 unreadable one.
 """
@@ -183,7 +183,7 @@ def _figure_png(path, f) -> bytes:
     FigureCanvasAgg(fig)
     top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
     # The lock zone: the middle angle within the threshold of ±90° (+ k·180° once unwrapped).
-    from tweenkit.gimbal import lock_bands
+    from tweenkit.measurement.gimbal import lock_bands
 
     bands, b_lo, b_hi = lock_bands([ang[:, 1]], thr)
     for i, (z0, z1) in enumerate(bands):

@@ -7,7 +7,7 @@ Also the batch plumbing the batch commands share (``check``, ``gimbal`` and
 ``resample DIR -o OUTDIR``): the ``--jobs``/``--quiet``/``--dask-scheduler``
 and ``--html``/``--plot-top`` options, the progress bar (rich, on stderr,
 only when stderr is a terminal and ``--quiet`` is not given) and the
-``--html`` writer. The per-file work itself is :mod:`tweenkit.batch`.
+``--html`` writer. The per-file work itself is :mod:`tweenkit.parallel.batch`.
 """
 from __future__ import annotations
 
@@ -18,8 +18,15 @@ from typing import List, Optional
 
 import typer
 
-from .options import (CheckFormat, Method, ReportFormat, force_option, max_samples_option, sample_budget,
-                      uri_root_option)
+from .options import (
+    CheckFormat,
+    Method,
+    ReportFormat,
+    force_option,
+    max_samples_option,
+    sample_budget,
+    uri_root_option,
+)
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -77,7 +84,7 @@ def batch_inputs(inputs, dask_scheduler):
     """The inputs as given; for a cluster, relative paths made absolute (its workers do not share our folder)."""
     if dask_scheduler is None:
         return list(inputs)
-    from tweenkit.batch import absolute_inputs
+    from tweenkit.parallel.batch import absolute_inputs
 
     return absolute_inputs(inputs)
 
@@ -90,7 +97,7 @@ def _stderr_is_tty() -> bool:
 
 
 class BatchProgress:
-    """Progress callbacks for :mod:`tweenkit.batch`, drawn as rich bars on stderr when enabled."""
+    """Progress callbacks for :mod:`tweenkit.parallel.batch`, drawn as rich bars on stderr when enabled."""
 
     def __init__(self, progress=None):
         self._progress = progress
@@ -126,8 +133,14 @@ def progress_bars(quiet: bool, *, items: int = 2):
         yield BatchProgress(None)
         return
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
-        TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     console = Console(file=sys.stderr)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -174,8 +187,8 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
              quiet, force) -> int:
     import time
 
-    from tweenkit.metrics import measure
-    from tweenkit.repair import load_checked
+    from tweenkit.measurement.metrics import measure
+    from tweenkit.operations.repair import load_checked
 
     from .render import emit
     from .render_report import REPORT_FORMATS
@@ -186,8 +199,8 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
     report = measure(ref, cand, shell_distance=shell_distance)
     data = report.to_dict()
     if html is not None:
-        from tweenkit import html_report as H
-        from tweenkit.batch import BatchStats
+        from tweenkit.parallel.batch import BatchStats
+        from tweenkit.report import html as H
 
         chans = [c for c in H._worst_first(data["channels"]) if c["path"] == "rotation"
                  and c["max_angle_deg"] is not None][:plot_top]
@@ -233,25 +246,23 @@ def check(
     max_samples: Optional[int] = max_samples_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
-    from tweenkit.check import exit_code, summarize
-    from tweenkit.config import load_defaults
-    from tweenkit.inputs import expand
+    from tweenkit.pipelines.check import exit_code, options_from, summarize
+    from tweenkit.pipelines.config import load_defaults
+    from tweenkit.pipelines.inputs import expand
 
     from .render import emit
     from .render_report import CHECK_FORMATS
-
-    from tweenkit.check import options_from
 
     opts = options_from(load_defaults(), {
         "fps": fps, "method": method.value if method else None, "max_angle": max_angle,
         "max_distance": max_distance, "shell_distance": shell_distance, "strict": strict,
         "ignore": ignore, "only": only, "severity": severity})
-    from tweenkit.resampling import ResampleOptions
+    from tweenkit.operations.resample import ResampleOptions
 
     ResampleOptions(fps=opts.fps, method=opts.method, euler_order=opts.euler_order).validated()
     plot_top = check_plot_top(plot_top)
     check_html_target(html)
-    from tweenkit.batch import Runner
+    from tweenkit.parallel.batch import Runner
 
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
@@ -261,7 +272,7 @@ def check(
         if html is not None:
             page = check_html(runner, results, opts, plot_top, bars.task("plots"))
     if page is not None:
-        from tweenkit.html_report import write_page
+        from tweenkit.report.html import write_page
 
         write_page(page, html)
         if not quiet:
@@ -272,10 +283,10 @@ def check(
 
 
 def run_check(runner, files, missing, opts, progress=None):
-    """``tweenkit.check.check_files`` on a :class:`tweenkit.batch.Runner`: the same results, in the same order."""
+    """``tweenkit.pipelines.check.check_files`` on a :class:`tweenkit.parallel.batch.Runner`: the same results, in the same order."""
     from functools import partial
 
-    from tweenkit.check import FileResult, check_file
+    from tweenkit.pipelines.check import FileResult, check_file
 
     work = partial(check_file, options=opts)
     if hasattr(opts, "rules"):  # the rule configuration, validated once for the batch (as check_files does)
@@ -290,8 +301,8 @@ def check_html(runner, results, opts, plot_top: int, progress=None) -> str:
     """The --html page of a check: the worst ``plot_top`` rotation channels are drawn on the runner's workers."""
     from functools import partial
 
-    from tweenkit import html_report as H
-    from tweenkit.check import summarize
+    from tweenkit.pipelines.check import summarize
+    from tweenkit.report import html as H
 
     keys = H.plot_keys_check(H.check_ranking(results), plot_top)
     jobs = H.plot_jobs(keys, H.plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
@@ -331,10 +342,11 @@ def resample_tree(inputs, output: Optional[Path], *, fps: float, method: str, eu
     apply to the USD outputs; ``reduce_max_angle`` (degrees) reduces each file as
     ``resample --reduce --max-angle`` does.
     """
-    from tweenkit.batch import Runner, check_suffix, resample_tree as run_tree
     from tweenkit.errors import UsageError
     from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES
-    from tweenkit.resampling import ResampleOptions
+    from tweenkit.operations.resample import ResampleOptions
+    from tweenkit.parallel.batch import Runner, check_suffix
+    from tweenkit.parallel.batch import resample_tree as run_tree
 
     if in_place:
         raise UsageError("--in-place takes one file; for a folder, pattern or several inputs give -o OUTDIR")
@@ -353,16 +365,16 @@ def resample_tree(inputs, output: Optional[Path], *, fps: float, method: str, eu
                            animations=tuple(animation) if animation else None).validated()
     reduce_options = None
     if reduce_max_angle is not None:
-        from tweenkit.reduce import ReduceOptions
+        from tweenkit.operations.reduce import ReduceOptions
 
         reduce_options = ReduceOptions(max_angle=reduce_max_angle, animations=opts.animations).validated()
     Runner(jobs, dask_scheduler)  # check --jobs / --dask-scheduler before any work
     inputs = batch_inputs(inputs, dask_scheduler)
     if dask_scheduler is not None:
-        from tweenkit.batch import absolute_inputs
+        from tweenkit.parallel.batch import absolute_inputs
 
         output = Path(absolute_inputs([output])[0])
-    from tweenkit.batch import BatchStats, plan_tree
+    from tweenkit.parallel.batch import BatchStats, plan_tree
 
     stats = BatchStats()
     planned = len(plan_tree(inputs, output, suffix)[0])

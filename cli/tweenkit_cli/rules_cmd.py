@@ -35,9 +35,9 @@ def rules(
     """List every rule: code, severity, what it reads and what it checks."""
     import json
 
-    from tweenkit.check import options_from
-    from tweenkit.config import load_defaults
-    from tweenkit.rules import describe_rules
+    from tweenkit.pipelines.check import options_from
+    from tweenkit.pipelines.config import load_defaults
+    from tweenkit.rules.catalogue import describe_rules
 
     from .render import emit
 

@@ -20,13 +20,13 @@ _EXPORTS = {
     "TweenkitError": "errors", "UsageError": "errors", "InputError": "errors",
     "OutputError": "errors", "MissingDependencyError": "errors",
     "load": "io", "save": "io",
-    "ResampleOptions": "resampling", "DEFAULTS": "resampling", "METHODS": "resampling",
-    "frame_times": "resampling", "resample": "resampling",
-    "describe": "summary",
-    "measure": "metrics", "check_file": "check", "CheckOptions": "check",
-    "find_gimbal": "gimbal", "GimbalOptions": "gimbal",
-    # Not "reduce": the module tweenkit.reduce would shadow a function of that name.
-    "reduce_scene": "reduce", "ReduceOptions": "reduce",
+    "ResampleOptions": "operations.resample", "DEFAULTS": "operations.resample", "METHODS": "operations.resample",
+    "frame_times": "operations.resample", "resample": "operations.resample",
+    "describe": "measurement.describe",
+    "measure": "measurement.metrics", "check_file": "pipelines.check", "CheckOptions": "pipelines.check",
+    "find_gimbal": "measurement.gimbal", "GimbalOptions": "measurement.gimbal",
+    # Not "reduce": the module tweenkit.operations.reduce would shadow a function of that name.
+    "reduce_scene": "operations.reduce", "ReduceOptions": "operations.reduce",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -31,7 +31,7 @@ The limit is :data:`MAX_SAMPLES` unless the environment variable
         report = tweenkit.measure(a, b)
 
 :func:`limit` is a context variable: it applies to this thread and task, and
-:mod:`tweenkit.batch` passes it on to its worker processes.
+:mod:`tweenkit.parallel.batch` passes it on to its worker processes.
 """
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ from contextvars import ContextVar
 
 import numpy as np
 
-from .errors import InputError, UsageError
+from tweenkit.errors import InputError, UsageError
 
 #: Default limit on the samples one piece of work may evaluate (see the module docstring).
 MAX_SAMPLES = 100_000_000
@@ -123,7 +123,7 @@ def check(file, where: str | None, count, what: str, hint: str, *, held: bool = 
 
 
 def dense_count(key_times, start: float | None = None, end: float | None = None, rate: float = 240.0) -> int:
-    """An upper bound of ``len(tweenkit.sampling.dense_times(key_times, start, end, rate))``:
+    """An upper bound of ``len(tweenkit.model.sampling.dense_times(key_times, start, end, rate))``:
     every key, every midpoint and every grid point, without building the set."""
     distinct = {id(k): k for k in key_times}.values()
     sizes = [int(np.size(k)) for k in distinct]
@@ -143,7 +143,7 @@ def _grid_points(lo: float, hi: float, rate: float) -> int:
 
 
 def frame_count(start: float, end: float, fps: float) -> int:
-    """An upper bound of the frames of ``tweenkit.resampling.frame_times(start, end, fps)``."""
+    """An upper bound of the frames of ``tweenkit.operations.resample.frame_times(start, end, fps)``."""
     span = (float(end) - float(start)) * float(fps)
     if not np.isfinite(span):
         return 2 ** 62

@@ -132,9 +132,9 @@ def make(work: Path, name: str, *args: str) -> Path:
 def kernel_throughput(n: int = 2_000_000, repeat: int = 5) -> dict[str, float]:
     import numpy as np
 
-    from tweenkit.kernels import evaluate_linear_many, slerp_inplace
-    from tweenkit.curves import Track
-    from tweenkit import quat as Q
+    from tweenkit.model.kernels import evaluate_linear_many, slerp_inplace
+    from tweenkit.model.curves import Track
+    from tweenkit.maths import quat as Q
 
     rng = np.random.default_rng(0)
     # float32, as the resampler runs it on keys read from files.
@@ -169,7 +169,7 @@ def verify_outputs(pairs: dict[str, tuple[Path, Path]]) -> dict[str, dict]:
     import numpy as np
 
     import tweenkit as tk
-    from tweenkit import quat as Q
+    from tweenkit.maths import quat as Q
 
     ensure_validator()
     node = shutil.which("node")

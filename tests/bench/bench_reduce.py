@@ -11,7 +11,7 @@ For a smooth scene and the same scene with q/-q sign flips (both from
    the repository if it is missing: ``$TWEENKIT_BENCH_NODE``, default
    ``<tmp>/tweenkit-bench-node``);
 2. measures glTF-Transform's achieved dense max angle against the source with
-   :func:`tweenkit.metrics.measure` (every key, midpoints, 240 Hz), and counts
+   :func:`tweenkit.measurement.metrics.measure` (every key, midpoints, 240 Hz), and counts
    its rotation keys;
 3. runs ``tweenkit reduce --max-angle E`` with ``E`` that same achieved error
    (for the flipped scene also with the smooth scene's ``E``, so both scenes
@@ -65,7 +65,7 @@ def rotation_keys(scene) -> int:
 
 
 def achieved(src, cand) -> float:
-    from tweenkit.metrics import measure
+    from tweenkit.measurement.metrics import measure
 
     return measure(src, cand, skinned=False).summary["max_angle_deg"]
 
@@ -131,7 +131,7 @@ def main() -> int:
     print(f"Scene: `make_scene.py --nodes {args.nodes} --keys {args.keys} --duration {args.duration:g} "
           f"--seed {args.seed}` ({args.nodes} rotation channels x {args.keys} keys; `--flips` for the flipped one).")
     print("Errors are dense max angles against the source (every key, midpoints, 240 Hz), "
-          "measured with tweenkit.metrics.measure.\n")
+          "measured with tweenkit.measurement.metrics.measure.\n")
     print("| scene | tool | --max-angle | rotation keys kept | of source | max error | time | keys vs glTF-Transform |")
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name, tool, b, keys, total, err, secs, rel in rows:

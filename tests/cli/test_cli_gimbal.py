@@ -211,7 +211,7 @@ def test_gimbal_help_stays_light():
     code = ("import sys; from tweenkit_cli.app import app, main; from tweenkit_cli.gimbal_cmd import gimbal; "
             "any(c.name == 'gimbal' for c in app.registered_commands) or app.command('gimbal')(gimbal); "
             "rc = main(['gimbal', '--help']); "
-            "heavy = [m for m in ('numpy', 'pygltflib', 'scipy', 'matplotlib', 'tweenkit.gimbal') "
+            "heavy = [m for m in ('numpy', 'pygltflib', 'scipy', 'matplotlib', 'tweenkit.measurement.gimbal') "
             "if m in sys.modules]; "
             "print(heavy); sys.exit(rc)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

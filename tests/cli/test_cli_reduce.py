@@ -14,7 +14,7 @@ import pytest
 
 import tweenkit as tk
 from helpers import assert_clean_refusal, make_scene, run_cli as run
-from tweenkit.metrics import measure
+from tweenkit.measurement.metrics import measure
 from tweenkit_cli.app import app, main
 from tweenkit_cli.reduce_cmd import reduce
 
@@ -107,7 +107,7 @@ def test_bound_below_float32_keeps_channels_unchanged(tmp_path, capsys):
 
 def test_unmet_bounds_are_reported(capsys):
     # Only a reduction against another curve (resample --reduce) can miss: say so.
-    from tweenkit.reduce import ReduceOptions, reduce_scene
+    from tweenkit.operations.reduce import ReduceOptions, reduce_scene
     from tweenkit_cli.reduce_cmd import summary_lines
 
     src = tk.load(TANK)
@@ -159,7 +159,7 @@ def test_module_is_light_to_import():
 
 def test_resample_then_reduce_against_the_source(tmp_path, capsys):
     import tweenkit as tk
-    from tweenkit.metrics import measure
+    from tweenkit.measurement.metrics import measure
 
     tank = Path(__file__).resolve().parents[2] / "samples" / "tank.gltf"
     out = tmp_path / "t.glb"

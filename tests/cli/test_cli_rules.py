@@ -12,7 +12,7 @@ import pytest
 
 from gltf_builder import quats_about_y
 from helpers import rotation_file, run_cli as run
-from tweenkit.rules import CODES, RULES_BY_CODE
+from tweenkit.rules.catalogue import CODES, RULES_BY_CODE
 from tweenkit_cli.app import app
 
 

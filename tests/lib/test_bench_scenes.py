@@ -6,7 +6,7 @@ import pytest
 
 import tweenkit as tk
 from helpers import make_scene, run_validator
-from tweenkit import quat as Q
+from tweenkit.maths import quat as Q
 
 #: float32 storage of the written keys bounds agreement at ~1e-5 degrees.
 KEY_TOL_DEG = 1e-3
@@ -50,7 +50,7 @@ def test_euler_method_hits_the_keys_near_gimbal_lock(scenes):
     gimbal = [c for c in src.animations[0].channels if src.node_name(c.node).endswith("_gimbal")]
     assert gimbal
     # Resample at the source's own key times: every output is a key, so all methods agree.
-    from tweenkit.resampling import resample_track
+    from tweenkit.operations.resample import resample_track
 
     for ch in gimbal:
         for order in ("ZYX", "XYZ"):

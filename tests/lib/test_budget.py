@@ -50,7 +50,7 @@ def test_the_limit_is_a_positive_whole_number(bad):
 
 
 def test_dense_count_bounds_the_dense_set():
-    from tweenkit.sampling import dense_times
+    from tweenkit.model.sampling import dense_times
 
     rng = np.random.default_rng(1)
     for _ in range(50):
@@ -60,7 +60,7 @@ def test_dense_count_bounds_the_dense_set():
 
 
 def test_dense_chunks_are_the_dense_set_in_pieces(monkeypatch):
-    import tweenkit.sampling as S
+    import tweenkit.model.sampling as S
 
     rng = np.random.default_rng(2)
     for case in range(100):
@@ -90,10 +90,10 @@ def long_scene(tmp_path):
 def test_every_library_entry_point_refuses_the_long_clip_before_allocating(long_scene):
     import tracemalloc
 
-    from tweenkit.gimbal import analyze
-    from tweenkit.metrics import measure
-    from tweenkit.reduce import reduce
-    from tweenkit.resampling import ResampleOptions, resample
+    from tweenkit.measurement.gimbal import analyze
+    from tweenkit.measurement.metrics import measure
+    from tweenkit.operations.reduce import reduce
+    from tweenkit.operations.resample import ResampleOptions, resample
 
     calls = [lambda: measure(long_scene, long_scene), lambda: analyze(long_scene),
              lambda: analyze(long_scene, keep_samples=True), lambda: reduce(long_scene),
@@ -115,7 +115,7 @@ def test_a_raised_limit_lets_a_long_clip_through_with_memory_bounded_by_the_chun
     import tracemalloc
 
     from tweenkit import load
-    from tweenkit.metrics import measure
+    from tweenkit.measurement.metrics import measure
 
     scene = load(rotation_file(tmp_path, "two_hours.gltf", times=(0.0, 7200.0)))
     with budget.limit(1_000_000), pytest.raises(InputError, match="over the limit of 1,000,000"):
@@ -130,7 +130,7 @@ def test_a_raised_limit_lets_a_long_clip_through_with_memory_bounded_by_the_chun
 
 
 def test_plot_curves_refuse_what_they_would_hold(long_scene):
-    from tweenkit.html_report import gimbal_curves, rotation_curves
+    from tweenkit.report.html import gimbal_curves, rotation_curves
 
     with pytest.raises(InputError, match="over the limit"):
         rotation_curves(long_scene, long_scene, 0, 0)

@@ -1,4 +1,4 @@
-"""File formats: read a path into a :class:`~tweenkit.scene.Scene`, write one back.
+"""File formats: read a path into a :class:`~tweenkit.model.scene.Scene`, write one back.
 
 The format is chosen by extension. USD support is imported lazily (pxr is heavy).
 """
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError, UsageError
+from tweenkit.errors import InputError, UsageError
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -25,13 +25,15 @@ def load(path, *, uri_root=None):
             raise InputError(p, "", "no such file")
         if p.is_dir():
             raise InputError(p, "", "is a folder, not a file")
-        from .gltf_read import read
+        from tweenkit.io.gltf_read import read
 
         return read(p, uri_root=uri_root)
     if suffix in USD_SUFFIXES:
         if not p.exists():
             raise InputError(p, "", "no such file")
-        from .usd_read import read as read_usd  # pxr is heavy: only when a USD file is read
+        from tweenkit.io.usd_read import (
+            read as read_usd,  # pxr is heavy: only when a USD file is read
+        )
 
         return read_usd(p)
     raise UsageError(f"{p}: unknown file type {suffix or '(none)'!r}; expected .gltf, .glb or .usd*")
@@ -51,9 +53,9 @@ def output_format(path) -> str:
 def save(scene, path, *, overwrite_inputs: bool = False, **options):
     """Write a Scene to ``.glb``/``.gltf`` or ``.usd*``; returns a WriteResult."""
     if output_format(path) == "usd":
-        from .usd_write import write as write_usd
+        from tweenkit.io.usd_write import write as write_usd
 
         return write_usd(scene, Path(path), overwrite_inputs=overwrite_inputs, **options)
-    from .gltf_write import write
+    from tweenkit.io.gltf_write import write
 
     return write(scene, Path(path), overwrite_inputs=overwrite_inputs)

@@ -14,7 +14,7 @@ from itertools import chain, repeat
 
 import numpy as np
 
-from ..errors import InputError
+from tweenkit.errors import InputError
 
 #: componentType -> little-endian numpy dtype.
 COMPONENT_DTYPE = {

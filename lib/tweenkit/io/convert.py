@@ -65,12 +65,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import quat as Q
-from ..errors import InputError, OutputError, UsageError
-from ..curves import Track
-from .files import same_file, write_atomically
-from .usd_diagnostics import captured, tf_error_text
-from .usd_write import WriteResult, _codes  # seconds -> time codes, float32 rounding snapped (0.8, not 0.80000001)
+from tweenkit.errors import InputError, OutputError, UsageError
+from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.usd_diagnostics import captured, tf_error_text
+from tweenkit.io.usd_write import (  # seconds -> time codes, float32 rounding snapped (0.8, not 0.80000001)
+    WriteResult,
+    _codes,
+)
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track
 
 #: USD time codes per second when --fps is not given.
 DEFAULT_TCPS = 24.0
@@ -83,10 +86,10 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
 
     ``fps``: resample every animation to this rate first (and use it as the
     USD timeCodesPerSecond); ``None`` keeps the keys as they are. The input is
-    read as every command reads it (:func:`tweenkit.repair.load_checked`): spec
+    read as every command reads it (:func:`tweenkit.operations.repair.load_checked`): spec
     errors are refused, or with ``force`` repaired where they have one repair.
     """
-    from . import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
+    from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
 
     src, dst = Path(input_path), Path(output_path)
     out_fmt = output_format(dst)
@@ -102,22 +105,22 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
         raise UsageError(f"{dst}: .usdz output is not supported by convert; write .usda or .usdc")
     resampling = None
     if fps is not None:
-        from ..resampling import ResampleOptions
+        from tweenkit.operations.resample import ResampleOptions
 
         resampling = ResampleOptions(fps=fps).validated()   # before the input is read
-    from ..repair import load_checked
+    from tweenkit.operations.repair import load_checked
 
     scene, repairs = load_checked(src, force=force)
     if resampling is not None and scene.animations:
-        from ..resampling import resample
+        from tweenkit.operations.resample import resample
 
         scene, _ = resample(scene, resampling)
-    from ..budget import animation_where, check, curves
+    from tweenkit.budget import animation_where, check, curves
 
     for anim in scene.animations:  # every key becomes a time sample (a Python value) before the write
         n = sum(c.track.keys * curves(c.track, c.path) for c in anim.channels)
         check(src, animation_where(anim), n, "time samples to write", "convert with a lower --fps", held=True)
-    from .usd_read import pxr_modules
+    from tweenkit.io.usd_read import pxr_modules
 
     pxr = pxr_modules()
     with captured() as diag:  # USD's own messages: one error line or one note, never stderr
@@ -167,7 +170,7 @@ def _unique_names(pxr, names: list[str]) -> list[str]:
 
 
 def _gltf_to_usd(scene, dst: Path, fps) -> WriteResult:
-    from .usd_read import pxr_modules
+    from tweenkit.io.usd_read import pxr_modules
 
     pxr = pxr_modules()
     Usd, UsdGeom, Gf = pxr.Usd, pxr.UsdGeom, pxr.Gf
@@ -497,7 +500,7 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
             node = nodes[n]
             t0, q0, s0 = node.translation, node.rotation, node.scale
             if node.matrix is not None:
-                from .usd_curves import matrix_trs
+                from tweenkit.io.usd_curves import matrix_trs
 
                 tt, qq, ss = matrix_trs(np.asarray(node.matrix)[None])
                 t0, q0, s0 = tt[0], qq[0], ss[0]
@@ -541,8 +544,8 @@ def _export_usd(stage, dst: Path, notes) -> WriteResult:
     """The stage's root layer as bytes (in memory, or in a private temporary folder: never
     next to ``dst``), then written atomically; a full disk or a read-only folder is one
     OutputError naming ``dst`` (the extension picks the format; .usd: crate, pxr's default)."""
-    from .usd_read import pxr_modules
-    from .usd_write import export_bytes, write_output
+    from tweenkit.io.usd_read import pxr_modules
+    from tweenkit.io.usd_write import export_bytes, write_output
 
     data = export_bytes(pxr_modules(), stage.GetRootLayer(), dst)
     return WriteResult(write_output(dst, data), notes)
@@ -685,7 +688,7 @@ def _skel_info(pxr, stage, file):
     each mesh prim (path -> (skeleton path, joint indices (V, K) into the skeleton, weights,
     geomBindTransform, rigid))."""
     Usd, UsdSkel = pxr.Usd, pxr.UsdSkel
-    from .usd_read import gf_matrix_to_numpy
+    from tweenkit.io.usd_read import gf_matrix_to_numpy
 
     skels, bound = {}, {}
     cache = UsdSkel.Cache()
@@ -742,7 +745,7 @@ def _skel_info(pxr, stage, file):
 def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None):
     """glTF-side animations of each skeleton: {skeleton path: [(name, {(joint, path): Track})]}."""
     UsdSkel = pxr.UsdSkel
-    from .usd_read import quats_from_vt
+    from tweenkit.io.usd_read import quats_from_vt
 
     out = {}
     anim_prims = [p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)]
@@ -802,8 +805,8 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
 
 
 def _usd_to_gltf(scene, dst: Path, resampled: bool) -> WriteResult:
-    from .usd_read import XFORM_ANIMATION, pxr_modules
-    from .usd_curves import matrix_trs
+    from tweenkit.io.usd_curves import matrix_trs
+    from tweenkit.io.usd_read import XFORM_ANIMATION, pxr_modules
 
     pxr = pxr_modules()
     UsdGeom = pxr.UsdGeom

@@ -22,7 +22,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..errors import OutputError
+from tweenkit.errors import OutputError
 
 
 def same_file(a: Path, b: Path) -> bool:

@@ -1,4 +1,4 @@
-"""glTF 2.0 (``.gltf``, ``.glb``) -> :class:`~tweenkit.scene.Scene`.
+"""glTF 2.0 (``.gltf``, ``.glb``) -> :class:`~tweenkit.model.scene.Scene`.
 
 pygltflib holds the document; buffers (GLB chunk, data URIs, external files)
 and accessors are decoded here with numpy. Every failure is an
@@ -21,13 +21,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import quat as Q
-from ..curves import INTERPOLATIONS, Track
-from ..errors import InputError
-from ..scene import Animation, Channel, Node, PassThrough, Scene, Skin
-from . import accessors as A
-from . import resources
-from .resources import MAP_MIN_BYTES, is_data_uri
+from tweenkit.errors import InputError
+from tweenkit.io import accessors as A
+from tweenkit.io import resources
+from tweenkit.io.resources import MAP_MIN_BYTES, is_data_uri
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import INTERPOLATIONS, Track
+from tweenkit.model.scene import Animation, Channel, Node, PassThrough, Scene, Skin
 
 GLB_MAGIC = 0x46546C67
 CHUNK_JSON = 0x4E4F534A
@@ -139,7 +139,7 @@ class GltfDocument:
         """pygltflib's ``GLTF2`` for this document, built on first use (it is not on the
         hot path: 15,000 accessors cost ~0.3 s even without dataclasses_json)."""
         if self._gltf is None:
-            from .gltf_model import gltf_from_dict
+            from tweenkit.io.gltf_model import gltf_from_dict
 
             try:
                 self._gltf = gltf_from_dict(self.raw)

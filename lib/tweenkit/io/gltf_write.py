@@ -1,4 +1,4 @@
-""":class:`~tweenkit.scene.Scene` -> glTF 2.0 (``.glb``, or ``.gltf`` + ``.bin``).
+""":class:`~tweenkit.model.scene.Scene` -> glTF 2.0 (``.glb``, or ``.gltf`` + ``.bin``).
 
 The writer starts from the source document's own JSON, so everything that is
 not animation data (nodes, meshes and their accessor data, skins, materials,
@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, OutputError, UsageError
-from ..scene import Scene
-from . import accessors as A
-from .files import same_file, write_atomically
-from .gltf_read import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
-from .placement import ImagePlacer
-from .resources import is_data_uri
+from tweenkit.errors import InputError, OutputError, UsageError
+from tweenkit.io import accessors as A
+from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.gltf_read import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
+from tweenkit.io.placement import ImagePlacer
+from tweenkit.io.resources import is_data_uri
+from tweenkit.model.scene import Scene
 
 #: Extensions whose references to accessors and bufferViews this writer knows
 #: (and remaps), or that reference none. With any other extension in use the

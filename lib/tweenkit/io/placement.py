@@ -23,7 +23,7 @@ import os
 import urllib.parse
 from pathlib import Path, PurePosixPath
 
-from .files import same_file
+from tweenkit.io.files import same_file
 
 
 class ImagePlacer:

@@ -32,7 +32,7 @@ import stat
 import urllib.parse
 from pathlib import Path
 
-from ..errors import InputError
+from tweenkit.errors import InputError
 
 #: The environment variable naming a trusted tree when no ``uri_root`` is passed.
 URI_ROOT_ENV = "TWEENKIT_URI_ROOT"

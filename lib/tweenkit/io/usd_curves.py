@@ -20,7 +20,7 @@ product of its ops' rotations in ``xformOpOrder`` order
 ``M = op0 · op1 · …`` for column vectors); an ``!invert!`` op contributes its
 inverse.
 
-:class:`OpStackTrack` is that composed rotation as a :class:`~tweenkit.curves.Track`:
+:class:`OpStackTrack` is that composed rotation as a :class:`~tweenkit.model.curves.Track`:
 its ``values`` are the quaternions (x, y, z, w) at the union of the ops'
 sample times, so everything in tweenkit that reads keys keeps working, and
 its :meth:`~OpStackTrack.evaluate` is USD's evaluation above.
@@ -40,9 +40,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import euler as E
-from .. import quat as Q
-from ..curves import Track, bracket
+from tweenkit.maths import euler as E
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track, bracket
 
 #: Three-axis Euler op types and their order (first-applied axis first).
 EULER3_OPS = {f"rotate{o}": o for o in E.ORDERS}

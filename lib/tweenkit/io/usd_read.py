@@ -1,4 +1,4 @@
-"""USD (``.usda``, ``.usdc``, ``.usd``, ``.usdz``) -> :class:`~tweenkit.scene.Scene`.
+"""USD (``.usda``, ``.usdc``, ``.usd``, ``.usdz``) -> :class:`~tweenkit.model.scene.Scene`.
 
 pxr (usd-core) is imported lazily, inside the functions. What becomes what:
 
@@ -24,7 +24,7 @@ pxr (usd-core) is imported lazily, inside the functions. What becomes what:
   - ``rotation``: the combined rotation of every rotation op in the stack
     (orient, rotateX/Y/Z, rotateXYZ … rotateZYX, transform), ``!invert!``
     applied, when at least one of them has time samples. One animated orient
-    op is a plain slerped :class:`~tweenkit.curves.Track` (slerp is
+    op is a plain slerped :class:`~tweenkit.model.curves.Track` (slerp is
     bi-invariant, so static ops around it change nothing); an animated Euler
     op makes an :class:`~tweenkit.io.usd_curves.EulerOpTrack` (angles
     interpolated per component, as authored); anything else an
@@ -70,14 +70,22 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import quat as Q
-from ..curves import Track
-from ..errors import InputError, MissingDependencyError
-from ..scene import Animation, Channel, Node, PassThrough, Scene, Skin
-from .resources import check_input, kind_of
-from .usd_diagnostics import captured, one_line
-from .usd_curves import (AXIS_OPS, EULER3_OPS, ROTATION_OPS, EulerOpTrack, MatrixScaleTrack,
-                         OpStackTrack, RotationOp, matrix_trs)
+from tweenkit.errors import InputError, MissingDependencyError
+from tweenkit.io.resources import check_input, kind_of
+from tweenkit.io.usd_curves import (
+    AXIS_OPS,
+    EULER3_OPS,
+    ROTATION_OPS,
+    EulerOpTrack,
+    MatrixScaleTrack,
+    OpStackTrack,
+    RotationOp,
+    matrix_trs,
+)
+from tweenkit.io.usd_diagnostics import captured, one_line
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track
+from tweenkit.model.scene import Animation, Channel, Node, PassThrough, Scene, Skin
 
 #: Default timeCodesPerSecond when no layer says otherwise (USD's fallback).
 FALLBACK_TCPS = 24.0
@@ -493,7 +501,7 @@ def _op_samples(pxr, op, op_type, file):
 
 def _rotation_values(op_type: str, raw: np.ndarray, attr, codes, file) -> np.ndarray:
     """Raw op values -> RotationOp.values (radians in the order's sequence; unit quats)."""
-    from .. import euler as E
+    from tweenkit.maths import euler as E
 
     if op_type in AXIS_OPS:
         return np.radians(raw).reshape(-1, 1)
@@ -637,7 +645,7 @@ class _Builder:
             meta = {"usd_attributes": [op.name for op in animated_rot]}
             if len(animated_rot) == 1 and animated_rot[0].op_type == "orient":
                 times = animated_rot[0].times
-                from .usd_curves import compose
+                from tweenkit.io.usd_curves import compose
 
                 track = Track(times, compose(rot_ops, times), "LINEAR", True, meta=meta)
             elif any(op.is_euler for op in animated_rot):

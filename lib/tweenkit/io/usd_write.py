@@ -1,4 +1,4 @@
-""":class:`~tweenkit.scene.Scene` (read from USD) -> USD (``.usda``, ``.usdc``, ``.usd``, ``.usdz``).
+""":class:`~tweenkit.model.scene.Scene` (read from USD) -> USD (``.usda``, ``.usdc``, ``.usd``, ``.usdz``).
 
 The writer starts from the source's root layer (a copy: the input layer is
 never edited) and authors the resampled channels there, with the Sdf API:
@@ -17,7 +17,7 @@ never edited) and authors the resampled channels there, with the Sdf API:
   - otherwise (``slerp``/``lerp``) the op is solved from the new rotation
     (``R_op = A⁻¹ · R · B⁻¹`` with the other ops' rotations ``A`` before and
     ``B`` after it) and written as continuous angles in its own order
-    (:func:`tweenkit.euler.decompose`, aligned with the authored angles at
+    (:func:`tweenkit.maths.euler.decompose`, aligned with the authored angles at
     the first frame), with a note giving the largest deviation from USD's
     curve. This needs exactly one animated rotation op;
   - ``write_orient=True`` replaces the run of rotation ops holding the
@@ -58,14 +58,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import euler as E
-from .. import quat as Q
-from ..errors import OutputError, UsageError
-from ..scene import Scene
-from .files import same_file, write_atomically
-from .usd_curves import AXIS_OPS, EULER3_OPS, compose, lerp_samples, matrix_trs, trs_matrix
-from .usd_diagnostics import captured, tf_error_text
-from .usd_read import UsdDocument, pxr_modules
+from tweenkit.errors import OutputError, UsageError
+from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.usd_curves import (
+    AXIS_OPS,
+    EULER3_OPS,
+    compose,
+    lerp_samples,
+    matrix_trs,
+    trs_matrix,
+)
+from tweenkit.io.usd_diagnostics import captured, tf_error_text
+from tweenkit.io.usd_read import UsdDocument, pxr_modules
+from tweenkit.maths import euler as E
+from tweenkit.maths import quat as Q
+from tweenkit.model.scene import Scene
 
 #: A resampled rotation within this many degrees of the source curve at every frame is
 #: "the source curve" (float32 rounding of unit quaternions is ~1e-5°).

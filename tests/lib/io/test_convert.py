@@ -10,7 +10,7 @@ from pxr import Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
 from helpers import CORPUS, ROOT  # noqa: E402
-from tweenkit import quat as Q  # noqa: E402
+from tweenkit.maths import quat as Q  # noqa: E402
 from tweenkit.errors import UsageError  # noqa: E402
 from tweenkit.io.convert import convert  # noqa: E402
 

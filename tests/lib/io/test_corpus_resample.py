@@ -15,7 +15,7 @@ import pytest
 
 import tweenkit as tk
 from helpers import CORPUS, corpus_gltf_files, run_validator
-from tweenkit import quat as Q
+from tweenkit.maths import quat as Q
 
 FPS = (24, 60)
 FILES = corpus_gltf_files()

@@ -8,7 +8,7 @@ import pytest
 
 import tweenkit as tk
 from gltf_builder import NORM, Builder, quats_about_y
-from tweenkit import quat as Q
+from tweenkit.maths import quat as Q
 from tweenkit.errors import InputError
 
 TIMES = np.array([0.0, 0.4, 1.0, 1.9])

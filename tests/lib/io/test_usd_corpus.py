@@ -17,7 +17,7 @@ from pxr import Usd, UsdValidation  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
 from helpers import CORPUS  # noqa: E402
-from tweenkit import quat as Q  # noqa: E402
+from tweenkit.maths import quat as Q  # noqa: E402
 from tweenkit.errors import InputError  # noqa: E402
 
 USD_DIR = CORPUS / "usd"
@@ -93,7 +93,7 @@ def test_corpus_file_works_or_is_refused(path, tmp_path):
         else:
             assert all(isinstance(n, str) for n in result.notes)
     try:
-        from tweenkit import gimbal
+        from tweenkit.measurement import gimbal
     except ImportError:
         return
     findings = gimbal.analyze(back)

@@ -22,7 +22,7 @@ pxr = pytest.importorskip("pxr")
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
-from tweenkit import quat as Q  # noqa: E402
+from tweenkit.maths import quat as Q  # noqa: E402
 from tweenkit.errors import InputError  # noqa: E402
 from tweenkit.io.usd_curves import EulerOpTrack, OpStackTrack  # noqa: E402
 from tweenkit.io.usd_read import UsdDocument, resolve_tcps  # noqa: E402
@@ -415,7 +415,7 @@ def test_samples_outside_start_end_are_read_with_a_note(tmp_path):
 
 
 def test_gimbal_analysis_uses_the_authored_order(tmp_path):
-    gimbal = pytest.importorskip("tweenkit.gimbal")
+    gimbal = pytest.importorskip("tweenkit.measurement.gimbal")
     path = tmp_path / "g.usda"
     euler_stage(path, "YZX")
     findings = gimbal.analyze(tk.load(path))
@@ -470,7 +470,7 @@ def test_missing_sublayer_is_an_input_error(tmp_path):
 
 
 def _scene_skinned_points(scene, node, seconds):
-    from tweenkit.pose import channel_map, world_matrices
+    from tweenkit.model.pose import channel_map, world_matrices
 
     skin = scene.skins[node.skin]
     anim = next(a for a in scene.animations if any(c.node in skin.joints for c in a.channels))
@@ -513,7 +513,7 @@ def test_skinned_vertices_match_usdskel(tmp_path, source):
 
 
 def test_world_transforms_match_pxr(tmp_path):
-    from tweenkit.pose import channel_map, world_matrices
+    from tweenkit.model.pose import channel_map, world_matrices
 
     path = tmp_path / "w.usda"
     stage = new_stage(path)

@@ -1,0 +1,394 @@
+"""Gimbal-lock findings for rotation channels, and the Euler order to re-key in.
+
+A rotation curve stored as quaternions has no gimbal lock, but the moment it
+is exported as Euler angles (Blender, Maya, USD ``rotateXYZ``) it does: for
+order ``ABC`` (A applied first, fixed axes, matrix ``R_C · R_B · R_A``) the
+decomposition is singular where the middle angle ``b`` reaches ±90°, and
+only ``a ± c`` is determined there. Near that point the first and last
+angles swing fast, a naive exporter's curve flips by 180°, and interpolating
+the angles takes detours. This module measures all of that, as data.
+
+For every rotation channel and every requested order, on the dense sample
+set of :func:`tweenkit.model.sampling.dense_times` (every key, every interval
+midpoint and a 240 Hz grid over the channel's own key range):
+
+* **margin** ``90° - |b|`` of the principal solution (``b`` in
+  ``[-90°, 90°]``), its minimum and the (first) time it happens;
+* **intervals** ``[t0, t1]`` (seconds) where the margin is below the
+  threshold. Where a run of samples starts or ends inside the range, the
+  crossing time is interpolated linearly in the margin between the
+  neighbouring samples; at the ends of the range the interval is closed by
+  the end sample. Every sample strictly inside an interval is below the
+  threshold, every sample outside is not;
+* **Euler flips**: where the *principal* Euler angles (what a naive
+  per-frame exporter writes, :func:`euler.from_quat`) jump by more than 90°
+  in any of the three angles, comparing differences wrapped to
+  ``(-180°, 180°]`` (so a 360° wrap is not a flip, a 180° branch jump is).
+  A sample jumps when it differs by that much from its dense neighbour *or*
+  from the sample one exporter frame earlier (``flip_window``, default
+  1/30 s). The second test matters: a path that passes *near* lock (not
+  through it) swings the first and last angles by ~180° within a few
+  milliseconds, spread over several 240 Hz samples, none of them 90° apart,
+  while a 30 fps export shows the whole swing between two frames. Each run
+  of jumping samples is one flip, reported at the time of its largest
+  single dense step;
+* **euler vs slerp**: the largest angle (degrees) between the curve that
+  ``tweenkit resample --method euler`` would make from the same keys (Euler
+  angles unwrapped along the keys and interpolated linearly, in this
+  order) and the true source curve, both evaluated on the dense times.
+  ``--method euler`` only reshapes LINEAR rotation samplers; STEP and
+  CUBICSPLINE samplers are evaluated as glTF defines them whatever the
+  method, so for them the figure is ``0.0`` by construction (and
+  :attr:`GimbalFinding.euler_method_applies` is ``False``);
+* **recommended order**: among all six orders, the one with the largest
+  minimum margin, and that margin. Ties (within :data:`TIE_DEG`) go to the
+  analysed order (no re-key needed), then to the first of
+  :data:`tweenkit.maths.euler.ORDERS`;
+* **flagged**: the minimum margin is strictly below the threshold.
+
+Which order is analysed: the ``orders`` given, or by default the channel's
+*authored* order when it has one (a USD ``xformOp:rotateZXY`` is authored in
+ZXY; see :func:`authored_order`), else ``"XYZ"``.
+
+Not checked: that the keys are unit quaternions (the evaluated samples are
+normalized before decomposition, a zero-length one becomes the identity).
+The library never prints: findings come back as :class:`GimbalFinding`.
+Units: thresholds and results are degrees (they are report values, named
+``*_deg``), times are seconds; the raw samples keep radians.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tweenkit.errors import InputError, UsageError
+from tweenkit.maths import euler as E
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track
+from tweenkit.model.sampling import DENSE_RATE, dense_times
+from tweenkit.model.scene import Channel, Scene
+
+#: Two minimum margins closer than this (degrees) are a tie for the recommendation.
+TIE_DEG = 1e-6
+
+#: A jump above this (degrees, in any of the three angles) is a flip.
+FLIP_DEG = 90.0
+
+#: Seconds: a flip is a jump within one frame of an exporter sampling at 30 fps.
+FLIP_WINDOW = 1.0 / 30.0
+
+
+@dataclass(frozen=True)
+class GimbalOptions:
+    """Every knob of :func:`analyze`, with its unit and default.
+
+    orders: Euler orders to analyse (``"XYZ"`` = X first, fixed axes), the
+    string ``"all"`` for the six, or ``None``: each channel's authored order
+    when it has one, else ``"XYZ"``. margin_deg: flag channels whose margin
+    to lock falls strictly below this many degrees (0 to 90). rate: samples
+    per second of the dense grid. flip_window: seconds, the exporter frame
+    over which a jump of more than 90° counts as an Euler flip.
+    keep_samples: attach the dense times, unwrapped angles and margins to
+    each finding (for plots).
+    """
+
+    orders: tuple | str | None = None
+    margin_deg: float = 10.0
+    rate: float = DENSE_RATE
+    flip_window: float = FLIP_WINDOW
+    keep_samples: bool = False
+
+    def validated(self) -> "GimbalOptions":
+        return GimbalOptions(check_orders(self.orders), check_margin(self.margin_deg),
+                             _check_positive(self.rate, "the dense sampling rate"),
+                             _check_positive(self.flip_window, "the flip window"), bool(self.keep_samples))
+
+
+DEFAULTS = GimbalOptions()
+
+
+def check_orders(orders) -> tuple | None:
+    """``None``, or a tuple of distinct upper-case orders; ``"all"`` is the six. UsageError otherwise."""
+    if orders is None:
+        return None
+    if isinstance(orders, str):
+        orders = E.ORDERS if orders.strip().lower() == "all" else (orders,)
+    out = []
+    for o in orders:
+        try:
+            o = E.check_order(o)
+        except ValueError:
+            raise UsageError(f"--order must be one of {', '.join(E.ORDERS)} or all, got {o!r}") from None
+        if o not in out:
+            out.append(o)
+    if not out:
+        raise UsageError("--order needs at least one Euler order")
+    return tuple(out)
+
+
+def check_margin(margin_deg) -> float:
+    """The threshold as a float in ``[0, 90]`` degrees, or UsageError."""
+    try:
+        m = float(margin_deg)
+    except (TypeError, ValueError):
+        raise UsageError(f"--margin must be a number of degrees, got {margin_deg!r}") from None
+    if not np.isfinite(m) or not 0.0 <= m <= 90.0:
+        raise UsageError(f"--margin must be between 0 and 90 degrees, got {margin_deg!r}")
+    return m
+
+
+def _check_positive(value, what: str) -> float:
+    try:
+        r = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"{what} must be a number, got {value!r}") from None
+    if not np.isfinite(r) or r <= 0:
+        raise UsageError(f"{what} must be positive, got {value!r}")
+    return r
+
+
+@dataclass
+class GimbalSamples:
+    """The dense curve behind a finding: times (s, ``(T,)``), unwrapped angles
+    (radians, ``(T, 3)`` in the order's sequence, :func:`euler.decompose`) and
+    margins (radians, ``(T,)``)."""
+
+    times: np.ndarray
+    angles: np.ndarray
+    margin: np.ndarray
+
+
+@dataclass
+class OrderResult:
+    """The findings of one track in one order (format-neutral; see :func:`analyze_track`)."""
+
+    order: str
+    min_margin_deg: float
+    worst_time: float
+    flagged: bool
+    intervals: list
+    euler_flips: list
+    euler_vs_slerp_deg: float
+    euler_method_applies: bool
+    recommended_order: str
+    recommended_margin_deg: float
+    margins_deg: dict
+    samples: GimbalSamples | None = field(default=None, repr=False, compare=False)
+
+
+@dataclass(kw_only=True)
+class GimbalFinding(OrderResult):
+    """One rotation channel in one Euler order: where it is, and :class:`OrderResult`'s figures.
+
+    ``authored_order`` is the order the source stores the channel in (USD
+    ``rotate*`` ops), or ``None`` (glTF stores quaternions). ``margins_deg``
+    holds the minimum margin of every one of the six orders.
+    ``intervals`` are ``(t0, t1)`` pairs and ``euler_flips`` times, seconds.
+    """
+
+    file: str
+    animation: str
+    animation_index: int
+    node: str
+    node_index: int
+    where: str
+    interpolation: str
+    authored_order: str | None
+    margin_threshold_deg: float
+
+    def to_dict(self) -> dict:
+        """The stable JSON entry of this finding (the keys ``tweenkit gimbal --format json`` writes)."""
+        return {
+            "animation": self.animation, "animation_index": self.animation_index,
+            "node": self.node, "node_index": self.node_index, "order": self.order,
+            "min_margin_deg": self.min_margin_deg, "worst_time": self.worst_time,
+            "flagged": self.flagged, "intervals": [list(iv) for iv in self.intervals],
+            "euler_flips": list(self.euler_flips), "euler_vs_slerp_deg": self.euler_vs_slerp_deg,
+            "recommended_order": self.recommended_order,
+            "recommended_margin_deg": self.recommended_margin_deg,
+        }
+
+
+def lock_bands(middle_deg, margin_deg: float) -> tuple[list[tuple[float, float]], float, float]:
+    """The gimbal-lock zones a plot of unwrapped Euler angles shades, in degrees.
+
+    ``middle_deg`` is one or more arrays of the middle angle. Returns the bands
+    ``(c - margin, c + margin)`` for every lock ``c = 90° + k·180°`` over the range the
+    middle angle spans (at least ±90°), and that range ``(lo, hi)``.
+    """
+    arrays = [np.asarray(m, dtype=np.float64) for m in middle_deg]
+    lo = min(min(float(a.min()) for a in arrays), -90.0)
+    hi = max(max(float(a.max()) for a in arrays), 90.0)
+    ks = range(int(np.floor((lo - 90) / 180)), int(np.ceil((hi - 90) / 180)) + 1)
+    return [(90.0 + 180.0 * k - margin_deg, 90.0 + 180.0 * k + margin_deg) for k in ks], lo, hi
+
+
+def authored_order(channel: Channel, file=None) -> str | None:
+    """The Euler order a channel was authored in, or ``None``.
+
+    Read from ``channel.authored_order`` when the Channel type has that
+    field, else from ``channel.source["authored_order"]`` (where a USD
+    reader records the order of a ``rotate*`` op). glTF channels have none.
+    An order that is not one of the six is an :class:`InputError`.
+    """
+    o = getattr(channel, "authored_order", None) or (channel.source or {}).get("authored_order")
+    if not o:
+        return None
+    try:
+        return E.check_order(o)
+    except ValueError:
+        raise InputError(file, channel.where,
+                         f"authored Euler order {o!r} is not one of {', '.join(E.ORDERS)}") from None
+
+
+def _intervals(t: np.ndarray, m: np.ndarray, thr: float) -> list:
+    """Runs of ``m < thr`` as ``(t0, t1)``, crossings interpolated linearly (see module docstring)."""
+    below = m < thr
+    if not np.any(below):
+        return []
+    edges = np.diff(np.concatenate([[0], below.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+
+    def crossing(i, j):  # between samples i (one side) and j (the other), vectorized
+        mi, mj = m[i], m[j]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.where(mj != mi, (thr - mi) / (mj - mi), 0.5)
+        return t[i] + np.clip(f, 0.0, 1.0) * (t[j] - t[i])
+
+    t0 = np.where(starts > 0, crossing(np.maximum(starts - 1, 0), starts), t[starts])
+    last = len(t) - 1
+    t1 = np.where(ends < last, crossing(np.minimum(ends + 1, last), ends), t[ends])
+    return [(float(a), float(b)) for a, b in zip(t0, t1)]
+
+
+def _flips(t: np.ndarray, principal: np.ndarray, window: float) -> list:
+    """Times where the principal angles jump by more than :data:`FLIP_DEG` (see :func:`analyze_track`)."""
+    if len(t) < 2:
+        return []
+
+    def change(a, b):  # largest wrapped difference of the three angles, radians
+        d = a - b
+        return np.abs((d + np.pi) % (2 * np.pi) - np.pi).max(axis=-1)
+
+    step = change(principal[1:], principal[:-1])                      # step[i-1]: sample i-1 -> i
+    i = np.arange(1, len(t))
+    j = np.minimum(np.searchsorted(t, t[1:] - window, side="left"), i - 1)
+    jump = np.maximum(change(principal[1:], principal[j]), step) > np.radians(FLIP_DEG)
+    if not np.any(jump):
+        return []
+    edges = np.diff(np.concatenate([[0], jump.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    # One flip per run of jumping samples, at the largest single step of the run.
+    return [float(t[1 + s + int(np.argmax(step[s:e]))]) for s, e in zip(starts, ends)]
+
+
+def _recommend(margins_deg: dict, current: str) -> tuple[str, float]:
+    best = max(margins_deg.values())
+    tied = [o for o in E.ORDERS if margins_deg[o] >= best - TIE_DEG]
+    pick = current if current in tied else tied[0]
+    return pick, margins_deg[pick]
+
+
+def _euler_vs_slerp(track: Track, t: np.ndarray, q_true: np.ndarray, order: str) -> tuple[float, bool]:
+    if not (track.rotation and track.interpolation == "LINEAR"):
+        return 0.0, False
+    from tweenkit.operations.resample import resample_track
+
+    out, _ = resample_track(track, t, "euler", order)
+    return float(np.degrees(Q.angle(out.values, q_true).max())), True
+
+
+def analyze_track(track: Track, orders=("XYZ",), margin_deg: float = 10.0, *, rate: float = DENSE_RATE,
+                  flip_window: float = FLIP_WINDOW, keep_samples: bool = False) -> list[OrderResult]:
+    """Gimbal findings of one rotation track in each of ``orders`` (the pure core of :func:`analyze`).
+
+    ``orders`` is a sequence of orders or ``"all"``; ``margin_deg`` the flag
+    threshold in degrees. See the module docstring for each figure.
+    """
+    orders = check_orders(orders) or ("XYZ",)
+    thr = check_margin(margin_deg)
+    rate = _check_positive(rate, "the dense sampling rate")
+    flip_window = _check_positive(flip_window, "the flip window")
+    t = dense_times([track.times], rate=rate)
+    q, _ = Q.normalize(track.evaluate(t), return_mask=True)
+    principal = {o: E.from_quat(q, o) for o in E.ORDERS}
+    margins_deg = {o: float(np.degrees(np.min(E.margin(principal[o])))) for o in E.ORDERS}
+    results = []
+    for order in orders:
+        dec = E.decompose(q, order)
+        m_deg = np.degrees(dec.margin)
+        k = int(np.argmin(m_deg))
+        rec, rec_margin = _recommend(margins_deg, order)
+        dev, applies = _euler_vs_slerp(track, t, q, order)
+        results.append(OrderResult(
+            order=order, min_margin_deg=float(m_deg[k]), worst_time=float(t[k]),
+            flagged=bool(m_deg[k] < thr), intervals=_intervals(t, m_deg, thr),
+            euler_flips=_flips(t, principal[order], flip_window), euler_vs_slerp_deg=dev, euler_method_applies=applies,
+            recommended_order=rec, recommended_margin_deg=rec_margin, margins_deg=dict(margins_deg),
+            samples=GimbalSamples(t, dec.angles, dec.margin) if keep_samples else None))
+    return results
+
+
+def check_budget(file, where: str, track: Track, orders: int, rate: float = DENSE_RATE) -> None:
+    """Refuse, before sampling, a track whose analysis would hold more than the budget's samples:
+    its dense times x (the six decompositions for the recommendation + the ``orders`` analysed).
+    Held work (:mod:`tweenkit.budget`): every sample is kept until the track is done."""
+    from tweenkit.budget import check, dense_count
+
+    n_t = dense_count([track.times], rate=rate)
+    check(file, where, n_t * (len(E.ORDERS) + orders),
+          f"gimbal analysis: up to {n_t:,} dense samples ({rate:g} Hz over {track.end - track.start:g} s) "
+          f"x {len(E.ORDERS) + orders} Euler decompositions", "shorten the channel's time range", held=True)
+
+
+def _check_scene_budget(scene: Scene, opts: GimbalOptions) -> None:
+    """Every rotation channel's :func:`check_budget`, before any is analysed; with
+    ``keep_samples`` also the samples the findings keep until the plots are drawn."""
+    from tweenkit.budget import animation_where, check, dense_count
+
+    per_order = len(opts.orders) if opts.orders else 1
+    kept, where = 0, None
+    for anim in scene.animations:
+        for ch in anim.channels:
+            if ch.path == "rotation":
+                check_budget(scene.path, ch.where, ch.track, per_order, opts.rate)
+                kept += dense_count([ch.track.times], rate=opts.rate) * per_order
+                where = where or animation_where(anim)
+    if opts.keep_samples:
+        check(scene.path, where, kept, "gimbal plots: the dense samples kept for every rotation channel",
+              "plot fewer files or channels", held=True)
+
+
+def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float = DENSE_RATE,
+            flip_window: float = FLIP_WINDOW, keep_samples: bool = False) -> list[GimbalFinding]:
+    """Gimbal findings for every rotation channel of every animation of ``scene``.
+
+    One :class:`GimbalFinding` per channel and order, in animation, channel,
+    order sequence. ``orders``: a sequence of orders, ``"all"``, or ``None``
+    (default) for each channel's authored order, else ``"XYZ"``.
+    ``margin_deg``: the flag threshold, degrees. Raises UsageError for bad
+    options.
+    """
+    opts = GimbalOptions(orders, margin_deg, rate, flip_window, keep_samples).validated()
+    _check_scene_budget(scene, opts)
+    findings = []
+    for anim in scene.animations:
+        for ch in anim.channels:
+            if ch.path != "rotation":
+                continue
+            authored = authored_order(ch, scene.path)
+            wanted = opts.orders or (authored or "XYZ",)
+            for r in analyze_track(ch.track, wanted, opts.margin_deg, rate=opts.rate,
+                                   flip_window=opts.flip_window, keep_samples=opts.keep_samples):
+                findings.append(GimbalFinding(
+                    **vars(r), file=str(scene.path), animation=anim.label, animation_index=anim.index,
+                    node=scene.node_name(ch.node), node_index=ch.node, where=ch.where,
+                    interpolation=ch.track.interpolation, authored_order=authored,
+                    margin_threshold_deg=opts.margin_deg))
+    return findings
+
+
+#: The name DESIGN.md's public API uses.
+find_gimbal = analyze

@@ -1,0 +1,601 @@
+"""What a resample cost: angular, world-space (shell distance) and skinned-vertex error.
+
+Every figure compares the *reference* curve, as its format defines it, with
+the *candidate*, as a player evaluates it (glTF Appendix C for both). Both are
+sampled on the dense set of :mod:`tweenkit.model.sampling`: every key of either
+side, the midpoints between neighbouring keys, and a 240 Hz grid over the
+animation's whole range. Means and RMS are over those samples (the grid
+dominates, so they approximate time averages).
+
+* **Angle** (degrees): the rotation angle of ``q_ref⁻¹ q_cand`` per channel.
+* **Shell distance** (scene units), in ACL's sense: three virtual vertices at
+  distance ``d`` on the node's local X, Y and Z axes are carried through the
+  full hierarchy (translation, rotation, scale of every ancestor) under the
+  reference and under the candidate; the error is the largest distance between
+  the two positions of a vertex. ``d`` defaults to the radius of what the node
+  moves: its own mesh, the skinned vertices it influences (measured in the
+  joint's bind space), or its descendants' meshes (bounded through their rest
+  transforms); 1 unit when it moves nothing. ``shell_distance`` overrides it.
+* **Skinned vertices** (scene units): the largest displacement of any skinned
+  vertex, ``Σ w_k · W_joint_k · IBM_k · v``, between reference and candidate,
+  at every key and midpoint (the 240 Hz grid is skipped there: cost is per
+  vertex). Morph targets are not included.
+
+The metric that turns two world transforms into a distance is a named,
+swappable object (:class:`ShellMetric`), as in ACL.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import partial
+
+import numpy as np
+
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track
+from tweenkit.model.kernels import evaluate_tracks
+from tweenkit.model.pose import channel_map, world_matrices, world_plan, world_stack
+from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_times
+from tweenkit.model.scene import Animation, Scene
+
+#: Time samples evaluated at once; bounds memory for long, large scenes.
+CHUNK = 2048
+#: Node-samples per chunk for the world-matrix stacks (~64 MB per (N, T, 4, 4) float64 stack).
+SAMPLE_BUDGET = 1 << 19
+#: Above this many node-samples an animation is measured per root subtree (:func:`splits_by_subtree`).
+SPLIT_BUDGET = 1 << 24
+#: Fallback shell distance (scene units) for a node that moves no geometry.
+FALLBACK_SHELL = 1.0
+
+
+class ShellMetric:
+    """Distance between virtual vertices at ``d`` on the local axes, after two world transforms.
+
+    A metric maps world matrices ``(T, 4, 4)`` of one node and its distance ``d``
+    to a per-sample error ``(T,)``. One with ``stacked = True`` (this one) also
+    takes stacks ``(N, T, 4, 4)`` with ``d`` of shape ``(N,)`` and returns
+    ``(N, T)``; :func:`measure` then calls it once for all nodes. A subclass
+    that overrides ``__call__`` for single nodes only sets ``stacked = False``.
+    """
+
+    name = "shell"
+    stacked = True
+
+    def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d) -> np.ndarray:
+        # p = W @ (d e_i, 1): column i of the linear part times d, plus the translation.
+        diff = w_ref[..., :3, :] - w_cand[..., :3, :]
+        shift = diff[..., 3]
+        k = diff.ndim - 2
+        scale = np.asarray(d, dtype=np.float64)[(...,) + (None,) * max(k - 1, 0)][..., None]  # d per node
+        worst = None
+        for axis in range(3):   # a column at a time: no (..., 3, 3) temporaries, no length-3 reduction
+            gap = diff[..., axis] * scale
+            gap += shift
+            sq = np.einsum("...i,...i->...", gap, gap)
+            worst = sq if worst is None else np.maximum(worst, sq, out=worst)
+        return np.sqrt(worst, out=worst)
+
+
+@dataclass
+class ChannelError:
+    animation: str
+    animation_index: int
+    node: str
+    node_index: int
+    path: str
+    keys_in: int
+    keys_out: int
+    max_angle_deg: float | None
+    mean_angle_deg: float | None
+    rms_angle_deg: float | None
+    worst_time: float | None
+    max_distance: float
+    distance_time: float
+    shell_distance: float
+    max_value_error: float | None = None
+
+
+@dataclass
+class SkinError:
+    animation: str
+    animation_index: int
+    node: str
+    node_index: int
+    skin: int
+    vertices: int
+    max_vertex_error: float
+    time: float
+
+
+@dataclass
+class Report:
+    reference: str
+    candidate: str
+    fps: float | None
+    method: str | None
+    channels: list[ChannelError] = field(default_factory=list)
+    skins: list[SkinError] = field(default_factory=list)
+    shell_distance: float | None = None
+    metric: str = ShellMetric.name
+
+    @property
+    def summary(self) -> dict:
+        rot = [c for c in self.channels if c.max_angle_deg is not None]
+        worst = max(rot, key=lambda c: c.max_angle_deg, default=None)
+        far = max(self.channels, key=lambda c: c.max_distance, default=None)
+        skin = max(self.skins, key=lambda s: s.max_vertex_error, default=None)
+        return {
+            "channels": len(self.channels),
+            "max_angle_deg": worst.max_angle_deg if worst else 0.0,
+            "max_distance": far.max_distance if far else 0.0,
+            "shell_distance": self.shell_distance,
+            "metric": self.metric,
+            "worst": ({"animation": worst.animation, "node": worst.node, "node_index": worst.node_index,
+                       "path": worst.path, "time": worst.worst_time} if worst else None),
+            "worst_distance": ({"animation": far.animation, "node": far.node, "node_index": far.node_index,
+                                "time": far.distance_time} if far else None),
+            "max_vertex_error": skin.max_vertex_error if skin else None,
+            "worst_vertex": ({"animation": skin.animation, "node": skin.node, "time": skin.time}
+                             if skin else None),
+        }
+
+    def to_dict(self) -> dict:
+        # vars(), not dataclasses.asdict: the records hold plain values, and asdict's deep
+        # copy costs ~10x more per channel.
+        return {"reference": self.reference, "candidate": self.candidate, "fps": self.fps,
+                "method": self.method, "channels": [dict(vars(c)) for c in self.channels],
+                "skins": [dict(vars(s)) for s in self.skins], "summary": self.summary}
+
+
+def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
+    """Radius of all geometry below each node, in its own space, bounded through rest transforms."""
+    from tweenkit.model.pose import topological, trs_matrices
+
+    nodes = scene.nodes
+    if not nodes:
+        return {}
+    # Every node's rest matrix, its offset and its largest stretch, in one pass each.
+    rest = trs_matrices(np.array([n.translation for n in nodes], dtype=np.float64),
+                        np.array([n.rotation for n in nodes], dtype=np.float64),
+                        np.array([n.scale for n in nodes], dtype=np.float64))
+    for n in nodes:
+        if n.matrix is not None:
+            rest[n.index] = n.matrix
+    offset = np.linalg.norm(rest[:, :3, 3], axis=1).tolist()
+    stretch = np.linalg.norm(rest[:, :3, :3], 2, axis=(1, 2)).tolist()
+    out: dict[int, float] = {}
+    for i in reversed(topological(scene)):
+        r = own.get(i, 0.0)
+        for c in nodes[i].children:
+            if out.get(c, 0.0) > 0:
+                r = max(r, offset[c] + stretch[c] * out[c])
+        out[i] = r
+    return out
+
+
+def _bind_space_radii(pos: np.ndarray, joints: np.ndarray, weights: np.ndarray, inverse_bind: np.ndarray,
+                      chunk: int = 1 << 18) -> np.ndarray:
+    """Per joint slot: the largest distance from the joint of a vertex it influences
+    (weight > 0), in the joint's bind space (``IBM · v``); -1 for slots that move nothing.
+    All influences at once (in chunks), not one pass over the vertices per slot."""
+    out = np.full(len(inverse_bind), -1.0)
+    v, k = np.nonzero(weights > 0)
+    slot = joints[v, k].astype(np.int64)
+    keep = (slot >= 0) & (slot < len(inverse_bind))
+    v, slot = v[keep], slot[keep]
+    for lo in range(0, len(v), chunk):
+        s, vv = slot[lo:lo + chunk], v[lo:lo + chunk]
+        m = inverse_bind[s]
+        local = np.einsum("nij,nj->ni", m[:, :3, :3], pos[vv]) + m[:, :3, 3]
+        np.maximum.at(out, s, np.sqrt(np.einsum("ni,ni->n", local, local)))
+    return out
+
+
+def default_shell_distances(scene: Scene) -> dict[int, float]:
+    """Shell distance per node (see the module docstring), scene units."""
+    doc = scene.document
+    own: dict[int, float] = {}
+    if doc is not None and hasattr(doc, "mesh_positions"):
+        radius_of_mesh: dict[int, float] = {}
+        for n in scene.nodes:
+            if n.mesh is None:
+                continue
+            if n.mesh not in radius_of_mesh:
+                v = doc.mesh_positions(n.mesh)
+                radius_of_mesh[n.mesh] = float(np.linalg.norm(v, axis=1).max()) if len(v) else 0.0
+            if n.skin is None:
+                own[n.index] = max(own.get(n.index, 0.0), radius_of_mesh[n.mesh])
+        for n in scene.nodes:
+            if n.skin is None or n.mesh is None or not 0 <= n.skin < len(scene.skins):
+                continue
+            skin = scene.skins[n.skin]
+            radius = _bind_space_radii(*doc.skinned_vertices(n.mesh), np.asarray(skin.inverse_bind))
+            for slot, joint in enumerate(skin.joints):
+                if slot < len(radius) and radius[slot] >= 0 and 0 <= joint < len(scene.nodes):
+                    own[joint] = max(own.get(joint, 0.0), float(radius[slot]))
+    sub = _subtree_radius(scene, own)
+    return {i: (sub.get(i, 0.0) or FALLBACK_SHELL) for i in range(len(scene.nodes))}
+
+
+def _match(ref: Scene, cand: Scene) -> list[tuple[Animation, Animation | None]]:
+    by_name = {a.name: a for a in cand.animations if a.name}
+    pairs = []
+    for a in ref.animations:
+        b = by_name.get(a.name) if a.name else None
+        if b is None and a.index < len(cand.animations):
+            b = cand.animations[a.index]
+        pairs.append((a, b))
+    return pairs
+
+
+def _node_map(ref: Scene, cand: Scene) -> dict[int, int]:
+    """Reference node index -> candidate node index (same index when names agree, else by name)."""
+    names = {}
+    for n in cand.nodes:
+        names.setdefault(n.name, n.index)
+    out = {}
+    for n in ref.nodes:
+        if n.index < len(cand.nodes) and cand.nodes[n.index].name == n.name:
+            out[n.index] = n.index
+        elif n.name in names:
+            out[n.index] = names[n.name]
+    return out
+
+
+def _tracks_in_ref_space(anim: Animation | None, node_map: dict[int, int]) -> dict:
+    inv = {c: r for r, c in node_map.items()}
+    return {(inv[k[0]], k[1]): t for k, t in channel_map(anim).items() if k[0] in inv}
+
+
+def root_of(scene: Scene, node: int) -> int:
+    """The top ancestor of ``node`` (a cycle, which readers refuse, stops the walk)."""
+    seen = set()
+    while scene.nodes[node].parent is not None and node not in seen:
+        seen.add(node)
+        node = scene.nodes[node].parent
+    return node
+
+
+def splits_by_subtree(scene: Scene, ref_tracks: dict) -> bool:
+    """Whether an animation with these reference tracks ``{(node, path): Track}`` is
+    measured per root subtree: when the size bound of its dense set (the reference's
+    keys and as many midpoints, plus the grid) times its animated nodes exceeds
+    :data:`SPLIT_BUDGET` node-samples.
+
+    The reference alone decides, so every comparison against one source splits alike
+    (``tweenkit reduce`` verifies on the very sets ``measure`` samples). A bound, not
+    the set itself: deciding must not cost the sort it is meant to spare.
+    """
+    nodes = {n for n, _ in ref_tracks}
+    if len(nodes) < 2:
+        return False
+    tracks = ref_tracks.values()
+    span = max(t.end for t in tracks) - min(t.start for t in tracks)
+    samples = 2 * sum(t.keys for t in tracks) + DENSE_RATE * span + 1
+    return samples * len(nodes) > SPLIT_BUDGET
+
+
+def _sample_groups(scene: Scene, channels: list, nodes: list, split: bool) -> list[tuple[set, list]]:
+    """``(channels, nodes)`` groups measured on dense sets of their own.
+
+    One group (the animation's whole dense set) unless ``split``
+    (:func:`splits_by_subtree`); then one group per root subtree. A node's
+    error depends only on the curves of its own chain (itself and its
+    ancestors), so its subtree's keys, midpoints and grid are the whole dense
+    set it needs; the keys of unrelated subtrees only add samples. Without the
+    split, thousands of channels with distinct key times make the union (and
+    the cost) grow with the square of the channel count.
+    """
+    if not split:
+        return [(set(channels), nodes)]
+    groups: dict[int, tuple[set, list]] = {}
+    for n in nodes:
+        groups.setdefault(root_of(scene, n), (set(), []))[1].append(n)
+    for key in channels:
+        groups[root_of(scene, key[0])][0].add(key)
+    return list(groups.values())
+
+
+def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channels: list, nodes: list,
+                   t: np.ndarray, shells: dict, metric) -> tuple[dict, dict]:
+    """Errors of ``channels`` and shell distances of ``nodes`` over the samples ``t``:
+    ``{channel: (max, time, mean, rms)}`` and ``{node: (max distance, time)}``.
+
+    ``t`` is an array, or a function ``t(size)`` yielding the samples in pieces of
+    ``size`` (:func:`tweenkit.model.sampling.dense_chunks`: the set is never held whole)."""
+    stats = _Rows(len(channels))
+    dist = _Rows(len(nodes))
+    node_shells = np.array([shells[n] for n in nodes], dtype=np.float64)
+    rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
+    vec_rows: dict[int, list[int]] = {}
+    plan = world_plan(reference, nodes)
+    pick = [plan.row[n] for n in nodes]
+    ref_const, ref_live = _split_constant(ref_tracks)
+    cand_const, cand_live = _split_constant(cand_tracks)
+    # Chunks bound the (nodes, samples, 4, 4) world stacks.
+    chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
+    pieces = (t[lo:lo + chunk] for lo in range(0, len(t), chunk)) if isinstance(t, np.ndarray) else t(chunk)
+    for lo, tc in enumerate(pieces):
+        ref_vals = _evaluate(ref_live, ref_const, tc)
+        cand_vals = _evaluate(cand_live, cand_const, tc)
+        rv = [ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc) for key in channels]
+        cv = [cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc) for key in channels]
+        err = np.empty((len(channels), len(tc)))
+        if rot_rows:
+            err[rot_rows] = np.degrees(Q.angle(np.stack([rv[k] for k in rot_rows]),
+                                               np.stack([cv[k] for k in rot_rows])))
+        if lo == 0:
+            for k, key in enumerate(channels):
+                if key[1] != "rotation":
+                    vec_rows.setdefault(min(rv[k].shape[1], cv[k].shape[1]), []).append(k)
+        for width, ks in vec_rows.items():
+            diff = np.stack([rv[k][:, :width] for k in ks]) - np.stack([cv[k][:, :width] for k in ks])
+            np.abs(diff, out=diff)
+            err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
+        stats.add(err, tc)
+        # One plan: both stacks have the same rows.
+        _, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals, plan)
+        _, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals, plan)
+        stacked = getattr(metric, "stacked", False)
+        if stacked and len(nodes) == len(w_ref):
+            # Every row is measured: the whole stacks, then the rows in ``nodes`` order
+            # (gathering (N, T, 4, 4) first would copy both stacks).
+            by_row = np.empty(len(nodes))
+            by_row[pick] = node_shells
+            dist.add(metric(w_ref, w_cand, by_row)[pick], tc)
+        elif stacked:
+            dist.add(metric(w_ref[pick], w_cand[pick], node_shells), tc)
+        else:
+            dist.add(np.stack([metric(w_ref[r], w_cand[r], s) for r, s in zip(pick, node_shells)]), tc)
+    s, dd = stats.result(), dist.result()
+    return ({key: (s.max[k], s.time[k], s.mean[k], s.rms[k]) for k, key in enumerate(channels)},
+            {n: (dd.max[j], dd.time[j]) for j, n in enumerate(nodes)})
+
+
+def node_distances(reference: Scene, ref_tracks: dict, cand_tracks: dict, nodes: list, t: np.ndarray,
+                   shells: dict, metric: ShellMetric | None = None) -> dict[int, tuple[float, float]]:
+    """Largest shell error of each of ``nodes`` over the samples ``t`` and its time:
+    ``{node: (distance, seconds)}``, as :func:`measure` computes it (tracks keyed
+    ``(node, path)`` in ``reference``'s node space)."""
+    return _measure_group(reference, ref_tracks, cand_tracks, [], list(nodes), t, shells,
+                          metric or ShellMetric())[1]
+
+
+def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None = None,
+            fps: float | None = None, method: str | None = None, metric: ShellMetric | None = None,
+            skinned: bool = True) -> Report:
+    """Compare ``candidate`` with ``reference`` animation by animation (matched by name, then index)."""
+    metric = metric or ShellMetric()
+    report = Report(str(reference.path), str(candidate.path), fps, method,
+                    shell_distance=shell_distance, metric=metric.name)
+    node_map = _node_map(reference, candidate)
+    shells = ({i: float(shell_distance) for i in range(len(reference.nodes))} if shell_distance is not None
+              else default_shell_distances(reference))
+    for a, b in _match(reference, candidate):
+        ref_tracks = channel_map(a)
+        cand_tracks = _tracks_in_ref_space(b, node_map)
+        keys = [t.times for t in ref_tracks.values()] + [t.times for t in cand_tracks.values()]
+        if not keys:
+            continue
+        channels = sorted(set(ref_tracks) | set(cand_tracks))
+        nodes = sorted({n for n, _ in channels})
+        split = splits_by_subtree(reference, ref_tracks)
+        _check_budget(reference, a, ref_tracks, cand_tracks, channels, nodes, split)
+        t = None if split else partial(dense_chunks, keys)
+        per_channel: dict = {}
+        per_node: dict = {}
+        for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
+            sub_ref = {k: v for k, v in ref_tracks.items() if k in g_channels}
+            sub_cand = {k: v for k, v in cand_tracks.items() if k in g_channels}
+            tg = t if not split else partial(
+                dense_chunks, [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
+            s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
+            per_channel.update(s)
+            per_node.update(dd)
+        for key in channels:
+            node, path = key
+            (e_max, e_time, e_mean, e_rms), (d_max, d_time) = per_channel[key], per_node[node]
+            rot = path == "rotation"
+            report.channels.append(ChannelError(
+                animation=a.label, animation_index=a.index, node=reference.node_name(node), node_index=node,
+                path=path, keys_in=ref_tracks[key].keys if key in ref_tracks else 0,
+                keys_out=cand_tracks[key].keys if key in cand_tracks else 0,
+                max_angle_deg=e_max if rot else None, mean_angle_deg=e_mean if rot else None,
+                rms_angle_deg=e_rms if rot else None, worst_time=e_time,
+                max_distance=d_max, distance_time=d_time, shell_distance=shells[node],
+                max_value_error=None if rot else e_max))
+        if skinned:
+            report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
+    return report
+
+
+def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict, channels: list,
+                  nodes: list, split: bool) -> None:
+    """Refuse, before any sample is made, a measurement of more than the budget's samples:
+    dense times x (curves compared + nodes carried through the hierarchy), per sample group
+    (chunked work: memory is bounded by :data:`CHUNK`, the limit bounds the time)."""
+    from tweenkit.budget import check, curves, dense_count
+
+    total, times, width_all = 0, 0, 0
+    for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
+        keys = [v.times for k, v in ref_tracks.items() if k in g_channels] + \
+            [v.times for k, v in cand_tracks.items() if k in g_channels]
+        n_t = dense_count(keys)
+        width = sum(curves(ref_tracks.get(k) or cand_tracks.get(k), k[1]) for k in g_channels)
+        total += n_t * (width + len(g_nodes))
+        width_all += width
+        times = max(times, n_t)
+    from tweenkit.budget import animation_where
+
+    check(reference.path, animation_where(anim), total,
+          f"error metrics: ({width_all:,} curve(s) + {len(nodes):,} node(s)) x up to {times:,} dense "
+          f"samples ({DENSE_RATE:g} Hz over {anim.end - anim.start:g} s, keys and midpoints)",
+          "shorten the animation's time range")
+
+
+def _column_max(a: np.ndarray) -> np.ndarray:
+    """``a.max(axis=-1)`` for a short last axis, as elementwise maxima (much faster)."""
+    out = a[..., 0].copy()
+    for i in range(1, a.shape[-1]):
+        np.maximum(out, a[..., i], out=out)
+    return out
+
+
+class _Rows:
+    """Running per-row max (with its time, the first where it occurs), mean and RMS of
+    errors ``(rows, samples)`` added chunk by chunk."""
+
+    def __init__(self, rows: int):
+        self.max = np.zeros(rows)
+        self.time = np.full(rows, np.nan)
+        self.n = 0
+        self.sum = np.zeros(rows)
+        self.sq = np.zeros(rows)
+
+    def add(self, e: np.ndarray, t: np.ndarray):
+        if e.shape[1] == 0:
+            return
+        i = np.argmax(e, axis=1)
+        top = e[np.arange(len(e)), i]
+        better = np.isnan(self.time) | (top > self.max)
+        self.max[better] = top[better]
+        self.time[better] = t[i[better]]
+        self.n += e.shape[1]
+        self.sum += e.sum(axis=1)
+        self.sq += np.einsum("ij,ij->i", e, e)
+
+    def result(self):
+        """Plain floats per row: ``.max``, ``.time`` (None without samples), ``.mean``, ``.rms``."""
+        from types import SimpleNamespace
+
+        n = max(self.n, 1)
+        return SimpleNamespace(max=self.max.tolist(),
+                               time=[None if np.isnan(x) else x for x in self.time.tolist()],
+                               mean=(self.sum / n).tolist(), rms=np.sqrt(self.sq / n).tolist())
+
+
+def _split_constant(tracks: dict) -> tuple[dict, dict]:
+    """``({key: value}, {key: Track})``: the tracks whose curve is one value everywhere
+    (STEP or LINEAR with every key equal: a player returns that key at any time), and
+    the rest. A quarter of the corpus's track samples are such curves (baked rest
+    poses); they need no bracketing and no interpolation. Tested a value width at a
+    time over all keys at once."""
+    const, live = {}, {}
+    by_width: dict[int, list] = {}
+    for key, tr in tracks.items():
+        if type(tr) is Track and tr.interpolation != "CUBICSPLINE" and len(tr.values):
+            by_width.setdefault(tr.values.shape[1], []).append((key, tr))
+        else:
+            live[key] = tr
+    for group in by_width.values():
+        values = np.concatenate([tr.values for _, tr in group])
+        lens = np.fromiter((len(tr.values) for _, tr in group), dtype=np.int64, count=len(group))
+        starts = np.zeros(len(group), dtype=np.int64)
+        np.cumsum(lens[:-1], out=starts[1:])
+        same = (values == np.repeat(values[starts], lens, axis=0)).all(axis=1)
+        flat = np.logical_and.reduceat(same, starts).tolist()
+        for (key, tr), is_flat in zip(group, flat):
+            if is_flat:
+                const[key] = tr.values[0].astype(np.float64)
+            else:
+                live[key] = tr
+    return const, live
+
+
+def _evaluate(live: dict, const: dict, t: np.ndarray) -> dict:
+    """Both halves of :func:`_split_constant` at ``t``; constant ones as read-only broadcasts."""
+    out = evaluate_tracks(live, t)
+    for key, v in const.items():
+        out[key] = np.broadcast_to(v, (len(t), len(v)))
+    return out
+
+
+def _values(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:
+    track = tracks.get(key)
+    if track is not None:
+        return track.evaluate(t)
+    node = scene.nodes[key[0]]
+    rest = {"rotation": node.rotation, "translation": node.translation, "scale": node.scale}.get(key[1])
+    if rest is None:  # weights without a rest value in the scene model: the mesh defaults, unknown here
+        other = next(iter(tracks.values()), None)
+        rest = np.zeros(other.values.shape[1] if other is not None else 1)
+    return np.broadcast_to(rest, (len(t), len(rest)))
+
+
+def _skin_influences(doc, mesh: int, skin: int, n_joints: int):
+    """Per joint slot: (vertex indices, weights) of the vertices it moves, and homogeneous
+    positions ``(V, 4)``; cached per mesh and skin."""
+    cache = getattr(doc, "_geometry", {})
+    key = ("skin-influences", mesh, skin)
+    if key not in cache:
+        pos, joints, weights = doc.skinned_vertices(mesh)
+        joints = np.clip(joints, 0, n_joints - 1)
+        # (vertex, joint) pairs with their summed weights: a joint listed twice for one
+        # vertex counts once, with both weights.
+        pair = (np.arange(len(pos))[:, None] * n_joints + joints).ravel()
+        uniq, inverse = np.unique(pair, return_inverse=True)
+        summed = np.bincount(inverse, weights=weights.ravel(), minlength=len(uniq))
+        keep = summed != 0
+        v_idx, flat_j, flat_w = uniq[keep] // n_joints, uniq[keep] % n_joints, summed[keep]
+        order = np.argsort(flat_j, kind="stable")
+        bounds = np.searchsorted(flat_j[order], np.arange(n_joints + 1))
+        per_joint = [(v_idx[order[bounds[j]:bounds[j + 1]]], flat_w[order[bounds[j]:bounds[j + 1]]])
+                     for j in range(n_joints)]
+        cache[key] = (per_joint, np.concatenate([pos, np.ones((len(pos), 1))], axis=1))
+    return cache[key]
+
+
+def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict) -> list[SkinError]:
+    doc = scene.document
+    out = []
+    if doc is None or not hasattr(doc, "skinned_vertices"):
+        return out
+    keys = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
+    skinned = [n for n in scene.nodes if n.skin is not None and n.mesh is not None and 0 <= n.skin < len(scene.skins)]
+    joints_all = sorted({j for n in skinned for j in scene.skins[n.skin].joints if 0 <= j < len(scene.nodes)})
+    if not joints_all:
+        return out
+    from tweenkit.budget import animation_where, check, dense_count
+
+    n_t = dense_count(keys, rate=0.0)
+    verts = sum(int(doc.skinned_vertices(n.mesh)[0].shape[0]) for n in skinned)
+    check(scene.path, animation_where(anim), n_t * (verts + len(joints_all)),
+          f"skinned-vertex error: ({verts:,} skinned vertices + {len(joints_all):,} joints) x up to {n_t:,} "
+          "key and midpoint times", "reduce the keys (`tweenkit reduce`) first", held=True)
+    t = dense_times(keys, rate=0.0)
+    w_ref = world_matrices(scene, ref_tracks, t, joints_all, evaluate_tracks(ref_tracks, t))
+    w_cand = world_matrices(scene, cand_tracks, t, joints_all, evaluate_tracks(cand_tracks, t))
+    by_skin: dict[int, list] = {}
+    for n in skinned:
+        if scene.skins[n.skin].joints and all(j in w_ref for j in scene.skins[n.skin].joints):
+            by_skin.setdefault(n.skin, []).append(n)
+    for skin_index, members in by_skin.items():
+        skin = scene.skins[skin_index]
+        d_joint = np.stack([(w_ref[j] - w_cand[j]) @ skin.inverse_bind[s]
+                            for s, j in enumerate(skin.joints)], axis=1)[:, :, :3, :]  # (T, J, 3, 4)
+        # All meshes bound to this skin at once; Σ_k w_k ΔJ_{j_k} v joint by joint over the
+        # vertices each joint moves, so the cost is per influence, not per vertex and joint.
+        parts = [_skin_influences(doc, n.mesh, skin_index, len(skin.joints)) for n in members]
+        sizes = [len(h) for _, h in parts]
+        if not sum(sizes):
+            continue
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        homog = np.concatenate([h for _, h in parts])
+        disp = np.zeros((len(homog), len(t), 3))   # vertex-major: fancy indexing picks whole rows
+        for slot in range(len(skin.joints)):
+            verts = np.concatenate([pj[slot][0] + st for (pj, _), st in zip(parts, starts)])
+            if not len(verts):
+                continue
+            wts = np.concatenate([pj[slot][1] for pj, _ in parts])
+            # A vertex appears once per joint (duplicates were merged), so += is safe.
+            disp[verts] += wts[:, None, None] * np.einsum("tik,nk->nti", d_joint[:, slot], homog[verts])
+        err = np.sqrt(np.einsum("vti,vti->vt", disp, disp))          # (V, T)
+        for n, st, size in zip(members, starts, sizes):
+            if not size:
+                continue
+            e = err[st:st + size].max(axis=0)
+            i = int(np.argmax(e))
+            out.append(SkinError(anim.label, anim.index, scene.node_name(n.index), n.index, skin_index,
+                                 size, float(e[i]), float(t[i])))
+    out.sort(key=lambda e: e.node_index)
+    return out

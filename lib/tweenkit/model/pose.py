@@ -1,0 +1,199 @@
+"""Node transforms over time: local TRS from tracks (or the rest pose) and world
+matrices through the hierarchy.
+
+Matrices are ``(T, 4, 4)`` float64 arrays for column vectors, ``M = T · R · S``
+per node and ``W_child = W_parent · M_child``, as glTF defines them. Times are
+seconds. A node with an authored ``matrix`` and no animation keeps it.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from tweenkit.maths import quat as Q
+from tweenkit.model.scene import Animation, Scene
+
+
+def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``T · R · S`` for stacks ``(T, 3)``, ``(T, 4)``, ``(T, 3)``; a zero-length rotation
+    counts as the identity (as :func:`tweenkit.maths.quat.normalize` with ``return_mask``)."""
+    return trs_planar(np.asarray(translation, dtype=np.float64).T, np.asarray(rotation, dtype=np.float64).T,
+                      np.asarray(scale, dtype=np.float64).T)
+
+
+#: Samples per block in :func:`trs_planar`: its ~25 temporaries then stay in cache.
+TRS_BLOCK = 4096
+
+
+def trs_planar(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``T · R · S`` ``(n, 4, 4)`` from component planes ``(3, n)``, ``(4, n)``, ``(3, n)``
+    (x, y, z, w rows for the rotation, which need not be unit).
+
+    Planes, not ``(n, 4)`` rows: every product below is then one contiguous pass,
+    and the ``(n, 4, 4)`` layout is written once at the end. The rotation is
+    ``I + s [...]`` with ``s = 2 / |q|²`` (Rodrigues' formula for a non-unit
+    ``q``), so no square root and no normalized copy of ``q`` is needed; a
+    zero-length ``q`` gets ``s = 0``, the identity.
+    """
+    n = rotation.shape[1]
+    m = np.empty((n, 4, 4))
+    m[:, 3, :3] = 0.0
+    m[:, 3, 3] = 1.0
+    unit_scale = bool((scale == 1.0).all())   # the common case: skip the scale pass
+    lin = np.empty((3, 4, min(n, TRS_BLOCK)))
+    for lo in range(0, n, TRS_BLOCK):
+        hi = min(n, lo + TRS_BLOCK)
+        x, y, z, w = rotation[:, lo:hi]
+        out = lin[:, :, :hi - lo]
+        n2 = x * x
+        n2 += y * y
+        n2 += z * z
+        n2 += w * w
+        n2[n2 < Q.ZERO_NORM ** 2] = np.inf   # s = 2 / inf = 0: the identity
+        s = np.divide(2.0, n2, out=n2)
+        xs, ys, zs = x * s, y * s, z * s
+        xx, yy, zz = x * xs, y * ys, z * zs
+        xy, xz, yz = x * ys, x * zs, y * zs
+        wx, wy, wz = w * xs, w * ys, w * zs
+        np.subtract(1.0, yy, out=out[0, 0])
+        out[0, 0] -= zz
+        np.subtract(xy, wz, out=out[0, 1])
+        np.add(xz, wy, out=out[0, 2])
+        np.add(xy, wz, out=out[1, 0])
+        np.subtract(1.0, xx, out=out[1, 1])
+        out[1, 1] -= zz
+        np.subtract(yz, wx, out=out[1, 2])
+        np.subtract(xz, wy, out=out[2, 0])
+        np.add(yz, wx, out=out[2, 1])
+        np.subtract(1.0, xx, out=out[2, 2])
+        out[2, 2] -= yy
+        if not unit_scale:
+            out[:, :3] *= scale[None, :, lo:hi]
+        out[:, 3] = translation[:, lo:hi]
+        m[lo:hi, :3, :] = out.transpose(2, 0, 1)
+    return m
+
+
+def channel_map(anim: Animation | None) -> dict[tuple[int, str], object]:
+    """(node, path) -> Track for an animation (the last channel wins, as players do)."""
+    if anim is None:
+        return {}
+    return {(c.node, c.path): c.track for c in anim.channels}
+
+
+def topological(scene: Scene) -> list[int]:
+    """Node indices with every parent before its children (cycles are cut)."""
+    order, seen = [], set()
+    roots = [n.index for n in scene.nodes if n.parent is None]
+    stack = list(reversed(roots))
+    while stack:
+        i = stack.pop()
+        if i in seen:
+            continue
+        seen.add(i)
+        order.append(i)
+        stack.extend(reversed([c for c in scene.nodes[i].children if 0 <= c < len(scene.nodes)]))
+    return order
+
+
+def _needed(scene: Scene, wanted) -> set[int]:
+    """``wanted`` nodes (default all) and their ancestors."""
+    if wanted is None:
+        return set(range(len(scene.nodes)))
+    need: set[int] = set()
+    for w in wanted:
+        i = w
+        while i is not None and i not in need:
+            need.add(i)
+            i = scene.nodes[i].parent
+    return need
+
+
+class WorldPlan(NamedTuple):
+    """The row layout of a :func:`world_stack`: ``order`` (node per row, by depth, then
+    topological), ``row`` (node -> row), ``parent`` (parent row per row, -1 at the top)
+    and ``levels`` (``(lo, hi, parents)`` per depth 1, 2, ...: the rows ``lo:hi`` and their
+    parents' rows, a slice when those are one row or consecutive, else an index array)."""
+
+    order: list
+    row: dict
+    parent: np.ndarray
+    levels: list
+
+
+def world_plan(scene: Scene, wanted=None) -> WorldPlan:
+    """The rows of ``wanted`` nodes (default all) and their ancestors; depends on the
+    hierarchy alone, so one plan serves every stack of a comparison."""
+    need = _needed(scene, wanted)
+    topo = [i for i in topological(scene) if i in need]
+    level: dict[int, int] = {}
+    for i in topo:   # a parent precedes its children in topological order
+        p = scene.nodes[i].parent
+        level[i] = level[p] + 1 if p is not None and p in level else 0
+    order = sorted(topo, key=level.__getitem__)      # stable: topological within a level
+    row = {node: k for k, node in enumerate(order)}
+    n = len(order)
+    depth = np.fromiter((level[i] for i in order), dtype=np.int64, count=n)
+    parent = np.fromiter((row[scene.nodes[i].parent] if level[i] else -1 for i in order), dtype=np.int64, count=n)
+    bounds = np.searchsorted(depth, np.arange(int(depth.max(initial=0)) + 2)).tolist()
+    levels = []
+    for lo, hi in zip(bounds[1:-1], bounds[2:]):
+        up = parent[lo:hi]
+        first = int(up[0])
+        # Parents that are one row, or consecutive rows in order, are a slice: no gather copy.
+        if (up == first).all():
+            levels.append((lo, hi, slice(first, first + 1)))
+        elif (up == np.arange(first, first + hi - lo)).all():
+            levels.append((lo, hi, slice(first, first + hi - lo)))
+        else:
+            levels.append((lo, hi, up))
+    return WorldPlan(order, row, parent, levels)
+
+
+def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,
+                plan: WorldPlan | None = None) -> tuple[dict[int, int], np.ndarray]:
+    """World matrices at ``t`` of ``wanted`` nodes (default all) and their ancestors, stacked:
+    ``(row of node, (N, T, 4, 4))``. ``values``: tracks already evaluated at ``t``.
+    ``plan``: :func:`world_plan` of ``wanted``, when the caller reuses one.
+
+    All local TRS matrices are built in one vectorized pass, then the hierarchy
+    is walked one depth level at a time (one batched product per level, not one
+    per node). Rows are ordered by depth, so each level is one contiguous slice
+    that the product writes in place.
+    """
+    order, row, parent, levels = plan or world_plan(scene, wanted)
+    n, m = len(order), len(t)
+    # Component planes (C, nodes, samples): see trs_planar.
+    parts = {"translation": np.empty((3, n, m)), "rotation": np.empty((4, n, m)), "scale": np.empty((3, n, m))}
+    fixed = []
+    for k, i in enumerate(order):
+        node = scene.nodes[i]
+        if node.matrix is not None and not any((i, p) in tracks for p in parts):
+            fixed.append(k)
+        for path, out in parts.items():
+            key = (i, path)
+            if values is not None and key in values:
+                out[:, k] = values[key].T
+            elif key in tracks:
+                out[:, k] = tracks[key].evaluate(t).T
+            else:
+                out[:, k] = np.asarray(getattr(node, path), dtype=np.float64)[:, None]
+    world = trs_planar(parts["translation"].reshape(3, -1), parts["rotation"].reshape(4, -1),
+                       parts["scale"].reshape(3, -1)).reshape(n, m, 4, 4)
+    for k in fixed:
+        world[k] = scene.nodes[order[k]].matrix
+    for lo, hi, up in levels:
+        level_rows = world[lo:hi]
+        # W_child = W_parent · M_child; the parents' rows are all above ``lo``.
+        np.matmul(world[up], level_rows, out=level_rows)
+    return row, world
+
+
+def world_matrices(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None
+                   ) -> dict[int, np.ndarray]:
+    """World matrices ``(T, 4, 4)`` at ``t`` for ``wanted`` nodes (default all) and, necessarily,
+    their ancestors. ``values``: the tracks already evaluated at ``t``, to skip evaluating them
+    again. Views of :func:`world_stack`'s stack."""
+    row, world = world_stack(scene, tracks, t, wanted, values)
+    return {node: world[k] for node, k in row.items()}

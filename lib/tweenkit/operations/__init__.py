@@ -1,0 +1,1 @@
+"""What changes a scene: resample onto a frame grid, reduce redundant keys, repair what has one repair."""

@@ -1,0 +1,1021 @@
+"""Keyframe reduction with a guaranteed error bound: the pure core of ``tweenkit reduce``.
+
+Each channel keeps a *subset* of its key times (the values at those times are
+the channel's own keys) such that the **dense error** between the reference
+curve and the reduced curve stays within a bound:
+
+* the reference curve is the source track as glTF 2.0 Appendix C defines it
+  (:meth:`tweenkit.model.curves.Track.evaluate`);
+* the reduced curve is LINEAR (slerp on the short arc for rotations) or, for
+  STEP sources, STEP;
+* "dense" is exactly the sample set of the error report
+  (:func:`tweenkit.measurement.metrics.measure`): every key of every channel of the
+  animation, on either side, the midpoints between neighbouring keys of each
+  channel, and a 240 Hz grid over the animation's range
+  (:func:`tweenkit.model.sampling.dense_times`).
+
+So ``measure(source, reduced)`` reports at most the bound for every channel:
+``max_angle`` degrees for rotations, ``max_translation`` scene units of
+Euclidean distance for translations (so the report's componentwise
+``max_value_error`` is within it too), ``max_scale`` relative error
+``|s' - s| / max(|s|, SCALE_FLOOR)`` per component for scales, and, with
+``max_distance``, the world-space shell distance of every animated node.
+
+The algorithm, per channel:
+
+1. **Continuity.** Rotation keys are made continuous (:func:`tweenkit.maths.quat.unflip`):
+   ``q`` and ``-q`` are the same rotation, and every test below is sign-blind,
+   so a source with sign flips reduces exactly like the same source without.
+2. **Candidates.** The channel's own key times, rounded to float32 (what a
+   glTF file stores), with its key values rounded as the writer stores them.
+   A CUBICSPLINE source is a curve between its keys: its candidates are its
+   key times and, inside any key interval where a straight chord already
+   misses the bound, the dense sample times there; their values are the
+   spline's. Should even neighbouring candidates miss the bound, the
+   verification below splits them at float32 midpoints.
+3. **Constant tracks.** If the first key's value is within the bound of the
+   reference on every dense sample, the track collapses to that one key, and
+   is dropped altogether when the node's rest value is within the bound
+   (unless ``keep_constant``). A collapsed track keeps two keys (start and
+   end, same value) when it is what spans the animation's time range, so the
+   animation's duration never changes; an animation never loses its last
+   channel.
+4. **Greedy reach.** From the last kept key ``i``, the furthest candidate
+   ``j`` is found by exponential then binary search, accepting the segment
+   ``[t_i, t_j]`` only if the chord (slerp, lerp, or the held value for STEP)
+   is within the bound (less :data:`GREEDY_MARGIN`) on *all* dense samples
+   strictly inside it, and at its midpoint when few samples lie inside, in
+   one vectorized test per probe (for slerp: ``conj(r) · slerp`` is bilinear,
+   so two ``(n, 4) @ (4, 4)`` products give every relative rotation). STEP
+   sources thus keep exactly the keys where the value changes (by more than
+   the bound), and their last key.
+5. **Verification.** The whole animation is re-sampled with the final key
+   sets (the midpoints of the *reduced* intervals of every channel join the
+   set, exactly as ``measure`` will do), each channel is evaluated through
+   ``Track.evaluate`` both as held in memory and as it will read back from
+   float32, and any segment that exceeds its bound gets a key in its middle
+   (a new float32 time only for CUBICSPLINE sources). This repeats until
+   nothing changes, so the bound holds by construction *and* by check.
+   Reducing a scene against itself, a channel that still fails (possible
+   only for bounds below float32 resolution, ~1e-5°: the stored keys
+   themselves differ by that much) is written unchanged, which is exact.
+
+The key count never grows: LINEAR and STEP keep a subset, and a CUBICSPLINE
+channel whose LINEAR form would need more keys than it has is kept as it is
+(exact). Weights channels are reduced only when ``max_weight`` is given.
+
+**World-space bound** (``max_distance``, ACL's shell distance, scene units).
+Virtual vertices at the shell distance ``d`` on an animated node's three
+local axes move through every ancestor's transform, so the bound is split
+over the animated channels ``C(m)`` on the chain from node ``m`` to the root,
+``D / |C(m)|`` each, and turned into per-channel bounds to first order: a
+rotation error ``θ`` at ancestor ``a`` moves a vertex by at most
+``2 sin(θ/2) · |p - o_a|`` (the chord about the pivot ``o_a``), a
+translation error ``δ`` by ``δ`` times the parent's world scale, a relative
+scale error ``r`` by ``r · |p - o_a|``. The arms ``|p - o_a|`` are the
+largest over the reference animation (at 121 times). Each channel's bound is
+the smallest over the nodes below it (and at most its explicit bound). After
+reduction the shell error of every animated node is measured on the exact
+dense set; where it exceeds ``D`` the bounds on that chain are tightened in
+proportion and the animation is reduced again (at worst keeping every key).
+Since the first-order split is conservative, valid budgets are then grown by
+the measured slack of the nodes below each channel, and an overshoot is
+bisected back, for at most :data:`MAX_ROUNDS` rounds; the valid round with the
+fewest keys wins. Each round costs a reduction and a world-space measure.
+
+Reducing against another scene (``reduce_scene(..., reference=source)``)
+lets a freshly resampled scene be thinned while the bound stays relative to
+the *original* source: candidates come from the resampled tracks, errors are
+measured against the source's curves. When the candidates cannot meet the
+bound even with every key kept (a coarse frame grid against a fast source),
+the channel keeps every key where needed, its ``within_bound`` is false and
+the summary says so; nothing is raised.
+
+Not checked: rotations are compared as rotations only (no Euler or
+component tolerance); morph weights have no world-space contribution.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from tweenkit.errors import UsageError
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track
+from tweenkit.model.pose import channel_map, world_matrices
+from tweenkit.model.sampling import dense_times
+from tweenkit.model.scene import Animation, Scene
+
+#: Paths that have a per-channel bound, their option and unit.
+PATH_BOUND = {"rotation": ("max_angle", "deg"), "translation": ("max_translation", "units"),
+              "scale": ("max_scale", "ratio"), "weights": ("max_weight", "value")}
+#: Denominator floor (scene units) of the relative scale error, so zero scale stays finite.
+SCALE_FLOOR = 1e-6
+#: The greedy search aims this much (relative) below the bound, so the verification
+#: rarely has to add a key for a sample that falls between the search's samples.
+GREEDY_MARGIN = 1e-3
+#: Segments with fewer dense samples inside also check their midpoint during the search.
+MIDPOINT_BELOW = 32
+#: Verification passes per animation before giving up on further insertions.
+MAX_PASSES = 50
+#: Rounds (reduce + measure) of the world-space (``max_distance``) bound per animation,
+#: and the most one loosening round may scale a budget.
+MAX_ROUNDS = 8
+LOOSEN_CAP = 4.0
+#: Reference times used to estimate lever arms for ``max_distance``.
+ARM_SAMPLES = 121
+
+
+@dataclass(frozen=True)
+class ReduceOptions:
+    """Every knob of :func:`reduce`, with its unit and default.
+
+    max_angle: rotation bound, **degrees** (default 0.05). ``None``: no angle bound.
+    max_distance: world-space shell-distance bound, **scene units** (default
+        ``None``: off). See the module docstring.
+    max_translation: translation bound, Euclidean distance in **scene units**
+        (default 1e-4). ``None``: translations are only bounded through
+        ``max_distance``, or kept unchanged without it.
+    max_scale: scale bound, relative error ``|s' - s| / max(|s|, 1e-6)`` per
+        component, a **ratio** (default 1e-4, i.e. 0.01 %).
+    max_weight: morph-weight bound, absolute (default ``None``: weights are
+        written unchanged).
+    shell_distance: virtual-vertex distance for ``max_distance`` (scene units);
+        ``None``: each node's own size, as :func:`tweenkit.measurement.metrics.measure`.
+    keep_constant: keep constant tracks (as one key) even when they equal the
+        node's rest value (default False: drop them).
+    animations: names or indices of the animations to reduce; ``None``: all.
+
+    A path whose bound is ``None`` (and, but for weights, no ``max_distance``)
+    is written unchanged.
+    """
+
+    max_angle: float | None = 0.05
+    max_distance: float | None = None
+    max_translation: float | None = 1e-4
+    max_scale: float | None = 1e-4
+    max_weight: float | None = None
+    shell_distance: float | None = None
+    keep_constant: bool = False
+    animations: tuple | None = None
+
+    def validated(self) -> "ReduceOptions":
+        values = {}
+        for name, flag in (("max_angle", "--max-angle"), ("max_distance", "--max-distance"),
+                           ("max_translation", "--max-translation"), ("max_scale", "--max-scale"),
+                           ("max_weight", "--max-weight"), ("shell_distance", "--shell-distance")):
+            v = getattr(self, name)
+            if v is None:
+                values[name] = None
+                continue
+            try:
+                f = float(v)
+            except (TypeError, ValueError):
+                raise UsageError(f"{flag} must be a number, got {v!r}") from None
+            if not np.isfinite(f) or f < 0 or (name == "shell_distance" and f <= 0):
+                kind = "positive" if name == "shell_distance" else "non-negative"
+                raise UsageError(f"{flag} must be a {kind} number, got {v!r}")
+            values[name] = f
+        if values["max_angle"] is not None and values["max_angle"] >= 180:
+            raise UsageError(f"--max-angle must be below 180 degrees, got {self.max_angle!r}")
+        if all(values[k] is None for k in ("max_angle", "max_distance", "max_translation",
+                                           "max_scale", "max_weight")):
+            raise UsageError("give at least one bound (--max-angle, --max-distance, "
+                             "--max-translation or --max-scale)")
+        anims = None if self.animations is None else tuple(self.animations)
+        return replace(self, animations=anims, keep_constant=bool(self.keep_constant), **values)
+
+
+DEFAULTS = ReduceOptions()
+
+
+@dataclass
+class ChannelReduction:
+    """What happened to one channel. ``bound`` and ``max_error`` are in ``unit``:
+    degrees (rotation), scene units (translation), ratio (scale), value (weights).
+
+    action: ``reduced`` (a subset of keys), ``constant`` (one key, or two spanning
+    the animation), ``dropped`` (equal to the rest pose), ``kept`` (written
+    unchanged: no bound for it, or a CUBICSPLINE whose LINEAR form needs more keys).
+    ``max_distance`` is the node's world-space shell error when ``max_distance``
+    was asked for, else None. ``within_bound`` is False only when even every
+    candidate key could not meet the bound.
+    """
+
+    animation: str
+    animation_index: int
+    node: str
+    node_index: int
+    path: str
+    where: str
+    interpolation_in: str
+    interpolation_out: str | None
+    action: str
+    keys_in: int
+    keys_out: int
+    bound: float | None
+    unit: str
+    max_error: float
+    error_time: float | None
+    within_bound: bool
+    max_distance: float | None = None
+
+
+@dataclass
+class ReduceSummary:
+    options: ReduceOptions
+    channels: list[ChannelReduction] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    #: Largest world-space shell error per animation (only with ``max_distance``).
+    distances: dict = field(default_factory=dict)
+
+    @property
+    def keys_in(self) -> int:
+        return sum(c.keys_in for c in self.channels)
+
+    @property
+    def keys_out(self) -> int:
+        return sum(c.keys_out for c in self.channels)
+
+    @property
+    def bound_met(self) -> bool:
+        return all(c.within_bound for c in self.channels)
+
+    def max_error(self, path: str) -> float:
+        return max((c.max_error for c in self.channels if c.path == path), default=0.0)
+
+    def to_dict(self) -> dict:
+        o = self.options
+        dist = [c.max_distance for c in self.channels if c.max_distance is not None]
+        return {
+            "options": {"max_angle_deg": o.max_angle, "max_distance": o.max_distance,
+                        "max_translation": o.max_translation, "max_scale": o.max_scale,
+                        "max_weight": o.max_weight, "shell_distance": o.shell_distance,
+                        "keep_constant": o.keep_constant},
+            "channels": [asdict(c) for c in self.channels],
+            "summary": {"channels": len(self.channels), "keys_in": self.keys_in, "keys_out": self.keys_out,
+                        "ratio": (self.keys_out / self.keys_in) if self.keys_in else 1.0,
+                        "max_angle_deg": self.max_error("rotation"),
+                        "max_translation": self.max_error("translation"),
+                        "max_scale": self.max_error("scale"),
+                        "max_weight": self.max_error("weights"),
+                        "max_distance": max(dist) if dist else None,
+                        "bound_met": self.bound_met},
+            "notes": list(self.notes),
+        }
+
+
+# --------------------------------------------------------------------------- maths per path
+
+def _storable(values: np.ndarray, rotation: bool) -> np.ndarray:
+    """Values as a glTF file holds them after a write and a read: float32, and
+    unit rotations (the reader normalizes)."""
+    v = np.asarray(values, dtype=np.float32).astype(np.float64)
+    return Q.normalize(v, return_mask=True)[0] if rotation else v
+
+
+def _errors(path: str, ref: np.ndarray, val: np.ndarray) -> np.ndarray:
+    """Per-sample error in the path's unit (see :class:`ChannelReduction`)."""
+    if path == "rotation":
+        return np.degrees(Q.angle(ref, val))
+    d = ref - val
+    if path == "translation":
+        return np.sqrt(np.sum(d * d, axis=-1))
+    if path == "scale":
+        return (np.abs(d) / np.maximum(np.abs(ref), SCALE_FLOOR)).max(axis=-1)
+    return np.abs(d).max(axis=-1)
+
+
+def _chord(path: str, step: bool, a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """The reduced curve between candidate values ``a`` and ``b`` at local parameters ``s``
+    (same formulas as :func:`tweenkit.model.curves.evaluate`)."""
+    if step:
+        return np.broadcast_to(a, (len(s), a.shape[-1]))
+    if path == "rotation":
+        return Q.slerp(a, b, s)
+    return a + s[:, None] * (b - a)
+
+
+#: Conjugated basis quaternions: ``mul(_CONJ_BASIS, a)`` is the matrix of ``r -> conj(r) a``.
+_CONJ_BASIS = np.diag([-1.0, -1.0, -1.0, 1.0])
+
+
+def _conj_matrices(q: np.ndarray) -> np.ndarray:
+    """``(N, 4, 4)`` matrices ``M_k`` with ``r @ M_k = conj(r) · q_k`` for row quaternions ``r``."""
+    return Q.mul(_CONJ_BASIS[None, :, :], q[:, None, :])
+
+
+def _slerp_within(a: np.ndarray, b: np.ndarray, ma: np.ndarray, mb: np.ndarray, s: np.ndarray,
+                  ref: np.ndarray, tan2: float) -> bool:
+    """``angle(ref, slerp(a, b, s)) <= θ`` at every sample, with ``tan2 = tan²(θ/2)``.
+
+    ``conj(r) · slerp(a, b, s)`` is bilinear: ``c_a(s) conj(r) a + c_b(s) conj(r) b``,
+    and ``r -> conj(r) a`` is the matrix ``ma`` (:func:`_conj_matrices`), so two
+    small matrix products give the relative rotation ``(v, w)`` at every
+    sample. Its angle ``2 atan2(|v|, |w|)`` (as :func:`tweenkit.maths.quat.angle`) is
+    within θ iff ``|v|² <= tan²(θ/2) w²`` for θ < 180°. The chord is the short
+    arc, as :func:`tweenkit.maths.quat.slerp` takes it.
+    """
+    if a @ b < 0:
+        b, mb = -b, -mb
+    d, p = a - b, a + b
+    omega = 2.0 * np.arctan2(np.sqrt(d @ d), np.sqrt(p @ p))
+    if omega < 1e-9:
+        ca, cb = 1.0 - s, s
+    else:
+        so = np.sin(omega)
+        ca, cb = np.sin((1.0 - s) * omega) / so, np.sin(s * omega) / so
+    x = ca[:, None] * (ref @ ma) + cb[:, None] * (ref @ mb)
+    w = x[:, 3]
+    return bool(np.all(np.einsum("ij,ij->i", x[:, :3], x[:, :3]) <= tan2 * (w * w)))
+
+
+def _greedy(n: int, ok) -> list[int]:
+    """Indices ``0 = k_0 < k_1 < ... = n - 1`` where each ``[k_m, k_{m+1}]`` passes ``ok``
+    (neighbours ``i, i + 1`` are taken when nothing longer passes).
+
+    From each kept index the furthest passing index is found by exponential
+    search (seeded with the previous segment's length) then bisection. Only
+    the chosen segments need to pass; ``ok`` need not be monotone.
+    """
+    kept = [0]
+    i, guess = 0, 1
+    last = n - 1
+    while i < last:
+        lo, hi = i + 1, None  # lo: accepted (or the neighbour), hi: first known failure
+        step = max(guess, 2)
+        while lo < last:
+            j = min(i + step, last)
+            if ok(i, j):
+                lo = j
+                step *= 2
+            else:
+                hi = j
+                break
+        if hi is not None:
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if ok(i, mid):
+                    lo = mid
+                else:
+                    hi = mid
+        kept.append(lo)
+        guess = lo - i
+        i = lo
+    return kept
+
+
+# --------------------------------------------------------------------------- one channel
+
+class _Channel:
+    """The reduction state of one channel of one animation."""
+
+    def __init__(self, ch, ref: Track | None, rest, s0: np.ndarray, bound: float | None):
+        self.ch = ch
+        self.src = ch.track
+        self.path = ch.path
+        self.rotation = ch.path == "rotation"
+        self.ref = ref
+        self.rest = None if rest is None else np.asarray(rest, dtype=np.float64)
+        self.step = self.src.interpolation == "STEP"
+        self.refinable = self.src.interpolation == "CUBICSPLINE"
+        self.s0 = s0
+        self.bound = bound
+        self.action = "kept"
+        self.reason = None  # why a bounded channel was kept unchanged: "spline" or "resolution"
+        self.track: Track | None = self.src
+        self.within = True
+        self.max_error, self.error_time = 0.0, None
+        self._cache: dict = {}
+        self._cm = None
+        self._ver = None
+        if bound is not None:
+            self._candidates()
+        else:
+            self._set_samples()
+
+    # -- reference values
+    def ref_at(self, t: np.ndarray) -> np.ndarray:
+        if self.ref is not None:
+            return self.ref.evaluate(t)
+        if self.rest is not None:
+            return np.broadcast_to(self.rest, (len(t), len(self.rest)))
+        return np.zeros((len(t), self.src.values.shape[1]))
+
+    def _set_samples(self, extra: np.ndarray | None = None):
+        st = self.s0 if extra is None else np.union1d(self.s0, extra)
+        self.st, self.sr = st, self.ref_at(st)
+
+    def _candidates(self):
+        t32 = np.asarray(self.src.times, dtype=np.float32).astype(np.float64)
+        t32, first = np.unique(t32, return_index=True)
+        if self.refinable:
+            vals = self.src.evaluate(t32)
+        else:
+            vals = self.src.values[first]
+        if self.rotation:
+            vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
+        self.ct, self.cv = t32, _storable(vals, self.rotation)
+        self._cm = None
+        self._set_samples(self.ct)
+        if self.refinable and len(self.ct) > 1:
+            self._refine_cubic()
+
+    def _refine_cubic(self):
+        """Add the dense samples inside every key interval whose chord misses the bound."""
+        pos = np.searchsorted(self.st, self.ct)
+        add = []
+        for k in range(len(self.ct) - 1):
+            if not self._ok(k, k + 1, pos, self._target()):
+                inner = self.st[pos[k] + 1:pos[k + 1]]
+                add.append(np.asarray(inner, dtype=np.float32).astype(np.float64))
+        if not add:
+            return
+        t = np.unique(np.concatenate([self.ct] + add))
+        v = self.src.evaluate(t)
+        if self.rotation:
+            v = Q.unflip(Q.normalize(v, return_mask=True)[0])
+        self.ct, self.cv = t, _storable(v, self.rotation)
+        self._cm = None
+        self._set_samples(self.ct)
+
+    def _target(self) -> float:
+        return self.bound * (1.0 - GREEDY_MARGIN)
+
+    # -- the segment test
+    def _ok(self, i: int, j: int, pos: np.ndarray, bound: float) -> bool:
+        """Is the chord from candidate ``i`` to ``j`` within ``bound`` on the dense samples
+        strictly inside it (and at its midpoint when fewer than :data:`MIDPOINT_BELOW`
+        samples lie inside; the verification checks every midpoint anyway)?"""
+        t0, t1 = self.ct[i], self.ct[j]
+        a, b = pos[i] + 1, pos[j]
+        ts, ref = self.st[a:b], self.sr[a:b]
+        if b - a < MIDPOINT_BELOW:
+            m = 0.5 * (t0 + t1)
+            ts = np.append(ts, m)
+            ref = np.concatenate([ref, self.ref_at(np.array([m]))])
+        s = (ts - t0) / (t1 - t0)
+        if self.rotation and not self.step:
+            if self._cm is None or len(self._cm) != len(self.cv):
+                self._cm = _conj_matrices(self.cv)
+            tan2 = np.tan(np.radians(bound) / 2.0) ** 2
+            return _slerp_within(self.cv[i], self.cv[j], self._cm[i], self._cm[j], s, ref, tan2)
+        chord = _chord(self.path, self.step, self.cv[i], self.cv[j], s)
+        return bool(_errors(self.path, ref, chord).max() <= bound)
+
+    # -- solving
+    def solve(self, keep_constant: bool):
+        """Choose the keys for the current bound (no verification yet)."""
+        if self.bound is None:
+            self.action, self.track = "kept", self.src
+            return
+        self.reason = None
+        key = float(self.bound)
+        if key in self._cache:
+            self.action, self.kept = self._cache[key]
+            self._build()
+            return
+        target = self._target()
+        if _errors(self.path, self.sr, self.cv[0]).max() <= target:
+            droppable = (not keep_constant and self.rest is not None
+                         and _errors(self.path, self.sr, self.rest).max() <= target)
+            self.action = "dropped" if droppable else "constant"
+            self.kept = np.array([0])
+        else:
+            pos = np.searchsorted(self.st, self.ct)
+            kept = _greedy(len(self.ct), lambda i, j: self._ok(i, j, pos, target))
+            self.action, self.kept = "reduced", np.asarray(kept)
+        self._cache[key] = (self.action, self.kept)
+        self._build()
+
+    def _build(self):
+        if self.action == "dropped":
+            self.track = None
+            return
+        if self.action == "constant" and len(self.kept) == 1:
+            times, values = self.ct[:1], self.cv[:1]
+        elif self.action == "constant":  # stretched over its own range
+            times = self.ct[[0, -1]]
+            values = self.cv[[0, 0]]
+        else:
+            times, values = self.ct[self.kept], self.cv[self.kept]
+            if self.rotation:
+                values = Q.unflip(values)
+        interp = "STEP" if self.step else "LINEAR"
+        meta = dict(self.src.meta, reduced=self.action, keys_in=self.src.keys,
+                    source_interpolation=self.src.interpolation)
+        self.track = Track(times, values, interp, self.rotation, meta=meta)
+
+    def release(self) -> None:
+        """Drop the sample and candidate arrays once the result is final; a part of a large
+        animation is done before the next one starts, and only the outcome is reported."""
+        self.st = self.sr = self.ct = self.cv = self.s0 = None
+        self._cm = self._ver = None
+        self._cache = {}
+
+    def finish(self) -> bool:
+        """A CUBICSPLINE whose LINEAR form needs more keys than it has stays as it is
+        (exact). Returns True when that happened."""
+        if (self.refinable and self.track is not None and self.action == "reduced"
+                and self.track.keys > self.src.keys):
+            self.action, self.track, self.reason = "kept", self.src, "spline"
+            return True
+        return False
+
+    def stretch(self):
+        """Make a collapsed or dropped track span its own time range (two equal keys)."""
+        if len(self.ct) > 1 and self.ct[-1] > self.ct[0]:
+            self.action, self.kept = "constant", np.array([0, len(self.ct) - 1])
+        else:
+            self.action, self.kept = "constant", np.array([0])
+        self._build()
+
+    @property
+    def span(self):
+        if self.track is None:
+            return None
+        return float(self.track.times[0]), float(self.track.times[-1])
+
+    # -- verification
+    def errors_on(self, t: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """The error at times ``t`` as evaluated in memory and as read back from a file.
+
+        A rotation written as float32 reads back normalized, which can differ from
+        the value held in memory in the last bits; the segments next to such keys
+        are evaluated both ways and the larger error counts."""
+        if self.track is None:
+            return _errors(self.path, ref, self.ref_rest(len(t)))
+        e = _errors(self.path, ref, self.track.evaluate(t))
+        if self.rotation and self.track is not self.src and len(t):
+            kt, kv = self.track.times, self.track.values
+            back = _storable(kv, True)
+            diff = np.any(back != kv, axis=1)
+            if np.any(diff):
+                if len(kt) == 1:
+                    mask = np.ones(len(t), dtype=bool)
+                else:
+                    g = np.clip(np.searchsorted(kt, t, side="right") - 1, 0, len(kt) - 2)
+                    mask = diff[g] | diff[g + 1]
+                tb = Track(kt, back, self.track.interpolation, True)
+                e[mask] = np.maximum(e[mask], _errors(self.path, ref[mask], tb.evaluate(t[mask])))
+        return e
+
+    def ref_rest(self, n: int) -> np.ndarray:
+        return np.broadcast_to(self.rest, (n, len(self.rest)))
+
+    def verify(self, extra: np.ndarray, fix: bool = True) -> bool:
+        """Check on this channel's samples plus ``extra`` times; fix what fails
+        (unless ``fix`` is False: then only ``within`` records it).
+
+        Returns True when keys changed."""
+        state = (self.track, self.st, self.action)
+        old = self._ver[0] if self._ver is not None else None
+        if old is not None and old[0] is state[0] and old[1] is state[1] and old[2] == state[2]:
+            e_st = self._ver[1]
+        else:
+            e_st = self.errors_on(self.st, self.sr)
+            self._ver = (state, e_st)
+        extra = np.setdiff1d(extra, self.st, assume_unique=True)
+        e_x = self.errors_on(extra, self.ref_at(extra)) if len(extra) else np.zeros(0)
+        t = np.concatenate([self.st, extra])
+        e = np.concatenate([e_st, e_x])
+        i = int(np.argmax(e))
+        self.max_error, self.error_time = float(e[i]), float(t[i])
+        if self.bound is None or self.action == "kept":
+            # The source against itself is exact; what is measured is rounding (~1e-14°).
+            exact = self.track is self.src and self.ref is self.src
+            self.within = self.bound is None or exact or self.max_error <= self.bound
+            return False
+        bad = e > self.bound
+        if not np.any(bad):
+            self.within = True
+            return False
+        if not fix:
+            self.within = False
+            return False
+        if self.action in ("dropped", "constant"):
+            # Fall back to the full greedy reduction (its result is verified next pass).
+            target = self._target()
+            pos = np.searchsorted(self.st, self.ct)
+            self.action = "reduced"
+            self.kept = np.asarray(_greedy(len(self.ct), lambda a, b: self._ok(a, b, pos, target)))
+            self._build()
+            return True
+        return self._insert(np.sort(t[bad]))
+
+    def _insert(self, times: np.ndarray) -> bool:
+        kt = self.ct[self.kept]
+        seg = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, max(len(kt) - 2, 0))
+        changed = False
+        new_idx, new_times = [], []
+        for g in np.unique(seg):
+            if len(self.kept) < 2:
+                break
+            a, b = int(self.kept[g]), int(self.kept[g + 1])
+            if b - a >= 2:
+                new_idx.append((a + b) // 2)
+            elif self.refinable:
+                tm = float(np.float32(0.5 * (self.ct[a] + self.ct[b])))
+                if self.ct[a] < tm < self.ct[b]:
+                    new_times.append(tm)
+                else:
+                    self.within = False
+            else:
+                self.within = False
+        if new_idx:
+            self.kept = np.unique(np.concatenate([self.kept, new_idx]))
+            changed = True
+        if new_times:
+            kept_t = self.ct[self.kept]
+            t = np.unique(np.concatenate([self.ct, new_times]))
+            v = self.src.evaluate(t)
+            if self.rotation:
+                v = Q.unflip(Q.normalize(v, return_mask=True)[0])
+            self.ct, self.cv = t, _storable(v, self.rotation)
+            self._cm = None
+            self.kept = np.searchsorted(self.ct, np.union1d(kept_t, new_times))
+            self._set_samples(self.ct)
+            self._cache.clear()
+            changed = True
+        if changed:
+            self._build()
+        return changed
+
+
+# --------------------------------------------------------------------------- one animation
+
+def _match(reference: Scene, anim: Animation) -> Animation | None:
+    """The reference animation for ``anim``: by name, then by index (as ``measure`` matches)."""
+    if anim.name:
+        for a in reference.animations:
+            if a.name == anim.name:
+                return a
+    for a in reference.animations:
+        if a.index == anim.index:
+            return a
+    return None
+
+
+def _rest(scene: Scene, node: int, path: str):
+    if not 0 <= node < len(scene.nodes):
+        return None
+    n = scene.nodes[node]
+    return {"rotation": n.rotation, "translation": n.translation, "scale": n.scale}.get(path)
+
+
+def _check_budget(scene: Scene, anim: Animation, keys: list) -> None:
+    """Refuse, before sampling, a reduction that would hold more than the budget's samples: every
+    channel keeps its reference values on the animation's dense set until the animation is done,
+    and the verification samples the set again (held work, :mod:`tweenkit.budget`)."""
+    from tweenkit.budget import animation_where, check, curves, dense_count
+
+    n_t = dense_count(keys)
+    width = sum(curves(c.track, c.path) for c in anim.channels)
+    check(scene.path, animation_where(anim), n_t * (width + 1),
+          f"key reduction: ({width:,} curve(s) + the verification) x up to {n_t:,} dense samples "
+          f"(240 Hz over {anim.end - anim.start:g} s, keys and midpoints)",
+          "shorten the animation's time range", held=True)
+
+
+class _AnimationJob:
+    def __init__(self, scene: Scene, reference: Scene, anim: Animation, ref_anim: Animation | None,
+                 opts: ReduceOptions, same: bool):
+        self.scene, self.reference, self.anim, self.opts = scene, reference, anim, opts
+        self.ref_anim = ref_anim
+        self.ref_tracks = channel_map(ref_anim)
+        keys = [t.times for t in self.ref_tracks.values()] + [c.track.times for c in anim.channels]
+        _check_budget(scene, anim, keys)
+        self.s0 = dense_times(keys)
+        self.same = same
+
+    def ref_track(self, ch):
+        if self.same:
+            return ch.track
+        return self.ref_tracks.get((ch.node, ch.path))
+
+    def bounds(self, scale: dict | None = None, dist: dict | None = None) -> list:
+        out = []
+        for k, ch in enumerate(self.anim.channels):
+            name = PATH_BOUND.get(ch.path, (None,))[0]
+            b = getattr(self.opts, name) if name else None
+            if dist is not None and (ch.node, ch.path) in dist:
+                d = dist[(ch.node, ch.path)] * (scale or {}).get((ch.node, ch.path), 1.0)
+                b = d if b is None else min(b, d)
+            out.append(b)
+        return out
+
+    def run(self, bounds: list, cache: dict) -> list[_Channel]:
+        works = []
+        for k, ch in enumerate(self.anim.channels):
+            w = cache.get(k)
+            if w is None:
+                w = _Channel(ch, self.ref_track(ch), _rest(self.reference, ch.node, ch.path), self.s0, bounds[k])
+                cache[k] = w
+            elif w.bound != bounds[k]:
+                if w.bound is None or bounds[k] is None:
+                    w = _Channel(ch, self.ref_track(ch), _rest(self.reference, ch.node, ch.path), self.s0,
+                                 bounds[k])
+                    cache[k] = w
+                else:
+                    w.bound = bounds[k]
+            w.solve(self.opts.keep_constant)
+            w.finish()
+            works.append(w)
+        self._keep_range(works)
+        self._verify(works)
+        return works
+
+    def _keep_range(self, works: list[_Channel]):
+        """Collapsed or dropped tracks must not shorten the animation or empty it."""
+        lo, hi = self.anim.start, self.anim.end
+        lo32, hi32 = float(np.float32(lo)), float(np.float32(hi))
+
+        def covered():
+            spans = [w.span for w in works if w.span is not None]
+            if not spans:
+                return None, None
+            return min(s[0] for s in spans), max(s[1] for s in spans)
+
+        for end in ("lo", "hi"):
+            a, b = covered()
+            ok = a is not None and (a <= lo32 if end == "lo" else b >= hi32)
+            if ok:
+                continue
+            for w in works:
+                if w.action not in ("constant", "dropped") or w.bound is None:
+                    continue
+                if (end == "lo" and w.ct[0] <= lo32) or (end == "hi" and w.ct[-1] >= hi32):
+                    w.stretch()
+                    break
+        a, _ = covered()
+        if a is None and works:  # only when every channel was dropped and none spans the range
+            for w in works:
+                if w.action == "dropped":
+                    w.stretch()
+                    break
+
+    def _measure_set(self, works: list[_Channel]) -> np.ndarray:
+        """The dense times ``measure(reference, result)`` will sample for this animation."""
+        cand = channel_map(Animation(self.anim.name, self.anim.index,
+                                     [c.with_track(w.track) for c, w in zip(self.anim.channels, works)
+                                      if w.track is not None]))
+        return dense_times([t.times for t in self.ref_tracks.values()] + [t.times for t in cand.values()])
+
+    def _verify(self, works: list[_Channel]):
+        """Verify every channel on the final dense set, inserting keys until nothing fails."""
+        for _ in range(MAX_PASSES):
+            full = self._measure_set(works)
+            changed = False
+            for w in works:
+                changed |= w.verify(full)
+            if not changed:
+                break
+        else:  # out of passes: record honestly what still fails
+            full = self._measure_set(works)
+            for w in works:
+                w.verify(full, fix=False)
+        # Insertions may have made a CUBICSPLINE's LINEAR form longer than the spline: keep
+        # the spline. Its keys and midpoints are the reference's own, already in the set.
+        for w in works:
+            if w.finish():
+                w.verify(full)
+        # Reducing a scene against itself, the source track is always within any bound
+        # (bounds below float32 resolution, ~1e-5°, otherwise fail at kept keys).
+        if self.same:
+            for w in works:
+                if not w.within and w.action != "kept" and w.bound is not None:
+                    w.action, w.track, w.reason = "kept", w.src, "resolution"
+                    w.verify(full)
+
+    # -- world-space bound
+    def candidate_tracks(self, works) -> dict:
+        return {(c.node, c.path): w.track for c, w in zip(self.anim.channels, works) if w.track is not None}
+
+    def node_distances(self, works, shells: dict) -> dict[int, tuple[float, float]]:
+        """Largest shell error per animated node on the exact dense set of ``measure``."""
+        from tweenkit.measurement.metrics import node_distances
+
+        cand = self.candidate_tracks(works)
+        keys = [t.times for t in self.ref_tracks.values()] + [t.times for t in cand.values()]
+        t = np.union1d(dense_times(keys), self.s0)
+        nodes = sorted({n for n, _ in self.ref_tracks} | {n for n, _ in cand})
+        return node_distances(self.reference, self.ref_tracks, cand, nodes, t, shells)
+
+    def chains(self) -> dict[int, list[tuple[int, str]]]:
+        """For each animated node, the animated (node, path) transform channels on its chain to the root."""
+        animated = {(c.node, c.path) for c in self.anim.channels if c.path in ("rotation", "translation", "scale")}
+        nodes = {c.node for c in self.anim.channels} | {n for n, _ in self.ref_tracks}
+        out = {}
+        for m in nodes:
+            chain, i, seen = [], m, set()
+            while i is not None and i not in seen and 0 <= i < len(self.reference.nodes):
+                seen.add(i)
+                chain += [(i, p) for p in ("rotation", "translation", "scale") if (i, p) in animated]
+                i = self.reference.nodes[i].parent
+            out[m] = chain
+        return out
+
+    def distance_bounds(self, shells: dict, D: float) -> dict:
+        """First-order per-channel bounds from the shell-distance budget (module docstring)."""
+        chains = self.chains()
+        if not chains:
+            return {}
+        start, end = self.anim.start, self.anim.end
+        t = np.linspace(start, end, ARM_SAMPLES) if end > start else np.array([start])
+        need = sorted(set(chains) | {n for ch in chains.values() for n, _ in ch})
+        W = world_matrices(self.reference, self.ref_tracks, t, need)
+        out: dict = {}
+        for m, chain in chains.items():
+            if not chain or m not in W:
+                continue
+            share = D / len(chain)
+            pts = W[m][:, :3, :3] * shells[m] + W[m][:, :3, 3:4]  # columns: the three shell vertices
+            for a, path in chain:
+                arm = float(np.linalg.norm(pts - W[a][:, :3, 3:4], axis=1).max())
+                if path == "rotation":
+                    b = 180.0 if arm <= 0 else float(np.degrees(2 * np.arcsin(min(1.0, share / (2 * arm)))))
+                elif path == "scale":
+                    b = np.inf if arm <= 0 else share / arm
+                else:
+                    p = self.reference.nodes[a].parent
+                    sigma = 1.0
+                    if p is not None and p in W:  # the parent's largest world stretch
+                        sigma = float(np.linalg.norm(W[p][:, :3, :3], 2, axis=(1, 2)).max())
+                    b = share / max(sigma, 1e-12)
+                out[(a, path)] = min(out.get((a, path), np.inf), b)
+        return out
+
+
+def _shells(reference: Scene, opts: ReduceOptions) -> dict:
+    from tweenkit.measurement.metrics import default_shell_distances
+
+    if opts.shell_distance is not None:
+        return {i: float(opts.shell_distance) for i in range(len(reference.nodes))}
+    return default_shell_distances(reference)
+
+
+def _reduce_with_distance(job: _AnimationJob, shells: dict, D: float) -> tuple[list[_Channel], dict]:
+    """Reduce under the world-space bound, keeping the valid result with the fewest keys.
+
+    Rounds: the first-order budgets are reduced and every node's shell error
+    measured. Over ``D``: the budgets on that node's chain shrink in proportion
+    (at worst to zero, i.e. every key). Within ``D``: each budget grows by the
+    slack of the nodes below it; a growth that overshoots is bisected
+    (geometrically) against the last valid budgets.
+    """
+    base = job.distance_bounds(shells, D)
+    chains = job.chains()
+    below: dict = {}
+    for m, chain in chains.items():
+        for k in chain:
+            below.setdefault(k, []).append(m)
+    scale = {k: 1.0 for k in base}
+    cache: dict = {}
+    target = D * (1.0 - GREEDY_MARGIN)
+    best = None   # (keys, scale) of the best valid round
+    failed = None  # scale of the last overshooting loosening
+    for rnd in range(MAX_ROUNDS):
+        works = job.run(job.bounds(scale, base), cache)
+        dist = job.node_distances(works, shells)
+        bad = {m: e for m, (e, _) in dist.items() if e > target}
+        if bad and best is None:  # not valid yet: tighten
+            for m, e in bad.items():
+                factor = 0.0 if rnd >= MAX_ROUNDS - 2 else 0.8 * target / e
+                for k in chains.get(m, []):
+                    if k in scale:
+                        scale[k] = min(scale[k], scale[k] * factor)
+            continue
+        if not bad:
+            keys = sum(w.track.keys for w in works if w.track is not None)
+            if best is None or keys <= best[0]:
+                best = (keys, dict(scale))
+            if failed is None:  # grow by the slack below each channel
+                grow = {}
+                for k in scale:
+                    slack = min((target / max(dist[m][0], 1e-300) for m in below.get(k, []) if m in dist),
+                                default=1.0)
+                    grow[k] = min(LOOSEN_CAP, max(1.0, 0.9 * slack))
+                if max(grow.values(), default=1.0) <= 1.05:
+                    break
+                scale = {k: scale[k] * grow[k] for k in scale}
+                continue
+        else:
+            failed = dict(scale)
+        lo = best[1]
+        if max((failed[k] / lo[k] for k in lo if lo[k] > 0), default=1.0) <= 1.1:
+            break
+        scale = {k: float(np.sqrt(lo[k] * failed[k])) for k in lo}
+    if best is not None and best[1] != scale:
+        works = job.run(job.bounds(best[1], base), cache)
+        dist = job.node_distances(works, shells)
+    over = [m for m, (e, _) in dist.items() if e > D]
+    if over and job.same:  # below float32 resolution: the source chain itself is exact
+        revert = {k for m in over for k in chains.get(m, [])}
+        for ch, w in zip(job.anim.channels, works):
+            if (ch.node, ch.path) in revert and w.action != "kept":
+                w.action, w.track, w.reason = "kept", w.src, "resolution"
+                w.verify(np.zeros(0))
+        dist = job.node_distances(works, shells)
+    for w in works:
+        e = dist.get(w.ch.node, (0.0, None))[0]
+        if e > D and w.ch.path in ("rotation", "translation", "scale"):
+            w.within = False
+    return works, dist
+
+
+def _parts(reference: Scene, anim: Animation, ref_anim: Animation, same: bool):
+    """``(channel indices, animation part, reference part)`` to reduce independently.
+
+    The whole animation, unless ``measure`` samples it per root subtree
+    (:func:`tweenkit.measurement.metrics.splits_by_subtree`, decided by the reference
+    alone); then one part per subtree, so each part's dense set and its
+    verification are exactly the ones ``measure`` will use.
+    """
+    from tweenkit.measurement.metrics import root_of, splits_by_subtree
+
+    if not splits_by_subtree(reference, channel_map(ref_anim)):
+        return [(list(range(len(anim.channels))), anim, ref_anim)]
+    groups: dict[int, list[int]] = {}
+    for i, ch in enumerate(anim.channels):
+        groups.setdefault(root_of(reference, ch.node), []).append(i)
+    parts = []
+    for root, idx in groups.items():
+        part = Animation(anim.name, anim.index, [anim.channels[i] for i in idx], [], dict(anim.source))
+        ref_part = part if same else Animation(
+            ref_anim.name, ref_anim.index, [c for c in ref_anim.channels if root_of(reference, c.node) == root],
+            [], dict(ref_anim.source))
+        parts.append((idx, part, ref_part))
+    return parts
+
+
+# --------------------------------------------------------------------------- public API
+
+def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
+                 reference: Scene | None = None) -> tuple[Scene, ReduceSummary]:
+    """Reduce the keys of ``scene``'s animations within ``options``' bounds of ``reference``.
+
+    ``reference`` (default: ``scene`` itself) holds the curves the bound is
+    measured against; its animations are matched to ``scene``'s by name, then
+    index, and its nodes must be ``scene``'s (a resampled scene and its
+    source qualify). The candidate keys are ``scene``'s. Returns the new
+    scene and a :class:`ReduceSummary`; nothing is printed or raised for an
+    unmet bound (see ``ChannelReduction.within_bound``).
+    """
+    opts = options.validated()
+    same = reference is None or reference is scene
+    reference = scene if reference is None else reference
+    scene.check_animation_names(opts.animations)
+    summary = ReduceSummary(opts)
+    shells = _shells(reference, opts) if opts.max_distance is not None else None
+    out = []
+    for anim in scene.animations:
+        if not anim.selected(opts.animations) or not anim.channels:
+            out.append(anim)
+            if anim.channels:
+                summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
+            continue
+        ref_anim = anim if same else _match(reference, anim)
+        if ref_anim is None:
+            raise UsageError(f"{reference.path}: no animation matches {anim.label!r} of {scene.path}")
+        works, dist = [None] * len(anim.channels), {}
+        for idx, part, ref_part in _parts(reference, anim, ref_anim, same):
+            job = _AnimationJob(scene, reference, part, ref_part, opts, same)
+            if opts.max_distance is not None:
+                got, d = _reduce_with_distance(job, shells, opts.max_distance)
+                dist.update(d)
+            else:
+                got = job.run(job.bounds(), {})
+            for i, w in zip(idx, got):
+                w.release()
+                works[i] = w
+        if opts.max_distance is not None:
+            summary.distances[anim.label] = max((e for e, _ in dist.values()), default=0.0)
+        channels = []
+        for ch, w in zip(anim.channels, works):
+            if w.track is not None:
+                channels.append(ch.with_track(w.track))
+            unit = PATH_BOUND.get(ch.path, (None, "value"))[1]
+            summary.channels.append(ChannelReduction(
+                animation=anim.label, animation_index=anim.index, node=scene.node_name(ch.node),
+                node_index=ch.node, path=ch.path, where=ch.where,
+                interpolation_in=ch.track.interpolation,
+                interpolation_out=None if w.track is None else w.track.interpolation,
+                action=w.action, keys_in=ch.track.keys, keys_out=0 if w.track is None else w.track.keys,
+                bound=w.bound if w.bound is None or np.isfinite(w.bound) else None, unit=unit,
+                max_error=w.max_error, error_time=w.error_time, within_bound=w.within,
+                max_distance=dist[ch.node][0] if ch.node in dist else None))
+            label = f"{ch.where} ({scene.node_name(ch.node)} {ch.path})"
+            if w.reason == "spline":
+                summary.notes.append(f"{label}: CUBICSPLINE kept unchanged; LINEAR keys within the bound "
+                                     f"would outnumber its {ch.track.keys} keys")
+            elif w.reason == "resolution":
+                summary.notes.append(f"{label}: kept unchanged; the bound is below what float32 keys "
+                                     f"can reproduce")
+        out.append(Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
+    return scene.replace_animations(out), summary
+
+
+def reduce(scene: Scene, options: ReduceOptions = DEFAULTS) -> tuple[Scene, ReduceSummary]:
+    """Reduce ``scene``'s keys within ``options``' bounds of its own curves (see the module docstring)."""
+    return reduce_scene(scene, options, reference=scene)

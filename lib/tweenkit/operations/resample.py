@@ -1,0 +1,279 @@
+"""Resampling onto a frame grid: the pure core, independent of file formats.
+
+Grid: ``t_k = t_start + k / fps`` over each animation's whole time range
+``[t_start, t_end]`` (seconds), and the last frame is exactly ``t_end`` even
+when it falls between grid points (an end within 0.1% of a frame of a grid
+point replaces that point: :func:`frame_times`). Times are rounded to
+float32 *before* curves are evaluated, so every written key is the curve's
+value at the time a player will read back.
+
+Methods (see :data:`METHODS`) shape the in-betweens of LINEAR rotation
+tracks. STEP and CUBICSPLINE tracks are always evaluated as glTF defines
+them, whatever the method, and the result says so in its notes.
+Translation, scale and weights are evaluated by their own interpolation.
+STEP stays STEP; everything else is written LINEAR.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tweenkit.errors import InputError, UsageError
+from tweenkit.maths import euler as E
+from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track, bracket
+from tweenkit.model.kernels import Brackets, batchable, evaluate_linear_many
+from tweenkit.model.kernels import finish_rotations as finish_rotations_many
+from tweenkit.model.sampling import GRID_MERGE
+from tweenkit.model.scene import Animation, Scene
+
+METHODS = {
+    "auto": "follow each track's own interpolation (glTF: slerp, STEP or CUBICSPLINE)",
+    "slerp": "spherical interpolation between the bracketing source keys",
+    "lerp": "normalized linear interpolation (nlerp) between the bracketing source keys",
+    "euler": "linear interpolation of unwrapped Euler angles in --euler-order",
+}
+
+
+@dataclass(frozen=True)
+class ResampleOptions:
+    """Every knob of :func:`resample`, with its unit and default.
+
+    fps: output frames per second (> 0). method: one of :data:`METHODS`.
+    euler_order: order for ``method="euler"`` (XYZ = X first, fixed axes).
+    animations: names or indices of the animations to resample; ``None`` means
+    all. Others are written back unchanged.
+    """
+
+    fps: float = 30.0
+    method: str = "auto"
+    euler_order: str = "XYZ"
+    animations: tuple = None
+
+    def validated(self) -> "ResampleOptions":
+        fps = _positive_fps(self.fps, "--fps")
+        if self.method not in METHODS:
+            raise UsageError(f"--method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        try:
+            order = E.check_order(self.euler_order)
+        except ValueError:
+            raise UsageError(f"--euler-order must be one of {', '.join(E.ORDERS)}, "
+                             f"got {self.euler_order!r}") from None
+        return ResampleOptions(fps, self.method, order, self.animations)
+
+
+DEFAULTS = ResampleOptions()
+
+
+def _positive_fps(value, name: str) -> float:
+    """``value`` as a finite positive float, or a :class:`UsageError` naming ``name``."""
+    try:
+        fps = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(fps) or fps <= 0:
+        raise UsageError(f"{name} must be a positive number, got {value!r}")
+    return fps
+
+
+def _float32_count(lo: float, hi: float) -> int:
+    """How many float32 values lie in ``[float32(lo), float32(hi)]``."""
+    def ordinal(x):
+        i = int(np.float32(x).view(np.int32))
+        return i if i >= 0 else -(i & 0x7FFFFFFF)
+    return ordinal(hi) - ordinal(lo) + 1
+
+
+def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
+    """Grid times (float64 values of float32 numbers), strictly increasing.
+
+    ``t_start + k / fps`` for every ``k`` more than
+    :data:`~tweenkit.model.sampling.GRID_MERGE` of a frame (0.1%, the dense
+    measurement's tolerance) below ``t_end``, then ``t_end`` itself, compared
+    as the float32 numbers written. So an end a rounding off frame ``k``
+    (float32 end times such as 3.3333335 for 100 / 30) replaces that frame:
+    ``k + 1`` frames, the last one ``t_end``. No two frames are that close,
+    except the two ends of a range shorter than the tolerance (one frame when
+    float32 cannot tell them apart). Raises :class:`UsageError` when float32
+    cannot tell neighbouring frames apart (absurd fps for the time range).
+    """
+    fps = _positive_fps(fps, "fps")
+    span = float(t_end) - float(t_start)
+    if span <= 0:
+        return np.array([np.float32(t_start)], dtype=np.float64)
+    # Refuse before allocating the grid when float32 certainly cannot hold it: a
+    # window at the coarse (largest-magnitude) end holding more than twice as many
+    # grid points as float32 values must have neighbours that round together.
+    if abs(t_end) >= abs(t_start):
+        lo, hi = max(t_start, t_end - abs(t_end) / 2), t_end
+    else:
+        lo, hi = t_start, min(t_end, t_start + abs(t_start) / 2)
+    if (hi - lo) * fps > 2 * (_float32_count(lo, hi) + 2):
+        raise UsageError(f"{fps:g} fps is too fine for float32 key times up to {t_end:g} s")
+    n = int(np.floor(span * fps + GRID_MERGE))
+    t = (t_start + np.arange(n + 1, dtype=np.float64) / fps).astype(np.float32)
+    end = np.float32(t_end)
+    # Grid points within GRID_MERGE of a frame of the end are the end (float32 end times
+    # routinely land a rounding away from frame k), compared as the float32 numbers written.
+    keep = np.float64(end) - t.astype(np.float64) > GRID_MERGE / fps
+    keep[0] = True  # the first frame is t_start even when the range is under the tolerance
+    t = np.append(t[keep], end)
+    if len(t) > 1 and t[-1] <= t[-2]:
+        t = np.delete(t, -2)
+    if np.any(np.diff(t) <= 0):
+        raise UsageError(f"{fps:g} fps is too fine for float32 key times up to {t_end:g} s")
+    return t.astype(np.float64)
+
+
+def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str) -> np.ndarray:
+    """LINEAR rotation track evaluated at ``t`` with an explicit method."""
+    keys = Q.unflip(track.values)
+    if track.keys == 1:
+        return np.repeat(keys[:1], len(t), axis=0)
+    k, s = bracket(track.times, t)
+    if method == "slerp":
+        out = Q.slerp(keys[k], keys[k + 1], s)
+    elif method == "lerp":
+        out = Q.nlerp(keys[k], keys[k + 1], s)
+    else:
+        ang = E.decompose(keys, order).angles
+        a = ang[k] + s[:, None] * (ang[k + 1] - ang[k])
+        out = E.to_quat(a, order)
+    out[t <= track.times[0]] = keys[0]
+    out[t >= track.times[-1]] = keys[-1]
+    return out
+
+
+def finish_rotations(q: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Unit, float32-representable rotations (float64 array) with no neighbours along
+    ``axis`` (time) in opposite hemispheres; zero-length entries become the identity.
+    One track's view of :func:`tweenkit.model.kernels.finish_rotations`."""
+    from tweenkit.model.kernels import finish_rotations as finish_many
+
+    return finish_many(np.asarray(q, dtype=np.float64), axis=axis).astype(np.float64)
+
+
+def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str = "XYZ") -> tuple[Track, str]:
+    """One track on the grid ``t``; returns the new track and how it was evaluated."""
+    explicit = method != "auto" and track.rotation and track.interpolation == "LINEAR"
+    if method == "euler" and hasattr(track, "evaluate_authored_euler"):
+        # Authored Euler tracks (USD rotate ops) interpolate their own angles, in
+        # their own order, without re-unwrapping.
+        values = track.evaluate_authored_euler(t)
+        how = "euler (authored order)"
+    elif explicit:
+        values = _rotation_inbetweens(track, t, method, order)
+        how = method
+    else:
+        values = track.evaluate(t)
+        how = {"STEP": "step", "LINEAR": "slerp" if track.rotation else "lerp",
+               "CUBICSPLINE": "cubicspline"}[track.interpolation]
+        if hasattr(track, "evaluate_authored_euler"):
+            how = "euler (as authored)"
+    if track.rotation:
+        values = finish_rotations(values)
+    interp = "STEP" if track.interpolation == "STEP" else "LINEAR"
+    meta = dict(track.meta, evaluated=how, source_interpolation=track.interpolation, keys_in=track.keys)
+    return Track(t, values, interp, track.rotation, meta=meta), how
+
+
+def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list[tuple[Track, str]]:
+    """All channels of one animation on grid ``t``: LINEAR ones batched by kind
+    (:mod:`tweenkit.model.kernels`), the rest one by one through :func:`resample_track`."""
+    results: list = [None] * len(channels)
+    groups: dict[tuple, tuple[list[int], list[Track]]] = {}
+    batch_rotations = method in ("auto", "slerp", "lerp")
+    for i, ch in enumerate(channels):
+        tr = ch.track
+        if batchable(tr) and (batch_rotations or not tr.rotation):
+            idx, tracks = groups.setdefault((tr.rotation, tr.values.shape[1]), ([], []))
+            idx.append(i)
+            tracks.append(tr)
+        else:
+            results[i] = resample_track(tr, t, method, order)
+    # One bracketing for every batched channel: a node's rotation and translation usually
+    # share their time accessor.
+    brackets = Brackets.of([tr for _, tracks in groups.values() for tr in tracks], t) if groups else None
+    for (rotation, _), (idx, tracks) in groups.items():
+        how = ("lerp" if method == "lerp" else "slerp") if rotation else "lerp"
+        finish = finish_rotations_many if rotation else None
+        values = evaluate_linear_many(tracks, t, "lerp" if method == "lerp" else "slerp", finish,
+                                      brackets=brackets)
+        trusted = Track.trusted
+        for i, tr, v in zip(idx, tracks, values):   # as resample_track's meta; every one is LINEAR
+            meta = {**tr.meta, "evaluated": how, "source_interpolation": "LINEAR", "keys_in": len(tr.times)}
+            results[i] = (trusted(t, v, "LINEAR", tr.rotation, meta), how)
+    return results
+
+
+@dataclass
+class ResampleSummary:
+    """What a resample did, as data: per animation, the grid and per-channel evaluation."""
+
+    fps: float
+    method: str
+    animations: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+
+
+def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
+             summary: bool = True) -> tuple[Scene, ResampleSummary | None]:
+    """Resample every selected animation of ``scene``; returns the new scene and a summary.
+
+    Unselected animations are kept as they are (same tracks). Pass-through
+    channels (targets tweenkit does not resample) stay untouched and are
+    listed in the notes. ``summary=False`` returns None for the summary and
+    skips building it (``check`` measures the new scene and needs no summary:
+    a dict per channel).
+    """
+    opts = options.validated()
+    scene.check_animation_names(opts.animations)
+    from tweenkit.budget import (
+        check_resample,  # the frames it will hold, before any is made
+    )
+
+    for anim in scene.animations:
+        if anim.selected(opts.animations):
+            check_resample(scene, anim, opts.fps)
+    if not summary:
+        return scene.replace_animations([_resample_animation(anim, opts, scene.path)[0] if anim.selected(opts.animations)
+                                         else anim for anim in scene.animations]), None
+    summary = ResampleSummary(opts.fps, opts.method)
+    out = []
+    for anim in scene.animations:
+        if not anim.selected(opts.animations):
+            out.append(anim)
+            summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
+            continue
+        new, t, results = _resample_animation(anim, opts, scene.path)
+        info = {"animation": anim.label, "index": anim.index, "start": float(t[0]), "end": float(t[-1]),
+                "frames": len(t), "channels": []}
+        for ch, (track, how) in zip(anim.channels, results):
+            info["channels"].append({"node": ch.node, "node_name": scene.node_name(ch.node), "path": ch.path,
+                                     "where": ch.where, "interpolation_in": ch.track.interpolation,
+                                     "interpolation_out": track.interpolation, "evaluated": how,
+                                     "keys_in": ch.track.keys, "keys_out": track.keys})
+            if opts.method != "auto" and ch.path == "rotation" and ch.track.interpolation != "LINEAR":
+                summary.notes.append(
+                    f"{ch.where} ({scene.node_name(ch.node)} rotation): {ch.track.interpolation} sampler "
+                    f"evaluated as the spec defines it, not with --method {opts.method}")
+        for p in anim.passthrough:
+            summary.notes.append(f"{p.where} ({p.target}): carried through unchanged: {p.reason}")
+        summary.animations.append(info)
+        out.append(new)
+    return scene.replace_animations(out), summary
+
+
+def _resample_animation(anim: Animation, opts: ResampleOptions, file=None) -> tuple[Animation, np.ndarray, list]:
+    """The resampled animation, its grid and ``(track, how)`` per channel. A grid float32
+    cannot hold is an :class:`InputError` naming ``file`` and the animation."""
+    try:
+        t = frame_times(anim.start, anim.end, opts.fps)
+    except UsageError as exc:
+        from tweenkit.budget import animation_where
+
+        raise InputError(file, animation_where(anim), f"{exc}; use a lower --fps") from None
+    results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
+    channels = [ch.with_track(track) for ch, (track, _) in zip(anim.channels, results)]
+    return Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)), t, results

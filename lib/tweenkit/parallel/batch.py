@@ -1,0 +1,740 @@
+"""Per-file work for a batch: in this process, in local worker processes, or on a Dask cluster.
+
+:func:`run` maps one *per-file function* over items (usually paths, sorted)
+and returns the results in the input order, whatever order they finished
+in. Three backends give the same results:
+
+* ``jobs=1`` (default): in this process, one item after the other;
+* ``jobs=N``: N local worker processes (``concurrent.futures``, started
+  with ``spawn``, so the same code runs on Linux, macOS and Windows);
+* ``scheduler="tcp://HOST:PORT"``: the tasks of an existing Dask cluster
+  (``distributed``, the optional extra ``tweenkit[dask]``, imported only
+  then). The workers need the same tweenkit installed, and must see the
+  input files at the same paths (shared storage): items are sent, not file
+  contents.
+
+The function must be *picklable*: a module-level function, or a
+``functools.partial`` of one with picklable arguments. It should return a
+plain data object that does not depend on where it ran (no timings, no
+process ids): that is what makes ``--jobs 1``, ``--jobs N`` and a cluster
+agree. Wall-clock time and the backend go in :class:`BatchStats`, apart.
+
+A per-file function is expected to turn a bad input into an error *result*
+(as :func:`tweenkit.pipelines.check.check_file` does). Anything it raises anyway is,
+with ``on_error``, turned into that item's result by ``on_error(item,
+exc)``, so one bad file never stops the batch; without ``on_error`` it is
+raised here, as in a plain loop. A worker *process* that dies (a crash in
+native code, the OOM killer) is replaced: the items it may have been
+working on are retried one at a time in a fresh process, so only the
+item that kills its process ends up as an error
+(:class:`WorkerCrashedError`). On a cluster, Dask itself moves the tasks
+of a lost worker elsewhere and gives up on a task that has killed several
+(``distributed.scheduler.allowed-failures``); that item's result is then
+``on_error(item, KilledWorker)``.
+
+Submission order: items that are paths are started largest file first
+(a ``.gltf`` counts its ``.bin``), which keeps the slowest file from
+starting last. The results keep the input order.
+
+``progress(done, total, item)`` is called in this process: once with
+``done=0`` (``item`` ``None``) before any work, then after each finished
+item (in completion order). The library never prints; the CLI draws a bar.
+
+Also here: :func:`resample_tree` (``tweenkit resample DIR -o OUTDIR``),
+which mirrors the input folders below the output folder.
+"""
+from __future__ import annotations
+
+import glob as _glob
+import os
+import time
+import traceback
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator
+
+from tweenkit.errors import (
+    InputError,
+    MissingDependencyError,
+    TweenkitError,
+    UsageError,
+)
+
+#: Seconds to reach a Dask scheduler and to wait for its first worker.
+SCHEDULER_TIMEOUT = 10.0
+
+#: The pip command that installs the Dask backend.
+DASK_INSTALL = "pip install 'tweenkit[dask]'"
+
+#: The values of :attr:`BatchStats.backend`.
+BACKENDS = ("serial", "processes", "dask")
+
+
+class ClusterError(TweenkitError):
+    """The Dask cluster cannot take the work: unreachable, no workers, or workers without tweenkit."""
+
+
+class WorkerCrashedError(TweenkitError):
+    """The worker process running an item died (it was retried alone, and died again)."""
+
+
+class ItemError(TweenkitError):
+    """What a per-file function raised in a worker, when the exception itself does not survive pickling."""
+
+
+@dataclass
+class BatchStats:
+    """How a batch ran; kept out of the per-file results. ``elapsed`` is wall-clock seconds."""
+
+    backend: str = "serial"
+    workers: int = 1
+    items: int = 0
+    elapsed: float = 0.0
+    crashes: int = 0
+
+    @property
+    def where(self) -> str:
+        return {"serial": "in this process", "processes": f"on {self.workers} worker processes",
+                "dask": f"on a Dask cluster ({self.workers} worker(s))"}[self.backend]
+
+    def describe(self, items: int | None = None, noun: str = "item") -> str:
+        n = self.items if items is None else items
+        return f"{n} {noun}(s) in {self.elapsed:.1f} s {self.where}"
+
+
+def resolve_jobs(jobs) -> int:
+    """``None`` -> 1, ``0`` -> every CPU, ``N >= 1`` -> N; anything else is a UsageError."""
+    if jobs is None:
+        return 1
+    try:
+        n = int(jobs)
+    except (TypeError, ValueError):
+        raise UsageError(f"--jobs must be a whole number, got {jobs!r}") from None
+    if n != jobs and not isinstance(jobs, str):
+        raise UsageError(f"--jobs must be a whole number, got {jobs!r}")
+    if n < 0:
+        raise UsageError(f"--jobs must be 0 (every CPU) or more, got {jobs!r}")
+    return n or (os.cpu_count() or 1)
+
+
+def run(func: Callable, items: Iterable, jobs: int = 1, scheduler: str | None = None,
+        progress: Callable | None = None, *, on_error: Callable | None = None,
+        stats: BatchStats | None = None) -> list:
+    """``[func(item) for item in items]``, on the backend asked for (see the module docstring).
+
+    ``jobs`` and ``scheduler`` are exclusive (a scheduler decides its own
+    parallelism). ``stats``, when given, is filled in.
+    """
+    with Runner(jobs, scheduler) as runner:
+        out = runner.map(func, items, progress=progress, on_error=on_error)
+    if stats is not None:
+        for k, v in vars(runner.stats).items():
+            setattr(stats, k, v)
+    return out
+
+
+class Runner:
+    """A backend kept open across several maps (a check and then its HTML plots share the workers).
+
+    ``with Runner(jobs=4) as r: a = r.map(f, xs); b = r.map(g, ys)``.
+    ``stats`` accumulates over the maps.
+    """
+
+    def __init__(self, jobs: int = 1, scheduler: str | None = None, *, timeout: float = SCHEDULER_TIMEOUT):
+        if scheduler is not None and jobs not in (None, 1):
+            raise UsageError("--jobs and --dask-scheduler exclude each other: the cluster has its own workers")
+        self.jobs = resolve_jobs(jobs)
+        self.scheduler = check_scheduler(scheduler) if scheduler is not None else None
+        self.timeout = float(timeout)
+        self.backend = "dask" if self.scheduler else ("processes" if self.jobs > 1 else "serial")
+        # What actually ran: a process backend that only ever saw one item stays "serial".
+        self.stats = BatchStats(backend="dask" if self.scheduler else "serial", workers=1)
+        self._pool = None
+        self._started = None
+        self._client = None
+
+    def __enter__(self) -> "Runner":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        if self._client is not None:
+            try:
+                self._client.close()
+            finally:
+                self._client = None
+
+    def map(self, func: Callable, items: Iterable, *, progress: Callable | None = None,
+            on_error: Callable | None = None) -> list:
+        return list(self.imap(func, items, progress=progress, on_error=on_error))
+
+    def imap(self, func: Callable, items: Iterable, *, progress: Callable | None = None,
+             on_error: Callable | None = None) -> Iterator:
+        """Results in input order, each as soon as it and all before it are done."""
+        items = list(items)
+        t0 = time.perf_counter()
+        _report(progress, 0, len(items), None)
+        try:
+            if self.backend == "dask":
+                gen = self._dask(func, items, progress, on_error)
+            elif self.backend == "processes" and len(items) > 1:
+                gen = self._processes(func, items, progress, on_error)
+            else:
+                gen = self._serial(func, items, progress, on_error)
+            yield from gen
+        finally:
+            self.stats.items += len(items)
+            self.stats.elapsed += time.perf_counter() - t0
+
+    # serial ---------------------------------------------------------------------------------
+
+    def _serial(self, func, items, progress, on_error):
+        for n, item in enumerate(items, 1):
+            if on_error is None:
+                out = func(item)
+            else:
+                try:
+                    out = func(item)
+                except Exception as exc:  # noqa: BLE001  (on_error decides)
+                    out = on_error(item, exc)
+            _report(progress, n, len(items), item)
+            yield out
+
+    # local processes ------------------------------------------------------------------------
+
+    def _new_pool(self, workers: int):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")
+        started = ctx.SimpleQueue()
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(started,))
+        return pool, started
+
+    def _processes(self, func, items, progress, on_error):
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        results: dict[int, Any] = {}
+        state = {"next": 0, "done": 0}
+        limit = _budget_limit()
+
+        def finish(i, out):
+            results[i] = out
+            state["done"] += 1
+            _report(progress, state["done"], len(items), items[i])
+
+        def ready():
+            while state["next"] in results:
+                yield results.pop(state["next"])
+                state["next"] += 1
+
+        todo = _by_cost(items)          # indices, largest file first
+        alone: list[int] = []           # suspects of a crash: each retried in a fresh process of its own
+        while todo or alone:
+            isolated = not todo
+            if isolated:
+                batch = [alone.pop(0)]
+                pool, started = self._new_pool(1)
+            else:
+                if self._pool is None:
+                    self._pool, self._started = self._new_pool(min(self.jobs, len(items)))
+                    self.stats.backend = "processes"
+                    self.stats.workers = max(self.stats.workers, min(self.jobs, len(items)))
+                pool, started = self._pool, self._started
+                batch, todo = todo, []
+            token = uuid.uuid4().hex
+            futures = {pool.submit(_call, func, items[i], (token, i), limit): i for i in batch}
+            began: set[int] = set()
+            broken: list[int] = []
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                began |= _drain(started, token)
+                for f in sorted(finished, key=lambda f: futures[f]):
+                    i = futures[f]
+                    try:
+                        out = f.result()
+                    except BrokenProcessPool:
+                        broken.append(i)
+                        continue
+                    finish(i, _handle(items[i], out.exc, on_error) if isinstance(out, _Raised) else out)
+                yield from ready()
+            if isolated:
+                pool.shutdown(wait=True)
+            elif broken:
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = self._started = None
+            if not broken:
+                continue
+            self.stats.crashes += 1
+            if isolated:
+                # Alone in a fresh process, and it died again: this item is the cause.
+                i = broken[0]
+                finish(i, _handle(items[i], WorkerCrashedError(
+                    f"{items[i]}: the worker process died while working on it "
+                    "(a crash in native code, or out of memory)"), on_error))
+                yield from ready()
+                continue
+            # The items that had started when the pool broke are the suspects; the rest
+            # never started and go back to a fresh pool.
+            suspects = sorted(i for i in broken if i in began) or sorted(broken)
+            alone += suspects
+            todo = [i for i in broken if i not in suspects]
+        yield from ready()
+
+    # Dask -----------------------------------------------------------------------------------
+
+    def _connect(self):
+        if self._client is not None:
+            return self._client
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise MissingDependencyError(
+                f"--dask-scheduler needs the 'distributed' package ({exc}): {DASK_INSTALL}") from None
+        try:
+            client = Client(self.scheduler, timeout=self.timeout, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise ClusterError(f"cannot reach the Dask scheduler at {self.scheduler} within "
+                               f"{self.timeout:g} s: {' '.join(str(exc).split())}") from None
+        try:
+            try:
+                client.wait_for_workers(1, timeout=self.timeout)
+            except (OSError, TimeoutError):
+                raise ClusterError(f"the Dask scheduler at {self.scheduler} has no workers "
+                                   f"(waited {self.timeout:g} s)") from None
+            self._client = client
+            self.stats.workers = len(client.nthreads())
+        except BaseException:
+            client.close()
+            raise
+        return client
+
+    def _probe(self, client, func):
+        from tweenkit import __version__
+
+        modules = sorted({_module_of(func), __name__})
+        try:
+            answers = client.run(_worker_probe, modules)
+        except Exception as exc:  # noqa: BLE001  (an unpicklable probe means tweenkit is missing there)
+            raise ClusterError(f"the Dask workers at {self.scheduler} cannot run tweenkit: "
+                               f"{type(exc).__name__}: {exc}. Install the same tweenkit "
+                               f"({__version__}) on every worker: {DASK_INSTALL}") from None
+        for worker, (version, missing) in sorted(answers.items()):
+            if missing:
+                raise ClusterError(f"Dask worker {worker} cannot import {', '.join(missing)}: install the "
+                                   f"same tweenkit ({__version__}) on every worker: {DASK_INSTALL}")
+            if version != __version__:
+                raise ClusterError(f"Dask worker {worker} runs tweenkit {version}, this is {__version__}: "
+                                   "install the same version everywhere, so that the results agree")
+
+    def _dask(self, func, items, progress, on_error):
+        if not items:
+            return
+        client = self._connect()
+        from distributed import as_completed
+
+        self._probe(client, func)
+        limit = _budget_limit()
+        token = uuid.uuid4().hex[:12]
+        order = _by_cost(items)
+        futures = {}
+        for rank, i in enumerate(order):
+            f = client.submit(_call, func, items[i], None, limit, key=f"tweenkit-{token}-{i}", pure=False,
+                              priority=len(order) - rank)
+            futures[f] = i
+        results: dict[int, Any] = {}
+        next_out = 0
+        done = 0
+        try:
+            for f in as_completed(list(futures), loop=client.loop):
+                i = futures[f]
+                try:
+                    out = f.result()
+                except Exception as exc:  # noqa: BLE001  (a task error, a killed worker, a lost cluster)
+                    out = _handle(items[i], exc, on_error)
+                else:
+                    if isinstance(out, _Raised):
+                        out = _handle(items[i], out.exc, on_error)
+                f.release()
+                results[i] = out
+                done += 1
+                _report(progress, done, len(items), items[i])
+                while next_out in results:
+                    yield results.pop(next_out)
+                    next_out += 1
+        finally:
+            client.cancel([f for f in futures if not f.done()])
+
+
+def check_scheduler(address: str) -> str:
+    """A Dask scheduler address (``tcp://HOST:PORT``, ``tls://…``), or UsageError."""
+    a = str(address).strip()
+    if "://" not in a:
+        raise UsageError(f"--dask-scheduler must be an address like tcp://HOST:PORT, got {address!r}")
+    scheme, rest = a.split("://", 1)
+    if not scheme or not rest:
+        raise UsageError(f"--dask-scheduler must be an address like tcp://HOST:PORT, got {address!r}")
+    return a
+
+
+# worker side -------------------------------------------------------------------------------
+
+_STARTED = None
+
+
+def _init_worker(started) -> None:
+    global _STARTED
+    _STARTED = started
+
+
+@dataclass
+class _Raised:
+    """An exception a per-file function raised in a worker, carried back as data."""
+
+    exc: BaseException
+
+
+def _call(func, item, tag, limit=None):
+    """Run ``func(item)`` in a worker; an exception comes back as :class:`_Raised` (picklable).
+    ``limit``: the caller's :func:`tweenkit.budget.max_samples`, in force in the worker too."""
+    from tweenkit import budget
+
+    if tag is not None and _STARTED is not None:
+        _STARTED.put(tag)
+    try:
+        with budget.limit(limit):
+            return func(item)
+    except Exception as exc:  # noqa: BLE001
+        import pickle
+
+        text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+        try:
+            pickle.loads(pickle.dumps(exc))
+            if hasattr(exc, "add_note"):
+                exc.add_note(f"in the worker:\n{text}")
+        except Exception:  # noqa: BLE001  (e.g. custom __init__ signatures)
+            exc = ItemError(f"{type(exc).__name__}: {exc}")
+            if hasattr(exc, "add_note"):
+                exc.add_note(f"in the worker:\n{text}")
+        return _Raised(exc)
+
+
+def _budget_limit() -> int:
+    """The sample limit in force here (``--max-samples``, ``TWEENKIT_MAX_SAMPLES`` or the default), for the workers."""
+    from tweenkit.budget import max_samples
+
+    return max_samples()
+
+
+def _worker_probe(modules):
+    import importlib
+
+    missing = []
+    for m in modules:
+        try:
+            importlib.import_module(m)
+        except Exception:  # noqa: BLE001
+            missing.append(m)
+    try:
+        from tweenkit import __version__
+    except Exception:  # noqa: BLE001
+        __version__ = None
+    return __version__, missing
+
+
+# helpers -----------------------------------------------------------------------------------
+
+
+def _report(progress, done, total, item):
+    if progress is not None:
+        progress(done, total, item)
+
+
+def _handle(item, exc, on_error):
+    if on_error is None:
+        raise exc
+    return on_error(item, exc)
+
+
+def _drain(started, token) -> set[int]:
+    out = set()
+    if started is None:
+        return out
+    try:
+        while not started.empty():
+            tag = started.get()
+            if tag[0] == token:
+                out.add(tag[1])
+    except (OSError, EOFError):
+        pass
+    return out
+
+
+def _module_of(func) -> str:
+    inner = getattr(func, "func", func)  # functools.partial
+    return getattr(inner, "__module__", None) or __name__
+
+
+def file_cost(item) -> int:
+    """Bytes to read for an item that is a path (or a tuple starting with one); 0 otherwise."""
+    if isinstance(item, tuple) and item:
+        item = item[0]
+    if not isinstance(item, (str, os.PathLike)):
+        return 0
+    try:
+        p = Path(item)
+        size = p.stat().st_size
+        if p.suffix.lower() == ".gltf":
+            bin_ = p.with_suffix(".bin")
+            if bin_.is_file():
+                size += bin_.stat().st_size
+        return size
+    except (OSError, ValueError):
+        return 0
+
+
+def _by_cost(items) -> list[int]:
+    costs = [file_cost(x) for x in items]
+    return sorted(range(len(items)), key=lambda i: (-costs[i], i))
+
+
+def absolute_inputs(inputs) -> list[str]:
+    """Inputs with relative paths (and patterns) made absolute against this process's folder.
+
+    For a cluster: its workers do not share this process's working folder.
+    """
+    return [str(x) if os.path.isabs(str(x)) else os.path.join(os.getcwd(), str(x)) for x in inputs]
+
+
+# resample DIR -o OUTDIR ----------------------------------------------------------------------
+
+#: Containers ``--suffix`` may choose for a resampled tree.
+TREE_SUFFIXES = (".glb", ".gltf")
+
+
+@dataclass
+class ResampleResult:
+    """One file of a resampled tree. ``status`` is ``"ok"`` or ``"error"``; ``message`` is the
+    error (one line), or ``None``. Counts are over the resampled animations. With a reduction,
+    ``reduced_keys`` is the key count written and ``bound_met`` whether every channel kept its bound."""
+
+    input: str
+    output: str | None
+    status: str
+    message: str | None = None
+    animations: int = 0
+    channels: int = 0
+    keys_in: int = 0
+    keys_out: int = 0
+    fps: float | None = None
+    method: str | None = None
+    notes: list[str] = field(default_factory=list)
+    reduced_keys: int | None = None
+    bound_met: bool | None = None
+
+
+def check_suffix(suffix) -> str | None:
+    if suffix is None:
+        return None
+    s = str(suffix).strip().lower()
+    s = s if s.startswith(".") else "." + s
+    if s not in TREE_SUFFIXES:
+        raise UsageError(f"--suffix must be one of {', '.join(TREE_SUFFIXES)}, got {suffix!r}")
+    return s
+
+
+def _root_of(item: str) -> Path | None:
+    """The folder an input's files are mirrored relative to: the folder itself, the fixed part of a
+    pattern, or (for a named file) ``None`` (it goes to the top of the output folder)."""
+    p = Path(item)
+    if p.is_dir():
+        return p
+    if _glob.has_magic(str(item)):
+        fixed = []
+        for part in p.parts:
+            if _glob.has_magic(part):
+                break
+            fixed.append(part)
+        return Path(*fixed) if fixed else Path(".")
+    return None
+
+
+def plan_tree(inputs, outdir, suffix: str | None = None) -> tuple[list[tuple[Path, Path]], list[ResampleResult]]:
+    """Output path for every input file, mirroring each input folder below ``outdir``.
+
+    A folder's files keep their path relative to it; a pattern's, relative
+    to its fixed leading folders (``assets/**/*.glb`` -> below ``assets``);
+    a named file goes to the top of ``outdir``. ``suffix`` (``.glb`` or
+    ``.gltf``) picks the container; by default each output keeps its input's
+    extension. ``outdir`` may not be an input folder or lie inside one
+    (UsageError: a second run would take the outputs for inputs).
+
+    Returns the ``(input, output)`` pairs sorted by input path, and error
+    results: inputs that name no file, outputs that two inputs would both
+    write (the first in path order keeps it), and outputs that would replace
+    an input of the batch.
+    """
+    from tweenkit.pipelines.inputs import expand
+
+    suffix = check_suffix(suffix)
+    out_root = Path(outdir)
+    out_abs = _abs(out_root)
+    chosen: dict[str, tuple[Path, Path]] = {}
+    errors: list[ResampleResult] = []
+    for item in inputs:
+        root = _root_of(str(item))
+        if root is not None and Path(item).is_dir():
+            r = _abs(root)
+            if out_abs == r or r in out_abs.parents:
+                raise UsageError(f"-o {outdir}: the output folder is {'the' if out_abs == r else 'inside the'} "
+                                 f"input folder {item}; choose a folder outside it")
+        files, missing = expand([item])
+        errors += [ResampleResult(e.file, None, "error", str(e)) for e in missing]
+        for f in files:
+            rel = Path(f.name) if root is None else Path(os.path.relpath(f, root))
+            if not rel.parts or rel.parts[0] == "..":
+                rel = Path(f.name)
+            target = out_root / rel
+            if suffix is not None:
+                target = target.with_suffix(suffix)
+            chosen.setdefault(str(f), (f, target))
+    pairs = [chosen[k] for k in sorted(chosen)]
+    inputs_abs = {_key(src): src for src, _ in pairs}
+    kept, taken = [], {}
+    for src, dst in pairs:
+        key = _key(dst)
+        if key in inputs_abs:
+            errors.append(ResampleResult(str(src), str(dst), "error",
+                                         f"{src}: refusing to overwrite the input {inputs_abs[key]} with its "
+                                         "output; choose another output folder"))
+        elif key in taken:
+            errors.append(ResampleResult(str(src), str(dst), "error",
+                                         f"{src}: output {dst} is also the output of {taken[key]}; "
+                                         "rename one of them or choose --suffix"))
+        else:
+            taken[key] = src
+            kept.append((src, dst))
+    return kept, errors
+
+
+def _abs(p) -> Path:
+    return Path(os.path.abspath(p))
+
+
+def _key(p) -> str:
+    return os.path.normcase(os.path.abspath(p))
+
+
+def resample_file(pair, options=None, save_options: dict | None = None, reduce_options=None,
+                  force: bool = False) -> ResampleResult:
+    """Resample ``pair = (input, output)`` and write the output; never raises for a bad input.
+
+    The output is its own transaction (:func:`tweenkit.io.files.transaction`): it lands
+    complete as soon as this file is done, whatever happens to the rest of the batch.
+
+    ``save_options`` go to :func:`tweenkit.save` for USD outputs only (``write_orient``, ``flatten``).
+    ``reduce_options`` (a :class:`tweenkit.operations.reduce.ReduceOptions`) then drop redundant frames within
+    their bounds of the *source* curves, as ``resample --reduce`` does.
+    """
+    from tweenkit.io import USD_SUFFIXES, save
+    from tweenkit.io.files import transaction
+    from tweenkit.operations.resample import DEFAULTS, resample
+
+    src, dst = (Path(p) for p in pair)
+    options = options or DEFAULTS
+    extra = dict(save_options or {}) if dst.suffix.lower() in USD_SUFFIXES else {}
+    try:
+        from tweenkit.operations.repair import load_checked
+
+        scene, repairs = load_checked(src, force=force)
+        new, summary = resample(scene, options)
+        summary.notes[:0] = [f"repaired: {r}" for r in repairs]
+        reduced = None
+        if reduce_options is not None:
+            from tweenkit.operations.reduce import reduce_scene
+
+            new, reduced = reduce_scene(new, reduce_options, reference=scene)
+        with transaction():
+            written = save(new, dst, **extra)
+    except InputError as exc:
+        return ResampleResult(str(src), str(dst), "error", " ".join(str(exc).split()))
+    except TweenkitError as exc:
+        text = " ".join(str(exc).split())
+        return ResampleResult(str(src), str(dst), "error", text if text.startswith(str(src)) else f"{src}: {text}")
+    chans = [c for a in summary.animations for c in a["channels"]]
+    return ResampleResult(str(src), str(dst), "ok", None, len(summary.animations), len(chans),
+                          sum(c["keys_in"] for c in chans), sum(c["keys_out"] for c in chans),
+                          summary.fps, summary.method,
+                          [str(n) for n in list(summary.notes) + list(getattr(written, "notes", []))],
+                          None if reduced is None else int(reduced.keys_out),
+                          None if reduced is None else bool(reduced.bound_met))
+
+
+def resample_tree(inputs, outdir, options=None, *, suffix: str | None = None, jobs: int = 1,
+                  scheduler: str | None = None, progress: Callable | None = None,
+                  stats: BatchStats | None = None, save_options: dict | None = None,
+                  reduce_options=None, force: bool = False) -> list[ResampleResult]:
+    """Resample every file named by ``inputs`` into ``outdir``, mirroring the input tree.
+
+    See :func:`plan_tree` for the output names. ``options`` is a
+    :class:`tweenkit.operations.resample.ResampleOptions` (validated here). The
+    output folders are created before any work and the ones left empty
+    (every file in them failed) are removed again. ``save_options`` apply to
+    USD outputs, ``reduce_options`` reduce each resampled file (see
+    :func:`resample_file`). One result per input
+    file, sorted by input path; a bad file is an ``"error"`` result and the
+    batch goes on.
+    """
+    from functools import partial
+
+    from tweenkit.operations.resample import DEFAULTS
+
+    options = (options or DEFAULTS).validated()
+    pairs, errors = plan_tree(inputs, outdir, suffix)
+    created = _make_folders(Path(outdir), [dst.parent for _, dst in pairs]) if pairs else []
+
+    def failed(pair, exc):
+        return ResampleResult(str(pair[0]), str(pair[1]), "error",
+                              f"{pair[0]}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}")
+
+    try:
+        if reduce_options is not None:
+            reduce_options = reduce_options.validated()
+        results = run(partial(resample_file, options=options, save_options=save_options,
+                              reduce_options=reduce_options, force=force),
+                      [(str(a), str(b)) for a, b in pairs],
+                      jobs, scheduler, progress, on_error=failed, stats=stats)
+    finally:
+        for d in reversed(created):
+            try:
+                d.rmdir()  # only succeeds when nothing was written into it
+            except OSError:
+                pass
+    return sorted(results + errors, key=lambda r: r.input)
+
+
+def _make_folders(outdir: Path, folders) -> list[Path]:
+    """Create ``outdir`` and the given folders below it; return the ones created, parents first."""
+    created: list[Path] = []
+    for folder in sorted({Path(f) for f in folders} | {outdir}, key=lambda p: len(p.parts)):
+        missing = [p for p in [folder, *folder.parents] if not p.exists()]
+        for d in reversed(missing):
+            try:
+                d.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                from tweenkit.errors import OutputError
+
+                raise OutputError(f"{d}: cannot create folder: {exc.strerror or exc}") from None
+            created.append(d)
+    return created

@@ -1,0 +1,242 @@
+"""``check``: apply the rules, resample in memory, measure, and judge each file.
+
+Nothing is written. A file's status is one of:
+
+* **passed**: no finding at error severity (with ``strict``, at warning
+  severity either);
+* **failed**: a rule at error severity fired, or a threshold was exceeded.
+  A file whose JSON (or GLB) parses but whose animation data breaks the spec
+  is *failed* with findings, even when tweenkit cannot resample it (then a
+  ``TWEENKIT_NOT_MEASURED`` info finding says so);
+* **error**: the file could not be read at all: not JSON, a truncated GLB,
+  a missing or short buffer, accessor data past the end of its buffer, or an
+  invalid structure no rule explains (``error`` holds the reader's one-line
+  message; findings found before that are kept).
+
+The document rules (raw JSON and decoded accessors) run on every glTF file;
+the scene rules, the resample and the measurement only on files the strict
+reader accepts. Thresholds become findings too, so one list says everything
+that went wrong; findings come errors first.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from tweenkit.errors import InputError, TweenkitError
+from tweenkit.rules.catalogue import (
+    ALL_RULES,
+    RULES_BY_CODE,
+    Finding,
+    RuleConfig,
+    check_document,
+    make_config,
+    scene_findings,
+    sort_findings,
+)
+
+
+@dataclass(frozen=True)
+class CheckOptions:
+    """fps and method of the in-memory resample; thresholds in degrees and scene
+    units (``None``: not checked); ``strict`` fails on warnings too.
+
+    Rules: ``ignore`` and ``only`` are codes or fnmatch patterns (``only=None``:
+    every rule); ``severity`` is ``(code or pattern, level)`` pairs with level
+    ``error``, ``warning``, ``info`` or ``off``. ``make_config`` validates them.
+    """
+
+    fps: float = 30.0
+    method: str = "slerp"
+    euler_order: str = "XYZ"
+    max_angle: float | None = 1.0
+    max_distance: float | None = None
+    shell_distance: float | None = None
+    strict: bool = False
+    ignore: tuple = ()
+    only: tuple | None = None
+    severity: tuple = ()
+
+    def rules(self) -> RuleConfig:
+        """The validated rule configuration (UsageError on an unknown code or level)."""
+        return make_config(self.ignore or None, self.only, self.severity or None)
+
+
+CHECK_DEFAULTS = CheckOptions()
+
+#: CheckOptions fields that name rules (not numbers).
+RULE_FIELDS = ("ignore", "only", "severity")
+
+
+def options_from(config: dict, given: dict) -> CheckOptions:
+    """CheckOptions from ``[tool.tweenkit]`` values (``config``, as :func:`tweenkit.pipelines.config.load_defaults`
+    returns them) and command-line values (``given``; None means "not given").
+
+    The command line wins: a given ``ignore`` or ``only`` replaces the configured
+    one; ``severity`` entries are merged, the command line's last. The rule
+    fields take what the CLI options give (``"A,B"`` strings, lists, or
+    ``CODE=LEVEL`` strings) and are validated here (UsageError).
+    """
+    from tweenkit.rules.catalogue import parse_severity, split_codes
+
+    out = {}
+    for f in fields(CheckOptions):
+        k = f.name
+        if k in RULE_FIELDS:
+            continue
+        v = given.get(k)
+        out[k] = v if v is not None else config.get(k, getattr(CHECK_DEFAULTS, k))
+    ignore = given.get("ignore") if given.get("ignore") is not None else config.get("ignore")
+    only = given.get("only") if given.get("only") is not None else config.get("only")
+    severity = parse_severity(config.get("severity"), "tool.tweenkit.severity") + \
+        parse_severity(given.get("severity"))
+    opts = CheckOptions(**out, ignore=split_codes(ignore), only=split_codes(only) if only is not None else None,
+                        severity=severity)
+    opts.rules()  # validate now: a bad code is a usage error before any file is read
+    return opts
+
+
+@dataclass
+class FileResult:
+    file: str
+    status: str
+    error: str | None = None
+    findings: list[Finding] = field(default_factory=list)
+    channels: list[dict] = field(default_factory=list)
+    summary: dict = field(default_factory=dict)
+    animations: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"file": self.file, "status": self.status, "error": self.error,
+                "findings": [f.to_dict() for f in self.findings], "channels": self.channels}
+
+
+def _threshold_findings(report, opts: CheckOptions, config: RuleConfig) -> list[Finding]:
+    out = []
+    angle, dist = RULES_BY_CODE["TWEENKIT_MAX_ANGLE_EXCEEDED"], RULES_BY_CODE["TWEENKIT_MAX_DISTANCE_EXCEEDED"]
+
+    def where(c) -> str:   # formatted for the few channels over a threshold only
+        return f"{report.reference}: {c.animation} / {c.node} {c.path}"
+
+    for c in report.channels:
+        if opts.max_angle is not None and c.max_angle_deg is not None and c.max_angle_deg > opts.max_angle:
+            out.append(angle.finding(f"{where(c)}: {c.max_angle_deg:.4g}° at {c.worst_time:g} s exceeds "
+                                     f"--max-angle {opts.max_angle:g}°",
+                                     animation=c.animation, node=c.node, time=c.worst_time))
+        if opts.max_distance is not None and c.max_distance > opts.max_distance and c.path == "rotation":
+            out.append(dist.finding(f"{where(c)}: {c.max_distance:.4g} units at {c.distance_time:g} s (shell "
+                                    f"{c.shell_distance:g}) exceeds --max-distance {opts.max_distance:g}",
+                                    animation=c.animation, node=c.node, time=c.distance_time))
+    return config.apply(out)
+
+
+def _labels(raw: dict) -> list[str]:
+    anims = raw.get("animations") if isinstance(raw, dict) else None
+    out = []
+    for i, a in enumerate(anims if isinstance(anims, list) else []):
+        name = a.get("name") if isinstance(a, dict) else None
+        out.append(name if isinstance(name, str) and name else f"animation_{i}")
+    return out
+
+
+def _status(findings, strict: bool) -> str:
+    failing = {"error", "warning"} if strict else {"error"}
+    return "failed" if any(f.severity in failing for f in findings) else "passed"
+
+
+def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig | None = None) -> FileResult:
+    """Judge one file; never raises for a bad input (it becomes ``status="error"``).
+
+    ``config`` overrides ``options.rules()`` (pass it when judging many files).
+
+    The cyclic garbage collector is paused for the file (see
+    :func:`tweenkit.io.gltf_read.gc_paused`): a file's rules, resample and
+    measurement build ~10⁴ short-lived containers, and the collector walked the
+    survivors ~50 times over the corpus (8-19 ms) for nothing to free.
+    """
+    from tweenkit.io.gltf_read import gc_paused
+
+    with gc_paused():
+        return _check_file(Path(path), options, options.rules() if config is None else config)
+
+
+def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileResult:
+    from tweenkit.io import GLTF_SUFFIXES, load
+    from tweenkit.measurement.metrics import measure
+    from tweenkit.operations.resample import ResampleOptions, resample
+
+    scene, refusal = None, None
+    try:
+        scene = load(path)
+    except InputError as exc:
+        refusal = exc
+    except TweenkitError as exc:
+        return FileResult(str(path), "error", f"{path}: {exc}")
+    findings: list[Finding] = []
+    labels = [a.label for a in scene.animations] if scene is not None else []
+    if path.suffix.lower() in GLTF_SUFFIXES and (scene is None or scene.format == "gltf"):
+        doc = scene.document if scene is not None else None
+        if doc is None:
+            from tweenkit.io.gltf_read import load_document
+
+            try:
+                doc = load_document(path)
+            except InputError:
+                return FileResult(str(path), "error", str(refusal))  # unreadable: the reader's own message
+            labels = _labels(doc.raw)
+        findings, unreadable = check_document(doc, config, options.fps)
+        if unreadable is not None:
+            return FileResult(str(path), "error", str(unreadable), sort_findings(findings), animations=labels)
+    if scene is None:
+        if not any(f.severity == "error" for f in findings):
+            return FileResult(str(path), "error", str(refusal), sort_findings(findings), animations=labels)
+        note = RULES_BY_CODE["TWEENKIT_NOT_MEASURED"].finding(
+            f"{path}: {refusal.where or '/'}: not resampled or measured, the reader refuses it: "
+            f"{refusal.message}",
+            pointer=refusal.where)
+        findings = sort_findings(findings + config.apply([note]))
+        return FileResult(str(path), _status(findings, options.strict), None, findings, animations=labels)
+    findings += scene_findings(scene, config, options.fps)
+    try:
+        new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
+                                                 euler_order=options.euler_order), summary=False)
+        # check thresholds angles and shell distances; the skinned-vertex figure (the costliest
+        # measurement, per vertex) belongs to compare and resample --report.
+        report = measure(scene, new, shell_distance=options.shell_distance, fps=options.fps,
+                         method=options.method, skinned=False)
+    except InputError as exc:
+        return FileResult(str(path), "error", str(exc), sort_findings(findings), animations=labels)
+    except TweenkitError as exc:
+        return FileResult(str(path), "error", f"{path}: {exc}", sort_findings(findings), animations=labels)
+    findings = sort_findings(findings + _threshold_findings(report, options, config))
+    data = report.to_dict()
+    return FileResult(str(path), _status(findings, options.strict), None, findings, data["channels"],
+                      data["summary"], labels)
+
+
+def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=()) -> list[FileResult]:
+    """Judge many files (sorted by path); ``errors`` are inputs that named no file."""
+    config = options.rules()
+    results = [FileResult(e.file, "error", str(e)) for e in errors]
+    results += [check_file(p, options, config) for p in paths]
+    return sorted(results, key=lambda r: r.file)
+
+
+def summarize(results: list[FileResult]) -> dict:
+    angles = [r.summary.get("max_angle_deg", 0.0) for r in results if r.summary]
+    return {"files": len(results),
+            "passed": sum(r.status == "passed" for r in results),
+            "failed": sum(r.status == "failed" for r in results),
+            "errors": sum(r.status == "error" for r in results),
+            "max_angle_deg": max(angles, default=0.0)}
+
+
+def exit_code(results: list[FileResult]) -> int:
+    """Worst over files: 2 if any could not be read, 1 if any failed, else 0."""
+    if any(r.status == "error" for r in results):
+        return 2
+    return 1 if any(r.status == "failed" for r in results) else 0
+
+
+__all__ = ["ALL_RULES", "CHECK_DEFAULTS", "CheckOptions", "FileResult", "check_file", "check_files",
+           "exit_code", "options_from", "summarize"]

@@ -1,0 +1,1 @@
+"""Reports built from data: the self-contained HTML page."""

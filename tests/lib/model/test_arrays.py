@@ -1,0 +1,23 @@
+"""The start-up-friendly array helpers equal numpy's own functions."""
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from tweenkit.model.arrays import median, sorted_unique
+
+_finite = st.floats(-1e6, 1e6, allow_nan=False, width=64)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.lists(st.integers(-50, 50), max_size=60), st.lists(_finite, max_size=60))
+def test_sorted_unique_equals_np_unique(ints, floats):
+    for values in (np.array(ints, dtype=np.int64), np.array(floats, dtype=np.float64)):
+        got = sorted_unique(values)
+        assert got.dtype == values.dtype and np.array_equal(got, np.unique(values))
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.lists(_finite, min_size=1, max_size=60))
+def test_median_equals_np_median(values):
+    assert median(np.array(values)) == float(np.median(np.array(values)))

@@ -1,0 +1,185 @@
+"""tweenkit.report.html: the curves behind the plots, the figures and the self-contained page.
+
+The page in a real browser is tested in tests/cli/test_cli_batch.py (headless Chromium).
+"""
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tweenkit.report import html as H
+from tweenkit import load, resample
+from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
+from tweenkit.measurement.gimbal import analyze
+from tweenkit.measurement.metrics import measure
+from tweenkit.operations.resample import ResampleOptions
+
+ROOT = Path(__file__).resolve().parents[3]
+SAMPLES = ROOT / "samples"
+TANK = SAMPLES / "tank.gltf"
+DEMO = SAMPLES / "gimbal_demo.gltf"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def tank5():
+    scene = load(TANK)
+    new, _ = resample(scene, ResampleOptions(fps=5))
+    return scene, new, measure(scene, new).to_dict()
+
+
+def _no_outside_references(page: str):
+    assert "<script" not in page.lower() and "<link" not in page.lower() and "@import" not in page
+    refs = re.findall(r"""\b(?:src|href)\s*=\s*["']([^"']{0,8})""", page)
+    assert refs and all(r.startswith(("data:", "#")) for r in refs), "only data: URIs and #anchors"
+    assert not re.search(r"""\b(?:src|href)\s*=\s*[^"'\s>]""", page), "every reference is quoted"
+    assert "http://" not in page and "https://" not in page
+
+
+def _table(page: str, css: str) -> str:
+    start = page.index(f'<table class="{css}">')
+    return page[start:page.index("</table>", start)]
+
+
+def test_rotation_curves_reproduce_the_reported_error(tank5):
+    scene, new, report = tank5
+    rot = [c for c in report["channels"] if c["path"] == "rotation"]
+    assert len(rot) == 6
+    for c in rot:
+        cv = H.rotation_curves(scene, new, c["animation_index"], c["node_index"], extra_times=[c["worst_time"]])
+        assert cv.error.max() == pytest.approx(c["max_angle_deg"], abs=1e-9)
+        assert cv.times[int(np.argmax(cv.error))] == pytest.approx(c["worst_time"], abs=1e-9)
+        assert cv.times[0] == 0.0 and cv.times[-1] == 2.0 and np.all(np.diff(cv.times) > 0)
+        # Keys are marked where they are: 3 or 9 source keys, 11 frames at 5 fps over 2 s.
+        assert len(cv.source_keys) == c["keys_in"] and len(cv.candidate_keys) == c["keys_out"] == 11
+        # The candidate is drawn on the source's branch: its angles differ by at most the error.
+        far = cv.margin > 20
+        assert np.abs(cv.candidate - cv.source)[far].max() <= cv.error.max() + 1e-6
+
+
+def test_gimbal_curves_match_the_findings():
+    scene = load(DEMO)
+    (f,) = analyze(scene)
+    cv = H.gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=f.margin_threshold_deg)
+    assert cv.margin.min() == pytest.approx(f.min_margin_deg, abs=1e-9)
+    assert cv.error.max() == pytest.approx(f.euler_vs_slerp_deg, abs=1e-9)
+    assert cv.order == "XYZ" and cv.candidate_label == "--method euler" and len(cv.source_keys) == scene.animations[0].channels[0].track.keys
+    with pytest.raises(LookupError):
+        H.gimbal_curves(scene, 0, "/animations/0/channels/99", "XYZ")
+
+
+def test_figures_are_embedded_png_or_inline_svg(tank5):
+    scene, new, report = tank5
+    cv = H.rotation_curves(scene, new, 0, report["channels"][0]["node_index"])
+    png = H.figure(cv, "png", alt="a <b> c")
+    assert png.startswith('<img class="plot-img"') and 'alt="a &lt;b&gt; c"' in png
+    data = base64.b64decode(re.search(r'base64,([^"]+)"', png).group(1))
+    assert data[:8] == PNG_SIGNATURE
+    svg = H.figure(cv, "svg")
+    assert svg.startswith("<svg ") and "<?xml" not in svg and "DOCTYPE" not in svg and svg.rstrip().endswith("</svg>")
+    with pytest.raises(ValueError):
+        H.figure(cv, "gif")
+
+
+def test_check_page_ranks_plots_and_tables(tmp_path):
+    bad = tmp_path / "bad.gltf"
+    bad.write_text("{")
+    opts = CheckOptions(fps=5, max_angle=0.5)
+    results = check_files([TANK, SAMPLES / "flip_demo.gltf", bad], opts)
+    keys = H.plot_keys_check(H.check_ranking(results), 3)
+    assert [k[0] for k in keys] == [str(TANK)] * 3  # the tank's three worst channels come first
+    figures = {}
+    for (f, ks), figs in zip(H.plot_jobs(keys), [H.check_figures(j, opts) for j in H.plot_jobs(keys)]):
+        figures.update({(f, *k): v for k, v in figs.items()})
+    page = H.check_page(results, summarize(results), figures, plot_top=3, options=opts)
+    assert page.startswith("<!DOCTYPE html>") and page.count('<figure class="plot"') == 3
+    assert page.count('<img class="plot-img"') == 3 and "plot unavailable" not in page
+    assert "--fps 5 --method slerp --max-angle 0.5" in page and "invalid JSON" in page
+    channels = sum(len(r.channels) for r in results)
+    table = _table(page, "channels")
+    assert table.count("<tr>") == channels + 1 and table.count('href="#plot-') == 3
+    # Worst first: the first plot is the tank's turret at 9 degrees.
+    first = page[page.index('id="plot-1"'):page.index('id="plot-2"')]
+    assert "turret" in first and "max 9°" in first
+    _no_outside_references(page)
+
+
+def test_names_are_escaped(tmp_path):
+    doc = json.loads(DEMO.read_text())
+    doc["nodes"][0]["name"] = "<script>alert(1)</script>"
+    doc["animations"][0]["name"] = 'a "b" & c'
+    (tmp_path / "x.gltf").write_text(json.dumps(doc))
+    shutil.copy(SAMPLES / "gimbal_demo.bin", tmp_path / "gimbal_demo.bin")
+    findings = analyze(load(tmp_path / "x.gltf"))
+    results = [(tmp_path / "x.gltf", findings, None), (tmp_path / "missing.glb", None, "missing.glb: no such file")]
+    figures = {}
+    for f, figs in zip([j[0] for j in H.plot_jobs(H.plot_keys_gimbal(H.gimbal_ranking(results), 5))],
+                       [H.gimbal_figures(j) for j in H.plot_jobs(H.plot_keys_gimbal(H.gimbal_ranking(results), 5))]):
+        figures.update({(f, *k): v for k, v in figs.items()})
+    page = H.gimbal_page(results, 10.0, figures, plot_top=5)
+    assert "<script>" not in page and "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "a &quot;b&quot; &amp; c" in page and page.count('<figure class="plot"') == 1
+    assert "missing.glb: no such file" in page
+    _no_outside_references(page)
+
+
+def _fake_channels(n: int, file: str) -> FileResult:
+    rng = np.random.default_rng(1)
+    chans = []
+    for i in range(n):
+        a = float(rng.uniform(0, 3))
+        chans.append({"animation": "walk", "animation_index": 0, "node": f"bone_{i:04d}", "node_index": i,
+                      "path": "rotation", "keys_in": 30, "keys_out": 31, "max_angle_deg": a, "mean_angle_deg": a / 4,
+                      "rms_angle_deg": a / 3, "worst_time": 0.5, "max_distance": a / 100, "distance_time": 0.5,
+                      "shell_distance": 1.0, "max_value_error": None})
+    return FileResult(file, "failed", None, [], chans, {"max_angle_deg": max(c["max_angle_deg"] for c in chans),
+                                                        "max_distance": 0.03, "worst": None}, ["walk"])
+
+
+def test_a_thousand_channels_make_twenty_plots_and_one_table():
+    results = [_fake_channels(600, "a/crowd.glb"), _fake_channels(400, "a/b/horde.glb")]
+    keys = H.plot_keys_check(H.check_ranking(results), H.DEFAULT_PLOT_TOP)
+    fake = '<img class="plot-img" alt="" src="data:image/png;base64,iVBORw0KGgo=">'
+    t0 = time.perf_counter()
+    page = H.check_page(results, summarize(results), {k[:3]: fake for k in keys})
+    assert time.perf_counter() - t0 < 5
+    assert page.count('<figure class="plot"') == 20 and page.count('href="#plot-') == 20
+    table = _table(page, "channels")
+    assert table.count("<tr>") == 1001
+    assert len(page) < 1_000_000
+    # The plotted ones are the worst twenty, in order.
+    angles = sorted((c["max_angle_deg"] for r in results for c in r.channels), reverse=True)[:20]
+    shown = [float(x) for x in re.findall(r"rotation: max ([0-9.]+)°", page)]
+    assert shown == pytest.approx(angles, rel=1e-3)
+    assert "<dt>folder</dt><dd>a</dd>" in page  # names are shown relative to the shared folder
+
+
+def test_tables_stop_at_a_limit():
+    rows = [[str(i)] for i in range(12)]
+    out = H.table(["n"], rows, max_rows=10, more="--format json lists them all")
+    assert out.count("<tr>") == 11 and "2 more row(s) not shown; --format json lists them all" in out
+
+
+def test_write_page_is_atomic(tmp_path):
+    from tweenkit.errors import OutputError
+
+    target = H.write_page("<!DOCTYPE html><p>x</p>", tmp_path / "r.html")
+    assert target.read_text() == "<!DOCTYPE html><p>x</p>" and [p.name for p in tmp_path.iterdir()] == ["r.html"]
+    with pytest.raises(OutputError):
+        H.write_page("x", tmp_path / "missing" / "r.html")
+
+
+def test_plot_jobs_group_by_file_and_split_for_workers():
+    keys = [("b.glb", 0, 1, 0.5), ("a.glb", 0, 2, 0.1), ("b.glb", 0, 3, 0.2), ("b.glb", 1, 4, 0.3)]
+    assert H.plot_jobs(keys) == [("a.glb", ((0, 2, 0.1),)), ("b.glb", ((0, 1, 0.5), (0, 3, 0.2), (1, 4, 0.3)))]
+    assert H.plot_jobs(keys, 2) == [("a.glb", ((0, 2, 0.1),)), ("b.glb", ((0, 1, 0.5), (0, 3, 0.2))),
+                                    ("b.glb", ((1, 4, 0.3),))]
+    assert H.plots_per_job("serial", 20, 1) is None and H.plots_per_job("processes", 20, 2) == 5
+    assert H.plots_per_job("dask", 3, 8) == 2
