@@ -149,61 +149,46 @@ def resample(
 
 def _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance, write_orient,
               flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force) -> int:
-    from tweenkit import ResampleOptions, UsageError, save
-    from tweenkit import resample as do_resample
+    from tweenkit import ResampleOptions, UsageError
+    from tweenkit.pipelines.resample import ResampleJob, resample_file
 
+    if max_angle is not None and not reduce_keys:
+        raise UsageError("--max-angle applies to --reduce; give --reduce too")
+    options = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
+                              animations=tuple(animation) if animation else None)
+    reduce = None
+    if reduce_keys:
+        from tweenkit.operations.reduce import ReduceOptions
+
+        reduce = ReduceOptions(max_angle=0.05 if max_angle is None else max_angle, animations=options.animations)
     if is_batch(inputs):
-        if max_angle is not None and not reduce_keys:
-            raise UsageError("--max-angle applies to --reduce; give --reduce too")
         usd = {k: True for k, on in (("write_orient", write_orient), ("flatten", flatten)) if on}
-        return resample_tree(inputs, output, fps=fps, method=method.value, euler_order=euler_order.value,
-                             animation=animation, in_place=in_place, report=report, suffix=suffix, jobs=jobs,
-                             quiet=quiet, dask_scheduler=dask_scheduler, save_options=usd, force=force,
-                             reduce_max_angle=(0.05 if max_angle is None else max_angle) if reduce_keys else None)
+        job = ResampleJob(options, reduce=reduce, force=force, save_options=usd)
+        return resample_tree(inputs, output, job, in_place=in_place, report=report, suffix=suffix, jobs=jobs,
+                             quiet=quiet, dask_scheduler=dask_scheduler)
     if suffix is not None:
         raise UsageError("--suffix is for a folder, a pattern or several inputs; "
                          "for one file the -o extension picks the container")
     input = inputs[0]
-
     target = output_target(input, output, in_place)
-    save_options = usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten)
-    from tweenkit.operations.repair import load_checked
-
-    scene, repairs = load_checked(input, force=force)
-    opts = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
-                           animations=tuple(animation) if animation else None)
-    new, summary = do_resample(scene, opts)
-    summary.notes[:0] = [f"repaired: {r}" for r in repairs]
-    if max_angle is not None and not reduce_keys:
-        raise UsageError("--max-angle applies to --reduce; give --reduce too")
-    reduced = None
-    if reduce_keys:
-        from tweenkit.operations.reduce import ReduceOptions, reduce_scene
-
-        ropts = ReduceOptions(max_angle=0.05 if max_angle is None else max_angle, animations=opts.animations)
-        # The guarantee is relative to the original source, not to the frame grid.
-        new, reduced = reduce_scene(new, ropts, reference=scene)
-    measured = None
-    if report is not None:
-        from tweenkit.measurement.metrics import measure
-
-        measured = measure(scene, new, shell_distance=shell_distance, fps=opts.fps, method=opts.method)
-        measured.candidate = str(target)
-    written = save(new, target, overwrite_inputs=in_place, **save_options)
+    job = ResampleJob(options, reduce=reduce, force=force, measure=report is not None,
+                      shell_distance=shell_distance, overwrite_inputs=in_place,
+                      save_options=usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten))
+    done = resample_file(input, target, job.validated())
     from .render import emit, resample_summary
 
-    if measured is not None:
+    if done.report is not None:
         from .render_report import report_json
 
-        emit(report_json(measured.to_dict()), report)
+        emit(report_json(done.report.to_dict()), report)
     if not quiet:
-        resample_summary(input, target, summary, written)
-    if reduced is not None:
+        resample_summary(input, target, done.summary, done.written)
+    if done.reduced is not None:
         from .reduce_cmd import summary_lines
         from .render import messages
 
-        messages(summary_lines(input, target, reduced, []))
-        if not reduced.bound_met:
+        messages(summary_lines(input, target, done.reduced, []))
+        if not done.reduced.bound_met:
             return EXIT_FINDINGS
     return EXIT_OK
 

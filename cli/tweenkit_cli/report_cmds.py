@@ -329,24 +329,21 @@ def is_batch(inputs) -> bool:
     return len(inputs) != 1 or Path(inputs[0]).is_dir() or glob.has_magic(str(inputs[0]))
 
 
-def resample_tree(inputs, output: Optional[Path], *, fps: float, method: str, euler_order: str, animation,
-                  in_place: bool = False, report: Optional[Path] = None, suffix: Optional[str] = None,
-                  jobs: Optional[int] = None, quiet: bool = False, dask_scheduler: Optional[str] = None,
-                  save_options: Optional[dict] = None, reduce_max_angle: Optional[float] = None,
-                  force: bool = False) -> int:
-    """``tweenkit resample DIR|GLOB|FILE... -o OUTDIR``: mirror the input tree below OUTDIR.
+def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False, report: Optional[Path] = None,
+                  suffix: Optional[str] = None, jobs: Optional[int] = None, quiet: bool = False,
+                  dask_scheduler: Optional[str] = None) -> int:
+    """``tweenkit resample DIR|GLOB|FILE... -o OUTDIR``: mirror the input tree below OUTDIR, doing
+    ``job`` (a :class:`tweenkit.pipelines.resample.ResampleJob`) to every file.
 
     stderr gets the single-file summary line (and its notes) per file, an
     error line per bad file and a total; exit 2 when any file failed, else 1 when a
-    reduction missed its bound, else 0. ``save_options`` (USD ``write_orient``/``flatten``)
-    apply to the USD outputs; ``reduce_max_angle`` (degrees) reduces each file as
-    ``resample --reduce --max-angle`` does.
+    reduction missed its bound, else 0.
     """
     from tweenkit.errors import UsageError
     from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES
-    from tweenkit.operations.resample import ResampleOptions
-    from tweenkit.parallel.batch import Runner, check_suffix
-    from tweenkit.parallel.batch import resample_tree as run_tree
+    from tweenkit.parallel.batch import BatchStats, Runner
+    from tweenkit.pipelines.resample import check_suffix, plan_tree
+    from tweenkit.pipelines.resample import resample_tree as run_tree
 
     if in_place:
         raise UsageError("--in-place takes one file; for a folder, pattern or several inputs give -o OUTDIR")
@@ -361,27 +358,19 @@ def resample_tree(inputs, output: Optional[Path], *, fps: float, method: str, eu
         raise UsageError(f"-o {output}: a batch writes into a folder; give a folder name "
                          "(--suffix picks the container)")
     suffix = check_suffix(suffix)
-    opts = ResampleOptions(fps=fps, method=method, euler_order=euler_order,
-                           animations=tuple(animation) if animation else None).validated()
-    reduce_options = None
-    if reduce_max_angle is not None:
-        from tweenkit.operations.reduce import ReduceOptions
-
-        reduce_options = ReduceOptions(max_angle=reduce_max_angle, animations=opts.animations).validated()
+    job = job.validated()
+    reduce_options = job.reduce
     Runner(jobs, dask_scheduler)  # check --jobs / --dask-scheduler before any work
     inputs = batch_inputs(inputs, dask_scheduler)
     if dask_scheduler is not None:
         from tweenkit.parallel.batch import absolute_inputs
 
         output = Path(absolute_inputs([output])[0])
-    from tweenkit.parallel.batch import BatchStats, plan_tree
-
     stats = BatchStats()
     planned = len(plan_tree(inputs, output, suffix)[0])
     with progress_bars(quiet, items=planned) as bars:
-        results = run_tree(inputs, output, opts, suffix=suffix, jobs=jobs, scheduler=dask_scheduler,
-                           progress=bars.task("resample"), stats=stats, save_options=save_options,
-                           reduce_options=reduce_options, force=force)
+        results = run_tree(inputs, output, job, suffix=suffix, jobs=jobs, scheduler=dask_scheduler,
+                           progress=bars.task("resample"), stats=stats)
     bad = missed = 0
     for r in results:
         if r.status != "ok":

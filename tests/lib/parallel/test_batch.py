@@ -16,13 +16,13 @@ from functools import partial
 from pathlib import Path
 
 import pytest
-
 from helpers import sample_tree
 
-from tweenkit.parallel import batch
-from tweenkit.pipelines.check import CheckOptions, check_file
 from tweenkit.errors import MissingDependencyError, UsageError
 from tweenkit.operations.resample import ResampleOptions
+from tweenkit.parallel import batch
+from tweenkit.pipelines.check import CheckOptions, check_file
+from tweenkit.pipelines.resample import ResampleJob, plan_tree, resample_tree
 
 ROOT = Path(__file__).resolve().parents[3]
 SAMPLES = ROOT / "samples"
@@ -179,8 +179,8 @@ def test_dask_results_are_identical(cluster, assets):
 
 
 def test_dask_resample_tree_writes_the_same_files(cluster, assets, tmp_path):
-    local = batch.resample_tree([assets], tmp_path / "local", ResampleOptions(fps=12))
-    remote = batch.resample_tree([assets], tmp_path / "remote", ResampleOptions(fps=12), scheduler=cluster)
+    local = resample_tree([assets], tmp_path / "local", ResampleJob(ResampleOptions(fps=12)))
+    remote = resample_tree([assets], tmp_path / "remote", ResampleJob(ResampleOptions(fps=12)), scheduler=cluster)
     assert [(r.input, r.status, r.keys_out) for r in local] == [(r.input, r.status, r.keys_out) for r in remote]
     for r in local:
         if r.status == "ok":
@@ -195,7 +195,7 @@ def test_resample_tree_mirrors_the_folders(assets, tmp_path):
     from tweenkit import load
 
     out = tmp_path / "out"
-    results = batch.resample_tree([assets], out, ResampleOptions(fps=10))
+    results = resample_tree([assets], out, ResampleJob(ResampleOptions(fps=10)))
     by_name = {Path(r.input).name: r for r in results}
     assert [Path(r.input).name for r in results] == ["broken.gltf", "flip_demo.gltf", "gimbal_demo.gltf", "tank.gltf"]
     assert by_name["broken.gltf"].status == "error" and "invalid JSON" in by_name["broken.gltf"].message
@@ -211,34 +211,34 @@ def test_resample_tree_mirrors_the_folders(assets, tmp_path):
 
 
 def test_resample_tree_suffix_jobs_and_globs(assets, tmp_path):
-    a = batch.resample_tree([assets], tmp_path / "a", ResampleOptions(fps=10), suffix=".glb")
-    b = batch.resample_tree([assets], tmp_path / "b", ResampleOptions(fps=10), suffix="glb", jobs=2)
+    a = resample_tree([assets], tmp_path / "a", ResampleJob(ResampleOptions(fps=10)), suffix=".glb")
+    b = resample_tree([assets], tmp_path / "b", ResampleJob(ResampleOptions(fps=10)), suffix="glb", jobs=2)
     assert [(r.status, Path(r.output).name) for r in a] == [(r.status, Path(r.output).name) for r in b]
     for r in a:
         if r.status == "ok":
             assert r.output.endswith(".glb")
             assert Path(r.output).read_bytes() == (tmp_path / "b" / Path(r.output).relative_to(tmp_path / "a")).read_bytes()
     # A pattern mirrors below its fixed folders; a named file goes to the top.
-    c = batch.resample_tree([str(assets / "**" / "t*.gltf"), SAMPLES / "flip_demo.gltf"], tmp_path / "c",
-                            ResampleOptions(fps=10), suffix=".glb")
+    c = resample_tree([str(assets / "**" / "t*.gltf"), SAMPLES / "flip_demo.gltf"], tmp_path / "c",
+                      ResampleJob(ResampleOptions(fps=10)), suffix=".glb")
     assert sorted(p.relative_to(tmp_path / "c").as_posix() for p in (tmp_path / "c").rglob("*.glb")) == \
         ["flip_demo.glb", "vehicles/tracked/tank.glb"]
     assert all(r.status == "ok" for r in c)
     with pytest.raises(UsageError, match="--suffix must be one of .glb, .gltf"):
-        batch.resample_tree([assets], tmp_path / "d", suffix=".usd")
+        resample_tree([assets], tmp_path / "d", suffix=".usd")
 
 
 def test_resample_tree_refuses_collisions_and_its_own_input(assets, tmp_path):
     (assets / "demos" / "flip_demo.glb").write_bytes((assets / "demos" / "flip_demo.gltf").read_bytes())
-    results = batch.resample_tree([assets / "demos"], tmp_path / "o", ResampleOptions(fps=10), suffix=".glb")
+    results = resample_tree([assets / "demos"], tmp_path / "o", ResampleJob(ResampleOptions(fps=10)), suffix=".glb")
     clash = [r for r in results if r.status == "error" and "also the output of" in (r.message or "")]
     # Sorted by path, flip_demo.glb comes first and keeps the name; flip_demo.gltf is refused.
     assert len(clash) == 1 and clash[0].input.endswith("flip_demo.gltf") and "flip_demo.glb" in clash[0].message
     for bad_out in (assets, assets / "demos" / "out"):
         with pytest.raises(UsageError, match="input folder"):
-            batch.resample_tree([assets], bad_out)
+            resample_tree([assets], bad_out)
     # An output that would replace an input of the batch is an error result.
-    pairs, errors = batch.plan_tree([str(assets / "demos" / "*.gltf")], assets / "demos")
+    pairs, errors = plan_tree([str(assets / "demos" / "*.gltf")], assets / "demos")
     assert pairs == [] and len(errors) == 3 and all("refusing to overwrite the input" in e.message for e in errors)
 
 
@@ -247,7 +247,7 @@ def test_resample_tree_leaves_no_empty_folders(tmp_path):
     d.mkdir(parents=True)
     (d / "bad.glb").write_bytes(b"glTF\x02\x00\x00\x00\x10")
     missing = tmp_path / "nothing_here"
-    results = batch.resample_tree([tmp_path / "in", missing], tmp_path / "out")
+    results = resample_tree([tmp_path / "in", missing], tmp_path / "out")
     assert [r.status for r in results] == ["error", "error"]
     assert "no such file" in results[1].message or "no such file" in results[0].message
     assert not (tmp_path / "out").exists()

@@ -1,0 +1,289 @@
+"""``tweenkit resample``: one pipeline for one file and for a tree of files.
+
+:func:`resample_file` is the whole job for one file: load (as every command
+loads, :func:`tweenkit.operations.repair.load_checked`), resample onto the
+frame grid, optionally reduce and measure against the *source*, write. The CLI
+calls it for one input; :func:`resample_tree` maps :func:`resample_item` (the
+same function as its own transaction, errors as results) over a tree with the
+batch runner (:mod:`tweenkit.parallel.batch`), mirroring the input folders
+below the output folder.
+"""
+from __future__ import annotations
+
+import glob as _glob
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+from tweenkit.errors import InputError, TweenkitError, UsageError
+from tweenkit.operations.resample import DEFAULTS, ResampleOptions, ResampleSummary
+from tweenkit.parallel.batch import BatchStats, run
+
+
+@dataclass(frozen=True)
+class ResampleJob:
+    """What a resample of one file does, every knob with its unit.
+
+    options: the grid and method (:class:`~tweenkit.operations.resample.ResampleOptions`).
+    reduce: then drop redundant frames within these bounds *of the source curves*
+    (:class:`~tweenkit.operations.reduce.ReduceOptions`), or None. force: repair spec
+    errors that have one repair instead of refusing the file. measure: also measure the
+    result against the source (the ``--report``), with ``shell_distance`` (scene units;
+    None: the size of what each node moves). save_options: for USD outputs only
+    (``write_orient``, ``flatten``). overwrite_inputs: the output may replace the input
+    (``--in-place``). uri_root: the tree buffer and image URIs may resolve into
+    (:func:`tweenkit.io.load`).
+    """
+
+    options: ResampleOptions = DEFAULTS
+    reduce: object = None
+    force: bool = False
+    measure: bool = False
+    shell_distance: float | None = None
+    save_options: dict = field(default_factory=dict)
+    overwrite_inputs: bool = False
+    uri_root: str | None = None
+
+    def validated(self) -> "ResampleJob":
+        """The same job with its options validated (UsageError naming the field otherwise)."""
+        reduce = self.reduce.validated() if self.reduce is not None else None
+        return replace(self, options=self.options.validated(), reduce=reduce)
+
+
+@dataclass
+class Resampled:
+    """What :func:`resample_file` did: the source and written scenes, the resample summary,
+    the repairs made, the reduction summary (or None), the error report against the source
+    (or None) and the write result (files and notes)."""
+
+    source: object
+    scene: object
+    summary: ResampleSummary
+    repairs: list
+    reduced: object
+    report: object
+    written: object
+
+
+#: Containers ``--suffix`` may choose for a resampled tree.
+TREE_SUFFIXES = (".glb", ".gltf")
+
+
+@dataclass
+class ResampleResult:
+    """One file of a resampled tree. ``status`` is ``"ok"`` or ``"error"``; ``message`` is the
+    error (one line), or ``None``. Counts are over the resampled animations. With a reduction,
+    ``reduced_keys`` is the key count written and ``bound_met`` whether every channel kept its bound."""
+
+    input: str
+    output: str | None
+    status: str
+    message: str | None = None
+    animations: int = 0
+    channels: int = 0
+    keys_in: int = 0
+    keys_out: int = 0
+    fps: float | None = None
+    method: str | None = None
+    notes: list[str] = field(default_factory=list)
+    reduced_keys: int | None = None
+    bound_met: bool | None = None
+
+
+def check_suffix(suffix) -> str | None:
+    if suffix is None:
+        return None
+    s = str(suffix).strip().lower()
+    s = s if s.startswith(".") else "." + s
+    if s not in TREE_SUFFIXES:
+        raise UsageError(f"--suffix must be one of {', '.join(TREE_SUFFIXES)}, got {suffix!r}")
+    return s
+
+
+def _root_of(item: str) -> Path | None:
+    """The folder an input's files are mirrored relative to: the folder itself, the fixed part of a
+    pattern, or (for a named file) ``None`` (it goes to the top of the output folder)."""
+    p = Path(item)
+    if p.is_dir():
+        return p
+    if _glob.has_magic(str(item)):
+        fixed = []
+        for part in p.parts:
+            if _glob.has_magic(part):
+                break
+            fixed.append(part)
+        return Path(*fixed) if fixed else Path(".")
+    return None
+
+
+def plan_tree(inputs, outdir, suffix: str | None = None) -> tuple[list[tuple[Path, Path]], list[ResampleResult]]:
+    """Output path for every input file, mirroring each input folder below ``outdir``.
+
+    A folder's files keep their path relative to it; a pattern's, relative
+    to its fixed leading folders (``assets/**/*.glb`` -> below ``assets``);
+    a named file goes to the top of ``outdir``. ``suffix`` (``.glb`` or
+    ``.gltf``) picks the container; by default each output keeps its input's
+    extension. ``outdir`` may not be an input folder or lie inside one
+    (UsageError: a second run would take the outputs for inputs).
+
+    Returns the ``(input, output)`` pairs sorted by input path, and error
+    results: inputs that name no file, outputs that two inputs would both
+    write (the first in path order keeps it), and outputs that would replace
+    an input of the batch.
+    """
+    from tweenkit.pipelines.inputs import expand
+
+    suffix = check_suffix(suffix)
+    out_root = Path(outdir)
+    out_abs = _abs(out_root)
+    chosen: dict[str, tuple[Path, Path]] = {}
+    errors: list[ResampleResult] = []
+    for item in inputs:
+        root = _root_of(str(item))
+        if root is not None and Path(item).is_dir():
+            r = _abs(root)
+            if out_abs == r or r in out_abs.parents:
+                raise UsageError(f"-o {outdir}: the output folder is {'the' if out_abs == r else 'inside the'} "
+                                 f"input folder {item}; choose a folder outside it")
+        files, missing = expand([item])
+        errors += [ResampleResult(e.file, None, "error", str(e)) for e in missing]
+        for f in files:
+            rel = Path(f.name) if root is None else Path(os.path.relpath(f, root))
+            if not rel.parts or rel.parts[0] == "..":
+                rel = Path(f.name)
+            target = out_root / rel
+            if suffix is not None:
+                target = target.with_suffix(suffix)
+            chosen.setdefault(str(f), (f, target))
+    pairs = [chosen[k] for k in sorted(chosen)]
+    inputs_abs = {_key(src): src for src, _ in pairs}
+    kept, taken = [], {}
+    for src, dst in pairs:
+        key = _key(dst)
+        if key in inputs_abs:
+            errors.append(ResampleResult(str(src), str(dst), "error",
+                                         f"{src}: refusing to overwrite the input {inputs_abs[key]} with its "
+                                         "output; choose another output folder"))
+        elif key in taken:
+            errors.append(ResampleResult(str(src), str(dst), "error",
+                                         f"{src}: output {dst} is also the output of {taken[key]}; "
+                                         "rename one of them or choose --suffix"))
+        else:
+            taken[key] = src
+            kept.append((src, dst))
+    return kept, errors
+
+
+def _abs(p) -> Path:
+    return Path(os.path.abspath(p))
+
+
+def _key(p) -> str:
+    return os.path.normcase(os.path.abspath(p))
+
+
+def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
+    """Resample ``src`` into ``dst`` as ``job`` says: load (as every command loads), resample,
+    reduce against the source, measure against the source, write. Raises for a bad input."""
+    from tweenkit.io import USD_SUFFIXES, save
+    from tweenkit.operations.repair import load_checked
+    from tweenkit.operations.resample import resample
+
+    src, dst = Path(src), Path(dst)
+    scene, repairs = load_checked(src, force=job.force, uri_root=job.uri_root)
+    new, summary = resample(scene, job.options)
+    summary.notes[:0] = [f"repaired: {r}" for r in repairs]
+    reduced = None
+    if job.reduce is not None:
+        from tweenkit.operations.reduce import reduce_scene
+
+        # The guarantee is relative to the original source, not to the frame grid.
+        new, reduced = reduce_scene(new, job.reduce, reference=scene)
+    report = None
+    if job.measure:
+        from tweenkit.measurement.metrics import measure
+
+        report = measure(scene, new, shell_distance=job.shell_distance, fps=job.options.fps,
+                         method=job.options.method)
+        report.candidate = str(dst)
+    extra = dict(job.save_options) if dst.suffix.lower() in USD_SUFFIXES else {}
+    written = save(new, dst, overwrite_inputs=job.overwrite_inputs, **extra)
+    return Resampled(scene, new, summary, repairs, reduced, report, written)
+
+
+def resample_item(pair, job: ResampleJob = ResampleJob()) -> ResampleResult:
+    """The per-file function of a resampled tree: :func:`resample_file` of ``pair = (input,
+    output)`` as its own transaction (the output lands complete as soon as this file is done,
+    whatever happens to the rest of the batch). Never raises for a bad input: it becomes an
+    ``"error"`` result."""
+    from tweenkit.io.files import transaction
+
+    src, dst = (Path(p) for p in pair)
+    try:
+        with transaction():
+            done = resample_file(src, dst, job)
+    except InputError as exc:
+        return ResampleResult(str(src), str(dst), "error", " ".join(str(exc).split()))
+    except TweenkitError as exc:
+        text = " ".join(str(exc).split())
+        return ResampleResult(str(src), str(dst), "error", text if text.startswith(str(src)) else f"{src}: {text}")
+    summary, reduced = done.summary, done.reduced
+    chans = [c for a in summary.animations for c in a["channels"]]
+    return ResampleResult(str(src), str(dst), "ok", None, len(summary.animations), len(chans),
+                          sum(c["keys_in"] for c in chans), sum(c["keys_out"] for c in chans),
+                          summary.fps, summary.method,
+                          [str(n) for n in list(summary.notes) + list(getattr(done.written, "notes", []))],
+                          None if reduced is None else int(reduced.keys_out),
+                          None if reduced is None else bool(reduced.bound_met))
+
+
+def resample_tree(inputs, outdir, job: ResampleJob = ResampleJob(), *, suffix: str | None = None, jobs: int = 1,
+                  scheduler: str | None = None, progress: Callable | None = None,
+                  stats: BatchStats | None = None) -> list[ResampleResult]:
+    """Resample every file named by ``inputs`` into ``outdir``, mirroring the input tree.
+
+    See :func:`plan_tree` for the output names and :class:`ResampleJob` for what is done
+    to each file (:func:`resample_item`). The output folders are created before any work
+    and the ones left empty (every file in them failed) are removed again. One result
+    per input file, sorted by input path; a bad file is an ``"error"`` result and the
+    batch goes on.
+    """
+    from functools import partial
+
+    job = job.validated()
+    pairs, errors = plan_tree(inputs, outdir, suffix)
+    created = _make_folders(Path(outdir), [dst.parent for _, dst in pairs]) if pairs else []
+
+    def failed(pair, exc):
+        return ResampleResult(str(pair[0]), str(pair[1]), "error",
+                              f"{pair[0]}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}")
+
+    try:
+        results = run(partial(resample_item, job=job), [(str(a), str(b)) for a, b in pairs],
+                      jobs, scheduler, progress, on_error=failed, stats=stats)
+    finally:
+        for d in reversed(created):
+            try:
+                d.rmdir()  # only succeeds when nothing was written into it
+            except OSError:
+                pass
+    return sorted(results + errors, key=lambda r: r.input)
+
+
+def _make_folders(outdir: Path, folders) -> list[Path]:
+    """Create ``outdir`` and the given folders below it; return the ones created, parents first."""
+    created: list[Path] = []
+    for folder in sorted({Path(f) for f in folders} | {outdir}, key=lambda p: len(p.parts)):
+        missing = [p for p in [folder, *folder.parents] if not p.exists()]
+        for d in reversed(missing):
+            try:
+                d.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                from tweenkit.errors import OutputError
+
+                raise OutputError(f"{d}: cannot create folder: {exc.strerror or exc}") from None
+            created.append(d)
+    return created
