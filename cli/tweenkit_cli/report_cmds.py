@@ -246,7 +246,7 @@ def check(
     max_samples: Optional[int] = max_samples_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
-    from tweenkit.pipelines.check import exit_code, options_from, summarize
+    from tweenkit.pipelines.check import check_files, exit_code, options_from, summarize
     from tweenkit.pipelines.config import load_defaults
     from tweenkit.pipelines.inputs import expand
 
@@ -267,7 +267,7 @@ def check(
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
-        results = run_check(runner, files, missing, opts, bars.task("check"))
+        results = check_files(files, opts, missing, runner=runner, progress=bars.task("check"))
         page = None
         if html is not None:
             page = check_html(runner, results, opts, plot_top, bars.task("plots"))
@@ -280,21 +280,6 @@ def check(
     _finished_line("check", len(files), runner.stats, bars.enabled)
     emit(CHECK_FORMATS[format.value](results, summarize(results)), output)
     return exit_code(results)
-
-
-def run_check(runner, files, missing, opts, progress=None):
-    """``tweenkit.pipelines.check.check_files`` on a :class:`tweenkit.parallel.batch.Runner`: the same results, in the same order."""
-    from functools import partial
-
-    from tweenkit.pipelines.check import FileResult, check_file
-
-    work = partial(check_file, options=opts)
-    if hasattr(opts, "rules"):  # the rule configuration, validated once for the batch (as check_files does)
-        work = partial(check_file, options=opts, config=opts.rules())
-    ran = runner.map(work, files, progress=progress,
-                     on_error=lambda item, exc: FileResult(str(item), "error", _internal_error(item, exc)))
-    results = [FileResult(e.file, "error", str(e)) for e in missing] + ran
-    return sorted(results, key=lambda r: r.file)
 
 
 def check_html(runner, results, opts, plot_top: int, progress=None) -> str:

@@ -214,11 +214,29 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
                       data["summary"], labels)
 
 
-def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=()) -> list[FileResult]:
-    """Judge many files (sorted by path); ``errors`` are inputs that named no file."""
-    config = options.rules()
-    results = [FileResult(e.file, "error", str(e)) for e in errors]
-    results += [check_file(p, options, config) for p in paths]
+def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, runner=None,
+                progress=None) -> list[FileResult]:
+    """Judge many files; the results sorted by path. ``errors`` are inputs that named no file
+    (:func:`tweenkit.pipelines.inputs.expand`'s missing ones). ``runner`` (a
+    :class:`tweenkit.parallel.batch.Runner`, default: this process) does the per-file work;
+    the rule configuration is validated once for the batch. A file whose work crashed is an
+    ``"error"`` result saying so."""
+    from functools import partial
+
+    from tweenkit.parallel.batch import Runner
+
+    work = partial(check_file, options=options, config=options.rules())
+
+    def crashed(item, exc):
+        return FileResult(str(item), "error", f"{item}: internal error: {type(exc).__name__}: "
+                                              f"{' '.join(str(exc).split())}")
+
+    if runner is None:
+        with Runner() as own:
+            ran = own.map(work, list(paths), progress=progress, on_error=crashed)
+    else:
+        ran = runner.map(work, list(paths), progress=progress, on_error=crashed)
+    results = [FileResult(e.file, "error", str(e)) for e in errors] + ran
     return sorted(results, key=lambda r: r.file)
 
 
