@@ -20,7 +20,7 @@ from typing import List, Optional
 
 import typer
 
-from . import usd_cmd
+from . import exits, usd_cmd
 from .options import (
     Format,
     Method,
@@ -39,8 +39,6 @@ from .report_cmds import (
     resample_tree,
     suffix_option,
 )
-
-EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
 #: Command name -> (module of this package, function), in ``--help`` order. The commands
 #: are plain functions; :func:`build_app` imports and registers them.
@@ -90,7 +88,7 @@ def _version(value: bool):
         from importlib.metadata import version
 
         typer.echo(f"tweenkit {version('tweenkit')}")
-        raise typer.Exit(EXIT_OK)
+        raise typer.Exit(exits.OK)
 
 
 def _root(
@@ -189,8 +187,8 @@ def _resample(inputs, output, fps, method, euler_order, animation, in_place, rep
 
         messages(summary_lines(input, target, done.reduced, []))
         if not done.reduced.bound_met:
-            return EXIT_FINDINGS
-    return EXIT_OK
+            return exits.FINDINGS
+    return exits.OK
 
 
 def inspect(
@@ -206,11 +204,7 @@ def inspect(
 
     info = describe(load(input))
     emit(inspect_json(info) if format is Format.json else inspect_text(info), output)
-    return EXIT_OK
-
-
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
+    return exits.OK
 
 
 class Stopped(BaseException):
@@ -259,6 +253,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     from tweenkit.errors import TweenkitError
     from tweenkit.io.files import transaction
 
+    from .render import error, one_line
+
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     debug = os.environ.get("TWEENKIT_DEBUG", "") not in ("", "0")
     head = args[: args.index("--")] if "--" in args else args
@@ -278,8 +274,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         ctx = getattr(exc, "ctx", None)
         where = ctx.command_path if ctx is not None else "tweenkit"
         text = exc.format_message() if hasattr(exc, "format_message") else str(exc)
-        print(f"{where}: error: {_one_line(text)}", file=sys.stderr)
-        return EXIT_USAGE
+        error(text, prefix=where)
+        return exits.USAGE
     except (typer.Abort, KeyboardInterrupt):
         print("tweenkit: aborted; nothing half-written was left", file=sys.stderr)
         return 130
@@ -291,24 +287,24 @@ def main(argv: Optional[List[str]] = None) -> int:
     except TweenkitError as exc:
         if debug:
             traceback.print_exc()
-        print(f"tweenkit: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
+        error(exc)
+        return exits.USAGE
     except MemoryError:
-        print("tweenkit: error: out of memory", file=sys.stderr)
-        return EXIT_USAGE
+        error("out of memory")
+        return exits.USAGE
     except Exception as exc:  # noqa: BLE001 - a bug, not a bad input: one line, never a bare traceback
         if debug:
             traceback.print_exc()
-        print(f"tweenkit: internal error: {type(exc).__name__}: {_one_line(exc)} (a bug in tweenkit; "
+        print(f"tweenkit: internal error: {type(exc).__name__}: {one_line(exc)} (a bug in tweenkit; "
               "--debug shows the traceback)", file=sys.stderr)
-        return EXIT_USAGE
+        return exits.USAGE
     finally:
         for k, v in saved_env.items():  # options that set them (--uri-root) last for one run
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    return rv if isinstance(rv, int) else EXIT_OK
+    return rv if isinstance(rv, int) else exits.OK
 
 
 #: Environment variables an option may set for one run of :func:`main`.

@@ -22,6 +22,8 @@ from typing import List, Optional
 
 import typer
 
+from . import exits
+from .render import error
 from .options import force_option, max_samples_option, sample_budget, uri_root_option
 from .report_cmds import (
     _finished_line,
@@ -36,8 +38,6 @@ from .report_cmds import (
     progress_bars,
     quiet_option,
 )
-
-EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
 
 class GimbalFormat(str, Enum):
@@ -119,7 +119,7 @@ def gimbal(
         page = gimbal_html(runner, results, threshold, plot_top, bars.task("plots")) if html is not None else None
 
     for message in errors:
-        print(f"tweenkit: error: {R.one_line(message)}", file=sys.stderr)
+        error(message)
     if format is GimbalFormat.json:
         report = R.gimbal_json(results)
     elif format is GimbalFormat.csv:
@@ -137,9 +137,9 @@ def gimbal(
         print(f"gimbal: wrote {html}", file=sys.stderr)
     _finished_line("gimbal", len(files), runner.stats, bars.enabled)
     if errors:
-        return EXIT_USAGE
+        return exits.USAGE
     flagged = any(f.flagged for _, fs, _ in results if fs for f in fs)
-    return EXIT_FINDINGS if flagged else EXIT_OK
+    return exits.FINDINGS if flagged else exits.OK
 
 
 @dataclass

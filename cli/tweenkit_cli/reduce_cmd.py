@@ -21,6 +21,7 @@ from typing import Optional
 
 import typer
 
+from . import exits
 from .options import (
     force_option,
     max_samples_option,
@@ -28,8 +29,6 @@ from .options import (
     sample_budget,
     uri_root_option,
 )
-
-EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
 #: How each path's error is printed: (suffix, format).
 _UNITS = {"rotation": ("°", "{:.4g}"), "translation": (" units", "{:.3g}"),
@@ -143,4 +142,4 @@ def reduce(
         emit(json.dumps(data, indent=2), report)
     messages(summary_lines(input, target, summary, list(summary.notes) + list(written.notes)))
     sys.stderr.flush()
-    return EXIT_OK if summary.bound_met else EXIT_FINDINGS
+    return exits.OK if summary.bound_met else exits.FINDINGS

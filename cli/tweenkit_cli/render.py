@@ -7,6 +7,17 @@ import sys
 from pathlib import Path
 
 
+def one_line(text) -> str:
+    """``text`` with every run of white space (newlines included) as one space."""
+    return " ".join(str(text).split())
+
+
+def error(text, prefix: str = "tweenkit") -> None:
+    """The one way an error reaches the user: ``tweenkit: error: …`` on one line of stderr
+    (:func:`tweenkit_cli.app.main`'s boundary, and each bad file of a batch)."""
+    print(f"{prefix}: error: {one_line(text)}", file=sys.stderr)
+
+
 def emit(text: str, output: Path | None) -> None:
     """Write a report to ``output`` atomically, or to stdout."""
     if output is None:

@@ -12,7 +12,7 @@ import io
 import re
 from pathlib import Path
 
-from .render import emit, records_json  # noqa: F401  (emit re-exported for gimbal_cmd)
+from .render import emit, one_line, records_json  # noqa: F401  (emit re-exported for gimbal_cmd)
 
 #: The CSV columns, in order (stable; documented in the README).
 CSV_COLUMNS = ("file", "animation", "node", "order", "min_margin_deg", "worst_time", "flagged",
@@ -23,10 +23,6 @@ DEG_DECIMALS, TIME_DECIMALS = 4, 6
 
 #: At most this many intervals or flip times are listed per channel in the text report.
 TEXT_LIST_MAX = 4
-
-
-def one_line(text) -> str:
-    return " ".join(str(text).split())
 
 
 def _d(x: float) -> float:

@@ -18,6 +18,8 @@ from typing import List, Optional
 
 import typer
 
+from . import exits
+from .render import error
 from .options import (
     CheckFormat,
     Method,
@@ -27,9 +29,6 @@ from .options import (
     sample_budget,
     uri_root_option,
 )
-
-EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
-
 
 # batch options (shared with gimbal_cmd and the resample tree) ----------------------------------
 
@@ -214,7 +213,7 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
     s = data["summary"]
     over = (max_angle is not None and s["max_angle_deg"] > max_angle) or \
         (max_distance is not None and s["max_distance"] > max_distance)
-    return EXIT_FINDINGS if over else EXIT_OK
+    return exits.FINDINGS if over else exits.OK
 
 
 def check(
@@ -246,7 +245,7 @@ def check(
     max_samples: Optional[int] = max_samples_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
-    from tweenkit.pipelines.check import check_files, exit_code, options_from, summarize
+    from tweenkit.pipelines.check import check_files, options_from, summarize
     from tweenkit.pipelines.config import load_defaults
     from tweenkit.pipelines.inputs import expand
 
@@ -279,7 +278,7 @@ def check(
             print(f"check: wrote {html}", file=sys.stderr)
     _finished_line("check", len(files), runner.stats, bars.enabled)
     emit(CHECK_FORMATS[format.value](results, summarize(results)), output)
-    return exit_code(results)
+    return exits.worst(r.status for r in results)
 
 
 def check_html(runner, results, opts, plot_top: int, progress=None) -> str:
@@ -360,7 +359,7 @@ def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False
     for r in results:
         if r.status != "ok":
             bad += 1
-            print(f"tweenkit: error: {' '.join(str(r.message).split())}", file=sys.stderr)
+            error(r.message)
             continue
         if r.bound_met is False:
             missed += 1
@@ -378,4 +377,4 @@ def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False
               + (f", {bad} error(s)" if bad else "")
               + (f" in {stats.elapsed:.1f} s {stats.where}" if bars.enabled else ""),
               file=sys.stderr)
-    return EXIT_USAGE if bad else (EXIT_FINDINGS if missed else EXIT_OK)
+    return exits.USAGE if bad else (exits.FINDINGS if missed else exits.OK)

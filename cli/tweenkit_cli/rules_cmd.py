@@ -20,7 +20,7 @@ from typing import Optional
 
 import typer
 
-EXIT_OK = 0
+from . import exits
 
 
 class RulesFormat(str, Enum):
@@ -45,7 +45,7 @@ def rules(
     data = describe_rules(config)
     if format is RulesFormat.json:
         emit(json.dumps({"rules": data}, indent=2), output)
-        return EXIT_OK
+        return exits.OK
     lines = []
     for r in data:
         sev = r["effective"] if r["effective"] == r["severity"] else f"{r['effective']} (default {r['severity']})"
@@ -56,4 +56,4 @@ def rules(
               "raw glTF JSON and accessors (they work on files the reader refuses); scene rules read the loaded "
               "scene (glTF or USD). Configure with --ignore, --only, --severity CODE=LEVEL or [tool.tweenkit]."]
     emit("\n".join(lines), output)
-    return EXIT_OK
+    return exits.OK

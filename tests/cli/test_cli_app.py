@@ -152,3 +152,15 @@ def test_console_script_no_traceback(tmp_path):
                           capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
     assert proc.returncode == 2
     assert proc.stderr.strip().endswith("none.glb: no such file") and "Traceback" not in proc.stderr
+
+
+def test_exit_codes_are_defined_once():
+    """0 success, 1 findings, 2 usage or bad input (shared/DESIGN.md); a batch takes the worst."""
+    from tweenkit_cli import exits
+
+    assert (exits.OK, exits.FINDINGS, exits.USAGE) == (0, 1, 2)
+    assert exits.worst([]) == 0 and exits.worst(["passed", "failed"]) == 1
+    assert exits.worst(["failed", "error", "passed"]) == 2
+    for path in (ROOT / "cli" / "tweenkit_cli").glob("*.py"):
+        text = path.read_text()
+        assert "EXIT_" not in text and "= 0, 1, 2" not in text or path.name == "exits.py", path

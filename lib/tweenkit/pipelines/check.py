@@ -249,12 +249,5 @@ def summarize(results: list[FileResult]) -> dict:
             "max_angle_deg": max(angles, default=0.0)}
 
 
-def exit_code(results: list[FileResult]) -> int:
-    """Worst over files: 2 if any could not be read, 1 if any failed, else 0."""
-    if any(r.status == "error" for r in results):
-        return 2
-    return 1 if any(r.status == "failed" for r in results) else 0
-
-
 __all__ = ["ALL_RULES", "CHECK_DEFAULTS", "CheckOptions", "FileResult", "check_file", "check_files",
-           "exit_code", "options_from", "summarize"]
+           "options_from", "summarize"]

@@ -9,14 +9,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from gltf_builder import quats_about_y
 from helpers import CORPUS, rotation_file
+
 from tweenkit import load, save
-from tweenkit.pipelines.check import CHECK_DEFAULTS, CheckOptions, check_file, check_files, exit_code, options_from
-from tweenkit.pipelines.config import load_defaults
 from tweenkit.errors import InputError, UsageError
 from tweenkit.operations.repair import REPAIRABLE, load_checked, repair_scene
+from tweenkit.pipelines.check import (
+    CHECK_DEFAULTS,
+    CheckOptions,
+    check_file,
+    check_files,
+    options_from,
+)
+from tweenkit.pipelines.config import load_defaults
 
 INVALID = CORPUS / "invalid"
 
@@ -51,7 +57,7 @@ def test_spec_errors_fail_with_findings_even_when_the_reader_refuses(tmp_path):
     assert [f.code for f in r.findings] == ["ACCESSOR_ANIMATION_INPUT_NON_INCREASING", "TWEENKIT_NOT_MEASURED"]
     assert r.findings[1].severity == "info" and "not resampled or measured" in r.findings[1].message
     assert r.animations == ["wave"]
-    assert exit_code([r]) == 1
+    assert r.status == "failed"
 
 
 def test_spec_errors_on_a_readable_file_still_measure(tmp_path):
@@ -67,7 +73,7 @@ def test_spec_errors_on_a_readable_file_still_measure(tmp_path):
 ])
 def test_unreadable_data_is_an_error(tmp_path, edit, where):
     r = check_file(rotation_file(tmp_path, edit=edit))
-    assert r.status == "error" and where in r.error and exit_code([r]) == 2
+    assert r.status == "error" and where in r.error
 
 
 def test_not_json_and_truncated_glb_are_errors(tmp_path):
@@ -78,7 +84,7 @@ def test_not_json_and_truncated_glb_are_errors(tmp_path):
     results = check_files([bad, glb, rotation_file(tmp_path)])
     assert [r.status for r in results] == ["error", "passed", "error"]
     assert "invalid JSON" in results[0].error and "GLB" in results[2].error
-    assert exit_code(results) == 2
+    assert any(r.status == "error" for r in results)
 
 
 
