@@ -6,28 +6,23 @@ the library) are imported inside the function, so ``tweenkit --help`` stays
 fast. The exit code is returned: 2 when any input is unreadable, else 1 when
 any channel is flagged, else 0. A bad file is reported and the batch goes on.
 
-The per-file work is :func:`gimbal_file` (module level, so that
-:mod:`tweenkit.parallel.batch` can run it in worker processes or on a Dask cluster);
-the command collects its results in path order, names and writes the plots
-here, and renders the report.
+The work is :func:`tweenkit.pipelines.gimbal.gimbal_files`; the command
+parses, names and writes the plots, and renders the report.
 """
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
 from enum import Enum
-from functools import partial
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
 from . import exits
-from .render import error
 from .options import force_option, max_samples_option, sample_budget, uri_root_option
+from .render import error
 from .report_cmds import (
     _finished_line,
-    _internal_error,
     batch_inputs,
     check_html_target,
     check_plot_top,
@@ -89,34 +84,31 @@ def gimbal(
             raise MissingDependencyError("--plot needs matplotlib: pip install matplotlib") from None
 
     from tweenkit.parallel.batch import Runner
+    from tweenkit.pipelines.gimbal import gimbal_files
 
     from . import render_gimbal as R
 
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
-    results = []      # (path, findings or None, error message or None): files by path, then missing inputs
-    errors = []
     plots = []
-    work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot is not None, force=force)
 
-    def crashed(path, exc):
-        return GimbalFileResult(path, None, _internal_error(path, exc))
+    def write_plots(r):
+        nonlocal plots
+        if plot is not None and r.error is None:
+            plots += R.write_pngs(r.path, [f for f in r.findings if f.flagged], r.pngs, plot,
+                                  taken={p.name for p in plots})
+        r.pngs = []  # keep a large batch's memory flat
 
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
-        for r in runner.imap(work, files, progress=bars.task("gimbal"), on_error=crashed):
-            if r.error is not None:  # unreadable or invalid: report it and go on
-                results.append((r.path, None, r.error))
-                errors.append(r.error)
-                continue
-            if plot is not None:
-                plots += R.write_pngs(r.path, [f for f in r.findings if f.flagged], r.pngs, plot,
-                                      taken={p.name for p in plots})
-                r.pngs = []  # keep a large batch's memory flat
-            results.append((r.path, r.findings, None))
-        for e in missing:
-            results.append((Path(e.file), None, str(e)))
-            errors.append(str(e))
-        page = gimbal_html(runner, results, threshold, plot_top, bars.task("plots")) if html is not None else None
+        done = gimbal_files(files, missing, runner=runner, orders=orders, threshold=threshold,
+                            plot=plot is not None, force=force, progress=bars.task("gimbal"), each=write_plots)
+        results = [(r.path, r.findings, r.error) for r in done]   # files by path, then missing inputs
+        errors = [r.error for r in done if r.error is not None]
+        page = None
+        if html is not None:
+            from tweenkit.report.html import gimbal_html_page
+
+            page = gimbal_html_page(results, threshold, runner, plot_top=plot_top, progress=bars.task("plots"))
 
     for message in errors:
         error(message)
@@ -140,51 +132,3 @@ def gimbal(
         return exits.USAGE
     flagged = any(f.flagged for _, fs, _ in results if fs for f in fs)
     return exits.FINDINGS if flagged else exits.OK
-
-
-@dataclass
-class GimbalFileResult:
-    """What :func:`gimbal_file` found in one file: the findings (without their samples) and the PNG
-    of each flagged finding, in order; or the one-line error of an unreadable file."""
-
-    path: Path
-    findings: list | None
-    error: str | None = None
-    pngs: list = field(default_factory=list)
-
-
-def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
-                force: bool = False) -> GimbalFileResult:
-    """The gimbal findings of one file, and with ``plot`` the PNG of each flagged one (drawn here, in the
-    worker). Never raises for a bad input: it comes back as ``error``. The file is read as every
-    command reads it (:func:`tweenkit.operations.repair.load_checked`)."""
-    from tweenkit.errors import TweenkitError
-    from tweenkit.measurement.gimbal import analyze
-    from tweenkit.operations.repair import load_checked
-
-    try:
-        findings = analyze(load_checked(path, force=force)[0], orders, threshold, keep_samples=plot)
-    except TweenkitError as exc:
-        return GimbalFileResult(path, None, str(exc))
-    pngs = []
-    if plot:
-        from .render_gimbal import _figure_png
-
-        pngs = [_figure_png(path, f) for f in findings if f.flagged]
-    for f in findings:
-        f.samples = None  # the dense samples stay in the worker
-    return GimbalFileResult(path, findings, None, pngs)
-
-
-def gimbal_html(runner, results, threshold: float, plot_top: int, progress=None) -> str:
-    """The --html page of a gimbal batch; the plots are drawn on the runner's workers."""
-    from functools import partial
-
-    from tweenkit.report import html as H
-
-    keys = H.plot_keys_gimbal(H.gimbal_ranking(results), plot_top)
-    jobs = H.plot_jobs(keys, H.plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
-    done = runner.map(partial(H.gimbal_figures, lock_margin=threshold), jobs, progress=progress,
-                      on_error=lambda job, exc: {})
-    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
-    return H.gimbal_page(results, threshold, figures, plot_top=plot_top, stats=runner.stats)

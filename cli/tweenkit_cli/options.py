@@ -97,7 +97,7 @@ def max_samples_option():
 
     return typer.Option(None, "--max-samples", metavar="N", show_default=False,
                         help="Refuse work of more than N samples (default 100000000, or TWEENKIT_MAX_SAMPLES; "
-                             "work held in memory at once gets N/16). Raise it for very long clips.")
+                             "work held in memory at once gets N/4). Raise it for very long clips.")
 
 
 def sample_budget(max_samples):

@@ -162,62 +162,8 @@ def plot_name(path, f) -> str:
     return "__".join(_safe(p) for p in (Path(path).stem, f.animation, f.node, f.order)) + ".png"
 
 
-def _figure_png(path, f) -> bytes:
-    import numpy as np
-
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:
-        from tweenkit.errors import MissingDependencyError
-
-        raise MissingDependencyError("--plot needs matplotlib: pip install matplotlib") from None
-    s = f.samples
-    thr = f.margin_threshold_deg
-    ang = np.degrees(s.angles)
-    fig = Figure(figsize=(9, 5.5), dpi=100)
-    FigureCanvasAgg(fig)
-    top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
-    # The lock zone: the middle angle within the threshold of ±90° (+ k·180° once unwrapped).
-    from tweenkit.measurement.gimbal import lock_bands
-
-    bands, b_lo, b_hi = lock_bands([ang[:, 1]], thr)
-    for i, (z0, z1) in enumerate(bands):
-        top.axhspan(z0, z1, color="tab:red", alpha=0.12, lw=0,
-                    label=f"lock zone: middle angle within {thr:g}° of ±90°" if i == 0 else None)
-    lo, hi = float(min(ang.min(), b_lo)), float(max(ang.max(), b_hi))
-    for a, b in f.intervals:
-        for ax in (top, bottom):
-            ax.axvspan(a, b, color="tab:red", alpha=0.08, lw=0)
-    names = ("first", "middle", "last")
-    for n, axis in enumerate(f.order):
-        top.plot(s.times, ang[:, n], lw=1.4, label=f"{axis} ({names[n]})")
-    for x in f.euler_flips:
-        top.axvline(x, color="0.4", ls=":", lw=1)
-    top.axvline(f.worst_time, color="tab:red", ls="--", lw=1,
-                label=f"worst: {f.min_margin_deg:.2f}° at {f.worst_time:.3f} s")
-    top.set_ylim(lo - 15, hi + 15)
-    top.set_ylabel("angle (°, unwrapped)")
-    top.legend(loc="best", fontsize=7, ncol=2, framealpha=0.8)
-    top.set_title(f"{Path(path).name} · {f.animation} · {f.node} · {f.order}", fontsize=10)
-    bottom.plot(s.times, np.degrees(s.margin), color="k", lw=1.2)
-    bottom.axhline(thr, color="tab:red", ls="--", lw=1)
-    bottom.set_ylim(0, 90)
-    bottom.set_ylabel("margin (°)")
-    bottom.set_xlabel("time (s)")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
-
-
-def write_plots(path, findings, folder: Path, taken=()) -> list[Path]:
-    """One PNG per finding (each must carry ``samples``) into ``folder``; names never repeat within a run."""
-    return write_pngs(path, findings, [_figure_png(path, f) for f in findings], folder, taken)
-
-
 def write_pngs(path, findings, pngs, folder: Path, taken=()) -> list[Path]:
-    """Write ``pngs[i]`` (drawn by :func:`_figure_png`, e.g. in a worker) for ``findings[i]`` into
+    """Write ``pngs[i]`` (drawn by :func:`tweenkit.pipelines.gimbal.gimbal_file`, in a worker) for ``findings[i]`` into
     ``folder`` (created if missing), named by :func:`plot_name`; a name already in ``taken`` (or
     earlier in this call) gets ``__2``, ``__3``, … Atomic per call."""
     if not findings:

@@ -19,7 +19,6 @@ from typing import List, Optional
 import typer
 
 from . import exits
-from .render import error
 from .options import (
     CheckFormat,
     Method,
@@ -29,6 +28,7 @@ from .options import (
     sample_budget,
     uri_root_option,
 )
+from .render import error
 
 # batch options (shared with gimbal_cmd and the resample tree) ----------------------------------
 
@@ -269,7 +269,9 @@ def check(
         results = check_files(files, opts, missing, runner=runner, progress=bars.task("check"))
         page = None
         if html is not None:
-            page = check_html(runner, results, opts, plot_top, bars.task("plots"))
+            from tweenkit.report.html import check_html_page
+
+            page = check_html_page(results, opts, runner, plot_top=plot_top, progress=bars.task("plots"))
     if page is not None:
         from tweenkit.report.html import write_page
 
@@ -279,21 +281,6 @@ def check(
     _finished_line("check", len(files), runner.stats, bars.enabled)
     emit(CHECK_FORMATS[format.value](results, summarize(results)), output)
     return exits.worst(r.status for r in results)
-
-
-def check_html(runner, results, opts, plot_top: int, progress=None) -> str:
-    """The --html page of a check: the worst ``plot_top`` rotation channels are drawn on the runner's workers."""
-    from functools import partial
-
-    from tweenkit.pipelines.check import summarize
-    from tweenkit.report import html as H
-
-    keys = H.plot_keys_check(H.check_ranking(results), plot_top)
-    jobs = H.plot_jobs(keys, H.plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
-    done = runner.map(partial(H.check_figures, options=opts), jobs, progress=progress,
-                      on_error=lambda job, exc: {})
-    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
-    return H.check_page(results, summarize(results), figures, plot_top=plot_top, options=opts, stats=runner.stats)
 
 
 # resample DIR -o OUTDIR ------------------------------------------------------------------------

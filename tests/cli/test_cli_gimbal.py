@@ -166,10 +166,13 @@ def test_plot_writes_one_png_per_flagged_channel(tmp_path, capsys, folder):
                                       for stem, c in flagged}
     import matplotlib.image
 
-    for p in pngs:
+    from tweenkit.report.html import FIGURE_DPI, FIGURE_SIZE
+
+    for p in pngs:  # the one lock-zone figure, the same the --html pages show
         data = p.read_bytes()
         assert data[:8] == PNG_SIGNATURE
-        assert matplotlib.image.imread(p).shape[:2] == (550, 900)
+        assert matplotlib.image.imread(p).shape[:2] == (round(FIGURE_SIZE[1] * FIGURE_DPI),
+                                                        round(FIGURE_SIZE[0] * FIGURE_DPI))
     assert not list(plots.glob(".*"))  # no temporary files left behind
 
 

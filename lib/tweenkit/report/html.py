@@ -226,6 +226,19 @@ def gimbal_curves(scene, animation_index: int, where: str, order: str, *,
 
 def figure(curves: Curves, fmt: str = "png", *, alt: str = "") -> str:
     """One plot as an HTML fragment: ``<img class="plot-img" src="data:image/png;base64,…">`` or inline ``<svg>``."""
+    data = figure_bytes(curves, fmt)
+    if fmt == "png":
+        w, h = (int(round(x * FIGURE_DPI)) for x in FIGURE_SIZE)
+        return (f'<img class="plot-img" width="{w}" height="{h}" alt="{_e(alt)}" '
+                f'src="data:image/png;base64,{base64.b64encode(data).decode("ascii")}">')
+    text = data.decode("utf-8")
+    svg = text[text.index("<svg"):]
+    return svg.replace("<svg ", f'<svg class="plot-img" role="img" aria-label="{_e(alt)}" ', 1)
+
+
+def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
+    """The one plot of Euler curves, error and lock margin (the lock zone shaded), as PNG or SVG
+    bytes: the ``--html`` pages embed it, ``gimbal --plot`` writes it as a file."""
     if fmt not in IMAGE_FORMATS:
         raise ValueError(f"Expected fmt among {IMAGE_FORMATS}, got {fmt!r}.")
     try:
@@ -305,14 +318,9 @@ def figure(curves: Curves, fmt: str = "png", *, alt: str = "") -> str:
         buf = io.BytesIO()
         if fmt == "png":
             fig.savefig(buf, format="png", metadata={"Software": None})
-            data = base64.b64encode(buf.getvalue()).decode("ascii")
-            w, h = (int(round(x * FIGURE_DPI)) for x in FIGURE_SIZE)
-            return (f'<img class="plot-img" width="{w}" height="{h}" alt="{_e(alt)}" '
-                    f'src="data:image/png;base64,{data}">')
-        fig.savefig(buf, format="svg", metadata={"Date": None})
-    text = buf.getvalue().decode("utf-8")
-    svg = text[text.index("<svg"):]
-    return svg.replace("<svg ", f'<svg class="plot-img" role="img" aria-label="{_e(alt)}" ', 1)
+        else:
+            fig.savefig(buf, format="svg", metadata={"Date": None})
+    return buf.getvalue()
 
 
 def _figure_or_error(make, alt: str, fmt: str) -> str:
@@ -393,6 +401,32 @@ def gimbal_figures(job, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DE
     return {tuple(k): _figure_or_error(lambda k=k: gimbal_curves(scene, k[0], k[1], k[2], lock_margin=lock_margin),
                                        f"animation {k[0]}, {k[1]}, {k[2]}", fmt)
             for k in keys}
+
+
+def check_html_page(results, options, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None) -> str:
+    """The ``check --html`` page: the worst ``plot_top`` rotation channels drawn on ``runner``'s
+    workers (a :class:`tweenkit.parallel.batch.Runner`), the rest in tables."""
+    from functools import partial
+
+    from tweenkit.pipelines.check import summarize
+
+    keys = plot_keys_check(check_ranking(results), plot_top)
+    jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
+    done = runner.map(partial(check_figures, options=options), jobs, progress=progress, on_error=lambda job, exc: {})
+    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
+    return check_page(results, summarize(results), figures, plot_top=plot_top, options=options, stats=runner.stats)
+
+
+def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None) -> str:
+    """The ``gimbal --html`` page; the plots are drawn on ``runner``'s workers."""
+    from functools import partial
+
+    keys = plot_keys_gimbal(gimbal_ranking(results), plot_top)
+    jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
+    done = runner.map(partial(gimbal_figures, lock_margin=threshold), jobs, progress=progress,
+                      on_error=lambda job, exc: {})
+    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
+    return gimbal_page(results, threshold, figures, plot_top=plot_top, stats=runner.stats)
 
 
 # rankings ----------------------------------------------------------------------------------
