@@ -5,16 +5,13 @@ import csv
 import io
 import xml.etree.ElementTree as ET
 
+from tweenkit.measurement.ranking import worst_first
+
 from .render import _console, records_json
 
 CHANNEL_COLUMNS = ("animation", "node", "node_index", "path", "keys_in", "keys_out", "max_angle_deg",
                    "mean_angle_deg", "rms_angle_deg", "worst_time", "max_distance", "distance_time",
                    "shell_distance", "max_value_error")
-
-
-def _worst_first(channels):
-    return sorted(channels, key=lambda c: (-(c["max_angle_deg"] if c["max_angle_deg"] is not None else -1),
-                                           -c["max_distance"]))
 
 
 def _fmt(v, digits=4):
@@ -47,7 +44,7 @@ def report_markdown(data: dict) -> str:
              + (f", max skinned-vertex error {_fmt(s['max_vertex_error'])}" if s.get("max_vertex_error") is not None else ""),
              "", "| animation | node | path | keys in | keys out | max ° | mean ° | rms ° | worst time (s) | max distance |",
              "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for c in _worst_first(data["channels"]):
+    for c in worst_first(data["channels"]):
         lines.append(f"| {c['animation']} | {c['node']} | {c['path']} | {c['keys_in']} | {c['keys_out']} | "
                      f"{_fmt(c['max_angle_deg'])} | {_fmt(c['mean_angle_deg'])} | {_fmt(c['rms_angle_deg'])} | "
                      f"{_fmt(c['worst_time'])} | {_fmt(c['max_distance'])} |")
@@ -73,7 +70,7 @@ def report_text(data: dict, top: int = 20) -> str:
     for col, right in (("animation", False), ("node", False), ("path", False), ("keys", True), ("max °", True),
                        ("mean °", True), ("rms °", True), ("worst s", True), ("max dist", True), ("shell", True)):
         table.add_column(col, justify="right" if right else "left")
-    channels = _worst_first(data["channels"])
+    channels = worst_first(data["channels"])
     for c in channels[:top]:
         table.add_row(c["animation"], c["node"], c["path"], f"{c['keys_in']}→{c['keys_out']}",
                       _fmt(c["max_angle_deg"]), _fmt(c["mean_angle_deg"]), _fmt(c["rms_angle_deg"]),

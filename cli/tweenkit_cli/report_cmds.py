@@ -198,10 +198,11 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
     report = measure(ref, cand, shell_distance=shell_distance)
     data = report.to_dict()
     if html is not None:
+        from tweenkit.measurement.ranking import worst_first
         from tweenkit.parallel.batch import BatchStats
         from tweenkit.report import html as H
 
-        chans = [c for c in H._worst_first(data["channels"]) if c["path"] == "rotation"
+        chans = [c for c in worst_first(data["channels"]) if c["path"] == "rotation"
                  and c["max_angle_deg"] is not None][:plot_top]
         keys = [(c["animation_index"], c["node_index"]) for c in chans]
         figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)})

@@ -70,7 +70,7 @@ from tweenkit.io.files import same_file, write_atomically
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
 from tweenkit.io.usd_write import (  # seconds -> time codes, float32 rounding snapped (0.8, not 0.80000001)
     WriteResult,
-    _codes,
+    time_codes,
 )
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
@@ -264,7 +264,7 @@ def _gltf_to_usd(scene, dst: Path, fps) -> WriteResult:
                 tr = tracks.get(kind)
                 if tr is None:
                     continue
-                codes = _codes(tr.times, tcps)
+                codes = time_codes(tr.times, tcps)
                 codes_all.append(codes)
                 vals = np.asarray(tr.values, dtype=np.float64)
                 attr = op.GetAttr()
@@ -491,7 +491,7 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
         if not chans:
             continue
         times = np.unique(np.concatenate([tr.times for tr in chans.values()]))
-        codes = _codes(times, tcps)
+        codes = time_codes(times, tcps)
         codes_all.append(codes)
         rot = np.empty((len(times), len(order), 4))
         tra = np.empty((len(times), len(order), 3))

@@ -148,7 +148,7 @@ def _array_values(pxr, type_name: str, data: np.ndarray) -> list:
 # Time
 
 
-def _codes(seconds: np.ndarray, tcps: float) -> np.ndarray:
+def time_codes(seconds: np.ndarray, tcps: float) -> np.ndarray:
     """Time codes for frame times; codes within float32 rounding of four decimals are snapped."""
     raw = np.asarray(seconds, dtype=np.float64) * tcps
     snapped = np.round(raw, 4)
@@ -282,7 +282,7 @@ def _write_xform_prim(pxr, author: _Author, doc: UsdDocument, prim: str, chans: 
     ops = doc.xform_ops.get(prim, [])
     by_name = {e["name"]: e for e in stack}
     t = any_ch.track.times
-    codes = _codes(t, doc.tcps)
+    codes = time_codes(t, doc.tcps)
     tw = codes / doc.tcps  # the seconds that are written (after snapping)
     matrix_entry = next((e for e in stack if e["op_type"] == "transform" and e["animated"]), None)
 
@@ -410,7 +410,7 @@ def _write_skel(pxr, author: _Author, doc: UsdDocument, prim: str, chans: list):
     for attr, group in by_attr.items():
         joints = group[0].source["joints"]
         t = group[0].track.times
-        codes = _codes(t, doc.tcps)
+        codes = time_codes(t, doc.tcps)
         tw = codes / doc.tcps
         width = group[0].track.values.shape[1]
         data = np.zeros((len(t), joints, width))

@@ -32,6 +32,11 @@ from functools import partial
 import numpy as np
 
 from tweenkit.maths import quat as Q
+from tweenkit.measurement.matching import (
+    match_animations,
+    node_map,
+    tracks_in_reference_space,
+)
 from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
 from tweenkit.model.pose import channel_map, world_matrices, world_plan, world_stack
@@ -217,36 +222,6 @@ def default_shell_distances(scene: Scene) -> dict[int, float]:
     return {i: (sub.get(i, 0.0) or FALLBACK_SHELL) for i in range(len(scene.nodes))}
 
 
-def _match(ref: Scene, cand: Scene) -> list[tuple[Animation, Animation | None]]:
-    by_name = {a.name: a for a in cand.animations if a.name}
-    pairs = []
-    for a in ref.animations:
-        b = by_name.get(a.name) if a.name else None
-        if b is None and a.index < len(cand.animations):
-            b = cand.animations[a.index]
-        pairs.append((a, b))
-    return pairs
-
-
-def _node_map(ref: Scene, cand: Scene) -> dict[int, int]:
-    """Reference node index -> candidate node index (same index when names agree, else by name)."""
-    names = {}
-    for n in cand.nodes:
-        names.setdefault(n.name, n.index)
-    out = {}
-    for n in ref.nodes:
-        if n.index < len(cand.nodes) and cand.nodes[n.index].name == n.name:
-            out[n.index] = n.index
-        elif n.name in names:
-            out[n.index] = names[n.name]
-    return out
-
-
-def _tracks_in_ref_space(anim: Animation | None, node_map: dict[int, int]) -> dict:
-    inv = {c: r for r, c in node_map.items()}
-    return {(inv[k[0]], k[1]): t for k, t in channel_map(anim).items() if k[0] in inv}
-
-
 def root_of(scene: Scene, node: int) -> int:
     """The top ancestor of ``node`` (a cycle, which readers refuse, stops the walk)."""
     seen = set()
@@ -318,8 +293,8 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     for lo, tc in enumerate(pieces):
         ref_vals = _evaluate(ref_live, ref_const, tc)
         cand_vals = _evaluate(cand_live, cand_const, tc)
-        rv = [ref_vals[key] if key in ref_vals else _values(reference, ref_tracks, key, tc) for key in channels]
-        cv = [cand_vals[key] if key in cand_vals else _values(reference, cand_tracks, key, tc) for key in channels]
+        rv = [ref_vals[key] if key in ref_vals else values_at(reference, ref_tracks, key, tc) for key in channels]
+        cv = [cand_vals[key] if key in cand_vals else values_at(reference, cand_tracks, key, tc) for key in channels]
         err = np.empty((len(channels), len(tc)))
         if rot_rows:
             err[rot_rows] = np.degrees(Q.angle(np.stack([rv[k] for k in rot_rows]),
@@ -368,12 +343,12 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
     metric = metric or ShellMetric()
     report = Report(str(reference.path), str(candidate.path), fps, method,
                     shell_distance=shell_distance, metric=metric.name)
-    node_map = _node_map(reference, candidate)
+    nodes_met = node_map(reference, candidate)
     shells = ({i: float(shell_distance) for i in range(len(reference.nodes))} if shell_distance is not None
               else default_shell_distances(reference))
-    for a, b in _match(reference, candidate):
+    for a, b in match_animations(reference, candidate):
         ref_tracks = channel_map(a)
-        cand_tracks = _tracks_in_ref_space(b, node_map)
+        cand_tracks = tracks_in_reference_space(b, nodes_met)
         keys = [t.times for t in ref_tracks.values()] + [t.times for t in cand_tracks.values()]
         if not keys:
             continue
@@ -510,7 +485,8 @@ def _evaluate(live: dict, const: dict, t: np.ndarray) -> dict:
     return out
 
 
-def _values(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:
+def values_at(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:
+    """The values of ``tracks[key]`` (``key = (node, path)``) at ``t``; the node's rest value where it is not animated."""
     track = tracks.get(key)
     if track is not None:
         return track.evaluate(t)

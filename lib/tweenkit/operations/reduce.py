@@ -102,6 +102,7 @@ import numpy as np
 
 from tweenkit.errors import UsageError
 from tweenkit.maths import quat as Q
+from tweenkit.measurement.matching import counterpart
 from tweenkit.model.curves import Track
 from tweenkit.model.pose import channel_map, world_matrices
 from tweenkit.model.sampling import dense_times
@@ -645,18 +646,6 @@ class _Channel:
 
 # --------------------------------------------------------------------------- one animation
 
-def _match(reference: Scene, anim: Animation) -> Animation | None:
-    """The reference animation for ``anim``: by name, then by index (as ``measure`` matches)."""
-    if anim.name:
-        for a in reference.animations:
-            if a.name == anim.name:
-                return a
-    for a in reference.animations:
-        if a.index == anim.index:
-            return a
-    return None
-
-
 def _rest(scene: Scene, node: int, path: str):
     if not 0 <= node < len(scene.nodes):
         return None
@@ -975,7 +964,7 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
             if anim.channels:
                 summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
             continue
-        ref_anim = anim if same else _match(reference, anim)
+        ref_anim = anim if same else counterpart(reference.animations, anim)
         if ref_anim is None:
             raise UsageError(f"{reference.path}: no animation matches {anim.label!r} of {scene.path}")
         works, dist = [None] * len(anim.channels), {}

@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tweenkit.measurement.ranking import worst_first
+
 #: Plots per page unless told otherwise; the other channels are listed in a table.
 DEFAULT_PLOT_TOP = 20
 
@@ -155,21 +157,21 @@ def rotation_curves(reference, candidate, animation_index: int, node_index: int,
     Sampled on the channel's own dense set over the whole animation's range, plus ``extra_times``
     (the report's worst time, so the plotted maximum is the reported one).
     """
-    from tweenkit.measurement.metrics import (
-        _match,
-        _node_map,
-        _tracks_in_ref_space,
-        _values,
+    from tweenkit.measurement.matching import (
+        match_animations,
+        node_map,
+        tracks_in_reference_space,
     )
+    from tweenkit.measurement.metrics import values_at
     from tweenkit.model.pose import channel_map
     from tweenkit.model.sampling import dense_times
 
-    pair = next(((a, b) for a, b in _match(reference, candidate) if a.index == animation_index), None)
+    pair = next(((a, b) for a, b in match_animations(reference, candidate) if a.index == animation_index), None)
     if pair is None:
         raise LookupError(f"animation {animation_index} not in {reference.path}")
     a, b = pair
     ref_tracks = channel_map(a)
-    cand_tracks = _tracks_in_ref_space(b, _node_map(reference, candidate))
+    cand_tracks = tracks_in_reference_space(b, node_map(reference, candidate))
     key = (node_index, "rotation")
     everything = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
     alltimes = np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1) for x in everything]) \
@@ -183,8 +185,8 @@ def rotation_curves(reference, candidate, animation_index: int, node_index: int,
     check(reference.path, animation_where(a), 4 * n_t, f"plot of node {node_index}: up to {n_t:,} dense samples "
           "x (2 curves + 2 Euler decompositions)", "plot fewer channels (--plot-top)", held=True)
     t = dense_times(own + extra, start=lo, end=hi)
-    rv = _values(reference, ref_tracks, key, t)
-    cv = _values(reference, cand_tracks, key, t)
+    rv = values_at(reference, ref_tracks, key, t)
+    cv = values_at(reference, cand_tracks, key, t)
     return euler_curves(t, rv, cv, order=order or _channel_order(reference, animation_index, node_index),
                         source_keys=ref_tracks[key].times if key in ref_tracks else (),
                         candidate_keys=cand_tracks[key].times if key in cand_tracks else (),
@@ -432,18 +434,13 @@ def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAU
 # rankings ----------------------------------------------------------------------------------
 
 
-def _worst_first(channels: list[dict]) -> list[dict]:
-    return sorted(channels, key=lambda c: (-(c["max_angle_deg"] if c["max_angle_deg"] is not None else -1.0),
-                                           -(c.get("max_distance") or 0.0), c["animation_index"], c["node_index"],
-                                           c["path"]))
-
-
 def check_ranking(results) -> list[tuple[str, dict]]:
-    """Every channel of every readable file, worst first: largest angle error, then distance; ``(file, channel)``."""
+    """Every channel of every readable file, worst first (:func:`tweenkit.measurement.ranking.worst_first`'s
+    order, files by path within a tie); ``(file, channel)``."""
+    from tweenkit.measurement.ranking import severity_key
+
     rows = [(r.file, c) for r in results if r.status != "error" for c in r.channels]
-    return sorted(rows, key=lambda fc: (-(fc[1]["max_angle_deg"] if fc[1]["max_angle_deg"] is not None else -1.0),
-                                        -(fc[1].get("max_distance") or 0.0), fc[0], fc[1]["animation_index"],
-                                        fc[1]["node_index"], fc[1]["path"]))
+    return sorted(rows, key=lambda fc: severity_key(fc[1], fc[0]))
 
 
 def plot_keys_check(ranking, top: int) -> list[tuple]:
@@ -688,7 +685,7 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
 def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = DEFAULT_PLOT_TOP, stats=None) -> str:
     """The page of ``compare`` (a report's ``to_dict()``); ``figures``: ``{(animation_index, node_index): fragment}``."""
     figures = figures or {}
-    chans = _worst_first(report["channels"])
+    chans = worst_first(report["channels"])
     rot = [c for c in chans if c["path"] == "rotation" and c["max_angle_deg"] is not None][:max(0, int(plot_top))]
     anchors = {(c["animation_index"], c["node_index"]): f"plot-{n}" for n, c in enumerate(rot, 1)}
     s = report["summary"]
