@@ -10,6 +10,7 @@ from typing import Optional
 import typer
 
 from .options import force_option, max_samples_option, sample_budget, uri_root_option
+from .render import messages
 
 
 def convert(
@@ -30,5 +31,5 @@ def convert(
     with sample_budget(max_samples):
         result = do_convert(input, output, fps=fps, force=force)
     for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
+        messages([f"note: {note}"])
     print(f"{input} -> {', '.join(str(f) for f in result.files)}", file=sys.stderr)

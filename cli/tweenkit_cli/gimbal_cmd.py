@@ -19,6 +19,7 @@ from typing import List, Optional
 import typer
 
 from . import exits
+from .flags import as_flags
 from .options import force_option, max_samples_option, sample_budget, uri_root_option
 from .render import error
 from .report_cmds import (
@@ -102,8 +103,8 @@ def gimbal(
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
         done = gimbal_files(files, missing, runner=runner, orders=orders, threshold=threshold,
                             plot=plot is not None, force=force, progress=bars.task("gimbal"), each=write_plots)
-        results = [(r.path, r.findings, r.error) for r in done]   # files by path, then missing inputs
-        errors = [r.error for r in done if r.error is not None]
+        results = [(r.path, r.findings, as_flags(r.error)) for r in done]   # files by path, then missing inputs
+        errors = [e for _, _, e in results if e is not None]
         page = None
         if html is not None:
             from tweenkit.report.html import gimbal_html_page

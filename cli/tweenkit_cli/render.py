@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from .flags import as_flags
+
 
 def one_line(text) -> str:
     """``text`` with every run of white space (newlines included) as one space."""
@@ -15,7 +17,7 @@ def one_line(text) -> str:
 def error(text, prefix: str = "tweenkit") -> None:
     """The one way an error reaches the user: ``tweenkit: error: …`` on one line of stderr
     (:func:`tweenkit_cli.app.main`'s boundary, and each bad file of a batch)."""
-    print(f"{prefix}: error: {one_line(text)}", file=sys.stderr)
+    print(f"{prefix}: error: {one_line(as_flags(text))}", file=sys.stderr)
 
 
 def emit(text: str, output: Path | None) -> None:
@@ -57,8 +59,9 @@ def _console(file):
 
 
 def messages(lines) -> None:
+    """Lines on stderr (summaries, notes), with the library's option names as flags."""
     for line in lines:
-        print(line, file=sys.stderr)
+        print(as_flags(line), file=sys.stderr)
 
 
 def resample_summary(src: Path, dst: Path, summary, written) -> None:

@@ -19,6 +19,7 @@ from typing import List, Optional
 import typer
 
 from . import exits
+from .flags import as_flags
 from .options import (
     CheckFormat,
     Method,
@@ -28,7 +29,7 @@ from .options import (
     sample_budget,
     uri_root_option,
 )
-from .render import error
+from .render import error, messages
 
 # batch options (shared with gimbal_cmd and the resample tree) ----------------------------------
 
@@ -268,6 +269,8 @@ def check(
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
         results = check_files(files, opts, missing, runner=runner, progress=bars.task("check"))
+        for r in results:
+            r.error = as_flags(r.error)
         page = None
         if html is not None:
             from tweenkit.report.html import check_html_page
@@ -359,7 +362,7 @@ def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False
                   f"{r.fps:g} fps (--method {r.method}), {r.keys_in} keys in, {r.keys_out} keys out{reduced}",
                   file=sys.stderr)
             for n in r.notes:
-                print(f"note: {n}", file=sys.stderr)
+                messages([f"note: {n}"])
     if not quiet:
         print(f"resample: {len(results) - bad} of {len(results)} file(s) written below {output}"
               + (f", {bad} error(s)" if bad else "")

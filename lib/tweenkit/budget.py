@@ -50,12 +50,12 @@ HELD_DIVISOR = 4
 #: Environment variable that replaces :data:`MAX_SAMPLES`.
 ENV = "TWEENKIT_MAX_SAMPLES"
 #: What a refusal says about raising the limit.
-RAISE_HINT = f"or raise the limit with --max-samples N (or {ENV}=N)"
+RAISE_HINT = f"or raise the limit with `max_samples` N (or {ENV}=N)"
 
 _override: ContextVar[int | None] = ContextVar("tweenkit_max_samples", default=None)
 
 
-def positive_count(value, name: str = "--max-samples") -> int:
+def positive_count(value, name: str = "`max_samples`") -> int:
     """``value`` as a positive whole number (``1e9`` and ``1_000`` are accepted), or UsageError."""
     try:
         if isinstance(value, str):
@@ -114,7 +114,7 @@ def check(file, where: str | None, count, what: str, hint: str, *, held: bool = 
     count = int(count)
     if count <= lim:
         return
-    kind = (f"the limit for work held in memory, {lim:,} (--max-samples {total:,} / {HELD_DIVISOR})"
+    kind = (f"the limit for work held in memory, {lim:,} (`max_samples` {total:,} / {HELD_DIVISOR})"
             if held else f"the limit of {lim:,}")
     raise InputError(file, where, f"{what} = {count:,} samples, over {kind}; {hint}, {RAISE_HINT}")
 
@@ -174,4 +174,4 @@ def check_resample(scene, anim, fps: float) -> None:
     frames = frame_count(anim.start, anim.end, fps)
     n = sum(curves(c.track, c.path) for c in anim.channels)
     check(scene.path, animation_where(anim), frames * n,
-          f"resampling at {fps:g} fps: {n:,} curve(s) x {frames:,} frames", "use a lower --fps", held=True)
+          f"resampling at {fps:g} fps: {n:,} curve(s) x {frames:,} frames", "use a lower `fps`", held=True)

@@ -164,3 +164,20 @@ def test_exit_codes_are_defined_once():
     for path in (ROOT / "cli" / "tweenkit_cli").glob("*.py"):
         text = path.read_text()
         assert "EXIT_" not in text and "= 0, 1, 2" not in text or path.name == "exits.py", path
+
+
+def test_library_messages_name_fields_and_the_cli_shows_flags(tmp_path, capsys):
+    """ResampleOptions(fps=0) names its field; the same mistake at the CLI names the flag."""
+    import pytest as _pytest
+
+    import tweenkit
+    from tweenkit_cli.flags import FLAGS, as_flags
+
+    with _pytest.raises(tweenkit.UsageError, match=r"^`fps` must be a positive number, got 0$"):
+        tweenkit.ResampleOptions(fps=0).validated()
+    code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "o.glb", "--fps", "0")
+    assert code == 2 and "--fps must be a positive number, got 0" in err and "`" not in err
+    assert as_flags("use a lower `fps` or `tweenkit check`") == "use a lower --fps or `tweenkit check`"
+    lib = ROOT / "lib" / "tweenkit"
+    for name in FLAGS:  # every mapped field is one the library names somewhere
+        assert any(f"`{name}`" in p.read_text() for p in lib.rglob("*.py")), name

@@ -16,7 +16,7 @@ def test_count_equal_to_the_limit_passes_and_one_more_is_refused():
             budget.check("f.gltf", "/animations/0", 1001, "work", "do less")
     e = info.value
     assert (e.file, e.where) == ("f.gltf", "/animations/0")
-    assert "1,001" in e.message and "1,000" in e.message and "--max-samples" in e.message
+    assert "1,001" in e.message and "1,000" in e.message and "`max_samples`" in e.message
     assert budget.ENV in e.message
 
 

@@ -119,7 +119,7 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
 
     for anim in scene.animations:  # every key becomes a time sample (a Python value) before the write
         n = sum(c.track.keys * curves(c.track, c.path) for c in anim.channels)
-        check(src, animation_where(anim), n, "time samples to write", "convert with a lower --fps", held=True)
+        check(src, animation_where(anim), n, "time samples to write", "convert with a lower `fps`", held=True)
     from tweenkit.io.usd_read import pxr_modules
 
     pxr = pxr_modules()
@@ -218,7 +218,7 @@ def _gltf_to_usd(scene, dst: Path, fps) -> WriteResult:
                                  "equivalent (USD holds values only stage-wide, at run time); not converted")
             if ch.track.interpolation != "LINEAR":
                 raise UsageError(f"{scene.path}: {ch.where}: {ch.track.interpolation} interpolation has no USD "
-                                 "equivalent; give --fps to resample it")
+                                 "equivalent; give `fps` to resample it")
             if ch.node not in joint_of:
                 by_node.setdefault(ch.node, {})[ch.path] = ch.track
 
@@ -831,7 +831,7 @@ def _usd_to_gltf(scene, dst: Path, resampled: bool) -> WriteResult:
             if not exact:
                 raise UsageError(f"{scene.path}: {ch.where}: this {ch.path} is not a sampled orient / translate / "
                                  "scale op (rotate or transform ops interpolate differently from glTF); give "
-                                 "--fps to sample it")
+                                 "`fps` to sample it")
             tracks.setdefault(ch.node, {})[ch.path] = ch.track
     index = {str(p.GetPath()): i for i, p in enumerate(prims)}
 

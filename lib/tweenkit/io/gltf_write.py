@@ -756,6 +756,6 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False) -> WriteResult:
             for src in inputs:
                 if same_file(target, src):
                     raise UsageError(f"{target}: refusing to overwrite an input file "
-                                     f"(of {doc.path}); use --in-place to replace the input")
+                                     f"(of {doc.path}); use `overwrite_inputs` to replace the input")
     result.files = write_atomically(files, root=path.parent)
     return result

@@ -87,8 +87,8 @@ def resolve(file: Path, uri: str, where: str, uri_root: str | os.PathLike | None
     if "\0" in rel or not rel:
         raise InputError(file, where, f"{_show(uri)} is not a file name")
     outside = f"{_show(uri)} leads outside {root}{os.sep}"
-    hint = (" (a wider --uri-root trusts a larger tree)" if uri_root is not None
-            else " (--uri-root DIR trusts a larger tree)")
+    hint = (" (a wider `uri_root` trusts a larger tree)" if uri_root is not None
+            else " (`uri_root` DIR trusts a larger tree)")
     if (scheme or os.path.isabs(rel)) and uri_root is None:
         raise InputError(file, where, f"{_show(uri)} is an absolute path; only files beside the glTF are read"
                          + hint)

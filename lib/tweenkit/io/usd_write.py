@@ -304,8 +304,8 @@ def _write_xform_prim(pxr, author: _Author, doc: UsdDocument, prim: str, chans: 
             if len(animated) != 1:
                 names = ", ".join(ops[i].name for i in animated)
                 raise UsageError(f"{prim}: {len(animated)} animated rotation ops ({names}) cannot be re-authored "
-                                 "from one resampled rotation that differs from USD's curve (--method slerp or "
-                                 "lerp); use --method auto or euler, or write_orient (--write-orient)")
+                                 "from one resampled rotation that differs from USD's curve (`method` slerp or "
+                                 "lerp); use `method` auto or euler, or `write_orient`")
             i = animated[0]
             op = ops[i]
             q_op = _sandwich(ops, i, i, q_new, tw)
@@ -318,7 +318,7 @@ def _write_xform_prim(pxr, author: _Author, doc: UsdDocument, prim: str, chans: 
             notes.append(f"{rot.where}: the resampled rotation ({rot.track.meta.get('evaluated', 'resampled')}) "
                          f"differs from USD's own curve of the authored op values by up to {dev:.4g}° "
                          f"(at {tw[k]:g} s); interpolating rotations cannot represent steps of 180° or more "
-                         "between samples, --method auto or euler keeps them")
+                         "between samples, `method` auto or euler keeps them")
 
     # translate / scale ops (and the transform op, which carries all three)
     for path in ("translation", "scale"):

@@ -119,11 +119,11 @@ def check_orders(orders) -> tuple | None:
         try:
             o = E.check_order(o)
         except ValueError:
-            raise UsageError(f"--order must be one of {', '.join(E.ORDERS)} or all, got {o!r}") from None
+            raise UsageError(f"`orders` must be one of {', '.join(E.ORDERS)} or all, got {o!r}") from None
         if o not in out:
             out.append(o)
     if not out:
-        raise UsageError("--order needs at least one Euler order")
+        raise UsageError("`orders` needs at least one Euler order")
     return tuple(out)
 
 
@@ -132,9 +132,9 @@ def check_margin(margin_deg) -> float:
     try:
         m = float(margin_deg)
     except (TypeError, ValueError):
-        raise UsageError(f"--margin must be a number of degrees, got {margin_deg!r}") from None
+        raise UsageError(f"`margin_deg` must be a number of degrees, got {margin_deg!r}") from None
     if not np.isfinite(m) or not 0.0 <= m <= 90.0:
-        raise UsageError(f"--margin must be between 0 and 90 degrees, got {margin_deg!r}")
+        raise UsageError(f"`margin_deg` must be between 0 and 90 degrees, got {margin_deg!r}")
     return m
 
 

@@ -163,9 +163,9 @@ class ReduceOptions:
 
     def validated(self) -> "ReduceOptions":
         values = {}
-        for name, flag in (("max_angle", "--max-angle"), ("max_distance", "--max-distance"),
-                           ("max_translation", "--max-translation"), ("max_scale", "--max-scale"),
-                           ("max_weight", "--max-weight"), ("shell_distance", "--shell-distance")):
+        for name, flag in (("max_angle", "`max_angle`"), ("max_distance", "`max_distance`"),
+                           ("max_translation", "`max_translation`"), ("max_scale", "`max_scale`"),
+                           ("max_weight", "`max_weight`"), ("shell_distance", "`shell_distance`")):
             v = getattr(self, name)
             if v is None:
                 values[name] = None
@@ -179,11 +179,11 @@ class ReduceOptions:
                 raise UsageError(f"{flag} must be a {kind} number, got {v!r}")
             values[name] = f
         if values["max_angle"] is not None and values["max_angle"] >= 180:
-            raise UsageError(f"--max-angle must be below 180 degrees, got {self.max_angle!r}")
+            raise UsageError(f"`max_angle` must be below 180 degrees, got {self.max_angle!r}")
         if all(values[k] is None for k in ("max_angle", "max_distance", "max_translation",
                                            "max_scale", "max_weight")):
-            raise UsageError("give at least one bound (--max-angle, --max-distance, "
-                             "--max-translation or --max-scale)")
+            raise UsageError("give at least one bound (`max_angle`, `max_distance`, "
+                             "`max_translation` or `max_scale`)")
         anims = None if self.animations is None else tuple(self.animations)
         return replace(self, animations=anims, keep_constant=bool(self.keep_constant), **values)
 

@@ -104,7 +104,7 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
         codes = f" ({', '.join(dict.fromkeys(e.code for e in errors))})" if errors else ""
         if not force and not codes:
             raise
-        tail = "; --force cannot repair this (tweenkit cannot read the animation)" if force else ""
+        tail = "; `force` cannot repair this (tweenkit cannot read the animation)" if force else ""
         raise InputError(exc.file, exc.where, f"{exc.message}{codes}{tail}") from None
     findings: list[Finding] = []
     if scene.format == "gltf" and path.suffix.lower() in GLTF_SUFFIXES:
@@ -114,13 +114,13 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
     errors = [f for f in findings if f.severity == "error"]
     if errors and not force:
         fixable = all(e.code in REPAIRABLE for e in errors)
-        raise _refusal(path, errors, "--force repairs " + ("them" if fixable else "non-unit keys, missing min/max "
+        raise _refusal(path, errors, "`force` repairs " + ("them" if fixable else "non-unit keys, missing min/max "
                                                               "and byteStride, not the others")
                        + "; `tweenkit check` lists the findings")
     if errors:
         stuck = [e for e in errors if e.code not in REPAIRABLE]
         if stuck:
-            raise _refusal(path, stuck, f"--force cannot repair {stuck[0].code} (no single right repair)")
+            raise _refusal(path, stuck, f"`force` cannot repair {stuck[0].code} (no single right repair)")
     if not force:
         return scene, []
     return repair_scene(scene, findings)

@@ -52,13 +52,13 @@ class ResampleOptions:
     animations: tuple = None
 
     def validated(self) -> "ResampleOptions":
-        fps = _positive_fps(self.fps, "--fps")
+        fps = _positive_fps(self.fps, "`fps`")
         if self.method not in METHODS:
-            raise UsageError(f"--method must be one of {', '.join(METHODS)}, got {self.method!r}")
+            raise UsageError(f"`method` must be one of {', '.join(METHODS)}, got {self.method!r}")
         try:
             order = E.check_order(self.euler_order)
         except ValueError:
-            raise UsageError(f"--euler-order must be one of {', '.join(E.ORDERS)}, "
+            raise UsageError(f"`euler_order` must be one of {', '.join(E.ORDERS)}, "
                              f"got {self.euler_order!r}") from None
         return ResampleOptions(fps, self.method, order, self.animations)
 
@@ -257,7 +257,7 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
             if opts.method != "auto" and ch.path == "rotation" and ch.track.interpolation != "LINEAR":
                 summary.notes.append(
                     f"{ch.where} ({scene.node_name(ch.node)} rotation): {ch.track.interpolation} sampler "
-                    f"evaluated as the spec defines it, not with --method {opts.method}")
+                    f"evaluated as the spec defines it, not with `method` {opts.method}")
         for p in anim.passthrough:
             summary.notes.append(f"{p.where} ({p.target}): carried through unchanged: {p.reason}")
         summary.animations.append(info)
@@ -273,7 +273,7 @@ def _resample_animation(anim: Animation, opts: ResampleOptions, file=None) -> tu
     except UsageError as exc:
         from tweenkit.budget import animation_where
 
-        raise InputError(file, animation_where(anim), f"{exc}; use a lower --fps") from None
+        raise InputError(file, animation_where(anim), f"{exc}; use a lower `fps`") from None
     results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
     channels = [ch.with_track(track) for ch, (track, _) in zip(anim.channels, results)]
     return Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)), t, results

@@ -108,11 +108,11 @@ def resolve_jobs(jobs) -> int:
     try:
         n = int(jobs)
     except (TypeError, ValueError):
-        raise UsageError(f"--jobs must be a whole number, got {jobs!r}") from None
+        raise UsageError(f"`jobs` must be a whole number, got {jobs!r}") from None
     if n != jobs and not isinstance(jobs, str):
-        raise UsageError(f"--jobs must be a whole number, got {jobs!r}")
+        raise UsageError(f"`jobs` must be a whole number, got {jobs!r}")
     if n < 0:
-        raise UsageError(f"--jobs must be 0 (every CPU) or more, got {jobs!r}")
+        raise UsageError(f"`jobs` must be 0 (every CPU) or more, got {jobs!r}")
     return n or (os.cpu_count() or 1)
 
 
@@ -141,7 +141,7 @@ class Runner:
 
     def __init__(self, jobs: int = 1, scheduler: str | None = None, *, timeout: float = SCHEDULER_TIMEOUT):
         if scheduler is not None and jobs not in (None, 1):
-            raise UsageError("--jobs and --dask-scheduler exclude each other: the cluster has its own workers")
+            raise UsageError("`jobs` and `scheduler` exclude each other: the cluster has its own workers")
         self.jobs = resolve_jobs(jobs)
         self.scheduler = check_scheduler(scheduler) if scheduler is not None else None
         self.timeout = float(timeout)
@@ -297,7 +297,7 @@ class Runner:
             from distributed import Client
         except ImportError as exc:
             raise MissingDependencyError(
-                f"--dask-scheduler needs the 'distributed' package ({exc}): {DASK_INSTALL}") from None
+                f"`scheduler` needs the 'distributed' package ({exc}): {DASK_INSTALL}") from None
         try:
             client = Client(self.scheduler, timeout=self.timeout, set_as_default=False)
         except (OSError, TimeoutError) as exc:
@@ -377,10 +377,10 @@ def check_scheduler(address: str) -> str:
     """A Dask scheduler address (``tcp://HOST:PORT``, ``tls://…``), or UsageError."""
     a = str(address).strip()
     if "://" not in a:
-        raise UsageError(f"--dask-scheduler must be an address like tcp://HOST:PORT, got {address!r}")
+        raise UsageError(f"`scheduler` must be an address like tcp://HOST:PORT, got {address!r}")
     scheme, rest = a.split("://", 1)
     if not scheme or not rest:
-        raise UsageError(f"--dask-scheduler must be an address like tcp://HOST:PORT, got {address!r}")
+        raise UsageError(f"`scheduler` must be an address like tcp://HOST:PORT, got {address!r}")
     return a
 
 

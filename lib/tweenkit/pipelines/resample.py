@@ -97,7 +97,7 @@ def check_suffix(suffix) -> str | None:
     s = str(suffix).strip().lower()
     s = s if s.startswith(".") else "." + s
     if s not in TREE_SUFFIXES:
-        raise UsageError(f"--suffix must be one of {', '.join(TREE_SUFFIXES)}, got {suffix!r}")
+        raise UsageError(f"`suffix` must be one of {', '.join(TREE_SUFFIXES)}, got {suffix!r}")
     return s
 
 
@@ -168,7 +168,7 @@ def plan_tree(inputs, outdir, suffix: str | None = None) -> tuple[list[tuple[Pat
         elif key in taken:
             errors.append(ResampleResult(str(src), str(dst), "error",
                                          f"{src}: output {dst} is also the output of {taken[key]}; "
-                                         "rename one of them or choose --suffix"))
+                                         "rename one of them or choose a `suffix`"))
         else:
             taken[key] = src
             kept.append((src, dst))

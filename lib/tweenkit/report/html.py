@@ -183,7 +183,7 @@ def rotation_curves(reference, candidate, animation_index: int, node_index: int,
 
     n_t = dense_count(own + extra, start=lo, end=hi)
     check(reference.path, animation_where(a), 4 * n_t, f"plot of node {node_index}: up to {n_t:,} dense samples "
-          "x (2 curves + 2 Euler decompositions)", "plot fewer channels (--plot-top)", held=True)
+          "x (2 curves + 2 Euler decompositions)", "plot fewer channels (`plot_top`)", held=True)
     t = dense_times(own + extra, start=lo, end=hi)
     rv = values_at(reference, ref_tracks, key, t)
     cv = values_at(reference, cand_tracks, key, t)

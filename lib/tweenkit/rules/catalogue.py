@@ -1471,7 +1471,7 @@ def check_codes(patterns, what: str) -> tuple[str, ...]:
     return patterns
 
 
-def parse_severity(value, what: str = "--severity") -> tuple[tuple[str, str], ...]:
+def parse_severity(value, what: str = "`severity`") -> tuple[tuple[str, str], ...]:
     """``"A=warning,B=off"``, ``["A=warning"]``, ``{"A": "warning"}`` or ``[("A", "warning")]``
     -> ``(("A", "warning"), ...)``."""
     if value is None:
@@ -1541,8 +1541,8 @@ ALL_RULES = RuleConfig()
 
 def make_config(ignore=None, only=None, severity=None) -> RuleConfig:
     """A validated :class:`RuleConfig` from CLI-style values (UsageError on unknown codes or levels)."""
-    only_codes = check_codes(only, "--only") if only is not None else ()
-    return RuleConfig(check_codes(ignore, "--ignore"), only_codes or None, parse_severity(severity))
+    only_codes = check_codes(only, "`only`") if only is not None else ()
+    return RuleConfig(check_codes(ignore, "`ignore`"), only_codes or None, parse_severity(severity))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -275,7 +275,7 @@ def test_fps_resamples_and_sets_the_rate(tmp_path):
 
 def test_cubicspline_needs_fps(tmp_path):
     src = CORPUS / "gltf" / "BlenderIO_01_cs_rotate" / "01_cs_rotate.gltf"
-    with pytest.raises(UsageError, match="give --fps"):
+    with pytest.raises(UsageError, match="give `fps`"):
         convert(src, tmp_path / "cs.usda")
     assert not (tmp_path / "cs.usda").exists()
     convert(src, tmp_path / "cs.usda", fps=24)
@@ -322,7 +322,7 @@ def test_usd_corpus_to_gltf_validates(tmp_path, validate, name):
 
 def test_usd_euler_ops_need_fps(tmp_path, validate):
     src = CORPUS / "usd" / "openusd-timeSampling" / "timeSampling.usda"
-    with pytest.raises(UsageError, match="--fps"):
+    with pytest.raises(UsageError, match="`fps`"):
         convert(src, tmp_path / "a.glb")
     out = tmp_path / "a.glb"
     convert(src, out, fps=24)

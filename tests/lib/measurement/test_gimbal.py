@@ -240,12 +240,12 @@ def test_finding_json_keys_are_the_issues():
 
 
 @pytest.mark.parametrize("kwargs,text", [
-    ({"orders": "ABC"}, "--order must be one of XYZ, XZY, YXZ, YZX, ZXY, ZYX or all, got 'ABC'"),
-    ({"orders": ()}, "--order needs at least one"),
-    ({"margin_deg": -1}, "--margin must be between 0 and 90 degrees"),
-    ({"margin_deg": 90.5}, "--margin must be between 0 and 90 degrees"),
-    ({"margin_deg": float("nan")}, "--margin must be between 0 and 90 degrees"),
-    ({"margin_deg": "ten"}, "--margin must be a number"),
+    ({"orders": "ABC"}, "`orders` must be one of XYZ, XZY, YXZ, YZX, ZXY, ZYX or all, got 'ABC'"),
+    ({"orders": ()}, "`orders` needs at least one"),
+    ({"margin_deg": -1}, "`margin_deg` must be between 0 and 90 degrees"),
+    ({"margin_deg": 90.5}, "`margin_deg` must be between 0 and 90 degrees"),
+    ({"margin_deg": float("nan")}, "`margin_deg` must be between 0 and 90 degrees"),
+    ({"margin_deg": "ten"}, "`margin_deg` must be a number"),
     ({"rate": 0}, "must be positive"),
 ])
 def test_bad_options_raise_usage_errors(kwargs, text):

@@ -331,11 +331,11 @@ def test_weights_are_kept_unless_bounded():
 
 
 @pytest.mark.parametrize("kw, text", [
-    ({"max_angle": -1}, "--max-angle must be a non-negative number"),
-    ({"max_angle": float("nan")}, "--max-angle must be a non-negative number"),
+    ({"max_angle": -1}, "`max_angle` must be a non-negative number"),
+    ({"max_angle": float("nan")}, "`max_angle` must be a non-negative number"),
     ({"max_angle": 180}, "below 180"),
-    ({"max_scale": "x"}, "--max-scale must be a number"),
-    ({"shell_distance": 0, "max_distance": 1}, "--shell-distance must be a positive number"),
+    ({"max_scale": "x"}, "`max_scale` must be a number"),
+    ({"shell_distance": 0, "max_distance": 1}, "`shell_distance` must be a positive number"),
     ({"max_angle": None, "max_translation": None, "max_scale": None}, "give at least one bound"),
     ({"animations": ("nope",)}, "no animation named 'nope'"),
 ])

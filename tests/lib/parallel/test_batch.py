@@ -126,7 +126,7 @@ def test_jobs_and_scheduler_are_checked():
     assert batch.resolve_jobs(None) == 1 and batch.resolve_jobs(3) == 3
     assert batch.resolve_jobs(0) == (os.cpu_count() or 1)
     for bad in (-1, 2.5, "many"):
-        with pytest.raises(UsageError, match="--jobs"):
+        with pytest.raises(UsageError, match="`jobs`"):
             batch.resolve_jobs(bad)
     with pytest.raises(UsageError, match="exclude each other"):
         batch.Runner(jobs=2, scheduler="tcp://127.0.0.1:8786")
@@ -224,7 +224,7 @@ def test_resample_tree_suffix_jobs_and_globs(assets, tmp_path):
     assert sorted(p.relative_to(tmp_path / "c").as_posix() for p in (tmp_path / "c").rglob("*.glb")) == \
         ["flip_demo.glb", "vehicles/tracked/tank.glb"]
     assert all(r.status == "ok" for r in c)
-    with pytest.raises(UsageError, match="--suffix must be one of .glb, .gltf"):
+    with pytest.raises(UsageError, match="`suffix` must be one of .glb, .gltf"):
         resample_tree([assets], tmp_path / "d", suffix=".usd")
 
 

@@ -160,7 +160,7 @@ def test_options_from_config_and_command_line():
     assert o.rules().level("TWEENKIT_LONG_KEY_GAP") == "warning"
     assert o.rules().level("ANIMATION_DUPLICATE_TARGETS") is None  # not in --only
     assert options_from({}, {}) == CHECK_DEFAULTS
-    with pytest.raises(UsageError, match="--severity"):
+    with pytest.raises(UsageError, match="`severity`"):
         options_from({}, {"severity": "TWEENKIT_CONSTANT_TRACK=sometimes"})
 
 
@@ -254,7 +254,7 @@ def test_resample_refuses_spec_errors_and_force_repairs_them(tmp_path):
         load_checked(p)
     msg = str(info.value)
     assert msg.startswith(f"{p}: /animations/0/channels/0/sampler: ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED")
-    assert "--force" in msg and "\n" not in msg
+    assert "`force`" in msg and "\n" not in msg
     scene, repairs = load_checked(p, force=True)
     assert [r.code for r in repairs] == ["ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"]
     assert "normalized 1 non-unit key(s)" in str(repairs[0])
@@ -278,7 +278,7 @@ def test_force_writes_a_file_without_the_errors(tmp_path, validate):
 
 def test_force_cannot_repair_everything(tmp_path):
     for p, why in ((rotation_file(tmp_path, "a.gltf", times=(0.0, 1.0, 1.0)), "cannot read the animation"),
-                   (rotation_file(tmp_path, "b.gltf", times=(-1.0, 0.0, 1.0)), "--force cannot repair "
+                   (rotation_file(tmp_path, "b.gltf", times=(-1.0, 0.0, 1.0)), "`force` cannot repair "
                                                                                   "ACCESSOR_ANIMATION_INPUT_NEGATIVE")):
         with pytest.raises(InputError, match=why):
             load_checked(p, force=True)

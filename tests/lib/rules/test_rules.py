@@ -487,7 +487,7 @@ def test_config_ignore_only_severity(tmp_path):
 def test_config_rejects_unknown_codes_and_levels():
     with pytest.raises(UsageError, match="unknown rule code 'NOPE'"):
         make_config(ignore="NOPE")
-    with pytest.raises(UsageError, match="--only"):
+    with pytest.raises(UsageError, match="`only`"):
         make_config(only="X_*")
     with pytest.raises(UsageError, match="error, warning, info, off"):
         make_config(severity="TWEENKIT_LONG_KEY_GAP=loud")

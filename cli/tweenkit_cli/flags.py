@@ -1,0 +1,31 @@
+"""The one place where the library's option names become the CLI's flags.
+
+The library names an option by its field, in backticks (``ResampleOptions``:
+"`fps` must be a positive number, got 0"; a hint: "use a lower `fps`"). Every
+message the CLI shows goes through :func:`as_flags`, so the user reads
+"--fps must be a positive number, got 0". A backticked name that is no option
+(a command, a code) is left as it is.
+"""
+from __future__ import annotations
+
+import re
+
+#: Library field -> CLI flag.
+FLAGS = {
+    "fps": "--fps", "method": "--method", "euler_order": "--euler-order",
+    "max_angle": "--max-angle", "max_distance": "--max-distance", "max_translation": "--max-translation",
+    "max_scale": "--max-scale", "max_weight": "--max-weight", "shell_distance": "--shell-distance",
+    "max_samples": "--max-samples", "force": "--force", "uri_root": "--uri-root", "overwrite_inputs": "--in-place",
+    "suffix": "--suffix", "jobs": "--jobs", "scheduler": "--dask-scheduler", "severity": "--severity",
+    "only": "--only", "ignore": "--ignore", "orders": "--order", "margin_deg": "--margin",
+    "write_orient": "--write-orient", "plot_top": "--plot-top",
+}
+
+_NAME = re.compile(r"`([a-z_]+)`")
+
+
+def as_flags(text) -> str:
+    """``text`` with every backticked option name replaced by its flag."""
+    if text is None:
+        return text
+    return _NAME.sub(lambda m: FLAGS.get(m.group(1), m.group(0)), str(text))
