@@ -158,7 +158,10 @@ def _resample(inputs, output, fps, method, euler_order, animation, in_place, rep
     if reduce_keys:
         from tweenkit.operations.reduce import ReduceOptions
 
-        reduce = ReduceOptions(max_angle=0.05 if max_angle is None else max_angle, animations=options.animations)
+        from .reduce_cmd import radians_of
+
+        reduce = ReduceOptions(max_angle=radians_of(0.05 if max_angle is None else max_angle),
+                               animations=options.animations)
     if is_batch(inputs):
         usd = {k: True for k, on in (("write_orient", write_orient), ("flatten", flatten)) if on}
         job = ResampleJob(options, reduce=reduce, force=force, save_options=usd)

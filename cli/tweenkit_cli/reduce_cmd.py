@@ -40,6 +40,22 @@ def _err(path: str, value: float | None) -> str:
     return "-" if value is None else fmt.format(value) + suffix
 
 
+def radians_of(max_angle):
+    """``--max-angle`` (degrees, as every angle at the CLI) as the library's radians, after the
+    checks a user should read in degrees (a number, not negative, below 180)."""
+    import math
+
+    from tweenkit import UsageError
+
+    if max_angle is None:
+        return None
+    if not math.isfinite(max_angle) or max_angle < 0:
+        raise UsageError(f"--max-angle must be a non-negative number of degrees, got {max_angle!r}")
+    if max_angle >= 180:
+        raise UsageError(f"--max-angle must be below 180 degrees, got {max_angle!r}")
+    return math.radians(max_angle)
+
+
 def _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant):
     """CLI flags -> ReduceOptions. With --max-distance, per-path bounds not given are off
     (the world-space bound replaces them); without it, they take the library defaults."""
@@ -50,7 +66,7 @@ def _options(max_angle, max_distance, max_translation, max_scale, shell_distance
     def pick(given, default):
         return given if given is not None else (None if world else default)
 
-    return ReduceOptions(max_angle=pick(max_angle, DEFAULTS.max_angle), max_distance=max_distance,
+    return ReduceOptions(max_angle=pick(radians_of(max_angle), DEFAULTS.max_angle), max_distance=max_distance,
                          max_translation=pick(max_translation, DEFAULTS.max_translation),
                          max_scale=pick(max_scale, DEFAULTS.max_scale), shell_distance=shell_distance,
                          keep_constant=keep_constant).validated()
@@ -67,7 +83,7 @@ def summary_lines(src: Path, dst: Path, summary, notes) -> list[str]:
         lines.append(f"  {c.animation} / {c.node} {c.path} ({c.interpolation_in} -> {out}): "
                      f"{c.keys_in} -> {c.keys_out} keys ({c.action}), max {_err(c.path, c.max_error)}{dist}{mark}")
     o = summary.options
-    bounds = [f"--max-angle {o.max_angle:g}°" if o.max_angle is not None else None,
+    bounds = [f"--max-angle {o.max_angle_deg:g}°" if o.max_angle is not None else None,
               f"--max-translation {o.max_translation:g}" if o.max_translation is not None else None,
               f"--max-scale {o.max_scale:g}" if o.max_scale is not None else None,
               f"--max-distance {o.max_distance:g}" if o.max_distance is not None else None]

@@ -354,7 +354,7 @@ def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False
             continue
         if r.bound_met is False:
             missed += 1
-            print(f"warning: {r.input}: the reduction did not meet --max-angle {reduce_options.max_angle:g}° "
+            print(f"warning: {r.input}: the reduction did not meet --max-angle {reduce_options.max_angle_deg:g}° "
                   "on every channel (see `tweenkit reduce`)", file=sys.stderr)
         if not quiet:
             reduced = "" if r.reduced_keys is None else f", reduced to {r.reduced_keys} keys"

@@ -10,10 +10,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from helpers import assert_clean_refusal, make_scene
+from helpers import run_cli as run
 
 import tweenkit as tk
-from helpers import assert_clean_refusal, make_scene, run_cli as run
 from tweenkit.measurement.metrics import measure
 from tweenkit_cli.app import app, main
 from tweenkit_cli.reduce_cmd import reduce
@@ -112,7 +114,7 @@ def test_unmet_bounds_are_reported(capsys):
 
     src = tk.load(TANK)
     coarse, _ = tk.resample(src, tk.ResampleOptions(fps=3))
-    _, summary = reduce_scene(coarse, ReduceOptions(max_angle=0.05), reference=src)
+    _, summary = reduce_scene(coarse, ReduceOptions(max_angle=np.radians(0.05)), reference=src)
     assert not summary.bound_met
     lines = summary_lines(TANK, Path("x.glb"), summary, [])
     assert any(line.endswith("[bound not met]") for line in lines)

@@ -15,7 +15,7 @@ curve and the reduced curve stays within a bound:
   (:func:`tweenkit.model.sampling.dense_times`).
 
 So ``measure(source, reduced)`` reports at most the bound for every channel:
-``max_angle`` degrees for rotations, ``max_translation`` scene units of
+``max_angle`` radians for rotations (reported in degrees), ``max_translation`` scene units of
 Euclidean distance for translations (so the report's componentwise
 ``max_value_error`` is within it too), ``max_scale`` relative error
 ``|s' - s| / max(|s|, SCALE_FLOOR)`` per component for scales, and, with
@@ -132,7 +132,8 @@ ARM_SAMPLES = 121
 class ReduceOptions:
     """Every knob of :func:`reduce`, with its unit and default.
 
-    max_angle: rotation bound, **degrees** (default 0.05). ``None``: no angle bound.
+    max_angle: rotation bound, **radians** (default 0.05° = 8.7e-4 rad), as everywhere in the
+        library; reports and :class:`ChannelReduction` give it in degrees. ``None``: no angle bound.
     max_distance: world-space shell-distance bound, **scene units** (default
         ``None``: off). See the module docstring.
     max_translation: translation bound, Euclidean distance in **scene units**
@@ -152,7 +153,7 @@ class ReduceOptions:
     is written unchanged.
     """
 
-    max_angle: float | None = 0.05
+    max_angle: float | None = float(np.radians(0.05))
     max_distance: float | None = None
     max_translation: float | None = 1e-4
     max_scale: float | None = 1e-4
@@ -178,14 +179,27 @@ class ReduceOptions:
                 kind = "positive" if name == "shell_distance" else "non-negative"
                 raise UsageError(f"{flag} must be a {kind} number, got {v!r}")
             values[name] = f
-        if values["max_angle"] is not None and values["max_angle"] >= 180:
-            raise UsageError(f"`max_angle` must be below 180 degrees, got {self.max_angle!r}")
+        if values["max_angle"] is not None and values["max_angle"] >= np.pi:
+            raise UsageError(f"`max_angle` must be below pi radians (180 degrees), got {self.max_angle!r}")
         if all(values[k] is None for k in ("max_angle", "max_distance", "max_translation",
                                            "max_scale", "max_weight")):
             raise UsageError("give at least one bound (`max_angle`, `max_distance`, "
                              "`max_translation` or `max_scale`)")
         anims = None if self.animations is None else tuple(self.animations)
         return replace(self, animations=anims, keep_constant=bool(self.keep_constant), **values)
+
+    @property
+    def max_angle_deg(self) -> float | None:
+        """:attr:`max_angle` in degrees (the unit reports and channel errors use)."""
+        return None if self.max_angle is None else float(np.degrees(self.max_angle))
+
+    def bound(self, path: str) -> float | None:
+        """The bound of a channel of ``path`` in its reported unit (:data:`PATH_BOUND`):
+        degrees for rotations, scene units, ratio, weight value."""
+        if path == "rotation":
+            return self.max_angle_deg
+        name = PATH_BOUND.get(path, (None,))[0]
+        return getattr(self, name) if name else None
 
 
 DEFAULTS = ReduceOptions()
@@ -250,7 +264,7 @@ class ReduceSummary:
         o = self.options
         dist = [c.max_distance for c in self.channels if c.max_distance is not None]
         return {
-            "options": {"max_angle_deg": o.max_angle, "max_distance": o.max_distance,
+            "options": {"max_angle_deg": o.max_angle_deg, "max_distance": o.max_distance,
                         "max_translation": o.max_translation, "max_scale": o.max_scale,
                         "max_weight": o.max_weight, "shell_distance": o.shell_distance,
                         "keep_constant": o.keep_constant},
@@ -686,8 +700,7 @@ class _AnimationJob:
     def bounds(self, scale: dict | None = None, dist: dict | None = None) -> list:
         out = []
         for k, ch in enumerate(self.anim.channels):
-            name = PATH_BOUND.get(ch.path, (None,))[0]
-            b = getattr(self.opts, name) if name else None
+            b = self.opts.bound(ch.path)
             if dist is not None and (ch.node, ch.path) in dist:
                 d = dist[(ch.node, ch.path)] * (scale or {}).get((ch.node, ch.path), 1.0)
                 b = d if b is None else min(b, d)

@@ -73,7 +73,7 @@ def _dense_errors(src: Scene, red: Scene) -> dict:
 
 def _assert_reduction(src: Scene, red: Scene, summary, opts: ReduceOptions, *, measured=None):
     """The guarantee, the key counts and the subset property."""
-    bound = {"rotation": opts.max_angle, "translation": opts.max_translation, "scale": opts.max_scale,
+    bound = {"rotation": opts.max_angle_deg, "translation": opts.max_translation, "scale": opts.max_scale,
              "weights": opts.max_weight}
     errs = _dense_errors(src, red)
     for key, e in errs.items():
@@ -83,7 +83,7 @@ def _assert_reduction(src: Scene, red: Scene, summary, opts: ReduceOptions, *, m
     report = measured or measure(src, red, skinned=False)
     for c in report.channels:
         if c.path == "rotation" and opts.max_angle is not None:
-            assert c.max_angle_deg <= opts.max_angle, (c.node, c.max_angle_deg)
+            assert c.max_angle_deg <= opts.max_angle_deg, (c.node, c.max_angle_deg)
         if c.path == "translation" and opts.max_translation is not None:
             assert c.max_value_error <= opts.max_translation, (c.node, c.max_value_error)
         if opts.max_distance is not None:
@@ -162,7 +162,7 @@ def vector_tracks(draw, path, interpolation="LINEAR"):
 @given(track=rotation_tracks(), bound=st.sampled_from([0.001, 0.05, 0.5, 5.0]))
 def test_random_linear_rotations_stay_within_the_bound(track, bound):
     src = _scene([(0, "rotation", track)])
-    opts = ReduceOptions(max_angle=bound)
+    opts = ReduceOptions(max_angle=np.radians(bound))
     red, summary = reduce(src, opts)
     _assert_reduction(src, red, summary, opts)
 
@@ -173,7 +173,7 @@ def test_flipping_keys_changes_nothing(track, bound):
     rng = np.random.default_rng(len(track.times))
     flipped = Track(track.times, np.where(rng.random((track.keys, 1)) < 0.5, -1.0, 1.0) * track.values,
                     "LINEAR", True)
-    opts = ReduceOptions(max_angle=bound)
+    opts = ReduceOptions(max_angle=np.radians(bound))
     a, _ = reduce(_scene([(0, "rotation", track)]), opts)
     b, _ = reduce(_scene([(0, "rotation", flipped)]), opts)
     ta = [c.track for c in a.animations[0].channels]
@@ -190,7 +190,7 @@ def test_flipping_keys_changes_nothing(track, bound):
 def test_random_step_and_cubic_rotations(interp, data, bound):
     track = data.draw(rotation_tracks(interp))
     src = _scene([(0, "rotation", track)])
-    opts = ReduceOptions(max_angle=bound)
+    opts = ReduceOptions(max_angle=np.radians(bound))
     red, summary = reduce(src, opts)
     _assert_reduction(src, red, summary, opts)
     (c,) = summary.channels
@@ -244,7 +244,7 @@ def test_linear_ramp_reduces_to_its_ends():
     t = np.linspace(0, 2, 49)
     src = _scene([(0, "rotation", Track(t, _rot_y(np.linspace(0, 90, 49)), "LINEAR", True)),
                   (0, "translation", Track(t, np.outer(t, [1.0, 2.0, 0.0]), "LINEAR"))])
-    red, summary = reduce(src, ReduceOptions(max_angle=1e-3))
+    red, summary = reduce(src, ReduceOptions(max_angle=np.radians(1e-3)))
     assert [c.track.keys for c in red.animations[0].channels] == [2, 2]
     assert [c.action for c in summary.channels] == ["reduced", "reduced"]
 
@@ -310,7 +310,7 @@ def test_cubicspline_rotation_can_use_dense_sample_times():
     out_t[10, 0] += 0.3
     in_t[11, 0] -= 0.3
     src = _scene([(0, "rotation", Track(t, q, "CUBICSPLINE", True, in_tangents=in_t, out_tangents=out_t))])
-    opts = ReduceOptions(max_angle=0.5)
+    opts = ReduceOptions(max_angle=np.radians(0.5))
     red, summary = reduce(src, opts)
     (c,) = summary.channels
     _assert_reduction(src, red, summary, opts)
@@ -333,7 +333,7 @@ def test_weights_are_kept_unless_bounded():
 @pytest.mark.parametrize("kw, text", [
     ({"max_angle": -1}, "`max_angle` must be a non-negative number"),
     ({"max_angle": float("nan")}, "`max_angle` must be a non-negative number"),
-    ({"max_angle": 180}, "below 180"),
+    ({"max_angle": np.pi}, "below pi radians"),
     ({"max_scale": "x"}, "`max_scale` must be a number"),
     ({"shell_distance": 0, "max_distance": 1}, "`shell_distance` must be a positive number"),
     ({"max_angle": None, "max_translation": None, "max_scale": None}, "give at least one bound"),
@@ -350,8 +350,8 @@ def test_deterministic():
     t = np.sort(rng.uniform(0, 4, 200))
     q = Rotation.from_rotvec(np.cumsum(rng.normal(size=(200, 3)) * 0.05, axis=0)).as_quat()
     src = _scene([(0, "rotation", Track(t, q, "LINEAR", True))])
-    a, sa = reduce(src, ReduceOptions(max_angle=0.1))
-    b, sb = reduce(src, ReduceOptions(max_angle=0.1))
+    a, sa = reduce(src, ReduceOptions(max_angle=np.radians(0.1)))
+    b, sb = reduce(src, ReduceOptions(max_angle=np.radians(0.1)))
     assert sa.to_dict() == sb.to_dict()
     ta, tb = a.animations[0].channels[0].track, b.animations[0].channels[0].track
     assert np.array_equal(ta.times, tb.times) and np.array_equal(ta.values, tb.values)
@@ -368,7 +368,7 @@ def bench(tmp_path_factory):
 
 
 def test_bench_scenes_with_and_without_flips(bench):
-    opts = ReduceOptions(max_angle=0.05)
+    opts = ReduceOptions(max_angle=np.radians(0.05))
     outs, counts = {}, {}
     for name in ("plain", "flips"):
         src = tk.load(bench[name])
@@ -399,7 +399,7 @@ def test_bench_scene_within_max_distance(bench):
 
 def test_composes_with_resampling_against_the_source(bench):
     src = tk.load(bench["flips"])
-    opts = ReduceOptions(max_angle=0.05)
+    opts = ReduceOptions(max_angle=np.radians(0.05))
     fine, _ = tk.resample(src, tk.ResampleOptions(fps=120))
     red, summary = reduce_scene(fine, opts, reference=src)
     assert summary.bound_met
@@ -469,7 +469,7 @@ def test_large_animations_reduce_per_root_subtree(tmp_path, monkeypatch, max_dis
                              "--seed", "11", "--translations"))
     monkeypatch.setattr(M, "SPLIT_BUDGET", 0)
     assert M.splits_by_subtree(src, channel_map(src.animations[0]))
-    opts = ReduceOptions(max_angle=0.05, max_distance=max_distance)
+    opts = ReduceOptions(max_angle=np.radians(0.05), max_distance=max_distance)
     import tweenkit.operations.reduce as R
 
     jobs = []

@@ -211,9 +211,11 @@ def gimbal_keys(n=40, seed=3):
 
 
 def assert_finished(q):
-    """Unit length and hemisphere-continuous, as every resampled rotation track must be."""
+    """Unit length and hemisphere-continuous, as every resampled rotation track must be. Neighbours
+    whose dot product is zero within float32 rounding (rotations 180 degrees apart) lie in both
+    hemispheres at once: either sign is continuous."""
     assert np.all(np.abs(Q.norm(q) - 1.0) < F32_NORM_TOL)
-    assert np.all(np.sum(q[1:] * q[:-1], axis=-1) >= 0.0)
+    assert np.all(np.sum(q[1:] * q[:-1], axis=-1) >= -np.finfo(np.float32).eps)
 
 
 # --- resample_track: auto -----------------------------------------------------------------
