@@ -5,6 +5,7 @@ Public API::
     scene = tweenkit.load("walk.glb")
     new, summary = tweenkit.resample(scene, tweenkit.ResampleOptions(fps=30))
     tweenkit.save(new, "walk_30.glb")
+    gltf = tweenkit.as_gltf2(new)      # a pygltflib.GLTF2; tweenkit.load(gltf) reads one
 
 Conventions: quaternions x, y, z, w; seconds; radians inside the library.
 See ``shared/DESIGN.md``. Names are imported on first use, so importing
@@ -19,7 +20,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "TweenkitError": "errors", "UsageError": "errors", "InputError": "errors",
     "OutputError": "errors", "MissingDependencyError": "errors",
-    "load": "io", "save": "io",
+    "load": "io", "save": "io", "from_gltf2": "io", "as_gltf2": "io",
     "ResampleOptions": "operations.resample", "DEFAULTS": "operations.resample", "METHODS": "operations.resample",
     "frame_times": "operations.resample", "resample": "operations.resample",
     "describe": "measurement.describe",

@@ -1,9 +1,13 @@
 """File formats: read a path into a :class:`~tweenkit.model.scene.Scene`, write one back.
 
 The format is chosen by extension. USD support is imported lazily (pxr is heavy).
+In memory, ``pygltflib.GLTF2`` is the interchange type: :func:`from_gltf2` (or
+:func:`load` given a GLTF2) reads one, :func:`as_gltf2` hands a scene back as one.
 """
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 from tweenkit.errors import InputError, UsageError
@@ -12,12 +16,26 @@ GLTF_SUFFIXES = (".gltf", ".glb")
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
-def load(path, *, uri_root=None):
-    """Read a glTF or USD file into a Scene.
+def _is_gltf2(obj) -> bool:
+    """Whether ``obj`` is a ``pygltflib.GLTF2`` (without importing pygltflib for a path)."""
+    mod = sys.modules.get("pygltflib")
+    return mod is not None and isinstance(obj, mod.GLTF2)
+
+
+def load(path, *, uri_root=None, base_dir=None):
+    """Read a glTF or USD file, or a ``pygltflib.GLTF2``, into a Scene.
 
     ``uri_root``: the folder a glTF's buffer and image URIs may resolve into, for a
     trusted tree; by default only the glTF's own folder (:mod:`tweenkit.io.resources`).
+    ``base_dir``: for a GLTF2 only, the folder its file URIs are read from (see
+    :func:`from_gltf2`).
     """
+    if _is_gltf2(path):
+        return from_gltf2(path, base_dir=base_dir, uri_root=uri_root)
+    if not isinstance(path, (str, os.PathLike)):
+        raise UsageError(f"Expected a path or a pygltflib.GLTF2, got {type(path).__name__}.")
+    if base_dir is not None:
+        raise UsageError(f"{path}: base_dir is for a GLTF2; a file's URIs resolve beside it (see uri_root)")
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix in GLTF_SUFFIXES:
@@ -59,3 +77,24 @@ def save(scene, path, *, overwrite_inputs: bool = False, **options):
     from tweenkit.io.gltf_write import write
 
     return write(scene, Path(path), overwrite_inputs=overwrite_inputs)
+
+
+def from_gltf2(gltf, *, base_dir=None, uri_root=None):
+    """A Scene from a ``pygltflib.GLTF2`` (read, not changed): its JSON, its binary blob and
+    its data-URI buffers. Buffers and images that name files are read from ``base_dir``
+    (inside it, or inside ``uri_root``: the rules of :mod:`tweenkit.io.resources`), and
+    refused with an :class:`InputError` when ``base_dir`` is None. The scene resamples
+    and measures like one read from a file, and writes with :func:`save` or :func:`as_gltf2`."""
+    if not _is_gltf2(gltf):
+        raise UsageError(f"Expected a pygltflib.GLTF2, got {type(gltf).__name__}.")
+    from tweenkit.io.gltf_read import read_gltf2
+
+    return read_gltf2(gltf, base_dir=base_dir, uri_root=uri_root)
+
+
+def as_gltf2(scene):
+    """A glTF scene as a ``pygltflib.GLTF2``: the very ``.glb`` :func:`save` would write
+    (same JSON, same binary chunk as its ``binary_blob()``), in memory."""
+    from tweenkit.io.gltf_write import as_gltf2 as build_gltf2
+
+    return build_gltf2(scene)

@@ -1,7 +1,9 @@
-"""glTF 2.0 (``.gltf``, ``.glb``) -> :class:`~tweenkit.model.scene.Scene`.
+"""glTF 2.0 (``.gltf``, ``.glb``, or a ``pygltflib.GLTF2``) -> :class:`~tweenkit.model.scene.Scene`.
 
-pygltflib holds the document; buffers (GLB chunk, data URIs, external files)
-and accessors are decoded here with numpy. Every failure is an
+The raw JSON is the document; buffers (GLB chunk, data URIs, external files)
+and accessors are decoded here with numpy. A ``pygltflib.GLTF2`` is read
+through its JSON (:func:`tweenkit.io.gltf_model.document_json`) and its binary
+blob (:func:`load_gltf2`). Every failure is an
 :class:`~tweenkit.errors.InputError` naming the file and the JSON pointer.
 """
 from __future__ import annotations
@@ -91,8 +93,8 @@ class JsonView:
 
 @dataclass
 class GltfDocument:
-    """A loaded glTF: the raw JSON (source of truth for reading and writing),
-    lazily resolved buffers, and pygltflib's document model on demand."""
+    """A loaded glTF: the raw JSON (source of truth for reading and writing) and
+    lazily resolved buffers."""
 
     path: Path
     raw: dict
@@ -104,7 +106,6 @@ class GltfDocument:
     _buffers: dict = field(default_factory=dict)
     _geometry: dict = field(default_factory=dict)
     _accessors: dict = field(default_factory=dict)
-    _gltf: object = None
     #: Input accessor -> its times (float64, 1-D) as read(); accessor() serves them lazily.
     _times: dict = field(default_factory=dict, repr=False, compare=False)
     #: Output accessor of a LINEAR or STEP rotation channel -> max |‖q‖ − 1| over its stored
@@ -114,6 +115,8 @@ class GltfDocument:
     _layout: A.Layout | None = field(default=None, repr=False, compare=False)
     #: The folder every buffer and image URI must resolve into; None: the file's own folder.
     uri_root: str | None = None
+    #: No folder (a GLTF2 given without base_dir): URIs naming files are refused, data URIs read.
+    detached: bool = False
 
     @property
     def json(self) -> JsonView:
@@ -133,19 +136,6 @@ class GltfDocument:
         if self._layout is None:
             self._layout = A.Layout(self.raw)
         return self._layout
-
-    @property
-    def gltf(self):
-        """pygltflib's ``GLTF2`` for this document, built on first use (it is not on the
-        hot path: 15,000 accessors cost ~0.3 s even without dataclasses_json)."""
-        if self._gltf is None:
-            from tweenkit.io.gltf_model import gltf_from_dict
-
-            try:
-                self._gltf = gltf_from_dict(self.raw)
-            except Exception as exc:  # pygltflib raises assorted types on schema surprises
-                raise InputError(self.path, "", f"not a valid glTF document ({type(exc).__name__}: {exc})") from None
-        return self._gltf
 
     def accessor(self, index, *, where: str = "", float32: bool = False) -> np.ndarray:
         """Decoded accessor (float64 ``(count, width)``, or float32 for FLOAT data when
@@ -222,11 +212,19 @@ class GltfDocument:
                 return urllib.parse.unquote_to_bytes(payload)
             except ValueError as exc:
                 raise InputError(self.path, where, f"undecodable data URI ({exc})") from None
+        self._refuse_detached(uri, where)
         return resources.read(self.path, uri, where, length=length, uri_root=self.uri_root)
 
     def resource_path(self, uri: str, where: str = "") -> Path:
         """The real path of a file URI of this document; refused when it leads outside the root."""
+        self._refuse_detached(uri, where)
         return resources.resolve(self.path, uri, where, self.uri_root)
+
+    def _refuse_detached(self, uri: str, where: str) -> None:
+        if self.detached:
+            raise InputError(self.path, where, f"{uri[:120]!r} names a file, and a GLTF2 given without a folder "
+                                               "reads none; pass base_dir= (the folder its files are in), or "
+                                               "embed the data (GLTF2.convert_buffers(BufferFormat.DATAURI))")
 
     # Geometry, for the error metrics (format-neutral protocol: USD offers the same).
 
@@ -375,6 +373,11 @@ def _parse_json(path: Path, raw: bytes) -> dict:
         raise InputError(path, "", f"not a glTF file: invalid JSON ({exc})") from None
     except RecursionError:
         raise InputError(path, "", "not a glTF file: invalid JSON (nested too deeply)") from None
+    return _check_top(path, doc)
+
+
+def _check_top(path: Path, doc) -> dict:
+    """``doc`` when it is a glTF 2.x document (an object with an asset version), else InputError."""
     if not isinstance(doc, dict):
         raise InputError(path, "", "not a glTF file: the top level is not a JSON object")
     asset = doc.get("asset")
@@ -398,6 +401,13 @@ def load_document(path, *, uri_root=None) -> GltfDocument:
     default, the folder of ``path`` (:mod:`tweenkit.io.resources`)."""
     path = Path(path)
     doc, blob, is_glb = _read_container(path)
+    _check_required(path, doc)
+    return GltfDocument(path=path, raw=doc, glb_blob=blob, is_glb=is_glb,
+                        uri_root=None if uri_root is None else str(uri_root))
+
+
+def _check_required(path: Path, doc: dict) -> None:
+    """Refuse a document that requires an extension tweenkit cannot decode."""
     required = doc.get("extensionsRequired", [])
     if not isinstance(required, list):
         raise InputError(path, "/extensionsRequired", f"expected an array, got {type(required).__name__}")
@@ -406,8 +416,6 @@ def load_document(path, *, uri_root=None) -> GltfDocument:
             raise InputError(path, f"/extensionsRequired/{i}",
                              f"{name} is required by this file and tweenkit cannot decode it; "
                              "decompress the file first (e.g. gltfpack without -c, or glTF-Transform)")
-    return GltfDocument(path=path, raw=doc, glb_blob=blob, is_glb=is_glb,
-                        uri_root=None if uri_root is None else str(uri_root))
 
 
 def _vec(j: JsonView, obj: dict, key: str, n: int, default, where: str) -> np.ndarray:
@@ -1104,12 +1112,57 @@ def read(path, *, uri_root=None) -> Scene:
     """Read a ``.gltf`` or ``.glb`` into a :class:`Scene` with ``document`` set
     (``uri_root``: see :func:`load_document`)."""
     with gc_paused():
-        doc = load_document(path, uri_root=uri_root)
-        nodes = _nodes(doc)
-        animations, specs = _animations(doc, len(nodes))
-        _channels(doc, specs, nodes, animations)
-        return Scene(path=Path(path), format="gltf", nodes=nodes, animations=animations, document=doc,
-                     skins=_skins(doc))
+        return _scene(load_document(path, uri_root=uri_root))
+
+
+def read_gltf2(gltf, *, base_dir=None, uri_root=None) -> Scene:
+    """Read a ``pygltflib.GLTF2`` into a :class:`Scene` (arguments: see :func:`load_gltf2`)."""
+    with gc_paused():
+        return _scene(load_gltf2(gltf, base_dir=base_dir, uri_root=uri_root))
+
+
+def _scene(doc: GltfDocument) -> Scene:
+    nodes = _nodes(doc)
+    animations, specs = _animations(doc, len(nodes))
+    _channels(doc, specs, nodes, animations)
+    return Scene(path=doc.path, format="gltf", nodes=nodes, animations=animations, document=doc,
+                 skins=_skins(doc))
+
+
+#: The file name a GLTF2's document goes by in messages (inside ``base_dir`` when given).
+GLTF2_NAME = "<GLTF2>"
+
+
+def load_gltf2(gltf, *, base_dir=None, uri_root=None) -> GltfDocument:
+    """A :class:`GltfDocument` of a ``pygltflib.GLTF2``: its JSON (what ``gltf.to_json()``
+    gives, :func:`tweenkit.io.gltf_model.document_json`), its binary blob
+    (``gltf.binary_blob()``, buffer 0 when that has no URI, as in a GLB) and its data-URI
+    buffers. The GLTF2 is read, never changed, and later changes to it do not reach the
+    document.
+
+    A GLTF2 has no folder of its own: URIs naming files (buffers, images) are read from
+    ``base_dir`` under the containment rules of :mod:`tweenkit.io.resources` (inside
+    ``base_dir``, or inside ``uri_root`` when given), and refused with an
+    :class:`InputError` when ``base_dir`` is None. Messages name the document
+    ``base_dir/<GLTF2>``."""
+    from tweenkit.io.gltf_model import document_json
+
+    path = Path(GLTF2_NAME) if base_dir is None else Path(base_dir) / GLTF2_NAME
+    if base_dir is not None and not Path(base_dir).is_dir():
+        raise InputError(path, "", f"base_dir {str(base_dir)!r} is not a folder")
+    try:
+        raw = document_json(gltf)
+    except RecursionError:
+        raise InputError(path, "", "not a glTF document: nested too deeply") from None
+    _check_required(path, _check_top(path, raw))
+    blob = gltf.binary_blob()
+    if blob is not None and not isinstance(blob, bytes):
+        try:
+            blob = bytes(blob)  # a private copy: the caller's bytearray may change later
+        except TypeError:
+            raise InputError(path, "", f"expected the binary blob to be bytes, got {type(blob).__name__}") from None
+    return GltfDocument(path=path, raw=raw, glb_blob=blob, is_glb=blob is not None,
+                        uri_root=None if uri_root is None else str(uri_root), detached=base_dir is None)
 
 
 @contextmanager

@@ -759,3 +759,27 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False) -> WriteResult:
                                      f"(of {doc.path}); use --in-place to replace the input")
     result.files = write_atomically(files, root=path.parent)
     return result
+
+
+def as_gltf2(scene: Scene):
+    """``scene`` as a ``pygltflib.GLTF2``: exactly the ``.glb`` :func:`write` would write,
+    parsed back (the JSON chunk as pygltflib's objects, the BIN chunk as its binary blob,
+    as ``GLTF2.load_from_bytes`` gives them, without dataclasses_json's cost).
+
+    So ``from_gltf2(as_gltf2(scene))`` reads back the document the ``.glb`` holds, and
+    ``as_gltf2(scene).save("x.glb")`` writes it with pygltflib's serializer (which adds
+    pygltflib's defaults, e.g. ``"mode": 4``, and sets ``asset.generator``). External
+    images are embedded, as in any ``.glb``. Nothing is written to disk."""
+    from tweenkit.io.gltf_model import gltf_from_dict
+
+    path = Path("<GLTF2>.glb")
+    files, _ = build(scene, path)
+    ((_, pieces),) = files  # a .glb is one file: images are embedded
+    glb = b"".join(pieces)
+    length, = struct.unpack_from("<I", glb, 12)
+    text = glb[20:20 + length]
+    blob = None
+    if len(glb) > 20 + length:
+        blob_length, = struct.unpack_from("<I", glb, 20 + length)
+        blob = glb[28 + length:28 + length + blob_length]
+    return gltf_from_dict(json.loads(text), blob)
