@@ -81,12 +81,9 @@ def gimbal(
     plot_top = check_plot_top(plot_top)
     check_html_target(html)
     if plot is not None:
-        try:
-            import matplotlib  # noqa: F401  (the workers draw; say it here, once)
-        except ImportError:
-            from tweenkit.errors import MissingDependencyError
+        from tweenkit.extras import require
 
-            raise MissingDependencyError("--plot needs matplotlib: pip install matplotlib") from None
+        require("plots", "--plot")  # the workers draw; say it here, once
 
     from tweenkit.parallel.batch import Runner
 

@@ -172,10 +172,10 @@ def _figure_png(path, f) -> bytes:
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-    except ImportError:
-        from tweenkit.errors import MissingDependencyError
+    except ImportError:  # matplotlib is the extra "plots"
+        from tweenkit.extras import missing
 
-        raise MissingDependencyError("--plot needs matplotlib: pip install matplotlib") from None
+        raise missing("plots", "--plot") from None
     s = f.samples
     thr = f.margin_threshold_deg
     ang = np.degrees(s.angles)

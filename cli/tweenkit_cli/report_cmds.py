@@ -72,6 +72,9 @@ def check_html_target(html: Path | None) -> None:
     if html is None:
         return
     from tweenkit.errors import UsageError
+    from tweenkit.extras import require
+
+    require("plots", "--html")  # before the work, not after it
 
     folder = html.parent if str(html.parent) else Path(".")
     if html.is_dir():

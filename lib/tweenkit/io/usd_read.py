@@ -70,7 +70,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.errors import InputError, MissingDependencyError
+from tweenkit.errors import InputError
 from tweenkit.io.resources import check_input, kind_of
 from tweenkit.io.usd_curves import (
     AXIS_OPS,
@@ -99,9 +99,10 @@ def pxr_modules():
     """The pxr modules tweenkit uses, imported on first use (actionable message when missing)."""
     try:
         from pxr import Gf, Pcp, Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise MissingDependencyError(
-            f"reading or writing USD needs usd-core (the pxr module): pip install usd-core ({exc})") from None
+    except ImportError as exc:  # usd-core is the extra "usd"
+        from tweenkit.extras import missing
+
+        raise missing("usd", "reading or writing USD", str(exc)) from None
     import pxr
 
     return pxr

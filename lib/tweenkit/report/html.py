@@ -232,10 +232,10 @@ def figure(curves: Curves, fmt: str = "png", *, alt: str = "") -> str:
         import matplotlib
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-    except ImportError:
-        from tweenkit.errors import MissingDependencyError
+    except ImportError:  # matplotlib is the extra "plots"
+        from tweenkit.extras import missing
 
-        raise MissingDependencyError("--html needs matplotlib: pip install matplotlib") from None
+        raise missing("plots", "--html") from None
     c = curves
     with matplotlib.rc_context({"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True}):
         fig = Figure(figsize=FIGURE_SIZE, dpi=FIGURE_DPI)
