@@ -40,7 +40,8 @@ next to itself, in ``samples/``:
     component-wise lerp spins the long way round; a correct slerp takes the
     short arc.
 
-Only numpy and trimesh (for the box / cylinder geometry) are needed; scipy is
+Only numpy and trimesh (for the box / cylinder geometry; tweenkit's
+``samples`` extra: ``pip install -e ".[samples]"``) are needed; scipy is
 used for the Euler -> quaternion conversion when it is installed and a small
 numpy fallback otherwise (both give the same quaternions up to float
 rounding).  The output is deterministic: running the script twice gives
@@ -54,7 +55,12 @@ import math
 import os
 
 import numpy as np
-import trimesh
+
+try:
+    import trimesh
+except ImportError:  # trimesh is tweenkit's "samples" extra, needed by this script alone
+    raise SystemExit("make_samples.py needs trimesh for the box and cylinder meshes: "
+                     "pip install -e '.[samples]' (or pip install trimesh)") from None
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 GENERATOR = "tweenkit samples/make_samples.py"
