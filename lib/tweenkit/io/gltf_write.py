@@ -768,7 +768,8 @@ def as_gltf2(scene: Scene):
 
     So ``from_gltf2(as_gltf2(scene))`` reads back the document the ``.glb`` holds, and
     ``as_gltf2(scene).save("x.glb")`` writes it with pygltflib's serializer (which adds
-    pygltflib's defaults, e.g. ``"mode": 4``, and sets ``asset.generator``). External
+    pygltflib's defaults, e.g. ``"mode": 4``, and replaces ``asset`` with its own unless
+    given ``save(path, asset=gltf.asset)``). External
     images are embedded, as in any ``.glb``. Nothing is written to disk."""
     from tweenkit.io.gltf_model import gltf_from_dict
 
