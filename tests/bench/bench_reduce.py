@@ -72,11 +72,8 @@ def achieved(src, cand) -> float:
 
 def run_tweenkit(src_path: Path, out: Path, max_angle: float) -> float:
     """``tweenkit reduce`` through the CLI's main(); returns the wall time."""
-    from tweenkit_cli.app import app, main
-    from tweenkit_cli.reduce_cmd import reduce
+    from tweenkit_cli.app import main
 
-    if "reduce" not in [c.name for c in app.registered_commands]:
-        app.command("reduce")(reduce)
     t = time.perf_counter()
     code = main(["reduce", str(src_path), "-o", str(out), "--max-angle", repr(max_angle)])
     if code != 0:

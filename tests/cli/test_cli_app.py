@@ -181,3 +181,11 @@ def test_library_messages_name_fields_and_the_cli_shows_flags(tmp_path, capsys):
     lib = ROOT / "lib" / "tweenkit"
     for name in FLAGS:  # every mapped field is one the library names somewhere
         assert any(f"`{name}`" in p.read_text() for p in lib.rglob("*.py")), name
+
+
+def test_no_test_changes_the_global_app():
+    """app.py registers every command; a test that registers one on the shared app would hide a
+    missing registration and leak into every later test."""
+    offenders = [p for p in (ROOT / "tests").rglob("*.py")
+                 if "app.command(" in p.read_text() and p.name != "test_cli_app.py"]
+    assert offenders == []

@@ -15,14 +15,9 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from helpers import CORPUS, run_cli
-from tweenkit_cli.app import app
-from tweenkit_cli.gimbal_cmd import gimbal
-from tweenkit_cli.render_gimbal import CSV_COLUMNS
 
-if not any((c.name or getattr(c.callback, "__name__", None)) == "gimbal" for c in app.registered_commands):
-    app.command("gimbal")(gimbal)
+from tweenkit_cli.render_gimbal import CSV_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "samples"
@@ -211,8 +206,7 @@ def test_usage_errors_exit_2_with_one_line(tmp_path, capsys, args, text):
 
 
 def test_gimbal_help_stays_light():
-    code = ("import sys; from tweenkit_cli.app import app, main; from tweenkit_cli.gimbal_cmd import gimbal; "
-            "any(c.name == 'gimbal' for c in app.registered_commands) or app.command('gimbal')(gimbal); "
+    code = ("import sys; from tweenkit_cli.app import main; "
             "rc = main(['gimbal', '--help']); "
             "heavy = [m for m in ('numpy', 'pygltflib', 'scipy', 'matplotlib', 'tweenkit.measurement.gimbal') "
             "if m in sys.modules]; "

@@ -17,11 +17,7 @@ from helpers import run_cli as run
 
 import tweenkit as tk
 from tweenkit.measurement.metrics import measure
-from tweenkit_cli.app import app, main
-from tweenkit_cli.reduce_cmd import reduce
-
-if "reduce" not in [c.name for c in app.registered_commands]:
-    app.command("reduce")(reduce)
+from tweenkit_cli.app import main
 
 ROOT = Path(__file__).resolve().parents[2]
 TANK = ROOT / "samples" / "tank.gltf"
