@@ -1,5 +1,5 @@
 """``tweenkit convert INPUT OUTPUT [--fps F]``: glTF <-> USD, one line over
-:func:`tweenkit.io.convert.convert`. Registered by the app as
+:func:`tweenkit.pipelines.convert.convert`. Registered by the app as
 ``app.command("convert")(convert)``."""
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def convert(
     max_samples: Optional[int] = max_samples_option(),
 ):
     """Convert between glTF and USD: nodes, meshes, skins (UsdSkel) and animations, keys unchanged."""
-    from tweenkit.io.convert import convert as do_convert
+    from tweenkit.pipelines.convert import convert as do_convert
 
     with sample_budget(max_samples):
         result = do_convert(input, output, fps=fps, force=force)

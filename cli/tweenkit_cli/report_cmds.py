@@ -278,7 +278,8 @@ def check(
         if html is not None:
             from tweenkit.report.html import check_html_page
 
-            page = check_html_page(results, opts, runner, plot_top=plot_top, progress=bars.task("plots"))
+            page = check_html_page(results, summarize(results), opts, runner, plot_top=plot_top,
+                                   progress=bars.task("plots"))
     if page is not None:
         from tweenkit.report.html import write_page
 

@@ -62,7 +62,7 @@ def test_reading_usd_without_usd_core(monkeypatch, tmp_path):
 
 
 def test_converting_to_usd_without_usd_core(monkeypatch, tmp_path):
-    from tweenkit.io.convert import convert
+    from tweenkit.pipelines.convert import convert
 
     hide(monkeypatch, "pxr")
     with pytest.raises(MissingDependencyError, match=r"pip install 'tweenkit\[usd\]'"):

@@ -370,16 +370,14 @@ def report_figures(reference, candidate, keys, *, fmt: str = "png", worst_times=
             for k in keys}
 
 
-def check_figures(job, options=None, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DEG) -> dict:
+def check_figures(job, options, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DEG) -> dict:
     """The figures of one file of a ``check`` batch: ``job = (file, ((animation_index, node_index,
-    worst_time), …))``; repeats ``check_file``'s load and in-memory resample. Never raises: a file that
-    cannot be read any more gives error fragments."""
+    worst_time), …))``; repeats ``check_file``'s load and in-memory resample with ``options`` (its
+    :class:`~tweenkit.pipelines.check.CheckOptions`). Never raises: a file that cannot be read any
+    more gives error fragments."""
     from tweenkit.io import load
     from tweenkit.operations.resample import ResampleOptions, resample
-    from tweenkit.pipelines.check import CHECK_DEFAULTS
-
     path, keys = job
-    options = options or CHECK_DEFAULTS
     try:
         scene = load(path)
         new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
@@ -405,18 +403,18 @@ def gimbal_figures(job, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DE
             for k in keys}
 
 
-def check_html_page(results, options, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None) -> str:
-    """The ``check --html`` page: the worst ``plot_top`` rotation channels drawn on ``runner``'s
-    workers (a :class:`tweenkit.parallel.batch.Runner`), the rest in tables."""
+def check_html_page(results, summary: dict, options, runner, *, plot_top: int = DEFAULT_PLOT_TOP,
+                    progress=None) -> str:
+    """The ``check --html`` page of ``results`` and their ``summary``: the worst ``plot_top``
+    rotation channels drawn on ``runner``'s workers (a :class:`tweenkit.parallel.batch.Runner`),
+    the rest in tables."""
     from functools import partial
-
-    from tweenkit.pipelines.check import summarize
 
     keys = plot_keys_check(check_ranking(results), plot_top)
     jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
     done = runner.map(partial(check_figures, options=options), jobs, progress=progress, on_error=lambda job, exc: {})
     figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
-    return check_page(results, summarize(results), figures, plot_top=plot_top, options=options, stats=runner.stats)
+    return check_page(results, summary, figures, plot_top=plot_top, options=options, stats=runner.stats)
 
 
 def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None) -> str:

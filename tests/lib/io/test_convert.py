@@ -1,4 +1,4 @@
-"""tweenkit.io.convert: glTF -> USD -> glTF keeps every key, pxr evaluates the USD as the
+"""tweenkit.pipelines.convert: glTF -> USD -> glTF keeps every key, pxr evaluates the USD as the
 glTF source, both outputs validate (Khronos validator, UsdValidation)."""
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import tweenkit as tk  # noqa: E402
 from helpers import CORPUS, ROOT  # noqa: E402
 from tweenkit.maths import quat as Q  # noqa: E402
 from tweenkit.errors import UsageError  # noqa: E402
-from tweenkit.io.convert import convert  # noqa: E402
+from tweenkit.pipelines.convert import convert  # noqa: E402
 
 TOL_DEG = 1e-3
 SOURCES = {
@@ -178,7 +178,7 @@ def test_pxr_evaluates_the_xform_ops_as_the_gltf_source(converted):
 
 def world_matrices(scene, anim, t: float) -> list[np.ndarray]:
     """Node world matrices at time ``t`` (seconds) with ``anim`` applied."""
-    from tweenkit.io.convert import _trs
+    from tweenkit.pipelines.convert import _trs
 
     pose = {(c.node, c.path): c.track.evaluate([t])[0] for c in (anim.channels if anim else [])}
     local = []

@@ -23,7 +23,7 @@ from helpers import CORPUS, ROOT  # noqa: E402
 from tweenkit.errors import InputError, OutputError  # noqa: E402
 from tweenkit.io import files as files_mod  # noqa: E402
 from tweenkit.io import usd_diagnostics as ud  # noqa: E402
-from tweenkit.io.convert import convert  # noqa: E402
+from tweenkit.pipelines.convert import convert  # noqa: E402
 
 CRATE = CORPUS / "usd" / "tinyusdz-timesamples" / "usdc" / "timesamples-002.usdc"
 GLB = CORPUS / "gltf" / "Robot" / "robot.glb"
