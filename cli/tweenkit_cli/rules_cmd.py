@@ -37,7 +37,7 @@ def rules(
 
     from tweenkit.pipelines.check import options_from
     from tweenkit.pipelines.config import load_defaults
-    from tweenkit.rules.catalogue import describe_rules
+    from tweenkit.rules import describe_rules
 
     from .render import emit
 

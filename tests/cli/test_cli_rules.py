@@ -9,10 +9,11 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from gltf_builder import quats_about_y
-from helpers import rotation_file, run_cli as run
-from tweenkit.rules.catalogue import CODES, RULES_BY_CODE
+from helpers import rotation_file
+from helpers import run_cli as run
+
+from tweenkit.rules import CODES, RULES_BY_CODE
 from tweenkit_cli.app import app
 
 

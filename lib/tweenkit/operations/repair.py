@@ -2,7 +2,7 @@
 has one well-defined repair and say what was repaired.
 
 :func:`load_checked` reads the input, then runs the document rules
-(:mod:`tweenkit.rules.catalogue`) on a glTF input. A file the reader refuses (non-increasing
+(:mod:`tweenkit.rules`) on a glTF input. A file the reader refuses (non-increasing
 times, count mismatches, unresolved references, NaN, …) is refused with the
 reader's own one-line message, ``force`` or not. Otherwise, without ``force``,
 any finding at error severity refuses the file with an
@@ -38,7 +38,7 @@ import numpy as np
 from tweenkit.errors import InputError
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
-from tweenkit.rules.catalogue import (
+from tweenkit.rules import (
     ALL_RULES,
     UNIT_TOLERANCE,
     Finding,

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from tweenkit.errors import InputError, TweenkitError
-from tweenkit.rules.catalogue import (
+from tweenkit.rules import (
     ALL_RULES,
     RULES_BY_CODE,
     Finding,
@@ -77,7 +77,7 @@ def options_from(config: dict, given: dict) -> CheckOptions:
     fields take what the CLI options give (``"A,B"`` strings, lists, or
     ``CODE=LEVEL`` strings) and are validated here (UsageError).
     """
-    from tweenkit.rules.catalogue import parse_severity, split_codes
+    from tweenkit.rules import parse_severity, split_codes
 
     out = {}
     for f in fields(CheckOptions):

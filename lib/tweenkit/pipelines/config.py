@@ -67,7 +67,7 @@ def load_defaults(start: Path | None = None) -> dict:
 def _rule_setting(path: Path, key: str, k: str, value):
     """``ignore`` / ``only`` as a list of codes, ``severity`` as ``{code: level}``; validated."""
     from tweenkit.errors import UsageError
-    from tweenkit.rules.catalogue import check_codes, parse_severity
+    from tweenkit.rules import check_codes, parse_severity
 
     where = f"tool.tweenkit.{key}"
     try:

@@ -1,4 +1,4 @@
-"""Per-file columnar data the rules share (:mod:`tweenkit.rules.catalogue`).
+"""Per-file columnar data the rules share (:mod:`tweenkit.rules`).
 
 The rules read the same arrays over and over: every channel's
 "key equals the previous key" mask, whether the track is constant, its median
@@ -242,7 +242,7 @@ def _all_small_ints(values: list):
 
 
 def index_column(values: list) -> np.ndarray:
-    """int64 column of JSON values read as indices (``rules._index``): -1 for "not an
+    """int64 column of JSON values read as indices (``rules.framework.as_index``): -1 for "not an
     index", :data:`HUGE` for ints too large for int64 arithmetic."""
     out = _all_small_ints(values)
     if out is None:

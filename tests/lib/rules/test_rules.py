@@ -11,14 +11,32 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from gltf_builder import Builder, quats_about_y
+
 from tweenkit import load
 from tweenkit.errors import UsageError
 from tweenkit.io.gltf_read import load_document
-from tweenkit.rules.catalogue import (ALL_RULES, CODES, LEVELS, RULES, RULES_BY_CODE, SEVERITIES, UNIT_TOLERANCE, Finding,
-                            Rule, RuleConfig, check_document, check_scene, describe_rules, make_config,
-                            match_codes, parse_severity, scene_findings, sort_findings, split_codes)
+from tweenkit.rules import (
+    ALL_RULES,
+    CODES,
+    LEVELS,
+    RULES,
+    RULES_BY_CODE,
+    SEVERITIES,
+    UNIT_TOLERANCE,
+    Finding,
+    Rule,
+    RuleConfig,
+    check_document,
+    check_scene,
+    describe_rules,
+    make_config,
+    match_codes,
+    parse_severity,
+    scene_findings,
+    sort_findings,
+    split_codes,
+)
 
 VALIDATOR_CODES = {
     "ACCESSOR_ANIMATION_INPUT_NEGATIVE", "ACCESSOR_ANIMATION_INPUT_NON_INCREASING",
@@ -585,7 +603,12 @@ def _random_layout_file(tmp_path, rng, i):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_document_screens_clear_only_what_the_exact_tests_clear(tmp_path, seed):
-    from tweenkit.rules.catalogue import DocumentContext, _finite_screen, _input_screen, _unit_screen
+    from tweenkit.rules.document_model import DocumentContext
+    from tweenkit.rules.document_rules import (
+        _finite_screen,
+        _input_screen,
+        _unit_screen,
+    )
 
     rng = np.random.default_rng(seed)
     for i in range(8):
@@ -616,7 +639,7 @@ def test_json_columns_read_values_like_the_per_item_helpers():
     from tweenkit.rules.data import HUGE, index_column, int_column, segment_any
 
     values = [0, 3, -1, True, False, None, 2.0, "1", [1], 10 ** 30, -10 ** 30, 2 ** 62]
-    # rules._index: a non-negative int that is not a bool; too large for int64 stays "an index"
+    # rules.framework.as_index: a non-negative int that is not a bool; too large for int64 stays "an index"
     assert index_column(values).tolist() == [0, 3, -1, -1, -1, -1, -1, -1, -1, HUGE, -1, HUGE]
     assert int_column(values).tolist() == [0, 3, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1]
     assert index_column([1, 2]).tolist() == [1, 2] and index_column([]).tolist() == []
