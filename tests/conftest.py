@@ -19,9 +19,12 @@ from helpers import CORPUS, SHARED, require, run_validator
 
 #: Names in a test's source that mean it reads ../shared.
 _CORPUS_NAMES = ("CORPUS", "corpus_gltf_files", "make_scene", "SHARED", "sample_tree_corpus")
-#: Names in a test's source that mean it runs something outside this Python process.
-_EXTERNAL_NAMES = ("run_validator", "validate(", "_chromium", "CHROMIUM", "gltfpack", "subprocess", "tweenkit(", "_check_in_browser",
-                   "cluster", "LocalCluster")
+#: Names in a test's source (or its fixtures') that mean it runs something outside this Python
+#: process: the validator, Chromium, a Dask cluster, the peers, a subprocess, worker processes,
+#: a mount.
+_EXTERNAL_NAMES = ("run_validator", "validate(", "_chromium", "CHROMIUM", "gltfpack", "subprocess", "tweenkit(",
+                   "_check_in_browser", "cluster", "LocalCluster", "jobs=2", '"--jobs"', "'--jobs'", "jobs=N",
+                   "Runner(2", "ProcessPool", "_in_workers", "mount", "tiny_disk", "capfd")
 
 
 def _source(fn, cache={}) -> str:  # noqa: B006 - a per-run cache
@@ -33,14 +36,42 @@ def _source(fn, cache={}) -> str:  # noqa: B006 - a per-run cache
     return cache[fn]
 
 
+def _fixture_sources(item) -> str:
+    """The source of the fixtures a test uses (a fixture may load the corpus or start a process)."""
+    info = getattr(item, "_fixtureinfo", None)
+    defs = getattr(info, "name2fixturedefs", {}) or {}
+    return "\n".join(_source(d.func) for ds in defs.values() for d in ds
+                     if getattr(d, "baseid", "") != "" and getattr(d, "func", None) is not None)
+
+
+def _holds_shared(value, shared: str, depth: int = 0) -> bool:
+    if isinstance(value, (str, bytes)) or hasattr(value, "__fspath__"):
+        return shared in str(value)
+    if depth < 3 and isinstance(value, dict):
+        return any(_holds_shared(v, shared, depth + 1) for v in value.values())
+    if depth < 3 and isinstance(value, (list, tuple, set, frozenset)):
+        return any(_holds_shared(v, shared, depth + 1) for v in value)
+    return False
+
+
+def _corpus_globals(module, shared: str, cache={}) -> tuple[str, ...]:  # noqa: B006 - a per-run cache
+    """The module-level names of a test module whose values name files under ../shared."""
+    if module not in cache:
+        cache[module] = tuple(k for k, v in vars(module).items()
+                              if not k.startswith("__") and _holds_shared(v, shared))
+    return cache[module]
+
+
 def pytest_collection_modifyitems(config, items):
     shared = str(SHARED)
     for item in items:
         fn = getattr(item, "function", None)
-        src = _source(fn) if fn is not None else ""
+        src = (_source(fn) if fn is not None else "") + _fixture_sources(item)
         names = set(getattr(item, "fixturenames", ()))
         params = getattr(getattr(item, "callspec", None), "params", {})
-        if "corpus" in names or any(n in src for n in _CORPUS_NAMES) \
+        module = getattr(item, "module", None)
+        held = _corpus_globals(module, shared) if module is not None else ()
+        if "corpus" in names or any(n in src for n in _CORPUS_NAMES + held) \
                 or any(shared in str(v) for v in params.values()):
             item.add_marker(pytest.mark.corpus)
         if names & {"validate", "cluster"} or any(n in src for n in _EXTERNAL_NAMES):

@@ -41,6 +41,9 @@ import pytest
 from gltf_builder import Builder, quats_about_y
 from helpers import CORPUS, ROOT
 
+#: Every case here mutates a corpus file.
+pytestmark = pytest.mark.corpus
+
 # ---------------------------------------------------------------------------------------------
 # the harness
 
