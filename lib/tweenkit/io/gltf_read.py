@@ -26,6 +26,7 @@ import numpy as np
 from tweenkit.errors import InputError
 from tweenkit.io import accessors as A
 from tweenkit.io import resources
+from tweenkit.io.gltf_model import document_json
 from tweenkit.io.resources import MAP_MIN_BYTES, is_data_uri
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import INTERPOLATIONS, Track
@@ -1145,7 +1146,6 @@ def load_gltf2(gltf, *, base_dir=None, uri_root=None) -> GltfDocument:
     ``base_dir``, or inside ``uri_root`` when given), and refused with an
     :class:`InputError` when ``base_dir`` is None. Messages name the document
     ``base_dir/<GLTF2>``."""
-    from tweenkit.io.gltf_model import document_json
 
     path = Path(GLTF2_NAME) if base_dir is None else Path(base_dir) / GLTF2_NAME
     if base_dir is not None and not Path(base_dir).is_dir():

@@ -24,6 +24,7 @@ import numpy as np
 from tweenkit.errors import InputError, OutputError, UsageError
 from tweenkit.io import accessors as A
 from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.gltf_model import gltf_from_dict
 from tweenkit.io.gltf_read import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.placement import ImagePlacer
 from tweenkit.io.resources import is_data_uri
@@ -771,7 +772,6 @@ def as_gltf2(scene: Scene):
     pygltflib's defaults, e.g. ``"mode": 4``, and replaces ``asset`` with its own unless
     given ``save(path, asset=gltf.asset)``). External
     images are embedded, as in any ``.glb``. Nothing is written to disk."""
-    from tweenkit.io.gltf_model import gltf_from_dict
 
     path = Path("<GLTF2>.glb")
     files, _ = build(scene, path)

@@ -83,6 +83,7 @@ from tweenkit.io.usd_curves import (
     matrix_trs,
 )
 from tweenkit.io.usd_diagnostics import captured, one_line
+from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
 from tweenkit.model.scene import Animation, Channel, Node, PassThrough, Scene, Skin
@@ -502,7 +503,6 @@ def _op_samples(pxr, op, op_type, file):
 
 def _rotation_values(op_type: str, raw: np.ndarray, attr, codes, file) -> np.ndarray:
     """Raw op values -> RotationOp.values (radians in the order's sequence; unit quats)."""
-    from tweenkit.maths import euler as E
 
     if op_type in AXIS_OPS:
         return np.radians(raw).reshape(-1, 1)

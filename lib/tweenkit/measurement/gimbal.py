@@ -62,12 +62,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tweenkit.budget import animation_where, check, dense_count
 from tweenkit.errors import InputError, UsageError
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
 from tweenkit.model.sampling import DENSE_RATE, dense_times
 from tweenkit.model.scene import Channel, Scene
+from tweenkit.operations.resample import resample_track
 
 #: Two minimum margins closer than this (degrees) are a tie for the recommendation.
 TIE_DEG = 1e-6
@@ -294,7 +296,6 @@ def _recommend(margins_deg: dict, current: str) -> tuple[str, float]:
 def _euler_vs_slerp(track: Track, t: np.ndarray, q_true: np.ndarray, order: str) -> tuple[float, bool]:
     if not (track.rotation and track.interpolation == "LINEAR"):
         return 0.0, False
-    from tweenkit.operations.resample import resample_track
 
     out, _ = resample_track(track, t, "euler", order)
     return float(np.degrees(Q.angle(out.values, q_true).max())), True
@@ -335,7 +336,6 @@ def check_budget(file, where: str, track: Track, orders: int, rate: float = DENS
     """Refuse, before sampling, a track whose analysis would hold more than the budget's samples:
     its dense times x (the six decompositions for the recommendation + the ``orders`` analysed).
     Held work (:mod:`tweenkit.budget`): every sample is kept until the track is done."""
-    from tweenkit.budget import check, dense_count
 
     n_t = dense_count([track.times], rate=rate)
     check(file, where, n_t * (len(E.ORDERS) + orders),
@@ -346,7 +346,6 @@ def check_budget(file, where: str, track: Track, orders: int, rate: float = DENS
 def _check_scene_budget(scene: Scene, opts: GimbalOptions) -> None:
     """Every rotation channel's :func:`check_budget`, before any is analysed; with
     ``keep_samples`` also the samples the findings keep until the plots are drawn."""
-    from tweenkit.budget import animation_where, check, dense_count
 
     per_order = len(opts.orders) if opts.orders else 1
     kept, where = 0, None

@@ -31,6 +31,7 @@ from functools import partial
 
 import numpy as np
 
+from tweenkit.budget import animation_where, check, curves, dense_count
 from tweenkit.maths import quat as Q
 from tweenkit.measurement.matching import (
     match_animations,
@@ -39,7 +40,14 @@ from tweenkit.measurement.matching import (
 )
 from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
-from tweenkit.model.pose import channel_map, world_matrices, world_plan, world_stack
+from tweenkit.model.pose import (
+    channel_map,
+    topological,
+    trs_matrices,
+    world_matrices,
+    world_plan,
+    world_stack,
+)
 from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_times
 from tweenkit.model.scene import Animation, Scene
 
@@ -154,7 +162,6 @@ class Report:
 
 def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
     """Radius of all geometry below each node, in its own space, bounded through rest transforms."""
-    from tweenkit.model.pose import topological, trs_matrices
 
     nodes = scene.nodes
     if not nodes:
@@ -389,7 +396,6 @@ def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_trac
     """Refuse, before any sample is made, a measurement of more than the budget's samples:
     dense times x (curves compared + nodes carried through the hierarchy), per sample group
     (chunked work: memory is bounded by :data:`CHUNK`, the limit bounds the time)."""
-    from tweenkit.budget import check, curves, dense_count
 
     total, times, width_all = 0, 0, 0
     for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
@@ -400,7 +406,6 @@ def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_trac
         total += n_t * (width + len(g_nodes))
         width_all += width
         times = max(times, n_t)
-    from tweenkit.budget import animation_where
 
     check(reference.path, animation_where(anim), total,
           f"error metrics: ({width_all:,} curve(s) + {len(nodes):,} node(s)) x up to {times:,} dense "
@@ -531,7 +536,6 @@ def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: d
     joints_all = sorted({j for n in skinned for j in scene.skins[n.skin].joints if 0 <= j < len(scene.nodes)})
     if not joints_all:
         return out
-    from tweenkit.budget import animation_where, check, dense_count
 
     n_t = dense_count(keys, rate=0.0)
     verts = sum(int(doc.skinned_vertices(n.mesh)[0].shape[0]) for n in skinned)

@@ -100,9 +100,16 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from tweenkit.budget import animation_where, check, curves, dense_count
 from tweenkit.errors import UsageError
 from tweenkit.maths import quat as Q
 from tweenkit.measurement.matching import counterpart
+from tweenkit.measurement.metrics import (
+    default_shell_distances,
+    node_distances,
+    root_of,
+    splits_by_subtree,
+)
 from tweenkit.model.curves import Track
 from tweenkit.model.pose import channel_map, world_matrices
 from tweenkit.model.sampling import dense_times
@@ -671,7 +678,6 @@ def _check_budget(scene: Scene, anim: Animation, keys: list) -> None:
     """Refuse, before sampling, a reduction that would hold more than the budget's samples: every
     channel keeps its reference values on the animation's dense set until the animation is done,
     and the verification samples the set again (held work, :mod:`tweenkit.budget`)."""
-    from tweenkit.budget import animation_where, check, curves, dense_count
 
     n_t = dense_count(keys)
     width = sum(curves(c.track, c.path) for c in anim.channels)
@@ -796,7 +802,6 @@ class _AnimationJob:
 
     def node_distances(self, works, shells: dict) -> dict[int, tuple[float, float]]:
         """Largest shell error per animated node on the exact dense set of ``measure``."""
-        from tweenkit.measurement.metrics import node_distances
 
         cand = self.candidate_tracks(works)
         keys = [t.times for t in self.ref_tracks.values()] + [t.times for t in cand.values()]
@@ -850,7 +855,6 @@ class _AnimationJob:
 
 
 def _shells(reference: Scene, opts: ReduceOptions) -> dict:
-    from tweenkit.measurement.metrics import default_shell_distances
 
     if opts.shell_distance is not None:
         return {i: float(opts.shell_distance) for i in range(len(reference.nodes))}
@@ -934,7 +938,6 @@ def _parts(reference: Scene, anim: Animation, ref_anim: Animation, same: bool):
     alone); then one part per subtree, so each part's dense set and its
     verification are exactly the ones ``measure`` will use.
     """
-    from tweenkit.measurement.metrics import root_of, splits_by_subtree
 
     if not splits_by_subtree(reference, channel_map(ref_anim)):
         return [(list(range(len(anim.channels))), anim, ref_anim)]

@@ -36,6 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.errors import InputError
+from tweenkit.io import GLTF_SUFFIXES, load
+from tweenkit.io.gltf_read import load_document
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
 from tweenkit.rules import (
@@ -92,7 +94,6 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
     spec errors without ``force``, and for spec errors ``force`` cannot repair.
     ``repairs`` is a list of :class:`Repair` (empty without ``force``).
     """
-    from tweenkit.io import GLTF_SUFFIXES, load
 
     path = Path(path)
     try:
@@ -129,7 +130,6 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
 def _document_errors(path: Path, config: RuleConfig, uri_root) -> list[Finding]:
     """The error findings of the document rules on a glTF the reader refused; empty when
     even its JSON cannot be read."""
-    from tweenkit.io.gltf_read import load_document
 
     try:
         doc = load_document(path, uri_root=uri_root)

@@ -24,6 +24,7 @@ from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track, bracket
 from tweenkit.model.kernels import Brackets, batchable, evaluate_linear_many
+from tweenkit.model.kernels import finish_rotations as finish_many
 from tweenkit.model.kernels import finish_rotations as finish_rotations_many
 from tweenkit.model.sampling import GRID_MERGE
 from tweenkit.model.scene import Animation, Scene
@@ -149,7 +150,6 @@ def finish_rotations(q: np.ndarray, axis: int = 0) -> np.ndarray:
     """Unit, float32-representable rotations (float64 array) with no neighbours along
     ``axis`` (time) in opposite hemispheres; zero-length entries become the identity.
     One track's view of :func:`tweenkit.model.kernels.finish_rotations`."""
-    from tweenkit.model.kernels import finish_rotations as finish_many
 
     return finish_many(np.asarray(q, dtype=np.float64), axis=axis).astype(np.float64)
 

@@ -53,6 +53,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
+import tweenkit
+from tweenkit import budget
+from tweenkit.budget import max_samples
 from tweenkit.errors import (
     MissingDependencyError,
     TweenkitError,
@@ -317,7 +320,6 @@ class Runner:
         return client
 
     def _probe(self, client, func):
-        from tweenkit import __version__
 
         modules = sorted({_module_of(func), __name__})
         try:
@@ -325,13 +327,13 @@ class Runner:
         except Exception as exc:  # noqa: BLE001  (an unpicklable probe means tweenkit is missing there)
             raise ClusterError(f"the Dask workers at {self.scheduler} cannot run tweenkit: "
                                f"{type(exc).__name__}: {exc}. Install the same tweenkit "
-                               f"({__version__}) on every worker: {DASK_INSTALL}") from None
+                               f"({tweenkit.__version__}) on every worker: {DASK_INSTALL}") from None
         for worker, (version, missing) in sorted(answers.items()):
             if missing:
                 raise ClusterError(f"Dask worker {worker} cannot import {', '.join(missing)}: install the "
-                                   f"same tweenkit ({__version__}) on every worker: {DASK_INSTALL}")
-            if version != __version__:
-                raise ClusterError(f"Dask worker {worker} runs tweenkit {version}, this is {__version__}: "
+                                   f"same tweenkit ({tweenkit.__version__}) on every worker: {DASK_INSTALL}")
+            if version != tweenkit.__version__:
+                raise ClusterError(f"Dask worker {worker} runs tweenkit {version}, this is {tweenkit.__version__}: "
                                    "install the same version everywhere, so that the results agree")
 
     def _dask(self, func, items, progress, on_error):
@@ -404,7 +406,6 @@ class _Raised:
 def _call(func, item, tag, limit=None):
     """Run ``func(item)`` in a worker; an exception comes back as :class:`_Raised` (picklable).
     ``limit``: the caller's :func:`tweenkit.budget.max_samples`, in force in the worker too."""
-    from tweenkit import budget
 
     if tag is not None and _STARTED is not None:
         _STARTED.put(tag)
@@ -428,7 +429,6 @@ def _call(func, item, tag, limit=None):
 
 def _budget_limit() -> int:
     """The sample limit in force here (``--max-samples``, ``TWEENKIT_MAX_SAMPLES`` or the default), for the workers."""
-    from tweenkit.budget import max_samples
 
     return max_samples()
 

@@ -24,6 +24,11 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from tweenkit.errors import InputError, TweenkitError
+from tweenkit.io import GLTF_SUFFIXES, load
+from tweenkit.io.gltf_read import gc_paused
+from tweenkit.measurement.metrics import measure
+from tweenkit.operations.resample import ResampleOptions, resample
+from tweenkit.parallel.batch import Runner
 from tweenkit.rules import (
     ALL_RULES,
     RULES_BY_CODE,
@@ -31,8 +36,10 @@ from tweenkit.rules import (
     RuleConfig,
     check_document,
     make_config,
+    parse_severity,
     scene_findings,
     sort_findings,
+    split_codes,
 )
 
 
@@ -77,7 +84,6 @@ def options_from(config: dict, given: dict) -> CheckOptions:
     fields take what the CLI options give (``"A,B"`` strings, lists, or
     ``CODE=LEVEL`` strings) and are validated here (UsageError).
     """
-    from tweenkit.rules import parse_severity, split_codes
 
     out = {}
     for f in fields(CheckOptions):
@@ -154,16 +160,12 @@ def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig 
     measurement build ~10⁴ short-lived containers, and the collector walked the
     survivors ~50 times over the corpus (8-19 ms) for nothing to free.
     """
-    from tweenkit.io.gltf_read import gc_paused
 
     with gc_paused():
         return _check_file(Path(path), options, options.rules() if config is None else config)
 
 
 def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileResult:
-    from tweenkit.io import GLTF_SUFFIXES, load
-    from tweenkit.measurement.metrics import measure
-    from tweenkit.operations.resample import ResampleOptions, resample
 
     scene, refusal = None, None
     try:
@@ -223,7 +225,6 @@ def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, run
     ``"error"`` result saying so."""
     from functools import partial
 
-    from tweenkit.parallel.batch import Runner
 
     work = partial(check_file, options=options, config=options.rules())
 

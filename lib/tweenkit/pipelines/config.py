@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tweenkit.errors import InputError
+from tweenkit.errors import InputError, UsageError
+from tweenkit.rules import check_codes, parse_severity
 
 KNOWN = {"fps": float, "method": str, "euler_order": str, "max_angle": float, "max_distance": float,
          "shell_distance": float, "strict": bool, "ignore": list, "only": list, "severity": dict}
@@ -66,8 +67,6 @@ def load_defaults(start: Path | None = None) -> dict:
 
 def _rule_setting(path: Path, key: str, k: str, value):
     """``ignore`` / ``only`` as a list of codes, ``severity`` as ``{code: level}``; validated."""
-    from tweenkit.errors import UsageError
-    from tweenkit.rules import check_codes, parse_severity
 
     where = f"tool.tweenkit.{key}"
     try:

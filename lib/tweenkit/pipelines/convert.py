@@ -65,15 +65,27 @@ from pathlib import Path
 
 import numpy as np
 
+from tweenkit.budget import animation_where, check, curves
 from tweenkit.errors import InputError, OutputError, UsageError
+from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
 from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.usd_curves import matrix_trs
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
+from tweenkit.io.usd_read import (
+    XFORM_ANIMATION,
+    gf_matrix_to_numpy,
+    pxr_modules,
+    quats_from_vt,
+)
 from tweenkit.io.usd_write import (  # seconds -> time codes, float32 rounding snapped (0.8, not 0.80000001)
     WriteResult,
+    export_bytes,
     time_codes,
+    write_output,
 )
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
+from tweenkit.operations.repair import load_checked
 
 #: USD time codes per second when --fps is not given.
 DEFAULT_TCPS = 24.0
@@ -89,7 +101,6 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
     read as every command reads it (:func:`tweenkit.operations.repair.load_checked`): spec
     errors are refused, or with ``force`` repaired where they have one repair.
     """
-    from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
 
     src, dst = Path(input_path), Path(output_path)
     out_fmt = output_format(dst)
@@ -108,19 +119,16 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
         from tweenkit.operations.resample import ResampleOptions
 
         resampling = ResampleOptions(fps=fps).validated()   # before the input is read
-    from tweenkit.operations.repair import load_checked
 
     scene, repairs = load_checked(src, force=force)
     if resampling is not None and scene.animations:
         from tweenkit.operations.resample import resample
 
         scene, _ = resample(scene, resampling)
-    from tweenkit.budget import animation_where, check, curves
 
     for anim in scene.animations:  # every key becomes a time sample (a Python value) before the write
         n = sum(c.track.keys * curves(c.track, c.path) for c in anim.channels)
         check(src, animation_where(anim), n, "time samples to write", "convert with a lower `fps`", held=True)
-    from tweenkit.io.usd_read import pxr_modules
 
     pxr = pxr_modules()
     with captured() as diag:  # USD's own messages: one error line or one note, never stderr
@@ -170,7 +178,6 @@ def _unique_names(pxr, names: list[str]) -> list[str]:
 
 
 def _gltf_to_usd(scene, dst: Path, fps) -> WriteResult:
-    from tweenkit.io.usd_read import pxr_modules
 
     pxr = pxr_modules()
     Usd, UsdGeom, Gf = pxr.Usd, pxr.UsdGeom, pxr.Gf
@@ -544,8 +551,6 @@ def _export_usd(stage, dst: Path, notes) -> WriteResult:
     """The stage's root layer as bytes (in memory, or in a private temporary folder: never
     next to ``dst``), then written atomically; a full disk or a read-only folder is one
     OutputError naming ``dst`` (the extension picks the format; .usd: crate, pxr's default)."""
-    from tweenkit.io.usd_read import pxr_modules
-    from tweenkit.io.usd_write import export_bytes, write_output
 
     data = export_bytes(pxr_modules(), stage.GetRootLayer(), dst)
     return WriteResult(write_output(dst, data), notes)
@@ -688,7 +693,6 @@ def _skel_info(pxr, stage, file):
     each mesh prim (path -> (skeleton path, joint indices (V, K) into the skeleton, weights,
     geomBindTransform, rigid))."""
     Usd, UsdSkel = pxr.Usd, pxr.UsdSkel
-    from tweenkit.io.usd_read import gf_matrix_to_numpy
 
     skels, bound = {}, {}
     cache = UsdSkel.Cache()
@@ -745,7 +749,6 @@ def _skel_info(pxr, stage, file):
 def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None):
     """glTF-side animations of each skeleton: {skeleton path: [(name, {(joint, path): Track})]}."""
     UsdSkel = pxr.UsdSkel
-    from tweenkit.io.usd_read import quats_from_vt
 
     out = {}
     anim_prims = [p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)]
@@ -805,8 +808,6 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
 
 
 def _usd_to_gltf(scene, dst: Path, resampled: bool) -> WriteResult:
-    from tweenkit.io.usd_curves import matrix_trs
-    from tweenkit.io.usd_read import XFORM_ANIMATION, pxr_modules
 
     pxr = pxr_modules()
     UsdGeom = pxr.UsdGeom

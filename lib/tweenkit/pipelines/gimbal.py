@@ -15,6 +15,8 @@ from functools import partial
 from pathlib import Path
 
 from tweenkit.errors import TweenkitError
+from tweenkit.measurement.gimbal import analyze
+from tweenkit.operations.repair import load_checked
 
 
 @dataclass
@@ -34,8 +36,6 @@ def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
     ``threshold``: the margin to lock that flags a channel, degrees), and with ``plot`` the PNG of
     each flagged one (drawn here, in the worker). Never raises for a bad input: it comes back
     as ``error``."""
-    from tweenkit.measurement.gimbal import analyze
-    from tweenkit.operations.repair import load_checked
 
     try:
         scene = load_checked(path, force=force)[0]

@@ -17,8 +17,17 @@ from pathlib import Path
 from typing import Callable
 
 from tweenkit.errors import InputError, TweenkitError, UsageError
-from tweenkit.operations.resample import DEFAULTS, ResampleOptions, ResampleSummary
+from tweenkit.io import USD_SUFFIXES, save
+from tweenkit.io.files import transaction
+from tweenkit.operations.repair import load_checked
+from tweenkit.operations.resample import (
+    DEFAULTS,
+    ResampleOptions,
+    ResampleSummary,
+    resample,
+)
 from tweenkit.parallel.batch import BatchStats, run
+from tweenkit.pipelines.inputs import expand
 
 
 @dataclass(frozen=True)
@@ -132,7 +141,6 @@ def plan_tree(inputs, outdir, suffix: str | None = None) -> tuple[list[tuple[Pat
     write (the first in path order keeps it), and outputs that would replace
     an input of the batch.
     """
-    from tweenkit.pipelines.inputs import expand
 
     suffix = check_suffix(suffix)
     out_root = Path(outdir)
@@ -186,9 +194,6 @@ def _key(p) -> str:
 def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
     """Resample ``src`` into ``dst`` as ``job`` says: load (as every command loads), resample,
     reduce against the source, measure against the source, write. Raises for a bad input."""
-    from tweenkit.io import USD_SUFFIXES, save
-    from tweenkit.operations.repair import load_checked
-    from tweenkit.operations.resample import resample
 
     src, dst = Path(src), Path(dst)
     scene, repairs = load_checked(src, force=job.force, uri_root=job.uri_root)
@@ -217,7 +222,6 @@ def resample_item(pair, job: ResampleJob = ResampleJob()) -> ResampleResult:
     output)`` as its own transaction (the output lands complete as soon as this file is done,
     whatever happens to the rest of the batch). Never raises for a bad input: it becomes an
     ``"error"`` result."""
-    from tweenkit.io.files import transaction
 
     src, dst = (Path(p) for p in pair)
     try:

@@ -46,7 +46,23 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.measurement.ranking import worst_first
+from tweenkit import __version__
+from tweenkit.budget import animation_where, check, dense_count
+from tweenkit.io import load
+from tweenkit.io.files import write_atomically
+from tweenkit.maths import euler as E
+from tweenkit.maths import quat as Q
+from tweenkit.measurement.gimbal import authored_order, check_budget
+from tweenkit.measurement.matching import (
+    match_animations,
+    node_map,
+    tracks_in_reference_space,
+)
+from tweenkit.measurement.metrics import values_at
+from tweenkit.measurement.ranking import severity_key, worst_first
+from tweenkit.model.pose import channel_map
+from tweenkit.model.sampling import dense_times
+from tweenkit.operations.resample import ResampleOptions, resample, resample_track
 
 #: Plots per page unless told otherwise; the other channels are listed in a table.
 DEFAULT_PLOT_TOP = 20
@@ -118,8 +134,6 @@ def _align(src: np.ndarray, cand: np.ndarray) -> np.ndarray:
 def euler_curves(times, source_q, candidate_q=None, *, order: str = "XYZ", source_keys=(), candidate_keys=(),
                  lock_margin: float = LOCK_MARGIN_DEG, **labels) -> Curves:
     """:class:`Curves` from quaternion samples ``(T, 4)`` (x, y, z, w) at ``times`` (seconds)."""
-    from tweenkit.maths import euler as E
-    from tweenkit.maths import quat as Q
 
     t = np.asarray(times, dtype=np.float64)
     q = Q.normalize(np.asarray(source_q, dtype=np.float64), return_mask=True)[0]
@@ -136,7 +150,6 @@ def euler_curves(times, source_q, candidate_q=None, *, order: str = "XYZ", sourc
 
 
 def _channel_order(scene, animation_index: int, node_index: int) -> str:
-    from tweenkit.measurement.gimbal import authored_order
 
     for anim in scene.animations:
         if anim.index == animation_index:
@@ -157,14 +170,6 @@ def rotation_curves(reference, candidate, animation_index: int, node_index: int,
     Sampled on the channel's own dense set over the whole animation's range, plus ``extra_times``
     (the report's worst time, so the plotted maximum is the reported one).
     """
-    from tweenkit.measurement.matching import (
-        match_animations,
-        node_map,
-        tracks_in_reference_space,
-    )
-    from tweenkit.measurement.metrics import values_at
-    from tweenkit.model.pose import channel_map
-    from tweenkit.model.sampling import dense_times
 
     pair = next(((a, b) for a, b in match_animations(reference, candidate) if a.index == animation_index), None)
     if pair is None:
@@ -179,7 +184,6 @@ def rotation_curves(reference, candidate, animation_index: int, node_index: int,
     lo, hi = float(alltimes.min()), float(alltimes.max())
     own = [tr.times for tr in (ref_tracks.get(key), cand_tracks.get(key)) if tr is not None]
     extra = [np.asarray([x for x in extra_times if x is not None and lo <= x <= hi], dtype=np.float64)]
-    from tweenkit.budget import animation_where, check, dense_count
 
     n_t = dense_count(own + extra, start=lo, end=hi)
     check(reference.path, animation_where(a), 4 * n_t, f"plot of node {node_index}: up to {n_t:,} dense samples "
@@ -201,16 +205,12 @@ def gimbal_curves(scene, animation_index: int, where: str, order: str, *,
     (LINEAR samplers only; else there is none), and the error is how far it
     strays from the true curve.
     """
-    from tweenkit.maths import quat as Q
-    from tweenkit.model.sampling import dense_times
-    from tweenkit.operations.resample import resample_track
 
     anim = next((a for a in scene.animations if a.index == animation_index), None)
     ch = None if anim is None else next((c for c in anim.channels if c.where == where and c.path == "rotation"), None)
     if ch is None:
         raise LookupError(f"rotation channel {where or '?'} of animation {animation_index} not in {scene.path}")
     track = ch.track
-    from tweenkit.measurement.gimbal import check_budget
 
     check_budget(scene.path, ch.where, track, 2)
     t = dense_times([track.times])
@@ -375,8 +375,6 @@ def check_figures(job, options, *, fmt: str = "png", lock_margin: float = LOCK_M
     worst_time), …))``; repeats ``check_file``'s load and in-memory resample with ``options`` (its
     :class:`~tweenkit.pipelines.check.CheckOptions`). Never raises: a file that cannot be read any
     more gives error fragments."""
-    from tweenkit.io import load
-    from tweenkit.operations.resample import ResampleOptions, resample
     path, keys = job
     try:
         scene = load(path)
@@ -391,7 +389,6 @@ def check_figures(job, options, *, fmt: str = "png", lock_margin: float = LOCK_M
 def gimbal_figures(job, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DEG) -> dict:
     """The figures of one file of a ``gimbal`` batch: ``job = (file, ((animation_index, where, order), …))``;
     ``{(animation_index, where, order): fragment}``. Never raises."""
-    from tweenkit.io import load
 
     path, keys = job
     try:
@@ -435,7 +432,6 @@ def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAU
 def check_ranking(results) -> list[tuple[str, dict]]:
     """Every channel of every readable file, worst first (:func:`tweenkit.measurement.ranking.worst_first`'s
     order, files by path within a tie); ``(file, channel)``."""
-    from tweenkit.measurement.ranking import severity_key
 
     rows = [(r.file, c) for r in results if r.status != "error" for c in r.channels]
     return sorted(rows, key=lambda fc: severity_key(fc[1], fc[0]))
@@ -585,7 +581,6 @@ def _stats_text(stats) -> str:
 
 def page(title: str, subtitle: str, summary_items, sections) -> str:
     """The whole document: a title, a summary list and ``(heading, html)`` sections."""
-    from tweenkit import __version__
 
     shown = [(h, body) for h, body in sections if body]
     ids = [f"s{n}" for n in range(1, len(shown) + 1)]
@@ -787,7 +782,6 @@ def gimbal_page(results, threshold: float, figures: dict | None = None, *, plot_
 
 def write_page(text: str, path) -> Path:
     """Write the page atomically (a temporary file in the target folder, renamed into place)."""
-    from tweenkit.io.files import write_atomically
 
     write_atomically([(Path(path), text.encode("utf-8"))])
     return Path(path)

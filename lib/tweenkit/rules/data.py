@@ -22,6 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from tweenkit.errors import InputError
+from tweenkit.io.accessors import MAX_DECODED_BYTES, TYPE_WIDTH
+from tweenkit.maths import quat as Q
 from tweenkit.model.arrays import median, sorted_unique
 
 #: Two keys are duplicates when every component differs by at most this
@@ -42,7 +45,6 @@ def same_as_previous_reference(track) -> np.ndarray:
     (rotations up to sign, after hemisphere continuity; CUBICSPLINE: both
     tangents of both keys are zero too). The per-track definition; the
     columns compute the same thing for all non-cubic tracks at once."""
-    from tweenkit.maths import quat as Q
 
     v = Q.unflip(track.values) if track.rotation and len(track.values) >= 2 else track.values
     same = np.all(np.abs(np.diff(v, axis=0)) <= DUPLICATE_TOLERANCE, axis=1)
@@ -301,7 +303,6 @@ class AccessorColumns:
     """
 
     def __init__(self, doc, accessors: list, views: list, raw: dict, used: np.ndarray):
-        from tweenkit.io.accessors import MAX_DECODED_BYTES, TYPE_WIDTH
 
         n = len(accessors)
         self.n = n
@@ -375,7 +376,6 @@ class AccessorColumns:
     def _buffer(doc, b: int):
         """The bytes of buffer ``b``, or None when the reader cannot load it (the exact path
         reports why)."""
-        from tweenkit.errors import InputError
 
         try:
             return doc.buffer(b)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tweenkit.io.accessors import OUTPUT_FORMATS
 from tweenkit.model.arrays import sorted_unique
 from tweenkit.rules.data import (
     segment_any,
@@ -234,7 +235,6 @@ class InputTooFewElements(DocumentRule):
 
 def _output_spec(ctx: DocumentContext, c: ChannelInfo):
     """(accessor type, allowed formats) for a channel's output, or None when unknown."""
-    from tweenkit.io.accessors import OUTPUT_FORMATS
 
     return OUTPUT_FORMATS.get(c.path) if c.path in OUTPUT_FORMATS else None
 

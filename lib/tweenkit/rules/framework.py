@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+from tweenkit.io.accessors import COMPONENT_DTYPE, COMPONENT_NAME, TYPE_WIDTH
+
 SEVERITIES = ("error", "warning", "info")
 #: What ``--severity CODE=LEVEL`` accepts.
 LEVELS = SEVERITIES + ("off",)
@@ -106,7 +108,6 @@ def key_time(times, k: int):
     return float(times[k]) if times is not None and 0 <= k < len(times) else None
 
 def format_of(acc: dict) -> str:
-    from tweenkit.io.accessors import COMPONENT_NAME
 
     ct = acc.get("componentType")
     name = COMPONENT_NAME.get(ct, repr(ct)) if isinstance(ct, int) else repr(ct)
@@ -114,7 +115,6 @@ def format_of(acc: dict) -> str:
 
 
 def known_format(acc: dict) -> bool:
-    from tweenkit.io.accessors import COMPONENT_DTYPE, TYPE_WIDTH
 
     ct, ty = acc.get("componentType"), acc.get("type")
     return isinstance(ct, int) and ct in COMPONENT_DTYPE and isinstance(ty, str) and ty in TYPE_WIDTH
