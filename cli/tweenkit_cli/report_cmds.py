@@ -188,32 +188,20 @@ def compare(
 
 def _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html, plot_top,
              quiet, force) -> int:
-    import time
-
-    from tweenkit.measurement.metrics import measure
-    from tweenkit.operations.repair import load_checked
+    from tweenkit.pipelines.compare import compare_files
 
     from .render import emit
     from .render_report import REPORT_FORMATS
 
-    t0 = time.perf_counter()
-    ref, _ = load_checked(reference, force=force)
-    cand, _ = load_checked(candidate, force=force)
-    report = measure(ref, cand, shell_distance=shell_distance)
-    data = report.to_dict()
-    if html is not None:
-        from tweenkit.measurement.ranking import worst_first
-        from tweenkit.parallel.batch import BatchStats
-        from tweenkit.report import html as H
+    done = compare_files(reference, candidate, shell_distance=shell_distance, force=force, html=html is not None,
+                         plot_top=plot_top)
+    data = done.data
+    if done.page is not None:
+        from tweenkit.report.html import write_page
 
-        chans = [c for c in worst_first(data["channels"]) if c["path"] == "rotation"
-                 and c["max_angle_deg"] is not None][:plot_top]
-        keys = [(c["animation_index"], c["node_index"]) for c in chans]
-        figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)})
-        stats = BatchStats(items=1, elapsed=time.perf_counter() - t0)
-        H.write_page(H.compare_page(data, figures, plot_top=plot_top, stats=stats), html)
+        write_page(done.page, html)
         if not quiet:
-            print(f"compare: wrote {html} ({len(figures)} plot(s))", file=sys.stderr)
+            print(f"compare: wrote {html} ({done.plots} plot(s))", file=sys.stderr)
     emit(REPORT_FORMATS[format.value](data), output)
     s = data["summary"]
     over = (max_angle is not None and s["max_angle_deg"] > max_angle) or \

@@ -1,0 +1,41 @@
+"""``tweenkit compare``: load both files as every command loads, measure the candidate against
+the reference, and optionally build the ``--html`` page of the worst rotation channels."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from tweenkit.measurement.metrics import measure
+from tweenkit.measurement.ranking import worst_first
+from tweenkit.operations.repair import load_checked
+
+
+@dataclass
+class Compared:
+    """What :func:`compare_files` measured: the report as data (``Report.to_dict()``), the HTML
+    page (or None) and the number of plots on it."""
+
+    data: dict
+    page: str | None = None
+    plots: int = 0
+
+
+def compare_files(reference, candidate, *, shell_distance: float | None = None, force: bool = False,
+                  html: bool = False, plot_top: int = 20) -> Compared:
+    """Measure ``candidate`` against ``reference`` (angles, shell distance in scene units, skinned
+    vertices); with ``html``, also the page with the worst ``plot_top`` rotation channels drawn."""
+    t0 = time.perf_counter()
+    ref, _ = load_checked(reference, force=force)
+    cand, _ = load_checked(candidate, force=force)
+    data = measure(ref, cand, shell_distance=shell_distance).to_dict()
+    if not html:
+        return Compared(data)
+    from tweenkit.parallel.batch import BatchStats
+    from tweenkit.report import html as H
+
+    chans = [c for c in worst_first(data["channels"]) if c["path"] == "rotation"
+             and c["max_angle_deg"] is not None][:plot_top]
+    keys = [(c["animation_index"], c["node_index"]) for c in chans]
+    figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)})
+    stats = BatchStats(items=1, elapsed=time.perf_counter() - t0)
+    return Compared(data, H.compare_page(data, figures, plot_top=plot_top, stats=stats), len(figures))
