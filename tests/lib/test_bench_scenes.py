@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import make_scene, run_validator
 
 import tweenkit as tk
-from helpers import make_scene, run_validator
 from tweenkit.maths import quat as Q
 
 #: float32 storage of the written keys bounds agreement at ~1e-5 degrees.

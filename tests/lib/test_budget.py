@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import rotation_file
+
 from tweenkit import budget
 from tweenkit.errors import InputError, UsageError
 

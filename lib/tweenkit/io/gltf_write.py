@@ -24,8 +24,8 @@ import numpy as np
 from tweenkit.errors import InputError, OutputError, UsageError
 from tweenkit.io import accessors as A
 from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.gltf_document import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.gltf_model import gltf_from_dict
-from tweenkit.io.gltf_read import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.placement import ImagePlacer
 from tweenkit.io.resources import is_data_uri
 from tweenkit.model.scene import Scene

@@ -37,7 +37,7 @@ import numpy as np
 
 from tweenkit.errors import InputError
 from tweenkit.io import GLTF_SUFFIXES, load
-from tweenkit.io.gltf_read import load_document
+from tweenkit.io.gltf_document import load_document
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
 from tweenkit.rules import (

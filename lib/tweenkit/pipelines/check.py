@@ -179,7 +179,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
     if path.suffix.lower() in GLTF_SUFFIXES and (scene is None or scene.format == "gltf"):
         doc = scene.document if scene is not None else None
         if doc is None:
-            from tweenkit.io.gltf_read import load_document
+            from tweenkit.io.gltf_document import load_document
 
             try:
                 doc = load_document(path)

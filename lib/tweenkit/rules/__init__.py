@@ -5,7 +5,7 @@ library never prints or warns.
 Two kinds of rule, by what they read:
 
 * **Document rules** (``scope = "document"``, glTF only) read the raw JSON
-  and the decoded accessors of a :class:`~tweenkit.io.gltf_read.GltfDocument`
+  and the decoded accessors of a :class:`~tweenkit.io.gltf_document.GltfDocument`
   (:class:`DocumentContext`). They work on files the strict reader
   (:func:`tweenkit.load`) refuses, so a file with non-increasing times, a
   count mismatch or an unresolved reference gets findings instead of a bare

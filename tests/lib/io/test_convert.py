@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 pytest.importorskip("pxr")
+from helpers import CORPUS, ROOT  # noqa: E402
 from pxr import Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
-from helpers import CORPUS, ROOT  # noqa: E402
-from tweenkit.maths import quat as Q  # noqa: E402
 from tweenkit.errors import UsageError  # noqa: E402
+from tweenkit.maths import quat as Q  # noqa: E402
 from tweenkit.pipelines.convert import convert  # noqa: E402
 
 TOL_DEG = 1e-3

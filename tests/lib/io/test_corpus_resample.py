@@ -12,9 +12,9 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from helpers import CORPUS, corpus_gltf_files, run_validator
 
 import tweenkit as tk
-from helpers import CORPUS, corpus_gltf_files, run_validator
 from tweenkit.maths import quat as Q
 
 FPS = (24, 60)

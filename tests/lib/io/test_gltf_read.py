@@ -5,11 +5,11 @@ import json
 
 import numpy as np
 import pytest
+from gltf_builder import NORM, Builder, quats_about_y
 
 import tweenkit as tk
-from gltf_builder import NORM, Builder, quats_about_y
-from tweenkit.maths import quat as Q
 from tweenkit.errors import InputError
+from tweenkit.maths import quat as Q
 
 TIMES = np.array([0.0, 0.4, 1.0, 1.9])
 DEG = np.array([0.0, 50.0, 120.0, 170.0])
@@ -208,9 +208,9 @@ def test_mapped_bin_chunk(tmp_path, monkeypatch):
     chunk cut short as it always has)."""
     import os
 
-    from tweenkit.io import gltf_read
+    from tweenkit.io import gltf_document
 
-    monkeypatch.setattr(gltf_read, "MAP_MIN_BYTES", 64)
+    monkeypatch.setattr(gltf_document, "MAP_MIN_BYTES", 64)
     path = rotation_file(tmp_path)
     read = tk.load(path).animations[0].channels[0].track.values.copy()
     scene = tk.load(path)
@@ -221,8 +221,8 @@ def test_mapped_bin_chunk(tmp_path, monkeypatch):
     assert np.array_equal(scene.animations[0].channels[0].track.values, read)
     size = path.stat().st_size
     with path.open("rb") as f:
-        assert gltf_read._mapped(f, size - 64, 65) is None
-        assert (gltf_read._mapped(f, size - 64, 64) is not None) == (os.name == "posix")
+        assert gltf_document._mapped(f, size - 64, 65) is None
+        assert (gltf_document._mapped(f, size - 64, 64) is not None) == (os.name == "posix")
 
 
 def test_zero_length_rotation_key(tmp_path):

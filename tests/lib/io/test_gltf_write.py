@@ -7,10 +7,10 @@ import shutil
 
 import numpy as np
 import pytest
-
-import tweenkit as tk
 from gltf_builder import Builder, quats_about_y
 from helpers import CORPUS, corpus_gltf_files, run_validator
+
+import tweenkit as tk
 from tweenkit.errors import OutputError, UsageError
 from tweenkit.io import accessors as A
 

@@ -17,10 +17,10 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import CORPUS, ROOT, corpus_gltf_files, run_validator
 from pygltflib import GLTF2, BufferFormat, Image
 
 import tweenkit as tk
-from helpers import CORPUS, ROOT, corpus_gltf_files, run_validator
 from tweenkit.errors import InputError, UsageError
 from tweenkit.io.gltf_model import document_json, gltf_from_dict
 from tweenkit.maths import quat as Q

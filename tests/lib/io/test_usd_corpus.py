@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 pxr = pytest.importorskip("pxr")
+from helpers import CORPUS  # noqa: E402
 from pxr import Usd, UsdValidation  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
-from helpers import CORPUS  # noqa: E402
-from tweenkit.maths import quat as Q  # noqa: E402
 from tweenkit.errors import InputError  # noqa: E402
+from tweenkit.maths import quat as Q  # noqa: E402
 
 USD_DIR = CORPUS / "usd"
 FILES = sorted(p for p in USD_DIR.rglob("*") if p.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz"))

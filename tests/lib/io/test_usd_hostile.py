@@ -18,8 +18,9 @@ import pytest
 
 pytest.importorskip("pxr")
 
-import tweenkit as tk  # noqa: E402
 from helpers import CORPUS, ROOT  # noqa: E402
+
+import tweenkit as tk  # noqa: E402
 from tweenkit.errors import InputError, OutputError  # noqa: E402
 from tweenkit.io import files as files_mod  # noqa: E402
 from tweenkit.io import usd_diagnostics as ud  # noqa: E402

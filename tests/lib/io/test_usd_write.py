@@ -13,11 +13,24 @@ import pytest
 
 pxr = pytest.importorskip("pxr")
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
+from test_usd_read import (  # noqa: E402
+    EULER_SAMPLES,
+    ORDERS,
+    TOL_DEG,
+    angle_deg,
+    euler_stage,
+    local_rotation,
+    matrix_stage,
+    new_stage,
+    orient_stage,
+    rotation_channel,
+    skel_rotations,
+    skel_stage,
+    spin_stage,
+    stack_stage,
+)
 
 import tweenkit as tk  # noqa: E402
-from test_usd_read import (EULER_SAMPLES, ORDERS, TOL_DEG, angle_deg, euler_stage, local_rotation,  # noqa: E402
-                           matrix_stage, new_stage, orient_stage, rotation_channel, skel_rotations, skel_stage,
-                           spin_stage, stack_stage)
 from tweenkit.errors import OutputError, UsageError  # noqa: E402
 
 

@@ -9,14 +9,21 @@ import warnings
 
 import numpy as np
 import pytest
+from _rot import (
+    ANGLE_TOL,
+    MATRIX_TOL,
+    PROPS,
+    axis_matrix,
+    max_angle,
+    sp_angle,
+    unit_quats,
+)
 from hypothesis import assume, given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
-
-from _rot import ANGLE_TOL, MATRIX_TOL, PROPS, axis_matrix, max_angle, sp_angle, unit_quats
 
 ORDERS = E.ORDERS
 AXIS = {"X": 0, "Y": 1, "Z": 2}

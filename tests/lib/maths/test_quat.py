@@ -7,15 +7,25 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _rot import (
+    ANGLE_TOL,
+    MATRIX_TOL,
+    NORM_TOL,
+    PROPS,
+    axis_quat,
+    max_angle,
+    quat_sequences,
+    sp,
+    sp_angle,
+    unit_quats,
+    unit_t,
+)
 from hypothesis import assume, given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from tweenkit.maths import quat as Q
 from tweenkit.errors import TweenkitError
-
-from _rot import (ANGLE_TOL, MATRIX_TOL, NORM_TOL, PROPS, axis_quat, max_angle, quat_sequences, sp,
-                  sp_angle, unit_quats, unit_t)
+from tweenkit.maths import quat as Q
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 

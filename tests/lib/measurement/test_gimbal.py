@@ -12,14 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import CORPUS, make_scene
 from scipy.spatial.transform import Rotation, Slerp
 
 import tweenkit as tk
-from helpers import CORPUS, make_scene
-from tweenkit.measurement import gimbal as G
-from tweenkit.model.curves import Track
 from tweenkit.errors import InputError, UsageError
 from tweenkit.maths.euler import ORDERS
+from tweenkit.measurement import gimbal as G
+from tweenkit.model.curves import Track
 from tweenkit.model.scene import Animation, Channel, Node, Scene
 
 ROOT = Path(__file__).resolve().parents[3]

@@ -3,14 +3,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gltf_builder import Builder, quats_about_y
+from helpers import CORPUS
 from scipy.spatial.transform import Rotation, Slerp
 
 import tweenkit as tk
-from gltf_builder import Builder, quats_about_y
-from helpers import CORPUS
 from tweenkit.maths import quat as Q
-from tweenkit.model.curves import Track
 from tweenkit.measurement.metrics import ShellMetric, measure
+from tweenkit.model.curves import Track
 from tweenkit.model.scene import Animation, Channel, Node, Scene
 
 
@@ -200,8 +200,8 @@ def test_large_animations_are_measured_per_root_subtree(monkeypatch):
 
 
 def test_constant_curves_are_broadcast_exactly():
-    from tweenkit.model.kernels import evaluate_tracks
     from tweenkit.measurement.metrics import _evaluate, _split_constant
+    from tweenkit.model.kernels import evaluate_tracks
 
     q = np.array([0.0, 0.0, 0.6, 0.9], dtype=np.float32)   # non-unit, as files may hold
     times = np.array([0.0, 0.5, 2.0])

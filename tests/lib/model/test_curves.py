@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _rot import ANGLE_TOL, NORM_TOL, PROPS, axis_quat, max_angle, sp, unit_quats
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Slerp
 
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track, bracket, evaluate
-
-from _rot import ANGLE_TOL, NORM_TOL, PROPS, axis_quat, max_angle, sp, unit_quats
 
 #: Vector curves computed two algebraically equal ways (a + s (b - a) vs
 #: (1 - s) a + s b, Horner vs expanded Hermite): a few ulps of the largest

@@ -3,12 +3,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tweenkit.maths import quat as Q
-from tweenkit.model.curves import Track
-from tweenkit.model.curves import bracket
-from tweenkit.model.kernels import Brackets, evaluate_linear_many, finish_rotations, nlerp_inplace, slerp_inplace
+from tweenkit.model.curves import Track, bracket
+from tweenkit.model.kernels import (
+    Brackets,
+    evaluate_linear_many,
+    finish_rotations,
+    nlerp_inplace,
+    slerp_inplace,
+)
 
 #: float32 keys and a float32 kernel: ~1e-5 degrees; the spec bound used everywhere is 1e-3.
 F32_DEG = 1e-3

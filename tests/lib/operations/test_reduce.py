@@ -10,20 +10,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import make_scene, run_validator
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import tweenkit as tk
-from helpers import make_scene, run_validator
-from tweenkit.maths import quat as Q
-from tweenkit.model.curves import Track
 from tweenkit.errors import UsageError
+from tweenkit.maths import quat as Q
 from tweenkit.measurement.metrics import measure
+from tweenkit.model.curves import Track
 from tweenkit.model.pose import channel_map
-from tweenkit.operations.reduce import ReduceOptions, reduce, reduce_scene
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.scene import Animation, Channel, Node, Scene
+from tweenkit.operations.reduce import ReduceOptions, reduce, reduce_scene
 
 #: Hypothesis runs a fixed, derandomized set of examples: the suite is deterministic.
 HYP = settings(max_examples=60, deadline=None, derandomize=True,

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tweenkit.report import html as H
 from tweenkit import load, resample
-from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
 from tweenkit.measurement.gimbal import analyze
 from tweenkit.measurement.metrics import measure
 from tweenkit.operations.resample import ResampleOptions
+from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
+from tweenkit.report import html as H
 
 ROOT = Path(__file__).resolve().parents[3]
 SAMPLES = ROOT / "samples"

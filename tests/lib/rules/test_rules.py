@@ -15,7 +15,7 @@ from gltf_builder import Builder, quats_about_y
 
 from tweenkit import load
 from tweenkit.errors import UsageError
-from tweenkit.io.gltf_read import load_document
+from tweenkit.io.gltf_document import load_document
 from tweenkit.rules import (
     ALL_RULES,
     CODES,
