@@ -29,12 +29,9 @@ DENSE_RATE = 240.0
 GRID_MERGE = 1e-3
 
 
-def dense_times(key_times, start: float | None = None, end: float | None = None,
-                rate: float = DENSE_RATE) -> np.ndarray:
-    """Sorted unique seconds covering ``[start, end]`` (default: the keys' range).
-
-    ``key_times`` is an iterable of 1-D arrays (one per curve).
-    """
+def _anchors(key_times, start, end, rate: float) -> tuple[np.ndarray, float, float, int]:
+    """The keys and their midpoints (sorted, unique), the range ``[lo, hi]`` and the number of
+    grid steps over it: what :func:`dense_times` and :func:`dense_chunks` both start from."""
     # Curves of one animation usually share their time arrays (one accessor, one frame
     # grid): each distinct array once, since a repeat adds no sample.
     distinct = {id(k): k for k in key_times}.values()
@@ -49,6 +46,16 @@ def dense_times(key_times, start: float | None = None, end: float | None = None,
             parts.append(0.5 * (k[1:] + k[:-1]))
     n = max(int(np.ceil((hi - lo) * rate)), 1)
     anchors = sorted_unique(np.concatenate(parts))
+    return anchors, lo, hi, n
+
+
+def dense_times(key_times, start: float | None = None, end: float | None = None,
+                rate: float = DENSE_RATE) -> np.ndarray:
+    """Sorted unique seconds covering ``[start, end]`` (default: the keys' range).
+
+    ``key_times`` is an iterable of 1-D arrays (one per curve).
+    """
+    anchors, lo, hi, n = _anchors(key_times, start, end, rate)
     grid = np.linspace(lo, hi, n + 1)
     # A grid point within GRID_MERGE of a step from a key or midpoint is that sample again:
     # keys stored as float32 (1/30 s is 0.033333335) land a rounding away from the
@@ -89,19 +96,7 @@ def dense_chunks(key_times, size: int, start: float | None = None, end: float | 
     but only the keys, their midpoints and one block of grid points are held at once:
     memory is bounded by the keys and ``size``, not by the time range.
     """
-    distinct = {id(k): k for k in key_times}.values()
-    keys = [np.asarray(k, dtype=np.float64).reshape(-1) for k in distinct]
-    keys = [k for k in keys if k.size]
-    allk = np.concatenate(keys) if keys else np.zeros(1)
-    lo = float(allk.min()) if start is None else float(start)
-    hi = float(allk.max()) if end is None else float(end)
-    parts = [allk]
-    for k in keys:
-        if k.size > 1:
-            parts.append(0.5 * (k[1:] + k[:-1]))
-    n = max(int(np.ceil((hi - lo) * rate)), 1)
-    anchors = sorted_unique(np.concatenate(parts))
-    del parts, allk
+    anchors, lo, hi, n = _anchors(key_times, start, end, rate)
     merge = GRID_MERGE / rate if rate > 0 else 0.0
     size = max(int(size), 1)
     pending: list[np.ndarray] = []
