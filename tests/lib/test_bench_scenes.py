@@ -50,7 +50,7 @@ def test_euler_method_hits_the_keys_near_gimbal_lock(scenes):
     gimbal = [c for c in src.animations[0].channels if src.node_name(c.node).endswith("_gimbal")]
     assert gimbal
     # Resample at the source's own key times: every output is a key, so all methods agree.
-    from tweenkit.operations.resample import resample_track
+    from tweenkit.model.track_grid import resample_track
 
     for ch in gimbal:
         for order in ("ZYX", "XYZ"):

@@ -69,7 +69,7 @@ from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
 from tweenkit.model.sampling import DENSE_RATE, dense_times
 from tweenkit.model.scene import Channel, Scene
-from tweenkit.operations.resample import resample_track
+from tweenkit.model.track_grid import resample_track
 
 #: Two minimum margins closer than this (degrees) are a tie for the recommendation.
 TIE_DEG = 1e-6

@@ -21,13 +21,12 @@ import numpy as np
 
 from tweenkit.errors import InputError, UsageError
 from tweenkit.maths import euler as E
-from tweenkit.maths import quat as Q
-from tweenkit.model.curves import Track, bracket
+from tweenkit.model.curves import Track
 from tweenkit.model.kernels import Brackets, batchable, evaluate_linear_many
-from tweenkit.model.kernels import finish_rotations as finish_many
 from tweenkit.model.kernels import finish_rotations as finish_rotations_many
 from tweenkit.model.sampling import GRID_MERGE
 from tweenkit.model.scene import Animation, Scene
+from tweenkit.model.track_grid import resample_track
 
 METHODS = {
     "auto": "follow each track's own interpolation (glTF: slerp, STEP or CUBICSPLINE)",
@@ -125,57 +124,6 @@ def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
     if np.any(np.diff(t) <= 0):
         raise UsageError(f"{fps:g} fps is too fine for float32 key times up to {t_end:g} s")
     return t.astype(np.float64)
-
-
-def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str) -> np.ndarray:
-    """LINEAR rotation track evaluated at ``t`` with an explicit method."""
-    keys = Q.unflip(track.values)
-    if track.keys == 1:
-        return np.repeat(keys[:1], len(t), axis=0)
-    k, s = bracket(track.times, t)
-    if method == "slerp":
-        out = Q.slerp(keys[k], keys[k + 1], s)
-    elif method == "lerp":
-        out = Q.nlerp(keys[k], keys[k + 1], s)
-    else:
-        ang = E.decompose(keys, order).angles
-        a = ang[k] + s[:, None] * (ang[k + 1] - ang[k])
-        out = E.to_quat(a, order)
-    out[t <= track.times[0]] = keys[0]
-    out[t >= track.times[-1]] = keys[-1]
-    return out
-
-
-def finish_rotations(q: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Unit, float32-representable rotations (float64 array) with no neighbours along
-    ``axis`` (time) in opposite hemispheres; zero-length entries become the identity.
-    One track's view of :func:`tweenkit.model.kernels.finish_rotations`."""
-
-    return finish_many(np.asarray(q, dtype=np.float64), axis=axis).astype(np.float64)
-
-
-def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str = "XYZ") -> tuple[Track, str]:
-    """One track on the grid ``t``; returns the new track and how it was evaluated."""
-    explicit = method != "auto" and track.rotation and track.interpolation == "LINEAR"
-    if method == "euler" and hasattr(track, "evaluate_authored_euler"):
-        # Authored Euler tracks (USD rotate ops) interpolate their own angles, in
-        # their own order, without re-unwrapping.
-        values = track.evaluate_authored_euler(t)
-        how = "euler (authored order)"
-    elif explicit:
-        values = _rotation_inbetweens(track, t, method, order)
-        how = method
-    else:
-        values = track.evaluate(t)
-        how = {"STEP": "step", "LINEAR": "slerp" if track.rotation else "lerp",
-               "CUBICSPLINE": "cubicspline"}[track.interpolation]
-        if hasattr(track, "evaluate_authored_euler"):
-            how = "euler (as authored)"
-    if track.rotation:
-        values = finish_rotations(values)
-    interp = "STEP" if track.interpolation == "STEP" else "LINEAR"
-    meta = dict(track.meta, evaluated=how, source_interpolation=track.interpolation, keys_in=track.keys)
-    return Track(t, values, interp, track.rotation, meta=meta), how
 
 
 def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list[tuple[Track, str]]:

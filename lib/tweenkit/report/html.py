@@ -62,7 +62,8 @@ from tweenkit.measurement.metrics import values_at
 from tweenkit.measurement.ranking import severity_key, worst_first
 from tweenkit.model.pose import channel_map
 from tweenkit.model.sampling import dense_times
-from tweenkit.operations.resample import ResampleOptions, resample, resample_track
+from tweenkit.model.track_grid import resample_track
+from tweenkit.operations.resample import ResampleOptions, resample
 
 #: Plots per page unless told otherwise; the other channels are listed in a table.
 DEFAULT_PLOT_TOP = 20

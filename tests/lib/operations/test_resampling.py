@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _rot import ANGLE_TOL, F32_ANGLE_TOL, F32_NORM_TOL, PROPS, axis_quat, max_angle
+from _rot import F32_ANGLE_TOL, F32_NORM_TOL, PROPS, axis_quat, max_angle
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -15,7 +15,8 @@ from tweenkit.errors import UsageError
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
 from tweenkit.model.sampling import GRID_MERGE
-from tweenkit.operations.resample import finish_rotations, frame_times, resample_track
+from tweenkit.model.track_grid import finish_rotations, resample_track
+from tweenkit.operations.resample import frame_times
 
 #: Vector (translation) resampling is float64 evaluation, not quantized: a few ulps.
 VALUE_TOL = 1e-12
