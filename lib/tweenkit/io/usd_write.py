@@ -69,7 +69,7 @@ from tweenkit.io.usd_curves import (
     trs_matrix,
 )
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
-from tweenkit.io.usd_read import UsdDocument, pxr_modules
+from tweenkit.io.usd_stage import UsdDocument, pxr_modules
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.model.scene import Scene

@@ -71,7 +71,7 @@ from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
 from tweenkit.io.files import same_file, write_atomically
 from tweenkit.io.usd_curves import matrix_trs
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
-from tweenkit.io.usd_read import (
+from tweenkit.io.usd_stage import (
     XFORM_ANIMATION,
     gf_matrix_to_numpy,
     pxr_modules,

@@ -24,7 +24,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 import tweenkit as tk  # noqa: E402
 from tweenkit.errors import InputError  # noqa: E402
 from tweenkit.io.usd_curves import EulerOpTrack, OpStackTrack  # noqa: E402
-from tweenkit.io.usd_read import UsdDocument, resolve_tcps  # noqa: E402
+from tweenkit.io.usd_stage import UsdDocument, resolve_tcps  # noqa: E402
 from tweenkit.maths import quat as Q  # noqa: E402
 
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
