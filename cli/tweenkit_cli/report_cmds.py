@@ -157,10 +157,6 @@ def _finished_line(command: str, files: int, stats, shown: bool) -> None:
         print(f"{command}: {stats.describe(files, 'file')}", file=sys.stderr)
 
 
-def _internal_error(item, exc) -> str:
-    return f"{item}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}"
-
-
 def compare(
     reference: Path = typer.Argument(..., help="The source (.gltf/.glb).", show_default=False),
     candidate: Path = typer.Argument(..., help="The result to judge against it.", show_default=False),

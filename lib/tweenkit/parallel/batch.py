@@ -505,6 +505,12 @@ def _by_cost(items) -> list[int]:
     return sorted(range(len(items)), key=lambda i: (-costs[i], i))
 
 
+def crash_message(item, exc) -> str:
+    """The one-line result message of an item whose per-file function raised ``exc`` (a bug, not a bad
+    input): ``"<item>: internal error: <type>: <message>"``, for every command's ``on_error``."""
+    return f"{item}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
 def absolute_inputs(inputs) -> list[str]:
     """Inputs with relative paths (and patterns) made absolute against this process's folder.
 

@@ -28,7 +28,7 @@ from tweenkit.io import GLTF_SUFFIXES, load
 from tweenkit.io.gltf_read import gc_paused
 from tweenkit.measurement.metrics import measure
 from tweenkit.operations.resample import ResampleOptions, resample
-from tweenkit.parallel.batch import Runner
+from tweenkit.parallel.batch import Runner, crash_message
 from tweenkit.rules import (
     ALL_RULES,
     RULES_BY_CODE,
@@ -229,8 +229,7 @@ def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, run
     work = partial(check_file, options=options, config=options.rules())
 
     def crashed(item, exc):
-        return FileResult(str(item), "error", f"{item}: internal error: {type(exc).__name__}: "
-                                              f"{' '.join(str(exc).split())}")
+        return FileResult(str(item), "error", crash_message(item, exc))
 
     if runner is None:
         with Runner() as own:

@@ -17,6 +17,7 @@ from pathlib import Path
 from tweenkit.errors import TweenkitError
 from tweenkit.measurement.gimbal import analyze
 from tweenkit.operations.repair import load_checked
+from tweenkit.parallel.batch import crash_message
 
 
 @dataclass
@@ -60,8 +61,7 @@ def gimbal_files(files, missing=(), *, runner, orders=None, threshold: float = 1
     work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot, force=force)
 
     def crashed(path, exc):
-        return GimbalFileResult(Path(path), None, f"{path}: internal error: {type(exc).__name__}: "
-                                                  f"{' '.join(str(exc).split())}")
+        return GimbalFileResult(Path(path), None, crash_message(path, exc))
 
     results = []
     for r in runner.imap(work, files, progress=progress, on_error=crashed):

@@ -26,7 +26,7 @@ from tweenkit.operations.resample import (
     ResampleSummary,
     resample,
 )
-from tweenkit.parallel.batch import BatchStats, run
+from tweenkit.parallel.batch import BatchStats, crash_message, run
 from tweenkit.pipelines.inputs import expand
 
 
@@ -260,8 +260,7 @@ def resample_tree(inputs, outdir, job: ResampleJob = ResampleJob(), *, suffix: s
     created = _make_folders(Path(outdir), [dst.parent for _, dst in pairs]) if pairs else []
 
     def failed(pair, exc):
-        return ResampleResult(str(pair[0]), str(pair[1]), "error",
-                              f"{pair[0]}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}")
+        return ResampleResult(str(pair[0]), str(pair[1]), "error", crash_message(pair[0], exc))
 
     try:
         results = run(partial(resample_item, job=job), [(str(a), str(b)) for a, b in pairs],
