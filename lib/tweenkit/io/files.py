@@ -20,9 +20,17 @@ import os
 import shutil
 import tempfile
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from tweenkit.errors import OutputError
+
+
+@dataclass
+class WriteResult:
+    """What a writer wrote (in the order it was written) and its notes, one line each."""
+    files: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
 def same_file(a: Path, b: Path) -> bool:

@@ -16,14 +16,13 @@ from __future__ import annotations
 import json
 import struct
 import urllib.parse
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from tweenkit.errors import InputError, OutputError, UsageError
 from tweenkit.io import accessors as A
-from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.files import WriteResult, same_file, write_atomically
 from tweenkit.io.gltf_document import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.gltf_model import gltf_from_dict
 from tweenkit.io.placement import ImagePlacer
@@ -49,12 +48,6 @@ UNSUPPORTED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_meshopt_compression"}
 MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
         ".ktx2": "image/ktx2", ".avif": "image/avif"}
 WIDTH_TYPE = {1: "SCALAR", 3: "VEC3", 4: "VEC4"}
-
-
-@dataclass
-class WriteResult:
-    files: list[Path] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
 
 
 def _clone(obj):
@@ -724,18 +717,43 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
             text = _dumps(d, {})
     except ValueError as exc:  # UnicodeEncodeError included
         raise OutputError(f"{path}: cannot write: {exc}") from None
-    if glb:
-        size = sum(len(t) for t in text)
-        pad = b" " * (-size % 4)
-        pieces = [struct.pack("<II", size + len(pad), CHUNK_JSON), *text, pad]
-        if blob_length:
-            zeros = b"\0" * (-blob_length % 4)
-            pieces += [struct.pack("<II", blob_length + len(zeros), CHUNK_BIN), *parts, zeros]
-        total = 12 + 8 + size + len(pad) + (8 + blob_length + len(zeros) if blob_length else 0)
-        files.append((path, [struct.pack("<III", GLB_MAGIC, 2, total), *pieces]))
-    else:
-        files.append((path, text))
+    files.append((path, _glb(text, parts, blob_length) if glb else text))
     return files, result
+
+
+def _glb(text: list[bytes], parts: list, blob_length: int) -> list:
+    """The pieces of a ``.glb``: header, the JSON chunk (``text``, space-padded) and, when
+    ``blob_length``, the BIN chunk (``parts``, bytes-like, zero-padded)."""
+    size = sum(len(t) for t in text)
+    pad = b" " * (-size % 4)
+    pieces = [struct.pack("<II", size + len(pad), CHUNK_JSON), *text, pad]
+    if blob_length:
+        zeros = b"\0" * (-blob_length % 4)
+        pieces += [struct.pack("<II", blob_length + len(zeros), CHUNK_BIN), *parts, zeros]
+    total = 12 + 8 + size + len(pad) + (8 + blob_length + len(zeros) if blob_length else 0)
+    return [struct.pack("<III", GLB_MAGIC, 2, total), *pieces]
+
+
+def write_document(gltf: dict, blob: bytes, path) -> list[Path]:
+    """Write a new glTF document atomically: ``gltf`` (its JSON, whose one buffer, when it
+    has one, is ``blob``) as a ``.glb``, or as a ``.gltf`` with ``<name>.bin`` beside it
+    (the buffer's ``uri`` is set here). Encoded as every glTF tweenkit writes
+    (:func:`_encoder`); ``gltf`` is not changed. Returns the files written."""
+    path = Path(path)
+    if path.suffix.lower() not in (".glb", ".gltf"):
+        raise UsageError(f"{path}: output must end in .glb or .gltf")
+    d = dict(gltf)
+    files: list[tuple[Path, bytes | list]] = []
+    if path.suffix.lower() != ".glb" and blob:
+        bin_path = path.with_suffix(".bin")
+        d["buffers"] = [dict(d["buffers"][0], uri=urllib.parse.quote(bin_path.name))]
+        files.append((bin_path, blob))
+    try:
+        text = _dumps(d, {})
+    except ValueError as exc:  # UnicodeEncodeError included
+        raise OutputError(f"{path}: cannot write: {exc}") from None
+    files.append((path, _glb(text, [blob], len(blob)) if path.suffix.lower() == ".glb" else text))
+    return write_atomically(files, root=path.parent)
 
 
 def write(scene: Scene, path, *, overwrite_inputs: bool = False) -> WriteResult:

@@ -53,13 +53,13 @@ import re
 import shutil
 import tempfile
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from tweenkit.errors import OutputError, UsageError
-from tweenkit.io.files import same_file, write_atomically
+from tweenkit.io.files import WriteResult, same_file, write_atomically
 from tweenkit.io.usd_curves import (
     AXIS_OPS,
     EULER3_OPS,
@@ -89,12 +89,6 @@ class UsdWriteOptions:
 
 
 USD_WRITE_DEFAULTS = UsdWriteOptions()
-
-
-@dataclass
-class WriteResult:
-    files: list[Path] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
 
 
 # ---------------------------------------------------------------------------------------------

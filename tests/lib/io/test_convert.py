@@ -178,7 +178,7 @@ def test_pxr_evaluates_the_xform_ops_as_the_gltf_source(converted):
 
 def world_matrices(scene, anim, t: float) -> list[np.ndarray]:
     """Node world matrices at time ``t`` (seconds) with ``anim`` applied."""
-    from tweenkit.pipelines.convert import _trs
+    from tweenkit.io.usd_curves import trs_matrix
 
     pose = {(c.node, c.path): c.track.evaluate([t])[0] for c in (anim.channels if anim else [])}
     local = []
@@ -186,8 +186,9 @@ def world_matrices(scene, anim, t: float) -> list[np.ndarray]:
         if n.matrix is not None and not any((n.index, p) in pose for p in ("translation", "rotation", "scale")):
             local.append(np.asarray(n.matrix, float))
         else:
-            local.append(_trs(pose.get((n.index, "translation"), n.translation),
-                              pose.get((n.index, "rotation"), n.rotation), pose.get((n.index, "scale"), n.scale)))
+            trs = [np.asarray(pose.get((n.index, k), getattr(n, k)), float)[None]
+                   for k in ("translation", "rotation", "scale")]
+            local.append(trs_matrix(*trs)[0])
     world = [None] * len(scene.nodes)
 
     def w(i):
