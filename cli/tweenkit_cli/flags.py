@@ -18,7 +18,7 @@ FLAGS = {
     "max_samples": "--max-samples", "force": "--force", "uri_root": "--uri-root", "overwrite_inputs": "--in-place",
     "suffix": "--suffix", "jobs": "--jobs", "scheduler": "--dask-scheduler", "severity": "--severity",
     "only": "--only", "ignore": "--ignore", "orders": "--order", "margin_deg": "--margin",
-    "write_orient": "--write-orient", "plot_top": "--plot-top",
+    "write_orient": "--write-orient", "plot_top": "--plot-top", "plot_dir": "--plot", "html": "--html",
 }
 
 _NAME = re.compile(r"`([a-z_]+)`")

@@ -6,8 +6,8 @@ the library) are imported inside the function, so ``tweenkit --help`` stays
 fast. The exit code is returned: 2 when any input is unreadable, else 1 when
 any channel is flagged, else 0. A bad file is reported and the batch goes on.
 
-The work is :func:`tweenkit.pipelines.gimbal.gimbal_files`; the command
-parses, names and writes the plots, and renders the report.
+The work (findings, plots, the HTML page) is
+:func:`tweenkit.pipelines.gimbal.gimbal_batch`; the command parses and renders.
 """
 from __future__ import annotations
 
@@ -65,68 +65,29 @@ def gimbal(
     max_samples: Optional[int] = max_samples_option(),
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
-    from tweenkit.errors import UsageError
     from tweenkit.measurement.gimbal import check_margin, check_orders
-    from tweenkit.pipelines.inputs import expand
-
-    orders = check_orders(order)
-    threshold = check_margin(margin)
-    if plot is not None and plot.exists() and not plot.is_dir():
-        raise UsageError(f"--plot {plot}: not a folder")
-
-    plot_top = check_plot_top(plot_top)
-    check_html_target(html)
-    if plot is not None:
-        from tweenkit.extras import require
-
-        require("plots", "--plot")  # the workers draw; say it here, once
-
     from tweenkit.parallel.batch import Runner
-    from tweenkit.pipelines.gimbal import gimbal_files
+    from tweenkit.pipelines.gimbal import gimbal_batch
+    from tweenkit.pipelines.inputs import expand
 
     from . import render_gimbal as R
 
+    orders, threshold = check_orders(order), check_margin(margin)
+    plot_top = check_plot_top(plot_top)
+    check_html_target(html)
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
-    plots = []
-
-    def write_plots(r):
-        nonlocal plots
-        if plot is not None and r.error is None:
-            plots += R.write_pngs(r.path, [f for f in r.findings if f.flagged], r.pngs, plot,
-                                  taken={p.name for p in plots})
-        r.pngs = []  # keep a large batch's memory flat
-
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
-        done = gimbal_files(files, missing, runner=runner, orders=orders, threshold=threshold,
-                            plot=plot is not None, force=force, progress=bars.task("gimbal"), each=write_plots)
-        results = [(r.path, r.findings, as_flags(r.error)) for r in done]   # files by path, then missing inputs
-        errors = [e for _, _, e in results if e is not None]
-        page = None
-        if html is not None:
-            from tweenkit.report.html import gimbal_html_page
-
-            page = gimbal_html_page(results, threshold, runner, plot_top=plot_top, progress=bars.task("plots"))
-
-    for message in errors:
+        done = gimbal_batch(files, missing, runner=runner, orders=orders, threshold=threshold, plot_dir=plot,
+                            html=html, plot_top=plot_top, force=force, progress=bars.task, wording=as_flags)
+    results = [(r.path, r.findings, r.error) for r in done.results]   # files by path, then missing inputs
+    for message in done.errors:
         error(message)
-    if format is GimbalFormat.json:
-        report = R.gimbal_json(results)
-    elif format is GimbalFormat.csv:
-        report = R.gimbal_csv(results)
-    else:
-        report = R.gimbal_text(results, threshold)
-    if page is not None:
-        from tweenkit.report.html import write_page
-
-        write_page(page, html)
-    R.emit(report, output)
-    if plots and not quiet:
-        print(f"gimbal: wrote {len(plots)} plot(s) to {plot}", file=sys.stderr)
-    if page is not None and not quiet:
+    renderers = {GimbalFormat.json: R.gimbal_json, GimbalFormat.csv: R.gimbal_csv}
+    R.emit(renderers[format](results) if format in renderers else R.gimbal_text(results, threshold), output)
+    if done.plots and not quiet:
+        print(f"gimbal: wrote {len(done.plots)} plot(s) to {plot}", file=sys.stderr)
+    if done.page is not None and not quiet:
         print(f"gimbal: wrote {html}", file=sys.stderr)
     _finished_line("gimbal", len(files), runner.stats, bars.enabled)
-    if errors:
-        return exits.USAGE
-    flagged = any(f.flagged for _, fs, _ in results if fs for f in fs)
-    return exits.FINDINGS if flagged else exits.OK
+    return exits.USAGE if done.errors else exits.FINDINGS if done.flagged else exits.OK

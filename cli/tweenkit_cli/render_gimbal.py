@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import csv
 import io
-import re
-from pathlib import Path
 
 from .render import emit, one_line, records_json  # noqa: F401  (emit re-exported for gimbal_cmd)
 
@@ -150,40 +148,3 @@ def gimbal_text(results, threshold: float) -> str:
     if not rows and readable:
         con.print("no rotation channels")
     return buf.getvalue()
-
-
-def _safe(part: str, limit: int = 60) -> str:
-    s = re.sub(r"[^A-Za-z0-9._-]+", "_", str(part)).strip("._")
-    return s[:limit] or "_"
-
-
-def plot_name(path, f) -> str:
-    """``<file stem>__<animation>__<node>__<order>.png``, each part reduced to ``[A-Za-z0-9._-]``."""
-    return "__".join(_safe(p) for p in (Path(path).stem, f.animation, f.node, f.order)) + ".png"
-
-
-def write_pngs(path, findings, pngs, folder: Path, taken=()) -> list[Path]:
-    """Write ``pngs[i]`` (drawn by :func:`tweenkit.pipelines.gimbal.gimbal_file`, in a worker) for ``findings[i]`` into
-    ``folder`` (created if missing), named by :func:`plot_name`; a name already in ``taken`` (or
-    earlier in this call) gets ``__2``, ``__3``, … Atomic per call."""
-    if not findings:
-        return []
-    if len(pngs) != len(findings):
-        raise ValueError(f"Expected one PNG per finding ({len(findings)}), got {len(pngs)}.")
-    from tweenkit.io.files import write_atomically
-
-    folder = Path(folder)
-    # Missing folders are made by the command's transaction, and removed again if it fails.
-    root = next(p for p in [folder, *folder.parents] if p.is_dir()) if folder.parents else Path(".")
-    taken = set(taken)
-    out = []
-    for f, png in zip(findings, pngs):
-        name = plot_name(path, f)
-        n = 2
-        while name in taken:
-            name = plot_name(path, f)[:-4] + f"__{n}.png"
-            n += 1
-        taken.add(name)
-        out.append((folder / name, png))
-    write_atomically(out, root=root)
-    return [p for p, _ in out]

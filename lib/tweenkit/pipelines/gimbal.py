@@ -6,18 +6,23 @@ cluster): load as every command loads, analyse every rotation channel, and with
 ``plot`` draw each flagged channel with the one lock-zone figure of
 :mod:`tweenkit.report.html`. :func:`gimbal_files` maps it over a batch and
 returns the results in path order, missing inputs last; a bad file is an
-error result and the batch goes on.
+error result and the batch goes on. :func:`gimbal_batch` is the whole command:
+that, the plots written into a folder as they arrive, and the HTML page.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
-from tweenkit.errors import TweenkitError
+from tweenkit.errors import TweenkitError, UsageError
+from tweenkit.extras import require
+from tweenkit.io.files import write_atomically
 from tweenkit.measurement.gimbal import analyze
 from tweenkit.operations.repair import load_checked
 from tweenkit.parallel.batch import crash_message
+from tweenkit.report.html import DEFAULT_PLOT_TOP, figure_bytes, gimbal_curves, gimbal_html_page, write_page
 
 
 @dataclass
@@ -45,8 +50,6 @@ def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
         return GimbalFileResult(Path(path), None, str(exc))
     pngs = []
     if plot:
-        from tweenkit.report.html import figure_bytes, gimbal_curves
-
         pngs = [figure_bytes(gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=threshold))
                 for f in findings if f.flagged]
     return GimbalFileResult(Path(path), findings, None, pngs)
@@ -69,3 +72,91 @@ def gimbal_files(files, missing=(), *, runner, orders=None, threshold: float = 1
             each(r)
         results.append(r)
     return results + [GimbalFileResult(Path(e.file), None, str(e)) for e in missing]
+
+
+def _safe(part: str, limit: int = 60) -> str:
+    s = re.sub(r"[^A-Za-z0-9._-]+", "_", str(part)).strip("._")
+    return s[:limit] or "_"
+
+
+def plot_name(path, finding) -> str:
+    """``<file stem>__<animation>__<node>__<order>.png``, each part reduced to ``[A-Za-z0-9._-]``."""
+    return "__".join(_safe(p) for p in (Path(path).stem, finding.animation, finding.node, finding.order)) + ".png"
+
+
+def write_plots(result: GimbalFileResult, folder: Path, taken=()) -> list[Path]:
+    """Write the PNGs of ``result`` (drawn by :func:`gimbal_file`, one per flagged finding) into
+    ``folder`` (created if missing), named by :func:`plot_name`; a name already in ``taken`` (or
+    earlier in this call) gets ``__2``, ``__3``, … Atomic per call."""
+    flagged = [f for f in result.findings or [] if f.flagged]
+    if not flagged:
+        return []
+    if len(result.pngs) != len(flagged):
+        raise ValueError(f"Expected one PNG per flagged finding ({len(flagged)}), got {len(result.pngs)}.")
+    folder = Path(folder)
+    # Missing folders are made by the command's transaction, and removed again if it fails.
+    root = next(p for p in [folder, *folder.parents] if p.is_dir()) if folder.parents else Path(".")
+    taken = set(taken)
+    out = []
+    for f, png in zip(flagged, result.pngs):
+        name = plot_name(result.path, f)
+        n = 2
+        while name in taken:
+            name = plot_name(result.path, f)[:-4] + f"__{n}.png"
+            n += 1
+        taken.add(name)
+        out.append((folder / name, png))
+    write_atomically(out, root=root)
+    return [p for p, _ in out]
+
+
+@dataclass
+class GimbalBatch:
+    """What ``tweenkit gimbal`` produced: the per-file results (path order, missing inputs
+    last), the plots written (when a ``plot_dir`` was given) and the HTML page written."""
+
+    results: list[GimbalFileResult]
+    plots: list[Path] = field(default_factory=list)
+    page: Path | None = None
+
+    @property
+    def errors(self) -> list[str]:
+        return [r.error for r in self.results if r.error is not None]
+
+    @property
+    def flagged(self) -> bool:
+        return any(f.flagged for r in self.results for f in r.findings or [])
+
+
+def gimbal_batch(files, missing=(), *, runner, orders=None, threshold: float = 10.0, plot_dir=None,
+                 html=None, plot_top: int = DEFAULT_PLOT_TOP, force: bool = False, progress=None,
+                 wording=None) -> GimbalBatch:
+    """:func:`gimbal_files`, with ``plot_dir`` each flagged channel's PNG written there as its file
+    arrives (so a large batch's memory stays flat), and with ``html`` the page
+    (:func:`tweenkit.report.html.gimbal_html_page`, ``plot_top`` plots) written to that path.
+    ``progress(stage)``: a progress task for ``"gimbal"`` and ``"plots"``, or None.
+    ``wording(message)``: how the results' error messages read, in the page too (the CLI
+    names its flags where the library names fields)."""
+    if plot_dir is not None:
+        plot_dir = Path(plot_dir)
+        if plot_dir.exists() and not plot_dir.is_dir():
+            raise UsageError(f"`plot_dir` {plot_dir}: not a folder")
+        require("plots", "`plot_dir`")  # the workers draw; say it here, once
+    task = progress or (lambda stage: None)
+    batch = GimbalBatch([])
+
+    def each(r):
+        if plot_dir is not None and r.error is None:
+            batch.plots += write_plots(r, plot_dir, taken={p.name for p in batch.plots})
+        r.pngs = []
+
+    batch.results = gimbal_files(files, missing, runner=runner, orders=orders, threshold=threshold,
+                                 plot=plot_dir is not None, force=force, progress=task("gimbal"), each=each)
+    if wording is not None:
+        for r in batch.results:
+            r.error = wording(r.error)
+    if html is not None:
+        rows = [(r.path, r.findings, r.error) for r in batch.results]
+        page = gimbal_html_page(rows, threshold, runner, plot_top=plot_top, progress=task("plots"))
+        batch.page = write_page(page, html)
+    return batch
