@@ -104,6 +104,20 @@ def rotation_file(tmp_path: Path, name: str = "f.gltf", quats=None, times=(0.0, 
     return path
 
 
+#: The OASIS SARIF 2.1.0 schema (tests/lib/report/README.md says where it comes from).
+SARIF_SCHEMA = ROOT / "tests" / "lib" / "report" / "sarif-schema-2.1.0.json"
+
+
+def sarif_errors(log: dict) -> list[str]:
+    """What is wrong with a SARIF log by the OASIS schema (jsonschema, draft 4), worst-placed first."""
+    import jsonschema  # the test extra; only the SARIF tests need it
+
+    schema = json.loads(SARIF_SCHEMA.read_text(encoding="utf-8"))
+    validator = jsonschema.Draft4Validator(schema, format_checker=jsonschema.Draft4Validator.FORMAT_CHECKER)
+    errors = sorted(validator.iter_errors(log), key=lambda e: list(e.absolute_path))
+    return [f"{list(e.absolute_path)}: {e.message}" for e in errors]
+
+
 def run_cli(capsys, *args) -> tuple[int, str, str]:
     """``tweenkit ARGS`` through ``main()`` (no subprocess): exit code, stdout, stderr."""
     from tweenkit_cli.app import main

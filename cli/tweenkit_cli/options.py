@@ -36,6 +36,8 @@ class CheckFormat(str, Enum):
     text = "text"
     json = "json"
     junit = "junit"
+    sarif = "sarif"
+    github = "github"
 
 
 def output_target(input, output, in_place: bool):

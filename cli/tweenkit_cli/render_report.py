@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 from tweenkit.measurement.ranking import worst_first
 
@@ -87,11 +89,15 @@ REPORT_FORMATS = {"text": report_text, "json": report_json, "csv": report_csv, "
 # check ---------------------------------------------------------------------------------------
 
 
-def check_json(results, summary) -> str:
+# Each check rendering takes the results, their summary and the rules as data
+# (tweenkit.rules.describe_rules for the run's configuration).
+
+
+def check_json(results, summary, rules=None) -> str:
     return records_json({"files": [r.to_dict() for r in results], "summary": summary}, depth=4)
 
 
-def check_junit(results, summary) -> str:
+def check_junit(results, summary, rules=None) -> str:
     """JUnit XML: one testcase per file and animation; failures name channel, figure and threshold."""
     suite = ET.Element("testsuite", name="tweenkit check")
     cases = failures = errors = 0
@@ -127,7 +133,7 @@ def check_junit(results, summary) -> str:
     return ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n"
 
 
-def check_text(results, summary) -> str:
+def check_text(results, summary, rules=None) -> str:
     buf = io.StringIO()
     con = _console(buf)
     mark = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}
@@ -144,4 +150,37 @@ def check_text(results, summary) -> str:
     return buf.getvalue()
 
 
-CHECK_FORMATS = {"text": check_text, "json": check_json, "junit": check_junit}
+def check_sarif(results, summary, rules) -> str:
+    """SARIF 2.1.0 (:func:`tweenkit.report.sarif.sarif_log`), file URIs relative to the working folder."""
+    from tweenkit.report.sarif import sarif_log
+
+    return json.dumps(sarif_log(results, rules, Path.cwd()), indent=2)
+
+
+def _command_data(text: str) -> str:
+    """A workflow command's message, escaped as GitHub's runner expects (``%``, CR, LF)."""
+    return text.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+
+
+def _command_property(text: str) -> str:
+    """A workflow command's property value, escaped (the message's escapes, and ``:`` ``,``)."""
+    return _command_data(text).replace(":", "%3A").replace(",", "%2C")
+
+
+def check_github(results, summary, rules=None) -> str:
+    """GitHub Actions workflow commands, one per finding (``::error file=…,line=…,title=CODE::message``)
+    and one per unreadable file (:func:`tweenkit.report.annotations.annotations`)."""
+    from tweenkit.report.annotations import annotations
+
+    lines = []
+    for a in annotations(results, Path.cwd()):
+        props = [f"file={_command_property(a.file)}"]
+        if a.line is not None:
+            props.append(f"line={a.line}")
+        props.append(f"title={_command_property(a.title)}")
+        lines.append(f"::{a.level} {','.join(props)}::{_command_data(a.message)}")
+    return "".join(line + "\n" for line in lines)
+
+
+CHECK_FORMATS = {"text": check_text, "json": check_json, "junit": check_junit, "sarif": check_sarif,
+                 "github": check_github}

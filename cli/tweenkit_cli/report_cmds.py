@@ -237,6 +237,7 @@ def check(
     from tweenkit.pipelines.check import check_files, options_from, summarize
     from tweenkit.pipelines.config import load_defaults
     from tweenkit.pipelines.inputs import expand
+    from tweenkit.rules import describe_rules
 
     from .render import emit
     from .render_report import CHECK_FORMATS
@@ -271,7 +272,7 @@ def check(
         if not quiet:
             print(f"check: wrote {html}", file=sys.stderr)
     _finished_line("check", len(files), runner.stats, bars.enabled)
-    emit(CHECK_FORMATS[format.value](results, summarize(results)), output)
+    emit(CHECK_FORMATS[format.value](results, summarize(results), describe_rules(opts.rules())), output)
     return exits.worst(r.status for r in results)
 
 

@@ -6,22 +6,19 @@ import copy
 import json
 from pathlib import Path
 
-import jsonschema
 import pytest
 
-from helpers import rotation_file
+from helpers import rotation_file, sarif_errors
 from tweenkit.pipelines.check import CheckOptions, FileResult, check_file
 from tweenkit.report.sarif import SRCROOT, logical_kind, rule_name, sarif_log
 from tweenkit.rules import CODES, Finding, describe_rules, make_config
 
-SCHEMA = json.loads((Path(__file__).with_name("sarif-schema-2.1.0.json")).read_text(encoding="utf-8"))
-VALIDATOR = jsonschema.Draft4Validator(SCHEMA, format_checker=jsonschema.Draft4Validator.FORMAT_CHECKER)
 RULES = describe_rules()
 
 
 def assert_valid(log: dict) -> None:
-    errors = sorted(VALIDATOR.iter_errors(log), key=lambda e: list(e.absolute_path))
-    assert not errors, "; ".join(f"{list(e.absolute_path)}: {e.message}" for e in errors[:5])
+    errors = sarif_errors(log)
+    assert not errors, "; ".join(errors[:5])
 
 
 def _non_increasing(tmp_path, name="bad.gltf"):
@@ -53,7 +50,7 @@ def test_the_schema_rejects_what_it_should():
                    lambda d: d["runs"][0]["tool"]["driver"].update(rules=[{"name": "no id"}])):
         bad = copy.deepcopy(good)
         change(bad)
-        assert list(VALIDATOR.iter_errors(bad)), bad
+        assert sarif_errors(bad), bad
 
 
 def test_a_failed_a_broken_and_a_good_file(checked):
