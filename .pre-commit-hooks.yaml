@@ -1,0 +1,14 @@
+# pre-commit hooks of tweenkit (https://pre-commit.com): `repo` = this repository, `rev` = a tag or commit.
+# tweenkit-check runs `tweenkit check` over the staged glTF and USD files: exit 1 (the hook fails) when a
+# file breaks an animation rule at error severity or exceeds --max-angle, exit 2 when one cannot be read.
+# Settings come from [tool.tweenkit] in the checked repository's pyproject.toml, or from `args`.
+# USD files need usd-core in the hook's environment: `additional_dependencies: [usd-core]`.
+- id: tweenkit-check
+  name: tweenkit check
+  description: Check animated glTF 2.0 and USD files (animation data rules and resampling error).
+  entry: tweenkit check
+  args: [--quiet]
+  language: python
+  files: '(?i)\.(gltf|glb|usd|usda|usdc|usdz)$'
+  types: [file]
+  pass_filenames: true
