@@ -14,6 +14,7 @@ import unicodedata
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "docs"))
@@ -132,10 +133,11 @@ def test_command_lines_use_real_options(page):
         lines = body.splitlines()
         for i, line in enumerate(lines):
             m = re.match(r"(?:\$ )?tweenkit +([a-z]+)\b(.*)", line)
-            if not m:
+            step = re.match(r" *(?:- )?(?:run|script): +tweenkit +([a-z]+)\b(.*)", line)   # a CI step (YAML)
+            if not (m or step):
                 continue
-            command, rest = m.groups()
-            for more in lines[i + 1:]:     # usage continued on indented lines
+            command, rest = (m or step).groups()
+            for more in lines[i + 1:] if m else ():     # usage continued on indented lines
                 if not more.startswith(" ") or more.lstrip().startswith(("$", "#", "→")):
                     break
                 rest += " " + more
@@ -147,6 +149,18 @@ def test_command_lines_use_real_options(page):
                 if opt not in options[command]:
                     bad.append(f"tweenkit {command} {opt}")
     assert not bad, f"{page.relative_to(ROOT)} shows options that `--help` does not have: {sorted(set(bad))}"
+
+
+def test_readme_ci_snippets_are_yaml_and_name_the_hook():
+    """README.md's "In CI" YAML parses, and its pre-commit snippet names the hook .pre-commit-hooks.yaml has."""
+    blocks = [yaml.safe_load(b) for b in _blocks(README.read_text(encoding="utf-8"), "yaml")]
+    assert len(blocks) == 3
+    hooks = {h["id"] for h in yaml.safe_load((ROOT / ".pre-commit-hooks.yaml").read_text())}
+    config = next(b for b in blocks if isinstance(b, dict) and "repos" in b)
+    assert {h["id"] for r in config["repos"] for h in r["hooks"]} <= hooks
+    steps = next(b for b in blocks if isinstance(b, dict) and "steps" in b)["steps"]
+    assert any("upload-sarif" in s.get("uses", "") for s in steps)
+    assert any("--format github" in s.get("run", "") for s in steps)
 
 
 def test_readme_library_example_runs(tmp_path, monkeypatch):
