@@ -24,6 +24,11 @@ FLAGS = {
 _NAME = re.compile(r"`([a-z_]+)`")
 
 
+def flagged_rules(rules: list[dict]) -> list[dict]:
+    """:func:`tweenkit.rules.describe_rules` rows with their descriptions in flags."""
+    return [dict(r, description=as_flags(r["description"])) for r in rules]
+
+
 def as_flags(text) -> str:
     """``text`` with every backticked option name replaced by its flag."""
     if text is None:

@@ -19,7 +19,7 @@ from typing import List, Optional
 import typer
 
 from . import exits
-from .flags import as_flags
+from .flags import as_flags, flagged_rules
 from .options import (
     CheckFormat,
     Method,
@@ -259,6 +259,8 @@ def check(
         results = check_files(files, opts, missing, runner=runner, progress=bars.task("check"))
         for r in results:
             r.error = as_flags(r.error)
+            for f in r.findings:   # thresholds are named by their fields in the library
+                f.message = as_flags(f.message)
         page = None
         if html is not None:
             from tweenkit.report.html import check_html_page
@@ -272,7 +274,7 @@ def check(
         if not quiet:
             print(f"check: wrote {html}", file=sys.stderr)
     _finished_line("check", len(files), runner.stats, bars.enabled)
-    emit(CHECK_FORMATS[format.value](results, summarize(results), describe_rules(opts.rules())), output)
+    emit(CHECK_FORMATS[format.value](results, summarize(results), flagged_rules(describe_rules(opts.rules()))), output)
     return exits.worst(r.status for r in results)
 
 

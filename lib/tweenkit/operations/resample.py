@@ -32,7 +32,7 @@ METHODS = {
     "auto": "follow each track's own interpolation (glTF: slerp, STEP or CUBICSPLINE)",
     "slerp": "spherical interpolation between the bracketing source keys",
     "lerp": "normalized linear interpolation (nlerp) between the bracketing source keys",
-    "euler": "linear interpolation of unwrapped Euler angles in --euler-order",
+    "euler": "linear interpolation of unwrapped Euler angles in `euler_order`",
 }
 
 

@@ -127,11 +127,11 @@ def _threshold_findings(report, opts: CheckOptions, config: RuleConfig) -> list[
     for c in report.channels:
         if opts.max_angle is not None and c.max_angle_deg is not None and c.max_angle_deg > opts.max_angle:
             out.append(angle.finding(f"{where(c)}: {c.max_angle_deg:.4g}° at {c.worst_time:g} s exceeds "
-                                     f"--max-angle {opts.max_angle:g}°",
+                                     f"`max_angle` {opts.max_angle:g}°",
                                      animation=c.animation, node=c.node, time=c.worst_time))
         if opts.max_distance is not None and c.max_distance > opts.max_distance and c.path == "rotation":
             out.append(dist.finding(f"{where(c)}: {c.max_distance:.4g} units at {c.distance_time:g} s (shell "
-                                    f"{c.shell_distance:g}) exceeds --max-distance {opts.max_distance:g}",
+                                    f"{c.shell_distance:g}) exceeds `max_distance` {opts.max_distance:g}",
                                     animation=c.animation, node=c.node, time=c.distance_time))
     return config.apply(out)
 

@@ -251,7 +251,7 @@ def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
     except ImportError:  # matplotlib is the extra "plots"
         from tweenkit.extras import missing
 
-        raise missing("plots", "--html") from None
+        raise missing("plots", "`html`") from None
     c = curves
     with matplotlib.rc_context({"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True}):
         fig = Figure(figsize=FIGURE_SIZE, dpi=FIGURE_DPI)

@@ -43,13 +43,13 @@ from tweenkit.rules.scene_rules import (
 class MaxAngleExceeded(Rule):
     code = "TWEENKIT_MAX_ANGLE_EXCEEDED"
     scope = "threshold"
-    description = "the resampled curve strays from the source by more than --max-angle (degrees)"
+    description = "the resampled curve strays from the source by more than `max_angle` (degrees)"
 
 
 class MaxDistanceExceeded(Rule):
     code = "TWEENKIT_MAX_DISTANCE_EXCEEDED"
     scope = "threshold"
-    description = "a virtual vertex at the shell distance strays by more than --max-distance (scene units)"
+    description = "a virtual vertex at the shell distance strays by more than `max_distance` (scene units)"
 
 
 class NotMeasured(Rule):
