@@ -549,9 +549,6 @@ BAD_JSON = {
     "required EXT_meshopt_compression": (lambda d: d.update(extensionsRequired=["EXT_meshopt_compression"],
                                                             extensionsUsed=["EXT_meshopt_compression"]),
                                          "/extensionsRequired/0"),
-    "required KHR_draco_mesh_compression": (lambda d: d.update(extensionsRequired=["KHR_draco_mesh_compression"],
-                                                               extensionsUsed=["KHR_draco_mesh_compression"]),
-                                            "/extensionsRequired/0"),
     "node loop": (lambda d: (d["nodes"].append({"children": [0]}), d["nodes"][0].update(children=[1])), "/nodes/0"),
 }
 
@@ -683,7 +680,7 @@ def test_a_batch_goes_on_past_bad_files(capsys, tmp_path):
     assert code == 2 and status == {"bad.gltf": "error", "good.gltf": "passed", "spec.gltf": "failed"}
 
 
-@pytest.mark.parametrize("ext", ["EXT_meshopt_compression", "KHR_draco_mesh_compression"])
+@pytest.mark.parametrize("ext", ["EXT_meshopt_compression"])  # Draco is read: tests/lib/io/test_draco.py
 def test_required_extensions_are_named(capsys, tmp_path, ext):
     path = _edit(_good(tmp_path), lambda d: d.update(extensionsRequired=[ext], extensionsUsed=[ext]))
     for cmd in ("inspect", "check"):

@@ -1,7 +1,7 @@
 """The optional parts of tweenkit, the pip extras that install them, and the message when one is missing.
 
 ``pip install tweenkit`` is the glTF tool and library: numpy, pygltflib, typer
-and rich (84 MiB installed). Three jobs need more, and each imports its module
+and rich (84 MiB installed). Four jobs need more, and each imports its module
 lazily, only when asked for it:
 
 ==========  ===================  ========================================  ===========================
@@ -10,6 +10,7 @@ extra       module (package)     for                                       insta
 ``usd``     pxr (usd-core)       reading and writing ``.usd*``, convert    208 MiB
 ``plots``   matplotlib           ``--html`` reports, ``gimbal --plot``     98 MiB
 ``dask``    distributed          ``--dask-scheduler``                      38 MiB
+``draco``   DracoPy              the vertices of Draco-compressed meshes   18 MiB
 ==========  ===================  ========================================  ===========================
 
 (``samples``, trimesh, only regenerates ``samples/`` with ``samples/make_samples.py``.)
@@ -23,7 +24,8 @@ import importlib.util
 from tweenkit.errors import MissingDependencyError
 
 #: extra -> (the module tweenkit imports, the package that provides it)
-EXTRAS = {"usd": ("pxr", "usd-core"), "plots": ("matplotlib", "matplotlib"), "dask": ("distributed", "distributed")}
+EXTRAS = {"usd": ("pxr", "usd-core"), "plots": ("matplotlib", "matplotlib"), "dask": ("distributed", "distributed"),
+          "draco": ("DracoPy", "DracoPy")}
 
 
 def install_hint(extra: str) -> str:

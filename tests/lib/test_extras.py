@@ -32,17 +32,19 @@ def test_pyproject_declares_the_extras():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     core = " ".join(project["dependencies"])
     extra = project["optional-dependencies"]
-    for package in ("usd-core", "matplotlib", "trimesh", "distributed", "scipy"):
+    for package in ("usd-core", "matplotlib", "trimesh", "distributed", "scipy", "DracoPy"):
         assert package not in core
     assert extra["usd"] == ["usd-core>=24.0"] and extra["plots"] == ["matplotlib>=3.6"]
     assert extra["samples"] == ["trimesh>=4.0"] and extra["dask"] == ["distributed>=2023.1"]
-    for name in ("usd", "plots", "dask", "samples"):  # .ci/run installs [test]: it must hold them all
+    assert extra["draco"] == ["DracoPy>=2.2"]
+    for name in ("usd", "plots", "dask", "samples", "draco"):  # .ci/run installs [test]: it must hold them all
         assert set(extra[name]) <= set(extra["test"]), name
     for e, (module, package) in extras.EXTRAS.items():
         assert any(r.startswith(package) for r in extra[e]), e
 
 
-@pytest.mark.parametrize("extra,module", [("usd", "pxr"), ("plots", "matplotlib"), ("dask", "distributed")])
+@pytest.mark.parametrize("extra,module", [("usd", "pxr"), ("plots", "matplotlib"), ("dask", "distributed"),
+                                          ("draco", "DracoPy")])
 def test_require_names_the_extra(monkeypatch, extra, module):
     assert extras.available(extra)
     extras.require(extra, "this job")
@@ -79,7 +81,7 @@ def test_html_figures_without_matplotlib(monkeypatch):
 
 
 #: Modules no core job may import: the extras' modules, and scipy (a test dependency only).
-OPTIONAL = ("pxr", "matplotlib", "trimesh", "distributed", "dask", "scipy")
+OPTIONAL = ("pxr", "matplotlib", "trimesh", "distributed", "dask", "scipy", "DracoPy")
 
 
 def test_the_core_needs_no_extra(tmp_path):

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.errors import InputError
+from tweenkit.errors import InputError, MissingDependencyError
 from tweenkit.io import accessors as A
+from tweenkit.io import draco
 from tweenkit.io import resources
 from tweenkit.io.gltf_model import document_json
 from tweenkit.io.resources import MAP_MIN_BYTES, is_data_uri
@@ -102,6 +103,9 @@ class GltfDocument:
     uri_root: str | None = None
     #: No folder (a GLTF2 given without base_dir): URIs naming files are refused, data URIs read.
     detached: bool = False
+    #: Meshes measured from the POSITION min/max of Draco primitives DracoPy was not there to
+    #: decode (:meth:`mesh_positions`); a command says so in one note.
+    draco_estimated: set = field(default_factory=set, repr=False, compare=False)
 
     @property
     def json(self) -> JsonView:
@@ -211,14 +215,55 @@ class GltfDocument:
                                                "reads none; pass base_dir= (the folder its files are in), or "
                                                "embed the data (GLTF2.convert_buffers(BufferFormat.DATAURI))")
 
-    # Geometry, for the error metrics (format-neutral protocol: USD offers the same).
+    # Geometry, for the error metrics (format-neutral protocol: USD offers the same) and convert.
 
-    def _attribute(self, prim: dict, name: str, where: str):
+    def vertex_attribute(self, prim: dict, name: str, where: str) -> np.ndarray | None:
+        """Attribute ``name`` of the primitive ``prim`` at ``where`` as :meth:`accessor` gives it
+        (float64 ``(count, width)``, normalized integers as fractions), or None when the
+        primitive has none. A Draco-compressed attribute is decoded (DracoPy: a
+        :class:`~tweenkit.errors.MissingDependencyError` without it)."""
         attrs = prim.get("attributes") if isinstance(prim, dict) else None
         index = attrs.get(name) if isinstance(attrs, dict) else None
         if index is None:
             return None
+        body = draco.extension(prim)
+        ids = body.get("attributes") if body is not None else None
+        if isinstance(ids, dict) and name in ids:
+            raw = self.draco_primitive(prim, where).attributes[name]
+            acc = self.raw["accessors"][index]  # draco.decode checked it
+            out = A.finish(raw, acc["componentType"], acc.get("normalized") is True, False)
+            if out is None:
+                self.json.fail(f"/accessors/{index}/normalized", "a FLOAT accessor cannot be normalized")
+            return out
         return self.accessor(index, where=f"{where}/attributes/{name}")
+
+    def primitive_indices(self, prim: dict, where: str) -> np.ndarray | None:
+        """The primitive's vertex indices (int64, flat), decoded from Draco when it is
+        compressed; None when it has no ``indices``."""
+        if prim.get("indices") is None:
+            return None
+        if draco.extension(prim) is not None:
+            return self.draco_primitive(prim, where).indices
+        return np.asarray(self.accessor(prim["indices"], where=where + "/indices")).reshape(-1).astype(np.int64)
+
+    def draco_primitive(self, prim: dict, where: str) -> draco.Decoded:
+        """The decoded Draco primitive at ``where`` (:func:`tweenkit.io.draco.decode`), cached."""
+        key = ("draco", where)
+        if self._geometry.get(key) is None:
+            self._geometry[key] = draco.decode(self, prim, where)
+        return self._geometry[key]
+
+    def _undecodable(self, prim: dict, where: str, mesh: int) -> bool:
+        """Whether ``prim`` is a Draco primitive that cannot be decoded here (no DracoPy):
+        its mesh is then measured from POSITION min/max and counted in :attr:`draco_estimated`."""
+        if draco.extension(prim) is None:
+            return False
+        try:
+            self.draco_primitive(prim, where)
+        except MissingDependencyError:
+            self.draco_estimated.add(mesh)
+            return True
+        return False
 
     def _primitives(self, mesh: int):
         j = self.json
@@ -227,17 +272,27 @@ class GltfDocument:
             yield f"/meshes/{mesh}/primitives/{pi}", prim
 
     def mesh_positions(self, mesh: int) -> np.ndarray:
-        """All POSITION vertices of a mesh, ``(V, 3)`` in the mesh node's space."""
+        """All POSITION vertices of a mesh, ``(V, 3)`` in the mesh node's space; for a Draco
+        primitive that cannot be decoded, the corners of its POSITION min/max box."""
         key = ("positions", mesh)
         if key not in self._geometry:
-            parts = [self._attribute(p, "POSITION", w) for w, p in self._primitives(mesh)]
+            parts = [draco.corners(self, p, w) if self._undecodable(p, w, mesh) else
+                     self.vertex_attribute(p, "POSITION", w) for w, p in self._primitives(mesh)]
             parts = [p for p in parts if p is not None and p.shape[1] == 3]
             self._geometry[key] = np.concatenate(parts) if parts else np.zeros((0, 3))
         return self._geometry[key]
 
+    def undecoded_corners(self, mesh: int) -> np.ndarray:
+        """The POSITION min/max corners ``(C, 3)`` of the mesh's Draco primitives that cannot be
+        decoded here (none with DracoPy): what bounds their vertices when
+        :meth:`skinned_vertices` has to leave them out."""
+        parts = [draco.corners(self, p, w) for w, p in self._primitives(mesh) if self._undecodable(p, w, mesh)]
+        return np.concatenate(parts) if parts else np.zeros((0, 3))
+
     def skinned_vertices(self, mesh: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions ``(V, 3)``, joint slots ``(V, K)`` (int) and weights ``(V, K)`` of a
-        skinned mesh's primitives (JOINTS_n / WEIGHTS_n sets side by side)."""
+        skinned mesh's primitives (JOINTS_n / WEIGHTS_n sets side by side). Draco primitives
+        that cannot be decoded here are left out (:meth:`undecoded_corners`)."""
         key = ("skinned", mesh)
         if key not in self._geometry:
             self._geometry[key] = self._skinned_vertices(mesh)
@@ -246,11 +301,13 @@ class GltfDocument:
     def _skinned_vertices(self, mesh: int):
         pos, joints, weights = [], [], []
         for where, prim in self._primitives(mesh):
-            p = self._attribute(prim, "POSITION", where)
+            if self._undecodable(prim, where, mesh):
+                continue
+            p = self.vertex_attribute(prim, "POSITION", where)
             js, ws, n = [], [], 0
             while True:
-                j = self._attribute(prim, f"JOINTS_{n}", where)
-                w = self._attribute(prim, f"WEIGHTS_{n}", where)
+                j = self.vertex_attribute(prim, f"JOINTS_{n}", where)
+                w = self.vertex_attribute(prim, f"WEIGHTS_{n}", where)
                 if j is None or w is None:
                     break
                 js.append(j)
@@ -376,7 +433,7 @@ def _check_top(path: Path, doc) -> dict:
 
 #: Extensions that change how buffer data must be decoded; a file that *requires*
 #: one cannot be read or rewritten faithfully without a decoder tweenkit lacks.
-UNDECODABLE_EXTENSIONS = ("EXT_meshopt_compression", "KHR_meshopt_compression", "KHR_draco_mesh_compression")
+UNDECODABLE_EXTENSIONS = ("EXT_meshopt_compression", "KHR_meshopt_compression")
 
 
 def load_document(path, *, uri_root=None) -> GltfDocument:
