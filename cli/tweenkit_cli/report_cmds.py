@@ -199,6 +199,8 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
         if not quiet:
             print(f"compare: wrote {html} ({done.plots} plot(s))", file=sys.stderr)
     emit(REPORT_FORMATS[format.value](data), output)
+    if not quiet:
+        messages([f"note: {n}" for n in done.notes])
     s = data["summary"]
     over = (max_angle is not None and s["max_angle_deg"] > max_angle) or \
         (max_distance is not None and s["max_distance"] > max_distance)
@@ -272,6 +274,11 @@ def check(
             print(f"check: wrote {html}", file=sys.stderr)
     _finished_line("check", len(files), runner.stats, bars.enabled)
     emit(CHECK_FORMATS[format.value](results, summarize(results)), output)
+    estimated = [r.estimated_meshes for r in results if r.estimated_meshes]
+    if estimated and not quiet:
+        from tweenkit.io.draco import fallback_note
+
+        messages([f"note: {fallback_note(sum(estimated), len(estimated))}"])
     return exits.worst(r.status for r in results)
 
 

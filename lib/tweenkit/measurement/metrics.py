@@ -32,6 +32,7 @@ from functools import partial
 import numpy as np
 
 from tweenkit.budget import animation_where, check, curves, dense_count
+from tweenkit.io.draco import fallback_note
 from tweenkit.maths import quat as Q
 from tweenkit.measurement.matching import (
     match_animations,
@@ -221,12 +222,30 @@ def default_shell_distances(scene: Scene) -> dict[int, float]:
             if n.skin is None or n.mesh is None or not 0 <= n.skin < len(scene.skins):
                 continue
             skin = scene.skins[n.skin]
-            radius = _bind_space_radii(*doc.skinned_vertices(n.mesh), np.asarray(skin.inverse_bind))
+            ibm = np.asarray(skin.inverse_bind)
+            radius = _bind_space_radii(*doc.skinned_vertices(n.mesh), ibm)
+            box = doc.undecoded_corners(n.mesh) if hasattr(doc, "undecoded_corners") else ()
+            if len(box):  # Draco vertices not decoded: any joint may move them; their box bounds them
+                local = np.einsum("jab,cb->jca", ibm[:, :3, :3], box) + ibm[:, None, :3, 3]
+                radius = np.maximum(radius, np.linalg.norm(local, axis=2).max(axis=1))
             for slot, joint in enumerate(skin.joints):
                 if slot < len(radius) and radius[slot] >= 0 and 0 <= joint < len(scene.nodes):
                     own[joint] = max(own.get(joint, 0.0), float(radius[slot]))
     sub = _subtree_radius(scene, own)
     return {i: (sub.get(i, 0.0) or FALLBACK_SHELL) for i in range(len(scene.nodes))}
+
+
+def estimated_meshes(scene: Scene) -> int:
+    """How many meshes of ``scene`` the measures so far took from POSITION min/max: Draco
+    meshes DracoPy was not there to decode (:mod:`tweenkit.io.draco`)."""
+    return len(getattr(scene.document, "draco_estimated", ()))
+
+
+def geometry_notes(scene: Scene) -> list[str]:
+    """The note a command gives after measuring ``scene`` when :func:`estimated_meshes` is not
+    0 (one line), else none."""
+    n = estimated_meshes(scene)
+    return [fallback_note(n)] if n else []
 
 
 def root_of(scene: Scene, node: int) -> int:

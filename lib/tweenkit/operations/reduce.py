@@ -105,6 +105,7 @@ from tweenkit.errors import UsageError
 from tweenkit.measurement.matching import counterpart
 from tweenkit.measurement.metrics import (
     default_shell_distances,
+    geometry_notes,
     node_distances,
     root_of,
     splits_by_subtree,
@@ -588,6 +589,7 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
     scene.check_animation_names(opts.animations)
     summary = ReduceSummary(opts)
     shells = _shells(reference, opts) if opts.max_distance is not None else None
+    summary.notes.extend(geometry_notes(reference))
     out = []
     for anim in scene.animations:
         if not anim.selected(opts.animations) or not anim.channels:

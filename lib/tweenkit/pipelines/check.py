@@ -26,7 +26,7 @@ from pathlib import Path
 from tweenkit.errors import InputError, TweenkitError
 from tweenkit.io import GLTF_SUFFIXES, load
 from tweenkit.io.gltf_read import gc_paused
-from tweenkit.measurement.metrics import measure
+from tweenkit.measurement.metrics import estimated_meshes, measure
 from tweenkit.operations.resample import ResampleOptions, resample
 from tweenkit.parallel.batch import Runner, crash_message
 from tweenkit.rules import (
@@ -111,6 +111,8 @@ class FileResult:
     channels: list[dict] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
     animations: list[str] = field(default_factory=list)
+    #: Draco meshes measured from POSITION min/max (no DracoPy); the CLI adds them up in one note
+    estimated_meshes: int = 0
 
     def to_dict(self) -> dict:
         return {"file": self.file, "status": self.status, "error": self.error,
@@ -213,7 +215,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
     findings = sort_findings(findings + _threshold_findings(report, options, config))
     data = report.to_dict()
     return FileResult(str(path), _status(findings, options.strict), None, findings, data["channels"],
-                      data["summary"], labels)
+                      data["summary"], labels, estimated_meshes(scene))
 
 
 def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, runner=None,

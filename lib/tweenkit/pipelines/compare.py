@@ -3,9 +3,9 @@ the reference, and optionally build the ``--html`` page of the worst rotation ch
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from tweenkit.measurement.metrics import measure
+from tweenkit.measurement.metrics import geometry_notes, measure
 from tweenkit.measurement.ranking import worst_first
 from tweenkit.operations.repair import load_checked
 
@@ -18,6 +18,8 @@ class Compared:
     data: dict
     page: str | None = None
     plots: int = 0
+    #: notes on how it was measured (e.g. Draco meshes sized from POSITION min/max), one line each
+    notes: list = field(default_factory=list)
 
 
 def compare_files(reference, candidate, *, shell_distance: float | None = None, force: bool = False,
@@ -28,8 +30,9 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     ref, _ = load_checked(reference, force=force)
     cand, _ = load_checked(candidate, force=force)
     data = measure(ref, cand, shell_distance=shell_distance).to_dict()
+    notes = geometry_notes(ref)
     if not html:
-        return Compared(data)
+        return Compared(data, notes=notes)
     from tweenkit.parallel.batch import BatchStats
     from tweenkit.report import html as H
 
@@ -38,4 +41,4 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     keys = [(c["animation_index"], c["node_index"]) for c in chans]
     figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)})
     stats = BatchStats(items=1, elapsed=time.perf_counter() - t0)
-    return Compared(data, H.compare_page(data, figures, plot_top=plot_top, stats=stats), len(figures))
+    return Compared(data, H.compare_page(data, figures, plot_top=plot_top, stats=stats), len(figures), notes)

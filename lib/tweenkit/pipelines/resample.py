@@ -212,6 +212,10 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
         report = measure(scene, new, shell_distance=job.shell_distance, fps=job.options.fps,
                          method=job.options.method)
         report.candidate = str(dst)
+    if job.measure or job.reduce is not None:
+        from tweenkit.measurement.metrics import geometry_notes
+
+        summary.notes.extend(geometry_notes(scene))
     extra = dict(job.save_options) if dst.suffix.lower() in USD_SUFFIXES else {}
     written = save(new, dst, overwrite_inputs=job.overwrite_inputs, **extra)
     return Resampled(scene, new, summary, repairs, reduced, report, written)
