@@ -67,7 +67,7 @@ import numpy as np
 
 from tweenkit.budget import animation_where, check, curves
 from tweenkit.errors import InputError, OutputError, UsageError
-from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
+from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, draco, load, output_format
 from tweenkit.io.files import same_file, write_atomically
 from tweenkit.io.usd_curves import matrix_trs
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
@@ -322,9 +322,11 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
     for k, prim in enumerate(m.get("primitives", [])):
         where = f"/meshes/{mesh_index}/primitives/{k}"
         attrs = prim["attributes"]
-        pts = np.asarray(doc.accessor(attrs["POSITION"], where=where + "/attributes/POSITION"), dtype=np.float32)
+        vertex = _vertex_reader(doc, prim, where)
+        pts = np.asarray(vertex("POSITION"), dtype=np.float32)
         if "indices" in prim:
-            idx = np.asarray(doc.accessor(prim["indices"], where=where + "/indices")).reshape(-1).astype(np.int32)
+            with draco.required(doc, where, "converting it"):
+                idx = doc.primitive_indices(prim, where).astype(np.int32)
         else:
             idx = np.arange(len(pts), dtype=np.int32)
         if len(idx) % 3:
@@ -339,12 +341,11 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
             mesh.CreateExtentAttr(Vt.Vec3fArray([pxr.Gf.Vec3f(*map(float, pts.min(0))),
                                                  pxr.Gf.Vec3f(*map(float, pts.max(0)))]))
         if "NORMAL" in attrs:
-            n = np.asarray(doc.accessor(attrs["NORMAL"], where=where + "/attributes/NORMAL"), dtype=np.float32)
+            n = np.asarray(vertex("NORMAL"), dtype=np.float32)
             mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(n)))
             mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
         if "TEXCOORD_0" in attrs:
-            uv = np.asarray(doc.accessor(attrs["TEXCOORD_0"], where=where + "/attributes/TEXCOORD_0"),
-                            dtype=np.float64)
+            uv = np.asarray(vertex("TEXCOORD_0"), dtype=np.float64)
             st = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1).astype(np.float32)
             pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
                                                          UsdGeom.Tokens.vertex)
@@ -360,9 +361,8 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
             else:
                 js, ws, n = [], [], 0
                 while f"JOINTS_{n}" in attrs and f"WEIGHTS_{n}" in attrs:
-                    js.append(np.asarray(doc.accessor(attrs[f"JOINTS_{n}"], where=f"{where}/attributes/JOINTS_{n}")))
-                    ws.append(np.asarray(doc.accessor(attrs[f"WEIGHTS_{n}"],
-                                                      where=f"{where}/attributes/WEIGHTS_{n}")))
+                    js.append(np.asarray(vertex(f"JOINTS_{n}")))
+                    ws.append(np.asarray(vertex(f"WEIGHTS_{n}")))
                     n += 1
                 if not js:
                     raise UsageError(f"{doc.path}: {where}: a skinned node's primitive without JOINTS_0/WEIGHTS_0")
@@ -376,6 +376,15 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
                     Vt.IntArray.FromNumpy(np.ascontiguousarray(idx.reshape(-1))))
                 binding.CreateJointWeightsPrimvar(False, k).Set(
                     Vt.FloatArray.FromNumpy(np.ascontiguousarray(w.reshape(-1))))
+
+
+def _vertex_reader(doc, prim: dict, where: str):
+    """``name -> (count, width)`` float64 values of the primitive's attribute, decoded from
+    Draco when it is compressed (an InputError at the extension without DracoPy)."""
+    def read(name: str) -> np.ndarray:
+        with draco.required(doc, where, "converting it"):
+            return doc.vertex_attribute(prim, name, where)
+    return read
 
 
 def _local(node) -> np.ndarray:
