@@ -488,8 +488,9 @@ def _check_writable(doc: GltfDocument) -> None:
                     j.fail(f"{pw}/targets/{ti}", f"expected an object, got {type(tgt).__name__}")
                 index_map({"t": tgt}, "t", f"{pw}/targets/{ti}")
             draco = ext(prim, pw).get("KHR_draco_mesh_compression")
-            if draco is not None:
-                j.int(draco, "bufferView", f"{pw}/extensions/KHR_draco_mesh_compression")
+            if draco is not None:  # copied byte for byte: its bufferView must exist (and fit, below)
+                dw = f"{pw}/extensions/KHR_draco_mesh_compression"
+                j.item("bufferViews", j.int(draco, "bufferView", dw), dw + "/bufferView")
     for i, name in enumerate(j.list(raw, "extensionsUsed", "")):
         if not isinstance(name, str):
             j.fail(f"/extensionsUsed/{i}", f"expected an extension name, got {name!r}"[:200])
