@@ -92,6 +92,10 @@ def decode(doc, prim: dict, where: str) -> Decoded:
         j.fail(ew + "/attributes", f"the compressed attributes' accessors disagree on the vertex count "
                                    f"({', '.join(f'{n}: {s[1]}' for n, s in specs.items())})")
     data = _view_bytes(doc, body, ew)
+    faces = header_faces(data)
+    limit = max([s[1] for s in specs.values()] + [_count(doc, prim, where)])
+    if faces is not None and faces > limit:
+        j.fail(ew, f"the Draco data says {faces} triangles, more than the {limit} the accessors allow")
     module = _dracopy()
     try:
         mesh = module.decode(data)
@@ -112,6 +116,79 @@ def decode(doc, prim: dict, where: str) -> Decoded:
                        f"accessor {attrs[name]} says {count}×{width}")
         out[name] = values.astype(dtype, copy=False)
     return Decoded(out, _indices(doc, prim, mesh, counts, where, ew))
+
+
+def _count(doc, prim: dict, where: str) -> int:
+    """The indices accessor's count (0 without one)."""
+    if prim.get("indices") is None:
+        return 0
+    acc = doc.json.item("accessors", prim["indices"], where + "/indices")
+    count = acc.get("count")
+    return count if isinstance(count, int) and not isinstance(count, bool) else 0
+
+
+#: Nesting depth of Draco metadata :func:`header_faces` walks through.
+MAX_METADATA_DEPTH = 32
+
+
+def header_faces(data: bytes) -> int | None:
+    """The triangle count a Draco mesh bitstream (version 2.x) states before its data, or
+    None when it does not say (a point cloud, an unknown version, bytes too short).
+
+    Read before decoding to bound the memory Draco will take: it allocates three
+    corners per triangle and at most as many points. Layout (Draco's
+    ``PointCloudDecoder::Decode``): ``DRACO``, version major and minor, encoder type
+    (1: mesh), method (0: sequential, 1: edgebreaker), flags (u16; 0x8000: metadata
+    follows); then for edgebreaker a traversal-type byte (and before 2.2 a u32), then
+    the vertex and face counts (varints); for sequential the face count first.
+    """
+    if data[:5] != b"DRACO" or len(data) < 11 or data[5] != 2 or data[7] != 1 or data[8] not in (0, 1):
+        return None
+    minor, method, at = data[6], data[8], 11
+    try:
+        if int.from_bytes(data[9:11], "little") & 0x8000:
+            n, at = _varint(data, at)
+            for _ in range(n):
+                _, at = _varint(data, at)  # the attribute's id
+                at = _skip_metadata(data, at, 0)
+            at = _skip_metadata(data, at, 0)
+        if method == 1:
+            at += 1 + (4 if minor < 2 else 0)
+            _, at = _varint(data, at)
+        faces, _ = _varint(data, at)
+    except IndexError:
+        return None
+    return faces
+
+
+def _varint(data: bytes, at: int) -> tuple[int, int]:
+    """An unsigned LEB128 integer at ``at`` (Draco's ``DecodeVarint``) and the offset after it."""
+    value = shift = 0
+    while True:
+        byte = data[at]
+        at += 1
+        value |= (byte & 0x7F) << shift
+        if byte < 0x80 or shift > 63:
+            return value, at
+        shift += 7
+
+
+def _skip_metadata(data: bytes, at: int, depth: int) -> int:
+    """The offset after one Draco metadata block: entries of (u8 length, key, u8 length,
+    value), then named sub-blocks."""
+    if depth > MAX_METADATA_DEPTH:
+        raise IndexError("metadata nested too deeply")
+    n, at = _varint(data, at)
+    for _ in range(min(n, len(data))):
+        at += 1 + data[at]
+        at += 1 + data[at]
+    n, at = _varint(data, at)
+    for _ in range(min(n, len(data))):
+        at += 1 + data[at]
+        at = _skip_metadata(data, at, depth + 1)
+    if at > len(data):
+        raise IndexError("metadata past the end")
+    return at
 
 
 def _spec(doc, index, uid, where: str) -> tuple[int, int, int, np.dtype]:

@@ -13,6 +13,7 @@ from helpers import require
 import tweenkit as tk
 from tweenkit import extras
 from tweenkit.errors import InputError
+from tweenkit.io.draco import header_faces
 from tweenkit.measurement.metrics import default_shell_distances, estimated_meshes, geometry_notes
 
 PRIM = "/meshes/0/primitives/0"
@@ -145,6 +146,8 @@ HOSTILE = {
     "attribute id": (lambda d: _views(d)["attributes"].update(POSITION=7), POINTER + "/attributes/POSITION",
                      "no attribute with id 7"),
     "index count": (lambda d: d["accessors"][0].update(count=33), POINTER, "Draco decoded 36 indices, accessor 0 says 33"),
+    "triangle count": (lambda d: d["accessors"][0].update(count=3), POINTER,
+                       "the Draco data says 12 triangles, more than the 8 the accessors allow"),
     "absurd count": (lambda d: [a.update(count=10 ** 12) for a in d["accessors"][1:4]], "/accessors/1/count",
                      "too large to decode"),
     "attribute without accessor": (lambda d: _views(d)["attributes"].update(COLOR_0=3), PRIM + "/attributes/COLOR_0",
@@ -160,6 +163,16 @@ def test_hostile_draco_json_is_refused_with_its_pointer(tmp_path, case):
         default_shell_distances(scene)
     assert got.value.where == where and words in got.value.message, str(got.value)
     assert "\n" not in str(got.value)
+
+
+@pytest.mark.parametrize("preserve_order", [True, False])  # sequential, edgebreaker
+@pytest.mark.parametrize("metadata", [False, True])
+def test_the_triangle_count_is_read_before_decoding(preserve_order, metadata):
+    import DracoPy
+
+    data = DracoPy.encode(CUBE, FACES, preserve_order=preserve_order, create_metadata=metadata)
+    assert header_faces(data) == 12
+    assert header_faces(data[:11]) is None and header_faces(b"DRACO\x02\x02\x00\x00\x00\x00\x08") is None
 
 
 def test_corrupt_draco_bytes_are_an_input_error(tmp_path):
