@@ -76,7 +76,7 @@ def test_html_figures_without_matplotlib(monkeypatch):
     from tweenkit.report import html
 
     hide(monkeypatch, "matplotlib")
-    with pytest.raises(MissingDependencyError, match=r"^--html needs matplotlib: pip install 'tweenkit\[plots\]'$"):
+    with pytest.raises(MissingDependencyError, match=r"^`html` needs matplotlib: pip install 'tweenkit\[plots\]'$"):
         html.figure(None)
 
 
