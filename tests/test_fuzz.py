@@ -546,9 +546,6 @@ BAD_JSON = {
     "wrong type: bufferView.buffer": (_set("bufferViews", 1, "buffer", [0]), "/bufferViews/1/buffer"),
     "wrong type: mesh primitives": (lambda d: (d.update(meshes=[{"primitives": 5}]), d["nodes"][0].update(mesh=0)),
                                     "/meshes/0/primitives"),
-    "required EXT_meshopt_compression": (lambda d: d.update(extensionsRequired=["EXT_meshopt_compression"],
-                                                            extensionsUsed=["EXT_meshopt_compression"]),
-                                         "/extensionsRequired/0"),
     "required KHR_draco_mesh_compression": (lambda d: d.update(extensionsRequired=["KHR_draco_mesh_compression"],
                                                                extensionsUsed=["KHR_draco_mesh_compression"]),
                                             "/extensionsRequired/0"),
@@ -683,7 +680,7 @@ def test_a_batch_goes_on_past_bad_files(capsys, tmp_path):
     assert code == 2 and status == {"bad.gltf": "error", "good.gltf": "passed", "spec.gltf": "failed"}
 
 
-@pytest.mark.parametrize("ext", ["EXT_meshopt_compression", "KHR_draco_mesh_compression"])
+@pytest.mark.parametrize("ext", ["KHR_draco_mesh_compression"])
 def test_required_extensions_are_named(capsys, tmp_path, ext):
     path = _edit(_good(tmp_path), lambda d: d.update(extensionsRequired=[ext], extensionsUsed=[ext]))
     for cmd in ("inspect", "check"):

@@ -18,7 +18,7 @@ import numpy as np
 
 from tweenkit.errors import InputError
 from tweenkit.io import accessors as A
-from tweenkit.io import resources
+from tweenkit.io import meshopt_views, resources
 from tweenkit.io.gltf_model import document_json
 from tweenkit.io.resources import MAP_MIN_BYTES, is_data_uri
 
@@ -89,6 +89,9 @@ class GltfDocument:
     #: tell untouched channels (written back with their own accessors) from new ones.
     original_tracks: dict = field(default_factory=dict)
     _buffers: dict = field(default_factory=dict)
+    _raw_buffers: dict = field(default_factory=dict)
+    #: Parent buffer -> its meshopt-compressed bufferViews (found on first buffer access).
+    _compressed: dict | None = field(default=None, repr=False, compare=False)
     _geometry: dict = field(default_factory=dict)
     _accessors: dict = field(default_factory=dict)
     #: Input accessor -> its times (float64, 1-D) as read(); accessor() serves them lazily.
@@ -165,25 +168,45 @@ class GltfDocument:
         return A.finish(A.view(data, start, count, width, ctype), ctype, normalized, float32)
 
     def buffer(self, index, *, file: str = "", where: str = "") -> bytes:
-        """Bytes of buffer ``index`` (GLB chunk, data URI or external file)."""
+        """Bytes of buffer ``index`` (GLB chunk, data URI or external file) as bufferViews
+        read them: with meshopt-compressed bufferViews decoded into place
+        (:mod:`tweenkit.io.meshopt_views`), so every reader sees decoded data."""
+        if type(index) is int and index in self._buffers:
+            return self._buffers[index]
+        if self._compressed is None:
+            self._compressed = meshopt_views.by_buffer(self.raw)
+        views = self._compressed.get(index) if type(index) is int else None
+        if not views:
+            data = self.raw_buffer(index, where=where)
+        else:
+            data = meshopt_views.decoded_buffer(self, index, self.raw_buffer(index, where=where, placeholder=True),
+                                                views)
+        self._buffers[index] = data
+        return data
+
+    def raw_buffer(self, index, *, where: str = "", placeholder: bool = False):
+        """The stored bytes of buffer ``index``, compressed bufferViews as they are; with
+        ``placeholder``, None for a buffer without data (no uri, not the GLB chunk)."""
         j = self.json
         if isinstance(index, bool) or not isinstance(index, int):
             j.fail(where or "/buffers", f"expected a buffer index, got {index!r}"[:200])
-        if index in self._buffers:
-            return self._buffers[index]
+        if index in self._raw_buffers:
+            return self._raw_buffers[index]
         bw = f"/buffers/{index}"
         buf = j.item("buffers", index, where or bw)
         uri = j.str(buf, "uri", bw)
         length = j.int(buf, "byteLength", bw, 0)
         if uri is None:
             if not (self.is_glb and index == 0 and self.glb_blob is not None):
+                if placeholder:
+                    return None
                 j.fail(bw, "buffer has no uri and there is no GLB binary chunk")
             data = self.glb_blob
         else:
             data = self.resource(uri, where=bw + "/uri", length=length)
         if len(data) < length:
             j.fail(bw + "/byteLength", f"buffer holds {len(data)} bytes, byteLength says {length}")
-        self._buffers[index] = data
+        self._raw_buffers[index] = data
         return data
 
     def resource(self, uri: str, *, where: str, length: int | None = None) -> bytes:
@@ -376,7 +399,7 @@ def _check_top(path: Path, doc) -> dict:
 
 #: Extensions that change how buffer data must be decoded; a file that *requires*
 #: one cannot be read or rewritten faithfully without a decoder tweenkit lacks.
-UNDECODABLE_EXTENSIONS = ("EXT_meshopt_compression", "KHR_meshopt_compression", "KHR_draco_mesh_compression")
+UNDECODABLE_EXTENSIONS = ("KHR_draco_mesh_compression",)
 
 
 def load_document(path, *, uri_root=None) -> GltfDocument:
