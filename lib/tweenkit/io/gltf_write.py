@@ -23,9 +23,11 @@ import numpy as np
 
 from tweenkit.errors import InputError, OutputError, UsageError
 from tweenkit.io import accessors as A
+from tweenkit.io import meshopt
 from tweenkit.io.files import same_file, write_atomically
 from tweenkit.io.gltf_document import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.gltf_model import gltf_from_dict
+from tweenkit.io.meshopt_write import Passthrough
 from tweenkit.io.placement import ImagePlacer
 from tweenkit.io.resources import is_data_uri
 from tweenkit.model.scene import Scene
@@ -43,8 +45,8 @@ KNOWN_EXTENSIONS = {
     "KHR_node_visibility", "EXT_texture_webp", "EXT_texture_avif", "EXT_mesh_gpu_instancing",
     "KHR_draco_mesh_compression", "EXT_lights_image_based",
 }
-#: Extensions that point into buffers directly; consolidating buffers would break them.
-UNSUPPORTED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_meshopt_compression"}
+#: Extensions whose buffer references :mod:`tweenkit.io.meshopt_write` remaps.
+MESHOPT_EXTENSIONS = set(meshopt.EXTENSIONS)
 
 MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
         ".ktx2": "image/ktx2", ".avif": "image/avif"}
@@ -603,11 +605,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     if "nodes" in d:  # only instancing extensions are remapped
         d["nodes"] = [_clone(n) if "extensions" in n else n for n in d["nodes"]]
     used = set(d.get("extensionsUsed") or [])
-    bad = used & UNSUPPORTED_EXTENSIONS
-    if bad:
-        raise InputError(doc.path, "/extensionsUsed",
-                         f"{sorted(bad)[0]} buffers are not supported; decompress the file first")
-    unknown = sorted(used - KNOWN_EXTENSIONS - UNSUPPORTED_EXTENSIONS)
+    unknown = sorted(used - KNOWN_EXTENSIONS - MESHOPT_EXTENSIONS)
 
     old_accessors = d.get("accessors") or []
     builder = _Builder(len(old_accessors))
@@ -656,8 +654,18 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
             c[k] = vmap[c[k]]
     blob = bytearray()
     views = []
+    passthrough = Passthrough(doc)
+
+    def place(chunk, residue: int = 0) -> int:
+        _pad(blob, residue)
+        blob.extend(chunk)
+        return len(blob) - len(chunk)
+
     for i in vkeep:
         v = dict(old_views[i])
+        if passthrough.view(i, v, place):
+            views.append(v)
+            continue
         start = int(v.get("byteOffset", 0))
         data = doc.buffer(v.get("buffer"), where=f"/bufferViews/{i}/buffer")
         end = start + int(v["byteLength"])
@@ -711,6 +719,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         d["buffers"] = [buf]
     else:
         d.pop("buffers", None)
+    passthrough.finish(d)
 
     try:
         if builder.finite():
