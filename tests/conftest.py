@@ -23,6 +23,7 @@ _CORPUS_NAMES = ("CORPUS", "corpus_gltf_files", "make_scene", "SHARED", "sample_
 #: process: the validator, Chromium, a Dask cluster, the peers, a subprocess, worker processes,
 #: a mount.
 _EXTERNAL_NAMES = ("run_validator", "validate(", "_chromium", "CHROMIUM", "gltfpack", "subprocess", "tweenkit(",
+                   "npm_peer", "meshopt_oracle",
                    "_check_in_browser", "cluster", "LocalCluster", "jobs=2", '"--jobs"', "'--jobs'", "jobs=N",
                    "Runner(2", "ProcessPool", "_in_workers", "mount", "tiny_disk", "capfd")
 

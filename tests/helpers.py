@@ -54,6 +54,32 @@ def run_validator(paths) -> dict[str, dict]:
     return out
 
 
+#: Where npm puts the peers' commands (gltfpack, gltf-transform), from tests/validator/package.json.
+NPM_BIN = VALIDATOR_DIR / "node_modules" / ".bin"
+
+
+def npm_peer(name: str) -> Path:
+    """The command ``name`` installed by ``npm install --prefix tests/validator``."""
+    path = NPM_BIN / name
+    require(shutil.which("node") is not None and path.exists(),
+            f"{name} is missing: needs Node.js and `npm install --prefix tests/validator` (bash .ci/run does this)")
+    return path
+
+
+def meshopt_oracle(jobs: list[dict]) -> list[dict]:
+    """Run jobs through meshoptimizer's own decoder and encoder (tests/validator/meshopt.mjs,
+    one node process): ``data`` fields are bytes both ways."""
+    import base64
+
+    npm_peer("gltfpack")  # the same npm install brings meshoptimizer
+    wire = [{k: base64.b64encode(v).decode() if isinstance(v, (bytes, bytearray)) else v for k, v in j.items()}
+            for j in jobs]
+    proc = subprocess.run([shutil.which("node"), str(VALIDATOR_DIR / "meshopt.mjs")], input=json.dumps(wire),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return [{k: base64.b64decode(v) if k == "data" else v for k, v in r.items()} for r in json.loads(proc.stdout)]
+
+
 def make_scene(tmp_path: Path, name: str, *args: str) -> Path:
     """Run shared/bench/make_scene.py with ``args``; returns the .glb path."""
     import sys
