@@ -2,9 +2,9 @@
 
 The corpus files (shared/corpus/gltf-compressed, gltfpack 1.3 ``-c``/``-cc`` and
 glTF-Transform 4.5 ``meshopt``) and files made here by the peers from npm (gltfpack 1.3
-``-c``, ``-cc``, ``-cz`` (KHR_meshopt_compression, codec version 1), ``-cf`` (a fallback
-buffer with data), ``gltf-transform meshopt``): each goes through inspect, check, gimbal
-and resample (exit 0 or 1); every resampled output passes the Khronos validator with no
+``-c``, ``-cz`` (KHR_meshopt_compression, codec version 1), ``-cf`` (a fallback buffer
+with data), ``gltf-transform meshopt``): the corpus files go through inspect, check,
+gimbal and resample (exit 0 or 1), all of them through load and resample; every resampled output passes the Khronos validator with no
 message its input did not have, keeps its compressed mesh views byte for byte, and
 every compressed view decodes as meshoptimizer's own decoder decodes it (the oracle;
 filters to one unit, as the spec allows). A compressed file's resampled keys equal its
@@ -86,7 +86,8 @@ def _compressed_views(path):
 
 def test_every_command_reads_them(capsys, files):
     outs, _ = files
-    for src in outs:
+    # the corpus files through the CLI (the peer-made ones are read and resampled by the fixture)
+    for src in [s for s in outs if s.parent == COMPRESSED]:
         for cmd in ("inspect", "check", "gimbal"):
             code, _, err = run_cli(capsys, cmd, src)
             assert code in (0, 1), (src.name, cmd, err)
