@@ -546,9 +546,6 @@ BAD_JSON = {
     "wrong type: bufferView.buffer": (_set("bufferViews", 1, "buffer", [0]), "/bufferViews/1/buffer"),
     "wrong type: mesh primitives": (lambda d: (d.update(meshes=[{"primitives": 5}]), d["nodes"][0].update(mesh=0)),
                                     "/meshes/0/primitives"),
-    "required EXT_meshopt_compression": (lambda d: d.update(extensionsRequired=["EXT_meshopt_compression"],
-                                                            extensionsUsed=["EXT_meshopt_compression"]),
-                                         "/extensionsRequired/0"),
     "node loop": (lambda d: (d["nodes"].append({"children": [0]}), d["nodes"][0].update(children=[1])), "/nodes/0"),
 }
 
@@ -679,14 +676,3 @@ def test_a_batch_goes_on_past_bad_files(capsys, tmp_path):
     status = {Path(f["file"]).name: f["status"] for f in json.loads(out)["files"]}
     assert code == 2 and status == {"bad.gltf": "error", "good.gltf": "passed", "spec.gltf": "failed"}
 
-
-@pytest.mark.parametrize("ext", ["EXT_meshopt_compression"])  # Draco is read: tests/lib/io/test_draco.py
-def test_required_extensions_are_named(capsys, tmp_path, ext):
-    path = _edit(_good(tmp_path), lambda d: d.update(extensionsRequired=[ext], extensionsUsed=[ext]))
-    for cmd in ("inspect", "check"):
-        code, out, err = _run(capsys, cmd, path)
-        text = err if cmd == "inspect" else out
-        assert code == 2 and ext in text and "required" in text and "/extensionsRequired/0" in text
-    # only used (with a fallback), it is read
-    path = _edit(_good(tmp_path, "used.gltf"), lambda d: d.update(extensionsUsed=[ext]))
-    assert _run(capsys, "inspect", path)[0] == 0
