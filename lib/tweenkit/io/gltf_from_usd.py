@@ -13,7 +13,12 @@ import numpy as np
 from tweenkit.errors import OutputError, UsageError
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_from_gltf import NAME_KEY, WRAPPER_KEY
-from tweenkit.io.usd_stage import XFORM_ANIMATION, gf_matrix_to_numpy, pxr_modules, quats_from_vt
+from tweenkit.io.usd_stage import (
+    XFORM_ANIMATION,
+    gf_matrix_to_numpy,
+    pxr_modules,
+    quats_from_vt,
+)
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
 

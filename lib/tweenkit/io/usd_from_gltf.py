@@ -13,7 +13,9 @@ from tweenkit.errors import UsageError
 from tweenkit.io import draco
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_stage import pxr_modules
-from tweenkit.io.usd_write import time_codes  # seconds -> time codes, float32 rounding snapped
+from tweenkit.io.usd_write import (
+    time_codes,  # seconds -> time codes, float32 rounding snapped
+)
 from tweenkit.maths import quat as Q
 
 #: USD time codes per second when no ``fps`` is given.

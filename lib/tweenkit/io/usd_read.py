@@ -20,7 +20,6 @@ pxr (usd-core) is imported lazily, inside the functions. What becomes what:
   joints are nodes under their Skeleton's node, with the Skeleton's
   ``restTransforms`` (or ``bindTransforms`` made local) as rest.
 * **Channels of Xformables** (one :class:`Animation`, ``"xformOps"``):
-
   - ``rotation``: the combined rotation of every rotation op in the stack
     (orient, rotateX/Y/Z, rotateXYZ … rotateZYX, transform), ``!invert!``
     applied, when at least one of them has time samples. One animated orient
@@ -75,6 +74,7 @@ from tweenkit.io.usd_curves import (
     MatrixScaleTrack,
     OpStackTrack,
     RotationOp,
+    compose,
     matrix_trs,
 )
 from tweenkit.io.usd_diagnostics import captured
@@ -304,7 +304,6 @@ class _Builder:
             meta = {"usd_attributes": [op.name for op in animated_rot]}
             if len(animated_rot) == 1 and animated_rot[0].op_type == "orient":
                 times = animated_rot[0].times
-                from tweenkit.io.usd_curves import compose
 
                 track = Track(times, compose(rot_ops, times), "LINEAR", True, meta=meta)
             elif any(op.is_euler for op in animated_rot):

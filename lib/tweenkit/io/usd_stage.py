@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.errors import InputError
+from tweenkit.extras import missing
 from tweenkit.io.resources import check_input, kind_of
 from tweenkit.io.usd_diagnostics import captured, one_line
 
@@ -30,7 +31,6 @@ def pxr_modules():
     try:
         from pxr import Gf, Pcp, Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt  # noqa: F401
     except ImportError as exc:  # usd-core is the extra "usd"
-        from tweenkit.extras import missing
 
         raise missing("usd", "reading or writing USD", str(exc)) from None
     import pxr

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import partial
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -465,7 +466,6 @@ class _Rows:
 
     def result(self):
         """Plain floats per row: ``.max``, ``.time`` (None without samples), ``.mean``, ``.rms``."""
-        from types import SimpleNamespace
 
         n = max(self.n, 1)
         return SimpleNamespace(max=self.max.tolist(),

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from tweenkit.errors import UsageError
 from tweenkit.model.curves import Track
 
 #: The node properties tweenkit resamples.
@@ -126,8 +127,6 @@ class Scene:
         names = {a.name for a in self.animations} | {str(a.index) for a in self.animations}
         missing = [w for w in wanted if str(w) not in names]
         if missing:
-            from tweenkit.errors import UsageError
-
             have = ", ".join(repr(a.label) for a in self.animations) or "none"
             raise UsageError(f"{self.path}: no animation named {missing[0]!r} (animations: {have})")
 

@@ -19,6 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tweenkit.budget import (
+    animation_where,
+    check_resample,  # the frames it will hold, before any is made
+)
 from tweenkit.errors import InputError, UsageError
 from tweenkit.maths import euler as E
 from tweenkit.model.curves import Track
@@ -177,9 +181,6 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
     """
     opts = options.validated()
     scene.check_animation_names(opts.animations)
-    from tweenkit.budget import (
-        check_resample,  # the frames it will hold, before any is made
-    )
 
     for anim in scene.animations:
         if anim.selected(opts.animations):
@@ -219,8 +220,6 @@ def _resample_animation(anim: Animation, opts: ResampleOptions, file=None) -> tu
     try:
         t = frame_times(anim.start, anim.end, opts.fps)
     except UsageError as exc:
-        from tweenkit.budget import animation_where
-
         raise InputError(file, animation_where(anim), f"{exc}; use a lower `fps`") from None
     results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
     channels = [ch.with_track(track) for ch, (track, _) in zip(anim.channels, results)]

@@ -21,10 +21,12 @@ that went wrong; findings come errors first.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from functools import partial
 from pathlib import Path
 
 from tweenkit.errors import InputError, TweenkitError
 from tweenkit.io import GLTF_SUFFIXES, load
+from tweenkit.io.gltf_document import load_document
 from tweenkit.io.gltf_read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
 from tweenkit.operations.resample import ResampleOptions, resample
@@ -181,8 +183,6 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
     if path.suffix.lower() in GLTF_SUFFIXES and (scene is None or scene.format == "gltf"):
         doc = scene.document if scene is not None else None
         if doc is None:
-            from tweenkit.io.gltf_document import load_document
-
             try:
                 doc = load_document(path)
             except InputError:
@@ -225,8 +225,6 @@ def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, run
     :class:`tweenkit.parallel.batch.Runner`, default: this process) does the per-file work;
     the rule configuration is validated once for the batch. A file whose work crashed is an
     ``"error"`` result saying so."""
-    from functools import partial
-
 
     work = partial(check_file, options=options, config=options.rules())
 

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 from tweenkit.measurement.metrics import geometry_notes, measure
 from tweenkit.measurement.ranking import worst_first
 from tweenkit.operations.repair import load_checked
+from tweenkit.parallel.batch import BatchStats
+from tweenkit.report import html as H
 
 
 @dataclass
@@ -33,8 +35,6 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     notes = geometry_notes(ref)
     if not html:
         return Compared(data, notes=notes)
-    from tweenkit.parallel.batch import BatchStats
-    from tweenkit.report import html as H
 
     chans = [c for c in worst_first(data["channels"]) if c["path"] == "rotation"
              and c["max_angle_deg"] is not None][:plot_top]

@@ -22,7 +22,13 @@ from tweenkit.io.files import write_atomically
 from tweenkit.measurement.gimbal import analyze
 from tweenkit.operations.repair import load_checked
 from tweenkit.parallel.batch import crash_message
-from tweenkit.report.html import DEFAULT_PLOT_TOP, figure_bytes, gimbal_curves, gimbal_html_page, write_page
+from tweenkit.report.html import (
+    DEFAULT_PLOT_TOP,
+    figure_bytes,
+    gimbal_curves,
+    gimbal_html_page,
+    write_page,
+)
 
 
 @dataclass

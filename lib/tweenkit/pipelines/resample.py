@@ -13,12 +13,15 @@ from __future__ import annotations
 import glob as _glob
 import os
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
-from tweenkit.errors import InputError, TweenkitError, UsageError
+from tweenkit.errors import InputError, OutputError, TweenkitError, UsageError
 from tweenkit.io import USD_SUFFIXES, save
 from tweenkit.io.files import transaction
+from tweenkit.measurement.metrics import geometry_notes, measure
+from tweenkit.operations.reduce import reduce_scene
 from tweenkit.operations.repair import load_checked
 from tweenkit.operations.resample import (
     DEFAULTS,
@@ -201,20 +204,14 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
     summary.notes[:0] = [f"repaired: {r}" for r in repairs]
     reduced = None
     if job.reduce is not None:
-        from tweenkit.operations.reduce import reduce_scene
-
         # The guarantee is relative to the original source, not to the frame grid.
         new, reduced = reduce_scene(new, job.reduce, reference=scene)
     report = None
     if job.measure:
-        from tweenkit.measurement.metrics import measure
-
         report = measure(scene, new, shell_distance=job.shell_distance, fps=job.options.fps,
                          method=job.options.method)
         report.candidate = str(dst)
     if job.measure or job.reduce is not None:
-        from tweenkit.measurement.metrics import geometry_notes
-
         summary.notes.extend(geometry_notes(scene))
     extra = dict(job.save_options) if dst.suffix.lower() in USD_SUFFIXES else {}
     written = save(new, dst, overwrite_inputs=job.overwrite_inputs, **extra)
@@ -257,7 +254,6 @@ def resample_tree(inputs, outdir, job: ResampleJob = ResampleJob(), *, suffix: s
     per input file, sorted by input path; a bad file is an ``"error"`` result and the
     batch goes on.
     """
-    from functools import partial
 
     job = job.validated()
     pairs, errors = plan_tree(inputs, outdir, suffix)
@@ -289,8 +285,6 @@ def _make_folders(outdir: Path, folders) -> list[Path]:
             except FileExistsError:
                 continue
             except OSError as exc:
-                from tweenkit.errors import OutputError
-
                 raise OutputError(f"{d}: cannot create folder: {exc.strerror or exc}") from None
             created.append(d)
     return created

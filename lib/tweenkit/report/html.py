@@ -41,18 +41,21 @@ from __future__ import annotations
 import base64
 import html
 import io
+import os
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from tweenkit import __version__
 from tweenkit.budget import animation_where, check, dense_count
+from tweenkit.extras import missing
 from tweenkit.io import load
 from tweenkit.io.files import write_atomically
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
-from tweenkit.measurement.gimbal import authored_order, check_budget
+from tweenkit.measurement.gimbal import authored_order, check_budget, lock_bands
 from tweenkit.measurement.matching import (
     match_animations,
     node_map,
@@ -249,7 +252,6 @@ def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError:  # matplotlib is the extra "plots"
-        from tweenkit.extras import missing
 
         raise missing("plots", "`html`") from None
     c = curves
@@ -268,7 +270,6 @@ def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
         lo = min(float(x.min()) for x in curves_deg)
         hi = max(float(x.max()) for x in curves_deg)
         # The bands are about the middle angle: only over the range it spans (at least ±90°).
-        from tweenkit.measurement.gimbal import lock_bands
 
         bands, b_lo, b_hi = lock_bands([x[:, 1] for x in curves_deg], thr)
         for i, (z0, z1) in enumerate(bands):
@@ -406,7 +407,6 @@ def check_html_page(results, summary: dict, options, runner, *, plot_top: int = 
     """The ``check --html`` page of ``results`` and their ``summary``: the worst ``plot_top``
     rotation channels drawn on ``runner``'s workers (a :class:`tweenkit.parallel.batch.Runner`),
     the rest in tables."""
-    from functools import partial
 
     keys = plot_keys_check(check_ranking(results), plot_top)
     jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
@@ -417,7 +417,6 @@ def check_html_page(results, summary: dict, options, runner, *, plot_top: int = 
 
 def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None) -> str:
     """The ``gimbal --html`` page; the plots are drawn on ``runner``'s workers."""
-    from functools import partial
 
     keys = plot_keys_gimbal(gimbal_ranking(results), plot_top)
     jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
@@ -510,7 +509,6 @@ def _num(v, digits: int = 4) -> str:
 def _namer(files):
     """``(folder, name)``: the folder all ``files`` share (or ``""``), and a function giving a file's
     HTML relative to it (the full path in its tooltip)."""
-    import os
 
     files = [str(f) for f in files]
     root = ""

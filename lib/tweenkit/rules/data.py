@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.errors import InputError
-from tweenkit.io.accessors import MAX_DECODED_BYTES, TYPE_WIDTH
+from tweenkit.io.accessors import MAX_DECODED_BYTES, OUTPUT_FORMATS, TYPE_WIDTH
 from tweenkit.maths import quat as Q
 from tweenkit.model.arrays import median, sorted_unique
 
@@ -363,8 +363,6 @@ class AccessorColumns:
         """Per accessor: its type and (componentType, normalized) fit an output of ``path``
         (:data:`tweenkit.io.accessors.OUTPUT_FORMATS`)."""
         if path not in self._output_ok:
-            from tweenkit.io.accessors import OUTPUT_FORMATS
-
             want, formats = OUTPUT_FORMATS[path]
             ok = np.zeros(self.n, dtype=bool)
             for ct, norm in formats:
