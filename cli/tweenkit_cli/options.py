@@ -89,8 +89,9 @@ def force_option():
     import typer
 
     return typer.Option(False, "--force",
-                        help="Read a file with spec errors anyway, repairing what has one well-defined repair "
-                             "(non-unit keys, missing min/max, byteStride); says what it repaired.")
+                        help="Also unflip rotation keys into their predecessor's hemisphere (the same rotations). "
+                             "Spec errors with one repair (non-unit keys, missing min/max, byteStride) are "
+                             "repaired without it.")
 
 
 def max_samples_option():

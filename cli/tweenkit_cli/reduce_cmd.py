@@ -137,7 +137,7 @@ def reduce(
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
     from tweenkit import UsageError, save
-    from tweenkit.operations.repair import load_checked
+    from tweenkit.operations.repair import load_checked, repair_notes
 
     target = output_target(input, output, in_place)
     if report is not None and report.resolve() in (input.resolve(), target.resolve()):
@@ -149,7 +149,7 @@ def reduce(
     with sample_budget(max_samples):
         scene, repairs = load_checked(input, force=force)
         new, summary = do_reduce(scene, opts)
-    summary.notes[:0] = [f"repaired: {r}" for r in repairs]
+    summary.notes[:0] = repair_notes(repairs)
     written = save(new, target, overwrite_inputs=in_place)
     from .render import emit, messages
 

@@ -32,7 +32,6 @@ def _options(command: str) -> set[str]:
 
 wired_check = pytest.mark.skipif("--ignore" not in _options("check"),
                                  reason="check --ignore/--only/--severity not registered yet (see the report)")
-wired_force = pytest.mark.skipif("--force" not in _options("resample"), reason="resample --force not registered yet")
 
 
 def non_unit(tmp_path, name="n.gltf"):
@@ -119,26 +118,17 @@ def test_check_reads_rule_settings_from_pyproject(capsys, tmp_path, monkeypatch)
                "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION=error")[0] == 1
 
 
-def test_resample_refuses_a_file_with_spec_errors_or_says_it_wont(capsys, tmp_path):
-    """Without --force, a spec error is exit 2 and nothing is written (once wired; today the
-    reader normalizes silently, so this only checks that nothing crashes)."""
+def test_resample_repairs_what_has_one_repair_and_says_so_in_one_line(capsys, tmp_path):
     p = non_unit(tmp_path)
     out = tmp_path / "out.glb"
     before = p.read_bytes()
     code, _, err = run(capsys, "resample", p, "-o", out)
-    assert code in (0, 2) and "Traceback" not in err
-    if "--force" in _options("resample"):
-        assert code == 2 and not out.exists() and "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION" in err
-    assert p.read_bytes() == before
-
-
-@wired_force
-def test_resample_force_repairs_and_says_so(capsys, tmp_path):
-    p = non_unit(tmp_path)
-    out = tmp_path / "out.glb"
-    code, _, err = run(capsys, "resample", p, "-o", out, "--force")
-    assert code == 0 and out.exists()
-    assert "repaired" in err and "normalized 1 non-unit key(s)" in err
+    assert code == 0 and out.exists() and p.read_bytes() == before
+    notes = [line for line in err.splitlines() if line.startswith("note:")]
+    assert notes == ["note: repaired 1 non-unit rotation keys in 1 channel(s) (divided by their length)"]
+    code, _, err = run(capsys, "resample", p, "-o", tmp_path / "q.glb", "--quiet")
+    assert code == 0 and "note:" not in err
     bad = rotation_file(tmp_path, "b.gltf", times=(0.0, 1.0, 1.0))
-    code, _, err = run(capsys, "resample", bad, "-o", tmp_path / "b.glb", "--force")
-    assert code == 2 and not (tmp_path / "b.glb").exists() and "cannot" in err
+    for extra in ((), ("--force",)):
+        code, _, err = run(capsys, "resample", bad, "-o", tmp_path / "b.glb", *extra)
+        assert code == 2 and not (tmp_path / "b.glb").exists() and "ACCESSOR_ANIMATION_INPUT_NON_INCREASING" in err

@@ -533,6 +533,13 @@ def _check_writable(doc: GltfDocument) -> None:
         j.str(buf, "uri", bw)
 
 
+def _data_uri_mime(uri: str) -> str | None:
+    """The media type of a ``data:`` URI (``data:image/png;base64,...`` -> ``image/png``)."""
+    head = uri[5:uri.find(",")] if "," in uri else ""
+    mime = head.split(";", 1)[0].strip().lower()
+    return mime if mime.startswith("image/") else None
+
+
 def _encoder():
     """The one JSON encoding of this writer: compact, UTF-8, no NaN or infinity."""
     return json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode
@@ -674,24 +681,31 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     files: list[tuple[Path, bytes | Path]] = []
     bin_path = path.with_suffix(".bin")
     placer = None if glb else ImagePlacer(path.parent, reserved=(path, bin_path))
+    moved = 0
     for ii, img in enumerate(d.get("images") or []):
         uri = img.get("uri")
-        if not uri or is_data_uri(uri):
+        if not isinstance(uri, str) or not uri or (is_data_uri(uri) and not glb):
             continue
         where = f"/images/{ii}/uri"
-        src = doc.resource_path(uri, where)
         data = doc.resource(uri, where=where)
         if glb:
+            # A data URI in a .glb's JSON is legal but a third larger, and the validator warns
+            # (DATA_URI_GLB): its bytes go into the binary chunk like a file's.
+            mime = _data_uri_mime(uri) if is_data_uri(uri) else MIME.get(doc.resource_path(uri, where).suffix.lower())
+            moved += is_data_uri(uri)
             _pad(blob)
             views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
             blob.extend(data)
             del img["uri"]
             img["bufferView"] = len(views) - 1
-            img.setdefault("mimeType", MIME.get(src.suffix.lower(), "image/png"))
+            img.setdefault("mimeType", mime or "image/png")
         else:
+            src = doc.resource_path(uri, where)
             img["uri"], dest = placer.place(uri, src, data)
             if dest is not None:
                 files.append((dest, data))
+    if moved:
+        result.notes.append(f"repaired {moved} data-URI image(s) going into a .glb (moved into its binary chunk)")
 
     # New data: 4-aligned views packed behind the kept ones, one run per shape.
     _pad(blob)

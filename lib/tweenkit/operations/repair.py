@@ -1,32 +1,37 @@
-"""Before a resample: refuse a file with spec errors, or (``force``) repair what
-has one well-defined repair and say what was repaired.
+"""How every command reads its input: refuse a file with spec errors that have no
+single right repair, repair the ones that have one, and say what was repaired.
 
 :func:`load_checked` reads the input, then runs the document rules
 (:mod:`tweenkit.rules`) on a glTF input. A file the reader refuses (non-increasing
 times, count mismatches, unresolved references, NaN, …) is refused with the
-reader's own one-line message, ``force`` or not. Otherwise, without ``force``,
-any finding at error severity refuses the file with an
-:class:`~tweenkit.errors.InputError` naming the file, the JSON pointer and the code. With ``force``, the errors must all be of a kind in
-:data:`REPAIRABLE`; the scene is then repaired (:func:`repair_scene`) and the
-repairs come back as data, one :class:`Repair` per channel and kind:
+reader's own one-line message. Otherwise every finding at error severity must
+be of a kind in :data:`REPAIRABLE`, which have one meaning, or the file is
+refused with an :class:`~tweenkit.errors.InputError` naming the file, the JSON
+pointer and the code. The scene is then repaired (:func:`repair_scene`) and the
+repairs come back as data, one :class:`Repair` per channel and kind, which
+:func:`repair_notes` sums to one line per kind:
 
 * **non-unit rotation keys** (``ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION``)
   are divided by their length. LINEAR and STEP keys are already normalized
   by the reader (the curve a player shows); a CUBICSPLINE key's value *and
   both tangents* are divided by the value's length, so the curve near the
   key keeps its direction. Zero-length keys have no direction: not repairable.
-* **hemisphere flips** (``TWEENKIT_ROTATION_HEMISPHERE_FLIP``, a warning):
-  each LINEAR or STEP rotation key takes the sign that puts it in the
-  previous key's hemisphere. The glTF curve (short-arc slerp, or a hold) is
-  the same rotation at every time; nlerp players stop spinning the long way.
-  CUBICSPLINE keys are left alone (flipping a key changes the Hermite curve).
 * **missing min/max** and **byteStride on animation accessors**: the channel
   is written with new accessors, which always have min/max and no stride.
 
+With ``force`` one more repair is made, which changes stored keys that are not
+wrong: **hemisphere flips** (``TWEENKIT_ROTATION_HEMISPHERE_FLIP``, a
+warning): each LINEAR or STEP rotation key takes the sign that puts it in the
+previous key's hemisphere. The glTF curve (short-arc slerp, or a hold) is the
+same rotation at every time; nlerp players stop spinning the long way.
+CUBICSPLINE keys are left alone (flipping a key changes the Hermite curve).
+Resampled channels are written without flips in any case.
+
 Everything else (non-increasing or negative times, count or format errors,
 unresolved references, NaN, duplicate targets, …) has no single right
-answer and is refused even with ``force``. USD inputs have no document rules:
-they are never refused here, and nothing is repaired.
+answer and is refused, ``force`` or not. USD inputs have no document rules:
+they are never refused here, and nothing is repaired. ``check`` reads files its
+own way and reports all of these as findings.
 """
 from __future__ import annotations
 
@@ -52,7 +57,9 @@ NON_UNIT = "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"
 NO_BOUNDS = "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS"
 BYTESTRIDE = "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE"
 
-#: Error codes ``force`` repairs, and how.
+FLIP = "TWEENKIT_ROTATION_HEMISPHERE_FLIP"
+
+#: Error codes every command repairs, and how.
 REPAIRABLE = {
     NON_UNIT: "rotation keys divided by their length (CUBICSPLINE: value and tangents)",
     NO_BOUNDS: "input accessor written anew, with min/max",
@@ -67,9 +74,31 @@ class Repair:
     code: str
     pointer: str
     message: str
+    count: int = 1  # what was repaired: keys (non-unit, flips) or accessors
 
     def __str__(self) -> str:
         return self.message
+
+
+#: One line per kind for :func:`repair_notes`: ``n`` things repaired in ``channels`` channels.
+REPAIR_SUMMARY = {
+    NON_UNIT: "repaired {n} non-unit rotation keys in {channels} channel(s) (divided by their length)",
+    NO_BOUNDS: "repaired {n} animation input accessors without min/max (written with min/max)",
+    BYTESTRIDE: "repaired {n} animation accessors with byteStride (written tightly packed)",
+    FLIP: "unflipped {n} rotation keys in {channels} channel(s) into their predecessor's hemisphere "
+          "(the same rotations)",
+}
+
+
+def repair_notes(repairs) -> list[str]:
+    """One line per kind of repair, with counts, in :data:`REPAIR_SUMMARY`'s order; the
+    per-channel :class:`Repair` messages say where."""
+    out = []
+    for code, text in REPAIR_SUMMARY.items():
+        mine = [r for r in repairs if r.code == code]
+        if mine:
+            out.append(text.format(n=sum(r.count for r in mine), channels=len({r.pointer for r in mine})))
+    return out
 
 
 def _detail(f: Finding, file: str) -> str:
@@ -88,11 +117,11 @@ def _refusal(path, errors: list[Finding], tail: str) -> InputError:
 
 
 def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, uri_root=None):
-    """``(scene, repairs)`` for a resample of ``path``.
+    """``(scene, repairs)``: ``path`` read as every command reads it, repaired where a spec
+    error has one repair (and with ``force``, hemisphere flips too).
 
-    Raises :class:`~tweenkit.errors.InputError` for an unreadable file, for
-    spec errors without ``force``, and for spec errors ``force`` cannot repair.
-    ``repairs`` is a list of :class:`Repair` (empty without ``force``).
+    Raises :class:`~tweenkit.errors.InputError` for an unreadable file and for spec
+    errors that have no single right repair. ``repairs`` is a list of :class:`Repair`.
     """
 
     path = Path(path)
@@ -102,29 +131,19 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
         # Nothing that stops the reader is repairable. The reader's message points at the
         # exact field; the codes check gives the same file follow it.
         errors = _document_errors(path, config, uri_root) if path.suffix.lower() in GLTF_SUFFIXES else []
-        codes = f" ({', '.join(dict.fromkeys(e.code for e in errors))})" if errors else ""
-        if not force and not codes:
+        if not errors:
             raise
-        tail = "; `force` cannot repair this (tweenkit cannot read the animation)" if force else ""
-        raise InputError(exc.file, exc.where, f"{exc.message}{codes}{tail}") from None
+        codes = ", ".join(dict.fromkeys(e.code for e in errors))
+        raise InputError(exc.file, exc.where, f"{exc.message} ({codes})") from None
     findings: list[Finding] = []
     if scene.format == "gltf" and path.suffix.lower() in GLTF_SUFFIXES:
         findings, unreadable = check_document(scene.document, config)
         if unreadable is not None:
             raise unreadable
-    errors = [f for f in findings if f.severity == "error"]
-    if errors and not force:
-        fixable = all(e.code in REPAIRABLE for e in errors)
-        raise _refusal(path, errors, "`force` repairs " + ("them" if fixable else "non-unit keys, missing min/max "
-                                                              "and byteStride, not the others")
-                       + "; `tweenkit check` lists the findings")
-    if errors:
-        stuck = [e for e in errors if e.code not in REPAIRABLE]
-        if stuck:
-            raise _refusal(path, stuck, f"`force` cannot repair {stuck[0].code} (no single right repair)")
-    if not force:
-        return scene, []
-    return repair_scene(scene, findings)
+    stuck = [f for f in findings if f.severity == "error" and f.code not in REPAIRABLE]
+    if stuck:
+        raise _refusal(path, stuck, "it has no single right repair; `tweenkit check` lists the findings")
+    return repair_scene(scene, findings, flips=force)
 
 
 def _document_errors(path: Path, config: RuleConfig, uri_root) -> list[Finding]:
@@ -138,23 +157,25 @@ def _document_errors(path: Path, config: RuleConfig, uri_root) -> list[Finding]:
     return [f for f in check_document(doc, config)[0] if f.severity == "error"]
 
 
-def _sampler_refs(findings, code: str) -> set[tuple[int, int]]:
-    """(animation, sampler) pairs named by findings of ``code`` (pointers /animations/a/samplers/s/...)."""
-    out = set()
+def _sampler_refs(findings, code: str) -> dict[tuple[int, int], int]:
+    """(animation, sampler) pairs named by findings of ``code`` (pointers /animations/a/samplers/s/...),
+    with how many findings name each (a sampler's input and output accessor)."""
+    out: dict[tuple[int, int], int] = {}
     for f in findings:
         parts = f.pointer.split("/")
         if f.code == code and len(parts) >= 5 and parts[1] == "animations" and parts[3] == "samplers":
             try:
-                out.add((int(parts[2]), int(parts[4])))
+                key = (int(parts[2]), int(parts[4]))
             except ValueError:
-                pass
+                continue
+            out[key] = out.get(key, 0) + 1
     return out
 
 
-def repair_scene(scene, findings=()):
-    """``(repaired scene, repairs)``: see the module docstring. glTF scenes only; others
-    come back unchanged. Every repaired channel gets a new Track (so a writer writes it
-    anew, even in an animation that is not resampled)."""
+def repair_scene(scene, findings=(), *, flips: bool = False):
+    """``(repaired scene, repairs)``: see the module docstring (``flips``: unflip hemisphere
+    flips too). glTF scenes only; others come back unchanged. Every repaired channel gets
+    a new Track (so a writer writes it anew, even in an animation that is not resampled)."""
     if scene.format != "gltf":
         return scene, []
     rewrite = {code: _sampler_refs(findings, code) for code in (NO_BOUNDS, BYTESTRIDE)}
@@ -164,17 +185,18 @@ def repair_scene(scene, findings=()):
     for anim in scene.animations:
         channels = []
         for ch in anim.channels:
-            track, notes = _repair_track(ch, doc)
+            track, notes = _repair_track(ch, doc, flips)
             s = ch.track.meta.get("sampler")
             for code, part, what in ((NO_BOUNDS, "/input", "written with min/max"),
                                      (BYTESTRIDE, "", "written without byteStride")):
                 if (anim.index, s) in rewrite[code]:
-                    notes.append((code, f"/animations/{anim.index}/samplers/{s}{part}", what))
+                    count = rewrite[code][(anim.index, s)]
+                    notes.append((code, f"/animations/{anim.index}/samplers/{s}{part}", what, count))
             if notes and track is ch.track:
                 track = _copy(ch.track)
             subject = f"{anim.label} / {scene.node_name(ch.node)} {ch.path}"
-            for code, pointer, what in notes:
-                repairs.append(Repair(code, pointer, f"{scene.path}: {pointer}: {subject}: {what}"))
+            for code, pointer, what, count in notes:
+                repairs.append(Repair(code, pointer, f"{scene.path}: {pointer}: {subject}: {what}", count))
             channels.append(ch.with_track(track) if track is not ch.track else ch)
         animations.append(type(anim)(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
     if not repairs:
@@ -205,8 +227,8 @@ def _raw_key_lengths(tr: Track, doc) -> np.ndarray | None:
     return np.sqrt(np.einsum("ij,ij->i", raw, raw))
 
 
-def _repair_track(ch, doc):
-    """(track, [(code, pointer, what)]) for one channel's rotation repairs."""
+def _repair_track(ch, doc, flips: bool):
+    """(track, [(code, pointer, what, count)]) for one channel's rotation repairs."""
     tr = ch.track
     notes = []
     if ch.path != "rotation" or type(tr) is not Track:
@@ -227,15 +249,14 @@ def _repair_track(ch, doc):
             new = _copy(tr)  # the reader already divided each key by its length
             how = "divided by their length"
         count = f"{n} non-unit key(s)" if n is not None else "non-unit keys"
-        notes.append(("ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION", out_pointer,
-                      f"normalized {count} ({how}; largest |‖q‖ − 1| was {err:.4g})"))
-    if new.interpolation in ("LINEAR", "STEP") and new.keys >= 2:
+        notes.append((NON_UNIT, out_pointer, f"normalized {count} ({how}; largest |‖q‖ − 1| was {err:.4g})",
+                      n if n is not None else 1))
+    if flips and new.interpolation in ("LINEAR", "STEP") and new.keys >= 2:
         d = np.einsum("ij,ij->i", new.values[1:], new.values[:-1])
         if np.any(d < 0):
             values = Q.unflip(new.values)
             flipped = int(np.sum(np.any(values != new.values, axis=1)))
             new = _copy(new if new is not tr else tr, values)
-            notes.append(("TWEENKIT_ROTATION_HEMISPHERE_FLIP", out_pointer,
-                          f"unflipped {flipped} key(s) into their predecessor's hemisphere "
-                          f"({int(np.sum(d < 0))} flip(s); the same rotations)"))
+            notes.append((FLIP, out_pointer, f"unflipped {flipped} key(s) into their predecessor's hemisphere "
+                                             f"({int(np.sum(d < 0))} flip(s); the same rotations)", flipped))
     return new, notes

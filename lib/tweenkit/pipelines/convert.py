@@ -71,7 +71,7 @@ from tweenkit.io.usd_diagnostics import captured, tf_error_text
 from tweenkit.io.usd_from_gltf import stage_from_gltf
 from tweenkit.io.usd_stage import pxr_modules
 from tweenkit.io.usd_write import export_bytes, write_output
-from tweenkit.operations.repair import load_checked
+from tweenkit.operations.repair import load_checked, repair_notes
 from tweenkit.operations.resample import ResampleOptions, resample
 
 
@@ -124,7 +124,7 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
                 raise OutputError(f"{dst}: cannot write: USD failed while building the stage: "
                                   f"{tf_error_text(exc)}") from None
             raise InputError(src, "", f"USD cannot read it: {tf_error_text(exc)}") from None
-    result.notes[:0] = [f"repaired: {r}" for r in repairs]
+    result.notes[:0] = repair_notes(repairs)
     result.notes.extend(diag.notes(f"converting {src.name}"))
     return result
 

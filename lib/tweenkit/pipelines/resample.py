@@ -22,7 +22,7 @@ from tweenkit.io import USD_SUFFIXES, save
 from tweenkit.io.files import transaction
 from tweenkit.measurement.metrics import geometry_notes, measure
 from tweenkit.operations.reduce import reduce_scene
-from tweenkit.operations.repair import load_checked
+from tweenkit.operations.repair import load_checked, repair_notes
 from tweenkit.operations.resample import (
     DEFAULTS,
     ResampleOptions,
@@ -201,7 +201,7 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
     src, dst = Path(src), Path(dst)
     scene, repairs = load_checked(src, force=job.force, uri_root=job.uri_root)
     new, summary = resample(scene, job.options)
-    summary.notes[:0] = [f"repaired: {r}" for r in repairs]
+    summary.notes[:0] = repair_notes(repairs)
     reduced = None
     if job.reduce is not None:
         # The guarantee is relative to the original source, not to the frame grid.

@@ -307,3 +307,33 @@ def test_pieces_survive_short_writes(tmp_path, monkeypatch):
     files.write_atomically([(out, pieces)])
     assert out.read_bytes() == expected
     assert max(calls) <= files.IOV_BATCH and len(calls) > 3
+
+
+def test_data_uri_images_move_into_the_glb_binary_chunk(tmp_path):
+    """A data-URI image written into a .glb goes into its BIN chunk (the validator warns
+    DATA_URI_GLB otherwise, and base64 is a third larger); a .gltf keeps its data URI."""
+    import base64
+
+    src_dir = CORPUS / "gltf" / "AssetGenerator_Animation_Node"
+    png = (src_dir / "Textures" / "BaseColor_Cube.png").read_bytes()
+    doc = json.loads((src_dir / "Animation_Node_01.gltf").read_text())
+    doc["images"][0]["uri"] = "data:image/png;base64," + base64.b64encode(png).decode()
+    for b in doc["buffers"]:
+        b["uri"] = str(src_dir / b["uri"])
+    src = tmp_path / "inline.gltf"
+    src.write_text(json.dumps(doc))
+    scene = tk.load(src, uri_root=CORPUS)
+    new, _ = tk.resample(scene, tk.ResampleOptions(fps=30))
+    glb, gltf = tmp_path / "out.glb", tmp_path / "out.gltf"
+    written = tk.save(new, glb)
+    assert written.notes == ["repaired 1 data-URI image(s) going into a .glb (moved into its binary chunk)"]
+    out = tk.load(glb).document
+    img = out.raw["images"][0]
+    assert "uri" not in img and img["mimeType"] == "image/png"
+    view = out.raw["bufferViews"][img["bufferView"]]
+    assert bytes(out.buffer(0)[view.get("byteOffset", 0):view.get("byteOffset", 0) + view["byteLength"]]) == png
+    assert glb.stat().st_size < len(png) * 4 / 3
+    assert tk.save(new, gltf).notes == []
+    assert json.loads(gltf.read_text())["images"][0]["uri"].startswith("data:image/png;base64,")
+    rep = run_validator([glb])[str(glb)]
+    assert rep["numErrors"] == 0 and "DATA_URI_GLB" not in {m["code"] for m in rep["messages"]}, rep

@@ -14,7 +14,7 @@ from helpers import CORPUS, rotation_file
 
 from tweenkit import load, save
 from tweenkit.errors import InputError, UsageError
-from tweenkit.operations.repair import REPAIRABLE, load_checked, repair_scene
+from tweenkit.operations.repair import REPAIRABLE, load_checked, repair_notes, repair_scene
 from tweenkit.pipelines.check import (
     CHECK_DEFAULTS,
     CheckOptions,
@@ -245,25 +245,39 @@ def test_magnum_cases_give_clear_findings(name, codes):
 
 
 # ---------------------------------------------------------------------------------------------
-# resample refuses spec errors; --force repairs what is well defined
+# every command repairs what has one repair, refuses the rest; --force also unflips
 
 
-def test_resample_refuses_spec_errors_and_force_repairs_them(tmp_path):
+def test_spec_errors_with_one_repair_are_repaired_by_default(tmp_path):
     p = non_unit(tmp_path)
-    with pytest.raises(InputError) as info:
-        load_checked(p)
-    msg = str(info.value)
-    assert msg.startswith(f"{p}: /animations/0/channels/0/sampler: ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED")
-    assert "`force`" in msg and "\n" not in msg
-    scene, repairs = load_checked(p, force=True)
+    scene, repairs = load_checked(p)
     assert [r.code for r in repairs] == ["ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"]
-    assert "normalized 1 non-unit key(s)" in str(repairs[0])
+    assert "normalized 1 non-unit key(s)" in str(repairs[0]) and str(repairs[0]).startswith(f"{p}: /animations/0/")
+    assert repairs[0].count == 1
+    assert repair_notes(repairs) == ["repaired 1 non-unit rotation keys in 1 channel(s) (divided by their length)"]
     q = scene.animations[0].channels[0].track.values
     assert np.allclose(np.linalg.norm(q, axis=1), 1)
+    assert load_checked(p, force=True)[1][0].code == repairs[0].code  # force changes nothing here
+
+
+def test_repair_notes_are_one_line_per_kind_with_counts():
+    from tweenkit.operations.repair import Repair
+
+    stride = "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE"
+    repairs = [Repair(stride, f"/animations/0/samplers/{s}", "x", 2) for s in range(624)]
+    repairs += [Repair("ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION", "/a/0/samplers/1/output", "y", 3),
+                Repair("ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION", "/a/0/samplers/2/output", "y", 4)]
+    assert repair_notes(repairs) == [
+        "repaired 7 non-unit rotation keys in 2 channel(s) (divided by their length)",
+        "repaired 1248 animation accessors with byteStride (written tightly packed)"]
+    assert repair_notes([]) == []
 
 
 def test_force_writes_a_file_without_the_errors(tmp_path, validate):
     src = INVALID / "magnum-GltfImporter-animation" / "animation-patching.gltf"
+    plain = {r.code for r in load_checked(src)[1]}
+    assert plain == {"ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION",
+                     "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS"}  # flips only with force
     scene, repairs = load_checked(src, force=True)
     codes = {r.code for r in repairs}
     assert codes == {"ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION",
@@ -277,11 +291,12 @@ def test_force_writes_a_file_without_the_errors(tmp_path, validate):
 
 
 def test_force_cannot_repair_everything(tmp_path):
-    for p, why in ((rotation_file(tmp_path, "a.gltf", times=(0.0, 1.0, 1.0)), "cannot read the animation"),
-                   (rotation_file(tmp_path, "b.gltf", times=(-1.0, 0.0, 1.0)), "`force` cannot repair "
-                                                                                  "ACCESSOR_ANIMATION_INPUT_NEGATIVE")):
-        with pytest.raises(InputError, match=why):
-            load_checked(p, force=True)
+    for p, why in ((rotation_file(tmp_path, "a.gltf", times=(0.0, 1.0, 1.0)), "ACCESSOR_ANIMATION_INPUT_NON_INCREASING"),
+                   (rotation_file(tmp_path, "b.gltf", times=(-1.0, 0.0, 1.0)),
+                    "ACCESSOR_ANIMATION_INPUT_NEGATIVE.*no single right repair")):
+        for force in (False, True):
+            with pytest.raises(InputError, match=why):
+                load_checked(p, force=force)
     assert set(REPAIRABLE) == {"ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION",
                                "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS",
                                "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE"}
@@ -292,8 +307,9 @@ def test_force_unflips_without_changing_the_curve(tmp_path):
     q[1::2] *= -1
     p = rotation_file(tmp_path, quats=q, times=(0, 1, 2, 3, 4))
     scene, repairs = load_checked(p)
-    assert repairs == []  # a warning is not refused
-    fixed, repairs = repair_scene(scene)
+    assert repairs == []  # a warning is not refused, and not repaired without force
+    assert [r.code for r in load_checked(p, force=True)[1]] == ["TWEENKIT_ROTATION_HEMISPHERE_FLIP"]
+    fixed, repairs = repair_scene(scene, flips=True)
     assert [r.code for r in repairs] == ["TWEENKIT_ROTATION_HEMISPHERE_FLIP"]
     a, b = scene.animations[0].channels[0].track, fixed.animations[0].channels[0].track
     t = np.linspace(0, 4, 97)
