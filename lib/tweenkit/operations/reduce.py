@@ -113,6 +113,7 @@ from tweenkit.measurement.metrics import (
 from tweenkit.model.pose import channel_map, world_matrices
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.scene import Animation, Scene
+from tweenkit.notes import NoteTally
 from tweenkit.operations.reduce_channel import GREEDY_MARGIN, ChannelSearch
 
 #: Paths that have a per-channel bound, their option and unit.
@@ -590,12 +591,13 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
     summary = ReduceSummary(opts)
     shells = _shells(reference, opts) if opts.max_distance is not None else None
     summary.notes.extend(geometry_notes(reference))
+    tally = NoteTally()
     out = []
     for anim in scene.animations:
         if not anim.selected(opts.animations) or not anim.channels:
             out.append(anim)
             if anim.channels:
-                summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
+                tally.add("not selected; written unchanged", f"animation {anim.label!r}", "animation")
             continue
         ref_anim = anim if same else counterpart(reference.animations, anim)
         if ref_anim is None:
@@ -629,12 +631,12 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
                 max_distance=dist[ch.node][0] if ch.node in dist else None))
             label = f"{ch.where} ({scene.node_name(ch.node)} {ch.path})"
             if w.reason == "spline":
-                summary.notes.append(f"{label}: CUBICSPLINE kept unchanged; LINEAR keys within the bound "
-                                     f"would outnumber its {ch.track.keys} keys")
+                tally.add("CUBICSPLINE kept unchanged; LINEAR keys within the bound would outnumber its keys",
+                          label)
             elif w.reason == "resolution":
-                summary.notes.append(f"{label}: kept unchanged; the bound is below what float32 keys "
-                                     f"can reproduce")
+                tally.add("kept unchanged; the bound is below what float32 keys can reproduce", label)
         out.append(Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
+    summary.notes.extend(tally.lines())
     return scene.replace_animations(out), summary
 
 

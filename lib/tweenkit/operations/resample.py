@@ -31,6 +31,7 @@ from tweenkit.model.kernels import finish_rotations as finish_rotations_many
 from tweenkit.model.sampling import GRID_MERGE
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.model.track_grid import resample_track
+from tweenkit.notes import NoteTally
 
 METHODS = {
     "auto": "follow each track's own interpolation (glTF: slerp, STEP or CUBICSPLINE)",
@@ -189,11 +190,12 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
         return scene.replace_animations([_resample_animation(anim, opts, scene.path)[0] if anim.selected(opts.animations)
                                          else anim for anim in scene.animations]), None
     summary = ResampleSummary(opts.fps, opts.method)
+    tally = NoteTally()
     out = []
     for anim in scene.animations:
         if not anim.selected(opts.animations):
             out.append(anim)
-            summary.notes.append(f"animation {anim.label!r} not selected; written unchanged")
+            tally.add("not selected; written unchanged", f"animation {anim.label!r}", "animation")
             continue
         new, t, results = _resample_animation(anim, opts, scene.path)
         info = {"animation": anim.label, "index": anim.index, "start": float(t[0]), "end": float(t[-1]),
@@ -204,13 +206,13 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
                                      "interpolation_out": track.interpolation, "evaluated": how,
                                      "keys_in": ch.track.keys, "keys_out": track.keys})
             if opts.method != "auto" and ch.path == "rotation" and ch.track.interpolation != "LINEAR":
-                summary.notes.append(
-                    f"{ch.where} ({scene.node_name(ch.node)} rotation): {ch.track.interpolation} sampler "
-                    f"evaluated as the spec defines it, not with `method` {opts.method}")
+                tally.add(f"{ch.track.interpolation} rotation sampler evaluated as the spec defines it, not "
+                          f"with `method` {opts.method}", f"{ch.where} ({scene.node_name(ch.node)})")
         for p in anim.passthrough:
-            summary.notes.append(f"{p.where} ({p.target}): carried through unchanged: {p.reason}")
+            tally.add(f"carried through unchanged: {p.reason}", f"{p.where} ({p.target})")
         summary.animations.append(info)
         out.append(new)
+    summary.notes.extend(tally.lines())
     return scene.replace_animations(out), summary
 
 
