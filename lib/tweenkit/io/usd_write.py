@@ -72,6 +72,7 @@ from tweenkit.io.usd_diagnostics import captured, tf_error_text
 from tweenkit.io.usd_stage import UsdDocument, pxr_modules
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
+from tweenkit.model.curves import Track
 from tweenkit.model.scene import Scene
 
 #: A resampled rotation within this many degrees of the source curve at every frame is
@@ -397,11 +398,32 @@ def _orient_plan(prim, stack, ops, animated, q_use, tw) -> dict:
             "replaced": [e["op_name"] for e in run]}
 
 
+def common_times(chans: list) -> list:
+    """``chans`` on one set of key times, as one USD attribute (a transform op, a SkelAnimation
+    array) holds them: unchanged when they share their times, else each track evaluated at the
+    union of them all (``reduce`` keeps different keys per channel). Exact for LINEAR and STEP:
+    a sample added on a segment lies on the curve USD interpolates, slerp or lerp or a hold."""
+    times = [ch.track.times for ch in chans]
+    if all(len(t) == len(times[0]) and np.array_equal(t, times[0]) for t in times[1:]):
+        return chans
+    union = np.unique(np.concatenate(times))
+    out = []
+    for ch in chans:
+        tr = ch.track
+        values = tr.evaluate(union)
+        if tr.rotation:
+            values = Q.unflip(Q.normalize(values, return_mask=True)[0])
+        interpolation = "STEP" if tr.interpolation == "STEP" else "LINEAR"
+        out.append(ch.with_track(Track(union, values, interpolation, tr.rotation, meta=dict(tr.meta))))
+    return out
+
+
 def _write_skel(pxr, author: _Author, doc: UsdDocument, prim: str, chans: list):
     by_attr: dict[str, list] = {}
     for ch in chans:
         by_attr.setdefault(ch.source["attr"], []).append(ch)
     for attr, group in by_attr.items():
+        group = common_times(group)
         joints = group[0].source["joints"]
         t = group[0].track.times
         codes = time_codes(t, doc.tcps)
@@ -411,7 +433,8 @@ def _write_skel(pxr, author: _Author, doc: UsdDocument, prim: str, chans: list):
         have = set()
         for ch in group:
             if len(ch.track.times) != len(t) or not np.allclose(ch.track.times, t):
-                raise OutputError(f"{prim}.{attr}: joint channels of one SkelAnimation must share their frame times")
+                raise OutputError(f"{doc.path}: {prim}.{attr}: joint channels of one SkelAnimation must share their "
+                                  "frame times")
             data[:, ch.source["joint_index"]] = _at_written_times(
                 doc.original_tracks.get((ch.path, ch.where)), ch.track, tw)
             have.add(ch.source["joint_index"])
@@ -624,6 +647,7 @@ def build_layer(scene: Scene, target: Path, options: UsdWriteOptions = USD_WRITE
             else:
                 raise UsageError(f"{ch.where}: channel has no USD source to write back to")
     for prim, chans in xform.items():
+        chans = dict(zip(chans, common_times(list(chans.values()))))
         _write_xform_prim(pxr, author, doc, prim, chans, options, notes)
     for prim, chans in skel.items():
         _write_skel(pxr, author, doc, prim, chans)
