@@ -22,6 +22,12 @@ MIDPOINT_BELOW = 32
 
 # --------------------------------------------------------------------------- maths per path
 
+#: A kept rotation segment turns by less than ~179.9° (|q_a · q_b| = cos of half the turn): at
+#: 180° the short arc flips with the sign of a rounded dot product, so the written file could
+#: turn the other way round (a 0°, 180°, 360° spin read back as a back-and-forth).
+MIN_CHORD_COS = 1e-3
+
+
 def _storable(values: np.ndarray, rotation: bool) -> np.ndarray:
     """Values as a glTF file holds them after a write and a read: float32, and
     unit rotations (the reader normalizes)."""
@@ -211,6 +217,8 @@ class ChannelSearch:
             ref = np.concatenate([ref, self.ref_at(np.array([m]))])
         s = (ts - t0) / (t1 - t0)
         if self.rotation and not self.step:
+            if abs(self.cv[i] @ self.cv[j]) < MIN_CHORD_COS:
+                return False  # a near-180° chord: its direction hangs on rounding (float32, USD's Gf)
             if self._cm is None or len(self._cm) != len(self.cv):
                 self._cm = _conj_matrices(self.cv)
             tan2 = np.tan(np.radians(bound) / 2.0) ** 2

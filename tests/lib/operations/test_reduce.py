@@ -496,3 +496,25 @@ def test_large_animations_reduce_per_root_subtree(tmp_path, monkeypatch, max_dis
     for c in alone.animations[0].channels:
         assert np.array_equal(got[(c.node, c.path)].times, c.track.times)
         assert np.array_equal(got[(c.node, c.path)].values, c.track.values)
+
+
+def test_no_kept_segment_turns_by_180_degrees(tmp_path):
+    """A spin keyed every 90° could be reduced to 0°, 180°, 360°, each chord exactly the source
+    curve in float64; but a 180° chord's direction hangs on the sign of a rounded dot product,
+    so a player (or USD) may turn it back. reduce keeps a key inside every such turn."""
+    from helpers import rotation_file
+
+    from tweenkit.operations.reduce import ReduceOptions, reduce
+    from tweenkit.operations.reduce_channel import MIN_CHORD_COS
+
+    q = Rotation.from_euler("z", np.array([0, 90, 180, 270, 360])[:, None], degrees=True).as_quat()
+    scene = tk.load(rotation_file(tmp_path, quats=q, times=(0.0, 0.25, 0.5, 0.75, 1.0)))
+    new, summary = reduce(scene, ReduceOptions(max_angle=np.radians(0.05)))
+    kept = Q.unflip(new.animations[0].channels[0].track.values)
+    assert np.all(np.abs(np.einsum("ij,ij->i", kept[1:], kept[:-1])) >= MIN_CHORD_COS)
+    out = tmp_path / "r.glb"
+    tk.save(new, out)
+    back = tk.load(out).animations[0].channels[0].track
+    t = np.linspace(0, 1, 41)
+    want = Rotation.from_euler("z", 360 * t[:, None], degrees=True).as_quat()
+    assert np.degrees(Q.angle(back.evaluate(t), want)).max() < 1e-3
