@@ -74,7 +74,8 @@ class Repair:
     code: str
     pointer: str
     message: str
-    count: int = 1  # what was repaired: keys (non-unit, flips) or accessors
+    count: int = 1  # keys repaired (non-unit, flips)
+    accessors: frozenset = frozenset()  # accessor indices written anew (min/max, byteStride)
 
     def __str__(self) -> str:
         return self.message
@@ -97,7 +98,9 @@ def repair_notes(repairs) -> list[str]:
     for code, text in REPAIR_SUMMARY.items():
         mine = [r for r in repairs if r.code == code]
         if mine:
-            out.append(text.format(n=sum(r.count for r in mine), channels=len({r.pointer for r in mine})))
+            accessors = frozenset().union(*(r.accessors for r in mine))
+            n = len(accessors) if accessors else sum(r.count for r in mine)  # accessors shared by samplers once
+            out.append(text.format(n=n, channels=len({r.pointer for r in mine})))
     return out
 
 
@@ -157,18 +160,22 @@ def _document_errors(path: Path, config: RuleConfig, uri_root) -> list[Finding]:
     return [f for f in check_document(doc, config)[0] if f.severity == "error"]
 
 
-def _sampler_refs(findings, code: str) -> dict[tuple[int, int], int]:
-    """(animation, sampler) pairs named by findings of ``code`` (pointers /animations/a/samplers/s/...),
-    with how many findings name each (a sampler's input and output accessor)."""
-    out: dict[tuple[int, int], int] = {}
+def _sampler_refs(findings, code: str, raw: dict) -> dict[tuple[int, int], frozenset]:
+    """(animation, sampler) pairs named by findings of ``code`` (pointers
+    /animations/a/samplers/s[/input|/output]), with the accessors they name (both of the
+    sampler's when the pointer names the sampler)."""
+    out: dict[tuple[int, int], frozenset] = {}
     for f in findings:
         parts = f.pointer.split("/")
         if f.code == code and len(parts) >= 5 and parts[1] == "animations" and parts[3] == "samplers":
             try:
-                key = (int(parts[2]), int(parts[4]))
-            except ValueError:
+                a, s = int(parts[2]), int(parts[4])
+                sampler = raw["animations"][a]["samplers"][s]
+            except (ValueError, LookupError, TypeError):
                 continue
-            out[key] = out.get(key, 0) + 1
+            keys = [parts[5]] if len(parts) > 5 and parts[5] in ("input", "output") else ["input", "output"]
+            named = frozenset(sampler[k] for k in keys if isinstance(sampler.get(k), int))
+            out[(a, s)] = out.get((a, s), frozenset()) | named
     return out
 
 
@@ -178,8 +185,8 @@ def repair_scene(scene, findings=(), *, flips: bool = False):
     a new Track (so a writer writes it anew, even in an animation that is not resampled)."""
     if scene.format != "gltf":
         return scene, []
-    rewrite = {code: _sampler_refs(findings, code) for code in (NO_BOUNDS, BYTESTRIDE)}
     doc = scene.document
+    rewrite = {code: _sampler_refs(findings, code, doc.raw) for code in (NO_BOUNDS, BYTESTRIDE)}
     repairs: list[Repair] = []
     animations = []
     for anim in scene.animations:
@@ -190,13 +197,15 @@ def repair_scene(scene, findings=(), *, flips: bool = False):
             for code, part, what in ((NO_BOUNDS, "/input", "written with min/max"),
                                      (BYTESTRIDE, "", "written without byteStride")):
                 if (anim.index, s) in rewrite[code]:
-                    count = rewrite[code][(anim.index, s)]
-                    notes.append((code, f"/animations/{anim.index}/samplers/{s}{part}", what, count))
+                    accessors = rewrite[code][(anim.index, s)]
+                    notes.append((code, f"/animations/{anim.index}/samplers/{s}{part}", what, accessors))
             if notes and track is ch.track:
                 track = _copy(ch.track)
             subject = f"{anim.label} / {scene.node_name(ch.node)} {ch.path}"
             for code, pointer, what, count in notes:
-                repairs.append(Repair(code, pointer, f"{scene.path}: {pointer}: {subject}: {what}", count))
+                message = f"{scene.path}: {pointer}: {subject}: {what}"
+                repairs.append(Repair(code, pointer, message, accessors=count) if isinstance(count, frozenset)
+                               else Repair(code, pointer, message, count))
             channels.append(ch.with_track(track) if track is not ch.track else ch)
         animations.append(type(anim)(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
     if not repairs:

@@ -264,12 +264,13 @@ def test_repair_notes_are_one_line_per_kind_with_counts():
     from tweenkit.operations.repair import Repair
 
     stride = "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE"
-    repairs = [Repair(stride, f"/animations/0/samplers/{s}", "x", 2) for s in range(624)]
+    # 624 samplers, each its own output accessor, all sharing one input accessor: 625 accessors
+    repairs = [Repair(stride, f"/animations/0/samplers/{s}", "x", accessors=frozenset({0, s + 1})) for s in range(624)]
     repairs += [Repair("ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION", "/a/0/samplers/1/output", "y", 3),
                 Repair("ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION", "/a/0/samplers/2/output", "y", 4)]
     assert repair_notes(repairs) == [
         "repaired 7 non-unit rotation keys in 2 channel(s) (divided by their length)",
-        "repaired 1248 animation accessors with byteStride (written tightly packed)"]
+        "repaired 625 animation accessors with byteStride (written tightly packed)"]
     assert repair_notes([]) == []
 
 
