@@ -28,14 +28,15 @@ from .options import (
     force_option,
     max_samples_option,
     output_target,
+    quiet_option,
     sample_budget,
     uri_root_option,
+    verbose_option,
 )
 from .report_cmds import (
     dask_option,
     is_batch,
     jobs_option,
-    quiet_option,
     resample_tree,
     suffix_option,
 )
@@ -130,6 +131,7 @@ def resample(
     suffix: Optional[str] = suffix_option(),
     jobs: Optional[int] = jobs_option(),
     quiet: bool = quiet_option(),
+    verbose: bool = verbose_option("each channel that --reduce kept or dropped keys on"),
     dask_scheduler: Optional[str] = dask_option(),
     force: bool = force_option(),
     uri_root: Optional[Path] = uri_root_option(),
@@ -142,11 +144,12 @@ def resample(
     """
     with sample_budget(max_samples):
         return _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance,
-                         write_orient, flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force)
+                         write_orient, flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force,
+                         verbose)
 
 
 def _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance, write_orient,
-              flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force) -> int:
+              flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force, verbose=False) -> int:
     from tweenkit import ResampleOptions, UsageError
     from tweenkit.pipelines.resample import ResampleJob, resample_file
 
@@ -182,13 +185,12 @@ def _resample(inputs, output, fps, method, euler_order, animation, in_place, rep
         from .render_report import report_json
 
         emit(report_json(done.report.to_dict()), report)
-    if not quiet:
-        resample_summary(input, target, done.summary, done.written)
+    resample_summary(input, target, done.summary, done.written)
     if done.reduced is not None:
         from .reduce_cmd import summary_lines
         from .render import messages
 
-        messages(summary_lines(input, target, done.reduced, []))
+        messages(summary_lines(input, target, done.reduced, list(done.reduced.notes), verbose))
         if not done.reduced.bound_met:
             return exits.FINDINGS
     return exits.OK
@@ -198,6 +200,7 @@ def inspect(
     input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd* file.", show_default=False),
     format: Format = typer.Option(Format.text, "--format", case_sensitive=False, help="Report format."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),
+    quiet: bool = quiet_option(),
     uri_root: Optional[Path] = uri_root_option(),
 ):
     """List animations, channels per path, interpolations, key counts, durations and source fps."""
@@ -256,8 +259,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     from tweenkit.errors import TweenkitError
     from tweenkit.io.files import transaction
 
-    from .render import error, one_line
+    from .render import error, one_line, set_quiet
 
+    set_quiet(False)  # --quiet lasts one run (tests call main() again in one process)
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     debug = os.environ.get("TWEENKIT_DEBUG", "") not in ("", "0")
     head = args[: args.index("--")] if "--" in args else args

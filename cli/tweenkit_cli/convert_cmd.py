@@ -3,13 +3,12 @@
 ``app.command("convert")(convert)``."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from .options import force_option, max_samples_option, sample_budget, uri_root_option
+from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option
 from .render import messages
 
 
@@ -22,6 +21,7 @@ def convert(
                                         help="Resample to this rate first (also the USD timeCodesPerSecond); "
                                              "default: keep every key as it is."),
     force: bool = force_option(),
+    quiet: bool = quiet_option(),
     uri_root: Optional[Path] = uri_root_option(),
     max_samples: Optional[int] = max_samples_option(),
 ):
@@ -30,6 +30,4 @@ def convert(
 
     with sample_budget(max_samples):
         result = do_convert(input, output, fps=fps, force=force)
-    for note in result.notes:
-        messages([f"note: {note}"])
-    print(f"{input} -> {', '.join(str(f) for f in result.files)}", file=sys.stderr)
+    messages([f"note: {note}" for note in result.notes] + [f"{input} -> {', '.join(str(f) for f in result.files)}"])

@@ -19,6 +19,7 @@ FLAGS = {
     "suffix": "--suffix", "jobs": "--jobs", "scheduler": "--dask-scheduler", "severity": "--severity",
     "only": "--only", "ignore": "--ignore", "orders": "--order", "margin_deg": "--margin",
     "write_orient": "--write-orient", "plot_top": "--plot-top", "plot_dir": "--plot", "html": "--html",
+    "report": "--report",
 }
 
 _NAME = re.compile(r"`([a-z_]+)`")

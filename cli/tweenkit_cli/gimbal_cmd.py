@@ -11,7 +11,6 @@ The work (findings, plots, the HTML page) is
 """
 from __future__ import annotations
 
-import sys
 from enum import Enum
 from pathlib import Path
 from typing import List, Optional
@@ -20,8 +19,8 @@ import typer
 
 from . import exits
 from .flags import as_flags
-from .options import force_option, max_samples_option, sample_budget, uri_root_option
-from .render import error
+from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option
+from .render import error, messages
 from .report_cmds import (
     _finished_line,
     batch_inputs,
@@ -32,7 +31,6 @@ from .report_cmds import (
     jobs_option,
     plot_top_option,
     progress_bars,
-    quiet_option,
 )
 
 
@@ -85,9 +83,9 @@ def gimbal(
         error(message)
     renderers = {GimbalFormat.json: R.gimbal_json, GimbalFormat.csv: R.gimbal_csv}
     R.emit(renderers[format](results) if format in renderers else R.gimbal_text(results, threshold), output)
-    if done.plots and not quiet:
-        print(f"gimbal: wrote {len(done.plots)} plot(s) to {plot}", file=sys.stderr)
-    if done.page is not None and not quiet:
-        print(f"gimbal: wrote {html}", file=sys.stderr)
+    if done.plots:
+        messages([f"gimbal: wrote {len(done.plots)} plot(s) to {plot}"])
+    if done.page is not None:
+        messages([f"gimbal: wrote {html}"])
     _finished_line("gimbal", len(files), runner.stats, bars.enabled)
     return exits.USAGE if done.errors else exits.FINDINGS if done.flagged else exits.OK

@@ -85,6 +85,21 @@ def _set_uri_root(value):
     return value
 
 
+def quiet_option():
+    import typer
+
+    from .render import set_quiet
+
+    return typer.Option(False, "--quiet", callback=set_quiet,
+                        help="Only errors on stderr: no progress, summaries, notes or warnings.")
+
+
+def verbose_option(what: str):
+    import typer
+
+    return typer.Option(False, "--verbose", help=f"Also show {what}.")
+
+
 def force_option():
     import typer
 

@@ -8,14 +8,14 @@ bound could not be met (the file is still written, keeping every key where
 it was needed), 2 for usage errors and bad input (raised, mapped in
 ``app.main``).
 
-Messages go to stderr: one line per channel (keys before and after, the
-achieved error), then the overall line. ``--report`` writes the summary as
-JSON (format in the README).
+Messages go to stderr: the overall line, notes, and a warning naming the
+worst channels that missed their bound; ``--verbose`` adds one line per
+channel (keys before and after, the achieved error); ``--quiet`` none.
+``--report`` writes the summary as JSON (format in cli/README.md).
 """
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Optional
 
@@ -26,8 +26,10 @@ from .options import (
     force_option,
     max_samples_option,
     output_target,
+    quiet_option,
     sample_budget,
     uri_root_option,
+    verbose_option,
 )
 
 #: How each path's error is printed: (suffix, format).
@@ -72,16 +74,23 @@ def _options(max_angle, max_distance, max_translation, max_scale, shell_distance
                          keep_constant=keep_constant).validated()
 
 
-def summary_lines(src: Path, dst: Path, summary, notes) -> list[str]:
-    """stderr lines for a :class:`tweenkit.operations.reduce.ReduceSummary`: one per channel, the
-    overall line, ``note:`` lines, and a ``warning:`` when a bound was not met."""
-    lines = []
-    for c in summary.channels:
-        dist = "" if c.max_distance is None else f", shell {c.max_distance:.3g} units"
-        mark = "" if c.within_bound else "  [bound not met]"
-        out = c.interpolation_out or "dropped"
-        lines.append(f"  {c.animation} / {c.node} {c.path} ({c.interpolation_in} -> {out}): "
-                     f"{c.keys_in} -> {c.keys_out} keys ({c.action}), max {_err(c.path, c.max_error)}{dist}{mark}")
+#: Channels that missed their bound named without ``--verbose``; the count says how many in all.
+MISSED_SHOWN = 3
+
+
+def _channel_line(c) -> str:
+    dist = "" if c.max_distance is None else f", shell {c.max_distance:.3g} units"
+    mark = "" if c.within_bound else "  [bound not met]"
+    out = c.interpolation_out or "dropped"
+    return (f"  {c.animation} / {c.node} {c.path} ({c.interpolation_in} -> {out}): "
+            f"{c.keys_in} -> {c.keys_out} keys ({c.action}), max {_err(c.path, c.max_error)}{dist}{mark}")
+
+
+def summary_lines(src: Path, dst: Path, summary, notes, verbose: bool = False) -> list[str]:
+    """stderr lines for a :class:`tweenkit.operations.reduce.ReduceSummary`: with ``verbose`` one
+    per channel, then the overall line, ``note:`` lines, and a ``warning:`` naming the worst of
+    the channels that missed their bound (``--report`` lists every channel)."""
+    lines = [_channel_line(c) for c in summary.channels] if verbose else []
     o = summary.options
     bounds = [f"--max-angle {o.max_angle_deg:g}°" if o.max_angle is not None else None,
               f"--max-translation {o.max_translation:g}" if o.max_translation is not None else None,
@@ -98,12 +107,14 @@ def summary_lines(src: Path, dst: Path, summary, notes) -> list[str]:
                  f"{d['keys_out']} keys out ({pct:.1f}%); max error {', '.join(achieved) or '-'} "
                  f"(bounds: {', '.join(b for b in bounds if b)})")
     lines += [f"note: {n}" for n in notes]
-    bad = [c for c in summary.channels if not c.within_bound]
+    bad = sorted((c for c in summary.channels if not c.within_bound),
+                 key=lambda c: -((c.max_error / c.bound) if c.bound else c.max_error))
     if bad:
-        worst = max(bad, key=lambda c: (c.max_error / c.bound) if c.bound else c.max_error)
+        named = ", ".join(f"{c.animation} / {c.node} {c.path} {_err(c.path, c.max_error)} at {c.error_time:g} s"
+                          for c in bad[:MISSED_SHOWN])
+        more = f", and {len(bad) - MISSED_SHOWN} more" if len(bad) > MISSED_SHOWN else ""
         lines.append(f"warning: {len(bad)} channel(s) could not meet the bound even keeping every key there, "
-                     f"e.g. {worst.animation} / {worst.node} {worst.path}: {_err(worst.path, worst.max_error)} "
-                     f"at {worst.error_time:g} s")
+                     f"worst first: {named}{more}" + ("" if verbose else " (--verbose lists every channel)"))
     return lines
 
 
@@ -132,30 +143,21 @@ def reduce(
                                           help="Also write the reduction summary (JSON) here."),
     in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
     force: bool = force_option(),
+    quiet: bool = quiet_option(),
+    verbose: bool = verbose_option("every channel's keys and error"),
     uri_root: Optional[Path] = uri_root_option(),
     max_samples: Optional[int] = max_samples_option(),
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
-    from tweenkit import UsageError, save
-    from tweenkit.operations.repair import load_checked, repair_notes
+    from tweenkit.pipelines.reduce import reduce_file
 
-    target = output_target(input, output, in_place)
-    if report is not None and report.resolve() in (input.resolve(), target.resolve()):
-        raise UsageError(f"--report {report}: names the input or the output; give another file")
-    opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant)
-
-    from tweenkit.operations.reduce import reduce as do_reduce
-
-    with sample_budget(max_samples):
-        scene, repairs = load_checked(input, force=force)
-        new, summary = do_reduce(scene, opts)
-    summary.notes[:0] = repair_notes(repairs)
-    written = save(new, target, overwrite_inputs=in_place)
     from .render import emit, messages
 
+    target = output_target(input, output, in_place)
+    opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant)
+    with sample_budget(max_samples):
+        done = reduce_file(input, target, opts, force=force, overwrite_inputs=in_place, report=report)
     if report is not None:
-        data = {"input": str(input), "output": str(target), **summary.to_dict()}
-        emit(json.dumps(data, indent=2), report)
-    messages(summary_lines(input, target, summary, list(summary.notes) + list(written.notes)))
-    sys.stderr.flush()
-    return exits.OK if summary.bound_met else exits.FINDINGS
+        emit(json.dumps(done.to_dict(), indent=2), report)
+    messages(summary_lines(input, target, done.summary, done.notes, verbose))
+    return exits.OK if done.summary.bound_met else exits.FINDINGS

@@ -1,12 +1,27 @@
 """Rendering of library results: text (rich) and JSON. No computation here."""
 from __future__ import annotations
 
+import contextvars
 import io
 import json
 import sys
 from pathlib import Path
 
 from .flags import as_flags
+
+#: ``--quiet`` for this run: only errors reach stderr (:func:`messages` says nothing).
+_QUIET: contextvars.ContextVar = contextvars.ContextVar("tweenkit_quiet", default=False)
+
+
+def set_quiet(value: bool) -> bool:
+    """Turn ``--quiet`` on or off for this run (the option's callback; :func:`tweenkit_cli.app.main`
+    resets it before each run)."""
+    _QUIET.set(bool(value))
+    return value
+
+
+def quiet() -> bool:
+    return _QUIET.get()
 
 
 def one_line(text) -> str:
@@ -59,7 +74,10 @@ def _console(file):
 
 
 def messages(lines) -> None:
-    """Lines on stderr (summaries, notes), with the library's option names as flags."""
+    """Lines on stderr (summaries, notes, warnings), with the library's option names as flags;
+    nothing with ``--quiet``. Errors go through :func:`error`, which ``--quiet`` never silences."""
+    if _QUIET.get():
+        return
     for line in lines:
         print(as_flags(line), file=sys.stderr)
 

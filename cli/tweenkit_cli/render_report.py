@@ -93,11 +93,11 @@ REPORT_FORMATS = {"text": report_text, "json": report_json, "csv": report_csv, "
 # (tweenkit.rules.describe_rules for the run's configuration).
 
 
-def check_json(results, summary, rules=None) -> str:
+def check_json(results, summary, rules=None, verbose=False) -> str:
     return records_json({"files": [r.to_dict() for r in results], "summary": summary}, depth=4)
 
 
-def check_junit(results, summary, rules=None) -> str:
+def check_junit(results, summary, rules=None, verbose=False) -> str:
     """JUnit XML: one testcase per file and animation; failures name channel, figure and threshold."""
     suite = ET.Element("testsuite", name="tweenkit check")
     cases = failures = errors = 0
@@ -133,24 +133,33 @@ def check_junit(results, summary, rules=None) -> str:
     return ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n"
 
 
-def check_text(results, summary, rules=None) -> str:
+def check_text(results, summary, rules=None, verbose=False) -> str:
+    """One line per file, then its errors and warnings (and with ``verbose`` its infos, which are
+    otherwise only counted), then the totals. The machine formats always carry every finding."""
     buf = io.StringIO()
     con = _console(buf)
     mark = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}
+    hidden = 0
     for r in results:
         if r.status == "error":
             con.print(f"{mark[r.status]:5} {r.error}", markup=False)
             continue
+        infos = sum(f.severity == "info" for f in r.findings)
+        count = f"{len(r.findings)} finding(s)" + (f", {infos} info" if infos else "")
         con.print(f"{mark[r.status]:5} {r.file}: max angle {_fmt(r.summary.get('max_angle_deg'))}°, "
-                  f"max distance {_fmt(r.summary.get('max_distance'))}, {len(r.findings)} finding(s)", markup=False)
+                  f"max distance {_fmt(r.summary.get('max_distance'))}, {count}", markup=False)
         for f in sorted(r.findings, key=lambda f: ("error", "warning", "info").index(f.severity)):
+            if f.severity == "info" and not verbose:
+                hidden += 1
+                continue
             con.print(f"      {f.severity}: {f.code}: {f.message}", markup=False)
+    shown = f"; {hidden} info finding(s) not shown (--verbose shows them)" if hidden else ""
     con.print(f"{summary['files']} file(s): {summary['passed']} passed, {summary['failed']} failed, "
-              f"{summary['errors']} error(s)", markup=False)
+              f"{summary['errors']} error(s){shown}", markup=False)
     return buf.getvalue()
 
 
-def check_sarif(results, summary, rules) -> str:
+def check_sarif(results, summary, rules, verbose=False) -> str:
     """SARIF 2.1.0 (:func:`tweenkit.report.sarif.sarif_log`), file URIs relative to the working folder."""
     from tweenkit.report.sarif import sarif_log
 
@@ -167,13 +176,16 @@ def _command_property(text: str) -> str:
     return _command_data(text).replace(":", "%3A").replace(",", "%2C")
 
 
-def check_github(results, summary, rules=None) -> str:
-    """GitHub Actions workflow commands, one per finding (``::error file=…,line=…,title=CODE::message``)
-    and one per unreadable file (:func:`tweenkit.report.annotations.annotations`)."""
+def check_github(results, summary, rules=None, verbose=False) -> str:
+    """GitHub Actions workflow commands, one per error or warning finding
+    (``::error file=…,line=…,title=CODE::message``; infos as ``::notice`` with ``verbose``) and
+    one per unreadable file (:func:`tweenkit.report.annotations.annotations`)."""
     from tweenkit.report.annotations import annotations
 
     lines = []
     for a in annotations(results, Path.cwd()):
+        if a.level == "notice" and not verbose:
+            continue
         props = [f"file={_command_property(a.file)}"]
         if a.line is not None:
             props.append(f"line={a.line}")

@@ -26,8 +26,10 @@ from .options import (
     ReportFormat,
     force_option,
     max_samples_option,
+    quiet_option,
     sample_budget,
     uri_root_option,
+    verbose_option,
 )
 from .render import error, messages
 
@@ -37,10 +39,6 @@ from .render import error, messages
 def jobs_option():
     return typer.Option(None, "--jobs", metavar="N", show_default=False,
                         help="Work on N files at once in local worker processes (0: one per CPU). Default 1.")
-
-
-def quiet_option():
-    return typer.Option(False, "--quiet", help="No progress bar and no notes on stderr (errors still go there).")
 
 
 def dask_option():
@@ -154,7 +152,7 @@ def progress_bars(quiet: bool, *, items: int = 2):
 def _finished_line(command: str, files: int, stats, shown: bool) -> None:
     """``check: 44 file(s) in 5.0 s on 2 worker processes`` on stderr, after a progress bar was shown."""
     if shown:
-        print(f"{command}: {stats.describe(files, 'file')}", file=sys.stderr)
+        messages([f"{command}: {stats.describe(files, 'file')}"])
 
 
 def compare(
@@ -196,11 +194,9 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
         from tweenkit.report.html import write_page
 
         write_page(done.page, html)
-        if not quiet:
-            print(f"compare: wrote {html} ({done.plots} plot(s))", file=sys.stderr)
+        messages([f"compare: wrote {html} ({done.plots} plot(s))"])
     emit(REPORT_FORMATS[format.value](data), output)
-    if not quiet:
-        messages([f"note: {n}" for n in done.notes])
+    messages([f"note: {n}" for n in done.notes])
     s = data["summary"]
     over = (max_angle is not None and s["max_angle_deg"] > max_angle) or \
         (max_distance is not None and s["max_distance"] > max_distance)
@@ -222,6 +218,7 @@ def check(
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the result here instead of stdout."),
     jobs: Optional[int] = jobs_option(),
     quiet: bool = quiet_option(),
+    verbose: bool = verbose_option("info findings in the text and github formats (they are counted otherwise)"),
     dask_scheduler: Optional[str] = dask_option(),
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
@@ -269,16 +266,19 @@ def check(
 
             page = check_html_page(results, summarize(results), opts, runner, plot_top=plot_top,
                                    progress=bars.task("plots"))
+    for r in results:  # as every batch command: an unreadable file is also an error line
+        if r.status == "error":
+            error(r.error)
     if page is not None:
         from tweenkit.report.html import write_page
 
         write_page(page, html)
-        if not quiet:
-            print(f"check: wrote {html}", file=sys.stderr)
+        messages([f"check: wrote {html}"])
     _finished_line("check", len(files), runner.stats, bars.enabled)
-    emit(CHECK_FORMATS[format.value](results, summarize(results), flagged_rules(describe_rules(opts.rules()))), output)
+    emit(CHECK_FORMATS[format.value](results, summarize(results), flagged_rules(describe_rules(opts.rules())),
+                                    verbose=verbose), output)
     estimated = [r.estimated_meshes for r in results if r.estimated_meshes]
-    if estimated and not quiet:
+    if estimated:
         from tweenkit.io.draco import fallback_note
 
         messages([f"note: {fallback_note(sum(estimated), len(estimated))}"])
@@ -352,18 +352,13 @@ def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False
             continue
         if r.bound_met is False:
             missed += 1
-            print(f"warning: {r.input}: the reduction did not meet --max-angle {reduce_options.max_angle_deg:g}° "
-                  "on every channel (see `tweenkit reduce`)", file=sys.stderr)
-        if not quiet:
-            reduced = "" if r.reduced_keys is None else f", reduced to {r.reduced_keys} keys"
-            print(f"{r.input} -> {r.output}: {r.animations} animation(s), {r.channels} channel(s) at "
+            messages([f"warning: {r.input}: the reduction did not meet --max-angle {reduce_options.max_angle_deg:g}° "
+                      "on every channel (see `tweenkit reduce`)"])
+        reduced = "" if r.reduced_keys is None else f", reduced to {r.reduced_keys} keys"
+        messages([f"{r.input} -> {r.output}: {r.animations} animation(s), {r.channels} channel(s) at "
                   f"{r.fps:g} fps (--method {r.method}), {r.keys_in} keys in, {r.keys_out} keys out{reduced}",
-                  file=sys.stderr)
-            for n in r.notes:
-                messages([f"note: {n}"])
-    if not quiet:
-        print(f"resample: {len(results) - bad} of {len(results)} file(s) written below {output}"
+                  *[f"note: {n}" for n in r.notes]])
+    messages([f"resample: {len(results) - bad} of {len(results)} file(s) written below {output}"
               + (f", {bad} error(s)" if bad else "")
-              + (f" in {stats.elapsed:.1f} s {stats.where}" if bars.enabled else ""),
-              file=sys.stderr)
+              + (f" in {stats.elapsed:.1f} s {stats.where}" if bars.enabled else "")])
     return exits.USAGE if bad else (exits.FINDINGS if missed else exits.OK)

@@ -21,6 +21,7 @@ from typing import Optional
 import typer
 
 from . import exits
+from .options import quiet_option
 
 
 class RulesFormat(str, Enum):
@@ -31,6 +32,7 @@ class RulesFormat(str, Enum):
 def rules(
     format: RulesFormat = typer.Option(RulesFormat.text, "--format", case_sensitive=False, help="Listing format."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the listing here instead of stdout."),
+    quiet: bool = quiet_option(),
 ) -> int:
     """List every rule: code, severity, what it reads and what it checks."""
     import json

@@ -47,7 +47,7 @@ def test_check_over_a_folder_is_the_same_with_two_jobs(capsys, tree):
     assert one == two  # exit code, stdout and stderr, byte for byte
     code, out, err = one
     data = json.loads(out)
-    assert code == 2 and err == ""
+    assert code == 2 and err.count("tweenkit: error: ") == len(BAD) == err.count("\n")  # one line per bad file
     assert [Path(f["file"]).relative_to(tree).as_posix() for f in data["files"]] == sorted(GOOD + BAD)
     status = {Path(f["file"]).name: f["status"] for f in data["files"]}
     assert status["broken.gltf"] == status["truncated.glb"] == "error" and status["tank.gltf"] == "failed"
@@ -80,13 +80,13 @@ def test_gimbal_over_a_folder_is_the_same_with_two_jobs(capsys, tree, tmp_path):
 
 def test_progress_goes_to_a_terminal_only_and_quiet_silences_it(capsys, tree, monkeypatch):
     code, out, err = run(capsys, "check", tree, "--format", "json")
-    assert err == ""  # stderr is not a terminal here: no bar
+    assert err.count("tweenkit: error: ") == 2 == err.count("\n")  # not a terminal here: no bar, the errors
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
     code2, out2, err2 = run(capsys, "check", tree, "--format", "json")
     assert (code2, out2) == (code, out)
     assert "check" in err2 and "check: 5 file(s) in" in err2 and "in this process" in err2
     code3, out3, err3 = run(capsys, "check", tree, "--format", "json", "--quiet")
-    assert (code3, out3, err3) == (code, out, "")
+    assert (code3, out3, err3) == (code, out, err)
     # gimbal: --quiet drops the bar and the notes, never the errors.
     code, _, err = run(capsys, "gimbal", tree, "--quiet", "--plot", tree.parent / "plots")
     assert code == 2 and err.count("tweenkit: error: ") == 2 and "wrote" not in err and "file(s)" not in err
@@ -196,7 +196,7 @@ def test_html_pages_load_in_chromium(capsys, tree, tmp_path):
     plain = run(capsys, "check", tree, "--fps", "5", "--format", "json")
     code, out, err = run(capsys, "check", tree, "--fps", "5", "--format", "json", "--html", page,
                          "--plot-top", "3", "--jobs", "2")
-    assert (code, out) == plain[:2] and err == f"check: wrote {page}\n"
+    assert (code, out) == plain[:2] and err == plain[2] + f"check: wrote {page}\n"
     rows = sum(len(f["channels"]) for f in json.loads(out)["files"])
     _check_in_browser(tmp_path, page, 3, rows)
     text = page.read_text()

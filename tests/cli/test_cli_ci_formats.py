@@ -59,12 +59,15 @@ def test_github_commands_one_per_finding_with_the_line(tmp_path, capsys, monkeyp
     code, out, err = run(capsys, "check", "bad.gltf", "broken.gltf", "--format", "github")
     assert code == 2, err
     lines = out.splitlines()
-    assert len(lines) == 3
+    assert len(lines) == 2  # infos are shown only with --verbose
     line = _line_of(bad, '"input": 0,')
     assert lines[0].startswith(f"::error file=bad.gltf,line={line},title=ACCESSOR_ANIMATION_INPUT_NON_INCREASING::"
                                "bad.gltf: /animations/0/samplers/0/input: ")
+    assert lines[1].startswith("::error file=broken.gltf,title=unreadable input::broken.gltf: not a glTF file")
+    code, out, err = run(capsys, "check", "bad.gltf", "broken.gltf", "--format", "github", "--verbose")
+    lines = out.splitlines()
+    assert code == 2 and len(lines) == 3, err
     assert lines[1].startswith("::notice file=bad.gltf,line=") and "title=TWEENKIT_NOT_MEASURED::" in lines[1]
-    assert lines[2].startswith("::error file=broken.gltf,title=unreadable input::broken.gltf: not a glTF file")
 
 
 def test_github_strict_warnings_and_a_clean_run(capsys):

@@ -33,7 +33,9 @@ def test_reduce_writes_a_valid_file_and_a_report(tmp_path, capsys, validate, fli
     out, rep = tmp_path / "r.glb", tmp_path / "r.json"
     code, stdout, err = run(capsys, "reduce", flips, "-o", out, "--max-angle", "0.1", "--report", rep)
     assert code == 0, err
-    assert stdout == ""
+    assert stdout == "" and len(err.rstrip().splitlines()) == 1  # the overall line
+    code, stdout, err = run(capsys, "reduce", flips, "-o", out, "--max-angle", "0.1", "--report", rep, "--verbose")
+    assert code == 0 and stdout == "", err
     lines = err.rstrip().splitlines()
     assert len(lines) == 11  # one per channel, then the overall line
     assert lines[0].startswith("  bench / joint_0000 rotation (LINEAR -> LINEAR): 300 -> ")
@@ -65,7 +67,7 @@ def test_default_bounds_and_gltf_output(tmp_path, capsys):
     code, _, err = run(capsys, "reduce", TANK, "-o", out)
     assert code == 0, err
     assert out.exists() and out.with_suffix(".bin").exists()
-    assert "42 keys in, 22 keys out" in err
+    assert "42 keys in, 30 keys out" in err  # the wheels keep a key inside each 180° turn (MIN_CHORD_COS)
     assert "(bounds: --max-angle 0.05°, --max-translation 0.0001, --max-scale 0.0001)" in err
 
 
@@ -112,9 +114,13 @@ def test_unmet_bounds_are_reported(capsys):
     coarse, _ = tk.resample(src, tk.ResampleOptions(fps=3))
     _, summary = reduce_scene(coarse, ReduceOptions(max_angle=np.radians(0.05)), reference=src)
     assert not summary.bound_met
-    lines = summary_lines(TANK, Path("x.glb"), summary, [])
+    lines = summary_lines(TANK, Path("x.glb"), summary, [], verbose=True)
     assert any(line.endswith("[bound not met]") for line in lines)
     assert lines[-1].startswith("warning: ") and "could not meet the bound" in lines[-1]
+    short = summary_lines(TANK, Path("x.glb"), summary, [])
+    assert len(short) == 2 and short[0] == lines[-2]  # the overall line, then the warning
+    assert "worst first: " in short[-1] and short[-1].endswith(" more (--verbose lists every channel)")
+    assert short[-1].count(" at ") == 3  # MISSED_SHOWN channels named
 
 
 @pytest.mark.parametrize("args,text", [
@@ -141,10 +147,10 @@ def test_in_place(tmp_path, capsys):
     target = tmp_path / "tank.gltf"
     code, _, err = run(capsys, "reduce", target, "--in-place")
     assert code == 0, err
-    assert sum(c.track.keys for c in tk.load(target).animations[0].channels) == 22
+    assert sum(c.track.keys for c in tk.load(target).animations[0].channels) == 30
     # Reducing again changes nothing more.
     code, _, err = run(capsys, "reduce", target, "--in-place")
-    assert code == 0 and "22 keys in, 22 keys out" in err
+    assert code == 0 and "30 keys in, 30 keys out" in err
 
 
 def test_module_is_light_to_import():
@@ -164,7 +170,7 @@ def test_resample_then_reduce_against_the_source(tmp_path, capsys):
     code = main(["resample", str(tank), "-o", str(out), "--fps", "60", "--reduce", "--max-angle", "0.01"])
     err = capsys.readouterr().err
     assert code == 0, err
-    assert "726 keys in, 22 keys out" in err
+    assert "726 keys in, 30 keys out" in err
     report = measure(tk.load(tank), tk.load(out))
     assert report.summary["max_angle_deg"] <= 0.01
     code = main(["resample", str(tank), "-o", str(out), "--max-angle", "0.01"])

@@ -1,0 +1,35 @@
+"""--quiet in every command: only errors reach stderr; the exit code is the same."""
+from __future__ import annotations
+
+import pytest
+from helpers import rotation_file, run_cli
+
+
+def _strided(tmp_path):
+    """A file with byteStride on its animation accessors: every writing command repairs it and
+    says so in a note."""
+    def edit(doc):
+        for acc in doc["accessors"]:
+            doc["bufferViews"][acc["bufferView"]]["byteStride"] = {"SCALAR": 4, "VEC4": 16}[acc["type"]]
+    return rotation_file(tmp_path, "s.gltf", times=(0.0, 0.5, 1.0, 1.5), edit=edit)
+
+
+@pytest.mark.parametrize("command", ["inspect", "check", "gimbal", "compare", "resample", "resample --reduce",
+                                     "reduce", "convert", "rules"])
+def test_quiet_leaves_only_errors_on_stderr(capsys, tmp_path, command):
+    src = _strided(tmp_path)
+    name, *extra = command.split()
+    args = {"inspect": [src], "check": [src], "gimbal": [src], "compare": [src, src], "rules": [],
+            "resample": [src, "-o", tmp_path / "o.glb", *extra], "reduce": [src, "-o", tmp_path / "r.glb"],
+            "convert": [src, tmp_path / "c.usda"]}[name]
+    code, out, err = run_cli(capsys, name, *args)
+    assert code in (0, 1) and "Traceback" not in err
+    if name in ("resample", "reduce", "convert"):
+        assert "note: repaired 2 animation accessors with byteStride" in err
+    quiet_code, quiet_out, quiet_err = run_cli(capsys, name, *args, "--quiet")
+    assert (quiet_code, quiet_out, quiet_err) == (code, out, "")
+    bad = tmp_path / "bad.gltf"
+    bad.write_text("{")
+    if name in ("inspect", "check", "gimbal"):  # errors still reach stderr
+        code, _, err = run_cli(capsys, name, bad, "--quiet")
+        assert code == 2 and err.startswith("tweenkit: error: ") and err.count("\n") == 1
