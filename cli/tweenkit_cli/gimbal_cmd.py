@@ -75,7 +75,8 @@ def gimbal(
     check_html_target(html)
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
-    with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
+    bar_items = max(len(files), 2 if plot is not None or html is not None else 0)  # plots take a while
+    with sample_budget(max_samples), runner, progress_bars(quiet, items=bar_items) as bars:
         done = gimbal_batch(files, missing, runner=runner, orders=orders, threshold=threshold, plot_dir=plot,
                             html=html, plot_top=plot_top, force=force, progress=bars.task, wording=as_flags)
     results = [(r.path, r.findings, r.error) for r in done.results]   # files by path, then missing inputs

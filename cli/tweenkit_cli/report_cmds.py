@@ -173,6 +173,9 @@ def compare(
     max_samples: Optional[int] = max_samples_option(),
 ):
     """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned vertices."""
+    from tweenkit.pipelines.check import check_thresholds
+
+    check_thresholds(max_angle=max_angle, max_distance=max_distance, shell_distance=shell_distance)
     plot_top = check_plot_top(plot_top)
     check_html_target(html)
     with sample_budget(max_samples):
@@ -187,8 +190,9 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
     from .render import emit
     from .render_report import REPORT_FORMATS
 
-    done = compare_files(reference, candidate, shell_distance=shell_distance, force=force, html=html is not None,
-                         plot_top=plot_top)
+    with progress_bars(quiet, items=2 if html is not None else 0) as bars:
+        done = compare_files(reference, candidate, shell_distance=shell_distance, force=force,
+                             html=html is not None, plot_top=plot_top, progress=bars.task("plots"))
     data = done.data
     if done.page is not None:
         from tweenkit.report.html import write_page

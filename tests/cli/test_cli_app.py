@@ -52,7 +52,7 @@ def test_every_method(tmp_path, capsys, method):
 
 def test_animation_selection(tmp_path, capsys):
     code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "a.glb", "--animation", "nope")
-    assert code == 2 and "no animation named 'nope'" in err and "'aim'" in err
+    assert code == 2 and "no animation named or numbered 'nope'" in err and "0: 'aim'" in err
     assert not (tmp_path / "a.glb").exists()
     code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "a.glb", "--animation", "aim")
     assert code == 0
@@ -65,13 +65,14 @@ def test_animation_selection(tmp_path, capsys):
     (["resample", str(TANK), "-o", "{tmp}/x.glb", "--fps", "nan"], "--fps must be a positive number"),
     (["resample", str(TANK), "-o", "{tmp}/x.glb", "--method", "cubic"], "Invalid value for '--method'"),
     (["resample", str(TANK), "-o", "{tmp}/x.obj"], "unknown output type '.obj'; expected .glb, .gltf, .usd"),
-    (["resample", str(TANK), "-o", "{tmp}/nodir/x.glb"], "folder"),
+    (["resample", str(TANK), "-o", "{tmp}/afile/x.glb"], "cannot write"),
     (["resample", str(TANK), "-o", str(TANK)], "refusing to overwrite the input"),
     (["inspect", "{tmp}/notes.txt"], "unknown file type"),
     (["frobnicate"], "No such command"),
 ])
 def test_usage_and_input_errors_exit_2_with_one_line(tmp_path, capsys, args, text):
     (tmp_path / "notes.txt").write_text("hello")
+    (tmp_path / "afile").write_text("a file where a folder would be made")
     assert_clean_refusal(capsys, tmp_path, args, text, TANK)
 
 
@@ -189,3 +190,16 @@ def test_no_test_changes_the_global_app():
     offenders = [p for p in (ROOT / "tests").rglob("*.py")
                  if "app.command(" in p.read_text() and p.name != "test_cli_app.py"]
     assert offenders == []
+
+
+def test_friction_a_new_user_met(capsys, tmp_path):
+    """Output folders are made; an unknown animation lists what there is; thresholds are checked."""
+    out = tmp_path / "new" / "sub" / "x.glb"
+    code, _, err = run(capsys, "resample", TANK, "-o", out)
+    assert code == 0 and out.is_file(), err
+    code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "y.glb", "--animation", "7")
+    assert code == 2 and "by index: 0: 'aim'" in err and not (tmp_path / "y.glb").exists()
+    for cmd in (("check", TANK), ("compare", TANK, TANK)):
+        for flag, value in (("--max-angle", "-1"), ("--max-angle", "180"), ("--max-distance", "nan")):
+            code, out_text, err = run(capsys, *cmd, flag, value)
+            assert code == 2 and err.startswith(f"tweenkit: error: {flag} must be") and out_text == "", (cmd, err)

@@ -57,9 +57,9 @@ def test_the_long_clip_is_refused_with_one_line(name, long_clip, tmp_path):
 
 
 def test_check_reports_the_refusal_as_the_file_s_error(long_clip):
-    """``check`` reports a bad file in its report (stdout), as for any unreadable input."""
+    """``check`` reports a bad file in its report (stdout) and on stderr, as for any unreadable input."""
     p = tweenkit("check", long_clip)
-    assert p.returncode == 2 and p.stderr == ""
+    assert p.returncode == 2 and p.stderr.startswith("tweenkit: error: ") and p.stderr.count("\n") == 1
     lines = [line for line in p.stdout.splitlines() if line.startswith("ERROR")]
     assert len(lines) == 1 and str(long_clip) in lines[0] and "over the limit" in lines[0]
 

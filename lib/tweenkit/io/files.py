@@ -90,8 +90,14 @@ class Transaction:
         return out
 
     def _make_folder(self, folder: Path, root: Path | None) -> None:
-        if folder.is_dir() or root is None or not Path(root).is_dir() \
-                or Path(root).resolve() not in folder.resolve().parents:
+        """Make ``folder`` and its missing parents below ``root``; a ``root`` that is None or
+        missing itself stands for its nearest existing ancestor (``-o new/sub/x.glb`` makes
+        ``new/sub``, as a batch makes its output tree). Made folders go if the write fails."""
+        if folder.is_dir():
+            return
+        root = Path(folder if root is None else root)
+        root = next((p for p in [root, *root.parents] if p.is_dir()), Path("."))
+        if root.resolve() not in folder.resolve().parents:
             return
         for d in reversed([folder, *folder.parents]):
             if not d.exists():
@@ -164,7 +170,8 @@ def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None =
 
     Targets are renamed into place in the order given (put the main file last, so it
     never refers to a resource not yet there). Missing folders are created only below
-    ``root`` (an existing folder, e.g. for a texture subfolder next to a .gltf). Inside
+    ``root`` (e.g. for a texture subfolder next to a .gltf; default, and for a ``root`` that
+    does not exist, its nearest existing ancestor: ``-o new/sub/x.glb`` makes ``new/sub``). Inside
     a :func:`transaction` the files are staged and land when it ends; otherwise at once.
     Raises :class:`OutputError` naming the file and removes every temporary file and
     created folder on failure.

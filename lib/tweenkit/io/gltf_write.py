@@ -594,7 +594,8 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     """Compute the output files for ``scene`` at ``path`` without writing anything."""
     doc = scene.document
     if not isinstance(doc, GltfDocument):
-        raise UsageError(f"{path}: writing a {scene.format} scene as glTF is not supported yet")
+        raise UsageError(f"{path}: writing a {scene.format} scene as glTF needs a glTF source; "
+                         "`tweenkit convert` converts USD to glTF")
     _check_writable(doc)
     glb = path.suffix.lower() == ".glb"
     result = WriteResult()

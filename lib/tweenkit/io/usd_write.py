@@ -674,8 +674,7 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False, write_orient: b
     target = Path(path)
     doc = scene.document
     if scene.format != "usd" or not isinstance(doc, UsdDocument):
-        raise UsageError(f"{target}: writing USD needs a USD source; converting glTF to USD is "
-                         "`tweenkit convert`, which is not available yet")
+        raise UsageError(f"{target}: writing USD needs a USD source; `tweenkit convert` converts glTF to USD")
     opts = UsdWriteOptions(bool(write_orient), bool(flatten))
     for f in _input_files(doc):
         if same_file(target, f) and not (overwrite_inputs and f == doc.path):

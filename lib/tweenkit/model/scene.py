@@ -127,8 +127,9 @@ class Scene:
         names = {a.name for a in self.animations} | {str(a.index) for a in self.animations}
         missing = [w for w in wanted if str(w) not in names]
         if missing:
-            have = ", ".join(repr(a.label) for a in self.animations) or "none"
-            raise UsageError(f"{self.path}: no animation named {missing[0]!r} (animations: {have})")
+            have = ", ".join(f"{a.index}: {a.label!r}" for a in self.animations) or "none"
+            raise UsageError(f"{self.path}: no animation named or numbered {missing[0]!r} "
+                             f"({len(self.animations)} animation(s), by index: {have})")
 
     def node_name(self, index: int) -> str:
         if 0 <= index < len(self.nodes) and self.nodes[index].name:

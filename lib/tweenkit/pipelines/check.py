@@ -20,11 +20,12 @@ that went wrong; findings come errors first.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from functools import partial
 from pathlib import Path
 
-from tweenkit.errors import InputError, TweenkitError
+from tweenkit.errors import InputError, TweenkitError, UsageError
 from tweenkit.io import GLTF_SUFFIXES, load
 from tweenkit.io.gltf_document import load_document
 from tweenkit.io.gltf_read import gc_paused
@@ -70,6 +71,26 @@ class CheckOptions:
         """The validated rule configuration (UsageError on an unknown code or level)."""
         return make_config(self.ignore or None, self.only, self.severity or None)
 
+    def validated(self) -> "CheckOptions":
+        """``self``, or a UsageError naming the field: thresholds and the shell distance are
+        finite and not negative (``max_angle`` below 180°), and the rules are known."""
+        check_thresholds(max_angle=self.max_angle, max_distance=self.max_distance,
+                         shell_distance=self.shell_distance)
+        self.rules()
+        return self
+
+
+def check_thresholds(**values) -> None:
+    """UsageError naming the field unless each given value (None: not given) is a finite,
+    non-negative number; ``max_angle`` (degrees) is also below 180."""
+    for name, v in values.items():
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise UsageError(f"`{name}` must be a non-negative number, got {v!r}")
+        if name == "max_angle" and v >= 180:
+            raise UsageError(f"`max_angle` must be below 180 degrees, got {v!r}")
+
 
 CHECK_DEFAULTS = CheckOptions()
 
@@ -100,8 +121,7 @@ def options_from(config: dict, given: dict) -> CheckOptions:
         parse_severity(given.get("severity"))
     opts = CheckOptions(**out, ignore=split_codes(ignore), only=split_codes(only) if only is not None else None,
                         severity=severity)
-    opts.rules()  # validate now: a bad code is a usage error before any file is read
-    return opts
+    return opts.validated()  # now: a bad value or code is a usage error before any file is read
 
 
 @dataclass

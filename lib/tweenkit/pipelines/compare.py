@@ -25,9 +25,10 @@ class Compared:
 
 
 def compare_files(reference, candidate, *, shell_distance: float | None = None, force: bool = False,
-                  html: bool = False, plot_top: int = 20) -> Compared:
+                  html: bool = False, plot_top: int = 20, progress=None) -> Compared:
     """Measure ``candidate`` against ``reference`` (angles, shell distance in scene units, skinned
-    vertices); with ``html``, also the page with the worst ``plot_top`` rotation channels drawn."""
+    vertices); with ``html``, also the page with the worst ``plot_top`` rotation channels drawn
+    (``progress(done, total, item)`` after each plot)."""
     t0 = time.perf_counter()
     ref, _ = load_checked(reference, force=force)
     cand, _ = load_checked(candidate, force=force)
@@ -39,6 +40,7 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     chans = [c for c in worst_first(data["channels"]) if c["path"] == "rotation"
              and c["max_angle_deg"] is not None][:plot_top]
     keys = [(c["animation_index"], c["node_index"]) for c in chans]
-    figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)})
+    figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)},
+                               progress=progress)
     stats = BatchStats(items=1, elapsed=time.perf_counter() - t0)
     return Compared(data, H.compare_page(data, figures, plot_top=plot_top, stats=stats), len(figures), notes)

@@ -43,11 +43,11 @@ class GimbalFileResult:
 
 
 def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
-                force: bool = False) -> GimbalFileResult:
+                force: bool = False, progress=None) -> GimbalFileResult:
     """The gimbal findings of one file (``orders``: Euler orders, None for each channel's own;
     ``threshold``: the margin to lock that flags a channel, degrees), and with ``plot`` the PNG of
-    each flagged one (drawn here, in the worker). Never raises for a bad input: it comes back
-    as ``error``."""
+    each flagged one (drawn here, in the worker; ``progress(done, total, finding)`` after each,
+    in this process only). Never raises for a bad input: it comes back as ``error``."""
 
     try:
         scene = load_checked(path, force=force)[0]
@@ -56,18 +56,23 @@ def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
         return GimbalFileResult(Path(path), None, str(exc))
     pngs = []
     if plot:
-        pngs = [figure_bytes(gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=threshold))
-                for f in findings if f.flagged]
+        flagged = [f for f in findings if f.flagged]
+        for n, f in enumerate(flagged):
+            pngs.append(figure_bytes(gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=threshold)))
+            if progress is not None:
+                progress(n + 1, len(flagged), f)
     return GimbalFileResult(Path(path), findings, None, pngs)
 
 
 def gimbal_files(files, missing=(), *, runner, orders=None, threshold: float = 10.0, plot: bool = False,
-                 force: bool = False, progress=None, each=None) -> list[GimbalFileResult]:
+                 force: bool = False, progress=None, each=None, progress_plots=None) -> list[GimbalFileResult]:
     """:func:`gimbal_file` over ``files`` on ``runner`` (a :class:`tweenkit.parallel.batch.Runner`),
     in path order, then one error result per ``missing`` input. ``each(result)`` is called as
     each result arrives (e.g. to write its plots and drop them, keeping a large batch's memory
     flat)."""
-    work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot, force=force)
+    # One file in this process: its plots (~0.1 s each, hundreds for a rig) get a bar of their own.
+    plots = progress_plots if plot and len(files) == 1 and runner.backend == "serial" else None
+    work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot, force=force, progress=plots)
 
     def crashed(path, exc):
         return GimbalFileResult(Path(path), None, crash_message(path, exc))
@@ -157,7 +162,8 @@ def gimbal_batch(files, missing=(), *, runner, orders=None, threshold: float = 1
         r.pngs = []
 
     batch.results = gimbal_files(files, missing, runner=runner, orders=orders, threshold=threshold,
-                                 plot=plot_dir is not None, force=force, progress=task("gimbal"), each=each)
+                                 plot=plot_dir is not None, force=force, progress=task("gimbal"), each=each,
+                                 progress_plots=task("plots"))
     if wording is not None:
         for r in batch.results:
             r.error = wording(r.error)

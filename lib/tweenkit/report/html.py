@@ -362,14 +362,19 @@ def plots_per_job(backend: str, plots: int, workers: int) -> int | None:
 
 
 def report_figures(reference, candidate, keys, *, fmt: str = "png", worst_times=None,
-                   lock_margin: float = LOCK_MARGIN_DEG) -> dict:
-    """``{(animation_index, node_index): fragment}`` for two loaded scenes (``compare``)."""
+                   lock_margin: float = LOCK_MARGIN_DEG, progress=None) -> dict:
+    """``{(animation_index, node_index): fragment}`` for two loaded scenes (``compare``);
+    ``progress(done, total, key)`` after each figure (a figure takes ~0.1 s)."""
     worst_times = worst_times or {}
-    return {k: _figure_or_error(lambda k=k: rotation_curves(reference, candidate, k[0], k[1],
-                                                            lock_margin=lock_margin,
-                                                            extra_times=[worst_times.get(k)]),
-                                f"animation {k[0]}, node {k[1]}", fmt)
-            for k in keys}
+    out = {}
+    for n, k in enumerate(keys):
+        out[k] = _figure_or_error(lambda k=k: rotation_curves(reference, candidate, k[0], k[1],
+                                                              lock_margin=lock_margin,
+                                                              extra_times=[worst_times.get(k)]),
+                                  f"animation {k[0]}, node {k[1]}", fmt)
+        if progress is not None:
+            progress(n + 1, len(keys), k)
+    return out
 
 
 def check_figures(job, options, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DEG) -> dict:

@@ -178,8 +178,10 @@ def test_refuses_to_overwrite_inputs(tmp_path):
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     src = CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_01.gltf"
     new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
+    (tmp_path / "afile").write_text("x")  # a file where a folder would be made
     with pytest.raises(OutputError):
-        tk.save(new, tmp_path / "no" / "such" / "dir.glb")
+        tk.save(new, tmp_path / "afile" / "sub" / "dir.glb")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
     real = os.replace
     calls = []
 

@@ -304,16 +304,18 @@ def test_output_is_atomic_and_inputs_are_protected(tmp_path):
     euler_stage(src, "XYZ")
     scene = tk.load(src)
     new, _ = tk.resample(scene, tk.ResampleOptions(fps=30))
+    (tmp_path / "afile").write_text("x")  # a file where a folder would be made
     with pytest.raises(OutputError):
-        tk.save(new, tmp_path / "missing" / "out.usda")
-    assert not (tmp_path / "missing").exists()
+        tk.save(new, tmp_path / "afile" / "out.usda")
+    made = tk.save(new, tmp_path / "missing" / "sub" / "out.usda").files  # missing folders are made
+    assert made == [tmp_path / "missing" / "sub" / "out.usda"]
     before = src.read_bytes()
     with pytest.raises(UsageError, match="refusing to overwrite"):
         tk.save(new, src)
     assert src.read_bytes() == before
     tk.save(new, src, overwrite_inputs=True)  # --in-place
     assert src.read_bytes() != before and len(tk.load(src).animations[0].channels[0].track.times) > 5
-    assert [p.name for p in tmp_path.iterdir()] == ["src.usda"]  # no temporary files left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "missing", "src.usda"]  # no temporaries left
 
 
 def test_usd_output_needs_a_usd_source(tmp_path):

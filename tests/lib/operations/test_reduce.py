@@ -337,7 +337,7 @@ def test_weights_are_kept_unless_bounded():
     ({"max_scale": "x"}, "`max_scale` must be a number"),
     ({"shell_distance": 0, "max_distance": 1}, "`shell_distance` must be a positive number"),
     ({"max_angle": None, "max_translation": None, "max_scale": None}, "give at least one bound"),
-    ({"animations": ("nope",)}, "no animation named 'nope'"),
+    ({"animations": ("nope",)}, "no animation named or numbered 'nope'"),
 ])
 def test_bad_options(kw, text):
     src = _scene([(0, "rotation", Track([0.0, 1.0], _rot_y([0, 10]), "LINEAR", True))])

@@ -172,8 +172,9 @@ def test_write_page_is_atomic(tmp_path):
 
     target = H.write_page("<!DOCTYPE html><p>x</p>", tmp_path / "r.html")
     assert target.read_text() == "<!DOCTYPE html><p>x</p>" and [p.name for p in tmp_path.iterdir()] == ["r.html"]
+    (tmp_path / "afile").write_text("x")  # a file where a folder would be made
     with pytest.raises(OutputError):
-        H.write_page("x", tmp_path / "missing" / "r.html")
+        H.write_page("x", tmp_path / "afile" / "r.html")
 
 
 def test_plot_jobs_group_by_file_and_split_for_workers():
