@@ -12,7 +12,19 @@ import numpy as np
 
 from tweenkit.errors import OutputError, UsageError
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
-from tweenkit.io.usd_from_gltf import NAME_KEY, WRAPPER_KEY
+from tweenkit.io.usd_from_gltf import (
+    ANIMATION_INDEX_KEY,
+    CHILDREN_KEY,
+    INDEX_KEY,
+    JOINT_INDICES_KEY,
+    MESH_NAME_KEY,
+    NAME_KEY,
+    ROOTS_KEY,
+    SKIN_INDEX_KEY,
+    UNNAMED_KEY,
+    WRAPPER_KEY,
+    XFORM_ANIMATION_NAME_KEY,
+)
 from tweenkit.io.usd_stage import (
     XFORM_ANIMATION,
     gf_matrix_to_numpy,
@@ -178,8 +190,10 @@ def _skel_info(pxr, stage, file):
             names = prim.GetCustomDataByKey("tweenkit:jointNames")
             names = [str(x) for x in names] if names is not None and len(names) == n else \
                 [j.split("/")[-1] for j in joints]
+            indices = prim.GetCustomDataByKey(JOINT_INDICES_KEY)
+            indices = [int(x) for x in indices] if indices is not None and len(indices) == n else [None] * n
             skels[str(prim.GetPath())] = {"joints": joints, "parents": parents, "bind": bind, "local": local,
-                                          "names": names, "prim": prim}
+                                          "names": names, "prim": prim, "gltf": indices}
         if prim.IsA(UsdSkel.Root):
             root = UsdSkel.Root(prim)
             cache.Populate(root, Usd.PrimDefaultPredicate)
@@ -262,8 +276,7 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
                         continue
                     chans[(slot[tok], path)] = Track(times, vals, "LINEAR", path == "rotation")
             if chans:
-                name = prim.GetCustomDataByKey(NAME_KEY)
-                result.append((str(name) if name is not None else prim.GetName(), chans))
+                result.append((_clip_key(prim, ANIMATION_INDEX_KEY), _clip_name(prim, NAME_KEY), chans))
         if not chosen:
             continue
         out[sp] = result
@@ -320,6 +333,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
 
     b = _Bin()
     nodes_out: list[dict] = []
+    origin: list[int | None] = []  # each output node's glTF index when the stage came from glTF
+    dp = stage.GetDefaultPrim()
+    unnamed = set(int(x) for x in (dp.GetCustomDataByKey(UNNAMED_KEY) or [])) if dp else set()
     gl_index: dict[int, int] = {}
     parent_of: dict[int, int | None] = {}  # glTF node -> glTF parent
     for i, p in enumerate(prims):
@@ -328,7 +344,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         gl_index[i] = len(nodes_out)
         n = scene.nodes[i]
         name = p.GetCustomDataByKey(NAME_KEY)
-        out = {"name": str(name) if name is not None else p.GetName()}
+        gi = p.GetCustomDataByKey(INDEX_KEY)
+        origin.append(int(gi) if gi is not None else None)
+        out = {} if origin[-1] in unnamed else {"name": str(name) if name is not None else p.GetName()}
         if n.matrix is not None and i not in tracks:
             out["matrix"] = [float(x) for x in np.asarray(n.matrix, dtype=np.float64).T.reshape(-1)]
         else:
@@ -358,7 +376,8 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         ids = []
         for j, (name, m) in enumerate(zip(info["names"], info["local"])):
             t, q, s = matrix_trs(np.asarray(m)[None])
-            out = {"name": name}
+            origin.append(info["gltf"][j])
+            out = {} if origin[-1] in unnamed else {"name": name}
             _set_trs(out, t[0], q[0], s[0])
             ids.append(len(nodes_out))
             nodes_out.append(out)
@@ -374,7 +393,7 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             continue
         g = gl_index[i] if i in gl_index else gl_index[scene.nodes[i].parent]
         groups.setdefault(g, []).append(p)
-    meshes, skins, skin_of = [], [], {}
+    meshes, skins, skin_of, skin_origin = [], [], {}, []
     for g, mprims in groups.items():
         binds = [bound.get(str(p.GetPath())) for p in mprims]
         if any(x is None for x in binds) and any(x is not None for x in binds):
@@ -413,12 +432,21 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
                     ibm = np.stack([np.linalg.inv(m) for m in info["bind"]]).transpose(0, 2, 1)  # column-major
                     acc = b.add(_f32(ibm.reshape(-1, 16)), "MAT4", 5126, None)
                     skin_of[sp] = len(skins)
-                    skins.append({"joints": joint_gl[sp], "inverseBindMatrices": acc,
-                                  "name": str(info["prim"].GetParent().GetCustomDataByKey(NAME_KEY) or
-                                              info["prim"].GetName())})
+                    holder = info["prim"].GetParent()
+                    skins.append({"joints": joint_gl[sp], "inverseBindMatrices": acc})
+                    skin_origin.append(holder.GetCustomDataByKey(SKIN_INDEX_KEY))
+                    name = _clip_name(holder, NAME_KEY) if skin_origin[-1] is not None else \
+                        str(holder.GetCustomDataByKey(NAME_KEY) or info["prim"].GetName())
+                    if name is not None:
+                        skins[-1]["name"] = name
                 nodes_out[g]["skin"] = skin_of[sp]
         nodes_out[g]["mesh"] = len(meshes)
-        meshes.append({"name": nodes_out[g]["name"], "primitives": prims_out})
+        meshes.append({"primitives": prims_out})
+        mesh_name = mprims[0].GetCustomDataByKey(MESH_NAME_KEY)
+        if mesh_name is None and origin[g] is None:
+            mesh_name = nodes_out[g].get("name")  # not from glTF: the node's name
+        if mesh_name is not None:
+            meshes[-1]["name"] = str(mesh_name)
 
     roots = [g for g in range(len(nodes_out)) if parent_of.get(g) is None]
     for g in range(len(nodes_out)):
@@ -436,16 +464,20 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         if mpu != 1.0:
             axes["scale"] = [float(mpu)] * 3
         nodes_out.append(axes)
+        origin.append(None)
         roots = [len(nodes_out) - 1]
         notes.append(f"the stage is {up}-up with metersPerUnit {mpu:g}; a root node 'usd_stage_axes' converts "
                      "it to glTF's Y-up metres")
 
-    # Animations: each SkelAnimation is one; the Xform samples join the first.
-    gl_anims: list[tuple[str, dict]] = []
+    # Animations: the clips of one glTF animation (its SkelAnimations, its Xform samples) become
+    # one again, in glTF order; a SkelAnimation not from glTF is one of its own, and Xform
+    # samples not from glTF join the first.
+    clips: dict[tuple, list] = {}
     for sp, result in _skel_animations(pxr, stage, skels, cache, doc.tcps, scene.path, notes,
                                             resampled_skel).items():
-        for name, chans in result:
-            gl_anims.append((name, {(joint_gl[sp][j], path): tr for (j, path), tr in chans.items()}))
+        for n, (key, name, chans) in enumerate(result):
+            clip = clips.setdefault(key if key is not None else (1, sp, n), [name, {}])
+            clip[1].update({(joint_gl[sp][j], path): tr for (j, path), tr in chans.items()})
     if tracks:
         x = {}
         for i, per in tracks.items():
@@ -453,15 +485,17 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
                 raise UsageError(f"{scene.path}: {prims[i].GetPath()}: animated wrapper prim")
             for path, tr in per.items():
                 x[(gl_index[i], path)] = tr
-        if gl_anims:
-            gl_anims[0][1].update(x)
+        key = _clip_key(dp, ANIMATION_INDEX_KEY) if dp else None
+        if key is None and clips:
+            clips[min(clips)][1].update(x)
         else:
-            dp = stage.GetDefaultPrim()
-            name = dp.GetCustomDataByKey("tweenkit:animation") if dp else None
-            gl_anims.append((str(name) if name is not None else "animation", x))
+            name = _clip_name(dp, XFORM_ANIMATION_NAME_KEY) if dp else None
+            if key is None and name is None:
+                name = "animation"
+            clips.setdefault(key if key is not None else (1, "", 0), [name, {}])[1].update(x)
     animations = []
     time_acc: dict[bytes, int] = {}
-    for name, chans in gl_anims:
+    for _, (name, chans) in sorted(clips.items()):
         samplers, channels = [], []
         order = ("translation", "rotation", "scale")
         for (g, path), tr in sorted(chans.items(), key=lambda kv: (kv[0][0], order.index(kv[0][1]))):
@@ -478,7 +512,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             out_acc = b.add(_f32(vals), "VEC4" if path == "rotation" else "VEC3", 5126, None)
             samplers.append({"input": time_acc[key], "output": out_acc, "interpolation": tr.interpolation})
             channels.append({"sampler": len(samplers) - 1, "target": {"node": g, "path": path}})
-        animations.append({"name": name, "samplers": samplers, "channels": channels})
+        animations.append({"samplers": samplers, "channels": channels})
+        if name is not None:
+            animations[-1]["name"] = name
     while len(b.blob) % 4:
         b.blob.append(0)
     gltf = {"asset": {"version": "2.0", "generator": "tweenkit convert"},
@@ -495,7 +531,84 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         gltf["accessors"] = b.accessors
         gltf["bufferViews"] = b.views
         gltf["buffers"] = [{"byteLength": len(b.blob)}]
+    if dp:
+        _restore_hierarchy(gltf, origin, dp.GetCustomDataByKey(CHILDREN_KEY), dp.GetCustomDataByKey(ROOTS_KEY))
+    _restore_order(gltf, origin, skin_origin)
     return gltf, bytes(b.blob), notes
+
+
+def _clip_key(prim, key: str):
+    """The glTF index a converted prim keeps under ``key``, as a sort key (None: not from glTF)."""
+    value = prim.GetCustomDataByKey(key)
+    return None if value is None else (0, int(value))
+
+
+def _clip_name(prim, key: str) -> str | None:
+    value = prim.GetCustomDataByKey(key)
+    return None if value is None else str(value)
+
+
+def _permutation(origin: list) -> list[int]:
+    """New position -> old position: nodes (or skins) that kept their glTF index first, in that
+    order, then the others as they came; as they came when the indices repeat."""
+    known = [o for o in origin if o is not None]
+    if len(set(known)) != len(known):
+        return list(range(len(origin)))
+    return sorted(range(len(origin)), key=lambda i: (0, origin[i], i) if origin[i] is not None else (1, 0, i))
+
+
+def _restore_hierarchy(gltf: dict, origin: list, children, roots) -> None:
+    """List children and scene roots as the glTF the stage came from did (in place):
+    ``children`` maps a glTF node index (a string) to its glTF children, ``roots`` the
+    default scene's nodes. Nodes they do not name keep their place."""
+    if roots is None:
+        return
+    out = {o: g for g, o in enumerate(origin) if o is not None}
+    if len(out) != sum(o is not None for o in origin):
+        return  # repeated indices: not a stage tweenkit wrote, or edited
+    nodes = gltf.get("nodes") or []
+    kept = {int(k): [out[c] for c in v if c in out] for k, v in (children or {}).items() if int(k) in out}
+    scene_roots = [out[r] for r in roots if r in out]
+    claimed = {c for v in kept.values() for c in v} | set(scene_roots)
+    for g, n in enumerate(nodes):
+        mine = kept.get(origin[g], []) if origin[g] is not None else []
+        now = mine + [c for c in n.get("children", []) if c not in claimed]
+        if now:
+            n["children"] = now
+        else:
+            n.pop("children", None)
+    sc = gltf["scenes"][0]
+    sc_roots = scene_roots + [r for r in sc.get("nodes", []) if r not in claimed]
+    if sc_roots:
+        sc["nodes"] = sc_roots
+
+
+def _restore_order(gltf: dict, origin: list, skin_origin: list) -> None:
+    """Put the nodes and skins of a stage converted from glTF back in their glTF order (in
+    place); ``origin`` / ``skin_origin``: each output node's / skin's glTF index or None."""
+    nodes = gltf.get("nodes") or []
+    perm = _permutation(origin)
+    new_of = {old: new for new, old in enumerate(perm)}
+    if perm != list(range(len(perm))):
+        gltf["nodes"] = nodes = [nodes[old] for old in perm]
+        for n in nodes:
+            if "children" in n:
+                n["children"] = [new_of[c] for c in n["children"]]
+        for sc in gltf.get("scenes", []):
+            if "nodes" in sc:
+                sc["nodes"] = [new_of[r] for r in sc["nodes"]]
+        for skin in gltf.get("skins", []):
+            skin["joints"] = [new_of[j] for j in skin["joints"]]
+        for a in gltf.get("animations", []):
+            for ch in a["channels"]:
+                ch["target"]["node"] = new_of[ch["target"]["node"]]
+    sperm = _permutation(skin_origin)
+    if sperm != list(range(len(sperm))):
+        snew = {old: new for new, old in enumerate(sperm)}
+        gltf["skins"] = [gltf["skins"][old] for old in sperm]
+        for n in nodes:
+            if "skin" in n:
+                n["skin"] = snew[n["skin"]]
 
 
 def _set_trs(out: dict, t, r, s) -> None:

@@ -22,8 +22,40 @@ from tweenkit.maths import quat as Q
 DEFAULT_TCPS = 24.0
 #: customData key marking prims that exist only to hold others (dropped on the way back).
 WRAPPER_KEY = "tweenkit:wrapper"
-#: customData key keeping a node's, skin's or animation's glTF name.
+#: customData key keeping a node's, skin's, animation's or mesh prim's glTF name (absent
+#: when the glTF object has none: the way back then writes no ``name``).
 NAME_KEY = "gltfName"
+#: customData key keeping a node Xform's glTF node index (the way back restores the order).
+INDEX_KEY = "tweenkit:gltfIndex"
+#: Skeleton customData: the glTF node index of each joint, in joint order.
+JOINT_INDICES_KEY = "tweenkit:jointIndices"
+#: Root customData: the glTF indices of the nodes that have no name.
+UNNAMED_KEY = "tweenkit:unnamedNodes"
+#: Root customData: the glTF hierarchy, so the way back lists children and scene roots as
+#: glTF did (a skinned mesh node sits under its SkelRoot in USD, anywhere in glTF):
+#: ``{"<node index>": children}`` and the default scene's ``nodes``.
+CHILDREN_KEY = "tweenkit:gltfChildren"
+ROOTS_KEY = "tweenkit:gltfRoots"
+#: customData keys on SkelRoot / SkelAnimation / UsdGeom.Mesh prims: the glTF skin index,
+#: animation index and mesh name.
+SKIN_INDEX_KEY = "tweenkit:gltfSkin"
+ANIMATION_INDEX_KEY = "tweenkit:gltfAnimation"
+MESH_NAME_KEY = "tweenkit:gltfMeshName"
+#: Root customData: the glTF name of the animation the Xform time samples hold.
+XFORM_ANIMATION_NAME_KEY = "tweenkit:animation"
+
+
+def gltf_name(raw: dict, kind: str, index: int) -> str | None:
+    """The ``name`` of ``raw[kind][index]`` as written (None when it has none)."""
+    items = raw.get(kind) or []
+    name = items[index].get("name") if 0 <= index < len(items) else None
+    return name if isinstance(name, str) else None
+
+
+def set_name(prim, name: str | None) -> None:
+    """Keep a glTF name in ``customData`` (nothing when there is none)."""
+    if name is not None:
+        prim.SetCustomDataByKey(NAME_KEY, name)
 
 
 def _one_animation(scene):
@@ -123,6 +155,10 @@ def stage_from_gltf(scene, fps: float | None = None):
     root = UsdGeom.Xform.Define(stage, "/Root")
     root.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
     stage.SetDefaultPrim(root.GetPrim())
+    unnamed = [i for i in range(len(scene.nodes)) if gltf_name(raw, "nodes", i) is None]
+    if unnamed:
+        root.GetPrim().SetCustomDataByKey(UNNAMED_KEY, pxr.Vt.IntArray(unnamed))
+    _keep_hierarchy(pxr, root.GetPrim(), scene, roots)
     codes_all: list[np.ndarray] = []
     reached = set()
 
@@ -132,7 +168,8 @@ def stage_from_gltf(scene, fps: float | None = None):
         path = parent_path.AppendChild(name)
         xf = UsdGeom.Xform.Define(stage, path)
         prim = xf.GetPrim()
-        prim.SetCustomDataByKey(NAME_KEY, node.name)
+        set_name(prim, gltf_name(raw, "nodes", index))
+        prim.SetCustomDataByKey(INDEX_KEY, index)
         tracks = by_node.get(index, {})
         if node.matrix is not None and not tracks:
             m = np.asarray(node.matrix, dtype=np.float64)
@@ -186,11 +223,21 @@ def stage_from_gltf(scene, fps: float | None = None):
         notes.append(f"{len(left)} node(s) outside the default scene not converted"
                      + (f" ({len(animated)} animated, first {scene.node_name(animated[0])!r})" if animated else ""))
     if by_node and anim is not None:
-        root.GetPrim().SetCustomDataByKey("tweenkit:animation", anim.name)  # the Xform samples' glTF name
+        name = gltf_name(raw, "animations", anim.index)  # the Xform samples' glTF animation
+        if name is not None:
+            root.GetPrim().SetCustomDataByKey(XFORM_ANIMATION_NAME_KEY, name)
+        root.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, anim.index)
     if codes_all:
         stage.SetStartTimeCode(float(min(c.min() for c in codes_all)))
         stage.SetEndTimeCode(float(max(c.max() for c in codes_all)))
     return stage, notes
+
+
+def _keep_hierarchy(pxr, prim, scene, roots) -> None:
+    children = {str(n.index): pxr.Vt.IntArray([int(c) for c in n.children]) for n in scene.nodes if n.children}
+    if children:
+        prim.SetCustomDataByKey(CHILDREN_KEY, children)
+    prim.SetCustomDataByKey(ROOTS_KEY, pxr.Vt.IntArray([int(r) for r in roots]))
 
 
 def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
@@ -212,6 +259,8 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
         if len(idx) % 3:
             raise UsageError(f"{doc.path}: {where}: {len(idx)} indices is not a whole number of triangles")
         mesh = UsdGeom.Mesh.Define(stage, path.AppendChild(names[k]))
+        if isinstance(m.get("name"), str):
+            mesh.GetPrim().SetCustomDataByKey(MESH_NAME_KEY, m["name"])
         mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)))
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(idx) // 3, 3, np.int32)))
@@ -335,7 +384,7 @@ def _plan_skeletons(scene) -> list[dict]:
                                      f"{nodes[i].name!r} is not a childless rigid mesh; not supported")
                 rigid.append(c)
         out.append({"skin": si, "nodes": order, "parent": parent, "skinned": skinned, "rigid": rigid,
-                    "name": skin.get("name") or f"skin_{si}"})
+                    "name": skin.get("name") or f"skin_{si}", "gltf_name": gltf_name(raw, "skins", si)})
     return out
 
 
@@ -374,10 +423,12 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
 
     root = UsdSkel.Root.Define(stage, path)
     root.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
-    root.GetPrim().SetCustomDataByKey(NAME_KEY, sk["name"])
+    set_name(root.GetPrim(), sk["gltf_name"])
+    root.GetPrim().SetCustomDataByKey(SKIN_INDEX_KEY, sk["skin"])
     skel = UsdSkel.Skeleton.Define(stage, path.AppendChild("Skeleton"))
     skel.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
     skel.GetPrim().SetCustomDataByKey("tweenkit:jointNames", Vt.StringArray([nodes[n].name for n in order]))
+    skel.GetPrim().SetCustomDataByKey(JOINT_INDICES_KEY, Vt.IntArray([int(n) for n in order]))
     skel.CreateJointsAttr(Vt.TokenArray(tokens))
     skel.CreateBindTransformsAttr(Vt.Matrix4dArray([gf(m) for m in bind]))
     skel.CreateRestTransformsAttr(Vt.Matrix4dArray([gf(m) for m in local]))
@@ -409,7 +460,8 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
             sca[:, k] = tr.evaluate(times) if tr is not None else np.asarray(s0, float)[None]
         ap = path.AppendChild(aname)
         sa = UsdSkel.Animation.Define(stage, ap)
-        sa.GetPrim().SetCustomDataByKey(NAME_KEY, a.name)
+        set_name(sa.GetPrim(), gltf_name(doc.raw, "animations", a.index))
+        sa.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
         sa.CreateJointsAttr(Vt.TokenArray(tokens))
         ra, ta, sc = sa.CreateRotationsAttr(), sa.CreateTranslationsAttr(), sa.CreateScalesAttr()
@@ -426,7 +478,8 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
     slot_map = [pos[j] for j in skin["joints"]]
     for m, mname in zip(members, mnames):
         xf = UsdGeom.Xform.Define(stage, path.AppendChild(mname))
-        xf.GetPrim().SetCustomDataByKey(NAME_KEY, nodes[m].name)
+        set_name(xf.GetPrim(), gltf_name(doc.raw, "nodes", m))
+        xf.GetPrim().SetCustomDataByKey(INDEX_KEY, m)
         if m in sk["skinned"]:
             binding = ("skinned", skel.GetPath(), slot_map)
         else:

@@ -137,7 +137,7 @@ def test_pxr_evaluates_the_skel_animations_as_the_gltf_source(converted, name):
     cache = UsdSkel.Cache()
     prims = [p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)]
     anims = [a for a in scene.animations if a.channels]
-    assert [p.GetCustomDataByKey("gltfName") for p in prims] == [a.name for a in anims]
+    assert [p.GetCustomDataByKey("gltfName") or "" for p in prims] == [a.name for a in anims]  # none: unnamed
     worst = 0.0
     for anim, prim in zip(anims, prims):
         query = cache.GetAnimQuery(UsdSkel.Animation(prim))
