@@ -13,6 +13,7 @@ import numpy as np
 from tweenkit.errors import OutputError, UsageError
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_from_gltf import (
+    ANIMATED_KEY,
     ANIMATION_INDEX_KEY,
     CHILDREN_KEY,
     INDEX_KEY,
@@ -244,8 +245,12 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
             sa = UsdSkel.Animation(prim)
             tokens = [str(j) for j in (sa.GetJointsAttr().Get() or [])]
             chans = {}
+            keyed = prim.GetCustomDataByKey(ANIMATED_KEY)  # from glTF: exactly its channels
+            keyed = None if keyed is None else {path: {int(k) for k in v} for path, v in keyed.items()}
             for attr, path in ((sa.GetRotationsAttr(), "rotation"), (sa.GetTranslationsAttr(), "translation"),
                                (sa.GetScalesAttr(), "scale")):
+                if keyed is not None and path not in keyed:
+                    continue
                 codes = attr.GetTimeSamples()
                 if not codes:
                     value = attr.Get()
@@ -263,7 +268,7 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
                 data = np.stack(arrays)
                 times = np.array([0.0 if c is None else c for c in codes]) / tcps
                 for k, tok in enumerate(tokens):
-                    if tok not in slot:
+                    if tok not in slot or (keyed is not None and k not in keyed[path]):
                         continue
                     vals = data[:, k]
                     if path == "rotation":

@@ -41,6 +41,9 @@ ROOTS_KEY = "tweenkit:gltfRoots"
 SKIN_INDEX_KEY = "tweenkit:gltfSkin"
 ANIMATION_INDEX_KEY = "tweenkit:gltfAnimation"
 MESH_NAME_KEY = "tweenkit:gltfMeshName"
+#: SkelAnimation customData: {path: indices into its ``joints``} of the joints each channel path
+#: animates (the others hold their rest values, and are no channels on the way back).
+ANIMATED_KEY = "tweenkit:animated"
 #: Root customData: the glTF name of the animation the Xform time samples hold.
 XFORM_ANIMATION_NAME_KEY = "tweenkit:animation"
 
@@ -439,37 +442,12 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
         chans = {(ch.node, ch.path): ch.track for ch in a.channels if ch.node in pos}
         if not chans:
             continue
-        times = np.unique(np.concatenate([tr.times for tr in chans.values()]))
-        codes = time_codes(times, tcps)
-        codes_all.append(codes)
-        rot = np.empty((len(times), len(order), 4))
-        tra = np.empty((len(times), len(order), 3))
-        sca = np.empty((len(times), len(order), 3))
-        for k, n in enumerate(order):
-            node = nodes[n]
-            t0, q0, s0 = node.translation, node.rotation, node.scale
-            if node.matrix is not None:
-                tt, qq, ss = matrix_trs(np.asarray(node.matrix)[None])
-                t0, q0, s0 = tt[0], qq[0], ss[0]
-            tr = chans.get((n, "rotation"))
-            q = tr.evaluate(times) if tr is not None else np.repeat(np.asarray(q0, float)[None], len(times), 0)
-            rot[:, k] = Q.unflip(Q.normalize(q, return_mask=True)[0])
-            tr = chans.get((n, "translation"))
-            tra[:, k] = tr.evaluate(times) if tr is not None else np.asarray(t0, float)[None]
-            tr = chans.get((n, "scale"))
-            sca[:, k] = tr.evaluate(times) if tr is not None else np.asarray(s0, float)[None]
         ap = path.AppendChild(aname)
         sa = UsdSkel.Animation.Define(stage, ap)
         set_name(sa.GetPrim(), gltf_name(doc.raw, "animations", a.index))
         sa.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
-        sa.CreateJointsAttr(Vt.TokenArray(tokens))
-        ra, ta, sc = sa.CreateRotationsAttr(), sa.CreateTranslationsAttr(), sa.CreateScalesAttr()
-        for i, c in enumerate(codes):
-            # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
-            ra.Set(Vt.QuatfArray.FromNumpy(np.ascontiguousarray(rot[i], dtype=np.float32)), float(c))
-            ta.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(tra[i], dtype=np.float32)), float(c))
-            sc.Set(Vt.Vec3hArray.FromNumpy(np.ascontiguousarray(sca[i], dtype=np.float16)), float(c))
+        codes_all.append(_define_joint_samples(pxr, sa, [nodes[n] for n in order], tokens, chans, tcps))
         anim_paths.append(ap)
     if anim_paths:
         UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim_paths[0]])
@@ -489,3 +467,52 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
     return codes_all
 
 
+
+
+def _rest_trs(node):
+    """A node's rest translation, rotation (x, y, z, w) and scale."""
+    if node.matrix is not None:
+        tt, qq, ss = matrix_trs(np.asarray(node.matrix)[None])
+        return tt[0], qq[0], ss[0]
+    return node.translation, node.rotation, node.scale
+
+
+def _define_joint_samples(pxr, sa, joints, tokens, chans, tcps) -> np.ndarray:
+    """The joint curves of one glTF animation on SkelAnimation ``sa``; returns the time codes.
+
+    ``joints``: the skeleton's nodes, ``tokens`` their joint paths, ``chans``
+    ``{(node index, path): Track}``. Only the joints with a channel are the animation's
+    ``joints`` (UsdSkel gives the others their restTransforms); an attribute that no channel
+    animates holds one default value, the rest pose. Samples are at the union of the key times,
+    which is exact (a slerp / lerp split at its own values is the same curve). Which joint has
+    which channel is kept in ``customData["tweenkit:animated"]`` ({path: indices into
+    ``joints``}), so the way back makes exactly these channels."""
+    Vt = pxr.Vt
+    moved = [k for k, n in enumerate(joints) if any((n.index, p) in chans for p in ("rotation", "translation",
+                                                                                    "scale"))]
+    times = np.unique(np.concatenate([tr.times for tr in chans.values()]))
+    codes = time_codes(times, tcps)
+    sa.CreateJointsAttr(Vt.TokenArray([tokens[k] for k in moved]))
+    attrs = {"rotation": sa.CreateRotationsAttr(), "translation": sa.CreateTranslationsAttr(),
+             "scale": sa.CreateScalesAttr()}
+    # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
+    vt = {"rotation": (Vt.QuatfArray, np.float32), "translation": (Vt.Vec3fArray, np.float32),
+          "scale": (Vt.Vec3hArray, np.float16)}
+    animated = {}
+    for slot, path in enumerate(("translation", "rotation", "scale")):
+        rest = np.stack([np.asarray(_rest_trs(joints[k])[slot], dtype=np.float64) for k in moved])
+        keyed = [i for i, k in enumerate(moved) if (joints[k].index, path) in chans]
+        array, dtype = vt[path]
+        if not keyed:
+            attrs[path].Set(array.FromNumpy(np.ascontiguousarray(rest, dtype=dtype)))
+            continue
+        animated[path] = Vt.IntArray(keyed)
+        values = np.repeat(rest[None], len(times), 0)
+        for i in keyed:
+            values[:, i] = chans[(joints[moved[i]].index, path)].evaluate(times)
+        if path == "rotation":
+            values = Q.unflip(Q.normalize(values, return_mask=True)[0])  # along time, per joint
+        for i, c in enumerate(codes):
+            attrs[path].Set(array.FromNumpy(np.ascontiguousarray(values[i], dtype=dtype)), float(c))
+    sa.GetPrim().SetCustomDataByKey(ANIMATED_KEY, animated)
+    return codes
