@@ -18,6 +18,7 @@ from tweenkit.io.usd_from_gltf import (
     CHILDREN_KEY,
     INDEX_KEY,
     JOINT_INDICES_KEY,
+    MESH_INDEX_KEY,
     MESH_NAME_KEY,
     NAME_KEY,
     ROOTS_KEY,
@@ -281,7 +282,8 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
                         continue
                     chans[(slot[tok], path)] = Track(times, vals, "LINEAR", path == "rotation")
             if chans:
-                result.append((_clip_key(prim, ANIMATION_INDEX_KEY), _clip_name(prim, NAME_KEY), chans))
+                result.append((_clip_key(prim.GetCustomDataByKey, ANIMATION_INDEX_KEY),
+                               _clip_name(prim.GetCustomDataByKey, NAME_KEY), chans))
         if not chosen:
             continue
         out[sp] = result
@@ -308,19 +310,25 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
     resampled_skel = {(c.source["prim"], c.source["joint"], c.path): c.track for a in scene.animations
                       for c in a.channels if resampled and c.source.get("kind") == "skel"}
     xanims = [a for a in scene.animations if a.name == XFORM_ANIMATION and (a.channels or a.passthrough)]
-    anim = xanims[0] if xanims else None
-    if anim is not None and anim.passthrough:
-        p = anim.passthrough[0]
-        raise UsageError(f"{scene.path}: {p.where}: {p.target!r} ({p.reason}) cannot be converted")
-    tracks: dict[int, dict] = {}
-    if anim is not None:
+    xclips = []  # per Xform animation (one, or one per clip variant): (customData getter, {node: {path: Track}})
+    for anim in xanims:
+        if anim.passthrough:
+            p = anim.passthrough[0]
+            raise UsageError(f"{scene.path}: {p.where}: {p.target!r} ({p.reason}) cannot be converted")
+        per_node: dict[int, dict] = {}
         for ch in anim.channels:
             exact = type(ch.track) is Track and ch.track.interpolation in ("LINEAR", "STEP")
             if not exact:
                 raise UsageError(f"{scene.path}: {ch.where}: this {ch.path} is not a sampled orient / translate / "
                                  "scale op (rotate or transform ops interpolate differently from glTF); give "
                                  "`fps` to sample it")
-            tracks.setdefault(ch.node, {})[ch.path] = ch.track
+            per_node.setdefault(ch.node, {})[ch.path] = ch.track
+        custom = anim.source.get("custom")  # a clip variant's root customData (io/usd_clips.py)
+        xclips.append((custom.get if custom is not None else None, per_node))
+    tracks: dict[int, dict] = {}  # every node any Xform animation moves
+    for _, per_node in xclips:
+        for node, per in per_node.items():
+            tracks.setdefault(node, {}).update(per)
     index = {str(p.GetPath()): i for i, p in enumerate(prims)}
 
     def is_wrapper(p) -> bool:
@@ -398,7 +406,7 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             continue
         g = gl_index[i] if i in gl_index else gl_index[scene.nodes[i].parent]
         groups.setdefault(g, []).append(p)
-    meshes, skins, skin_of, skin_origin = [], [], {}, []
+    meshes, skins, skin_of, skin_origin, mesh_origin = [], [], {}, [], []
     for g, mprims in groups.items():
         binds = [bound.get(str(p.GetPath())) for p in mprims]
         if any(x is None for x in binds) and any(x is not None for x in binds):
@@ -440,13 +448,14 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
                     holder = info["prim"].GetParent()
                     skins.append({"joints": joint_gl[sp], "inverseBindMatrices": acc})
                     skin_origin.append(holder.GetCustomDataByKey(SKIN_INDEX_KEY))
-                    name = _clip_name(holder, NAME_KEY) if skin_origin[-1] is not None else \
+                    name = _clip_name(holder.GetCustomDataByKey, NAME_KEY) if skin_origin[-1] is not None else \
                         str(holder.GetCustomDataByKey(NAME_KEY) or info["prim"].GetName())
                     if name is not None:
                         skins[-1]["name"] = name
                 nodes_out[g]["skin"] = skin_of[sp]
         nodes_out[g]["mesh"] = len(meshes)
         meshes.append({"primitives": prims_out})
+        mesh_origin.append(mprims[0].GetCustomDataByKey(MESH_INDEX_KEY))
         mesh_name = mprims[0].GetCustomDataByKey(MESH_NAME_KEY)
         if mesh_name is None and origin[g] is None:
             mesh_name = nodes_out[g].get("name")  # not from glTF: the node's name
@@ -483,18 +492,21 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         for n, (key, name, chans) in enumerate(result):
             clip = clips.setdefault(key if key is not None else (1, sp, n), [name, {}])
             clip[1].update({(joint_gl[sp][j], path): tr for (j, path), tr in chans.items()})
-    if tracks:
+    for get, per_node in xclips:
+        if not per_node:
+            continue
         x = {}
-        for i, per in tracks.items():
+        for i, per in per_node.items():
             if i not in gl_index:
                 raise UsageError(f"{scene.path}: {prims[i].GetPath()}: animated wrapper prim")
             for path, tr in per.items():
                 x[(gl_index[i], path)] = tr
-        key = _clip_key(dp, ANIMATION_INDEX_KEY) if dp else None
+        get = get or (dp.GetCustomDataByKey if dp else (lambda key: None))
+        key = _clip_key(get, ANIMATION_INDEX_KEY)
         if key is None and clips:
             clips[min(clips)][1].update(x)
         else:
-            name = _clip_name(dp, XFORM_ANIMATION_NAME_KEY) if dp else None
+            name = _clip_name(get, XFORM_ANIMATION_NAME_KEY)
             if key is None and name is None:
                 name = "animation"
             clips.setdefault(key if key is not None else (1, "", 0), [name, {}])[1].update(x)
@@ -538,18 +550,19 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         gltf["buffers"] = [{"byteLength": len(b.blob)}]
     if dp:
         _restore_hierarchy(gltf, origin, dp.GetCustomDataByKey(CHILDREN_KEY), dp.GetCustomDataByKey(ROOTS_KEY))
-    _restore_order(gltf, origin, skin_origin)
+    _restore_order(gltf, origin, skin_origin, mesh_origin)
     return gltf, bytes(b.blob), notes
 
 
-def _clip_key(prim, key: str):
-    """The glTF index a converted prim keeps under ``key``, as a sort key (None: not from glTF)."""
-    value = prim.GetCustomDataByKey(key)
+def _clip_key(get, key: str):
+    """The glTF index a converted prim keeps under customData ``key`` (``get``: the prim's
+    ``GetCustomDataByKey``), as a sort key (None: not from glTF)."""
+    value = get(key)
     return None if value is None else (0, int(value))
 
 
-def _clip_name(prim, key: str) -> str | None:
-    value = prim.GetCustomDataByKey(key)
+def _clip_name(get, key: str) -> str | None:
+    value = get(key)
     return None if value is None else str(value)
 
 
@@ -588,9 +601,10 @@ def _restore_hierarchy(gltf: dict, origin: list, children, roots) -> None:
         sc["nodes"] = sc_roots
 
 
-def _restore_order(gltf: dict, origin: list, skin_origin: list) -> None:
-    """Put the nodes and skins of a stage converted from glTF back in their glTF order (in
-    place); ``origin`` / ``skin_origin``: each output node's / skin's glTF index or None."""
+def _restore_order(gltf: dict, origin: list, skin_origin: list, mesh_origin: list) -> None:
+    """Put the nodes, skins and meshes of a stage converted from glTF back in their glTF order
+    (in place); ``origin`` / ``skin_origin`` / ``mesh_origin``: each output node's / skin's /
+    mesh's glTF index or None."""
     nodes = gltf.get("nodes") or []
     perm = _permutation(origin)
     new_of = {old: new for new, old in enumerate(perm)}
@@ -607,13 +621,14 @@ def _restore_order(gltf: dict, origin: list, skin_origin: list) -> None:
         for a in gltf.get("animations", []):
             for ch in a["channels"]:
                 ch["target"]["node"] = new_of[ch["target"]["node"]]
-    sperm = _permutation(skin_origin)
-    if sperm != list(range(len(sperm))):
-        snew = {old: new for new, old in enumerate(sperm)}
-        gltf["skins"] = [gltf["skins"][old] for old in sperm]
-        for n in nodes:
-            if "skin" in n:
-                n["skin"] = snew[n["skin"]]
+    for kind, key, kept in (("skins", "skin", skin_origin), ("meshes", "mesh", mesh_origin)):
+        perm = _permutation(kept)
+        if perm != list(range(len(perm))):
+            new_of = {old: new for new, old in enumerate(perm)}
+            gltf[kind] = [gltf[kind][old] for old in perm]
+            for n in nodes:
+                if key in n:
+                    n[key] = new_of[n[key]]
 
 
 def _set_trs(out: dict, t, r, s) -> None:

@@ -11,6 +11,7 @@ import numpy as np
 
 from tweenkit.errors import UsageError
 from tweenkit.io import draco
+from tweenkit.io.usd_clips import author_variants
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_stage import pxr_modules
 from tweenkit.io.usd_write import (
@@ -37,10 +38,11 @@ UNNAMED_KEY = "tweenkit:unnamedNodes"
 CHILDREN_KEY = "tweenkit:gltfChildren"
 ROOTS_KEY = "tweenkit:gltfRoots"
 #: customData keys on SkelRoot / SkelAnimation / UsdGeom.Mesh prims: the glTF skin index,
-#: animation index and mesh name.
+#: animation index, mesh name and mesh index.
 SKIN_INDEX_KEY = "tweenkit:gltfSkin"
 ANIMATION_INDEX_KEY = "tweenkit:gltfAnimation"
 MESH_NAME_KEY = "tweenkit:gltfMeshName"
+MESH_INDEX_KEY = "tweenkit:gltfMesh"
 #: SkelAnimation customData: {path: indices into its ``joints``} of the joints each channel path
 #: animates (the others hold their rest values, and are no channels on the way back).
 ANIMATED_KEY = "tweenkit:animated"
@@ -59,19 +61,6 @@ def set_name(prim, name: str | None) -> None:
     """Keep a glTF name in ``customData`` (nothing when there is none)."""
     if name is not None:
         prim.SetCustomDataByKey(NAME_KEY, name)
-
-
-def _one_animation(scene):
-    anims = [a for a in scene.animations if a.channels or a.passthrough]
-    if len(anims) > 1:
-        names = ", ".join(repr(a.label) for a in anims)
-        raise UsageError(f"{scene.path}: {len(anims)} animations ({names}); convert writes one USD timeline and "
-                         "takes a file with at most one animation")
-    anim = anims[0] if anims else None
-    if anim is not None and anim.passthrough:
-        p = anim.passthrough[0]
-        raise UsageError(f"{scene.path}: {p.where}: channel {p.target!r} ({p.reason}) cannot be converted")
-    return anim
 
 
 def _unique_names(pxr, names: list[str]) -> list[str]:
@@ -113,9 +102,7 @@ def stage_from_gltf(scene, fps: float | None = None):
     joint_of = {j: k for k, sk in enumerate(skels) for j in sk["nodes"]}
     hidden = set(joint_of) | {m for sk in skels for m in sk["skinned"]} | {m for sk in skels for m in sk["rigid"]}
     anims = [a for a in scene.animations if a.channels or a.passthrough]
-    if len(anims) > 1 and any(ch.node not in joint_of for a in anims for ch in a.channels):
-        _one_animation(scene)  # several animations of plain nodes: one USD timeline cannot hold them
-    anim = anims[0] if len(anims) == 1 else None
+    variants = len(anims) > 1  # several clips: a variant set (io/usd_clips.py)
     for a in anims:
         if a.passthrough:
             p = a.passthrough[0]
@@ -129,8 +116,8 @@ def stage_from_gltf(scene, fps: float | None = None):
             notes.append(f"{len(raw[key])} {key} not converted (geometry and animation only)")
     tcps = float(fps) if fps is not None else DEFAULT_TCPS
 
-    by_node: dict[int, dict] = {}
-    for a in anims:
+    clips: list[dict] = [{} for _ in anims]  # per animation: {(node, path): Track} of non-joint nodes
+    for a, clip in zip(anims, clips):
         for ch in a.channels:
             if ch.path not in ("rotation", "translation", "scale"):
                 raise UsageError(f"{scene.path}: {ch.where}: {ch.path} channels (morph weights) are not supported "
@@ -142,7 +129,11 @@ def stage_from_gltf(scene, fps: float | None = None):
                 raise UsageError(f"{scene.path}: {ch.where}: {ch.track.interpolation} interpolation has no USD "
                                  "equivalent; give `fps` to resample it")
             if ch.node not in joint_of:
-                by_node.setdefault(ch.node, {})[ch.path] = ch.track
+                clip[(ch.node, ch.path)] = ch.track
+    by_node: dict[int, set] = {}  # node -> the paths any animation moves
+    for clip in clips:
+        for node, path in clip:
+            by_node.setdefault(node, set()).add(path)
 
     scenes = raw.get("scenes") or []
     si = raw.get("scene", 0)
@@ -164,6 +155,8 @@ def stage_from_gltf(scene, fps: float | None = None):
     _keep_hierarchy(pxr, root.GetPrim(), scene, roots)
     codes_all: list[np.ndarray] = []
     reached = set()
+    op_attrs: dict[tuple, tuple] = {}  # (node, path) -> (its op's attribute, the rest value)
+    skel_clips: dict = {}  # Skeleton path -> {glTF animation index: SkelAnimation path}
 
     def define(index: int, parent_path, name: str):
         node = scene.nodes[index]
@@ -173,7 +166,7 @@ def stage_from_gltf(scene, fps: float | None = None):
         prim = xf.GetPrim()
         set_name(prim, gltf_name(raw, "nodes", index))
         prim.SetCustomDataByKey(INDEX_KEY, index)
-        tracks = by_node.get(index, {})
+        tracks = by_node.get(index, set())
         if node.matrix is not None and not tracks:
             m = np.asarray(node.matrix, dtype=np.float64)
             xf.AddTransformOp().Set(Gf.Matrix4d(*[float(x) for x in m.T.reshape(-1)]))
@@ -183,25 +176,14 @@ def stage_from_gltf(scene, fps: float | None = None):
             t_op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
             r_op = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
             s_op = xf.AddScaleOp(UsdGeom.XformOp.PrecisionFloat)
-            t_op.Set(Gf.Vec3f(*map(float, node.translation)))
             q = np.asarray(node.rotation, dtype=np.float64)
-            r_op.Set(Gf.Quatf(float(q[3]), Gf.Vec3f(*map(float, q[:3]))))
-            s_op.Set(Gf.Vec3f(*map(float, node.scale)))
-            for kind, op in (("translation", t_op), ("rotation", r_op), ("scale", s_op)):
-                tr = tracks.get(kind)
-                if tr is None:
-                    continue
-                codes = time_codes(tr.times, tcps)
-                codes_all.append(codes)
-                vals = np.asarray(tr.values, dtype=np.float64)
-                attr = op.GetAttr()
-                if kind == "rotation":
-                    vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-                    for c, v in zip(codes, vals):
-                        attr.Set(Gf.Quatf(float(v[3]), Gf.Vec3f(*map(float, v[:3]))), float(c))
-                else:
-                    for c, v in zip(codes, vals):
-                        attr.Set(Gf.Vec3f(*map(float, v)), float(c))
+            for kind, op, rest in (("translation", t_op, Gf.Vec3f(*map(float, node.translation))),
+                                   ("rotation", r_op, Gf.Quatf(float(q[3]), Gf.Vec3f(*map(float, q[:3])))),
+                                   ("scale", s_op, Gf.Vec3f(*map(float, node.scale)))):
+                if kind in tracks:
+                    op_attrs[(index, kind)] = (op.GetAttr(), rest)
+                if not (variants and kind in tracks):  # with clips, each variant holds its own rest value
+                    op.Set(rest)
         if node.mesh is not None:
             _define_meshes(pxr, stage, doc, path, node.mesh)
         kids = [c for c in node.children if c not in hidden]
@@ -210,7 +192,8 @@ def stage_from_gltf(scene, fps: float | None = None):
         for c, cname in zip(kids, names):
             define(c, path, cname)
         for sk, sname in zip([sk for sk in skels if sk["parent"] == index], names[len(kids):]):
-            codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path.AppendChild(sname), anims, tcps, notes))
+            codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path.AppendChild(sname), anims, tcps,
+                                              skel_clips, bind_first=not variants))
 
     top = [r for r in roots if r not in hidden]
     names = _unique_names(pxr, [scene.nodes[r].name for r in top]
@@ -219,17 +202,36 @@ def stage_from_gltf(scene, fps: float | None = None):
         define(r, root.GetPath(), rname)
     for sk, sname in zip([sk for sk in skels if sk["parent"] is None], names[len(top):]):
         codes_all.extend(_define_skeleton(pxr, stage, scene, sk, root.GetPath().AppendChild(sname), anims, tcps,
-                                          notes))
+                                          skel_clips, bind_first=not variants))
     left = [n.index for n in scene.nodes if n.index not in reached and n.index not in hidden]
     if left:
         animated = [i for i in left if i in by_node]
         notes.append(f"{len(left)} node(s) outside the default scene not converted"
                      + (f" ({len(animated)} animated, first {scene.node_name(animated[0])!r})" if animated else ""))
-    if by_node and anim is not None:
-        name = gltf_name(raw, "animations", anim.index)  # the Xform samples' glTF animation
-        if name is not None:
-            root.GetPrim().SetCustomDataByKey(XFORM_ANIMATION_NAME_KEY, name)
-        root.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, anim.index)
+
+    def author_clip(k: int) -> None:
+        """Animation ``k``'s Xform samples and skeleton bindings (with clips: inside its variant)."""
+        a, clip = anims[k], clips[k]
+        for key, (attr, rest) in op_attrs.items():
+            if key in clip:
+                codes_all.append(_author_op_samples(pxr, attr, key[1], clip[key], tcps))
+            elif variants:
+                attr.Set(rest)
+        if variants:
+            for skel_path, by_anim in skel_clips.items():
+                rel = pxr.UsdSkel.BindingAPI(stage.GetPrimAtPath(skel_path)).CreateAnimationSourceRel()
+                rel.SetTargets([by_anim[a.index]] if a.index in by_anim else [])
+        if clip or variants:
+            name = gltf_name(raw, "animations", a.index)  # the Xform samples' glTF animation
+            if name is not None:
+                root.GetPrim().SetCustomDataByKey(XFORM_ANIMATION_NAME_KEY, name)
+            root.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
+
+    if variants:
+        labels = _unique_names(pxr, [a.name or f"animation_{a.index}" for a in anims])
+        author_variants(root.GetPrim(), [(v, a.index) for v, a in zip(labels, anims)], author_clip)
+    elif anims:
+        author_clip(0)
     if codes_all:
         stage.SetStartTimeCode(float(min(c.min() for c in codes_all)))
         stage.SetEndTimeCode(float(max(c.max() for c in codes_all)))
@@ -264,6 +266,7 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
         mesh = UsdGeom.Mesh.Define(stage, path.AppendChild(names[k]))
         if isinstance(m.get("name"), str):
             mesh.GetPrim().SetCustomDataByKey(MESH_NAME_KEY, m["name"])
+        mesh.GetPrim().SetCustomDataByKey(MESH_INDEX_KEY, mesh_index)
         mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)))
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(idx) // 3, 3, np.int32)))
@@ -391,9 +394,10 @@ def _plan_skeletons(scene) -> list[dict]:
     return out
 
 
-def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np.ndarray]:
+def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips, bind_first=True) -> list[np.ndarray]:
     """SkelRoot at ``path`` with a Skeleton, one SkelAnimation per glTF animation that moves its
-    joints (the first one bound), its skinned meshes and its rigidly attached meshes."""
+    joints (with ``bind_first``, the first one bound; each listed in ``skel_clips[skeleton path]`` by
+    glTF animation index), its skinned meshes and its rigidly attached meshes."""
     UsdSkel, UsdGeom, Gf, Vt = pxr.UsdSkel, pxr.UsdGeom, pxr.Gf, pxr.Vt
     doc, nodes = scene.document, scene.nodes
     order = sk["nodes"]
@@ -449,8 +453,11 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
         codes_all.append(_define_joint_samples(pxr, sa, [nodes[n] for n in order], tokens, chans, tcps))
         anim_paths.append(ap)
+        skel_clips.setdefault(str(skel.GetPath()), {})[a.index] = ap
     if anim_paths:
-        UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim_paths[0]])
+        binding = UsdSkel.BindingAPI.Apply(skel.GetPrim())
+        if bind_first:
+            binding.CreateAnimationSourceRel().SetTargets([anim_paths[0]])
     members = sk["skinned"] + sk["rigid"]
     mnames = _unique_names(pxr, ["Skeleton"] + anim_names + [nodes[m].name for m in members])[1 + len(anim_names):]
     slot_map = [pos[j] for j in skin["joints"]]
@@ -467,6 +474,22 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
     return codes_all
 
 
+
+
+def _author_op_samples(pxr, attr, kind: str, track, tcps: float) -> np.ndarray:
+    """``track``'s keys as time samples of an ``xformOp`` attribute (orient quatf, translate or
+    scale float3) in the current edit target; returns the time codes."""
+    Gf = pxr.Gf
+    codes = time_codes(track.times, tcps)
+    vals = np.asarray(track.values, dtype=np.float64)
+    if kind == "rotation":
+        vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
+        for c, v in zip(codes, vals):
+            attr.Set(Gf.Quatf(float(v[3]), Gf.Vec3f(*map(float, v[:3]))), float(c))
+    else:
+        for c, v in zip(codes, vals):
+            attr.Set(Gf.Vec3f(*map(float, v)), float(c))
+    return codes
 
 
 def _rest_trs(node):

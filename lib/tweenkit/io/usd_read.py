@@ -62,6 +62,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dataclasses import replace
+
 import numpy as np
 
 from tweenkit.errors import InputError
@@ -458,6 +460,20 @@ class _Builder:
                     n.scale = arr[j]
                 n.matrix = None
         return result
+
+
+def xform_animation(scene) -> Animation:
+    """The Xform channels of a USD ``scene``'s stage as it composes now (after a variant
+    selection changed in its session layer), with the scene's node indices; ``scene`` and its
+    document are not changed."""
+    pxr = pxr_modules()
+    doc = replace(scene.document, original_tracks={}, xform_ops={}, mesh_prims=[], skinning={}, _geometry={})
+    b = _Builder(pxr, doc, scene.path)
+    with captured():
+        for prim in doc.stage.Traverse():
+            if prim.IsA(pxr.UsdGeom.Xformable):
+                b.xformable(prim)
+    return b.xform
 
 
 def _bound_skeletons(pxr, stage) -> dict[str, list[str]]:
