@@ -679,7 +679,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         blob.extend(chunk)
         views.append(v)
     files: list[tuple[Path, bytes | Path]] = []
-    bin_path = path.with_suffix(".bin")
+    bin_path = _bin_path(doc, path)
     placer = None if glb else ImagePlacer(path.parent, reserved=(path, bin_path))
     moved = 0
     for ii, img in enumerate(d.get("images") or []):
@@ -722,7 +722,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         buf = {k: v for k, v in (src_buffers[0].items() if src_buffers else []) if k in ("name", "extras")}
         buf["byteLength"] = blob_length
         if not glb:
-            buf["uri"] = urllib.parse.quote(bin_path.name)
+            buf["uri"] = urllib.parse.quote(bin_path.relative_to(path.parent).as_posix())
             files.insert(0, (bin_path, parts))
         d["buffers"] = [buf]
     else:
@@ -743,6 +743,24 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         raise OutputError(f"{path}: cannot write: {exc}") from None
     files.append((path, _glb(text, parts, blob_length) if glb else text))
     return files, result
+
+
+def _bin_path(doc: GltfDocument, path: Path) -> Path:
+    """Where a ``.gltf`` output's buffer goes: ``<name>.bin`` beside it; when it replaces its
+    source (``overwrite_inputs``), the file of the source's first external buffer, if that lies
+    in the output's folder or below, so no old ``.bin`` is left behind unreferenced."""
+    default = path.with_suffix(".bin")
+    if not same_file(path, doc.path):
+        return default
+    for i, buf in enumerate(doc.raw.get("buffers") or []):
+        uri = buf.get("uri") if isinstance(buf, dict) else None
+        if isinstance(uri, str) and uri and not is_data_uri(uri):
+            src = doc.resource_path(uri, f"/buffers/{i}/uri")
+            try:
+                return path.parent / src.relative_to(path.parent.resolve())
+            except ValueError:
+                return default
+    return default
 
 
 def _glb(text: list[bytes], parts: list, blob_length: int) -> list:

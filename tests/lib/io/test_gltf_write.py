@@ -175,6 +175,29 @@ def test_refuses_to_overwrite_inputs(tmp_path):
     assert tk.load(src).animations[0].channels[0].track.keys == 31
 
 
+def test_in_place_reuses_the_names_of_the_files_it_replaces(tmp_path):
+    """Monster.gltf reading Monster0.bin: --in-place writes Monster0.bin again, not Monster.bin
+    beside an unreferenced Monster0.bin."""
+    b = Builder()
+    b.node(name="n")
+    t = b.accessor([0.0, 1.0], minmax=True)
+    b.animation([(0, "rotation", t, b.accessor(quats_about_y([0, 90])), "LINEAR")])
+    src = b.write(tmp_path / "Monster.gltf")
+    doc = json.loads(src.read_text())
+    doc["buffers"][0]["uri"] = "Monster0.bin"
+    src.write_text(json.dumps(doc))
+    (tmp_path / "Monster.bin").rename(tmp_path / "Monster0.bin")
+    new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
+    tk.save(new, src, overwrite_inputs=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["Monster.gltf", "Monster0.bin"]
+    assert json.loads(src.read_text())["buffers"][0]["uri"] == "Monster0.bin"
+    assert tk.load(src).animations[0].channels[0].track.keys == 31
+    assert run_validator([src])[str(src)]["numErrors"] == 0
+    # A new output keeps its own name: <name>.bin.
+    tk.save(new, tmp_path / "out.gltf")
+    assert json.loads((tmp_path / "out.gltf").read_text())["buffers"][0]["uri"] == "out.bin"
+
+
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     src = CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_01.gltf"
     new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=30))
