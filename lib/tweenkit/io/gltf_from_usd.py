@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.errors import OutputError, UsageError
+from tweenkit.io import usd_blendshapes as B
+from tweenkit.io.gltf_order import restore_hierarchy, restore_order
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_from_gltf import (
     ANIMATED_KEY,
@@ -162,18 +164,33 @@ def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
         ind = b.add(np.ascontiguousarray(indices, dtype=np.uint16), "SCALAR", 5123, 34963)
     else:
         ind = b.add(np.ascontiguousarray(indices, dtype=np.uint32), "SCALAR", 5125, 34963)
-    return {"attributes": attrs, "indices": ind, "mode": 4}
+    out = {"attributes": attrs, "indices": ind, "mode": 4}
+    _, shapes = B.mesh_blend_shapes(pxr, prim, len(pts), file)
+    if shapes:
+        out["targets"] = []
+        for off, nrm in shapes:
+            if geom is not None:
+                off = off @ geom[:3, :3].T
+                nrm = None if nrm is None else nrm @ np.linalg.inv(geom[:3, :3])
+            target = {"POSITION": b.add(_f32(off if vertex_only else off[fvi]), "VEC3", 5126, 34962, minmax=True)}
+            if nrm is not None and N is not None:
+                target["NORMAL"] = b.add(_f32(nrm if vertex_only else nrm[fvi]), "VEC3", 5126, 34962)
+            out["targets"].append(target)
+    return out
 
 
 def _skel_info(pxr, stage, file):
-    """Skeletons (path -> joints, parents, rest locals, binds, names) and the skin binding of
+    """Skeletons (path -> joints, parents, rest locals, binds, names), the skin binding of
     each mesh prim (path -> (skeleton path, joint indices (V, K) into the skeleton, weights,
-    geomBindTransform, rigid))."""
+    geomBindTransform, rigid)), the morph skeleton of each rigid morph mesh (path -> Skeleton)
+    and the UsdSkel cache."""
     Usd, UsdSkel = pxr.Usd, pxr.UsdSkel
 
-    skels, bound = {}, {}
+    skels, bound, morph = {}, {}, {}
     cache = UsdSkel.Cache()
     for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Skeleton) and prim.GetCustomDataByKey(B.MORPH_SKELETON_KEY):
+            continue  # a rigid morph mesh's one-joint skeleton: no skin, no joint nodes
         if prim.IsA(UsdSkel.Skeleton):
             sk = UsdSkel.Skeleton(prim)
             joints = [str(j) for j in (sk.GetJointsAttr().Get() or [])]
@@ -201,6 +218,9 @@ def _skel_info(pxr, stage, file):
             cache.Populate(root, Usd.PrimDefaultPredicate)
             for binding in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
                 skel_path = str(binding.GetSkeleton().GetPrim().GetPath())
+                if binding.GetSkeleton().GetPrim().GetCustomDataByKey(B.MORPH_SKELETON_KEY):
+                    morph.update({str(t.GetPrim().GetPath()): binding.GetSkeleton() for t in binding.GetSkinningTargets()})
+                    continue
                 joints = [str(j) for j in (binding.GetSkeleton().GetJointsAttr().Get() or [])]
                 slot = {j: i for i, j in enumerate(joints)}
                 for target in binding.GetSkinningTargets():
@@ -222,7 +242,7 @@ def _skel_info(pxr, stage, file):
                         idx = np.array([slot[str(t)] for t in order], dtype=np.int64)[idx]
                     geom = gf_matrix_to_numpy(target.GetGeomBindTransform())
                     bound[str(mp.GetPath())] = (skel_path, idx, w, geom, target.IsRigidlyDeformed())
-    return skels, bound, cache
+    return skels, bound, morph, cache
 
 
 def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None):
@@ -306,7 +326,7 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
     prims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Xformable)]
     if len(prims) > len(scene.nodes) or any(scene.nodes[i].name != p.GetName() for i, p in enumerate(prims)):
         raise OutputError(f"{scene.path}: the prims and the scene's nodes do not match")  # reader changed
-    skels, bound, cache = _skel_info(pxr, stage, scene.path)
+    skels, bound, morph, cache = _skel_info(pxr, stage, scene.path)
     resampled_skel = {(c.source["prim"], c.source["joint"], c.path): c.track for a in scene.animations
                       for c in a.channels if resampled and c.source.get("kind") == "skel"}
     xanims = [a for a in scene.animations if a.name == XFORM_ANIMATION and (a.channels or a.passthrough)]
@@ -348,7 +368,7 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
     nodes_out: list[dict] = []
     origin: list[int | None] = []  # each output node's glTF index when the stage came from glTF
     dp = stage.GetDefaultPrim()
-    unnamed = set(int(x) for x in (dp.GetCustomDataByKey(UNNAMED_KEY) or [])) if dp else set()
+    unnamed = {int(x) for x in (dp.GetCustomDataByKey(UNNAMED_KEY) or [])} if dp else set()
     gl_index: dict[int, int] = {}
     parent_of: dict[int, int | None] = {}  # glTF node -> glTF parent
     for i, p in enumerate(prims):
@@ -407,6 +427,8 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         g = gl_index[i] if i in gl_index else gl_index[scene.nodes[i].parent]
         groups.setdefault(g, []).append(p)
     meshes, skins, skin_of, skin_origin, mesh_origin = [], [], {}, [], []
+    weight_sources = []  # per morph mesh: (node, blend shape tokens, SkelAnimation prims)
+    prim_of = {g: prims[i] for i, g in gl_index.items()}
     for g, mprims in groups.items():
         binds = [bound.get(str(p.GetPath())) for p in mprims]
         if any(x is None for x in binds) and any(x is not None for x in binds):
@@ -455,6 +477,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
                 nodes_out[g]["skin"] = skin_of[sp]
         nodes_out[g]["mesh"] = len(meshes)
         meshes.append({"primitives": prims_out})
+        if any("targets" in p for p in prims_out):
+            weight_sources.append(_morph_weights(pxr, mprims[0], morph.get(str(mprims[0].GetPath())), g,
+                                                 prim_of.get(g), nodes_out[g], meshes[-1]))
         mesh_origin.append(mprims[0].GetCustomDataByKey(MESH_INDEX_KEY))
         mesh_name = mprims[0].GetCustomDataByKey(MESH_NAME_KEY)
         if mesh_name is None and origin[g] is None:
@@ -510,11 +535,20 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             if key is None and name is None:
                 name = "animation"
             clips.setdefault(key if key is not None else (1, "", 0), [name, {}])[1].update(x)
+    for g, tokens, anim_prims in weight_sources:
+        for ap in anim_prims:
+            tr = B.weight_track(pxr, ap, tokens, doc.tcps, scene.path)
+            if tr is not None:
+                key = _clip_key(ap.GetCustomDataByKey, ANIMATION_INDEX_KEY)
+                clip = clips.setdefault(key if key is not None else (1, str(ap.GetPath()), 0),
+                                        [_clip_name(ap.GetCustomDataByKey, NAME_KEY) if key is not None
+                                         else ap.GetName(), {}])
+                clip[1][(g, "weights")] = tr
     animations = []
     time_acc: dict[bytes, int] = {}
     for _, (name, chans) in sorted(clips.items()):
         samplers, channels = [], []
-        order = ("translation", "rotation", "scale")
+        order = ("translation", "rotation", "scale", "weights")
         for (g, path), tr in sorted(chans.items(), key=lambda kv: (kv[0][0], order.index(kv[0][1]))):
             times = _f32(tr.times)
             if len(times) > 1 and np.any(np.diff(times) <= 0):
@@ -526,7 +560,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             vals = np.asarray(tr.values, dtype=np.float64)
             if path == "rotation":
                 vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-            out_acc = b.add(_f32(vals), "VEC4" if path == "rotation" else "VEC3", 5126, None)
+            kind = {"rotation": "VEC4", "weights": "SCALAR"}.get(path, "VEC3")
+            out_acc = b.add(_f32(vals).reshape(len(times), -1) if path != "weights" else _f32(vals).reshape(-1),
+                            kind, 5126, None)
             samplers.append({"input": time_acc[key], "output": out_acc, "interpolation": tr.interpolation})
             channels.append({"sampler": len(samplers) - 1, "target": {"node": g, "path": path}})
         animations.append({"samplers": samplers, "channels": channels})
@@ -549,9 +585,29 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         gltf["bufferViews"] = b.views
         gltf["buffers"] = [{"byteLength": len(b.blob)}]
     if dp:
-        _restore_hierarchy(gltf, origin, dp.GetCustomDataByKey(CHILDREN_KEY), dp.GetCustomDataByKey(ROOTS_KEY))
-    _restore_order(gltf, origin, skin_origin, mesh_origin)
+        restore_hierarchy(gltf, origin, dp.GetCustomDataByKey(CHILDREN_KEY), dp.GetCustomDataByKey(ROOTS_KEY))
+    restore_order(gltf, origin, skin_origin, mesh_origin)
     return gltf, bytes(b.blob), notes
+
+
+def _morph_weights(pxr, mesh_prim, skel, g: int, node_prim, node: dict, mesh: dict):
+    """``(g, blend shape tokens, SkelAnimation prims)`` of a morph mesh of output node ``g``: the
+    animations bound to (or marked for) its skeleton. Sets the node's and the mesh's glTF rest
+    ``weights`` kept in customData."""
+    for key, out in (("nodes", node), ("meshes", mesh)):
+        value = node_prim.GetCustomDataByKey(f"{B.WEIGHTS_KEY}:{key}") if node_prim else None
+        if value is not None:
+            out["weights"] = [float(x) for x in value]
+    tokens = [str(t) for t in (pxr.UsdSkel.BindingAPI(mesh_prim).GetBlendShapesAttr().Get() or [])]
+    anims = []
+    if skel is not None:
+        src = pxr.UsdSkel.BindingAPI(skel.GetPrim()).GetAnimationSource()
+        if src:
+            anims.append(src)
+        sp = str(skel.GetPrim().GetPath())
+        anims += [p for p in mesh_prim.GetStage().Traverse() if p.IsA(pxr.UsdSkel.Animation)
+                  and p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in anims]
+    return g, tokens, anims
 
 
 def _clip_key(get, key: str):
@@ -564,71 +620,6 @@ def _clip_key(get, key: str):
 def _clip_name(get, key: str) -> str | None:
     value = get(key)
     return None if value is None else str(value)
-
-
-def _permutation(origin: list) -> list[int]:
-    """New position -> old position: nodes (or skins) that kept their glTF index first, in that
-    order, then the others as they came; as they came when the indices repeat."""
-    known = [o for o in origin if o is not None]
-    if len(set(known)) != len(known):
-        return list(range(len(origin)))
-    return sorted(range(len(origin)), key=lambda i: (0, origin[i], i) if origin[i] is not None else (1, 0, i))
-
-
-def _restore_hierarchy(gltf: dict, origin: list, children, roots) -> None:
-    """List children and scene roots as the glTF the stage came from did (in place):
-    ``children`` maps a glTF node index (a string) to its glTF children, ``roots`` the
-    default scene's nodes. Nodes they do not name keep their place."""
-    if roots is None:
-        return
-    out = {o: g for g, o in enumerate(origin) if o is not None}
-    if len(out) != sum(o is not None for o in origin):
-        return  # repeated indices: not a stage tweenkit wrote, or edited
-    nodes = gltf.get("nodes") or []
-    kept = {int(k): [out[c] for c in v if c in out] for k, v in (children or {}).items() if int(k) in out}
-    scene_roots = [out[r] for r in roots if r in out]
-    claimed = {c for v in kept.values() for c in v} | set(scene_roots)
-    for g, n in enumerate(nodes):
-        mine = kept.get(origin[g], []) if origin[g] is not None else []
-        now = mine + [c for c in n.get("children", []) if c not in claimed]
-        if now:
-            n["children"] = now
-        else:
-            n.pop("children", None)
-    sc = gltf["scenes"][0]
-    sc_roots = scene_roots + [r for r in sc.get("nodes", []) if r not in claimed]
-    if sc_roots:
-        sc["nodes"] = sc_roots
-
-
-def _restore_order(gltf: dict, origin: list, skin_origin: list, mesh_origin: list) -> None:
-    """Put the nodes, skins and meshes of a stage converted from glTF back in their glTF order
-    (in place); ``origin`` / ``skin_origin`` / ``mesh_origin``: each output node's / skin's /
-    mesh's glTF index or None."""
-    nodes = gltf.get("nodes") or []
-    perm = _permutation(origin)
-    new_of = {old: new for new, old in enumerate(perm)}
-    if perm != list(range(len(perm))):
-        gltf["nodes"] = nodes = [nodes[old] for old in perm]
-        for n in nodes:
-            if "children" in n:
-                n["children"] = [new_of[c] for c in n["children"]]
-        for sc in gltf.get("scenes", []):
-            if "nodes" in sc:
-                sc["nodes"] = [new_of[r] for r in sc["nodes"]]
-        for skin in gltf.get("skins", []):
-            skin["joints"] = [new_of[j] for j in skin["joints"]]
-        for a in gltf.get("animations", []):
-            for ch in a["channels"]:
-                ch["target"]["node"] = new_of[ch["target"]["node"]]
-    for kind, key, kept in (("skins", "skin", skin_origin), ("meshes", "mesh", mesh_origin)):
-        perm = _permutation(kept)
-        if perm != list(range(len(perm))):
-            new_of = {old: new for new, old in enumerate(perm)}
-            gltf[kind] = [gltf[kind][old] for old in perm]
-            for n in nodes:
-                if key in n:
-                    n[key] = new_of[n[key]]
 
 
 def _set_trs(out: dict, t, r, s) -> None:

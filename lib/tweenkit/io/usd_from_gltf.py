@@ -11,6 +11,7 @@ import numpy as np
 
 from tweenkit.errors import UsageError
 from tweenkit.io import draco
+from tweenkit.io import usd_blendshapes as B
 from tweenkit.io.usd_clips import author_variants
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_stage import pxr_modules
@@ -90,15 +91,17 @@ def stage_from_gltf(scene, fps: float | None = None):
     notes: list[str] = []
     for mi, m in enumerate(raw.get("meshes", [])):
         for pi, prim in enumerate(m.get("primitives", [])):
-            if prim.get("targets"):
-                raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: morph targets are not supported "
-                                 "by convert")
             if prim.get("mode", 4) != 4:
                 raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: mode {prim.get('mode')} "
                                  "(only triangles, mode 4, are converted)")
             if "POSITION" not in prim.get("attributes", {}):
                 raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: no POSITION")
     skels = _plan_skeletons(scene)
+    for sk in skels:
+        for m in sk["skinned"] + sk["rigid"]:
+            if _morph_count(raw, scene.nodes[m].mesh):
+                raise UsageError(f"{scene.path}: /meshes/{scene.nodes[m].mesh}: morph targets on a skinned mesh (or "
+                                 "one under a joint) are not converted; only rigid meshes' are")
     joint_of = {j: k for k, sk in enumerate(skels) for j in sk["nodes"]}
     hidden = set(joint_of) | {m for sk in skels for m in sk["skinned"]} | {m for sk in skels for m in sk["rigid"]}
     anims = [a for a in scene.animations if a.channels or a.passthrough]
@@ -117,18 +120,18 @@ def stage_from_gltf(scene, fps: float | None = None):
     tcps = float(fps) if fps is not None else DEFAULT_TCPS
 
     clips: list[dict] = [{} for _ in anims]  # per animation: {(node, path): Track} of non-joint nodes
-    for a, clip in zip(anims, clips):
+    weights: list[dict] = [{} for _ in anims]  # per animation: {node: weights Track}
+    for a, clip, wclip in zip(anims, clips, weights):
         for ch in a.channels:
-            if ch.path not in ("rotation", "translation", "scale"):
-                raise UsageError(f"{scene.path}: {ch.where}: {ch.path} channels (morph weights) are not supported "
-                                 "by convert")
+            if ch.path == "weights" and ch.track.interpolation == "LINEAR":
+                wclip[ch.node] = ch.track
             if ch.track.interpolation == "STEP":
                 raise UsageError(f"{scene.path}: {ch.where}: STEP interpolation has no per-attribute USD "
                                  "equivalent (USD holds values only stage-wide, at run time); not converted")
             if ch.track.interpolation != "LINEAR":
                 raise UsageError(f"{scene.path}: {ch.where}: {ch.track.interpolation} interpolation has no USD "
                                  "equivalent; give `fps` to resample it")
-            if ch.node not in joint_of:
+            if ch.node not in joint_of and ch.path != "weights":
                 clip[(ch.node, ch.path)] = ch.track
     by_node: dict[int, set] = {}  # node -> the paths any animation moves
     for clip in clips:
@@ -162,7 +165,9 @@ def stage_from_gltf(scene, fps: float | None = None):
         node = scene.nodes[index]
         reached.add(index)
         path = parent_path.AppendChild(name)
-        xf = UsdGeom.Xform.Define(stage, path)
+        morphs = _morph_count(raw, node.mesh)
+        # A mesh node with morph targets is a SkelRoot, for the skeleton its blend shapes need.
+        xf = UsdGeom.Xformable(pxr.UsdSkel.Root.Define(stage, path)) if morphs else UsdGeom.Xform.Define(stage, path)
         prim = xf.GetPrim()
         set_name(prim, gltf_name(raw, "nodes", index))
         prim.SetCustomDataByKey(INDEX_KEY, index)
@@ -184,11 +189,14 @@ def stage_from_gltf(scene, fps: float | None = None):
                     op_attrs[(index, kind)] = (op.GetAttr(), rest)
                 if not (variants and kind in tracks):  # with clips, each variant holds its own rest value
                     op.Set(rest)
-        if node.mesh is not None:
+        if morphs:
+            codes_all.extend(_define_morph_skeleton(pxr, stage, scene, index, path, anims, weights, tcps,
+                                                    skel_clips, not variants, notes))
+        elif node.mesh is not None:
             _define_meshes(pxr, stage, doc, path, node.mesh)
         kids = [c for c in node.children if c not in hidden]
-        names = _unique_names(pxr, [scene.nodes[c].name for c in kids]
-                              + [sk["name"] for sk in skels if sk["parent"] == index])
+        names = _unique_names(pxr, (["Skeleton"] if morphs else []) + [scene.nodes[c].name for c in kids]
+                              + [sk["name"] for sk in skels if sk["parent"] == index])[1 if morphs else 0:]
         for c, cname in zip(kids, names):
             define(c, path, cname)
         for sk, sname in zip([sk for sk in skels if sk["parent"] == index], names[len(kids):]):
@@ -220,7 +228,8 @@ def stage_from_gltf(scene, fps: float | None = None):
         if variants:
             for skel_path, by_anim in skel_clips.items():
                 rel = pxr.UsdSkel.BindingAPI(stage.GetPrimAtPath(skel_path)).CreateAnimationSourceRel()
-                rel.SetTargets([by_anim[a.index]] if a.index in by_anim else [])
+                target = by_anim.get(a.index, by_anim.get(None))  # None: a morph mesh's rest weights
+                rel.SetTargets([target] if target is not None else [])
         if clip or variants:
             name = gltf_name(raw, "animations", a.index)  # the Xform samples' glTF animation
             if name is not None:
@@ -238,6 +247,53 @@ def stage_from_gltf(scene, fps: float | None = None):
     return stage, notes
 
 
+def _morph_count(raw: dict, mesh_index) -> int:
+    """How many morph targets the primitives of glTF mesh ``mesh_index`` have (0: none)."""
+    if mesh_index is None:
+        return 0
+    return max([len(p.get("targets") or []) for p in raw["meshes"][mesh_index].get("primitives", [])] or [0])
+
+
+def _define_morph_skeleton(pxr, stage, scene, index, path, anims, weights, tcps, skel_clips, bind_first,
+                           notes) -> list[np.ndarray]:
+    """Under the SkelRoot ``path`` of mesh node ``index``: the minimal skeleton, the meshes bound
+    to it with their blend shapes, and one SkelAnimation per glTF animation that animates the
+    node's weights (a ``Rest`` one holding non-zero rest weights; see :mod:`usd_blendshapes`)."""
+    UsdSkel = pxr.UsdSkel
+    raw = scene.document.raw
+    node = scene.nodes[index]
+    count = _morph_count(raw, node.mesh)
+    skel = B.define_minimal_skeleton(pxr, stage, path.AppendChild("Skeleton"))
+    skel.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
+    rest = B.rest_weights(raw, index, count)
+    for key, value in (("nodes", raw["nodes"][index].get("weights")), ("meshes", raw["meshes"][node.mesh].get("weights"))):
+        if value is not None:
+            prim = stage.GetPrimAtPath(path)
+            prim.SetCustomDataByKey(f"{B.WEIGHTS_KEY}:{key}", pxr.Vt.FloatArray([float(x) for x in value]))
+    _define_meshes(pxr, stage, scene.document, path, node.mesh, ("rigid", skel.GetPath(), 0, np.eye(4)), notes)
+    codes, sources = [], {}
+    used = [a for a, w in zip(anims, weights) if index in w]
+    names = _unique_names(pxr, ["Skeleton"] + [a.name or f"animation_{a.index}" for a in used] + ["Rest"])
+    for a, aname in zip(used, names[1:]):
+        sa = UsdSkel.Animation.Define(stage, path.AppendChild("Anim_" + aname))
+        set_name(sa.GetPrim(), gltf_name(raw, "animations", a.index))
+        sa.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
+        sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
+        codes.append(B.define_weight_samples(pxr, sa, weights[anims.index(a)][index], count, rest, tcps))
+        sources[a.index] = sa.GetPath()
+    if any(rest):
+        sa = UsdSkel.Animation.Define(stage, path.AppendChild(names[-1]))
+        sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
+        B.define_weight_samples(pxr, sa, None, count, rest, tcps)
+        sources[None] = sa.GetPath()
+    if sources:
+        skel_clips[str(skel.GetPath())] = sources
+        if bind_first:
+            first = sources.get(used[0].index) if used else sources[None]
+            UsdSkel.BindingAPI(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([first])
+    return codes
+
+
 def _keep_hierarchy(pxr, prim, scene, roots) -> None:
     children = {str(n.index): pxr.Vt.IntArray([int(c) for c in n.children]) for n in scene.nodes if n.children}
     if children:
@@ -245,9 +301,10 @@ def _keep_hierarchy(pxr, prim, scene, roots) -> None:
     prim.SetCustomDataByKey(ROOTS_KEY, pxr.Vt.IntArray([int(r) for r in roots]))
 
 
-def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
+def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None, notes=None):
     """``skin``: None, ("skinned", skeleton path, slot -> joint index) or
-    ("rigid", skeleton path, joint index, geomBindTransform (column-vector 4×4))."""
+    ("rigid", skeleton path, joint index, geomBindTransform (column-vector 4×4)). Morph targets
+    become blend shapes (``notes`` gets what is not converted)."""
     UsdGeom, Sdf, Vt = pxr.UsdGeom, pxr.Sdf, pxr.Vt
     m = doc.raw["meshes"][mesh_index]
     names = _unique_names(pxr, [f"mesh_{k}" for k in range(len(m.get("primitives", [])))])
@@ -311,6 +368,14 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
                     Vt.IntArray.FromNumpy(np.ascontiguousarray(idx.reshape(-1))))
                 binding.CreateJointWeightsPrimvar(False, k).Set(
                     Vt.FloatArray.FromNumpy(np.ascontiguousarray(w.reshape(-1))))
+        if prim.get("targets"):
+            targets = []
+            for ti, t in enumerate(prim["targets"]):
+                read = _vertex_reader(doc, {"attributes": t}, f"{where}/targets/{ti}")
+                targets.append({"POSITION": read("POSITION") if "POSITION" in t else np.zeros_like(pts),
+                                "NORMAL": read("NORMAL") if "NORMAL" in t and "NORMAL" in attrs else None,
+                                "TANGENT": "TANGENT" in t})
+            B.define_blend_shapes(pxr, stage, mesh, targets, notes if notes is not None else [], where)
 
 
 def _vertex_reader(doc, prim: dict, where: str):

@@ -284,7 +284,6 @@ def test_cubicspline_needs_fps(tmp_path):
 
 
 @pytest.mark.parametrize("src, message", [
-    (CORPUS / "gltf" / "AnimatedMorphCube" / "AnimatedMorphCube.glb", "morph targets"),
     (CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_03.gltf", "STEP interpolation"),
     (CORPUS / "gltf" / "AssetGenerator_Animation_Skin" / "Animation_Skin_06.gltf", "shares node"),
 ])

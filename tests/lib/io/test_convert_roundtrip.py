@@ -26,9 +26,7 @@ REFUSED = {
     "Animation_Skin_06.gltf": r"/skins/1: shares node",
     "Animation_Skin_08.gltf": r"/skins/0: joint node 'transformNode' has a mesh",
     "03_skinned_cylinder.gltf": r"/nodes/6: a skinned mesh node with children",
-    **{name: r"/meshes/\d+/primitives/0: morph targets are not supported" for name in (
-        "AnimatedMorphCube.glb", "01_cs_morph.gltf", "01_morphed_cube.gltf", "01_morphed_cube_no_uv.gltf",
-        "01_morphed_triangle.gltf", "23_multi_prim_vertex_attribute.gltf", "24_animation_pointer.gltf")},
+    "24_animation_pointer.gltf": r"/nodes/40: node 'Bone.004_end' under joint 'Bone.004' is not a childless rigid",
 }
 #: Files with CUBICSPLINE channels: converted with `fps` (resampled), so the keys are compared
 #: with the resampled curve, not the spline.
@@ -212,3 +210,37 @@ def test_a_skel_animation_holds_only_the_joints_it_moves(tmp_path):
     assert sa.GetTranslationsAttr().GetNumTimeSamples() == 0  # only rotations are animated
     assert list(anim.GetCustomDataByKey("tweenkit:animated")) == ["rotation"]
     assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y
+
+
+@pytest.mark.parametrize("name", ["AnimatedMorphCube/AnimatedMorphCube.glb",
+                                  "BlenderIO_23_multi_prim_vertex_attribute/23_multi_prim_vertex_attribute.gltf"])
+def test_morph_targets_become_blend_shapes_pxr_evaluates_as_the_source(tmp_path, name):
+    from test_convert import validation_errors
+
+    src = CORPUS / "gltf" / name
+    out = tmp_path / "m.usda"
+    convert(src, out)
+    assert validation_errors(out) == []
+    stage = Usd.Stage.Open(str(out))
+    scene = tk.load(src)
+    raw = scene.document.raw
+    (ch,) = [c for a in scene.animations for c in a.channels if c.path == "weights"]
+    node = scene.nodes[ch.node]
+    holder = next(p for p in stage.Traverse() if p.GetCustomDataByKey("tweenkit:gltfIndex") == ch.node)
+    assert holder.IsA(UsdSkel.Root)  # the mesh node carries the minimal skeleton UsdSkel needs
+    skel = next(p for p in Usd.PrimRange(holder) if p.IsA(UsdSkel.Skeleton))
+    assert list(UsdSkel.Skeleton(skel).GetJointsAttr().Get()) == ["root"]
+    meshes = [p for p in Usd.PrimRange(holder) if p.IsA(UsdGeom.Mesh)]
+    assert len(meshes) == len(raw["meshes"][node.mesh]["primitives"])
+    for mesh, prim in zip(meshes, raw["meshes"][node.mesh]["primitives"]):
+        binding = UsdSkel.BindingAPI(mesh)
+        shapes = binding.GetBlendShapeTargetsRel().GetTargets()
+        assert len(binding.GetBlendShapesAttr().Get()) == len(shapes) == len(prim["targets"])
+        for path, target in zip(shapes, prim["targets"]):
+            want = scene.document.vertex_attribute({"attributes": target}, "POSITION", "")
+            got = np.array(UsdSkel.BlendShape(stage.GetPrimAtPath(path)).GetOffsetsAttr().Get())
+            np.testing.assert_allclose(got, want, atol=1e-6)
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(skel)).GetAnimQuery()
+    t = dense(ch.track)
+    got = np.array([query.ComputeBlendShapeWeights(Usd.TimeCode(x * 24.0)) for x in t])
+    assert np.abs(got - ch.track.evaluate(t)).max() <= TOL_WEIGHT
