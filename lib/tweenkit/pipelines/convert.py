@@ -12,7 +12,11 @@ naming the JSON pointer or prim path, and nothing is written):
   as time samples; a static ``matrix`` node gets one ``xformOp:transform``.
   Names become valid prim names (``Tf.MakeValidIdentifier``; ``_1``, ``_2`` …
   for siblings that collide); the glTF name is kept in
-  ``customData["gltfName"]`` and used on the way back.
+  ``customData["gltfName"]`` (nothing for a node without one) and used on the
+  way back. The glTF indices of nodes, joints, meshes, skins and animations,
+  the unnamed nodes and the children lists are kept in customData too, so
+  glTF -> USD -> glTF gives back the same nodes in the same order, the same
+  hierarchy and names (:mod:`tweenkit.io.gltf_order`).
 * **Time.** timeCodesPerSecond is 24 (or ``fps``); a key at ``t`` seconds is the
   time code ``t * tcps``, a double (fractional when needed; codes within
   float32 rounding of four decimals are snapped, as in the USD writer), so
@@ -36,10 +40,12 @@ naming the JSON pointer or prim path, and nothing is written):
   joints' common parent) holding a ``Skeleton`` (joint paths; bindTransforms
   = inverse(inverseBindMatrices); restTransforms = the joints' local rest
   matrices; the nodes between skin joints are joints too), one
-  ``SkelAnimation`` per glTF animation (joints, rotations quatf[],
-  translations float3[], scales half3[] at the union of the channel key
-  times — exact, a slerp/lerp split at its own values is the same curve; the
-  first bound as ``skel:animationSource``, each marked with
+  ``SkelAnimation`` per glTF animation (only the joints it moves, rotations
+  quatf[], translations float3[], scales half3[] at the union of the channel
+  key times — exact, a slerp/lerp split at its own values is the same curve;
+  an attribute no channel animates is one default value; which joint has
+  which channel in ``customData["tweenkit"]["animated"]``; the first bound
+  as ``skel:animationSource``, each marked with
   ``customData["tweenkit"]["skeleton"]``), and the skinned meshes with
   SkelBindingAPI (``skel:skeleton``, ``primvars:skel:jointIndices`` /
   ``jointWeights``, vertex interpolation). A rigid mesh hanging off a joint
@@ -48,11 +54,22 @@ naming the JSON pointer or prim path, and nothing is written):
   joint. From USD, every Skeleton's joints become nodes, each skinned Mesh a
   skinned primitive (geomBindTransform baked into the points) and each
   SkelAnimation bound to (or marked for) a skeleton an animation.
+* **Several animations** (:mod:`tweenkit.io.usd_clips`): one USD stage has one
+  timeline, so two or more glTF animations become the variant set ``animation``
+  on ``/Root``, one variant per clip (its xformOp samples and each Skeleton's
+  ``skel:animationSource``), the first selected; every SkelAnimation prim is
+  outside the variants. From USD, each variant of such a stage is one
+  animation again, by its glTF name.
+* **Morph targets** (:mod:`tweenkit.io.usd_blendshapes`): a rigid mesh node with
+  targets is a ``SkelRoot`` holding a one-joint identity Skeleton the meshes are
+  rigidly bound to; each target is a ``UsdSkel.BlendShape`` (offsets, normal
+  offsets), the weights channels are SkelAnimation ``blendShapeWeights``. From
+  USD, blend shapes become targets and ``blendShapeWeights`` weights channels.
 * **Axes.** A USD stage that is not Y-up in metres gets a root node
   ``usd_stage_axes`` carrying the rotation / scale to glTF's frame.
 
-Refused: morph targets, several animations when one moves a non-joint node
-(one USD timeline), KHR_animation_pointer channels, non-triangle primitives,
+Refused: KHR_animation_pointer channels, STEP samplers, morph targets on skinned
+meshes, non-triangle primitives, skins sharing joints, joints with meshes,
 nodes under joints other than childless rigid meshes, ``.usdz`` output.
 Not converted (a note says so): materials, cameras; non-Mesh gprims become
 empty nodes.
