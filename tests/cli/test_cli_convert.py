@@ -68,8 +68,8 @@ def test_convert_usage_errors_exit_2(tmp_path, capsys, monkeypatch, args, messag
 
 
 def test_convert_refusal_names_the_place(tmp_path, capsys):
-    src = ROOT.parent / "shared" / "corpus" / "gltf" / "AnimatedMorphCube" / "AnimatedMorphCube.glb"
+    src = ROOT.parent / "shared" / "corpus" / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_03.gltf"
     if not src.exists():
         pytest.skip("corpus not found")
     code, _, err = run(capsys, "convert", src, tmp_path / "m.usda")
-    assert code == 2 and "/meshes/0/primitives/0: morph targets" in err
+    assert code == 2 and "/animations/0/channels/0: STEP interpolation" in err
