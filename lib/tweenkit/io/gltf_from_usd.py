@@ -11,8 +11,24 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.errors import OutputError, UsageError
+from tweenkit.io import usd_blendshapes as B
+from tweenkit.io.gltf_order import restore_hierarchy, restore_order
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
-from tweenkit.io.usd_from_gltf import NAME_KEY, WRAPPER_KEY
+from tweenkit.io.usd_from_gltf import (
+    ANIMATED_KEY,
+    ANIMATION_INDEX_KEY,
+    CHILDREN_KEY,
+    INDEX_KEY,
+    JOINT_INDICES_KEY,
+    MESH_INDEX_KEY,
+    MESH_NAME_KEY,
+    NAME_KEY,
+    ROOTS_KEY,
+    SKIN_INDEX_KEY,
+    UNNAMED_KEY,
+    WRAPPER_KEY,
+    XFORM_ANIMATION_NAME_KEY,
+)
 from tweenkit.io.usd_stage import (
     XFORM_ANIMATION,
     gf_matrix_to_numpy,
@@ -148,18 +164,33 @@ def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
         ind = b.add(np.ascontiguousarray(indices, dtype=np.uint16), "SCALAR", 5123, 34963)
     else:
         ind = b.add(np.ascontiguousarray(indices, dtype=np.uint32), "SCALAR", 5125, 34963)
-    return {"attributes": attrs, "indices": ind, "mode": 4}
+    out = {"attributes": attrs, "indices": ind, "mode": 4}
+    _, shapes = B.mesh_blend_shapes(pxr, prim, len(pts), file)
+    if shapes:
+        out["targets"] = []
+        for off, nrm in shapes:
+            if geom is not None:
+                off = off @ geom[:3, :3].T
+                nrm = None if nrm is None else nrm @ np.linalg.inv(geom[:3, :3])
+            target = {"POSITION": b.add(_f32(off if vertex_only else off[fvi]), "VEC3", 5126, 34962, minmax=True)}
+            if nrm is not None and N is not None:
+                target["NORMAL"] = b.add(_f32(nrm if vertex_only else nrm[fvi]), "VEC3", 5126, 34962)
+            out["targets"].append(target)
+    return out
 
 
 def _skel_info(pxr, stage, file):
-    """Skeletons (path -> joints, parents, rest locals, binds, names) and the skin binding of
+    """Skeletons (path -> joints, parents, rest locals, binds, names), the skin binding of
     each mesh prim (path -> (skeleton path, joint indices (V, K) into the skeleton, weights,
-    geomBindTransform, rigid))."""
+    geomBindTransform, rigid)), the morph skeleton of each rigid morph mesh (path -> Skeleton)
+    and the UsdSkel cache."""
     Usd, UsdSkel = pxr.Usd, pxr.UsdSkel
 
-    skels, bound = {}, {}
+    skels, bound, morph = {}, {}, {}
     cache = UsdSkel.Cache()
     for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Skeleton) and prim.GetCustomDataByKey(B.MORPH_SKELETON_KEY):
+            continue  # a rigid morph mesh's one-joint skeleton: no skin, no joint nodes
         if prim.IsA(UsdSkel.Skeleton):
             sk = UsdSkel.Skeleton(prim)
             joints = [str(j) for j in (sk.GetJointsAttr().Get() or [])]
@@ -178,13 +209,18 @@ def _skel_info(pxr, stage, file):
             names = prim.GetCustomDataByKey("tweenkit:jointNames")
             names = [str(x) for x in names] if names is not None and len(names) == n else \
                 [j.split("/")[-1] for j in joints]
+            indices = prim.GetCustomDataByKey(JOINT_INDICES_KEY)
+            indices = [int(x) for x in indices] if indices is not None and len(indices) == n else [None] * n
             skels[str(prim.GetPath())] = {"joints": joints, "parents": parents, "bind": bind, "local": local,
-                                          "names": names, "prim": prim}
+                                          "names": names, "prim": prim, "gltf": indices}
         if prim.IsA(UsdSkel.Root):
             root = UsdSkel.Root(prim)
             cache.Populate(root, Usd.PrimDefaultPredicate)
             for binding in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
                 skel_path = str(binding.GetSkeleton().GetPrim().GetPath())
+                if binding.GetSkeleton().GetPrim().GetCustomDataByKey(B.MORPH_SKELETON_KEY):
+                    morph.update({str(t.GetPrim().GetPath()): binding.GetSkeleton() for t in binding.GetSkinningTargets()})
+                    continue
                 joints = [str(j) for j in (binding.GetSkeleton().GetJointsAttr().Get() or [])]
                 slot = {j: i for i, j in enumerate(joints)}
                 for target in binding.GetSkinningTargets():
@@ -206,7 +242,7 @@ def _skel_info(pxr, stage, file):
                         idx = np.array([slot[str(t)] for t in order], dtype=np.int64)[idx]
                     geom = gf_matrix_to_numpy(target.GetGeomBindTransform())
                     bound[str(mp.GetPath())] = (skel_path, idx, w, geom, target.IsRigidlyDeformed())
-    return skels, bound, cache
+    return skels, bound, morph, cache
 
 
 def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None):
@@ -230,8 +266,12 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
             sa = UsdSkel.Animation(prim)
             tokens = [str(j) for j in (sa.GetJointsAttr().Get() or [])]
             chans = {}
+            keyed = prim.GetCustomDataByKey(ANIMATED_KEY)  # from glTF: exactly its channels
+            keyed = None if keyed is None else {path: {int(k) for k in v} for path, v in keyed.items()}
             for attr, path in ((sa.GetRotationsAttr(), "rotation"), (sa.GetTranslationsAttr(), "translation"),
                                (sa.GetScalesAttr(), "scale")):
+                if keyed is not None and path not in keyed:
+                    continue
                 codes = attr.GetTimeSamples()
                 if not codes:
                     value = attr.Get()
@@ -249,7 +289,7 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
                 data = np.stack(arrays)
                 times = np.array([0.0 if c is None else c for c in codes]) / tcps
                 for k, tok in enumerate(tokens):
-                    if tok not in slot:
+                    if tok not in slot or (keyed is not None and k not in keyed[path]):
                         continue
                     vals = data[:, k]
                     if path == "rotation":
@@ -262,8 +302,8 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
                         continue
                     chans[(slot[tok], path)] = Track(times, vals, "LINEAR", path == "rotation")
             if chans:
-                name = prim.GetCustomDataByKey(NAME_KEY)
-                result.append((str(name) if name is not None else prim.GetName(), chans))
+                result.append((_clip_key(prim.GetCustomDataByKey, ANIMATION_INDEX_KEY),
+                               _clip_name(prim.GetCustomDataByKey, NAME_KEY), chans))
         if not chosen:
             continue
         out[sp] = result
@@ -286,23 +326,29 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
     prims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Xformable)]
     if len(prims) > len(scene.nodes) or any(scene.nodes[i].name != p.GetName() for i, p in enumerate(prims)):
         raise OutputError(f"{scene.path}: the prims and the scene's nodes do not match")  # reader changed
-    skels, bound, cache = _skel_info(pxr, stage, scene.path)
+    skels, bound, morph, cache = _skel_info(pxr, stage, scene.path)
     resampled_skel = {(c.source["prim"], c.source["joint"], c.path): c.track for a in scene.animations
                       for c in a.channels if resampled and c.source.get("kind") == "skel"}
     xanims = [a for a in scene.animations if a.name == XFORM_ANIMATION and (a.channels or a.passthrough)]
-    anim = xanims[0] if xanims else None
-    if anim is not None and anim.passthrough:
-        p = anim.passthrough[0]
-        raise UsageError(f"{scene.path}: {p.where}: {p.target!r} ({p.reason}) cannot be converted")
-    tracks: dict[int, dict] = {}
-    if anim is not None:
+    xclips = []  # per Xform animation (one, or one per clip variant): (customData getter, {node: {path: Track}})
+    for anim in xanims:
+        if anim.passthrough:
+            p = anim.passthrough[0]
+            raise UsageError(f"{scene.path}: {p.where}: {p.target!r} ({p.reason}) cannot be converted")
+        per_node: dict[int, dict] = {}
         for ch in anim.channels:
             exact = type(ch.track) is Track and ch.track.interpolation in ("LINEAR", "STEP")
             if not exact:
                 raise UsageError(f"{scene.path}: {ch.where}: this {ch.path} is not a sampled orient / translate / "
                                  "scale op (rotate or transform ops interpolate differently from glTF); give "
                                  "`fps` to sample it")
-            tracks.setdefault(ch.node, {})[ch.path] = ch.track
+            per_node.setdefault(ch.node, {})[ch.path] = ch.track
+        custom = anim.source.get("custom")  # a clip variant's root customData (io/usd_clips.py)
+        xclips.append((custom.get if custom is not None else None, per_node))
+    tracks: dict[int, dict] = {}  # every node any Xform animation moves
+    for _, per_node in xclips:
+        for node, per in per_node.items():
+            tracks.setdefault(node, {}).update(per)
     index = {str(p.GetPath()): i for i, p in enumerate(prims)}
 
     def is_wrapper(p) -> bool:
@@ -320,6 +366,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
 
     b = _Bin()
     nodes_out: list[dict] = []
+    origin: list[int | None] = []  # each output node's glTF index when the stage came from glTF
+    dp = stage.GetDefaultPrim()
+    unnamed = {int(x) for x in (dp.GetCustomDataByKey(UNNAMED_KEY) or [])} if dp else set()
     gl_index: dict[int, int] = {}
     parent_of: dict[int, int | None] = {}  # glTF node -> glTF parent
     for i, p in enumerate(prims):
@@ -328,7 +377,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         gl_index[i] = len(nodes_out)
         n = scene.nodes[i]
         name = p.GetCustomDataByKey(NAME_KEY)
-        out = {"name": str(name) if name is not None else p.GetName()}
+        gi = p.GetCustomDataByKey(INDEX_KEY)
+        origin.append(int(gi) if gi is not None else None)
+        out = {} if origin[-1] in unnamed else {"name": str(name) if name is not None else p.GetName()}
         if n.matrix is not None and i not in tracks:
             out["matrix"] = [float(x) for x in np.asarray(n.matrix, dtype=np.float64).T.reshape(-1)]
         else:
@@ -358,7 +409,8 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         ids = []
         for j, (name, m) in enumerate(zip(info["names"], info["local"])):
             t, q, s = matrix_trs(np.asarray(m)[None])
-            out = {"name": name}
+            origin.append(info["gltf"][j])
+            out = {} if origin[-1] in unnamed else {"name": name}
             _set_trs(out, t[0], q[0], s[0])
             ids.append(len(nodes_out))
             nodes_out.append(out)
@@ -374,7 +426,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             continue
         g = gl_index[i] if i in gl_index else gl_index[scene.nodes[i].parent]
         groups.setdefault(g, []).append(p)
-    meshes, skins, skin_of = [], [], {}
+    meshes, skins, skin_of, skin_origin, mesh_origin = [], [], {}, [], []
+    weight_sources = []  # per morph mesh: (node, blend shape tokens, SkelAnimation prims)
+    prim_of = {g: prims[i] for i, g in gl_index.items()}
     for g, mprims in groups.items():
         binds = [bound.get(str(p.GetPath())) for p in mprims]
         if any(x is None for x in binds) and any(x is not None for x in binds):
@@ -413,12 +467,25 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
                     ibm = np.stack([np.linalg.inv(m) for m in info["bind"]]).transpose(0, 2, 1)  # column-major
                     acc = b.add(_f32(ibm.reshape(-1, 16)), "MAT4", 5126, None)
                     skin_of[sp] = len(skins)
-                    skins.append({"joints": joint_gl[sp], "inverseBindMatrices": acc,
-                                  "name": str(info["prim"].GetParent().GetCustomDataByKey(NAME_KEY) or
-                                              info["prim"].GetName())})
+                    holder = info["prim"].GetParent()
+                    skins.append({"joints": joint_gl[sp], "inverseBindMatrices": acc})
+                    skin_origin.append(holder.GetCustomDataByKey(SKIN_INDEX_KEY))
+                    name = _clip_name(holder.GetCustomDataByKey, NAME_KEY) if skin_origin[-1] is not None else \
+                        str(holder.GetCustomDataByKey(NAME_KEY) or info["prim"].GetName())
+                    if name is not None:
+                        skins[-1]["name"] = name
                 nodes_out[g]["skin"] = skin_of[sp]
         nodes_out[g]["mesh"] = len(meshes)
-        meshes.append({"name": nodes_out[g]["name"], "primitives": prims_out})
+        meshes.append({"primitives": prims_out})
+        if any("targets" in p for p in prims_out):
+            weight_sources.append(_morph_weights(pxr, mprims[0], morph.get(str(mprims[0].GetPath())), g,
+                                                 prim_of.get(g), nodes_out[g], meshes[-1]))
+        mesh_origin.append(mprims[0].GetCustomDataByKey(MESH_INDEX_KEY))
+        mesh_name = mprims[0].GetCustomDataByKey(MESH_NAME_KEY)
+        if mesh_name is None and origin[g] is None:
+            mesh_name = nodes_out[g].get("name")  # not from glTF: the node's name
+        if mesh_name is not None:
+            meshes[-1]["name"] = str(mesh_name)
 
     roots = [g for g in range(len(nodes_out)) if parent_of.get(g) is None]
     for g in range(len(nodes_out)):
@@ -436,34 +503,52 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         if mpu != 1.0:
             axes["scale"] = [float(mpu)] * 3
         nodes_out.append(axes)
+        origin.append(None)
         roots = [len(nodes_out) - 1]
         notes.append(f"the stage is {up}-up with metersPerUnit {mpu:g}; a root node 'usd_stage_axes' converts "
                      "it to glTF's Y-up metres")
 
-    # Animations: each SkelAnimation is one; the Xform samples join the first.
-    gl_anims: list[tuple[str, dict]] = []
+    # Animations: the clips of one glTF animation (its SkelAnimations, its Xform samples) become
+    # one again, in glTF order; a SkelAnimation not from glTF is one of its own, and Xform
+    # samples not from glTF join the first.
+    clips: dict[tuple, list] = {}
     for sp, result in _skel_animations(pxr, stage, skels, cache, doc.tcps, scene.path, notes,
                                             resampled_skel).items():
-        for name, chans in result:
-            gl_anims.append((name, {(joint_gl[sp][j], path): tr for (j, path), tr in chans.items()}))
-    if tracks:
+        for n, (key, name, chans) in enumerate(result):
+            clip = clips.setdefault(key if key is not None else (1, sp, n), [name, {}])
+            clip[1].update({(joint_gl[sp][j], path): tr for (j, path), tr in chans.items()})
+    for get, per_node in xclips:
+        if not per_node:
+            continue
         x = {}
-        for i, per in tracks.items():
+        for i, per in per_node.items():
             if i not in gl_index:
                 raise UsageError(f"{scene.path}: {prims[i].GetPath()}: animated wrapper prim")
             for path, tr in per.items():
                 x[(gl_index[i], path)] = tr
-        if gl_anims:
-            gl_anims[0][1].update(x)
+        get = get or (dp.GetCustomDataByKey if dp else (lambda key: None))
+        key = _clip_key(get, ANIMATION_INDEX_KEY)
+        if key is None and clips:
+            clips[min(clips)][1].update(x)
         else:
-            dp = stage.GetDefaultPrim()
-            name = dp.GetCustomDataByKey("tweenkit:animation") if dp else None
-            gl_anims.append((str(name) if name is not None else "animation", x))
+            name = _clip_name(get, XFORM_ANIMATION_NAME_KEY)
+            if key is None and name is None:
+                name = "animation"
+            clips.setdefault(key if key is not None else (1, "", 0), [name, {}])[1].update(x)
+    for g, tokens, anim_prims in weight_sources:
+        for ap in anim_prims:
+            tr = B.weight_track(pxr, ap, tokens, doc.tcps, scene.path)
+            if tr is not None:
+                key = _clip_key(ap.GetCustomDataByKey, ANIMATION_INDEX_KEY)
+                clip = clips.setdefault(key if key is not None else (1, str(ap.GetPath()), 0),
+                                        [_clip_name(ap.GetCustomDataByKey, NAME_KEY) if key is not None
+                                         else ap.GetName(), {}])
+                clip[1][(g, "weights")] = tr
     animations = []
     time_acc: dict[bytes, int] = {}
-    for name, chans in gl_anims:
+    for _, (name, chans) in sorted(clips.items()):
         samplers, channels = [], []
-        order = ("translation", "rotation", "scale")
+        order = ("translation", "rotation", "scale", "weights")
         for (g, path), tr in sorted(chans.items(), key=lambda kv: (kv[0][0], order.index(kv[0][1]))):
             times = _f32(tr.times)
             if len(times) > 1 and np.any(np.diff(times) <= 0):
@@ -475,10 +560,14 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             vals = np.asarray(tr.values, dtype=np.float64)
             if path == "rotation":
                 vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-            out_acc = b.add(_f32(vals), "VEC4" if path == "rotation" else "VEC3", 5126, None)
+            kind = {"rotation": "VEC4", "weights": "SCALAR"}.get(path, "VEC3")
+            out_acc = b.add(_f32(vals).reshape(len(times), -1) if path != "weights" else _f32(vals).reshape(-1),
+                            kind, 5126, None)
             samplers.append({"input": time_acc[key], "output": out_acc, "interpolation": tr.interpolation})
             channels.append({"sampler": len(samplers) - 1, "target": {"node": g, "path": path}})
-        animations.append({"name": name, "samplers": samplers, "channels": channels})
+        animations.append({"samplers": samplers, "channels": channels})
+        if name is not None:
+            animations[-1]["name"] = name
     while len(b.blob) % 4:
         b.blob.append(0)
     gltf = {"asset": {"version": "2.0", "generator": "tweenkit convert"},
@@ -495,7 +584,42 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         gltf["accessors"] = b.accessors
         gltf["bufferViews"] = b.views
         gltf["buffers"] = [{"byteLength": len(b.blob)}]
+    if dp:
+        restore_hierarchy(gltf, origin, dp.GetCustomDataByKey(CHILDREN_KEY), dp.GetCustomDataByKey(ROOTS_KEY))
+    restore_order(gltf, origin, skin_origin, mesh_origin)
     return gltf, bytes(b.blob), notes
+
+
+def _morph_weights(pxr, mesh_prim, skel, g: int, node_prim, node: dict, mesh: dict):
+    """``(g, blend shape tokens, SkelAnimation prims)`` of a morph mesh of output node ``g``: the
+    animations bound to (or marked for) its skeleton. Sets the node's and the mesh's glTF rest
+    ``weights`` kept in customData."""
+    for key, out in (("nodes", node), ("meshes", mesh)):
+        value = node_prim.GetCustomDataByKey(f"{B.WEIGHTS_KEY}:{key}") if node_prim else None
+        if value is not None:
+            out["weights"] = [float(x) for x in value]
+    tokens = [str(t) for t in (pxr.UsdSkel.BindingAPI(mesh_prim).GetBlendShapesAttr().Get() or [])]
+    anims = []
+    if skel is not None:
+        src = pxr.UsdSkel.BindingAPI(skel.GetPrim()).GetAnimationSource()
+        if src:
+            anims.append(src)
+        sp = str(skel.GetPrim().GetPath())
+        anims += [p for p in mesh_prim.GetStage().Traverse() if p.IsA(pxr.UsdSkel.Animation)
+                  and p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in anims]
+    return g, tokens, anims
+
+
+def _clip_key(get, key: str):
+    """The glTF index a converted prim keeps under customData ``key`` (``get``: the prim's
+    ``GetCustomDataByKey``), as a sort key (None: not from glTF)."""
+    value = get(key)
+    return None if value is None else (0, int(value))
+
+
+def _clip_name(get, key: str) -> str | None:
+    value = get(key)
+    return None if value is None else str(value)
 
 
 def _set_trs(out: dict, t, r, s) -> None:

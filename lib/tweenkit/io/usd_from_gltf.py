@@ -11,6 +11,8 @@ import numpy as np
 
 from tweenkit.errors import UsageError
 from tweenkit.io import draco
+from tweenkit.io import usd_blendshapes as B
+from tweenkit.io.usd_clips import author_variants
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_stage import pxr_modules
 from tweenkit.io.usd_write import (
@@ -22,21 +24,44 @@ from tweenkit.maths import quat as Q
 DEFAULT_TCPS = 24.0
 #: customData key marking prims that exist only to hold others (dropped on the way back).
 WRAPPER_KEY = "tweenkit:wrapper"
-#: customData key keeping a node's, skin's or animation's glTF name.
+#: customData key keeping a node's, skin's, animation's or mesh prim's glTF name (absent
+#: when the glTF object has none: the way back then writes no ``name``).
 NAME_KEY = "gltfName"
+#: customData key keeping a node Xform's glTF node index (the way back restores the order).
+INDEX_KEY = "tweenkit:gltfIndex"
+#: Skeleton customData: the glTF node index of each joint, in joint order.
+JOINT_INDICES_KEY = "tweenkit:jointIndices"
+#: Root customData: the glTF indices of the nodes that have no name.
+UNNAMED_KEY = "tweenkit:unnamedNodes"
+#: Root customData: the glTF hierarchy, so the way back lists children and scene roots as
+#: glTF did (a skinned mesh node sits under its SkelRoot in USD, anywhere in glTF):
+#: ``{"<node index>": children}`` and the default scene's ``nodes``.
+CHILDREN_KEY = "tweenkit:gltfChildren"
+ROOTS_KEY = "tweenkit:gltfRoots"
+#: customData keys on SkelRoot / SkelAnimation / UsdGeom.Mesh prims: the glTF skin index,
+#: animation index, mesh name and mesh index.
+SKIN_INDEX_KEY = "tweenkit:gltfSkin"
+ANIMATION_INDEX_KEY = "tweenkit:gltfAnimation"
+MESH_NAME_KEY = "tweenkit:gltfMeshName"
+MESH_INDEX_KEY = "tweenkit:gltfMesh"
+#: SkelAnimation customData: {path: indices into its ``joints``} of the joints each channel path
+#: animates (the others hold their rest values, and are no channels on the way back).
+ANIMATED_KEY = "tweenkit:animated"
+#: Root customData: the glTF name of the animation the Xform time samples hold.
+XFORM_ANIMATION_NAME_KEY = "tweenkit:animation"
 
 
-def _one_animation(scene):
-    anims = [a for a in scene.animations if a.channels or a.passthrough]
-    if len(anims) > 1:
-        names = ", ".join(repr(a.label) for a in anims)
-        raise UsageError(f"{scene.path}: {len(anims)} animations ({names}); convert writes one USD timeline and "
-                         "takes a file with at most one animation")
-    anim = anims[0] if anims else None
-    if anim is not None and anim.passthrough:
-        p = anim.passthrough[0]
-        raise UsageError(f"{scene.path}: {p.where}: channel {p.target!r} ({p.reason}) cannot be converted")
-    return anim
+def gltf_name(raw: dict, kind: str, index: int) -> str | None:
+    """The ``name`` of ``raw[kind][index]`` as written (None when it has none)."""
+    items = raw.get(kind) or []
+    name = items[index].get("name") if 0 <= index < len(items) else None
+    return name if isinstance(name, str) else None
+
+
+def set_name(prim, name: str | None) -> None:
+    """Keep a glTF name in ``customData`` (nothing when there is none)."""
+    if name is not None:
+        prim.SetCustomDataByKey(NAME_KEY, name)
 
 
 def _unique_names(pxr, names: list[str]) -> list[str]:
@@ -66,21 +91,21 @@ def stage_from_gltf(scene, fps: float | None = None):
     notes: list[str] = []
     for mi, m in enumerate(raw.get("meshes", [])):
         for pi, prim in enumerate(m.get("primitives", [])):
-            if prim.get("targets"):
-                raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: morph targets are not supported "
-                                 "by convert")
             if prim.get("mode", 4) != 4:
                 raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: mode {prim.get('mode')} "
                                  "(only triangles, mode 4, are converted)")
             if "POSITION" not in prim.get("attributes", {}):
                 raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: no POSITION")
     skels = _plan_skeletons(scene)
+    for sk in skels:
+        for m in sk["skinned"] + sk["rigid"]:
+            if _morph_count(raw, scene.nodes[m].mesh):
+                raise UsageError(f"{scene.path}: /meshes/{scene.nodes[m].mesh}: morph targets on a skinned mesh (or "
+                                 "one under a joint) are not converted; only rigid meshes' are")
     joint_of = {j: k for k, sk in enumerate(skels) for j in sk["nodes"]}
     hidden = set(joint_of) | {m for sk in skels for m in sk["skinned"]} | {m for sk in skels for m in sk["rigid"]}
     anims = [a for a in scene.animations if a.channels or a.passthrough]
-    if len(anims) > 1 and any(ch.node not in joint_of for a in anims for ch in a.channels):
-        _one_animation(scene)  # several animations of plain nodes: one USD timeline cannot hold them
-    anim = anims[0] if len(anims) == 1 else None
+    variants = len(anims) > 1  # several clips: a variant set (io/usd_clips.py)
     for a in anims:
         if a.passthrough:
             p = a.passthrough[0]
@@ -94,20 +119,24 @@ def stage_from_gltf(scene, fps: float | None = None):
             notes.append(f"{len(raw[key])} {key} not converted (geometry and animation only)")
     tcps = float(fps) if fps is not None else DEFAULT_TCPS
 
-    by_node: dict[int, dict] = {}
-    for a in anims:
+    clips: list[dict] = [{} for _ in anims]  # per animation: {(node, path): Track} of non-joint nodes
+    weights: list[dict] = [{} for _ in anims]  # per animation: {node: weights Track}
+    for a, clip, wclip in zip(anims, clips, weights):
         for ch in a.channels:
-            if ch.path not in ("rotation", "translation", "scale"):
-                raise UsageError(f"{scene.path}: {ch.where}: {ch.path} channels (morph weights) are not supported "
-                                 "by convert")
+            if ch.path == "weights" and ch.track.interpolation == "LINEAR":
+                wclip[ch.node] = ch.track
             if ch.track.interpolation == "STEP":
                 raise UsageError(f"{scene.path}: {ch.where}: STEP interpolation has no per-attribute USD "
                                  "equivalent (USD holds values only stage-wide, at run time); not converted")
             if ch.track.interpolation != "LINEAR":
                 raise UsageError(f"{scene.path}: {ch.where}: {ch.track.interpolation} interpolation has no USD "
                                  "equivalent; give `fps` to resample it")
-            if ch.node not in joint_of:
-                by_node.setdefault(ch.node, {})[ch.path] = ch.track
+            if ch.node not in joint_of and ch.path != "weights":
+                clip[(ch.node, ch.path)] = ch.track
+    by_node: dict[int, set] = {}  # node -> the paths any animation moves
+    for clip in clips:
+        for node, path in clip:
+            by_node.setdefault(node, set()).add(path)
 
     scenes = raw.get("scenes") or []
     si = raw.get("scene", 0)
@@ -123,17 +152,26 @@ def stage_from_gltf(scene, fps: float | None = None):
     root = UsdGeom.Xform.Define(stage, "/Root")
     root.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
     stage.SetDefaultPrim(root.GetPrim())
+    unnamed = [i for i in range(len(scene.nodes)) if gltf_name(raw, "nodes", i) is None]
+    if unnamed:
+        root.GetPrim().SetCustomDataByKey(UNNAMED_KEY, pxr.Vt.IntArray(unnamed))
+    _keep_hierarchy(pxr, root.GetPrim(), scene, roots)
     codes_all: list[np.ndarray] = []
     reached = set()
+    op_attrs: dict[tuple, tuple] = {}  # (node, path) -> (its op's attribute, the rest value)
+    skel_clips: dict = {}  # Skeleton path -> {glTF animation index: SkelAnimation path}
 
     def define(index: int, parent_path, name: str):
         node = scene.nodes[index]
         reached.add(index)
         path = parent_path.AppendChild(name)
-        xf = UsdGeom.Xform.Define(stage, path)
+        morphs = _morph_count(raw, node.mesh)
+        # A mesh node with morph targets is a SkelRoot, for the skeleton its blend shapes need.
+        xf = UsdGeom.Xformable(pxr.UsdSkel.Root.Define(stage, path)) if morphs else UsdGeom.Xform.Define(stage, path)
         prim = xf.GetPrim()
-        prim.SetCustomDataByKey(NAME_KEY, node.name)
-        tracks = by_node.get(index, {})
+        set_name(prim, gltf_name(raw, "nodes", index))
+        prim.SetCustomDataByKey(INDEX_KEY, index)
+        tracks = by_node.get(index, set())
         if node.matrix is not None and not tracks:
             m = np.asarray(node.matrix, dtype=np.float64)
             xf.AddTransformOp().Set(Gf.Matrix4d(*[float(x) for x in m.T.reshape(-1)]))
@@ -143,34 +181,27 @@ def stage_from_gltf(scene, fps: float | None = None):
             t_op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
             r_op = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
             s_op = xf.AddScaleOp(UsdGeom.XformOp.PrecisionFloat)
-            t_op.Set(Gf.Vec3f(*map(float, node.translation)))
             q = np.asarray(node.rotation, dtype=np.float64)
-            r_op.Set(Gf.Quatf(float(q[3]), Gf.Vec3f(*map(float, q[:3]))))
-            s_op.Set(Gf.Vec3f(*map(float, node.scale)))
-            for kind, op in (("translation", t_op), ("rotation", r_op), ("scale", s_op)):
-                tr = tracks.get(kind)
-                if tr is None:
-                    continue
-                codes = time_codes(tr.times, tcps)
-                codes_all.append(codes)
-                vals = np.asarray(tr.values, dtype=np.float64)
-                attr = op.GetAttr()
-                if kind == "rotation":
-                    vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-                    for c, v in zip(codes, vals):
-                        attr.Set(Gf.Quatf(float(v[3]), Gf.Vec3f(*map(float, v[:3]))), float(c))
-                else:
-                    for c, v in zip(codes, vals):
-                        attr.Set(Gf.Vec3f(*map(float, v)), float(c))
-        if node.mesh is not None:
+            for kind, op, rest in (("translation", t_op, Gf.Vec3f(*map(float, node.translation))),
+                                   ("rotation", r_op, Gf.Quatf(float(q[3]), Gf.Vec3f(*map(float, q[:3])))),
+                                   ("scale", s_op, Gf.Vec3f(*map(float, node.scale)))):
+                if kind in tracks:
+                    op_attrs[(index, kind)] = (op.GetAttr(), rest)
+                if not (variants and kind in tracks):  # with clips, each variant holds its own rest value
+                    op.Set(rest)
+        if morphs:
+            codes_all.extend(_define_morph_skeleton(pxr, stage, scene, index, path, anims, weights, tcps,
+                                                    skel_clips, not variants, notes))
+        elif node.mesh is not None:
             _define_meshes(pxr, stage, doc, path, node.mesh)
         kids = [c for c in node.children if c not in hidden]
-        names = _unique_names(pxr, [scene.nodes[c].name for c in kids]
-                              + [sk["name"] for sk in skels if sk["parent"] == index])
+        names = _unique_names(pxr, (["Skeleton"] if morphs else []) + [scene.nodes[c].name for c in kids]
+                              + [sk["name"] for sk in skels if sk["parent"] == index])[1 if morphs else 0:]
         for c, cname in zip(kids, names):
             define(c, path, cname)
         for sk, sname in zip([sk for sk in skels if sk["parent"] == index], names[len(kids):]):
-            codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path.AppendChild(sname), anims, tcps, notes))
+            codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path.AppendChild(sname), anims, tcps,
+                                              skel_clips, bind_first=not variants))
 
     top = [r for r in roots if r not in hidden]
     names = _unique_names(pxr, [scene.nodes[r].name for r in top]
@@ -179,23 +210,101 @@ def stage_from_gltf(scene, fps: float | None = None):
         define(r, root.GetPath(), rname)
     for sk, sname in zip([sk for sk in skels if sk["parent"] is None], names[len(top):]):
         codes_all.extend(_define_skeleton(pxr, stage, scene, sk, root.GetPath().AppendChild(sname), anims, tcps,
-                                          notes))
+                                          skel_clips, bind_first=not variants))
     left = [n.index for n in scene.nodes if n.index not in reached and n.index not in hidden]
     if left:
         animated = [i for i in left if i in by_node]
         notes.append(f"{len(left)} node(s) outside the default scene not converted"
                      + (f" ({len(animated)} animated, first {scene.node_name(animated[0])!r})" if animated else ""))
-    if by_node and anim is not None:
-        root.GetPrim().SetCustomDataByKey("tweenkit:animation", anim.name)  # the Xform samples' glTF name
+
+    def author_clip(k: int) -> None:
+        """Animation ``k``'s Xform samples and skeleton bindings (with clips: inside its variant)."""
+        a, clip = anims[k], clips[k]
+        for key, (attr, rest) in op_attrs.items():
+            if key in clip:
+                codes_all.append(_author_op_samples(pxr, attr, key[1], clip[key], tcps))
+            elif variants:
+                attr.Set(rest)
+        if variants:
+            for skel_path, by_anim in skel_clips.items():
+                rel = pxr.UsdSkel.BindingAPI(stage.GetPrimAtPath(skel_path)).CreateAnimationSourceRel()
+                target = by_anim.get(a.index, by_anim.get(None))  # None: a morph mesh's rest weights
+                rel.SetTargets([target] if target is not None else [])
+        if clip or variants:
+            name = gltf_name(raw, "animations", a.index)  # the Xform samples' glTF animation
+            if name is not None:
+                root.GetPrim().SetCustomDataByKey(XFORM_ANIMATION_NAME_KEY, name)
+            root.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
+
+    if variants:
+        labels = _unique_names(pxr, [a.name or f"animation_{a.index}" for a in anims])
+        author_variants(root.GetPrim(), [(v, a.index) for v, a in zip(labels, anims)], author_clip)
+    elif anims:
+        author_clip(0)
     if codes_all:
         stage.SetStartTimeCode(float(min(c.min() for c in codes_all)))
         stage.SetEndTimeCode(float(max(c.max() for c in codes_all)))
     return stage, notes
 
 
-def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
+def _morph_count(raw: dict, mesh_index) -> int:
+    """How many morph targets the primitives of glTF mesh ``mesh_index`` have (0: none)."""
+    if mesh_index is None:
+        return 0
+    return max([len(p.get("targets") or []) for p in raw["meshes"][mesh_index].get("primitives", [])] or [0])
+
+
+def _define_morph_skeleton(pxr, stage, scene, index, path, anims, weights, tcps, skel_clips, bind_first,
+                           notes) -> list[np.ndarray]:
+    """Under the SkelRoot ``path`` of mesh node ``index``: the minimal skeleton, the meshes bound
+    to it with their blend shapes, and one SkelAnimation per glTF animation that animates the
+    node's weights (a ``Rest`` one holding non-zero rest weights; see :mod:`usd_blendshapes`)."""
+    UsdSkel = pxr.UsdSkel
+    raw = scene.document.raw
+    node = scene.nodes[index]
+    count = _morph_count(raw, node.mesh)
+    skel = B.define_minimal_skeleton(pxr, stage, path.AppendChild("Skeleton"))
+    skel.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
+    rest = B.rest_weights(raw, index, count)
+    for key, value in (("nodes", raw["nodes"][index].get("weights")), ("meshes", raw["meshes"][node.mesh].get("weights"))):
+        if value is not None:
+            prim = stage.GetPrimAtPath(path)
+            prim.SetCustomDataByKey(f"{B.WEIGHTS_KEY}:{key}", pxr.Vt.FloatArray([float(x) for x in value]))
+    _define_meshes(pxr, stage, scene.document, path, node.mesh, ("rigid", skel.GetPath(), 0, np.eye(4)), notes)
+    codes, sources = [], {}
+    used = [a for a, w in zip(anims, weights) if index in w]
+    names = _unique_names(pxr, ["Skeleton"] + [a.name or f"animation_{a.index}" for a in used] + ["Rest"])
+    for a, aname in zip(used, names[1:]):
+        sa = UsdSkel.Animation.Define(stage, path.AppendChild("Anim_" + aname))
+        set_name(sa.GetPrim(), gltf_name(raw, "animations", a.index))
+        sa.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
+        sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
+        codes.append(B.define_weight_samples(pxr, sa, weights[anims.index(a)][index], count, rest, tcps))
+        sources[a.index] = sa.GetPath()
+    if any(rest):
+        sa = UsdSkel.Animation.Define(stage, path.AppendChild(names[-1]))
+        sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
+        B.define_weight_samples(pxr, sa, None, count, rest, tcps)
+        sources[None] = sa.GetPath()
+    if sources:
+        skel_clips[str(skel.GetPath())] = sources
+        if bind_first:
+            first = sources.get(used[0].index) if used else sources[None]
+            UsdSkel.BindingAPI(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([first])
+    return codes
+
+
+def _keep_hierarchy(pxr, prim, scene, roots) -> None:
+    children = {str(n.index): pxr.Vt.IntArray([int(c) for c in n.children]) for n in scene.nodes if n.children}
+    if children:
+        prim.SetCustomDataByKey(CHILDREN_KEY, children)
+    prim.SetCustomDataByKey(ROOTS_KEY, pxr.Vt.IntArray([int(r) for r in roots]))
+
+
+def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None, notes=None):
     """``skin``: None, ("skinned", skeleton path, slot -> joint index) or
-    ("rigid", skeleton path, joint index, geomBindTransform (column-vector 4×4))."""
+    ("rigid", skeleton path, joint index, geomBindTransform (column-vector 4×4)). Morph targets
+    become blend shapes (``notes`` gets what is not converted)."""
     UsdGeom, Sdf, Vt = pxr.UsdGeom, pxr.Sdf, pxr.Vt
     m = doc.raw["meshes"][mesh_index]
     names = _unique_names(pxr, [f"mesh_{k}" for k in range(len(m.get("primitives", [])))])
@@ -212,6 +321,9 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
         if len(idx) % 3:
             raise UsageError(f"{doc.path}: {where}: {len(idx)} indices is not a whole number of triangles")
         mesh = UsdGeom.Mesh.Define(stage, path.AppendChild(names[k]))
+        if isinstance(m.get("name"), str):
+            mesh.GetPrim().SetCustomDataByKey(MESH_NAME_KEY, m["name"])
+        mesh.GetPrim().SetCustomDataByKey(MESH_INDEX_KEY, mesh_index)
         mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)))
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(idx) // 3, 3, np.int32)))
@@ -256,6 +368,14 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None):
                     Vt.IntArray.FromNumpy(np.ascontiguousarray(idx.reshape(-1))))
                 binding.CreateJointWeightsPrimvar(False, k).Set(
                     Vt.FloatArray.FromNumpy(np.ascontiguousarray(w.reshape(-1))))
+        if prim.get("targets"):
+            targets = []
+            for ti, t in enumerate(prim["targets"]):
+                read = _vertex_reader(doc, {"attributes": t}, f"{where}/targets/{ti}")
+                targets.append({"POSITION": read("POSITION") if "POSITION" in t else np.zeros_like(pts),
+                                "NORMAL": read("NORMAL") if "NORMAL" in t and "NORMAL" in attrs else None,
+                                "TANGENT": "TANGENT" in t})
+            B.define_blend_shapes(pxr, stage, mesh, targets, notes if notes is not None else [], where)
 
 
 def _vertex_reader(doc, prim: dict, where: str):
@@ -335,13 +455,14 @@ def _plan_skeletons(scene) -> list[dict]:
                                      f"{nodes[i].name!r} is not a childless rigid mesh; not supported")
                 rigid.append(c)
         out.append({"skin": si, "nodes": order, "parent": parent, "skinned": skinned, "rigid": rigid,
-                    "name": skin.get("name") or f"skin_{si}"})
+                    "name": skin.get("name") or f"skin_{si}", "gltf_name": gltf_name(raw, "skins", si)})
     return out
 
 
-def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np.ndarray]:
+def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips, bind_first=True) -> list[np.ndarray]:
     """SkelRoot at ``path`` with a Skeleton, one SkelAnimation per glTF animation that moves its
-    joints (the first one bound), its skinned meshes and its rigidly attached meshes."""
+    joints (with ``bind_first``, the first one bound; each listed in ``skel_clips[skeleton path]`` by
+    glTF animation index), its skinned meshes and its rigidly attached meshes."""
     UsdSkel, UsdGeom, Gf, Vt = pxr.UsdSkel, pxr.UsdGeom, pxr.Gf, pxr.Vt
     doc, nodes = scene.document, scene.nodes
     order = sk["nodes"]
@@ -374,10 +495,12 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
 
     root = UsdSkel.Root.Define(stage, path)
     root.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
-    root.GetPrim().SetCustomDataByKey(NAME_KEY, sk["name"])
+    set_name(root.GetPrim(), sk["gltf_name"])
+    root.GetPrim().SetCustomDataByKey(SKIN_INDEX_KEY, sk["skin"])
     skel = UsdSkel.Skeleton.Define(stage, path.AppendChild("Skeleton"))
     skel.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
     skel.GetPrim().SetCustomDataByKey("tweenkit:jointNames", Vt.StringArray([nodes[n].name for n in order]))
+    skel.GetPrim().SetCustomDataByKey(JOINT_INDICES_KEY, Vt.IntArray([int(n) for n in order]))
     skel.CreateJointsAttr(Vt.TokenArray(tokens))
     skel.CreateBindTransformsAttr(Vt.Matrix4dArray([gf(m) for m in bind]))
     skel.CreateRestTransformsAttr(Vt.Matrix4dArray([gf(m) for m in local]))
@@ -388,45 +511,25 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
         chans = {(ch.node, ch.path): ch.track for ch in a.channels if ch.node in pos}
         if not chans:
             continue
-        times = np.unique(np.concatenate([tr.times for tr in chans.values()]))
-        codes = time_codes(times, tcps)
-        codes_all.append(codes)
-        rot = np.empty((len(times), len(order), 4))
-        tra = np.empty((len(times), len(order), 3))
-        sca = np.empty((len(times), len(order), 3))
-        for k, n in enumerate(order):
-            node = nodes[n]
-            t0, q0, s0 = node.translation, node.rotation, node.scale
-            if node.matrix is not None:
-                tt, qq, ss = matrix_trs(np.asarray(node.matrix)[None])
-                t0, q0, s0 = tt[0], qq[0], ss[0]
-            tr = chans.get((n, "rotation"))
-            q = tr.evaluate(times) if tr is not None else np.repeat(np.asarray(q0, float)[None], len(times), 0)
-            rot[:, k] = Q.unflip(Q.normalize(q, return_mask=True)[0])
-            tr = chans.get((n, "translation"))
-            tra[:, k] = tr.evaluate(times) if tr is not None else np.asarray(t0, float)[None]
-            tr = chans.get((n, "scale"))
-            sca[:, k] = tr.evaluate(times) if tr is not None else np.asarray(s0, float)[None]
         ap = path.AppendChild(aname)
         sa = UsdSkel.Animation.Define(stage, ap)
-        sa.GetPrim().SetCustomDataByKey(NAME_KEY, a.name)
+        set_name(sa.GetPrim(), gltf_name(doc.raw, "animations", a.index))
+        sa.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
-        sa.CreateJointsAttr(Vt.TokenArray(tokens))
-        ra, ta, sc = sa.CreateRotationsAttr(), sa.CreateTranslationsAttr(), sa.CreateScalesAttr()
-        for i, c in enumerate(codes):
-            # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
-            ra.Set(Vt.QuatfArray.FromNumpy(np.ascontiguousarray(rot[i], dtype=np.float32)), float(c))
-            ta.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(tra[i], dtype=np.float32)), float(c))
-            sc.Set(Vt.Vec3hArray.FromNumpy(np.ascontiguousarray(sca[i], dtype=np.float16)), float(c))
+        codes_all.append(_define_joint_samples(pxr, sa, [nodes[n] for n in order], tokens, chans, tcps))
         anim_paths.append(ap)
+        skel_clips.setdefault(str(skel.GetPath()), {})[a.index] = ap
     if anim_paths:
-        UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim_paths[0]])
+        binding = UsdSkel.BindingAPI.Apply(skel.GetPrim())
+        if bind_first:
+            binding.CreateAnimationSourceRel().SetTargets([anim_paths[0]])
     members = sk["skinned"] + sk["rigid"]
     mnames = _unique_names(pxr, ["Skeleton"] + anim_names + [nodes[m].name for m in members])[1 + len(anim_names):]
     slot_map = [pos[j] for j in skin["joints"]]
     for m, mname in zip(members, mnames):
         xf = UsdGeom.Xform.Define(stage, path.AppendChild(mname))
-        xf.GetPrim().SetCustomDataByKey(NAME_KEY, nodes[m].name)
+        set_name(xf.GetPrim(), gltf_name(doc.raw, "nodes", m))
+        xf.GetPrim().SetCustomDataByKey(INDEX_KEY, m)
         if m in sk["skinned"]:
             binding = ("skinned", skel.GetPath(), slot_map)
         else:
@@ -436,3 +539,68 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
     return codes_all
 
 
+
+
+def _author_op_samples(pxr, attr, kind: str, track, tcps: float) -> np.ndarray:
+    """``track``'s keys as time samples of an ``xformOp`` attribute (orient quatf, translate or
+    scale float3) in the current edit target; returns the time codes."""
+    Gf = pxr.Gf
+    codes = time_codes(track.times, tcps)
+    vals = np.asarray(track.values, dtype=np.float64)
+    if kind == "rotation":
+        vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
+        for c, v in zip(codes, vals):
+            attr.Set(Gf.Quatf(float(v[3]), Gf.Vec3f(*map(float, v[:3]))), float(c))
+    else:
+        for c, v in zip(codes, vals):
+            attr.Set(Gf.Vec3f(*map(float, v)), float(c))
+    return codes
+
+
+def _rest_trs(node):
+    """A node's rest translation, rotation (x, y, z, w) and scale."""
+    if node.matrix is not None:
+        tt, qq, ss = matrix_trs(np.asarray(node.matrix)[None])
+        return tt[0], qq[0], ss[0]
+    return node.translation, node.rotation, node.scale
+
+
+def _define_joint_samples(pxr, sa, joints, tokens, chans, tcps) -> np.ndarray:
+    """The joint curves of one glTF animation on SkelAnimation ``sa``; returns the time codes.
+
+    ``joints``: the skeleton's nodes, ``tokens`` their joint paths, ``chans``
+    ``{(node index, path): Track}``. Only the joints with a channel are the animation's
+    ``joints`` (UsdSkel gives the others their restTransforms); an attribute that no channel
+    animates holds one default value, the rest pose. Samples are at the union of the key times,
+    which is exact (a slerp / lerp split at its own values is the same curve). Which joint has
+    which channel is kept in ``customData["tweenkit:animated"]`` ({path: indices into
+    ``joints``}), so the way back makes exactly these channels."""
+    Vt = pxr.Vt
+    moved = [k for k, n in enumerate(joints) if any((n.index, p) in chans for p in ("rotation", "translation",
+                                                                                    "scale"))]
+    times = np.unique(np.concatenate([tr.times for tr in chans.values()]))
+    codes = time_codes(times, tcps)
+    sa.CreateJointsAttr(Vt.TokenArray([tokens[k] for k in moved]))
+    attrs = {"rotation": sa.CreateRotationsAttr(), "translation": sa.CreateTranslationsAttr(),
+             "scale": sa.CreateScalesAttr()}
+    # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
+    vt = {"rotation": (Vt.QuatfArray, np.float32), "translation": (Vt.Vec3fArray, np.float32),
+          "scale": (Vt.Vec3hArray, np.float16)}
+    animated = {}
+    for slot, path in enumerate(("translation", "rotation", "scale")):
+        rest = np.stack([np.asarray(_rest_trs(joints[k])[slot], dtype=np.float64) for k in moved])
+        keyed = [i for i, k in enumerate(moved) if (joints[k].index, path) in chans]
+        array, dtype = vt[path]
+        if not keyed:
+            attrs[path].Set(array.FromNumpy(np.ascontiguousarray(rest, dtype=dtype)))
+            continue
+        animated[path] = Vt.IntArray(keyed)
+        values = np.repeat(rest[None], len(times), 0)
+        for i in keyed:
+            values[:, i] = chans[(joints[moved[i]].index, path)].evaluate(times)
+        if path == "rotation":
+            values = Q.unflip(Q.normalize(values, return_mask=True)[0])  # along time, per joint
+        for i, c in enumerate(codes):
+            attrs[path].Set(array.FromNumpy(np.ascontiguousarray(values[i], dtype=dtype)), float(c))
+    sa.GetPrim().SetCustomDataByKey(ANIMATED_KEY, animated)
+    return codes

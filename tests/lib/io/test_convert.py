@@ -137,7 +137,7 @@ def test_pxr_evaluates_the_skel_animations_as_the_gltf_source(converted, name):
     cache = UsdSkel.Cache()
     prims = [p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)]
     anims = [a for a in scene.animations if a.channels]
-    assert [p.GetCustomDataByKey("gltfName") for p in prims] == [a.name for a in anims]
+    assert [p.GetCustomDataByKey("gltfName") or "" for p in prims] == [a.name for a in anims]  # none: unnamed
     worst = 0.0
     for anim, prim in zip(anims, prims):
         query = cache.GetAnimQuery(UsdSkel.Animation(prim))
@@ -284,8 +284,6 @@ def test_cubicspline_needs_fps(tmp_path):
 
 
 @pytest.mark.parametrize("src, message", [
-    (CORPUS / "gltf" / "AnimatedMorphCube" / "AnimatedMorphCube.glb", "morph targets"),
-    (CORPUS / "gltf" / "BlenderIO_03_all_animations" / "03_all_animations.gltf", "at most one animation"),
     (CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_03.gltf", "STEP interpolation"),
     (CORPUS / "gltf" / "AssetGenerator_Animation_Skin" / "Animation_Skin_06.gltf", "shares node"),
 ])
