@@ -29,12 +29,32 @@ def report_json(data: dict) -> str:
 
 
 def report_csv(data: dict) -> str:
+    """One row per channel; a channel without a counterpart is a row of its own with only its
+    names and the last column, ``unmatched``, saying which side has it and why."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(CHANNEL_COLUMNS)
+    w.writerow(CHANNEL_COLUMNS + ("unmatched",))
     for c in data["channels"]:
-        w.writerow(["" if c[k] is None else c[k] for k in CHANNEL_COLUMNS])
+        w.writerow(["" if c[k] is None else c[k] for k in CHANNEL_COLUMNS] + [""])
+    for u in data.get("unmatched") or []:
+        w.writerow([u.get(k, "") if k in ("animation", "node", "path") else "" for k in CHANNEL_COLUMNS]
+                   + [f"{u['side']}: {u['reason']}" + (" (ignored)" if u.get("ignored") else "")])
     return buf.getvalue()
+
+
+def unmatched_lines(data: dict, shown: int = 10) -> list[str]:
+    """Text lines for the channels without a counterpart (``data["unmatched"]``), at most ``shown``."""
+    rows = data.get("unmatched") or []
+    if not rows:
+        return []
+    ignored = sum(bool(r.get("ignored")) for r in rows)
+    head = (f"unmatched: {len(rows)} channel(s) have no counterpart and were not measured"
+            + (f" ({ignored} ignored)" if ignored else ""))
+    lines = [head] + [f"  {r['side']}: {r['animation']} / {r['node']} {r['path']} ({r['where']}): {r['reason']}"
+                      + (" [ignored]" if r.get("ignored") else "") for r in rows[:shown]]
+    if len(rows) > shown:
+        lines.append(f"  … {len(rows) - shown} more; --format json lists all")
+    return lines
 
 
 def report_markdown(data: dict) -> str:
@@ -50,6 +70,12 @@ def report_markdown(data: dict) -> str:
         lines.append(f"| {c['animation']} | {c['node']} | {c['path']} | {c['keys_in']} | {c['keys_out']} | "
                      f"{_fmt(c['max_angle_deg'])} | {_fmt(c['mean_angle_deg'])} | {_fmt(c['rms_angle_deg'])} | "
                      f"{_fmt(c['worst_time'])} | {_fmt(c['max_distance'])} |")
+    unmatched = data.get("unmatched") or []
+    if unmatched:
+        lines += ["", "## Channels without a counterpart (not measured)", "",
+                  "| side | animation | node | path | where | why |", "|---|---|---|---|---|---|"]
+        lines += [f"| {u['side']} | {u['animation']} | {u['node']} | {u['path']} | `{u['where']}` | {u['reason']}"
+                  + (" (ignored)" if u.get("ignored") else "") + " |" for u in unmatched]
     return "\n".join(lines) + "\n"
 
 
@@ -80,6 +106,8 @@ def report_text(data: dict, top: int = 20) -> str:
     con.print(table)
     if len(channels) > top:
         con.print(f"… {len(channels) - top} more channel(s); --format json/csv lists all")
+    for line in unmatched_lines(data):
+        con.print(line, markup=False)
     return buf.getvalue()
 
 

@@ -167,6 +167,10 @@ def compare(
                                                  help="Exit 1 above this world-space distance (scene units)."),
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
+    ignore_unmatched: Optional[List[str]] = typer.Option(
+        None, "--ignore-unmatched", metavar="NODE",
+        help="A node (name or pattern, e.g. 'mixamorig:*') whose channels may lack a counterpart without "
+             "failing; repeatable. Any other unmatched channel exits 1."),
     quiet: bool = quiet_option(),
     force: bool = force_option(),
     uri_root: Optional[Path] = uri_root_option(),
@@ -180,11 +184,11 @@ def compare(
     check_html_target(html)
     with sample_budget(max_samples):
         return _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html,
-                        plot_top, quiet, force)
+                        plot_top, quiet, force, tuple(ignore_unmatched or ()))
 
 
 def _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html, plot_top,
-             quiet, force) -> int:
+             quiet, force, ignore_unmatched=()) -> int:
     from tweenkit.pipelines.compare import compare_files
 
     from .render import emit
@@ -192,7 +196,8 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
 
     with progress_bars(quiet, items=2 if html is not None else 0) as bars:
         done = compare_files(reference, candidate, shell_distance=shell_distance, force=force,
-                             html=html is not None, plot_top=plot_top, progress=bars.task("plots"))
+                             html=html is not None, plot_top=plot_top, progress=bars.task("plots"),
+                             ignore_unmatched=ignore_unmatched)
     data = done.data
     if done.page is not None:
         from tweenkit.report.html import write_page
@@ -204,7 +209,7 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
     s = data["summary"]
     over = (max_angle is not None and s["max_angle_deg"] > max_angle) or \
         (max_distance is not None and s["max_distance"] > max_distance)
-    return exits.FINDINGS if over else exits.OK
+    return exits.FINDINGS if over or s.get("unmatched") else exits.OK  # an unmatched channel is a finding
 
 
 def check(

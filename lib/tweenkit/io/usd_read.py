@@ -220,6 +220,25 @@ class _Builder:
 
     # nodes
 
+    def _source(self, node: int, name, index) -> None:
+        """The glTF name and index ``tweenkit convert`` kept for ``node`` (customData), if any; an
+        index listed as unnamed (``tweenkit:unnamedNodes`` on the stage's root) had no name."""
+        if index is None and name is None:
+            return
+        n = self.nodes[node]
+        n.source_index = int(index) if index is not None else None
+        if name is not None:
+            n.source_name = str(name)
+        elif n.source_index is not None and n.source_index in self._unnamed():
+            n.source_name = ""
+
+    def _unnamed(self) -> set:
+        if not hasattr(self, "_unnamed_nodes"):
+            root = self.doc.stage.GetDefaultPrim()
+            value = root.GetCustomDataByKey("tweenkit:unnamedNodes") if root else None
+            self._unnamed_nodes = {int(i) for i in (value or [])}
+        return self._unnamed_nodes
+
     def add_node(self, name: str, parent: int | None, matrix: np.ndarray | None) -> int:
         i = len(self.nodes)
         node = Node(index=i, name=name, parent=parent)
@@ -255,6 +274,7 @@ class _Builder:
         parent = None if xf.GetResetXformStack() else self.parent_of(prim)
         node = self.add_node(prim.GetName(), parent, _rest_matrix(self.pxr, xf))
         self.by_path[str(prim.GetPath())] = node
+        self._source(node, prim.GetCustomDataByKey("gltfName"), prim.GetCustomDataByKey("tweenkit:gltfIndex"))
         if prim.IsA(UsdGeom.Boundable):
             self.doc.mesh_prims.append(str(prim.GetPath()))
             self.nodes[node].mesh = len(self.doc.mesh_prims) - 1
@@ -362,9 +382,13 @@ class _Builder:
         if local is None:
             local = [np.eye(4)] * n
         ids = {}
+        names = list(prim.GetCustomDataByKey("tweenkit:jointNames") or [])
+        indices = list(prim.GetCustomDataByKey("tweenkit:jointIndices") or [])
         for j, token in enumerate(joints):
             par = node if parents[j] < 0 else ids.get(joints[parents[j]], node)
             ids[token] = self.add_node(token.split("/")[-1], par, local[j])
+            if len(names) == n and len(indices) == n:  # written by tweenkit convert
+                self._source(ids[token], names[j], indices[j])
         self.joint_nodes[str(prim.GetPath())] = ids
         inv_bind = None
         if bind is not None and len(bind) == n:
@@ -377,6 +401,9 @@ class _Builder:
         anim = UsdSkel.Animation(prim)
         joints = [str(j) for j in (anim.GetJointsAttr().Get() or [])]
         result = Animation(anim_path, index, source={"kind": "skel", "prim": anim_path})
+        gltf_name = prim.GetCustomDataByKey("gltfName")  # the clip's name before tweenkit convert
+        if gltf_name is not None:
+            result.source["source_name"] = str(gltf_name)
         attrs = [(n, p) for n, p in (("rotations", "rotation"), ("translations", "translation"),
                                      ("scales", "scale")) if prim.GetAttribute(n).GetNumTimeSamples() > 0]
         if not attrs:
@@ -641,6 +668,9 @@ def _read(pxr, path: Path, diag) -> Scene:
     animations = [b.xform] if b.xform.channels or b.xform.passthrough else []
     for prim in sorted(anim_prims, key=lambda p: str(p.GetPath())):
         skels = bound.get(str(prim.GetPath()), [])
+        marked = prim.GetCustomDataByKey("tweenkit:skeleton")  # tweenkit convert: another clip of it
+        if not skels and marked is not None and str(marked) in b.joint_nodes:
+            skels = [str(marked)]
         anim = b.skel_animation(prim, skels[0] if skels else None, len(animations))
         if anim is not None:
             if len(skels) > 1:
@@ -662,5 +692,21 @@ def _read(pxr, path: Path, diag) -> Scene:
     notes += _instance_notes(pxr, stage)
     if start is not None and end is not None and start > end:
         notes.append(f"startTimeCode {start:g} is after endTimeCode {end:g}")
+    doc.gltf_parents = _gltf_parents(stage)
     return Scene(path=path, format="usd", nodes=b.nodes, animations=animations, document=doc,
                  notes=notes + b.notes, skins=b.skins)
+
+
+def _gltf_parents(stage) -> dict | None:
+    """The glTF hierarchy ``tweenkit convert`` kept on the default prim (``tweenkit:gltfChildren``
+    and ``tweenkit:gltfRoots``): ``{node index: parent index or None}``; None when absent."""
+    root = stage.GetDefaultPrim()
+    roots = root.GetCustomDataByKey("tweenkit:gltfRoots") if root else None
+    if roots is None:
+        return None
+    out = {int(r): None for r in roots}
+    for parent, kids in dict(root.GetCustomDataByKey("tweenkit:gltfChildren") or {}).items():
+        for k in kids:
+            out[int(k)] = int(parent)
+        out.setdefault(int(parent), None)
+    return out

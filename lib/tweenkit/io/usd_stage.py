@@ -166,6 +166,9 @@ class UsdDocument:
     skinning: dict = field(default_factory=dict)
     #: notes on what USD itself reported while the file was read (also in ``Scene.notes``)
     diagnostics: list = field(default_factory=list)
+    #: glTF node index -> its glTF parent (None: a root), as ``tweenkit convert`` recorded the
+    #: hierarchy it came from; None when the stage was not converted from glTF
+    gltf_parents: dict | None = None
     _geometry: dict = field(default_factory=dict)
 
     def seconds(self, codes) -> np.ndarray:

@@ -39,6 +39,7 @@ from tweenkit.measurement.matching import (
     match_animations,
     node_map,
     tracks_in_reference_space,
+    unmatched_channels,
 )
 from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
@@ -132,6 +133,8 @@ class Report:
     skins: list[SkinError] = field(default_factory=list)
     shell_distance: float | None = None
     metric: str = ShellMetric.name
+    #: channels with no counterpart on the other side (:func:`tweenkit.measurement.matching.unmatched_channels`)
+    unmatched: list[dict] = field(default_factory=list)
 
     @property
     def summary(self) -> dict:
@@ -152,6 +155,7 @@ class Report:
             "max_vertex_error": skin.max_vertex_error if skin else None,
             "worst_vertex": ({"animation": skin.animation, "node": skin.node, "time": skin.time}
                              if skin else None),
+            "unmatched": len(self.unmatched),
         }
 
     def to_dict(self) -> dict:
@@ -159,7 +163,8 @@ class Report:
         # copy costs ~10x more per channel.
         return {"reference": self.reference, "candidate": self.candidate, "fps": self.fps,
                 "method": self.method, "channels": [dict(vars(c)) for c in self.channels],
-                "skins": [dict(vars(s)) for s in self.skins], "summary": self.summary}
+                "skins": [dict(vars(s)) for s in self.skins], "unmatched": list(self.unmatched),
+                "summary": self.summary}
 
 
 def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
@@ -371,10 +376,15 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
     report = Report(str(reference.path), str(candidate.path), fps, method,
                     shell_distance=shell_distance, metric=metric.name)
     nodes_met = node_map(reference, candidate)
+    report.unmatched = unmatched_channels(reference, candidate, nodes_met)
     shells = ({i: float(shell_distance) for i in range(len(reference.nodes))} if shell_distance is not None
               else default_shell_distances(reference))
     for a, b in match_animations(reference, candidate):
-        ref_tracks = channel_map(a)
+        if b is None:
+            continue  # every channel of it is unmatched (report.unmatched)
+        # A channel of a node with no counterpart is listed as unmatched, never measured against
+        # a node it does not belong to.
+        ref_tracks = {k: v for k, v in channel_map(a).items() if k[0] in nodes_met}
         cand_tracks = tracks_in_reference_space(b, nodes_met)
         keys = [t.times for t in ref_tracks.values()] + [t.times for t in cand_tracks.values()]
         if not keys:

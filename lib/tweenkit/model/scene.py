@@ -37,6 +37,15 @@ class Node:
     mesh: int | None = None
     skin: int | None = None
     morph_targets: int = 0
+    #: The node this one was converted from (``tweenkit convert`` keeps them in USD customData):
+    #: its glTF name ("" for an unnamed node; None when unknown) and index. Matching uses them.
+    source_name: str | None = None
+    source_index: int | None = None
+
+    @property
+    def match_name(self) -> str:
+        """The name :mod:`tweenkit.measurement.matching` pairs by: the source's when known."""
+        return self.name if self.source_name is None else self.source_name
 
 
 @dataclass
@@ -90,6 +99,12 @@ class Animation:
     @property
     def label(self) -> str:
         return self.name or f"animation_{self.index}"
+
+    @property
+    def match_name(self) -> str:
+        """The name :mod:`tweenkit.measurement.matching` pairs by: the name it had before
+        ``tweenkit convert`` when known (``source["source_name"]``), else its own."""
+        return self.source.get("source_name") or self.name
 
     def selected(self, wanted) -> bool:
         """Whether ``wanted`` (names or indices; ``None``: all) picks this animation."""

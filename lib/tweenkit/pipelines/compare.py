@@ -2,6 +2,7 @@
 the reference, and optionally build the ``--html`` page of the worst rotation channels."""
 from __future__ import annotations
 
+import fnmatch
 import time
 from dataclasses import dataclass, field
 
@@ -25,14 +26,19 @@ class Compared:
 
 
 def compare_files(reference, candidate, *, shell_distance: float | None = None, force: bool = False,
-                  html: bool = False, plot_top: int = 20, progress=None) -> Compared:
+                  html: bool = False, plot_top: int = 20, progress=None, ignore_unmatched=()) -> Compared:
     """Measure ``candidate`` against ``reference`` (angles, shell distance in scene units, skinned
     vertices); with ``html``, also the page with the worst ``plot_top`` rotation channels drawn
-    (``progress(done, total, item)`` after each plot)."""
+    (``progress(done, total, item)`` after each plot). Channels without a counterpart are listed
+    in ``data["unmatched"]``; those of nodes matching a pattern of ``ignore_unmatched`` (fnmatch,
+    on the node's name) are marked ``ignored`` and not counted in ``summary["unmatched"]``."""
     t0 = time.perf_counter()
     ref, _ = load_checked(reference, force=force)
     cand, _ = load_checked(candidate, force=force)
     data = measure(ref, cand, shell_distance=shell_distance).to_dict()
+    for u in data["unmatched"]:
+        u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in ignore_unmatched)
+    data["summary"]["unmatched"] = sum(not u["ignored"] for u in data["unmatched"])
     notes = geometry_notes(ref)
     if not html:
         return Compared(data, notes=notes)

@@ -721,7 +721,18 @@ def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = D
     return page("tweenkit compare", "the candidate's curves as a player evaluates them, against the reference's; "
                 "angles in degrees, times in seconds", items,
                 [(f"Worst {len(entries)} rotation channel(s)", _plot_section(entries)), ("Files", files_html),
-                 ("All channels, worst first", chans_html), ("Skinned meshes", skins_html)])
+                 ("All channels, worst first", chans_html), ("Skinned meshes", skins_html),
+                 ("Channels without a counterpart (not measured)", _unmatched_table(report.get("unmatched") or []))])
+
+
+def _unmatched_table(rows: list[dict]) -> str:
+    """The channels :func:`tweenkit.measurement.matching.unmatched_channels` found, or a line saying
+    every channel met its counterpart."""
+    if not rows:
+        return "<p>none: every channel met its counterpart</p>"
+    return table(["side", "animation", "node", "path", "where", "why", "ignored"],
+                 [[r["side"], r["animation"], r["node"], r["path"], r["where"], r["reason"],
+                   "yes" if r.get("ignored") else ""] for r in rows], css="channels")
 
 
 # gimbal ------------------------------------------------------------------------------------

@@ -1,0 +1,88 @@
+"""The one matching rule: unique name, then path, then index of same-shaped hierarchies;
+what meets nothing is listed, never measured against a stranger."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from gltf_builder import Builder, quats_about_y
+from helpers import CORPUS
+
+import tweenkit as tk
+from tweenkit.measurement.matching import node_map, unmatched_channels
+
+
+def _file(tmp_path, name, names, parents, angles=(0, 90)):
+    """Nodes named ``names`` under ``parents`` (None: a root); each node rotates 0 -> angles[-1]
+    about Y, node k scaled by k + 1 so a wrong pairing shows."""
+    b = Builder()
+    for nm in names:
+        b.node(**({} if nm is None else {"name": nm}))
+    for k, par in enumerate(parents):
+        if par is not None:
+            b.doc["nodes"][par].setdefault("children", []).append(k)
+    t = b.accessor(np.array([0.0, 1.0]), minmax=True)
+    chans = [(k, "rotation", t, b.accessor(quats_about_y(np.array(angles) * (k + 1))), "LINEAR")
+             for k in range(len(names))]
+    b.animation(chans, name="clip")
+    return tk.load(b.write(tmp_path / name))
+
+
+def test_unique_names_pair_whatever_the_order(tmp_path):
+    ref = _file(tmp_path, "a.gltf", ["hip", "knee", "foot"], [None, 0, 1])
+    cand = _file(tmp_path, "b.gltf", ["foot", "hip", "knee"], [2, None, 1])
+    assert node_map(ref, cand) == {0: 1, 1: 2, 2: 0}
+
+
+def test_duplicate_names_pair_by_path(tmp_path):
+    ref = _file(tmp_path, "a.gltf", ["L", "R", "end", "end"], [None, None, 0, 1])
+    cand = _file(tmp_path, "b.gltf", ["R", "L", "end", "end"], [None, None, 0, 1])
+    assert node_map(ref, cand) == {0: 1, 1: 0, 2: 3, 3: 2}
+
+
+def test_unnamed_nodes_pair_by_index_only_in_the_same_shape(tmp_path):
+    ref = _file(tmp_path, "a.gltf", [None, None, None], [None, 0, 0])
+    same = _file(tmp_path, "b.gltf", [None, None, None], [None, 0, 0])
+    assert node_map(ref, same) == {0: 0, 1: 1, 2: 2}
+    other = _file(tmp_path, "c.gltf", [None, None, None], [None, 0, 1])  # a chain, not a fork
+    met = node_map(ref, other)
+    assert met == {0: 0, 1: 1}  # the root, and its first child: the paths #0 and #0/#0 are on both sides
+    unmatched = unmatched_channels(ref, other, met)
+    assert {(u["side"], u["node"]) for u in unmatched} == {("reference", "node_2"), ("candidate", "node_2")}
+    report = tk.measure(ref, other)
+    assert {c.node_index for c in report.channels} == {0, 1}  # node 2 (a sibling there, a grandchild here) is not
+    assert report.summary["unmatched"] == 2
+
+
+def test_compare_exits_1_on_unmatched_channels_unless_ignored(tmp_path, capsys):
+    from helpers import run_cli
+
+    _file(tmp_path, "a.gltf", ["hip", "knee"], [None, 0])
+    _file(tmp_path, "b.gltf", ["hip", "elbow"], [None, 0])
+    a, b = tmp_path / "a.gltf", tmp_path / "b.gltf"
+    code, out, _ = run_cli(capsys, "compare", a, b, "--format", "json")
+    data = json.loads(out)
+    assert code == 1 and data["summary"]["unmatched"] == 2
+    assert {(u["side"], u["node"]) for u in data["unmatched"]} == {("reference", "knee"), ("candidate", "elbow")}
+    code, out, _ = run_cli(capsys, "compare", a, b)
+    assert code == 1 and "unmatched: 2 channel(s) have no counterpart" in out
+    for fmt in ("csv", "markdown"):
+        code, out, _ = run_cli(capsys, "compare", a, b, "--format", fmt)
+        assert code == 1 and "knee" in out and "elbow" in out and "no counterpart" in out
+    code, out, _ = run_cli(capsys, "compare", a, b, "--ignore-unmatched", "knee", "--ignore-unmatched", "el*")
+    assert code == 0 and "2 ignored" in out
+
+
+@pytest.mark.parametrize("name", ["RiggedSimple/RiggedSimple.gltf", "Wizard/Wizard.glb", "Girl/girl.glb",
+                                  "BoxAnimated/BoxAnimated.glb"])
+def test_a_gltf_meets_its_own_usd_conversion_channel_for_channel(tmp_path, name):
+    pytest.importorskip("pxr")
+    from tweenkit.pipelines.convert import convert
+
+    src = CORPUS / "gltf" / name
+    usd = tmp_path / "x.usda"
+    convert(src, usd)
+    report = tk.measure(tk.load(src), tk.load(usd))
+    assert report.unmatched == [] and report.summary["unmatched"] == 0
+    assert report.summary["max_angle_deg"] < 1e-3
