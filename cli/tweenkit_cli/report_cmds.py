@@ -242,7 +242,8 @@ def check(
     max_samples: Optional[int] = max_samples_option(),
 ):
     """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
-    from tweenkit.pipelines.check import check_files, options_from, summarize
+    from tweenkit.parallel.batch import Runner
+    from tweenkit.pipelines.check import check_batch, options_from
     from tweenkit.pipelines.config import load_defaults
     from tweenkit.pipelines.inputs import expand
     from tweenkit.rules import describe_rules
@@ -254,44 +255,23 @@ def check(
         "fps": fps, "method": method.value if method else None, "max_angle": max_angle,
         "max_distance": max_distance, "shell_distance": shell_distance, "strict": strict,
         "ignore": ignore, "only": only, "severity": severity})
-    from tweenkit.operations.resample import ResampleOptions
-
-    ResampleOptions(fps=opts.fps, method=opts.method, euler_order=opts.euler_order).validated()
     plot_top = check_plot_top(plot_top)
     check_html_target(html)
-    from tweenkit.parallel.batch import Runner
-
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
-        results = check_files(files, opts, missing, runner=runner, progress=bars.task("check"))
-        for r in results:
-            r.error = as_flags(r.error)
-            for f in r.findings:   # thresholds are named by their fields in the library
-                f.message = as_flags(f.message)
-        page = None
-        if html is not None:
-            from tweenkit.report.html import check_html_page
-
-            page = check_html_page(results, summarize(results), opts, runner, plot_top=plot_top,
-                                   progress=bars.task("plots"))
-    for r in results:  # as every batch command: an unreadable file is also an error line
+        done = check_batch(files, missing, opts, runner=runner, html=html, plot_top=plot_top, progress=bars.task,
+                           wording=as_flags)
+    for r in done.results:  # as every batch command: an unreadable file is also an error line
         if r.status == "error":
             error(r.error)
-    if page is not None:
-        from tweenkit.report.html import write_page
-
-        write_page(page, html)
+    if done.page is not None:
         messages([f"check: wrote {html}"])
     _finished_line("check", len(files), runner.stats, bars.enabled)
-    emit(CHECK_FORMATS[format.value](results, summarize(results), flagged_rules(describe_rules(opts.rules())),
+    emit(CHECK_FORMATS[format.value](done.results, done.summary, flagged_rules(describe_rules(opts.rules())),
                                     verbose=verbose), output)
-    estimated = [r.estimated_meshes for r in results if r.estimated_meshes]
-    if estimated:
-        from tweenkit.io.draco import fallback_note
-
-        messages([f"note: {fallback_note(sum(estimated), len(estimated))}"])
-    return exits.worst(r.status for r in results)
+    messages([f"note: {n}" for n in done.notes])
+    return exits.worst(r.status for r in done.results)
 
 
 # resample DIR -o OUTDIR ------------------------------------------------------------------------

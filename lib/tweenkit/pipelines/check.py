@@ -27,11 +27,13 @@ from pathlib import Path
 
 from tweenkit.errors import InputError, TweenkitError, UsageError
 from tweenkit.io import GLTF_SUFFIXES, load
+from tweenkit.io.draco import fallback_note
 from tweenkit.io.gltf_document import load_document
 from tweenkit.io.gltf_read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
 from tweenkit.operations.resample import ResampleOptions, resample
 from tweenkit.parallel.batch import Runner, crash_message
+from tweenkit.report.html import DEFAULT_PLOT_TOP, check_html_page, write_page
 from tweenkit.rules import (
     ALL_RULES,
     RULES_BY_CODE,
@@ -260,6 +262,45 @@ def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, run
     return sorted(results, key=lambda r: r.file)
 
 
+@dataclass
+class CheckBatch:
+    """What ``tweenkit check`` produced: the results (by path), their summary, the HTML page
+    written (or None) and the run's notes (one line each)."""
+
+    results: list[FileResult]
+    summary: dict
+    page: Path | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def check_batch(files, missing=(), options: CheckOptions = CHECK_DEFAULTS, *, runner, html=None,
+                plot_top: int | None = None, progress=None, wording=None) -> CheckBatch:
+    """The whole ``check`` command: ``options`` validated (the in-memory resample's too) before
+    any file is read, :func:`check_files` on ``runner``, and with ``html`` the page of the
+    ``plot_top`` worst channels written there. ``progress(stage)``: a progress task for
+    ``"check"`` and ``"plots"``, or None. ``wording(message)``: how error and finding messages
+    read, in the page too (the CLI names its flags where the library names fields)."""
+    options = options.validated()
+    ResampleOptions(fps=options.fps, method=options.method, euler_order=options.euler_order).validated()
+    task = progress or (lambda stage: None)
+    results = check_files(files, options, missing, runner=runner, progress=task("check"))
+    if wording is not None:
+        for r in results:
+            r.error = wording(r.error)
+            for f in r.findings:
+                f.message = wording(f.message)
+    summary = summarize(results)
+    batch = CheckBatch(results, summary)
+    if html is not None:
+        page = check_html_page(results, summary, options, runner,
+                               plot_top=DEFAULT_PLOT_TOP if plot_top is None else plot_top, progress=task("plots"))
+        batch.page = write_page(page, html)
+    estimated = [r.estimated_meshes for r in results if r.estimated_meshes]
+    if estimated:
+        batch.notes.append(fallback_note(sum(estimated), len(estimated)))
+    return batch
+
+
 def summarize(results: list[FileResult]) -> dict:
     angles = [r.summary.get("max_angle_deg", 0.0) for r in results if r.summary]
     return {"files": len(results),
@@ -269,5 +310,6 @@ def summarize(results: list[FileResult]) -> dict:
             "max_angle_deg": max(angles, default=0.0)}
 
 
-__all__ = ["ALL_RULES", "CHECK_DEFAULTS", "CheckOptions", "FileResult", "check_file", "check_files",
+__all__ = ["ALL_RULES", "CHECK_DEFAULTS", "CheckBatch", "CheckOptions", "FileResult", "check_batch",
+           "check_file", "check_files",
            "options_from", "summarize"]
