@@ -130,6 +130,29 @@ def rotation_file(tmp_path: Path, name: str = "f.gltf", quats=None, times=(0.0, 
     return path
 
 
+def morph_file(tmp_path: Path, name: str = "m.gltf", times=(0.0, 0.5, 1.0, 1.5, 2.0), weights=None,
+               interpolation: str = "LINEAR") -> Path:
+    """One node ``blob`` with a triangle mesh of two morph targets and one weights channel
+    (animation ``morph``); default weights: target 1 spikes to 1 at 0.5 s and back (a 1 fps
+    resample misses it by 1, target 0 stays low). Written as ``.gltf`` + ``.bin`` or ``.glb``."""
+    import numpy as np
+
+    from gltf_builder import Builder
+
+    b = Builder()
+    pos = b.accessor(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), minmax=True)
+    deltas = [b.accessor(np.array([[0.0, 0, 0], [0, 0, 0], [0, 0, k + 1.0]]), minmax=True) for k in range(2)]
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos},
+                                        "targets": [{"POSITION": d} for d in deltas]}], "weights": [0.0, 0.0]}]
+    b.node(name="blob", mesh=0)
+    w = (np.array([[0.0, 0.0], [0.1, 1.0], [0.2, 0.0], [0.1, 0.0], [0.0, 0.0]]) if weights is None
+         else np.asarray(weights, dtype=np.float64))
+    t = b.accessor(np.asarray(times, dtype=np.float64), minmax=True)
+    o = b.accessor(w.reshape(-1, 1))
+    b.animation([(0, "weights", t, o, interpolation)], name="morph")
+    return b.write(Path(tmp_path) / name)
+
+
 #: The OASIS SARIF 2.1.0 schema (tests/lib/report/README.md says where it comes from).
 SARIF_SCHEMA = ROOT / "tests" / "lib" / "report" / "sarif-schema-2.1.0.json"
 

@@ -13,7 +13,8 @@ from .render import _console, records_json
 
 CHANNEL_COLUMNS = ("animation", "node", "node_index", "path", "keys_in", "keys_out", "max_angle_deg",
                    "mean_angle_deg", "rms_angle_deg", "worst_time", "max_distance", "distance_time",
-                   "shell_distance", "max_value_error")
+                   "shell_distance", "max_value_error", "max_weight_error", "mean_weight_error",
+                   "rms_weight_error", "worst_target")
 
 
 def _fmt(v, digits=4):
@@ -22,6 +23,24 @@ def _fmt(v, digits=4):
     if isinstance(v, float):
         return f"{v:.{digits}g}"
     return str(v)
+
+
+def _deg(v) -> str:
+    """Degrees with their sign, or "-" when nothing was measured."""
+    return "-" if v is None else f"{_fmt(v)}°"
+
+
+def _has_weights(data: dict) -> bool:
+    return any(c.get("max_weight_error") is not None for c in data["channels"])
+
+
+def _weight_summary(s: dict) -> str:
+    """``max weight error 0.4 (anim / node target 1 at 0.5 s)``, or "" when no weights channel was measured."""
+    if s.get("max_weight_error") is None:
+        return ""
+    w = s.get("worst_weight")
+    where = (f" ({w['animation']} / {w['node']} target {w['target']} at {_fmt(w['time'])} s)" if w else "")
+    return f"max weight error {_fmt(s['max_weight_error'])}{where}"
 
 
 def report_json(data: dict) -> str:
@@ -41,15 +60,25 @@ def report_markdown(data: dict) -> str:
     s = data["summary"]
     lines = ["# tweenkit error report", "",
              f"- reference: `{data['reference']}`", f"- candidate: `{data['candidate']}`",
-             f"- channels: {s['channels']}, max angle {_fmt(s['max_angle_deg'])}°, "
+             f"- channels: {s['channels']}, max angle {_deg(s['max_angle_deg'])}, "
              f"max distance {_fmt(s['max_distance'])}"
-             + (f", max skinned-vertex error {_fmt(s['max_vertex_error'])}" if s.get("max_vertex_error") is not None else ""),
-             "", "| animation | node | path | keys in | keys out | max ° | mean ° | rms ° | worst time (s) | max distance |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+             + (f", max skinned-vertex error {_fmt(s['max_vertex_error'])}" if s.get("max_vertex_error") is not None else "")
+             + (f", {_weight_summary(s)}" if _weight_summary(s) else "")]
+    weights = _has_weights(data)
+    head = "| animation | node | path | keys in | keys out | max ° | mean ° | rms ° | worst time (s) | max distance |"
+    rule = "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"
+    if weights:
+        head += " max weight | mean weight | rms weight | worst target |"
+        rule += "---:|---:|---:|---:|"
+    lines += ["", head, rule]
     for c in worst_first(data["channels"]):
-        lines.append(f"| {c['animation']} | {c['node']} | {c['path']} | {c['keys_in']} | {c['keys_out']} | "
-                     f"{_fmt(c['max_angle_deg'])} | {_fmt(c['mean_angle_deg'])} | {_fmt(c['rms_angle_deg'])} | "
-                     f"{_fmt(c['worst_time'])} | {_fmt(c['max_distance'])} |")
+        row = (f"| {c['animation']} | {c['node']} | {c['path']} | {c['keys_in']} | {c['keys_out']} | "
+               f"{_fmt(c['max_angle_deg'])} | {_fmt(c['mean_angle_deg'])} | {_fmt(c['rms_angle_deg'])} | "
+               f"{_fmt(c['worst_time'])} | {_fmt(c['max_distance'])} |")
+        if weights:
+            row += (f" {_fmt(c.get('max_weight_error'))} | {_fmt(c.get('mean_weight_error'))} | "
+                    f"{_fmt(c.get('rms_weight_error'))} | {_fmt(c.get('worst_target'))} |")
+        lines.append(row)
     return "\n".join(lines) + "\n"
 
 
@@ -59,15 +88,16 @@ def report_text(data: dict, top: int = 20) -> str:
     buf = io.StringIO()
     con = _console(buf)
     s = data["summary"]
-    con.print(f"{data['candidate']} vs {data['reference']}: {s['channels']} channel(s); "
-              f"max angle {_fmt(s['max_angle_deg'])}°"
+    con.print(f"{data['candidate']} against {data['reference']}: {s['channels']} channel(s); "
+              f"max angle {_deg(s['max_angle_deg'])}"
               + (f" ({s['worst']['animation']} / {s['worst']['node']} at {_fmt(s['worst']['time'])} s)"
                  if s.get("worst") else "")
               + f"; max distance {_fmt(s['max_distance'])}"
               + (f" ({s['worst_distance']['node']} at {_fmt(s['worst_distance']['time'])} s)"
                  if s.get("worst_distance") else "")
               + (f"; max skinned-vertex error {_fmt(s['max_vertex_error'])} ({s['worst_vertex']['node']})"
-                 if s.get("max_vertex_error") is not None else ""))
+                 if s.get("max_vertex_error") is not None else "")
+              + (f"; {_weight_summary(s)}" if _weight_summary(s) else ""), markup=False)
     table = Table(show_edge=False, pad_edge=False)
     for col, right in (("animation", False), ("node", False), ("path", False), ("keys", True), ("max °", True),
                        ("mean °", True), ("rms °", True), ("worst s", True), ("max dist", True), ("shell", True)):
@@ -80,6 +110,22 @@ def report_text(data: dict, top: int = 20) -> str:
     con.print(table)
     if len(channels) > top:
         con.print(f"… {len(channels) - top} more channel(s); --format json/csv lists all")
+    morph = sorted((c for c in data["channels"] if c.get("max_weight_error") is not None),
+                   key=lambda c: (-c["max_weight_error"], c["animation_index"], c["node_index"]))
+    if morph:   # a table of their own: weights are absolute values, not degrees or scene units
+        con.print()
+        con.print("morph-target weights (absolute), worst first")
+        wt = Table(show_edge=False, pad_edge=False)
+        for col, right in (("animation", False), ("node", False), ("keys", True), ("max", True), ("mean", True),
+                           ("rms", True), ("target", True), ("worst s", True)):
+            wt.add_column(col, justify="right" if right else "left")
+        for c in morph[:top]:
+            wt.add_row(c["animation"], c["node"], f"{c['keys_in']}→{c['keys_out']}", _fmt(c["max_weight_error"]),
+                       _fmt(c["mean_weight_error"]), _fmt(c["rms_weight_error"]), _fmt(c["worst_target"]),
+                       _fmt(c["worst_time"]))
+        con.print(wt)
+        if len(morph) > top:
+            con.print(f"… {len(morph) - top} more weights channel(s); --format json/csv lists all")
     return buf.getvalue()
 
 
@@ -146,8 +192,10 @@ def check_text(results, summary, rules=None, verbose=False) -> str:
             continue
         infos = sum(f.severity == "info" for f in r.findings)
         count = f"{len(r.findings)} finding(s)" + (f", {infos} info" if infos else "")
-        con.print(f"{mark[r.status]:5} {r.file}: max angle {_fmt(r.summary.get('max_angle_deg'))}°, "
-                  f"max distance {_fmt(r.summary.get('max_distance'))}, {count}", markup=False)
+        weight = r.summary.get("max_weight_error")
+        con.print(f"{mark[r.status]:5} {r.file}: max angle {_deg(r.summary.get('max_angle_deg'))}, "
+                  f"max distance {_fmt(r.summary.get('max_distance'))}, "
+                  + (f"max weight error {_fmt(weight)}, " if weight is not None else "") + count, markup=False)
         for f in sorted(r.findings, key=lambda f: ("error", "warning", "info").index(f.severity)):
             if f.severity == "info" and not verbose:
                 hidden += 1

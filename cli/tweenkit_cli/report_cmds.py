@@ -165,6 +165,8 @@ def compare(
     max_angle: Optional[float] = typer.Option(None, "--max-angle", help="Exit 1 above this angle (degrees)."),
     max_distance: Optional[float] = typer.Option(None, "--max-distance",
                                                  help="Exit 1 above this world-space distance (scene units)."),
+    max_weight: Optional[float] = typer.Option(None, "--max-weight",
+                                               help="Exit 1 above this morph-target weight error (absolute)."),
     html: Optional[Path] = html_option(),
     plot_top: int = plot_top_option(),
     quiet: bool = quiet_option(),
@@ -172,19 +174,27 @@ def compare(
     uri_root: Optional[Path] = uri_root_option(),
     max_samples: Optional[int] = max_samples_option(),
 ):
-    """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned vertices."""
+    """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned
+    vertices, morph-target weights."""
     from tweenkit.pipelines.check import check_thresholds
 
-    check_thresholds(max_angle=max_angle, max_distance=max_distance, shell_distance=shell_distance)
+    check_thresholds(max_angle=max_angle, max_distance=max_distance, max_weight=max_weight,
+                     shell_distance=shell_distance)
     plot_top = check_plot_top(plot_top)
     check_html_target(html)
+    limits = {"max_angle_deg": max_angle, "max_distance": max_distance, "max_weight_error": max_weight}
     with sample_budget(max_samples):
-        return _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html,
-                        plot_top, quiet, force)
+        return _compare(reference, candidate, format, output, shell_distance, limits, html, plot_top, quiet, force)
 
 
-def _compare(reference, candidate, format, output, shell_distance, max_angle, max_distance, html, plot_top,
-             quiet, force) -> int:
+def exceeded(summary: dict, limits: dict) -> bool:
+    """Whether a summary figure (``max_angle_deg``, ``max_distance``, ``max_weight_error``) is over its
+    given limit (None: no limit); a figure nothing measured (None) is over no limit."""
+    return any(limit is not None and summary.get(name) is not None and summary[name] > limit
+               for name, limit in limits.items())
+
+
+def _compare(reference, candidate, format, output, shell_distance, limits, html, plot_top, quiet, force) -> int:
     from tweenkit.pipelines.compare import compare_files
 
     from .render import emit
@@ -201,10 +211,7 @@ def _compare(reference, candidate, format, output, shell_distance, max_angle, ma
         messages([f"compare: wrote {html} ({done.plots} plot(s))"])
     emit(REPORT_FORMATS[format.value](data), output)
     messages([f"note: {n}" for n in done.notes])
-    s = data["summary"]
-    over = (max_angle is not None and s["max_angle_deg"] > max_angle) or \
-        (max_distance is not None and s["max_distance"] > max_distance)
-    return exits.FINDINGS if over else exits.OK
+    return exits.FINDINGS if exceeded(data["summary"], limits) else exits.OK
 
 
 def check(
@@ -216,6 +223,8 @@ def check(
                                               help="Fail above this angle error (degrees, default 1)."),
     max_distance: Optional[float] = typer.Option(None, "--max-distance",
                                                  help="Fail above this world-space error (scene units)."),
+    max_weight: Optional[float] = typer.Option(None, "--max-weight",
+                                               help="Fail above this morph-target weight error (absolute)."),
     shell_distance: Optional[float] = typer.Option(None, "--shell-distance", help="Virtual-vertex distance."),
     strict: Optional[bool] = typer.Option(None, "--strict/--no-strict", help="Fail on warnings too."),
     format: CheckFormat = typer.Option(CheckFormat.text, "--format", case_sensitive=False),
@@ -247,7 +256,7 @@ def check(
 
     opts = options_from(load_defaults(), {
         "fps": fps, "method": method.value if method else None, "max_angle": max_angle,
-        "max_distance": max_distance, "shell_distance": shell_distance, "strict": strict,
+        "max_distance": max_distance, "max_weight": max_weight, "shell_distance": shell_distance, "strict": strict,
         "ignore": ignore, "only": only, "severity": severity})
     from tweenkit.operations.resample import ResampleOptions
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import morph_file
 from helpers import run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -143,3 +144,83 @@ def test_records_json_is_the_same_document_one_record_per_line():
     lines = records_json(doc, 4).splitlines()
     assert sum(line.strip().startswith('{"node"') for line in lines) == 3   # each record on its own line
     assert records_json(doc, 10) == json.dumps(doc, indent=2)               # deep enough: json's own layout
+
+
+# morph-target weights ----------------------------------------------------------------------
+
+
+@pytest.fixture
+def morph1(tmp_path, capsys):
+    """A weights channel whose target 1 spikes to 1 at 0.5 s, resampled at 1 fps (the spike is lost)."""
+    src = morph_file(tmp_path)
+    out = tmp_path / "m1.gltf"
+    report = tmp_path / "r.json"
+    code, _, err = run(capsys, "resample", src, "-o", out, "--fps", "1", "--report", report)
+    assert code == 0, err
+    return src, out, json.loads(report.read_text())
+
+
+def test_weights_in_every_compare_format(morph1, capsys):
+    src, out, report = morph1
+    (ch,) = report["channels"]
+    assert ch["path"] == "weights" and ch["worst_target"] == 1 and ch["worst_time"] == 0.5
+    assert abs(ch["max_weight_error"] - 1.0) < 1e-6 and 0 < ch["mean_weight_error"] < ch["rms_weight_error"] < 1
+    s = report["summary"]
+    assert s["max_angle_deg"] is None and s["worst"] is None          # no rotation channel: not 0
+    assert abs(s["max_weight_error"] - 1.0) < 1e-6
+    assert s["worst_weight"] == {"animation": "morph", "node": "blob", "node_index": 0, "target": 1, "time": 0.5}
+    code, text, _ = run(capsys, "compare", src, out)
+    assert code == 0
+    assert f"{out} against {src}:" in text and "max angle -;" in text
+    assert "max weight error 1 (morph / blob target 1 at 0.5 s)" in text
+    row = next(l for l in text.splitlines()[text.splitlines().index(
+        "morph-target weights (absolute), worst first"):] if l.startswith("morph "))
+    assert [c.strip() for c in row.split("│")][3:7] == ["1", f"{ch['mean_weight_error']:.4g}",
+                                                       f"{ch['rms_weight_error']:.4g}", "1"]
+    code, text, _ = run(capsys, "compare", src, out, "--format", "csv")
+    (row,) = csv.DictReader(io.StringIO(text))
+    assert abs(float(row["max_weight_error"]) - 1.0) < 1e-6 and row["worst_target"] == "1"
+    assert row["max_angle_deg"] == "" and float(row["rms_weight_error"]) == pytest.approx(ch["rms_weight_error"])
+    code, text, _ = run(capsys, "compare", src, out, "--format", "markdown")
+    assert "max weight error 1 (morph / blob target 1 at 0.5 s)" in text
+    assert "| max weight | mean weight | rms weight | worst target |" in text
+    assert text.splitlines()[-1] == (f"| morph | blob | weights | 5 | 3 | - | - | - | 0.5 | 0 | 1 | "
+                                     f"{ch['mean_weight_error']:.4g} | {ch['rms_weight_error']:.4g} | 1 |")
+
+
+def test_compare_max_weight_exits_1_when_exceeded(morph1, capsys):
+    src, out, _ = morph1
+    assert run(capsys, "compare", src, out, "--max-weight", "0.9")[0] == 1
+    assert run(capsys, "compare", src, out, "--max-weight", "1.5")[0] == 0
+    # angle and distance limits judge nothing here: weights are not angles
+    assert run(capsys, "compare", src, out, "--max-angle", "0.001", "--max-distance", "1e-9")[0] == 0
+    code, _, err = run(capsys, "compare", src, out, "--max-weight", "-1")
+    assert code == 2 and "--max-weight must be a non-negative number" in err
+
+
+def test_check_max_weight_threshold_finding(morph1, tmp_path, capsys, monkeypatch):
+    src, _, _ = morph1
+    code, out, _ = run(capsys, "check", src, "--fps", "1", "--format", "json")
+    data = json.loads(out)
+    assert code == 0 and data["summary"]["max_angle_deg"] is None
+    assert abs(data["summary"]["max_weight_error"] - 1.0) < 1e-6
+    assert data["files"][0]["channels"][0]["worst_target"] == 1
+    code, out, _ = run(capsys, "check", src, "--fps", "1", "--max-weight", "0.5", "--format", "json")
+    (f,) = [f for f in json.loads(out)["files"][0]["findings"] if f["severity"] == "error"]
+    assert code == 1 and f["code"] == "TWEENKIT_MAX_WEIGHT_EXCEEDED"
+    assert f["message"].endswith("morph / blob weights: 1 (morph target 1) at 0.5 s exceeds --max-weight 0.5")
+    assert (f["animation"], f["node"], f["time"]) == ("morph", "blob", 0.5)
+    code, text, _ = run(capsys, "check", src, "--fps", "1", "--max-weight", "0.5")
+    assert code == 1 and "max angle -, max distance 0, max weight error 1," in text
+    code, text, _ = run(capsys, "check", src, "--fps", "1", "--max-weight", "0.5", "--format", "junit")
+    failure = ET.fromstring(text.split("\n", 1)[1]).find("testcase/failure")
+    assert failure.get("type") == "TWEENKIT_MAX_WEIGHT_EXCEEDED" and "--max-weight 0.5" in failure.get("message")
+    assert run(capsys, "check", src, "--fps", "1", "--max-weight", "1.5")[0] == 0
+    # [tool.tweenkit] max_weight, and the command line wins
+    (tmp_path / "pyproject.toml").write_text("[tool.tweenkit]\nfps = 1\nmax-weight = 0.5\n")
+    monkeypatch.chdir(tmp_path)
+    assert run(capsys, "check", src)[0] == 1
+    assert run(capsys, "check", src, "--max-weight", "2")[0] == 0
+    (tmp_path / "pyproject.toml").write_text('[tool.tweenkit]\nmax_weight = "low"\n')
+    code, _, err = run(capsys, "check", src)
+    assert code == 2 and "tool.tweenkit.max_weight: expected float" in err

@@ -20,6 +20,9 @@ dominates, so they approximate time averages).
   vertex, ``Σ w_k · W_joint_k · IBM_k · v``, between reference and candidate,
   at every key and midpoint (the 240 Hz grid is skipped there: cost is per
   vertex). Morph targets are not included.
+* **Weights** (absolute weight units): per sample the largest ``|Δw|`` over a
+  weights channel's morph targets; max, mean and RMS, with the worst target
+  and time (:mod:`tweenkit.measurement.weights`).
 
 The metric that turns two world transforms into a distance is a named,
 swappable object (:class:`ShellMetric`), as in ACL.
@@ -40,6 +43,7 @@ from tweenkit.measurement.matching import (
     node_map,
     tracks_in_reference_space,
 )
+from tweenkit.measurement.weights import WeightError, weight_errors
 from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
 from tweenkit.model.pose import (
@@ -108,6 +112,11 @@ class ChannelError:
     distance_time: float
     shell_distance: float
     max_value_error: float | None = None
+    #: weights channels only (None otherwise): :mod:`tweenkit.measurement.weights`, absolute weight units
+    max_weight_error: float | None = None
+    mean_weight_error: float | None = None
+    rms_weight_error: float | None = None
+    worst_target: int | None = None
 
 
 @dataclass
@@ -135,14 +144,16 @@ class Report:
 
     @property
     def summary(self) -> dict:
+        """The worst figures; a figure nothing measured is None (no rotation channel: no
+        ``max_angle_deg``; no weights channel: no ``max_weight_error``)."""
         rot = [c for c in self.channels if c.max_angle_deg is not None]
         worst = max(rot, key=lambda c: c.max_angle_deg, default=None)
         far = max(self.channels, key=lambda c: c.max_distance, default=None)
         skin = max(self.skins, key=lambda s: s.max_vertex_error, default=None)
         return {
             "channels": len(self.channels),
-            "max_angle_deg": worst.max_angle_deg if worst else 0.0,
-            "max_distance": far.max_distance if far else 0.0,
+            "max_angle_deg": worst.max_angle_deg if worst else None,
+            "max_distance": far.max_distance if far else None,
             "shell_distance": self.shell_distance,
             "metric": self.metric,
             "worst": ({"animation": worst.animation, "node": worst.node, "node_index": worst.node_index,
@@ -152,6 +163,7 @@ class Report:
             "max_vertex_error": skin.max_vertex_error if skin else None,
             "worst_vertex": ({"animation": skin.animation, "node": skin.node, "time": skin.time}
                              if skin else None),
+            **weight_summary(self.channels),
         }
 
     def to_dict(self) -> dict:
@@ -160,6 +172,16 @@ class Report:
         return {"reference": self.reference, "candidate": self.candidate, "fps": self.fps,
                 "method": self.method, "channels": [dict(vars(c)) for c in self.channels],
                 "skins": [dict(vars(s)) for s in self.skins], "summary": self.summary}
+
+
+def weight_summary(channels: list[ChannelError]) -> dict:
+    """``max_weight_error`` (absolute weight units) and ``worst_weight`` (animation, node, morph
+    target index, time) of the worst weights channel; both None without weights channels."""
+    morph = [c for c in channels if c.max_weight_error is not None]
+    w = max(morph, key=lambda c: c.max_weight_error, default=None)
+    return {"max_weight_error": w.max_weight_error if w else None,
+            "worst_weight": ({"animation": w.animation, "node": w.node, "node_index": w.node_index,
+                              "target": w.worst_target, "time": w.worst_time} if w else None)}
 
 
 def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
@@ -386,6 +408,7 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         t = None if split else partial(dense_chunks, keys)
         per_channel: dict = {}
         per_node: dict = {}
+        per_weights: dict = {}
         for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
             sub_ref = {k: v for k, v in ref_tracks.items() if k in g_channels}
             sub_cand = {k: v for k, v in cand_tracks.items() if k in g_channels}
@@ -394,21 +417,31 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
             s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
             per_channel.update(s)
             per_node.update(dd)
+            per_weights.update(weight_errors(sub_ref, sub_cand, sorted(g_channels), tg))
         for key in channels:
             node, path = key
             (e_max, e_time, e_mean, e_rms), (d_max, d_time) = per_channel[key], per_node[node]
             rot = path == "rotation"
+            w = per_weights.get(key)
             report.channels.append(ChannelError(
                 animation=a.label, animation_index=a.index, node=reference.node_name(node), node_index=node,
                 path=path, keys_in=ref_tracks[key].keys if key in ref_tracks else 0,
                 keys_out=cand_tracks[key].keys if key in cand_tracks else 0,
                 max_angle_deg=e_max if rot else None, mean_angle_deg=e_mean if rot else None,
-                rms_angle_deg=e_rms if rot else None, worst_time=e_time,
+                rms_angle_deg=e_rms if rot else None, worst_time=w.time if w else e_time,
                 max_distance=d_max, distance_time=d_time, shell_distance=shells[node],
-                max_value_error=None if rot else e_max))
+                max_value_error=None if rot else e_max, **_weight_fields(w)))
         if skinned:
             report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
     return report
+
+
+def _weight_fields(w: WeightError | None) -> dict:
+    """The weight columns of a channel row from its :class:`WeightError` (all None for other paths)."""
+    if w is None:
+        return {}
+    return {"max_weight_error": w.max, "mean_weight_error": w.mean, "rms_weight_error": w.rms,
+            "worst_target": w.target}
 
 
 def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict, channels: list,

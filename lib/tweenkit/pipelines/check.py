@@ -30,6 +30,7 @@ from tweenkit.io import GLTF_SUFFIXES, load
 from tweenkit.io.gltf_document import load_document
 from tweenkit.io.gltf_read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
+from tweenkit.measurement.ranking import severity_key
 from tweenkit.operations.resample import ResampleOptions, resample
 from tweenkit.parallel.batch import Runner, crash_message
 from tweenkit.rules import (
@@ -48,8 +49,9 @@ from tweenkit.rules import (
 
 @dataclass(frozen=True)
 class CheckOptions:
-    """fps and method of the in-memory resample; thresholds in degrees and scene
-    units (``None``: not checked); ``strict`` fails on warnings too.
+    """fps and method of the in-memory resample; thresholds (``None``: not checked):
+    ``max_angle`` in degrees, ``max_distance`` in scene units, ``max_weight`` in absolute
+    morph-target weight units; ``strict`` fails on warnings too.
 
     Rules: ``ignore`` and ``only`` are codes or fnmatch patterns (``only=None``:
     every rule); ``severity`` is ``(code or pattern, level)`` pairs with level
@@ -61,6 +63,7 @@ class CheckOptions:
     euler_order: str = "XYZ"
     max_angle: float | None = 1.0
     max_distance: float | None = None
+    max_weight: float | None = None
     shell_distance: float | None = None
     strict: bool = False
     ignore: tuple = ()
@@ -74,7 +77,7 @@ class CheckOptions:
     def validated(self) -> "CheckOptions":
         """``self``, or a UsageError naming the field: thresholds and the shell distance are
         finite and not negative (``max_angle`` below 180°), and the rules are known."""
-        check_thresholds(max_angle=self.max_angle, max_distance=self.max_distance,
+        check_thresholds(max_angle=self.max_angle, max_distance=self.max_distance, max_weight=self.max_weight,
                          shell_distance=self.shell_distance)
         self.rules()
         return self
@@ -144,11 +147,14 @@ class FileResult:
 def _threshold_findings(report, opts: CheckOptions, config: RuleConfig) -> list[Finding]:
     out = []
     angle, dist = RULES_BY_CODE["TWEENKIT_MAX_ANGLE_EXCEEDED"], RULES_BY_CODE["TWEENKIT_MAX_DISTANCE_EXCEEDED"]
+    weight = RULES_BY_CODE["TWEENKIT_MAX_WEIGHT_EXCEEDED"]
 
     def where(c) -> str:   # formatted for the few channels over a threshold only
         return f"{report.reference}: {c.animation} / {c.node} {c.path}"
 
-    for c in report.channels:
+    # Worst channel first (the ranking every report shows), so the first threshold finding of an
+    # animation (JUnit's failure message) names its worst channel.
+    for c in sorted(report.channels, key=lambda c: severity_key(vars(c))):
         if opts.max_angle is not None and c.max_angle_deg is not None and c.max_angle_deg > opts.max_angle:
             out.append(angle.finding(f"{where(c)}: {c.max_angle_deg:.4g}° at {c.worst_time:g} s exceeds "
                                      f"`max_angle` {opts.max_angle:g}°",
@@ -157,6 +163,10 @@ def _threshold_findings(report, opts: CheckOptions, config: RuleConfig) -> list[
             out.append(dist.finding(f"{where(c)}: {c.max_distance:.4g} units at {c.distance_time:g} s (shell "
                                     f"{c.shell_distance:g}) exceeds `max_distance` {opts.max_distance:g}",
                                     animation=c.animation, node=c.node, time=c.distance_time))
+        if opts.max_weight is not None and c.max_weight_error is not None and c.max_weight_error > opts.max_weight:
+            out.append(weight.finding(f"{where(c)}: {c.max_weight_error:.4g} (morph target {c.worst_target}) at "
+                                      f"{c.worst_time:g} s exceeds `max_weight` {opts.max_weight:g}",
+                                      animation=c.animation, node=c.node, time=c.worst_time))
     return config.apply(out)
 
 
@@ -261,12 +271,18 @@ def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, run
 
 
 def summarize(results: list[FileResult]) -> dict:
-    angles = [r.summary.get("max_angle_deg", 0.0) for r in results if r.summary]
+    """Counts by status and the worst figures over the files: ``max_angle_deg`` (degrees) and
+    ``max_weight_error`` (absolute weight units), each None when no file measured one."""
+    def worst(name):
+        values = [r.summary.get(name) for r in results if r.summary]
+        return max((v for v in values if v is not None), default=None)
+
     return {"files": len(results),
             "passed": sum(r.status == "passed" for r in results),
             "failed": sum(r.status == "failed" for r in results),
             "errors": sum(r.status == "error" for r in results),
-            "max_angle_deg": max(angles, default=0.0)}
+            "max_angle_deg": worst("max_angle_deg"),
+            "max_weight_error": worst("max_weight_error")}
 
 
 __all__ = ["ALL_RULES", "CHECK_DEFAULTS", "CheckOptions", "FileResult", "check_file", "check_files",

@@ -1,7 +1,8 @@
 """Defaults from ``[tool.tweenkit]`` in the nearest ``pyproject.toml``.
 
 Keys may use dashes or underscores (``max-angle`` or ``max_angle``). Values
-use the CLI's units: degrees, scene units, frames per second.
+use the CLI's units: degrees, scene units, frames per second, absolute
+morph-target weights (``max_weight``).
 
 Rule settings (see :mod:`tweenkit.rules.catalogue`)::
 
@@ -20,7 +21,7 @@ from tweenkit.errors import InputError, UsageError
 from tweenkit.rules import check_codes, parse_severity
 
 KNOWN = {"fps": float, "method": str, "euler_order": str, "max_angle": float, "max_distance": float,
-         "shell_distance": float, "strict": bool, "ignore": list, "only": list, "severity": dict}
+         "max_weight": float,          "shell_distance": float, "strict": bool, "ignore": list, "only": list, "severity": dict}
 #: Settings that name rules: lists of codes (a comma-separated string is accepted too).
 CODE_LISTS = ("ignore", "only")
 

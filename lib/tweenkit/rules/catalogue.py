@@ -52,6 +52,12 @@ class MaxDistanceExceeded(Rule):
     description = "a virtual vertex at the shell distance strays by more than `max_distance` (scene units)"
 
 
+class MaxWeightExceeded(Rule):
+    code = "TWEENKIT_MAX_WEIGHT_EXCEEDED"
+    scope = "threshold"
+    description = "a morph-target weight of the resampled curve strays from the source by more than `max_weight` (absolute)"
+
+
 class NotMeasured(Rule):
     code = "TWEENKIT_NOT_MEASURED"
     severity = "info"
@@ -67,7 +73,7 @@ RULES: tuple[Rule, ...] = (
     InputNegative(), InputNonIncreasing(), InvalidFloat(), NonUnitQuaternion(), SamplerAccessorWithoutData(),
     OppositeHemispheres(), ThroughZero(), DuplicateKeys(), ConstantTrack(), DenserThanFps(), LongGap(),
     ChannelStartsLate(), ChannelEndsEarly(), UsdEulerJump(), UsdTcpsNotAuthored(),
-    MaxAngleExceeded(), MaxDistanceExceeded(), NotMeasured(),
+    MaxAngleExceeded(), MaxDistanceExceeded(), MaxWeightExceeded(), NotMeasured(),
 )
 RULES_BY_CODE = {r.code: r for r in RULES}
 CODES = tuple(RULES_BY_CODE)

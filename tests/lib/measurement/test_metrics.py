@@ -220,3 +220,114 @@ def test_constant_curves_are_broadcast_exactly():
     got, want = _evaluate(live, const, t), evaluate_tracks(tracks, t)
     for key in tracks:
         assert np.array_equal(got[key], want[key]), key
+
+
+# morph-target weights -------------------------------------------------------------------------
+
+
+def _weights_track(rng, keys=15, targets=3, duration=2.0):
+    t = np.sort(rng.uniform(0, duration, keys))
+    t[0], t[-1] = 0.0, duration
+    return Track(t, rng.uniform(0, 1, (keys, targets)), "LINEAR")
+
+
+def _lerp(track: Track, t: np.ndarray) -> np.ndarray:
+    """Independent LINEAR evaluation of a weights track: np.interp per target (clamped ends)."""
+    return np.stack([np.interp(t, track.times, track.values[:, i]) for i in range(track.values.shape[1])], axis=1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_weight_error_agrees_with_dense_numpy_interpolation(seed):
+    rng = np.random.default_rng(seed)
+    src = _weights_track(rng)
+    t_out = np.linspace(0, 2.0, 7)
+    out = Track(t_out, _lerp(src, t_out), "LINEAR")
+    report = measure(_scene({(0, "weights"): src}), _scene({(0, "weights"): out}), shell_distance=1.0)
+    (ch,) = report.channels
+    dense = np.linspace(0, 2.0, 40001)
+    diff = np.abs(_lerp(src, dense) - _lerp(out, dense))          # (T, targets), absolute weight units
+    per_sample = diff.max(axis=1)
+    i = int(np.argmax(per_sample))
+    assert abs(ch.max_weight_error - per_sample[i]) < 1e-3
+    at = np.array([ch.worst_time])                               # the reported worst is a true error there
+    assert abs(np.abs(_lerp(src, at) - _lerp(out, at))[0, ch.worst_target] - ch.max_weight_error) < 1e-12
+    assert ch.max_value_error == ch.max_weight_error
+    assert ch.worst_target == int(np.argmax(diff[i]))
+    assert abs(ch.worst_time - dense[i]) < 0.01
+    # time averages on the dense set (keys and midpoints weigh a little more than a uniform grid)
+    assert abs(ch.mean_weight_error - per_sample.mean()) < 0.05 * per_sample.mean()
+    assert abs(ch.rms_weight_error - np.sqrt((per_sample ** 2).mean())) < 0.05 * per_sample.max()
+    assert ch.max_angle_deg is None and ch.mean_angle_deg is None
+    s = report.summary
+    assert s["max_weight_error"] == ch.max_weight_error
+    assert s["worst_weight"] == {"animation": "a", "node": "n0", "node_index": 0, "target": ch.worst_target,
+                                 "time": ch.worst_time}
+    assert s["max_angle_deg"] is None and s["worst"] is None      # no rotation channel: nothing measured
+
+
+def test_weight_error_names_the_target_that_strays():
+    t = np.array([0.0, 1.0, 2.0])
+    src = Track(t, np.array([[0.0, 0.0, 0.0], [0.2, 0.9, 0.1], [0.0, 0.0, 0.0]]), "LINEAR")
+    cand = Track(t, np.array([[0.0, 0.0, 0.0], [0.2, 0.5, 0.15], [0.0, 0.0, 0.0]]), "LINEAR")
+    (ch,) = measure(_scene({(0, "weights"): src}), _scene({(0, "weights"): cand})).channels
+    assert abs(ch.max_weight_error - 0.4) < 1e-12
+    assert ch.worst_target == 1 and ch.worst_time == 1.0
+    # per sample the worst target's |dw|: a triangle 0 -> 0.4 -> 0, mean 0.2, rms 0.4/sqrt(3)
+    assert abs(ch.mean_weight_error - 0.2) < 2e-3
+    assert abs(ch.rms_weight_error - 0.4 / np.sqrt(3)) < 2e-3
+
+
+def test_weight_figures_are_none_on_other_channels_and_summary_without_weights():
+    rng = np.random.default_rng(3)
+    src = _random_rotation_track(rng)
+    report = measure(_scene({(0, "rotation"): src}), _scene({(0, "rotation"): src}))
+    (ch,) = report.channels
+    assert (ch.max_weight_error, ch.mean_weight_error, ch.rms_weight_error, ch.worst_target) == (None,) * 4
+    assert report.summary["max_weight_error"] is None and report.summary["worst_weight"] is None
+    assert report.summary["max_angle_deg"] == 0.0
+
+
+def test_summary_of_nothing_measured_is_null():
+    empty = Scene(path="e", format="test", nodes=[Node(index=0, name="n0")], animations=[])
+    s = measure(empty, empty).summary
+    assert s["channels"] == 0
+    assert s["max_angle_deg"] is None and s["max_distance"] is None and s["max_weight_error"] is None
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", ["AnimatedMorphCube/AnimatedMorphCube.glb", "BlenderIO_01_cs_morph/01_cs_morph.gltf",
+                                  "BlenderIO_01_morphed_cube/01_morphed_cube.gltf",
+                                  "BlenderIO_01_morphed_cube_no_uv/01_morphed_cube_no_uv.gltf",
+                                  "BlenderIO_01_morphed_triangle/01_morphed_triangle.gltf"])
+def test_corpus_morph_weights_at_5_fps_against_numpy(name):
+    """The resampled weights against the source, both evaluated here (np.interp for LINEAR, the
+    Hermite form for CUBICSPLINE), at 20 kHz."""
+    scene = tk.load(CORPUS / "gltf" / name)
+    new, _ = tk.resample(scene, tk.ResampleOptions(fps=5))
+    report = measure(scene, new)
+    rows = [c for c in report.channels if c.path == "weights"]
+    assert rows
+    for ch in rows:
+        src = next(c.track for c in scene.animations[ch.animation_index].channels
+                   if c.node == ch.node_index and c.path == "weights")
+        out = next(c.track for c in new.animations[ch.animation_index].channels
+                   if c.node == ch.node_index and c.path == "weights")
+        assert out.interpolation == "LINEAR"
+        dense = np.linspace(src.times[0], src.times[-1], 20001)
+        ref = _lerp(src, dense) if src.interpolation == "LINEAR" else _hermite(src, dense)
+        oracle = np.abs(ref - _lerp(out, dense)).max()
+        assert abs(ch.max_weight_error - oracle) < 1e-3 + 0.01 * oracle
+        if src.interpolation == "CUBICSPLINE" or src.keys > 10:   # 5 fps really loses something there
+            assert ch.max_weight_error > 0.001
+
+
+def _hermite(track: Track, t: np.ndarray) -> np.ndarray:
+    """glTF 2.0 Appendix C cubic Hermite (with the key-spacing factor), written out here."""
+    k = np.clip(np.searchsorted(track.times, t, side="right") - 1, 0, len(track.times) - 2)
+    t0, t1 = track.times[k], track.times[k + 1]
+    td = t1 - t0
+    s = np.clip((t - t0) / td, 0, 1)[:, None]
+    p0, p1 = track.values[k], track.values[k + 1]
+    m0, m1 = track.out_tangents[k] * td[:, None], track.in_tangents[k + 1] * td[:, None]
+    s2, s3 = s * s, s * s * s
+    return (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
