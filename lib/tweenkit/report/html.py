@@ -533,6 +533,33 @@ def _namer(files):
     return root, name
 
 
+def _angle(v) -> str:
+    """An angle with its degree sign, or "–" alone when nothing was measured."""
+    return "–" if v is None else f"{_num(v)}°"
+
+
+#: The weight columns of a channel table (absolute morph-target weights; "–" on other paths).
+WEIGHT_COLUMNS = ("max_weight_error", "mean_weight_error", "rms_weight_error", "worst_target")
+
+
+def _weight_cells(c: dict) -> list[str]:
+    return [_num(c.get(k)) for k in WEIGHT_COLUMNS]
+
+
+def _weight_headers() -> list:
+    return [Column("max weight", True), Column("mean weight", True), Column("rms weight", True),
+            Column("target", True)]
+
+
+def _worst_weight(s: dict) -> str:
+    """The summary's worst weights channel, or "–"."""
+    w = s.get("worst_weight")
+    if s.get("max_weight_error") is None or not w:
+        return "–"
+    return _e(f"{_num(s['max_weight_error'])} ({w['animation']} / {w['node']} target {w['target']} "
+              f"at {_num(w['time'])} s)")
+
+
 def _deg(v) -> str:
     """Degrees for people (as the text report): whole degrees from 10° up, else two decimals."""
     if v is None:
@@ -627,11 +654,13 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
         opts = (f"--fps {options.fps:g} --method {options.method} --max-angle "
                 f"{'off' if options.max_angle is None else format(options.max_angle, 'g')}"
                 + (f" --max-distance {options.max_distance:g}" if options.max_distance is not None else "")
+                + (f" --max-weight {options.max_weight:g}" if getattr(options, "max_weight", None) is not None else "")
                 + (" --strict" if options.strict else ""))
     root, name = _namer([r.file for r in results])
     items = [("files", f"{summary['files']}: {summary['passed']} passed, {summary['failed']} failed, "
                        f"{summary['errors']} error(s)")] + ([("folder", _e(root))] if root else []) + [
-             ("max angle error", f"{_num(summary.get('max_angle_deg'))}°"),
+             ("max angle error", _angle(summary.get("max_angle_deg"))),
+             ("max weight error", _num(summary.get("max_weight_error"))),
              ("channels", str(len(ranking))), ("settings", _e(opts) or "–"), ("run", _stats_text(stats))]
     file_rows = []
     for r in results:
@@ -643,10 +672,11 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
         file_rows.append([name(r.file), _badge(r.status), str(len(r.animations)), str(len(r.channels)), str(len(rot)),
                           _num(s.get("max_angle_deg")),
                           _e(f"{worst['animation']} / {worst['node']} at {_num(worst['time'])} s") if worst else "–",
-                          _num(s.get("max_distance")), f"{errs} / {warns}", _e(r.error or "")])
+                          _num(s.get("max_distance")), _num(s.get("max_weight_error")), f"{errs} / {warns}",
+                          _e(r.error or "")])
     files_html = table(["file", "status", "animations", Column("channels", True), Column("rotations", True),
-                        Column("max °", True), "worst", Column("max distance", True), Column("errors / warnings", True),
-                        "error"], file_rows, css="files")
+                        Column("max °", True), "worst", Column("max distance", True), Column("max weight", True),
+                        Column("errors / warnings", True), "error"], file_rows, css="files")
     finding_rows = [[name(r.file), _badge(f.severity), _e(f.code), _e(f.message)]
                     for r in results for f in r.findings]
     findings_html = table(["file", "severity", "code", "message"], finding_rows, css="findings",
@@ -665,13 +695,14 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
         chan_rows.append([str(n), name(f), _e(c["animation"]), _e(c["node"]), _e(c["path"]),
                           f'{c["keys_in"]} → {c["keys_out"]}', _num(c["max_angle_deg"]), _num(c["mean_angle_deg"]),
                           _num(c["rms_angle_deg"]), _num(c["worst_time"]), _num(c.get("max_distance")),
-                          _num(c.get("max_value_error")), _plot_link(a)])
+                          _num(c.get("max_value_error")), *_weight_cells(c), _plot_link(a)])
     chans_html = table([Column("#", True), "file", "animation", "node", "path", Column("keys", True),
                         Column("max °", True), Column("mean °", True), Column("rms °", True), Column("worst s", True),
-                        Column("max distance", True), Column("max value error", True), ""], chan_rows,
+                        Column("max distance", True), Column("max value error", True), *_weight_headers(), ""],
+                       chan_rows,
                        css="channels", more="--format json lists every channel")
     return page("tweenkit check", "resampled in memory and measured against the source curves; "
-                "angles in degrees, times in seconds", items,
+                "angles in degrees, times in seconds, morph-target weights absolute", items,
                 [(f"Worst {len(entries)} rotation channel(s)", _plot_section(entries)), ("Files", files_html),
                  ("All channels, worst first", chans_html), ("Findings", findings_html)])
 
@@ -687,16 +718,17 @@ def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = D
     anchors = {(c["animation_index"], c["node_index"]): f"plot-{n}" for n, c in enumerate(rot, 1)}
     s = report["summary"]
     items = [("reference", _e(report["reference"])), ("candidate", _e(report["candidate"])),
-             ("channels", str(s["channels"])), ("max angle error", f"{_num(s['max_angle_deg'])}°"),
-             ("max distance", _num(s["max_distance"])),
+             ("channels", str(s["channels"])), ("max angle error", _angle(s["max_angle_deg"])),
+             ("max distance", _num(s["max_distance"])), ("max weight error", _worst_weight(s)),
              ("max skinned-vertex error", _num(s.get("max_vertex_error"))), ("run", _stats_text(stats))]
     worst = s.get("worst")
     files_html = table(["reference", "candidate", Column("channels", True), Column("max °", True), "worst",
-                        Column("max distance", True), Column("max vertex error", True)],
+                        Column("max distance", True), Column("max vertex error", True), Column("max weight", True)],
                        [[_e(report["reference"]), _e(report["candidate"]), str(s["channels"]),
                          _num(s["max_angle_deg"]),
                          _e(f"{worst['animation']} / {worst['node']} at {_num(worst['time'])} s") if worst else "–",
-                         _num(s["max_distance"]), _num(s.get("max_vertex_error"))]], css="files")
+                         _num(s["max_distance"]), _num(s.get("max_vertex_error")),
+                         _num(s.get("max_weight_error"))]], css="files")
     skins_html = table(["animation", "node", Column("skin", True), Column("vertices", True),
                         Column("max vertex error", True), Column("at s", True)],
                        [[_e(k["animation"]), _e(k["node"]), str(k["skin"]), str(k["vertices"]),
@@ -712,14 +744,15 @@ def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = D
     rows = [[str(n), _e(c["animation"]), _e(c["node"]), _e(c["path"]), f'{c["keys_in"]} → {c["keys_out"]}',
              _num(c["max_angle_deg"]), _num(c["mean_angle_deg"]), _num(c["rms_angle_deg"]), _num(c["worst_time"]),
              _num(c["max_distance"]), _num(c["shell_distance"], 3), _num(c.get("max_value_error")),
-             _plot_link(anchors.get((c["animation_index"], c["node_index"])) if c["path"] == "rotation" else None)]
+             *_weight_cells(c), _plot_link(anchors.get((c["animation_index"], c["node_index"])) if c["path"] == "rotation" else None)]
             for n, c in enumerate(chans, 1)]
     chans_html = table([Column("#", True), "animation", "node", "path", Column("keys", True), Column("max °", True),
                         Column("mean °", True), Column("rms °", True), Column("worst s", True),
-                        Column("max distance", True), Column("shell", True), Column("max value error", True), ""],
+                        Column("max distance", True), Column("shell", True), Column("max value error", True),
+                        *_weight_headers(), ""],
                        rows, css="channels", more="--format json lists every channel")
     return page("tweenkit compare", "the candidate's curves as a player evaluates them, against the reference's; "
-                "angles in degrees, times in seconds", items,
+                "angles in degrees, times in seconds, morph-target weights absolute", items,
                 [(f"Worst {len(entries)} rotation channel(s)", _plot_section(entries)), ("Files", files_html),
                  ("All channels, worst first", chans_html), ("Skinned meshes", skins_html)])
 

@@ -21,6 +21,8 @@ from tweenkit.operations.resample import ResampleOptions
 from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
 from tweenkit.report import html as H
 
+from helpers import morph_file
+
 ROOT = Path(__file__).resolve().parents[3]
 SAMPLES = ROOT / "samples"
 TANK = SAMPLES / "tank.gltf"
@@ -109,6 +111,33 @@ def test_check_page_ranks_plots_and_tables(tmp_path):
     first = page[page.index('id="plot-1"'):page.index('id="plot-2"')]
     assert "turret" in first and "max 9°" in first
     _no_outside_references(page)
+
+
+def _cells(row_html: str) -> list[str]:
+    return [re.sub(r"<[^>]+>", "", c) for c in re.findall(r"<td[^>]*>(.*?)</td>", row_html)]
+
+
+def test_weights_on_the_check_and_compare_pages(tmp_path):
+    src = morph_file(tmp_path)
+    opts = CheckOptions(fps=1, max_weight=0.5)
+    results = check_files([src, TANK], opts)
+    page = H.check_page(results, summarize(results), {}, plot_top=0, options=opts)
+    assert "--max-weight 0.5" in page
+    (ch,) = results[0].channels
+    row = next(r for r in _table(page, "channels").split("<tr>") if ">weights<" in r)
+    cells = _cells(row)
+    assert cells[-5:-1] == ["1", f"{ch['mean_weight_error']:.4g}", f"{ch['rms_weight_error']:.4g}", "1"]
+    assert cells[6:9] == ["–", "–", "–"]                      # no angle on a weights channel
+    files = _cells(next(r for r in _table(page, "files").split("<tr>") if "m.gltf" in r))
+    assert files[5] == "–" and files[8] == "1"                # max ° not measured; max weight 1
+    scene = load(src)
+    new, _ = resample(scene, ResampleOptions(fps=1))
+    report = measure(scene, new).to_dict()
+    page = H.compare_page(report, {}, plot_top=0)
+    assert "<dt>max angle error</dt><dd>–</dd>" in page
+    assert "<dt>max weight error</dt><dd>1 (morph / blob target 1 at 0.5 s)</dd>" in page
+    cells = _cells(next(r for r in _table(page, "channels").split("<tr>") if ">weights<" in r))
+    assert cells[-5:-1] == ["1", f"{ch['mean_weight_error']:.4g}", f"{ch['rms_weight_error']:.4g}", "1"]
 
 
 def test_names_are_escaped(tmp_path):
