@@ -58,9 +58,10 @@ def radians_of(max_angle):
     return math.radians(max_angle)
 
 
-def _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant):
+def _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant, max_weight=None):
     """CLI flags -> ReduceOptions. With --max-distance, per-path bounds not given are off
-    (the world-space bound replaces them); without it, they take the library defaults."""
+    (the world-space bound replaces them); without it, they take the library defaults.
+    ``max_weight`` (absolute weight units) is off unless given: weights are then kept."""
     from tweenkit.operations.reduce import DEFAULTS, ReduceOptions
 
     world = max_distance is not None
@@ -70,7 +71,8 @@ def _options(max_angle, max_distance, max_translation, max_scale, shell_distance
 
     return ReduceOptions(max_angle=pick(radians_of(max_angle), DEFAULTS.max_angle), max_distance=max_distance,
                          max_translation=pick(max_translation, DEFAULTS.max_translation),
-                         max_scale=pick(max_scale, DEFAULTS.max_scale), shell_distance=shell_distance,
+                         max_scale=pick(max_scale, DEFAULTS.max_scale), max_weight=max_weight,
+                         shell_distance=shell_distance,
                          keep_constant=keep_constant).validated()
 
 
@@ -95,6 +97,7 @@ def summary_lines(src: Path, dst: Path, summary, notes, verbose: bool = False) -
     bounds = [f"--max-angle {o.max_angle_deg:g}°" if o.max_angle is not None else None,
               f"--max-translation {o.max_translation:g}" if o.max_translation is not None else None,
               f"--max-scale {o.max_scale:g}" if o.max_scale is not None else None,
+              f"--max-weight {o.max_weight:g}" if o.max_weight is not None else None,
               f"--max-distance {o.max_distance:g}" if o.max_distance is not None else None]
     achieved = [f"{p} {_err(p, summary.max_error(p))}" for p in ("rotation", "translation", "scale", "weights")
                 if any(c.path == p for c in summary.channels)]
@@ -134,6 +137,9 @@ def reduce(
     max_scale: Optional[float] = typer.Option(None, "--max-scale", metavar="RATIO",
                                               help="Scale bound, relative error per component "
                                                    "(default 1e-4; off when only --max-distance is given)."),
+    max_weight: Optional[float] = typer.Option(None, "--max-weight", metavar="W",
+                                               help="Morph-target weight bound, absolute (default off: "
+                                                    "weights channels are written unchanged)."),
     shell_distance: Optional[float] = typer.Option(None, "--shell-distance", metavar="D",
                                                    help="Virtual-vertex distance for --max-distance (scene units); "
                                                         "default: the size of what each node moves."),
@@ -154,7 +160,7 @@ def reduce(
     from .render import emit, messages
 
     target = output_target(input, output, in_place)
-    opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant)
+    opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant, max_weight)
     with sample_budget(max_samples):
         done = reduce_file(input, target, opts, force=force, overwrite_inputs=in_place, report=report)
     if report is not None:

@@ -175,3 +175,86 @@ def test_resample_then_reduce_against_the_source(tmp_path, capsys):
     assert report.summary["max_angle_deg"] <= 0.01
     code = main(["resample", str(tank), "-o", str(out), "--max-angle", "0.01"])
     assert code == 2 and "--max-angle applies to --reduce" in capsys.readouterr().err
+
+
+# --max-weight, verified by an independent dense evaluation -------------------------------------
+
+
+def _raw_weights(path: Path) -> tuple[np.ndarray, np.ndarray, str]:
+    """The first weights channel of a .gltf (+ .bin) or .glb, read here from the bytes (float32,
+    tightly packed accessors, as the corpus file and tweenkit's writer have them): key times (K,),
+    values (K, targets) and the interpolation."""
+    import struct
+
+    data = path.read_bytes()
+    if data[:4] == b"glTF":
+        n = struct.unpack_from("<I", data, 12)[0]
+        doc = json.loads(data[20:20 + n])
+        blob = data[20 + n + 8:]
+    else:
+        doc = json.loads(data)
+        blob = (path.parent / doc["buffers"][0]["uri"]).read_bytes()
+    anim = doc["animations"][0]
+    ch = next(c for c in anim["channels"] if c["target"].get("path") == "weights")
+    sampler = anim["samplers"][ch["sampler"]]
+
+    def read(i):
+        acc = doc["accessors"][i]
+        view = doc["bufferViews"][acc["bufferView"]]
+        assert acc["componentType"] == 5126 and "byteStride" not in view
+        start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+        return np.frombuffer(blob, dtype="<f4", count=acc["count"], offset=start).astype(np.float64)
+
+    times, values = read(sampler["input"]), read(sampler["output"])
+    return times, values.reshape(len(times), -1), sampler.get("interpolation", "LINEAR")
+
+
+def _dense_weight_error(src: Path, out: Path, samples: int = 200001) -> float:
+    """max |Δw| over every target between the two LINEAR weight curves, np.interp at ``samples`` times
+    plus every key of either side (where a piecewise-linear difference peaks)."""
+    ts, ws, interp_s = _raw_weights(src)
+    to, wo, interp_o = _raw_weights(out)
+    assert interp_s == interp_o == "LINEAR" and ws.shape[1] == wo.shape[1]
+    t = np.union1d(np.linspace(ts[0], ts[-1], samples), np.union1d(ts, to))
+    a = np.stack([np.interp(t, ts, ws[:, i]) for i in range(ws.shape[1])], axis=1)
+    b = np.stack([np.interp(t, to, wo[:, i]) for i in range(wo.shape[1])], axis=1)
+    return float(np.abs(a - b).max())
+
+
+def test_reduce_max_weight_keeps_its_bound(tmp_path, capsys):
+    from helpers import morph_file
+
+    t = np.linspace(0, 4, 241)
+    w = np.stack([0.5 + 0.5 * np.sin(3 * t), np.clip(np.sin(1.3 * t) ** 2, 0, 1)], axis=1)
+    src = morph_file(tmp_path, "smooth.gltf", times=t, weights=w)
+    for bound in (0.05, 0.005):
+        out, rep = tmp_path / f"r{bound}.gltf", tmp_path / f"r{bound}.json"
+        code, _, err = run(capsys, "reduce", src, "-o", out, "--max-weight", bound, "--report", rep)
+        assert code == 0, err
+        assert f"--max-weight {bound:g}" in err
+        (c,) = json.loads(rep.read_text())["channels"]
+        assert c["path"] == "weights" and c["action"] == "reduced" and c["keys_out"] < 241 / 4
+        dense = _dense_weight_error(src, out)
+        assert dense <= bound + 1e-7                 # the bound, in absolute weight units
+        assert dense > bound / 4                     # and it was used, not kept at every key
+        assert abs(c["max_error"] - dense) < 1e-3
+    # without --max-weight the weights are written unchanged
+    out = tmp_path / "kept.gltf"
+    assert run(capsys, "reduce", src, "-o", out)[0] == 0
+    assert _dense_weight_error(src, out) == 0.0
+    code, _, err = run(capsys, "reduce", src, "-o", out, "--max-weight", "-0.1")
+    assert code == 2 and "--max-weight must be a non-negative number" in err
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("bound", [0.01, 0.001])
+def test_reduce_max_weight_on_animated_morph_cube(tmp_path, capsys, bound):
+    from helpers import CORPUS
+
+    src = CORPUS / "gltf" / "AnimatedMorphCube" / "AnimatedMorphCube.glb"
+    out = tmp_path / "cube.glb"
+    code, _, err = run(capsys, "reduce", src, "-o", out, "--max-weight", bound)
+    assert code == 0, err
+    assert _raw_weights(out)[0].size < 127
+    assert _dense_weight_error(src, out) <= bound + 1e-7
+    assert run(capsys, "compare", src, out, "--max-weight", bound)[0] == 0

@@ -185,7 +185,7 @@ class ReduceOptions:
         if all(values[k] is None for k in ("max_angle", "max_distance", "max_translation",
                                            "max_scale", "max_weight")):
             raise UsageError("give at least one bound (`max_angle`, `max_distance`, "
-                             "`max_translation` or `max_scale`)")
+                             "`max_translation`, `max_scale` or `max_weight`)")
         anims = None if self.animations is None else tuple(self.animations)
         return replace(self, animations=anims, keep_constant=bool(self.keep_constant), **values)
 
@@ -258,8 +258,9 @@ class ReduceSummary:
     def bound_met(self) -> bool:
         return all(c.within_bound for c in self.channels)
 
-    def max_error(self, path: str) -> float:
-        return max((c.max_error for c in self.channels if c.path == path), default=0.0)
+    def max_error(self, path: str) -> float | None:
+        """The largest error of the channels of ``path``, in its unit; None when there is none."""
+        return max((c.max_error for c in self.channels if c.path == path), default=None)
 
     def to_dict(self) -> dict:
         o = self.options
