@@ -172,3 +172,20 @@ def test_readme_library_example_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     exec(compile(python, "README.md", "exec"), {"__name__": "readme_example"})
     assert (tmp_path / "tank_30.glb").is_file()
+
+
+def test_gimbal_example_is_what_the_tool_prints(capsys, monkeypatch):
+    """The documented `tweenkit gimbal` session is the tool's own output, character for character
+    (it once showed `‹` where the tool prints `<`)."""
+    from tweenkit_cli.app import main
+
+    examples = [b for page in READMES for b in _blocks(page.read_text(encoding="utf-8"))
+                if b.startswith("$ tweenkit gimbal samples/")]
+    assert examples
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setenv("NO_COLOR", "1")
+    for block in examples:
+        command, *expected = block.rstrip("\n").split("\n")
+        capsys.readouterr()
+        main(command.split()[2:])
+        assert capsys.readouterr().out.rstrip("\n").split("\n") == expected

@@ -224,3 +224,18 @@ def test_check_max_weight_threshold_finding(morph1, tmp_path, capsys, monkeypatc
     (tmp_path / "pyproject.toml").write_text('[tool.tweenkit]\nmax_weight = "low"\n')
     code, _, err = run(capsys, "check", src)
     assert code == 2 and "tool.tweenkit.max_weight: expected float" in err
+
+
+def test_junit_failure_names_the_worst_channel(capsys):
+    """At 5 fps the tank's turret (node 6) strays 9°, the wheels (nodes 2-5) 6°: the failure message
+    names the turret, not the first failing channel by node order."""
+    code, out, _ = run(capsys, "check", TANK, "--fps", "5", "--max-angle", "0.1", "--format", "json")
+    channels = json.loads(out)["files"][0]["channels"]
+    first_failing = min((c for c in channels if c["max_angle_deg"] > 0.1), key=lambda c: c["node_index"])
+    worst = max(channels, key=lambda c: c["max_angle_deg"])
+    assert (first_failing["node"], worst["node"]) == ("wheel_FL", "turret")   # the test means something
+    code, out, _ = run(capsys, "check", TANK, "--fps", "5", "--max-angle", "0.1", "--format", "junit")
+    failure = ET.fromstring(out.split("\n", 1)[1]).find("testcase/failure")
+    assert code == 1 and "aim / turret rotation: 9° at 0.5 s exceeds --max-angle 0.1°" in failure.get("message")
+    lines = failure.text.splitlines()
+    assert "turret" in lines[0] and "barrel" in lines[-1]           # every failing channel, worst first
