@@ -81,6 +81,10 @@ TABLE_MAX_ROWS = 5000
 FIGURE_SIZE = (9.6, 6.4)
 FIGURE_DPI = 80
 
+#: The error and margin axes reach this many times the curve's maximum; their labels sit in the
+#: free band above it, so no label covers a curve.
+ERROR_HEADROOM = 1.25
+
 #: Keys are marked when a curve has at most this many (else the marks would hide the curve).
 MAX_MARKED_KEYS = 600
 
@@ -242,20 +246,46 @@ def figure(curves: Curves, fmt: str = "png", *, alt: str = "") -> str:
     return svg.replace("<svg ", f'<svg class="plot-img" role="img" aria-label="{_e(alt)}" ', 1)
 
 
+#: matplotlib settings for every figure: reproducible SVG, simplified paths.
+_RC = {"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True}
+
+
+def _matplotlib():
+    """matplotlib (imported here, lazily: it is the extra "plots" and costs ~0.5 s)."""
+    try:
+        import matplotlib
+    except ImportError:
+        raise missing("plots", "`html`") from None
+    return matplotlib
+
+
 def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
     """The one plot of Euler curves, error and lock margin (the lock zone shaded), as PNG or SVG
     bytes: the ``--html`` pages embed it, ``gimbal --plot`` writes it as a file."""
     if fmt not in IMAGE_FORMATS:
         raise ValueError(f"Expected fmt among {IMAGE_FORMATS}, got {fmt!r}.")
-    try:
-        import matplotlib
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:  # matplotlib is the extra "plots"
+    with _matplotlib().rc_context(_RC):
+        fig = draw_figure(curves)
+        buf = io.BytesIO()
+        if fmt == "png":
+            fig.savefig(buf, format="png", metadata={"Software": None})
+        else:
+            fig.savefig(buf, format="svg", metadata={"Date": None})
+    return buf.getvalue()
 
-        raise missing("plots", "`html`") from None
+
+def draw_figure(curves: Curves):
+    """The matplotlib ``Figure`` (on an Agg canvas, no pyplot) that :func:`figure_bytes` saves.
+
+    Three axes sharing time (s): Euler angles (°) with the legend *above* the axes, the error (°)
+    and the margin to lock (°). Each text label sits in a band above its curve's maximum
+    (:data:`ERROR_HEADROOM`), so no legend or label covers a curve."""
+    matplotlib = _matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazily, with matplotlib
+    from matplotlib.figure import Figure
+
     c = curves
-    with matplotlib.rc_context({"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True}):
+    with matplotlib.rc_context(_RC):
         fig = Figure(figsize=FIGURE_SIZE, dpi=FIGURE_DPI)
         FigureCanvasAgg(fig)
         ax_e, ax_err, ax_m = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.35, 1]})
@@ -296,22 +326,23 @@ def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
             ax_err.plot(t, c.error, color="tab:purple", lw=1.2)
             ax_err.fill_between(t, 0, c.error, color="tab:purple", alpha=0.15, lw=0)
             ax_err.plot([t[i]], [c.error[i]], "o", color="tab:red", ms=4)
-            ax_err.annotate(f"max {c.error[i]:.4g}° at {t[i]:.4g} s", (t[i], c.error[i]), fontsize=7,
-                            xytext=(4, -10), textcoords="offset points")
-            ax_err.set_ylim(0, max(float(c.error[i]) * 1.25, 1e-6))
+            ax_err.set_ylim(0, max(float(c.error[i]) * ERROR_HEADROOM, 1e-6))
+            error_label = f"{c.error_label}: max {c.error[i]:.4g}° at {t[i]:.4g} s (red dot)"
         else:
+            error_label = c.error_label
             ax_err.text(0.5, 0.5, "no candidate curve", transform=ax_err.transAxes, ha="center", va="center",
                         fontsize=8, color="0.4")
         ax_err.set_ylabel("error (°)", fontsize=8)
-        ax_err.text(0.005, 0.96, c.error_label, transform=ax_err.transAxes, ha="left", va="top", fontsize=7,
+        # The labels sit in the band above each curve's maximum (ERROR_HEADROOM), so none covers a curve.
+        ax_err.text(0.005, 0.97, error_label, transform=ax_err.transAxes, ha="left", va="top", fontsize=7,
                     color="0.3")
         ax_m.plot(t, c.margin, color="k", lw=1.1)
         ax_m.axhspan(0, thr, color="tab:red", alpha=0.12, lw=0)
         ax_m.axhline(thr, color="tab:red", ls="--", lw=0.8)
-        ax_m.set_ylim(0, 90)
+        ax_m.set_ylim(0, 90 * ERROR_HEADROOM)   # the margin is at most 90°: its label above that
         ax_m.set_yticks([0, 30, 60, 90])
         ax_m.set_ylabel("margin (°)", fontsize=8)
-        ax_m.text(0.005, 0.92, f"margin to lock (source); below {thr:g}° shaded", transform=ax_m.transAxes,
+        ax_m.text(0.005, 0.97, f"margin to lock (source); below {thr:g}° shaded", transform=ax_m.transAxes,
                   ha="left", va="top", fontsize=7, color="0.3")
         ax_m.set_xlabel("time (s)")
         for ax in (ax_e, ax_err, ax_m):
@@ -319,12 +350,7 @@ def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
             ax.grid(True, lw=0.3, alpha=0.5)
         # A fixed layout: tight_layout would cost a whole extra draw per figure.
         fig.subplots_adjust(left=0.085, right=0.985, top=0.855, bottom=0.075, hspace=0.13)
-        buf = io.BytesIO()
-        if fmt == "png":
-            fig.savefig(buf, format="png", metadata={"Software": None})
-        else:
-            fig.savefig(buf, format="svg", metadata={"Date": None})
-    return buf.getvalue()
+    return fig
 
 
 def _figure_or_error(make, alt: str, fmt: str) -> str:

@@ -213,3 +213,38 @@ def test_plot_jobs_group_by_file_and_split_for_workers():
                                     ("b.glb", ((1, 4, 0.3),))]
     assert H.plots_per_job("serial", 20, 1) is None and H.plots_per_job("processes", 20, 2) == 5
     assert H.plots_per_job("dask", 3, 8) == 2
+
+
+def _covered_points(fig) -> list[str]:
+    """Curve points that a text label or the legend of ``fig`` covers (display coordinates)."""
+    renderer = fig.canvas.get_renderer()
+    fig.draw(renderer)
+    out = []
+    for ax in fig.axes:
+        boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in ax.texts]
+        if ax.get_legend() is not None:
+            boxes.append(("legend", ax.get_legend().get_window_extent(renderer)))
+        for other in fig.axes:
+            for line in other.lines:
+                xy = line.get_transform().transform(np.column_stack(line.get_data()).astype(float))
+                for label, box in boxes:
+                    inside = ((xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1))
+                    if inside.any():
+                        out.append(f"{label!r} covers {inside.sum()} point(s) of {line.get_label()!r}")
+    return out
+
+
+def test_no_legend_or_label_covers_a_curve(tank5):
+    """The tank's turret (its margin starts at 90° where a label used to sit, top left) and the gimbal
+    demo (a full legend, the error's maximum mid-plot)."""
+    scene, new, _ = tank5
+    demo = load(DEMO)
+    (f,) = analyze(demo)
+    for cv in (H.rotation_curves(scene, new, 0, 6), H.rotation_curves(scene, new, 0, 2),
+               H.gimbal_curves(demo, f.animation_index, f.where, f.order)):
+        fig = H.draw_figure(cv)
+        ax_e = fig.axes[0]
+        legend = ax_e.get_legend().get_window_extent(fig.canvas.get_renderer())
+        assert legend.y0 >= ax_e.get_window_extent().y1 - 1            # above the axes, not on them
+        assert len(ax_e.get_legend().get_texts()) >= 7
+        assert _covered_points(fig) == []
