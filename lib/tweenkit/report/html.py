@@ -81,6 +81,10 @@ TABLE_MAX_ROWS = 5000
 FIGURE_SIZE = (9.6, 6.4)
 FIGURE_DPI = 80
 
+#: The error and margin axes reach this many times the curve's maximum; their labels sit in the
+#: free band above it, so no label covers a curve.
+ERROR_HEADROOM = 1.25
+
 #: Keys are marked when a curve has at most this many (else the marks would hide the curve).
 MAX_MARKED_KEYS = 600
 
@@ -242,20 +246,46 @@ def figure(curves: Curves, fmt: str = "png", *, alt: str = "") -> str:
     return svg.replace("<svg ", f'<svg class="plot-img" role="img" aria-label="{_e(alt)}" ', 1)
 
 
+#: matplotlib settings for every figure: reproducible SVG, simplified paths.
+_RC = {"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True}
+
+
+def _matplotlib():
+    """matplotlib (imported here, lazily: it is the extra "plots" and costs ~0.5 s)."""
+    try:
+        import matplotlib
+    except ImportError:
+        raise missing("plots", "`html`") from None
+    return matplotlib
+
+
 def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
     """The one plot of Euler curves, error and lock margin (the lock zone shaded), as PNG or SVG
     bytes: the ``--html`` pages embed it, ``gimbal --plot`` writes it as a file."""
     if fmt not in IMAGE_FORMATS:
         raise ValueError(f"Expected fmt among {IMAGE_FORMATS}, got {fmt!r}.")
-    try:
-        import matplotlib
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:  # matplotlib is the extra "plots"
+    with _matplotlib().rc_context(_RC):
+        fig = draw_figure(curves)
+        buf = io.BytesIO()
+        if fmt == "png":
+            fig.savefig(buf, format="png", metadata={"Software": None})
+        else:
+            fig.savefig(buf, format="svg", metadata={"Date": None})
+    return buf.getvalue()
 
-        raise missing("plots", "`html`") from None
+
+def draw_figure(curves: Curves):
+    """The matplotlib ``Figure`` (on an Agg canvas, no pyplot) that :func:`figure_bytes` saves.
+
+    Three axes sharing time (s): Euler angles (°) with the legend *above* the axes, the error (°)
+    and the margin to lock (°). Each text label sits in a band above its curve's maximum
+    (:data:`ERROR_HEADROOM`), so no legend or label covers a curve."""
+    matplotlib = _matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazily, with matplotlib
+    from matplotlib.figure import Figure
+
     c = curves
-    with matplotlib.rc_context({"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True}):
+    with matplotlib.rc_context(_RC):
         fig = Figure(figsize=FIGURE_SIZE, dpi=FIGURE_DPI)
         FigureCanvasAgg(fig)
         ax_e, ax_err, ax_m = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.35, 1]})
@@ -296,22 +326,23 @@ def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
             ax_err.plot(t, c.error, color="tab:purple", lw=1.2)
             ax_err.fill_between(t, 0, c.error, color="tab:purple", alpha=0.15, lw=0)
             ax_err.plot([t[i]], [c.error[i]], "o", color="tab:red", ms=4)
-            ax_err.annotate(f"max {c.error[i]:.4g}° at {t[i]:.4g} s", (t[i], c.error[i]), fontsize=7,
-                            xytext=(4, -10), textcoords="offset points")
-            ax_err.set_ylim(0, max(float(c.error[i]) * 1.25, 1e-6))
+            ax_err.set_ylim(0, max(float(c.error[i]) * ERROR_HEADROOM, 1e-6))
+            error_label = f"{c.error_label}: max {c.error[i]:.4g}° at {t[i]:.4g} s (red dot)"
         else:
+            error_label = c.error_label
             ax_err.text(0.5, 0.5, "no candidate curve", transform=ax_err.transAxes, ha="center", va="center",
                         fontsize=8, color="0.4")
         ax_err.set_ylabel("error (°)", fontsize=8)
-        ax_err.text(0.005, 0.96, c.error_label, transform=ax_err.transAxes, ha="left", va="top", fontsize=7,
+        # The labels sit in the band above each curve's maximum (ERROR_HEADROOM), so none covers a curve.
+        ax_err.text(0.005, 0.97, error_label, transform=ax_err.transAxes, ha="left", va="top", fontsize=7,
                     color="0.3")
         ax_m.plot(t, c.margin, color="k", lw=1.1)
         ax_m.axhspan(0, thr, color="tab:red", alpha=0.12, lw=0)
         ax_m.axhline(thr, color="tab:red", ls="--", lw=0.8)
-        ax_m.set_ylim(0, 90)
+        ax_m.set_ylim(0, 90 * ERROR_HEADROOM)   # the margin is at most 90°: its label above that
         ax_m.set_yticks([0, 30, 60, 90])
         ax_m.set_ylabel("margin (°)", fontsize=8)
-        ax_m.text(0.005, 0.92, f"margin to lock (source); below {thr:g}° shaded", transform=ax_m.transAxes,
+        ax_m.text(0.005, 0.97, f"margin to lock (source); below {thr:g}° shaded", transform=ax_m.transAxes,
                   ha="left", va="top", fontsize=7, color="0.3")
         ax_m.set_xlabel("time (s)")
         for ax in (ax_e, ax_err, ax_m):
@@ -319,12 +350,7 @@ def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
             ax.grid(True, lw=0.3, alpha=0.5)
         # A fixed layout: tight_layout would cost a whole extra draw per figure.
         fig.subplots_adjust(left=0.085, right=0.985, top=0.855, bottom=0.075, hspace=0.13)
-        buf = io.BytesIO()
-        if fmt == "png":
-            fig.savefig(buf, format="png", metadata={"Software": None})
-        else:
-            fig.savefig(buf, format="svg", metadata={"Date": None})
-    return buf.getvalue()
+    return fig
 
 
 def _figure_or_error(make, alt: str, fmt: str) -> str:
@@ -533,6 +559,33 @@ def _namer(files):
     return root, name
 
 
+def _angle(v) -> str:
+    """An angle with its degree sign, or "–" alone when nothing was measured."""
+    return "–" if v is None else f"{_num(v)}°"
+
+
+#: The weight columns of a channel table (absolute morph-target weights; "–" on other paths).
+WEIGHT_COLUMNS = ("max_weight_error", "mean_weight_error", "rms_weight_error", "worst_target")
+
+
+def _weight_cells(c: dict) -> list[str]:
+    return [_num(c.get(k)) for k in WEIGHT_COLUMNS]
+
+
+def _weight_headers() -> list:
+    return [Column("max weight", True), Column("mean weight", True), Column("rms weight", True),
+            Column("target", True)]
+
+
+def _worst_weight(s: dict) -> str:
+    """The summary's worst weights channel, or "–"."""
+    w = s.get("worst_weight")
+    if s.get("max_weight_error") is None or not w:
+        return "–"
+    return _e(f"{_num(s['max_weight_error'])} ({w['animation']} / {w['node']} target {w['target']} "
+              f"at {_num(w['time'])} s)")
+
+
 def _deg(v) -> str:
     """Degrees for people (as the text report): whole degrees from 10° up, else two decimals."""
     if v is None:
@@ -627,11 +680,13 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
         opts = (f"--fps {options.fps:g} --method {options.method} --max-angle "
                 f"{'off' if options.max_angle is None else format(options.max_angle, 'g')}"
                 + (f" --max-distance {options.max_distance:g}" if options.max_distance is not None else "")
+                + (f" --max-weight {options.max_weight:g}" if getattr(options, "max_weight", None) is not None else "")
                 + (" --strict" if options.strict else ""))
     root, name = _namer([r.file for r in results])
     items = [("files", f"{summary['files']}: {summary['passed']} passed, {summary['failed']} failed, "
                        f"{summary['errors']} error(s)")] + ([("folder", _e(root))] if root else []) + [
-             ("max angle error", f"{_num(summary.get('max_angle_deg'))}°"),
+             ("max angle error", _angle(summary.get("max_angle_deg"))),
+             ("max weight error", _num(summary.get("max_weight_error"))),
              ("channels", str(len(ranking))), ("settings", _e(opts) or "–"), ("run", _stats_text(stats))]
     file_rows = []
     for r in results:
@@ -643,10 +698,11 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
         file_rows.append([name(r.file), _badge(r.status), str(len(r.animations)), str(len(r.channels)), str(len(rot)),
                           _num(s.get("max_angle_deg")),
                           _e(f"{worst['animation']} / {worst['node']} at {_num(worst['time'])} s") if worst else "–",
-                          _num(s.get("max_distance")), f"{errs} / {warns}", _e(r.error or "")])
+                          _num(s.get("max_distance")), _num(s.get("max_weight_error")), f"{errs} / {warns}",
+                          _e(r.error or "")])
     files_html = table(["file", "status", "animations", Column("channels", True), Column("rotations", True),
-                        Column("max °", True), "worst", Column("max distance", True), Column("errors / warnings", True),
-                        "error"], file_rows, css="files")
+                        Column("max °", True), "worst", Column("max distance", True), Column("max weight", True),
+                        Column("errors / warnings", True), "error"], file_rows, css="files")
     finding_rows = [[name(r.file), _badge(f.severity), _e(f.code), _e(f.message)]
                     for r in results for f in r.findings]
     findings_html = table(["file", "severity", "code", "message"], finding_rows, css="findings",
@@ -665,13 +721,14 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
         chan_rows.append([str(n), name(f), _e(c["animation"]), _e(c["node"]), _e(c["path"]),
                           f'{c["keys_in"]} → {c["keys_out"]}', _num(c["max_angle_deg"]), _num(c["mean_angle_deg"]),
                           _num(c["rms_angle_deg"]), _num(c["worst_time"]), _num(c.get("max_distance")),
-                          _num(c.get("max_value_error")), _plot_link(a)])
+                          _num(c.get("max_value_error")), *_weight_cells(c), _plot_link(a)])
     chans_html = table([Column("#", True), "file", "animation", "node", "path", Column("keys", True),
                         Column("max °", True), Column("mean °", True), Column("rms °", True), Column("worst s", True),
-                        Column("max distance", True), Column("max value error", True), ""], chan_rows,
+                        Column("max distance", True), Column("max value error", True), *_weight_headers(), ""],
+                       chan_rows,
                        css="channels", more="--format json lists every channel")
     return page("tweenkit check", "resampled in memory and measured against the source curves; "
-                "angles in degrees, times in seconds", items,
+                "angles in degrees, times in seconds, morph-target weights absolute", items,
                 [(f"Worst {len(entries)} rotation channel(s)", _plot_section(entries)), ("Files", files_html),
                  ("All channels, worst first", chans_html), ("Findings", findings_html)])
 
@@ -687,16 +744,17 @@ def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = D
     anchors = {(c["animation_index"], c["node_index"]): f"plot-{n}" for n, c in enumerate(rot, 1)}
     s = report["summary"]
     items = [("reference", _e(report["reference"])), ("candidate", _e(report["candidate"])),
-             ("channels", str(s["channels"])), ("max angle error", f"{_num(s['max_angle_deg'])}°"),
-             ("max distance", _num(s["max_distance"])),
+             ("channels", str(s["channels"])), ("max angle error", _angle(s["max_angle_deg"])),
+             ("max distance", _num(s["max_distance"])), ("max weight error", _worst_weight(s)),
              ("max skinned-vertex error", _num(s.get("max_vertex_error"))), ("run", _stats_text(stats))]
     worst = s.get("worst")
     files_html = table(["reference", "candidate", Column("channels", True), Column("max °", True), "worst",
-                        Column("max distance", True), Column("max vertex error", True)],
+                        Column("max distance", True), Column("max vertex error", True), Column("max weight", True)],
                        [[_e(report["reference"]), _e(report["candidate"]), str(s["channels"]),
                          _num(s["max_angle_deg"]),
                          _e(f"{worst['animation']} / {worst['node']} at {_num(worst['time'])} s") if worst else "–",
-                         _num(s["max_distance"]), _num(s.get("max_vertex_error"))]], css="files")
+                         _num(s["max_distance"]), _num(s.get("max_vertex_error")),
+                         _num(s.get("max_weight_error"))]], css="files")
     skins_html = table(["animation", "node", Column("skin", True), Column("vertices", True),
                         Column("max vertex error", True), Column("at s", True)],
                        [[_e(k["animation"]), _e(k["node"]), str(k["skin"]), str(k["vertices"]),
@@ -712,14 +770,15 @@ def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = D
     rows = [[str(n), _e(c["animation"]), _e(c["node"]), _e(c["path"]), f'{c["keys_in"]} → {c["keys_out"]}',
              _num(c["max_angle_deg"]), _num(c["mean_angle_deg"]), _num(c["rms_angle_deg"]), _num(c["worst_time"]),
              _num(c["max_distance"]), _num(c["shell_distance"], 3), _num(c.get("max_value_error")),
-             _plot_link(anchors.get((c["animation_index"], c["node_index"])) if c["path"] == "rotation" else None)]
+             *_weight_cells(c), _plot_link(anchors.get((c["animation_index"], c["node_index"])) if c["path"] == "rotation" else None)]
             for n, c in enumerate(chans, 1)]
     chans_html = table([Column("#", True), "animation", "node", "path", Column("keys", True), Column("max °", True),
                         Column("mean °", True), Column("rms °", True), Column("worst s", True),
-                        Column("max distance", True), Column("shell", True), Column("max value error", True), ""],
+                        Column("max distance", True), Column("shell", True), Column("max value error", True),
+                        *_weight_headers(), ""],
                        rows, css="channels", more="--format json lists every channel")
     return page("tweenkit compare", "the candidate's curves as a player evaluates them, against the reference's; "
-                "angles in degrees, times in seconds", items,
+                "angles in degrees, times in seconds, morph-target weights absolute", items,
                 [(f"Worst {len(entries)} rotation channel(s)", _plot_section(entries)), ("Files", files_html),
                  ("All channels, worst first", chans_html), ("Skinned meshes", skins_html),
                  ("Channels without a counterpart (not measured)", _unmatched_table(report.get("unmatched") or []))])

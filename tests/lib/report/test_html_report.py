@@ -21,6 +21,8 @@ from tweenkit.operations.resample import ResampleOptions
 from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
 from tweenkit.report import html as H
 
+from helpers import morph_file
+
 ROOT = Path(__file__).resolve().parents[3]
 SAMPLES = ROOT / "samples"
 TANK = SAMPLES / "tank.gltf"
@@ -111,6 +113,33 @@ def test_check_page_ranks_plots_and_tables(tmp_path):
     _no_outside_references(page)
 
 
+def _cells(row_html: str) -> list[str]:
+    return [re.sub(r"<[^>]+>", "", c) for c in re.findall(r"<td[^>]*>(.*?)</td>", row_html)]
+
+
+def test_weights_on_the_check_and_compare_pages(tmp_path):
+    src = morph_file(tmp_path)
+    opts = CheckOptions(fps=1, max_weight=0.5)
+    results = check_files([src, TANK], opts)
+    page = H.check_page(results, summarize(results), {}, plot_top=0, options=opts)
+    assert "--max-weight 0.5" in page
+    (ch,) = results[0].channels
+    row = next(r for r in _table(page, "channels").split("<tr>") if ">weights<" in r)
+    cells = _cells(row)
+    assert cells[-5:-1] == ["1", f"{ch['mean_weight_error']:.4g}", f"{ch['rms_weight_error']:.4g}", "1"]
+    assert cells[6:9] == ["–", "–", "–"]                      # no angle on a weights channel
+    files = _cells(next(r for r in _table(page, "files").split("<tr>") if "m.gltf" in r))
+    assert files[5] == "–" and files[8] == "1"                # max ° not measured; max weight 1
+    scene = load(src)
+    new, _ = resample(scene, ResampleOptions(fps=1))
+    report = measure(scene, new).to_dict()
+    page = H.compare_page(report, {}, plot_top=0)
+    assert "<dt>max angle error</dt><dd>–</dd>" in page
+    assert "<dt>max weight error</dt><dd>1 (morph / blob target 1 at 0.5 s)</dd>" in page
+    cells = _cells(next(r for r in _table(page, "channels").split("<tr>") if ">weights<" in r))
+    assert cells[-5:-1] == ["1", f"{ch['mean_weight_error']:.4g}", f"{ch['rms_weight_error']:.4g}", "1"]
+
+
 def test_names_are_escaped(tmp_path):
     doc = json.loads(DEMO.read_text())
     doc["nodes"][0]["name"] = "<script>alert(1)</script>"
@@ -184,3 +213,38 @@ def test_plot_jobs_group_by_file_and_split_for_workers():
                                     ("b.glb", ((1, 4, 0.3),))]
     assert H.plots_per_job("serial", 20, 1) is None and H.plots_per_job("processes", 20, 2) == 5
     assert H.plots_per_job("dask", 3, 8) == 2
+
+
+def _covered_points(fig) -> list[str]:
+    """Curve points that a text label or the legend of ``fig`` covers (display coordinates)."""
+    renderer = fig.canvas.get_renderer()
+    fig.draw(renderer)
+    out = []
+    for ax in fig.axes:
+        boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in ax.texts]
+        if ax.get_legend() is not None:
+            boxes.append(("legend", ax.get_legend().get_window_extent(renderer)))
+        for other in fig.axes:
+            for line in other.lines:
+                xy = line.get_transform().transform(np.column_stack(line.get_data()).astype(float))
+                for label, box in boxes:
+                    inside = ((xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1))
+                    if inside.any():
+                        out.append(f"{label!r} covers {inside.sum()} point(s) of {line.get_label()!r}")
+    return out
+
+
+def test_no_legend_or_label_covers_a_curve(tank5):
+    """The tank's turret (its margin starts at 90° where a label used to sit, top left) and the gimbal
+    demo (a full legend, the error's maximum mid-plot)."""
+    scene, new, _ = tank5
+    demo = load(DEMO)
+    (f,) = analyze(demo)
+    for cv in (H.rotation_curves(scene, new, 0, 6), H.rotation_curves(scene, new, 0, 2),
+               H.gimbal_curves(demo, f.animation_index, f.where, f.order)):
+        fig = H.draw_figure(cv)
+        ax_e = fig.axes[0]
+        legend = ax_e.get_legend().get_window_extent(fig.canvas.get_renderer())
+        assert legend.y0 >= ax_e.get_window_extent().y1 - 1            # above the axes, not on them
+        assert len(ax_e.get_legend().get_texts()) >= 7
+        assert _covered_points(fig) == []
