@@ -99,7 +99,11 @@ def read_clips(pxr, scene, xform_animation):
             anim = xform_animation(scene)
             custom = dict(_flat(stage.GetDefaultPrim().GetCustomData()))
         if anim.channels or anim.passthrough:
-            clips.append(replace(anim, index=len(clips), source=dict(anim.source, variant=v, custom=custom)))
+            source = dict(anim.source, variant=v, custom=custom)
+            name = custom.get("tweenkit:animation")  # the clip's glTF name, for matching
+            if name is not None:
+                source["source_name"] = str(name)
+            clips.append(replace(anim, index=len(clips), source=source))
     return scene.replace_animations(clips + others)
 
 

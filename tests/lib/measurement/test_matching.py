@@ -86,3 +86,20 @@ def test_a_gltf_meets_its_own_usd_conversion_channel_for_channel(tmp_path, name)
     report = tk.measure(tk.load(src), tk.load(usd))
     assert report.unmatched == [] and report.summary["unmatched"] == 0
     assert report.summary["max_angle_deg"] < 1e-3
+
+
+@pytest.mark.parametrize("name", ["AssetGenerator_Animation_NodeMisc/Animation_NodeMisc_07.gltf",
+                                  "BlenderIO_07_nla-anim/07_nla-anim.gltf"])
+def test_every_clip_of_a_converted_stage_meets_its_gltf_animation(tmp_path, name):
+    """convert keeps several animations as the variants of one variant set; compare reads each
+    clip by its glTF name."""
+    pytest.importorskip("pxr")
+    from tweenkit.pipelines.compare import compare_files
+    from tweenkit.pipelines.convert import convert
+
+    src = CORPUS / "gltf" / name
+    usd = tmp_path / "x.usda"
+    convert(src, usd, fps=24)
+    data = compare_files(src, usd).data
+    assert data["unmatched"] == [] and data["summary"]["unmatched"] == 0
+    assert len({c["animation"] for c in data["channels"]}) == len(tk.load(src).animations) > 1
