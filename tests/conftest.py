@@ -104,3 +104,30 @@ def cluster():
         yield c.scheduler_address
     finally:
         c.close(timeout=30)
+
+
+def _shared_state() -> dict:
+    """Every file under ``../shared`` with its size and modification time."""
+    if not SHARED.is_dir():
+        return {}
+    return {str(p): (s.st_size, s.st_mtime_ns) for p in SHARED.rglob("*") if p.is_file() for s in [p.stat()]}
+
+
+def pytest_sessionstart(session):
+    session.config._shared_before = _shared_state()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """``../shared`` is read-only input: a run that added, changed or removed a file there fails
+    (root ignores the folder's permissions, so a stray ``-o`` beside an input would land)."""
+    if hasattr(session.config, "workerinput"):  # xdist workers: the controller checks once
+        return
+    before = getattr(session.config, "_shared_before", None)
+    if before is None:
+        return
+    after = _shared_state()
+    changed = sorted(set(before) ^ set(after) | {p for p in before if p in after and before[p] != after[p]})
+    if changed:
+        session.config.get_terminal_writer().line(
+            f"tests changed ../shared ({len(changed)} file(s), first {changed[0]}); it is read-only input", red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED

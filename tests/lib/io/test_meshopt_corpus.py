@@ -84,15 +84,16 @@ def _compressed_views(path):
     return out
 
 
-def test_every_command_reads_them(capsys, files):
+def test_every_command_reads_them(capsys, files, tmp_path):
     outs, _ = files
     # the corpus files through the CLI (the peer-made ones are read and resampled by the fixture)
     for src in [s for s in outs if s.parent == COMPRESSED]:
         for cmd in ("inspect", "check", "gimbal"):
             code, _, err = run_cli(capsys, cmd, src)
             assert code in (0, 1), (src.name, cmd, err)
-        code, _, err = run_cli(capsys, "resample", src, "-o", src.parent / f"cli-{src.name}")
-        assert code in (0, 1), (src.name, err)
+        out = tmp_path / f"cli-{src.name}"  # never beside the input: the corpus is read-only
+        code, _, err = run_cli(capsys, "resample", src, "-o", out)
+        assert code in (0, 1) and out.is_file(), (src.name, err)
 
 
 def test_outputs_add_no_validator_message(files):
