@@ -66,7 +66,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from tweenkit.errors import InputError
+from tweenkit.errors import InputError, UsageError
 from tweenkit.io.resources import check_input
 from tweenkit.io.usd_curves import (
     AXIS_OPS,
@@ -79,6 +79,7 @@ from tweenkit.io.usd_curves import (
     compose,
     matrix_trs,
 )
+from tweenkit.io.usd_blendshapes import weight_track
 from tweenkit.io.usd_diagnostics import captured
 from tweenkit.io.usd_stage import (
     XFORM_ANIMATION,
@@ -395,6 +396,43 @@ class _Builder:
             inv_bind = np.stack([np.linalg.inv(gf_matrix_to_numpy(m)) for m in bind])
         self.doc.skinning.setdefault("_skeletons", {})[str(prim.GetPath())] = (joints, inv_bind)
 
+    def blend_shape_weights(self, anim_prim, skeleton_path: str | None) -> list:
+        """``[(node, weights track, blend shape tokens)]``: one per Mesh under the skeleton's
+        SkelRoot with ``skel:blendShapes`` that ``anim_prim`` animates all of (UsdSkel blend
+        shapes, as ``tweenkit convert`` writes glTF morph targets). The node is the nearest
+        prim, the mesh or above it, that ``tweenkit convert`` made from a glTF node (that node
+        held the mesh), else the mesh's own."""
+        UsdSkel, UsdGeom = self.pxr.UsdSkel, self.pxr.UsdGeom
+        if not skeleton_path or anim_prim.GetAttribute("blendShapeWeights").GetNumTimeSamples() == 0:
+            return []
+        root = self.doc.stage.GetPrimAtPath(skeleton_path)
+        while root and not root.IsA(UsdSkel.Root):
+            root = root.GetParent()
+        if not root:
+            return []
+        out = []
+        for mesh in self.pxr.Usd.PrimRange(root):
+            if not mesh.IsA(UsdGeom.Mesh):
+                continue
+            tokens = [str(t) for t in (UsdSkel.BindingAPI(mesh).GetBlendShapesAttr().Get() or [])]
+            if not tokens:
+                continue
+            try:
+                track = weight_track(self.pxr, anim_prim, tokens, self.doc.tcps, self.file)
+            except UsageError as exc:  # a sample of the wrong length: bad input, named there
+                raise InputError(self.file, str(anim_prim.GetPath()), str(exc).split(": ", 2)[-1]) from None
+            if track is None:
+                continue
+            holder = mesh
+            while holder and holder.GetCustomDataByKey("tweenkit:gltfIndex") is None:
+                holder = holder.GetParent()
+            node = self.by_path.get(str((holder or mesh).GetPath()), self.by_path.get(str(mesh.GetPath())))
+            if node is not None:
+                track.times = self.times(np.asarray(track.times) * self.doc.tcps, str(anim_prim.GetPath()))
+                track.meta["usd_attributes"] = ["blendShapeWeights"]
+                out.append((node, track, tokens))
+        return out
+
     def skel_animation(self, prim, skeleton_path: str | None, index: int):
         UsdSkel = self.pxr.UsdSkel
         anim_path = str(prim.GetPath())
@@ -406,8 +444,12 @@ class _Builder:
             result.source["source_name"] = str(gltf_name)
         attrs = [(n, p) for n, p in (("rotations", "rotation"), ("translations", "translation"),
                                      ("scales", "scale")) if prim.GetAttribute(n).GetNumTimeSamples() > 0]
+        weights = self.blend_shape_weights(prim, skeleton_path)
+        for node, track, tokens in weights:
+            source = {"kind": "skel_weights", "prim": anim_path, "attr": "blendShapeWeights", "tokens": tokens}
+            self.add_channel(result, node, "weights", track, f"{anim_path}.blendShapeWeights", source)
         if not attrs:
-            return None
+            return result if weights else None
         if not joints:
             raise InputError(self.file, anim_path, "SkelAnimation has time samples but no joints")
         ids = dict(self.joint_nodes.get(skeleton_path, {})) if skeleton_path else {}

@@ -418,6 +418,24 @@ def common_times(chans: list) -> list:
     return out
 
 
+def _write_weights(pxr, author: _Author, doc: UsdDocument, prim: str, chans: list):
+    """A SkelAnimation's ``blendShapeWeights`` from its meshes' ``weights`` channels, at their
+    (common) times; blend shapes no channel covers keep the source curve there."""
+    chans = common_times(chans)
+    t = chans[0].track.times
+    codes = time_codes(t, doc.tcps)
+    attr = doc.stage.GetPrimAtPath(prim).GetAttribute("blendShapeWeights")
+    names = [str(x) for x in (doc.stage.GetPrimAtPath(prim).GetAttribute("blendShapes").Get() or [])]
+    src_codes = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
+    src = np.stack([np.asarray(attr.Get(c), dtype=np.float64) for c in src_codes])
+    data = lerp_samples(src_codes / doc.tcps, src, codes / doc.tcps)
+    for ch in chans:
+        cols = [names.index(tok) for tok in ch.source["tokens"]]
+        data[:, cols] = ch.track.values
+    author.samples(prim, "blendShapeWeights", "float[]", codes,
+                   [pxr.Vt.FloatArray.FromNumpy(np.ascontiguousarray(row, dtype=np.float32)) for row in data])
+
+
 def _write_skel(pxr, author: _Author, doc: UsdDocument, prim: str, chans: list):
     by_attr: dict[str, list] = {}
     for ch in chans:
@@ -634,6 +652,7 @@ def build_layer(scene: Scene, target: Path, options: UsdWriteOptions = USD_WRITE
     author = _Author(pxr, layer, doc)
     xform: dict[str, dict] = {}
     skel: dict[str, list] = {}
+    weights: dict[str, list] = {}
     for anim in scene.animations:
         for ch in anim.channels:
             original = doc.original_tracks.get((ch.path, ch.where))
@@ -644,6 +663,8 @@ def build_layer(scene: Scene, target: Path, options: UsdWriteOptions = USD_WRITE
                 xform.setdefault(ch.source["prim"], {})[ch.path] = ch
             elif kind == "skel":
                 skel.setdefault(ch.source["prim"], []).append(ch)
+            elif kind == "skel_weights":
+                weights.setdefault(ch.source["prim"], []).append(ch)
             else:
                 raise UsageError(f"{ch.where}: channel has no USD source to write back to")
     for prim, chans in xform.items():
@@ -651,6 +672,8 @@ def build_layer(scene: Scene, target: Path, options: UsdWriteOptions = USD_WRITE
         _write_xform_prim(pxr, author, doc, prim, chans, options, notes)
     for prim, chans in skel.items():
         _write_skel(pxr, author, doc, prim, chans)
+    for prim, chans in weights.items():
+        _write_weights(pxr, author, doc, prim, chans)
     if not options.flatten:
         notes += _source_layers_note(pxr, doc, author.written)
     if not layer.HasTimeCodesPerSecond():

@@ -75,7 +75,7 @@ def test_compare_exits_1_on_unmatched_channels_unless_ignored(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name", ["RiggedSimple/RiggedSimple.gltf", "Wizard/Wizard.glb", "Girl/girl.glb",
-                                  "BoxAnimated/BoxAnimated.glb"])
+                                  "BoxAnimated/BoxAnimated.glb", "AnimatedMorphCube/AnimatedMorphCube.glb"])
 def test_a_gltf_meets_its_own_usd_conversion_channel_for_channel(tmp_path, name):
     pytest.importorskip("pxr")
     from tweenkit.pipelines.convert import convert
@@ -85,7 +85,29 @@ def test_a_gltf_meets_its_own_usd_conversion_channel_for_channel(tmp_path, name)
     convert(src, usd)
     report = tk.measure(tk.load(src), tk.load(usd))
     assert report.unmatched == [] and report.summary["unmatched"] == 0
-    assert report.summary["max_angle_deg"] < 1e-3
+    assert (report.summary["max_angle_deg"] or 0) < 1e-3 and (report.summary["max_weight_error"] or 0) < 1e-4
+    assert report.channels
+
+
+def test_blend_shape_weights_are_read_and_resampled_in_usd(tmp_path):
+    """A UsdSkel blend-shape animation is a ``weights`` channel of the mesh's node; resampling the
+    stage writes its blendShapeWeights again, and compare measures them."""
+    pytest.importorskip("pxr")
+    from tweenkit.pipelines.convert import convert
+
+    usd = tmp_path / "cube.usda"
+    convert(CORPUS / "gltf" / "AnimatedMorphCube" / "AnimatedMorphCube.glb", usd)
+    scene = tk.load(usd)
+    (ch,) = [c for a in scene.animations for c in a.channels]
+    assert ch.path == "weights" and ch.track.values.shape[1] == 2
+    new, _ = tk.resample(scene, tk.ResampleOptions(fps=10))
+    out = tmp_path / "cube10.usda"
+    tk.save(new, out)
+    back = tk.load(out)
+    (ch10,) = [c for a in back.animations for c in a.channels]
+    assert ch10.track.keys == new.animations[0].channels[0].track.keys < ch.track.keys
+    report = tk.measure(scene, back)
+    assert report.summary["unmatched"] == 0 and 0 < report.summary["max_weight_error"] < 0.2
 
 
 @pytest.mark.parametrize("name", ["AssetGenerator_Animation_NodeMisc/Animation_NodeMisc_07.gltf",
