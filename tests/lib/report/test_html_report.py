@@ -123,7 +123,7 @@ def test_weights_on_the_check_and_compare_pages(tmp_path):
     results = check_files([src, TANK], opts)
     page = H.check_page(results, summarize(results), {}, plot_top=0, options=opts)
     assert "--max-weight 0.5" in page
-    (ch,) = results[0].channels
+    (ch,) = next(r for r in results if r.file == str(src)).channels  # results are by path: where is tmp_path?
     row = next(r for r in _table(page, "channels").split("<tr>") if ">weights<" in r)
     cells = _cells(row)
     assert cells[-5:-1] == ["1", f"{ch['mean_weight_error']:.4g}", f"{ch['rms_weight_error']:.4g}", "1"]
