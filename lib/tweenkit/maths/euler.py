@@ -64,8 +64,17 @@ def to_quat(angles, order: str = "XYZ") -> np.ndarray:
     return Q.mul(qc, Q.mul(qb, qa))
 
 
+def middle_angle(m: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """The middle angle ``b`` (radians, in ``[-π/2, π/2]``) of the principal solution of rotation
+    matrices ``(..., 3, 3)`` in ``order``: ``from_matrix(m, order)[..., 1]``, the same bits, for
+    a fraction of the work (the margin to lock needs nothing else)."""
+    i, j, k, e = _ijk(order)
+    return np.arctan2(-e * m[..., k, i], np.hypot(m[..., i, i], m[..., j, i]))
+
+
 def _from_matrix(m: np.ndarray, order: str, last_hint: np.ndarray | None = None):
     i, j, k, e = _ijk(order)
+    # The same expressions as middle_angle, so both give the same bits.
     cos_b = np.hypot(m[..., i, i], m[..., j, i])
     b = np.arctan2(-e * m[..., k, i], cos_b)
     a = np.arctan2(e * m[..., k, j], m[..., k, k])
@@ -109,13 +118,24 @@ def from_quat(q, order: str = "XYZ") -> np.ndarray:
     return angles.reshape(q.shape[:-1] + (3,))
 
 
+def from_matrix(m, order: str = "XYZ") -> np.ndarray:
+    """Principal Euler angles ``(N, 3)`` of rotation matrices ``(N, 3, 3)`` (see :func:`from_quat`):
+    for callers that decompose one matrix stack in several orders."""
+    return _from_matrix(np.asarray(m, dtype=np.float64), check_order(order))[0]
+
+
 def margin(angles) -> np.ndarray:
     """Distance of the middle angle from ±π/2, radians, for any (unwrapped) angles.
 
     Works on unwrapped sequences too: ``b`` is folded back into ``[-π/2, π/2]``
     first, since ``π - b`` with ``a + π, c + π`` is the same rotation.
     """
-    b = np.asarray(angles, dtype=np.float64)[..., 1]
+    return lock_distance(np.asarray(angles, dtype=np.float64)[..., 1])
+
+
+def lock_distance(b) -> np.ndarray:
+    """Distance of middle angles ``b`` (radians, any branch) from the nearest lock ``π/2 + kπ``."""
+    b = np.asarray(b, dtype=np.float64)
     # Distance to the nearest lock π/2 + kπ, by remainder: folding through
     # arcsin(sin b) is flat at lock and returned 0 for margins below ~1.5e-8.
     r = np.mod(b - np.pi / 2, np.pi)

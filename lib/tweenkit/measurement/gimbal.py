@@ -314,12 +314,18 @@ def analyze_track(track: Track, orders=("XYZ",), margin_deg: float = 10.0, *, ra
     flip_window = _check_positive(flip_window, "the flip window")
     t = dense_times([track.times], rate=rate)
     q, _ = Q.normalize(track.evaluate(t), return_mask=True)
-    principal = {o: E.from_quat(q, o) for o in E.ORDERS}
-    margins_deg = {o: float(np.degrees(np.min(E.margin(principal[o])))) for o in E.ORDERS}
+    # One matrix stack for every order. The recommendation needs only each order's middle
+    # angle, and the flips only the analysed orders' principal angles.
+    m = Q.to_matrix(q)
+    margins_deg = {o: float(np.degrees(np.min(E.lock_distance(E.middle_angle(m, o))))) for o in E.ORDERS}
+    principal = {o: E.from_matrix(m, o) for o in orders}
     results = []
     for order in orders:
-        dec = E.decompose(q, order)
-        m_deg = np.degrees(dec.margin)
+        # The margin is the principal solution's (decompose's, the same bits); the continuous
+        # angles are only kept for the plots.
+        dec = E.decompose(q, order) if keep_samples else None
+        margin = dec.margin if dec is not None else np.pi / 2 - np.abs(principal[order][:, 1])
+        m_deg = np.degrees(margin)
         k = int(np.argmin(m_deg))
         rec, rec_margin = _recommend(margins_deg, order)
         dev, applies = _euler_vs_slerp(track, t, q, order)
@@ -328,7 +334,7 @@ def analyze_track(track: Track, orders=("XYZ",), margin_deg: float = 10.0, *, ra
             flagged=bool(m_deg[k] < thr), intervals=_intervals(t, m_deg, thr),
             euler_flips=_flips(t, principal[order], flip_window), euler_vs_slerp_deg=dev, euler_method_applies=applies,
             recommended_order=rec, recommended_margin_deg=rec_margin, margins_deg=dict(margins_deg),
-            samples=GimbalSamples(t, dec.angles, dec.margin) if keep_samples else None))
+            samples=GimbalSamples(t, dec.angles, dec.margin) if dec is not None else None))
     return results
 
 
