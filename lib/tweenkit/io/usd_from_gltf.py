@@ -14,6 +14,7 @@ from tweenkit.io import draco
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_stage import pxr_modules
 from tweenkit.io.usd_write import (
+    set_time_samples,  # batched Sdf-level time samples
     time_codes,  # seconds -> time codes, float32 rounding snapped
 )
 from tweenkit.maths import quat as Q
@@ -60,7 +61,7 @@ def stage_from_gltf(scene, fps: float | None = None):
     naming the JSON pointer for what has no USD form (see :mod:`tweenkit.pipelines.convert`)."""
 
     pxr = pxr_modules()
-    Usd, UsdGeom, Gf = pxr.Usd, pxr.UsdGeom, pxr.Gf
+    Usd, UsdGeom, Gf, Vt = pxr.Usd, pxr.UsdGeom, pxr.Gf, pxr.Vt
     doc = scene.document
     raw = doc.raw
     notes: list[str] = []
@@ -154,14 +155,13 @@ def stage_from_gltf(scene, fps: float | None = None):
                 codes = time_codes(tr.times, tcps)
                 codes_all.append(codes)
                 vals = np.asarray(tr.values, dtype=np.float64)
-                attr = op.GetAttr()
                 if kind == "rotation":
                     vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-                    for c, v in zip(codes, vals):
-                        attr.Set(Gf.Quatf(float(v[3]), Gf.Vec3f(*map(float, v[:3]))), float(c))
+                    # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
+                    arr = Vt.QuatfArray.FromNumpy(np.ascontiguousarray(vals, dtype=np.float32))
                 else:
-                    for c, v in zip(codes, vals):
-                        attr.Set(Gf.Vec3f(*map(float, v)), float(c))
+                    arr = Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(vals, dtype=np.float32))
+                set_time_samples(pxr, op.GetAttr(), codes, arr)
         if node.mesh is not None:
             _define_meshes(pxr, stage, doc, path, node.mesh)
         kids = [c for c in node.children if c not in hidden]
@@ -413,11 +413,11 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, notes) -> list[np
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
         sa.CreateJointsAttr(Vt.TokenArray(tokens))
         ra, ta, sc = sa.CreateRotationsAttr(), sa.CreateTranslationsAttr(), sa.CreateScalesAttr()
-        for i, c in enumerate(codes):
-            # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
-            ra.Set(Vt.QuatfArray.FromNumpy(np.ascontiguousarray(rot[i], dtype=np.float32)), float(c))
-            ta.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(tra[i], dtype=np.float32)), float(c))
-            sc.Set(Vt.Vec3hArray.FromNumpy(np.ascontiguousarray(sca[i], dtype=np.float16)), float(c))
+        # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
+        rot32, tra32, sca16 = rot.astype(np.float32), tra.astype(np.float32), sca.astype(np.float16)
+        set_time_samples(pxr, ra, codes, (Vt.QuatfArray.FromNumpy(f) for f in rot32))
+        set_time_samples(pxr, ta, codes, (Vt.Vec3fArray.FromNumpy(f) for f in tra32))
+        set_time_samples(pxr, sc, codes, (Vt.Vec3hArray.FromNumpy(f) for f in sca16))
         anim_paths.append(ap)
     if anim_paths:
         UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim_paths[0]])
