@@ -5,8 +5,10 @@ and returns the results in the input order, whatever order they finished
 in. Three backends give the same results:
 
 * ``jobs=1`` (default): in this process, one item after the other;
-* ``jobs=N``: N local worker processes (``concurrent.futures``, started
-  with ``spawn``, so the same code runs on Linux, macOS and Windows);
+* ``jobs=N``: up to N local worker processes (``concurrent.futures``, started
+  with ``spawn``, so the same code runs on Linux, macOS and Windows), as many
+  as the work pays for (:func:`workers_for`: a batch of small files runs in
+  this process, since starting a worker costs more than it saves);
 * ``scheduler="tcp://HOST:PORT"``: the tasks of an existing Dask cluster
   (``distributed``, the optional extra ``tweenkit[dask]``, imported only
   then). The workers need the same tweenkit installed, and must see the
@@ -184,7 +186,7 @@ class Runner:
         try:
             if self.backend == "dask":
                 gen = self._dask(func, items, progress, on_error)
-            elif self.backend == "processes" and len(items) > 1:
+            elif self.backend == "processes" and workers_for(items, self.jobs) > 1:
                 gen = self._processes(func, items, progress, on_error)
             else:
                 gen = self._serial(func, items, progress, on_error)
@@ -246,9 +248,10 @@ class Runner:
                 pool, started = self._new_pool(1)
             else:
                 if self._pool is None:
-                    self._pool, self._started = self._new_pool(min(self.jobs, len(items)))
+                    workers = workers_for(items, self.jobs)
+                    self._pool, self._started = self._new_pool(workers)
                     self.stats.backend = "processes"
-                    self.stats.workers = max(self.stats.workers, min(self.jobs, len(items)))
+                    self.stats.workers = max(self.stats.workers, workers)
                 pool, started = self._pool, self._started
                 batch, todo = todo, []
             token = uuid.uuid4().hex
@@ -498,6 +501,24 @@ def file_cost(item) -> int:
         return size
     except (OSError, ValueError):
         return 0
+
+
+#: Input bytes that earn a local worker process its start: spawning one and importing numpy and
+#: tweenkit costs ~0.3-0.5 s of a core, what this process needs for ~8 MB of glTF (the 44 corpus
+#: files, 6 MB, took 0.87 s in one process and 1.66 s with two workers).
+WORKER_BYTES = 8 << 20
+
+
+def workers_for(items, jobs: int) -> int:
+    """Local worker processes for ``items``: at most ``jobs`` and one per item, and, when the items
+    are paths, one per :data:`WORKER_BYTES` of input (at least one: then the batch runs in this
+    process, which is never slower than starting a worker). Items of unknown cost (not paths)
+    get ``jobs``."""
+    n = min(int(jobs), len(items))
+    total = sum(file_cost(x) for x in items)
+    if total and n > 1:
+        n = min(n, max(1, total // WORKER_BYTES))
+    return max(n, 1)
 
 
 def _by_cost(items) -> list[int]:

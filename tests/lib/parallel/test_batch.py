@@ -80,8 +80,10 @@ def test_results_keep_the_input_order_in_process_and_in_workers():
     assert seen[0][2] is None and sorted(i for _, _, i in seen[1:]) == items
 
 
-def test_check_file_results_are_identical_with_two_workers(assets):
+def test_check_file_results_are_identical_with_two_workers(assets, monkeypatch):
     from tweenkit.pipelines.inputs import expand
+
+    monkeypatch.setattr(batch, "WORKER_BYTES", 1)   # small files: workers all the same
 
     files, missing = expand([assets])
     assert len(files) == 4 and not missing
@@ -93,6 +95,21 @@ def test_check_file_results_are_identical_with_two_workers(assets):
     assert [Path(r.file).name for r in one] == ["broken.gltf", "flip_demo.gltf", "gimbal_demo.gltf", "tank.gltf"]
     assert one[0].status == "error" and one[3].status == "failed"  # 5 fps costs the tank 9 degrees
     assert json.dumps([r.to_dict() for r in one]) == json.dumps([r.to_dict() for r in two])
+
+
+def test_workers_are_sized_to_the_work(assets, monkeypatch):
+    from tweenkit.pipelines.inputs import expand
+
+    files, _ = expand([assets])
+    assert batch.workers_for(files, 2) == 1          # a few KB: one process is faster
+    assert batch.workers_for(list(range(9)), 2) == 2  # cost unknown: as asked
+    assert batch.workers_for([files[0]], 4) == 1
+    monkeypatch.setattr(batch, "WORKER_BYTES", 1)
+    assert batch.workers_for(files, 2) == 2 and batch.workers_for(files, 8) == len(files)
+    stats = batch.BatchStats()
+    monkeypatch.undo()
+    batch.run(batch.file_cost, files, jobs=2, stats=stats)
+    assert stats.backend == "serial" and stats.workers == 1
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
