@@ -114,6 +114,7 @@ from tweenkit.model.pose import channel_map, world_matrices
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.operations.reduce_channel import GREEDY_MARGIN, ChannelSearch
+from tweenkit.operations.reduce_lockstep import solve_all
 
 #: Paths that have a per-channel bound, their option and unit.
 PATH_BOUND = {"rotation": ("max_angle", "deg"), "translation": ("max_translation", "units"),
@@ -343,9 +344,10 @@ class _AnimationJob:
                     cache[k] = w
                 else:
                     w.bound = bounds[k]
-            w.solve(self.opts.keep_constant)
-            w.finish()
             works.append(w)
+        solve_all(works, self.opts.keep_constant)
+        for w in works:
+            w.finish()
         self._keep_range(works)
         self._verify(works)
         return works

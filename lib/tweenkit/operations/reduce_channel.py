@@ -10,6 +10,7 @@ import numpy as np
 
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
+from tweenkit.model.sampling import dense_times
 
 #: Denominator floor (scene units) of the relative scale error, so zero scale stays finite.
 SCALE_FLOOR = 1e-6
@@ -85,13 +86,17 @@ def _slerp_within(a: np.ndarray, b: np.ndarray, ma: np.ndarray, mb: np.ndarray, 
     return bool(np.all(np.einsum("ij,ij->i", x[:, :3], x[:, :3]) <= tan2 * (w * w)))
 
 
-def _greedy(n: int, ok) -> list[int]:
-    """Indices ``0 = k_0 < k_1 < ... = n - 1`` where each ``[k_m, k_{m+1}]`` passes ``ok``
-    (neighbours ``i, i + 1`` are taken when nothing longer passes).
+def greedy_steps(n: int):
+    """The greedy search over candidates ``0 .. n - 1`` as a generator: it yields the segment
+    tests ``(i, j)`` it needs and is sent each answer (True: the chord from ``i`` to ``j``
+    passes); it returns the kept indices ``0 = k_0 < k_1 < ... = n - 1`` (neighbours ``i,
+    i + 1`` are taken when nothing longer passes).
 
     From each kept index the furthest passing index is found by exponential
     search (seeded with the previous segment's length) then bisection. Only
-    the chosen segments need to pass; ``ok`` need not be monotone.
+    the chosen segments need to pass; the test need not be monotone. A generator, so
+    :mod:`tweenkit.operations.reduce_lockstep` can run many channels' searches at once and
+    answer their tests in one vectorized pass; :func:`_greedy` answers them one by one.
     """
     kept = [0]
     i, guess = 0, 1
@@ -101,7 +106,7 @@ def _greedy(n: int, ok) -> list[int]:
         step = max(guess, 2)
         while lo < last:
             j = min(i + step, last)
-            if ok(i, j):
+            if (yield i, j):
                 lo = j
                 step *= 2
             else:
@@ -110,7 +115,7 @@ def _greedy(n: int, ok) -> list[int]:
         if hi is not None:
             while hi - lo > 1:
                 mid = (lo + hi) // 2
-                if ok(i, mid):
+                if (yield i, mid):
                     lo = mid
                 else:
                     hi = mid
@@ -118,6 +123,27 @@ def _greedy(n: int, ok) -> list[int]:
         guess = lo - i
         i = lo
     return kept
+
+
+def drive(steps, ok) -> list[int]:
+    """Run a :func:`greedy_steps` generator to its end, answering each test with ``ok(i, j)``."""
+    try:
+        i, j = next(steps)
+        while True:
+            i, j = steps.send(ok(i, j))
+    except StopIteration as stop:
+        return stop.value
+
+
+def _member(sorted_values: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Which of ``x`` occur in the sorted array ``sorted_values``."""
+    k = np.minimum(np.searchsorted(sorted_values, x), max(len(sorted_values) - 1, 0))
+    return sorted_values[k] == x if len(sorted_values) else np.zeros(len(x), dtype=bool)
+
+
+def _greedy(n: int, ok) -> list[int]:
+    """The kept indices of :func:`greedy_steps` with the test ``ok(i, j)``."""
+    return drive(greedy_steps(n), ok)
 
 
 # --------------------------------------------------------------------------- one channel
@@ -134,7 +160,8 @@ class ChannelSearch:
         self.rest = None if rest is None else np.asarray(rest, dtype=np.float64)
         self.step = self.src.interpolation == "STEP"
         self.refinable = self.src.interpolation == "CUBICSPLINE"
-        self.s0 = s0
+        self.part = s0   # the part's dense set (shared by its channels, not copied)
+        self.s0 = self._search_samples(s0)
         self.bound = bound
         self.action = "kept"
         self.reason = None  # why a bounded channel was kept unchanged: "spline" or "resolution"
@@ -144,10 +171,26 @@ class ChannelSearch:
         self._cache: dict = {}
         self._cm = None
         self._ver = None
+        self._ver_extra = None
+        self.pos = None   # where each candidate time falls in ``st`` (during a search)
         if bound is not None:
             self._candidates()
         else:
             self._set_samples()
+
+    def _search_samples(self, s0: np.ndarray) -> np.ndarray:
+        """The dense set the search runs on: this channel's own keys (and its reference's),
+        their midpoints and the 240 Hz grid of ``s0`` (the part's dense set, seconds).
+
+        The other channels' keys in ``s0`` say nothing about this curve (a part of a large
+        animation holds tens of thousands of them, five times this channel's samples); the
+        verification samples the whole measure set, so the bound holds as ``measure`` checks it."""
+        if len(s0) < 2:
+            return s0
+        keys = [self.src.times]
+        if self.ref is not None and self.ref is not self.src:
+            keys.append(self.ref.times)
+        return dense_times(keys, start=float(s0[0]), end=float(s0[-1]))
 
     # -- reference values
     def ref_at(self, t: np.ndarray) -> np.ndarray:
@@ -221,26 +264,43 @@ class ChannelSearch:
     # -- solving
     def solve(self, keep_constant: bool):
         """Choose the keys for the current bound (no verification yet)."""
+        steps = self.start_solve(keep_constant)
+        if steps is not None:
+            self.end_solve(drive(steps, self.test))
+
+    def start_solve(self, keep_constant: bool):
+        """:meth:`solve` up to the greedy search: None when the outcome is settled (no bound,
+        a bound solved before, a constant channel), else the search's :func:`greedy_steps`
+        generator, whose tests :meth:`test` answers; its result goes to :meth:`end_solve`."""
         if self.bound is None:
             self.action, self.track = "kept", self.src
-            return
+            return None
         self.reason = None
         key = float(self.bound)
         if key in self._cache:
             self.action, self.kept = self._cache[key]
             self._build()
-            return
+            return None
         target = self._target()
         if _errors(self.path, self.sr, self.cv[0]).max() <= target:
             droppable = (not keep_constant and self.rest is not None
                          and _errors(self.path, self.sr, self.rest).max() <= target)
             self.action = "dropped" if droppable else "constant"
             self.kept = np.array([0])
-        else:
-            pos = np.searchsorted(self.st, self.ct)
-            kept = _greedy(len(self.ct), lambda i, j: self._ok(i, j, pos, target))
-            self.action, self.kept = "reduced", np.asarray(kept)
-        self._cache[key] = (self.action, self.kept)
+            self._cache[key] = (self.action, self.kept)
+            self._build()
+            return None
+        self.pos = np.searchsorted(self.st, self.ct)
+        return greedy_steps(len(self.ct))
+
+    def test(self, i: int, j: int) -> bool:
+        """The greedy's segment test at the current bound (after :meth:`start_solve`)."""
+        return self._ok(i, j, self.pos, self._target())
+
+    def end_solve(self, kept: list[int]):
+        """Keep the candidates ``kept`` that the greedy search chose."""
+        self.action, self.kept = "reduced", np.asarray(kept)
+        self._cache[float(self.bound)] = (self.action, self.kept)
         self._build()
 
     def _build(self):
@@ -264,8 +324,8 @@ class ChannelSearch:
     def release(self) -> None:
         """Drop the sample and candidate arrays once the result is final; a part of a large
         animation is done before the next one starts, and only the outcome is reported."""
-        self.st = self.sr = self.ct = self.cv = self.s0 = None
-        self._cm = self._ver = None
+        self.st = self.sr = self.ct = self.cv = self.s0 = self.pos = self.part = None
+        self._cm = self._ver = self._ver_extra = None
         self._cache = {}
 
     def finish(self) -> bool:
@@ -331,10 +391,27 @@ class ChannelSearch:
             e_st = self.errors_on(self.st, self.sr)
             self._ver = (state, e_st)
         extra = np.setdiff1d(extra, self.st, assume_unique=True)
-        e_x = self.errors_on(extra, self.ref_at(extra)) if len(extra) else np.zeros(0)
+        # The measure set is mostly other channels' samples, the same from pass to pass: its
+        # errors are kept while this channel's keys stay the same.
+        seen = self._ver_extra
+        if seen is not None and seen[0] is state[0] and seen[2] == state[2] and np.array_equal(seen[1], extra):
+            e_x = seen[3]
+        else:
+            e_x = self.errors_on(extra, self.ref_at(extra)) if len(extra) else np.zeros(0)
+            self._ver_extra = (state[0], extra, state[2], e_x)
         t = np.concatenate([self.st, extra])
         e = np.concatenate([e_st, e_x])
         i = int(np.argmax(e))
+        ties = np.flatnonzero(e == e[i])
+        if len(ties) > 1:
+            # Equal errors: the earliest on the part's dense set or a candidate time, else the
+            # earliest of the rest (the time reported since the search ran on the part's set).
+            tt = t[ties]
+            first = _member(self.part, tt)
+            if getattr(self, "ct", None) is not None:   # unbounded channels have no candidates
+                first |= _member(self.ct, tt)
+            pick = ties[first] if first.any() else ties
+            i = int(pick[np.argmin(t[pick])])
         self.max_error, self.error_time = float(e[i]), float(t[i])
         if self.bound is None or self.action == "kept":
             # The source against itself is exact; what is measured is rounding (~1e-14°).
