@@ -1,24 +1,33 @@
 #!/usr/bin/env python3
 """Performance harness: tweenkit against its peers, side by side, in one run.
 
-    python tests/bench/bench_perf.py [--runs 5] [--work DIR] [--skip-scaling] [--this-python]
+    python tests/bench/bench_perf.py [--runs 5] [--p5-runs 3] [--work DIR] [--skip-p5] [--skip-scaling]
+                                     [--json FILE] [--this-python]
 
-It generates the cases with shared/bench/make_scene.py, installs or locates
-the peers (npm gltfpack 1.3 and the Khronos gltf-validator), runs each peer
-and tweenkit alternately ``--runs`` times and prints medians and ratios:
+It generates the cases with shared/bench/make_scene.py, locates or installs the
+peers (native gltfpack, Debian's package, installed with apt when missing;
+npm's WebAssembly gltfpack 1.3, the Khronos gltf-validator and glTF-Transform
+from tests/validator), runs each peer and tweenkit alternately and prints
+medians, each ratio beside its target:
 
 * P1 (200 nodes x 5000 keys, 60 s) and P2 (5000 nodes x 100 keys, 10 s,
-  translations) resampled to 30 fps: wall time and peak RSS of the whole
-  process, ``gltfpack -af 30 -noq`` vs ``tweenkit resample --fps 30``, and
-  the "floor" (floor.py: start Python, import numpy, read the input, parse
-  its JSON, write tweenkit's output size atomically with fsync; no work);
-* that the P1 and P2 outputs pass the validator and that their rotation keys
-  lie on the source's spec curve;
-* ``tweenkit check`` over the corpus glTF files in one process vs the
-  validator over the same files in one node process;
-* the slerp kernel's throughput (output keys/s, one core);
-* ``tweenkit --help`` start-up time;
-* a scaling table (10x, 100x, 1000x keys and channels).
+  translations) resampled to 30 fps: whole-process wall time and peak RSS,
+  ``gltfpack -af 30 -noq`` (native, and npm's build as a second column) vs
+  ``tweenkit resample --fps 30``, and the "floor" (floor.py);
+* the corpus batch: one ``tweenkit resample CORPUS -o DIR --fps 30`` against a
+  loop of native gltfpack over the same files, and ``--jobs 2`` / ``--jobs 0``
+  against ``--jobs 1``;
+* P5 (500 nodes x 2000 keys, 60 s, translations; 32 MB) through every
+  command: ``check``, ``compare`` (against tweenkit's 30 fps resample) and
+  ``gimbal`` against the validator on the same file; ``reduce`` against
+  glTF-Transform ``resample`` at the error glTF-Transform's default reaches;
+  ``convert`` to .usdc against the validator, with peak RSS against the
+  input's size;
+* that the timed P1 and P2 outputs pass the validator and lie on the source's
+  spec curve;
+* ``tweenkit check`` over the corpus vs the validator over the same files;
+* the slerp kernel's throughput, ``tweenkit --help`` start-up time;
+* a scaling table per command (1x to 1000x keys and channels, in-process).
 
 tweenkit is timed as users run it: this checkout ``pip install``-ed into a
 venv under the work folder (see :func:`install_tweenkit`); ``--this-python``
@@ -45,6 +54,14 @@ SHARED = Path(os.environ.get("TWEENKIT_SHARED", ROOT.parent / "shared"))
 VALIDATOR = ROOT / "tests" / "validator"
 
 
+#: Commands (by executable) whose nonzero exits are expected: the shell loop over gltfpack
+#: goes on past files gltfpack refuses.
+ALLOW_FAIL: dict[str, bool] = {"sh": True}
+#: Budget for the P5 commands (``--max-samples``): P5 is past the default on purpose.
+P5_SAMPLES = "10000000000"
+
+#: Native gltfpack's command; set by main().
+NATIVE: list[str] = []
 #: The tweenkit command under test; set by main() (an installed copy unless --this-python).
 TWEENKIT: list[str] = []
 
@@ -69,7 +86,7 @@ def install_tweenkit(work: Path) -> list[str]:
     py = venv / "bin" / "python"
     if not py.exists():
         subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-        subprocess.run([str(py), "-m", "pip", "install", "-q", str(ROOT)], check=True, capture_output=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", f"{ROOT}[usd]"], check=True, capture_output=True)  # convert needs usd-core
     else:
         subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--force-reinstall", str(ROOT)],
                        check=True, capture_output=True)
@@ -85,27 +102,48 @@ def floor_python() -> str:
     return sys.executable
 
 
-def ensure_gltfpack(work: Path) -> list[str]:
-    found = shutil.which("gltfpack")
-    if found:
+def native_gltfpack() -> list[str]:
+    """Debian's native gltfpack (package ``gltfpack``), installed with apt when missing."""
+    found = shutil.which("gltfpack", path="/usr/bin:/usr/local/bin") or shutil.which("gltfpack")
+    if found and "node_modules" not in found:
         return [found]
-    local = work / "node" / "node_modules" / ".bin" / "gltfpack"
-    if not local.exists():
-        (work / "node").mkdir(parents=True, exist_ok=True)
-        subprocess.run(["npm", "install", "--prefix", str(work / "node"), "--no-audit", "--no-fund",
-                        "--no-package-lock", "gltfpack@1.3.0"], check=True, capture_output=True)
-    return [str(local)]
+    if os.geteuid() == 0 and shutil.which("apt-get"):
+        subprocess.run(["apt-get", "install", "-y", "-q", "gltfpack"], check=True, capture_output=True)
+        return ["/usr/bin/gltfpack"]
+    raise SystemExit("bench_perf: native gltfpack is needed: apt-get install gltfpack")
+
+
+def npm_gltfpack(work: Path) -> list[str]:
+    """npm's gltfpack 1.3 (WebAssembly): tests/validator's copy, else installed under ``work``."""
+    for local in (VALIDATOR / "node_modules" / ".bin" / "gltfpack",
+                  work / "node" / "node_modules" / ".bin" / "gltfpack"):
+        if local.exists():
+            return [str(local)]
+    (work / "node").mkdir(parents=True, exist_ok=True)
+    subprocess.run(["npm", "install", "--prefix", str(work / "node"), "--no-audit", "--no-fund",
+                    "--no-package-lock", "gltfpack@1.3.0"], check=True, capture_output=True)
+    return [str(work / "node" / "node_modules" / ".bin" / "gltfpack")]
+
+
+def gltf_transform() -> list[str]:
+    """glTF-Transform's CLI, pinned in tests/validator (``npm install --prefix tests/validator``)."""
+    ensure_validator()
+    return [str(VALIDATOR / "node_modules" / ".bin" / "gltf-transform")]
 
 
 def timed(cmd: list[str]) -> tuple[float, float]:
     """Wall seconds and peak RSS (MiB) of one child process."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    # stderr to a file, not a pipe: a command that writes more than a pipe holds (reduce's
+    # per-channel lines on P5) would block until it is read, and it is read after the wait.
+    with tempfile.TemporaryFile() as log:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, stdin=subprocess.DEVNULL)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        log.seek(0)
+        err = log.read().decode(errors="replace")
     code = os.waitstatus_to_exitcode(status)
-    if code not in (0, 1):
+    if code not in (0, 1) and not ALLOW_FAIL.get(cmd[0]):
         raise RuntimeError(f"{' '.join(cmd)} exited {code}: {err[-500:]}")
     return wall, usage.ru_maxrss / 1024.0
 
@@ -209,32 +247,126 @@ def check_vs_validator(runs: int) -> dict:
     return {"files": len(files), **{k: v[0] for k, v in res.items()}}
 
 
-def scaling(work: Path) -> list[dict]:
+def verdict(ratio: float, target: float) -> str:
+    return f"{ratio:.2f}x (target <= {target:g}x: {'met' if ratio <= target else 'NOT MET'})"
+
+
+def corpus_batch(work: Path, runs: int) -> dict:
+    """One ``tweenkit resample`` over the corpus against a loop of native gltfpack over the same
+    files (a shell loop: one process per file, as gltfpack is run), and ``--jobs`` against
+    ``--jobs 1``."""
+    corpus = SHARED / "corpus" / "gltf"
+    files = sorted(str(p) for p in corpus.rglob("*") if p.suffix in (".gltf", ".glb"))
+    out = work / "corpus_gp"
+    out.mkdir(exist_ok=True)
+    loop = ["sh", "-c", 'i=0; for f in "$@"; do i=$((i+1)); "$0" -i "$f" -o "' + str(out) +
+            '/$i.glb" -af 30 -noq >/dev/null 2>&1; done', NATIVE[0], *files]
+    tk = tweenkit_cmd() + ["resample", str(corpus), "--fps", "30", "--quiet"]
+    cases = {"gltfpack loop": loop}
+    for jobs in ("1", "2", "0"):
+        shutil.rmtree(work / f"corpus_tk{jobs}", ignore_errors=True)
+        cases[f"jobs {jobs}"] = tk + ["-o", str(work / f"corpus_tk{jobs}"), "--jobs", jobs, "--force"]
+    res = alternate(cases, runs)
+    return {"files": len(files), **{k: v[0] for k, v in res.items()}}
+
+
+def p5_cases(work: Path, runs: int) -> dict:
+    """P5 through every command against its peer, alternately, medians (see the module docstring)."""
+    p5 = make(work, "p5.glb", "--nodes", "500", "--keys", "2000", "--duration", "60", "--seed", "5",
+              "--translations")
+    big = ["--max-samples", P5_SAMPLES]
+    res30 = work / "p5_30.glb"
+    if not res30.exists():
+        timed(tweenkit_cmd() + ["resample", str(p5), "-o", str(res30), "--fps", "30"])
+    gt = gltf_transform()
+    gt_out = work / "p5_gltf-transform.glb"
+    gt_rep = work / "p5_gltf-transform.compare.json"
+    if not gt_rep.exists():
+        timed(gt + ["resample", str(p5), str(gt_out)])
+        # The error glTF-Transform's default tolerance reaches, measured as tweenkit measures
+        # it (dense max angle against the source); tweenkit reduce is run at that bound.
+        subprocess.run(tweenkit_cmd() + ["compare", str(p5), str(gt_out), "--format", "json", "-o", str(gt_rep),
+                                         *big], check=True, capture_output=True)
+    gt_err = float(json.loads(gt_rep.read_text())["summary"]["max_angle_deg"])
+    node = shutil.which("node")
+    cases = {
+        "validator": [node, str(VALIDATOR / "validate.js"), str(p5)],
+        "glTF-Transform resample": gt + ["resample", str(p5), str(work / "p5_gt_timed.glb")],
+        "check": tweenkit_cmd() + ["check", str(p5), "--format", "json", "-o", str(work / "p5_check.json"), *big],
+        "compare": tweenkit_cmd() + ["compare", str(p5), str(res30), "--format", "json",
+                                     "-o", str(work / "p5_compare.json"), *big],
+        "gimbal": tweenkit_cmd() + ["gimbal", str(p5), "--format", "csv", "-o", str(work / "p5_gimbal.csv"), *big],
+        "reduce": tweenkit_cmd() + ["reduce", str(p5), "-o", str(work / "p5_reduced.glb"),
+                                    "--max-angle", repr(gt_err), *big],
+        "convert": tweenkit_cmd() + ["convert", str(p5), str(work / "p5.usdc"), *big],
+    }
+    res = alternate(cases, runs)
+    red = json.loads(subprocess.run(tweenkit_cmd() + ["compare", str(p5), str(work / "p5_reduced.glb"),
+                                                      "--format", "json", *big],
+                                    check=True, capture_output=True, text=True).stdout)
+    return {"input_mib": p5.stat().st_size / 2 ** 20, "gltf_transform_error_deg": gt_err,
+            "reduce_error_deg": float(red["summary"]["max_angle_deg"]),
+            **{k: {"s": v[0], "mib": v[1]} for k, v in res.items()}}
+
+
+#: The scaling cases: (label, channels, keys per channel); every command runs on each.
+SCALES = (("keys 1x", 10, 100), ("keys 10x", 10, 1000), ("keys 100x", 10, 10000), ("keys 1000x", 10, 100000),
+          ("channels 10x", 100, 100), ("channels 100x", 1000, 100), ("channels 1000x", 10000, 100))
+
+#: One command's work in-process (load included, start-up not), by name: ``go(src, out)``.
+SCALING_CODE = {
+    "resample": "n,_=tk.resample(tk.load(src), tk.ResampleOptions(fps=30)); tk.save(n, out)",
+    "check": "tk.check_file(src)",
+    "compare": "tk.measure(tk.load(src), tk.load(ref))",
+    "gimbal": "tk.find_gimbal(tk.load(src))",
+    "reduce": "tk.reduce_scene(tk.load(src))",
+    "convert": "from tweenkit.pipelines.convert import convert; convert(src, out_usd)",
+}
+
+
+def scaling(work: Path, commands=tuple(SCALING_CODE)) -> list[dict]:
+    """Seconds per command and case, in one process after a warm-up pass (lazy imports), so
+    the work is isolated from start-up; the best of 3."""
     rows = []
-    for label, nodes, keys in (("keys 1x", 10, 100), ("keys 10x", 10, 1000), ("keys 100x", 10, 10000),
-                               ("keys 1000x", 10, 100000), ("channels 10x", 100, 100),
-                               ("channels 100x", 1000, 100), ("channels 1000x", 10000, 100)):
+    for label, nodes, keys in SCALES:
         src = make(work, f"scale_{nodes}_{keys}.glb", "--nodes", str(nodes), "--keys", str(keys),
                    "--duration", str(max(10.0, keys / 30.0)))
-        out = work / "scale_out.glb"
-        # In-process timing of load + resample + save, after one warm-up pass (lazy imports),
-        # isolates the work from start-up.
-        code = ("import time,sys; import tweenkit as tk\n"
-                "def go():\n"
-                "    s=tk.load(sys.argv[1]); n,_=tk.resample(s, tk.ResampleOptions(fps=30)); tk.save(n, sys.argv[2])\n"
-                "go(); t=time.perf_counter(); go(); print(time.perf_counter()-t)")
-        secs = min(float(subprocess.run([sys.executable, "-c", code, str(src), str(out)], check=True,
-                                        capture_output=True, text=True).stdout) for _ in range(3))
-        rows.append({"case": label, "channels": nodes, "keys_per_channel": keys,
-                     "seconds": secs, "us_per_input_key": 1e6 * secs / (nodes * keys)})
+        ref = work / f"scale_{nodes}_{keys}_30.glb"
+        if not ref.exists():
+            timed(tweenkit_cmd() + ["resample", str(src), "-o", str(ref), "--fps", "30"])
+        for cmd in commands:
+            # Warm-up on the smallest scene (lazy imports), then the best of 3 runs, or one run
+            # when the first takes over 2 s (the big cases; their noise is small beside them).
+            code = ("import time,sys; import tweenkit as tk, tweenkit.budget as B\n"
+                    "small, src, ref, out, out_usd = sys.argv[1:6]\n"
+                    "def go(src, ref):\n"
+                    f"    {SCALING_CODE[cmd]}\n"
+                    "with B.limit(10**11):\n"
+                    "    go(small, small); best=1e9\n"
+                    "    for _ in range(3):\n"
+                    "        t=time.perf_counter(); go(src, ref); best=min(best, time.perf_counter()-t)\n"
+                    "        if best > 2: break\n"
+                    "print(best)")
+            small = work / "scale_10_100.glb"
+            proc = subprocess.run([floor_python(), "-c", code, str(small), str(src), str(ref),
+                                   str(work / "scale_out.glb"), str(work / "scale_out.usdc")],
+                                  capture_output=True, text=True)
+            secs = float(proc.stdout.split()[-1]) if proc.returncode == 0 and proc.stdout.strip() else float("nan")
+            rows.append({"command": cmd, "case": label, "channels": nodes, "keys_per_channel": keys,
+                         "seconds": secs, "us_per_input_key": 1e6 * secs / (nodes * keys),
+                         "error": None if proc.returncode == 0 else proc.stderr.strip().splitlines()[-1:]})
     return rows
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--p5-runs", type=int, default=3, help="alternating runs of the P5 cases (slow)")
     ap.add_argument("--work", type=Path, default=None, help="cache folder for generated scenes and peers")
+    ap.add_argument("--skip-p5", action="store_true")
     ap.add_argument("--skip-scaling", action="store_true")
+    ap.add_argument("--scaling-commands", default=",".join(SCALING_CODE),
+                    help="comma-separated commands of the scaling table")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     ap.add_argument("--this-python", action="store_true",
                     help="time the tweenkit of this interpreter instead of a fresh installed copy")
@@ -243,7 +375,8 @@ def main(argv=None) -> int:
     work.mkdir(parents=True, exist_ok=True)
     if not a.this_python:
         TWEENKIT[:] = install_tweenkit(work)
-    gltfpack = ensure_gltfpack(work)
+    NATIVE[:] = native_gltfpack()
+    npm = npm_gltfpack(work)
     p1 = make(work, "p1.glb", "--nodes", "200", "--keys", "5000", "--duration", "60")
     p2 = make(work, "p2.glb", "--nodes", "5000", "--keys", "100", "--duration", "10", "--translations")
     figures = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
@@ -254,22 +387,52 @@ def main(argv=None) -> int:
         timed(resample)   # warm-up, and the output size the floor writes
         floor = [floor_python(), str(ROOT / "tests" / "bench" / "floor.py"), str(src),
                  str((work / f"{name}_tk.glb").stat().st_size), str(work / f"{name}_floor.glb")]
-        res = alternate({"gltfpack": gltfpack + ["-i", str(src), "-o", str(work / f"{name}_gp.glb"), "-af", "30", "-noq"],
-                         "tweenkit": resample, "floor": floor}, a.runs)
-        (gw, gm), (tw, tm), (fw, _) = res["gltfpack"], res["tweenkit"], res["floor"]
-        figures[name] = {"gltfpack_s": gw, "gltfpack_mib": gm, "tweenkit_s": tw, "tweenkit_mib": tm,
-                         "time_ratio": tw / gw, "memory_ratio": tm / gm, "floor_s": fw, "floor_ratio": fw / gw}
-        print(f"{name}: gltfpack {gw:.3f} s {gm:.0f} MiB | tweenkit {tw:.3f} s {tm:.0f} MiB | "
-              f"time {tw / gw:.2f}x, memory {tm / gm:.2f}x | floor {fw:.3f} s ({fw / gw:.2f}x)")
+        pack = ["-i", str(src), "-o", str(work / f"{name}_gp.glb"), "-af", "30", "-noq"]
+        res = alternate({"native": NATIVE + pack, "npm": npm + pack, "tweenkit": resample, "floor": floor}, a.runs)
+        (gw, gm), (nw, nm), (tw, tm), (fw, _) = res["native"], res["npm"], res["tweenkit"], res["floor"]
+        figures[name] = {"native_s": gw, "native_mib": gm, "npm_s": nw, "npm_mib": nm, "tweenkit_s": tw,
+                         "tweenkit_mib": tm, "ratio_native": tw / gw, "ratio_npm": tw / nw,
+                         "memory_ratio_native": tm / gm, "floor_s": fw, "floor_ratio_native": fw / gw}
+        line = (f"{name}: native gltfpack {gw:.3f} s {gm:.0f} MiB | npm gltfpack {nw:.3f} s {nm:.0f} MiB | "
+                f"tweenkit {tw:.3f} s {tm:.0f} MiB | floor {fw:.3f} s ({fw / gw:.2f}x native)\n")
+        if name == "P1":
+            line += f"  P1 vs npm: {verdict(tw / nw, 1.0)}; P1 vs native: {verdict(tw / gw, 2.0)}"
+        else:
+            line += f"  P2 vs native: {verdict(tw / gw, 1.0)} (vs npm {tw / nw:.2f}x)"
+        print(line)
     ok = verify_outputs({name: (src, work / f"{name}_tk.glb") for name, src in (("P1", p1), ("P2", p2))})
     figures["outputs"] = ok
     for name, v in ok.items():
         print(f"{name} output: {v['validator_errors']} validator errors, {v['validator_warnings']} warnings; "
               f"keys within {v['max_key_angle_deg']:.2e} deg of the source's spec curve")
+    cb = corpus_batch(work, a.runs)
+    figures["corpus_batch"] = cb
+    print(f"corpus batch ({cb['files']} files): native gltfpack loop {cb['gltfpack loop']:.2f} s | tweenkit "
+          f"--jobs 1 {cb['jobs 1']:.2f} s, --jobs 2 {cb['jobs 2']:.2f} s, --jobs 0 {cb['jobs 0']:.2f} s\n"
+          f"  one run vs native loop: {verdict(cb['jobs 1'] / cb['gltfpack loop'], 1.0)}\n"
+          f"  --jobs 2 vs --jobs 1: {verdict(cb['jobs 2'] / cb['jobs 1'], 1.0)}; "
+          f"--jobs 0 vs --jobs 1: {verdict(cb['jobs 0'] / cb['jobs 1'], 1.0)}")
     cv = check_vs_validator(a.runs)
     figures["check"] = {**cv, "ratio": cv["tweenkit check"] / cv["validator"]}
     print(f"check over {cv['files']} corpus files: validator {cv['validator']:.2f} s | tweenkit check "
           f"{cv['tweenkit check']:.2f} s | {figures['check']['ratio']:.2f}x")
+    if not a.skip_p5:
+        p5 = p5_cases(work, a.p5_runs)
+        figures["P5"] = p5
+        v, g = p5["validator"]["s"], p5["glTF-Transform resample"]["s"]
+        print(f"P5 ({p5['input_mib']:.0f} MiB): validator {v:.2f} s | glTF-Transform resample {g:.2f} s "
+              f"(reaches {p5['gltf_transform_error_deg']:.4g} deg)")
+        for cmd, peer, target in (("check", v, 2.0), ("compare", v, 2.0), ("gimbal", v, 1.0),
+                                  ("reduce", g, 1.0), ("convert", v, 2.0)):
+            r = p5[cmd]
+            extra = ""
+            if cmd == "reduce":
+                extra = (f"; error {p5['reduce_error_deg']:.4g} deg vs glTF-Transform's "
+                         f"{p5['gltf_transform_error_deg']:.4g} deg")
+            if cmd == "convert":
+                m = r["mib"] / p5["input_mib"]
+                extra = f"; peak memory {r['mib']:.0f} MiB = {verdict(m, 3.0)} the input's size"
+            print(f"  P5 {cmd}: {r['s']:.2f} s, {r['mib']:.0f} MiB: {verdict(r['s'] / peer, target)}{extra}")
     k = kernel_throughput()
     figures["kernel"] = k
     print(f"slerp kernel {k['slerp_kernel_keys_per_s'] / 1e6:.1f} M keys/s; batched resample "
@@ -278,12 +441,12 @@ def main(argv=None) -> int:
     figures["help_s"] = h
     print(f"tweenkit --help: {h:.3f} s")
     if not a.skip_scaling:
-        rows = scaling(work)
+        rows = scaling(work, tuple(c for c in a.scaling_commands.split(",") if c))
         figures["scaling"] = rows
-        print(f"{'case':16} {'channels':>8} {'keys/ch':>8} {'seconds':>9} {'us/key':>8}")
+        print(f"{'command':9} {'case':16} {'channels':>8} {'keys/ch':>8} {'seconds':>9} {'us/key':>8}")
         for r in rows:
-            print(f"{r['case']:16} {r['channels']:8d} {r['keys_per_channel']:8d} {r['seconds']:9.3f} "
-                  f"{r['us_per_input_key']:8.3f}")
+            print(f"{r['command']:9} {r['case']:16} {r['channels']:8d} {r['keys_per_channel']:8d} "
+                  f"{r['seconds']:9.3f} {r['us_per_input_key']:8.3f}" + (f"  {r['error']}" if r["error"] else ""))
     if a.json:
         a.json.write_text(json.dumps(figures, indent=2))
     return 0
