@@ -159,23 +159,6 @@ def time_codes(seconds: np.ndarray, tcps: float) -> np.ndarray:
 # Authoring in the output layer
 
 
-def set_time_samples(pxr, attr, codes: np.ndarray, values) -> None:
-    """Author ``values`` (one per time code: Gf values or Vt arrays, or a Vt array with one
-    element per code) as the time samples of the stage attribute ``attr``.
-
-    Written at the Sdf level, in the edit target's layer, inside one ``Sdf.ChangeBlock``:
-    ``UsdAttribute.Set`` per sample sends a change notice each time, which cost ~2 µs per
-    sample of a 32 MB take (tens of seconds). The attribute must already be authored in that
-    layer (``Add*Op`` and ``Create*Attr`` do that). Time codes are USD time codes.
-    """
-    layer = attr.GetStage().GetEditTarget().GetLayer()
-    path = attr.GetPath()
-    with pxr.Sdf.ChangeBlock():
-        for c, v in zip(np.asarray(codes, dtype=np.float64).tolist(), values):
-            layer.SetTimeSample(path, c, v)
-
-
-
 class _Author:
     def __init__(self, pxr, layer, doc: UsdDocument):
         self.pxr = pxr
