@@ -153,10 +153,11 @@ def test_output_file(tmp_path, capsys):
 
 def test_plot_writes_one_png_per_flagged_channel(tmp_path, capsys, folder):
     plots = tmp_path / "plots" / "deeper"
-    code, rep, err = run_json(capsys, folder, "--order", "all", "--plot", plots)
+    # One order keeps it to a few plots (~0.5 s each); --order all is the same code per order.
+    code, rep, err = run_json(capsys, folder, "--order", "XYZ", "--plot", plots)
     flagged = [(Path(f["file"]).stem, c) for f in rep["files"] for c in f["channels"] if c["flagged"]]
     pngs = sorted(plots.glob("*.png"))
-    assert len(pngs) == len(flagged) >= 5 and f"wrote {len(pngs)} plot(s)" in err
+    assert len(pngs) == len(flagged) >= 3 and f"wrote {len(pngs)} plot(s)" in err
     assert {p.name for p in pngs} == {f"{stem}__{c['animation']}__{c['node']}__{c['order']}.png"
                                       for stem, c in flagged}
     import matplotlib.image
