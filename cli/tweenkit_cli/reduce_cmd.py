@@ -47,14 +47,11 @@ def radians_of(max_angle):
     checks a user should read in degrees (a number, not negative, below 180)."""
     import math
 
-    from tweenkit import UsageError
+    from tweenkit.pipelines.check import check_thresholds
 
     if max_angle is None:
         return None
-    if not math.isfinite(max_angle) or max_angle < 0:
-        raise UsageError(f"--max-angle must be a non-negative number of degrees, got {max_angle!r}")
-    if max_angle >= 180:
-        raise UsageError(f"--max-angle must be below 180 degrees, got {max_angle!r}")
+    check_thresholds(max_angle=max_angle)
     return math.radians(max_angle)
 
 
