@@ -105,8 +105,6 @@ def write_plots(result: GimbalFileResult, folder: Path, taken=()) -> list[Path]:
     if len(result.pngs) != len(flagged):
         raise ValueError(f"Expected one PNG per flagged finding ({len(flagged)}), got {len(result.pngs)}.")
     folder = Path(folder)
-    # Missing folders are made by the command's transaction, and removed again if it fails.
-    root = next(p for p in [folder, *folder.parents] if p.is_dir()) if folder.parents else Path(".")
     taken = set(taken)
     out = []
     for f, png in zip(flagged, result.pngs):
@@ -117,7 +115,7 @@ def write_plots(result: GimbalFileResult, folder: Path, taken=()) -> list[Path]:
             n += 1
         taken.add(name)
         out.append((folder / name, png))
-    write_atomically(out, root=root)
+    write_atomically(out)  # missing folders are made, and removed again if the command fails
     return [p for p, _ in out]
 
 
