@@ -80,6 +80,7 @@ from tweenkit.io.usd_curves import (
     matrix_trs,
 )
 from tweenkit.io.usd_blendshapes import weight_track
+from tweenkit.io.usd_clips import read_clips
 from tweenkit.io.usd_diagnostics import captured
 from tweenkit.io.usd_stage import (
     XFORM_ANIMATION,
@@ -543,6 +544,16 @@ def xform_animation(scene) -> Animation:
             if prim.IsA(pxr.UsdGeom.Xformable):
                 b.xformable(prim)
     return b.xform
+
+
+def every_clip(scene):
+    """``scene`` with one Xform animation per clip when its stage is one ``tweenkit convert``
+    wrote with several glTF animations (the variant set ``animation``,
+    :func:`tweenkit.io.usd_clips.read_clips`), named by the clips' glTF names; any other
+    scene, glTF included, as it is."""
+    if scene.format != "usd":
+        return scene
+    return read_clips(pxr_modules(), scene, xform_animation)
 
 
 def _bound_skeletons(pxr, stage) -> dict[str, list[str]]:

@@ -6,9 +6,7 @@ import fnmatch
 import time
 from dataclasses import dataclass, field
 
-from tweenkit.io.usd_clips import read_clips
-from tweenkit.io.usd_read import xform_animation
-from tweenkit.io.usd_stage import pxr_modules
+from tweenkit.io.usd_read import every_clip
 from tweenkit.measurement.metrics import geometry_notes, measure
 from tweenkit.measurement.ranking import worst_first
 from tweenkit.operations.repair import load_checked
@@ -28,14 +26,6 @@ class Compared:
     notes: list = field(default_factory=list)
 
 
-def _every_clip(scene):
-    """A USD stage ``tweenkit convert`` wrote with several clips (the variant set ``animation``)
-    has one Xform animation per clip, by its glTF name; any other scene as it is."""
-    if scene.format != "usd":
-        return scene
-    return read_clips(pxr_modules(), scene, xform_animation)
-
-
 def compare_files(reference, candidate, *, shell_distance: float | None = None, force: bool = False,
                   html: bool = False, plot_top: int = 20, progress=None, ignore_unmatched=()) -> Compared:
     """Measure ``candidate`` against ``reference`` (angles, shell distance in scene units, skinned
@@ -44,7 +34,7 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     in ``data["unmatched"]``; those of nodes matching a pattern of ``ignore_unmatched`` (fnmatch,
     on the node's name) are marked ``ignored`` and not counted in ``summary["unmatched"]``."""
     t0 = time.perf_counter()
-    ref, cand = (_every_clip(load_checked(p, force=force)[0]) for p in (reference, candidate))
+    ref, cand = (every_clip(load_checked(p, force=force)[0]) for p in (reference, candidate))
     data = measure(ref, cand, shell_distance=shell_distance).to_dict()
     for u in data["unmatched"]:
         u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in ignore_unmatched)

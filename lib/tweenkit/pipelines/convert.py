@@ -84,10 +84,9 @@ from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
 from tweenkit.io.files import WriteResult, same_file
 from tweenkit.io.gltf_from_usd import gltf_from_usd
 from tweenkit.io.gltf_write import write_document
-from tweenkit.io.usd_clips import read_clips
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
 from tweenkit.io.usd_from_gltf import stage_from_gltf
-from tweenkit.io.usd_read import xform_animation
+from tweenkit.io.usd_read import every_clip
 from tweenkit.io.usd_stage import pxr_modules
 from tweenkit.io.usd_write import export_bytes, write_output
 from tweenkit.operations.repair import load_checked, repair_notes
@@ -120,8 +119,7 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
         resampling = ResampleOptions(fps=fps).validated()   # before the input is read
 
     scene, repairs = load_checked(src, force=force)
-    if in_fmt == "usd":
-        scene = read_clips(pxr_modules(), scene, xform_animation)  # one Xform animation per clip variant
+    scene = every_clip(scene)  # a USD stage with clip variants: one Xform animation per clip
     if resampling is not None and scene.animations:
         scene, _ = resample(scene, resampling)
 
