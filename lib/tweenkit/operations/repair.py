@@ -198,14 +198,13 @@ def repair_scene(scene, findings=(), *, flips: bool = False):
                                      (BYTESTRIDE, "", "written without byteStride")):
                 if (anim.index, s) in rewrite[code]:
                     accessors = rewrite[code][(anim.index, s)]
-                    notes.append((code, f"/animations/{anim.index}/samplers/{s}{part}", what, accessors))
+                    notes.append((code, f"/animations/{anim.index}/samplers/{s}{part}", what,
+                                  {"accessors": accessors}))
             if notes and track is ch.track:
                 track = _copy(ch.track)
             subject = f"{anim.label} / {scene.node_name(ch.node)} {ch.path}"
-            for code, pointer, what, count in notes:
-                message = f"{scene.path}: {pointer}: {subject}: {what}"
-                repairs.append(Repair(code, pointer, message, accessors=count) if isinstance(count, frozenset)
-                               else Repair(code, pointer, message, count))
+            for code, pointer, what, counts in notes:
+                repairs.append(Repair(code, pointer, f"{scene.path}: {pointer}: {subject}: {what}", **counts))
             channels.append(ch.with_track(track) if track is not ch.track else ch)
         animations.append(type(anim)(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
     if not repairs:
@@ -237,7 +236,8 @@ def _raw_key_lengths(tr: Track, doc) -> np.ndarray | None:
 
 
 def _repair_track(ch, doc, flips: bool):
-    """(track, [(code, pointer, what, count)]) for one channel's rotation repairs."""
+    """(track, [(code, pointer, what, counts)]) for one channel's rotation repairs (``counts``: the
+    :class:`Repair` fields it sets, ``count`` or ``accessors``)."""
     tr = ch.track
     notes = []
     if ch.path != "rotation" or type(tr) is not Track:
@@ -259,7 +259,7 @@ def _repair_track(ch, doc, flips: bool):
             how = "divided by their length"
         count = f"{n} non-unit key(s)" if n is not None else "non-unit keys"
         notes.append((NON_UNIT, out_pointer, f"normalized {count} ({how}; largest |‖q‖ − 1| was {err:.4g})",
-                      n if n is not None else 1))
+                      {"count": n if n is not None else 1}))
     if flips and new.interpolation in ("LINEAR", "STEP") and new.keys >= 2:
         d = np.einsum("ij,ij->i", new.values[1:], new.values[:-1])
         if np.any(d < 0):
@@ -267,5 +267,6 @@ def _repair_track(ch, doc, flips: bool):
             flipped = int(np.sum(np.any(values != new.values, axis=1)))
             new = _copy(new if new is not tr else tr, values)
             notes.append((FLIP, out_pointer, f"unflipped {flipped} key(s) into their predecessor's hemisphere "
-                                             f"({int(np.sum(d < 0))} flip(s); the same rotations)", flipped))
+                                             f"({int(np.sum(d < 0))} flip(s); the same rotations)",
+                      {"count": flipped}))
     return new, notes
