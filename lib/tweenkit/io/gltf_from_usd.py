@@ -537,7 +537,7 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
             clips.setdefault(key if key is not None else (1, "", 0), [name, {}])[1].update(x)
     for g, tokens, anim_prims in weight_sources:
         for ap in anim_prims:
-            tr = B.weight_track(pxr, ap, tokens, doc.tcps, scene.path)
+            tr = B.weight_track(pxr, ap, tokens, doc.seconds, scene.path)
             if tr is not None:
                 key = _clip_key(ap.GetCustomDataByKey, ANIMATION_INDEX_KEY)
                 clip = clips.setdefault(key if key is not None else (1, str(ap.GetPath()), 0),

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit.errors import UsageError
+from tweenkit.errors import InputError, UsageError
 from tweenkit.io.usd_write import time_codes
 from tweenkit.model.curves import Track
 
@@ -137,9 +137,10 @@ def mesh_blend_shapes(pxr, prim, n_points: int, file) -> tuple[list[str], list[t
     return [str(t) for t in tokens], out
 
 
-def weight_track(pxr, anim_prim, tokens: list[str], tcps: float, file) -> Track | None:
+def weight_track(pxr, anim_prim, tokens: list[str], seconds, file) -> Track | None:
     """The ``weights`` track of a mesh with blend shapes ``tokens`` in SkelAnimation
-    ``anim_prim`` (None when the animation has no weights for all of them)."""
+    ``anim_prim`` (None when the animation has no weights for all of them); ``seconds(codes)``
+    turns its time codes into seconds (the document's rate, and the reader's checks)."""
     sa = pxr.UsdSkel.Animation(anim_prim)
     names = [str(t) for t in (sa.GetBlendShapesAttr().Get() or [])]
     if not names or not set(tokens) <= set(names):
@@ -153,7 +154,7 @@ def weight_track(pxr, anim_prim, tokens: list[str], tcps: float, file) -> Track 
     for c in codes:
         v = attr.Get(c)
         if v is None or len(v) != len(names):
-            raise UsageError(f"{file}: {attr.GetPath()}: sample at {c} holds {0 if v is None else len(v)} weights "
-                             f"for {len(names)} blendShapes")
+            raise InputError(file, str(attr.GetPath()), f"sample at {c} holds {0 if v is None else len(v)} "
+                                                        f"weights for {len(names)} blendShapes")
         values.append(np.array(v, dtype=np.float64)[cols])
-    return Track(np.asarray(codes, dtype=np.float64) / tcps, np.stack(values), "LINEAR", False)
+    return Track(seconds(np.asarray(codes, dtype=np.float64)), np.stack(values), "LINEAR", False)

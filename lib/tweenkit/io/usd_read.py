@@ -66,7 +66,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from tweenkit.errors import InputError, UsageError
+from tweenkit.errors import InputError
 from tweenkit.io.resources import check_input
 from tweenkit.io.usd_curves import (
     AXIS_OPS,
@@ -219,6 +219,10 @@ class _Builder:
         self.skins: list[Skin] = []
         self.joint_nodes: dict[str, dict[str, int]] = {}  # skeleton path -> joint token -> node
         self.samples_span: list[tuple[str, float, float]] = []
+        # glTF indices of the nodes that had no name (tweenkit convert's root customData)
+        root = doc.stage.GetDefaultPrim()
+        unnamed = root.GetCustomDataByKey("tweenkit:unnamedNodes") if root else None
+        self.unnamed = {int(i) for i in (unnamed or [])}
 
     # nodes
 
@@ -231,15 +235,8 @@ class _Builder:
         n.source_index = int(index) if index is not None else None
         if name is not None:
             n.source_name = str(name)
-        elif n.source_index is not None and n.source_index in self._unnamed():
+        elif n.source_index is not None and n.source_index in self.unnamed:
             n.source_name = ""
-
-    def _unnamed(self) -> set:
-        if not hasattr(self, "_unnamed_nodes"):
-            root = self.doc.stage.GetDefaultPrim()
-            value = root.GetCustomDataByKey("tweenkit:unnamedNodes") if root else None
-            self._unnamed_nodes = {int(i) for i in (value or [])}
-        return self._unnamed_nodes
 
     def add_node(self, name: str, parent: int | None, matrix: np.ndarray | None) -> int:
         i = len(self.nodes)
@@ -418,10 +415,8 @@ class _Builder:
             tokens = [str(t) for t in (UsdSkel.BindingAPI(mesh).GetBlendShapesAttr().Get() or [])]
             if not tokens:
                 continue
-            try:
-                track = weight_track(self.pxr, anim_prim, tokens, self.doc.tcps, self.file)
-            except UsageError as exc:  # a sample of the wrong length: bad input, named there
-                raise InputError(self.file, str(anim_prim.GetPath()), str(exc).split(": ", 2)[-1]) from None
+            where = str(anim_prim.GetPath())
+            track = weight_track(self.pxr, anim_prim, tokens, lambda codes: self.times(codes, where), self.file)
             if track is None:
                 continue
             holder = mesh
@@ -429,7 +424,6 @@ class _Builder:
                 holder = holder.GetParent()
             node = self.by_path.get(str((holder or mesh).GetPath()), self.by_path.get(str(mesh.GetPath())))
             if node is not None:
-                track.times = self.times(np.asarray(track.times) * self.doc.tcps, str(anim_prim.GetPath()))
                 track.meta["usd_attributes"] = ["blendShapeWeights"]
                 out.append((node, track, tokens))
         return out
