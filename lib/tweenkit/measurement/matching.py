@@ -73,10 +73,15 @@ def _paths(scene: Scene) -> list[str]:
     return out
 
 
+def _converted(scene: Scene) -> bool:
+    """Whether ``scene`` is a stage ``tweenkit convert`` wrote: its nodes know their glTF index."""
+    return any(n.source_index is not None for n in scene.nodes)
+
+
 def _shape_keys(scene: Scene) -> dict[int, int]:
     """``node index -> its number for matching``: the glTF index a converted file kept (nodes
     without one, such as wrapper prims, left out), else the node index."""
-    if any(n.source_index is not None for n in scene.nodes):
+    if _converted(scene):
         return {n.index: n.source_index for n in scene.nodes if n.source_index is not None}
     return {n.index: n.index for n in scene.nodes}
 
@@ -101,7 +106,7 @@ def _shape(scene: Scene, keys: dict[int, int]) -> dict[int, int | None]:
 def _names(scene: Scene) -> list[str | None]:
     """Each node's name to pair by. In a stage converted from glTF, the prims convert added
     (the wrapper ``/Root``, Skeletons, mesh prims) have none: only converted nodes take part."""
-    converted = any(n.source_index is not None for n in scene.nodes)
+    converted = _converted(scene)
     return [n.match_name if not converted or n.source_index is not None else None for n in scene.nodes]
 
 
