@@ -114,7 +114,8 @@ def _shared_state() -> dict:
 
 
 def pytest_sessionstart(session):
-    session.config._shared_before = _shared_state()
+    if not hasattr(session.config, "workerinput"):  # the controller checks, once (sessionfinish)
+        session.config._shared_before = _shared_state()
 
 
 def pytest_sessionfinish(session, exitstatus):
