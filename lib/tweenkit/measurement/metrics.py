@@ -53,13 +53,14 @@ from tweenkit.model.pose import (
     trs_matrices,
     world_matrices,
     world_plan,
+    world_planes,
     world_stack,
 )
 from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_times
 from tweenkit.model.scene import Animation, Scene
 
 #: Time samples evaluated at once; bounds memory for long, large scenes.
-CHUNK = 2048
+CHUNK = 16384
 #: Node-samples per chunk for the world-matrix stacks (~64 MB per (N, T, 4, 4) float64 stack).
 SAMPLE_BUDGET = 1 << 19
 #: Above this many node-samples an animation is measured per root subtree (:func:`splits_by_subtree`).
@@ -80,6 +81,31 @@ class ShellMetric:
 
     name = "shell"
     stacked = True
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        # A subclass that redefines the distance on matrices only is called with matrices:
+        # the planar form below would measure something else.
+        if "__call__" in vars(cls) and "planes" not in vars(cls):
+            cls.planes = None
+
+    def planes(self, w_ref: np.ndarray, w_cand: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """The same distance from affine planes ``(3, 4, N, T)``
+        (:func:`tweenkit.model.pose.world_planes`) with ``d`` ``(N,)``: ``(N, T)``."""
+        diff = np.subtract(w_ref, w_cand, out=w_ref)   # the caller's buffer: one fewer (12, N, T)
+        scale = np.asarray(d, dtype=np.float64)[:, None]
+        worst = gap = sq = None
+        for axis in range(3):
+            for i in range(3):
+                gap = np.multiply(diff[i, axis], scale, out=gap)
+                gap += diff[i, 3]
+                if i == 0:
+                    sq = np.multiply(gap, gap, out=sq if axis else None)
+                else:
+                    gap *= gap
+                    sq += gap
+            worst = sq.copy() if worst is None else np.maximum(worst, sq, out=worst)
+        return np.sqrt(worst, out=worst)
 
     def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d) -> np.ndarray:
         # p = W @ (d e_i, 1): column i of the linear part times d, plus the translation.
@@ -343,6 +369,7 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     cand_const, cand_live = _split_constant(cand_tracks)
     # Chunks bound the (nodes, samples, 4, 4) world stacks.
     chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
+    planar = getattr(metric, "planes", None)
     pieces = (t[lo:lo + chunk] for lo in range(0, len(t), chunk)) if isinstance(t, np.ndarray) else t(chunk)
     for lo, tc in enumerate(pieces):
         ref_vals = _evaluate(ref_live, ref_const, tc)
@@ -363,6 +390,17 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
             err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
         stats.add(err, tc)
         # One plan: both stacks have the same rows.
+        if planar is not None:
+            _, p_ref = world_planes(reference, ref_tracks, tc, nodes, ref_vals, plan)
+            _, p_cand = world_planes(reference, cand_tracks, tc, nodes, cand_vals, plan)
+            if len(nodes) < p_ref.shape[2]:   # ancestors carried along but not measured
+                p_ref, p_cand = p_ref[:, :, pick], p_cand[:, :, pick]
+                dist.add(planar(p_ref, p_cand, node_shells), tc)
+            else:
+                by_row = np.empty(len(nodes))
+                by_row[pick] = node_shells
+                dist.add(planar(p_ref, p_cand, by_row)[pick], tc)
+            continue
         _, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals, plan)
         _, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals, plan)
         stacked = getattr(metric, "stacked", False)

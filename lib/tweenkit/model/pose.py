@@ -2,8 +2,10 @@
 matrices through the hierarchy.
 
 Matrices are ``(T, 4, 4)`` float64 arrays for column vectors, ``M = T · R · S``
-per node and ``W_child = W_parent · M_child``, as glTF defines them. Times are
-seconds. A node with an authored ``matrix`` and no animation keeps it.
+per node and ``W_child = W_parent · M_child``, as glTF defines them; the hot paths
+keep them as affine planes ``(3, 4, ...)``, the top three rows entry by entry
+(:func:`trs_planes`, :func:`world_planes`). Times are seconds. A node with an
+authored ``matrix`` and no animation keeps it.
 """
 from __future__ import annotations
 
@@ -22,30 +24,44 @@ def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarra
                       np.asarray(scale, dtype=np.float64).T)
 
 
-#: Samples per block in :func:`trs_planar`: its ~25 temporaries then stay in cache.
+#: Samples per block in :func:`trs_planes`: its ~25 temporaries then stay in cache.
 TRS_BLOCK = 4096
 
 
 def trs_planar(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """``T · R · S`` ``(n, 4, 4)`` from component planes ``(3, n)``, ``(4, n)``, ``(3, n)``
+    """``T · R · S`` ``(n, 4, 4)`` from component planes ``(3, n)``, ``(4, n)``, ``(3, n)``:
+    :func:`trs_planes` in the matrix layout."""
+    return stack_from_planes(trs_planes(translation, rotation, scale))
+
+
+def stack_from_planes(planes: np.ndarray) -> np.ndarray:
+    """Affine planes ``(3, 4, ...)`` (:func:`trs_planes`) as matrices ``(..., 4, 4)``."""
+    lead = planes.shape[2:]
+    m = np.empty(lead + (4, 4))
+    m[..., 3, :3] = 0.0
+    m[..., 3, 3] = 1.0
+    m[..., :3, :] = np.moveaxis(planes, (0, 1), (-2, -1))
+    return m
+
+
+def trs_planes(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """``T · R · S`` as affine planes ``(3, 4, n)`` (``out[i, j]`` is entry ``(i, j)`` of the
+    top three rows, column vectors) from component planes ``(3, n)``, ``(4, n)``, ``(3, n)``
     (x, y, z, w rows for the rotation, which need not be unit).
 
-    Planes, not ``(n, 4)`` rows: every product below is then one contiguous pass,
-    and the ``(n, 4, 4)`` layout is written once at the end. The rotation is
-    ``I + s [...]`` with ``s = 2 / |q|²`` (Rodrigues' formula for a non-unit
-    ``q``), so no square root and no normalized copy of ``q`` is needed; a
-    zero-length ``q`` gets ``s = 0``, the identity.
+    Planes, not ``(n, 4)`` rows: every product below is one contiguous pass. The
+    rotation is ``I + s [...]`` with ``s = 2 / |q|²`` (Rodrigues' formula for a non-unit
+    ``q``), so no square root and no normalized copy of ``q`` is needed; a zero-length
+    ``q`` gets ``s = 0``, the identity.
     """
     n = rotation.shape[1]
-    m = np.empty((n, 4, 4))
-    m[:, 3, :3] = 0.0
-    m[:, 3, 3] = 1.0
+    out = np.empty((3, 4, n)) if out is None else out
     unit_scale = bool((scale == 1.0).all())   # the common case: skip the scale pass
-    lin = np.empty((3, 4, min(n, TRS_BLOCK)))
     for lo in range(0, n, TRS_BLOCK):
         hi = min(n, lo + TRS_BLOCK)
         x, y, z, w = rotation[:, lo:hi]
-        out = lin[:, :, :hi - lo]
+        o = out[:, :, lo:hi]
         n2 = x * x
         n2 += y * y
         n2 += z * z
@@ -56,23 +72,22 @@ def trs_planar(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray)
         xx, yy, zz = x * xs, y * ys, z * zs
         xy, xz, yz = x * ys, x * zs, y * zs
         wx, wy, wz = w * xs, w * ys, w * zs
-        np.subtract(1.0, yy, out=out[0, 0])
-        out[0, 0] -= zz
-        np.subtract(xy, wz, out=out[0, 1])
-        np.add(xz, wy, out=out[0, 2])
-        np.add(xy, wz, out=out[1, 0])
-        np.subtract(1.0, xx, out=out[1, 1])
-        out[1, 1] -= zz
-        np.subtract(yz, wx, out=out[1, 2])
-        np.subtract(xz, wy, out=out[2, 0])
-        np.add(yz, wx, out=out[2, 1])
-        np.subtract(1.0, xx, out=out[2, 2])
-        out[2, 2] -= yy
+        np.subtract(1.0, yy, out=o[0, 0])
+        o[0, 0] -= zz
+        np.subtract(xy, wz, out=o[0, 1])
+        np.add(xz, wy, out=o[0, 2])
+        np.add(xy, wz, out=o[1, 0])
+        np.subtract(1.0, xx, out=o[1, 1])
+        o[1, 1] -= zz
+        np.subtract(yz, wx, out=o[1, 2])
+        np.subtract(xz, wy, out=o[2, 0])
+        np.add(yz, wx, out=o[2, 1])
+        np.subtract(1.0, xx, out=o[2, 2])
+        o[2, 2] -= yy
         if not unit_scale:
-            out[:, :3] *= scale[None, :, lo:hi]
-        out[:, 3] = translation[:, lo:hi]
-        m[lo:hi, :3, :] = out.transpose(2, 0, 1)
-    return m
+            o[:, :3] *= scale[None, :, lo:hi]
+        o[:, 3] = translation[:, lo:hi]
+    return out
 
 
 def channel_map(anim: Animation | None) -> dict[tuple[int, str], object]:
@@ -151,20 +166,23 @@ def world_plan(scene: Scene, wanted=None) -> WorldPlan:
     return WorldPlan(order, row, parent, levels)
 
 
-def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,
-                plan: WorldPlan | None = None) -> tuple[dict[int, int], np.ndarray]:
-    """World matrices at ``t`` of ``wanted`` nodes (default all) and their ancestors, stacked:
-    ``(row of node, (N, T, 4, 4))``. ``values``: tracks already evaluated at ``t``.
+def world_planes(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,
+                 plan: WorldPlan | None = None) -> tuple[dict[int, int], np.ndarray]:
+    """World transforms at ``t`` of ``wanted`` nodes (default all) and their ancestors, as
+    affine planes: ``(row of node, (3, 4, N, T))``, entry ``(i, j)`` of row ``r``'s matrix at
+    ``[i, j, r]`` (:func:`trs_planes`). ``values``: tracks already evaluated at ``t``.
     ``plan``: :func:`world_plan` of ``wanted``, when the caller reuses one.
 
-    All local TRS matrices are built in one vectorized pass, then the hierarchy
-    is walked one depth level at a time (one batched product per level, not one
-    per node). Rows are ordered by depth, so each level is one contiguous slice
-    that the product writes in place.
+    All local TRS transforms are built in one vectorized pass, then the hierarchy is
+    walked one depth level at a time: one batched product per level, on planes. Rows
+    are ordered by depth, so each level is one contiguous slice. Planes, not stacked
+    4×4 matrices: numpy's ``matmul`` on ``(..., 4, 4)`` costs ~150-400 ns per product
+    (a small-matrix loop per sample), while the 36 multiply-adds of an affine product
+    run as contiguous passes over a level's samples (:func:`_compose`).
     """
     order, row, parent, levels = plan or world_plan(scene, wanted)
     n, m = len(order), len(t)
-    # Component planes (C, nodes, samples): see trs_planar.
+    # Component planes (C, nodes, samples): see trs_planes.
     parts = {"translation": np.empty((3, n, m)), "rotation": np.empty((4, n, m)), "scale": np.empty((3, n, m))}
     fixed = []
     for k, i in enumerate(order):
@@ -179,15 +197,43 @@ def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: 
                 out[:, k] = tracks[key].evaluate(t).T
             else:
                 out[:, k] = np.asarray(getattr(node, path), dtype=np.float64)[:, None]
-    world = trs_planar(parts["translation"].reshape(3, -1), parts["rotation"].reshape(4, -1),
-                       parts["scale"].reshape(3, -1)).reshape(n, m, 4, 4)
+    world = trs_planes(parts["translation"].reshape(3, -1), parts["rotation"].reshape(4, -1),
+                       parts["scale"].reshape(3, -1)).reshape(3, 4, n, m)
+    del parts
     for k in fixed:
-        world[k] = scene.nodes[order[k]].matrix
-    for lo, hi, up in levels:
-        level_rows = world[lo:hi]
-        # W_child = W_parent · M_child; the parents' rows are all above ``lo``.
-        np.matmul(world[up], level_rows, out=level_rows)
+        world[:, :, k] = np.asarray(scene.nodes[order[k]].matrix, dtype=np.float64)[:3, :, None]
+    if levels:
+        widest = max(hi - lo for lo, hi, _ in levels)
+        buf = np.empty((3, 4, widest, m))
+        scratch = np.empty((widest, m))
+        for lo, hi, up in levels:
+            # W_child = W_parent · M_child; the parents' rows are all above ``lo``.
+            k = hi - lo
+            _compose(world[:, :, up], world[:, :, lo:hi], buf[:, :, :k], scratch[:k])
+            world[:, :, lo:hi] = buf[:, :, :k]
     return row, world
+
+
+def _compose(p: np.ndarray, c: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> None:
+    """``out = P · C`` for affine planes ``(3, 4, k, T)`` (``p`` may have one row, broadcast):
+    ``R = R_p R_c`` and ``t = R_p t_c + t_p``, one contiguous pass per multiply-add."""
+    for i in range(3):
+        for j in range(4):
+            o = out[i, j]
+            np.multiply(p[i, 0], c[0, j], out=o)
+            np.multiply(p[i, 1], c[1, j], out=scratch)
+            o += scratch
+            np.multiply(p[i, 2], c[2, j], out=scratch)
+            o += scratch
+            if j == 3:
+                o += p[i, 3]
+
+
+def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,
+                plan: WorldPlan | None = None) -> tuple[dict[int, int], np.ndarray]:
+    """:func:`world_planes` as stacked matrices: ``(row of node, (N, T, 4, 4))``."""
+    row, planes = world_planes(scene, tracks, t, wanted, values, plan)
+    return row, stack_from_planes(planes)
 
 
 def world_matrices(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None

@@ -117,6 +117,24 @@ def test_shell_metric_is_the_largest_virtual_vertex_distance(lead):
     assert got.shape == lead and np.allclose(got, want, rtol=1e-12, atol=0)
 
 
+def test_shell_metric_on_planes_equals_the_matrix_form():
+    rng = np.random.default_rng(3)
+    w_ref, w_cand = (rng.normal(size=(5, 9, 4, 4)) for _ in range(2))
+    d = rng.uniform(0.1, 3.0, 5)
+    want = ShellMetric()(w_ref, w_cand, d)
+    planes = [np.ascontiguousarray(np.moveaxis(w[..., :3, :], (-2, -1), (0, 1))) for w in (w_ref, w_cand)]
+    got = ShellMetric().planes(*planes, d)
+    assert got.shape == (5, 9) and np.allclose(got, want, rtol=1e-12, atol=0)
+
+
+def test_a_metric_redefined_on_matrices_is_not_called_on_planes():
+    class Origin(ShellMetric):
+        def __call__(self, w_ref, w_cand, d):
+            return np.linalg.norm(w_ref[..., :3, 3] - w_cand[..., :3, 3], axis=-1)
+
+    assert Origin.planes is None and ShellMetric.planes is not None
+
+
 @pytest.mark.parametrize("name", ["RiggedSimple/RiggedSimple.gltf", "Robot/robot.glb"])
 def test_skinned_vertex_error(name):
     src = tk.load(CORPUS / "gltf" / name)
