@@ -10,6 +10,7 @@ import numpy as np
 
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
+from tweenkit.model.kernels import batchable, evaluate_tracks
 from tweenkit.model.sampling import dense_times
 
 #: Denominator floor (scene units) of the relative scale error, so zero scale stays finite.
@@ -152,6 +153,15 @@ def _greedy(n: int, ok) -> list[int]:
     return drive(greedy_steps(n), ok)
 
 
+def measured(track: Track, t: np.ndarray) -> np.ndarray:
+    """``track`` at ``t`` as :func:`tweenkit.measurement.metrics.measure` evaluates it: the
+    batched kernel for LINEAR tracks (a slerp's arc worked once per interval, ~3x faster than
+    :meth:`Track.evaluate` on a dense set; equal to rounding), ``evaluate`` for the rest."""
+    if batchable(track):
+        return evaluate_tracks({0: track}, t)[0]
+    return track.evaluate(t)
+
+
 # --------------------------------------------------------------------------- one channel
 
 class ChannelSearch:
@@ -199,9 +209,10 @@ class ChannelSearch:
         return dense_times(keys, start=float(s0[0]), end=float(s0[-1]))
 
     # -- reference values
-    def ref_at(self, t: np.ndarray) -> np.ndarray:
+    def ref_at(self, t: np.ndarray, evaluate=None) -> np.ndarray:
+        """The reference at ``t`` (seconds); ``evaluate(track, t)`` as in :meth:`errors_on`."""
         if self.ref is not None:
-            return self.ref.evaluate(t)
+            return self.ref.evaluate(t) if evaluate is None else evaluate(self.ref, t)
         if self.rest is not None:
             return np.broadcast_to(self.rest, (len(t), len(self.rest)))
         return np.zeros((len(t), self.src.values.shape[1]))
@@ -360,15 +371,16 @@ class ChannelSearch:
         return float(self.track.times[0]), float(self.track.times[-1])
 
     # -- verification
-    def errors_on(self, t: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def errors_on(self, t: np.ndarray, ref: np.ndarray, evaluate=None) -> np.ndarray:
         """The error at times ``t`` as evaluated in memory and as read back from a file.
 
         A rotation written as float32 reads back normalized, which can differ from
         the value held in memory in the last bits; the segments next to such keys
-        are evaluated both ways and the larger error counts."""
+        are evaluated both ways and the larger error counts. ``evaluate(track, t)``
+        evaluates the kept curve (default ``track.evaluate(t)``)."""
         if self.track is None:
             return _errors(self.path, ref, self.ref_rest(len(t)))
-        e = _errors(self.path, ref, self.track.evaluate(t))
+        e = _errors(self.path, ref, self.track.evaluate(t) if evaluate is None else evaluate(self.track, t))
         if self.rotation and self.track is not self.src and len(t):
             kt, kv = self.track.times, self.track.values
             back = _storable(kv, True)
@@ -405,7 +417,8 @@ class ChannelSearch:
         if seen is not None and seen[0] is state[0] and seen[2] == state[2] and np.array_equal(seen[1], extra):
             e_x = seen[3]
         else:
-            e_x = self.errors_on(extra, self.ref_at(extra)) if len(extra) else np.zeros(0)
+            e_x = (self.errors_on(extra, self.ref_at(extra, measured), measured) if len(extra)
+                   else np.zeros(0))
             self._ver_extra = (state[0], extra, state[2], e_x)
         t = np.concatenate([self.st, extra])
         e = np.concatenate([e_st, e_x])

@@ -19,8 +19,6 @@ Angles in degrees (the bounds' unit); times in seconds.
 """
 from __future__ import annotations
 
-from bisect import bisect_right
-
 import numpy as np
 
 from tweenkit.maths import quat as Q
@@ -34,6 +32,18 @@ from tweenkit.operations.reduce_channel import (
 )
 
 
+#: Answers in :meth:`_Group.short_answers` tables.
+FAIL, PASS, UNKNOWN = 0, 1, 2
+#: Longest segment (in candidate keys) :meth:`_Group.short_answers` answers ahead.
+SHORT_LEVELS = 24
+#: Lengths :meth:`_Group.short_answers` answers for every start; longer ones only where half passed.
+SHORT_ALL = 2
+#: Samples :meth:`_Group.short_answers` may test, as a multiple of the lanes' search samples.
+SHORT_BUDGET = 12
+#: Samples per :meth:`_Group.answer` call while building the tables (bounds their temporaries).
+SHORT_CHUNK = 1 << 18
+
+
 def _batchable(w: ChannelSearch) -> bool:
     if w.step or w.refinable or w.src.interpolation != "LINEAR" or w.path not in ("rotation", "translation", "scale"):
         return False
@@ -44,30 +54,11 @@ def _batchable(w: ChannelSearch) -> bool:
 
 
 class _Lane:
-    """One channel's search in the lockstep: its generator, its pending test and what a
-    midpoint test needs of its reference."""
+    """One channel's search in the lockstep: its generator and its pending test."""
 
     def __init__(self, w: ChannelSearch, steps):
         self.w, self.steps = w, steps
-        self.ref_times = w.ref.times.tolist() if w.ref is not None else None
         self.test = None
-
-    def midpoint_value(self, m: float) -> np.ndarray | tuple:
-        """The reference at ``m`` as ``Track.evaluate`` gives it: a value, or ``(a, b, s)``
-        for a slerp (or lerp) between keys that the caller does for all lanes at once."""
-        rt = self.ref_times
-        if rt is None:
-            return self.w.rest
-        v = self.w.ref.values
-        if m <= rt[0]:
-            return v[0]
-        if m >= rt[-1]:
-            return v[-1]
-        # tweenkit.model.curves.bracket, on Python floats (the same IEEE operations).
-        k = min(max(bisect_right(rt, m) - 1, 0), len(rt) - 2)
-        dt = rt[k + 1] - rt[k]
-        s = (m - rt[k]) / dt if dt > 0 else 0.0
-        return v[k], v[k + 1], min(max(s, 0.0), 1.0)
 
 
 class _Group:
@@ -87,6 +78,7 @@ class _Group:
         self.ct = np.concatenate([w.ct for w in ws])
         self.cv = np.concatenate([w.cv for w in ws])
         self.pos = np.concatenate([w.pos + o for w, o in zip(ws, st_off)])   # into self.st
+        self._midpoint_tables(ws, st_off)
         bound = np.array([w._target() for w in ws])
         # As _ok computes the rotation threshold, so the comparison is the same.
         self.limit = np.tan(np.radians(bound) / 2.0) ** 2 if self.path == "rotation" else bound
@@ -107,7 +99,7 @@ class _Group:
         if len(need):
             # Few samples inside: the segment's midpoint is tested too, as _ok does.
             m = 0.5 * (t0[need] + t1[need])
-            ref_m = self._references([self.lanes[k] for k in ids[need].tolist()], m.tolist())
+            ref_m = self._references(ids[need], m, lo[need], cnt[need])
             t = np.concatenate([t, m])
             ref = np.concatenate([ref, ref_m])
             seg = np.concatenate([seg, need])
@@ -128,21 +120,104 @@ class _Group:
             ok &= np.abs(np.einsum("ij,ij->i", a, b)) >= MIN_CHORD_COS
         return ok
 
-    def _references(self, lanes: list[_Lane], mids: list[float]) -> np.ndarray:
-        out = np.empty((len(lanes), self.sr.shape[1]))
-        rows, a, b, s = [], [], [], []
-        for k, (lane, m) in enumerate(zip(lanes, mids)):
-            v = lane.midpoint_value(m)
-            if isinstance(v, tuple):
-                rows.append(k)
-                a.append(v[0])
-                b.append(v[1])
-                s.append(v[2])
-            else:
-                out[k] = v
-        if rows:
-            a, b, s = np.array(a), np.array(b), np.array(s)
-            out[rows] = Q.slerp(a, b, s) if self.path == "rotation" else a + s[:, None] * (b - a)
+    def short_answers(self) -> list[list]:
+        """Per lane, the answers to its short segment tests, worked before the search in a
+        few large passes: ``table[d][i]`` is :data:`PASS`, :data:`FAIL` or :data:`UNKNOWN`
+        for the test ``(i, i + d)``.
+
+        A greedy search that keeps most keys asks about segments of two to four keys,
+        thousands of times per channel; answered round by round that is thousands of
+        small passes. Here each length ``d = 1, 2, ...`` is one batch over every lane and
+        every start (by :meth:`answer`, so each answer is the one the round would give);
+        beyond :data:`SHORT_ALL` only for the starts where a test of at least half that
+        length passed (the search doubles a passing length, or first tries the length of
+        the segment before; a test it asks that the table lacks goes to a round). The lengths stop at :data:`SHORT_LEVELS`,
+        or when the samples tested would pass :data:`SHORT_BUDGET` times the lanes'
+        search samples."""
+        n_ct = np.diff(np.append(self.ct_off, len(self.ct)))
+        tables: list[list] = [[[UNKNOWN] * int(c)] for c in n_ct]   # d = 0: never asked
+        best = np.zeros(len(self.ct), dtype=np.int64)   # per candidate: its longest passing test so far
+        budget = SHORT_BUDGET * len(self.st)
+        spent = 0
+        for d in range(1, SHORT_LEVELS + 1):
+            ids = np.repeat(np.arange(len(n_ct)), np.maximum(n_ct - d, 0))
+            if not len(ids):
+                break
+            gi = np.arange(len(ids)) - np.repeat(np.cumsum(np.maximum(n_ct - d, 0)) - np.maximum(n_ct - d, 0)
+                                                 - self.ct_off, np.maximum(n_ct - d, 0))
+            if d > SHORT_ALL:   # the search doubles a passing length (or repeats the last segment's)
+                keep = 2 * best[gi] >= d
+                ids, gi = ids[keep], gi[keep]
+            if not len(ids):
+                break
+            ii = gi - self.ct_off[ids]
+            cost = int((self.pos[gi + d] - self.pos[gi]).sum())
+            if spent + cost > budget:
+                break
+            spent += cost
+            ok = np.empty(len(ids), dtype=bool)
+            step = max(1, len(ids) * SHORT_CHUNK // max(cost, 1))
+            for lo in range(0, len(ids), step):
+                ok[lo:lo + step] = self.answer(ids[lo:lo + step], ii[lo:lo + step], ii[lo:lo + step] + d)
+            best[gi[ok]] = d
+            bounds = np.searchsorted(ids, np.arange(len(n_ct) + 1)).tolist()
+            said = np.where(ok, PASS, FAIL).astype(np.int8)
+            for k, table in enumerate(tables):
+                row = np.full(int(n_ct[k]), UNKNOWN, dtype=np.int8)
+                sel = slice(bounds[k], bounds[k + 1])
+                row[ii[sel]] = said[sel]
+                table.append(row.tolist())   # Python ints: the search reads them one at a time
+        return tables
+
+    def _midpoint_tables(self, ws: list[ChannelSearch], st_off: np.ndarray) -> None:
+        """What :meth:`_references` needs: the lanes' references concatenated (times
+        ``rt``, values ``rv``, per lane ``rt_off``, ``rt_len``, 0 for a lane on its rest
+        value ``rest[lane]``) and, per search sample, its reference interval ``kref``
+        (``clip(#keys <= t - 1, 0, K - 2)``, as :func:`tweenkit.model.curves.bracket`)."""
+        width = self.sr.shape[1]
+        refs = [w.ref for w in ws]
+        self.rt_len = np.array([0 if r is None else r.keys for r in refs], dtype=np.int64)
+        self.rt_off = np.concatenate([[0], np.cumsum(self.rt_len)[:-1]]).astype(np.int64)
+        live = [r for r in refs if r is not None]
+        self.rt = np.concatenate([r.times for r in live]) if live else np.zeros(0)
+        self.rv = np.concatenate([r.values for r in live]) if live else np.zeros((0, width))
+        self.rest = np.array([w.rest if w.ref is None else np.zeros(width) for w in ws], dtype=np.float64)
+        self.kref = np.zeros(len(self.st), dtype=np.int64)
+        for w, r, o in zip(ws, refs, st_off.tolist()):
+            if r is not None:
+                k = np.searchsorted(r.times, w.st, side="right") - 1
+                self.kref[o:o + len(w.st)] = np.clip(k, 0, r.keys - 2)
+
+    def _references(self, ids: np.ndarray, m: np.ndarray, lo: np.ndarray, cnt: np.ndarray) -> np.ndarray:
+        """The references of lanes ``ids`` at midpoints ``m``, as ``Track.evaluate`` gives them
+        (the same operations on the same keys), for all at once.
+
+        ``m`` lies after search sample ``lo - 1`` (a segment's start) and before sample
+        ``lo + cnt`` (its end), ``cnt < MIDPOINT_BELOW``; every reference key of the search
+        range is a search sample, so ``m``'s interval is that of the last sample ``<= m``."""
+        width = np.arange(MIDPOINT_BELOW - 1)
+        inside = np.minimum(lo[:, None] + width, len(self.st) - 1)
+        below = (self.st[inside] <= m[:, None]) & (width < cnt[:, None])
+        k = self.kref[lo - 1 + below.sum(axis=1)]
+        off, n = self.rt_off[ids], self.rt_len[ids]
+        out = self.rest[ids].copy()
+        live = n > 0
+        if not live.any():
+            return out
+        g = off + k
+        first, last = self.rt[off[live]], self.rt[(off + n - 1)[live]]
+        ml, gl = m[live], g[live]
+        t0 = self.rt[gl]
+        dt = self.rt[gl + 1] - t0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(dt > 0, (ml - t0) / dt, 0.0)
+        s = np.minimum(np.maximum(s, 0.0), 1.0)
+        a, b = self.rv[gl], self.rv[gl + 1]
+        val = Q.slerp(a, b, s) if self.path == "rotation" else a + s[:, None] * (b - a)
+        head, tail = ml <= first, ml >= last
+        val[head] = self.rv[off[live][head]]
+        val[tail] = self.rv[(off + n - 1)[live][tail]]
+        out[live] = val
         return out
 
     @staticmethod
@@ -189,17 +264,33 @@ def solve_all(works: list[ChannelSearch], keep_constant: bool) -> None:
         lanes.setdefault(w.path, []).append(lane)
     for lanes_of_path in lanes.values():
         group = _Group(lanes_of_path)
+        known = group.short_answers()
         ids = list(range(len(lanes_of_path)))
         while ids:
-            tests = [lanes_of_path[k].test for k in ids]
-            answers = group.answer(np.array(ids), np.array([i for i, _ in tests]),
+            asking = []
+            for k in ids:   # each lane runs on through the tests the table answers
+                lane, table = lanes_of_path[k], known[k]
+                while True:
+                    i, j = lane.test
+                    said = table[j - i][i] if j - i < len(table) else UNKNOWN
+                    if said == UNKNOWN:
+                        asking.append(k)
+                        break
+                    try:
+                        lane.test = lane.steps.send(said == PASS)
+                    except StopIteration as stop:
+                        lane.w.end_solve(stop.value)
+                        break
+            if not asking:
+                break
+            tests = [lanes_of_path[k].test for k in asking]
+            answers = group.answer(np.array(asking), np.array([i for i, _ in tests]),
                                    np.array([j for _, j in tests])).tolist()
-            going = []
-            for k, ok in zip(ids, answers):
+            ids = []
+            for k, ok in zip(asking, answers):
                 lane = lanes_of_path[k]
                 try:
                     lane.test = lane.steps.send(ok)
-                    going.append(k)
+                    ids.append(k)
                 except StopIteration as stop:
                     lane.w.end_solve(stop.value)
-            ids = going
