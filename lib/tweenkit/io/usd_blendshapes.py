@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.errors import InputError, UsageError
-from tweenkit.io.usd_write import time_codes
+from tweenkit.io.usd_write import set_time_samples, time_codes
 from tweenkit.model.curves import Track
 
 #: Skeleton customData marking the one-joint skeleton a rigid morph mesh is bound to (it is
@@ -82,9 +82,8 @@ def define_weight_samples(pxr, sa, track, count: int, rest, tcps: float) -> np.n
     if track is None:
         return np.zeros(0)
     codes = time_codes(track.times, tcps)
-    values = np.asarray(track.values, dtype=np.float32).reshape(len(codes), count)
-    for c, v in zip(codes, values):
-        attr.Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(v)), float(c))
+    values = np.ascontiguousarray(np.asarray(track.values, dtype=np.float32).reshape(len(codes), count))
+    set_time_samples(pxr, attr, codes, (Vt.FloatArray.FromNumpy(v) for v in values))
     return codes
 
 

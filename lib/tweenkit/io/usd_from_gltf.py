@@ -16,6 +16,7 @@ from tweenkit.io.usd_clips import author_variants
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
 from tweenkit.io.usd_stage import pxr_modules
 from tweenkit.io.usd_write import (
+    set_time_samples,  # batched, in the stage's edit target
     time_codes,  # seconds -> time codes, float32 rounding snapped
 )
 from tweenkit.maths import quat as Q
@@ -544,16 +545,16 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips, bind_
 def _author_op_samples(pxr, attr, kind: str, track, tcps: float) -> np.ndarray:
     """``track``'s keys as time samples of an ``xformOp`` attribute (orient quatf, translate or
     scale float3) in the current edit target; returns the time codes."""
-    Gf = pxr.Gf
+    Vt = pxr.Vt
     codes = time_codes(track.times, tcps)
     vals = np.asarray(track.values, dtype=np.float64)
     if kind == "rotation":
         vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-        for c, v in zip(codes, vals):
-            attr.Set(Gf.Quatf(float(v[3]), Gf.Vec3f(*map(float, v[:3]))), float(c))
+        # Vt quaternion arrays take x, y, z, w rows (Gf stores the imaginary part first).
+        samples = Vt.QuatfArray.FromNumpy(np.ascontiguousarray(vals, dtype=np.float32))
     else:
-        for c, v in zip(codes, vals):
-            attr.Set(Gf.Vec3f(*map(float, v)), float(c))
+        samples = Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(vals, dtype=np.float32))
+    set_time_samples(pxr, attr, codes, samples)
     return codes
 
 
@@ -600,7 +601,7 @@ def _define_joint_samples(pxr, sa, joints, tokens, chans, tcps) -> np.ndarray:
             values[:, i] = chans[(joints[moved[i]].index, path)].evaluate(times)
         if path == "rotation":
             values = Q.unflip(Q.normalize(values, return_mask=True)[0])  # along time, per joint
-        for i, c in enumerate(codes):
-            attrs[path].Set(array.FromNumpy(np.ascontiguousarray(values[i], dtype=dtype)), float(c))
+        frames = np.ascontiguousarray(values, dtype=dtype)  # (T, J, C): one Vt array per time code
+        set_time_samples(pxr, attrs[path], codes, (array.FromNumpy(f) for f in frames))
     sa.GetPrim().SetCustomDataByKey(ANIMATED_KEY, animated)
     return codes

@@ -159,6 +159,54 @@ def time_codes(seconds: np.ndarray, tcps: float) -> np.ndarray:
 # Authoring in the output layer
 
 
+def set_time_samples(pxr, attr, codes: np.ndarray, values) -> None:
+    """Author ``values[k]`` at time code ``codes[k]`` on the stage attribute ``attr``, where
+    ``attr.Set(values[k], codes[k])`` would: in the stage's current edit target.
+
+    ``values``: one Gf value or Vt array per code, of the attribute's own value type (a Vt
+    array of ``N`` elements iterates as ``N`` Gf values, so ``Vt.QuatfArray.FromNumpy`` of
+    ``(N, 4)`` x, y, z, w rows is ``N`` quaternions). Codes are USD time codes on the stage's
+    timeline; the edit target's layer offset maps them into its layer, as ``Set`` does.
+
+    Why not ``attr.Set`` per sample: each call resolves the edit target, sends a change notice
+    and has the stage process it, ~30 µs per sample (a 32 MB take has 2 million samples). Here
+    the samples are written at the Sdf level in one ``Sdf.ChangeBlock`` (one notice per
+    attribute), ~3.5 µs each. The spec is the edit target's (:func:`_edit_target_spec`: inside
+    a variant edit context that is a path like ``/Root{animation=walk}Hips.xformOp:orient``),
+    so samples authored in a variant stay in that variant.
+    """
+    target = attr.GetStage().GetEditTarget()
+    times = np.asarray(codes, dtype=np.float64).tolist()
+    offset = target.GetMapFunction().timeOffset
+    if not offset.IsIdentity():
+        inverse = offset.GetInverse()  # stage time -> layer time, the arithmetic Usd uses
+        times = [inverse * t for t in times]
+    with pxr.Sdf.ChangeBlock():
+        spec = _edit_target_spec(pxr, target, attr)
+        for t, v in zip(times, values, strict=True):
+            spec.SetTimeSample(t, v)
+
+
+def _edit_target_spec(pxr, target, attr):
+    """The attribute spec of stage attribute ``attr`` in edit target ``target``, created when
+    missing as ``UsdAttribute.Set`` creates it: an ``over`` prim spec at the mapped prim path
+    (``Sdf.CreatePrimInLayer``) holding an attribute spec with the attribute's type name,
+    variability and custom flag (those of its schema definition or strongest spec)."""
+    Sdf = pxr.Sdf
+    path = target.MapToSpecPath(attr.GetPath())
+    if path.isEmpty:
+        raise OutputError(f"{attr.GetPath()}: the edit target does not map it into its layer")
+    layer = target.GetLayer()
+    spec = layer.GetAttributeAtPath(path)
+    if spec:
+        return spec
+    type_name = attr.GetTypeName()
+    if not type_name:
+        raise OutputError(f"{attr.GetPath()}: no type name to author time samples with")
+    prim_spec = Sdf.CreatePrimInLayer(layer, path.GetPrimPath())
+    return Sdf.AttributeSpec(prim_spec, path.name, type_name, attr.GetVariability(), attr.IsCustom())
+
+
 class _Author:
     def __init__(self, pxr, layer, doc: UsdDocument):
         self.pxr = pxr
