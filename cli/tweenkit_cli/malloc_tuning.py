@@ -9,8 +9,14 @@ time in a warm loop. With blocks up to 32 MiB kept on the heap and up to
 256 MiB of freed memory kept for reuse, that is ~250 faults, no system time,
 and ~10% less CPU time; peak memory grows by ~2%.
 
-The settings are the environment variables ``MALLOC_MMAP_THRESHOLD_`` and
-``MALLOC_TRIM_THRESHOLD_``, set with ``mallopt`` because the environment is
+With threads (:mod:`tweenkit.parallel.threads`) glibc gives each thread an
+arena of its own, and each kept its own 256 MiB of freed memory: a reduce of
+a 60-node take peaked at 636 MiB instead of 182. One arena for the process
+keeps the freed blocks shared; the threads' allocations are large and few, so
+they rarely wait on its lock.
+
+The settings are the environment variables ``MALLOC_MMAP_THRESHOLD_``,
+``MALLOC_TRIM_THRESHOLD_`` and ``MALLOC_ARENA_MAX``, set with ``mallopt`` because the environment is
 read before Python starts. Variables the user set win. Other C libraries
 (musl, macOS, Windows) are left alone.
 """
@@ -24,7 +30,10 @@ MMAP_THRESHOLD = 32 << 20
 #: Freed memory at the top of the heap kept for reuse before it is returned.
 TRIM_THRESHOLD = 256 << 20
 
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: malloc arenas: one, shared by the measurement's threads (:mod:`tweenkit.parallel.threads`).
+ARENA_MAX = 1
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _M_ARENA_MAX = -1, -3, -8
 
 
 def tune_malloc() -> bool:
@@ -42,6 +51,8 @@ def tune_malloc() -> bool:
             done &= libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
         if "MALLOC_TRIM_THRESHOLD_" not in os.environ:
             done &= libc.mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD) == 1
+        if "MALLOC_ARENA_MAX" not in os.environ:
+            done &= libc.mallopt(_M_ARENA_MAX, ARENA_MAX) == 1
         return bool(done)
     except (OSError, AttributeError, TypeError, ValueError):
         return False

@@ -246,6 +246,23 @@ def angle(a, b=None) -> np.ndarray:
     b = as_quat(b, "b")
     if a.ndim == 1 and b.ndim == 1:   # one pair: work on (1, 4) so the steps below stay arrays
         return angle(a[None], b[None])[0]
+    if a.shape == b.shape and a.size > 4 * ANGLE_BLOCK:
+        # A block at a time: the ~35 passes below then run on temporaries that stay in cache
+        # (on whole (40, 16384) stacks they were memory-bound, ~3x slower).
+        flat_a, flat_b = a.reshape(-1, 4), b.reshape(-1, 4)
+        out = np.empty(len(flat_a))
+        for lo in range(0, len(flat_a), ANGLE_BLOCK):
+            out[lo:lo + ANGLE_BLOCK] = _angle_between(flat_a[lo:lo + ANGLE_BLOCK], flat_b[lo:lo + ANGLE_BLOCK])
+        return out.reshape(a.shape[:-1])
+    return _angle_between(a, b)
+
+
+#: Pairs per block in :func:`angle`.
+ANGLE_BLOCK = 8192
+
+
+def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`angle` of ``a⁻¹ b`` for float64 arrays ``(..., 4)``."""
     # r = a* b without stacking it: w = a · b, v = a_w b_v - b_w a_v - a_v × b_v.
     ax, ay, az, aw = np.moveaxis(a, -1, 0)
     bx, by, bz, bw = np.moveaxis(b, -1, 0)

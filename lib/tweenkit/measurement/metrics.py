@@ -57,14 +57,17 @@ from tweenkit.model.pose import (
     world_stack,
 )
 from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_times
+from tweenkit.parallel.threads import in_threads
 from tweenkit.model.scene import Animation, Scene
 
 #: Time samples evaluated at once; bounds memory for long, large scenes.
-CHUNK = 16384
+CHUNK = 8192
 #: Node-samples per chunk for the world-matrix stacks (~64 MB per (N, T, 4, 4) float64 stack).
 SAMPLE_BUDGET = 1 << 19
 #: Above this many node-samples an animation is measured per root subtree (:func:`splits_by_subtree`).
 SPLIT_BUDGET = 1 << 24
+#: Node-samples per block of :meth:`ShellMetric.planes`.
+PLANE_BLOCK = 1 << 13
 #: Fallback shell distance (scene units) for a node that moves no geometry.
 FALLBACK_SHELL = 1.0
 
@@ -92,20 +95,26 @@ class ShellMetric:
     def planes(self, w_ref: np.ndarray, w_cand: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The same distance from affine planes ``(3, 4, N, T)``
         (:func:`tweenkit.model.pose.world_planes`) with ``d`` ``(N,)``: ``(N, T)``."""
-        diff = np.subtract(w_ref, w_cand, out=w_ref)   # the caller's buffer: one fewer (12, N, T)
         scale = np.asarray(d, dtype=np.float64)[:, None]
-        worst = gap = sq = None
-        for axis in range(3):
-            for i in range(3):
-                gap = np.multiply(diff[i, axis], scale, out=gap)
-                gap += diff[i, 3]
-                if i == 0:
-                    sq = np.multiply(gap, gap, out=sq if axis else None)
-                else:
-                    gap *= gap
-                    sq += gap
-            worst = sq.copy() if worst is None else np.maximum(worst, sq, out=worst)
-        return np.sqrt(worst, out=worst)
+        n, m = w_ref.shape[2:]
+        out = np.empty((n, m))
+        step = max(1, PLANE_BLOCK // max(n, 1))
+        for lo in range(0, m, step):   # a block of samples at a time: its temporaries stay in cache
+            cols = slice(lo, lo + step)
+            diff = np.subtract(w_ref[..., cols], w_cand[..., cols])
+            worst = gap = sq = None
+            for axis in range(3):
+                for i in range(3):
+                    gap = np.multiply(diff[i, axis], scale, out=gap)
+                    gap += diff[i, 3]
+                    if i == 0:
+                        sq = np.multiply(gap, gap, out=sq)
+                    else:
+                        gap *= gap
+                        sq += gap
+                worst = sq.copy() if worst is None else np.maximum(worst, sq, out=worst)
+            np.sqrt(worst, out=out[:, cols])
+        return out
 
     def __call__(self, w_ref: np.ndarray, w_cand: np.ndarray, d) -> np.ndarray:
         # p = W @ (d e_i, 1): column i of the linear part times d, plus the translation.
@@ -457,15 +466,19 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         per_channel: dict = {}
         per_node: dict = {}
         per_weights: dict = {}
-        for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
+        def group(g):
+            g_channels, g_nodes = g
             sub_ref = {k: v for k, v in ref_tracks.items() if k in g_channels}
             sub_cand = {k: v for k, v in cand_tracks.items() if k in g_channels}
             tg = t if not split else partial(
                 dense_chunks, [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
             s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
+            return s, dd, weight_errors(sub_ref, sub_cand, sorted(g_channels), tg)
+
+        for s, dd, w in in_threads(group, _sample_groups(reference, channels, nodes, split)):
             per_channel.update(s)
             per_node.update(dd)
-            per_weights.update(weight_errors(sub_ref, sub_cand, sorted(g_channels), tg))
+            per_weights.update(w)
         for key in channels:
             node, path = key
             (e_max, e_time, e_mean, e_rms), (d_max, d_time) = per_channel[key], per_node[node]

@@ -25,7 +25,7 @@ def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarra
 
 
 #: Samples per block in :func:`trs_planes`: its ~25 temporaries then stay in cache.
-TRS_BLOCK = 4096
+TRS_BLOCK = 8192
 
 
 def trs_planar(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -214,19 +214,28 @@ def world_planes(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values:
     return row, world
 
 
+#: Node-samples per block of :func:`_compose`: a block's planes stay in cache.
+COMPOSE_BLOCK = 1 << 13
+
+
 def _compose(p: np.ndarray, c: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> None:
     """``out = P · C`` for affine planes ``(3, 4, k, T)`` (``p`` may have one row, broadcast):
-    ``R = R_p R_c`` and ``t = R_p t_c + t_p``, one contiguous pass per multiply-add."""
-    for i in range(3):
-        for j in range(4):
-            o = out[i, j]
-            np.multiply(p[i, 0], c[0, j], out=o)
-            np.multiply(p[i, 1], c[1, j], out=scratch)
-            o += scratch
-            np.multiply(p[i, 2], c[2, j], out=scratch)
-            o += scratch
-            if j == 3:
-                o += p[i, 3]
+    ``R = R_p R_c`` and ``t = R_p t_c + t_p``, one contiguous pass per multiply-add, a block
+    of samples at a time."""
+    step = max(1, COMPOSE_BLOCK // c.shape[2])
+    for lo in range(0, c.shape[3], step):
+        cols = slice(lo, lo + step)
+        pb, cb, ob, sb = p[..., cols], c[..., cols], out[..., cols], scratch[:, :min(step, c.shape[3] - lo)]
+        for i in range(3):
+            for j in range(4):
+                o = ob[i, j]
+                np.multiply(pb[i, 0], cb[0, j], out=o)
+                np.multiply(pb[i, 1], cb[1, j], out=sb)
+                o += sb
+                np.multiply(pb[i, 2], cb[2, j], out=sb)
+                o += sb
+                if j == 3:
+                    o += pb[i, 3]
 
 
 def world_stack(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,

@@ -111,6 +111,7 @@ from tweenkit.measurement.metrics import (
     splits_by_subtree,
 )
 from tweenkit.model.pose import channel_map, world_matrices
+from tweenkit.parallel.threads import in_threads
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.notes import NoteTally
@@ -606,15 +607,21 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
         if ref_anim is None:
             raise UsageError(f"{reference.path}: no animation matches {anim.label!r} of {scene.path}")
         works, dist = [None] * len(anim.channels), {}
-        for idx, part, ref_part in _parts(reference, anim, ref_anim, same):
-            job = _AnimationJob(scene, reference, part, ref_part, opts, same)
+
+        def reduce_part(p):   # root subtrees share nothing: they run on threads
+            job = _AnimationJob(scene, reference, p[1], p[2], opts, same)
             if opts.max_distance is not None:
                 got, d = _reduce_with_distance(job, shells, opts.max_distance)
-                dist.update(d)
             else:
-                got = job.run(job.bounds(), {})
+                got, d = job.run(job.bounds(), {}), {}
+            for w in got:
+                w.release()   # now: the samples of every part would otherwise live until the last ends
+            return got, d
+
+        parts = _parts(reference, anim, ref_anim, same)
+        for (idx, _, _), (got, d) in zip(parts, in_threads(reduce_part, parts)):
+            dist.update(d)
             for i, w in zip(idx, got):
-                w.release()
                 works[i] = w
         if opts.max_distance is not None:
             summary.distances[anim.label] = max((e for e, _ in dist.values()), default=0.0)

@@ -397,6 +397,9 @@ _STARTED = None
 def _init_worker(started) -> None:
     global _STARTED
     _STARTED = started
+    from tweenkit.parallel import threads
+
+    threads.THREADS = 1   # the batch's processes already use the cores
 
 
 @dataclass

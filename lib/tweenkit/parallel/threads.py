@@ -1,0 +1,47 @@
+"""Independent parts of one file's work on threads: root subtrees measured apart.
+
+numpy releases the GIL inside its array loops, so two parts of a measurement
+run on two cores at once as long as each pass is large (the measurement's
+passes cover thousands of samples). Only parts that share nothing are given
+to :func:`in_threads`; their results come back in the parts' order, so the
+output is the same with one thread or many.
+
+How many threads: :data:`THREADS`, by default the CPUs this process may run
+on (``os.sched_getaffinity``), at most :data:`MAX_THREADS`. A worker process
+of a batch (:mod:`tweenkit.parallel.batch`, ``--jobs N``) uses one: the batch
+already keeps the cores busy. ``TWEENKIT_THREADS=1`` turns it off.
+"""
+from __future__ import annotations
+
+import os
+
+#: Upper bound on the threads of :func:`in_threads` (more parts than cores only add memory).
+MAX_THREADS = 4
+
+
+def _default_threads() -> int:
+    given = os.environ.get("TWEENKIT_THREADS", "").strip()
+    if given.isdigit() and int(given) > 0:
+        return int(given)
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:   # macOS, Windows
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, MAX_THREADS))
+
+
+#: Threads :func:`in_threads` uses; set to 1 in batch worker processes.
+THREADS = _default_threads()
+
+
+def in_threads(func, parts) -> list:
+    """``[func(p) for p in parts]``, the parts on up to :data:`THREADS` threads when there
+    are several; in order. An exception a part raises is raised here (the first in order)."""
+    parts = list(parts)
+    n = min(THREADS, len(parts))
+    if n <= 1:
+        return [func(p) for p in parts]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tweenkit") as pool:
+        return list(pool.map(func, parts))

@@ -1,0 +1,67 @@
+"""Independent parts on threads: the results in order, whatever the thread count."""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+from helpers import make_scene
+
+import tweenkit as tk
+from tweenkit.measurement.metrics import measure
+from tweenkit.operations.reduce import ReduceOptions, reduce_scene
+from tweenkit.parallel import threads
+
+
+def test_in_threads_keeps_the_order_and_uses_several_threads(monkeypatch):
+    monkeypatch.setattr(threads, "THREADS", 3)
+    seen = set()
+
+    def work(x):
+        seen.add(threading.get_ident())
+        time.sleep(0.02 * (5 - x))   # the first parts finish last
+        return x * x
+
+    assert threads.in_threads(work, range(6)) == [x * x for x in range(6)]
+    assert len(seen) > 1
+
+
+def test_in_threads_raises_what_a_part_raised(monkeypatch):
+    monkeypatch.setattr(threads, "THREADS", 2)
+
+    def work(x):
+        if x == 1:
+            raise ValueError("part 1")
+        return x
+
+    with pytest.raises(ValueError, match="part 1"):
+        threads.in_threads(work, range(4))
+
+
+def test_one_thread_runs_in_this_thread(monkeypatch):
+    monkeypatch.setattr(threads, "THREADS", 1)
+    assert threads.in_threads(lambda _: threading.get_ident(), range(3)) == [threading.get_ident()] * 3
+
+
+@pytest.mark.parametrize("env, want", [("3", 3), ("0", None), ("x", None), ("", None)])
+def test_the_environment_sets_the_thread_count(monkeypatch, env, want):
+    monkeypatch.setenv("TWEENKIT_THREADS", env)
+    got = threads._default_threads()
+    assert got == want if want is not None else 1 <= got <= threads.MAX_THREADS
+
+
+def test_measure_and_reduce_give_the_same_results_on_one_thread_and_two(tmp_path, monkeypatch):
+    """Root subtrees measured and reduced on threads: the same figures and keys as one by one."""
+    import tweenkit.measurement.metrics as M
+
+    src = tk.load(make_scene(tmp_path, "three.glb", "--nodes", "60", "--keys", "80", "--duration", "3",
+                             "--seed", "5", "--translations"))
+    monkeypatch.setattr(M, "SPLIT_BUDGET", 0)
+    runs = []
+    for n in (1, 2):
+        monkeypatch.setattr(threads, "THREADS", n)
+        new, summary = reduce_scene(src, ReduceOptions(max_angle=np.radians(0.1), max_distance=0.01))
+        runs.append((measure(src, new, skinned=False).to_dict(), [vars(c) for c in summary.channels],
+                     [(c.track.times.tolist(), c.track.values.tolist()) for c in new.animations[0].channels]))
+    assert runs[0] == runs[1]
