@@ -39,9 +39,9 @@ SHORT_LEVELS = 24
 #: Lengths :meth:`_Group.short_answers` answers for every start; longer ones only where half passed.
 SHORT_ALL = 2
 #: Samples :meth:`_Group.short_answers` may test, as a multiple of the lanes' search samples.
-SHORT_BUDGET = 12
+SHORT_BUDGET = 8
 #: Samples per :meth:`_Group.answer` call while building the tables (bounds their temporaries).
-SHORT_CHUNK = 1 << 18
+SHORT_CHUNK = 1 << 15
 
 
 def _batchable(w: ChannelSearch) -> bool:
