@@ -20,8 +20,6 @@ from typing import Callable
 from tweenkit.errors import InputError, OutputError, TweenkitError, UsageError
 from tweenkit.io import USD_SUFFIXES, save
 from tweenkit.io.files import transaction
-from tweenkit.measurement.metrics import geometry_notes, measure
-from tweenkit.operations.reduce import reduce_scene
 from tweenkit.operations.repair import load_checked, repair_notes
 from tweenkit.operations.resample import (
     DEFAULTS,
@@ -205,8 +203,14 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
     reduced = None
     if job.reduce is not None:
         # The guarantee is relative to the original source, not to the frame grid.
+        # reduce and the metrics are imported when asked for: a plain resample (a pipeline's
+        # usual call) then starts without them, ~10-30 ms of imports.
+        from tweenkit.operations.reduce import reduce_scene
+
         new, reduced = reduce_scene(new, job.reduce, reference=scene)
     report = None
+    if job.measure or job.reduce is not None:
+        from tweenkit.measurement.metrics import geometry_notes, measure
     if job.measure:
         report = measure(scene, new, shell_distance=job.shell_distance, fps=job.options.fps,
                          method=job.options.method)
