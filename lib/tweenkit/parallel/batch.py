@@ -397,9 +397,6 @@ _STARTED = None
 def _init_worker(started) -> None:
     global _STARTED
     _STARTED = started
-    from tweenkit.parallel import threads
-
-    threads.THREADS = 1   # the batch's processes already use the cores
 
 
 @dataclass
@@ -415,6 +412,9 @@ def _call(func, item, tag, limit=None):
 
     if tag is not None and _STARTED is not None:
         _STARTED.put(tag)
+    from tweenkit.parallel import threads
+
+    threads.THREADS = 1   # a worker process (local or Dask): the batch already uses the cores
     try:
         with budget.limit(limit):
             return func(item)

@@ -65,3 +65,10 @@ def test_measure_and_reduce_give_the_same_results_on_one_thread_and_two(tmp_path
         runs.append((measure(src, new, skinned=False).to_dict(), [vars(c) for c in summary.channels],
                      [(c.track.times.tolist(), c.track.values.tolist()) for c in new.animations[0].channels]))
     assert runs[0] == runs[1]
+
+
+def test_a_batch_worker_runs_its_file_on_one_thread(monkeypatch):
+    from tweenkit.parallel import batch
+
+    monkeypatch.setattr(threads, "THREADS", 4)
+    assert batch._call(lambda _: threads.THREADS, "item", None) == 1
