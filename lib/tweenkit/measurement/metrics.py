@@ -57,7 +57,7 @@ from tweenkit.model.pose import (
     world_stack,
 )
 from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_times
-from tweenkit.parallel.threads import in_threads
+from tweenkit.parallel.threads import in_threads, ordered_map
 from tweenkit.model.scene import Animation, Scene
 
 #: Time samples evaluated at once; bounds memory for long, large scenes.
@@ -378,9 +378,11 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     cand_const, cand_live = _split_constant(cand_tracks)
     # Chunks bound the (nodes, samples, 4, 4) world stacks.
     chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
-    planar = getattr(metric, "planes", None)
     pieces = (t[lo:lo + chunk] for lo in range(0, len(t), chunk)) if isinstance(t, np.ndarray) else t(chunk)
-    for lo, tc in enumerate(pieces):
+
+    def piece(tc):
+        """``(tc, errors (channels, T), distances (nodes, T))`` of one chunk; chunks are
+        independent (the first, in this thread, also sorts the vector rows by width)."""
         ref_vals = _evaluate(ref_live, ref_const, tc)
         cand_vals = _evaluate(cand_live, cand_const, tc)
         rv = [ref_vals[key] if key in ref_vals else values_at(reference, ref_tracks, key, tc) for key in channels]
@@ -389,43 +391,54 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
         if rot_rows:
             err[rot_rows] = np.degrees(Q.angle(np.stack([rv[k] for k in rot_rows]),
                                                np.stack([cv[k] for k in rot_rows])))
-        if lo == 0:
+        if not sorted_rows:
             for k, key in enumerate(channels):
                 if key[1] != "rotation":
                     vec_rows.setdefault(min(rv[k].shape[1], cv[k].shape[1]), []).append(k)
+            sorted_rows.append(True)
         for width, ks in vec_rows.items():
             diff = np.stack([rv[k][:, :width] for k in ks]) - np.stack([cv[k][:, :width] for k in ks])
             np.abs(diff, out=diff)
             err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
+        return tc, err, _distances(reference, ref_tracks, cand_tracks, tc, nodes, ref_vals, cand_vals, plan,
+                                   pick, node_shells, metric)
+
+    sorted_rows: list = []
+    # Chunks in order (the running max keeps the first time it occurs, the sums add in order),
+    # worked on threads: the same figures with one thread or several.
+    for tc, err, d in ordered_map(piece, pieces):
         stats.add(err, tc)
-        # One plan: both stacks have the same rows.
-        if planar is not None:
-            _, p_ref = world_planes(reference, ref_tracks, tc, nodes, ref_vals, plan)
-            _, p_cand = world_planes(reference, cand_tracks, tc, nodes, cand_vals, plan)
-            if len(nodes) < p_ref.shape[2]:   # ancestors carried along but not measured
-                p_ref, p_cand = p_ref[:, :, pick], p_cand[:, :, pick]
-                dist.add(planar(p_ref, p_cand, node_shells), tc)
-            else:
-                by_row = np.empty(len(nodes))
-                by_row[pick] = node_shells
-                dist.add(planar(p_ref, p_cand, by_row)[pick], tc)
-            continue
-        _, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals, plan)
-        _, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals, plan)
-        stacked = getattr(metric, "stacked", False)
-        if stacked and len(nodes) == len(w_ref):
-            # Every row is measured: the whole stacks, then the rows in ``nodes`` order
-            # (gathering (N, T, 4, 4) first would copy both stacks).
-            by_row = np.empty(len(nodes))
-            by_row[pick] = node_shells
-            dist.add(metric(w_ref, w_cand, by_row)[pick], tc)
-        elif stacked:
-            dist.add(metric(w_ref[pick], w_cand[pick], node_shells), tc)
-        else:
-            dist.add(np.stack([metric(w_ref[r], w_cand[r], s) for r, s in zip(pick, node_shells)]), tc)
+        dist.add(d, tc)
     s, dd = stats.result(), dist.result()
     return ({key: (s.max[k], s.time[k], s.mean[k], s.rms[k]) for k, key in enumerate(channels)},
             {n: (dd.max[j], dd.time[j]) for j, n in enumerate(nodes)})
+
+
+def _distances(reference: Scene, ref_tracks: dict, cand_tracks: dict, tc: np.ndarray, nodes: list,
+               ref_vals: dict, cand_vals: dict, plan, pick: list, node_shells: np.ndarray, metric) -> np.ndarray:
+    """The shell errors ``(nodes, T)`` of one chunk of samples ``tc``, both sides' world
+    transforms on one plan (the same rows), as planes when the metric takes them."""
+    planar = getattr(metric, "planes", None)
+    if planar is not None:
+        _, p_ref = world_planes(reference, ref_tracks, tc, nodes, ref_vals, plan)
+        _, p_cand = world_planes(reference, cand_tracks, tc, nodes, cand_vals, plan)
+        if len(nodes) < p_ref.shape[2]:   # ancestors carried along but not measured
+            return planar(p_ref[:, :, pick], p_cand[:, :, pick], node_shells)
+        by_row = np.empty(len(nodes))
+        by_row[pick] = node_shells
+        return planar(p_ref, p_cand, by_row)[pick]
+    _, w_ref = world_stack(reference, ref_tracks, tc, nodes, ref_vals, plan)
+    _, w_cand = world_stack(reference, cand_tracks, tc, nodes, cand_vals, plan)
+    stacked = getattr(metric, "stacked", False)
+    if stacked and len(nodes) == len(w_ref):
+        # Every row is measured: the whole stacks, then the rows in ``nodes`` order
+        # (gathering (N, T, 4, 4) first would copy both stacks).
+        by_row = np.empty(len(nodes))
+        by_row[pick] = node_shells
+        return metric(w_ref, w_cand, by_row)[pick]
+    if stacked:
+        return metric(w_ref[pick], w_cand[pick], node_shells)
+    return np.stack([metric(w_ref[r], w_cand[r], s) for r, s in zip(pick, node_shells)])
 
 
 def node_distances(reference: Scene, ref_tracks: dict, cand_tracks: dict, nodes: list, t: np.ndarray,

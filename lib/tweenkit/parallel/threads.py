@@ -1,10 +1,13 @@
-"""Independent parts of one file's work on threads: root subtrees measured apart.
+"""Independent parts of one file's work on threads: root subtrees measured apart
+(:func:`in_threads`), the chunks of one dense sample set (:func:`ordered_map`).
 
 numpy releases the GIL inside its array loops, so two parts of a measurement
 run on two cores at once as long as each pass is large (the measurement's
 passes cover thousands of samples). Only parts that share nothing are given
-to :func:`in_threads`; their results come back in the parts' order, so the
-output is the same with one thread or many.
+to threads; their results come back in the parts' order, and the caller
+combines them in that order, so the output is the same with one thread or
+many. Work already on one of these threads runs its own parts in line (no
+threads of threads).
 
 How many threads: :data:`THREADS`, by default the CPUs this process may run
 on (``os.sched_getaffinity``), at most :data:`MAX_THREADS`. A worker process
@@ -14,6 +17,8 @@ already keeps the cores busy. ``TWEENKIT_THREADS=1`` turns it off.
 from __future__ import annotations
 
 import os
+import threading
+from collections import deque
 
 #: Upper bound on the threads of :func:`in_threads` (more parts than cores only add memory).
 MAX_THREADS = 4
@@ -34,14 +39,58 @@ def _default_threads() -> int:
 THREADS = _default_threads()
 
 
+_here = threading.local()
+
+
+def _marked(func):
+    def run(x):
+        _here.inside = True
+        return func(x)
+    return run
+
+
+def _threads_for(n: int) -> int:
+    return 1 if getattr(_here, "inside", False) else min(THREADS, n)
+
+
 def in_threads(func, parts) -> list:
     """``[func(p) for p in parts]``, the parts on up to :data:`THREADS` threads when there
     are several; in order. An exception a part raises is raised here (the first in order)."""
     parts = list(parts)
-    n = min(THREADS, len(parts))
+    n = _threads_for(len(parts))
     if n <= 1:
         return [func(p) for p in parts]
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tweenkit") as pool:
-        return list(pool.map(func, parts))
+        return list(pool.map(_marked(func), parts))
+
+
+def ordered_map(func, items):
+    """``func(x) for x in items``, lazily and in order: the first in this thread, the rest
+    on up to :data:`THREADS` threads with at most one more in flight than threads, so
+    memory stays a few items' worth however long ``items`` runs."""
+    items = iter(items)
+    first = next(items, _END)
+    if first is _END:
+        return
+    yield func(first)
+    n = _threads_for(THREADS)
+    if n <= 1:
+        for x in items:
+            yield func(x)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    run = _marked(func)
+    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tweenkit") as pool:
+        pending = deque()
+        for x in items:
+            pending.append(pool.submit(run, x))
+            if len(pending) > n:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+
+
+_END = object()

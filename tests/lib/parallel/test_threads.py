@@ -72,3 +72,45 @@ def test_a_batch_worker_runs_its_file_on_one_thread(monkeypatch):
 
     monkeypatch.setattr(threads, "THREADS", 4)
     assert batch._call(lambda _: threads.THREADS, "item", None) == 1
+
+
+def test_ordered_map_is_lazy_in_order_and_bounded(monkeypatch):
+    monkeypatch.setattr(threads, "THREADS", 2)
+    started = []
+
+    def items():
+        for x in range(20):
+            started.append(x)
+            yield x
+
+    out = threads.ordered_map(lambda x: (x, threading.get_ident()), items())
+    assert next(out)[0] == 0 and len(started) == 1            # the first runs before any other starts
+    rest = list(out)
+    assert [x for x, _ in rest] == list(range(1, 20))
+
+
+def test_no_threads_of_threads(monkeypatch):
+    monkeypatch.setattr(threads, "THREADS", 2)
+    here = threading.get_ident()
+
+    def part(x):
+        inner = {ident for _, ident in threads.ordered_map(lambda y: (y, threading.get_ident()), range(4))}
+        return inner == {threading.get_ident()} and threading.get_ident() != here
+
+    assert all(threads.in_threads(part, range(2)))
+
+
+def test_measure_on_one_thread_and_two_without_subtrees(tmp_path, monkeypatch):
+    """One chain, many chunks: the chunks on threads give the very figures of one thread."""
+    import tweenkit.measurement.metrics as M
+
+    src = tk.load(make_scene(tmp_path, "chain.glb", "--nodes", "6", "--keys", "400", "--duration", "20",
+                             "--seed", "2", "--translations"))
+    new, _ = tk.resample(src, tk.ResampleOptions(fps=12))
+    monkeypatch.setattr(M, "CHUNK", 256)
+    monkeypatch.setattr(M, "SAMPLE_BUDGET", 256 * 6)
+    got = []
+    for n in (1, 2):
+        monkeypatch.setattr(threads, "THREADS", n)
+        got.append(measure(src, new, skinned=False).to_dict())
+    assert got[0] == got[1] and got[0]["summary"]["max_angle_deg"] > 0
