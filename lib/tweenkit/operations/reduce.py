@@ -395,10 +395,8 @@ class _AnimationJob:
         """Verify every channel on the final dense set, inserting keys until nothing fails."""
         for _ in range(MAX_PASSES):
             full = self._measure_set(works)
-            changed = False
-            for w in works:
-                changed |= w.verify(full)
-            if not changed:
+            # Each channel's check and fix touches only its own state: channels on threads.
+            if not any(in_threads(lambda w: w.verify(full), works)):
                 break
         else:  # out of passes: record honestly what still fails
             full = self._measure_set(works)
