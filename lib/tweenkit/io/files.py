@@ -7,6 +7,13 @@ cannot be written, an exception, SIGINT, SIGTERM, SIGHUP turned into one by the
 CLI) removes every temporary and leaves earlier files as they were: a file
 that a commit had already replaced is put back from a hard-link backup.
 
+A target that is a character device or a pipe (``-o /dev/null``,
+``--report /dev/stdout``, a FIFO) is a stream, not a file to replace: it is
+written in place when the transaction commits, in its turn, with no rename
+(renaming over ``/dev/null`` as root would replace the device with a regular
+file, for every program on the machine). A block device, a socket or a
+folder is refused.
+
 :func:`write_atomically` is what every writer calls. Outside a transaction it
 is one on its own; inside :func:`transaction` (the CLI opens one around each
 command, the batch runner one per file) it only *stages*: the files land when
@@ -18,6 +25,7 @@ import contextvars
 import errno
 import os
 import shutil
+import stat
 import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -48,7 +56,7 @@ class Transaction:
     """Files staged under temporary names, renamed into place together by :meth:`commit`."""
 
     def __init__(self):
-        self._staged: list[tuple[Path, Path]] = []   # (temporary, target), in rename order
+        self._staged: list[tuple[Path | _Stream, Path]] = []   # (temporary, target), in rename order
         self._created: list[Path] = []                # folders this transaction made
 
     @property
@@ -63,6 +71,10 @@ class Transaction:
         for target, content in files:
             target = Path(target)
             folder = target.parent if str(target.parent) else Path(".")
+            if _is_stream(target):
+                self._staged.append((_Stream(content), target))
+                out.append(target)
+                continue
             try:
                 self._make_folder(folder, root)
                 if not folder.is_dir():
@@ -112,6 +124,10 @@ class Transaction:
         current, backup = None, None
         try:
             for tmp, current in self._staged:
+                if isinstance(tmp, _Stream):
+                    tmp.write_to(current)
+                    done.append((current, True, None))   # nothing to put back: it is a stream
+                    continue
                 existed = os.path.lexists(current)
                 backup = _backup(current) if existed else None
                 os.replace(tmp, current)
@@ -139,7 +155,8 @@ class Transaction:
     def abort(self) -> None:
         """Remove every temporary file and every folder this transaction made."""
         for tmp, _ in self._staged:
-            _quietly(os.unlink, tmp)
+            if not isinstance(tmp, _Stream):
+                _quietly(os.unlink, tmp)
         for d in reversed(self._created):
             _quietly(os.rmdir, d)
         self._staged, self._created = [], []
@@ -182,6 +199,41 @@ def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None =
     with transaction() as tx:
         tx.stage(files, root)
     return [Path(t) for t, _ in files]
+
+
+def _is_stream(target: Path) -> bool:
+    """Whether ``target`` (symlinks followed) is a character device or a pipe, written in
+    place; :class:`OutputError` for an existing target that is neither that nor a
+    regular file (a block device, a socket, a folder)."""
+    try:
+        mode = os.stat(target).st_mode
+    except OSError:
+        return False   # absent (or unreachable: staging says why)
+    if stat.S_ISREG(mode):
+        return False
+    if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode):
+        return True
+    kind = "a folder" if stat.S_ISDIR(mode) else "a block device" if stat.S_ISBLK(mode) else \
+        "a socket" if stat.S_ISSOCK(mode) else "not a regular file"
+    raise OutputError(f"{target}: cannot write: it is {kind}")
+
+
+class _Stream:
+    """Content staged for a stream target (:func:`_is_stream`), written at commit."""
+
+    def __init__(self, content):
+        self.content = content
+
+    def write_to(self, target: Path) -> None:
+        with open(target, "wb") as fh:
+            c = self.content
+            if isinstance(c, (bytes, bytearray, memoryview)):
+                fh.write(c)
+            elif isinstance(c, (list, tuple)):
+                _write_pieces(fh, c)
+            else:
+                with open(c, "rb") as src:
+                    shutil.copyfileobj(src, fh)
 
 
 def _backup(target: Path) -> Path | None:
