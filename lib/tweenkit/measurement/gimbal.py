@@ -66,10 +66,11 @@ from tweenkit.budget import animation_where, check, dense_count
 from tweenkit.errors import InputError, UsageError
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
+from tweenkit.measurement import gimbal_screen as S
 from tweenkit.model.curves import Track
 from tweenkit.model.sampling import DENSE_RATE, dense_times
 from tweenkit.model.scene import Channel, Scene
-from tweenkit.model.track_grid import resample_track
+from tweenkit.model.track_grid import euler_keys, resample_track
 
 #: Two minimum margins closer than this (degrees) are a tie for the recommendation.
 TIE_DEG = 1e-6
@@ -265,25 +266,61 @@ def _intervals(t: np.ndarray, m: np.ndarray, thr: float) -> list:
     return [(float(a), float(b)) for a, b in zip(t0, t1)]
 
 
-def _flips(t: np.ndarray, principal: np.ndarray, window: float) -> list:
-    """Times where the principal angles jump by more than :data:`FLIP_DEG` (see :func:`analyze_track`)."""
-    if len(t) < 2:
-        return []
+def _change(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Largest wrapped difference of the three angles of ``(N, 3)`` rows, radians in ``[0, π]``."""
+    d = a - b
+    return np.abs((d + np.pi) % (2 * np.pi) - np.pi).max(axis=-1)
 
-    def change(a, b):  # largest wrapped difference of the three angles, radians
-        d = a - b
-        return np.abs((d + np.pi) % (2 * np.pi) - np.pi).max(axis=-1)
 
-    step = change(principal[1:], principal[:-1])                      # step[i-1]: sample i-1 -> i
-    i = np.arange(1, len(t))
-    j = np.minimum(np.searchsorted(t, t[1:] - window, side="left"), i - 1)
-    jump = np.maximum(change(principal[1:], principal[j]), step) > np.radians(FLIP_DEG)
+#: :func:`_window_start` counts back at most this many samples, then binary-searches.
+WINDOW_SHIFTS = 64
+
+
+def _window_start(t: np.ndarray, window: float) -> np.ndarray:
+    """For each sample ``i >= 1`` of the sorted times ``t``: the first sample at or after
+    ``t_i - window`` (seconds), at most ``i - 1``: the one an exporter frame earlier.
+
+    That is ``i`` minus the count of the samples just before ``i`` within the window, so it
+    is counted by shifted comparisons (one pass per sample in the window, ~10 at 240 Hz),
+    the same integers as ``searchsorted(t, t[1:] - window, side="left")`` without its binary
+    searches; a window holding more than :data:`WINDOW_SHIFTS` samples is searched.
+    """
+    n = len(t) - 1
+    x = t[1:] - window
+    back = np.zeros(n, dtype=np.int8)                 # at most WINDOW_SHIFTS
+    inside = np.empty(n, dtype=bool)
+    for d in range(1, min(n, WINDOW_SHIFTS) + 1):
+        into = inside[d - 1:]
+        np.greater_equal(t[:n - d + 1], x[d - 1:], out=into)   # sample i - d is within the window of i
+        if not into.any():
+            break
+        back[d - 1:] += into.view(np.int8)
+    else:
+        if n > WINDOW_SHIFTS:
+            return np.minimum(np.searchsorted(t, x, side="left"), np.arange(n))
+    start = np.arange(1, n + 1) - back
+    np.minimum(start, np.arange(n), out=start)
+    return start
+
+
+def _flip_times(t: np.ndarray, step: np.ndarray, jump: np.ndarray) -> list:
+    """One flip per run of jumping samples (``jump[i-1]``: sample ``i``), at the time of the
+    largest single dense step (``step[i-1]``: sample ``i-1 -> i``) of the run."""
     if not np.any(jump):
         return []
     edges = np.diff(np.concatenate([[0], jump.astype(np.int8), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    # One flip per run of jumping samples, at the largest single step of the run.
     return [float(t[1 + s + int(np.argmax(step[s:e]))]) for s, e in zip(starts, ends)]
+
+
+def _flips(t: np.ndarray, principal: np.ndarray, window: float) -> list:
+    """Times where the principal angles jump by more than :data:`FLIP_DEG` (see :func:`analyze_track`)."""
+    if len(t) < 2:
+        return []
+    step = _change(principal[1:], principal[:-1])                      # step[i-1]: sample i-1 -> i
+    j = _window_start(t, window)
+    jump = np.maximum(_change(principal[1:], principal[j]), step) > np.radians(FLIP_DEG)
+    return _flip_times(t, step, jump)
 
 
 def _recommend(margins_deg: dict, current: str) -> tuple[str, float]:
@@ -293,11 +330,13 @@ def _recommend(margins_deg: dict, current: str) -> tuple[str, float]:
     return pick, margins_deg[pick]
 
 
-def _euler_vs_slerp(track: Track, t: np.ndarray, q_true: np.ndarray, order: str) -> tuple[float, bool]:
+def _euler_vs_slerp(track: Track, t: np.ndarray, q_true: np.ndarray, order: str, keys=None) -> tuple[float, bool]:
+    """The largest angle (degrees) between the ``--method euler`` curve at ``t`` and ``q_true``,
+    and whether the method applies (``keys``: :func:`euler_keys`, when the caller has them)."""
     if not (track.rotation and track.interpolation == "LINEAR"):
         return 0.0, False
 
-    out, _ = resample_track(track, t, "euler", order)
+    out, _ = resample_track(track, t, "euler", order, keys)
     return float(np.degrees(Q.angle(out.values, q_true).max())), True
 
 
@@ -306,13 +345,27 @@ def analyze_track(track: Track, orders=("XYZ",), margin_deg: float = 10.0, *, ra
     """Gimbal findings of one rotation track in each of ``orders`` (the pure core of :func:`analyze`).
 
     ``orders`` is a sequence of orders or ``"all"``; ``margin_deg`` the flag
-    threshold in degrees. See the module docstring for each figure.
+    threshold in degrees. See the module docstring for each figure. The figures
+    are worked exactly on the samples that can decide them
+    (:mod:`tweenkit.measurement.gimbal_screen` finds those), the same values as
+    working every sample (:func:`analyze_dense`, which ``keep_samples`` uses).
     """
     orders = check_orders(orders) or ("XYZ",)
     thr = check_margin(margin_deg)
     rate = _check_positive(rate, "the dense sampling rate")
     flip_window = _check_positive(flip_window, "the flip window")
     t = dense_times([track.times], rate=rate)
+    if not keep_samples:
+        curve = S.Curve(track, t)
+        if curve.q is not None:
+            return _analyze_screened(curve, orders, thr, flip_window)
+    return analyze_dense(track, t, orders, thr, flip_window, keep_samples)
+
+
+def analyze_dense(track: Track, t: np.ndarray, orders: tuple, thr: float, flip_window: float,
+                  keep_samples: bool = False) -> list[OrderResult]:
+    """:func:`analyze_track` on every dense sample ``t`` (validated ``orders``, threshold
+    ``thr`` degrees, ``flip_window`` seconds): the reference the screened path equals."""
     q, _ = Q.normalize(track.evaluate(t), return_mask=True)
     # One matrix stack for every order. The recommendation needs only each order's middle
     # angle, and the flips only the analysed orders' principal angles.
@@ -326,15 +379,94 @@ def analyze_track(track: Track, orders=("XYZ",), margin_deg: float = 10.0, *, ra
         dec = E.decompose(q, order) if keep_samples else None
         margin = dec.margin if dec is not None else np.pi / 2 - np.abs(principal[order][:, 1])
         m_deg = np.degrees(margin)
-        k = int(np.argmin(m_deg))
-        rec, rec_margin = _recommend(margins_deg, order)
         dev, applies = _euler_vs_slerp(track, t, q, order)
-        results.append(OrderResult(
-            order=order, min_margin_deg=float(m_deg[k]), worst_time=float(t[k]),
-            flagged=bool(m_deg[k] < thr), intervals=_intervals(t, m_deg, thr),
-            euler_flips=_flips(t, principal[order], flip_window), euler_vs_slerp_deg=dev, euler_method_applies=applies,
-            recommended_order=rec, recommended_margin_deg=rec_margin, margins_deg=dict(margins_deg),
-            samples=GimbalSamples(t, dec.angles, dec.margin) if dec is not None else None))
+        results.append(_order_result(order, t, m_deg, thr, _flips(t, principal[order], flip_window),
+                                     (dev, applies), margins_deg,
+                                     GimbalSamples(t, dec.angles, dec.margin) if dec is not None else None))
+    return results
+
+
+def _order_result(order: str, t: np.ndarray, m_deg: np.ndarray, thr: float, flips: list, euler: tuple,
+                  margins_deg: dict, samples=None) -> OrderResult:
+    """The :class:`OrderResult` of margins ``m_deg`` (degrees per sample of ``t``; ``inf`` where
+    a sample cannot matter), ``flips`` and ``euler`` = (euler vs slerp degrees, applies)."""
+    k = int(np.argmin(m_deg))
+    rec, rec_margin = _recommend(margins_deg, order)
+    return OrderResult(
+        order=order, min_margin_deg=float(m_deg[k]), worst_time=float(t[k]),
+        flagged=bool(m_deg[k] < thr), intervals=_intervals(t, m_deg, thr),
+        euler_flips=flips, euler_vs_slerp_deg=euler[0], euler_method_applies=euler[1],
+        recommended_order=rec, recommended_margin_deg=rec_margin, margins_deg=dict(margins_deg),
+        samples=samples)
+
+
+class _Exact:
+    """The exact curve, rotation matrices and principal angles of a :class:`gimbal_screen.Curve`
+    at the samples the screens keep, worked once for all of them (``idx``: sorted indices)."""
+
+    def __init__(self, curve: S.Curve, idx: np.ndarray):
+        self.idx = idx
+        self.q = curve.exact(idx)
+        self.m = Q.to_matrix(self.q)
+        self._principal = {}
+
+    def at(self, samples: np.ndarray) -> np.ndarray:
+        """Rows of ``idx`` holding ``samples``."""
+        return np.searchsorted(self.idx, samples)
+
+    def principal(self, order: str) -> np.ndarray:
+        if order not in self._principal:
+            self._principal[order] = E.from_matrix(self.m, order)
+        return self._principal[order]
+
+
+def _screened_flips(t: np.ndarray, ex: _Exact, order: str, hits: np.ndarray, partner: np.ndarray) -> list:
+    """:func:`_flips` from the exact principal angles at the screened samples ``hits`` (``i >= 1``),
+    ``i - 1`` and ``partner[i - 1]``: every other sample's jump test is false."""
+    step, jump = np.zeros(max(len(t) - 1, 0)), np.zeros(max(len(t) - 1, 0), dtype=bool)
+    if len(hits):
+        p = ex.principal(order)
+        cur = p[ex.at(hits)]
+        step[hits - 1] = _change(cur, p[ex.at(hits - 1)])
+        jump[hits - 1] = np.maximum(_change(cur, p[ex.at(partner[hits - 1])]), step[hits - 1]) > np.radians(FLIP_DEG)
+    return _flip_times(t, step, jump)
+
+
+def _analyze_screened(curve: S.Curve, orders: tuple, thr: float, flip_window: float) -> list[OrderResult]:
+    """:func:`analyze_dense`'s results, the exact maths run only on the samples the screens keep."""
+    t, q = curve.t, curve.q
+    last = len(t) - 1
+    partner = _window_start(t, flip_window)
+    at_min, below = {}, {}
+    for o in E.ORDERS:
+        at_min[o], below[o] = S.margin_samples(q, o, thr if o in orders else None)
+    wanted = {}
+    for o in orders:
+        b = below[o]   # with their neighbours: the crossings interpolate to them
+        margin = np.concatenate([at_min[o], b, np.maximum(b - 1, 0), np.minimum(b + 1, last)])
+        hits = S.flip_samples(q, o, partner) if last > 0 else np.zeros(0, dtype=np.int64)
+        euler = None
+        if curve.linear:
+            keys = euler_keys(curve.track, o)
+            euler = S.euler_samples(curve, o, keys), keys
+        wanted[o] = (margin, hits, euler)
+    parts = [*at_min.values()] + [x for m, h, _ in wanted.values() for x in (m, h, h - 1, partner[h - 1])]
+    ex = _Exact(curve, np.unique(np.concatenate(parts)))
+    margins_deg = {o: float(np.degrees(np.min(E.lock_distance(E.middle_angle(ex.m[ex.at(at_min[o])], o)))))
+                   for o in E.ORDERS}
+    results = []
+    for order in orders:
+        margin, hits, euler = wanted[order]
+        m_deg = np.full(len(t), np.inf)
+        margin = np.unique(margin)
+        m_deg[margin] = np.degrees(np.pi / 2 - np.abs(ex.principal(order)[ex.at(margin), 1]))
+        if euler is not None:
+            at, keys = euler
+            dev = _euler_vs_slerp(curve.track, t[at], curve.exact(at), order, keys)
+        else:
+            dev = _euler_vs_slerp(curve.track, t, curve.full, order)
+        results.append(_order_result(order, t, m_deg, thr, _screened_flips(t, ex, order, hits, partner),
+                                     dev, margins_deg))
     return results
 
 

@@ -16,9 +16,21 @@ from tweenkit.model.curves import Track, bracket
 from tweenkit.model.kernels import finish_rotations as finish_many
 
 
-def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str) -> np.ndarray:
-    """LINEAR rotation track evaluated at ``t`` with an explicit method."""
+def euler_keys(track: Track, order: str) -> tuple[np.ndarray, np.ndarray]:
+    """The keys the ``euler`` method interpolates: unflipped (:func:`Q.unflip`), and their
+    continuous angles in ``order`` (radians ``(K, 3)``, :func:`E.decompose`)."""
     keys = Q.unflip(track.values)
+    return keys, E.decompose(keys, order).angles
+
+
+def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str, keys=None) -> np.ndarray:
+    """LINEAR rotation track evaluated at ``t`` with an explicit method; ``keys``: the
+    ``euler`` method's :func:`euler_keys`, when the caller has them."""
+    if keys is None:
+        euler = method == "euler" and track.keys > 1
+        keys, ang = euler_keys(track, order) if euler else (Q.unflip(track.values), None)
+    else:
+        keys, ang = keys
     if track.keys == 1:
         return np.repeat(keys[:1], len(t), axis=0)
     k, s = bracket(track.times, t)
@@ -27,7 +39,6 @@ def _rotation_inbetweens(track: Track, t: np.ndarray, method: str, order: str) -
     elif method == "lerp":
         out = Q.nlerp(keys[k], keys[k + 1], s)
     else:
-        ang = E.decompose(keys, order).angles
         a = ang[k] + s[:, None] * (ang[k + 1] - ang[k])
         out = E.to_quat(a, order)
     out[t <= track.times[0]] = keys[0]
@@ -43,8 +54,11 @@ def finish_rotations(q: np.ndarray, axis: int = 0) -> np.ndarray:
     return finish_many(np.asarray(q, dtype=np.float64), axis=axis).astype(np.float64)
 
 
-def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str = "XYZ") -> tuple[Track, str]:
-    """One track on the grid ``t``; returns the new track and how it was evaluated."""
+def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str = "XYZ",
+                   keys=None) -> tuple[Track, str]:
+    """One track on the grid ``t``; returns the new track and how it was evaluated.
+    ``keys``: :func:`euler_keys` of ``track`` in ``order``, when the caller has them
+    (the ``euler`` method of a track evaluated in pieces decomposes its keys once)."""
     explicit = method != "auto" and track.rotation and track.interpolation == "LINEAR"
     if method == "euler" and hasattr(track, "evaluate_authored_euler"):
         # Authored Euler tracks (USD rotate ops) interpolate their own angles, in
@@ -52,7 +66,7 @@ def resample_track(track: Track, t: np.ndarray, method: str = "auto", order: str
         values = track.evaluate_authored_euler(t)
         how = "euler (authored order)"
     elif explicit:
-        values = _rotation_inbetweens(track, t, method, order)
+        values = _rotation_inbetweens(track, t, method, order, keys)
         how = method
     else:
         values = track.evaluate(t)
