@@ -67,6 +67,7 @@ from tweenkit.errors import InputError, UsageError
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.measurement import gimbal_screen as S
+from tweenkit.model.arrays import sorted_unique
 from tweenkit.model.curves import Track
 from tweenkit.model.sampling import DENSE_RATE, dense_times
 from tweenkit.model.scene import Channel, Scene
@@ -434,31 +435,31 @@ def _screened_flips(t: np.ndarray, ex: _Exact, order: str, hits: np.ndarray, par
 
 def _analyze_screened(curve: S.Curve, orders: tuple, thr: float, flip_window: float) -> list[OrderResult]:
     """:func:`analyze_dense`'s results, the exact maths run only on the samples the screens keep."""
-    t, q = curve.t, curve.q
+    t = curve.t
     last = len(t) - 1
     partner = _window_start(t, flip_window)
     at_min, below = {}, {}
     for o in E.ORDERS:
-        at_min[o], below[o] = S.margin_samples(q, o, thr if o in orders else None)
+        at_min[o], below[o] = S.margin_samples(curve.entries, o, thr if o in orders else None)
     wanted = {}
     for o in orders:
         b = below[o]   # with their neighbours: the crossings interpolate to them
         margin = np.concatenate([at_min[o], b, np.maximum(b - 1, 0), np.minimum(b + 1, last)])
-        hits = S.flip_samples(q, o, partner) if last > 0 else np.zeros(0, dtype=np.int64)
+        hits = S.flip_samples(curve.entries, o, partner) if last > 0 else np.zeros(0, dtype=np.int64)
         euler = None
         if curve.linear:
             keys = euler_keys(curve.track, o)
             euler = S.euler_samples(curve, o, keys), keys
         wanted[o] = (margin, hits, euler)
     parts = [*at_min.values()] + [x for m, h, _ in wanted.values() for x in (m, h, h - 1, partner[h - 1])]
-    ex = _Exact(curve, np.unique(np.concatenate(parts)))
+    ex = _Exact(curve, sorted_unique(np.concatenate(parts)))
     margins_deg = {o: float(np.degrees(np.min(E.lock_distance(E.middle_angle(ex.m[ex.at(at_min[o])], o)))))
                    for o in E.ORDERS}
     results = []
     for order in orders:
         margin, hits, euler = wanted[order]
         m_deg = np.full(len(t), np.inf)
-        margin = np.unique(margin)
+        margin = sorted_unique(margin)
         m_deg[margin] = np.degrees(np.pi / 2 - np.abs(ex.principal(order)[ex.at(margin), 1]))
         if euler is not None:
             at, keys = euler

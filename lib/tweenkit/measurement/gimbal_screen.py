@@ -31,7 +31,6 @@ import numpy as np
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
-from tweenkit.model.kernels import Brackets
 
 #: Absolute slack of every screen (unit-free: matrix entries, dot products and sines of
 #: half-angles, all at most 1): >= 10x their float32 error.
@@ -73,20 +72,34 @@ class Curve:
         self.linear = (type(track) is Track and track.interpolation == "LINEAR" and track.keys >= 2
                        and _keys_screenable(track.values))
         if self.linear:
-            # The kernels' bracketing: each key's place in the sorted grid and a cumulative count,
-            # the same k and s as curves.bracket for a fraction of its binary searches.
-            b = Brackets([track.times], t)
-            self.k, self.s = b.local[0], b.s[0]
+            self.k, self.s = _bracket_sorted(track.times, t)
             self.q = _slerp_planes(track, self.k, self.s, t)
         else:
             self.full = Q.normalize(track.evaluate(t), return_mask=True)[0]
             self.q = self.full.T.astype(_F32) if np.all(np.isfinite(self.full)) else None
+
+        self.entries = {} if self.q is None else Entries(self.q)
 
     def exact(self, idx: np.ndarray) -> np.ndarray:
         """``(len(idx), 4)`` float64: the normalized curve at samples ``idx`` (sorted indices)."""
         if self.full is not None:
             return self.full[idx]
         return Q.normalize(self.track.evaluate(self.t[idx]), return_mask=True)[0]
+
+
+def _bracket_sorted(times: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`tweenkit.model.curves.bracket` for sorted ``t``: the count of keys ``<= t_j`` from
+    each key's place in ``t`` and a cumulative count (``len(times)`` binary searches instead
+    of ``len(t)``); ``s`` in float32, a screen's precision."""
+    pos = np.searchsorted(t, times, side="left")     # key <= t_j  <=>  j >= pos
+    k = np.cumsum(np.bincount(pos, minlength=len(t) + 1)[:len(t)]) - 1
+    np.clip(k, 0, len(times) - 2, out=k)
+    t0 = times[k]
+    dt = times[k + 1] - t0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(dt > 0, (t - t0) / dt, 0.0).astype(_F32)
+    np.clip(s, 0.0, 1.0, out=s)
+    return k, s
 
 
 def _ends(t: np.ndarray, times: np.ndarray) -> tuple[slice, slice]:
@@ -120,7 +133,7 @@ def _slerp_planes(track: Track, k: np.ndarray, s: np.ndarray, t: np.ndarray) -> 
     # Per interval: the arc and both keys pre-scaled by 1/sin ω (the second also by the sign).
     per = np.concatenate([omega[None], (a * inv[:, None]).T, (bs * inv[:, None]).T]).astype(_F32)
     g = np.take(per, k, axis=1)                       # (9, T)
-    s32 = s.astype(_F32)
+    s32 = s.astype(_F32, copy=False)
     wb = np.multiply(s32, g[0])
     np.sin(wb, out=wb)
     wa = np.subtract(1.0, s32, dtype=_F32)
@@ -136,15 +149,32 @@ def _slerp_planes(track: Track, k: np.ndarray, s: np.ndarray, t: np.ndarray) -> 
     return _normalize_planes(np.ascontiguousarray(q))
 
 
-def entry(q: np.ndarray, r: int, c: int) -> np.ndarray:
-    """Rotation-matrix entry ``m[r, c]`` of unit quaternion planes ``q`` (x, y, z, w rows)."""
-    if r == c:
-        a, b = (n for n in range(3) if n != r)
-        return 1.0 - 2.0 * (q[a] * q[a] + q[b] * q[b])
-    third = 3 - r - c
-    if (r - c) % 3 == 1:          # m10 = 2(xy + wz), m02 = 2(xz + wy), m21 = 2(yz + wx)
-        return 2.0 * (q[r] * q[c] + q[3] * q[third])
-    return 2.0 * (q[r] * q[c] - q[3] * q[third])
+class Entries:
+    """Rotation-matrix entries ``m[r, c]`` of unit quaternion planes ``q`` (x, y, z, w rows),
+    each worked once (the six orders' screens share them): ``entries[r, c]``."""
+
+    def __init__(self, q: np.ndarray):
+        self.q, self._m, self._p = q, {}, {}
+
+    def _product(self, a: int, b: int) -> np.ndarray:
+        key = (min(a, b), max(a, b))
+        if key not in self._p:
+            self._p[key] = self.q[a] * self.q[b]
+        return self._p[key]
+
+    def __getitem__(self, rc: tuple) -> np.ndarray:
+        if rc not in self._m:
+            r, c = rc
+            p = self._product
+            if r == c:
+                a, b = (n for n in range(3) if n != r)
+                m = 1.0 - 2.0 * (p(a, a) + p(b, b))
+            elif (r - c) % 3 == 1:    # m10 = 2(xy + wz), m02 = 2(xz + wy), m21 = 2(yz + wx)
+                m = 2.0 * (p(r, c) + p(3, 3 - r - c))
+            else:
+                m = 2.0 * (p(r, c) - p(3, 3 - r - c))
+            self._m[rc] = m
+        return self._m[rc]
 
 
 def _near_max(x: np.ndarray) -> np.ndarray:
@@ -152,24 +182,24 @@ def _near_max(x: np.ndarray) -> np.ndarray:
     return np.flatnonzero(x >= x.max() - SLACK)
 
 
-def lock_entry(q: np.ndarray, order: str) -> np.ndarray:
+def lock_entry(m: Entries, order: str) -> np.ndarray:
     """``|m_ki| = |sin b|`` (order ``ijk``, middle angle ``b``): a monotone stand-in for ``|b|``."""
     i, _, k, _ = E._ijk(order)
-    return np.abs(entry(q, k, i))
+    return np.abs(m[k, i])
 
 
-def margin_samples(q: np.ndarray, order: str, margin_deg: float | None = None):
+def margin_samples(m: Entries, order: str, margin_deg: float | None = None):
     """Samples that may hold the minimum margin ``90° - |b|`` in ``order`` and, with
     ``margin_deg``, those that may lie below it: ``(at_min, below)`` index arrays
     (``below`` is ``None`` without a threshold)."""
-    y = lock_entry(q, order)
+    y = lock_entry(m, order)
     below = None
     if margin_deg is not None:
         below = np.flatnonzero(y > np.cos(np.radians(margin_deg)) - SLACK)
     return _near_max(y), below
 
 
-def flip_samples(q: np.ndarray, order: str, partner: np.ndarray) -> np.ndarray:
+def flip_samples(m: Entries, order: str, partner: np.ndarray) -> np.ndarray:
     """Samples ``i >= 1`` whose principal angles in ``order`` may jump by more than 90° from
     sample ``i - 1`` or from ``partner[i - 1]`` (one exporter frame earlier).
 
@@ -180,7 +210,7 @@ def flip_samples(q: np.ndarray, order: str, partner: np.ndarray) -> np.ndarray:
     from another matrix) are always kept, with their neighbours.
     """
     i, j, k, _ = E._ijk(order)
-    ca, sa, cc, sc, y = (entry(q, r, c) for r, c in ((k, k), (k, j), (i, i), (j, i), (k, i)))
+    ca, sa, cc, sc, y = (m[rc] for rc in ((k, k), (k, j), (i, i), (j, i), (k, i)))
     ay = np.abs(y)
     tall, near = ay > TALL, ay > 1.0 - SLACK
 
@@ -260,7 +290,7 @@ def euler_samples(curve: Curve, order: str, keys: tuple) -> np.ndarray:
     base = ang[:-1] - 4 * np.pi * np.round(ang[:-1] / (4 * np.pi))
     g = np.take(np.concatenate([base.T, step.T]).astype(_F32), k, axis=1)   # (6, T)
     half = g[3:]
-    half *= s.astype(_F32)
+    half *= s
     half += g[:3]
     half *= 0.5
     axes = [E._AXIS[c] for c in order]

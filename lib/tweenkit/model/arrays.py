@@ -12,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 
-def sorted_unique(values) -> np.ndarray:
-    """Sorted distinct values of an array, flattened (as ``np.unique``; NaNs are not merged)."""
-    out = np.sort(np.asarray(values).reshape(-1))
+def sorted_unique(values, kind=None) -> np.ndarray:
+    """Sorted distinct values of an array, flattened (as ``np.unique``; NaNs are not merged).
+    ``kind="stable"`` for a few sorted runs concatenated: timsort merges them in linear time."""
+    out = np.sort(np.asarray(values).reshape(-1), kind=kind)
     if len(out) > 1:
         keep = np.empty(len(out), dtype=bool)
         keep[0] = True
@@ -32,3 +33,11 @@ def median(values) -> float:
         return float(np.partition(a, k)[k])
     part = np.partition(a, (k - 1, k))
     return float(np.mean(part[k - 1:k + 1]))
+
+
+def count_below(a: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``np.searchsorted(a, q)`` (side left: the count of ``a < q_i``) for sorted ``a`` *and*
+    sorted ``q``, by each ``a_j``'s place in ``q`` and a cumulative count: the same integers
+    in ``len(a)`` binary searches instead of ``len(q)``."""
+    pos = np.searchsorted(q, a, side="right")          # a_j < q_i  <=>  i >= pos_j
+    return np.cumsum(np.bincount(pos, minlength=len(q) + 1)[:len(q)])

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit.model.arrays import sorted_unique
+from tweenkit.model.arrays import count_below, sorted_unique
 
 #: Samples per second of the uniform part of the dense set.
 DENSE_RATE = 240.0
@@ -60,10 +60,11 @@ def dense_times(key_times, start: float | None = None, end: float | None = None,
     # A grid point within GRID_MERGE of a step from a key or midpoint is that sample again:
     # keys stored as float32 (1/30 s is 0.033333335) land a rounding away from the
     # float64 grid (8/240 s), and every 24, 30 or 60 fps key and midpoint falls on the 240 Hz grid.
-    right = np.searchsorted(anchors, grid)
+    right = count_below(anchors, grid) if np.all(np.isfinite(anchors)) else np.searchsorted(anchors, grid)
     gap = np.minimum(np.abs(grid - anchors[np.maximum(right - 1, 0)]),
                      np.abs(anchors[np.minimum(right, len(anchors) - 1)] - grid))
-    t = sorted_unique(np.concatenate([anchors, grid[gap > (GRID_MERGE / rate if rate > 0 else 0.0)]]))
+    # Two sorted runs (no kept grid point equals an anchor): a stable sort merges them.
+    t = sorted_unique(np.concatenate([anchors, grid[gap > (GRID_MERGE / rate if rate > 0 else 0.0)]]), kind="stable")
     return t[(t >= lo) & (t <= hi)]
 
 
