@@ -82,13 +82,7 @@ class Transaction:
                 fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
                 try:
                     with os.fdopen(fd, "wb") as fh:
-                        if isinstance(content, (bytes, bytearray, memoryview)):
-                            fh.write(content)
-                        elif isinstance(content, (list, tuple)):
-                            _write_pieces(fh, content)
-                        else:
-                            with open(content, "rb") as src:
-                                shutil.copyfileobj(src, fh)
+                        _write_content(fh, content)
                         fh.flush()
                         os.fsync(fh.fileno())
                     os.chmod(tmp, 0o666 & ~_umask())
@@ -226,14 +220,18 @@ class _Stream:
 
     def write_to(self, target: Path) -> None:
         with open(target, "wb") as fh:
-            c = self.content
-            if isinstance(c, (bytes, bytearray, memoryview)):
-                fh.write(c)
-            elif isinstance(c, (list, tuple)):
-                _write_pieces(fh, c)
-            else:
-                with open(c, "rb") as src:
-                    shutil.copyfileobj(src, fh)
+            _write_content(fh, self.content)
+
+
+def _write_content(fh, content) -> None:
+    """``content`` (bytes, a list of bytes-like pieces, or a Path to copy) into ``fh``."""
+    if isinstance(content, (bytes, bytearray, memoryview)):
+        fh.write(content)
+    elif isinstance(content, (list, tuple)):
+        _write_pieces(fh, content)
+    else:
+        with open(content, "rb") as src:
+            shutil.copyfileobj(src, fh)
 
 
 def _backup(target: Path) -> Path | None:
