@@ -117,16 +117,27 @@ def test_a_raised_limit_lets_a_long_clip_through_with_memory_bounded_by_the_chun
     from tweenkit import load
     from tweenkit.measurement.metrics import measure
 
+    from tweenkit.parallel import threads
+
     scene = load(rotation_file(tmp_path, "two_hours.gltf", times=(0.0, 7200.0)))
     with budget.limit(1_000_000), pytest.raises(InputError, match="over the limit of 1,000,000"):
         measure(scene, scene)
-    with budget.limit(10_000_000):
-        tracemalloc.start()
-        report = measure(scene, scene)
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-    assert report.summary["max_angle_deg"] == 0.0
-    assert peak < 8 * 2 ** 20
+
+    def peak_of(s, n_threads):
+        with budget.limit(10_000_000), pytest.MonkeyPatch.context() as mp:
+            mp.setattr(threads, "THREADS", n_threads)
+            tracemalloc.start()
+            report = measure(s, s)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+        assert report.summary["max_angle_deg"] == 0.0
+        return peak
+
+    assert peak_of(scene, 1) < 8 * 2 ** 20
+    # On threads a few chunks are in flight at once: still a few chunks' worth, whatever the
+    # clip's length (half the clip peaks as high).
+    half = load(rotation_file(tmp_path, "one_hour.gltf", times=(0.0, 3600.0)))
+    assert peak_of(scene, 2) < 1.25 * peak_of(half, 2)
 
 
 def test_plot_curves_refuse_what_they_would_hold(long_scene):

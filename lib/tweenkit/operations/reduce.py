@@ -396,7 +396,7 @@ class _AnimationJob:
         for _ in range(MAX_PASSES):
             full = self._measure_set(works)
             # Each channel's check and fix touches only its own state: channels on threads.
-            if not any(in_threads(lambda w: w.verify(full), works)):
+            if not any(in_threads(lambda w: w.verify(full), works, work=len(full) * len(works))):
                 break
         else:  # out of passes: record honestly what still fails
             full = self._measure_set(works)

@@ -53,11 +53,17 @@ def _threads_for(n: int) -> int:
     return 1 if getattr(_here, "inside", False) else min(THREADS, n)
 
 
-def in_threads(func, parts) -> list:
+#: Work (samples) below which :func:`in_threads` stays in this thread: a pool costs ~0.2 ms
+#: to start, and small passes hold the GIL more than they release it.
+MIN_WORK = 1 << 17
+
+
+def in_threads(func, parts, work: int | None = None) -> list:
     """``[func(p) for p in parts]``, the parts on up to :data:`THREADS` threads when there
-    are several; in order. An exception a part raises is raised here (the first in order)."""
+    are several (and ``work``, the samples they cover, when given, is at least
+    :data:`MIN_WORK`); in order. An exception a part raises is raised here (the first in order)."""
     parts = list(parts)
-    n = _threads_for(len(parts))
+    n = _threads_for(len(parts)) if work is None or work >= MIN_WORK else 1
     if n <= 1:
         return [func(p) for p in parts]
     from concurrent.futures import ThreadPoolExecutor

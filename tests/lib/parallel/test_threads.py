@@ -114,3 +114,13 @@ def test_measure_on_one_thread_and_two_without_subtrees(tmp_path, monkeypatch):
         monkeypatch.setattr(threads, "THREADS", n)
         got.append(measure(src, new, skinned=False).to_dict())
     assert got[0] == got[1] and got[0]["summary"]["max_angle_deg"] > 0
+
+
+def test_small_work_stays_in_this_thread(monkeypatch):
+    monkeypatch.setattr(threads, "THREADS", 2)
+    here = threading.get_ident()
+    small = threads.in_threads(lambda _: threading.get_ident(), range(4), work=threads.MIN_WORK - 1)
+    assert small == [here] * 4
+    big = threads.in_threads(lambda _: (time.sleep(0.01), threading.get_ident())[1], range(4),
+                             work=threads.MIN_WORK)
+    assert here not in big
