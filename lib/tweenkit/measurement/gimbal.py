@@ -72,6 +72,7 @@ from tweenkit.model.curves import Track
 from tweenkit.model.sampling import DENSE_RATE, dense_times
 from tweenkit.model.scene import Channel, Scene
 from tweenkit.model.track_grid import euler_keys, resample_track
+from tweenkit.parallel.threads import in_threads
 
 #: Two minimum margins closer than this (degrees) are a tie for the recommendation.
 TIE_DEG = 1e-6
@@ -511,20 +512,24 @@ def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float 
     """
     opts = GimbalOptions(orders, margin_deg, rate, flip_window, keep_samples).validated()
     _check_scene_budget(scene, opts)
+    jobs = [(anim, ch, authored_order(ch, scene.path)) for anim in scene.animations for ch in anim.channels
+            if ch.path == "rotation"]
+
+    def one(job):
+        anim, ch, authored = job
+        return analyze_track(ch.track, opts.orders or (authored or "XYZ",), opts.margin_deg, rate=opts.rate,
+                             flip_window=opts.flip_window, keep_samples=opts.keep_samples)
+
+    # Channels are independent: on threads when there are many keys (and their midpoints), in order.
+    work = 2 * sum(ch.track.keys for _, ch, _ in jobs)
     findings = []
-    for anim in scene.animations:
-        for ch in anim.channels:
-            if ch.path != "rotation":
-                continue
-            authored = authored_order(ch, scene.path)
-            wanted = opts.orders or (authored or "XYZ",)
-            for r in analyze_track(ch.track, wanted, opts.margin_deg, rate=opts.rate,
-                                   flip_window=opts.flip_window, keep_samples=opts.keep_samples):
-                findings.append(GimbalFinding(
-                    **vars(r), file=str(scene.path), animation=anim.label, animation_index=anim.index,
-                    node=scene.node_name(ch.node), node_index=ch.node, where=ch.where,
-                    interpolation=ch.track.interpolation, authored_order=authored,
-                    margin_threshold_deg=opts.margin_deg))
+    for (anim, ch, authored), results in zip(jobs, in_threads(one, jobs, work=work)):
+        for r in results:
+            findings.append(GimbalFinding(
+                **vars(r), file=str(scene.path), animation=anim.label, animation_index=anim.index,
+                node=scene.node_name(ch.node), node_index=ch.node, where=ch.where,
+                interpolation=ch.track.interpolation, authored_order=authored,
+                margin_threshold_deg=opts.margin_deg))
     return findings
 
 
