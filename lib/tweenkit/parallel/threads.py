@@ -16,6 +16,7 @@ already keeps the cores busy. ``TWEENKIT_THREADS=1`` turns it off.
 """
 from __future__ import annotations
 
+import contextvars
 import os
 import threading
 from collections import deque
@@ -49,6 +50,13 @@ def _marked(func):
     return run
 
 
+def _submit(pool, run, x):
+    """``run(x)`` on the pool in a copy of this thread's context: the sample limit
+    (``tweenkit.budget.limit``, ``--max-samples``) and the open output transaction are
+    context variables, which a pool's threads would otherwise not see."""
+    return pool.submit(contextvars.copy_context().run, run, x)
+
+
 def _threads_for(n: int) -> int:
     return 1 if getattr(_here, "inside", False) else min(THREADS, n)
 
@@ -68,8 +76,10 @@ def in_threads(func, parts, work: int | None = None) -> list:
         return [func(p) for p in parts]
     from concurrent.futures import ThreadPoolExecutor
 
+    run = _marked(func)
     with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tweenkit") as pool:
-        return list(pool.map(_marked(func), parts))
+        futures = [_submit(pool, run, p) for p in parts]
+        return [f.result() for f in futures]
 
 
 def ordered_map(func, items):
@@ -92,7 +102,7 @@ def ordered_map(func, items):
     with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tweenkit") as pool:
         pending = deque()
         for x in items:
-            pending.append(pool.submit(run, x))
+            pending.append(_submit(pool, run, x))
             if len(pending) > n:
                 yield pending.popleft().result()
         while pending:

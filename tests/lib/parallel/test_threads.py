@@ -124,3 +124,22 @@ def test_small_work_stays_in_this_thread(monkeypatch):
     big = threads.in_threads(lambda _: (time.sleep(0.01), threading.get_ident())[1], range(4),
                              work=threads.MIN_WORK)
     assert here not in big
+
+
+@pytest.mark.parametrize("runner", ["in_threads", "ordered_map"])
+def test_the_parts_see_the_callers_sample_limit(monkeypatch, runner):
+    """--max-samples is a context variable: a part on a pool thread must see it, or a raised
+    limit would refuse there and a lowered one would not be enforced."""
+    from tweenkit import budget
+
+    monkeypatch.setattr(threads, "THREADS", 2)
+
+    def part(_):
+        time.sleep(0.01)
+        return budget.max_samples(), threading.get_ident()
+
+    with budget.limit(1234):
+        got = (threads.in_threads(part, range(4), work=threads.MIN_WORK) if runner == "in_threads"
+               else list(threads.ordered_map(part, range(4))))
+    assert {limit for limit, _ in got} == {1234}
+    assert any(ident != threading.get_ident() for _, ident in got)
