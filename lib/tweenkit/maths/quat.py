@@ -264,12 +264,24 @@ ANGLE_BLOCK = 8192
 def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """:func:`angle` of ``a⁻¹ b`` for float64 arrays ``(..., 4)``."""
     # r = a* b without stacking it: w = a · b, v = a_w b_v - b_w a_v - a_v × b_v.
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    a, b = np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
     w = ax * bx
     w += ay * by
     w += az * bz
     w += aw * bw
+    sq = relative_vector_norm(a, b)
+    np.abs(w, out=w)
+    return np.multiply(2.0, np.arctan2(sq, w, out=sq), out=sq)
+
+
+def relative_vector_norm(a, b) -> np.ndarray:
+    """``|v|`` of ``a* b = (v, w)`` from component planes ``a``, ``b`` (x, y, z, w first:
+    four arrays each), in their dtype: the sine of half the angle between unit rotations.
+    ``v = a_w b_v - b_w a_v - a_v × b_v``, one component at a time, without stacking."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
     sq = None
     for p, q, r1, r2, s1, s2 in ((bx, ax, ay, bz, az, by), (by, ay, az, bx, ax, bz), (bz, az, ax, by, ay, bx)):
         c = aw * p
@@ -278,9 +290,7 @@ def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         c += s1 * s2
         c *= c
         sq = c if sq is None else np.add(sq, c, out=sq)
-    np.sqrt(sq, out=sq)
-    np.abs(w, out=w)
-    return np.multiply(2.0, np.arctan2(sq, w, out=sq), out=sq)
+    return np.sqrt(sq, out=sq)
 
 
 def unflip(q, axis: int = 0) -> np.ndarray:

@@ -259,21 +259,6 @@ def _mul_planes(a: list, b: list) -> list:
     return out
 
 
-def _half_vector(a: list, b) -> np.ndarray:
-    """``|v|`` of ``a* b`` (planes; ``b`` rows), the sine of half the angle between unit rotations."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    sq = None
-    for p, r, r1, r2, s1, s2 in ((bx, ax, ay, bz, az, by), (by, ay, az, bx, ax, bz), (bz, az, ax, by, ay, bx)):
-        c = aw * p
-        c -= bw * r
-        c -= r1 * r2
-        c += s1 * s2
-        c *= c
-        sq = c if sq is None else np.add(sq, c, out=sq)
-    return np.sqrt(sq, out=sq)
-
-
 def euler_samples(curve: Curve, order: str, keys: tuple) -> np.ndarray:
     """Samples that may hold the largest angle between the ``--method euler`` curve of a LINEAR
     track (key angles unwrapped by :func:`E.decompose`, interpolated linearly per interval) and
@@ -301,6 +286,6 @@ def euler_samples(curve: Curve, order: str, keys: tuple) -> np.ndarray:
     for c in range(4):
         qe[c][first] = keys[0, c]
         qe[c][last] = keys[-1, c]
-    v = _half_vector(qe, curve.q)
+    v = Q.relative_vector_norm(qe, curve.q)
     slack = SLACK * (1.0 + float(np.abs(step).max(initial=0.0)))
     return np.flatnonzero(v >= v.max() - slack)
