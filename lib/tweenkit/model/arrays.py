@@ -35,6 +35,14 @@ def median(values) -> float:
     return float(np.mean(part[k - 1:k + 1]))
 
 
+def ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(s, s + c) for s, c in zip(starts, counts)])`` without the loop
+    (int64; ``counts`` non-negative)."""
+    counts = np.asarray(counts, dtype=np.int64)
+    total = int(counts.sum())
+    return np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(counts) - counts - starts, counts)
+
+
 def count_below(a: np.ndarray, q: np.ndarray) -> np.ndarray:
     """``np.searchsorted(a, q)`` (side left: the count of ``a < q_i``) for sorted ``a`` *and*
     sorted ``q``, by each ``a_j``'s place in ``q`` and a cumulative count: the same integers

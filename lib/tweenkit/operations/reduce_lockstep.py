@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.maths import quat as Q
+from tweenkit.model.arrays import ranges
 from tweenkit.model.curves import Track
 from tweenkit.operations.reduce_channel import (
     MIDPOINT_BELOW,
@@ -92,8 +93,7 @@ class _Group:
         cnt = hi - lo
         n = len(ids)
         seg = np.repeat(np.arange(n), cnt)
-        starts = np.cumsum(cnt) - cnt
-        idx = np.arange(int(cnt.sum())) - np.repeat(starts - lo, cnt)
+        idx = ranges(lo, cnt)
         t, ref = self.st[idx], self.sr[idx]
         need = np.flatnonzero(cnt < MIDPOINT_BELOW)
         if len(need):
@@ -131,20 +131,20 @@ class _Group:
         every start (by :meth:`answer`, so each answer is the one the round would give);
         beyond :data:`SHORT_ALL` only for the starts where a test of at least half that
         length passed (the search doubles a passing length, or first tries the length of
-        the segment before; a test it asks that the table lacks goes to a round). The lengths stop at :data:`SHORT_LEVELS`,
-        or when the samples tested would pass :data:`SHORT_BUDGET` times the lanes'
-        search samples."""
+        the segment before; a test it asks that the table lacks goes to a round). The
+        lengths stop at :data:`SHORT_LEVELS`, or when the samples tested would pass
+        :data:`SHORT_BUDGET` times the lanes' search samples."""
         n_ct = np.diff(np.append(self.ct_off, len(self.ct)))
         tables: list[list] = [[[UNKNOWN] * int(c)] for c in n_ct]   # d = 0: never asked
         best = np.zeros(len(self.ct), dtype=np.int64)   # per candidate: its longest passing test so far
         budget = SHORT_BUDGET * len(self.st)
         spent = 0
         for d in range(1, SHORT_LEVELS + 1):
-            ids = np.repeat(np.arange(len(n_ct)), np.maximum(n_ct - d, 0))
+            starts_per_lane = np.maximum(n_ct - d, 0)
+            ids = np.repeat(np.arange(len(n_ct)), starts_per_lane)
             if not len(ids):
                 break
-            gi = np.arange(len(ids)) - np.repeat(np.cumsum(np.maximum(n_ct - d, 0)) - np.maximum(n_ct - d, 0)
-                                                 - self.ct_off, np.maximum(n_ct - d, 0))
+            gi = ranges(self.ct_off, starts_per_lane)   # the starts' candidates, into self.ct
             if d > SHORT_ALL:   # the search doubles a passing length (or repeats the last segment's)
                 keep = 2 * best[gi] >= d
                 ids, gi = ids[keep], gi[keep]
@@ -195,9 +195,9 @@ class _Group:
         ``m`` lies after search sample ``lo - 1`` (a segment's start) and before sample
         ``lo + cnt`` (its end), ``cnt < MIDPOINT_BELOW``; every reference key of the search
         range is a search sample, so ``m``'s interval is that of the last sample ``<= m``."""
-        width = np.arange(MIDPOINT_BELOW - 1)
-        inside = np.minimum(lo[:, None] + width, len(self.st) - 1)
-        below = (self.st[inside] <= m[:, None]) & (width < cnt[:, None])
+        offset = np.arange(MIDPOINT_BELOW - 1)
+        inside = np.minimum(lo[:, None] + offset, len(self.st) - 1)
+        below = (self.st[inside] <= m[:, None]) & (offset < cnt[:, None])
         k = self.kref[lo - 1 + below.sum(axis=1)]
         off, n = self.rt_off[ids], self.rt_len[ids]
         out = self.rest[ids].copy()
