@@ -10,7 +10,7 @@ import numpy as np
 
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
-from tweenkit.model.kernels import batchable, evaluate_tracks
+from tweenkit.model.kernels import evaluate_tracks
 from tweenkit.model.sampling import dense_times
 
 #: Denominator floor (scene units) of the relative scale error, so zero scale stays finite.
@@ -157,9 +157,7 @@ def measured(track: Track, t: np.ndarray) -> np.ndarray:
     """``track`` at ``t`` as :func:`tweenkit.measurement.metrics.measure` evaluates it: the
     batched kernel for LINEAR tracks (a slerp's arc worked once per interval, ~3x faster than
     :meth:`Track.evaluate` on a dense set; equal to rounding), ``evaluate`` for the rest."""
-    if batchable(track):
-        return evaluate_tracks({0: track}, t)[0]
-    return track.evaluate(t)
+    return evaluate_tracks({0: track}, t)[0]
 
 
 # --------------------------------------------------------------------------- one channel
