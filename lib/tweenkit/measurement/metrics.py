@@ -57,12 +57,12 @@ from tweenkit.model.pose import (
     world_stack,
 )
 from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_times
-from tweenkit.parallel.threads import in_threads, ordered_map
 from tweenkit.model.scene import Animation, Scene
+from tweenkit.parallel.threads import in_threads, ordered_map
 
 #: Time samples evaluated at once; bounds memory for long, large scenes.
 CHUNK = 8192
-#: Node-samples per chunk for the world-matrix stacks (~64 MB per (N, T, 4, 4) float64 stack).
+#: Node-samples per chunk for the world transforms (~48 MB per (3, 4, N, T) float64 planes).
 SAMPLE_BUDGET = 1 << 19
 #: Above this many node-samples an animation is measured per root subtree (:func:`splits_by_subtree`).
 SPLIT_BUDGET = 1 << 24
@@ -376,7 +376,7 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     pick = [plan.row[n] for n in nodes]
     ref_const, ref_live = _split_constant(ref_tracks)
     cand_const, cand_live = _split_constant(cand_tracks)
-    # Chunks bound the (nodes, samples, 4, 4) world stacks.
+    # Chunks bound the (3, 4, nodes, samples) world planes.
     chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
     pieces = (t[lo:lo + chunk] for lo in range(0, len(t), chunk)) if isinstance(t, np.ndarray) else t(chunk)
 

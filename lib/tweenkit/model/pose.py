@@ -44,8 +44,7 @@ def stack_from_planes(planes: np.ndarray) -> np.ndarray:
     return m
 
 
-def trs_planes(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray,
-               out: np.ndarray | None = None) -> np.ndarray:
+def trs_planes(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """``T · R · S`` as affine planes ``(3, 4, n)`` (``out[i, j]`` is entry ``(i, j)`` of the
     top three rows, column vectors) from component planes ``(3, n)``, ``(4, n)``, ``(3, n)``
     (x, y, z, w rows for the rotation, which need not be unit).
@@ -56,7 +55,7 @@ def trs_planes(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray,
     ``q`` gets ``s = 0``, the identity.
     """
     n = rotation.shape[1]
-    out = np.empty((3, 4, n)) if out is None else out
+    out = np.empty((3, 4, n))
     unit_scale = bool((scale == 1.0).all())   # the common case: skip the scale pass
     for lo in range(0, n, TRS_BLOCK):
         hi = min(n, lo + TRS_BLOCK)

@@ -111,12 +111,12 @@ from tweenkit.measurement.metrics import (
     splits_by_subtree,
 )
 from tweenkit.model.pose import channel_map, world_matrices
-from tweenkit.parallel.threads import in_threads
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.notes import NoteTally
 from tweenkit.operations.reduce_channel import GREEDY_MARGIN, ChannelSearch
 from tweenkit.operations.reduce_lockstep import solve_all
+from tweenkit.parallel.threads import in_threads
 
 #: Paths that have a per-channel bound, their option and unit.
 PATH_BOUND = {"rotation": ("max_angle", "deg"), "translation": ("max_translation", "units"),

@@ -63,6 +63,7 @@ from tweenkit.errors import (
     TweenkitError,
     UsageError,
 )
+from tweenkit.parallel import threads
 
 #: Seconds to reach a Dask scheduler and to wait for its first worker.
 SCHEDULER_TIMEOUT = 10.0
@@ -412,8 +413,6 @@ def _call(func, item, tag, limit=None):
 
     if tag is not None and _STARTED is not None:
         _STARTED.put(tag)
-    from tweenkit.parallel import threads
-
     threads.THREADS = 1   # a worker process (local or Dask): the batch already uses the cores
     try:
         with budget.limit(limit):
