@@ -10,14 +10,15 @@ time in a warm loop. With blocks up to 32 MiB kept on the heap and up to
 and ~10% less CPU time; peak memory grows by ~2%.
 
 With threads (:mod:`tweenkit.parallel.threads`) glibc gives each thread an
-arena of its own, and each kept its own 256 MiB of freed memory: a reduce of
-a 60-node take peaked at 636 MiB instead of 182. One arena for the process
-keeps the freed blocks shared; the threads' allocations are large and few, so
-they rarely wait on its lock.
+arena of its own, each keeping freed memory of its own. One arena for the
+process shares the freed blocks: on two threads, a reduce of a 100-node
+take peaked at 287 MiB instead of 308, a check at 215 instead of 238, in the
+same time (the threads' allocations are large and few, so they rarely wait
+on its lock).
 
 The settings are the environment variables ``MALLOC_MMAP_THRESHOLD_``,
-``MALLOC_TRIM_THRESHOLD_`` and ``MALLOC_ARENA_MAX``, set with ``mallopt`` because the environment is
-read before Python starts. Variables the user set win. Other C libraries
+``MALLOC_TRIM_THRESHOLD_`` and ``MALLOC_ARENA_MAX``, set with ``mallopt``
+because the environment is read before Python starts. Variables the user set win. Other C libraries
 (musl, macOS, Windows) are left alone.
 """
 from __future__ import annotations
