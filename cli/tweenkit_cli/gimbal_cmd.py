@@ -72,7 +72,7 @@ def gimbal(
 
     orders, threshold = check_orders(order), check_margin(margin)
     plot_top = check_plot_top(plot_top)
-    check_html_target(html)
+    check_html_target(html, output)
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     bar_items = max(len(files), 2 if plot is not None or html is not None else 0)  # plots take a while

@@ -65,8 +65,13 @@ def check_plot_top(plot_top: int) -> int:
     return int(plot_top)
 
 
-def check_html_target(html: Path | None) -> None:
-    """Fail before the work when the --html folder does not exist."""
+def check_html_target(html: Path | None, *outputs: Path | None) -> None:
+    """Fail before the work when the --html folder does not exist, or when --html and the
+    command's other ``outputs`` name one file (the output guard, run early: no page is
+    announced that will not land)."""
+    from tweenkit.io.files import guard_targets
+
+    guard_targets([*outputs, html])
     if html is None:
         return
     from tweenkit.errors import UsageError
@@ -185,7 +190,7 @@ def compare(
     check_thresholds(max_angle=max_angle, max_distance=max_distance, max_weight=max_weight,
                      shell_distance=shell_distance)
     plot_top = check_plot_top(plot_top)
-    check_html_target(html)
+    check_html_target(html, output)
     limits = {"max_angle_deg": max_angle, "max_distance": max_distance, "max_weight_error": max_weight}
     with sample_budget(max_samples):
         return _compare(reference, candidate, format, output, shell_distance, limits, html, plot_top, quiet, force,
@@ -268,7 +273,7 @@ def check(
         "max_distance": max_distance, "max_weight": max_weight, "shell_distance": shell_distance, "strict": strict,
         "ignore": ignore, "only": only, "severity": severity})
     plot_top = check_plot_top(plot_top)
-    check_html_target(html)
+    check_html_target(html, output)
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:

@@ -201,6 +201,9 @@ def test_an_earlier_output_survives_a_failed_run(tmp_path, capsys):
 
 _SIGNAL_RUN = """
 import os, signal, sys
+# The default disposition, whatever this test run inherited: `nohup` ignores SIGHUP and a
+# background job of a non-interactive shell ignores SIGINT, and the CLI leaves ignored signals alone.
+signal.signal(signal.{sig}, signal.SIG_DFL)
 from tweenkit.io import files
 real = files._write_pieces
 def write_then_signal(fh, pieces):

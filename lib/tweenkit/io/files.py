@@ -18,6 +18,21 @@ folder is refused.
 is one on its own; inside :func:`transaction` (the CLI opens one around each
 command, the batch runner one per file) it only *stages*: the files land when
 the transaction ends without an error.
+
+**The one guard over every output path.** Every target passes :meth:`Transaction.stage`,
+which refuses, before anything is written:
+
+- a target that is a file this command reads: the readers register each file they open
+  (:func:`note_read`, called by ``resources.open_regular`` for every file tweenkit opens
+  itself and by the USD reader for every layer pxr opened), by device and inode, so a
+  symlink or hard link to an input is the same file. A writer that may replace its own
+  source (``--in-place``) names those files as ``sources`` and passes ``replace=True``;
+  nothing else (a report, a plot, another command's input) can ever replace an input;
+- a target that another output of the same command already names (``-o o.glb --report
+  o.glb``), by resolved path, or by inode where the file exists.
+
+Reads and targets are recorded in every open transaction, so a batch's per-file
+transaction is checked against what the whole command read and wrote so far.
 """
 from __future__ import annotations
 
@@ -31,7 +46,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from tweenkit.errors import OutputError
+from tweenkit.errors import OutputError, UsageError
 
 
 @dataclass
@@ -52,26 +67,108 @@ def same_file(a: Path, b: Path) -> bool:
 _current: contextvars.ContextVar = contextvars.ContextVar("tweenkit_transaction", default=None)
 
 
+def _identity(path) -> tuple[int, int] | None:
+    """(device, inode) of the file ``path`` names (symlinks followed), or None when absent."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
+
+
+def note_read(path, fd: int | None = None) -> None:
+    """Record that the current command reads the file ``path`` (``fd``, when given, is
+    an open descriptor of it: its identity is taken from there, so a file swapped after
+    the open is not mistaken for it). Outside a transaction there is nothing to guard."""
+    tx = _current.get()
+    if tx is None:
+        return
+    if fd is not None:
+        st = os.fstat(fd)
+        ident = (st.st_dev, st.st_ino)
+    else:
+        ident = _identity(path)
+    if ident is None:
+        return
+    while tx is not None:
+        tx._reads.setdefault(ident, Path(path))
+        tx = tx._parent
+
+
 class Transaction:
     """Files staged under temporary names, renamed into place together by :meth:`commit`."""
 
-    def __init__(self):
+    def __init__(self, parent: "Transaction | None" = None):
         self._staged: list[tuple[Path | _Stream, Path]] = []   # (temporary, target), in rename order
         self._created: list[Path] = []                # folders this transaction made
+        self._parent = parent                         # the enclosing transaction, if any
+        self._reads: dict[tuple[int, int], Path] = {}  # (dev, inode) -> path: what the command reads
+        self._named: dict[str, Path] = {}              # resolved path -> target, staged or landed
+        self._named_ids: dict[tuple[int, int], Path] = {}  # (dev, inode) of a target that existed -> target
 
     @property
     def targets(self) -> list[Path]:
         return [target for _, target in self._staged]
 
-    def stage(self, files, root: Path | None = None) -> list[Path]:
+    def _chain(self):
+        tx = self
+        while tx is not None:
+            yield tx
+            tx = tx._parent
+
+    def _guard(self, target: Path, sources, replace) -> None:
+        """Refuse ``target`` when it is a file the command reads or another output's file
+        (the module docstring); ``sources`` are the files of the document being written
+        (its own file first), of which those in ``replace`` may be replaced (None: the
+        writer never replaces an input, so the message offers no ``overwrite_inputs``)."""
+        key = os.path.realpath(target)
+        ident = _identity(target)
+        for tx in self._chain():
+            other = tx._named.get(key) or (tx._named_ids.get(ident) if ident is not None else None)
+            if other is not None:
+                raise UsageError(f"{target}: two outputs of this command name the same file"
+                                 + ("" if str(other) == str(target) else f" ({other})"))
+        if ident is None:
+            return
+        if ident in {_identity(r) for r in replace or ()}:
+            return
+        sources = [Path(s) for s in sources or ()]
+        for i, src in enumerate(sources):
+            if _identity(src) == ident:
+                hint = "; use `overwrite_inputs` to replace the input" if i == 0 and replace is not None else ""
+                raise UsageError(f"{target}: refusing to overwrite an input file ({src}){hint}")
+        for tx in self._chain():
+            if ident in tx._reads:
+                raise UsageError(f"{target}: refusing to overwrite an input file ({tx._reads[ident]}), "
+                                 "which this command reads")
+
+    def guard(self, targets, sources=(), replace=None) -> None:
+        """:meth:`_guard` on each of ``targets`` (files, not streams: a device or a pipe is
+        no file to replace, and never an input), and no two of them the same file."""
+        seen: dict[object, Path] = {}
+        for target in targets:
+            self._guard(target, sources, replace)
+            for key in (os.path.realpath(target), _identity(target)):
+                if key is not None and key in seen:
+                    raise UsageError(f"{target}: two outputs of this command name the same file"
+                                     + ("" if str(seen[key]) == str(target) else f" ({seen[key]})"))
+                if key is not None:
+                    seen[key] = target
+
+    def stage(self, files, root: Path | None = None, *, sources=(), replace=None) -> list[Path]:
         """Write ``(target, content)`` pairs to temporary files now (content: bytes, a list of
         bytes-like pieces written in order, or a Path to copy). Missing folders are made
-        below ``root`` only. Raises :class:`OutputError` naming the target."""
+        below ``root`` only. Every target passes the guard first (:meth:`_guard`: never a
+        file the command reads or one of ``sources``, unless it is in ``replace``; never
+        another output's file), so a refusal writes nothing. Raises :class:`OutputError`
+        naming the target, or :class:`UsageError` for a guarded one."""
+        files = [(Path(target), content) for target, content in files]
+        streams = [_is_stream(target) for target, _ in files]
+        self.guard([t for (t, _), stream in zip(files, streams) if not stream], sources, replace)
         out = []
-        for target, content in files:
-            target = Path(target)
+        for (target, content), stream in zip(files, streams):
             folder = target.parent if str(target.parent) else Path(".")
-            if _is_stream(target):
+            if stream:
                 self._staged.append((_Stream(content), target))
                 out.append(target)
                 continue
@@ -90,6 +187,11 @@ class Transaction:
                     _quietly(os.unlink, tmp)
                     raise
                 self._staged.append((Path(tmp), target))
+                ident = _identity(target)
+                for tx in self._chain():
+                    tx._named[os.path.realpath(target)] = target
+                    if ident is not None:
+                        tx._named_ids[ident] = target
             except OSError as exc:
                 raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
             out.append(target)
@@ -162,7 +264,7 @@ def transaction():
     committed when the block ends normally, aborted on any exception (KeyboardInterrupt
     and SystemExit included). Transactions nest independently: an inner one commits at
     its own end (a batch commits file by file inside a command's transaction)."""
-    tx = Transaction()
+    tx = Transaction(_current.get())
     token = _current.set(tx)
     try:
         yield tx
@@ -175,9 +277,23 @@ def transaction():
         _current.reset(token)
 
 
-def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None = None) -> list[Path]:
+def guard_targets(targets, *, sources=(), replace=None) -> None:
+    """The output guard of :meth:`Transaction.stage` on the ``targets`` of one command (None
+    entries are skipped) now, before the work that makes them, so a refused output costs no
+    work and no output is announced that will not land; nothing is staged."""
+    tx = _current.get() or Transaction()
+    tx.guard([t for t in map(Path, filter(None, targets)) if not _is_stream(t)], sources, replace)
+
+
+def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None = None, *,
+                     sources=(), replace=None) -> list[Path]:
     """Write ``(target, content)`` pairs; content is bytes, a list of bytes-like pieces
     (written in order, never joined), or a Path to copy.
+
+    No target may be a file the command reads or another output of it (the guard of
+    :meth:`Transaction.stage`); ``sources`` are the files of the document being written
+    back (its own file first), of which only those in ``replace`` may be replaced
+    (``overwrite_inputs``).
 
     Targets are renamed into place in the order given (put the main file last, so it
     never refers to a resource not yet there). Missing folders are created only below
@@ -189,9 +305,9 @@ def write_atomically(files: list[tuple[Path, bytes | Path]], root: Path | None =
     """
     tx = _current.get()
     if tx is not None:
-        return tx.stage(files, root)
+        return tx.stage(files, root, sources=sources, replace=replace)
     with transaction() as tx:
-        tx.stage(files, root)
+        tx.stage(files, root, sources=sources, replace=replace)
     return [Path(t) for t, _ in files]
 
 

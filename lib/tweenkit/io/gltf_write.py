@@ -810,16 +810,11 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False) -> WriteResult:
         raise UsageError(f"{path}: output must end in .glb or .gltf")
     files, result = build(scene, path)
     doc = scene.document
-    if not overwrite_inputs:
-        inputs = [doc.path] + [doc.resource_path(obj["uri"], f"/{kind}/{i}/uri")
-                               for kind in ("buffers", "images") for i, obj in enumerate(doc.raw.get(kind) or [])
-                               if isinstance(obj.get("uri"), str) and not is_data_uri(obj["uri"])]
-        for target, _ in files:
-            for src in inputs:
-                if same_file(target, src):
-                    raise UsageError(f"{target}: refusing to overwrite an input file "
-                                     f"(of {doc.path}); use `overwrite_inputs` to replace the input")
-    result.files = write_atomically(files, root=path.parent)
+    sources = [doc.path] + [doc.resource_path(obj["uri"], f"/{kind}/{i}/uri")
+                            for kind in ("buffers", "images") for i, obj in enumerate(doc.raw.get(kind) or [])
+                            if isinstance(obj, dict) and isinstance(obj.get("uri"), str) and not is_data_uri(obj["uri"])]
+    result.files = write_atomically(files, root=path.parent, sources=sources,
+                                    replace=sources if overwrite_inputs else ())
     return result
 
 

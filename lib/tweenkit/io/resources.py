@@ -33,6 +33,7 @@ import urllib.parse
 from pathlib import Path
 
 from tweenkit.errors import InputError
+from tweenkit.io.files import note_read
 
 #: The environment variable naming a trusted tree when no ``uri_root`` is passed.
 URI_ROOT_ENV = "TWEENKIT_URI_ROOT"
@@ -151,6 +152,7 @@ def open_regular(path: str | os.PathLike) -> int:
             raise _NotRegular(kind_of(mode))
         if hasattr(os, "set_blocking"):
             os.set_blocking(fd, True)
+        note_read(path, fd)  # no output of this command may replace it
     except BaseException:
         os.close(fd)
         raise

@@ -17,6 +17,7 @@ import numpy as np
 
 from tweenkit.errors import InputError
 from tweenkit.extras import missing
+from tweenkit.io.files import note_read
 from tweenkit.io.resources import check_input, kind_of
 from tweenkit.io.usd_diagnostics import captured, one_line
 
@@ -346,6 +347,8 @@ def open_stage(path: Path, diag=None):
     del deps
     _check_layer_rates(stage, path)
     for layer in stage.GetUsedLayers():
+        if not layer.anonymous and layer.realPath:
+            note_read(layer.realPath.split("[")[0])  # a .usdz member: its package; no output may replace it
         if not layer.anonymous and layer is not root:
             layer.Reload()
     tcps2, source2 = resolve_tcps(root, stage.GetSessionLayer())

@@ -59,7 +59,7 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.errors import OutputError, UsageError
-from tweenkit.io.files import WriteResult, same_file, write_atomically
+from tweenkit.io.files import WriteResult, guard_targets, write_atomically
 from tweenkit.io.usd_curves import (
     AXIS_OPS,
     EULER3_OPS,
@@ -626,11 +626,12 @@ def export_bytes(pxr, layer, target: Path, diag=None) -> bytes:
 _CANNOT_WRITE = re.compile(r"^(.*?): cannot write: (.*)$", re.S)
 
 
-def write_output(target: Path, data) -> list[Path]:
-    """:func:`~tweenkit.io.files.write_atomically` of one file; its OutputError always names
-    ``target`` (for some failures it names the temporary file, or no file at all)."""
+def write_output(target: Path, data, *, sources=(), replace=None) -> list[Path]:
+    """:func:`~tweenkit.io.files.write_atomically` of one file (``sources``, ``replace``: its
+    guard's); its OutputError always names ``target`` (for some failures it names the
+    temporary file, or no file at all)."""
     try:
-        return write_atomically([(target, data)])
+        return write_atomically([(target, data)], sources=sources, replace=replace)
     except OutputError as exc:
         text = str(exc)
         m = _CANNOT_WRITE.match(text)
@@ -747,9 +748,8 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False, write_orient: b
     if scene.format != "usd" or not isinstance(doc, UsdDocument):
         raise UsageError(f"{target}: writing USD needs a USD source; `tweenkit convert` converts glTF to USD")
     opts = UsdWriteOptions(bool(write_orient), bool(flatten))
-    for f in _input_files(doc):
-        if same_file(target, f) and not (overwrite_inputs and f == doc.path):
-            raise UsageError(f"{target}: refusing to overwrite an input file ({f})")
+    sources = _input_files(doc)
+    guard_targets([target], sources=sources, replace=[doc.path] if overwrite_inputs else ())
     pxr = pxr_modules()
     with captured() as diag:  # USD's messages: one OutputError line or one note, never stderr
         try:
@@ -765,5 +765,5 @@ def write(scene: Scene, path, *, overwrite_inputs: bool = False, write_orient: b
                 data = export_bytes(pxr, layer, target, diag)
         except pxr.Tf.ErrorException as exc:
             raise _failed(target, "USD failed while building the output", exc=exc) from None
-    files = write_output(target, data)
-    return WriteResult(files=files, notes=notes + diag.notes(f"writing {target.name}"))
+    written = write_output(target, data, sources=sources, replace=[doc.path] if overwrite_inputs else ())
+    return WriteResult(files=written, notes=notes + diag.notes(f"writing {target.name}"))

@@ -81,7 +81,7 @@ from pathlib import Path
 from tweenkit.budget import animation_where, check, curves
 from tweenkit.errors import InputError, OutputError, UsageError
 from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
-from tweenkit.io.files import WriteResult, same_file
+from tweenkit.io.files import WriteResult, guard_targets
 from tweenkit.io.gltf_from_usd import gltf_from_usd
 from tweenkit.io.gltf_write import write_document
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
@@ -110,8 +110,7 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
     if in_fmt == out_fmt:
         raise UsageError(f"{dst}: convert goes between glTF and USD; for {in_fmt} -> {in_fmt} use "
                          "`tweenkit resample`")
-    if same_file(src, dst):
-        raise UsageError(f"{dst}: would overwrite the input")
+    guard_targets([dst], sources=[src])  # before the work; staging guards every file again
     if out_fmt == "usd" and dst.suffix.lower() == ".usdz":
         raise UsageError(f"{dst}: .usdz output is not supported by convert; write .usda or .usdc")
     resampling = None
