@@ -259,6 +259,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     from tweenkit.errors import TweenkitError
     from tweenkit.io.files import transaction
 
+    from tweenkit.report.escape import terminal
+
     from .render import error, one_line, set_quiet
 
     set_quiet(False)  # --quiet lasts one run (tests call main() again in one process)
@@ -302,7 +304,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except Exception as exc:  # noqa: BLE001 - a bug, not a bad input: one line, never a bare traceback
         if debug:
             traceback.print_exc()
-        print(f"tweenkit: internal error: {type(exc).__name__}: {one_line(exc)} (a bug in tweenkit; "
+        print(f"tweenkit: internal error: {type(exc).__name__}: {one_line(terminal(exc))} (a bug in tweenkit; "
               "--debug shows the traceback)", file=sys.stderr)
         return exits.USAGE
     finally:

@@ -1,11 +1,21 @@
-"""Rendering of library results: text (rich) and JSON. No computation here."""
+"""Rendering of library results: text (rich) and JSON. No computation here.
+
+Also the CLI's one way to the terminal: :func:`error` and :func:`messages` (stderr),
+:func:`emit` (stdout) and :func:`_console` (rich, for the text reports). Each shows the
+control characters of names from files as ``\\x1b`` (:mod:`tweenkit.report.escape`), and
+the console never reads data as rich markup, so no call site has to remember to.
+"""
 from __future__ import annotations
 
 import contextvars
+import csv
+import functools
 import io
 import json
 import sys
 from pathlib import Path
+
+from tweenkit.report.escape import csv_cell, terminal, terminal_line
 
 from .flags import as_flags
 
@@ -32,12 +42,15 @@ def one_line(text) -> str:
 def error(text, prefix: str = "tweenkit") -> None:
     """The one way an error reaches the user: ``tweenkit: error: …`` on one line of stderr
     (:func:`tweenkit_cli.app.main`'s boundary, and each bad file of a batch)."""
-    print(f"{prefix}: error: {one_line(as_flags(text))}", file=sys.stderr)
+    print(f"{prefix}: error: {one_line(terminal(as_flags(text)))}", file=sys.stderr)
 
 
 def emit(text: str, output: Path | None) -> None:
-    """Write a report to ``output`` atomically, or to stdout."""
+    """Write a report to ``output`` atomically, or to stdout. Each report's renderer escapes
+    names for its own format; on stdout, the terminal's escaping is applied too (a no-op on
+    a well-escaped report, and what keeps the terminal safe should one not be)."""
     if output is None:
+        text = terminal(text)
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
         sys.stdout.flush()
         return
@@ -66,11 +79,38 @@ def records_json(obj, depth: int, indent: int = 2, _level: int = 0) -> str:
     return "[\n" + ",\n".join(items) + "\n" + end + "]"
 
 
-def _console(file):
+class CsvWriter:
+    """``csv.writer`` whose every cell goes through :func:`tweenkit.report.escape.csv_cell`
+    (one record per line; a text cell cannot start a spreadsheet formula)."""
+
+    def __init__(self, buf):
+        self._w = csv.writer(buf, lineterminator="\n")
+
+    def writerow(self, row) -> None:
+        self._w.writerow([csv_cell(v) for v in row])
+
+
+def _console(file, **settings):
+    """The rich console every text report and progress bar is drawn with: strings are data,
+    never markup or emoji codes (style with ``style=``), and their control characters are
+    shown (:func:`tweenkit.report.escape.terminal`). ``settings`` override the defaults:
+    no highlighting, soft wrap, 120 columns unless ``file`` is a terminal."""
+    settings = {"highlight": False, "soft_wrap": True, "width": 120 if not file.isatty() else None, **settings}
+    # NO_COLOR is respected (rich does) and a file or pipe is never coloured.
+    return _data_console()(file=file, markup=False, emoji=False, **settings)
+
+
+@functools.cache
+def _data_console():
+    """rich's Console, with every string it renders (printed, or a table cell) first through
+    :func:`tweenkit.report.escape.terminal`: the one place rich meets names from files."""
     from rich.console import Console
 
-    # Respect NO_COLOR (rich does) and never colour a file or pipe.
-    return Console(file=file, highlight=False, soft_wrap=True, width=120 if not file.isatty() else None)
+    class DataConsole(Console):
+        def render_str(self, text, **kwargs):
+            return super().render_str(terminal(text), **kwargs)
+
+    return DataConsole
 
 
 def messages(lines) -> None:
@@ -78,8 +118,8 @@ def messages(lines) -> None:
     nothing with ``--quiet``. Errors go through :func:`error`, which ``--quiet`` never silences."""
     if _QUIET.get():
         return
-    for line in lines:
-        print(as_flags(line), file=sys.stderr)
+    for line in lines:  # each one line: a name's newline or control character is shown
+        print(terminal_line(as_flags(line)), file=sys.stderr)
 
 
 def resample_summary(src: Path, dst: Path, summary, written) -> None:
@@ -106,7 +146,9 @@ def inspect_text(info: dict) -> str:
     for a in info["animations"]:
         fps = "-" if a["estimated_fps"] is None else f"{a['estimated_fps']:g}"
         paths = ", ".join(f"{k} {v}" for k, v in a["channels_by_path"].items()) or "none"
-        console.print(f"\n[bold]{a['animation']}[/bold] (#{a['index']}): {a['start']:g}–{a['end']:g} s, "
+        console.print()
+        console.print(a["animation"], style="bold", end="")
+        console.print(f" (#{a['index']}): {a['start']:g}–{a['end']:g} s, "
                       f"duration {a['duration']:g} s, ~{fps} fps{'' if a['uniform_keys'] else ' (non-uniform keys)'}, "
                       f"{a['keys']} keys; channels: {paths}")
         table = Table(show_edge=False, pad_edge=False)

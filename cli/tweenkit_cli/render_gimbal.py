@@ -7,10 +7,9 @@ unreadable one.
 """
 from __future__ import annotations
 
-import csv
 import io
 
-from .render import emit, one_line, records_json  # noqa: F401  (emit re-exported for gimbal_cmd)
+from .render import _console, CsvWriter, emit, one_line, records_json  # noqa: F401  (emit: for gimbal_cmd)
 
 #: The CSV columns, in order (stable; documented in the README).
 CSV_COLUMNS = ("file", "animation", "node", "order", "min_margin_deg", "worst_time", "flagged",
@@ -53,7 +52,7 @@ def gimbal_json(results) -> str:
 
 def gimbal_csv(results) -> str:
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
+    w = CsvWriter(buf)
     w.writerow(CSV_COLUMNS)
     for path, findings, _ in results:
         for f in findings or ():
@@ -90,18 +89,11 @@ def suggestion(f) -> str:
             f"margin {_deg(f.recommended_margin_deg)}): keep quaternions")
 
 
-def _console(buf):
-    from rich.console import Console
-
-    return Console(file=buf, highlight=False, soft_wrap=False, width=120, force_terminal=False)
-
-
 def _key(path, f):
     return (str(path), f.animation_index, f.node_index, f.where, f.order)
 
 
 def gimbal_text(results, threshold: float) -> str:
-    from rich.markup import escape
     from rich.table import Table
 
     rows = [(path, f) for path, fs, _ in results if fs for f in fs]
@@ -112,19 +104,19 @@ def gimbal_text(results, threshold: float) -> str:
     channels = len({(str(p), f.animation_index, f.where) for p, f in rows})
     orders = sorted({f.order for _, f in rows}, key="XYZ XZY YXZ YZX ZXY ZYX".split().index)
     buf = io.StringIO()
-    con = _console(buf)
+    con = _console(buf, soft_wrap=False, width=120, force_terminal=False)
     head = f"gimbal: {readable} file(s), {channels} rotation channel(s)"
     if len(orders) == 1:
         head += f" in {orders[0]}: {len(flagged)} flagged"
     elif orders:
         head += f" in {len(orders)} orders ({', '.join(orders)}): {len(flagged)} of {len(rows)} flagged"
     head += f" (margin < {threshold:g}°)" if rows else ""
-    con.print(escape(head + (f"; {bad} unreadable input(s), see stderr" if bad else "")), soft_wrap=True)
+    con.print(head + (f"; {bad} unreadable input(s), see stderr" if bad else ""), soft_wrap=True)
     if flagged:
-        con.print("\n[bold]flagged, worst first[/bold]")
+        con.print("\nflagged, worst first", style="bold")
         for n, (path, f) in enumerate(flagged, 1):
-            con.print(escape(f"{n:>3}. {path} · {f.animation} · {f.node} · {f.order}: "
-                             f"min margin {_deg(f.min_margin_deg)} at {_sec(f.worst_time)}"), soft_wrap=True)
+            con.print(f"{n:>3}. {path} · {f.animation} · {f.node} · {f.order}: "
+                      f"min margin {_deg(f.min_margin_deg)} at {_sec(f.worst_time)}", soft_wrap=True)
             details = [f"below {threshold:g}°: " + _listed(f.intervals, lambda iv: f"{_num(iv[0])}–{_sec(iv[1])}")]
             if f.euler_flips:
                 details.append(f"Euler flips: {len(f.euler_flips)} (" + _listed(f.euler_flips, _sec) + ")")
@@ -132,16 +124,16 @@ def gimbal_text(results, threshold: float) -> str:
                 details.append(f"--method euler strays {_deg(f.euler_vs_slerp_deg)} from slerp")
             else:
                 details.append(f"{f.interpolation} sampler: --method euler does not apply")
-            con.print(escape("     " + " · ".join(details)), soft_wrap=True)
-            con.print(escape(f"     → {suggestion(f)}"), soft_wrap=True)
+            con.print("     " + " · ".join(details), soft_wrap=True)
+            con.print(f"     → {suggestion(f)}", soft_wrap=True)
     if others:
-        con.print("\n[bold]not flagged[/bold]")
+        con.print("\nnot flagged", style="bold")
         table = Table(show_edge=False, pad_edge=False)
         for col in ("file", "animation", "node", "order", "min margin", "at", "euler vs slerp", "best order"):
             table.add_column(col, justify="right" if col in ("min margin", "at", "euler vs slerp") else "left")
         for path, f in others:
             dev = _deg(f.euler_vs_slerp_deg) if f.euler_method_applies else "n/a"
-            table.add_row(escape(str(path)), escape(f.animation), escape(f.node), f.order,
+            table.add_row(str(path), f.animation, f.node, f.order,
                           _deg(f.min_margin_deg), _sec(f.worst_time), dev,
                           f"{f.recommended_order} ({_deg(f.recommended_margin_deg)})")
         con.print(table)

@@ -1,15 +1,15 @@
 """Renderings of the error report (``compare``, ``resample --report``) and of ``check`` results."""
 from __future__ import annotations
 
-import csv
 import io
 import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from tweenkit.measurement.ranking import worst_first
+from tweenkit.report.escape import command_data, command_property, markdown, xml
 
-from .render import _console, records_json
+from .render import _console, CsvWriter, records_json
 
 CHANNEL_COLUMNS = ("animation", "node", "node_index", "path", "keys_in", "keys_out", "max_angle_deg",
                    "mean_angle_deg", "rms_angle_deg", "worst_time", "max_distance", "distance_time",
@@ -34,12 +34,14 @@ def _has_weights(data: dict) -> bool:
     return any(c.get("max_weight_error") is not None for c in data["channels"])
 
 
-def _weight_summary(s: dict) -> str:
-    """``max weight error 0.4 (anim / node target 1 at 0.5 s)``, or "" when no weights channel was measured."""
+def _weight_summary(s: dict, name=str) -> str:
+    """``max weight error 0.4 (anim / node target 1 at 0.5 s)``, or "" when no weights channel was measured;
+    ``name`` escapes the names for the format."""
     if s.get("max_weight_error") is None:
         return ""
     w = s.get("worst_weight")
-    where = (f" ({w['animation']} / {w['node']} target {w['target']} at {_fmt(w['time'])} s)" if w else "")
+    where = (f" ({name(w['animation'])} / {name(w['node'])} target {w['target']} at {_fmt(w['time'])} s)"
+             if w else "")
     return f"max weight error {_fmt(s['max_weight_error'])}{where}"
 
 
@@ -51,7 +53,7 @@ def report_csv(data: dict) -> str:
     """One row per channel; a channel without a counterpart is a row of its own with only its
     names and the last column, ``unmatched``, saying which side has it and why."""
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
+    w = CsvWriter(buf)
     w.writerow(CHANNEL_COLUMNS + ("unmatched",))
     for c in data["channels"]:
         w.writerow(["" if c[k] is None else c[k] for k in CHANNEL_COLUMNS] + [""])
@@ -59,6 +61,7 @@ def report_csv(data: dict) -> str:
         w.writerow([u.get(k, "") if k in ("animation", "node", "path") else "" for k in CHANNEL_COLUMNS]
                    + [f"{u['side']}: {u['reason']}" + (" (ignored)" if u.get("ignored") else "")])
     return buf.getvalue()
+
 
 
 def unmatched_lines(data: dict, shown: int = 10) -> list[str]:
@@ -79,11 +82,11 @@ def unmatched_lines(data: dict, shown: int = 10) -> list[str]:
 def report_markdown(data: dict) -> str:
     s = data["summary"]
     lines = ["# tweenkit error report", "",
-             f"- reference: `{data['reference']}`", f"- candidate: `{data['candidate']}`",
+             f"- reference: {markdown(data['reference'])}", f"- candidate: {markdown(data['candidate'])}",
              f"- channels: {s['channels']}, max angle {_deg(s['max_angle_deg'])}, "
              f"max distance {_fmt(s['max_distance'])}"
              + (f", max skinned-vertex error {_fmt(s['max_vertex_error'])}" if s.get("max_vertex_error") is not None else "")
-             + (f", {_weight_summary(s)}" if _weight_summary(s) else "")]
+             + (f", {_weight_summary(s, markdown)}" if _weight_summary(s) else "")]
     weights = _has_weights(data)
     head = "| animation | node | path | keys in | keys out | max ° | mean ° | rms ° | worst time (s) | max distance |"
     rule = "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"
@@ -92,7 +95,8 @@ def report_markdown(data: dict) -> str:
         rule += "---:|---:|---:|---:|"
     lines += ["", head, rule]
     for c in worst_first(data["channels"]):
-        row = (f"| {c['animation']} | {c['node']} | {c['path']} | {c['keys_in']} | {c['keys_out']} | "
+        row = (f"| {markdown(c['animation'])} | {markdown(c['node'])} | {markdown(c['path'])} | "
+               f"{c['keys_in']} | {c['keys_out']} | "
                f"{_fmt(c['max_angle_deg'])} | {_fmt(c['mean_angle_deg'])} | {_fmt(c['rms_angle_deg'])} | "
                f"{_fmt(c['worst_time'])} | {_fmt(c['max_distance'])} |")
         if weights:
@@ -103,7 +107,7 @@ def report_markdown(data: dict) -> str:
     if unmatched:
         lines += ["", "## Channels without a counterpart (not measured)", "",
                   "| side | animation | node | path | where | why |", "|---|---|---|---|---|---|"]
-        lines += [f"| {u['side']} | {u['animation']} | {u['node']} | {u['path']} | `{u['where']}` | {u['reason']}"
+        lines += ["| " + " | ".join(markdown(u[k]) for k in ("side", "animation", "node", "path", "where", "reason"))
                   + (" (ignored)" if u.get("ignored") else "") + " |" for u in unmatched]
     return "\n".join(lines) + "\n"
 
@@ -123,7 +127,7 @@ def report_text(data: dict, top: int = 20) -> str:
                  if s.get("worst_distance") else "")
               + (f"; max skinned-vertex error {_fmt(s['max_vertex_error'])} ({s['worst_vertex']['node']})"
                  if s.get("max_vertex_error") is not None else "")
-              + (f"; {_weight_summary(s)}" if _weight_summary(s) else ""), markup=False)
+              + (f"; {_weight_summary(s)}" if _weight_summary(s) else ""))
     table = Table(show_edge=False, pad_edge=False)
     for col, right in (("animation", False), ("node", False), ("path", False), ("keys", True), ("max °", True),
                        ("mean °", True), ("rms °", True), ("worst s", True), ("max dist", True), ("shell", True)):
@@ -153,7 +157,7 @@ def report_text(data: dict, top: int = 20) -> str:
         if len(morph) > top:
             con.print(f"… {len(morph) - top} more weights channel(s); --format json/csv lists all")
     for line in unmatched_lines(data):
-        con.print(line, markup=False)
+        con.print(line)
     return buf.getvalue()
 
 
@@ -171,14 +175,23 @@ def check_json(results, summary, rules=None, verbose=False) -> str:
     return records_json({"files": [r.to_dict() for r in results], "summary": summary}, depth=4)
 
 
+def _xml(parent, tag: str, text: str | None = None, **attributes) -> ET.Element:
+    """A child element whose attribute values and text go through :func:`tweenkit.report.escape.xml`
+    (``xml.etree`` escapes markup but writes any character, and XML 1.0 cannot carry most of C0)."""
+    el = ET.SubElement(parent, tag, {k: xml(v) for k, v in attributes.items()})
+    if text is not None:
+        el.text = xml(text)
+    return el
+
+
 def check_junit(results, summary, rules=None, verbose=False) -> str:
     """JUnit XML: one testcase per file and animation; failures name channel, figure and threshold."""
     suite = ET.Element("testsuite", name="tweenkit check")
     cases = failures = errors = 0
     for r in results:
         if r.status == "error":
-            case = ET.SubElement(suite, "testcase", classname=r.file, name="(file)")
-            ET.SubElement(case, "error", message=r.error or "unreadable", type="InputError").text = r.error
+            case = _xml(suite, "testcase", classname=r.file, name="(file)")
+            _xml(case, "error", r.error, message=r.error or "unreadable", type="InputError")
             cases += 1
             errors += 1
             continue
@@ -189,17 +202,16 @@ def check_junit(results, summary, rules=None, verbose=False) -> str:
         for name, found in [("(file)", file_level)] + list(groups.items()):
             if name == "(file)" and not found:
                 continue
-            case = ET.SubElement(suite, "testcase", classname=r.file, name=name)
+            case = _xml(suite, "testcase", classname=r.file, name=name)
             cases += 1
             bad = [f for f in found if f.severity == "error" or (r.status == "failed" and f.severity == "warning")]
             if bad:
                 failures += 1
-                el = ET.SubElement(case, "failure", message=bad[0].message, type=bad[0].code)
-                el.text = "\n".join(f"[{f.severity}] {f.code}: {f.message}" for f in bad)
+                _xml(case, "failure", "\n".join(f"[{f.severity}] {f.code}: {f.message}" for f in bad),
+                     message=bad[0].message, type=bad[0].code)
             others = [f for f in found if f not in bad]
             if others:
-                ET.SubElement(case, "system-out").text = "\n".join(
-                    f"[{f.severity}] {f.code}: {f.message}" for f in others)
+                _xml(case, "system-out", "\n".join(f"[{f.severity}] {f.code}: {f.message}" for f in others))
     suite.set("tests", str(cases))
     suite.set("failures", str(failures))
     suite.set("errors", str(errors))
@@ -216,22 +228,22 @@ def check_text(results, summary, rules=None, verbose=False) -> str:
     hidden = 0
     for r in results:
         if r.status == "error":
-            con.print(f"{mark[r.status]:5} {r.error}", markup=False)
+            con.print(f"{mark[r.status]:5} {r.error}")
             continue
         infos = sum(f.severity == "info" for f in r.findings)
         count = f"{len(r.findings)} finding(s)" + (f", {infos} info" if infos else "")
         weight = r.summary.get("max_weight_error")
         con.print(f"{mark[r.status]:5} {r.file}: max angle {_deg(r.summary.get('max_angle_deg'))}, "
                   f"max distance {_fmt(r.summary.get('max_distance'))}, "
-                  + (f"max weight error {_fmt(weight)}, " if weight is not None else "") + count, markup=False)
+                  + (f"max weight error {_fmt(weight)}, " if weight is not None else "") + count)
         for f in sorted(r.findings, key=lambda f: ("error", "warning", "info").index(f.severity)):
             if f.severity == "info" and not verbose:
                 hidden += 1
                 continue
-            con.print(f"      {f.severity}: {f.code}: {f.message}", markup=False)
+            con.print(f"      {f.severity}: {f.code}: {f.message}")
     shown = f"; {hidden} info finding(s) not shown (--verbose shows them)" if hidden else ""
     con.print(f"{summary['files']} file(s): {summary['passed']} passed, {summary['failed']} failed, "
-              f"{summary['errors']} error(s){shown}", markup=False)
+              f"{summary['errors']} error(s){shown}")
     return buf.getvalue()
 
 
@@ -240,16 +252,6 @@ def check_sarif(results, summary, rules, verbose=False) -> str:
     from tweenkit.report.sarif import sarif_log
 
     return json.dumps(sarif_log(results, rules, Path.cwd()), indent=2)
-
-
-def _command_data(text: str) -> str:
-    """A workflow command's message, escaped as GitHub's runner expects (``%``, CR, LF)."""
-    return text.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
-
-
-def _command_property(text: str) -> str:
-    """A workflow command's property value, escaped (the message's escapes, and ``:`` ``,``)."""
-    return _command_data(text).replace(":", "%3A").replace(",", "%2C")
 
 
 def check_github(results, summary, rules=None, verbose=False) -> str:
@@ -262,11 +264,11 @@ def check_github(results, summary, rules=None, verbose=False) -> str:
     for a in annotations(results, Path.cwd()):
         if a.level == "notice" and not verbose:
             continue
-        props = [f"file={_command_property(a.file)}"]
+        props = [f"file={command_property(a.file)}"]
         if a.line is not None:
             props.append(f"line={a.line}")
-        props.append(f"title={_command_property(a.title)}")
-        lines.append(f"::{a.level} {','.join(props)}::{_command_data(a.message)}")
+        props.append(f"title={command_property(a.title)}")
+        lines.append(f"::{a.level} {','.join(props)}::{command_data(a.message)}")
     return "".join(line + "\n" for line in lines)
 
 

@@ -123,7 +123,7 @@ class BatchProgress:
 
     def note(self, text: str) -> None:
         if self._progress is not None:
-            self._progress.console.print(text, markup=False, highlight=False)
+            self._progress.console.print(text)  # the data console: never markup, controls shown
 
 
 @contextmanager
@@ -133,7 +133,6 @@ def progress_bars(quiet: bool, *, items: int = 2):
     if quiet or items < 2 or not _stderr_is_tty():
         yield BatchProgress(None)
         return
-    from rich.console import Console
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -143,7 +142,9 @@ def progress_bars(quiet: bool, *, items: int = 2):
         TimeRemainingColumn,
     )
 
-    console = Console(file=sys.stderr)
+    from .render import _console
+
+    console = _console(sys.stderr, soft_wrap=False)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=console, transient=True) as bar:
         yield BatchProgress(bar)

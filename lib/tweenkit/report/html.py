@@ -39,7 +39,6 @@ the page is the caller's job (atomically, :func:`write_page`).
 from __future__ import annotations
 
 import base64
-import html
 import io
 import os
 from dataclasses import dataclass, field
@@ -67,6 +66,8 @@ from tweenkit.model.pose import channel_map
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.track_grid import resample_track
 from tweenkit.operations.resample import ResampleOptions, resample
+from tweenkit.report.escape import Html
+from tweenkit.report.escape import html as escape_html
 
 #: Plots per page unless told otherwise; the other channels are listed in a table.
 DEFAULT_PLOT_TOP = 20
@@ -520,8 +521,9 @@ p.plot-error { color: var(--bad); }
 """
 
 
-def _e(x) -> str:
-    return html.escape(str(x), quote=True)
+def _e(x) -> Html:
+    """``x`` as HTML text (:func:`tweenkit.report.escape.html`); :class:`Html` passes as it is."""
+    return escape_html(x)
 
 
 def _num(v, digits: int = 4) -> str:
@@ -554,7 +556,7 @@ def _namer(files):
     def name(f) -> str:
         f = str(f)
         rel = os.path.relpath(f, root) if root and not os.path.relpath(f, root).startswith("..") else f
-        return f'<span title="{_e(f)}">{_e(rel)}</span>' if rel != f else _e(f)
+        return Html(f'<span title="{_e(f)}">{_e(rel)}</span>') if rel != f else _e(f)
 
     return root, name
 
@@ -594,8 +596,8 @@ def _deg(v) -> str:
     return f"{v:.0f}" if abs(v) >= 10 else f"{v:.2f}"
 
 
-def _badge(status: str) -> str:
-    return f'<span class="badge {_e(status)}">{_e(status)}</span>'
+def _badge(status: str) -> Html:
+    return Html(f'<span class="badge {_e(status)}">{_e(status)}</span>')
 
 
 @dataclass
@@ -605,8 +607,9 @@ class Column:
 
 
 def table(columns, rows, *, css: str = "", max_rows: int = TABLE_MAX_ROWS, more: str = "") -> str:
-    """An HTML table; ``rows`` are lists of *already escaped* cell HTML. Rows past ``max_rows`` are
-    left out with a note (``more`` says where to find them)."""
+    """An HTML table; ``rows`` are lists of cells: text, escaped here, or :class:`Html` (markup
+    tweenkit built, taken as it is). Rows past ``max_rows`` are left out with a note (``more`` says
+    where to find them)."""
     cols = [c if isinstance(c, Column) else Column(c) for c in columns]
     head = "".join(f'<th class="num">{_e(c.title)}</th>' if c.numeric else f"<th>{_e(c.title)}</th>" for c in cols)
     body = []
@@ -614,6 +617,7 @@ def table(columns, rows, *, css: str = "", max_rows: int = TABLE_MAX_ROWS, more:
     for r in rows[:max_rows]:
         cells = []
         for c, v in zip(cols, r):
+            v = _e(v)
             cls = "num" if c.numeric else ("file" if c.title in ("file", "reference", "candidate") else "")
             cells.append(f'<td class="{cls}">{v}</td>' if cls else f"<td>{v}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
@@ -625,7 +629,8 @@ def table(columns, rows, *, css: str = "", max_rows: int = TABLE_MAX_ROWS, more:
 
 
 def _summary(items) -> str:
-    return '<dl class="summary">' + "".join(f"<dt>{_e(k)}</dt><dd>{v}</dd>" for k, v in items) + "</dl>"
+    """``items``: ``(term, value)``, the value text or :class:`Html` (as :func:`table`'s cells)."""
+    return '<dl class="summary">' + "".join(f"<dt>{_e(k)}</dt><dd>{_e(v)}</dd>" for k, v in items) + "</dl>"
 
 
 def _stats_text(stats) -> str:
@@ -647,7 +652,7 @@ def page(title: str, subtitle: str, summary_items, sections) -> str:
             "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
             f"<meta name=\"generator\" content=\"tweenkit {_e(__version__)}\">"
             f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>"
-            f"<header><h1>{_e(title)}</h1><p class=\"sub\">{subtitle}</p>{_summary(summary_items)}{toc}</header>"
+            f"<header><h1>{_e(title)}</h1><p class=\"sub\">{_e(subtitle)}</p>{_summary(summary_items)}{toc}</header>"
             + "".join(parts) + "</body></html>\n")
 
 
@@ -660,8 +665,8 @@ def _plot_section(entries) -> str:
     return '<div class="plots">' + "".join(figs) + "</div>"
 
 
-def _plot_link(anchor: str | None) -> str:
-    return f'<a href="#{_e(anchor)}">plot</a>' if anchor else ""
+def _plot_link(anchor: str | None) -> Html:
+    return Html(f'<a href="#{_e(anchor)}">plot</a>' if anchor else "")
 
 
 # check -------------------------------------------------------------------------------------
