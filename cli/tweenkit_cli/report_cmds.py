@@ -297,11 +297,13 @@ def suffix_option():
 
 
 def is_batch(inputs) -> bool:
-    """True when ``resample`` was given a folder, a glob pattern or several inputs (the tree mode)."""
+    """True when ``resample`` was given a folder, a glob pattern or several inputs (the tree mode).
+    A file that exists is a file, even named ``[a].glb``."""
     import glob
 
     inputs = list(inputs)
-    return len(inputs) != 1 or Path(inputs[0]).is_dir() or glob.has_magic(str(inputs[0]))
+    one = Path(inputs[0]) if len(inputs) == 1 else None
+    return one is None or one.is_dir() or (glob.has_magic(str(one)) and not one.exists())
 
 
 def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False, report: Optional[Path] = None,

@@ -15,7 +15,8 @@ def expand(inputs) -> tuple[list[Path], list[InputError]]:
 
     A folder contributes every readable file below it (recursively); a pattern
     with ``*``, ``?`` or ``[`` is expanded as a recursive glob. A named file
-    is taken whatever its extension (reading it will say if it is unknown).
+    is taken whatever its extension (reading it will say if it is unknown), and
+    as itself even when its name holds ``*``, ``?`` or ``[`` (a file name is data).
     A path that does not exist, or a folder or pattern that matches nothing,
     comes back as an :class:`InputError`, so a batch can report it and go on.
     """
@@ -27,12 +28,12 @@ def expand(inputs) -> tuple[list[Path], list[InputError]]:
             hits = [f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in SUFFIXES]
             if not hits:
                 errors.append(InputError(p, "", "folder holds no .gltf, .glb or .usd* files"))
+        elif p.exists():
+            hits = [p]
         elif any(c in str(item) for c in "*?["):
             hits = [Path(f) for f in glob.glob(str(item), recursive=True) if Path(f).is_file()]
             if not hits:
                 errors.append(InputError(item, "", "pattern matches no file"))
-        elif p.exists():
-            hits = [p]
         else:
             hits = []
             errors.append(InputError(p, "", "no such file"))

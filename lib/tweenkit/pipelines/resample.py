@@ -117,7 +117,7 @@ def _root_of(item: str) -> Path | None:
     p = Path(item)
     if p.is_dir():
         return p
-    if _glob.has_magic(str(item)):
+    if _glob.has_magic(str(item)) and not p.exists():  # an existing file named "[a].glb" is no pattern
         fixed = []
         for part in p.parts:
             if _glob.has_magic(part):
