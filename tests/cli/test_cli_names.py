@@ -133,3 +133,23 @@ def test_refusals_show_the_name(capsys, files):
     for args in (["inspect", broken], ["inspect", folder / HOSTILE_FILE], ["resample", broken, "-o", "x.glb"]):
         _, err, _ = _run(capsys, folder, *args, codes=(2,))
         assert err.count("\n") == 1 and "\\x1b]0;pwned\\x07" in err, err
+
+
+def test_console_reads_no_markup_and_shows_controls():
+    """The one rich console of the text reports: a string is data, in a print or a table cell."""
+    import io
+
+    from rich.table import Table
+
+    from tweenkit_cli.render import _console
+
+    buf = io.StringIO()
+    con = _console(buf)
+    con.print(HOSTILE + " :smile:")
+    table = Table()
+    table.add_column("node")
+    table.add_row(HOSTILE)
+    con.print(table)
+    out = buf.getvalue()
+    assert out.count("a[/bold]<script>") == 2 and ":smile:" in out and out.count("\\x1b]0;pwned\\x07") == 2
+    assert not RAW_CONTROL.search(out)
