@@ -128,7 +128,7 @@ class BatchProgress:
 
     def note(self, text: str) -> None:
         if self._progress is not None:
-            self._progress.console.print(text, markup=False, highlight=False)
+            self._progress.console.print(text)  # the data console: never markup, controls shown
 
 
 @contextmanager
@@ -138,7 +138,6 @@ def progress_bars(quiet: bool, *, items: int = 2):
     if quiet or items < 2 or not _stderr_is_tty():
         yield BatchProgress(None)
         return
-    from rich.console import Console
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -148,7 +147,9 @@ def progress_bars(quiet: bool, *, items: int = 2):
         TimeRemainingColumn,
     )
 
-    console = Console(file=sys.stderr)
+    from .render import _console
+
+    console = _console(sys.stderr, soft_wrap=False)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=console, transient=True) as bar:
         yield BatchProgress(bar)
@@ -301,11 +302,13 @@ def suffix_option():
 
 
 def is_batch(inputs) -> bool:
-    """True when ``resample`` was given a folder, a glob pattern or several inputs (the tree mode)."""
+    """True when ``resample`` was given a folder, a glob pattern or several inputs (the tree mode).
+    A file that exists is a file, even named ``[a].glb``."""
     import glob
 
     inputs = list(inputs)
-    return len(inputs) != 1 or Path(inputs[0]).is_dir() or glob.has_magic(str(inputs[0]))
+    one = Path(inputs[0]) if len(inputs) == 1 else None
+    return one is None or one.is_dir() or (glob.has_magic(str(one)) and not one.exists())
 
 
 def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False, report: Optional[Path] = None,
