@@ -17,6 +17,25 @@ class UsageError(TweenkitError):
     """The caller asked for something impossible (bad option, bad value)."""
 
 
+class BadValue(UsageError):
+    """An option value that is not allowed, raised by the validators of :mod:`tweenkit.values`.
+
+    ``name`` is where the value came from as the caller spells it (the field in
+    backticks, which the CLI shows as its flag); ``problem`` says what was expected
+    and what arrived ("must be a positive number, got 0"); ``entry`` is the item of
+    a table-valued option (a rule code of ``severity``) or None. A caller that
+    knows a better place (a ``pyproject.toml`` key) re-raises ``problem`` there.
+    """
+
+    def __init__(self, name: str, problem: str, entry: str | None = None, sep: str = " "):
+        self.name, self.problem, self.entry, self.sep = name, problem, entry, sep
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        head = self.name if self.entry is None else f"{self.name} {self.entry}"
+        return f"{head}{self.sep}{self.problem}"
+
+
 class InputError(TweenkitError):
     """An input file is unreadable or invalid.
 

@@ -119,7 +119,7 @@ def test_check_reads_pyproject_defaults(tmp_path, capsys, monkeypatch):
     assert code == 0  # the command line wins
     (tmp_path / "pyproject.toml").write_text('[tool.tweenkit]\nfps = "fast"\n')
     code, _, err = run(capsys, "check", TANK)
-    assert code == 2 and "tool.tweenkit.fps: expected float" in err
+    assert code == 2 and "[tool.tweenkit] fps: must be a positive number, got 'fast'" in err
 
 
 def test_check_folder_and_glob(tmp_path, capsys):
@@ -223,7 +223,7 @@ def test_check_max_weight_threshold_finding(morph1, tmp_path, capsys, monkeypatc
     assert run(capsys, "check", src, "--max-weight", "2")[0] == 0
     (tmp_path / "pyproject.toml").write_text('[tool.tweenkit]\nmax_weight = "low"\n')
     code, _, err = run(capsys, "check", src)
-    assert code == 2 and "tool.tweenkit.max_weight: expected float" in err
+    assert code == 2 and "[tool.tweenkit] max_weight: must be a non-negative number, got 'low'" in err
 
 
 def test_junit_failure_names_the_worst_channel(capsys):

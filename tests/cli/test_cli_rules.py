@@ -72,7 +72,7 @@ def test_rules_shows_the_configured_severity(capsys, tmp_path, monkeypatch):
     assert "error (default warning)" in out
     (tmp_path / "pyproject.toml").write_text('[tool.tweenkit]\nignore = ["NOPE"]\n')
     code, _, err = run(capsys, "rules")
-    assert code == 2 and "tool.tweenkit.ignore: unknown rule code 'NOPE'" in err and "Traceback" not in err
+    assert code == 2 and "pyproject.toml: [tool.tweenkit] ignore: unknown rule code 'NOPE'" in err and "Traceback" not in err
 
 
 def test_check_spec_error_is_exit_1_and_unreadable_is_exit_2(capsys, tmp_path):

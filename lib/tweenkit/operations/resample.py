@@ -32,6 +32,7 @@ from tweenkit.model.sampling import GRID_MERGE
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.model.track_grid import resample_track
 from tweenkit.notes import NoteTally
+from tweenkit.values import one_of, positive
 
 METHODS = {
     "auto": "follow each track's own interpolation (glTF: slerp, STEP or CUBICSPLINE)",
@@ -57,29 +58,13 @@ class ResampleOptions:
     animations: tuple = None
 
     def validated(self) -> "ResampleOptions":
-        fps = _positive_fps(self.fps, "`fps`")
-        if self.method not in METHODS:
-            raise UsageError(f"`method` must be one of {', '.join(METHODS)}, got {self.method!r}")
-        try:
-            order = E.check_order(self.euler_order)
-        except ValueError:
-            raise UsageError(f"`euler_order` must be one of {', '.join(E.ORDERS)}, "
-                             f"got {self.euler_order!r}") from None
-        return ResampleOptions(fps, self.method, order, self.animations)
+        fps = positive(self.fps, "`fps`")
+        method = one_of(self.method, "`method`", tuple(METHODS))
+        order = one_of(self.euler_order, "`euler_order`", E.ORDERS, fold=str.upper)
+        return ResampleOptions(fps, method, order, self.animations)
 
 
 DEFAULTS = ResampleOptions()
-
-
-def _positive_fps(value, name: str) -> float:
-    """``value`` as a finite positive float, or a :class:`UsageError` naming ``name``."""
-    try:
-        fps = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(f"{name} must be a number, got {value!r}") from None
-    if not np.isfinite(fps) or fps <= 0:
-        raise UsageError(f"{name} must be a positive number, got {value!r}")
-    return fps
 
 
 def _float32_count(lo: float, hi: float) -> int:
@@ -103,7 +88,7 @@ def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
     float32 cannot tell them apart). Raises :class:`UsageError` when float32
     cannot tell neighbouring frames apart (absurd fps for the time range).
     """
-    fps = _positive_fps(fps, "fps")
+    fps = positive(fps, "fps")
     span = float(t_end) - float(t_start)
     if span <= 0:
         return np.array([np.float32(t_start)], dtype=np.float64)

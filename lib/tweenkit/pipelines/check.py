@@ -20,7 +20,6 @@ that went wrong; findings come errors first.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields
 from functools import partial
 from pathlib import Path
@@ -32,7 +31,8 @@ from tweenkit.io.gltf_document import load_document
 from tweenkit.io.gltf_read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
 from tweenkit.measurement.ranking import severity_key
-from tweenkit.operations.resample import ResampleOptions, resample
+from tweenkit.maths.euler import ORDERS
+from tweenkit.operations.resample import METHODS, ResampleOptions, resample
 from tweenkit.parallel.batch import Runner, crash_message
 from tweenkit.report.html import DEFAULT_PLOT_TOP, check_html_page, write_page
 from tweenkit.rules import (
@@ -40,6 +40,7 @@ from tweenkit.rules import (
     RULES_BY_CODE,
     Finding,
     RuleConfig,
+    check_codes,
     check_document,
     make_config,
     parse_severity,
@@ -47,6 +48,7 @@ from tweenkit.rules import (
     sort_findings,
     split_codes,
 )
+from tweenkit.values import boolean, non_negative, one_of, positive, strings
 
 
 @dataclass(frozen=True)
@@ -77,24 +79,43 @@ class CheckOptions:
         return make_config(self.ignore or None, self.only, self.severity or None)
 
     def validated(self) -> "CheckOptions":
-        """``self``, or a UsageError naming the field: thresholds and the shell distance are
-        finite and not negative (``max_angle`` below 180°), and the rules are known."""
-        check_thresholds(max_angle=self.max_angle, max_distance=self.max_distance, max_weight=self.max_weight,
-                         shell_distance=self.shell_distance)
-        self.rules()
+        """``self``, or a :class:`~tweenkit.errors.BadValue` naming the first bad field
+        (each is checked by its :data:`FIELD_CHECKS` entry; None is "not given")."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is not None:
+                FIELD_CHECKS[f.name](value, f"`{f.name}`")
         return self
 
 
 def check_thresholds(**values) -> None:
-    """UsageError naming the field unless each given value (None: not given) is a finite,
+    """BadValue naming the field unless each given value (None: not given) is a finite,
     non-negative number; ``max_angle`` (degrees) is also below 180."""
     for name, v in values.items():
-        if v is None:
-            continue
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise UsageError(f"`{name}` must be a non-negative number, got {v!r}")
-        if name == "max_angle" and v >= 180:
-            raise UsageError(f"`max_angle` must be below 180 degrees, got {v!r}")
+        if v is not None:
+            FIELD_CHECKS[name](v, f"`{name}`")
+
+
+def _codes(value, name: str) -> tuple[str, ...]:
+    return check_codes(strings(value, name, "rule codes"), name)
+
+
+#: How each CheckOptions field is validated: ``check(value, name)`` returns the value as used
+#: or raises BadValue (:mod:`tweenkit.values`). The one rule per setting, whether it comes
+#: from a flag, the library or ``[tool.tweenkit]`` (:mod:`tweenkit.pipelines.config`).
+FIELD_CHECKS = {
+    "fps": positive,
+    "method": partial(one_of, choices=tuple(METHODS)),
+    "euler_order": partial(one_of, choices=ORDERS, fold=str.upper),
+    "max_angle": partial(non_negative, below=180, unit="degrees"),
+    "max_distance": non_negative,
+    "max_weight": non_negative,
+    "shell_distance": non_negative,
+    "strict": boolean,
+    "ignore": _codes,
+    "only": _codes,
+    "severity": parse_severity,
+}
 
 
 CHECK_DEFAULTS = CheckOptions()

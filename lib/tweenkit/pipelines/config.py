@@ -10,20 +10,27 @@ Rule settings (see :mod:`tweenkit.rules.catalogue`)::
     only = ["ACCESSOR_ANIMATION_*"]                              # or "A,B"
     severity = { TWEENKIT_ROTATION_HEMISPHERE_FLIP = "error", TWEENKIT_LONG_KEY_GAP = "off" }
 
-Codes may be fnmatch patterns. An unknown code or level is an InputError
-naming the file and the key.
+Codes may be fnmatch patterns. The file is read within bounds
+(:mod:`tweenkit.pipelines.toml_file`). Every level is checked: ``tool`` and
+``tool.tweenkit`` must be tables, each key must be a setting (an unknown one is
+refused with the closest known name, like a typo checker; so is one given both
+with a dash and with an underscore), and each value passes the same check as
+its flag (:data:`tweenkit.pipelines.check.FIELD_CHECKS`). A bad one is an
+:class:`~tweenkit.errors.InputError` naming the file, the table and the key:
+``pyproject.toml: [tool.tweenkit] fps: must be a positive number, got nan``.
 """
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 
-from tweenkit.errors import InputError, UsageError
-from tweenkit.rules import check_codes, parse_severity
+from tweenkit.errors import BadValue, InputError
+from tweenkit.pipelines.check import FIELD_CHECKS
+from tweenkit.pipelines.toml_file import read_toml
+from tweenkit.values import shown, shown_key
 
-KNOWN = {"fps": float, "method": str, "euler_order": str, "max_angle": float, "max_distance": float,
-         "max_weight": float,          "shell_distance": float, "strict": bool, "ignore": list, "only": list, "severity": dict}
-#: Settings that name rules: lists of codes (a comma-separated string is accepted too).
-CODE_LISTS = ("ignore", "only")
+#: The table read, as its header spells it.
+TABLE = "tool.tweenkit"
 
 
 def find_pyproject(start: Path | None = None) -> Path | None:
@@ -36,55 +43,61 @@ def find_pyproject(start: Path | None = None) -> Path | None:
 
 
 def load_defaults(start: Path | None = None) -> dict:
-    """The ``[tool.tweenkit]`` table of the nearest pyproject.toml, keys normalized to underscores."""
+    """The ``[tool.tweenkit]`` settings of the nearest pyproject.toml, keys normalized to
+    underscores and values validated (``{}`` when there is no file or no table)."""
     path = find_pyproject(start)
     if path is None:
         return {}
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(path, "", f"cannot read [tool.tweenkit]: {exc}") from None
-    table = (data.get("tool") or {}).get("tweenkit") or {}
-    out = {}
+    name = _shown_path(path)
+    data = read_toml(path, name)
+    tool = _table(data, "tool", "", name)
+    return settings(_table(tool, "tweenkit", "tool", name), name)
+
+
+def settings(table: dict, file: str = "pyproject.toml") -> dict:
+    """``[tool.tweenkit]``'s key/values (as parsed) validated: ``{field: value as used}``."""
+    out: dict = {}
+    spelled: dict = {}
     for key, value in table.items():
         k = key.replace("-", "_")
-        want = KNOWN.get(k)
-        if want is None:
-            raise InputError(path, f"tool.tweenkit.{key}", f"unknown setting; known: {', '.join(sorted(KNOWN))}")
-        if want is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-            value = float(value)
-        if k in CODE_LISTS or k == "severity":
-            out[k] = _rule_setting(path, key, k, value)
-            continue
-        if not isinstance(value, want):
-            raise InputError(path, f"tool.tweenkit.{key}", f"expected {want.__name__}, got {value!r}")
-        out[k] = value
+        place = f"[{TABLE}] {shown_key(key)}"
+        check = FIELD_CHECKS.get(k)
+        if check is None:
+            raise InputError(file, place, _unknown(key))
+        if k in spelled:
+            raise InputError(file, place, f"given twice (also as {spelled[k]})")
+        spelled[k] = shown_key(key)
+        try:
+            out[k] = check(value, f"`{k}`")
+        except BadValue as exc:  # the flag's check; its problem is said at the key instead
+            if exc.entry is not None and isinstance(value, dict):  # an entry of a sub-table (severity)
+                raise InputError(file, f"[{TABLE}.{shown_key(key)}] {exc.entry}", exc.problem) from None
+            raise InputError(file, place, f"{exc.entry} {exc.problem}" if exc.entry else exc.problem) from None
     return out
 
 
-def _rule_setting(path: Path, key: str, k: str, value):
-    """``ignore`` / ``only`` as a list of codes, ``severity`` as ``{code: level}``; validated."""
+def _table(parent: dict, key: str, table: str, file: str) -> dict:
+    """``parent[key]`` when it is a table (``{}`` when absent); InputError otherwise."""
+    value = parent.get(key, {})
+    if not isinstance(value, dict):
+        raise InputError(file, f"[{table}] {key}" if table else key, f"must be a table, got {shown(value)}")
+    return value
 
-    where = f"tool.tweenkit.{key}"
+
+def _unknown(key: str) -> str:
+    """"unknown setting" with the closest known one, spelled with dashes unless ``key`` uses underscores."""
+    def spell(name):
+        return name if "_" in key else name.replace("_", "-")
+
+    close = difflib.get_close_matches(key[:64].replace("-", "_"), FIELD_CHECKS, n=1)
+    if close:
+        return f"unknown setting; did you mean {spell(close[0])}?"
+    return f"unknown setting; known: {', '.join(spell(n) for n in sorted(FIELD_CHECKS))}"
+
+
+def _shown_path(path: Path) -> str:
+    """``path`` as messages name it: relative to the working folder when it is there, else absolute."""
     try:
-        if k in CODE_LISTS:
-            if isinstance(value, str):
-                value = [value]
-            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-                raise InputError(path, where, f"expected a list of rule codes, got {value!r}")
-            return list(check_codes(value, where))
-        if isinstance(value, dict):
-            bad = [c for c, lv in value.items() if not isinstance(lv, str)]
-            if bad:
-                raise InputError(path, f"{where}.{bad[0]}", f"expected a level string, got {value[bad[0]]!r}")
-            return dict(parse_severity(value, where))
-        if isinstance(value, (str, list)) and all(isinstance(v, str) for v in ([value] if isinstance(value, str) else value)):
-            return dict(parse_severity(value, where))
-        raise InputError(path, where, f"expected a table of CODE = \"error|warning|info|off\", got {value!r}")
-    except UsageError as exc:
-        message = str(exc).split(": ", 1)[1] if str(exc).startswith(where + ": ") else str(exc)
-        raise InputError(path, where, message) from None
+        return str(path.relative_to(Path.cwd().resolve()))
+    except (ValueError, OSError):
+        return str(path)

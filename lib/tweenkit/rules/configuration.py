@@ -5,9 +5,10 @@ from __future__ import annotations
 import fnmatch
 from dataclasses import dataclass, replace
 
-from tweenkit.errors import UsageError
+from tweenkit.errors import BadValue
 from tweenkit.rules.catalogue import CODES, RULES, RULES_BY_CODE
 from tweenkit.rules.framework import LEVELS, Finding
+from tweenkit.values import one_of, shown, shown_key
 
 # ---------------------------------------------------------------------------------------------
 # Configuration
@@ -29,37 +30,40 @@ def match_codes(pattern: str) -> list[str]:
     return [c for c in CODES if fnmatch.fnmatchcase(c, pattern.upper())]
 
 
-def check_codes(patterns, what: str) -> tuple[str, ...]:
-    """Patterns that each match some code; UsageError naming ``what`` otherwise."""
+def check_codes(patterns, what: str, entry: str | None = None) -> tuple[str, ...]:
+    """Patterns that each match some code; :class:`BadValue` naming ``what`` (and ``entry``) otherwise."""
     patterns = split_codes(patterns)
     for p in patterns:
         if not match_codes(p):
-            raise UsageError(f"{what}: unknown rule code {p!r}; `tweenkit rules` lists them")
+            raise BadValue(what, f"unknown rule code {shown(p)}; `tweenkit rules` lists them", entry=entry, sep=": ")
     return patterns
 
 
 def parse_severity(value, what: str = "`severity`") -> tuple[tuple[str, str], ...]:
     """``"A=warning,B=off"``, ``["A=warning"]``, ``{"A": "warning"}`` or ``[("A", "warning")]``
-    -> ``(("A", "warning"), ...)``."""
+    -> ``(("A", "warning"), ...)``.
+
+    A bad level is a :class:`BadValue` whose ``entry`` is its code; so is an unknown code
+    given as a table key (``{"NOPE": "off"}``), as ``[tool.tweenkit.severity]`` gives them.
+    """
     if value is None:
         return ()
     if isinstance(value, dict):
-        pairs = list(value.items())
+        pairs = [(code, level, shown_key(code)) for code, level in value.items()]
     elif not isinstance(value, str) and all(isinstance(v, (tuple, list)) and len(v) == 2 for v in value):
-        pairs = [tuple(v) for v in value]
+        pairs = [(*v, None) for v in value]
     else:
         pairs = []
         for item in split_codes(value):
             code, eq, level = item.partition("=")
             if not eq:
-                raise UsageError(f"{what}: expected CODE=LEVEL ({'|'.join(LEVELS)}), got {item!r}")
-            pairs.append((code, level))
+                raise BadValue(what, f"expected CODE=LEVEL ({'|'.join(LEVELS)}), got {shown(item)}", sep=": ")
+            pairs.append((code, level, None))
     out = []
-    for code, level in pairs:
-        code, level = str(code).strip().upper(), str(level).strip().lower()
-        if level not in LEVELS:
-            raise UsageError(f"{what}: {code}={level!r}: the level must be one of {', '.join(LEVELS)}")
-        check_codes([code], what)
+    for code, level, entry in pairs:
+        code = str(code).strip().upper()
+        level = one_of(level, what, LEVELS, fold=str.lower, entry=entry or shown_key(code))
+        check_codes([code], what, entry)
         out.append((code, level))
     return tuple(out)
 
@@ -107,6 +111,6 @@ ALL_RULES = RuleConfig()
 
 
 def make_config(ignore=None, only=None, severity=None) -> RuleConfig:
-    """A validated :class:`RuleConfig` from CLI-style values (UsageError on unknown codes or levels)."""
+    """A validated :class:`RuleConfig` from CLI-style values (BadValue on unknown codes or levels)."""
     only_codes = check_codes(only, "`only`") if only is not None else ()
     return RuleConfig(check_codes(ignore, "`ignore`"), only_codes or None, parse_severity(severity))

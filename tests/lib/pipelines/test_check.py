@@ -169,13 +169,15 @@ def test_pyproject_rule_settings(tmp_path):
         '[tool.tweenkit]\nignore = ["TWEENKIT_CHANNEL_*"]\nonly = "TWEENKIT_*, ACCESSOR_*"\n'
         'severity = { TWEENKIT_ROTATION_HEMISPHERE_FLIP = "error" }\n')
     conf = load_defaults(tmp_path)
-    assert conf == {"ignore": ["TWEENKIT_CHANNEL_*"], "only": ["TWEENKIT_*", "ACCESSOR_*"],
-                    "severity": {"TWEENKIT_ROTATION_HEMISPHERE_FLIP": "error"}}
+    assert conf == {"ignore": ("TWEENKIT_CHANNEL_*",), "only": ("TWEENKIT_*", "ACCESSOR_*"),
+                    "severity": (("TWEENKIT_ROTATION_HEMISPHERE_FLIP", "error"),)}
     assert options_from(conf, {}).rules().level("TWEENKIT_ROTATION_HEMISPHERE_FLIP") == "error"
-    for bad, where in (('ignore = ["NOPE"]', "tool.tweenkit.ignore"),
-                       ('severity = { TWEENKIT_LONG_KEY_GAP = "loud" }', "tool.tweenkit.severity"),
-                       ('severity = { TWEENKIT_LONG_KEY_GAP = 3 }', "tool.tweenkit.severity.TWEENKIT_LONG_KEY_GAP"),
-                       ("only = [1]", "tool.tweenkit.only")):
+    for bad, where in (('ignore = ["NOPE"]', "[tool.tweenkit] ignore: unknown rule code 'NOPE'"),
+                       ('severity = { TWEENKIT_LONG_KEY_GAP = "loud" }',
+                        "[tool.tweenkit.severity] TWEENKIT_LONG_KEY_GAP: must be one of error, warning, info, off, "
+                        "got 'loud'"),
+                       ('severity = { TWEENKIT_LONG_KEY_GAP = 3 }', "[tool.tweenkit.severity] TWEENKIT_LONG_KEY_GAP: "),
+                       ("only = [1]", "[tool.tweenkit] only: must be a list of rule codes, got [1]")):
         (tmp_path / "pyproject.toml").write_text(f"[tool.tweenkit]\n{bad}\n")
         with pytest.raises(InputError) as info:
             load_defaults(tmp_path)
