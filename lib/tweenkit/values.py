@@ -50,7 +50,7 @@ def _real(value) -> float | None:
     try:
         return float(value)
     except OverflowError:  # TOML integers are unbounded in tomllib
-        return math.copysign(math.inf, value)
+        return math.inf if value > 0 else -math.inf
 
 
 def positive(value, name: str) -> float:

@@ -48,6 +48,8 @@ def parse_severity(value, what: str = "`severity`") -> tuple[tuple[str, str], ..
     """
     if value is None:
         return ()
+    if not isinstance(value, (dict, str, list, tuple)):
+        raise BadValue(what, f"must be a table of CODE = LEVEL or a list of \"CODE=LEVEL\", got {shown(value)}")
     if isinstance(value, dict):
         pairs = [(code, level, shown_key(code)) for code, level in value.items()]
     elif not isinstance(value, str) and all(isinstance(v, (tuple, list)) and len(v) == 2 for v in value):
