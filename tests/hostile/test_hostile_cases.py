@@ -22,6 +22,7 @@ def run_case(case, folder):
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "lib"), str(ROOT / "cli"), env.get("PYTHONPATH", "")])
     env.pop("FORCE_COLOR", None)
     env["NO_COLOR"] = "1"
+    env.update(case.env or {})
     return subprocess.run([sys.executable, "-m", "tweenkit_cli", *args], capture_output=True,
                           timeout=case.timeout, env=env, cwd=folder,
                           input=case.stdin if case.stdin is not None else b"")

@@ -25,11 +25,12 @@ A per-file function is expected to turn a bad input into an error *result*
 (as :func:`tweenkit.pipelines.check.check_file` does). Anything it raises anyway is,
 with ``on_error``, turned into that item's result by ``on_error(item,
 exc)``, so one bad file never stops the batch; without ``on_error`` it is
-raised here, as in a plain loop. A worker *process* that dies (a crash in
-native code, the OOM killer) is replaced: the items it may have been
-working on are retried one at a time in a fresh process, so only the
-item that kills its process ends up as an error
-(:class:`WorkerCrashedError`). On a cluster, Dask itself moves the tasks
+raised here, as in a plain loop. Local workers (:mod:`tweenkit.parallel.workers`)
+take one item at a time: a worker whose item raised is retired and replaced
+before the next item, a worker that dies (a crash in native code, the OOM
+killer) costs only its item, retried alone in a fresh process and an error
+(:class:`WorkerCrashedError`) only if it dies again; workers never write to
+the terminal and exit with their parent. On a cluster, Dask itself moves the tasks
 of a lost worker elsewhere and gives up on a task that has killed several
 (``distributed.scheduler.allowed-failures``); that item's result is then
 ``on_error(item, KilledWorker)``.
@@ -49,42 +50,28 @@ from __future__ import annotations
 
 import os
 import time
-import traceback
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 import tweenkit
-from tweenkit import budget
 from tweenkit.budget import max_samples
-from tweenkit.errors import (
-    MissingDependencyError,
-    TweenkitError,
-    UsageError,
-)
-from tweenkit.parallel import threads
+from tweenkit.errors import TweenkitError, UsageError
+from tweenkit.parallel.cluster import DASK_INSTALL, ClusterError, connect
+from tweenkit.parallel.workers import ItemError  # noqa: F401  (re-exported: part of this module's API)
+from tweenkit.parallel.workers import Crashed, Pool, Raised, call
 
-#: Seconds to reach a Dask scheduler and to wait for its first worker.
-SCHEDULER_TIMEOUT = 10.0
-
-#: The pip command that installs the Dask backend.
-DASK_INSTALL = "pip install 'tweenkit[dask]'"
+#: Seconds to import ``distributed``, reach a Dask scheduler and see its first worker, in all:
+#: with the start and the end of the command, a scheduler that never answers costs under 10 s.
+SCHEDULER_TIMEOUT = 6.0
 
 #: The values of :attr:`BatchStats.backend`.
 BACKENDS = ("serial", "processes", "dask")
 
 
-class ClusterError(TweenkitError):
-    """The Dask cluster cannot take the work: unreachable, no workers, or workers without tweenkit."""
-
-
 class WorkerCrashedError(TweenkitError):
     """The worker process running an item died (it was retried alone, and died again)."""
-
-
-class ItemError(TweenkitError):
-    """What a per-file function raised in a worker, when the exception itself does not survive pickling."""
 
 
 @dataclass
@@ -155,7 +142,6 @@ class Runner:
         # What actually ran: a process backend that only ever saw one item stays "serial".
         self.stats = BatchStats(backend="dask" if self.scheduler else "serial", workers=1)
         self._pool = None
-        self._started = None
         self._client = None
 
     def __enter__(self) -> "Runner":
@@ -166,7 +152,7 @@ class Runner:
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool.close()
             self._pool = None
         if self._client is not None:
             try:
@@ -212,120 +198,39 @@ class Runner:
 
     # local processes ------------------------------------------------------------------------
 
-    def _new_pool(self, workers: int):
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        ctx = multiprocessing.get_context("spawn")
-        started = ctx.SimpleQueue()
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                                   initargs=(started,))
-        return pool, started
-
     def _processes(self, func, items, progress, on_error):
-        from concurrent.futures import FIRST_COMPLETED, wait
-        from concurrent.futures.process import BrokenProcessPool
+        if self._pool is None:
+            self._pool = Pool(workers_for(items, self.jobs))
+            self.stats.backend = "processes"
+            self.stats.workers = max(self.stats.workers, self._pool.size)
+        crashes = self._pool.crashes
 
-        results: dict[int, Any] = {}
-        state = {"next": 0, "done": 0}
-        limit = _budget_limit()
+        def outcomes():
+            for i, out in self._pool.run(func, items, _by_cost(items), _budget_limit()):
+                if isinstance(out, Crashed):
+                    out = _handle(items[i], WorkerCrashedError(
+                        f"{items[i]}: the worker process died while working on it "
+                        "(a crash in native code, or out of memory)"), on_error)
+                elif isinstance(out, Raised):
+                    out = _handle(items[i], out.exc, on_error)
+                yield i, out
 
-        def finish(i, out):
-            results[i] = out
-            state["done"] += 1
-            _report(progress, state["done"], len(items), items[i])
-
-        def ready():
-            while state["next"] in results:
-                yield results.pop(state["next"])
-                state["next"] += 1
-
-        todo = _by_cost(items)          # indices, largest file first
-        alone: list[int] = []           # suspects of a crash: each retried in a fresh process of its own
-        while todo or alone:
-            isolated = not todo
-            if isolated:
-                batch = [alone.pop(0)]
-                pool, started = self._new_pool(1)
-            else:
-                if self._pool is None:
-                    workers = workers_for(items, self.jobs)
-                    self._pool, self._started = self._new_pool(workers)
-                    self.stats.backend = "processes"
-                    self.stats.workers = max(self.stats.workers, workers)
-                pool, started = self._pool, self._started
-                batch, todo = todo, []
-            token = uuid.uuid4().hex
-            futures = {pool.submit(_call, func, items[i], (token, i), limit): i for i in batch}
-            began: set[int] = set()
-            broken: list[int] = []
-            pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                began |= _drain(started, token)
-                for f in sorted(finished, key=lambda f: futures[f]):
-                    i = futures[f]
-                    try:
-                        out = f.result()
-                    except BrokenProcessPool:
-                        broken.append(i)
-                        continue
-                    finish(i, _handle(items[i], out.exc, on_error) if isinstance(out, _Raised) else out)
-                yield from ready()
-            if isolated:
-                pool.shutdown(wait=True)
-            elif broken:
-                self._pool.shutdown(wait=False, cancel_futures=True)
-                self._pool = self._started = None
-            if not broken:
-                continue
-            self.stats.crashes += 1
-            if isolated:
-                # Alone in a fresh process, and it died again: this item is the cause.
-                i = broken[0]
-                finish(i, _handle(items[i], WorkerCrashedError(
-                    f"{items[i]}: the worker process died while working on it "
-                    "(a crash in native code, or out of memory)"), on_error))
-                yield from ready()
-                continue
-            # The items that had started when the pool broke are the suspects; the rest
-            # never started and go back to a fresh pool.
-            suspects = sorted(i for i in broken if i in began) or sorted(broken)
-            alone += suspects
-            todo = [i for i in broken if i not in suspects]
-        yield from ready()
+        try:
+            yield from _in_order(outcomes(), items, progress)
+        finally:
+            self.stats.crashes += self._pool.crashes - crashes
 
     # Dask -----------------------------------------------------------------------------------
 
     def _connect(self):
-        if self._client is not None:
-            return self._client
-        try:
-            from distributed import Client
-        except ImportError as exc:
-            raise MissingDependencyError(
-                f"`scheduler` needs the 'distributed' package ({exc}): {DASK_INSTALL}") from None
-        try:
-            client = Client(self.scheduler, timeout=self.timeout, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
-            raise ClusterError(f"cannot reach the Dask scheduler at {self.scheduler} within "
-                               f"{self.timeout:g} s: {' '.join(str(exc).split())}") from None
-        try:
-            try:
-                client.wait_for_workers(1, timeout=self.timeout)
-            except (OSError, TimeoutError):
-                raise ClusterError(f"the Dask scheduler at {self.scheduler} has no workers "
-                                   f"(waited {self.timeout:g} s)") from None
-            self._client = client
-            self.stats.workers = len(client.nthreads())
-        except BaseException:
-            client.close()
-            raise
-        return client
+        if self._client is None:
+            self._client = connect(self.scheduler, self.timeout)
+            self.stats.workers = len(self._client.nthreads())
+        return self._client
 
     def _probe(self, client, func):
 
-        modules = sorted({_module_of(func), __name__})
+        modules = sorted({_module_of(func), __name__, call.__module__})
         try:
             answers = client.run(_worker_probe, modules)
         except Exception as exc:  # noqa: BLE001  (an unpicklable probe means tweenkit is missing there)
@@ -352,13 +257,11 @@ class Runner:
         order = _by_cost(items)
         futures = {}
         for rank, i in enumerate(order):
-            f = client.submit(_call, func, items[i], None, limit, key=f"tweenkit-{token}-{i}", pure=False,
+            f = client.submit(call, func, items[i], limit, key=f"tweenkit-{token}-{i}", pure=False,
                               priority=len(order) - rank)
             futures[f] = i
-        results: dict[int, Any] = {}
-        next_out = 0
-        done = 0
-        try:
+
+        def outcomes():
             for f in as_completed(list(futures), loop=client.loop):
                 i = futures[f]
                 try:
@@ -366,17 +269,28 @@ class Runner:
                 except Exception as exc:  # noqa: BLE001  (a task error, a killed worker, a lost cluster)
                     out = _handle(items[i], exc, on_error)
                 else:
-                    if isinstance(out, _Raised):
+                    if isinstance(out, Raised):
                         out = _handle(items[i], out.exc, on_error)
                 f.release()
-                results[i] = out
-                done += 1
-                _report(progress, done, len(items), items[i])
-                while next_out in results:
-                    yield results.pop(next_out)
-                    next_out += 1
+                yield i, out
+
+        try:
+            yield from _in_order(outcomes(), items, progress)
         finally:
             client.cancel([f for f in futures if not f.done()])
+
+
+def _in_order(outcomes, items, progress):
+    """``(index, result)`` pairs in completion order -> the results in input order, each as soon as
+    it and all before it are in; ``progress`` told of each as it arrives."""
+    results: dict[int, Any] = {}
+    next_out = 0
+    for done, (i, out) in enumerate(outcomes, 1):
+        results[i] = out
+        _report(progress, done, len(items), items[i])
+        while next_out in results:
+            yield results.pop(next_out)
+            next_out += 1
 
 
 def check_scheduler(address: str) -> str:
@@ -390,46 +304,7 @@ def check_scheduler(address: str) -> str:
     return a
 
 
-# worker side -------------------------------------------------------------------------------
-
-_STARTED = None
-
-
-def _init_worker(started) -> None:
-    global _STARTED
-    _STARTED = started
-
-
-@dataclass
-class _Raised:
-    """An exception a per-file function raised in a worker, carried back as data."""
-
-    exc: BaseException
-
-
-def _call(func, item, tag, limit=None):
-    """Run ``func(item)`` in a worker; an exception comes back as :class:`_Raised` (picklable).
-    ``limit``: the caller's :func:`tweenkit.budget.max_samples`, in force in the worker too."""
-
-    if tag is not None and _STARTED is not None:
-        _STARTED.put(tag)
-    threads.THREADS = 1   # a worker process (local or Dask): the batch already uses the cores
-    try:
-        with budget.limit(limit):
-            return func(item)
-    except Exception as exc:  # noqa: BLE001
-        import pickle
-
-        text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-        try:
-            pickle.loads(pickle.dumps(exc))
-            if hasattr(exc, "add_note"):
-                exc.add_note(f"in the worker:\n{text}")
-        except Exception:  # noqa: BLE001  (e.g. custom __init__ signatures)
-            exc = ItemError(f"{type(exc).__name__}: {exc}")
-            if hasattr(exc, "add_note"):
-                exc.add_note(f"in the worker:\n{text}")
-        return _Raised(exc)
+# helpers -----------------------------------------------------------------------------------
 
 
 def _budget_limit() -> int:
@@ -454,9 +329,6 @@ def _worker_probe(modules):
     return __version__, missing
 
 
-# helpers -----------------------------------------------------------------------------------
-
-
 def _report(progress, done, total, item):
     if progress is not None:
         progress(done, total, item)
@@ -466,20 +338,6 @@ def _handle(item, exc, on_error):
     if on_error is None:
         raise exc
     return on_error(item, exc)
-
-
-def _drain(started, token) -> set[int]:
-    out = set()
-    if started is None:
-        return out
-    try:
-        while not started.empty():
-            tag = started.get()
-            if tag[0] == token:
-                out.add(tag[1])
-    except (OSError, EOFError):
-        pass
-    return out
 
 
 def _module_of(func) -> str:
@@ -529,8 +387,16 @@ def _by_cost(items) -> list[int]:
 
 
 def crash_message(item, exc) -> str:
-    """The one-line result message of an item whose per-file function raised ``exc`` (a bug, not a bad
-    input): ``"<item>: internal error: <type>: <message>"``, for every command's ``on_error``."""
+    """The one-line result message of an item whose per-file function raised ``exc`` instead of
+    returning an error result, for every command's ``on_error``: ``"<item>: out of memory ..."``
+    for a MemoryError (a file too big for the memory there, or for ``TWEENKIT_WORKER_MEMORY``),
+    the message of a :class:`WorkerCrashedError`, else ``"<item>: internal error: <type>: <message>"``
+    (a bug)."""
+    if isinstance(exc, MemoryError) or (isinstance(exc, ItemError) and str(exc).startswith("MemoryError")):
+        detail = " ".join(str(exc).split()).removeprefix("MemoryError:").strip()
+        return f"{item}: out of memory while working on it" + (f" ({detail})" if detail else "")
+    if isinstance(exc, WorkerCrashedError):
+        return " ".join(str(exc).split())
     return f"{item}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}"
 
 

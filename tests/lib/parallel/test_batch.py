@@ -167,7 +167,7 @@ def _free_port() -> int:
 
 def test_an_unreachable_scheduler_is_a_cluster_error():
     t0 = time.perf_counter()
-    with pytest.raises(batch.ClusterError, match="cannot reach the Dask scheduler"):
+    with pytest.raises(batch.ClusterError, match="did not answer within 1 s"):
         with batch.Runner(scheduler=f"tcp://127.0.0.1:{_free_port()}", timeout=1.0) as r:
             r.map(picky, [1, 2])
     assert time.perf_counter() - t0 < 15

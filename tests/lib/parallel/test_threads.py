@@ -11,7 +11,7 @@ from helpers import make_scene
 import tweenkit as tk
 from tweenkit.measurement.metrics import measure
 from tweenkit.operations.reduce import ReduceOptions, reduce_scene
-from tweenkit.parallel import threads
+from tweenkit.parallel import threads, workers
 
 
 def test_in_threads_keeps_the_order_and_uses_several_threads(monkeypatch):
@@ -68,10 +68,8 @@ def test_measure_and_reduce_give_the_same_results_on_one_thread_and_two(tmp_path
 
 
 def test_a_batch_worker_runs_its_file_on_one_thread(monkeypatch):
-    from tweenkit.parallel import batch
-
     monkeypatch.setattr(threads, "THREADS", 4)
-    assert batch._call(lambda _: threads.THREADS, "item", None) == 1
+    assert workers.call(lambda _: threads.THREADS, "item", None) == 1
 
 
 def test_ordered_map_is_lazy_in_order_and_bounded(monkeypatch):
