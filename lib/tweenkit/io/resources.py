@@ -92,10 +92,18 @@ def resolve(file: Path, uri: str, where: str, uri_root: str | os.PathLike | None
     if (scheme or os.path.isabs(rel)) and uri_root is None:
         raise InputError(file, where, f"{_show(uri)} is an absolute path; only files beside the glTF are read"
                          + hint)
-    target = Path(os.path.realpath(folder / rel))
-    if target != root and root not in target.parents:
+    target = contained(root, folder / rel)
+    if target is None:
         raise InputError(file, where, outside + hint)
     return target
+
+
+def contained(root: Path, path: str | os.PathLike) -> Path | None:
+    """``path`` resolved (``..`` and every symlink) when it is ``root`` or lies inside it, else
+    None. ``root`` must be resolved already (``os.path.realpath``). The one containment rule of
+    glTF URIs and of ``.usdz`` members (:mod:`tweenkit.io.usdz_package`)."""
+    target = Path(os.path.realpath(path))
+    return target if target == root or root in target.parents else None
 
 
 def read(file: Path, uri: str, where: str, *, length: int | None = None,

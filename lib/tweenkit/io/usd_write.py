@@ -70,6 +70,7 @@ from tweenkit.io.usd_curves import (
 )
 from tweenkit.io.usd_diagnostics import captured, tf_error_text
 from tweenkit.io.usd_stage import UsdDocument, pxr_modules
+from tweenkit.io.usdz_package import unpack
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
@@ -647,20 +648,14 @@ def _usdz_bytes(pxr, layer, doc: UsdDocument, target: Path, diag=None) -> bytes:
         pkg = work / "out.usdz"
         try:
             if doc.path.suffix.lower() == ".usdz":
-                zf = pxr.Sdf.ZipFile.Open(str(doc.path))
-                names = list(zf.GetFileNames())
-                root_name = names[0]
                 files = work / "files"
-                for name in names[1:]:
-                    dest = files / name
-                    dest.parent.mkdir(parents=True, exist_ok=True)
-                    dest.write_bytes(bytes(zf.GetFile(name)))
-                root_file = files / root_name
-                root_file.parent.mkdir(parents=True, exist_ok=True)
-                _pxr_export(pxr, layer, root_file, target, diag, "USD could not export the root layer")
+                files.mkdir()
+                # every member's name is checked before anything is unpacked (usdz_package)
+                members = unpack(pxr, doc.path, files)
+                _pxr_export(pxr, layer, members[0].dest, target, diag, "USD could not export the root layer")
                 writer = pxr.Sdf.ZipFileWriter.CreateNew(str(pkg))
-                for name in names:
-                    writer.AddFile(str(files / name), name)
+                for m in members:
+                    writer.AddFile(str(m.dest), m.name)
                 if not writer.Save():
                     raise _failed(target, "USD could not write the package", diag, where=pkg)
             else:
