@@ -26,9 +26,11 @@ Xform channels as the stage then composes, and restores the selection.
 """
 from __future__ import annotations
 
+import os
 from contextlib import contextmanager
 from dataclasses import replace
 
+from tweenkit.errors import InputError
 from tweenkit.io.usd_stage import XFORM_ANIMATION
 
 #: The variant set holding one variant per glTF animation.
@@ -80,6 +82,16 @@ def selected(pxr, stage, variant: str):
             root.GetVariantSets().GetVariantSet(VARIANT_SET).ClearVariantSelection()
 
 
+#: Reading the clips recomposes the stage once per variant and reads every prim it composes:
+#: variants × prims prim readings (~1–5 ms each). A file tweenkit convert wrote holds an
+#: opinion in each variant for each prim a clip animates, so honest files stay far below one
+#: reading per :data:`READING_BYTES` bytes of their layers; :data:`MIN_READINGS` are always allowed.
+READING_BYTES = 16
+MIN_READINGS = 10_000
+#: customData nested deeper than this (dictionaries in dictionaries) is refused.
+MAX_CUSTOM_DEPTH = 100
+
+
 def read_clips(pxr, scene, xform_animation):
     """``scene`` (a USD scene) with its Xform animation replaced by one per clip variant, each
     named ``xformOps`` with ``source["variant"]`` set and ``source["custom"]`` the root prim's
@@ -87,17 +99,21 @@ def read_clips(pxr, scene, xform_animation):
     unchanged for a stage without clips.
 
     ``xform_animation(scene)`` reads the Xform channels of the stage as it composes now
-    (:func:`tweenkit.io.usd_read.xform_animation`)."""
+    (:func:`tweenkit.io.usd_read.xform_animation`). Raises :class:`InputError` naming the root
+    prim when variants × prims is out of proportion to the file (:data:`READING_BYTES`) or its
+    customData nests deeper than :data:`MAX_CUSTOM_DEPTH`."""
     stage = scene.document.stage
     variants = clip_variants(stage)
     if not variants:
         return scene
+    _check_proportion(scene.path, stage, len(variants))
     others = [a for a in scene.animations if a.name != XFORM_ANIMATION]
     clips = []
     for v in variants:
         with selected(pxr, stage, v):
             anim = xform_animation(scene)
-            custom = dict(_flat(stage.GetDefaultPrim().GetCustomData()))
+            root = stage.GetDefaultPrim()
+            custom = dict(_flat(root.GetCustomData(), scene.path, str(root.GetPath())))
         if anim.channels or anim.passthrough:
             source = dict(anim.source, variant=v, custom=custom)
             name = custom.get("tweenkit:animation")  # the clip's glTF name, for matching
@@ -107,10 +123,48 @@ def read_clips(pxr, scene, xform_animation):
     return scene.replace_animations(clips + others)
 
 
-def _flat(d: dict, prefix: str = ""):
-    """A nested customData dictionary as ``(key path, value)`` pairs, keys joined by ``:``."""
-    for k, v in d.items():
-        if isinstance(v, dict):
-            yield from _flat(v, f"{prefix}{k}:")
-        else:
+def _layer_bytes(stage) -> int:
+    """The size in bytes of the files behind the stage's layers (a package counts once)."""
+    files = {layer.realPath.split("[")[0] for layer in stage.GetUsedLayers()
+             if not layer.anonymous and layer.realPath}
+    total = 0
+    for f in files:
+        try:
+            total += os.stat(f).st_size
+        except OSError:
+            pass  # gone since it was read: it adds nothing
+    return total
+
+
+def _check_proportion(path, stage, n_variants: int) -> None:
+    """Refuse before the first recomposition when the clip readings outgrow the file."""
+    prims = sum(1 for _ in stage.Traverse())
+    readings = n_variants * prims
+    size = _layer_bytes(stage)
+    allowed = max(MIN_READINGS, size // READING_BYTES)
+    if readings > allowed:
+        raise InputError(path, str(stage.GetDefaultPrim().GetPath()),
+                         f"{n_variants} clip variants × {prims} prims would recompose the stage {n_variants} "
+                         f"times ({readings} prim readings), out of proportion to its {size} bytes of layers "
+                         f"(at most {allowed}: one per {READING_BYTES} bytes, or {MIN_READINGS})")
+
+
+def _flat(d: dict, file=None, prim: str = ""):
+    """A nested customData dictionary as ``(key path, value)`` pairs, keys joined by ``:``, depth
+    first in key order. Iterative (a stack of iterators), so no nesting depth exhausts Python's
+    stack; a dictionary nested deeper than :data:`MAX_CUSTOM_DEPTH` raises :class:`InputError`
+    naming ``file`` and ``prim``."""
+    stack = [("", iter(d.items()))]
+    while stack:
+        prefix, items = stack[-1]
+        for k, v in items:
+            if isinstance(v, dict):
+                if len(stack) >= MAX_CUSTOM_DEPTH:
+                    key = f"{prefix}{k}"
+                    raise InputError(file, prim, f"customData nests dictionaries more than {MAX_CUSTOM_DEPTH} "
+                                                 f"deep (at {key[:80] + '...' if len(key) > 80 else key!r})")
+                stack.append((f"{prefix}{k}:", iter(v.items())))
+                break
             yield f"{prefix}{k}", v
+        else:
+            stack.pop()
