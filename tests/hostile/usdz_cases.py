@@ -3,7 +3,9 @@ and duplicate entries, sizes past the end, met by every command that writes a ``
 (``resample``, ``reduce``). The one place: ``io/usdz_package.py``."""
 from __future__ import annotations
 
+import io
 import stat
+import struct
 import zipfile
 
 from hostile.cases import Case
@@ -28,6 +30,27 @@ def _package(path, entries) -> None:
             z.writestr(info, data)
 
 
+def _overlapping(path, copies: int = 200) -> None:
+    """A package whose zip directory lists ``copies`` entries that all point at one 100 KB member
+    (the overlapping-entries zip bomb: 20 MB claimed by a 110 KB file)."""
+    buf = io.BytesIO()
+    _package(buf, [("big.bin", b"\0" * 100_000)])
+    data = buf.getvalue()
+    root, big = zipfile.ZipFile(io.BytesIO(data)).infolist()
+    body = data[:data.find(b"PK\x01\x02")]
+
+    def record(info, name):
+        n = name.encode()
+        return struct.pack("<4s6H3I5H2I", b"PK\x01\x02", 20, 20, 0, 0, 0, 0, info.CRC, info.compress_size,
+                           info.file_size, len(n), 0, 0, 0, 0, 0, info.header_offset) + n
+
+    records = [record(root, root.filename)] + [record(big, f"big{k}.bin" if k else "big.bin")
+                                                for k in range(copies)]
+    directory = b"".join(records)
+    end = struct.pack("<4s4H2IH", b"PK\x05\x06", 0, 0, len(records), len(records), len(directory), len(body), 0)
+    path.write_bytes(body + directory + end)
+
+
 def _escape(folder):
     """A path under the case folder's parent: where a zip slip would land."""
     return folder.parent / "escaped-by-usdz"
@@ -43,7 +66,10 @@ def _symlink_entry(folder):
 def _build(entries, command):
     def build(folder):
         pkg = folder / "in.usdz"
-        _package(pkg, entries(folder))
+        if entries is None:
+            _overlapping(pkg)
+        else:
+            _package(pkg, entries(folder))
         (folder / "sub").mkdir()
         if command == "reduce":
             return ["reduce", "in.usdz", "-o", "sub/out.usdz"]
@@ -68,6 +94,7 @@ _KINDS = {
     "symlink": (lambda f: [_symlink_entry(f)], "is a symlink entry"),
     "duplicate": (lambda f: [("tex/a.png", b"one"), ("tex/A.PNG", b"two")], "names the same file"),
     "backslash": (lambda f: [("..\\..\\escaped-by-usdz", b"pwned\n")], "backslash"),
+    "overlap": (None, "the zip directory lists 201 entries and the local headers 2"),
 }
 
 CASES = [

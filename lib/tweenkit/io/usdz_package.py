@@ -106,9 +106,12 @@ def members(pxr, package: Path, folder: Path) -> list[Member]:
             infos = z.infolist()
     except (OSError, zipfile.BadZipFile, ValueError) as exc:
         raise _refuse(package, None, f"its zip directory does not read: {exc}") from None
-    if [i.filename for i in infos] != names:
-        first = next((a for a, b in zip(names, [i.filename for i in infos]) if a != b), names[-1])
-        raise _refuse(package, first, "the zip directory and the local headers list different entries")
+    listed = [i.filename for i in infos]
+    if listed != names:  # e.g. directory records that overlap one member: a zip bomb for unzip tools
+        k = next((k for k, (a, b) in enumerate(zip(names, listed)) if a != b), min(len(names), len(listed)))
+        raise _refuse(package, listed[k] if k < len(listed) else names[k],
+                      f"the zip directory lists {len(listed)} entries and the local headers {len(names)}, "
+                      "not the same ones")
     root = Path(os.path.realpath(folder))
     out, seen, total = [], {}, 0
     for name, info in zip(names, infos):
@@ -134,7 +137,7 @@ def members(pxr, package: Path, folder: Path) -> list[Member]:
         seen[key] = name
         dest = contained(root, root / PurePosixPath(name))
         if dest is None or dest == root:
-            raise _refuse(package, name, f"leads outside the package's folder")
+            raise _refuse(package, name, "leads outside the package's folder")
         out.append(Member(name, dest))
     folders = {p.casefold() for m in out for p in map(str, PurePosixPath(m.name).parents)}
     clash = next((m.name for m in out if m.name.casefold() in folders), None)
