@@ -31,7 +31,7 @@ def run(case, code: Path, cap_mb: int, timeout: float) -> dict:
         folder = Path(tmp) / "case"
         folder.mkdir()
         args = [str(a) for a in case.build(folder)]
-        env = dict(os.environ, NO_COLOR="1",
+        env = dict(os.environ, NO_COLOR="1", **(case.env or {}),
                    PYTHONPATH=os.pathsep.join([str(code / "lib"), str(code / "cli")]))
 
         def limits():
@@ -62,7 +62,8 @@ def run(case, code: Path, cap_mb: int, timeout: float) -> dict:
         code_ = status if status == "timeout" else (
             os.waitstatus_to_exitcode(status) if hasattr(os, "waitstatus_to_exitcode") else status >> 8)
         first = next((line for line in err.splitlines() if line.strip()), "")
-        return {"case": case.name, "command": "tweenkit " + " ".join(args), "exit": code_,
+        prefix = "".join(f"{k}={v} " for k, v in (case.env or {}).items())
+        return {"case": case.name, "command": prefix + "tweenkit " + " ".join(args), "exit": code_,
                 "stderr": first, "peak_mb": usage.ru_maxrss / 1024 if usage else None, "seconds": seconds,
                 "lines": err.count("\n")}
 
