@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from tweenkit.model.pose import channel_map
+from tweenkit.model.pose import channel_map, topological
 from tweenkit.model.scene import Animation, Scene
 
 
@@ -50,26 +50,23 @@ def match_animations(ref: Scene, cand: Scene) -> list[tuple[Animation, Animation
     return [(a, counterpart(cand.animations, a)) for a in ref.animations]
 
 
-def _paths(scene: Scene) -> list[str]:
+def _paths(scene: Scene, table: dict) -> list[int | None]:
     """Each node's path of names from its root (an unnamed node as ``#k``, its place among its
-    parent's children, or among the roots)."""
-    kids: dict[int | None, list[int]] = {}
-    for n in scene.nodes:
-        kids.setdefault(n.parent, []).append(n.index)
-    out: list[str | None] = [None] * len(scene.nodes)
-
-    def part(i: int) -> str:
-        n = scene.nodes[i]
-        return n.match_name or f"#{kids[n.parent].index(i)}"
-
-    for n in scene.nodes:  # parents may come after children in a file: walk up, memoized
-        chain, i = [], n.index
-        while i is not None and out[i] is None and i not in chain:
-            chain.append(i)
-            i = scene.nodes[i].parent
-        base = out[i] if i is not None and out[i] is not None else ""
-        for j in reversed(chain):
-            base = out[j] = f"{base}/{part(j)}"
+    parent's children, or among the roots), as a number: ``table`` maps (parent path's number,
+    name) to the path's number, shared by the two scenes so equal numbers are equal paths.
+    Numbers, not joined strings: on a 100,000-node chain the strings would hold 5·10⁹ names.
+    A node on a cycle (readers refuse them) has none."""
+    nodes = scene.nodes
+    place: dict[int, int] = {}
+    kids: dict[int | None, int] = {}
+    for n in nodes:
+        place[n.index] = kids.get(n.parent, 0)
+        kids[n.parent] = place[n.index] + 1
+    out: list[int | None] = [None] * len(nodes)
+    for i in topological(scene):   # parents first, wherever they are in the file
+        n = nodes[i]
+        key = (-1 if n.parent is None else out[n.parent], n.match_name or f"#{place[i]}")
+        out[i] = table.setdefault(key, len(table))
     return out
 
 
@@ -112,7 +109,7 @@ def _names(scene: Scene) -> list[str | None]:
 
 def _unique(keys: list) -> dict:
     counts = Counter(keys)
-    return {k: i for i, k in enumerate(keys) if k and counts[k] == 1}
+    return {k: i for i, k in enumerate(keys) if k is not None and k != "" and counts[k] == 1}
 
 
 def node_map(ref: Scene, cand: Scene) -> dict[int, int]:
@@ -131,7 +128,8 @@ def node_map(ref: Scene, cand: Scene) -> dict[int, int]:
 
     ref_names, cand_names = _names(ref), _names(cand)
     pair(ref_names, cand_names)
-    pair(_paths(ref), _paths(cand))
+    table: dict = {}
+    pair(_paths(ref, table), _paths(cand, table))
     ref_keys, cand_keys = _shape_keys(ref), _shape_keys(cand)
     if _shape(ref, ref_keys) == _shape(cand, cand_keys):
         # A node with a name of its own that met nothing by it has no counterpart: a number

@@ -49,8 +49,10 @@ from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
 from tweenkit.model.pose import (
     channel_map,
+    rest_planes,
+    roots,
+    stack_from_planes,
     topological,
-    trs_matrices,
     world_matrices,
     world_plan,
     world_planes,
@@ -231,12 +233,7 @@ def _subtree_radius(scene: Scene, own: dict[int, float]) -> dict[int, float]:
     if not nodes:
         return {}
     # Every node's rest matrix, its offset and its largest stretch, in one pass each.
-    rest = trs_matrices(np.array([n.translation for n in nodes], dtype=np.float64),
-                        np.array([n.rotation for n in nodes], dtype=np.float64),
-                        np.array([n.scale for n in nodes], dtype=np.float64))
-    for n in nodes:
-        if n.matrix is not None:
-            rest[n.index] = n.matrix
+    rest = stack_from_planes(rest_planes(scene, range(len(nodes))))
     offset = np.linalg.norm(rest[:, :3, 3], axis=1).tolist()
     stretch = np.linalg.norm(rest[:, :3, :3], 2, axis=(1, 2)).tolist()
     out: dict[int, float] = {}
@@ -353,11 +350,18 @@ def _sample_groups(scene: Scene, channels: list, nodes: list, split: bool) -> li
     if not split:
         return [(set(channels), nodes)]
     groups: dict[int, tuple[set, list]] = {}
+    top = roots(scene)
     for n in nodes:
-        groups.setdefault(root_of(scene, n), (set(), []))[1].append(n)
+        groups.setdefault(top[n], (set(), []))[1].append(n)
     for key in channels:
-        groups[root_of(scene, key[0])][0].add(key)
+        groups[top[key[0]]][0].add(key)
     return list(groups.values())
+
+
+def _plan(reference: Scene, nodes: list, ref_tracks: dict, cand_tracks: dict):
+    """The world plan of a comparison: ``nodes`` measured, the nodes either side animates
+    moving (still ancestors folded into constant offsets, :func:`world_plan`)."""
+    return world_plan(reference, nodes, moving={n for n, _ in ref_tracks} | {n for n, _ in cand_tracks})
 
 
 def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channels: list, nodes: list,
@@ -372,12 +376,13 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     node_shells = np.array([shells[n] for n in nodes], dtype=np.float64)
     rot_rows = [k for k, key in enumerate(channels) if key[1] == "rotation"]
     vec_rows: dict[int, list[int]] = {}
-    plan = world_plan(reference, nodes)
+    plan = _plan(reference, nodes, ref_tracks, cand_tracks)
     pick = [plan.row[n] for n in nodes]
     ref_const, ref_live = _split_constant(ref_tracks)
     cand_const, cand_live = _split_constant(cand_tracks)
-    # Chunks bound the (3, 4, nodes, samples) world planes.
-    chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(nodes))))
+    # Chunks bound the (3, 4, rows, samples) world planes: the measured nodes and the rows
+    # the plan keeps above them.
+    chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(plan.order))))
     pieces = (t[lo:lo + chunk] for lo in range(0, len(t), chunk)) if isinstance(t, np.ndarray) else t(chunk)
 
     def piece(tc):
@@ -524,18 +529,20 @@ def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_trac
     dense times x (curves compared + nodes carried through the hierarchy), per sample group
     (chunked work: memory is bounded by :data:`CHUNK`, the limit bounds the time)."""
 
-    total, times, width_all = 0, 0, 0
+    total, times, width_all, rows_all = 0, 0, 0, 0
     for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
         keys = [v.times for k, v in ref_tracks.items() if k in g_channels] + \
             [v.times for k, v in cand_tracks.items() if k in g_channels]
         n_t = dense_count(keys)
         width = sum(curves(ref_tracks.get(k) or cand_tracks.get(k), k[1]) for k in g_channels)
-        total += n_t * (width + len(g_nodes))
+        rows = len(_plan(reference, g_nodes, {k: None for k in g_channels}, {}).order)
+        total += n_t * (width + rows)
         width_all += width
+        rows_all += rows
         times = max(times, n_t)
 
     check(reference.path, animation_where(anim), total,
-          f"error metrics: ({width_all:,} curve(s) + {len(nodes):,} node(s)) x up to {times:,} dense "
+          f"error metrics: ({width_all:,} curve(s) + {rows_all:,} node(s)) x up to {times:,} dense "
           f"samples ({DENSE_RATE:g} Hz over {anim.end - anim.start:g} s, keys and midpoints)",
           "shorten the animation's time range")
 

@@ -97,18 +97,36 @@ def channel_map(anim: Animation | None) -> dict[tuple[int, str], object]:
 
 
 def topological(scene: Scene) -> list[int]:
-    """Node indices with every parent before its children (cycles are cut)."""
-    order, seen = [], set()
-    roots = [n.index for n in scene.nodes if n.parent is None]
-    stack = list(reversed(roots))
+    """Node indices with every parent before its children, depth first from each root in
+    order (cycles are cut). A list for a stack, never the call stack: any depth."""
+    nodes = scene.nodes
+    n = len(nodes)
+    order, seen = [], bytearray(n)
+    stack = [x.index for x in reversed(nodes) if x.parent is None]
+    pop, push, add = stack.pop, stack.extend, order.append
     while stack:
-        i = stack.pop()
-        if i in seen:
+        i = pop()
+        if seen[i]:
             continue
-        seen.add(i)
-        order.append(i)
-        stack.extend(reversed([c for c in scene.nodes[i].children if 0 <= c < len(scene.nodes)]))
+        seen[i] = 1
+        add(i)
+        kids = nodes[i].children
+        if kids:
+            push([c for c in reversed(kids) if 0 <= c < n])
     return order
+
+
+def roots(scene: Scene) -> list[int]:
+    """Each node's top ancestor (itself for a root), in one pass down the hierarchy: walking
+    up from every node would cost nodes x depth on a long chain. A node on a cycle (which
+    readers refuse) is its own root."""
+    nodes = scene.nodes
+    top = list(range(len(nodes)))
+    for i in topological(scene):
+        p = nodes[i].parent
+        if p is not None:
+            top[i] = top[p]
+    return top
 
 
 def _needed(scene: Scene, wanted) -> set[int]:
@@ -126,30 +144,66 @@ def _needed(scene: Scene, wanted) -> set[int]:
 
 class WorldPlan(NamedTuple):
     """The row layout of a :func:`world_stack`: ``order`` (node per row, by depth, then
-    topological), ``row`` (node -> row), ``parent`` (parent row per row, -1 at the top)
-    and ``levels`` (``(lo, hi, parents)`` per depth 1, 2, ...: the rows ``lo:hi`` and their
-    parents' rows, a slice when those are one row or consecutive, else an index array)."""
+    topological), ``row`` (node -> row), ``parent`` (parent row per row, -1 at the top),
+    ``levels`` (``(lo, hi, parents)`` per depth 1, 2, ...: the rows ``lo:hi`` and their
+    parents' rows, a slice when those are one row or consecutive, else an index array) and
+    ``offsets`` (``(rows, planes (3, 4, k, 1))``: the constant product of the nodes folded
+    away between each of those rows and its parent row, or None)."""
 
     order: list
     row: dict
     parent: np.ndarray
     levels: list
+    offsets: tuple | None = None
 
 
-def world_plan(scene: Scene, wanted=None) -> WorldPlan:
+def world_plan(scene: Scene, wanted=None, moving=None) -> WorldPlan:
     """The rows of ``wanted`` nodes (default all) and their ancestors; depends on the
-    hierarchy alone, so one plan serves every stack of a comparison."""
+    hierarchy alone, so one plan serves every stack of a comparison.
+
+    ``moving``: the nodes any stack built on the plan animates (both sides of a
+    comparison). When given, an ancestor that does not move, is not wanted and is not
+    where two wanted chains meet gets no row: it is folded, with its still neighbours,
+    into a constant offset of the row below it (:attr:`WorldPlan.offsets`). A
+    100,000-node chain with three animated nodes then composes 3 rows per sample, not
+    100,000, and the hierarchy's depth costs one matrix product per folded node, once.
+    """
     need = _needed(scene, wanted)
     topo = [i for i in topological(scene) if i in need]
+    nodes = scene.nodes
+    if moving is not None and wanted is not None:
+        kept = set(wanted) | (set(moving) & need)
+        fan = {}
+        for i in topo:   # where two needed chains meet: a row, so no node is folded twice
+            p = nodes[i].parent
+            if p is not None:
+                fan[p] = fan.get(p, 0) + 1
+        kept |= {i for i, k in fan.items() if k > 1}
+        up_of, folded = {}, {}
+        for i in topo:
+            if i not in kept:
+                continue
+            run, p = [], nodes[i].parent
+            while p is not None and p not in kept:
+                run.append(p)
+                p = nodes[p].parent
+            up_of[i] = p
+            if run:
+                folded[i] = run[::-1]          # top first
+        topo = [i for i in topo if i in kept]
+        parent_of = up_of.__getitem__
+    else:
+        folded = {}
+        parent_of = (lambda i: nodes[i].parent)
     level: dict[int, int] = {}
     for i in topo:   # a parent precedes its children in topological order
-        p = scene.nodes[i].parent
+        p = parent_of(i)
         level[i] = level[p] + 1 if p is not None and p in level else 0
     order = sorted(topo, key=level.__getitem__)      # stable: topological within a level
     row = {node: k for k, node in enumerate(order)}
     n = len(order)
     depth = np.fromiter((level[i] for i in order), dtype=np.int64, count=n)
-    parent = np.fromiter((row[scene.nodes[i].parent] if level[i] else -1 for i in order), dtype=np.int64, count=n)
+    parent = np.fromiter((row[parent_of(i)] if level[i] else -1 for i in order), dtype=np.int64, count=n)
     bounds = np.searchsorted(depth, np.arange(int(depth.max(initial=0)) + 2)).tolist()
     levels = []
     for lo, hi in zip(bounds[1:-1], bounds[2:]):
@@ -162,7 +216,49 @@ def world_plan(scene: Scene, wanted=None) -> WorldPlan:
             levels.append((lo, hi, slice(first, first + hi - lo)))
         else:
             levels.append((lo, hi, up))
-    return WorldPlan(order, row, parent, levels)
+    return WorldPlan(order, row, parent, levels, _offsets(scene, folded, row))
+
+
+def rest_planes(scene: Scene, index: list) -> np.ndarray:
+    """The rest local transforms of nodes ``index`` as affine planes ``(3, 4, len(index))``
+    (an authored ``matrix`` as it is)."""
+    nodes = [scene.nodes[i] for i in index]
+    if not nodes:
+        return np.empty((3, 4, 0))
+    out = trs_planes(np.array([n.translation for n in nodes], dtype=np.float64).T,
+                     np.array([n.rotation for n in nodes], dtype=np.float64).T,
+                     np.array([n.scale for n in nodes], dtype=np.float64).T)
+    for k, n in enumerate(nodes):
+        if n.matrix is not None:
+            out[:, :, k] = np.asarray(n.matrix, dtype=np.float64)[:3]
+    return out
+
+
+def _offsets(scene: Scene, folded: dict, row: dict) -> tuple | None:
+    """``(rows, planes (3, 4, k, 1))``: per row in ``folded`` the product of its folded
+    nodes' rest transforms, top first; None when nothing was folded. Every folded node
+    belongs to one row, so the cost is one 4x4 product per folded node."""
+    if not folded:
+        return None
+    keys = sorted(folded, key=row.__getitem__)
+    flat = [i for k in keys for i in folded[k]]
+    local = stack_from_planes(rest_planes(scene, flat))     # (F, 4, 4)
+    out = np.empty((3, 4, len(keys), 1))
+    pos = 0
+    for k, key in enumerate(keys):
+        out[:, :, k, 0] = _product(local[pos:pos + len(folded[key])])[:3]
+        pos += len(folded[key])
+    return np.array([row[k] for k in keys], dtype=np.int64), out
+
+
+def _product(m: np.ndarray) -> np.ndarray:
+    """``m[0] @ m[1] @ ... @ m[-1]`` of a stack ``(F, 4, 4)``, by pairs: log2(F) batched
+    products instead of F single ones (a 100,000-node chain: 17 calls)."""
+    while len(m) > 1:
+        if len(m) % 2:
+            m = np.concatenate([m, np.eye(4)[None]])
+        m = m[0::2] @ m[1::2]
+    return m[0]
 
 
 def world_planes(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values: dict | None = None,
@@ -179,7 +275,7 @@ def world_planes(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values:
     (a small-matrix loop per sample), while the 36 multiply-adds of an affine product
     run as contiguous passes over a level's samples (:func:`_compose`).
     """
-    order, row, parent, levels = plan or world_plan(scene, wanted)
+    order, row, parent, levels, offsets = plan or world_plan(scene, wanted)
     n, m = len(order), len(t)
     # Component planes (C, nodes, samples): see trs_planes.
     parts = {"translation": np.empty((3, n, m)), "rotation": np.empty((4, n, m)), "scale": np.empty((3, n, m))}
@@ -201,6 +297,12 @@ def world_planes(scene: Scene, tracks: dict, t: np.ndarray, wanted=None, values:
     del parts
     for k in fixed:
         world[:, :, k] = np.asarray(scene.nodes[order[k]].matrix, dtype=np.float64)[:3, :, None]
+    if offsets is not None:
+        # M_row <- O_row · M_row: the still nodes folded between a row and its parent row.
+        rows, planes = offsets
+        out = np.empty((3, 4, len(rows), m))
+        _compose(np.broadcast_to(planes, (3, 4, len(rows), m)), world[:, :, rows], out, np.empty((len(rows), m)))
+        world[:, :, rows] = out
     if levels:
         widest = max(hi - lo for lo, hi, _ in levels)
         buf = np.empty((3, 4, widest, m))
