@@ -5,7 +5,7 @@ one curve per target), or one node's world transform at one time, or one
 skinned vertex at one time. Before a command evaluates anything it computes
 how many samples the work needs (from key counts and time ranges alone, no
 allocation) and calls :func:`check`; over the limit it raises one
-:class:`~tweenkit.errors.InputError` naming the file, the place (animation
+:class:`~tweenkit.errors.LimitError` (an InputError) naming the file, the place (animation
 pointer or USD prim path), the count, the limit and what to change.
 
 Two kinds of work, one limit:
@@ -41,7 +41,7 @@ from contextvars import ContextVar
 
 import numpy as np
 
-from tweenkit.errors import InputError, UsageError
+from tweenkit.errors import LimitError, UsageError
 
 #: Default limit on the samples one piece of work may evaluate (see the module docstring).
 MAX_SAMPLES = 100_000_000
@@ -107,7 +107,7 @@ def check(file, where: str | None, count, what: str, hint: str, *, held: bool = 
     ``what`` says what was counted ("1 curve x 300,000,001 frames"), ``hint``
     what to change first ("use a lower --fps"); ``held``: the work keeps all
     its samples in memory (limit ``// HELD_DIVISOR``). Raises
-    :class:`InputError` ``(file, where, message)``; returns None otherwise.
+    :class:`LimitError` ``(file, where, message)``; returns None otherwise.
     """
     total = max_samples()
     lim = max(1, total // HELD_DIVISOR) if held else total
@@ -116,7 +116,7 @@ def check(file, where: str | None, count, what: str, hint: str, *, held: bool = 
         return
     kind = (f"the limit for work held in memory, {lim:,} (`max_samples` {total:,} / {HELD_DIVISOR})"
             if held else f"the limit of {lim:,}")
-    raise InputError(file, where, f"{what} = {count:,} samples, over {kind}; {hint}, {RAISE_HINT}")
+    raise LimitError(file, where, f"{what} = {count:,} samples, over {kind}; {hint}, {RAISE_HINT}")
 
 
 # counting without allocating ------------------------------------------------------------------
@@ -175,3 +175,41 @@ def check_resample(scene, anim, fps: float) -> None:
     n = sum(curves(c.track, c.path) for c in anim.channels)
     check(scene.path, animation_where(anim), frames * n,
           f"resampling at {fps:g} fps: {n:,} curve(s) x {frames:,} frames", "use a lower `fps`", held=True)
+
+
+# hierarchies -----------------------------------------------------------------------------------
+
+#: What one node counts for when a file is read: ~500 samples' worth of memory and time (a
+#: node costs ~1.6 KB of Python objects and ~10 µs to read, whatever its transforms). At the
+#: default limit a file may have 200,000 nodes.
+NODE_SAMPLES = 500
+#: Prim path elements a USD conversion may write per input byte, at the default limit (the
+#: allowance scales with the limit). A prim's path, and its indentation in ``.usda``, grow
+#: with its depth, so a chain of nodes costs depth² however small its file: a 5,000-deep chain
+#: is 100 KB of glTF and would be 12.5 M path elements, 650 MB of ``.usda``.
+PATH_ELEMENTS_PER_BYTE = 16
+
+
+def check_nodes(file, count: int) -> None:
+    """Refuse, before any node is built, a file of more nodes than the limit reads
+    (:data:`NODE_SAMPLES` samples each)."""
+    check(file, "/nodes", int(count) * NODE_SAMPLES,
+          f"{int(count):,} nodes x {NODE_SAMPLES} samples each to read", "split the scene")
+
+
+def check_paths(file, nodes: int, deepest: int, elements: int, size: int | None) -> None:
+    """Refuse a conversion whose prim paths hold ``elements`` names in all (the sum of every
+    converted node's depth, counting itself) when that is out of proportion to the input:
+    over :data:`PATH_ELEMENTS_PER_BYTE` per byte of it (``size``; None: unknown, the held
+    limit alone), scaled by the limit in force (``max_samples() / MAX_SAMPLES``)."""
+    held = max(1, max_samples() // HELD_DIVISOR)
+    if size is None:
+        lim, why = held, f"the limit for work held in memory, {held:,}"
+    else:
+        lim = max(1, int(PATH_ELEMENTS_PER_BYTE * int(size) * max_samples() // MAX_SAMPLES))
+        why = (f"{lim:,} for a file of {int(size):,} bytes ({PATH_ELEMENTS_PER_BYTE:g} per byte at the default "
+               "limit): out of proportion to the file")
+    if elements <= lim:
+        return
+    raise LimitError(file, "/nodes", f"a hierarchy of {nodes:,} nodes, {deepest:,} deep: its USD prim paths "
+                                     f"hold {elements:,} names, over {why}; flatten the hierarchy, {RAISE_HINT}")

@@ -35,6 +35,11 @@ class InputError(TweenkitError):
         return ": ".join(parts + [self.message])
 
 
+class LimitError(InputError):
+    """An input asks for more work than the limit allows (:mod:`tweenkit.budget`). Not a spec
+    error: nothing about the file is wrong, and no rule explains or repairs it."""
+
+
 class OutputError(TweenkitError):
     """An output could not be written; nothing was left behind."""
 

@@ -15,9 +15,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tweenkit import budget
 from tweenkit.errors import InputError
 from tweenkit.io import accessors as A
 from tweenkit.io.gltf_document import GltfDocument, JsonView, load_document, load_gltf2
+from tweenkit.io.gltf_scenes import default_roots
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import INTERPOLATIONS, Track
 from tweenkit.model.scene import Animation, Channel, Node, PassThrough, Scene, Skin
@@ -48,6 +50,9 @@ def _nodes(doc: GltfDocument) -> list[Node]:
     """The node table with rest transforms and parents. The common case (every field
     well-formed) is read in a few vectorized passes; anything unusual goes through
     :func:`_nodes_checked`, which reports the first problem in file order."""
+    items = doc.raw.get("nodes")
+    if isinstance(items, list):
+        budget.check_nodes(doc.path, len(items))   # before one node is built
     nodes = _nodes_fast(doc)
     return nodes if nodes is not None else _nodes_checked(doc)
 
@@ -734,6 +739,7 @@ def read_gltf2(gltf, *, base_dir=None, uri_root=None) -> Scene:
 
 def _scene(doc: GltfDocument) -> Scene:
     nodes = _nodes(doc)
+    default_roots(doc.path, doc.raw, listing=False)   # a scene that references nothing: refused
     animations, specs = _animations(doc, len(nodes))
     _channels(doc, specs, nodes, animations)
     return Scene(path=doc.path, format="gltf", nodes=nodes, animations=animations, document=doc,

@@ -7,10 +7,14 @@ converted where they are set.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from tweenkit import budget
 from tweenkit.errors import UsageError
 from tweenkit.io import draco
+from tweenkit.io.gltf_scenes import default_roots
 from tweenkit.io import usd_blendshapes as B
 from tweenkit.io.usd_clips import author_variants
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
@@ -139,12 +143,10 @@ def stage_from_gltf(scene, fps: float | None = None):
         for node, path in clip:
             by_node.setdefault(node, set()).add(path)
 
-    scenes = raw.get("scenes") or []
-    si = raw.get("scene", 0)
-    if scenes:
-        roots = list(scenes[si].get("nodes", []))
-    else:
+    roots = default_roots(scene.path, raw)   # each listed once, and a root: written once each
+    if roots is None:
         roots = [n.index for n in scene.nodes if n.parent is None]
+    _check_paths(scene, roots)
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -162,7 +164,9 @@ def stage_from_gltf(scene, fps: float | None = None):
     op_attrs: dict[tuple, tuple] = {}  # (node, path) -> (its op's attribute, the rest value)
     skel_clips: dict = {}  # Skeleton path -> {glTF animation index: SkelAnimation path}
 
-    def define(index: int, parent_path, name: str):
+    def define(index: int, parent_path, name: str) -> list:
+        """Node ``index``'s prim under ``parent_path``; returns the work that follows it: its
+        children's ``define`` calls, then its skeletons (:func:`_walk` runs them in that order)."""
         node = scene.nodes[index]
         reached.add(index)
         path = parent_path.AppendChild(name)
@@ -198,17 +202,20 @@ def stage_from_gltf(scene, fps: float | None = None):
         kids = [c for c in node.children if c not in hidden]
         names = _unique_names(pxr, (["Skeleton"] if morphs else []) + [scene.nodes[c].name for c in kids]
                               + [sk["name"] for sk in skels if sk["parent"] == index])[1 if morphs else 0:]
-        for c, cname in zip(kids, names):
-            define(c, path, cname)
+        then = [(define, (c, path, cname)) for c, cname in zip(kids, names)]
         for sk, sname in zip([sk for sk in skels if sk["parent"] == index], names[len(kids):]):
-            codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path.AppendChild(sname), anims, tcps,
-                                              skel_clips, bind_first=not variants))
+            then.append((skeleton, (sk, path.AppendChild(sname))))
+        return then
+
+    def skeleton(sk, path) -> list:
+        codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips,
+                                          bind_first=not variants))
+        return []
 
     top = [r for r in roots if r not in hidden]
     names = _unique_names(pxr, [scene.nodes[r].name for r in top]
                           + [sk["name"] for sk in skels if sk["parent"] is None])
-    for r, rname in zip(top, names):
-        define(r, root.GetPath(), rname)
+    _walk([(define, (r, root.GetPath(), rname)) for r, rname in zip(top, names)])
     for sk, sname in zip([sk for sk in skels if sk["parent"] is None], names[len(top):]):
         codes_all.extend(_define_skeleton(pxr, stage, scene, sk, root.GetPath().AppendChild(sname), anims, tcps,
                                           skel_clips, bind_first=not variants))
@@ -246,6 +253,34 @@ def stage_from_gltf(scene, fps: float | None = None):
         stage.SetStartTimeCode(float(min(c.min() for c in codes_all)))
         stage.SetEndTimeCode(float(max(c.max() for c in codes_all)))
     return stage, notes
+
+
+def _check_paths(scene, roots: list) -> None:
+    """Refuse, before the stage is made, prim paths out of proportion to the input
+    (:func:`tweenkit.budget.check_paths`): the sum of the converted nodes' depths."""
+    nodes = scene.nodes
+    depth: dict[int, int] = {}
+    stack = [(r, 1) for r in roots]
+    while stack:
+        i, d = stack.pop()
+        depth[i] = d
+        stack.extend((c, d + 1) for c in nodes[i].children)
+    try:
+        size = os.stat(scene.path).st_size if os.path.isfile(scene.path) else None
+    except OSError:
+        size = None
+    budget.check_paths(scene.path, len(depth), max(depth.values(), default=0), sum(depth.values()), size)
+
+
+def _walk(work: list) -> None:
+    """Run ``(function, args)`` items depth first, each function returning the items that
+    follow it, in order, before its later siblings: the order of a recursive walk, on a list
+    instead of the call stack (a 5,000-deep chain of nodes is a valid glTF; Python's stack
+    holds ~1,000 frames)."""
+    stack = list(reversed(work))
+    while stack:
+        fn, args = stack.pop()
+        stack.extend(reversed(fn(*args)))
 
 
 def _morph_count(raw: dict, mesh_index) -> int:
@@ -433,15 +468,11 @@ def _plan_skeletons(scene) -> list[dict]:
                 raise UsageError(f"{where}: joint node {nodes[i].name!r} has a mesh; not supported")
         order = []
 
-        def visit(i):
+        def visit(i) -> list:
             order.append(i)
-            for c in nodes[i].children:
-                if c in members:
-                    visit(c)
+            return [(visit, (c,)) for c in nodes[i].children if c in members]
 
-        for i in sorted(members):
-            if nodes[i].parent not in members:
-                visit(i)
+        _walk([(visit, (i,)) for i in sorted(members) if nodes[i].parent not in members])
         skinned = [n.index for n in nodes if n.skin == si]
         for m in skinned:
             if nodes[m].children:

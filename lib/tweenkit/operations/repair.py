@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.errors import InputError
+from tweenkit.errors import InputError, LimitError
 from tweenkit.io import GLTF_SUFFIXES, load
 from tweenkit.io.gltf_document import load_document
 from tweenkit.maths import quat as Q
@@ -130,6 +130,8 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
     path = Path(path)
     try:
         scene = load(path, uri_root=uri_root)
+    except LimitError:
+        raise   # too much work, not a spec error: no rule explains it
     except InputError as exc:
         # Nothing that stops the reader is repairable. The reader's message points at the
         # exact field; the codes check gives the same file follow it.

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, fields
 from functools import partial
 from pathlib import Path
 
-from tweenkit.errors import InputError, TweenkitError, UsageError
+from tweenkit.errors import InputError, LimitError, TweenkitError, UsageError
 from tweenkit.io import GLTF_SUFFIXES, load
 from tweenkit.io.draco import fallback_note
 from tweenkit.io.gltf_document import load_document
@@ -206,6 +206,8 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
     scene, refusal = None, None
     try:
         scene = load(path)
+    except LimitError as exc:   # too much work, not a spec error: no rule explains it
+        return FileResult(str(path), "error", str(exc))
     except InputError as exc:
         refusal = exc
     except TweenkitError as exc:

@@ -17,6 +17,10 @@ from tweenkit.rules.document_rules import (
     SamplerAccessorEmpty,
     SamplerAccessorWithByteStride,
     SamplerAccessorWithoutData,
+    SceneDuplicateNode,
+    SceneInvalidIndex,
+    SceneNonRootNode,
+    SceneTypeMismatch,
     TargetNodeMatrix,
     TargetNodeSkin,
     UnknownInterpolation,
@@ -67,7 +71,8 @@ class NotMeasured(Rule):
 
 #: Every rule, in the order findings are reported.
 RULES: tuple[Rule, ...] = (
-    UnresolvedReference(), SamplerAccessorEmpty(), UnknownInterpolation(), InputInvalidFormat(), InputWithoutBounds(),
+    UnresolvedReference(), SceneTypeMismatch(), SceneInvalidIndex(), SceneDuplicateNode(), SceneNonRootNode(),
+    SamplerAccessorEmpty(), UnknownInterpolation(), InputInvalidFormat(), InputWithoutBounds(),
     InputTooFewElements(), SamplerAccessorWithByteStride(), OutputInvalidFormat(), OutputInvalidCount(),
     DuplicateTargets(), BufferViewTooLong(), TargetNodeMatrix(), WeightsNoMorphs(), TargetNodeSkin(),
     InputNegative(), InputNonIncreasing(), InvalidFloat(), NonUnitQuaternion(), SamplerAccessorWithoutData(),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.io.accessors import OUTPUT_FORMATS
+from tweenkit.io.gltf_scenes import scene_problems
 from tweenkit.model.arrays import sorted_unique
 from tweenkit.rules.data import (
     segment_any,
@@ -51,9 +52,11 @@ def _missing(ctx: DocumentContext, refs: np.ndarray) -> np.ndarray:
 
 class UnresolvedReference(DocumentRule):
     code = "UNRESOLVED_REFERENCE"
-    description = "a channel's sampler or target node, or a sampler's input or output accessor, does not exist"
+    description = ("a channel's sampler or target node, a sampler's input or output accessor, "
+                   "the default `scene` or a node a scene lists does not exist")
 
     def check(self, ctx: DocumentContext):
+        yield from _scene_findings(self, ctx)
         for s in ctx.sampler_items(_missing(ctx, ctx.s_input) | _missing(ctx, ctx.s_output)):
             for key in ("input", "output"):
                 ref = getattr(s, key)
@@ -72,6 +75,44 @@ class UnresolvedReference(DocumentRule):
                 yield self.finding(ctx.message(c.node_where, ctx.subject(c),
                                                f"target node {c.node_ref} does not exist ({len(ctx.nodes)} nodes)"),
                                    pointer=c.node_where, **ctx.where(c))
+
+
+def _scene_findings(rule: DocumentRule, ctx: DocumentContext):
+    """``rule``'s findings among the scene problems (:func:`tweenkit.io.gltf_scenes.scene_problems`,
+    listed once per context): the same codes, pointers and messages the reader refuses with."""
+    problems = ctx._screens.get("scenes")
+    if problems is None:
+        problems = ctx._screens["scenes"] = list(scene_problems(ctx.raw))
+    for p in problems:
+        if p.code == rule.code:
+            yield rule.finding(f"{ctx.file}: {p.pointer}: {p.message}", pointer=p.pointer)
+
+
+class _SceneRule(DocumentRule):
+    """A rule whose findings are the scene problems of its code."""
+
+    def check(self, ctx):
+        return _scene_findings(self, ctx)
+
+
+class SceneTypeMismatch(_SceneRule):
+    code = "TYPE_MISMATCH"
+    description = "`scene`, `scenes` or a scene's `nodes` is not of its type (an integer, an array of objects, an array)"
+
+
+class SceneInvalidIndex(_SceneRule):
+    code = "INVALID_INDEX"
+    description = "`scene` or an entry of a scene's `nodes` is not an integer ≥ 0"
+
+
+class SceneDuplicateNode(_SceneRule):
+    code = "DUPLICATE_ELEMENTS"
+    description = "a scene lists one node twice"
+
+
+class SceneNonRootNode(_SceneRule):
+    code = "SCENE_NON_ROOT_NODE"
+    description = "a scene lists a node that has a parent"
 
 
 class DuplicateTargets(DocumentRule):
