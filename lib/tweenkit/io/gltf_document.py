@@ -392,7 +392,12 @@ def _glb_chunks(path: Path, f, size: int) -> tuple[bytes, bytes | None]:
         clen, ctype = struct.unpack("<II", f.read(8))
         if off + 8 + clen > size:
             raise InputError(path, "", f"GLB chunk at byte {off} is truncated")
-        if (ctype == CHUNK_JSON and js is None) or (ctype == CHUNK_BIN and blob is None):
+        if (ctype == CHUNK_JSON and js is not None) or (ctype == CHUNK_BIN and blob is not None):
+            # A GLB holds one of each (glTF 2.0, 4.4.3). Readers differ on which one counts.
+            kind = "JSON" if ctype == CHUNK_JSON else "BIN"
+            raise InputError(path, "", f"GLB has a second {kind} chunk at byte {off} (a GLB holds one; "
+                                       "readers differ on which one counts; GLB_DUPLICATE_CHUNK)")
+        if ctype in (CHUNK_JSON, CHUNK_BIN):
             chunk = _mapped(f, off + 8, clen) if ctype == CHUNK_BIN and clen >= MAP_MIN_BYTES else None
             if chunk is None:
                 chunk = f.read(clen)
@@ -430,13 +435,62 @@ def _mapped(f, start: int, length: int) -> memoryview | None:
     return memoryview(mm)[start:start + length]
 
 
+class _Repeated(dict):
+    """An object in which a key came twice (:func:`_parse_json`): ``key`` is the first such."""
+
+    key: str = ""
+
+
+def _object_hook(repeats: list):
+    """An ``object_pairs_hook`` making each object a dict, or a :class:`_Repeated` one
+    (noted in ``repeats``) when a key comes twice."""
+
+    def hook(pairs: list) -> dict:
+        obj = dict(pairs)
+        if len(obj) == len(pairs):
+            return obj
+        seen: set = set()
+        out = _Repeated(obj)
+        out.key = next(k for k, _ in pairs if k in seen or seen.add(k))
+        repeats.append(out)
+        return out
+
+    return hook
+
+
+def _repeated_key(doc) -> tuple[str, str] | None:
+    """``(pointer of the object, key)`` of the first object, depth first, whose key came
+    twice. Walked on a list (any depth), and only when a key did."""
+    stack = [("", doc)]
+    while stack:
+        where, v = stack.pop()
+        if isinstance(v, _Repeated):
+            return where, v.key
+        items = v.items() if isinstance(v, dict) else enumerate(v)
+        stack.extend(reversed([(f"{where}/{_escape(str(k))}", x) for k, x in items if isinstance(x, (dict, list))]))
+    return None
+
+
+def _escape(key: str) -> str:
+    """A key as a JSON pointer token (RFC 6901)."""
+    return key.replace("~", "~0").replace("/", "~1")
+
+
 def _parse_json(path: Path, raw: bytes) -> dict:
+    """The glTF JSON of ``raw``. A key twice in one object is refused: RFC 8259 leaves its
+    meaning open and readers differ (JavaScript keeps the last, others the first), so a
+    duplicate ``"animations": []`` would silently decide what tweenkit reads and writes."""
+    repeats: list = []
     try:
-        doc = json.loads(raw.decode("utf-8-sig"))
+        doc = json.loads(raw.decode("utf-8-sig"), object_pairs_hook=_object_hook(repeats))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(path, "", f"not a glTF file: invalid JSON ({exc})") from None
     except RecursionError:
         raise InputError(path, "", "not a glTF file: invalid JSON (nested too deeply)") from None
+    if repeats:
+        where, key = _repeated_key(doc)
+        raise InputError(path, f"{where}/{_escape(key)}"[:200],
+                         f"the key {key[:60]!r} appears twice in one object (JSON readers differ on which counts)")
     return _check_top(path, doc)
 
 
