@@ -147,3 +147,37 @@ def test_plot_curves_refuse_what_they_would_hold(long_scene):
         rotation_curves(long_scene, long_scene, 0, 0)
     with pytest.raises(InputError, match="over the limit"):
         gimbal_curves(long_scene, 0, long_scene.animations[0].channels[0].where, "XYZ")
+
+
+def test_nodes_are_counted_before_one_is_built(tmp_path):
+    """A file of more nodes than the limit reads is refused at /nodes, naming the count;
+    raising the limit reads it."""
+    import json
+
+    import tweenkit as tk
+    from tweenkit.errors import LimitError
+
+    path = rotation_file(tmp_path)
+    doc = json.loads(path.read_text())
+    doc["nodes"] += [{} for _ in range(999)]
+    path.write_text(json.dumps(doc))
+    with budget.limit(1000 * budget.NODE_SAMPLES - 1), pytest.raises(LimitError) as info:
+        tk.load(path)
+    assert info.value.where == "/nodes" and "1,000 nodes" in info.value.message
+    with budget.limit(1000 * budget.NODE_SAMPLES):
+        assert len(tk.load(path).nodes) == 1000
+
+
+def test_prim_paths_in_proportion_to_the_file():
+    """16 names per input byte at the default limit, scaled with the limit; unknown size: the
+    held limit."""
+    budget.check_paths("f", 10, 10, 16 * 1000, 1000)
+    with pytest.raises(InputError, match="out of proportion to the file") as info:
+        budget.check_paths("f", 10, 10, 16 * 1000 + 1, 1000)
+    assert info.value.where == "/nodes"
+    with budget.limit(2 * budget.MAX_SAMPLES):
+        budget.check_paths("f", 10, 10, 32 * 1000, 1000)
+    with budget.limit(400):
+        budget.check_paths("f", 10, 10, 100, None)
+        with pytest.raises(InputError, match="held in memory"):
+            budget.check_paths("f", 10, 10, 101, None)

@@ -350,3 +350,32 @@ def test_awkward_names_become_valid_unique_prims_and_come_back(tmp_path):
     assert all(Sdf.Path.IsValidIdentifier(n) for n in names)
     assert {"wheel", "wheel_1", "wheel_2", "wheel_3"} <= set(names)
     assert sorted(n.name for n in tk.load(back).nodes) == sorted(n["name"] for n in doc["nodes"])
+
+
+def test_a_chain_deeper_than_the_call_stack_converts_both_ways(tmp_path):
+    """1,500 nodes deep (Python's stack holds ~1,000 frames): with the limit raised the chain
+    becomes 1,500 nested prims and comes back a glTF chain; at the default limit its prim
+    paths (depth², 1.1 M names from 30 KB) are refused as out of proportion, nothing written."""
+    import sys
+
+    from tweenkit import budget
+    from tweenkit.errors import InputError
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from hostile.hierarchy_cases import write_chain
+
+    n = 1500
+    src = write_chain(tmp_path, n, [0, n - 1])
+    out = tmp_path / "chain.usda"
+    with pytest.raises(InputError, match="out of proportion to the file"):
+        convert(src, out)
+    assert not out.exists()
+    with budget.limit(100 * budget.MAX_SAMPLES):
+        convert(src, out)
+        back = tmp_path / "back.gltf"
+        convert(out, back)
+    stage = Usd.Stage.Open(str(out))
+    deepest = max(len(p.GetPath().pathString.split("/")) for p in stage.Traverse())
+    assert deepest >= n + 1   # /Root/n0/.../n1499
+    scene = tk.load(back)
+    assert len(scene.nodes) == n and sorted(x.parent for x in scene.nodes if x.parent is not None) == list(range(n - 1))

@@ -358,3 +358,33 @@ def test_layout_table_and_plain_checks_agree(tmp_path):
     for raw in raws:
         lay = A.Layout(raw)
         assert [lay.one(i) for i in range(lay.n)] == [A.plain(raw, i) for i in range(lay.n)]
+
+
+@pytest.mark.parametrize("edit,pointer", [
+    (lambda t: t[:-1] + ', "animations": []}', "/animations"),
+    (lambda t: t.replace('"path": "rotation"', '"path": "rotation", "path": "scale"', 1),
+     "/animations/0/channels/0/target/path"),
+    (lambda t: t.replace('{"version": "2.0"', '{"a/b~": 1, "a/b~": 2, "version": "2.0"', 1), "/asset/a~1b~0"),
+])
+def test_a_key_twice_in_one_object_is_refused_at_its_pointer(tmp_path, edit, pointer):
+    from helpers import rotation_file
+
+    path = rotation_file(tmp_path)
+    path.write_text(edit(json.dumps(json.loads(path.read_text()))))
+    with pytest.raises(InputError) as info:
+        tk.load(path)
+    assert info.value.where == pointer and "appears twice" in info.value.message
+
+
+@pytest.mark.parametrize("second", [0x4E4F534A, 0x004E4942])
+def test_a_second_glb_chunk_of_a_kind_is_refused(tmp_path, second):
+    import struct
+
+    js = b'{"asset": {"version": "2.0"}}   '
+    body = struct.pack("<II", len(js), 0x4E4F534A) + js + struct.pack("<II", 4, 0x004E4942) + b"\0" * 4
+    body += struct.pack("<II", 4 if second == 0x004E4942 else len(js), second) + (b"\0" * 4 if second == 0x004E4942 else js)
+    path = tmp_path / "two.glb"
+    path.write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body)
+    kind = "JSON" if second == 0x4E4F534A else "BIN"
+    with pytest.raises(InputError, match=f"second {kind} chunk"):
+        tk.load(path)

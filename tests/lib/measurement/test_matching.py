@@ -125,3 +125,22 @@ def test_every_clip_of_a_converted_stage_meets_its_gltf_animation(tmp_path, name
     data = compare_files(src, usd).data
     assert data["unmatched"] == [] and data["summary"]["unmatched"] == 0
     assert len({c["animation"] for c in data["channels"]}) == len(tk.load(src).animations) > 1
+
+
+def test_paths_pair_a_chain_far_deeper_than_the_call_stack(tmp_path):
+    """An unnamed 3,000-node chain in two files: each node pairs with its twin by path (the
+    numbered paths of a shared table, not strings of 3,000 names), and the two unnamed
+    roots of a second tree meet by their place among the roots."""
+    from tweenkit.measurement.matching import _paths
+
+    n = 3000
+    names, parents = [None] * n, [None] + list(range(n - 1))
+    a = _file(tmp_path, "a.gltf", names, parents)
+    b = _file(tmp_path, "b.gltf", names, parents)
+    table: dict = {}
+    pa, pb = _paths(a, table), _paths(b, table)
+    assert pa == pb and len(set(pa)) == n
+    assert node_map(a, b) == {i: i for i in range(n)}
+    # A renamed node changes the path of every node below it, and only those.
+    b.nodes[10].name = "renamed"
+    assert [x == y for x, y in zip(pa, _paths(b, table))] == [True] * 10 + [False] * (n - 10)

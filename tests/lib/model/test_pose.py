@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from tweenkit.model.curves import Track
-from tweenkit.model.pose import world_matrices, world_plan, world_stack
+from tweenkit.model.pose import roots, topological, world_matrices, world_plan, world_stack
 from tweenkit.model.scene import Node, Scene
 
 
@@ -56,7 +56,52 @@ def test_world_stack_equals_the_per_node_chain(seed, count):
     got = world_matrices(scene, tracks, t, wanted)
     row_planned, planned = world_stack(scene, tracks, t, wanted, plan=world_plan(scene, wanted))
     assert row_planned == row and np.array_equal(planned, stack)
+    # Still ancestors folded into offsets: the same matrices for every wanted node, fewer rows.
+    folded_plan = world_plan(scene, wanted, moving={k[0] for k in tracks})
+    row_f, folded = world_stack(scene, tracks, t, wanted, plan=folded_plan)
+    assert set(wanted) <= set(row_f) <= set(row)
     for node in wanted:
         ref = _chain_reference(scene, tracks, t, node)
         assert np.allclose(stack[row[node]], ref, atol=1e-9 * max(1.0, np.abs(ref).max()))
         assert np.array_equal(got[node], stack[row[node]])
+        assert np.allclose(folded[row_f[node]], ref, atol=1e-9 * max(1.0, np.abs(ref).max()))
+
+
+def _chain(n: int, rng) -> Scene:
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    moves = rng.normal(size=(n, 3)) * 0.01
+    nodes = [Node(index=i, name="", parent=i - 1 if i else None, children=[i + 1] if i + 1 < n else [],
+                  translation=moves[i], rotation=q[i]) for i in range(n)]
+    return Scene(path="s", format="test", nodes=nodes, animations=[])
+
+
+def test_a_deep_chain_folds_to_its_moving_and_measured_nodes():
+    """20,000 deep (far past Python's call stack) with two animated nodes: three rows, the
+    still runs between them one constant offset each, and the last node's matrix equals the
+    product of every local transform down the chain."""
+    rng = np.random.default_rng(5)
+    n = 20_000
+    scene = _chain(n, rng)
+    tracks = {(k, "rotation"): Track(np.array([0.0, 1.0]), Rotation.random(2, random_state=k).as_quat(), "LINEAR", True)
+              for k in (7_000, 13_000)}
+    t = np.array([0.0, 0.25, 1.0])
+    plan = world_plan(scene, [n - 1], moving={7_000, 13_000})
+    assert plan.order == [7_000, 13_000, n - 1] and len(plan.levels) == 2
+    row, stack = world_stack(scene, tracks, t, [n - 1], plan=plan)
+    local = np.zeros((n, len(t), 4, 4))
+    local[:, :, :3, :3] = Rotation.from_quat([x.rotation for x in scene.nodes]).as_matrix()[:, None]
+    local[:, :, :3, 3] = np.array([x.translation for x in scene.nodes])[:, None]
+    local[:, :, 3, 3] = 1.0
+    for (k, _), tr in tracks.items():
+        local[k, :, :3, :3] = Rotation.from_quat(tr.evaluate(t)).as_matrix()
+    expect = np.eye(4)
+    for m in local:   # the plain chain product, top first
+        expect = expect @ m
+    assert np.allclose(stack[row[n - 1]], expect, atol=1e-9)
+
+
+def test_topological_and_roots_walk_any_depth():
+    scene = _chain(50_000, np.random.default_rng(0))
+    assert topological(scene) == list(range(50_000))
+    assert set(roots(scene)) == {0}
