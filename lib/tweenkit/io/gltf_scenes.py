@@ -8,6 +8,7 @@ reader the unreadable ones, a conversion every one). The raw JSON may hold any v
 """
 from __future__ import annotations
 
+from itertools import chain
 from typing import Iterator, NamedTuple
 
 from tweenkit.errors import InputError
@@ -34,13 +35,14 @@ def _is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def scene_problems(raw: dict) -> Iterator[SceneProblem]:
+def scene_problems(raw: dict, *, listing: bool = True) -> Iterator[SceneProblem]:
     """Every problem with ``raw``'s scenes, in file order, as the validator reports them:
     ``TYPE_MISMATCH`` (a ``scenes`` that is not an array of objects, a ``nodes`` that is not
     an array, a ``scene`` that is not an integer), ``INVALID_INDEX`` (a negative or
     non-integer node index), ``UNRESOLVED_REFERENCE`` (a node or scene that does not exist),
     ``DUPLICATE_ELEMENTS`` (a node listed twice in one scene) and ``SCENE_NON_ROOT_NODE``
-    (a listed node that has a parent)."""
+    (a listed node that has a parent); without ``listing``, only the :data:`UNREADABLE` ones
+    (the parent test reads every node's children)."""
     nodes = raw.get("nodes")
     n_nodes = len(nodes) if isinstance(nodes, list) else 0
     has_parent = None   # built on first need: every child index any node lists
@@ -66,6 +68,8 @@ def scene_problems(raw: dict) -> Iterator[SceneProblem]:
                 yield SceneProblem("INVALID_INDEX", p, f"expected a node index (an integer ≥ 0), got {_show(i)}")
             elif i >= n_nodes:
                 yield SceneProblem("UNRESOLVED_REFERENCE", p, f"node {i} does not exist ({n_nodes} nodes)")
+            elif not listing:
+                continue
             elif i in seen:
                 yield SceneProblem("DUPLICATE_ELEMENTS", p, f"node {i} is listed twice in the scene")
             else:
@@ -86,12 +90,8 @@ def scene_problems(raw: dict) -> Iterator[SceneProblem]:
 
 def _children(nodes) -> set[int]:
     """Every integer any node lists as a child (the validator's parent test, tolerant of types)."""
-    out: set[int] = set()
-    for n in nodes if isinstance(nodes, list) else []:
-        kids = n.get("children") if isinstance(n, dict) else None
-        if isinstance(kids, list):
-            out.update(c for c in kids if _is_int(c))
-    return out
+    lists = [n.get("children") for n in nodes if isinstance(n, dict)] if isinstance(nodes, list) else []
+    return {c for c in chain.from_iterable(k for k in lists if isinstance(k, list)) if _is_int(c)}
 
 
 #: The problems that leave a scene unreadable (a reference to nothing, a value of the wrong
@@ -105,9 +105,8 @@ def default_roots(path, raw: dict, *, listing: bool = True) -> list[int] | None:
     ``scenes``), or None when it has no scenes. Refuses the first :func:`scene_problems`
     (only the :data:`UNREADABLE` ones unless ``listing``) with an :class:`InputError` at
     its pointer."""
-    for problem in scene_problems(raw):
-        if listing or problem.code in UNREADABLE:
-            raise InputError(path, problem.pointer, problem.message)
+    for problem in scene_problems(raw, listing=listing):
+        raise InputError(path, problem.pointer, problem.message)
     scenes = raw.get("scenes") or []
     if not scenes:
         return None

@@ -68,6 +68,9 @@ CHUNK = 8192
 SAMPLE_BUDGET = 1 << 19
 #: Above this many node-samples an animation is measured per root subtree (:func:`splits_by_subtree`).
 SPLIT_BUDGET = 1 << 24
+#: What one depth level of the world planes costs per chunk, in samples (:func:`_check_budget`):
+#: its ~40 numpy calls take as long as ~4,000 samples of a wide level.
+LEVEL_SAMPLES = 4096
 #: Node-samples per block of :meth:`ShellMetric.planes`.
 PLANE_BLOCK = 1 << 13
 #: Fallback shell distance (scene units) for a node that moves no geometry.
@@ -358,6 +361,11 @@ def _sample_groups(scene: Scene, channels: list, nodes: list, split: bool) -> li
     return list(groups.values())
 
 
+def _chunk(rows: int) -> int:
+    """Samples per chunk for world planes of ``rows`` rows."""
+    return max(64, min(CHUNK, SAMPLE_BUDGET // max(1, rows)))
+
+
 def _plan(reference: Scene, nodes: list, ref_tracks: dict, cand_tracks: dict):
     """The world plan of a comparison: ``nodes`` measured, the nodes either side animates
     moving (still ancestors folded into constant offsets, :func:`world_plan`)."""
@@ -382,7 +390,7 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
     cand_const, cand_live = _split_constant(cand_tracks)
     # Chunks bound the (3, 4, rows, samples) world planes: the measured nodes and the rows
     # the plan keeps above them.
-    chunk = max(64, min(CHUNK, SAMPLE_BUDGET // max(1, len(plan.order))))
+    chunk = _chunk(len(plan.order))
     pieces = (t[lo:lo + chunk] for lo in range(0, len(t), chunk)) if isinstance(t, np.ndarray) else t(chunk)
 
     def piece(tc):
@@ -529,21 +537,26 @@ def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_trac
     dense times x (curves compared + nodes carried through the hierarchy), per sample group
     (chunked work: memory is bounded by :data:`CHUNK`, the limit bounds the time)."""
 
-    total, times, width_all, rows_all = 0, 0, 0, 0
+    total, times, width_all, rows_all, levels = 0, 0, 0, 0, 0
     for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
         keys = [v.times for k, v in ref_tracks.items() if k in g_channels] + \
             [v.times for k, v in cand_tracks.items() if k in g_channels]
         n_t = dense_count(keys)
         width = sum(curves(ref_tracks.get(k) or cand_tracks.get(k), k[1]) for k in g_channels)
-        rows = len(_plan(reference, g_nodes, {k: None for k in g_channels}, {}).order)
-        total += n_t * (width + rows)
+        plan = _plan(reference, g_nodes, {k: None for k in g_channels}, {})
+        rows = len(plan.order)
+        # Each depth level is one product per chunk of samples, whatever its width: a chain
+        # of moving nodes costs its depth in numpy calls, counted at LEVEL_SAMPLES each.
+        chunks = -(-n_t // _chunk(rows))
+        total += n_t * (width + rows) + len(plan.levels) * chunks * LEVEL_SAMPLES
         width_all += width
         rows_all += rows
+        levels = max(levels, len(plan.levels))
         times = max(times, n_t)
 
     check(reference.path, animation_where(anim), total,
-          f"error metrics: ({width_all:,} curve(s) + {rows_all:,} node(s)) x up to {times:,} dense "
-          f"samples ({DENSE_RATE:g} Hz over {anim.end - anim.start:g} s, keys and midpoints)",
+          f"error metrics: ({width_all:,} curve(s) + {rows_all:,} node(s) in {levels:,} depth level(s)) x up to "
+          f"{times:,} dense samples ({DENSE_RATE:g} Hz over {anim.end - anim.start:g} s, keys and midpoints)",
           "shorten the animation's time range")
 
 
