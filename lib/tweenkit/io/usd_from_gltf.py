@@ -24,6 +24,7 @@ from tweenkit.io.usd_write import (
     time_codes,  # seconds -> time codes, float32 rounding snapped
 )
 from tweenkit.maths import quat as Q
+from tweenkit.model.pose import topological
 
 #: USD time codes per second when no ``fps`` is given.
 DEFAULT_TCPS = 24.0
@@ -102,6 +103,9 @@ def stage_from_gltf(scene, fps: float | None = None):
             if "POSITION" not in prim.get("attributes", {}):
                 raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: no POSITION")
     skels = _plan_skeletons(scene)
+    skels_under: dict = {}   # the node each skeleton hangs under -> its skeletons, in order
+    for sk in skels:
+        skels_under.setdefault(sk["parent"], []).append(sk)
     for sk in skels:
         for m in sk["skinned"] + sk["rigid"]:
             if _morph_count(raw, scene.nodes[m].mesh):
@@ -201,9 +205,9 @@ def stage_from_gltf(scene, fps: float | None = None):
             _define_meshes(pxr, stage, doc, path, node.mesh)
         kids = [c for c in node.children if c not in hidden]
         names = _unique_names(pxr, (["Skeleton"] if morphs else []) + [scene.nodes[c].name for c in kids]
-                              + [sk["name"] for sk in skels if sk["parent"] == index])[1 if morphs else 0:]
+                              + [sk["name"] for sk in skels_under.get(index, [])])[1 if morphs else 0:]
         then = [(define, (c, path, cname)) for c, cname in zip(kids, names)]
-        for sk, sname in zip([sk for sk in skels if sk["parent"] == index], names[len(kids):]):
+        for sk, sname in zip(skels_under.get(index, []), names[len(kids):]):
             then.append((skeleton, (sk, path.AppendChild(sname))))
         return then
 
@@ -431,35 +435,50 @@ def _local(node) -> np.ndarray:
                       np.asarray(node.scale, dtype=np.float64)[None])[0]
 
 
+def _joint_span(nodes, order_down: list, joints: list) -> tuple:
+    """``(lca, parent, members)`` of a skin's ``joints``: their deepest common ancestor (None
+    when they span several trees), the node the skeleton hangs under (the lca's parent when
+    the lca is a joint, else the lca) and every node on the way from a joint up to it.
+
+    In one pass up the hierarchy (``order_down`` reversed), counting the joints below each
+    node: a walk from every joint to the root would cost joints x depth on a long chain."""
+    below = [0] * len(nodes)
+    for j in set(joints):
+        below[j] += 1
+    for i in reversed(order_down):
+        p = nodes[i].parent
+        if p is not None:
+            below[p] += below[i]
+    every = len(set(joints))
+    # The nodes above every joint are one chain from a root down; the lca is its deepest.
+    lca = next((i for i in reversed(order_down) if below[i] == every), None)
+    parent = nodes[lca].parent if lca in set(joints) else lca
+    above = set()
+    i = parent
+    while i is not None:
+        above.add(i)
+        i = nodes[i].parent
+    return lca, parent, {i for i, b in enumerate(below) if b and i not in above}
+
+
 def _plan_skeletons(scene) -> list[dict]:
     """One UsdSkel skeleton per glTF skin: its joints (the skin's joints and the nodes between
     them), the node it hangs under, its skinned meshes and the rigid meshes attached to joints."""
     raw = scene.document.raw
     nodes = scene.nodes
     out, taken = [], {}
-
-    def chain(i):
-        c = []
-        while i is not None:
-            c.append(i)
-            i = nodes[i].parent
-        return c
+    order_down = topological(scene)
+    by_skin: dict = {}
+    for n in nodes:
+        if n.skin is not None:
+            by_skin.setdefault(n.skin, []).append(n.index)
 
     for si, skin in enumerate(raw.get("skins", [])):
         joints = list(skin.get("joints", []))
         where = f"{scene.path}: /skins/{si}"
         if not joints:
             raise UsageError(f"{where}: a skin without joints")
-        chains = [chain(j) for j in joints]
-        common = set(chains[0]).intersection(*map(set, chains[1:]))
-        lca = next((i for i in chains[0] if i in common), None)
-        parent = nodes[lca].parent if lca in joints else lca
-        members = set()
-        for c in chains:
-            for i in c:
-                if i == parent:
-                    break
-                members.add(i)
+        lca, parent, members = _joint_span(nodes, order_down, joints)
         for i in members:
             if i in taken:
                 raise UsageError(f"{where}: shares node {nodes[i].name!r} with skin {taken[i]}; not supported")
@@ -473,7 +492,7 @@ def _plan_skeletons(scene) -> list[dict]:
             return [(visit, (c,)) for c in nodes[i].children if c in members]
 
         _walk([(visit, (i,)) for i in sorted(members) if nodes[i].parent not in members])
-        skinned = [n.index for n in nodes if n.skin == si]
+        skinned = by_skin.get(si, [])
         for m in skinned:
             if nodes[m].children:
                 raise UsageError(f"{scene.path}: /nodes/{m}: a skinned mesh node with children; not supported")
