@@ -7,10 +7,14 @@ converted where they are set.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from tweenkit import budget
 from tweenkit.errors import UsageError
 from tweenkit.io import draco
+from tweenkit.io.gltf_scenes import default_roots
 from tweenkit.io import usd_blendshapes as B
 from tweenkit.io.usd_clips import author_variants
 from tweenkit.io.usd_curves import matrix_trs, trs_matrix
@@ -20,6 +24,7 @@ from tweenkit.io.usd_write import (
     time_codes,  # seconds -> time codes, float32 rounding snapped
 )
 from tweenkit.maths import quat as Q
+from tweenkit.model.pose import topological
 
 #: USD time codes per second when no ``fps`` is given.
 DEFAULT_TCPS = 24.0
@@ -98,6 +103,9 @@ def stage_from_gltf(scene, fps: float | None = None):
             if "POSITION" not in prim.get("attributes", {}):
                 raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: no POSITION")
     skels = _plan_skeletons(scene)
+    skels_under: dict = {}   # the node each skeleton hangs under -> its skeletons, in order
+    for sk in skels:
+        skels_under.setdefault(sk["parent"], []).append(sk)
     for sk in skels:
         for m in sk["skinned"] + sk["rigid"]:
             if _morph_count(raw, scene.nodes[m].mesh):
@@ -139,12 +147,10 @@ def stage_from_gltf(scene, fps: float | None = None):
         for node, path in clip:
             by_node.setdefault(node, set()).add(path)
 
-    scenes = raw.get("scenes") or []
-    si = raw.get("scene", 0)
-    if scenes:
-        roots = list(scenes[si].get("nodes", []))
-    else:
+    roots = default_roots(scene.path, raw)   # each listed once, and a root: written once each
+    if roots is None:
         roots = [n.index for n in scene.nodes if n.parent is None]
+    _check_paths(scene, roots)
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -162,7 +168,9 @@ def stage_from_gltf(scene, fps: float | None = None):
     op_attrs: dict[tuple, tuple] = {}  # (node, path) -> (its op's attribute, the rest value)
     skel_clips: dict = {}  # Skeleton path -> {glTF animation index: SkelAnimation path}
 
-    def define(index: int, parent_path, name: str):
+    def define(index: int, parent_path, name: str) -> list:
+        """Node ``index``'s prim under ``parent_path``; returns the work that follows it: its
+        children's ``define`` calls, then its skeletons (:func:`_walk` runs them in that order)."""
         node = scene.nodes[index]
         reached.add(index)
         path = parent_path.AppendChild(name)
@@ -197,18 +205,21 @@ def stage_from_gltf(scene, fps: float | None = None):
             _define_meshes(pxr, stage, doc, path, node.mesh)
         kids = [c for c in node.children if c not in hidden]
         names = _unique_names(pxr, (["Skeleton"] if morphs else []) + [scene.nodes[c].name for c in kids]
-                              + [sk["name"] for sk in skels if sk["parent"] == index])[1 if morphs else 0:]
-        for c, cname in zip(kids, names):
-            define(c, path, cname)
-        for sk, sname in zip([sk for sk in skels if sk["parent"] == index], names[len(kids):]):
-            codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path.AppendChild(sname), anims, tcps,
-                                              skel_clips, bind_first=not variants))
+                              + [sk["name"] for sk in skels_under.get(index, [])])[1 if morphs else 0:]
+        then = [(define, (c, path, cname)) for c, cname in zip(kids, names)]
+        for sk, sname in zip(skels_under.get(index, []), names[len(kids):]):
+            then.append((skeleton, (sk, path.AppendChild(sname))))
+        return then
+
+    def skeleton(sk, path) -> list:
+        codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips,
+                                          bind_first=not variants))
+        return []
 
     top = [r for r in roots if r not in hidden]
     names = _unique_names(pxr, [scene.nodes[r].name for r in top]
                           + [sk["name"] for sk in skels if sk["parent"] is None])
-    for r, rname in zip(top, names):
-        define(r, root.GetPath(), rname)
+    _walk([(define, (r, root.GetPath(), rname)) for r, rname in zip(top, names)])
     for sk, sname in zip([sk for sk in skels if sk["parent"] is None], names[len(top):]):
         codes_all.extend(_define_skeleton(pxr, stage, scene, sk, root.GetPath().AppendChild(sname), anims, tcps,
                                           skel_clips, bind_first=not variants))
@@ -246,6 +257,34 @@ def stage_from_gltf(scene, fps: float | None = None):
         stage.SetStartTimeCode(float(min(c.min() for c in codes_all)))
         stage.SetEndTimeCode(float(max(c.max() for c in codes_all)))
     return stage, notes
+
+
+def _check_paths(scene, roots: list) -> None:
+    """Refuse, before the stage is made, prim paths out of proportion to the input
+    (:func:`tweenkit.budget.check_paths`): the sum of the converted nodes' depths."""
+    nodes = scene.nodes
+    depth: dict[int, int] = {}
+    stack = [(r, 1) for r in roots]
+    while stack:
+        i, d = stack.pop()
+        depth[i] = d
+        stack.extend((c, d + 1) for c in nodes[i].children)
+    try:
+        size = os.stat(scene.path).st_size if os.path.isfile(scene.path) else None
+    except OSError:
+        size = None
+    budget.check_paths(scene.path, len(depth), max(depth.values(), default=0), sum(depth.values()), size)
+
+
+def _walk(work: list) -> None:
+    """Run ``(function, args)`` items depth first, each function returning the items that
+    follow it, in order, before its later siblings: the order of a recursive walk, on a list
+    instead of the call stack (a 5,000-deep chain of nodes is a valid glTF; Python's stack
+    holds ~1,000 frames)."""
+    stack = list(reversed(work))
+    while stack:
+        fn, args = stack.pop()
+        stack.extend(reversed(fn(*args)))
 
 
 def _morph_count(raw: dict, mesh_index) -> int:
@@ -396,35 +435,50 @@ def _local(node) -> np.ndarray:
                       np.asarray(node.scale, dtype=np.float64)[None])[0]
 
 
+def _joint_span(nodes, order_down: list, joints: list) -> tuple:
+    """``(lca, parent, members)`` of a skin's ``joints``: their deepest common ancestor (None
+    when they span several trees), the node the skeleton hangs under (the lca's parent when
+    the lca is a joint, else the lca) and every node on the way from a joint up to it.
+
+    In one pass up the hierarchy (``order_down`` reversed), counting the joints below each
+    node: a walk from every joint to the root would cost joints x depth on a long chain."""
+    below = [0] * len(nodes)
+    for j in set(joints):
+        below[j] += 1
+    for i in reversed(order_down):
+        p = nodes[i].parent
+        if p is not None:
+            below[p] += below[i]
+    every = len(set(joints))
+    # The nodes above every joint are one chain from a root down; the lca is its deepest.
+    lca = next((i for i in reversed(order_down) if below[i] == every), None)
+    parent = nodes[lca].parent if lca in set(joints) else lca
+    above = set()
+    i = parent
+    while i is not None:
+        above.add(i)
+        i = nodes[i].parent
+    return lca, parent, {i for i, b in enumerate(below) if b and i not in above}
+
+
 def _plan_skeletons(scene) -> list[dict]:
     """One UsdSkel skeleton per glTF skin: its joints (the skin's joints and the nodes between
     them), the node it hangs under, its skinned meshes and the rigid meshes attached to joints."""
     raw = scene.document.raw
     nodes = scene.nodes
     out, taken = [], {}
-
-    def chain(i):
-        c = []
-        while i is not None:
-            c.append(i)
-            i = nodes[i].parent
-        return c
+    order_down = topological(scene)
+    by_skin: dict = {}
+    for n in nodes:
+        if n.skin is not None:
+            by_skin.setdefault(n.skin, []).append(n.index)
 
     for si, skin in enumerate(raw.get("skins", [])):
         joints = list(skin.get("joints", []))
         where = f"{scene.path}: /skins/{si}"
         if not joints:
             raise UsageError(f"{where}: a skin without joints")
-        chains = [chain(j) for j in joints]
-        common = set(chains[0]).intersection(*map(set, chains[1:]))
-        lca = next((i for i in chains[0] if i in common), None)
-        parent = nodes[lca].parent if lca in joints else lca
-        members = set()
-        for c in chains:
-            for i in c:
-                if i == parent:
-                    break
-                members.add(i)
+        lca, parent, members = _joint_span(nodes, order_down, joints)
         for i in members:
             if i in taken:
                 raise UsageError(f"{where}: shares node {nodes[i].name!r} with skin {taken[i]}; not supported")
@@ -433,16 +487,12 @@ def _plan_skeletons(scene) -> list[dict]:
                 raise UsageError(f"{where}: joint node {nodes[i].name!r} has a mesh; not supported")
         order = []
 
-        def visit(i):
+        def visit(i) -> list:
             order.append(i)
-            for c in nodes[i].children:
-                if c in members:
-                    visit(c)
+            return [(visit, (c,)) for c in nodes[i].children if c in members]
 
-        for i in sorted(members):
-            if nodes[i].parent not in members:
-                visit(i)
-        skinned = [n.index for n in nodes if n.skin == si]
+        _walk([(visit, (i,)) for i in sorted(members) if nodes[i].parent not in members])
+        skinned = by_skin.get(si, [])
         for m in skinned:
             if nodes[m].children:
                 raise UsageError(f"{scene.path}: /nodes/{m}: a skinned mesh node with children; not supported")
