@@ -26,6 +26,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -34,6 +35,16 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve()
 ROOT = HERE.parents[2]
+
+
+#: Inputs (a part of their path) whose HTML pages and plots are recorded too: drawing costs ~0.1 s
+#: a plot, so a few that between them plot rotations, morph weights, skins, flagged gimbal
+#: channels and a USD file.
+HTML_INPUTS = ("samples/tank.gltf", "samples/gimbal_demo.gltf", "samples/flip_demo.gltf", "RiggedFigure/RiggedFigure.glb",
+               "BoxAnimated.glb", "HIK_Export.usda")
+
+#: The page's run time (``<dt>run</dt><dd>0.4 s in this process</dd>``): blanked before hashing.
+_RUN_TIME = re.compile(rb"(<dt>run</dt><dd>)[0-9.]+ s ")
 
 
 def inputs(shared: Path, k: str) -> list[Path]:
@@ -64,7 +75,21 @@ def commands(src: Path) -> list[tuple[str, list[str]]]:
     ]
     if not usd:
         cmds.append(("reduce", ["reduce", s, "-o", "red.glb", "--report", "red.json"]))
+    if any(h in src.as_posix() for h in HTML_INPUTS):
+        cmds += [
+            ("check-html", ["check", s, "--html", "check.html"]),
+            ("check-html-jobs", ["check", s, "--html", "check.html", "--jobs", "2"]),
+            ("compare-html", ["compare", s, out, "--html", "compare.html"]),
+            ("gimbal-html", ["gimbal", s, "--html", "gimbal.html", "--order", "all"]),
+            ("gimbal-plot", ["gimbal", s, "--plot", "plots", "--order", "all"]),
+        ]
     return cmds
+
+
+def _recorded(p: Path) -> bytes:
+    """A file's bytes as compared: an HTML page without its run time."""
+    data = p.read_bytes()
+    return _RUN_TIME.sub(rb"\1# s ", data) if p.suffix == ".html" else data
 
 
 def record(dest: Path, shared: Path, k: str) -> None:
@@ -91,11 +116,12 @@ def record(dest: Path, shared: Path, k: str) -> None:
             files = {}
             for p in sorted(case.rglob("*")):
                 if p.is_file():
-                    files[p.relative_to(case).as_posix()] = hashlib.sha256(p.read_bytes()).hexdigest()
+                    data = _recorded(p)
+                    files[p.relative_to(case).as_posix()] = hashlib.sha256(data).hexdigest()
                     (dest / "files").mkdir(exist_ok=True)
                     blob = dest / "files" / files[p.relative_to(case).as_posix()]
-                    if not blob.exists() and p.stat().st_size < (8 << 20):
-                        shutil.copyfile(p, blob)
+                    if not blob.exists() and len(data) < (8 << 20):
+                        blob.write_bytes(data)
             results[key] = {"argv": argv, "exit": code, "stdout": out.getvalue(), "stderr": err.getvalue(),
                             "files": files}
             for p in case.iterdir():   # keep what the next command reads
