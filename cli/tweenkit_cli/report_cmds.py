@@ -218,7 +218,7 @@ def _compare(reference, candidate, format, output, shell_distance, limits, html,
                              ignore_unmatched=ignore_unmatched)
     data = done.data
     if done.page is not None:
-        from tweenkit.report.html import write_page
+        from tweenkit.pipelines.figures import write_page
 
         write_page(done.page, html)
         messages([f"compare: wrote {html} ({done.plots} plot(s))"])

@@ -162,7 +162,7 @@ def test_plot_writes_one_png_per_flagged_channel(tmp_path, capsys, folder):
                                       for stem, c in flagged}
     import matplotlib.image
 
-    from tweenkit.report.html import FIGURE_DPI, FIGURE_SIZE
+    from tweenkit.report.figure import FIGURE_DPI, FIGURE_SIZE
 
     for p in pngs:  # the one lock-zone figure, the same the --html pages show
         data = p.read_bytes()

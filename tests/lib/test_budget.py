@@ -141,7 +141,7 @@ def test_a_raised_limit_lets_a_long_clip_through_with_memory_bounded_by_the_chun
 
 
 def test_plot_curves_refuse_what_they_would_hold(long_scene):
-    from tweenkit.report.html import gimbal_curves, rotation_curves
+    from tweenkit.measurement.plot_curves import gimbal_curves, rotation_curves
 
     with pytest.raises(InputError, match="over the limit"):
         rotation_curves(long_scene, long_scene, 0, 0)

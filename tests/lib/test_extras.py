@@ -73,7 +73,7 @@ def test_converting_to_usd_without_usd_core(monkeypatch, tmp_path):
 
 
 def test_html_figures_without_matplotlib(monkeypatch):
-    from tweenkit.report import html
+    from tweenkit.report import figure as html
 
     hide(monkeypatch, "matplotlib")
     with pytest.raises(MissingDependencyError, match=r"^`html` needs matplotlib: pip install 'tweenkit\[plots\]'$"):

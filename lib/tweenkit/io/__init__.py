@@ -11,9 +11,7 @@ import sys
 from pathlib import Path
 
 from tweenkit.errors import InputError, UsageError
-
-GLTF_SUFFIXES = (".gltf", ".glb")
-USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+from tweenkit.formats import GLTF_SUFFIXES, USD_SUFFIXES  # noqa: F401  (the readers' names for them)
 
 
 def _is_gltf2(obj) -> bool:

@@ -1,15 +1,11 @@
-"""How every command reads its input: refuse a file with spec errors that have no
-single right repair, repair the ones that have one, and say what was repaired.
+"""The repairs every command makes to its input: the spec errors that have one right
+repair, repaired, and what was repaired said.
 
-:func:`load_checked` reads the input, then runs the document rules
-(:mod:`tweenkit.rules`) on a glTF input. A file the reader refuses (non-increasing
-times, count mismatches, unresolved references, NaN, …) is refused with the
-reader's own one-line message. Otherwise every finding at error severity must
-be of a kind in :data:`REPAIRABLE`, which have one meaning, or the file is
-refused with an :class:`~tweenkit.errors.InputError` naming the file, the JSON
-pointer and the code. The scene is then repaired (:func:`repair_scene`) and the
-repairs come back as data, one :class:`Repair` per channel and kind, which
-:func:`repair_notes` sums to one line per kind:
+:func:`tweenkit.pipelines.inputs.load_checked` reads the input and runs the document
+rules on it; every finding at error severity must be of a kind in :data:`REPAIRABLE`,
+which have one meaning, or the file is refused. The scene is then repaired here
+(:func:`repair_scene`) and the repairs come back as data, one :class:`Repair` per
+channel and kind, which :func:`repair_notes` sums to one line per kind:
 
 * **non-unit rotation keys** (``ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION``)
   are divided by their length. LINEAR and STEP keys are already normalized
@@ -29,29 +25,19 @@ Resampled channels are written without flips in any case.
 
 Everything else (non-increasing or negative times, count or format errors,
 unresolved references, NaN, duplicate targets, …) has no single right
-answer and is refused, ``force`` or not. USD inputs have no document rules:
-they are never refused here, and nothing is repaired. ``check`` reads files its
-own way and reports all of these as findings.
+answer and is refused by ``load_checked``, ``force`` or not. USD inputs have no
+document rules: nothing is repaired.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from tweenkit.errors import InputError
-from tweenkit.io import GLTF_SUFFIXES, load
-from tweenkit.io.gltf_document import load_document
 from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
-from tweenkit.rules import (
-    ALL_RULES,
-    UNIT_TOLERANCE,
-    Finding,
-    RuleConfig,
-    check_document,
-)
+from tweenkit.rules import UNIT_TOLERANCE
 
 NON_UNIT = "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"
 NO_BOUNDS = "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS"
@@ -102,62 +88,6 @@ def repair_notes(repairs) -> list[str]:
             n = len(accessors) if accessors else sum(r.count for r in mine)  # accessors shared by samplers once
             out.append(text.format(n=n, channels=len({r.pointer for r in mine})))
     return out
-
-
-def _detail(f: Finding, file: str) -> str:
-    """A finding's message without its ``file: pointer:`` prefix."""
-    for prefix in (f"{file}: {f.pointer}: ", f"{file}: "):
-        if f.message.startswith(prefix):
-            return f.message[len(prefix):]
-    return f.message
-
-
-def _refusal(path, errors: list[Finding], tail: str) -> InputError:
-    first = errors[0]
-    codes = sorted({e.code for e in errors})
-    more = f" ({len(errors)} spec errors in all: {', '.join(codes)})" if len(errors) > 1 else ""
-    return InputError(path, first.pointer, f"{first.code}: {_detail(first, str(path))}{more}; {tail}")
-
-
-def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, uri_root=None):
-    """``(scene, repairs)``: ``path`` read as every command reads it, repaired where a spec
-    error has one repair (and with ``force``, hemisphere flips too).
-
-    Raises :class:`~tweenkit.errors.InputError` for an unreadable file and for spec
-    errors that have no single right repair. ``repairs`` is a list of :class:`Repair`.
-    """
-
-    path = Path(path)
-    try:
-        scene = load(path, uri_root=uri_root)
-    except InputError as exc:
-        # Nothing that stops the reader is repairable. The reader's message points at the
-        # exact field; the codes check gives the same file follow it.
-        errors = _document_errors(path, config, uri_root) if path.suffix.lower() in GLTF_SUFFIXES else []
-        if not errors:
-            raise
-        codes = ", ".join(dict.fromkeys(e.code for e in errors))
-        raise InputError(exc.file, exc.where, f"{exc.message} ({codes})") from None
-    findings: list[Finding] = []
-    if scene.format == "gltf" and path.suffix.lower() in GLTF_SUFFIXES:
-        findings, unreadable = check_document(scene.document, config)
-        if unreadable is not None:
-            raise unreadable
-    stuck = [f for f in findings if f.severity == "error" and f.code not in REPAIRABLE]
-    if stuck:
-        raise _refusal(path, stuck, "it has no single right repair; `tweenkit check` lists the findings")
-    return repair_scene(scene, findings, flips=force)
-
-
-def _document_errors(path: Path, config: RuleConfig, uri_root) -> list[Finding]:
-    """The error findings of the document rules on a glTF the reader refused; empty when
-    even its JSON cannot be read."""
-
-    try:
-        doc = load_document(path, uri_root=uri_root)
-    except InputError:
-        return []
-    return [f for f in check_document(doc, config)[0] if f.severity == "error"]
 
 
 def _sampler_refs(findings, code: str, raw: dict) -> dict[tuple[int, int], frozenset]:

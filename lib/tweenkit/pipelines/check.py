@@ -34,7 +34,8 @@ from tweenkit.measurement.ranking import severity_key
 from tweenkit.maths.euler import ORDERS
 from tweenkit.operations.resample import METHODS, ResampleOptions, resample
 from tweenkit.parallel.batch import Runner, crash_message
-from tweenkit.report.html import DEFAULT_PLOT_TOP, check_html_page, write_page
+from tweenkit.pipelines.figures import check_html_page, write_page
+from tweenkit.report.html import DEFAULT_PLOT_TOP
 from tweenkit.rules import (
     ALL_RULES,
     RULES_BY_CODE,

@@ -8,10 +8,11 @@ from dataclasses import dataclass, field
 
 from tweenkit.io.usd_read import every_clip
 from tweenkit.measurement.metrics import geometry_notes, measure
-from tweenkit.measurement.ranking import worst_first
-from tweenkit.operations.repair import load_checked
+from tweenkit.measurement.ranking import plot_channels_compare
 from tweenkit.parallel.batch import BatchStats
-from tweenkit.report import html as H
+from tweenkit.pipelines.figures import pair_figures
+from tweenkit.pipelines.inputs import load_checked
+from tweenkit.report.html import compare_page
 
 
 @dataclass
@@ -43,10 +44,9 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     if not html:
         return Compared(data, notes=notes)
 
-    chans = [c for c in worst_first(data["channels"]) if c["path"] == "rotation"
-             and c["max_angle_deg"] is not None][:plot_top]
+    chans = plot_channels_compare(data["channels"], plot_top)  # the channels compare_page plots
     keys = [(c["animation_index"], c["node_index"]) for c in chans]
-    figures = H.report_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)},
+    figures = pair_figures(ref, cand, keys, worst_times={k: c["worst_time"] for k, c in zip(keys, chans)},
                                progress=progress)
     stats = BatchStats(items=1, elapsed=time.perf_counter() - t0)
-    return Compared(data, H.compare_page(data, figures, plot_top=plot_top, stats=stats), len(figures), notes)
+    return Compared(data, compare_page(data, figures, plot_top=plot_top, stats=stats), len(figures), notes)

@@ -89,7 +89,8 @@ from tweenkit.io.usd_from_gltf import stage_from_gltf
 from tweenkit.io.usd_read import every_clip
 from tweenkit.io.usd_stage import pxr_modules
 from tweenkit.io.usd_write import export_bytes, write_output
-from tweenkit.operations.repair import load_checked, repair_notes
+from tweenkit.operations.repair import repair_notes
+from tweenkit.pipelines.inputs import load_checked
 from tweenkit.operations.resample import ResampleOptions, resample
 
 
@@ -98,7 +99,7 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
 
     ``fps``: resample every animation to this rate first (and use it as the
     USD timeCodesPerSecond); ``None`` keeps the keys as they are. The input is
-    read as every command reads it (:func:`tweenkit.operations.repair.load_checked`): spec
+    read as every command reads it (:func:`tweenkit.pipelines.inputs.load_checked`): spec
     errors are refused, or with ``force`` repaired where they have one repair.
     """
 

@@ -3,8 +3,8 @@
 :func:`gimbal_file` is the per-file work (module level, so that
 :mod:`tweenkit.parallel.batch` can run it in worker processes or on a Dask
 cluster): load as every command loads, analyse every rotation channel, and with
-``plot`` draw each flagged channel with the one lock-zone figure of
-:mod:`tweenkit.report.html`. :func:`gimbal_files` maps it over a batch and
+``plot`` draw each flagged channel with the one lock-zone figure
+(curves from :mod:`tweenkit.measurement.plot_curves`, drawn by :mod:`tweenkit.report.figure`). :func:`gimbal_files` maps it over a batch and
 returns the results in path order, missing inputs last; a bad file is an
 error result and the batch goes on. :func:`gimbal_batch` is the whole command:
 that, the plots written into a folder as they arrive, and the HTML page.
@@ -20,15 +20,12 @@ from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.extras import require
 from tweenkit.io.files import write_atomically
 from tweenkit.measurement.gimbal import analyze
-from tweenkit.operations.repair import load_checked
+from tweenkit.measurement.plot_curves import gimbal_curves
 from tweenkit.parallel.batch import crash_message
-from tweenkit.report.html import (
-    DEFAULT_PLOT_TOP,
-    figure_bytes,
-    gimbal_curves,
-    gimbal_html_page,
-    write_page,
-)
+from tweenkit.pipelines.figures import gimbal_html_page, write_page
+from tweenkit.pipelines.inputs import load_checked
+from tweenkit.report.figure import figure_bytes
+from tweenkit.report.html import DEFAULT_PLOT_TOP
 
 
 @dataclass
@@ -142,7 +139,7 @@ def gimbal_batch(files, missing=(), *, runner, orders=None, threshold: float = 1
                  wording=None) -> GimbalBatch:
     """:func:`gimbal_files`, with ``plot_dir`` each flagged channel's PNG written there as its file
     arrives (so a large batch's memory stays flat), and with ``html`` the page
-    (:func:`tweenkit.report.html.gimbal_html_page`, ``plot_top`` plots) written to that path.
+    (:func:`tweenkit.pipelines.figures.gimbal_html_page`, ``plot_top`` plots) written to that path.
     ``progress(stage)``: a progress task for ``"gimbal"`` and ``"plots"``, or None.
     ``wording(message)``: how the results' error messages read, in the page too (the CLI
     names its flags where the library names fields)."""

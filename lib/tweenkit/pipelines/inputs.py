@@ -1,13 +1,32 @@
-"""Expanding command-line inputs: files, folders (recursive) and glob patterns."""
+"""The inputs of the pipelines: command-line inputs expanded (files, folders, glob patterns),
+and each file read as every command reads it (:func:`load_checked`).
+
+:func:`load_checked` reads the input, then runs the document rules
+(:mod:`tweenkit.rules`) on a glTF input. A file the reader refuses (non-increasing
+times, count mismatches, unresolved references, NaN, …) is refused with the
+reader's own one-line message, the codes of its spec errors added. Otherwise every
+finding at error severity must be of a kind in
+:data:`tweenkit.operations.repair.REPAIRABLE`, which have one meaning, or the file is
+refused with an :class:`~tweenkit.errors.InputError` naming the file, the JSON
+pointer and the code; the rest is repaired
+(:func:`tweenkit.operations.repair.repair_scene`, which says how). USD inputs have
+no document rules: they are never refused here. ``check`` reads files its own way
+and reports all of these as findings.
+"""
 from __future__ import annotations
 
 import glob
 from pathlib import Path
 
 from tweenkit.errors import InputError
+from tweenkit.formats import GLTF_SUFFIXES, USD_SUFFIXES
+from tweenkit.io import load
+from tweenkit.io.gltf_document import load_document
+from tweenkit.operations.repair import REPAIRABLE, repair_scene
+from tweenkit.rules import ALL_RULES, Finding, RuleConfig, check_document
 
 #: File types tweenkit reads, by extension.
-SUFFIXES = (".gltf", ".glb", ".usd", ".usda", ".usdc", ".usdz")
+SUFFIXES = GLTF_SUFFIXES + USD_SUFFIXES
 
 
 def expand(inputs) -> tuple[list[Path], list[InputError]]:
@@ -40,3 +59,60 @@ def expand(inputs) -> tuple[list[Path], list[InputError]]:
         for f in hits:
             found.setdefault(str(f), f)
     return [found[k] for k in sorted(found)], errors
+
+
+def _detail(f: Finding, file: str) -> str:
+    """A finding's message without its ``file: pointer:`` prefix."""
+    for prefix in (f"{file}: {f.pointer}: ", f"{file}: "):
+        if f.message.startswith(prefix):
+            return f.message[len(prefix):]
+    return f.message
+
+
+def _refusal(path, errors: list[Finding], tail: str) -> InputError:
+    first = errors[0]
+    codes = sorted({e.code for e in errors})
+    more = f" ({len(errors)} spec errors in all: {', '.join(codes)})" if len(errors) > 1 else ""
+    return InputError(path, first.pointer, f"{first.code}: {_detail(first, str(path))}{more}; {tail}")
+
+
+def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, uri_root=None):
+    """``(scene, repairs)``: ``path`` read as every command reads it, repaired where a spec
+    error has one repair (and with ``force``, hemisphere flips too).
+
+    Raises :class:`~tweenkit.errors.InputError` for an unreadable file and for spec
+    errors that have no single right repair. ``repairs`` is a list of
+    :class:`~tweenkit.operations.repair.Repair`.
+    """
+
+    path = Path(path)
+    try:
+        scene = load(path, uri_root=uri_root)
+    except InputError as exc:
+        # Nothing that stops the reader is repairable. The reader's message points at the
+        # exact field; the codes check gives the same file follow it.
+        errors = _document_errors(path, config, uri_root) if path.suffix.lower() in GLTF_SUFFIXES else []
+        if not errors:
+            raise
+        codes = ", ".join(dict.fromkeys(e.code for e in errors))
+        raise InputError(exc.file, exc.where, f"{exc.message} ({codes})") from None
+    findings: list[Finding] = []
+    if scene.format == "gltf" and path.suffix.lower() in GLTF_SUFFIXES:
+        findings, unreadable = check_document(scene.document, config)
+        if unreadable is not None:
+            raise unreadable
+    stuck = [f for f in findings if f.severity == "error" and f.code not in REPAIRABLE]
+    if stuck:
+        raise _refusal(path, stuck, "it has no single right repair; `tweenkit check` lists the findings")
+    return repair_scene(scene, findings, flips=force)
+
+
+def _document_errors(path: Path, config: RuleConfig, uri_root) -> list[Finding]:
+    """The error findings of the document rules on a glTF the reader refused; empty when
+    even its JSON cannot be read."""
+
+    try:
+        doc = load_document(path, uri_root=uri_root)
+    except InputError:
+        return []
+    return [f for f in check_document(doc, config)[0] if f.severity == "error"]

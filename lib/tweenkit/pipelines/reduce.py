@@ -1,6 +1,6 @@
 """``tweenkit reduce``: load as every command loads, drop keys under the bounds, write.
 
-:func:`reduce_file` is the whole command: :func:`tweenkit.operations.repair.load_checked`
+:func:`reduce_file` is the whole command: :func:`tweenkit.pipelines.inputs.load_checked`
 (repairs included), :func:`tweenkit.operations.reduce.reduce` against the file
 itself, then one atomic write (glTF or USD, by the target's extension). The
 summary's notes lead with the repairs and end with the writer's.
@@ -14,7 +14,8 @@ from tweenkit.errors import UsageError
 from tweenkit.io import save
 from tweenkit.io.files import WriteResult
 from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce
-from tweenkit.operations.repair import load_checked, repair_notes
+from tweenkit.operations.repair import repair_notes
+from tweenkit.pipelines.inputs import load_checked
 
 
 @dataclass

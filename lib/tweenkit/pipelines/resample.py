@@ -1,7 +1,7 @@
 """``tweenkit resample``: one pipeline for one file and for a tree of files.
 
 :func:`resample_file` is the whole job for one file: load (as every command
-loads, :func:`tweenkit.operations.repair.load_checked`), resample onto the
+loads, :func:`tweenkit.pipelines.inputs.load_checked`), resample onto the
 frame grid, optionally reduce and measure against the *source*, write. The CLI
 calls it for one input; :func:`resample_tree` maps :func:`resample_item` (the
 same function as its own transaction, errors as results) over a tree with the
@@ -20,7 +20,7 @@ from typing import Callable
 from tweenkit.errors import InputError, OutputError, TweenkitError, UsageError
 from tweenkit.io import USD_SUFFIXES, save
 from tweenkit.io.files import transaction
-from tweenkit.operations.repair import load_checked, repair_notes
+from tweenkit.operations.repair import repair_notes
 from tweenkit.operations.resample import (
     DEFAULTS,
     ResampleOptions,
@@ -28,7 +28,7 @@ from tweenkit.operations.resample import (
     resample,
 )
 from tweenkit.parallel.batch import BatchStats, crash_message, run
-from tweenkit.pipelines.inputs import expand
+from tweenkit.pipelines.inputs import expand, load_checked
 
 
 @dataclass(frozen=True)

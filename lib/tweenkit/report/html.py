@@ -1,4 +1,4 @@
-"""One self-contained HTML page for ``check``, ``compare`` and ``gimbal`` results, with curves.
+"""The self-contained HTML page of ``check``, ``compare`` and ``gimbal`` results: page assembly only.
 
 The page needs no network: the style sheet is inline, there is no script,
 and every plot is embedded (a base64 PNG, or inline SVG). It has
@@ -6,485 +6,49 @@ and every plot is embedded (a base64 PNG, or inline SVG). It has
 * a summary of the run (what was asked, the totals, and how long it took);
 * a table with one row per file;
 * plots of the *worst* channels, worst first (``plot_top``, default
-  :data:`DEFAULT_PLOT_TOP`): the source and the candidate rotation as Euler
-  angles over time, with their keys marked; the angle between them over
-  time; the margin to gimbal lock over time. The lock zone is shaded in all
-  three: the middle angle within ``lock_margin`` of ±90° (a band), and the
-  times when the source is that close to lock (columns);
+  :data:`DEFAULT_PLOT_TOP`);
 * a table of every channel, worst first, linking to its plot when it has one
   (so 1,000 channels make 20 plots and one table).
 
-Data flow: the report data of a command (``check``'s file results,
-``compare``'s report, ``gimbal``'s findings) ranks the channels. The curves
-of the top ones are sampled again from the scenes, densely
-(:func:`tweenkit.model.sampling.dense_times`: every key, the midpoints, a 240 Hz
-grid, plus the reported worst time), which needs the scenes; for a batch
-that is one small per-file job (:func:`check_figures`,
-:func:`gimbal_figures`) that reloads the file, repeats the in-memory
-resample, samples the selected channels and draws their figures, and which
-:mod:`tweenkit.parallel.batch` runs on the same workers as the batch itself. The
-figures come back as HTML fragments; :func:`check_page`,
-:func:`compare_page` and :func:`gimbal_page` assemble the page.
+Data flow: this module renders data and computes nothing. The report data of
+a command (``check``'s file results, ``compare``'s report, ``gimbal``'s
+findings) is ranked by :mod:`tweenkit.measurement.ranking`, the same ranking
+that chose which channels the pipeline plotted; the plots arrive drawn, as
+HTML fragments keyed by channel (the pipelines compute their curves,
+:mod:`tweenkit.measurement.plot_curves`, and draw them with
+:mod:`tweenkit.report.figure`, on the batch's workers:
+:mod:`tweenkit.pipelines.figures`). :func:`check_page`, :func:`compare_page`
+and :func:`gimbal_page` assemble the page; writing it is the caller's job.
 
 Conventions: degrees and seconds on the page; Euler order ``XYZ`` means X
-first about fixed axes (``R = Rz·Ry·Rx``); a channel is shown in its
-authored order (USD ``rotate*`` ops) when it has one, else in ``XYZ``
-(``gimbal``: the order analysed). For order ``ABC`` the lock is at
+first about fixed axes (``R = Rz·Ry·Rx``); for order ``ABC`` the lock is at
 ``B = ±90°``.
-
-matplotlib (Agg, through ``Figure`` and ``FigureCanvasAgg``: no pyplot, no
-global state) is imported only to draw. The library never prints; writing
-the page is the caller's job (atomically, :func:`write_page`).
 """
 from __future__ import annotations
 
-import base64
-import io
 import os
-from dataclasses import dataclass, field
-from functools import partial
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
 from tweenkit import __version__
-from tweenkit.budget import animation_where, check, dense_count
-from tweenkit.extras import missing
-from tweenkit.io import load
-from tweenkit.io.files import write_atomically
-from tweenkit.maths import euler as E
-from tweenkit.maths import quat as Q
-from tweenkit.measurement.gimbal import authored_order, check_budget, lock_bands
-from tweenkit.measurement.matching import (
-    match_animations,
-    node_map,
-    tracks_in_reference_space,
+from tweenkit.measurement.ranking import (
+    check_ranking,
+    gimbal_ranking,
+    plot_channels_compare,
+    plot_keys_check,
+    plot_keys_gimbal,
+    worst_first,
 )
-from tweenkit.measurement.metrics import values_at
-from tweenkit.measurement.ranking import severity_key, worst_first
-from tweenkit.model.pose import channel_map
-from tweenkit.model.sampling import dense_times
-from tweenkit.model.track_grid import resample_track
-from tweenkit.operations.resample import ResampleOptions, resample
 from tweenkit.report.escape import Html
 from tweenkit.report.escape import html as escape_html
+from tweenkit.report.figure import unavailable
 
 #: Plots per page unless told otherwise; the other channels are listed in a table.
 DEFAULT_PLOT_TOP = 20
 
-#: Degrees: the middle angle this close to ±90° is shaded as the lock zone.
-LOCK_MARGIN_DEG = 10.0
-
 #: A table stops after this many rows (the JSON and CSV reports list everything).
 TABLE_MAX_ROWS = 5000
-
-#: Figure size (inches) and resolution of a PNG plot.
-FIGURE_SIZE = (9.6, 6.4)
-FIGURE_DPI = 80
-
-#: The error and margin axes reach this many times the curve's maximum; their labels sit in the
-#: free band above it, so no label covers a curve.
-ERROR_HEADROOM = 1.25
-
-#: Keys are marked when a curve has at most this many (else the marks would hide the curve).
-MAX_MARKED_KEYS = 600
-
-IMAGE_FORMATS = ("png", "svg")
-
-
-# curves ------------------------------------------------------------------------------------
-
-
-@dataclass
-class Curves:
-    """The dense curves behind one plot. Degrees and seconds.
-
-    ``source`` and ``candidate`` are Euler angles ``(T, 3)`` in ``order``'s
-    sequence, unwrapped, the candidate on the same branch as the source;
-    ``error`` is the rotation angle between them ``(T,)``; ``margin`` the
-    source's distance from lock ``(T,)``. ``source_keys`` and
-    ``candidate_keys`` index ``times`` at the key times.
-    """
-
-    order: str
-    times: np.ndarray
-    source: np.ndarray
-    margin: np.ndarray
-    source_keys: np.ndarray
-    candidate: np.ndarray | None = None
-    error: np.ndarray | None = None
-    candidate_keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    lock_margin: float = LOCK_MARGIN_DEG
-    source_label: str = "source"
-    candidate_label: str = "resampled"
-    error_label: str = "angle error"
-
-
-def _key_indices(t: np.ndarray, keys) -> np.ndarray:
-    keys = np.asarray(keys, dtype=np.float64).reshape(-1)
-    if not keys.size or not t.size:
-        return np.zeros(0, dtype=np.int64)
-    idx = np.clip(np.searchsorted(t, keys), 0, len(t) - 1)
-    return np.unique(idx[np.isclose(t[idx], keys, rtol=0, atol=1e-9)])
-
-
-def _align(src: np.ndarray, cand: np.ndarray) -> np.ndarray:
-    """The candidate's Euler angles (radians) put next to the source's, sample by sample: of the
-    candidate's two solutions, ``(a, b, c)`` and ``(a + π, π - b, c + π)``, each angle shifted by whole
-    turns towards the source, the nearer. Where both are the same rotation away from lock, the two
-    curves then coincide; near lock the split between first and last angle is arbitrary and they may not."""
-    twin = cand + np.array([np.pi, 0.0, np.pi])
-    twin[:, 1] = np.pi - cand[:, 1]
-    seqs = [seq + 2 * np.pi * np.round((src - seq) / (2 * np.pi)) for seq in (cand, twin)]
-    d = [np.abs(seq - src).sum(axis=1) for seq in seqs]
-    return np.where((d[1] < d[0])[:, None], seqs[1], seqs[0])
-
-
-def euler_curves(times, source_q, candidate_q=None, *, order: str = "XYZ", source_keys=(), candidate_keys=(),
-                 lock_margin: float = LOCK_MARGIN_DEG, **labels) -> Curves:
-    """:class:`Curves` from quaternion samples ``(T, 4)`` (x, y, z, w) at ``times`` (seconds)."""
-
-    t = np.asarray(times, dtype=np.float64)
-    q = Q.normalize(np.asarray(source_q, dtype=np.float64), return_mask=True)[0]
-    src = E.decompose(q, order)
-    cand = err = None
-    if candidate_q is not None:
-        c = Q.normalize(np.asarray(candidate_q, dtype=np.float64), return_mask=True)[0]
-        cand = np.degrees(_align(src.angles, E.decompose(c, order).angles))
-        err = np.degrees(Q.angle(q, c))
-    return Curves(order=E.check_order(order), times=t, source=np.degrees(src.angles),
-                  margin=np.degrees(src.margin), source_keys=_key_indices(t, source_keys),
-                  candidate=cand, error=err, candidate_keys=_key_indices(t, candidate_keys),
-                  lock_margin=float(lock_margin), **labels)
-
-
-def _channel_order(scene, animation_index: int, node_index: int) -> str:
-
-    for anim in scene.animations:
-        if anim.index == animation_index:
-            for ch in anim.channels:
-                if ch.node == node_index and ch.path == "rotation":
-                    try:
-                        return authored_order(ch, scene.path) or "XYZ"
-                    except Exception:  # noqa: BLE001  (an odd authored order: show XYZ)
-                        return "XYZ"
-    return "XYZ"
-
-
-def rotation_curves(reference, candidate, animation_index: int, node_index: int, *, order: str | None = None,
-                    lock_margin: float = LOCK_MARGIN_DEG, extra_times=()) -> Curves:
-    """The reference and candidate rotation of one node in one animation, as :func:`tweenkit.measurement.metrics.measure`
-    pairs them (animations by name, then index; nodes by index and name; a missing track is the rest pose).
-
-    Sampled on the channel's own dense set over the whole animation's range, plus ``extra_times``
-    (the report's worst time, so the plotted maximum is the reported one).
-    """
-
-    pair = next(((a, b) for a, b in match_animations(reference, candidate) if a.index == animation_index), None)
-    if pair is None:
-        raise LookupError(f"animation {animation_index} not in {reference.path}")
-    a, b = pair
-    ref_tracks = channel_map(a)
-    cand_tracks = tracks_in_reference_space(b, node_map(reference, candidate))
-    key = (node_index, "rotation")
-    everything = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
-    alltimes = np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1) for x in everything]) \
-        if everything else np.zeros(1)
-    lo, hi = float(alltimes.min()), float(alltimes.max())
-    own = [tr.times for tr in (ref_tracks.get(key), cand_tracks.get(key)) if tr is not None]
-    extra = [np.asarray([x for x in extra_times if x is not None and lo <= x <= hi], dtype=np.float64)]
-
-    n_t = dense_count(own + extra, start=lo, end=hi)
-    check(reference.path, animation_where(a), 4 * n_t, f"plot of node {node_index}: up to {n_t:,} dense samples "
-          "x (2 curves + 2 Euler decompositions)", "plot fewer channels (`plot_top`)", held=True)
-    t = dense_times(own + extra, start=lo, end=hi)
-    rv = values_at(reference, ref_tracks, key, t)
-    cv = values_at(reference, cand_tracks, key, t)
-    return euler_curves(t, rv, cv, order=order or _channel_order(reference, animation_index, node_index),
-                        source_keys=ref_tracks[key].times if key in ref_tracks else (),
-                        candidate_keys=cand_tracks[key].times if key in cand_tracks else (),
-                        lock_margin=lock_margin)
-
-
-def gimbal_curves(scene, animation_index: int, where: str, order: str, *,
-                  lock_margin: float = LOCK_MARGIN_DEG) -> Curves:
-    """One rotation channel (found by its ``where``) in ``order``, as :func:`tweenkit.measurement.gimbal.analyze` samples it.
-
-    The candidate is what ``resample --method euler`` makes of the same keys
-    (LINEAR samplers only; else there is none), and the error is how far it
-    strays from the true curve.
-    """
-
-    anim = next((a for a in scene.animations if a.index == animation_index), None)
-    ch = None if anim is None else next((c for c in anim.channels if c.where == where and c.path == "rotation"), None)
-    if ch is None:
-        raise LookupError(f"rotation channel {where or '?'} of animation {animation_index} not in {scene.path}")
-    track = ch.track
-
-    check_budget(scene.path, ch.where, track, 2)
-    t = dense_times([track.times])
-    q = Q.normalize(track.evaluate(t), return_mask=True)[0]
-    cand = None
-    if track.interpolation == "LINEAR":
-        cand = resample_track(track, t, "euler", order)[0].values
-    return euler_curves(t, q, cand, order=order, source_keys=track.times, lock_margin=lock_margin,
-                        source_label="source (glTF slerp)", candidate_label="--method euler",
-                        error_label="euler vs slerp")
-
-
-# figures -----------------------------------------------------------------------------------
-
-
-def figure(curves: Curves, fmt: str = "png", *, alt: str = "") -> str:
-    """One plot as an HTML fragment: ``<img class="plot-img" src="data:image/png;base64,…">`` or inline ``<svg>``."""
-    data = figure_bytes(curves, fmt)
-    if fmt == "png":
-        w, h = (int(round(x * FIGURE_DPI)) for x in FIGURE_SIZE)
-        return (f'<img class="plot-img" width="{w}" height="{h}" alt="{_e(alt)}" '
-                f'src="data:image/png;base64,{base64.b64encode(data).decode("ascii")}">')
-    text = data.decode("utf-8")
-    svg = text[text.index("<svg"):]
-    return svg.replace("<svg ", f'<svg class="plot-img" role="img" aria-label="{_e(alt)}" ', 1)
-
-
-#: matplotlib settings for every figure: reproducible SVG, simplified paths.
-_RC = {"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True}
-
-
-def _matplotlib():
-    """matplotlib (imported here, lazily: it is the extra "plots" and costs ~0.5 s)."""
-    try:
-        import matplotlib
-    except ImportError:
-        raise missing("plots", "`html`") from None
-    return matplotlib
-
-
-def figure_bytes(curves: Curves, fmt: str = "png") -> bytes:
-    """The one plot of Euler curves, error and lock margin (the lock zone shaded), as PNG or SVG
-    bytes: the ``--html`` pages embed it, ``gimbal --plot`` writes it as a file."""
-    if fmt not in IMAGE_FORMATS:
-        raise ValueError(f"Expected fmt among {IMAGE_FORMATS}, got {fmt!r}.")
-    with _matplotlib().rc_context(_RC):
-        fig = draw_figure(curves)
-        buf = io.BytesIO()
-        if fmt == "png":
-            fig.savefig(buf, format="png", metadata={"Software": None})
-        else:
-            fig.savefig(buf, format="svg", metadata={"Date": None})
-    return buf.getvalue()
-
-
-def draw_figure(curves: Curves):
-    """The matplotlib ``Figure`` (on an Agg canvas, no pyplot) that :func:`figure_bytes` saves.
-
-    Three axes sharing time (s): Euler angles (°) with the legend *above* the axes, the error (°)
-    and the margin to lock (°). Each text label sits in a band above its curve's maximum
-    (:data:`ERROR_HEADROOM`), so no legend or label covers a curve."""
-    matplotlib = _matplotlib()
-    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazily, with matplotlib
-    from matplotlib.figure import Figure
-
-    c = curves
-    with matplotlib.rc_context(_RC):
-        fig = Figure(figsize=FIGURE_SIZE, dpi=FIGURE_DPI)
-        FigureCanvasAgg(fig)
-        ax_e, ax_err, ax_m = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.35, 1]})
-        t = c.times
-        thr = c.lock_margin
-        locked = c.margin < thr
-        for ax in (ax_e, ax_err, ax_m):
-            if np.any(locked):
-                ax.fill_between(t, 0, 1, where=locked, transform=ax.get_xaxis_transform(), color="tab:red",
-                                alpha=0.10, lw=0, step="mid")
-        curves_deg = [c.source] + ([c.candidate] if c.candidate is not None else [])
-        lo = min(float(x.min()) for x in curves_deg)
-        hi = max(float(x.max()) for x in curves_deg)
-        # The bands are about the middle angle: only over the range it spans (at least ±90°).
-
-        bands, b_lo, b_hi = lock_bands([x[:, 1] for x in curves_deg], thr)
-        for i, (z0, z1) in enumerate(bands):
-            ax_e.axhspan(z0, z1, color="tab:red", alpha=0.12, lw=0,
-                         label=f"lock zone (middle angle within {thr:g}° of ±90°)" if i == 0 else None)
-        names = ("first", "middle", "last")
-        for n, axis in enumerate(c.order):
-            colour = f"C{n}"
-            ax_e.plot(t, c.source[:, n], color=colour, lw=1.5, label=f"{axis} ({names[n]}) {c.source_label}")
-            if 0 < len(c.source_keys) <= MAX_MARKED_KEYS:
-                ax_e.plot(t[c.source_keys], c.source[c.source_keys, n], "o", color=colour, ms=4, mfc="white",
-                          mew=1.2, label="source keys" if n == 0 else None)
-            if c.candidate is not None:
-                ax_e.plot(t, c.candidate[:, n], color=colour, lw=1.0, ls="--", label=f"{axis} {c.candidate_label}")
-                if 0 < len(c.candidate_keys) <= MAX_MARKED_KEYS:
-                    ax_e.plot(t[c.candidate_keys], c.candidate[c.candidate_keys, n], "x", color=colour, ms=3.5,
-                              mew=1.0, label=f"{c.candidate_label} keys" if n == 0 else None)
-        ax_e.set_ylim(min(lo, b_lo) - 15, max(hi, b_hi) + 15)
-        ax_e.set_ylabel(f"{c.order} Euler angle (°)")
-        ax_e.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=7, frameon=False,
-                    borderaxespad=0.2)
-        if c.error is not None and len(c.error):
-            i = int(np.argmax(c.error))
-            ax_err.plot(t, c.error, color="tab:purple", lw=1.2)
-            ax_err.fill_between(t, 0, c.error, color="tab:purple", alpha=0.15, lw=0)
-            ax_err.plot([t[i]], [c.error[i]], "o", color="tab:red", ms=4)
-            ax_err.set_ylim(0, max(float(c.error[i]) * ERROR_HEADROOM, 1e-6))
-            error_label = f"{c.error_label}: max {c.error[i]:.4g}° at {t[i]:.4g} s (red dot)"
-        else:
-            error_label = c.error_label
-            ax_err.text(0.5, 0.5, "no candidate curve", transform=ax_err.transAxes, ha="center", va="center",
-                        fontsize=8, color="0.4")
-        ax_err.set_ylabel("error (°)", fontsize=8)
-        # The labels sit in the band above each curve's maximum (ERROR_HEADROOM), so none covers a curve.
-        ax_err.text(0.005, 0.97, error_label, transform=ax_err.transAxes, ha="left", va="top", fontsize=7,
-                    color="0.3")
-        ax_m.plot(t, c.margin, color="k", lw=1.1)
-        ax_m.axhspan(0, thr, color="tab:red", alpha=0.12, lw=0)
-        ax_m.axhline(thr, color="tab:red", ls="--", lw=0.8)
-        ax_m.set_ylim(0, 90 * ERROR_HEADROOM)   # the margin is at most 90°: its label above that
-        ax_m.set_yticks([0, 30, 60, 90])
-        ax_m.set_ylabel("margin (°)", fontsize=8)
-        ax_m.text(0.005, 0.97, f"margin to lock (source); below {thr:g}° shaded", transform=ax_m.transAxes,
-                  ha="left", va="top", fontsize=7, color="0.3")
-        ax_m.set_xlabel("time (s)")
-        for ax in (ax_e, ax_err, ax_m):
-            ax.tick_params(labelsize=7)
-            ax.grid(True, lw=0.3, alpha=0.5)
-        # A fixed layout: tight_layout would cost a whole extra draw per figure.
-        fig.subplots_adjust(left=0.085, right=0.985, top=0.855, bottom=0.075, hspace=0.13)
-    return fig
-
-
-def _figure_or_error(make, alt: str, fmt: str) -> str:
-    try:
-        return figure(make(), fmt, alt=alt)
-    except Exception as exc:  # noqa: BLE001  (one missing plot does not lose the page)
-        return f'<p class="plot-error">plot unavailable: {_e(type(exc).__name__)}: {_e(exc)}</p>'
-
-
-# per-file figure jobs (module level: they run in batch workers) ------------------------------
-
-
-def plot_jobs(keys, per_job: int | None = None) -> list[tuple[str, tuple]]:
-    """``[(file, (rest of key, …)), …]`` sorted by file, from keys ``(file, …)``: one job per file, or
-    with ``per_job`` at most that many plots per job (a file with many of the worst channels is then
-    drawn by several workers, each loading it again)."""
-    by_file: dict[str, list] = {}
-    for k in keys:
-        by_file.setdefault(k[0], []).append(tuple(k[1:]))
-    step = max(1, int(per_job)) if per_job else None
-    out = []
-    for f in sorted(by_file):
-        ks = by_file[f]
-        for lo in range(0, len(ks), step or len(ks)):
-            out.append((f, tuple(ks[lo:lo + (step or len(ks))])))
-    return out
-
-
-def plots_per_job(backend: str, plots: int, workers: int) -> int | None:
-    """How many plots one figure job draws: all of a file's in this process; spread over the workers
-    otherwise (each job reloads its file, so not fewer than 2)."""
-    if backend == "serial" or workers <= 1:
-        return None
-    return max(2, -(-plots // (2 * workers)))
-
-
-def report_figures(reference, candidate, keys, *, fmt: str = "png", worst_times=None,
-                   lock_margin: float = LOCK_MARGIN_DEG, progress=None) -> dict:
-    """``{(animation_index, node_index): fragment}`` for two loaded scenes (``compare``);
-    ``progress(done, total, key)`` after each figure (a figure takes ~0.1 s)."""
-    worst_times = worst_times or {}
-    out = {}
-    for n, k in enumerate(keys):
-        out[k] = _figure_or_error(lambda k=k: rotation_curves(reference, candidate, k[0], k[1],
-                                                              lock_margin=lock_margin,
-                                                              extra_times=[worst_times.get(k)]),
-                                  f"animation {k[0]}, node {k[1]}", fmt)
-        if progress is not None:
-            progress(n + 1, len(keys), k)
-    return out
-
-
-def check_figures(job, options, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DEG) -> dict:
-    """The figures of one file of a ``check`` batch: ``job = (file, ((animation_index, node_index,
-    worst_time), …))``; repeats ``check_file``'s load and in-memory resample with ``options`` (its
-    :class:`~tweenkit.pipelines.check.CheckOptions`). Never raises: a file that cannot be read any
-    more gives error fragments."""
-    path, keys = job
-    try:
-        scene = load(path)
-        new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
-                                                 euler_order=options.euler_order))
-    except Exception as exc:  # noqa: BLE001
-        return {tuple(k[:2]): f'<p class="plot-error">plot unavailable: {_e(exc)}</p>' for k in keys}
-    return report_figures(scene, new, [tuple(k[:2]) for k in keys], fmt=fmt, lock_margin=lock_margin,
-                          worst_times={tuple(k[:2]): k[2] for k in keys if len(k) > 2})
-
-
-def gimbal_figures(job, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DEG) -> dict:
-    """The figures of one file of a ``gimbal`` batch: ``job = (file, ((animation_index, where, order), …))``;
-    ``{(animation_index, where, order): fragment}``. Never raises."""
-
-    path, keys = job
-    try:
-        scene = load(path)
-    except Exception as exc:  # noqa: BLE001
-        return {tuple(k): f'<p class="plot-error">plot unavailable: {_e(exc)}</p>' for k in keys}
-    return {tuple(k): _figure_or_error(lambda k=k: gimbal_curves(scene, k[0], k[1], k[2], lock_margin=lock_margin),
-                                       f"animation {k[0]}, {k[1]}, {k[2]}", fmt)
-            for k in keys}
-
-
-def check_html_page(results, summary: dict, options, runner, *, plot_top: int = DEFAULT_PLOT_TOP,
-                    progress=None) -> str:
-    """The ``check --html`` page of ``results`` and their ``summary``: the worst ``plot_top``
-    rotation channels drawn on ``runner``'s workers (a :class:`tweenkit.parallel.batch.Runner`),
-    the rest in tables."""
-
-    keys = plot_keys_check(check_ranking(results), plot_top)
-    jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
-    done = runner.map(partial(check_figures, options=options), jobs, progress=progress, on_error=lambda job, exc: {})
-    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
-    return check_page(results, summary, figures, plot_top=plot_top, options=options, stats=runner.stats)
-
-
-def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None) -> str:
-    """The ``gimbal --html`` page; the plots are drawn on ``runner``'s workers."""
-
-    keys = plot_keys_gimbal(gimbal_ranking(results), plot_top)
-    jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
-    done = runner.map(partial(gimbal_figures, lock_margin=threshold), jobs, progress=progress,
-                      on_error=lambda job, exc: {})
-    figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
-    return gimbal_page(results, threshold, figures, plot_top=plot_top, stats=runner.stats)
-
-
-# rankings ----------------------------------------------------------------------------------
-
-
-def check_ranking(results) -> list[tuple[str, dict]]:
-    """Every channel of every readable file, worst first (:func:`tweenkit.measurement.ranking.worst_first`'s
-    order, files by path within a tie); ``(file, channel)``."""
-
-    rows = [(r.file, c) for r in results if r.status != "error" for c in r.channels]
-    return sorted(rows, key=lambda fc: severity_key(fc[1], fc[0]))
-
-
-def plot_keys_check(ranking, top: int) -> list[tuple]:
-    """``(file, animation_index, node_index, worst_time)`` of the ``top`` worst rotation channels."""
-    rot = [(f, c) for f, c in ranking if c["path"] == "rotation" and c["max_angle_deg"] is not None]
-    return [(f, c["animation_index"], c["node_index"], c["worst_time"]) for f, c in rot[:max(0, int(top))]]
-
-
-def gimbal_ranking(results) -> list[tuple]:
-    """``(file, finding)`` for every channel and order, nearest to lock first."""
-    rows = [(str(path), f) for path, fs, _ in results if fs for f in fs]
-    return sorted(rows, key=lambda r: (r[1].min_margin_deg, r[0], r[1].animation_index, r[1].node_index,
-                                       r[1].where, r[1].order))
-
-
-def plot_keys_gimbal(ranking, top: int) -> list[tuple]:
-    """``(file, animation_index, where, order)`` of the ``top`` channels nearest to lock."""
-    return [(f, x.animation_index, x.where, x.order) for f, x in ranking[:max(0, int(top))]]
 
 
 # the page ----------------------------------------------------------------------------------
@@ -675,7 +239,7 @@ def _plot_link(anchor: str | None) -> Html:
 def check_page(results, summary: dict, figures: dict | None = None, *, plot_top: int = DEFAULT_PLOT_TOP,
                options=None, stats=None) -> str:
     """The page of a ``check`` batch. ``figures``: ``{(file, animation_index, node_index): fragment}``
-    (from :func:`check_figures`); channels without one are in the table only."""
+    (from :func:`tweenkit.pipelines.figures.check_figures`); channels without one are in the table only."""
     figures = figures or {}
     ranking = check_ranking(results)
     keys = plot_keys_check(ranking, plot_top)
@@ -719,7 +283,7 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
         cap = (f'<span class="rank">{n}.</span>{name(f)} · {_e(c["animation"])} · {_e(c["node"])} rotation: '
                f'max {_num(c["max_angle_deg"])}° at {_num(c["worst_time"])} s, mean {_num(c["mean_angle_deg"])}°, '
                f'{c["keys_in"]} → {c["keys_out"]} keys')
-        entries.append((anchors[k[:3]], cap, figures.get(k[:3], '<p class="plot-error">plot unavailable</p>')))
+        entries.append((anchors[k[:3]], cap, figures.get(k[:3], unavailable())))
     chan_rows = []
     for n, (f, c) in enumerate(ranking, 1):
         a = anchors.get((f, c["animation_index"], c["node_index"])) if c["path"] == "rotation" else None
@@ -745,7 +309,7 @@ def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = D
     """The page of ``compare`` (a report's ``to_dict()``); ``figures``: ``{(animation_index, node_index): fragment}``."""
     figures = figures or {}
     chans = worst_first(report["channels"])
-    rot = [c for c in chans if c["path"] == "rotation" and c["max_angle_deg"] is not None][:max(0, int(plot_top))]
+    rot = plot_channels_compare(report["channels"], plot_top)
     anchors = {(c["animation_index"], c["node_index"]): f"plot-{n}" for n, c in enumerate(rot, 1)}
     s = report["summary"]
     items = [("reference", _e(report["reference"])), ("candidate", _e(report["candidate"])),
@@ -771,7 +335,7 @@ def compare_page(report: dict, figures: dict | None = None, *, plot_top: int = D
         cap = (f'<span class="rank">{n}.</span>{_e(c["animation"])} · {_e(c["node"])} rotation: '
                f'max {_num(c["max_angle_deg"])}° at {_num(c["worst_time"])} s, mean {_num(c["mean_angle_deg"])}°, '
                f'{c["keys_in"]} → {c["keys_out"]} keys')
-        entries.append((anchors[k], cap, figures.get(k, '<p class="plot-error">plot unavailable</p>')))
+        entries.append((anchors[k], cap, figures.get(k, unavailable())))
     rows = [[str(n), _e(c["animation"]), _e(c["node"]), _e(c["path"]), f'{c["keys_in"]} → {c["keys_out"]}',
              _num(c["max_angle_deg"]), _num(c["mean_angle_deg"]), _num(c["rms_angle_deg"]), _num(c["worst_time"]),
              _num(c["max_distance"]), _num(c["shell_distance"], 3), _num(c.get("max_value_error")),
@@ -839,7 +403,7 @@ def gimbal_page(results, threshold: float, figures: dict | None = None, *, plot_
                + f'; best order {_e(f.recommended_order)} (margin {_deg(f.recommended_margin_deg)}°)'
                + (f'; --method euler strays {_deg(f.euler_vs_slerp_deg)}°' if f.euler_method_applies else
                   f"; {_e(f.interpolation)} sampler: --method euler does not apply"))
-        entries.append((anchors[k], cap, figures.get(k, '<p class="plot-error">plot unavailable</p>')))
+        entries.append((anchors[k], cap, figures.get(k, unavailable())))
     rows = []
     for n, (path, f) in enumerate(ranking, 1):
         k = (path, f.animation_index, f.where, f.order)
@@ -857,10 +421,3 @@ def gimbal_page(results, threshold: float, figures: dict | None = None, *, plot_
                 "angles (XYZ: X first, fixed axes); degrees and seconds", items,
                 [(f"Nearest {len(entries)} channel(s) to lock", _plot_section(entries)), ("Files", files_html),
                  ("All channels, nearest to lock first", chans_html)])
-
-
-def write_page(text: str, path) -> Path:
-    """Write the page atomically (a temporary file in the target folder, renamed into place)."""
-
-    write_atomically([(Path(path), text.encode("utf-8"))])
-    return Path(path)

@@ -29,7 +29,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from tweenkit import __version__
-from tweenkit.io import USD_SUFFIXES
+from tweenkit.formats import USD_SUFFIXES
 from tweenkit.report.locations import finding_lines, finding_where, relative_path
 
 SCHEMA_URI = "https://docs.oasis-open.org/sarif/sarif/v2.1.0/errata01/os/schemas/sarif-schema-2.1.0.json"

@@ -14,7 +14,8 @@ from helpers import CORPUS, rotation_file
 
 from tweenkit import load, save
 from tweenkit.errors import InputError, UsageError
-from tweenkit.operations.repair import REPAIRABLE, load_checked, repair_notes, repair_scene
+from tweenkit.operations.repair import REPAIRABLE, repair_notes, repair_scene
+from tweenkit.pipelines.inputs import load_checked
 from tweenkit.pipelines.check import (
     CHECK_DEFAULTS,
     CheckOptions,

@@ -1,4 +1,6 @@
-"""tweenkit.report.html: the curves behind the plots, the figures and the self-contained page.
+"""The --html pages, by job: the curves behind the plots (tweenkit.measurement.plot_curves), the
+figures (tweenkit.report.figure), the per-file figure jobs (tweenkit.pipelines.figures) and the
+self-contained page (tweenkit.report.html).
 
 The page in a real browser is tested in tests/cli/test_cli_batch.py (headless Chromium).
 """
@@ -19,6 +21,10 @@ from tweenkit.measurement.gimbal import analyze
 from tweenkit.measurement.metrics import measure
 from tweenkit.operations.resample import ResampleOptions
 from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
+from tweenkit.measurement import plot_curves as C
+from tweenkit.measurement import ranking as R
+from tweenkit.pipelines import figures as PF
+from tweenkit.report import figure as F
 from tweenkit.report import html as H
 
 from helpers import morph_file
@@ -55,7 +61,7 @@ def test_rotation_curves_reproduce_the_reported_error(tank5):
     rot = [c for c in report["channels"] if c["path"] == "rotation"]
     assert len(rot) == 6
     for c in rot:
-        cv = H.rotation_curves(scene, new, c["animation_index"], c["node_index"], extra_times=[c["worst_time"]])
+        cv = C.rotation_curves(scene, new, c["animation_index"], c["node_index"], extra_times=[c["worst_time"]])
         assert cv.error.max() == pytest.approx(c["max_angle_deg"], abs=1e-9)
         assert cv.times[int(np.argmax(cv.error))] == pytest.approx(c["worst_time"], abs=1e-9)
         assert cv.times[0] == 0.0 and cv.times[-1] == 2.0 and np.all(np.diff(cv.times) > 0)
@@ -69,25 +75,25 @@ def test_rotation_curves_reproduce_the_reported_error(tank5):
 def test_gimbal_curves_match_the_findings():
     scene = load(DEMO)
     (f,) = analyze(scene)
-    cv = H.gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=f.margin_threshold_deg)
+    cv = C.gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=f.margin_threshold_deg)
     assert cv.margin.min() == pytest.approx(f.min_margin_deg, abs=1e-9)
     assert cv.error.max() == pytest.approx(f.euler_vs_slerp_deg, abs=1e-9)
     assert cv.order == "XYZ" and cv.candidate_label == "--method euler" and len(cv.source_keys) == scene.animations[0].channels[0].track.keys
     with pytest.raises(LookupError):
-        H.gimbal_curves(scene, 0, "/animations/0/channels/99", "XYZ")
+        C.gimbal_curves(scene, 0, "/animations/0/channels/99", "XYZ")
 
 
 def test_figures_are_embedded_png_or_inline_svg(tank5):
     scene, new, report = tank5
-    cv = H.rotation_curves(scene, new, 0, report["channels"][0]["node_index"])
-    png = H.figure(cv, "png", alt="a <b> c")
+    cv = C.rotation_curves(scene, new, 0, report["channels"][0]["node_index"])
+    png = F.figure(cv, "png", alt="a <b> c")
     assert png.startswith('<img class="plot-img"') and 'alt="a &lt;b&gt; c"' in png
     data = base64.b64decode(re.search(r'base64,([^"]+)"', png).group(1))
     assert data[:8] == PNG_SIGNATURE
-    svg = H.figure(cv, "svg")
+    svg = F.figure(cv, "svg")
     assert svg.startswith("<svg ") and "<?xml" not in svg and "DOCTYPE" not in svg and svg.rstrip().endswith("</svg>")
     with pytest.raises(ValueError):
-        H.figure(cv, "gif")
+        F.figure(cv, "gif")
 
 
 def test_check_page_ranks_plots_and_tables(tmp_path):
@@ -95,10 +101,10 @@ def test_check_page_ranks_plots_and_tables(tmp_path):
     bad.write_text("{")
     opts = CheckOptions(fps=5, max_angle=0.5)
     results = check_files([TANK, SAMPLES / "flip_demo.gltf", bad], opts)
-    keys = H.plot_keys_check(H.check_ranking(results), 3)
+    keys = R.plot_keys_check(R.check_ranking(results), 3)
     assert [k[0] for k in keys] == [str(TANK)] * 3  # the tank's three worst channels come first
     figures = {}
-    for (f, ks), figs in zip(H.plot_jobs(keys), [H.check_figures(j, opts) for j in H.plot_jobs(keys)]):
+    for (f, ks), figs in zip(PF.plot_jobs(keys), [PF.check_figures(j, opts) for j in PF.plot_jobs(keys)]):
         figures.update({(f, *k): v for k, v in figs.items()})
     page = H.check_page(results, summarize(results), figures, plot_top=3, options=opts)
     assert page.startswith("<!DOCTYPE html>") and page.count('<figure class="plot"') == 3
@@ -149,8 +155,8 @@ def test_names_are_escaped(tmp_path):
     findings = analyze(load(tmp_path / "x.gltf"))
     results = [(tmp_path / "x.gltf", findings, None), (tmp_path / "missing.glb", None, "missing.glb: no such file")]
     figures = {}
-    for f, figs in zip([j[0] for j in H.plot_jobs(H.plot_keys_gimbal(H.gimbal_ranking(results), 5))],
-                       [H.gimbal_figures(j) for j in H.plot_jobs(H.plot_keys_gimbal(H.gimbal_ranking(results), 5))]):
+    for f, figs in zip([j[0] for j in PF.plot_jobs(R.plot_keys_gimbal(R.gimbal_ranking(results), 5))],
+                       [PF.gimbal_figures(j) for j in PF.plot_jobs(R.plot_keys_gimbal(R.gimbal_ranking(results), 5))]):
         figures.update({(f, *k): v for k, v in figs.items()})
     page = H.gimbal_page(results, 10.0, figures, plot_top=5)
     assert "<script>" not in page and "&lt;script&gt;alert(1)&lt;/script&gt;" in page
@@ -174,7 +180,7 @@ def _fake_channels(n: int, file: str) -> FileResult:
 
 def test_a_thousand_channels_make_twenty_plots_and_one_table():
     results = [_fake_channels(600, "a/crowd.glb"), _fake_channels(400, "a/b/horde.glb")]
-    keys = H.plot_keys_check(H.check_ranking(results), H.DEFAULT_PLOT_TOP)
+    keys = R.plot_keys_check(R.check_ranking(results), H.DEFAULT_PLOT_TOP)
     fake = '<img class="plot-img" alt="" src="data:image/png;base64,iVBORw0KGgo=">'
     t0 = time.perf_counter()
     page = H.check_page(results, summarize(results), {k[:3]: fake for k in keys})
@@ -199,20 +205,20 @@ def test_tables_stop_at_a_limit():
 def test_write_page_is_atomic(tmp_path):
     from tweenkit.errors import OutputError
 
-    target = H.write_page("<!DOCTYPE html><p>x</p>", tmp_path / "r.html")
+    target = PF.write_page("<!DOCTYPE html><p>x</p>", tmp_path / "r.html")
     assert target.read_text() == "<!DOCTYPE html><p>x</p>" and [p.name for p in tmp_path.iterdir()] == ["r.html"]
     (tmp_path / "afile").write_text("x")  # a file where a folder would be made
     with pytest.raises(OutputError):
-        H.write_page("x", tmp_path / "afile" / "r.html")
+        PF.write_page("x", tmp_path / "afile" / "r.html")
 
 
 def test_plot_jobs_group_by_file_and_split_for_workers():
     keys = [("b.glb", 0, 1, 0.5), ("a.glb", 0, 2, 0.1), ("b.glb", 0, 3, 0.2), ("b.glb", 1, 4, 0.3)]
-    assert H.plot_jobs(keys) == [("a.glb", ((0, 2, 0.1),)), ("b.glb", ((0, 1, 0.5), (0, 3, 0.2), (1, 4, 0.3)))]
-    assert H.plot_jobs(keys, 2) == [("a.glb", ((0, 2, 0.1),)), ("b.glb", ((0, 1, 0.5), (0, 3, 0.2))),
+    assert PF.plot_jobs(keys) == [("a.glb", ((0, 2, 0.1),)), ("b.glb", ((0, 1, 0.5), (0, 3, 0.2), (1, 4, 0.3)))]
+    assert PF.plot_jobs(keys, 2) == [("a.glb", ((0, 2, 0.1),)), ("b.glb", ((0, 1, 0.5), (0, 3, 0.2))),
                                     ("b.glb", ((1, 4, 0.3),))]
-    assert H.plots_per_job("serial", 20, 1) is None and H.plots_per_job("processes", 20, 2) == 5
-    assert H.plots_per_job("dask", 3, 8) == 2
+    assert PF.plots_per_job("serial", 20, 1) is None and PF.plots_per_job("processes", 20, 2) == 5
+    assert PF.plots_per_job("dask", 3, 8) == 2
 
 
 def _covered_points(fig) -> list[str]:
@@ -240,9 +246,9 @@ def test_no_legend_or_label_covers_a_curve(tank5):
     scene, new, _ = tank5
     demo = load(DEMO)
     (f,) = analyze(demo)
-    for cv in (H.rotation_curves(scene, new, 0, 6), H.rotation_curves(scene, new, 0, 2),
-               H.gimbal_curves(demo, f.animation_index, f.where, f.order)):
-        fig = H.draw_figure(cv)
+    for cv in (C.rotation_curves(scene, new, 0, 6), C.rotation_curves(scene, new, 0, 2),
+               C.gimbal_curves(demo, f.animation_index, f.where, f.order)):
+        fig = F.draw_figure(cv)
         ax_e = fig.axes[0]
         legend = ax_e.get_legend().get_window_extent(fig.canvas.get_renderer())
         assert legend.y0 >= ax_e.get_window_extent().y1 - 1            # above the axes, not on them
