@@ -22,11 +22,11 @@ from .flags import as_flags
 from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option
 from .render import error, messages
 from .report_cmds import (
-    _finished_line,
     batch_inputs,
     check_html_target,
     check_plot_top,
     dask_option,
+    finished_line,
     html_option,
     jobs_option,
     plot_top_option,
@@ -88,5 +88,5 @@ def gimbal(
         messages([f"gimbal: wrote {len(done.plots)} plot(s) to {plot}"])
     if done.page is not None:
         messages([f"gimbal: wrote {html}"])
-    _finished_line("gimbal", len(files), runner.stats, bars.enabled)
+    finished_line("gimbal", len(files), runner.stats, bars.enabled)
     return exits.USAGE if done.errors else exits.FINDINGS if done.flagged else exits.OK

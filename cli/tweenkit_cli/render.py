@@ -1,7 +1,7 @@
 """Rendering of library results: text (rich) and JSON. No computation here.
 
 Also the CLI's one way to the terminal: :func:`error` and :func:`messages` (stderr),
-:func:`emit` (stdout) and :func:`_console` (rich, for the text reports). Each shows the
+:func:`emit` (stdout) and :func:`text_console` (rich, for the text reports). Each shows the
 control characters of names from files as ``\\x1b`` (:mod:`tweenkit.report.escape`), and
 the console never reads data as rich markup, so no call site has to remember to.
 """
@@ -90,7 +90,7 @@ class CsvWriter:
         self._w.writerow([csv_cell(v) for v in row])
 
 
-def _console(file, **settings):
+def text_console(file, **settings):
     """The rich console every text report and progress bar is drawn with: strings are data,
     never markup or emoji codes (style with ``style=``), and their control characters are
     shown (:func:`tweenkit.report.escape.terminal`). ``settings`` override the defaults:
@@ -140,7 +140,7 @@ def inspect_text(info: dict) -> str:
     from rich.table import Table
 
     buf = io.StringIO()
-    console = _console(buf)
+    console = text_console(buf)
     console.print(f"{info['file']} ({info['format']}): {len(info['nodes'])} nodes, "
                   f"{len(info['animations'])} animation(s)")
     for a in info["animations"]:

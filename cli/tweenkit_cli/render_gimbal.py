@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import io
 
-from .render import _console, CsvWriter, emit, one_line, records_json  # noqa: F401  (emit: for gimbal_cmd)
+from .render import CsvWriter, emit, one_line, records_json, text_console  # noqa: F401  (emit: for gimbal_cmd)
 
 #: The CSV columns, in order (stable; documented in the README).
 CSV_COLUMNS = ("file", "animation", "node", "order", "min_margin_deg", "worst_time", "flagged",
@@ -104,7 +104,7 @@ def gimbal_text(results, threshold: float) -> str:
     channels = len({(str(p), f.animation_index, f.where) for p, f in rows})
     orders = sorted({f.order for _, f in rows}, key="XYZ XZY YXZ YZX ZXY ZYX".split().index)
     buf = io.StringIO()
-    con = _console(buf, soft_wrap=False, width=120, force_terminal=False)
+    con = text_console(buf, soft_wrap=False, width=120, force_terminal=False)
     head = f"gimbal: {readable} file(s), {channels} rotation channel(s)"
     if len(orders) == 1:
         head += f" in {orders[0]}: {len(flagged)} flagged"

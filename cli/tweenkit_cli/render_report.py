@@ -9,7 +9,7 @@ from pathlib import Path
 from tweenkit.measurement.ranking import worst_first
 from tweenkit.report.escape import command_data, command_property, markdown, xml
 
-from .render import _console, CsvWriter, records_json
+from .render import CsvWriter, text_console, records_json
 
 CHANNEL_COLUMNS = ("animation", "node", "node_index", "path", "keys_in", "keys_out", "max_angle_deg",
                    "mean_angle_deg", "rms_angle_deg", "worst_time", "max_distance", "distance_time",
@@ -116,7 +116,7 @@ def report_text(data: dict, top: int = 20) -> str:
     from rich.table import Table
 
     buf = io.StringIO()
-    con = _console(buf)
+    con = text_console(buf)
     s = data["summary"]
     con.print(f"{data['candidate']} against {data['reference']}: {s['channels']} channel(s); "
               f"max angle {_deg(s['max_angle_deg'])}"
@@ -223,7 +223,7 @@ def check_text(results, summary, rules=None, verbose=False) -> str:
     """One line per file, then its errors and warnings (and with ``verbose`` its infos, which are
     otherwise only counted), then the totals. The machine formats always carry every finding."""
     buf = io.StringIO()
-    con = _console(buf)
+    con = text_console(buf)
     mark = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}
     hidden = 0
     for r in results:

@@ -147,15 +147,15 @@ def progress_bars(quiet: bool, *, items: int = 2):
         TimeRemainingColumn,
     )
 
-    from .render import _console
+    from .render import text_console
 
-    console = _console(sys.stderr, soft_wrap=False)
+    console = text_console(sys.stderr, soft_wrap=False)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=console, transient=True) as bar:
         yield BatchProgress(bar)
 
 
-def _finished_line(command: str, files: int, stats, shown: bool) -> None:
+def finished_line(command: str, files: int, stats, shown: bool) -> None:
     """``check: 44 file(s) in 5.0 s on 2 worker processes`` on stderr, after a progress bar was shown."""
     if shown:
         messages([f"{command}: {stats.describe(files, 'file')}"])
@@ -285,7 +285,7 @@ def check(
             error(r.error)
     if done.page is not None:
         messages([f"check: wrote {html}"])
-    _finished_line("check", len(files), runner.stats, bars.enabled)
+    finished_line("check", len(files), runner.stats, bars.enabled)
     emit(CHECK_FORMATS[format.value](done.results, done.summary, flagged_rules(describe_rules(opts.rules())),
                                     verbose=verbose), output)
     messages([f"note: {n}" for n in done.notes])

@@ -141,10 +141,10 @@ def test_console_reads_no_markup_and_shows_controls():
 
     from rich.table import Table
 
-    from tweenkit_cli.render import _console
+    from tweenkit_cli.render import text_console
 
     buf = io.StringIO()
-    con = _console(buf)
+    con = text_console(buf)
     con.print(HOSTILE + " :smile:")
     table = Table()
     table.add_column("node")

@@ -30,7 +30,8 @@ ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 #: the rest.
 SINGULAR_MARGIN = 1e-7
 
-_AXIS = {"X": 0, "Y": 1, "Z": 2}
+#: Axis name to its index in a vector (and in a quaternion's x, y, z).
+AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 
 
 def check_order(order: str) -> str:
@@ -41,8 +42,10 @@ def check_order(order: str) -> str:
     return o
 
 
-def _ijk(order: str) -> tuple[int, int, int, float]:
-    i, j, k = (_AXIS[c] for c in check_order(order))
+def order_axes(order: str) -> tuple[int, int, int, float]:
+    """``(i, j, k, parity)`` of ``order``: the indices of its first, middle and last axis, and
+    +1.0 for the cyclic orders (XYZ, YZX, ZXY), −1.0 for the others (the sign in the matrix terms)."""
+    i, j, k = (AXIS_INDEX[c] for c in check_order(order))
     parity = 1.0 if (j - i) % 3 == 1 else -1.0  # +1 for the cyclic orders XYZ, YZX, ZXY
     return i, j, k, parity
 
@@ -60,7 +63,7 @@ def to_quat(angles, order: str = "XYZ") -> np.ndarray:
     if ang.ndim == 0 or ang.shape[-1] != 3:
         raise ValueError(f"Expected `angles` to have shape (..., 3), got {ang.shape}.")
     o = check_order(order)
-    qa, qb, qc = (_axis_quat(_AXIS[ax], ang[..., n]) for n, ax in enumerate(o))
+    qa, qb, qc = (_axis_quat(AXIS_INDEX[ax], ang[..., n]) for n, ax in enumerate(o))
     return Q.mul(qc, Q.mul(qb, qa))
 
 
@@ -68,12 +71,12 @@ def middle_angle(m: np.ndarray, order: str = "XYZ") -> np.ndarray:
     """The middle angle ``b`` (radians, in ``[-π/2, π/2]``) of the principal solution of rotation
     matrices ``(..., 3, 3)`` in ``order``: ``from_matrix(m, order)[..., 1]``, the same bits, for
     a fraction of the work (the margin to lock needs nothing else)."""
-    i, j, k, e = _ijk(order)
+    i, j, k, e = order_axes(order)
     return np.arctan2(-e * m[..., k, i], np.hypot(m[..., i, i], m[..., j, i]))
 
 
 def _from_matrix(m: np.ndarray, order: str, last_hint: np.ndarray | None = None):
-    i, j, k, e = _ijk(order)
+    i, j, k, e = order_axes(order)
     # The same expressions as middle_angle, so both give the same bits.
     cos_b = np.hypot(m[..., i, i], m[..., j, i])
     b = np.arctan2(-e * m[..., k, i], cos_b)
@@ -203,11 +206,11 @@ def pack_xyz(angles, order: str) -> np.ndarray:
     ang = np.asarray(angles, dtype=np.float64)
     out = np.empty_like(ang)
     for n, ax in enumerate(check_order(order)):
-        out[..., _AXIS[ax]] = ang[..., n]
+        out[..., AXIS_INDEX[ax]] = ang[..., n]
     return out
 
 
 def unpack_xyz(xyz, order: str) -> np.ndarray:
     """Reorder X, Y, Z components into ``order``'s sequence (inverse of :func:`pack_xyz`)."""
     v = np.asarray(xyz, dtype=np.float64)
-    return np.stack([v[..., _AXIS[ax]] for ax in check_order(order)], axis=-1)
+    return np.stack([v[..., AXIS_INDEX[ax]] for ax in check_order(order)], axis=-1)

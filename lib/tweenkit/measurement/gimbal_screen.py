@@ -184,7 +184,7 @@ def _near_max(x: np.ndarray) -> np.ndarray:
 
 def lock_entry(m: Entries, order: str) -> np.ndarray:
     """``|m_ki| = |sin b|`` (order ``ijk``, middle angle ``b``): a monotone stand-in for ``|b|``."""
-    i, _, k, _ = E._ijk(order)
+    i, _, k, _ = E.order_axes(order)
     return np.abs(m[k, i])
 
 
@@ -209,7 +209,7 @@ def flip_samples(m: Entries, order: str, partner: np.ndarray) -> np.ndarray:
     0 (:data:`TALL`). Samples within :data:`SLACK` of lock (where the first angle is read
     from another matrix) are always kept, with their neighbours.
     """
-    i, j, k, _ = E._ijk(order)
+    i, j, k, _ = E.order_axes(order)
     ca, sa, cc, sc, y = (m[rc] for rc in ((k, k), (k, j), (i, i), (j, i), (k, i)))
     ay = np.abs(y)
     tall, near = ay > TALL, ay > 1.0 - SLACK
@@ -278,7 +278,7 @@ def euler_samples(curve: Curve, order: str, keys: tuple) -> np.ndarray:
     half *= s
     half += g[:3]
     half *= 0.5
-    axes = [E._AXIS[c] for c in order]
+    axes = [E.AXIS_INDEX[c] for c in order]
     qe = _axis_planes(axes[0], half[0])
     for n in (1, 2):
         qe = _mul_planes(_axis_planes(axes[n], half[n]), qe)
