@@ -97,7 +97,9 @@ def record(dest: Path, shared: Path, k: str) -> None:
     from tweenkit_cli.app import main
 
     dest.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.gettempdir()) / "tk-diff-work"   # the same path on both sides: reports name it
+    # The same path on both sides (reports name it), and one per --work folder, so that two runs
+    # at once (other checkouts) do not clear each other's cases.
+    work = dest.parent / "tk-diff-work"
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir()
     results = {}
