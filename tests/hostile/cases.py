@@ -39,7 +39,7 @@ def all_cases() -> list[Case]:
     """Every case of every ``*_cases`` module in this package, in module then list order."""
     out: list[Case] = []
     for info in sorted(pkgutil.iter_modules([str(Path(__file__).parent)]), key=lambda m: m.name):
-        if info.name.endswith("_cases"):
+        if info.name.endswith("_cases") and not info.name.startswith("test_"):  # not the runner itself
             out.extend(importlib.import_module(f"{__package__}.{info.name}").CASES)
     names = [c.name for c in out]
     dupes = {n for n in names if names.count(n) > 1}

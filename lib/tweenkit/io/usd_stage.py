@@ -1,5 +1,6 @@
 """Opening a USD stage as hostile input: only regular files reach pxr (the root layer, and the
-local sublayers, references and payloads it names), USD's own diagnostics are captured into
+local sublayers, references and payloads it names; a binary one only after a bounded child
+process read it, :mod:`tweenkit.io.usd_guard`), USD's own diagnostics are captured into
 one message, and the time-code rate is resolved and checked (finite, positive, never merging
 two samples into one time). :class:`UsdDocument` is what a read keeps of the stage.
 :mod:`tweenkit.io.usd_read` builds the scene from it.
@@ -19,6 +20,7 @@ from tweenkit.errors import InputError
 from tweenkit.extras import missing
 from tweenkit.io.resources import check_input, kind_of
 from tweenkit.io.usd_diagnostics import captured, one_line
+from tweenkit.io.usd_guard import preflight
 
 #: Default timeCodesPerSecond when no layer says otherwise (USD's fallback).
 FALLBACK_TCPS = 24.0
@@ -302,6 +304,7 @@ def _check_dependencies(pxr, root, path: Path) -> list:
                 raise InputError(path, where, f"layer {layer.identifier} refers to {asset} ({full}), which {why}")
             if not os.path.isfile(full):
                 continue  # missing: composition reports it (and read() refuses it)
+            preflight(full, path)  # a binary layer is read in a bounded child first
             try:
                 dep = Sdf.Layer.FindOrOpen(full)
             except Tf.ErrorException:
@@ -325,6 +328,7 @@ def open_stage(path: Path, diag=None):
         return f"{prefix}{first}" if first else ""
 
     check_input(path)
+    preflight(path)  # a binary layer (crate, usdz) is read in a bounded child first
     try:
         root = Sdf.Layer.FindOrOpen(str(path))
     except Tf.ErrorException as exc:
