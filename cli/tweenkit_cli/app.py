@@ -256,12 +256,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     command returns; an error, SIGINT, SIGTERM or SIGHUP removes every temporary
     and leaves earlier files as they were (exit 130, 143, 129 for the signals).
     """
-    from tweenkit.errors import TweenkitError
+    from tweenkit.errors import TweenkitError, inputs
     from tweenkit.io.files import transaction
 
     from .render import error, one_line, set_quiet
 
     set_quiet(False)  # --quiet lasts one run (tests call main() again in one process)
+    inputs(reset=True)  # so do the inputs an out-of-memory names
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     debug = os.environ.get("TWEENKIT_DEBUG", "") not in ("", "0")
     head = args[: args.index("--")] if "--" in args else args
@@ -297,7 +298,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         error(exc)
         return exits.USAGE
     except MemoryError:
-        error("out of memory")
+        files = ", ".join(inputs()) or "tweenkit"
+        error(f"{files}: out of memory (the work on this input does not fit in this machine's memory; "
+              "--max-samples lower than the default refuses such work before it starts)")
         return exits.USAGE
     except Exception as exc:  # noqa: BLE001 - a bug, not a bad input: one line, never a bare traceback
         if debug:

@@ -6,6 +6,7 @@ one-line message a user sees.
 """
 from __future__ import annotations
 
+from contextvars import ContextVar
 from os import PathLike
 
 
@@ -41,3 +42,23 @@ class OutputError(TweenkitError):
 
 class MissingDependencyError(TweenkitError):
     """An optional module is needed for this job and is not installed."""
+
+
+#: The input files the current work has opened, in order (see :func:`reading`).
+_inputs: ContextVar[tuple] = ContextVar("tweenkit_inputs", default=())
+
+
+def reading(path) -> None:
+    """Record that the current work reads ``path``, so that running out of memory, which
+    can strike anywhere, is still reported against the files involved (:func:`inputs`)."""
+    names = _inputs.get()
+    if str(path) not in names:
+        _inputs.set(names + (str(path),))
+
+
+def inputs(reset: bool = False) -> tuple:
+    """The files :func:`reading` recorded in this context (and forget them when ``reset``)."""
+    names = _inputs.get()
+    if reset:
+        _inputs.set(())
+    return names

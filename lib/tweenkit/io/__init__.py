@@ -10,7 +10,7 @@ import os
 import sys
 from pathlib import Path
 
-from tweenkit.errors import InputError, UsageError
+from tweenkit.errors import InputError, UsageError, reading
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -37,6 +37,7 @@ def load(path, *, uri_root=None, base_dir=None):
     if base_dir is not None:
         raise UsageError(f"{path}: base_dir is for a GLTF2; a file's URIs resolve beside it (see uri_root)")
     p = Path(path)
+    reading(p)  # an out-of-memory anywhere in the work names it
     suffix = p.suffix.lower()
     if suffix in GLTF_SUFFIXES:
         if not p.exists():
