@@ -63,6 +63,15 @@ def _section_huge(data: bytearray):
     struct.pack_into("<q", data, entry + 24, 1 << 40)
 
 
+def _spec_count(data: bytearray):
+    """The SPECS section's spec count raised by 0x30 << 16 (3 million specs in 76 bytes): the
+    table of contents still fits, and usd-core allocates past 512 MB for a 1264-byte file."""
+    _, sections = toc(bytes(data))
+    start = sections["SPECS"][0]
+    (count,) = struct.unpack_from("<Q", data, start)
+    struct.pack_into("<Q", data, start, count | (0x30 << 16))
+
+
 def _value_byte(data: bytearray):
     """The first byte of value data (right after the 88-byte bootstrap) set to 0x30: usd-core
     dies of SIGSEGV / SIGABRT reading the values."""
@@ -86,6 +95,11 @@ def build_toc(folder):
 def build_section(folder):
     mutated(folder, "bad.usdc", _section_huge)
     return ["resample", "bad.usdc", "-o", "out.usda", "--fps", "24"]
+
+
+def build_spec_count(folder):
+    mutated(folder, "bad.usdc", _spec_count)
+    return ["gimbal", "bad.usdc"]
 
 
 def build_crash(folder):
@@ -158,6 +172,7 @@ def wrote(name):
 CASES = [
     Case("usdc_toc_moved", build_toc, 2, check=unchanged("bad.usdc"), says="table of contents"),
     Case("usdc_section_terabyte", build_section, 2, check=unchanged("bad.usdc"), says="SPECS"),
+    Case("usdc_spec_count_gigabytes", build_spec_count, 2, check=unchanged("bad.usdc"), says="of memory"),
     Case("usdc_reader_crash", build_crash, 2, check=unchanged("bad.usdc"), says="bad.usdc: USD cannot read it"),
     Case("usdc_crash_as_sublayer", build_crash_sublayer, 2, check=unchanged("bad.usdc", "root.usda"),
          says="root.usda: USD cannot read layer"),
