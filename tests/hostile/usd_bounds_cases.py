@@ -57,10 +57,17 @@ def _toc_moved(data: bytearray):
 
 
 def _section_huge(data: bytearray):
-    """The SPECS section claims a terabyte."""
+    """The SPECS section claims a terabyte (usd-core uses the size only for madvise)."""
     _, sections = toc(bytes(data))
     entry = sections["SPECS"][2]
     struct.pack_into("<q", data, entry + 24, 1 << 40)
+
+
+def _section_outside(data: bytearray):
+    """The SPECS section starts a terabyte into a 1264-byte file."""
+    _, sections = toc(bytes(data))
+    entry = sections["SPECS"][2]
+    struct.pack_into("<q", data, entry + 16, 1 << 40)
 
 
 def _spec_count(data: bytearray):
@@ -93,8 +100,13 @@ def build_toc(folder):
 
 
 def build_section(folder):
-    mutated(folder, "bad.usdc", _section_huge)
+    mutated(folder, "bad.usdc", _section_outside)
     return ["resample", "bad.usdc", "-o", "out.usda", "--fps", "24"]
+
+
+def build_section_size(folder):
+    mutated(folder, "big.usdc", _section_huge)
+    return ["resample", "big.usdc", "-o", "out.usda", "--fps", "24"]
 
 
 def build_spec_count(folder):
@@ -171,7 +183,8 @@ def wrote(name):
 
 CASES = [
     Case("usdc_toc_moved", build_toc, 2, check=unchanged("bad.usdc"), says="table of contents"),
-    Case("usdc_section_terabyte", build_section, 2, check=unchanged("bad.usdc"), says="SPECS"),
+    Case("usdc_section_outside", build_section, 2, check=unchanged("bad.usdc"), says="'SPECS' starts at"),
+    Case("usdc_section_size_terabyte_reads", build_section_size, 0, check=wrote("out.usda")),
     Case("usdc_spec_count_gigabytes", build_spec_count, 2, check=unchanged("bad.usdc"), says="of memory"),
     Case("usdc_reader_crash", build_crash, 2, check=unchanged("bad.usdc"), says="bad.usdc: USD cannot read it"),
     Case("usdc_crash_as_sublayer", build_crash_sublayer, 2, check=unchanged("bad.usdc", "root.usda"),

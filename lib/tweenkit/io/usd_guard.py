@@ -78,8 +78,9 @@ def crate_problem(f, size: int) -> str | None:
 
     The bootstrap is 88 bytes: magic (8), version (8), the table of contents' offset (int64),
     reserved. The table is a section count (uint64), then per section a 16-byte name and the
-    section's start and size (int64). Every one must lie inside the file: a size the file
-    cannot hold is what makes the reader allocate gigabytes."""
+    section's start and size (int64). Every section must start inside the file. A size past
+    its end is left to the bounded read: usd-core reads such a file (it uses the size only to
+    advise the kernel, and says so), and a size that does make it allocate is stopped there."""
     f.seek(0)
     head = f.read(88)
     if len(head) < 88:
@@ -95,9 +96,8 @@ def crate_problem(f, size: int) -> str | None:
     for k in range(count):
         name, start, length = struct.unpack_from("<16sqq", table, 32 * k)
         label = name.split(b"\0", 1)[0].decode("ascii", "replace")
-        if start < 0 or length < 0 or start + length > size:
-            return (f"its section {label!r} claims bytes {start}–{start + length}, outside the "
-                    f"file's {size} bytes")
+        if not 88 <= start < size:
+            return f"its section {label!r} starts at offset {start}, outside the file's {size} bytes"
     return None
 
 

@@ -150,17 +150,42 @@ def _op_value(pxr, value, op_type, attr, code, file) -> np.ndarray:
     return arr
 
 
+#: Gf value class name -> the Vt array class whose numpy view is a stack of such values
+#: (quaternions convert as x, y, z, w: Gf stores the imaginary part first).
+_VT_ARRAYS = {"float": "FloatArray", "Vec3f": "Vec3fArray", "Vec3d": "Vec3dArray", "Vec3h": "Vec3hArray",
+              "Quatf": "QuatfArray", "Quatd": "QuatdArray", "Quath": "QuathArray", "Matrix4d": "Matrix4dArray"}
+
+
 def _op_samples(pxr, op, op_type, file):
     """(codes, values) of an op: its time samples, or its single resolved value."""
     attr = op.GetAttr()
     codes = list(attr.GetTimeSamples())
     if codes:
-        vals = [_op_value(pxr, attr.Get(c), op_type, attr, c, file) for c in codes]
-        return np.asarray(codes, dtype=np.float64), np.stack(vals), True
+        query = pxr.Usd.AttributeQuery(attr)  # resolves where the value comes from once, not per sample
+        raw = [query.Get(c) for c in codes]
+        return np.asarray(codes, dtype=np.float64), _op_values(pxr, raw, op_type, attr, codes, file), True
     value = attr.Get(pxr.Usd.TimeCode.Default())
     if value is None:
         raise InputError(file, str(attr.GetPath()), "xformOp has no value (neither a default nor time samples)")
     return np.zeros(1), _op_value(pxr, value, op_type, attr, 0.0, file)[None], False
+
+
+def _op_values(pxr, raw: list, op_type, attr, codes, file) -> np.ndarray:
+    """Samples ``raw`` (as USD returns them) -> ``(K, ...)`` float64 op values, converted in
+    one step when every sample is a value of one Gf type of the op's shape, all finite;
+    otherwise sample by sample, which names the first one that is not (:func:`_op_value`)."""
+    shape, _ = _op_shape(op_type)
+    kinds = {type(v) for v in raw}
+    name = kinds.pop().__name__ if len(kinds) == 1 else None
+    arr = None
+    if name in _VT_ARRAYS:
+        try:
+            arr = np.array(getattr(pxr.Vt, _VT_ARRAYS[name])(raw), dtype=np.float64)
+        except (TypeError, ValueError, pxr.Tf.ErrorException):
+            arr = None
+    if arr is None or arr.shape[1:] != shape or not np.all(np.isfinite(arr)):
+        return np.stack([_op_value(pxr, v, op_type, attr, c, file) for c, v in zip(codes, raw)])
+    return arr.transpose(0, 2, 1) if op_type == "transform" else arr  # row-vector GfMatrix4d -> column
 
 
 def _rotation_values(op_type: str, raw: np.ndarray, attr, codes, file) -> np.ndarray:

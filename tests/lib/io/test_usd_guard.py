@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("pxr")
 
-from hostile.usd_bounds_cases import _section_huge, _toc_moved, _value_byte, mutated, small_crate  # noqa: E402
+from hostile.usd_bounds_cases import _section_huge, _section_outside, _toc_moved, _value_byte, mutated, small_crate  # noqa: E402
 from tweenkit.errors import InputError  # noqa: E402
 from tweenkit.io import usd_guard as G  # noqa: E402
 
@@ -33,12 +33,19 @@ def test_text_layers_are_not_guarded(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("change, says", [(_toc_moved, "table of contents declares"),
-                                          (_section_huge, "section 'SPECS' claims bytes")])
+                                          (_section_outside, "section 'SPECS' starts at offset")])
 def test_the_table_of_contents_must_fit_the_file(tmp_path, change, says):
     path = mutated(tmp_path, "bad.usdc", change)
     with pytest.raises(InputError) as e:
         G.preflight(path)
     assert says in str(e.value) and str(path) in str(e.value)
+
+
+def test_a_section_size_past_the_end_is_left_to_the_bounded_read(tmp_path):
+    path = mutated(tmp_path, "big.usdc", _section_huge)
+    with open(path, "rb") as f:
+        assert G.crate_problem(f, path.stat().st_size) is None
+    G.preflight(path)  # usd-core reads it (the size only feeds madvise)
 
 
 def test_a_short_or_misplaced_table_is_refused(tmp_path):
