@@ -20,6 +20,11 @@ SCALE_FLOOR = 1e-6
 GREEDY_MARGIN = 1e-3
 #: Segments with fewer dense samples inside also check their midpoint during the search.
 MIDPOINT_BELOW = 32
+#: Midpoints of segments spanning up to this many candidate intervals have their reference
+#: evaluated for every segment at once, on first use (a greedy search tests each candidate
+#: with its next few: one evaluation per test cost ~1 ms on a USD op stack, 17 minutes for
+#: a million keys); longer segments evaluate their midpoint alone.
+MIDPOINT_SPANS = 4
 
 
 # --------------------------------------------------------------------------- maths per path
@@ -184,6 +189,7 @@ class ChannelSearch:
         self.max_error, self.error_time = 0.0, None
         self._cache: dict = {}
         self._cm = None
+        self._mids: dict = {}  # span -> (candidate times, reference at their midpoints)
         self._ver = None
         self._ver_extra = None
         self.pos = None   # where each candidate time falls in ``st`` (during a search)
@@ -252,6 +258,17 @@ class ChannelSearch:
         self._cm = None
         self._set_samples(self.ct)
 
+    def _midpoint_ref(self, i: int, j: int, m: float) -> np.ndarray:
+        """The reference ``(1, C)`` at ``m``, the midpoint of candidates ``i`` and ``j`` (see
+        :data:`MIDPOINT_SPANS`; the cache is keyed by the candidates array it was made for)."""
+        k = j - i
+        if k > MIDPOINT_SPANS:
+            return self.ref_at(np.array([m]))
+        cached = self._mids.get(k)
+        if cached is None or cached[0] is not self.ct:
+            cached = self._mids[k] = (self.ct, self.ref_at(0.5 * (self.ct[:-k] + self.ct[k:])))
+        return cached[1][i:i + 1]
+
     def _target(self) -> float:
         return self.bound * (1.0 - GREEDY_MARGIN)
 
@@ -266,7 +283,7 @@ class ChannelSearch:
         if b - a < MIDPOINT_BELOW:
             m = 0.5 * (t0 + t1)
             ts = np.append(ts, m)
-            ref = np.concatenate([ref, self.ref_at(np.array([m]))])
+            ref = np.concatenate([ref, self._midpoint_ref(i, j, m)])
         s = (ts - t0) / (t1 - t0)
         if self.rotation and not self.step:
             if abs(self.cv[i] @ self.cv[j]) < MIN_CHORD_COS:
