@@ -22,12 +22,19 @@ Bounds, per guarded layer: memory ``BASE_MEMORY + MEMORY_PER_BYTE × (file size)
 :data:`MEMORY_ENV` replaces the memory bound (MiB) for files that legitimately expand more.
 
 Cost: one child per binary root (or binary dependency of a text root) per process, ~0.3 s to
-start (importing pxr) plus the time to read the layer once more. Text layers (``.usda``) are
-not guarded: the text parser allocates in proportion to the text it has read.
+start (importing pxr) plus the time to read the layer once more.
+
+Text layers (``.usda``) get no child: the text parser allocates in proportion to the text it
+has read. But it recurses on nesting, and usd-core bounds no depth: 20,000 nested ``def``
+blocks crash it (SIGSEGV), and a value in 200,000 parentheses ran for 20 minutes and took
+the machine's memory. So :func:`text_problem` measures the deepest nesting of ``(``, ``[``
+and ``{`` outside strings, asset paths and comments first (one numpy pass) and refuses a
+layer nested deeper than :data:`MAX_TEXT_DEPTH`, which no exporter writes.
 """
 from __future__ import annotations
 
 import os
+import re
 import signal
 import struct
 import subprocess
@@ -53,6 +60,15 @@ MAX_CRATE_SECTIONS = 64
 #: Exit codes of the child (anything else, or a signal, is a crash).
 _OK, _USD_ERROR, _NO_LAYER, _OUT_OF_MEMORY = 0, 3, 4, 9
 
+#: Deepest nesting of (, [ and { a text layer may have (prims, dictionaries, arrays, metadata).
+MAX_TEXT_DEPTH = 1000
+#: What the nesting scan skips: strings (triple-quoted too), asset paths, comments.
+_NOT_SYNTAX = re.compile(rb'"""(?:[^"\\]|\\.|"(?!""))*"""'
+                         rb"|'''(?:[^'\\]|\\.|'(?!''))*'''"
+                         rb'|"(?:[^"\\\n]|\\.)*"'
+                         rb"|'(?:[^'\\\n]|\\.)*'"
+                         rb"|@@@.*?@@@|@[^@\n]*@|#[^\n]*", re.S)
+
 #: Layers already read by a child in this process: (real path, size, mtime_ns).
 _guarded: set = set()
 
@@ -70,6 +86,28 @@ def binary_kind(path) -> str | None:
     if head.startswith(ZIP_MAGIC):
         return "usdz"
     return None
+
+
+def text_problem(data: bytes) -> str | None:
+    """Why the text layer ``data`` is refused, or None: nesting of ``(``, ``[``, ``{`` deeper
+    than :data:`MAX_TEXT_DEPTH` outside strings, asset paths and comments (with the line)."""
+    import numpy as np
+
+    if data.count(b"(") + data.count(b"[") + data.count(b"{") <= MAX_TEXT_DEPTH:
+        return None   # cannot nest that deep: the common case costs three counts
+    code = np.frombuffer(_NOT_SYNTAX.sub(lambda m: b" " * len(m.group(0)), data), dtype=np.uint8)
+    step = np.zeros(256, np.int8)
+    step[list(b"([{")], step[list(b")]}")] = 1, -1
+    steps = step[code]
+    where = np.flatnonzero(steps)
+    depth = np.cumsum(steps[where], dtype=np.int64)
+    deepest = int(depth.max(initial=0))
+    if deepest <= MAX_TEXT_DEPTH:
+        return None
+    at = int(where[np.argmax(depth > MAX_TEXT_DEPTH)])
+    line = data.count(b"\n", 0, at) + 1
+    return (f"line {line}: brackets nest {deepest:,} deep, more than {MAX_TEXT_DEPTH:,} "
+            "(USD's text parser recurses on nesting and crashes on such a file)")
 
 
 def crate_problem(f, size: int) -> str | None:
@@ -169,9 +207,10 @@ def preflight(path, file=None) -> None:
     layer that cannot be read within its bounds; a text layer returns at once, and so does a
     layer already guarded in this process (same size and modification time)."""
     kind = binary_kind(path)
-    if kind is None:
-        return
     file = path if file is None else file
+    if kind is None:
+        _check_text(path, file)
+        return
     try:
         st = os.stat(path)
         key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
@@ -187,6 +226,25 @@ def preflight(path, file=None) -> None:
             raise InputError(file, "", f"not a readable USD crate file: {problem}" if label == "it"
                              else f"{label} is not a readable USD crate file: {problem}")
     _run_child(path, file, st.st_size, label)
+    _guarded.add(key)
+
+
+def _check_text(path, file) -> None:
+    """:func:`text_problem` on a text layer (once per process, as a child reads a binary one);
+    an InputError naming ``file`` when it is refused."""
+    try:
+        st = os.stat(path)
+        key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
+        if key in _guarded:
+            return
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return  # the regular reader reports it
+    problem = text_problem(data)
+    if problem:
+        label = "" if str(path) == str(file) else f"layer {path}: "
+        raise InputError(file, "", f"{label}not read as USD text: {problem}")
     _guarded.add(key)
 
 

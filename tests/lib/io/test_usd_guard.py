@@ -86,3 +86,25 @@ def test_budgets_scale_with_the_file(monkeypatch):
     assert G.time_budget(10_000_000) == G.BASE_SECONDS + 20.0
     monkeypatch.setenv(G.MEMORY_ENV, "4096")
     assert G.memory_budget(0) == 4096 << 20
+
+
+def test_text_nesting_counts_brackets_outside_strings_assets_and_comments():
+    shallow = G.MAX_TEXT_DEPTH // 2
+    hidden = (b'#usda 1.0\n(\n    doc = """' + b"(" * 5000 + b'"""\n    string s = "' + b"[" * 5000 + b'"\n'
+              b"    asset a = @" + b"{" * 5000 + b"@\n)\n# " + b"(" * 5000 + b"\n")
+    assert G.text_problem(hidden) is None
+    assert G.text_problem(b"(" * shallow + b")" * shallow) is None
+    deep = b'#usda 1.0\n"(("\n' + b"[" * (G.MAX_TEXT_DEPTH + 1) + b"]" * (G.MAX_TEXT_DEPTH + 1)
+    problem = G.text_problem(deep)
+    assert problem is not None and problem.startswith("line 3: brackets nest 1,001 deep")
+    # a closer inside a string does not hide nesting either
+    assert G.text_problem(b'")))"' + b"{" * (G.MAX_TEXT_DEPTH + 5)) is not None
+
+
+def test_a_deeply_nested_text_layer_is_refused_naming_the_file(tmp_path):
+    from hostile.usd_text_cases import nested_defs
+
+    path = tmp_path / "deep.usda"
+    path.write_bytes(nested_defs(G.MAX_TEXT_DEPTH + 10))
+    with pytest.raises(InputError, match=r"deep\.usda: not read as USD text: line \d+: brackets nest 1,01"):
+        G.preflight(path)
