@@ -252,12 +252,12 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     The error boundary: library errors and usage errors become one line on
     stderr and exit code 2, with no traceback. Everything a command writes is one
-    transaction (:func:`tweenkit.io.files.transaction`): it lands only when the
+    transaction (:func:`tweenkit.io.files.atomic.transaction`): it lands only when the
     command returns; an error, SIGINT, SIGTERM or SIGHUP removes every temporary
     and leaves earlier files as they were (exit 130, 143, 129 for the signals).
     """
     from tweenkit.errors import TweenkitError, inputs
-    from tweenkit.io.files import transaction
+    from tweenkit.io.files.atomic import transaction
 
     from tweenkit.report.escape import terminal
 

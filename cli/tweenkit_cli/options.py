@@ -62,7 +62,7 @@ def output_target(input, output, in_place: bool):
 
 def uri_root_option():
     """``--uri-root DIR``: sets ``$TWEENKIT_URI_ROOT`` for this run (``main`` restores it), which
-    the reader and the local worker processes of a batch take (:mod:`tweenkit.io.resources`)."""
+    the reader and the local worker processes of a batch take (:mod:`tweenkit.io.files.resources`)."""
     import typer
 
     return typer.Option(None, "--uri-root", metavar="DIR", show_default=False, callback=_set_uri_root,
@@ -77,7 +77,7 @@ def _set_uri_root(value):
     from pathlib import Path
 
     from tweenkit import UsageError
-    from tweenkit.io.resources import URI_ROOT_ENV
+    from tweenkit.io.files.resources import URI_ROOT_ENV
 
     if not Path(value).is_dir():
         raise UsageError(f"--uri-root {value}: not a folder")

@@ -54,7 +54,7 @@ def emit(text: str, output: Path | None) -> None:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
         sys.stdout.flush()
         return
-    from tweenkit.io.files import write_atomically
+    from tweenkit.io.files.atomic import write_atomically
 
     write_atomically([(output, text.encode("utf-8"))])
 

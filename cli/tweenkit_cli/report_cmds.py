@@ -69,7 +69,7 @@ def check_html_target(html: Path | None, *outputs: Path | None) -> None:
     """Fail before the work when the --html folder does not exist, or when --html and the
     command's other ``outputs`` name one file (the output guard, run early: no page is
     announced that will not land)."""
-    from tweenkit.io.files import guard_targets
+    from tweenkit.io.files.atomic import guard_targets
 
     guard_targets([*outputs, html])
     if html is None:

@@ -204,7 +204,7 @@ import os, signal, sys
 # The default disposition, whatever this test run inherited: `nohup` ignores SIGHUP and a
 # background job of a non-interactive shell ignores SIGINT, and the CLI leaves ignored signals alone.
 signal.signal(signal.{sig}, signal.SIG_DFL)
-from tweenkit.io import files
+from tweenkit.io.files import atomic as files
 real = files._write_pieces
 def write_then_signal(fh, pieces):
     half = len(pieces) // 2

@@ -1,6 +1,6 @@
 """No output of a command replaces a file it reads, and no two outputs of one command are one file.
 
-The guard is ``tweenkit.io.files.Transaction.stage``: every output path of every command
+The guard is ``tweenkit.io.files.atomic.Transaction.stage``: every output path of every command
 (``-o``, ``--report``, ``--html``, ``--plot``, the ``.bin`` beside a ``.gltf``) passes it, and
 every file a command opens is registered as read (``resources.open_regular``, the USD
 reader's layers). Each case checks that the inputs keep their bytes and that no output

@@ -2,7 +2,7 @@
 
 20,000 nested ``def`` blocks crash usd-core's text parser (SIGSEGV, no message), and a value in
 200,000 parentheses ran for 20 minutes and took the machine's memory (the parser recurses on
-nesting). ``tweenkit.io.usd_guard.text_problem`` measures the nesting first.
+nesting). ``tweenkit.io.usd.guard.text_problem`` measures the nesting first.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Hostile USD values: root customData nested far deeper than any tool writes, and a clip
 variant set whose variants × prims is out of proportion to the file (each variant recomposes
-the stage). The one place: ``io/usd_clips.py`` (``_flat``, ``_check_proportion``)."""
+the stage). The one place: ``io/usd/clips.py`` (``_flat``, ``_check_proportion``)."""
 from __future__ import annotations
 
 from hostile.cases import Case

@@ -1,6 +1,6 @@
 """Hostile ``.usdz`` packages: members whose names lead out of the package (zip slip), symlink
 and duplicate entries, sizes past the end, met by every command that writes a ``.usdz``
-(``resample``, ``reduce``). The one place: ``io/usdz_package.py``."""
+(``resample``, ``reduce``). The one place: ``io/usd/package.py``."""
 from __future__ import annotations
 
 import io

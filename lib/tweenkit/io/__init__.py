@@ -24,7 +24,7 @@ def load(path, *, uri_root=None, base_dir=None):
     """Read a glTF or USD file, or a ``pygltflib.GLTF2``, into a Scene.
 
     ``uri_root``: the folder a glTF's buffer and image URIs may resolve into, for a
-    trusted tree; by default only the glTF's own folder (:mod:`tweenkit.io.resources`).
+    trusted tree; by default only the glTF's own folder (:mod:`tweenkit.io.files.resources`).
     ``base_dir``: for a GLTF2 only, the folder its file URIs are read from (see
     :func:`from_gltf2`).
     """
@@ -42,13 +42,13 @@ def load(path, *, uri_root=None, base_dir=None):
             raise InputError(p, "", "no such file")
         if p.is_dir():
             raise InputError(p, "", "is a folder, not a file")
-        from tweenkit.io.gltf_read import read
+        from tweenkit.io.gltf.read import read
 
         return read(p, uri_root=uri_root)
     if suffix in USD_SUFFIXES:
         if not p.exists():
             raise InputError(p, "", "no such file")
-        from tweenkit.io.usd_read import (
+        from tweenkit.io.usd.read import (
             read as read_usd,  # pxr is heavy: only when a USD file is read
         )
 
@@ -70,10 +70,10 @@ def output_format(path) -> str:
 def save(scene, path, *, overwrite_inputs: bool = False, **options):
     """Write a Scene to ``.glb``/``.gltf`` or ``.usd*``; returns a WriteResult."""
     if output_format(path) == "usd":
-        from tweenkit.io.usd_write import write as write_usd
+        from tweenkit.io.usd.write import write as write_usd
 
         return write_usd(scene, Path(path), overwrite_inputs=overwrite_inputs, **options)
-    from tweenkit.io.gltf_write import write
+    from tweenkit.io.gltf.write import write
 
     return write(scene, Path(path), overwrite_inputs=overwrite_inputs)
 
@@ -81,12 +81,12 @@ def save(scene, path, *, overwrite_inputs: bool = False, **options):
 def from_gltf2(gltf, *, base_dir=None, uri_root=None):
     """A Scene from a ``pygltflib.GLTF2`` (read, not changed): its JSON, its binary blob and
     its data-URI buffers. Buffers and images that name files are read from ``base_dir``
-    (inside it, or inside ``uri_root``: the rules of :mod:`tweenkit.io.resources`), and
+    (inside it, or inside ``uri_root``: the rules of :mod:`tweenkit.io.files.resources`), and
     refused with an :class:`InputError` when ``base_dir`` is None. The scene resamples
     and measures like one read from a file, and writes with :func:`save` or :func:`as_gltf2`."""
     if not _is_gltf2(gltf):
         raise UsageError(f"Expected a pygltflib.GLTF2, got {type(gltf).__name__}.")
-    from tweenkit.io.gltf_read import read_gltf2
+    from tweenkit.io.gltf.read import read_gltf2
 
     return read_gltf2(gltf, base_dir=base_dir, uri_root=uri_root)
 
@@ -94,6 +94,6 @@ def from_gltf2(gltf, *, base_dir=None, uri_root=None):
 def as_gltf2(scene):
     """A glTF scene as a ``pygltflib.GLTF2``: the very ``.glb`` :func:`save` would write
     (same JSON, same binary chunk as its ``binary_blob()``), in memory."""
-    from tweenkit.io.gltf_write import as_gltf2 as build_gltf2
+    from tweenkit.io.gltf.write import as_gltf2 as build_gltf2
 
     return build_gltf2(scene)

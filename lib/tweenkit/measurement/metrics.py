@@ -36,7 +36,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from tweenkit.budget import animation_where, check, curves, dense_count
-from tweenkit.io.draco import fallback_note
+from tweenkit.io.compression.draco import fallback_note
 from tweenkit.maths import quat as Q
 from tweenkit.measurement.matching import (
     match_animations,
@@ -300,7 +300,7 @@ def default_shell_distances(scene: Scene) -> dict[int, float]:
 
 def estimated_meshes(scene: Scene) -> int:
     """How many meshes of ``scene`` the measures so far took from POSITION min/max: Draco
-    meshes DracoPy was not there to decode (:mod:`tweenkit.io.draco`)."""
+    meshes DracoPy was not there to decode (:mod:`tweenkit.io.compression.draco`)."""
     return len(getattr(scene.document, "draco_estimated", ()))
 
 

@@ -26,9 +26,9 @@ from pathlib import Path
 
 from tweenkit.errors import InputError, LimitError, TweenkitError, UsageError
 from tweenkit.io import GLTF_SUFFIXES, load
-from tweenkit.io.draco import fallback_note
-from tweenkit.io.gltf_document import load_document
-from tweenkit.io.gltf_read import gc_paused
+from tweenkit.io.compression.draco import fallback_note
+from tweenkit.io.gltf.document import load_document
+from tweenkit.io.gltf.read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
 from tweenkit.measurement.ranking import severity_key
 from tweenkit.maths.euler import ORDERS
@@ -214,7 +214,7 @@ def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig 
     ``config`` overrides ``options.rules()`` (pass it when judging many files).
 
     The cyclic garbage collector is paused for the file (see
-    :func:`tweenkit.io.gltf_read.gc_paused`): a file's rules, resample and
+    :func:`tweenkit.io.gltf.read.gc_paused`): a file's rules, resample and
     measurement build ~10⁴ short-lived containers, and the collector walked the
     survivors ~50 times over the corpus (8-19 ms) for nothing to free.
     """

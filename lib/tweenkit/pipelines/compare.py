@@ -6,7 +6,7 @@ import fnmatch
 import time
 from dataclasses import dataclass, field
 
-from tweenkit.io.usd_read import every_clip
+from tweenkit.io.usd.read import every_clip
 from tweenkit.measurement.metrics import geometry_notes, measure
 from tweenkit.measurement.ranking import plot_channels_compare
 from tweenkit.parallel.batch import BatchStats

@@ -16,7 +16,7 @@ naming the JSON pointer or prim path, and nothing is written):
   way back. The glTF indices of nodes, joints, meshes, skins and animations,
   the unnamed nodes and the children lists are kept in customData too, so
   glTF -> USD -> glTF gives back the same nodes in the same order, the same
-  hierarchy and names (:mod:`tweenkit.io.gltf_order`).
+  hierarchy and names (:mod:`tweenkit.io.gltf.order`).
 * **Time.** timeCodesPerSecond is 24 (or ``fps``); a key at ``t`` seconds is the
   time code ``t * tcps``, a double (fractional when needed; codes within
   float32 rounding of four decimals are snapped, as in the USD writer), so
@@ -54,13 +54,13 @@ naming the JSON pointer or prim path, and nothing is written):
   joint. From USD, every Skeleton's joints become nodes, each skinned Mesh a
   skinned primitive (geomBindTransform baked into the points) and each
   SkelAnimation bound to (or marked for) a skeleton an animation.
-* **Several animations** (:mod:`tweenkit.io.usd_clips`): one USD stage has one
+* **Several animations** (:mod:`tweenkit.io.usd.clips`): one USD stage has one
   timeline, so two or more glTF animations become the variant set ``animation``
   on ``/Root``, one variant per clip (its xformOp samples and each Skeleton's
   ``skel:animationSource``), the first selected; every SkelAnimation prim is
   outside the variants. From USD, each variant of such a stage is one
   animation again, by its glTF name.
-* **Morph targets** (:mod:`tweenkit.io.usd_blendshapes`): a rigid mesh node with
+* **Morph targets** (:mod:`tweenkit.io.usd.blendshapes`): a rigid mesh node with
   targets is a ``SkelRoot`` holding a one-joint identity Skeleton the meshes are
   rigidly bound to; each target is a ``UsdSkel.BlendShape`` (offsets, normal
   offsets), the weights channels are SkelAnimation ``blendShapeWeights``. From
@@ -81,14 +81,14 @@ from pathlib import Path
 from tweenkit.budget import animation_where, check, curves
 from tweenkit.errors import InputError, OutputError, UsageError
 from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
-from tweenkit.io.files import WriteResult, guard_targets
-from tweenkit.io.gltf_from_usd import gltf_from_usd
-from tweenkit.io.gltf_write import write_document
-from tweenkit.io.usd_diagnostics import captured, tf_error_text
-from tweenkit.io.usd_from_gltf import stage_from_gltf
-from tweenkit.io.usd_read import every_clip
-from tweenkit.io.usd_stage import pxr_modules
-from tweenkit.io.usd_write import export_bytes, write_output
+from tweenkit.io.files.atomic import WriteResult, guard_targets
+from tweenkit.io.convert.gltf_from_usd import gltf_from_usd
+from tweenkit.io.gltf.write import write_document
+from tweenkit.io.usd.diagnostics import captured, tf_error_text
+from tweenkit.io.convert.usd_from_gltf import stage_from_gltf
+from tweenkit.io.usd.read import every_clip
+from tweenkit.io.usd.stage import pxr_modules
+from tweenkit.io.usd.write import export_bytes, write_output
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
 from tweenkit.operations.resample import ResampleOptions, resample

@@ -22,7 +22,7 @@ from functools import partial
 from pathlib import Path
 
 from tweenkit.io import load
-from tweenkit.io.files import write_atomically
+from tweenkit.io.files.atomic import write_atomically
 from tweenkit.measurement.plot_curves import LOCK_MARGIN_DEG, gimbal_curves, rotation_curves
 from tweenkit.measurement.ranking import check_ranking, gimbal_ranking, plot_keys_check, plot_keys_gimbal
 from tweenkit.operations.resample import ResampleOptions, resample

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.extras import require
-from tweenkit.io.files import write_atomically
+from tweenkit.io.files.atomic import write_atomically
 from tweenkit.measurement.gimbal import analyze
 from tweenkit.measurement.plot_curves import gimbal_curves
 from tweenkit.parallel.batch import crash_message

@@ -21,7 +21,7 @@ from pathlib import Path
 from tweenkit.errors import InputError, LimitError
 from tweenkit.formats import GLTF_SUFFIXES, USD_SUFFIXES
 from tweenkit.io import load
-from tweenkit.io.gltf_document import load_document
+from tweenkit.io.gltf.document import load_document
 from tweenkit.operations.repair import REPAIRABLE, repair_scene
 from tweenkit.rules import ALL_RULES, Finding, RuleConfig, check_document
 

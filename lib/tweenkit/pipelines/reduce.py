@@ -12,7 +12,7 @@ from pathlib import Path
 
 from tweenkit.errors import UsageError
 from tweenkit.io import save
-from tweenkit.io.files import WriteResult
+from tweenkit.io.files.atomic import WriteResult
 from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked

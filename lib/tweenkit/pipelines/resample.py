@@ -19,7 +19,7 @@ from typing import Callable
 
 from tweenkit.errors import InputError, OutputError, TweenkitError, UsageError
 from tweenkit.io import USD_SUFFIXES, save
-from tweenkit.io.files import transaction
+from tweenkit.io.files.atomic import transaction
 from tweenkit.operations.repair import repair_notes
 from tweenkit.operations.resample import (
     DEFAULTS,

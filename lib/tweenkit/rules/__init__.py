@@ -5,7 +5,7 @@ library never prints or warns.
 Two kinds of rule, by what they read:
 
 * **Document rules** (``scope = "document"``, glTF only) read the raw JSON
-  and the decoded accessors of a :class:`~tweenkit.io.gltf_document.GltfDocument`
+  and the decoded accessors of a :class:`~tweenkit.io.gltf.document.GltfDocument`
   (:class:`DocumentContext`). They work on files the strict reader
   (:func:`tweenkit.load`) refuses, so a file with non-increasing times, a
   count mismatch or an unresolved reference gets findings instead of a bare
@@ -30,8 +30,8 @@ Configuration (:class:`RuleConfig`): ``ignore`` and ``only`` take codes or
 ``fnmatch`` patterns (``TWEENKIT_*``); ``severity`` maps a code (or pattern)
 to ``error``, ``warning``, ``info`` or ``off``.
 
-USD metadata the USD rules read (see :mod:`tweenkit.io.usd_read`): a rotation
-track's ``ops`` (a list of :class:`~tweenkit.io.usd_curves.RotationOp`:
+USD metadata the USD rules read (see :mod:`tweenkit.io.usd.read`): a rotation
+track's ``ops`` (a list of :class:`~tweenkit.io.usd.curves.RotationOp`:
 ``op_type``, ``name``, ``times`` in seconds, ``values`` in radians,
 ``animated``), the channel's ``source["prim"]``, and the document's
 ``tcps`` / ``tcps_source`` (the resolved timeCodesPerSecond and where it came

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.errors import InputError
-from tweenkit.io.accessors import MAX_DECODED_BYTES, OUTPUT_FORMATS, TYPE_WIDTH
+from tweenkit.io.gltf.accessors import MAX_DECODED_BYTES, OUTPUT_FORMATS, TYPE_WIDTH
 from tweenkit.maths import quat as Q
 from tweenkit.model.arrays import median, sorted_unique
 
@@ -293,7 +293,7 @@ class AccessorColumns:
     non-negative int), ``has_data`` (a bufferView or sparse), ``plain``
     (dict, int ``count >= 1``, known ``type``, no other surprise the rules
     report on), and ``fast``: the accessor is tightly packed FLOAT data with no
-    sparse part that :func:`tweenkit.io.accessors.decode` reads without error
+    sparse part that :func:`tweenkit.io.gltf.accessors.decode` reads without error
     as a float32 view of its buffer, starting on a 4-byte boundary. For those,
     ``buffer``, ``start`` (float32 elements into the buffer), ``width`` and
     ``size`` (float32 elements) locate the data, and :meth:`floats` returns it
@@ -361,7 +361,7 @@ class AccessorColumns:
 
     def output_ok(self, path: str) -> np.ndarray:
         """Per accessor: its type and (componentType, normalized) fit an output of ``path``
-        (:data:`tweenkit.io.accessors.OUTPUT_FORMATS`)."""
+        (:data:`tweenkit.io.gltf.accessors.OUTPUT_FORMATS`)."""
         if path not in self._output_ok:
             want, formats = OUTPUT_FORMATS[path]
             ok = np.zeros(self.n, dtype=bool)

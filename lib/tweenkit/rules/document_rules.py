@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit.io.accessors import OUTPUT_FORMATS
-from tweenkit.io.gltf_scenes import scene_problems
+from tweenkit.io.gltf.accessors import OUTPUT_FORMATS
+from tweenkit.io.gltf.scenes import scene_problems
 from tweenkit.model.arrays import sorted_unique
 from tweenkit.rules.data import (
     segment_any,
@@ -78,7 +78,7 @@ class UnresolvedReference(DocumentRule):
 
 
 def _scene_findings(rule: DocumentRule, ctx: DocumentContext):
-    """``rule``'s findings among the scene problems (:func:`tweenkit.io.gltf_scenes.scene_problems`,
+    """``rule``'s findings among the scene problems (:func:`tweenkit.io.gltf.scenes.scene_problems`,
     listed once per context): the same codes, pointers and messages the reader refuses with."""
     problems = ctx._screens.get("scenes")
     if problems is None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from tweenkit.io.accessors import COMPONENT_DTYPE, COMPONENT_NAME, TYPE_WIDTH
+from tweenkit.io.gltf.accessors import COMPONENT_DTYPE, COMPONENT_NAME, TYPE_WIDTH
 
 SEVERITIES = ("error", "warning", "info")
 #: What ``--severity CODE=LEVEL`` accepts.

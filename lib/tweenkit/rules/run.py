@@ -14,7 +14,7 @@ from tweenkit.rules.scene_rules import SceneContext
 
 def check_document(doc, config: RuleConfig = ALL_RULES, fps: float | None = None,
                    rules=RULES) -> tuple[list[Finding], InputError | None]:
-    """Run the document rules over a :class:`~tweenkit.io.gltf_document.GltfDocument`.
+    """Run the document rules over a :class:`~tweenkit.io.gltf.document.GltfDocument`.
 
     Returns the findings (configured severities) and the first accessor that
     could not be decoded with no finding to explain it (its InputError), or None.

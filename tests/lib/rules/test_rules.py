@@ -15,7 +15,7 @@ from gltf_builder import Builder, quats_about_y
 
 from tweenkit import load
 from tweenkit.errors import UsageError
-from tweenkit.io.gltf_document import load_document
+from tweenkit.io.gltf.document import load_document
 from tweenkit.rules import (
     ALL_RULES,
     CODES,
@@ -430,7 +430,7 @@ def test_channel_starts_after_or_ends_before_its_animation(tmp_path):
     assert early.node == "b" and early.key == 1 and early.time == 1.5
 
 
-# USD rules on the contract the USD reader provides (tweenkit.io.usd_curves.RotationOp in track.ops,
+# USD rules on the contract the USD reader provides (tweenkit.io.usd.curves.RotationOp in track.ops,
 # channel.source["prim"], document.tcps / tcps_source), on a hand-made scene.
 
 
@@ -468,7 +468,7 @@ def test_usd_time_codes_per_second_not_authored(tmp_path):
 
 def test_usd_rules_on_a_real_stage(tmp_path):
     pytest.importorskip("pxr")
-    pytest.importorskip("tweenkit.io.usd_read")
+    pytest.importorskip("tweenkit.io.usd.read")
     p = tmp_path / "spin.usda"
     p.write_text('#usda 1.0\n(\n    startTimeCode = 0\n    endTimeCode = 10\n)\n'
                  'def Xform "A" {\n'

@@ -1,0 +1,1 @@
+"""Compressed glTF data: Draco meshes and EXT_meshopt_compression."""

@@ -1,0 +1,1 @@
+"""glTF: the document, reading, writing, the pygltflib model, accessors, the glTF order, scenes."""

@@ -1,0 +1,1 @@
+"""USD: the stage, reading, writing, curves, diagnostics, blend shapes, value clips, .usdz packages."""
