@@ -78,14 +78,16 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     from hostile.cases import all_cases
 
+    from tweenkit.report.escape import terminal_line   # a case's names are hostile in the table too
+
     rows = [run(c, a.code.resolve(), a.cap_mb, a.timeout) for c in all_cases() if a.k in c.name]
     head = ["case", "command", "exit", "first stderr line", "peak MB", "s"]
     if a.markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + "---|" * len(head))
     for r in rows:
-        cells = [r["case"], f"`{r['command'][:140]}`", str(r["exit"]),
-                 r["stderr"][:160].replace("|", "\\|"), f"{r['peak_mb']:.0f}" if r["peak_mb"] else "-",
+        cells = [r["case"], f"`{terminal_line(r['command'][:140])}`", str(r["exit"]),
+                 terminal_line(r["stderr"][:160]).replace("|", "\\|"), f"{r['peak_mb']:.0f}" if r["peak_mb"] else "-",
                  f"{r['seconds']:.2f}"]
         print(("| " + " | ".join(cells) + " |") if a.markdown else "\t".join(cells), flush=True)
     return 0

@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("pxr")
 from pxr import Usd  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib" / "io"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib" / "io" / "usd"))
 from test_usd_read import euler_stage, skel_stage, spin_stage  # noqa: E402
 
 import tweenkit as tk  # noqa: E402

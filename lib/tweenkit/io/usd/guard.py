@@ -61,7 +61,7 @@ MAX_CRATE_SECTIONS = 64
 _OK, _USD_ERROR, _NO_LAYER, _OUT_OF_MEMORY = 0, 3, 4, 9
 
 #: Deepest nesting of (, [ and { a text layer may have (prims, dictionaries, arrays, metadata).
-MAX_TEXT_DEPTH = 1000
+MAX_TEXT_DEPTH = 4096
 #: What the nesting scan skips: strings (triple-quoted too), asset paths, comments.
 _NOT_SYNTAX = re.compile(rb'"""(?:[^"\\]|\\.|"(?!""))*"""'
                          rb"|'''(?:[^'\\]|\\.|'(?!''))*'''"
@@ -173,7 +173,10 @@ def read_layer(layer):
         if spec is None:
             return
         for key in spec.ListInfoKeys():
-            spec.GetInfo(key)
+            try:
+                spec.GetInfo(key)
+            except TypeError:   # read in C++; only the Python value has no converter (subLayerOffsets)
+                pass
         if p.IsPropertyPath():
             for t in layer.ListTimeSamplesForPath(p):
                 layer.QueryTimeSample(p, t)

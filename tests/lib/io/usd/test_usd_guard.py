@@ -96,7 +96,7 @@ def test_text_nesting_counts_brackets_outside_strings_assets_and_comments():
     assert G.text_problem(b"(" * shallow + b")" * shallow) is None
     deep = b'#usda 1.0\n"(("\n' + b"[" * (G.MAX_TEXT_DEPTH + 1) + b"]" * (G.MAX_TEXT_DEPTH + 1)
     problem = G.text_problem(deep)
-    assert problem is not None and problem.startswith("line 3: brackets nest 1,001 deep")
+    assert problem is not None and problem.startswith(f"line 3: brackets nest {G.MAX_TEXT_DEPTH + 1:,} deep")
     # a closer inside a string does not hide nesting either
     assert G.text_problem(b'")))"' + b"{" * (G.MAX_TEXT_DEPTH + 5)) is not None
 
@@ -106,5 +106,5 @@ def test_a_deeply_nested_text_layer_is_refused_naming_the_file(tmp_path):
 
     path = tmp_path / "deep.usda"
     path.write_bytes(nested_defs(G.MAX_TEXT_DEPTH + 10))
-    with pytest.raises(InputError, match=r"deep\.usda: not read as USD text: line \d+: brackets nest 1,01"):
+    with pytest.raises(InputError, match=rf"deep\.usda: not read as USD text: line \d+: brackets nest {G.MAX_TEXT_DEPTH + 10 + 2:,} deep"):  # + the layer's ( ) and the innermost op's { }
         G.preflight(path)
