@@ -61,7 +61,7 @@ def build_app(names=COMMANDS) -> typer.Typer:
 
     new = typer.Typer(
         name="tweenkit",
-        help="Resample glTF rotation animations exactly, and report what it cost.",
+        help="Resample glTF and USD rotation animations exactly, and report what it cost.",
         add_completion=False,
         no_args_is_help=True,
         pretty_exceptions_enable=False,

@@ -42,7 +42,7 @@ class GimbalFormat(str, Enum):
 
 def gimbal(
     inputs: List[str] = typer.Argument(..., metavar="INPUT", show_default=False,
-                                       help="glTF files, folders (searched recursively) or glob patterns."),
+                                       help="glTF or USD files, folders (searched recursively) or glob patterns."),
     order: Optional[str] = typer.Option(None, "--order", metavar="XYZ|XZY|YXZ|YZX|ZXY|ZYX|all",
                                         help="Euler order to analyse (XYZ: X first, fixed axes), or all six. "
                                              "Default: a channel's authored order (USD rotate ops), else XYZ."),

@@ -90,7 +90,7 @@ def quiet_option():
 
     from .render import set_quiet
 
-    return typer.Option(False, "--quiet", callback=set_quiet,
+    return typer.Option(False, "-q", "--quiet", callback=set_quiet,
                         help="Only errors on stderr: no progress, summaries, notes or warnings.")
 
 

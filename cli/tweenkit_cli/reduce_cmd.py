@@ -119,7 +119,7 @@ def summary_lines(src: Path, dst: Path, summary, notes, verbose: bool = False) -
 
 
 def reduce(
-    input: Path = typer.Argument(..., help="Input .gltf or .glb file.", show_default=False),
+    input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd* file.", show_default=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output",
                                           help="Output .glb or .gltf (+ .bin); the extension picks the container."),
     max_angle: Optional[float] = typer.Option(None, "--max-angle", metavar="DEG",

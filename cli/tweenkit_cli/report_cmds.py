@@ -162,7 +162,7 @@ def _finished_line(command: str, files: int, stats, shown: bool) -> None:
 
 
 def compare(
-    reference: Path = typer.Argument(..., help="The source (.gltf/.glb).", show_default=False),
+    reference: Path = typer.Argument(..., help="The source (.gltf, .glb or .usd*).", show_default=False),
     candidate: Path = typer.Argument(..., help="The result to judge against it.", show_default=False),
     format: ReportFormat = typer.Option(ReportFormat.text, "--format", case_sensitive=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),

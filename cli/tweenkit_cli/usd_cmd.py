@@ -1,26 +1,10 @@
-"""USD options of ``tweenkit resample``, as plain pieces the lead wires into app.py.
+"""The USD output options of ``tweenkit resample`` (``--write-orient``, ``--flatten``)
+and their check against the output's suffix.
 
-Nothing here registers itself: app.py stays the one place that defines
-commands. What to add to ``resample`` in app.py (three edits):
-
-1. two parameters, after ``shell_distance``::
-
-       write_orient: bool = usd_cmd.WRITE_ORIENT,
-       flatten: bool = usd_cmd.FLATTEN,
-
-   (with ``from . import usd_cmd`` at the top of app.py; this module imports
-   only typer, so ``tweenkit --help`` stays fast);
-
-2. before ``scene = load(input)`` (so a bad combination fails before any work)::
-
-       save_options = usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten)
-
-3. the save call becomes::
-
-       written = save(new, target, overwrite_inputs=in_place, **save_options)
-
-``inspect``, ``check`` and ``compare`` need no change: they read USD through
-``tweenkit.load``. ``tweenkit convert`` (glTF <-> USD) is not implemented.
+app.py declares them on ``resample`` and calls :func:`save_options` before any
+work, so a USD flag given for a glTF output fails at once. This module imports
+only typer, so ``tweenkit --help`` stays fast; reading USD needs no option:
+every command reads it through ``tweenkit.load``.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""tweenkit: exact rotation-keyframe resampling for glTF (and soon USD) scenes.
+"""tweenkit: exact rotation-keyframe resampling for glTF 2.0 and USD scenes.
 
 Public API::
 
@@ -8,7 +8,7 @@ Public API::
     gltf = tweenkit.as_gltf2(new)      # a pygltflib.GLTF2; tweenkit.load(gltf) reads one
 
 Conventions: quaternions x, y, z, w; seconds; radians inside the library.
-See ``shared/DESIGN.md``. Names are imported on first use, so importing
+See CONTRIBUTING.md. Names are imported on first use, so importing
 ``tweenkit.errors`` (as the CLI does at start-up) does not load numpy.
 """
 from __future__ import annotations
@@ -43,4 +43,6 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(list(globals()) + __all__)
+    # The public API only: not the module's own helpers (_EXPORTS, importlib, the
+    # ``annotations`` future import) nor a name listed twice once imported.
+    return sorted({*__all__, "__version__"})

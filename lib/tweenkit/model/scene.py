@@ -135,6 +135,16 @@ class Scene:
     notes: list[str] = field(default_factory=list)
     skins: list[Skin] = field(default_factory=list)
 
+    def __repr__(self) -> str:
+        # One line, like numpy's repr of a large array: the dataclass repr printed every key
+        # array (megabytes, and seconds to format, for a large rig).
+        channels = [c for a in self.animations for c in a.channels]
+        keys = sum(len(c.track.times) for c in channels)
+        duration = max((a.end - a.start for a in self.animations), default=0.0)
+        return (f"<Scene {str(self.path)!r} ({self.format}): {len(self.nodes)} nodes, "
+                f"{len(self.animations)} animations, {len(channels)} channels, {keys} keys, "
+                f"{duration:g} s>")
+
     def check_animation_names(self, wanted) -> None:
         """UsageError when ``wanted`` names an animation this scene does not have."""
         if wanted is None:
