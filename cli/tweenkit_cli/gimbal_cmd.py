@@ -19,7 +19,7 @@ import typer
 
 from . import exits
 from .flags import as_flags
-from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option
+from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option, verbose_option
 from .render import error, messages
 from .report_cmds import (
     _finished_line,
@@ -61,6 +61,7 @@ def gimbal(
     force: bool = force_option(),
     uri_root: Optional[Path] = uri_root_option(),
     max_samples: Optional[int] = max_samples_option(),
+    verbose: bool = verbose_option("every channel in the text report (by default 20 flagged and 20 others)"),
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
     from tweenkit.measurement.gimbal import check_margin, check_orders
@@ -83,7 +84,7 @@ def gimbal(
     for message in done.errors:
         error(message)
     renderers = {GimbalFormat.json: R.gimbal_json, GimbalFormat.csv: R.gimbal_csv}
-    R.emit(renderers[format](results) if format in renderers else R.gimbal_text(results, threshold), output)
+    R.emit(renderers[format](results) if format in renderers else R.gimbal_text(results, threshold, verbose), output)
     if done.plots:
         messages([f"gimbal: wrote {len(done.plots)} plot(s) to {plot}"])
     if done.page is not None:

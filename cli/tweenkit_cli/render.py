@@ -152,11 +152,18 @@ def inspect_text(info: dict) -> str:
                       f"duration {a['duration']:g} s, ~{fps} fps{'' if a['uniform_keys'] else ' (non-uniform keys)'}, "
                       f"{a['keys']} keys; channels: {paths}")
         table = Table(show_edge=False, pad_edge=False)
-        for col in ("node", "path", "interpolation", "keys", "start", "end"):
-            table.add_column(col, justify="right" if col in ("keys", "start", "end") else "left")
+        # USD prims of one name recur under different parents (prim_0 under each of nine
+        # groups): the prim path (and attribute) is what tells their channels apart.
+        where = ("where",) if info["format"] == "usd" else ()
+        for col in ("node", "path", "interpolation", "keys", "start", "end", *where):
+            table.add_column(col, justify="right" if col in ("keys", "start", "end") else "left",
+                             overflow="fold" if col == "where" else "ellipsis",   # a path is not cut short
+                             min_width=max((len(c["where"]) for c in a["channels"]), default=0)
+                             if col == "where" else None)
         for c in a["channels"]:
             path = c["path"] + (" (pointer)" if c["pointer"] else "")
-            table.add_row(c["node"], path, c["interpolation"], str(c["keys"]), f"{c['start']:g}", f"{c['end']:g}")
+            table.add_row(c["node"], path, c["interpolation"], str(c["keys"]), f"{c['start']:g}", f"{c['end']:g}",
+                          *(c["where"] for _ in where))
         console.print(table)
         for p in a["passthrough"]:
             console.print(f"  carried through unchanged: {p['where']} ({p['target']}): {p['reason']}")

@@ -21,6 +21,11 @@ DEG_DECIMALS, TIME_DECIMALS = 4, 6
 #: At most this many intervals or flip times are listed per channel in the text report.
 TEXT_LIST_MAX = 4
 
+#: At most this many flagged channels, and this many others, are listed in the text report
+#: unless ``verbose``: ``--order all`` on a large rig is thousands of rows, which nobody reads
+#: on a terminal. The rest is counted; --verbose and the JSON/CSV formats carry every channel.
+TEXT_ROWS_MAX = 20
+
 
 def _d(x: float) -> float:
     return round(float(x), DEG_DECIMALS) + 0.0  # + 0.0: no -0.0
@@ -93,7 +98,19 @@ def _key(path, f):
     return (str(path), f.animation_index, f.node_index, f.where, f.order)
 
 
-def gimbal_text(results, threshold: float) -> str:
+def _capped(rows, verbose: bool):
+    """``rows`` as shown (the first :data:`TEXT_ROWS_MAX` unless ``verbose``) and the count left out."""
+    shown = rows if verbose else rows[:TEXT_ROWS_MAX]
+    return shown, len(rows) - len(shown)
+
+
+def _more(hidden: int, what: str) -> str:
+    return f"… {hidden} more {what} channel(s) not shown (--verbose shows them; --format json/csv lists all)"
+
+
+def gimbal_text(results, threshold: float, verbose: bool = False) -> str:
+    """The summary line, the flagged channels worst first, then a table of the others; each list
+    capped at :data:`TEXT_ROWS_MAX` unless ``verbose``."""
     from rich.table import Table
 
     rows = [(path, f) for path, fs, _ in results if fs for f in fs]
@@ -114,7 +131,8 @@ def gimbal_text(results, threshold: float) -> str:
     con.print(head + (f"; {bad} unreadable input(s), see stderr" if bad else ""), soft_wrap=True)
     if flagged:
         con.print("\nflagged, worst first", style="bold")
-        for n, (path, f) in enumerate(flagged, 1):
+        shown, hidden = _capped(flagged, verbose)
+        for n, (path, f) in enumerate(shown, 1):
             con.print(f"{n:>3}. {path} · {f.animation} · {f.node} · {f.order}: "
                       f"min margin {_deg(f.min_margin_deg)} at {_sec(f.worst_time)}", soft_wrap=True)
             details = [f"below {threshold:g}°: " + _listed(f.intervals, lambda iv: f"{_num(iv[0])}–{_sec(iv[1])}")]
@@ -126,17 +144,22 @@ def gimbal_text(results, threshold: float) -> str:
                 details.append(f"{f.interpolation} sampler: --method euler does not apply")
             con.print("     " + " · ".join(details), soft_wrap=True)
             con.print(f"     → {suggestion(f)}", soft_wrap=True)
+        if hidden:
+            con.print(_more(hidden, "flagged"), soft_wrap=True)
     if others:
         con.print("\nnot flagged", style="bold")
         table = Table(show_edge=False, pad_edge=False)
         for col in ("file", "animation", "node", "order", "min margin", "at", "euler vs slerp", "best order"):
             table.add_column(col, justify="right" if col in ("min margin", "at", "euler vs slerp") else "left")
-        for path, f in others:
+        shown, hidden = _capped(others, verbose)
+        for path, f in shown:
             dev = _deg(f.euler_vs_slerp_deg) if f.euler_method_applies else "n/a"
             table.add_row(str(path), f.animation, f.node, f.order,
                           _deg(f.min_margin_deg), _sec(f.worst_time), dev,
                           f"{f.recommended_order} ({_deg(f.recommended_margin_deg)})")
         con.print(table)
+        if hidden:
+            con.print(_more(hidden, "other"), soft_wrap=True)
     if not rows and readable:
         con.print("no rotation channels")
     return buf.getvalue()

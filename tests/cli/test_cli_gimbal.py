@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -216,3 +217,27 @@ def test_gimbal_help_stays_light():
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == "[]"
     assert "--order" in proc.stdout and "--plot" in proc.stdout
+
+
+def test_text_caps_each_list_and_verbose_shows_every_channel(capsys, folder, monkeypatch):
+    """The text report lists at most TEXT_ROWS_MAX flagged channels and as many others, and counts
+    the rest (--order all on a large rig is thousands of rows); --verbose lists them all."""
+    from tweenkit_cli import render_gimbal
+
+    monkeypatch.setattr(render_gimbal, "TEXT_ROWS_MAX", 3)
+    _, rep, _ = run_json(capsys, folder, "--order", "all")
+    chans = [c for f in rep["files"] for c in f["channels"]]
+    n_flagged = sum(c["flagged"] for c in chans)
+    assert n_flagged > 3 and len(chans) - n_flagged > 3
+    code, out, _ = run(capsys, folder, "--order", "all")
+    assert code == 1
+    flagged, _, others = out.partition("not flagged")
+    assert len(re.findall(r"^ +\d+\. ", flagged, re.M)) == 3
+    assert f"… {n_flagged - 3} more flagged channel(s) not shown (--verbose shows them" in flagged
+    assert len([ln for ln in others.splitlines() if " │ " in ln]) == 3
+    assert f"… {len(chans) - n_flagged - 3} more other channel(s) not shown" in others
+    code, out, _ = run(capsys, folder, "--order", "all", "--verbose")
+    flagged, _, others = out.partition("not flagged")
+    assert code == 1 and "channel(s) not shown" not in out
+    assert len(re.findall(r"^ +\d+\. ", flagged, re.M)) == n_flagged
+    assert len([ln for ln in others.splitlines() if " │ " in ln]) == len(chans) - n_flagged

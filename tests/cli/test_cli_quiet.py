@@ -33,3 +33,10 @@ def test_quiet_leaves_only_errors_on_stderr(capsys, tmp_path, command):
     if name in ("inspect", "check", "gimbal"):  # errors still reach stderr
         code, _, err = run_cli(capsys, name, bad, "--quiet")
         assert code == 2 and err.startswith("tweenkit: error: ") and err.count("\n") == 1
+
+
+def test_q_is_the_short_form_of_quiet(capsys, tmp_path):
+    src = _strided(tmp_path)
+    args = [src, "-o", tmp_path / "o.glb"]
+    assert run_cli(capsys, "resample", *args, "-q") == run_cli(capsys, "resample", *args, "--quiet")
+    assert run_cli(capsys, "resample", *args, "-q")[2] == ""

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("pxr")
-from pxr import Usd  # noqa: E402
+from pxr import Usd, UsdGeom  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib" / "io"))
 from test_usd_read import euler_stage, skel_stage, spin_stage  # noqa: E402
@@ -59,6 +59,21 @@ def test_inspect_usd_json(tmp_path, capsys):
     assert info["format"] == "usd" and info["animations"][0]["animation"] == "xformOps"
     ch = info["animations"][0]["channels"][0]
     assert ch["where"] == "/Root/Arm.xformOp:rotateZXY" and ch["keys"] == 5 and ch["end"] == pytest.approx(40 / 24)
+
+
+def test_inspect_text_tells_same_named_prims_apart(tmp_path, capsys):
+    """Two prims named Arm under different parents: the text table shows each one's prim path."""
+    stage = Usd.Stage.CreateNew(str(tmp_path / "twins.usda"))
+    for parent in ("Left", "Right"):
+        op = UsdGeom.Xform.Define(stage, f"/Root/{parent}/Arm").AddRotateZOp()
+        op.Set(0.0, 0)
+        op.Set(90.0, 24)
+    stage.GetRootLayer().Save()
+    code, stdout, _ = run(capsys, "inspect", tmp_path / "twins.usda")
+    assert code == 0 and "where" in stdout.splitlines()[3]
+    rows = [ln for ln in stdout.splitlines() if ln.startswith("Arm ")]
+    assert len(rows) == 2 and rows[0].rstrip().endswith("/Root/Left/Arm.xformOp:rotateZ")
+    assert rows[1].rstrip().endswith("/Root/Right/Arm.xformOp:rotateZ")
 
 
 def test_check_and_compare_usd(tmp_path, capsys):
