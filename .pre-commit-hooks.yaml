@@ -2,7 +2,7 @@
 # tweenkit-check runs `tweenkit check` over the staged glTF and USD files: exit 1 (the hook fails) when a
 # file breaks an animation rule at error severity or exceeds --max-angle, exit 2 when one cannot be read.
 # Settings come from [tool.tweenkit] in the checked repository's pyproject.toml, or from `args`.
-# USD files need usd-core in the hook's environment: `additional_dependencies: [usd-core]`.
+# usd-core, for USD files, is a dependency of tweenkit: the hook's environment has it.
 - id: tweenkit-check
   name: tweenkit check
   description: Check animated glTF 2.0 and USD files (animation data rules and resampling error).

@@ -1,21 +1,23 @@
-"""The optional parts of tweenkit, the pip extras that install them, and the message when one is missing.
+"""The lazily imported parts of tweenkit, what installs them, and the message when one is missing.
 
-``pip install tweenkit`` is the glTF tool and library: numpy, pygltflib, typer
-and rich (84 MiB installed). Four jobs need more, and each imports its module
-lazily, only when asked for it:
+``pip install tweenkit`` is the glTF and USD tool and library: numpy, pygltflib,
+usd-core, typer and rich. usd-core's ``pxr`` is still imported only when a USD
+file is read or written, so the other commands start without it. Three rarer
+jobs need a pip extra, each imported lazily, only when asked for:
 
-==========  ===================  ========================================  ===========================
-extra       module (package)     for                                       installed (with its deps)
-==========  ===================  ========================================  ===========================
-``usd``     pxr (usd-core)       reading and writing ``.usd*``, convert    208 MiB
-``plots``   matplotlib           ``--html`` reports, ``gimbal --plot``     98 MiB
-``dask``    distributed          ``--dask-scheduler``                      38 MiB
-``draco``   DracoPy              the vertices of Draco-compressed meshes   18 MiB
-==========  ===================  ========================================  ===========================
+==========  ===================  ========================================
+extra       module (package)     for
+==========  ===================  ========================================
+``plots``   matplotlib           ``--html`` reports, ``gimbal --plot``
+``dask``    distributed          ``--dask-scheduler``
+``draco``   DracoPy              the vertices of Draco-compressed meshes
+==========  ===================  ========================================
 
-(``samples``, trimesh, only regenerates ``samples/`` with ``samples/make_samples.py``.)
-A job whose module is missing raises :class:`~tweenkit.errors.MissingDependencyError`
-saying which extra to install, before any work when it can tell (:func:`require`).
+(``samples``, trimesh, only regenerates ``samples/`` with ``samples/make_samples.py``;
+the extra ``usd`` remains, empty of anything new, so that old ``tweenkit[usd]`` install
+lines keep working.) A job whose module is missing raises
+:class:`~tweenkit.errors.MissingDependencyError` saying what to install, before any
+work when it can tell (:func:`require`). Installed sizes are in tests/bench/README.md.
 """
 from __future__ import annotations
 
@@ -23,20 +25,27 @@ import importlib.util
 
 from tweenkit.errors import MissingDependencyError
 
-#: extra -> (the module tweenkit imports, the package that provides it)
+#: job -> (the module tweenkit imports lazily, the package that provides it)
 EXTRAS = {"usd": ("pxr", "usd-core"), "plots": ("matplotlib", "matplotlib"), "dask": ("distributed", "distributed"),
           "draco": ("DracoPy", "DracoPy")}
 
+#: The jobs whose package is a core dependency (pyproject.toml): missing, it is a broken or
+#: ``--no-deps`` install (or a platform without a wheel), and the package itself is the fix.
+CORE = frozenset({"usd"})
+
 
 def install_hint(extra: str) -> str:
-    """The command that installs ``extra``: ``pip install 'tweenkit[usd]'``."""
-    return f"pip install 'tweenkit[{extra}]'"
+    """The command that installs ``extra``'s package: ``pip install 'tweenkit[plots]'``, or
+    ``pip install usd-core`` for a core dependency."""
+    return f"pip install {EXTRAS[extra][1]}" if extra in CORE else f"pip install 'tweenkit[{extra}]'"
 
 
 def missing(extra: str, purpose: str, detail: str = "") -> MissingDependencyError:
     """The error for ``purpose`` (``"--plot"``, ``"reading USD"``) lacking ``extra``'s module."""
     module, package = EXTRAS[extra]
     what = package if module == package else f"{package} (the {module} module)"
+    if extra in CORE:
+        what += ", a tweenkit dependency not installed here"
     return MissingDependencyError(f"{purpose} needs {what}: {install_hint(extra)}" + (f" ({detail})" if detail else ""))
 
 

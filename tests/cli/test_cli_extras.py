@@ -28,9 +28,11 @@ def hide(monkeypatch, module: str) -> None:
     ("matplotlib", ["compare", str(TANK), str(TANK), "--html", "{tmp}/c.html"],
      "--html needs matplotlib: pip install 'tweenkit[plots]'"),
     ("pxr", ["resample", "{tmp}/a.usda", "-o", "{tmp}/b.usda", "--fps", "30"],
-     "reading or writing USD needs usd-core (the pxr module): pip install 'tweenkit[usd]'"),
+     "reading or writing USD needs usd-core (the pxr module), a tweenkit dependency not installed here: "
+     "pip install usd-core"),
     ("pxr", ["convert", str(TANK), "{tmp}/t.usda"],
-     "reading or writing USD needs usd-core (the pxr module): pip install 'tweenkit[usd]'"),
+     "reading or writing USD needs usd-core (the pxr module), a tweenkit dependency not installed here: "
+     "pip install usd-core"),
 ])
 def test_a_missing_extra_is_named(monkeypatch, capsys, tmp_path, module, args, text):
     (tmp_path / "a.usda").write_text("#usda 1.0\n")

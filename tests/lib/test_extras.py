@@ -1,5 +1,6 @@
-"""The optional parts (extras ``usd``, ``plots``, ``dask``, ``samples``): the core works without
-them, and each job that needs one says which extra to install.
+"""The lazily imported parts: usd-core (a core dependency whose pxr is imported only for USD) and
+the extras ``plots``, ``dask``, ``draco``, ``samples``: the core works without the extras, and
+each job whose module is missing says what to install.
 
 A missing module is simulated by setting it (and its submodules) to None in
 ``sys.modules``, which makes ``import`` raise ImportError and ``find_spec`` find nothing.
@@ -32,26 +33,29 @@ def test_pyproject_declares_the_extras():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     core = " ".join(project["dependencies"])
     extra = project["optional-dependencies"]
-    for package in ("usd-core", "matplotlib", "trimesh", "distributed", "scipy", "DracoPy"):
+    for package in ("matplotlib", "trimesh", "distributed", "scipy", "DracoPy"):
         assert package not in core
+    assert "usd-core>=24.0" in project["dependencies"]  # pip install tweenkit reads and writes USD
     assert extra["usd"] == ["usd-core>=24.0"] and extra["plots"] == ["matplotlib>=3.6"]
     assert extra["samples"] == ["trimesh>=4.0"] and extra["dask"] == ["distributed>=2023.1"]
     assert extra["draco"] == ["DracoPy>=2.2"]
     for name in ("usd", "plots", "dask", "samples", "draco"):  # .ci/run installs [test]: it must hold them all
         assert set(extra[name]) <= set(extra["test"]), name
     for e, (module, package) in extras.EXTRAS.items():
-        assert any(r.startswith(package) for r in extra[e]), e
+        assert any(r.startswith(package) for r in (project["dependencies"] if e in extras.CORE else extra[e])), e
 
 
-@pytest.mark.parametrize("extra,module", [("usd", "pxr"), ("plots", "matplotlib"), ("dask", "distributed"),
-                                          ("draco", "DracoPy")])
-def test_require_names_the_extra(monkeypatch, extra, module):
+@pytest.mark.parametrize("extra,module,hint", [
+    ("usd", "pxr", "pip install usd-core"), ("plots", "matplotlib", "pip install 'tweenkit[plots]'"),
+    ("dask", "distributed", "pip install 'tweenkit[dask]'"), ("draco", "DracoPy", "pip install 'tweenkit[draco]'")])
+def test_require_names_what_to_install(monkeypatch, extra, module, hint):
     assert extras.available(extra)
     extras.require(extra, "this job")
     hide(monkeypatch, module)
     assert not extras.available(extra)
-    with pytest.raises(MissingDependencyError, match=rf"^this job needs .*: pip install 'tweenkit\[{extra}\]'$"):
+    with pytest.raises(MissingDependencyError) as err:
         extras.require(extra, "this job")
+    assert str(err.value).startswith("this job needs ") and str(err.value).endswith(": " + hint)
 
 
 def test_reading_usd_without_usd_core(monkeypatch, tmp_path):
@@ -59,7 +63,8 @@ def test_reading_usd_without_usd_core(monkeypatch, tmp_path):
     src.write_text("#usda 1.0\n")
     hide(monkeypatch, "pxr")
     with pytest.raises(MissingDependencyError,
-                       match=r"^reading or writing USD needs usd-core \(the pxr module\): pip install 'tweenkit\[usd\]'"):
+                       match=r"^reading or writing USD needs usd-core \(the pxr module\), a tweenkit dependency "
+                             r"not installed here: pip install usd-core"):
         tk.load(src)
 
 
@@ -67,7 +72,7 @@ def test_converting_to_usd_without_usd_core(monkeypatch, tmp_path):
     from tweenkit.pipelines.convert import convert
 
     hide(monkeypatch, "pxr")
-    with pytest.raises(MissingDependencyError, match=r"pip install 'tweenkit\[usd\]'"):
+    with pytest.raises(MissingDependencyError, match=r"pip install usd-core"):
         convert(TANK, tmp_path / "t.usda")
     assert list(tmp_path.iterdir()) == []
 
