@@ -1,4 +1,4 @@
-"""Exit codes, defined once (shared/DESIGN.md): 0 success; 1 findings over a threshold
+"""Exit codes, defined once (CONTRIBUTING.md): 0 success; 1 findings over a threshold
 (``check``, ``gimbal``, ``compare``, a missed ``reduce`` bound); 2 a usage error or an
 unreadable or invalid input. A batch exits with the worst code of its files."""
 from __future__ import annotations

@@ -156,7 +156,7 @@ def test_console_script_no_traceback(tmp_path):
 
 
 def test_exit_codes_are_defined_once():
-    """0 success, 1 findings, 2 usage or bad input (shared/DESIGN.md); a batch takes the worst."""
+    """0 success, 1 findings, 2 usage or bad input (CONTRIBUTING.md); a batch takes the worst."""
     from tweenkit_cli import exits
 
     assert (exits.OK, exits.FINDINGS, exits.USAGE) == (0, 1, 2)

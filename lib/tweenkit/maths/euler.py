@@ -1,6 +1,6 @@
 """Euler angles for the six Tait–Bryan orders, both ways, with unwrapping.
 
-Conventions (see ``shared/DESIGN.md``):
+Conventions (see CONTRIBUTING.md):
 
 * Orders are named as in USD, Blender and Maya. ``"XYZ"`` rotates about X
   first, then Y, then Z, each about the *parent's fixed* axes, so its matrix

@@ -1,6 +1,6 @@
 """Vectorized unit-quaternion maths.
 
-Conventions (see ``shared/DESIGN.md``):
+Conventions (see CONTRIBUTING.md):
 
 * A quaternion is the last axis of a float array, shape ``(..., 4)``, in glTF
   order **x, y, z, w** (scalar last, as scipy's default).
@@ -97,7 +97,7 @@ def normalize(q, *, return_mask: bool = False):
     data.
     """
     q = as_quat(q)
-    # einsum: the sum of squares without np.linalg.norm's temporaries (~3x faster on stacks).
+    # einsum: the sum of squares without np.linalg.norm's temporaries (faster on stacks).
     n = np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
     zero = n[..., 0] < ZERO_NORM
     if np.any(zero):
@@ -248,7 +248,7 @@ def angle(a, b=None) -> np.ndarray:
         return angle(a[None], b[None])[0]
     if a.shape == b.shape and a.size > 4 * ANGLE_BLOCK:
         # A block at a time: the ~35 passes below then run on temporaries that stay in cache
-        # (on whole (40, 16384) stacks they were memory-bound, ~3x slower).
+        # (on whole stacks they are memory-bound).
         flat_a, flat_b = a.reshape(-1, 4), b.reshape(-1, 4)
         out = np.empty(len(flat_a))
         for lo in range(0, len(flat_a), ANGLE_BLOCK):

@@ -533,5 +533,5 @@ def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float 
     return findings
 
 
-#: The name DESIGN.md's public API uses.
+#: The public API's name for it (tweenkit.find_gimbal).
 find_gimbal = analyze
