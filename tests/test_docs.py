@@ -1,9 +1,11 @@
 """The READMEs: README.md fits on a screen and starts with the two commands that
-exist; lib/README.md's rules catalogue is what `tweenkit rules --format json`
-gives now; links resolve; the command lines they show use real options; the
-library example runs.
+exist, the first installing what the Quick start uses; lib/README.md's rules
+catalogue is what `tweenkit rules --format json` gives now; every shown `$ tweenkit`
+session is the tool's output; links resolve; the command lines they show use real
+options; the library example runs.
 
-Regenerate the catalogue with ``python tests/docs/rules_catalogue.py``.
+Regenerate the catalogue with ``python tests/docs/rules_catalogue.py`` and the
+sessions with ``python tests/docs/sessions.py``.
 """
 from __future__ import annotations
 
@@ -20,14 +22,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "docs"))
 
 import rules_catalogue  # noqa: E402
+import sessions  # noqa: E402
 
 README = ROOT / "README.md"
 READMES = [README, ROOT / "cli" / "README.md", ROOT / "lib" / "README.md", ROOT / "tests" / "bench" / "README.md"]
 #: README.md's size limit (issue #15: a README that fits on a screen).
 README_MAX_BYTES = 10_240
 #: The install command, the first ```sh block of README.md.
-INSTALL_COMMAND = ("python3 -m venv .venv && . .venv/bin/activate && pip install . && "
+INSTALL_COMMAND = ("python3 -m venv .venv && . .venv/bin/activate && pip install '.[plots]' && "
                    "tweenkit resample samples/tank.gltf -o tank_30fps.glb --fps 30")
+#: Options that need a pip extra: the Quick start may show them only when the install command installs it.
+EXTRA_OPTIONS = {"--html": "plots", "--plot": "plots", "--dask-scheduler": "dask"}
 
 _FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```[ \t]*$", re.M | re.S)
 
@@ -174,18 +179,36 @@ def test_readme_library_example_runs(tmp_path, monkeypatch):
     assert (tmp_path / "tank_30.glb").is_file()
 
 
-def test_gimbal_example_is_what_the_tool_prints(capsys, monkeypatch):
-    """The documented `tweenkit gimbal` session is the tool's own output, character for character
-    (it once showed `‹` where the tool prints `<`)."""
-    from tweenkit_cli.app import main
+def test_quick_start_needs_nothing_the_install_command_leaves_out():
+    """The first command installs every extra the Quick start's lines use (it once installed
+    none, and `gimbal … --html` failed)."""
+    text = README.read_text(encoding="utf-8")
+    install = _blocks(text, "sh")[0]
+    extras = set(re.findall(r"pip install '\.\[([a-z,]+)\]'", install)[0].split(",")) if "[" in install else set()
+    quick = _blocks(text.split("## Quick start", 1)[1], "sh")[0]
+    used = {EXTRA_OPTIONS[o] for o in re.findall(r"(?<![\w-])--[a-z-]+", quick) if o in EXTRA_OPTIONS}
+    assert used and used <= extras, f"the Quick start needs {sorted(used)}; the install command installs {sorted(extras)}"
 
-    examples = [b for page in READMES for b in _blocks(page.read_text(encoding="utf-8"))
-                if b.startswith("$ tweenkit gimbal samples/")]
-    assert examples
-    monkeypatch.chdir(ROOT)
-    monkeypatch.setenv("NO_COLOR", "1")
-    for block in examples:
-        command, *expected = block.rstrip("\n").split("\n")
-        capsys.readouterr()
-        main(command.split()[2:])
-        assert capsys.readouterr().out.rstrip("\n").split("\n") == expected
+
+@pytest.mark.parametrize("page", READMES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_sessions_are_what_the_tool_prints(page):
+    """Every shown `$ tweenkit …` session is the tool's own output, character for character (the
+    gimbal example once showed `‹` where the tool prints `<`; the reduce report 22 keys where the
+    tool keeps 30). Only sessions.ILLUSTRATIONS, over inputs nobody has, are not run."""
+    stale = sessions.stale(page)
+    assert not stale, (f"{page.relative_to(ROOT)}: {len(stale)} session(s) differ from a real run, the first "
+                       f"starting {stale[0][0].splitlines()[0]!r}; regenerate with `{sessions.UPDATE_HINT}`")
+
+
+def test_the_shown_sessions_are_run():
+    """The checked sessions include the gimbal, inspect, reduce --report, compare --format json and
+    refused-file examples, and an edited output is caught."""
+    bodies = [b for page in READMES for _, _, b in sessions.sessions(page.read_text(encoding="utf-8"))]
+    firsts = " | ".join(b.splitlines()[0] for b in bodies)
+    for command in ("tweenkit gimbal samples/", "tweenkit inspect samples/tank.gltf", "tweenkit inspect bad.gltf",
+                    "--report tank_reduced.json", "tweenkit resample negative.gltf"):
+        assert command in firsts, command
+    assert any("tweenkit compare samples/tank.gltf tank_5.glb --format json" in b for b in bodies)
+    body = next(b for b in bodies if b.startswith("$ tweenkit inspect bad.gltf"))
+    assert sessions.session_output(body) == body
+    assert sessions.session_output(body.replace("17 accessors", "18 accessors")) == body
