@@ -77,7 +77,7 @@ def build_app(names=COMMANDS) -> typer.Typer:
 def __getattr__(name: str):
     """``app``, the whole command set, is built on first use (tests, ``--help``): a run of one
     command builds only that one (:func:`main`), without importing the other commands'
-    modules or letting Typer build their click commands (~8 ms of a P1 resample)."""
+    modules or letting Typer build their click commands (a visible share of a short run)."""
     if name == "app":
         globals()["app"] = built = build_app()
         return built
@@ -325,8 +325,7 @@ def run() -> None:
 
     Before numpy is first imported: one OpenBLAS thread, unless the user chose
     otherwise. OpenBLAS starts its thread pool when numpy loads, and those
-    threads cost CPU on every start (~35 ms of CPU, ~20 ms of wall time on the
-    2-core bench machine); tweenkit's matrix products are stacked 4×4 ones
+    threads cost CPU on every start; tweenkit's matrix products are stacked 4×4 ones
     that never reach BLAS threading (see the README, Performance). And
     glibc's malloc keeps freed blocks for reuse (:mod:`.malloc_tuning`)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -3,18 +3,17 @@
 glibc's malloc serves large blocks with ``mmap`` and returns them on ``free``,
 and it trims freed memory at the top of the heap. Its dynamic threshold
 adapts, but the measurement code allocates many same-sized temporaries of
-0.1 to 60 MB, chunk after chunk, and every new block is then fresh pages: on
-the 44 corpus files ``check`` took ~54,000 page faults and 0.12 s of system
-time in a warm loop. With blocks up to 32 MiB kept on the heap and up to
-256 MiB of freed memory kept for reuse, that is ~250 faults, no system time,
-and ~10% less CPU time; peak memory grows by ~2%.
+up to tens of megabytes, chunk after chunk, and every new block is then fresh
+pages: page faults and system time on every chunk. Blocks up to
+:data:`MMAP_THRESHOLD` kept on the heap and up to :data:`TRIM_THRESHOLD` of freed
+memory kept for reuse serve them from memory already faulted in, for a little
+more peak memory.
 
 With threads (:mod:`tweenkit.parallel.threads`) glibc gives each thread an
 arena of its own, each keeping freed memory of its own. One arena for the
-process shares the freed blocks: on two threads, a reduce of a 100-node
-take peaked at 287 MiB instead of 308, a check at 215 instead of 238, in the
-same time (the threads' allocations are large and few, so they rarely wait
-on its lock).
+process shares the freed blocks, so the peak is lower in the same time (the
+threads' allocations are large and few, so they rarely wait on its lock).
+The measured figures are in tests/bench/README.md.
 
 The settings are the environment variables ``MALLOC_MMAP_THRESHOLD_``,
 ``MALLOC_TRIM_THRESHOLD_`` and ``MALLOC_ARENA_MAX``, set with ``mallopt``

@@ -64,7 +64,7 @@ def records_json(obj, depth: int, indent: int = 2, _level: int = 0) -> str:
     with everything deeper (each channel, finding, ... record) on one line of its own.
 
     Same document, one record per line (easy to grep and diff), and the records go
-    through json's C encoder: ``indent`` forces the pure-Python one, ~3x slower on the
+    through json's C encoder: ``indent`` forces the pure-Python one, slow on the
     megabytes a corpus check writes.
     """
     if _level >= depth or not isinstance(obj, (dict, list)) or not obj:

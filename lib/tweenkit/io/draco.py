@@ -52,7 +52,7 @@ class Decoded:
 
 def _dracopy():
     """The DracoPy module, imported on first use: only the few measures that need a Draco
-    mesh's vertices pay for loading it (~3 ms, 18 MiB installed), and the glTF tool
+    mesh's vertices pay for loading it, and the glTF tool
     works without it."""
     try:
         import DracoPy

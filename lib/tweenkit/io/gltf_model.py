@@ -10,9 +10,9 @@ cheap, so:
 
 * :func:`build` walks the type hints once per class and calls the dataclass
   constructors directly: the objects ``GLTF2.from_json`` makes (``Attributes``
-  for a primitive's ``attributes``, plain dicts for its morph ``targets``), about
-  100x faster. Keys pygltflib does not declare (unknown properties) are set as
-  plain attributes, so nothing read is lost.
+  for a primitive's ``attributes``, plain dicts for its morph ``targets``), without
+  from_json's per-value round trip. Keys pygltflib does not declare (unknown
+  properties) are set as plain attributes, so nothing read is lost.
 * :func:`document_json` turns a ``GLTF2`` back into glTF JSON: exactly
   ``json.loads(gltf.to_json())`` (pygltflib's own ``delete_empty_keys`` rules:
   ``None``, empty lists, dicts and strings are left out), plus any undeclared

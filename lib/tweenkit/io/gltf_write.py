@@ -53,7 +53,8 @@ WIDTH_TYPE = {1: "SCALAR", 3: "VEC3", 4: "VEC4"}
 
 
 def _clone(obj):
-    """Copy of a JSON value (dicts, lists, scalars): copy.deepcopy without the memo, ~4x faster."""
+    """Copy of a JSON value (dicts, lists, scalars): copy.deepcopy without its memo, which JSON
+    values (a tree, no cycles) do not need."""
     if isinstance(obj, dict):
         return {k: _clone(v) for k, v in obj.items()}
     if isinstance(obj, list):
@@ -85,9 +86,9 @@ def _extremes(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     ``stacked.max(axis=1)`` give for ``stacked = np.stack(arrays)``.
 
     Cache-sized blocks of arrays are concatenated into one scratch buffer and reduced
-    there. numpy reduces the middle axis with a 3- or 4-element inner loop (~6 ns an
-    element), so the block is transposed first, making the keys contiguous for SIMD
-    (~10x faster). Both reductions give the same value, except which zero wins a ±0 tie:
+    there. numpy reduces the middle axis with a 3- or 4-element inner loop, so the block
+    is transposed first, making the keys contiguous for SIMD. Both reductions give the
+    same value, except which zero wins a ±0 tie:
     a block with a zero extreme that holds a -0.0 is reduced again the old way, so the
     output stays byte-identical. Width 1 is contiguous already and reduced directly.
     NaN propagates either way.
@@ -136,8 +137,8 @@ class _Builder:
 
     Encoding is batched: arrays of one shape form one run, their min/max taken
     for all of them at once, written back to back as 4-aligned views; their JSON
-    is formatted a run at a time. A per-accessor loop costs ~20 µs each, which is
-    most of the write time for files with 10,000 channels.
+    is formatted a run at a time. A per-accessor loop's fixed cost is most of the
+    write time for files with 10,000 channels.
     """
 
     def __init__(self, first_index: int):

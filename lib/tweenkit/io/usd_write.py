@@ -169,9 +169,9 @@ def set_time_samples(pxr, attr, codes: np.ndarray, values) -> None:
     timeline; the edit target's layer offset maps them into its layer, as ``Set`` does.
 
     Why not ``attr.Set`` per sample: each call resolves the edit target, sends a change notice
-    and has the stage process it, ~30 µs per sample (a 32 MB take has 2 million samples). Here
+    and has the stage process it, per sample (a long take has millions of samples). Here
     the samples are written at the Sdf level in one ``Sdf.ChangeBlock`` (one notice per
-    attribute), ~3.5 µs each. The spec is the edit target's (:func:`_edit_target_spec`: inside
+    attribute). The spec is the edit target's (:func:`_edit_target_spec`: inside
     a variant edit context that is a path like ``/Root{animation=walk}Hips.xformOp:orient``),
     so samples authored in a variant stay in that variant.
     """

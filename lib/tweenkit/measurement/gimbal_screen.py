@@ -5,8 +5,8 @@ Every figure of :mod:`tweenkit.measurement.gimbal` is an extremum, a threshold t
 jump test over the dense samples: the minimum margin (and its first time), the samples
 below the threshold (and their neighbours, for the crossings), the samples whose principal
 Euler angles jump by more than 90°, the largest euler-vs-slerp angle. Each is decided by
-a handful of samples. The exact figures cost ~1.7 µs per sample (float64 ``arctan2``,
-``hypot``, ``sin``, ``cos``: 15-35 ns each without SIMD), so the analysis first works an
+a handful of samples. The exact figures are costly per sample (float64 ``arctan2``,
+``hypot``, ``sin``, ``cos``, without SIMD), so the analysis first works an
 approximation of the curve in float32 (SIMD ``sin``/``cos``, no ``arctan2``), keeps every
 sample the exact maths *could* pick, and then runs the exact functions on those samples
 only. The exact functions are elementwise per sample, so their values on a subset are the

@@ -207,7 +207,7 @@ class Report:
 
     def to_dict(self) -> dict:
         # vars(), not dataclasses.asdict: the records hold plain values, and asdict's deep
-        # copy costs ~10x more per channel.
+        # copy is paid per channel.
         return {"reference": self.reference, "candidate": self.candidate, "fps": self.fps,
                 "method": self.method, "channels": [dict(vars(c)) for c in self.channels],
                 "skins": [dict(vars(s)) for s in self.skins], "unmatched": list(self.unmatched),

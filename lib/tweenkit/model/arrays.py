@@ -3,7 +3,7 @@
 They exist for start-up time, not speed: in numpy 2.4 a plain ``np.unique``
 asks ``np.ma.is_masked`` first, and ``np.median`` checks for NaN through
 ``numpy.ma`` too, so the first call of either in a process imports
-``numpy.ma`` (~13 ms). A one-file ``tweenkit resample`` or ``check`` pays that
+``numpy.ma``. A one-file ``tweenkit resample`` or ``check`` pays that
 for nothing; these give the same values for the integer indices and finite
 times they are used on.
 """

@@ -1,8 +1,8 @@
 """Batched evaluation of many LINEAR tracks on one frame grid.
 
 Resampling spends its time in two places: finding each frame's bracketing
-keys, and interpolating. Doing that per channel in Python costs ~100 µs of
-overhead per channel, which dominates files with thousands of channels. Here
+keys, and interpolating. Doing that per channel in Python adds a fixed overhead per
+channel, which dominates files with thousands of channels. Here
 all channels of an animation that share a kind (LINEAR rotation, or LINEAR
 vectors of one width) are evaluated together:
 
@@ -34,10 +34,9 @@ import numpy as np
 from tweenkit.model.curves import Track
 
 #: Output samples per batch (a batch takes whole tracks, so at least one track). Small
-#: enough that a batch's temporaries (two (N, 4) key gathers, weights, indices: ~2 MB at
-#: float32) stay in a core's L2 cache and their pages are reused batch after batch
-#: instead of first-touched: on the P1 case (200 tracks x 1801 frames) 2^15 resamples
-#: ~15 ms faster than 2^20 and peaks ~30 MB lower; 2^14..2^16 measure the same.
+#: enough that a batch's temporaries (two (N, 4) key gathers, weights, indices) stay in a
+#: core's L2 cache and their pages are reused batch after batch instead of first-touched,
+#: which is faster and lower at peak than large batches (measured: tests/bench/README.md).
 BATCH_SAMPLES = 1 << 15
 
 
@@ -281,7 +280,7 @@ def evaluate_linear_many(tracks, t: np.ndarray, method: str = "slerp", finish=No
         values = np.concatenate([tr.values for tr in chunk])
         if dtype is not None:
             values = values.astype(dtype, copy=False)
-        # np.take, not fancy indexing: ~10x faster for row gathers of this size.
+        # np.take, not fancy indexing: far faster for row gathers of this size.
         idx = np.take(brackets.local, rows, axis=0)
         idx += vstart[:, None]
         idx = idx.ravel()

@@ -65,7 +65,7 @@ class Channel:
     source: dict = field(default_factory=dict)
 
     def with_track(self, track: Track) -> "Channel":
-        # Direct construction: dataclasses.replace costs ~10x more, per channel.
+        # Direct construction: dataclasses.replace re-validates every field, per channel.
         return type(self)(self.node, self.path, track, self.where, self.pointer, self.source)
 
 

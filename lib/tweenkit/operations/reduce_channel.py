@@ -155,7 +155,7 @@ def _greedy(n: int, ok) -> list[int]:
 
 def measured(track: Track, t: np.ndarray) -> np.ndarray:
     """``track`` at ``t`` as :func:`tweenkit.measurement.metrics.measure` evaluates it: the
-    batched kernel for LINEAR tracks (a slerp's arc worked once per interval, ~3x faster than
+    batched kernel for LINEAR tracks (a slerp's arc worked once per interval, faster than
     :meth:`Track.evaluate` on a dense set; equal to rounding), ``evaluate`` for the rest."""
     return evaluate_tracks({0: track}, t)[0]
 

@@ -364,8 +364,8 @@ def file_cost(item) -> int:
 
 
 #: Input bytes that earn a local worker process its start: spawning one and importing numpy and
-#: tweenkit costs ~0.3-0.5 s of a core, what this process needs for ~8 MB of glTF (the 44 corpus
-#: files, 6 MB, took 0.87 s in one process and 1.66 s with two workers).
+#: tweenkit costs about what this process needs to work through this much glTF (measured:
+#: tests/bench/README.md), so smaller batches stay in one process.
 WORKER_BYTES = 8 << 20
 
 

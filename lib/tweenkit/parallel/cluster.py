@@ -31,7 +31,7 @@ class ClusterError(TweenkitError):
 
 def connect(address: str, timeout: float):
     """A ``distributed.Client`` on ``address`` with at least one worker, within ``timeout`` seconds
-    in all (wall clock, importing ``distributed`` included: ~2 s of it); else :class:`ClusterError`
+    in all (wall clock, importing ``distributed`` included, which is slow); else :class:`ClusterError`
     saying which step failed. The connect gets at least :data:`MIN_CONNECT` s whatever the import cost."""
     deadline = time.monotonic() + timeout
     try:

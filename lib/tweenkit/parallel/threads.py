@@ -61,8 +61,8 @@ def _threads_for(n: int) -> int:
     return 1 if getattr(_here, "inside", False) else min(THREADS, n)
 
 
-#: Work (samples) below which :func:`in_threads` stays in this thread: a pool costs ~0.2 ms
-#: to start, and small passes hold the GIL more than they release it.
+#: Work (samples) below which :func:`in_threads` stays in this thread: a pool costs time to
+#: start, and small passes hold the GIL more than they release it.
 MIN_WORK = 1 << 17
 
 

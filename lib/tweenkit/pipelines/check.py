@@ -214,8 +214,8 @@ def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig 
 
     The cyclic garbage collector is paused for the file (see
     :func:`tweenkit.io.gltf_read.gc_paused`): a file's rules, resample and
-    measurement build ~10⁴ short-lived containers, and the collector walked the
-    survivors ~50 times over the corpus (8-19 ms) for nothing to free.
+    measurement build many short-lived containers, and the collector walked the
+    survivors again and again for nothing to free.
     """
 
     with gc_paused():

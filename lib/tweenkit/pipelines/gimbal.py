@@ -70,7 +70,7 @@ def gimbal_files(files, missing=(), *, runner, orders=None, threshold: float = 1
     in path order, then one error result per ``missing`` input. ``each(result)`` is called as
     each result arrives (e.g. to write its plots and drop them, keeping a large batch's memory
     flat)."""
-    # One file in this process: its plots (~0.1 s each, hundreds for a rig) get a bar of their own.
+    # One file in this process: its plots (hundreds for a rig, each a visible wait) get a bar of their own.
     plots = progress_plots if plot and len(files) == 1 and runner.backend == "serial" else None
     work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot, force=force, progress=plots)
 

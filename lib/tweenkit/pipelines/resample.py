@@ -204,7 +204,7 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
     if job.reduce is not None:
         # The guarantee is relative to the original source, not to the frame grid.
         # reduce and the metrics are imported when asked for: a plain resample (a pipeline's
-        # usual call) then starts without them, ~10-30 ms of imports.
+        # usual call) then starts without their imports.
         from tweenkit.operations.reduce import reduce_scene
 
         new, reduced = reduce_scene(new, job.reduce, reference=scene)

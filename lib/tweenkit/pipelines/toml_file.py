@@ -2,7 +2,7 @@
 
 ``tomllib`` is pure Python: it parses nested arrays and inline tables recursively
 (a few hundred ``[`` end in RecursionError), and the parts of a dotted key are
-gathered quadratically (one key of 20,000 parts, 40 KB, takes 8 s). So before
+gathered quadratically (a long dotted key takes seconds). So before
 parsing, :func:`read_toml` refuses a file larger than :data:`MAX_BYTES`, brackets
 nested deeper than :data:`MAX_DEPTH` and a dotted key of more than :data:`MAX_DEPTH`
 parts, found by one scan of the text with strings and comments blanked out
@@ -20,8 +20,7 @@ import numpy as np
 from tweenkit.errors import InputError
 
 #: Largest file read, in bytes. A big pyproject.toml is a few tens of kilobytes; tomllib parses
-#: adversarial TOML (short dotted table headers) at about 85 KB/s, so this keeps the worst
-#: parse near 1.5 s.
+#: adversarial TOML (short dotted table headers) slowly, so this keeps the worst parse short.
 MAX_BYTES = 128 * 1024
 #: Deepest nesting of ``[`` / ``{`` (a table header counts too), and most parts of a dotted key.
 MAX_DEPTH = 16

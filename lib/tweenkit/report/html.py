@@ -252,7 +252,7 @@ _RC = {"svg.hashsalt": "tweenkit", "svg.fonttype": "path", "path.simplify": True
 
 
 def _matplotlib():
-    """matplotlib (imported here, lazily: it is the extra "plots" and costs ~0.5 s)."""
+    """matplotlib (imported here, lazily: it is the extra "plots", and slow to import)."""
     try:
         import matplotlib
     except ImportError:
@@ -391,7 +391,7 @@ def plots_per_job(backend: str, plots: int, workers: int) -> int | None:
 def report_figures(reference, candidate, keys, *, fmt: str = "png", worst_times=None,
                    lock_margin: float = LOCK_MARGIN_DEG, progress=None) -> dict:
     """``{(animation_index, node_index): fragment}`` for two loaded scenes (``compare``);
-    ``progress(done, total, key)`` after each figure (a figure takes ~0.1 s)."""
+    ``progress(done, total, key)`` after each figure (each is a visible wait)."""
     worst_times = worst_times or {}
     out = {}
     for n, k in enumerate(keys):

@@ -48,7 +48,7 @@ class Finding:
 
     def to_dict(self) -> dict:
         # Every field is a str, number or None: a shallow dict in field order is what
-        # dataclasses.asdict returns, without its recursive copy (~10 µs per finding).
+        # dataclasses.asdict returns, without its recursive copy (paid per finding).
         return {name: getattr(self, name) for name in _FINDING_FIELDS}
 
 
