@@ -6,6 +6,7 @@ node process for many files).
 """
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import shutil
@@ -19,12 +20,22 @@ IN_CI = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
 
 
 def require(ok: bool, reason: str) -> None:
-    """Skip the calling test with ``reason`` unless ``ok``; in CI fail instead (CI must run everything)."""
+    """Skip the calling test with ``reason`` unless ``ok``; in CI fail instead (CI must run everything).
+    At module level it skips (or fails) the whole module."""
     if ok:
         return
     if IN_CI:
-        pytest.fail(reason + " (CI=true: every test must run)")
-    pytest.skip(reason)
+        pytest.fail(reason + " (CI=true: every test must run)", pytrace=False)
+    pytest.skip(reason, allow_module_level=True)
+
+
+def require_module(name: str, reason: str = ""):
+    """The module ``name``, imported; else :func:`require`'s skip (a failure in CI). The one
+    replacement for ``pytest.importorskip``, which skips in CI too."""
+    try:
+        return importlib.import_module(name)
+    except ImportError as exc:
+        require(False, reason or f"{name} cannot be imported ({exc}); pip install -e '.[test]'")
 
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -39,7 +39,7 @@ import numpy as np
 import pytest
 
 from gltf_builder import Builder, quats_about_y
-from helpers import CORPUS, ROOT
+from helpers import CORPUS, ROOT, require_module
 
 #: Every case here mutates a corpus file.
 pytestmark = pytest.mark.corpus
@@ -654,7 +654,7 @@ def test_count_without_data_is_bounded(tmp_path):
 
 
 def test_usd_syntax_error_and_missing_layer(capsys, tmp_path):
-    pytest.importorskip("pxr")
+    require_module("pxr")
     bad = tmp_path / "bad.usda"
     bad.write_text('#usda 1.0\ndef Xform "A" {\n    double3 xformOp:rotateXYZ.timeSamples = { 0: (0, 0, }\n')
     missing = tmp_path / "missing.usda"

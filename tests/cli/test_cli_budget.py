@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT, rotation_file, run_cli
+from helpers import ROOT, rotation_file, run_cli, require_module
 
 #: Address space a refusal runs in: far below the GBs the clip would take.
 CAP = 3 * 2 ** 30
@@ -66,7 +66,7 @@ def test_check_reports_the_refusal_as_the_file_s_error(long_clip):
 
 def test_convert_without_fps_writes_the_two_keys(long_clip, tmp_path):
     """Without --fps, convert writes the keys as they are: two time samples, nothing to refuse."""
-    pytest.importorskip("pxr")
+    require_module("pxr")
     p = tweenkit("convert", long_clip, tmp_path / "x.usda")
     assert p.returncode == 0, p.stderr
 

@@ -5,10 +5,12 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+require_module("pxr")
 
 import tweenkit as tk  # noqa: E402
-from helpers import rotation_file, run_cli as run  # noqa: E402
+from helpers import CORPUS, require, rotation_file, run_cli as run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TANK = ROOT / "samples" / "tank.gltf"
@@ -68,8 +70,7 @@ def test_convert_usage_errors_exit_2(tmp_path, capsys, monkeypatch, args, messag
 
 
 def test_convert_refusal_names_the_place(tmp_path, capsys):
-    src = ROOT.parent / "shared" / "corpus" / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_03.gltf"
-    if not src.exists():
-        pytest.skip("corpus not found")
+    src = CORPUS / "gltf" / "AssetGenerator_Animation_Node" / "Animation_Node_03.gltf"
+    require(src.exists(), f"corpus not found at {CORPUS} (set TWEENKIT_SHARED to the shared/ folder)")
     code, _, err = run(capsys, "convert", src, tmp_path / "m.usda")
     assert code == 2 and "/animations/0/channels/0: STEP interpolation" in err

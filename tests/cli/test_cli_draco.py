@@ -7,7 +7,7 @@ import sys
 
 import pytest
 from draco_files import draco_box, draco_views, with_view_bytes
-from helpers import CORPUS, require, run_cli
+from helpers import CORPUS, require, run_cli, require_module
 
 from tweenkit import extras
 
@@ -95,7 +95,7 @@ def test_resample_without_a_measure_passes_corrupt_draco_bytes_through(capsys, t
 
 
 def test_convert_without_dracopy_is_one_error_line(capsys, tmp_path, monkeypatch):
-    pytest.importorskip("pxr")
+    require_module("pxr")
     src = draco_box(tmp_path / "box.glb")
     monkeypatch.setitem(sys.modules, "DracoPy", None)
     code, out, err = run_cli(capsys, "convert", src, tmp_path / "x.usda")

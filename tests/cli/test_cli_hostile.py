@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT, make_scene, rotation_file, run_cli
+from helpers import ROOT, make_scene, require, rotation_file, run_cli
 
 PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000"
                     "1f15c4890000000d49444154789c6360000002000154a24f5d0000000049454e44ae426082")
@@ -252,9 +252,10 @@ def test_a_full_disk_names_the_file_and_cleans_up(tmp_path, capsys, monkeypatch)
 def tiny_disk(tmp_path):
     d = tmp_path / "disk"
     d.mkdir()
-    if shutil.which("mount") is None or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(d)],
-                                                      capture_output=True).returncode != 0:
-        pytest.skip("cannot mount a tmpfs here (needs root); the simulated ENOSPC test covers the logic")
+    require(shutil.which("mount") is not None
+            and subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(d)],
+                               capture_output=True).returncode == 0,
+            "cannot mount a tmpfs here (needs root); the simulated ENOSPC test covers the logic")
     try:
         yield d
     finally:

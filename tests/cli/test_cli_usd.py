@@ -10,7 +10,9 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+require_module("pxr")
 from pxr import Usd, UsdGeom  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib" / "io"))

@@ -104,12 +104,9 @@ _SERVERS: list[SilentScheduler] = []
 
 def _needs_distributed(build):
     def wrapped(folder):
-        try:
-            import distributed  # noqa: F401
-        except ImportError:
-            import pytest
+        from helpers import require_module
 
-            pytest.skip("needs the dask extra (distributed)")
+        require_module("distributed", "needs the dask extra (distributed)")
         return build(folder)
     return wrapped
 

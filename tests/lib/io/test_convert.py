@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+require_module("pxr")
 from helpers import CORPUS, ROOT  # noqa: E402
 from pxr import Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 

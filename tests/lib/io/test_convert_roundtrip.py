@@ -8,7 +8,9 @@ import re
 import numpy as np
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+require_module("pxr")
 from helpers import CORPUS, corpus_gltf_files  # noqa: E402
 from pxr import Usd, UsdGeom, UsdSkel  # noqa: E402
 

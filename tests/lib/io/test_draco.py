@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 from draco_files import CUBE, EXT, FACES, draco_box, draco_views, required, with_view_bytes
-from helpers import require
+from helpers import require, require_module
 
 import tweenkit as tk
 from tweenkit import extras
@@ -99,7 +99,7 @@ def test_without_min_max_the_fallback_has_no_size(tmp_path, monkeypatch):
 
 
 def test_convert_to_usd_decodes_the_mesh(tmp_path):
-    pytest.importorskip("pxr")
+    require_module("pxr")
     from pxr import Usd, UsdGeom
 
     from tweenkit.pipelines.convert import convert
@@ -115,7 +115,7 @@ def test_convert_to_usd_decodes_the_mesh(tmp_path):
 
 
 def test_convert_without_dracopy_names_the_primitive_and_the_extra(tmp_path, monkeypatch):
-    pytest.importorskip("pxr")
+    require_module("pxr")
     from tweenkit.pipelines.convert import convert
 
     src = draco_box(tmp_path / "box.glb")

@@ -10,7 +10,7 @@ from collections import Counter
 import numpy as np
 import pytest
 from draco_files import EXT, draco_views, required
-from helpers import CORPUS, require, run_validator
+from helpers import CORPUS, require, run_validator, require_module
 
 import tweenkit as tk
 from tweenkit import extras
@@ -120,7 +120,7 @@ def _hausdorff(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def test_convert_to_usd_matches_the_source_mesh(tmp_path):
-    pytest.importorskip("pxr")
+    require_module("pxr")
     from pxr import Usd, UsdGeom, UsdSkel
 
     from tweenkit.pipelines.convert import convert

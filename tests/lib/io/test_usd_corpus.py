@@ -12,7 +12,9 @@ import sys
 import numpy as np
 import pytest
 
-pxr = pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+pxr = require_module("pxr")
 from helpers import CORPUS  # noqa: E402
 from pxr import Usd, UsdValidation  # noqa: E402
 

@@ -16,9 +16,11 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
 
-from helpers import CORPUS, ROOT  # noqa: E402
+require_module("pxr")
+
+from helpers import CORPUS, ROOT, require  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
 from tweenkit.errors import InputError, OutputError  # noqa: E402
@@ -301,9 +303,8 @@ def test_convert_writes_valid_usd_as_before(tmp_path, corpus):
 def _mount_tmpfs(folder: Path, options: str):
     proc = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], capture_output=True,
                           text=True)
-    if proc.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs ({options}) here: {proc.stderr.strip() or proc.returncode} "
-                    "(needs root); the simulated ENOSPC tests cover the same path")
+    require(proc.returncode == 0, f"cannot mount a tmpfs ({options}) here: {proc.stderr.strip() or proc.returncode} "
+                                  "(needs root); the simulated ENOSPC tests cover the same path")
 
 
 @pytest.fixture

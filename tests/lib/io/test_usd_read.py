@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-pxr = pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+pxr = require_module("pxr")
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 
 import tweenkit as tk  # noqa: E402
@@ -415,7 +417,7 @@ def test_samples_outside_start_end_are_read_with_a_note(tmp_path):
 
 
 def test_gimbal_analysis_uses_the_authored_order(tmp_path):
-    gimbal = pytest.importorskip("tweenkit.measurement.gimbal")
+    from tweenkit.measurement import gimbal
     path = tmp_path / "g.usda"
     euler_stage(path, "YZX")
     findings = gimbal.analyze(tk.load(path))

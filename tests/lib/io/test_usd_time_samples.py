@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+require_module("pxr")
 from gltf_builder import Builder, quats_about_y  # noqa: E402
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 

@@ -11,7 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pxr = pytest.importorskip("pxr")
+from helpers import require_module  # noqa: E402
+
+pxr = require_module("pxr")
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 from test_usd_read import (  # noqa: E402
     EULER_SAMPLES,

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 from gltf_builder import Builder, quats_about_y
-from helpers import CORPUS
+from helpers import CORPUS, require_module
 
 import tweenkit as tk
 from tweenkit.measurement.matching import node_map, unmatched_channels
@@ -77,7 +77,7 @@ def test_compare_exits_1_on_unmatched_channels_unless_ignored(tmp_path, capsys):
 @pytest.mark.parametrize("name", ["RiggedSimple/RiggedSimple.gltf", "Wizard/Wizard.glb", "Girl/girl.glb",
                                   "BoxAnimated/BoxAnimated.glb", "AnimatedMorphCube/AnimatedMorphCube.glb"])
 def test_a_gltf_meets_its_own_usd_conversion_channel_for_channel(tmp_path, name):
-    pytest.importorskip("pxr")
+    require_module("pxr")
     from tweenkit.pipelines.convert import convert
 
     src = CORPUS / "gltf" / name
@@ -92,7 +92,7 @@ def test_a_gltf_meets_its_own_usd_conversion_channel_for_channel(tmp_path, name)
 def test_blend_shape_weights_are_read_and_resampled_in_usd(tmp_path):
     """A UsdSkel blend-shape animation is a ``weights`` channel of the mesh's node; resampling the
     stage writes its blendShapeWeights again, and compare measures them."""
-    pytest.importorskip("pxr")
+    require_module("pxr")
     from tweenkit.pipelines.convert import convert
 
     usd = tmp_path / "cube.usda"
@@ -115,7 +115,7 @@ def test_blend_shape_weights_are_read_and_resampled_in_usd(tmp_path):
 def test_every_clip_of_a_converted_stage_meets_its_gltf_animation(tmp_path, name):
     """convert keeps several animations as the variants of one variant set; compare reads each
     clip by its glTF name."""
-    pytest.importorskip("pxr")
+    require_module("pxr")
     from tweenkit.pipelines.compare import compare_files
     from tweenkit.pipelines.convert import convert
 

@@ -10,7 +10,9 @@ from hostile.batch_cases import SilentScheduler, closed_port
 
 from tweenkit.parallel import batch, cluster
 
-pytest.importorskip("distributed")
+from helpers import require_module  # noqa: E402
+
+require_module("distributed")
 
 
 @pytest.mark.parametrize("kind", ["silent", "closed"])

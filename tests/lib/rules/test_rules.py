@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gltf_builder import Builder, quats_about_y
+from helpers import require_module
 
 from tweenkit import load
 from tweenkit.errors import UsageError
@@ -467,8 +468,7 @@ def test_usd_time_codes_per_second_not_authored(tmp_path):
 
 
 def test_usd_rules_on_a_real_stage(tmp_path):
-    pytest.importorskip("pxr")
-    pytest.importorskip("tweenkit.io.usd_read")
+    require_module("pxr")
     p = tmp_path / "spin.usda"
     p.write_text('#usda 1.0\n(\n    startTimeCode = 0\n    endTimeCode = 10\n)\n'
                  'def Xform "A" {\n'
