@@ -4,6 +4,7 @@ usd-core 26.11 hangs on it if it is ever queried)."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -147,3 +148,18 @@ def test_usd_cmd_options_reach_the_writer(tmp_path):
     stage = Usd.Stage.Open(str(out))
     order = list(stage.GetPrimAtPath("/Root/Arm").GetAttribute("xformOpOrder").Get())
     assert order == ["xformOp:translate", "xformOp:orient"] and result.notes
+
+
+def test_help_texts_say_usd_where_they_name_glTF():
+    """The app's description and every input argument that names glTF also name USD: every
+    command reads both (they once said "glTF files", ".gltf/.glb", "Input .gltf or .glb file")."""
+    import typer.main
+
+    from tweenkit_cli.app import app
+
+    group = typer.main.get_command(app)
+    assert "USD" in group.help
+    bad = [f"{name} {p.name}: {p.help}" for name, cmd in group.commands.items() for p in cmd.params
+           if getattr(p, "help", None) and p.param_type_name == "argument"
+           and re.search(r"glTF|\.gltf|\.glb", p.help) and not re.search(r"USD|\.usd", p.help)]
+    assert not bad
