@@ -14,7 +14,7 @@ extra       module (package)     for
 ==========  ===================  ========================================
 
 (``samples``, trimesh, only regenerates ``samples/`` with ``samples/make_samples.py``;
-the extra ``usd`` remains, empty of anything new, so that old ``tweenkit[usd]`` install
+the extra ``usd`` stays, naming usd-core again, so that old ``tweenkit[usd]`` install
 lines keep working.) A job whose module is missing raises
 :class:`~tweenkit.errors.MissingDependencyError` saying what to install, before any
 work when it can tell (:func:`require`). Installed sizes are in tests/bench/README.md.
