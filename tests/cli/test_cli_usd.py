@@ -4,14 +4,17 @@ usd-core 26.11 hangs on it if it is ever queried)."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pxr")
-from pxr import Usd  # noqa: E402
+from helpers import require_module  # noqa: E402
+
+require_module("pxr")
+from pxr import Usd, UsdGeom  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib" / "io" / "usd"))
 from test_usd_read import euler_stage, skel_stage, spin_stage  # noqa: E402
@@ -59,6 +62,21 @@ def test_inspect_usd_json(tmp_path, capsys):
     assert info["format"] == "usd" and info["animations"][0]["animation"] == "xformOps"
     ch = info["animations"][0]["channels"][0]
     assert ch["where"] == "/Root/Arm.xformOp:rotateZXY" and ch["keys"] == 5 and ch["end"] == pytest.approx(40 / 24)
+
+
+def test_inspect_text_tells_same_named_prims_apart(tmp_path, capsys):
+    """Two prims named Arm under different parents: the text table shows each one's prim path."""
+    stage = Usd.Stage.CreateNew(str(tmp_path / "twins.usda"))
+    for parent in ("Left", "Right"):
+        op = UsdGeom.Xform.Define(stage, f"/Root/{parent}/Arm").AddRotateZOp()
+        op.Set(0.0, 0)
+        op.Set(90.0, 24)
+    stage.GetRootLayer().Save()
+    code, stdout, _ = run(capsys, "inspect", tmp_path / "twins.usda")
+    assert code == 0 and "where" in stdout.splitlines()[3]
+    rows = [ln for ln in stdout.splitlines() if ln.startswith("Arm ")]
+    assert len(rows) == 2 and rows[0].rstrip().endswith("/Root/Left/Arm.xformOp:rotateZ")
+    assert rows[1].rstrip().endswith("/Root/Right/Arm.xformOp:rotateZ")
 
 
 def test_check_and_compare_usd(tmp_path, capsys):
@@ -130,3 +148,18 @@ def test_usd_cmd_options_reach_the_writer(tmp_path):
     stage = Usd.Stage.Open(str(out))
     order = list(stage.GetPrimAtPath("/Root/Arm").GetAttribute("xformOpOrder").Get())
     assert order == ["xformOp:translate", "xformOp:orient"] and result.notes
+
+
+def test_help_texts_say_usd_where_they_name_glTF():
+    """The app's description and every input argument that names glTF also name USD: every
+    command reads both (they once said "glTF files", ".gltf/.glb", "Input .gltf or .glb file")."""
+    import typer.main
+
+    from tweenkit_cli.app import app
+
+    group = typer.main.get_command(app)
+    assert "USD" in group.help
+    bad = [f"{name} {p.name}: {p.help}" for name, cmd in group.commands.items() for p in cmd.params
+           if getattr(p, "help", None) and p.param_type_name == "argument"
+           and re.search(r"glTF|\.gltf|\.glb", p.help) and not re.search(r"USD|\.usd", p.help)]
+    assert not bad

@@ -65,7 +65,7 @@ class Channel:
     source: dict = field(default_factory=dict)
 
     def with_track(self, track: Track) -> "Channel":
-        # Direct construction: dataclasses.replace costs ~10x more, per channel.
+        # Direct construction: dataclasses.replace re-validates every field, per channel.
         return type(self)(self.node, self.path, track, self.where, self.pointer, self.source)
 
 
@@ -134,6 +134,16 @@ class Scene:
     document: Any = None
     notes: list[str] = field(default_factory=list)
     skins: list[Skin] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        # One line, like numpy's repr of a large array: the dataclass repr printed every key
+        # array (megabytes, and seconds to format, for a large rig).
+        channels = [c for a in self.animations for c in a.channels]
+        keys = sum(len(c.track.times) for c in channels)
+        duration = max((a.end - a.start for a in self.animations), default=0.0)
+        return (f"<Scene {str(self.path)!r} ({self.format}): {len(self.nodes)} nodes, "
+                f"{len(self.animations)} animations, {len(channels)} channels, {keys} keys, "
+                f"{duration:g} s>")
 
     def check_animation_names(self, wanted) -> None:
         """UsageError when ``wanted`` names an animation this scene does not have."""
