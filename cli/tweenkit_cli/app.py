@@ -107,12 +107,15 @@ def resample(
                                              "(recursive), glob patterns or several files, with -o OUTDIR."),
     output: Optional[Path] = typer.Option(None, "-o", "--output",
                                           help="Output .glb, .gltf (+ .bin) or .usd*; the extension picks the format."),
-    fps: float = typer.Option(30.0, "--fps", help="Target frames per second."),
-    method: Method = typer.Option(Method.auto, "--method", case_sensitive=False,
-                                  help="auto follows each sampler's own interpolation; slerp, lerp and euler "
-                                       "shape the in-betweens of LINEAR rotation samplers."),
-    euler_order: Order = typer.Option(Order.XYZ, "--euler-order", case_sensitive=False,
-                                      help="Euler order for --method euler (XYZ: X first, fixed axes)."),
+    fps: Optional[float] = typer.Option(None, "--fps", show_default=False,
+                                        help="Target frames per second (default 30)."),
+    method: Optional[Method] = typer.Option(None, "--method", case_sensitive=False, show_default=False,
+                                            help="auto (the default) follows each sampler's own interpolation; "
+                                                 "slerp, lerp and euler shape the in-betweens of LINEAR rotation "
+                                                 "samplers."),
+    euler_order: Optional[Order] = typer.Option(None, "--euler-order", case_sensitive=False, show_default=False,
+                                                help="Euler order for --method euler (XYZ, the default: X first, "
+                                                     "fixed axes)."),
     animation: Optional[List[str]] = typer.Option(None, "--animation",
                                                   help="Resample only this animation (name or index); repeatable."),
     in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
@@ -153,18 +156,17 @@ def _resample(inputs, output, fps, method, euler_order, animation, in_place, rep
     from tweenkit import ResampleOptions, UsageError
     from tweenkit.pipelines.resample import ResampleJob, resample_file
 
+    from .flags import given
+
     if max_angle is not None and not reduce_keys:
         raise UsageError("--max-angle applies to --reduce; give --reduce too")
-    options = ResampleOptions(fps=fps, method=method.value, euler_order=euler_order.value,
-                              animations=tuple(animation) if animation else None)
+    options = given(ResampleOptions, fps=fps, method=method and method.value,
+                    euler_order=euler_order and euler_order.value, animations=tuple(animation) if animation else None)
     reduce = None
     if reduce_keys:
-        from tweenkit.operations.reduce import ReduceOptions
+        from .reduce_cmd import reduce_options
 
-        from .reduce_cmd import radians_of
-
-        reduce = ReduceOptions(max_angle=radians_of(0.05 if max_angle is None else max_angle),
-                               animations=options.animations)
+        reduce = reduce_options(max_angle, animations=options.animations)
     if is_batch(inputs):
         usd = {k: True for k, on in (("write_orient", write_orient), ("flatten", flatten)) if on}
         job = ResampleJob(options, reduce=reduce, force=force, save_options=usd)

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import re
 
-#: Library field -> CLI flag.
+#: Library field -> CLI flag: the fields of the options classes (``ResampleOptions``,
+#: ``ReduceOptions``, ``CheckOptions``, ``CompareOptions``, ``GimbalOptions``) and the
+#: pipelines' other parameters. A flag keeps the CLI's units, which are the fields' own
+#: (``max_angle_deg`` is ``--max-angle``, degrees).
 FLAGS = {
-    "fps": "--fps", "method": "--method", "euler_order": "--euler-order",
-    "max_angle": "--max-angle", "max_distance": "--max-distance", "max_translation": "--max-translation",
+    "fps": "--fps", "method": "--method", "euler_order": "--euler-order", "animations": "--animation",
+    "max_angle_deg": "--max-angle", "max_distance": "--max-distance", "max_translation": "--max-translation",
     "max_scale": "--max-scale", "max_weight": "--max-weight", "shell_distance": "--shell-distance",
+    "keep_constant": "--keep-constant", "strict": "--strict",
     "max_samples": "--max-samples", "force": "--force", "uri_root": "--uri-root", "overwrite_inputs": "--in-place",
     "suffix": "--suffix", "jobs": "--jobs", "scheduler": "--dask-scheduler", "severity": "--severity",
     "only": "--only", "ignore": "--ignore", "orders": "--order", "margin_deg": "--margin",
@@ -23,6 +27,12 @@ FLAGS = {
 }
 
 _NAME = re.compile(r"`([a-z_]+)`")
+
+
+def given(options_class, **flags):
+    """``options_class`` with the flags that were given (None: not given, the library's default
+    stands), so a default is written once, in the library's defaults constant."""
+    return options_class(**{k: v for k, v in flags.items() if v is not None})
 
 
 def flagged_rules(rules: list[dict]) -> list[dict]:

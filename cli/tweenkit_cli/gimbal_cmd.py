@@ -18,7 +18,7 @@ from typing import List, Optional
 import typer
 
 from . import exits
-from .flags import as_flags
+from .flags import as_flags, given
 from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option
 from .render import error, messages
 from .report_cmds import (
@@ -46,8 +46,9 @@ def gimbal(
     order: Optional[str] = typer.Option(None, "--order", metavar="XYZ|XZY|YXZ|YZX|ZXY|ZYX|all",
                                         help="Euler order to analyse (XYZ: X first, fixed axes), or all six. "
                                              "Default: a channel's authored order (USD rotate ops), else XYZ."),
-    margin: float = typer.Option(10.0, "--margin", metavar="DEG",
-                                 help="Flag channels that come closer than this to gimbal lock (degrees)."),
+    margin: Optional[float] = typer.Option(None, "--margin", metavar="DEG", show_default=False,
+                                           help="Flag channels that come closer than this to gimbal lock "
+                                                "(degrees, default 10)."),
     format: GimbalFormat = typer.Option(GimbalFormat.text, "--format", case_sensitive=False,
                                         help="Report format."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),
@@ -63,27 +64,27 @@ def gimbal(
     max_samples: Optional[int] = max_samples_option(),
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
-    from tweenkit.measurement.gimbal import check_margin, check_orders
+    from tweenkit.measurement.gimbal import GimbalOptions
     from tweenkit.parallel.batch import Runner
     from tweenkit.pipelines.gimbal import gimbal_batch
     from tweenkit.pipelines.inputs import expand
 
     from . import render_gimbal as R
 
-    orders, threshold = check_orders(order), check_margin(margin)
+    options = given(GimbalOptions, orders=order, margin_deg=margin).validated()
     plot_top = check_plot_top(plot_top)
     check_html_target(html, output)
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     bar_items = max(len(files), 2 if plot is not None or html is not None else 0)  # plots take a while
     with sample_budget(max_samples), runner, progress_bars(quiet, items=bar_items) as bars:
-        done = gimbal_batch(files, missing, runner=runner, orders=orders, threshold=threshold, plot_dir=plot,
+        done = gimbal_batch(files, missing, runner=runner, options=options, plot_dir=plot,
                             html=html, plot_top=plot_top, force=force, progress=bars.task, wording=as_flags)
     results = [(r.path, r.findings, r.error) for r in done.results]   # files by path, then missing inputs
     for message in done.errors:
         error(message)
     renderers = {GimbalFormat.json: R.gimbal_json, GimbalFormat.csv: R.gimbal_csv}
-    R.emit(renderers[format](results) if format in renderers else R.gimbal_text(results, threshold), output)
+    R.emit(renderers[format](results) if format in renderers else R.gimbal_text(results, options.margin_deg), output)
     if done.plots:
         messages([f"gimbal: wrote {len(done.plots)} plot(s) to {plot}"])
     if done.page is not None:

@@ -42,23 +42,12 @@ def _err(path: str, value: float | None) -> str:
     return "-" if value is None else fmt.format(value) + suffix
 
 
-def radians_of(max_angle):
-    """``--max-angle`` (degrees, as every angle at the CLI) as the library's radians, after the
-    checks a user should read in degrees (a number, not negative, below 180)."""
-    import math
-
-    from tweenkit.pipelines.check import check_thresholds
-
-    if max_angle is None:
-        return None
-    check_thresholds(max_angle=max_angle)
-    return math.radians(max_angle)
-
-
-def _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant, max_weight=None):
-    """CLI flags -> ReduceOptions. With --max-distance, per-path bounds not given are off
-    (the world-space bound replaces them); without it, they take the library defaults.
-    ``max_weight`` (absolute weight units) is off unless given: weights are then kept."""
+def reduce_options(max_angle=None, max_distance=None, max_translation=None, max_scale=None, shell_distance=None,
+                   keep_constant=False, max_weight=None, animations=None):
+    """CLI flags (the CLI's units are the library's: degrees, scene units, ratio) -> validated
+    ReduceOptions. With --max-distance, per-path bounds not given are off (the world-space bound
+    replaces them); without it, they take the library defaults. ``max_weight`` (absolute weight
+    units) is off unless given: weights are then kept."""
     from tweenkit.operations.reduce import DEFAULTS, ReduceOptions
 
     world = max_distance is not None
@@ -66,11 +55,11 @@ def _options(max_angle, max_distance, max_translation, max_scale, shell_distance
     def pick(given, default):
         return given if given is not None else (None if world else default)
 
-    return ReduceOptions(max_angle=pick(radians_of(max_angle), DEFAULTS.max_angle), max_distance=max_distance,
+    return ReduceOptions(max_angle_deg=pick(max_angle, DEFAULTS.max_angle_deg), max_distance=max_distance,
                          max_translation=pick(max_translation, DEFAULTS.max_translation),
                          max_scale=pick(max_scale, DEFAULTS.max_scale), max_weight=max_weight,
-                         shell_distance=shell_distance,
-                         keep_constant=keep_constant).validated()
+                         shell_distance=shell_distance, keep_constant=keep_constant,
+                         animations=animations).validated()
 
 
 #: Channels that missed their bound named without ``--verbose``; the count says how many in all.
@@ -91,7 +80,7 @@ def summary_lines(src: Path, dst: Path, summary, notes, verbose: bool = False) -
     the channels that missed their bound (``--report`` lists every channel)."""
     lines = [_channel_line(c) for c in summary.channels] if verbose else []
     o = summary.options
-    bounds = [f"--max-angle {o.max_angle_deg:g}°" if o.max_angle is not None else None,
+    bounds = [f"--max-angle {o.max_angle_deg:g}°" if o.max_angle_deg is not None else None,
               f"--max-translation {o.max_translation:g}" if o.max_translation is not None else None,
               f"--max-scale {o.max_scale:g}" if o.max_scale is not None else None,
               f"--max-weight {o.max_weight:g}" if o.max_weight is not None else None,
@@ -157,7 +146,8 @@ def reduce(
     from .render import emit, messages
 
     target = output_target(input, output, in_place)
-    opts = _options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant, max_weight)
+    opts = reduce_options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant,
+                          max_weight)
     with sample_budget(max_samples):
         done = reduce_file(input, target, opts, force=force, overwrite_inputs=in_place, report=report)
     if report is not None:

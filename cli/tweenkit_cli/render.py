@@ -123,11 +123,9 @@ def messages(lines) -> None:
 
 
 def resample_summary(src: Path, dst: Path, summary, written) -> None:
-    keys_in = sum(c["keys_in"] for a in summary.animations for c in a["channels"])
-    keys_out = sum(c["keys_out"] for a in summary.animations for c in a["channels"])
-    channels = sum(len(a["channels"]) for a in summary.animations)
-    lines = [f"{src} -> {dst}: {len(summary.animations)} animation(s), {channels} channel(s) at "
-             f"{summary.fps:g} fps (--method {summary.method}), {keys_in} keys in, {keys_out} keys out"]
+    lines = [f"{src} -> {dst}: {len(summary.animations)} animation(s), {len(summary.channels)} channel(s) at "
+             f"{summary.fps:g} fps (--method {summary.method}), {summary.keys_in} keys in, "
+             f"{summary.keys_out} keys out"]
     lines += [f"note: {n}" for n in list(summary.notes) + list(written.notes)]
     messages(lines)
 

@@ -83,9 +83,9 @@ def _listed(items, fmt) -> str:
 
 def suggestion(f) -> str:
     """The one-line advice for a flagged finding."""
-    if f.recommended_order != f.order and f.recommended_margin_deg >= f.margin_threshold_deg:
+    if f.recommended_order != f.order and f.recommended_margin_deg >= f.margin_deg:
         return f"re-key in {f.recommended_order} (margin {_deg(f.recommended_margin_deg)}) or keep quaternions"
-    return (f"no Euler order stays {f.margin_threshold_deg:g}° clear of lock (best {f.recommended_order}, "
+    return (f"no Euler order stays {f.margin_deg:g}° clear of lock (best {f.recommended_order}, "
             f"margin {_deg(f.recommended_margin_deg)}): keep quaternions")
 
 
@@ -93,7 +93,7 @@ def _key(path, f):
     return (str(path), f.animation_index, f.node_index, f.where, f.order)
 
 
-def gimbal_text(results, threshold: float) -> str:
+def gimbal_text(results, margin_deg: float) -> str:
     from rich.table import Table
 
     rows = [(path, f) for path, fs, _ in results if fs for f in fs]
@@ -110,14 +110,14 @@ def gimbal_text(results, threshold: float) -> str:
         head += f" in {orders[0]}: {len(flagged)} flagged"
     elif orders:
         head += f" in {len(orders)} orders ({', '.join(orders)}): {len(flagged)} of {len(rows)} flagged"
-    head += f" (margin < {threshold:g}°)" if rows else ""
+    head += f" (margin < {margin_deg:g}°)" if rows else ""
     con.print(head + (f"; {bad} unreadable input(s), see stderr" if bad else ""), soft_wrap=True)
     if flagged:
         con.print("\nflagged, worst first", style="bold")
         for n, (path, f) in enumerate(flagged, 1):
             con.print(f"{n:>3}. {path} · {f.animation} · {f.node} · {f.order}: "
                       f"min margin {_deg(f.min_margin_deg)} at {_sec(f.worst_time)}", soft_wrap=True)
-            details = [f"below {threshold:g}°: " + _listed(f.intervals, lambda iv: f"{_num(iv[0])}–{_sec(iv[1])}")]
+            details = [f"below {margin_deg:g}°: " + _listed(f.intervals, lambda iv: f"{_num(iv[0])}–{_sec(iv[1])}")]
             if f.euler_flips:
                 details.append(f"Euler flips: {len(f.euler_flips)} (" + _listed(f.euler_flips, _sec) + ")")
             if f.euler_method_applies:

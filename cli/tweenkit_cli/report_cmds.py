@@ -19,7 +19,7 @@ from typing import List, Optional
 import typer
 
 from . import exits
-from .flags import as_flags, flagged_rules
+from .flags import as_flags, flagged_rules, given
 from .options import (
     CheckFormat,
     Method,
@@ -58,11 +58,10 @@ def plot_top_option():
 
 
 def check_plot_top(plot_top: int) -> int:
-    from tweenkit.errors import UsageError
+    """``--plot-top`` as a count (the library's check, the flag's name)."""
+    from tweenkit.values import count
 
-    if plot_top is None or int(plot_top) < 0:
-        raise UsageError(f"--plot-top must be 0 or more, got {plot_top!r}")
-    return int(plot_top)
+    return count(plot_top, "--plot-top")
 
 
 def check_html_target(html: Path | None, *outputs: Path | None) -> None:
@@ -186,36 +185,26 @@ def compare(
 ):
     """Measure how far CANDIDATE's animation is from REFERENCE's: angles, shell distance, skinned
     vertices, morph-target weights."""
-    from tweenkit.pipelines.check import check_thresholds
+    from tweenkit.pipelines.compare import CompareOptions
 
-    check_thresholds(max_angle=max_angle, max_distance=max_distance, max_weight=max_weight,
-                     shell_distance=shell_distance)
+    options = given(CompareOptions, shell_distance=shell_distance, max_angle_deg=max_angle,
+                    max_distance=max_distance, max_weight=max_weight,
+                    ignore_unmatched=tuple(ignore_unmatched or ())).validated()
     plot_top = check_plot_top(plot_top)
     check_html_target(html, output)
-    limits = {"max_angle_deg": max_angle, "max_distance": max_distance, "max_weight_error": max_weight}
     with sample_budget(max_samples):
-        return _compare(reference, candidate, format, output, shell_distance, limits, html, plot_top, quiet, force,
-                        tuple(ignore_unmatched or ()))
+        return _compare(reference, candidate, format, output, options, html, plot_top, quiet, force)
 
 
-def exceeded(summary: dict, limits: dict) -> bool:
-    """Whether a summary figure (``max_angle_deg``, ``max_distance``, ``max_weight_error``) is over its
-    given limit (None: no limit); a figure nothing measured (None) is over no limit."""
-    return any(limit is not None and summary.get(name) is not None and summary[name] > limit
-               for name, limit in limits.items())
-
-
-def _compare(reference, candidate, format, output, shell_distance, limits, html, plot_top, quiet, force,
-             ignore_unmatched=()) -> int:
+def _compare(reference, candidate, format, output, options, html, plot_top, quiet, force) -> int:
     from tweenkit.pipelines.compare import compare_files
 
     from .render import emit
     from .render_report import REPORT_FORMATS
 
     with progress_bars(quiet, items=2 if html is not None else 0) as bars:
-        done = compare_files(reference, candidate, shell_distance=shell_distance, force=force,
-                             html=html is not None, plot_top=plot_top, progress=bars.task("plots"),
-                             ignore_unmatched=ignore_unmatched)
+        done = compare_files(reference, candidate, options, force=force, html=html is not None,
+                             plot_top=plot_top, progress=bars.task("plots"))
     data = done.data
     if done.page is not None:
         from tweenkit.report.html import write_page
@@ -225,7 +214,7 @@ def _compare(reference, candidate, format, output, shell_distance, limits, html,
     emit(REPORT_FORMATS[format.value](data), output)
     messages([f"note: {n}" for n in done.notes])
     s = data["summary"]
-    return exits.FINDINGS if exceeded(s, limits) or s.get("unmatched") else exits.OK  # unmatched: a finding
+    return exits.FINDINGS if options.exceeded(s) or s.get("unmatched") else exits.OK  # unmatched: a finding
 
 
 def check(

@@ -7,7 +7,10 @@ Public API::
     tweenkit.save(new, "walk_30.glb")
     gltf = tweenkit.as_gltf2(new)      # a pygltflib.GLTF2; tweenkit.load(gltf) reads one
 
-Conventions: quaternions x, y, z, w; seconds; radians inside the library.
+Conventions: quaternions x, y, z, w; seconds; radians inside the library. An option
+in another unit says so in its name (``max_angle_deg``, ``margin_deg``). Each job has one
+options class whose ``validated()`` checks every field (:mod:`tweenkit.values`):
+ResampleOptions, ReduceOptions, CheckOptions, CompareOptions, GimbalOptions.
 See ``shared/DESIGN.md``. Names are imported on first use, so importing
 ``tweenkit.errors`` (as the CLI does at start-up) does not load numpy.
 """
@@ -25,6 +28,7 @@ _EXPORTS = {
     "frame_times": "operations.resample", "resample": "operations.resample",
     "describe": "measurement.describe",
     "measure": "measurement.metrics", "check_file": "pipelines.check", "CheckOptions": "pipelines.check",
+    "compare_files": "pipelines.compare", "CompareOptions": "pipelines.compare",
     "find_gimbal": "measurement.gimbal", "GimbalOptions": "measurement.gimbal",
     # Not "reduce": the module tweenkit.operations.reduce would shadow a function of that name.
     "reduce_scene": "operations.reduce", "ReduceOptions": "operations.reduce",

@@ -16,6 +16,7 @@ import math
 import numbers
 import re
 import reprlib
+from dataclasses import fields, replace
 
 from tweenkit.errors import BadValue
 
@@ -61,14 +62,26 @@ def positive(value, name: str) -> float:
     return v
 
 
-def non_negative(value, name: str, below: float | None = None, unit: str = "") -> float:
-    """A finite number at least 0 and, when ``below`` is given, less than it (in ``unit``)."""
+def non_negative(value, name: str, at_most: float | None = None, unit: str = "") -> float:
+    """A finite number at least 0 and, when ``at_most`` is given, not above it (in ``unit``)."""
     v = _real(value)
     if v is None or not math.isfinite(v) or v < 0:
         raise BadValue(name, f"must be a non-negative number, got {shown(value)}")
-    if below is not None and v >= below:
-        raise BadValue(name, f"must be below {below:g}{' ' + unit if unit else ''}, got {shown(value)}")
+    if at_most is not None and v > at_most:
+        raise BadValue(name, f"must be at most {at_most:g}{' ' + unit if unit else ''}, got {shown(value)}")
     return v
+
+
+def angle_deg(value, name: str) -> float:
+    """A limit on the angle between two rotations, degrees: 0 to 180 (no two rotations are
+    further apart than 180°, so 180 is "never fails", a fair thing to write)."""
+    return non_negative(value, name, at_most=180, unit="degrees")
+
+def count(value, name: str) -> int:
+    """A whole number at least 0 (how many plots), as an int; not a bool, not 2.5."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+        raise BadValue(name, f"must be 0 or more, got {shown(value)}")
+    return int(value)
 
 
 def one_of(value, name: str, choices, fold=None, entry: str | None = None) -> str:
@@ -92,3 +105,40 @@ def strings(value, name: str, what: str) -> list[str]:
     if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) for v in items):
         raise BadValue(name, f"must be a list of {what}, got {shown(value)}")
     return list(items)
+
+
+def names_or_indices(value, name: str) -> tuple:
+    """Animation names or indices as a tuple (one name or index alone is a tuple of one); which
+    of them exist is the scene's to say."""
+    if isinstance(value, (str, int)) and not isinstance(value, bool):
+        value = (value,)
+    if not isinstance(value, (list, tuple)):
+        raise BadValue(name, f"must be a list of animation names or indices, got {shown(value)}")
+    return tuple(value)
+
+
+def validated(options):
+    """``options`` (a dataclass of one job's knobs) with every field passed through its entry of
+    the class's ``CHECKS`` table, ``check(value, "`field`")``, as the library uses it; a field
+    that holds options of its own (``CheckOptions.resample``) is validated by them. ``None`` is
+    "not given" and stays None. The one validation path of every options class: a
+    :class:`~tweenkit.errors.BadValue` names the first bad field in backticks."""
+    changes = {}
+    for f in fields(options):
+        value = getattr(options, f.name)
+        if value is None:
+            continue
+        checks = type(options).CHECKS
+        changes[f.name] = checks[f.name](value, f"`{f.name}`") if f.name in checks else validated(value)
+    return replace(options, **changes)
+
+
+class Options:
+    """Base of the options dataclasses (one per job): ``CHECKS`` maps each field to its check,
+    and :meth:`validated` is :func:`validated`."""
+
+    CHECKS: dict = {}
+
+    def validated(self):
+        """The options as used, or a BadValue naming the first bad field."""
+        return validated(self)

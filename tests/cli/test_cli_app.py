@@ -200,6 +200,9 @@ def test_friction_a_new_user_met(capsys, tmp_path):
     code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "y.glb", "--animation", "7")
     assert code == 2 and "by index: 0: 'aim'" in err and not (tmp_path / "y.glb").exists()
     for cmd in (("check", TANK), ("compare", TANK, TANK)):
-        for flag, value in (("--max-angle", "-1"), ("--max-angle", "180"), ("--max-distance", "nan")):
+        for flag, value in (("--max-angle", "-1"), ("--max-angle", "180.5"), ("--max-distance", "nan")):
             code, out_text, err = run(capsys, *cmd, flag, value)
             assert code == 2 and err.startswith(f"tweenkit: error: {flag} must be") and out_text == "", (cmd, err)
+        # a limit of 180° is "never fail on the angle", a fair thing to write
+        code, out_text, err = run(capsys, *cmd, "--max-angle", "180")
+        assert code == 0 and out_text, (cmd, err)

@@ -25,6 +25,6 @@ def test_flags_keep_their_names_and_win(capsys, tmp_path, monkeypatch):
     code, _, err = run_cli(capsys, "check", TANK, "--fps", "nan")
     assert code == 2 and err == "tweenkit: error: --fps must be a positive number, got nan\n"
     code, _, err = run_cli(capsys, "check", TANK, "--max-angle", "200")
-    assert code == 2 and err == "tweenkit: error: --max-angle must be below 180 degrees, got 200.0\n"
+    assert code == 2 and err == "tweenkit: error: --max-angle must be at most 180 degrees, got 200.0\n"
     code, _, err = run_cli(capsys, "check", TANK, "--severity", "TWEENKIT_LONG_KEY_GAP=loud")
     assert code == 2 and "--severity TWEENKIT_LONG_KEY_GAP must be one of error, warning, info, off" in err

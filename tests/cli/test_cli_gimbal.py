@@ -193,8 +193,10 @@ def test_glob_inputs(capsys, folder):
 
 @pytest.mark.parametrize("args,text", [
     (["{demo}", "--order", "ABC"], "--order must be one of XYZ, XZY, YXZ, YZX, ZXY, ZYX or all, got 'ABC'"),
-    (["{demo}", "--margin", "100"], "--margin must be between 0 and 90 degrees"),
-    (["{demo}", "--margin", "nan"], "--margin must be between 0 and 90 degrees"),
+    (["{demo}", "--margin", "100"], "--margin must be at most 90 degrees, got 100.0"),
+    (["{demo}", "--margin", "nan"], "--margin must be a non-negative number, got nan"),
+    (["{demo}", "--margin", "-1"], "--margin must be a non-negative number, got -1.0"),
+    (["{demo}", "--plot-top", "-1"], "--plot-top must be 0 or more, got -1"),
     (["{demo}", "--format", "xml"], "Invalid value for '--format'"),
     (["{demo}", "--plot", "{tmp}/afile"], "not a folder"),
     ([], "Missing argument"),

@@ -112,7 +112,7 @@ def test_unmet_bounds_are_reported(capsys):
 
     src = tk.load(TANK)
     coarse, _ = tk.resample(src, tk.ResampleOptions(fps=3))
-    _, summary = reduce_scene(coarse, ReduceOptions(max_angle=np.radians(0.05)), reference=src)
+    _, summary = reduce_scene(coarse, ReduceOptions(max_angle_deg=0.05), reference=src)
     assert not summary.bound_met
     lines = summary_lines(TANK, Path("x.glb"), summary, [], verbose=True)
     assert any(line.endswith("[bound not met]") for line in lines)
@@ -128,6 +128,7 @@ def test_unmet_bounds_are_reported(capsys):
     (["reduce", str(TANK)], "give -o OUTPUT, or --in-place"),
     (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "-1"], "--max-angle must be a non-negative number"),
     (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "nan"], "--max-angle must be a non-negative number"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "180.5"], "--max-angle must be at most 180 degrees"),
     (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-scale", "inf"], "--max-scale must be a non-negative number"),
     (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-distance", "1", "--shell-distance", "0"],
      "--shell-distance must be a positive number"),
@@ -139,6 +140,16 @@ def test_unmet_bounds_are_reported(capsys):
 ])
 def test_usage_and_input_errors_exit_2_with_one_line(tmp_path, capsys, args, text):
     assert_clean_refusal(capsys, tmp_path, args, text, TANK)
+
+
+def test_max_angle_180_never_fails_a_rotation(tmp_path, capsys):
+    """180° is the largest angle between two rotations: a limit that never fails, and allowed."""
+    out, rep = tmp_path / "x.glb", tmp_path / "x.json"
+    code, _, err = run(capsys, "reduce", TANK, "-o", out, "--max-angle", "180", "--report", rep)
+    data = json.loads(rep.read_text())
+    assert code == 0 and data["options"]["max_angle_deg"] == 180.0 and data["summary"]["bound_met"], err
+    rotations = [c for c in data["channels"] if c["path"] == "rotation"]
+    assert rotations and all(c["keys_out"] <= c["keys_in"] and c["within_bound"] for c in rotations)
 
 
 def test_in_place(tmp_path, capsys):

@@ -90,13 +90,13 @@ def long_scene(tmp_path):
 def test_every_library_entry_point_refuses_the_long_clip_before_allocating(long_scene):
     import tracemalloc
 
-    from tweenkit.measurement.gimbal import analyze
+    from tweenkit.measurement.gimbal import GimbalOptions, find_gimbal
     from tweenkit.measurement.metrics import measure
-    from tweenkit.operations.reduce import reduce
+    from tweenkit.operations.reduce import reduce_scene
     from tweenkit.operations.resample import ResampleOptions, resample
 
-    calls = [lambda: measure(long_scene, long_scene), lambda: analyze(long_scene),
-             lambda: analyze(long_scene, keep_samples=True), lambda: reduce(long_scene),
+    calls = [lambda: measure(long_scene, long_scene), lambda: find_gimbal(long_scene),
+             lambda: find_gimbal(long_scene, GimbalOptions(keep_samples=True)), lambda: reduce_scene(long_scene),
              lambda: resample(long_scene, ResampleOptions(fps=30))]
     for call in calls:
         tracemalloc.start()

@@ -21,9 +21,9 @@ def test_positive_refuses(bad):
 
 def test_positive_and_non_negative_accept_numbers():
     assert positive(30, "x") == 30.0 and positive(np.float32(2.5), "x") == 2.5
-    assert non_negative(0, "x") == 0.0 and non_negative(179.5, "x", below=180) == 179.5
-    with pytest.raises(BadValue, match=r"^`max_angle` must be below 180 degrees, got 180$"):
-        non_negative(180, "`max_angle`", below=180, unit="degrees")
+    assert non_negative(0, "x") == 0.0 and non_negative(180, "x", at_most=180) == 180.0
+    with pytest.raises(BadValue, match=r"^`max_angle_deg` must be at most 180 degrees, got 180.5$"):
+        non_negative(180.5, "`max_angle_deg`", at_most=180, unit="degrees")
     with pytest.raises(BadValue, match="must be a non-negative number, got nan"):
         non_negative(math.nan, "x")
     with pytest.raises(BadValue, match="must be a positive number, got 1000"):  # too large for a float

@@ -58,12 +58,14 @@ Units: thresholds and results are degrees (they are report values, named
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import partial
+from typing import ClassVar
 
 import numpy as np
 
 from tweenkit.budget import animation_where, check, dense_count
-from tweenkit.errors import InputError, UsageError
+from tweenkit.errors import BadValue, InputError
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.measurement import gimbal_screen as S
@@ -73,6 +75,7 @@ from tweenkit.model.sampling import DENSE_RATE, dense_times
 from tweenkit.model.scene import Channel, Scene
 from tweenkit.model.track_grid import euler_keys, resample_track
 from tweenkit.parallel.threads import in_threads
+from tweenkit.values import Options, boolean, non_negative, positive, shown
 
 #: Two minimum margins closer than this (degrees) are a tie for the recommendation.
 TIE_DEG = 1e-6
@@ -84,18 +87,45 @@ FLIP_DEG = 90.0
 FLIP_WINDOW = 1.0 / 30.0
 
 
-@dataclass(frozen=True)
-class GimbalOptions:
-    """Every knob of :func:`analyze`, with its unit and default.
+def check_orders(orders, name: str = "`orders`") -> tuple | None:
+    """``None``, or a tuple of distinct upper-case orders; ``"all"`` is the six. BadValue otherwise."""
+    if orders is None:
+        return None
+    if isinstance(orders, str):
+        orders = E.ORDERS if orders.strip().lower() == "all" else (orders,)
+    if not isinstance(orders, (list, tuple)):
+        raise BadValue(name, f"must be one of {', '.join(E.ORDERS)} or all, got {shown(orders)}")
+    out = []
+    for o in orders:
+        try:
+            o = E.check_order(o)
+        except (TypeError, ValueError, AttributeError):
+            raise BadValue(name, f"must be one of {', '.join(E.ORDERS)} or all, got {shown(o)}") from None
+        if o not in out:
+            out.append(o)
+    if not out:
+        raise BadValue(name, "needs at least one Euler order")
+    return tuple(out)
 
-    orders: Euler orders to analyse (``"XYZ"`` = X first, fixed axes), the
-    string ``"all"`` for the six, or ``None``: each channel's authored order
-    when it has one, else ``"XYZ"``. margin_deg: flag channels whose margin
-    to lock falls strictly below this many degrees (0 to 90). rate: samples
-    per second of the dense grid. flip_window: seconds, the exporter frame
-    over which a jump of more than 90° counts as an Euler flip.
-    keep_samples: attach the dense times, unwrapped angles and margins to
-    each finding (for plots).
+
+@dataclass(frozen=True)
+class GimbalOptions(Options):
+    """Every knob of :func:`find_gimbal`; :data:`DEFAULTS` holds the defaults.
+
+    ============  ===========  ======================================================
+    knob          default      meaning
+    ============  ===========  ======================================================
+    orders        None         Euler orders to analyse (``"XYZ"`` = X first, fixed
+                               axes), ``"all"`` for the six, or ``None``: each
+                               channel's authored order when it has one, else XYZ
+    margin_deg    10.0         flag channels whose margin to lock falls strictly
+                               below this many **degrees** (0 to 90)
+    rate          240.0        samples per second of the dense grid (Hz)
+    flip_window   1/30         **seconds**, the exporter frame over which a jump of
+                               more than 90° counts as an Euler flip
+    keep_samples  False        attach the dense times, unwrapped angles and margins
+                               to each finding (for plots)
+    ============  ===========  ======================================================
     """
 
     orders: tuple | str | None = None
@@ -104,53 +134,18 @@ class GimbalOptions:
     flip_window: float = FLIP_WINDOW
     keep_samples: bool = False
 
-    def validated(self) -> "GimbalOptions":
-        return GimbalOptions(check_orders(self.orders), check_margin(self.margin_deg),
-                             _check_positive(self.rate, "the dense sampling rate"),
-                             _check_positive(self.flip_window, "the flip window"), bool(self.keep_samples))
+    #: How each field is validated (:func:`tweenkit.values.validated`).
+    CHECKS: ClassVar[dict] = {
+        "orders": check_orders,
+        "margin_deg": partial(non_negative, at_most=90, unit="degrees"),
+        "rate": positive,
+        "flip_window": positive,
+        "keep_samples": boolean,
+    }
+
 
 
 DEFAULTS = GimbalOptions()
-
-
-def check_orders(orders) -> tuple | None:
-    """``None``, or a tuple of distinct upper-case orders; ``"all"`` is the six. UsageError otherwise."""
-    if orders is None:
-        return None
-    if isinstance(orders, str):
-        orders = E.ORDERS if orders.strip().lower() == "all" else (orders,)
-    out = []
-    for o in orders:
-        try:
-            o = E.check_order(o)
-        except ValueError:
-            raise UsageError(f"`orders` must be one of {', '.join(E.ORDERS)} or all, got {o!r}") from None
-        if o not in out:
-            out.append(o)
-    if not out:
-        raise UsageError("`orders` needs at least one Euler order")
-    return tuple(out)
-
-
-def check_margin(margin_deg) -> float:
-    """The threshold as a float in ``[0, 90]`` degrees, or UsageError."""
-    try:
-        m = float(margin_deg)
-    except (TypeError, ValueError):
-        raise UsageError(f"`margin_deg` must be a number of degrees, got {margin_deg!r}") from None
-    if not np.isfinite(m) or not 0.0 <= m <= 90.0:
-        raise UsageError(f"`margin_deg` must be between 0 and 90 degrees, got {margin_deg!r}")
-    return m
-
-
-def _check_positive(value, what: str) -> float:
-    try:
-        r = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(f"{what} must be a number, got {value!r}") from None
-    if not np.isfinite(r) or r <= 0:
-        raise UsageError(f"{what} must be positive, got {value!r}")
-    return r
 
 
 @dataclass
@@ -200,7 +195,7 @@ class GimbalFinding(OrderResult):
     where: str
     interpolation: str
     authored_order: str | None
-    margin_threshold_deg: float
+    margin_deg: float
 
     def to_dict(self) -> dict:
         """The stable JSON entry of this finding (the keys ``tweenkit gimbal --format json`` writes)."""
@@ -342,20 +337,17 @@ def _euler_vs_slerp(track: Track, t: np.ndarray, q_true: np.ndarray, order: str,
     return float(np.degrees(Q.angle(out.values, q_true).max())), True
 
 
-def analyze_track(track: Track, orders=("XYZ",), margin_deg: float = 10.0, *, rate: float = DENSE_RATE,
-                  flip_window: float = FLIP_WINDOW, keep_samples: bool = False) -> list[OrderResult]:
-    """Gimbal findings of one rotation track in each of ``orders`` (the pure core of :func:`analyze`).
+def analyze_track(track: Track, options: GimbalOptions = DEFAULTS) -> list[OrderResult]:
+    """Gimbal findings of one rotation track in each of ``options.orders`` (``None``: XYZ, a bare
+    track has no authored order), the pure core of :func:`find_gimbal`.
 
-    ``orders`` is a sequence of orders or ``"all"``; ``margin_deg`` the flag
-    threshold in degrees. See the module docstring for each figure. The figures
-    are worked exactly on the samples that can decide them
-    (:mod:`tweenkit.measurement.gimbal_screen` finds those), the same values as
-    working every sample (:func:`analyze_dense`, which ``keep_samples`` uses).
+    See the module docstring for each figure. The figures are worked exactly on the samples
+    that can decide them (:mod:`tweenkit.measurement.gimbal_screen` finds those), the same
+    values as working every sample (:func:`analyze_dense`, which ``keep_samples`` uses).
     """
-    orders = check_orders(orders) or ("XYZ",)
-    thr = check_margin(margin_deg)
-    rate = _check_positive(rate, "the dense sampling rate")
-    flip_window = _check_positive(flip_window, "the flip window")
+    opts = options.validated()
+    orders, thr, rate, flip_window, keep_samples = (opts.orders or ("XYZ",), opts.margin_deg, opts.rate,
+                                                    opts.flip_window, opts.keep_samples)
     t = dense_times([track.times], rate=rate)
     if not keep_samples:
         curve = S.Curve(track, t)
@@ -500,25 +492,21 @@ def _check_scene_budget(scene: Scene, opts: GimbalOptions) -> None:
               "plot fewer files or channels", held=True)
 
 
-def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float = DENSE_RATE,
-            flip_window: float = FLIP_WINDOW, keep_samples: bool = False) -> list[GimbalFinding]:
+def find_gimbal(scene: Scene, options: GimbalOptions = DEFAULTS) -> list[GimbalFinding]:
     """Gimbal findings for every rotation channel of every animation of ``scene``.
 
     One :class:`GimbalFinding` per channel and order, in animation, channel,
-    order sequence. ``orders``: a sequence of orders, ``"all"``, or ``None``
-    (default) for each channel's authored order, else ``"XYZ"``.
-    ``margin_deg``: the flag threshold, degrees. Raises UsageError for bad
-    options.
+    order sequence (see :class:`GimbalOptions` for the knobs). Raises BadValue
+    for bad options.
     """
-    opts = GimbalOptions(orders, margin_deg, rate, flip_window, keep_samples).validated()
+    opts = options.validated()
     _check_scene_budget(scene, opts)
     jobs = [(anim, ch, authored_order(ch, scene.path)) for anim in scene.animations for ch in anim.channels
             if ch.path == "rotation"]
 
     def one(job):
         anim, ch, authored = job
-        return analyze_track(ch.track, opts.orders or (authored or "XYZ",), opts.margin_deg, rate=opts.rate,
-                             flip_window=opts.flip_window, keep_samples=opts.keep_samples)
+        return analyze_track(ch.track, replace(opts, orders=opts.orders or (authored or "XYZ",)))
 
     # Channels are independent: on threads when there are many keys (and their midpoints), in order.
     work = 2 * sum(ch.track.keys for _, ch, _ in jobs)
@@ -529,9 +517,6 @@ def analyze(scene: Scene, orders=None, margin_deg: float = 10.0, *, rate: float 
                 **vars(r), file=str(scene.path), animation=anim.label, animation_index=anim.index,
                 node=scene.node_name(ch.node), node_index=ch.node, where=ch.where,
                 interpolation=ch.track.interpolation, authored_order=authored,
-                margin_threshold_deg=opts.margin_deg))
+                margin_deg=opts.margin_deg))
     return findings
 
-
-#: The name DESIGN.md's public API uses.
-find_gimbal = analyze

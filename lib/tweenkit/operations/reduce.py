@@ -15,7 +15,7 @@ curve and the reduced curve stays within a bound:
   (:func:`tweenkit.model.sampling.dense_times`).
 
 So ``measure(source, reduced)`` reports at most the bound for every channel:
-``max_angle`` radians for rotations (reported in degrees), ``max_translation`` scene units of
+``max_angle_deg`` degrees for rotations, ``max_translation`` scene units of
 Euclidean distance for translations (so the report's componentwise
 ``max_value_error`` is within it too), ``max_scale`` relative error
 ``|s' - s| / max(|s|, SCALE_FLOOR)`` per component for scales, and, with
@@ -96,7 +96,8 @@ component tolerance); morph weights have no world-space contribution.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -117,9 +118,10 @@ from tweenkit.notes import NoteTally
 from tweenkit.operations.reduce_channel import GREEDY_MARGIN, ChannelSearch
 from tweenkit.operations.reduce_lockstep import solve_all
 from tweenkit.parallel.threads import in_threads
+from tweenkit.values import Options, angle_deg, boolean, names_or_indices, non_negative, positive, validated
 
 #: Paths that have a per-channel bound, their option and unit.
-PATH_BOUND = {"rotation": ("max_angle", "deg"), "translation": ("max_translation", "units"),
+PATH_BOUND = {"rotation": ("max_angle_deg", "deg"), "translation": ("max_translation", "units"),
               "scale": ("max_scale", "ratio"), "weights": ("max_weight", "value")}
 #: Verification passes per animation before giving up on further insertions.
 MAX_PASSES = 50
@@ -131,32 +133,41 @@ LOOSEN_CAP = 4.0
 ARM_SAMPLES = 121
 
 
-@dataclass(frozen=True)
-class ReduceOptions:
-    """Every knob of :func:`reduce`, with its unit and default.
+#: The bounds of :class:`ReduceOptions`, one per path, of which at least one must be given.
+BOUNDS = ("max_angle_deg", "max_distance", "max_translation", "max_scale", "max_weight")
 
-    max_angle: rotation bound, **radians** (default 0.05° = 8.7e-4 rad), as everywhere in the
-        library; reports and :class:`ChannelReduction` give it in degrees. ``None``: no angle bound.
-    max_distance: world-space shell-distance bound, **scene units** (default
-        ``None``: off). See the module docstring.
-    max_translation: translation bound, Euclidean distance in **scene units**
-        (default 1e-4). ``None``: translations are only bounded through
-        ``max_distance``, or kept unchanged without it.
-    max_scale: scale bound, relative error ``|s' - s| / max(|s|, 1e-6)`` per
-        component, a **ratio** (default 1e-4, i.e. 0.01 %).
-    max_weight: morph-weight bound, absolute (default ``None``: weights are
-        written unchanged).
-    shell_distance: virtual-vertex distance for ``max_distance`` (scene units);
-        ``None``: each node's own size, as :func:`tweenkit.measurement.metrics.measure`.
-    keep_constant: keep constant tracks (as one key) even when they equal the
-        node's rest value (default False: drop them).
-    animations: names or indices of the animations to reduce; ``None``: all.
+
+@dataclass(frozen=True)
+class ReduceOptions(Options):
+    """Every knob of :func:`reduce_scene`; :data:`DEFAULTS` holds the defaults.
+
+    ===============  =======  ======================================================
+    knob             default  meaning
+    ===============  =======  ======================================================
+    max_angle_deg    0.05     rotation bound, **degrees** (0 to 180; 180 never
+                              fails); ``None``: no angle bound
+    max_distance     None     world-space shell-distance bound, **scene units**
+                              (see the module docstring); ``None``: off
+    max_translation  1e-4     translation bound, Euclidean distance in **scene
+                              units**; ``None``: translations are only bounded
+                              through ``max_distance``, or kept unchanged without it
+    max_scale        1e-4     scale bound, relative error ``|s' - s| / max(|s|, 1e-6)``
+                              per component, a **ratio** (1e-4 = 0.01 %)
+    max_weight       None     morph-weight bound, absolute; ``None``: weights are
+                              written unchanged
+    shell_distance   None     virtual-vertex distance for ``max_distance``, scene
+                              units; ``None``: each node's own size, as
+                              :func:`tweenkit.measurement.metrics.measure`
+    keep_constant    False    keep constant tracks (as one key) even when they
+                              equal the node's rest value
+    animations       None     names or indices of the animations to reduce; ``None``: all
+    ===============  =======  ======================================================
 
     A path whose bound is ``None`` (and, but for weights, no ``max_distance``)
     is written unchanged.
     """
 
-    max_angle: float | None = float(np.radians(0.05))
+    max_angle_deg: float | None = 0.05
     max_distance: float | None = None
     max_translation: float | None = 1e-4
     max_scale: float | None = 1e-4
@@ -165,42 +176,25 @@ class ReduceOptions:
     keep_constant: bool = False
     animations: tuple | None = None
 
-    def validated(self) -> "ReduceOptions":
-        values = {}
-        for name, flag in (("max_angle", "`max_angle`"), ("max_distance", "`max_distance`"),
-                           ("max_translation", "`max_translation`"), ("max_scale", "`max_scale`"),
-                           ("max_weight", "`max_weight`"), ("shell_distance", "`shell_distance`")):
-            v = getattr(self, name)
-            if v is None:
-                values[name] = None
-                continue
-            try:
-                f = float(v)
-            except (TypeError, ValueError):
-                raise UsageError(f"{flag} must be a number, got {v!r}") from None
-            if not np.isfinite(f) or f < 0 or (name == "shell_distance" and f <= 0):
-                kind = "positive" if name == "shell_distance" else "non-negative"
-                raise UsageError(f"{flag} must be a {kind} number, got {v!r}")
-            values[name] = f
-        if values["max_angle"] is not None and values["max_angle"] >= np.pi:
-            raise UsageError(f"`max_angle` must be below pi radians (180 degrees), got {self.max_angle!r}")
-        if all(values[k] is None for k in ("max_angle", "max_distance", "max_translation",
-                                           "max_scale", "max_weight")):
-            raise UsageError("give at least one bound (`max_angle`, `max_distance`, "
-                             "`max_translation`, `max_scale` or `max_weight`)")
-        anims = None if self.animations is None else tuple(self.animations)
-        return replace(self, animations=anims, keep_constant=bool(self.keep_constant), **values)
+    #: How each field is validated (:func:`tweenkit.values.validated`).
+    CHECKS: ClassVar[dict] = {
+        "max_angle_deg": angle_deg,
+        "max_distance": non_negative, "max_translation": non_negative, "max_scale": non_negative,
+        "max_weight": non_negative, "shell_distance": positive, "keep_constant": boolean,
+        "animations": names_or_indices,
+    }
 
-    @property
-    def max_angle_deg(self) -> float | None:
-        """:attr:`max_angle` in degrees (the unit reports and channel errors use)."""
-        return None if self.max_angle is None else float(np.degrees(self.max_angle))
+    def validated(self) -> "ReduceOptions":
+        """The options as used, or a BadValue naming the first bad field; a UsageError when
+        every bound is off."""
+        if all(getattr(self, k) is None for k in BOUNDS):
+            raise UsageError(f"give at least one bound ({', '.join(f'`{k}`' for k in BOUNDS[:-1])} "
+                             f"or `{BOUNDS[-1]}`)")
+        return validated(self)
 
     def bound(self, path: str) -> float | None:
-        """The bound of a channel of ``path`` in its reported unit (:data:`PATH_BOUND`):
+        """The bound of a channel of ``path`` in its unit (:data:`PATH_BOUND`):
         degrees for rotations, scene units, ratio, weight value."""
-        if path == "rotation":
-            return self.max_angle_deg
         name = PATH_BOUND.get(path, (None,))[0]
         return getattr(self, name) if name else None
 
@@ -647,7 +641,3 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
     summary.notes.extend(tally.lines())
     return scene.replace_animations(out), summary
 
-
-def reduce(scene: Scene, options: ReduceOptions = DEFAULTS) -> tuple[Scene, ReduceSummary]:
-    """Reduce ``scene``'s keys within ``options``' bounds of its own curves (see the module docstring)."""
-    return reduce_scene(scene, options, reference=scene)

@@ -15,7 +15,9 @@ STEP stays STEP; everything else is written LINEAR.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
+from functools import partial
+from typing import ClassVar
 
 import numpy as np
 
@@ -32,7 +34,7 @@ from tweenkit.model.sampling import GRID_MERGE
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.model.track_grid import resample_track
 from tweenkit.notes import NoteTally
-from tweenkit.values import one_of, positive
+from tweenkit.values import Options, names_or_indices, one_of, positive
 
 METHODS = {
     "auto": "follow each track's own interpolation (glTF: slerp, STEP or CUBICSPLINE)",
@@ -43,25 +45,33 @@ METHODS = {
 
 
 @dataclass(frozen=True)
-class ResampleOptions:
-    """Every knob of :func:`resample`, with its unit and default.
+class ResampleOptions(Options):
+    """Every knob of :func:`resample`; :data:`DEFAULTS` holds the defaults.
 
-    fps: output frames per second (> 0). method: one of :data:`METHODS`.
-    euler_order: order for ``method="euler"`` (XYZ = X first, fixed axes).
-    animations: names or indices of the animations to resample; ``None`` means
-    all. Others are written back unchanged.
+    ============  =======  ==========================================================
+    knob          default  meaning
+    ============  =======  ==========================================================
+    fps           30.0     output frames per second (> 0)
+    method        "auto"   how LINEAR rotations are re-interpolated, one of :data:`METHODS`
+    euler_order   "XYZ"    order for ``method="euler"`` (XYZ = X first, fixed axes)
+    animations    None     names or indices of the animations to resample; ``None``: all
+                           (the others are written back unchanged)
+    ============  =======  ==========================================================
     """
 
     fps: float = 30.0
     method: str = "auto"
     euler_order: str = "XYZ"
-    animations: tuple = None
+    animations: tuple | None = None
 
-    def validated(self) -> "ResampleOptions":
-        fps = positive(self.fps, "`fps`")
-        method = one_of(self.method, "`method`", tuple(METHODS))
-        order = one_of(self.euler_order, "`euler_order`", E.ORDERS, fold=str.upper)
-        return ResampleOptions(fps, method, order, self.animations)
+    #: How each field is validated (:func:`tweenkit.values.validated`).
+    CHECKS: ClassVar[dict] = {
+        "fps": positive,
+        "method": partial(one_of, choices=tuple(METHODS)),
+        "euler_order": partial(one_of, choices=E.ORDERS, fold=str.upper),
+        "animations": names_or_indices,
+    }
+
 
 
 DEFAULTS = ResampleOptions()
@@ -87,8 +97,14 @@ def frame_times(t_start: float, t_end: float, fps: float) -> np.ndarray:
     except the two ends of a range shorter than the tolerance (one frame when
     float32 cannot tell them apart). Raises :class:`UsageError` when float32
     cannot tell neighbouring frames apart (absurd fps for the time range).
+    ``fps`` is checked as :class:`ResampleOptions` checks it (BadValue).
     """
-    fps = positive(fps, "fps")
+    return _grid(t_start, t_end, ResampleOptions.CHECKS["fps"](fps, "`fps`"))
+
+
+def _grid(t_start: float, t_end: float, fps: float) -> np.ndarray:
+    """:func:`frame_times` for an ``fps`` already validated (:func:`resample` validates its
+    options once, not once per animation)."""
     span = float(t_end) - float(t_start)
     if span <= 0:
         return np.array([np.float32(t_start)], dtype=np.float64)
@@ -146,13 +162,61 @@ def _resample_channels(channels, t: np.ndarray, method: str, order: str) -> list
 
 
 @dataclass
+class ChannelResample:
+    """What happened to one channel: its node (index and name), path and JSON pointer or prim
+    path, the interpolation before and after, how the in-betweens were evaluated (``slerp``,
+    ``lerp``, ``euler``, ``step``, ``cubicspline``...) and the key counts."""
+
+    node: int
+    node_name: str
+    path: str
+    where: str
+    interpolation_in: str
+    interpolation_out: str
+    evaluated: str
+    keys_in: int
+    keys_out: int
+
+
+@dataclass
+class AnimationResample:
+    """One resampled animation: its label and index, the grid's first and last time (seconds)
+    and frame count, and its channels."""
+
+    animation: str
+    index: int
+    start: float
+    end: float
+    frames: int
+    channels: list[ChannelResample] = field(default_factory=list)
+
+
+@dataclass
 class ResampleSummary:
-    """What a resample did, as data: per animation, the grid and per-channel evaluation."""
+    """What a resample did, as data (as :class:`~tweenkit.operations.reduce.ReduceSummary`):
+    the fps and method, each resampled animation and its channels, and the notes."""
 
     fps: float
     method: str
-    animations: list = field(default_factory=list)
-    notes: list = field(default_factory=list)
+    animations: list[AnimationResample] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def channels(self) -> list[ChannelResample]:
+        """Every resampled channel, animation by animation."""
+        return [c for a in self.animations for c in a.channels]
+
+    @property
+    def keys_in(self) -> int:
+        return sum(c.keys_in for c in self.channels)
+
+    @property
+    def keys_out(self) -> int:
+        return sum(c.keys_out for c in self.channels)
+
+    def to_dict(self) -> dict:
+        return {"fps": self.fps, "method": self.method, "animations": [asdict(a) for a in self.animations],
+                "notes": list(self.notes)}
 
 
 def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
@@ -183,13 +247,11 @@ def resample(scene: Scene, options: ResampleOptions = DEFAULTS,
             tally.add("not selected; written unchanged", f"animation {anim.label!r}", "animation")
             continue
         new, t, results = _resample_animation(anim, opts, scene.path)
-        info = {"animation": anim.label, "index": anim.index, "start": float(t[0]), "end": float(t[-1]),
-                "frames": len(t), "channels": []}
+        info = AnimationResample(anim.label, anim.index, float(t[0]), float(t[-1]), len(t))
         for ch, (track, how) in zip(anim.channels, results):
-            info["channels"].append({"node": ch.node, "node_name": scene.node_name(ch.node), "path": ch.path,
-                                     "where": ch.where, "interpolation_in": ch.track.interpolation,
-                                     "interpolation_out": track.interpolation, "evaluated": how,
-                                     "keys_in": ch.track.keys, "keys_out": track.keys})
+            info.channels.append(ChannelResample(ch.node, scene.node_name(ch.node), ch.path, ch.where,
+                                                 ch.track.interpolation, track.interpolation, how,
+                                                 ch.track.keys, track.keys))
             if opts.method != "auto" and ch.path == "rotation" and ch.track.interpolation != "LINEAR":
                 tally.add(f"{ch.track.interpolation} rotation sampler evaluated as the spec defines it, not "
                           f"with `method` {opts.method}", f"{ch.where} ({scene.node_name(ch.node)})")
@@ -205,7 +267,7 @@ def _resample_animation(anim: Animation, opts: ResampleOptions, file=None) -> tu
     """The resampled animation, its grid and ``(track, how)`` per channel. A grid float32
     cannot hold is an :class:`InputError` naming ``file`` and the animation."""
     try:
-        t = frame_times(anim.start, anim.end, opts.fps)
+        t = _grid(anim.start, anim.end, opts.fps)
     except UsageError as exc:
         raise InputError(file, animation_where(anim), f"{exc}; use a lower `fps`") from None
     results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)

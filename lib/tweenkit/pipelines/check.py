@@ -20,9 +20,10 @@ that went wrong; findings come errors first.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
+from typing import ClassVar
 
 from tweenkit.errors import InputError, TweenkitError, UsageError
 from tweenkit.io import GLTF_SUFFIXES, load
@@ -31,8 +32,7 @@ from tweenkit.io.gltf_document import load_document
 from tweenkit.io.gltf_read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
 from tweenkit.measurement.ranking import severity_key
-from tweenkit.maths.euler import ORDERS
-from tweenkit.operations.resample import METHODS, ResampleOptions, resample
+from tweenkit.operations.resample import ResampleOptions, resample
 from tweenkit.parallel.batch import Runner, crash_message
 from tweenkit.report.html import DEFAULT_PLOT_TOP, check_html_page, write_page
 from tweenkit.rules import (
@@ -48,24 +48,41 @@ from tweenkit.rules import (
     sort_findings,
     split_codes,
 )
-from tweenkit.values import boolean, non_negative, one_of, positive, strings
+from tweenkit.values import Options, angle_deg, boolean, non_negative, positive, strings
+
+
+def _codes(value, name: str) -> tuple[str, ...]:
+    return check_codes(strings(value, name, "rule codes"), name)
 
 
 @dataclass(frozen=True)
-class CheckOptions:
-    """fps and method of the in-memory resample; thresholds (``None``: not checked):
-    ``max_angle`` in degrees, ``max_distance`` in scene units, ``max_weight`` in absolute
-    morph-target weight units; ``strict`` fails on warnings too.
+class CheckOptions(Options):
+    """Every knob of :func:`check_file`; :data:`CHECK_DEFAULTS` holds the defaults.
 
-    Rules: ``ignore`` and ``only`` are codes or fnmatch patterns (``only=None``:
-    every rule); ``severity`` is ``(code or pattern, level)`` pairs with level
-    ``error``, ``warning``, ``info`` or ``off``. ``make_config`` validates them.
+    ==============  ===================  ================================================
+    knob            default              meaning
+    ==============  ===================  ================================================
+    resample        method ``"slerp"``   the in-memory resample
+                                         (:class:`~tweenkit.operations.resample.ResampleOptions`,
+                                         its defaults but for the method)
+    max_angle_deg   1.0                  fail a channel whose angle error exceeds this
+                                         many **degrees** (0 to 180; 180 never fails)
+    max_distance    None                 fail above this world-space error, **scene units**
+    max_weight      None                 fail above this morph-target weight error, absolute
+    shell_distance  None                 virtual-vertex distance for ``max_distance``,
+                                         scene units; ``None``: each node's own size
+    strict          False                fail on warnings too
+    ignore          ()                   rules to skip: codes or fnmatch patterns
+    only            None                 apply only these rules (``None``: every rule)
+    severity        ()                   ``(code or pattern, level)`` pairs, level
+                                         ``error``, ``warning``, ``info`` or ``off``
+    ==============  ===================  ================================================
+
+    A threshold of ``None`` is not checked.
     """
 
-    fps: float = 30.0
-    method: str = "slerp"
-    euler_order: str = "XYZ"
-    max_angle: float | None = 1.0
+    resample: ResampleOptions = ResampleOptions(method="slerp")
+    max_angle_deg: float | None = 1.0
     max_distance: float | None = None
     max_weight: float | None = None
     shell_distance: float | None = None
@@ -74,51 +91,49 @@ class CheckOptions:
     only: tuple | None = None
     severity: tuple = ()
 
+    #: How each field is validated (:func:`tweenkit.values.validated`; ``resample`` by its own).
+    CHECKS: ClassVar[dict] = {
+        "max_angle_deg": angle_deg,
+        "max_distance": non_negative,
+        "max_weight": non_negative,
+        "shell_distance": positive,
+        "strict": boolean,
+        "ignore": _codes,
+        "only": _codes,
+        "severity": parse_severity,
+    }
+
     def rules(self) -> RuleConfig:
         """The validated rule configuration (UsageError on an unknown code or level)."""
         return make_config(self.ignore or None, self.only, self.severity or None)
 
-    def validated(self) -> "CheckOptions":
-        """``self``, or a :class:`~tweenkit.errors.BadValue` naming the first bad field
-        (each is checked by its :data:`FIELD_CHECKS` entry; None is "not given")."""
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if value is not None:
-                FIELD_CHECKS[f.name](value, f"`{f.name}`")
-        return self
-
-
-def check_thresholds(**values) -> None:
-    """BadValue naming the field unless each given value (None: not given) is a finite,
-    non-negative number; ``max_angle`` (degrees) is also below 180."""
-    for name, v in values.items():
-        if v is not None:
-            FIELD_CHECKS[name](v, f"`{name}`")
-
-
-def _codes(value, name: str) -> tuple[str, ...]:
-    return check_codes(strings(value, name, "rule codes"), name)
-
-
-#: How each CheckOptions field is validated: ``check(value, name)`` returns the value as used
-#: or raises BadValue (:mod:`tweenkit.values`). The one rule per setting, whether it comes
-#: from a flag, the library or ``[tool.tweenkit]`` (:mod:`tweenkit.pipelines.config`).
-FIELD_CHECKS = {
-    "fps": positive,
-    "method": partial(one_of, choices=tuple(METHODS)),
-    "euler_order": partial(one_of, choices=ORDERS, fold=str.upper),
-    "max_angle": partial(non_negative, below=180, unit="degrees"),
-    "max_distance": non_negative,
-    "max_weight": non_negative,
-    "shell_distance": non_negative,
-    "strict": boolean,
-    "ignore": _codes,
-    "only": _codes,
-    "severity": parse_severity,
-}
 
 
 CHECK_DEFAULTS = CheckOptions()
+
+#: ``[tool.tweenkit]`` keys and ``check``'s flags, spelled as the CLI spells them (README), ->
+#: the CheckOptions field each sets (``resample.fps``: the field of the nested ResampleOptions).
+SETTINGS = {
+    "fps": "resample.fps", "method": "resample.method", "euler_order": "resample.euler_order",
+    "max_angle": "max_angle_deg", "max_distance": "max_distance", "max_weight": "max_weight",
+    "shell_distance": "shell_distance", "strict": "strict",
+    "ignore": "ignore", "only": "only", "severity": "severity",
+}
+
+
+def _field_check(path: str):
+    options = CHECK_DEFAULTS
+    *outer, name = path.split(".")
+    for part in outer:
+        options = getattr(options, part)
+    return type(options).CHECKS[name]
+
+
+#: How each setting is validated: the check of the field it sets, ``check(value, name)``
+#: returning the value as used or raising BadValue (:mod:`tweenkit.values`). The one rule per
+#: setting, whether it comes from a flag, the library or ``[tool.tweenkit]``
+#: (:mod:`tweenkit.pipelines.config`).
+FIELD_CHECKS = {key: _field_check(path) for key, path in SETTINGS.items()}
 
 #: CheckOptions fields that name rules (not numbers).
 RULE_FIELDS = ("ignore", "only", "severity")
@@ -126,7 +141,8 @@ RULE_FIELDS = ("ignore", "only", "severity")
 
 def options_from(config: dict, given: dict) -> CheckOptions:
     """CheckOptions from ``[tool.tweenkit]`` values (``config``, as :func:`tweenkit.pipelines.config.load_defaults`
-    returns them) and command-line values (``given``; None means "not given").
+    returns them) and command-line values (``given``; None means "not given"), both keyed by
+    :data:`SETTINGS`; what neither gives is :data:`CHECK_DEFAULTS`'.
 
     The command line wins: a given ``ignore`` or ``only`` replaces the configured
     one; ``severity`` entries are merged, the command line's last. The rule
@@ -134,19 +150,22 @@ def options_from(config: dict, given: dict) -> CheckOptions:
     ``CODE=LEVEL`` strings) and are validated here (UsageError).
     """
 
-    out = {}
-    for f in fields(CheckOptions):
-        k = f.name
-        if k in RULE_FIELDS:
+    top, nested = {}, {}
+    for key, path in SETTINGS.items():
+        if key in RULE_FIELDS:
             continue
-        v = given.get(k)
-        out[k] = v if v is not None else config.get(k, getattr(CHECK_DEFAULTS, k))
+        v = given.get(key)
+        v = v if v is not None else config.get(key)
+        if v is not None:
+            outer, _, name = path.rpartition(".")
+            (nested.setdefault(outer, {}) if outer else top)[name] = v
     ignore = given.get("ignore") if given.get("ignore") is not None else config.get("ignore")
     only = given.get("only") if given.get("only") is not None else config.get("only")
     severity = parse_severity(config.get("severity"), "tool.tweenkit.severity") + \
         parse_severity(given.get("severity"))
-    opts = CheckOptions(**out, ignore=split_codes(ignore), only=split_codes(only) if only is not None else None,
-                        severity=severity)
+    opts = replace(CHECK_DEFAULTS, **top, **{k: replace(getattr(CHECK_DEFAULTS, k), **v) for k, v in nested.items()},
+                   ignore=split_codes(ignore), only=split_codes(only) if only is not None else None,
+                   severity=severity)
     return opts.validated()  # now: a bad value or code is a usage error before any file is read
 
 
@@ -178,9 +197,9 @@ def _threshold_findings(report, opts: CheckOptions, config: RuleConfig) -> list[
     # Worst channel first (the ranking every report shows), so the first threshold finding of an
     # animation (JUnit's failure message) names its worst channel.
     for c in sorted(report.channels, key=lambda c: severity_key(vars(c))):
-        if opts.max_angle is not None and c.max_angle_deg is not None and c.max_angle_deg > opts.max_angle:
+        if opts.max_angle_deg is not None and c.max_angle_deg is not None and c.max_angle_deg > opts.max_angle_deg:
             out.append(angle.finding(f"{where(c)}: {c.max_angle_deg:.4g}° at {c.worst_time:g} s exceeds "
-                                     f"`max_angle` {opts.max_angle:g}°",
+                                     f"`max_angle_deg` {opts.max_angle_deg:g}°",
                                      animation=c.animation, node=c.node, time=c.worst_time))
         if opts.max_distance is not None and c.max_distance > opts.max_distance and c.path == "rotation":
             out.append(dist.finding(f"{where(c)}: {c.max_distance:.4g} units at {c.distance_time:g} s (shell "
@@ -241,7 +260,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
             except InputError:
                 return FileResult(str(path), "error", str(refusal))  # unreadable: the reader's own message
             labels = _labels(doc.raw)
-        findings, unreadable = check_document(doc, config, options.fps)
+        findings, unreadable = check_document(doc, config, options.resample.fps)
         if unreadable is not None:
             return FileResult(str(path), "error", str(unreadable), sort_findings(findings), animations=labels)
     if scene is None:
@@ -253,14 +272,13 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
             pointer=refusal.where)
         findings = sort_findings(findings + config.apply([note]))
         return FileResult(str(path), _status(findings, options.strict), None, findings, animations=labels)
-    findings += scene_findings(scene, config, options.fps)
+    findings += scene_findings(scene, config, options.resample.fps)
     try:
-        new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
-                                                 euler_order=options.euler_order), summary=False)
+        new, _ = resample(scene, options.resample, summary=False)
         # check thresholds angles and shell distances; the skinned-vertex figure (the costliest
         # measurement, per vertex) belongs to compare and resample --report.
-        report = measure(scene, new, shell_distance=options.shell_distance, fps=options.fps,
-                         method=options.method, skinned=False)
+        report = measure(scene, new, shell_distance=options.shell_distance, fps=options.resample.fps,
+                         method=options.resample.method, skinned=False)
     except InputError as exc:
         return FileResult(str(path), "error", str(exc), sort_findings(findings), animations=labels)
     except TweenkitError as exc:
@@ -312,7 +330,6 @@ def check_batch(files, missing=(), options: CheckOptions = CHECK_DEFAULTS, *, ru
     ``"check"`` and ``"plots"``, or None. ``wording(message)``: how error and finding messages
     read, in the page too (the CLI names its flags where the library names fields)."""
     options = options.validated()
-    ResampleOptions(fps=options.fps, method=options.method, euler_order=options.euler_order).validated()
     task = progress or (lambda stage: None)
     results = check_files(files, options, missing, runner=runner, progress=task("check"))
     if wording is not None:

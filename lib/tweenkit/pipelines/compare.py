@@ -5,6 +5,7 @@ from __future__ import annotations
 import fnmatch
 import time
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from tweenkit.io.usd_read import every_clip
 from tweenkit.measurement.metrics import geometry_notes, measure
@@ -12,6 +13,57 @@ from tweenkit.measurement.ranking import worst_first
 from tweenkit.operations.repair import load_checked
 from tweenkit.parallel.batch import BatchStats
 from tweenkit.report import html as H
+from tweenkit.values import Options, angle_deg, non_negative, positive, strings
+
+
+def _patterns(value, name: str) -> tuple[str, ...]:
+    return tuple(strings(value, name, "node names or patterns"))
+
+
+@dataclass(frozen=True)
+class CompareOptions(Options):
+    """Every knob of :func:`compare_files`; :data:`COMPARE_DEFAULTS` holds the defaults.
+
+    ================  =======  ====================================================
+    knob              default  meaning
+    ================  =======  ====================================================
+    shell_distance    None     virtual-vertex distance, **scene units**; ``None``:
+                               each node's own size
+    max_angle_deg     None     over this many **degrees** of angle error is a finding
+                               (0 to 180); ``None``: no limit
+    max_distance      None     over this world-space error (scene units) is a finding
+    max_weight        None     over this morph-target weight error (absolute) is a finding
+    ignore_unmatched  ()       nodes (names or fnmatch patterns) whose channels may
+                               lack a counterpart without being a finding
+    ================  =======  ====================================================
+    """
+
+    shell_distance: float | None = None
+    max_angle_deg: float | None = None
+    max_distance: float | None = None
+    max_weight: float | None = None
+    ignore_unmatched: tuple = ()
+
+    #: How each field is validated (:func:`tweenkit.values.validated`).
+    CHECKS: ClassVar[dict] = {
+        "shell_distance": positive,
+        "max_angle_deg": angle_deg,
+        "max_distance": non_negative,
+        "max_weight": non_negative,
+        "ignore_unmatched": _patterns,
+    }
+
+    def exceeded(self, summary: dict) -> bool:
+        """Whether a figure of a report's ``summary`` is over its limit: ``max_angle_deg``,
+        ``max_distance``, ``max_weight_error`` (the report's names); a figure nothing measured
+        (None) is over no limit."""
+        limits = {"max_angle_deg": self.max_angle_deg, "max_distance": self.max_distance,
+                  "max_weight_error": self.max_weight}
+        return any(limit is not None and summary.get(name) is not None and summary[name] > limit
+                   for name, limit in limits.items())
+
+
+COMPARE_DEFAULTS = CompareOptions()
 
 
 @dataclass
@@ -26,18 +78,21 @@ class Compared:
     notes: list = field(default_factory=list)
 
 
-def compare_files(reference, candidate, *, shell_distance: float | None = None, force: bool = False,
-                  html: bool = False, plot_top: int = 20, progress=None, ignore_unmatched=()) -> Compared:
+def compare_files(reference, candidate, options: CompareOptions = COMPARE_DEFAULTS, *, force: bool = False,
+                  html: bool = False, plot_top: int = H.DEFAULT_PLOT_TOP, progress=None) -> Compared:
     """Measure ``candidate`` against ``reference`` (angles, shell distance in scene units, skinned
-    vertices); with ``html``, also the page with the worst ``plot_top`` rotation channels drawn
-    (``progress(done, total, item)`` after each plot). Channels without a counterpart are listed
-    in ``data["unmatched"]``; those of nodes matching a pattern of ``ignore_unmatched`` (fnmatch,
-    on the node's name) are marked ``ignored`` and not counted in ``summary["unmatched"]``."""
+    vertices) under ``options``; with ``html``, also the page with the worst ``plot_top`` rotation
+    channels drawn (``progress(done, total, item)`` after each plot). Channels without a
+    counterpart are listed in ``data["unmatched"]``; those of nodes matching a pattern of
+    ``options.ignore_unmatched`` (fnmatch, on the node's name) are marked ``ignored`` and not
+    counted in ``summary["unmatched"]``. Whether the result is over the limits is
+    :meth:`CompareOptions.exceeded` of ``data["summary"]``."""
+    options = options.validated()
     t0 = time.perf_counter()
     ref, cand = (every_clip(load_checked(p, force=force)[0]) for p in (reference, candidate))
-    data = measure(ref, cand, shell_distance=shell_distance).to_dict()
+    data = measure(ref, cand, shell_distance=options.shell_distance).to_dict()
     for u in data["unmatched"]:
-        u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in ignore_unmatched)
+        u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in options.ignore_unmatched)
     data["summary"]["unmatched"] = sum(not u["ignored"] for u in data["unmatched"])
     notes = geometry_notes(ref)
     if not html:

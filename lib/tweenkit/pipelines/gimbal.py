@@ -19,7 +19,7 @@ from pathlib import Path
 from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.extras import require
 from tweenkit.io.files import write_atomically
-from tweenkit.measurement.gimbal import analyze
+from tweenkit.measurement.gimbal import DEFAULTS, GimbalOptions, find_gimbal
 from tweenkit.operations.repair import load_checked
 from tweenkit.parallel.batch import crash_message
 from tweenkit.report.html import (
@@ -42,29 +42,30 @@ class GimbalFileResult:
     pngs: list = field(default_factory=list)
 
 
-def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
+def gimbal_file(path, options: GimbalOptions = DEFAULTS, plot: bool = False,
                 force: bool = False, progress=None) -> GimbalFileResult:
-    """The gimbal findings of one file (``orders``: Euler orders, None for each channel's own;
-    ``threshold``: the margin to lock that flags a channel, degrees), and with ``plot`` the PNG of
+    """The gimbal findings of one file (:class:`~tweenkit.measurement.gimbal.GimbalOptions`:
+    the orders, and the margin to lock that flags a channel), and with ``plot`` the PNG of
     each flagged one (drawn here, in the worker; ``progress(done, total, finding)`` after each,
     in this process only). Never raises for a bad input: it comes back as ``error``."""
 
     try:
         scene = load_checked(path, force=force)[0]
-        findings = analyze(scene, orders, threshold)
+        findings = find_gimbal(scene, options)
     except TweenkitError as exc:
         return GimbalFileResult(Path(path), None, str(exc))
     pngs = []
     if plot:
         flagged = [f for f in findings if f.flagged]
         for n, f in enumerate(flagged):
-            pngs.append(figure_bytes(gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=threshold)))
+            pngs.append(figure_bytes(gimbal_curves(scene, f.animation_index, f.where, f.order,
+                                                      lock_margin=options.margin_deg)))
             if progress is not None:
                 progress(n + 1, len(flagged), f)
     return GimbalFileResult(Path(path), findings, None, pngs)
 
 
-def gimbal_files(files, missing=(), *, runner, orders=None, threshold: float = 10.0, plot: bool = False,
+def gimbal_files(files, missing=(), *, runner, options: GimbalOptions = DEFAULTS, plot: bool = False,
                  force: bool = False, progress=None, each=None, progress_plots=None) -> list[GimbalFileResult]:
     """:func:`gimbal_file` over ``files`` on ``runner`` (a :class:`tweenkit.parallel.batch.Runner`),
     in path order, then one error result per ``missing`` input. ``each(result)`` is called as
@@ -72,7 +73,7 @@ def gimbal_files(files, missing=(), *, runner, orders=None, threshold: float = 1
     flat)."""
     # One file in this process: its plots (~0.1 s each, hundreds for a rig) get a bar of their own.
     plots = progress_plots if plot and len(files) == 1 and runner.backend == "serial" else None
-    work = partial(gimbal_file, orders=orders, threshold=threshold, plot=plot, force=force, progress=plots)
+    work = partial(gimbal_file, options=options, plot=plot, force=force, progress=plots)
 
     def crashed(path, exc):
         return GimbalFileResult(Path(path), None, crash_message(path, exc))
@@ -137,10 +138,10 @@ class GimbalBatch:
         return any(f.flagged for r in self.results for f in r.findings or [])
 
 
-def gimbal_batch(files, missing=(), *, runner, orders=None, threshold: float = 10.0, plot_dir=None,
+def gimbal_batch(files, missing=(), *, runner, options: GimbalOptions = DEFAULTS, plot_dir=None,
                  html=None, plot_top: int = DEFAULT_PLOT_TOP, force: bool = False, progress=None,
                  wording=None) -> GimbalBatch:
-    """:func:`gimbal_files`, with ``plot_dir`` each flagged channel's PNG written there as its file
+    """:func:`gimbal_files` under ``options`` (validated first, before any file is read), with ``plot_dir`` each flagged channel's PNG written there as its file
     arrives (so a large batch's memory stays flat), and with ``html`` the page
     (:func:`tweenkit.report.html.gimbal_html_page`, ``plot_top`` plots) written to that path.
     ``progress(stage)``: a progress task for ``"gimbal"`` and ``"plots"``, or None.
@@ -151,6 +152,7 @@ def gimbal_batch(files, missing=(), *, runner, orders=None, threshold: float = 1
         if plot_dir.exists() and not plot_dir.is_dir():
             raise UsageError(f"`plot_dir` {plot_dir}: not a folder")
         require("plots", "`plot_dir`")  # the workers draw; say it here, once
+    options = options.validated()
     task = progress or (lambda stage: None)
     batch = GimbalBatch([])
 
@@ -159,7 +161,7 @@ def gimbal_batch(files, missing=(), *, runner, orders=None, threshold: float = 1
             batch.plots += write_plots(r, plot_dir, taken={p.name for p in batch.plots})
         r.pngs = []
 
-    batch.results = gimbal_files(files, missing, runner=runner, orders=orders, threshold=threshold,
+    batch.results = gimbal_files(files, missing, runner=runner, options=options,
                                  plot=plot_dir is not None, force=force, progress=task("gimbal"), each=each,
                                  progress_plots=task("plots"))
     if wording is not None:
@@ -167,6 +169,6 @@ def gimbal_batch(files, missing=(), *, runner, orders=None, threshold: float = 1
             r.error = wording(r.error)
     if html is not None:
         rows = [(r.path, r.findings, r.error) for r in batch.results]
-        page = gimbal_html_page(rows, threshold, runner, plot_top=plot_top, progress=task("plots"))
+        page = gimbal_html_page(rows, options.margin_deg, runner, plot_top=plot_top, progress=task("plots"))
         batch.page = write_page(page, html)
     return batch

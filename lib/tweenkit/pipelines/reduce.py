@@ -1,7 +1,7 @@
 """``tweenkit reduce``: load as every command loads, drop keys under the bounds, write.
 
 :func:`reduce_file` is the whole command: :func:`tweenkit.operations.repair.load_checked`
-(repairs included), :func:`tweenkit.operations.reduce.reduce` against the file
+(repairs included), :func:`tweenkit.operations.reduce.reduce_scene` against the file
 itself, then one atomic write (glTF or USD, by the target's extension). The
 summary's notes lead with the repairs and end with the writer's.
 """
@@ -13,7 +13,7 @@ from pathlib import Path
 from tweenkit.errors import UsageError
 from tweenkit.io import save
 from tweenkit.io.files import WriteResult
-from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce
+from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce_scene
 from tweenkit.operations.repair import load_checked, repair_notes
 
 
@@ -38,14 +38,14 @@ class Reduced:
 def reduce_file(input, output, options: ReduceOptions, *, force: bool = False, overwrite_inputs: bool = False,
                 report=None) -> Reduced:
     """Reduce ``input`` into ``output`` under ``options`` (see :class:`ReduceOptions`; angles in
-    radians). ``report``: a path the caller will write the report to; refused here, before
+    degrees, ``max_angle_deg``). ``report``: a path the caller will write the report to; refused here, before
     any work, when it names the input or the output. ``force``: as :func:`load_checked`."""
     input, output = Path(input), Path(output)
     if report is not None and Path(report).resolve() in (input.resolve(), output.resolve()):
         raise UsageError(f"`report` {report}: names the input or the output; give another file")
     options = options.validated()
     scene, repairs = load_checked(input, force=force)
-    new, summary = reduce(scene, options)
+    new, summary = reduce_scene(scene, options)
     summary.notes[:0] = repair_notes(repairs)
     written = save(new, output, overwrite_inputs=overwrite_inputs)
     return Reduced(input, output, summary, written)

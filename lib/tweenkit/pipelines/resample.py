@@ -15,7 +15,7 @@ import os
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from tweenkit.errors import InputError, OutputError, TweenkitError, UsageError
 from tweenkit.io import USD_SUFFIXES, save
@@ -29,6 +29,13 @@ from tweenkit.operations.resample import (
 )
 from tweenkit.parallel.batch import BatchStats, crash_message, run
 from tweenkit.pipelines.inputs import expand
+
+if TYPE_CHECKING:  # reduce and the metrics are imported when a job asks for them (see resample_file)
+    from tweenkit.io.files import WriteResult
+    from tweenkit.measurement.metrics import Report
+    from tweenkit.model.scene import Scene
+    from tweenkit.operations.reduce import ReduceOptions, ReduceSummary
+    from tweenkit.operations.repair import Repair
 
 
 @dataclass(frozen=True)
@@ -47,7 +54,7 @@ class ResampleJob:
     """
 
     options: ResampleOptions = DEFAULTS
-    reduce: object = None
+    reduce: ReduceOptions | None = None
     force: bool = False
     measure: bool = False
     shell_distance: float | None = None
@@ -67,13 +74,13 @@ class Resampled:
     the repairs made, the reduction summary (or None), the error report against the source
     (or None) and the write result (files and notes)."""
 
-    source: object
-    scene: object
+    source: Scene
+    scene: Scene
     summary: ResampleSummary
-    repairs: list
-    reduced: object
-    report: object
-    written: object
+    repairs: list[Repair]
+    reduced: ReduceSummary | None
+    report: Report | None
+    written: WriteResult
 
 
 #: Containers ``--suffix`` may choose for a resampled tree.
@@ -238,9 +245,8 @@ def resample_item(pair, job: ResampleJob = ResampleJob()) -> ResampleResult:
         text = " ".join(str(exc).split())
         return ResampleResult(str(src), str(dst), "error", text if text.startswith(str(src)) else f"{src}: {text}")
     summary, reduced = done.summary, done.reduced
-    chans = [c for a in summary.animations for c in a["channels"]]
-    return ResampleResult(str(src), str(dst), "ok", None, len(summary.animations), len(chans),
-                          sum(c["keys_in"] for c in chans), sum(c["keys_out"] for c in chans),
+    return ResampleResult(str(src), str(dst), "ok", None, len(summary.animations), len(summary.channels),
+                          summary.keys_in, summary.keys_out,
                           summary.fps, summary.method,
                           [str(n) for n in list(summary.notes) + list(getattr(done.written, "notes", []))],
                           None if reduced is None else int(reduced.keys_out),

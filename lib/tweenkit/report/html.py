@@ -65,7 +65,7 @@ from tweenkit.measurement.ranking import severity_key, worst_first
 from tweenkit.model.pose import channel_map
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.track_grid import resample_track
-from tweenkit.operations.resample import ResampleOptions, resample
+from tweenkit.operations.resample import resample
 from tweenkit.report.escape import Html
 from tweenkit.report.escape import html as escape_html
 
@@ -412,8 +412,7 @@ def check_figures(job, options, *, fmt: str = "png", lock_margin: float = LOCK_M
     path, keys = job
     try:
         scene = load(path)
-        new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
-                                                 euler_order=options.euler_order))
+        new, _ = resample(scene, options.resample)
     except Exception as exc:  # noqa: BLE001
         return {tuple(k[:2]): f'<p class="plot-error">plot unavailable: {_e(exc)}</p>' for k in keys}
     return report_figures(scene, new, [tuple(k[:2]) for k in keys], fmt=fmt, lock_margin=lock_margin,
@@ -682,8 +681,8 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
     anchors = {k[:3]: f"plot-{n}" for n, k in enumerate(keys, 1)}
     opts = ""
     if options is not None:
-        opts = (f"--fps {options.fps:g} --method {options.method} --max-angle "
-                f"{'off' if options.max_angle is None else format(options.max_angle, 'g')}"
+        opts = (f"--fps {options.resample.fps:g} --method {options.resample.method} --max-angle "
+                f"{'off' if options.max_angle_deg is None else format(options.max_angle_deg, 'g')}"
                 + (f" --max-distance {options.max_distance:g}" if options.max_distance is not None else "")
                 + (f" --max-weight {options.max_weight:g}" if getattr(options, "max_weight", None) is not None else "")
                 + (" --strict" if options.strict else ""))

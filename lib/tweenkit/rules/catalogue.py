@@ -43,7 +43,7 @@ from tweenkit.rules.scene_rules import (
 class MaxAngleExceeded(Rule):
     code = "TWEENKIT_MAX_ANGLE_EXCEEDED"
     scope = "threshold"
-    description = "the resampled curve strays from the source by more than `max_angle` (degrees)"
+    description = "the resampled curve strays from the source by more than `max_angle_deg` (degrees)"
 
 
 class MaxDistanceExceeded(Rule):

@@ -96,7 +96,7 @@ def test_corpus_file_works_or_is_refused(path, tmp_path):
         from tweenkit.measurement import gimbal
     except ImportError:
         return
-    findings = gimbal.analyze(back)
+    findings = gimbal.find_gimbal(back)
     rotations = sum(c.path == "rotation" for a in back.animations for c in a.channels)
     assert len(findings) == rotations
     if path.suffix != ".usdz":  # packages: the checks read the same content; skip the second open

@@ -418,7 +418,7 @@ def test_gimbal_analysis_uses_the_authored_order(tmp_path):
     gimbal = pytest.importorskip("tweenkit.measurement.gimbal")
     path = tmp_path / "g.usda"
     euler_stage(path, "YZX")
-    findings = gimbal.analyze(tk.load(path))
+    findings = gimbal.find_gimbal(tk.load(path))
     assert findings and findings[0].authored_order == "YZX" and findings[0].order == "YZX"
 
 

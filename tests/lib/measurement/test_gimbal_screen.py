@@ -32,7 +32,7 @@ def fields(results) -> list[dict]:
 def assert_same(track: Track, orders=ORDERS, margin_deg: float = 10.0, window: float = G.FLIP_WINDOW):
     t = dense_times([track.times])
     ref = G.analyze_dense(track, t, tuple(orders), margin_deg, window)
-    got = G.analyze_track(track, orders, margin_deg, flip_window=window)
+    got = G.analyze_track(track, G.GimbalOptions(orders=orders, margin_deg=margin_deg, flip_window=window))
     assert fields(got) == fields(ref)
 
 

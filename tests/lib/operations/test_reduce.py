@@ -23,7 +23,7 @@ from tweenkit.model.curves import Track
 from tweenkit.model.pose import channel_map
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.scene import Animation, Channel, Node, Scene
-from tweenkit.operations.reduce import ReduceOptions, reduce, reduce_scene
+from tweenkit.operations.reduce import ReduceOptions, reduce_scene
 
 #: Hypothesis runs a fixed, derandomized set of examples: the suite is deterministic.
 HYP = settings(max_examples=60, deadline=None, derandomize=True,
@@ -82,7 +82,7 @@ def _assert_reduction(src: Scene, red: Scene, summary, opts: ReduceOptions, *, m
             assert e <= b, (key, e, b)
     report = measured or measure(src, red, skinned=False)
     for c in report.channels:
-        if c.path == "rotation" and opts.max_angle is not None:
+        if c.path == "rotation" and opts.max_angle_deg is not None:
             assert c.max_angle_deg <= opts.max_angle_deg, (c.node, c.max_angle_deg)
         if c.path == "translation" and opts.max_translation is not None:
             assert c.max_value_error <= opts.max_translation, (c.node, c.max_value_error)
@@ -162,8 +162,8 @@ def vector_tracks(draw, path, interpolation="LINEAR"):
 @given(track=rotation_tracks(), bound=st.sampled_from([0.001, 0.05, 0.5, 5.0]))
 def test_random_linear_rotations_stay_within_the_bound(track, bound):
     src = _scene([(0, "rotation", track)])
-    opts = ReduceOptions(max_angle=np.radians(bound))
-    red, summary = reduce(src, opts)
+    opts = ReduceOptions(max_angle_deg=bound)
+    red, summary = reduce_scene(src, opts)
     _assert_reduction(src, red, summary, opts)
 
 
@@ -173,9 +173,9 @@ def test_flipping_keys_changes_nothing(track, bound):
     rng = np.random.default_rng(len(track.times))
     flipped = Track(track.times, np.where(rng.random((track.keys, 1)) < 0.5, -1.0, 1.0) * track.values,
                     "LINEAR", True)
-    opts = ReduceOptions(max_angle=np.radians(bound))
-    a, _ = reduce(_scene([(0, "rotation", track)]), opts)
-    b, _ = reduce(_scene([(0, "rotation", flipped)]), opts)
+    opts = ReduceOptions(max_angle_deg=bound)
+    a, _ = reduce_scene(_scene([(0, "rotation", track)]), opts)
+    b, _ = reduce_scene(_scene([(0, "rotation", flipped)]), opts)
     ta = [c.track for c in a.animations[0].channels]
     tb = [c.track for c in b.animations[0].channels]
     assert len(ta) == len(tb)
@@ -190,8 +190,8 @@ def test_flipping_keys_changes_nothing(track, bound):
 def test_random_step_and_cubic_rotations(interp, data, bound):
     track = data.draw(rotation_tracks(interp))
     src = _scene([(0, "rotation", track)])
-    opts = ReduceOptions(max_angle=np.radians(bound))
-    red, summary = reduce(src, opts)
+    opts = ReduceOptions(max_angle_deg=bound)
+    red, summary = reduce_scene(src, opts)
     _assert_reduction(src, red, summary, opts)
     (c,) = summary.channels
     if interp == "STEP":
@@ -205,7 +205,7 @@ def test_random_translations_and_scales(path, interp, data, bound):
     track = data.draw(vector_tracks(path, interp))
     src = _scene([(0, path, track)])
     opts = ReduceOptions(max_translation=bound, max_scale=bound)
-    red, summary = reduce(src, opts)
+    red, summary = reduce_scene(src, opts)
     _assert_reduction(src, red, summary, opts)
 
 
@@ -214,8 +214,8 @@ def test_random_translations_and_scales(path, interp, data, bound):
        d=st.sampled_from([1e-3, 1e-2, 0.1]))
 def test_random_hierarchy_within_max_distance(rot, tr, child, d):
     src = _scene([(0, "rotation", rot), (0, "translation", tr), (1, "rotation", child)], parents={1: 0})
-    opts = ReduceOptions(max_angle=None, max_translation=None, max_scale=None, max_distance=d, shell_distance=0.5)
-    red, summary = reduce(src, opts)
+    opts = ReduceOptions(max_angle_deg=None, max_translation=None, max_scale=None, max_distance=d, shell_distance=0.5)
+    red, summary = reduce_scene(src, opts)
     report = measure(src, red, shell_distance=0.5, skinned=False)
     _assert_reduction(src, red, summary, opts, measured=report)
     assert all(c.max_distance is not None and c.max_distance <= d for c in summary.channels)
@@ -233,7 +233,7 @@ def test_step_keeps_the_keys_where_the_value_changes():
     q[3] *= -1  # the same rotation, other sign
     src = _scene([(0, "rotation", Track(t, q, "STEP", True)),
                   (0, "translation", Track(t, [[0, 0, 0]] * 2 + [[1, 0, 0]] * 5, "STEP"))])
-    red, summary = reduce(src, ReduceOptions())
+    red, summary = reduce_scene(src, ReduceOptions())
     rot, tr = red.animations[0].channels
     assert rot.track.interpolation == "STEP" and list(rot.track.times) == [0, 2, 5, 6]
     assert list(tr.track.times) == [0, 2, 6]
@@ -244,7 +244,7 @@ def test_linear_ramp_reduces_to_its_ends():
     t = np.linspace(0, 2, 49)
     src = _scene([(0, "rotation", Track(t, _rot_y(np.linspace(0, 90, 49)), "LINEAR", True)),
                   (0, "translation", Track(t, np.outer(t, [1.0, 2.0, 0.0]), "LINEAR"))])
-    red, summary = reduce(src, ReduceOptions(max_angle=np.radians(1e-3)))
+    red, summary = reduce_scene(src, ReduceOptions(max_angle_deg=1e-3))
     assert [c.track.keys for c in red.animations[0].channels] == [2, 2]
     assert [c.action for c in summary.channels] == ["reduced", "reduced"]
 
@@ -255,12 +255,12 @@ def test_constant_tracks_collapse_or_drop():
     rest = Track(t, np.repeat([[0.0, 0.0, 0.0, 1.0]], 9, axis=0), "LINEAR", True)
     moving = Track(t, _rot_y(np.linspace(0, 90, 9)), "LINEAR", True)
     src = _scene([(0, "rotation", moving), (1, "rotation", still), (2, "rotation", rest)])
-    red, summary = reduce(src, ReduceOptions())
+    red, summary = reduce_scene(src, ReduceOptions())
     assert [c.action for c in summary.channels] == ["reduced", "constant", "dropped"]
     assert [c.keys_out for c in summary.channels] == [2, 1, 0]
     assert len(red.animations[0].channels) == 2
     _assert_reduction(src, red, summary, ReduceOptions())
-    red, summary = reduce(src, ReduceOptions(keep_constant=True))
+    red, summary = reduce_scene(src, ReduceOptions(keep_constant=True))
     assert [c.keys_out for c in summary.channels] == [2, 1, 1]
 
 
@@ -268,12 +268,12 @@ def test_constant_tracks_keep_the_animation_range():
     short = Track([0.0, 1.0], _rot_y([0, 90]), "LINEAR", True)
     long_rest = Track(np.linspace(0, 3, 7), np.repeat([[0.0, 0.0, 0.0, 1.0]], 7, axis=0), "LINEAR", True)
     src = _scene([(0, "rotation", short), (1, "rotation", long_rest)])
-    red, summary = reduce(src, ReduceOptions())
+    red, summary = reduce_scene(src, ReduceOptions())
     assert red.animations[0].end == 3.0 and red.animations[0].start == 0.0
     assert summary.channels[1].action == "constant" and summary.channels[1].keys_out == 2
     # An animation of nothing but rest poses keeps one channel, spanning its range.
     only = _scene([(0, "rotation", long_rest)])
-    red, summary = reduce(only, ReduceOptions())
+    red, summary = reduce_scene(only, ReduceOptions())
     (ch,) = red.animations[0].channels
     assert (ch.track.start, ch.track.end, ch.track.keys) == (0.0, 3.0, 2)
 
@@ -289,7 +289,7 @@ def test_cubicspline_becomes_linear_when_that_is_shorter():
                   in_tangents=np.full((3, 3), 4.0), out_tangents=np.full((3, 3), -4.0))
     src = _scene([(0, "translation", cubic), (1, "translation", curvy)])
     opts = ReduceOptions(max_translation=1e-5)
-    red, summary = reduce(src, opts)
+    red, summary = reduce_scene(src, opts)
     a, b = summary.channels
     assert (a.action, a.interpolation_out, a.keys_out) == ("reduced", "LINEAR", 2)
     assert (b.action, b.interpolation_out, b.keys_out) == ("kept", "CUBICSPLINE", 3)
@@ -310,8 +310,8 @@ def test_cubicspline_rotation_can_use_dense_sample_times():
     out_t[10, 0] += 0.3
     in_t[11, 0] -= 0.3
     src = _scene([(0, "rotation", Track(t, q, "CUBICSPLINE", True, in_tangents=in_t, out_tangents=out_t))])
-    opts = ReduceOptions(max_angle=np.radians(0.5))
-    red, summary = reduce(src, opts)
+    opts = ReduceOptions(max_angle_deg=0.5)
+    red, summary = reduce_scene(src, opts)
     (c,) = summary.channels
     _assert_reduction(src, red, summary, opts)
     assert (c.action, c.interpolation_out) == ("reduced", "LINEAR") and c.keys_out < 31
@@ -324,25 +324,25 @@ def test_weights_are_kept_unless_bounded():
     t = np.linspace(0, 1, 11)
     w = np.stack([t, 1 - t], axis=1)
     src = _scene([(0, "weights", Track(t, w, "LINEAR"))])
-    red, summary = reduce(src, ReduceOptions())
+    red, summary = reduce_scene(src, ReduceOptions())
     assert red.animations[0].channels[0].track is src.animations[0].channels[0].track
-    red, summary = reduce(src, ReduceOptions(max_weight=1e-4))
+    red, summary = reduce_scene(src, ReduceOptions(max_weight=1e-4))
     assert red.animations[0].channels[0].track.keys == 2
 
 
 @pytest.mark.parametrize("kw, text", [
-    ({"max_angle": -1}, "`max_angle` must be a non-negative number"),
-    ({"max_angle": float("nan")}, "`max_angle` must be a non-negative number"),
-    ({"max_angle": np.pi}, "below pi radians"),
-    ({"max_scale": "x"}, "`max_scale` must be a number"),
+    ({"max_angle_deg": -1}, "`max_angle_deg` must be a non-negative number"),
+    ({"max_angle_deg": float("nan")}, "`max_angle_deg` must be a non-negative number"),
+    ({"max_angle_deg": 180.5}, "`max_angle_deg` must be at most 180 degrees, got 180.5"),
+    ({"max_scale": "x"}, "`max_scale` must be a non-negative number, got 'x'"),
     ({"shell_distance": 0, "max_distance": 1}, "`shell_distance` must be a positive number"),
-    ({"max_angle": None, "max_translation": None, "max_scale": None}, "give at least one bound"),
+    ({"max_angle_deg": None, "max_translation": None, "max_scale": None}, "give at least one bound"),
     ({"animations": ("nope",)}, "no animation named or numbered 'nope'"),
 ])
 def test_bad_options(kw, text):
     src = _scene([(0, "rotation", Track([0.0, 1.0], _rot_y([0, 10]), "LINEAR", True))])
     with pytest.raises(UsageError, match=text):
-        reduce(src, ReduceOptions(**kw))
+        reduce_scene(src, ReduceOptions(**kw))
 
 
 def test_deterministic():
@@ -350,8 +350,8 @@ def test_deterministic():
     t = np.sort(rng.uniform(0, 4, 200))
     q = Rotation.from_rotvec(np.cumsum(rng.normal(size=(200, 3)) * 0.05, axis=0)).as_quat()
     src = _scene([(0, "rotation", Track(t, q, "LINEAR", True))])
-    a, sa = reduce(src, ReduceOptions(max_angle=np.radians(0.1)))
-    b, sb = reduce(src, ReduceOptions(max_angle=np.radians(0.1)))
+    a, sa = reduce_scene(src, ReduceOptions(max_angle_deg=0.1))
+    b, sb = reduce_scene(src, ReduceOptions(max_angle_deg=0.1))
     assert sa.to_dict() == sb.to_dict()
     ta, tb = a.animations[0].channels[0].track, b.animations[0].channels[0].track
     assert np.array_equal(ta.times, tb.times) and np.array_equal(ta.values, tb.values)
@@ -368,11 +368,11 @@ def bench(tmp_path_factory):
 
 
 def test_bench_scenes_with_and_without_flips(bench):
-    opts = ReduceOptions(max_angle=np.radians(0.05))
+    opts = ReduceOptions(max_angle_deg=0.05)
     outs, counts = {}, {}
     for name in ("plain", "flips"):
         src = tk.load(bench[name])
-        red, summary = reduce(src, opts)
+        red, summary = reduce_scene(src, opts)
         out = tk.save(red, bench["dir"] / f"{name}_reduced.glb").files[-1]
         outs[name] = out
         back = tk.load(out)
@@ -387,8 +387,8 @@ def test_bench_scenes_with_and_without_flips(bench):
 
 def test_bench_scene_within_max_distance(bench):
     src = tk.load(bench["flips"])
-    opts = ReduceOptions(max_angle=None, max_translation=None, max_scale=None, max_distance=0.005)
-    red, summary = reduce(src, opts)
+    opts = ReduceOptions(max_angle_deg=None, max_translation=None, max_scale=None, max_distance=0.005)
+    red, summary = reduce_scene(src, opts)
     out = tk.save(red, bench["dir"] / "dist.glb").files[-1]
     back = tk.load(out)
     report = measure(src, back, skinned=False)
@@ -399,7 +399,7 @@ def test_bench_scene_within_max_distance(bench):
 
 def test_composes_with_resampling_against_the_source(bench):
     src = tk.load(bench["flips"])
-    opts = ReduceOptions(max_angle=np.radians(0.05))
+    opts = ReduceOptions(max_angle_deg=0.05)
     fine, _ = tk.resample(src, tk.ResampleOptions(fps=120))
     red, summary = reduce_scene(fine, opts, reference=src)
     assert summary.bound_met
@@ -431,7 +431,7 @@ def corpus_reduced(corpus, tmp_path_factory):
     for rel in CHARACTERS:
         src_path = corpus / "gltf" / rel
         src = tk.load(src_path)
-        red, summary = reduce(src, ReduceOptions())
+        red, summary = reduce_scene(src, ReduceOptions())
         path = tk.save(red, d / (src_path.stem + ".glb")).files[-1]
         out[rel] = (src_path, src, path, summary)
     return out
@@ -469,7 +469,7 @@ def test_large_animations_reduce_per_root_subtree(tmp_path, monkeypatch, max_dis
                              "--seed", "11", "--translations"))
     monkeypatch.setattr(M, "SPLIT_BUDGET", 0)
     assert M.splits_by_subtree(src, channel_map(src.animations[0]))
-    opts = ReduceOptions(max_angle=np.radians(0.05), max_distance=max_distance)
+    opts = ReduceOptions(max_angle_deg=0.05, max_distance=max_distance)
     import tweenkit.operations.reduce as R
 
     jobs = []
@@ -480,7 +480,7 @@ def test_large_animations_reduce_per_root_subtree(tmp_path, monkeypatch, max_dis
         jobs.append({c.node for c in self.anim.channels})
 
     monkeypatch.setattr(R._AnimationJob, "__init__", counting)
-    out, summary = reduce(src, opts)
+    out, summary = reduce_scene(src, opts)
     assert sorted(min(n) for n in jobs) == [0, 20]   # one job per chain, each on its own keys
     report = measure(src, out, skinned=False)
     worst = max(c.max_angle_deg for c in report.channels if c.max_angle_deg is not None)
@@ -491,7 +491,7 @@ def test_large_animations_reduce_per_root_subtree(tmp_path, monkeypatch, max_dis
     # The first subtree (nodes 0..19) reduced on its own gives the same keys.
     anim = src.animations[0]
     first = Animation(anim.name, anim.index, [c for c in anim.channels if c.node < 20])
-    alone, _ = reduce(src.replace_animations([first]), opts)
+    alone, _ = reduce_scene(src.replace_animations([first]), opts)
     got = {(c.node, c.path): c.track for c in out.animations[0].channels if c.node < 20}
     for c in alone.animations[0].channels:
         assert np.array_equal(got[(c.node, c.path)].times, c.track.times)
@@ -504,12 +504,12 @@ def test_no_kept_segment_turns_by_180_degrees(tmp_path):
     so a player (or USD) may turn it back. reduce keeps a key inside every such turn."""
     from helpers import rotation_file
 
-    from tweenkit.operations.reduce import ReduceOptions, reduce
+    from tweenkit.operations.reduce import ReduceOptions, reduce_scene
     from tweenkit.operations.reduce_channel import MIN_CHORD_COS
 
     q = Rotation.from_euler("z", np.array([0, 90, 180, 270, 360])[:, None], degrees=True).as_quat()
     scene = tk.load(rotation_file(tmp_path, quats=q, times=(0.0, 0.25, 0.5, 0.75, 1.0)))
-    new, summary = reduce(scene, ReduceOptions(max_angle=np.radians(0.05)))
+    new, summary = reduce_scene(scene, ReduceOptions(max_angle_deg=0.05))
     kept = Q.unflip(new.animations[0].channels[0].track.values)
     assert np.all(np.abs(np.einsum("ij,ij->i", kept[1:], kept[:-1])) >= MIN_CHORD_COS)
     out = tmp_path / "r.glb"

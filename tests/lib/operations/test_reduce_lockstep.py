@@ -29,7 +29,7 @@ def scenes(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", ["plain", "flips"])
-@pytest.mark.parametrize("opts", [ReduceOptions(), ReduceOptions(max_angle=np.radians(0.5), max_translation=1e-3),
+@pytest.mark.parametrize("opts", [ReduceOptions(), ReduceOptions(max_angle_deg=0.5, max_translation=1e-3),
                                   ReduceOptions(max_distance=0.01)])
 def test_lockstep_keeps_the_keys_of_the_one_by_one_search(scenes, monkeypatch, name, opts):
     scene = tk.load(scenes[name])

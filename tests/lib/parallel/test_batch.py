@@ -87,7 +87,7 @@ def test_check_file_results_are_identical_with_two_workers(assets, monkeypatch):
 
     files, missing = expand([assets])
     assert len(files) == 4 and not missing
-    opts = CheckOptions(fps=5, max_angle=0.5)
+    opts = CheckOptions(ResampleOptions(fps=5, method="slerp"), max_angle_deg=0.5)
     one = batch.run(partial(check_file, options=opts), files)
     two = batch.run(partial(check_file, options=opts), files, jobs=2)
     assert [r.to_dict() for r in one] == [r.to_dict() for r in two]
@@ -180,7 +180,7 @@ def test_dask_results_are_identical(cluster, assets):
     from tweenkit.pipelines.inputs import expand
 
     files, _ = expand([assets])
-    opts = CheckOptions(fps=5, max_angle=0.5)
+    opts = CheckOptions(ResampleOptions(fps=5, method="slerp"), max_angle_deg=0.5)
     stats = batch.BatchStats()
     seen = []
     on_dask = batch.run(partial(check_file, options=opts), files, scheduler=cluster, stats=stats,

@@ -61,7 +61,7 @@ def test_measure_and_reduce_give_the_same_results_on_one_thread_and_two(tmp_path
     runs = []
     for n in (1, 2):
         monkeypatch.setattr(threads, "THREADS", n)
-        new, summary = reduce_scene(src, ReduceOptions(max_angle=np.radians(0.1), max_distance=0.01))
+        new, summary = reduce_scene(src, ReduceOptions(max_angle_deg=0.1, max_distance=0.01))
         runs.append((measure(src, new, skinned=False).to_dict(), [vars(c) for c in summary.channels],
                      [(c.track.times.tolist(), c.track.values.tolist()) for c in new.animations[0].channels]))
     assert runs[0] == runs[1]

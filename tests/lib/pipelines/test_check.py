@@ -14,6 +14,7 @@ from helpers import CORPUS, rotation_file
 
 from tweenkit import load, save
 from tweenkit.errors import InputError, UsageError
+from tweenkit.operations.resample import ResampleOptions
 from tweenkit.operations.repair import REPAIRABLE, load_checked, repair_notes, repair_scene
 from tweenkit.pipelines.check import (
     CHECK_DEFAULTS,
@@ -135,9 +136,9 @@ def test_severity_override_changes_the_verdict(tmp_path):
 
 def test_threshold_findings_are_configurable_too(tmp_path):
     p = rotation_file(tmp_path, quats=quats_about_y([0, 170, 0]), times=(0.0, 0.04, 1.0))
-    base = CheckOptions(fps=5, max_angle=0.01)
+    base = CheckOptions(ResampleOptions(fps=5, method="slerp"), max_angle_deg=0.01)
     assert "TWEENKIT_MAX_ANGLE_EXCEEDED" in [f.code for f in check_file(p, base).findings]
-    r = check_file(p, CheckOptions(fps=5, max_angle=0.01, severity=(("TWEENKIT_MAX_ANGLE_EXCEEDED", "warning"),),
+    r = check_file(p, CheckOptions(ResampleOptions(fps=5, method="slerp"), max_angle_deg=0.01, severity=(("TWEENKIT_MAX_ANGLE_EXCEEDED", "warning"),),
                                    ignore=("TWEENKIT_KEYS_DENSER_THAN_FPS",)))
     assert r.status == "passed"
 
@@ -151,7 +152,7 @@ def test_ignoring_a_blocking_error_leaves_an_unreadable_file(tmp_path):
 def test_options_from_config_and_command_line():
     conf = {"fps": 24.0, "ignore": ["TWEENKIT_LONG_KEY_GAP"], "severity": {"TWEENKIT_CONSTANT_TRACK": "warning"}}
     o = options_from(conf, {"fps": None, "strict": True})
-    assert o.fps == 24.0 and o.strict and o.ignore == ("TWEENKIT_LONG_KEY_GAP",) and o.only is None
+    assert o.resample.fps == 24.0 and o.strict and o.ignore == ("TWEENKIT_LONG_KEY_GAP",) and o.only is None
     assert o.rules().level("TWEENKIT_CONSTANT_TRACK") == "warning"
     o = options_from(conf, {"ignore": "TWEENKIT_DUPLICATE_KEYS", "severity": ["TWEENKIT_CONSTANT_TRACK=off"],
                             "only": "TWEENKIT_*,ACCESSOR_*"})

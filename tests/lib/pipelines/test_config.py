@@ -17,9 +17,18 @@ def refusal(tmp_path, text) -> str:
 
 
 def test_every_check_option_has_one_check():
+    """Every knob of CheckOptions (its resample's included) is a setting, checked by its field's own
+    check: one rule whether it comes from the library, a flag or the file."""
     from dataclasses import fields
 
-    assert set(FIELD_CHECKS) == {f.name for f in fields(CheckOptions)}
+    from tweenkit.operations.resample import ResampleOptions
+    from tweenkit.pipelines.check import SETTINGS
+
+    knobs = {f.name for f in fields(CheckOptions) if f.name != "resample"}
+    knobs |= {f"resample.{f.name}" for f in fields(ResampleOptions) if f.name != "animations"}
+    assert set(SETTINGS.values()) == knobs and set(FIELD_CHECKS) == set(SETTINGS)
+    assert FIELD_CHECKS["max_angle"] is CheckOptions.CHECKS["max_angle_deg"]
+    assert FIELD_CHECKS["fps"] is ResampleOptions.CHECKS["fps"]
 
 
 def test_values_come_back_as_used(tmp_path):
@@ -39,8 +48,8 @@ def test_values_come_back_as_used(tmp_path):
     ("[tool.tweenkit]\nfps = -30", "[tool.tweenkit] fps: must be a positive number, got -30"),
     ('[tool.tweenkit]\nfps = "30"', "[tool.tweenkit] fps: must be a positive number, got '30'"),
     ("[tool.tweenkit]\nmax-angle = nan", "[tool.tweenkit] max-angle: must be a non-negative number, got nan"),
-    ("[tool.tweenkit]\nmax_angle = 180", "[tool.tweenkit] max_angle: must be below 180 degrees, got 180"),
-    ("[tool.tweenkit]\nshell-distance = -1", "[tool.tweenkit] shell-distance: must be a non-negative number"),
+    ("[tool.tweenkit]\nmax_angle = 180.5", "[tool.tweenkit] max_angle: must be at most 180 degrees, got 180.5"),
+    ("[tool.tweenkit]\nshell-distance = -1", "[tool.tweenkit] shell-distance: must be a positive number"),
     ('[tool.tweenkit]\nmethod = "bogus"', "[tool.tweenkit] method: must be one of auto, slerp, lerp, euler, got 'bogus'"),
     ('[tool.tweenkit]\neuler-order = "ABC"', "[tool.tweenkit] euler-order: must be one of XYZ, XZY"),
     ('[tool.tweenkit]\nstrict = "yes"', "[tool.tweenkit] strict: must be true or false, got 'yes'"),

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tweenkit import load, resample
-from tweenkit.measurement.gimbal import analyze
+from tweenkit.measurement.gimbal import find_gimbal
 from tweenkit.measurement.metrics import measure
 from tweenkit.operations.resample import ResampleOptions
 from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
@@ -68,8 +68,8 @@ def test_rotation_curves_reproduce_the_reported_error(tank5):
 
 def test_gimbal_curves_match_the_findings():
     scene = load(DEMO)
-    (f,) = analyze(scene)
-    cv = H.gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=f.margin_threshold_deg)
+    (f,) = find_gimbal(scene)
+    cv = H.gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=f.margin_deg)
     assert cv.margin.min() == pytest.approx(f.min_margin_deg, abs=1e-9)
     assert cv.error.max() == pytest.approx(f.euler_vs_slerp_deg, abs=1e-9)
     assert cv.order == "XYZ" and cv.candidate_label == "--method euler" and len(cv.source_keys) == scene.animations[0].channels[0].track.keys
@@ -93,7 +93,7 @@ def test_figures_are_embedded_png_or_inline_svg(tank5):
 def test_check_page_ranks_plots_and_tables(tmp_path):
     bad = tmp_path / "bad.gltf"
     bad.write_text("{")
-    opts = CheckOptions(fps=5, max_angle=0.5)
+    opts = CheckOptions(ResampleOptions(fps=5, method="slerp"), max_angle_deg=0.5)
     results = check_files([TANK, SAMPLES / "flip_demo.gltf", bad], opts)
     keys = H.plot_keys_check(H.check_ranking(results), 3)
     assert [k[0] for k in keys] == [str(TANK)] * 3  # the tank's three worst channels come first
@@ -119,7 +119,7 @@ def _cells(row_html: str) -> list[str]:
 
 def test_weights_on_the_check_and_compare_pages(tmp_path):
     src = morph_file(tmp_path)
-    opts = CheckOptions(fps=1, max_weight=0.5)
+    opts = CheckOptions(ResampleOptions(fps=1, method="slerp"), max_weight=0.5)
     results = check_files([src, TANK], opts)
     page = H.check_page(results, summarize(results), {}, plot_top=0, options=opts)
     assert "--max-weight 0.5" in page
@@ -146,7 +146,7 @@ def test_names_are_escaped(tmp_path):
     doc["animations"][0]["name"] = 'a "b" & c'
     (tmp_path / "x.gltf").write_text(json.dumps(doc))
     shutil.copy(SAMPLES / "gimbal_demo.bin", tmp_path / "gimbal_demo.bin")
-    findings = analyze(load(tmp_path / "x.gltf"))
+    findings = find_gimbal(load(tmp_path / "x.gltf"))
     results = [(tmp_path / "x.gltf", findings, None), (tmp_path / "missing.glb", None, "missing.glb: no such file")]
     figures = {}
     for f, figs in zip([j[0] for j in H.plot_jobs(H.plot_keys_gimbal(H.gimbal_ranking(results), 5))],
@@ -239,7 +239,7 @@ def test_no_legend_or_label_covers_a_curve(tank5):
     demo (a full legend, the error's maximum mid-plot)."""
     scene, new, _ = tank5
     demo = load(DEMO)
-    (f,) = analyze(demo)
+    (f,) = find_gimbal(demo)
     for cv in (H.rotation_curves(scene, new, 0, 6), H.rotation_curves(scene, new, 0, 2),
                H.gimbal_curves(demo, f.animation_index, f.where, f.order)):
         fig = H.draw_figure(cv)
