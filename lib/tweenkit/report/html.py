@@ -54,6 +54,7 @@ from tweenkit.io import load
 from tweenkit.io.files import write_atomically
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
+from tweenkit.measurement.gimbal import DEFAULTS as GIMBAL_DEFAULTS
 from tweenkit.measurement.gimbal import authored_order, check_budget, lock_bands
 from tweenkit.measurement.matching import (
     match_animations,
@@ -72,8 +73,8 @@ from tweenkit.report.escape import html as escape_html
 #: Plots per page unless told otherwise; the other channels are listed in a table.
 DEFAULT_PLOT_TOP = 20
 
-#: Degrees: the middle angle this close to ±90° is shaded as the lock zone.
-LOCK_MARGIN_DEG = 10.0
+#: Degrees: the middle angle this close to ±90° is shaded as the lock zone (gimbal's own margin).
+LOCK_MARGIN_DEG = GIMBAL_DEFAULTS.margin_deg
 
 #: A table stops after this many rows (the JSON and CSV reports list everything).
 TABLE_MAX_ROWS = 5000
