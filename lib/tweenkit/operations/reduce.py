@@ -117,6 +117,7 @@ from tweenkit.model.scene import Animation, Scene
 from tweenkit.notes import NoteTally
 from tweenkit.operations.reduce_channel import GREEDY_MARGIN, ChannelSearch
 from tweenkit.operations.reduce_lockstep import solve_all
+from tweenkit.operations.summary import KeyCounts
 from tweenkit.parallel.threads import in_threads
 from tweenkit.values import Options, angle_deg, boolean, names_or_indices, non_negative, positive, validated
 
@@ -235,20 +236,12 @@ class ChannelReduction:
 
 
 @dataclass
-class ReduceSummary:
+class ReduceSummary(KeyCounts):
     options: ReduceOptions
     channels: list[ChannelReduction] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     #: Largest world-space shell error per animation (only with ``max_distance``).
     distances: dict = field(default_factory=dict)
-
-    @property
-    def keys_in(self) -> int:
-        return sum(c.keys_in for c in self.channels)
-
-    @property
-    def keys_out(self) -> int:
-        return sum(c.keys_out for c in self.channels)
 
     @property
     def bound_met(self) -> bool:

@@ -34,6 +34,7 @@ from tweenkit.model.sampling import GRID_MERGE
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.model.track_grid import resample_track
 from tweenkit.notes import NoteTally
+from tweenkit.operations.summary import KeyCounts
 from tweenkit.values import Options, names_or_indices, one_of, positive
 
 METHODS = {
@@ -192,7 +193,7 @@ class AnimationResample:
 
 
 @dataclass
-class ResampleSummary:
+class ResampleSummary(KeyCounts):
     """What a resample did, as data (as :class:`~tweenkit.operations.reduce.ReduceSummary`):
     the fps and method, each resampled animation and its channels, and the notes."""
 
@@ -205,14 +206,6 @@ class ResampleSummary:
     def channels(self) -> list[ChannelResample]:
         """Every resampled channel, animation by animation."""
         return [c for a in self.animations for c in a.channels]
-
-    @property
-    def keys_in(self) -> int:
-        return sum(c.keys_in for c in self.channels)
-
-    @property
-    def keys_out(self) -> int:
-        return sum(c.keys_out for c in self.channels)
 
     def to_dict(self) -> dict:
         return {"fps": self.fps, "method": self.method, "animations": [asdict(a) for a in self.animations],
