@@ -26,6 +26,7 @@ import numpy as np
 from tweenkit.budget import animation_where, check, dense_count
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
+from tweenkit.measurement.gimbal import DEFAULTS as GIMBAL_DEFAULTS
 from tweenkit.measurement.gimbal import authored_order, check_budget
 from tweenkit.measurement.matching import (
     match_animations,
@@ -37,8 +38,8 @@ from tweenkit.model.pose import channel_map
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.track_grid import resample_track
 
-#: Degrees: the middle angle this close to ±90° is shaded as the lock zone.
-LOCK_MARGIN_DEG = 10.0
+#: Degrees: the middle angle this close to ±90° is shaded as the lock zone (gimbal's own margin).
+LOCK_MARGIN_DEG = GIMBAL_DEFAULTS.margin_deg
 
 
 @dataclass

@@ -25,7 +25,7 @@ from tweenkit.io import load
 from tweenkit.io.files.atomic import write_atomically
 from tweenkit.measurement.plot_curves import LOCK_MARGIN_DEG, gimbal_curves, rotation_curves
 from tweenkit.measurement.ranking import check_ranking, gimbal_ranking, plot_keys_check, plot_keys_gimbal
-from tweenkit.operations.resample import ResampleOptions, resample
+from tweenkit.operations.resample import resample
 from tweenkit.report.figure import figure, unavailable
 from tweenkit.report.html import DEFAULT_PLOT_TOP, check_page, gimbal_page
 
@@ -86,8 +86,7 @@ def check_figures(job, options, *, fmt: str = "png", lock_margin: float = LOCK_M
     path, keys = job
     try:
         scene = load(path)
-        new, _ = resample(scene, ResampleOptions(fps=options.fps, method=options.method,
-                                                 euler_order=options.euler_order))
+        new, _ = resample(scene, options.resample)
     except Exception as exc:  # noqa: BLE001
         return {tuple(k[:2]): unavailable(exc) for k in keys}
     return pair_figures(scene, new, [tuple(k[:2]) for k in keys], fmt=fmt, lock_margin=lock_margin,

@@ -246,8 +246,8 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
     anchors = {k[:3]: f"plot-{n}" for n, k in enumerate(keys, 1)}
     opts = ""
     if options is not None:
-        opts = (f"--fps {options.fps:g} --method {options.method} --max-angle "
-                f"{'off' if options.max_angle is None else format(options.max_angle, 'g')}"
+        opts = (f"--fps {options.resample.fps:g} --method {options.resample.method} --max-angle "
+                f"{'off' if options.max_angle_deg is None else format(options.max_angle_deg, 'g')}"
                 + (f" --max-distance {options.max_distance:g}" if options.max_distance is not None else "")
                 + (f" --max-weight {options.max_weight:g}" if getattr(options, "max_weight", None) is not None else "")
                 + (" --strict" if options.strict else ""))
