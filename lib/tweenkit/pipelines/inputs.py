@@ -21,6 +21,7 @@ from pathlib import Path
 from tweenkit.errors import InputError, LimitError
 from tweenkit.formats import GLTF_SUFFIXES, USD_SUFFIXES
 from tweenkit.io import load
+from tweenkit.io.files.atomic import note_read
 from tweenkit.io.gltf.document import load_document
 from tweenkit.operations.repair import REPAIRABLE, repair_scene
 from tweenkit.rules import ALL_RULES, Finding, RuleConfig, check_document
@@ -58,6 +59,8 @@ def expand(inputs) -> tuple[list[Path], list[InputError]]:
             errors.append(InputError(p, "", "no such file"))
         for f in hits:
             found.setdefault(str(f), f)
+    for f in found.values():
+        note_read(f)   # read here or by a batch worker: no output of this command may replace it
     return [found[k] for k in sorted(found)], errors
 
 
