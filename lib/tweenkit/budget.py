@@ -11,17 +11,26 @@ pointer or USD prim path), the count, the limit and what to change.
 Two kinds of work, one limit:
 
 * **Chunked** work (the error metrics of ``compare``, ``check`` and
-  ``resample --report``) evaluates its samples a chunk at a time, so its
+  ``resample --report``, the skinned-vertex error among them) evaluates its samples a chunk at a time, so its
   memory is bounded by the chunk, not by the clip. The limit,
   :data:`MAX_SAMPLES`, bounds its total work (time).
 * **Held** work keeps all its samples in memory at once (the resampled frames
   of ``resample``/``check``/``convert --fps``, the gimbal analysis and its
-  plots, key reduction, skinned-vertex error, the USD time samples of
+  plots, key reduction, the USD time samples of
   ``convert``). It may use ``1 /`` :data:`HELD_DIVISOR` of the limit: at the
   default that is 25 M samples: a 10-minute, 60-bone mocap take at 120 fps
   (8.6 M resampled curve-frames, 17 M reduce samples) fits, and memory stays
   under ~6 GB at what a sample costs at most (reduce ~250 B per curve-sample,
   gimbal ~500 B per dense sample, counted 7 times).
+
+**In proportion to the input.** Chunked work (time, not memory) may also use what the
+input holds: :data:`SAMPLES_PER_KEY` per key value of the animation measured (both
+sides) and :data:`SAMPLES_PER_VERTEX` per skinned vertex (:func:`allowance`), when that
+is more than the limit. A 60 s, 500-joint take (3.8 M key values with its resample, 170 M samples) runs at
+the defaults; a two-key clip over 1e7 s (2.4 G samples for 4 key values) stays refused:
+its work is out of proportion to what it holds. The allowance counts what the
+measurement reads, not the file's bytes: a large texture buys no time. Held work is
+not scaled, since its memory is what the limit protects.
 
 The limit is :data:`MAX_SAMPLES` unless the environment variable
 ``TWEENKIT_MAX_SAMPLES`` says otherwise, and a library caller (or the CLI's
@@ -38,6 +47,7 @@ from __future__ import annotations
 import os
 from contextlib import contextmanager
 from contextvars import ContextVar
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -47,6 +57,16 @@ from tweenkit.errors import LimitError, UsageError
 MAX_SAMPLES = 100_000_000
 #: Held (not chunked) work may use this fraction of the limit: ``limit // HELD_DIVISOR``.
 HELD_DIVISOR = 4
+#: Chunked work the default limit allows per key value the input's animation holds (one key
+#: of one curve): dense sets run to ~2 samples per key per curve (keys and midpoints) plus
+#: the grid, times the curves and nodes of a subtree; a take with its own key times per
+#: channel measures ~45 samples per key value.
+SAMPLES_PER_KEY = 100
+#: Chunked work the default limit allows per skinned vertex: the vertex metric samples every
+#: vertex at every key and midpoint time of both sides (a 34 k-vertex character with 4,539
+#: key times against its 30 fps resample: 12,674 times), so this covers a 10-minute take at
+#: 30 fps measured against its resample.
+SAMPLES_PER_VERTEX = 50_000
 #: Environment variable that replaces :data:`MAX_SAMPLES`.
 ENV = "TWEENKIT_MAX_SAMPLES"
 #: What a refusal says about raising the limit.
@@ -101,21 +121,52 @@ def limit(n):
         _override.reset(token)
 
 
-def check(file, where: str | None, count, what: str, hint: str, *, held: bool = False) -> None:
+@dataclass(frozen=True)
+class Holdings:
+    """What an input holds that work may be in proportion to: ``keys`` key values (one key
+    of one curve) and skinned ``vertices``."""
+
+    keys: int = 0
+    vertices: int = 0
+
+    def samples(self) -> int:
+        """The chunked work these holdings allow at the default limit."""
+        return SAMPLES_PER_KEY * int(self.keys) + SAMPLES_PER_VERTEX * int(self.vertices)
+
+    def __str__(self) -> str:
+        parts = [f"{self.keys:,} key values x {SAMPLES_PER_KEY:,}"] if self.keys else []
+        parts += [f"{self.vertices:,} skinned vertices x {SAMPLES_PER_VERTEX:,}"] if self.vertices else []
+        return " + ".join(parts)
+
+
+def animation_keys(*tracks: dict) -> int:
+    """Key values of the tracks (dicts of ``{(node, path): Track}``): keys x curves each."""
+    return sum(int(tr.keys) * curves(tr, key[1]) for d in tracks for key, tr in d.items())
+
+
+def check(file, where: str | None, count, what: str, hint: str, *, held: bool = False,
+          holds: Holdings | None = None) -> None:
     """Refuse work of ``count`` samples over the limit (``count == limit`` passes).
 
     ``what`` says what was counted ("1 curve x 300,000,001 frames"), ``hint``
     what to change first ("use a lower --fps"); ``held``: the work keeps all
-    its samples in memory (limit ``// HELD_DIVISOR``). Raises
-    :class:`LimitError` ``(file, where, message)``; returns None otherwise.
+    its samples in memory (limit ``// HELD_DIVISOR``); ``holds``: what the input
+    holds, for chunked work (the limit is at least ``holds.samples()``, scaled like
+    the limit: see the module docstring). Raises :class:`LimitError` ``(file, where,
+    message)``; returns None otherwise.
     """
     total = max_samples()
     lim = max(1, total // HELD_DIVISOR) if held else total
+    scaled = 0 if held or holds is None else holds.samples() * total // MAX_SAMPLES
     count = int(count)
-    if count <= lim:
+    if count <= max(lim, scaled):
         return
-    kind = (f"the limit for work held in memory, {lim:,} (`max_samples` {total:,} / {HELD_DIVISOR})"
-            if held else f"the limit of {lim:,}")
+    if held:
+        kind = f"the limit for work held in memory, {lim:,} (`max_samples` {total:,} / {HELD_DIVISOR})"
+    elif scaled > lim:
+        kind = f"the limit for what the input holds, {scaled:,} ({holds}): out of proportion to it"
+    else:
+        kind = f"the limit of {lim:,}"
     raise LimitError(file, where, f"{what} = {count:,} samples, over {kind}; {hint}, {RAISE_HINT}")
 
 

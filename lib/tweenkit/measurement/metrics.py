@@ -19,7 +19,8 @@ dominates, so they approximate time averages).
 * **Skinned vertices** (scene units): the largest displacement of any skinned
   vertex, ``Σ w_k · W_joint_k · IBM_k · v``, between reference and candidate,
   at every key and midpoint (the 240 Hz grid is skipped there: cost is per
-  vertex). Morph targets are not included.
+  vertex), streamed a chunk of times at a time (:data:`SKIN_SAMPLES`). Morph
+  targets are not included.
 * **Weights** (absolute weight units): per sample the largest ``|Δw|`` over a
   weights channel's morph targets; max, mean and RMS, with the worst target
   and time (:mod:`tweenkit.measurement.weights`).
@@ -35,7 +36,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from tweenkit.budget import animation_where, check, curves, dense_count
+from tweenkit.budget import Holdings, animation_keys, animation_where, check, curves
 from tweenkit.io.compression.draco import fallback_note
 from tweenkit.maths import quat as Q
 from tweenkit.measurement.matching import (
@@ -58,7 +59,7 @@ from tweenkit.model.pose import (
     world_planes,
     world_stack,
 )
-from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_times
+from tweenkit.model.sampling import DENSE_RATE, dense_chunks, dense_size
 from tweenkit.model.scene import Animation, Scene
 from tweenkit.parallel.threads import in_threads, ordered_map
 
@@ -73,6 +74,9 @@ SPLIT_BUDGET = 1 << 24
 LEVEL_SAMPLES = 4096
 #: Node-samples per block of :meth:`ShellMetric.planes`.
 PLANE_BLOCK = 1 << 13
+#: Vertex-samples (skinned vertices x times) per chunk of the skinned-vertex metric: its
+#: displacements (24 B each) and errors take ~40 MB a chunk.
+SKIN_SAMPLES = 1 << 20
 #: Fallback shell distance (scene units) for a node that moves no geometry.
 FALLBACK_SHELL = 1.0
 
@@ -487,7 +491,8 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         channels = sorted(set(ref_tracks) | set(cand_tracks))
         nodes = sorted({n for n, _ in channels})
         split = splits_by_subtree(reference, ref_tracks)
-        _check_budget(reference, a, ref_tracks, cand_tracks, channels, nodes, split)
+        holds = Holdings(animation_keys(ref_tracks, cand_tracks), skinned_vertex_count(reference) if skinned else 0)
+        _check_budget(reference, a, ref_tracks, cand_tracks, channels, nodes, split, holds)
         t = None if split else partial(dense_chunks, keys)
         per_channel: dict = {}
         per_node: dict = {}
@@ -519,7 +524,7 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
                 max_distance=d_max, distance_time=d_time, shell_distance=shells[node],
                 max_value_error=None if rot else e_max, **_weight_fields(w)))
         if skinned:
-            report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks))
+            report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks, holds))
     return report
 
 
@@ -532,16 +537,18 @@ def _weight_fields(w: WeightError | None) -> dict:
 
 
 def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict, channels: list,
-                  nodes: list, split: bool) -> None:
+                  nodes: list, split: bool, holds: Holdings | None = None) -> None:
     """Refuse, before any sample is made, a measurement of more than the budget's samples:
-    dense times x (curves compared + nodes carried through the hierarchy), per sample group
-    (chunked work: memory is bounded by :data:`CHUNK`, the limit bounds the time)."""
+    dense times (the exact union each group samples, :func:`dense_size`) x (curves compared +
+    nodes carried through the hierarchy), plus the chunked passes over each depth level, per
+    sample group (chunked work: memory is bounded by :data:`CHUNK`, the limit and what the
+    input ``holds`` bound the time)."""
 
     total, times, width_all, rows_all, levels = 0, 0, 0, 0, 0
     for g_channels, g_nodes in _sample_groups(reference, channels, nodes, split):
         keys = [v.times for k, v in ref_tracks.items() if k in g_channels] + \
             [v.times for k, v in cand_tracks.items() if k in g_channels]
-        n_t = dense_count(keys)
+        n_t = dense_size(keys)
         width = sum(curves(ref_tracks.get(k) or cand_tracks.get(k), k[1]) for k in g_channels)
         plan = _plan(reference, g_nodes, {k: None for k in g_channels}, {})
         rows = len(plan.order)
@@ -557,7 +564,7 @@ def _check_budget(reference: Scene, anim: Animation, ref_tracks: dict, cand_trac
     check(reference.path, animation_where(anim), total,
           f"error metrics: ({width_all:,} curve(s) + {rows_all:,} node(s) in {levels:,} depth level(s)) x up to "
           f"{times:,} dense samples ({DENSE_RATE:g} Hz over {anim.end - anim.start:g} s, keys and midpoints)",
-          "shorten the animation's time range")
+          "shorten the animation's time range", holds=holds)
 
 
 def _column_max(a: np.ndarray) -> np.ndarray:
@@ -672,56 +679,104 @@ def _skin_influences(doc, mesh: int, skin: int, n_joints: int):
     return cache[key]
 
 
-def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict) -> list[SkinError]:
+def _skinned_nodes(scene: Scene) -> list:
+    """The nodes whose mesh is skinned by a skin the scene has."""
+    return [n for n in scene.nodes if n.skin is not None and n.mesh is not None and 0 <= n.skin < len(scene.skins)]
+
+
+def skinned_vertex_count(scene: Scene) -> int:
+    """Skinned vertices the vertex metric carries (every skinned node's mesh, once per node)."""
+    doc = scene.document
+    if doc is None or not hasattr(doc, "skinned_vertices"):
+        return 0
+    return sum(int(doc.skinned_vertices(n.mesh)[0].shape[0]) for n in _skinned_nodes(scene))
+
+
+def _skin_errors(scene: Scene, anim: Animation, ref_tracks: dict, cand_tracks: dict,
+                 holds: Holdings | None = None) -> list[SkinError]:
+    """Largest skinned-vertex displacement per skinned node over every key and midpoint,
+    streamed: :data:`SKIN_SAMPLES` vertex-samples a chunk, so memory is bounded by the chunk
+    whatever the mesh and the take (chunked work for the budget)."""
     doc = scene.document
     out = []
     if doc is None or not hasattr(doc, "skinned_vertices"):
         return out
     keys = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
-    skinned = [n for n in scene.nodes if n.skin is not None and n.mesh is not None and 0 <= n.skin < len(scene.skins)]
+    skinned = _skinned_nodes(scene)
     joints_all = sorted({j for n in skinned for j in scene.skins[n.skin].joints if 0 <= j < len(scene.nodes)})
-    if not joints_all:
+    if not joints_all or not keys:
         return out
 
-    n_t = dense_count(keys, rate=0.0)
+    n_t = dense_size(keys, rate=0.0)
     verts = sum(int(doc.skinned_vertices(n.mesh)[0].shape[0]) for n in skinned)
     check(scene.path, animation_where(anim), n_t * (verts + len(joints_all)),
-          f"skinned-vertex error: ({verts:,} skinned vertices + {len(joints_all):,} joints) x up to {n_t:,} "
-          "key and midpoint times", "reduce the keys (`tweenkit reduce`) first", held=True)
-    t = dense_times(keys, rate=0.0)
-    w_ref = world_matrices(scene, ref_tracks, t, joints_all, evaluate_tracks(ref_tracks, t))
-    w_cand = world_matrices(scene, cand_tracks, t, joints_all, evaluate_tracks(cand_tracks, t))
+          f"skinned-vertex error: ({verts:,} skinned vertices + {len(joints_all):,} joints) x {n_t:,} "
+          "key and midpoint times", "reduce the keys (`tweenkit reduce`) first", holds=holds)
     by_skin: dict[int, list] = {}
     for n in skinned:
-        if scene.skins[n.skin].joints and all(j in w_ref for j in scene.skins[n.skin].joints):
+        if scene.skins[n.skin].joints and all(0 <= j < len(scene.nodes) for j in scene.skins[n.skin].joints):
             by_skin.setdefault(n.skin, []).append(n)
+    # Per skin: the meshes bound to it side by side, their influences grouped by joint slot.
+    skins = []
     for skin_index, members in by_skin.items():
-        skin = scene.skins[skin_index]
-        d_joint = np.stack([(w_ref[j] - w_cand[j]) @ skin.inverse_bind[s]
-                            for s, j in enumerate(skin.joints)], axis=1)[:, :, :3, :]  # (T, J, 3, 4)
-        # All meshes bound to this skin at once; Σ_k w_k ΔJ_{j_k} v joint by joint over the
-        # vertices each joint moves, so the cost is per influence, not per vertex and joint.
-        parts = [_skin_influences(doc, n.mesh, skin_index, len(skin.joints)) for n in members]
+        parts = [_skin_influences(doc, n.mesh, skin_index, len(scene.skins[skin_index].joints)) for n in members]
         sizes = [len(h) for _, h in parts]
         if not sum(sizes):
             continue
         starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         homog = np.concatenate([h for _, h in parts])
-        disp = np.zeros((len(homog), len(t), 3))   # vertex-major: fancy indexing picks whole rows
-        for slot in range(len(skin.joints)):
-            verts = np.concatenate([pj[slot][0] + st for (pj, _), st in zip(parts, starts)])
-            if not len(verts):
-                continue
-            wts = np.concatenate([pj[slot][1] for pj, _ in parts])
-            # A vertex appears once per joint (duplicates were merged), so += is safe.
-            disp[verts] += wts[:, None, None] * np.einsum("tik,nk->nti", d_joint[:, slot], homog[verts])
-        err = np.sqrt(np.einsum("vti,vti->vt", disp, disp))          # (V, T)
-        for n, st, size in zip(members, starts, sizes):
-            if not size:
-                continue
-            e = err[st:st + size].max(axis=0)
-            i = int(np.argmax(e))
-            out.append(SkinError(anim.label, anim.index, scene.node_name(n.index), n.index, skin_index,
-                                 size, float(e[i]), float(t[i])))
+        slots = []
+        for slot in range(len(scene.skins[skin_index].joints)):
+            v = np.concatenate([pj[slot][0] + st for (pj, _), st in zip(parts, starts)])
+            if len(v):
+                slots.append((slot, v, np.concatenate([pj[slot][1] for pj, _ in parts])))
+        skins.append((skin_index, members, starts, sizes, homog, slots))
+    if not skins:
+        return out
+
+    def piece(t):
+        """Per skinned node of each skin: (largest error, its time) over this chunk."""
+        w_ref = world_matrices(scene, ref_tracks, t, joints_all, evaluate_tracks(ref_tracks, t))
+        w_cand = world_matrices(scene, cand_tracks, t, joints_all, evaluate_tracks(cand_tracks, t))
+        found = []
+        for skin_index, members, starts, sizes, homog, slots in skins:
+            skin = scene.skins[skin_index]
+            d_joint = np.stack([(w_ref[j] - w_cand[j]) @ skin.inverse_bind[s]
+                                for s, j in enumerate(skin.joints)], axis=1)[:, :, :3, :]  # (T, J, 3, 4)
+            # Σ_k w_k ΔJ_{j_k} v joint by joint over the vertices each joint moves, so the cost
+            # is per influence, not per vertex and joint.
+            # Vertex-major (V, T * 3): fancy indexing picks whole rows. Each slot's term
+            # (w v) · ΔJ as four broadcast products over the homogeneous coordinates: with an
+            # inner dimension of 4, 2.6x faster than einsum or a matrix product.
+            disp = np.zeros((len(homog), len(t) * 3))
+            for slot, v, wts in slots:
+                h = wts[:, None] * homog[v]
+                m = np.ascontiguousarray(d_joint[:, slot].reshape(-1, 4).T)     # (4, T * 3)
+                term = h[:, 0:1] * m[0]
+                for k in range(1, 4):
+                    term += h[:, k:k + 1] * m[k]
+                # A vertex appears once per joint (duplicates were merged), so += is safe.
+                disp[v] += term
+            disp *= disp
+            err = np.sqrt(disp.reshape(len(homog), len(t), 3).sum(axis=2))          # (V, T)
+            for st, size in zip(starts, sizes):
+                e = err[st:st + size].max(axis=0) if size else np.zeros(len(t))
+                i = int(np.argmax(e))
+                found.append((float(e[i]), float(t[i])))
+        return found
+
+    rows = sum(len(h) for *_, h, _ in skins) + len(joints_all)
+    best: list = []
+    # Chunks in order: a later chunk replaces a row only when it is strictly worse, so the
+    # time reported is the first where the largest error occurs, as over the whole set.
+    for found in ordered_map(piece, dense_chunks(keys, max(1, SKIN_SAMPLES // rows), rate=0.0)):
+        best = found if not best else [f if f[0] > b[0] else b for f, b in zip(found, best)]
+    k = 0
+    for skin_index, members, starts, sizes, *_ in skins:
+        for n, size in zip(members, sizes):
+            if size:
+                out.append(SkinError(anim.label, anim.index, scene.node_name(n.index), n.index, skin_index,
+                                     size, best[k][0], best[k][1]))
+            k += 1
     out.sort(key=lambda e: e.node_index)
     return out

@@ -60,9 +60,7 @@ def dense_times(key_times, start: float | None = None, end: float | None = None,
     # A grid point within GRID_MERGE of a step from a key or midpoint is that sample again:
     # keys stored as float32 (1/30 s is 0.033333335) land a rounding away from the
     # float64 grid (8/240 s), and every 24, 30 or 60 fps key and midpoint falls on the 240 Hz grid.
-    right = count_below(anchors, grid) if np.all(np.isfinite(anchors)) else np.searchsorted(anchors, grid)
-    gap = np.minimum(np.abs(grid - anchors[np.maximum(right - 1, 0)]),
-                     np.abs(anchors[np.minimum(right, len(anchors) - 1)] - grid))
+    gap = _gaps(anchors, grid)
     # Two sorted runs (no kept grid point equals an anchor): a stable sort merges them.
     t = sorted_unique(np.concatenate([anchors, grid[gap > (GRID_MERGE / rate if rate > 0 else 0.0)]]), kind="stable")
     return t[(t >= lo) & (t <= hi)]
@@ -73,10 +71,15 @@ GRID_BLOCK = 1 << 16
 
 
 def _grid_block(lo: float, hi: float, n: int, k0: int, k1: int) -> np.ndarray:
-    """Points ``k0 .. k1 - 1`` of ``np.linspace(lo, hi, n + 1)``, computed as linspace does
-    (``k * step + lo``, the last point exactly ``hi``), so the values are the same bits."""
+    """Points ``k0 .. k1 - 1`` of ``np.linspace(lo, hi, n + 1)`` (:func:`_grid_at`)."""
+    return _grid_at(lo, hi, n, np.arange(k0, k1, dtype=np.int64))
+
+
+def _grid_at(lo: float, hi: float, n: int, k: np.ndarray) -> np.ndarray:
+    """Points ``k`` (indices, int64) of ``np.linspace(lo, hi, n + 1)``, computed as linspace
+    does (``k * step + lo``, the last point exactly ``hi``), so the values are the same bits."""
     delta = np.subtract(np.asarray(hi, dtype=np.float64), np.asarray(lo, dtype=np.float64))
-    y = np.arange(k0, k1, dtype=np.float64)
+    y = k.astype(np.float64)
     step = delta / n
     if step == 0:
         y /= n
@@ -84,9 +87,41 @@ def _grid_block(lo: float, hi: float, n: int, k0: int, k1: int) -> np.ndarray:
     else:
         y = y * step
     y += lo
-    if k1 == n + 1 and n + 1 > 1:
-        y[-1] = hi
+    if n + 1 > 1:
+        y[k == n] = hi
     return y
+
+
+def _gaps(anchors: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Distance from each grid point to its nearest anchor (both sorted)."""
+    right = count_below(anchors, grid) if np.all(np.isfinite(anchors)) else np.searchsorted(anchors, grid)
+    return np.minimum(np.abs(grid - anchors[np.maximum(right - 1, 0)]),
+                      np.abs(anchors[np.minimum(right, len(anchors) - 1)] - grid))
+
+
+def dense_size(key_times, start: float | None = None, end: float | None = None,
+               rate: float = DENSE_RATE) -> int:
+    """``len(dense_times(key_times, start, end, rate))``, without building the grid.
+
+    The union of the keys and midpoints is built (it is what the keys hold); of the grid,
+    only the points next to an anchor are, since only they can merge with one. What a
+    measurement really samples, counted before it allocates (:mod:`tweenkit.budget`).
+    """
+    anchors, lo, hi, n = _anchors(key_times, start, end, rate)
+    merge = GRID_MERGE / rate if rate > 0 else 0.0
+    inside = int(np.count_nonzero((anchors >= lo) & (anchors <= hi)))
+    if not np.isfinite(hi - lo) or n + 1 <= max(GRID_BLOCK, 4 * len(anchors)):
+        if not np.isfinite(hi - lo):
+            return 2 ** 62
+        grid = _grid_at(lo, hi, n, np.arange(n + 1, dtype=np.int64))
+        return inside + int(np.count_nonzero(_gaps(anchors, grid) > merge))
+    # A long range (steps wider than the merge distance): the grid points that can merge
+    # with an anchor are the ones on either side of it.
+    step = (hi - lo) / n
+    near = np.floor((anchors - lo) / step).astype(np.int64)
+    k = sorted_unique(np.clip(np.concatenate([near - 1, near, near + 1, near + 2]), 0, n))
+    merged = int(np.count_nonzero(_gaps(anchors, _grid_at(lo, hi, n, k)) <= merge))
+    return inside + (n + 1) - merged
 
 
 def dense_chunks(key_times, size: int, start: float | None = None, end: float | None = None,
@@ -108,9 +143,7 @@ def dense_chunks(key_times, size: int, start: float | None = None, end: float | 
     for k0 in range(0, n + 1, block):
         k1 = min(k0 + block, n + 1)
         grid = _grid_block(lo, hi, n, k0, k1)
-        right = np.searchsorted(anchors, grid)
-        gap = np.minimum(np.abs(grid - anchors[np.maximum(right - 1, 0)]),
-                         np.abs(anchors[np.minimum(right, len(anchors) - 1)] - grid))
+        gap = _gaps(anchors, grid)
         upto = len(anchors) if k1 == n + 1 else int(np.searchsorted(anchors, grid[-1], side="right"))
         t = sorted_unique(np.concatenate([anchors[taken:upto], grid[gap > merge]]))
         taken = max(taken, upto)
