@@ -60,15 +60,21 @@ def report_csv(data: dict) -> str:
     for u in data.get("unmatched") or []:
         w.writerow([u.get(k, "") if k in ("animation", "node", "path") else "" for k in CHANNEL_COLUMNS]
                    + [f"{u['side']}: {u['reason']}" + (" (ignored)" if u.get("ignored") else "")])
+    for u in data.get("unmatched_animations") or []:   # an animation without a counterpart: its own row
+        w.writerow([u["animation"] if k == "animation" else "" for k in CHANNEL_COLUMNS]
+                   + [f"{u['side']} animation: {u['reason']}" + (" (ignored)" if u.get("ignored") else "")])
     return buf.getvalue()
 
 
 
 def unmatched_lines(data: dict, shown: int = 10) -> list[str]:
     """Text lines for the channels without a counterpart (``data["unmatched"]``), at most ``shown``."""
+    anims = [f"unmatched: {u['side']} animation {u['animation']} (#{u['index']}, {u['channels']} channel(s)): "
+             f"{u['reason']}" + (" [ignored]" if u.get("ignored") else "")
+             for u in data.get("unmatched_animations") or []]
     rows = data.get("unmatched") or []
     if not rows:
-        return []
+        return anims
     ignored = sum(bool(r.get("ignored")) for r in rows)
     head = (f"unmatched: {len(rows)} channel(s) have no counterpart and were not measured"
             + (f" ({ignored} ignored)" if ignored else ""))
@@ -76,7 +82,7 @@ def unmatched_lines(data: dict, shown: int = 10) -> list[str]:
                       + (" [ignored]" if r.get("ignored") else "") for r in rows[:shown]]
     if len(rows) > shown:
         lines.append(f"  … {len(rows) - shown} more; --format json lists all")
-    return lines
+    return anims + lines
 
 
 def report_markdown(data: dict) -> str:
@@ -103,6 +109,12 @@ def report_markdown(data: dict) -> str:
             row += (f" {_fmt(c.get('max_weight_error'))} | {_fmt(c.get('mean_weight_error'))} | "
                     f"{_fmt(c.get('rms_weight_error'))} | {_fmt(c.get('worst_target'))} |")
         lines.append(row)
+    anims = data.get("unmatched_animations") or []
+    if anims:
+        lines += ["", "## Animations without a counterpart (not measured)", "",
+                  "| side | animation | index | channels | why |", "|---|---|---:|---:|---|"]
+        lines += [f"| {markdown(u['side'])} | {markdown(u['animation'])} | {u['index']} | {u['channels']} | "
+                  f"{markdown(u['reason'])}" + (" (ignored)" if u.get("ignored") else "") + " |" for u in anims]
     unmatched = data.get("unmatched") or []
     if unmatched:
         lines += ["", "## Channels without a counterpart (not measured)", "",

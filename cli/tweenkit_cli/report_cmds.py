@@ -225,7 +225,8 @@ def _compare(reference, candidate, format, output, shell_distance, limits, html,
     emit(REPORT_FORMATS[format.value](data), output)
     messages([f"note: {n}" for n in done.notes])
     s = data["summary"]
-    return exits.FINDINGS if exceeded(s, limits) or s.get("unmatched") else exits.OK  # unmatched: a finding
+    return (exits.FINDINGS if exceeded(s, limits) or s.get("unmatched") or s.get("unmatched_animations")
+            else exits.OK)  # unmatched channels and animations: findings
 
 
 def check(

@@ -3,8 +3,14 @@
 One rule, used by ``compare``, ``check``, ``resample --report``, the HTML plots and
 ``reduce``'s verification alike:
 
-* **animations**: by name (the first of the other side's with that name), else by
-  index;
+* **animations**: by name (the k-th of a name on one side meets the k-th of that name
+  on the other); by index only where both are unnamed and both files hold as many
+  animations. Left over after that, several animations of one side with disjoint channels
+  that together hold exactly the channels of the one animation left on the other side are
+  that animation split (a USD stage's Xform samples and its SkelAnimation, which
+  ``tweenkit convert`` merges into one glTF animation): each meets its own channels of it.
+  An animation that meets nothing is listed (:func:`unmatched_animations`) and its
+  channels are unmatched;
 * **nodes**, in three steps, each only among nodes the earlier ones left unpaired:
 
   1. a **name** that is unique on both sides;
@@ -27,27 +33,113 @@ rest pose there (dropped tracks, e.g. by ``reduce``, are judged that way).
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 from tweenkit.model.pose import channel_map, topological
+from tweenkit.io.usd.stage import XFORM_ANIMATION
 from tweenkit.model.scene import Animation, Scene
 
 
+def pairing_name(anim: Animation) -> str:
+    """The name an animation pairs by ("" for none): the name it had before ``tweenkit convert``
+    when known; a converted clip that had none is unnamed, and so is the USD reader's
+    placeholder for a stage's Xform samples (``xformOps``), which no one wrote."""
+    if "source_name" in anim.source:
+        return anim.source["source_name"]
+    if anim.source.get("source_index") is not None or anim.name == XFORM_ANIMATION:
+        return ""
+    return anim.match_name
+
+
+def pair_animations(refs: list, cands: list) -> dict[int, int]:
+    """Position in ``refs`` -> position in ``cands`` of the animations that meet by the module's
+    rule: by name, then by index where both are unnamed and the lists are as long."""
+    out: dict[int, int] = {}
+    by_name: dict[str, list[int]] = {}
+    for j, b in enumerate(cands):
+        if pairing_name(b):
+            by_name.setdefault(pairing_name(b), []).append(j)
+    seen: Counter = Counter()
+    for i, a in enumerate(refs):
+        name = pairing_name(a)
+        if name:
+            same = by_name.get(name, ())
+            if seen[name] < len(same):
+                out[i] = same[seen[name]]
+            seen[name] += 1
+    if len(refs) == len(cands):
+        for i, (a, b) in enumerate(zip(refs, cands)):
+            if not pairing_name(a) and not pairing_name(b):
+                out[i] = i
+    return out
+
+
 def counterpart(animations, anim: Animation) -> Animation | None:
-    """The animation among ``animations`` that ``anim`` meets: the first with its name, else the one
-    with its index, else None."""
-    if anim.match_name:
-        for a in animations:
-            if a.match_name == anim.match_name:
-                return a
-    for a in animations:
-        if a.index == anim.index:
-            return a
-    return None
+    """The animation among ``animations`` that ``anim`` meets by name, or, both unnamed, by
+    index (the two lists are taken to be as long: ``reduce``'s output and its source)."""
+    if pairing_name(anim):
+        return next((a for a in animations if pairing_name(a) == pairing_name(anim)), None)
+    return next((a for a in animations if a.index == anim.index and not pairing_name(a)), None)
 
 
-def match_animations(ref: Scene, cand: Scene) -> list[tuple[Animation, Animation | None]]:
-    """Every reference animation with its candidate counterpart (or None)."""
-    return [(a, counterpart(cand.animations, a)) for a in ref.animations]
+def _part(anim: Animation, channels: list) -> Animation:
+    """``anim`` holding only ``channels`` (same name, index and source)."""
+    return replace(anim, channels=channels)
+
+
+def _pairing(ref: Scene, cand: Scene, nodes: dict[int, int] | None = None):
+    """``(pairs, met)``: every reference animation with what it meets in the candidate (an
+    animation, the part of one it was split from, the merge of several, or None), and the
+    ids of the candidate animations met."""
+    pairs_at = pair_animations(ref.animations, cand.animations)
+    pairs: list = [(a, cand.animations[pairs_at[i]] if i in pairs_at else None)
+                   for i, a in enumerate(ref.animations)]
+    met = {id(cand.animations[j]) for j in pairs_at.values()}
+    left_ref = [a for i, a in enumerate(ref.animations) if i not in pairs_at and a.channels]
+    left_cand = [b for b in cand.animations if id(b) not in met and b.channels]
+    if (len(left_ref) == 1) == (len(left_cand) == 1) or not left_ref or not left_cand:
+        return pairs, met
+    nodes = node_map(ref, cand) if nodes is None else nodes
+    inv = {c: r for r, c in nodes.items()}
+    ref_keys = {id(a): {(ch.node, ch.path) for ch in a.channels} for a in left_ref}
+    cand_keys = {id(b): {(inv.get(ch.node, ("cand", ch.node)), ch.path) for ch in b.channels} for b in left_cand}
+    many, one, keys_of = ((left_ref, left_cand[0], ref_keys) if len(left_cand) == 1
+                          else (left_cand, left_ref[0], cand_keys))
+    union = [k for x in many for k in keys_of[id(x)]]
+    whole = (cand_keys if one is left_cand[0] else ref_keys)[id(one)]
+    if len(union) != len(set(union)) or set(union) != whole:
+        return pairs, met
+    if one is left_cand[0]:      # reference animations split from one candidate animation
+        split = {id(a): _part(one, [ch for ch in one.channels if (inv.get(ch.node), ch.path) in ref_keys[id(a)]])
+                 for a in many}
+        pairs = [(a, split.get(id(a), b)) for a, b in pairs]
+        met.add(id(one))
+    else:                        # one reference animation split into several candidate ones
+        merged = _part(many[0], [ch for b in many for ch in b.channels])
+        pairs = [(a, merged if a is one else b) for a, b in pairs]
+        met |= {id(b) for b in many}
+    return pairs, met
+
+
+def match_animations(ref: Scene, cand: Scene, nodes: dict[int, int] | None = None
+                     ) -> list[tuple[Animation, Animation | None]]:
+    """Every reference animation with what it meets in the candidate (or None); ``nodes``: the
+    :func:`node_map`, when known."""
+    return _pairing(ref, cand, nodes)[0]
+
+
+def unmatched_animations(ref: Scene, cand: Scene, nodes: dict[int, int] | None = None) -> list[dict]:
+    """Every animation that meets nothing on the other side: ``{"side", "animation", "index",
+    "channels", "reason"}``, reference first, in file order."""
+    pairs, met = _pairing(ref, cand, nodes)
+
+    def row(side, anim, other):
+        how = "name" if pairing_name(anim) else "index (both unnamed, as many animations)"
+        return {"side": side, "animation": anim.label, "index": anim.index, "channels": len(anim.channels),
+                "reason": f"no animation of that {how} in the {other}"}
+
+    return ([row("reference", a, "candidate") for a, b in pairs if b is None]
+            + [row("candidate", b, "reference") for b in cand.animations if id(b) not in met])
 
 
 def _paths(scene: Scene, table: dict) -> list[int | None]:
@@ -162,19 +254,18 @@ def unmatched_channels(ref: Scene, cand: Scene, nodes: dict[int, int] | None = N
         return {"side": side, "animation": anim.label, "node": scene.node_name(ch.node), "path": ch.path,
                 "where": ch.where, "reason": reason}
 
-    met_cand = set()
-    for a, b in match_animations(ref, cand):
+    pairs, met = _pairing(ref, cand, nodes)
+    for a, b in pairs:
         if b is None:
-            out += [row("reference", ref, a, ch, "no animation of that name or index in the candidate")
+            out += [row("reference", ref, a, ch, "its animation has no counterpart in the candidate")
                     for ch in a.channels]
             continue
-        met_cand.add(id(b))
         out += [row("reference", ref, a, ch, "its node has no counterpart in the candidate")
                 for ch in a.channels if ch.node not in nodes]
         out += [row("candidate", cand, b, ch, "its node has no counterpart in the reference")
                 for ch in b.channels if ch.node not in inv]
     for b in cand.animations:
-        if id(b) not in met_cand:
-            out += [row("candidate", cand, b, ch, "no animation of that name or index in the reference")
+        if id(b) not in met:
+            out += [row("candidate", cand, b, ch, "its animation has no counterpart in the reference")
                     for ch in b.channels]
     return out

@@ -43,6 +43,7 @@ from tweenkit.measurement.matching import (
     match_animations,
     node_map,
     tracks_in_reference_space,
+    unmatched_animations,
     unmatched_channels,
 )
 from tweenkit.measurement.weights import WeightError, weight_errors
@@ -188,6 +189,8 @@ class Report:
     metric: str = ShellMetric.name
     #: channels with no counterpart on the other side (:func:`tweenkit.measurement.matching.unmatched_channels`)
     unmatched: list[dict] = field(default_factory=list)
+    #: animations with no counterpart (:func:`tweenkit.measurement.matching.unmatched_animations`)
+    unmatched_animations: list[dict] = field(default_factory=list)
 
     @property
     def summary(self) -> dict:
@@ -212,6 +215,7 @@ class Report:
                              if skin else None),
             **weight_summary(self.channels),
             "unmatched": len(self.unmatched),
+            "unmatched_animations": len(self.unmatched_animations),
         }
 
     def to_dict(self) -> dict:
@@ -220,7 +224,7 @@ class Report:
         return {"reference": self.reference, "candidate": self.candidate, "fps": self.fps,
                 "method": self.method, "channels": [dict(vars(c)) for c in self.channels],
                 "skins": [dict(vars(s)) for s in self.skins], "unmatched": list(self.unmatched),
-                "summary": self.summary}
+                "unmatched_animations": list(self.unmatched_animations), "summary": self.summary}
 
 
 def weight_summary(channels: list[ChannelError]) -> dict:
@@ -470,17 +474,19 @@ def node_distances(reference: Scene, ref_tracks: dict, cand_tracks: dict, nodes:
 def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None = None,
             fps: float | None = None, method: str | None = None, metric: ShellMetric | None = None,
             skinned: bool = True) -> Report:
-    """Compare ``candidate`` with ``reference`` animation by animation (matched by name, then index)."""
+    """Compare ``candidate`` with ``reference`` animation by animation, paired as
+    :mod:`tweenkit.measurement.matching` says (by name; by index only when both are unnamed)."""
     metric = metric or ShellMetric()
     report = Report(str(reference.path), str(candidate.path), fps, method,
                     shell_distance=shell_distance, metric=metric.name)
     nodes_met = node_map(reference, candidate)
     report.unmatched = unmatched_channels(reference, candidate, nodes_met)
+    report.unmatched_animations = unmatched_animations(reference, candidate, nodes_met)
     shells = ({i: float(shell_distance) for i in range(len(reference.nodes))} if shell_distance is not None
               else default_shell_distances(reference))
-    for a, b in match_animations(reference, candidate):
+    for a, b in match_animations(reference, candidate, nodes_met):
         if b is None:
-            continue  # every channel of it is unmatched (report.unmatched)
+            continue  # listed in report.unmatched_animations, every channel of it in report.unmatched
         # A channel of a node with no counterpart is listed as unmatched, never measured against
         # a node it does not belong to.
         ref_tracks = {k: v for k, v in channel_map(a).items() if k[0] in nodes_met}

@@ -33,13 +33,20 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     vertices); with ``html``, also the page with the worst ``plot_top`` rotation channels drawn
     (``progress(done, total, item)`` after each plot). Channels without a counterpart are listed
     in ``data["unmatched"]``; those of nodes matching a pattern of ``ignore_unmatched`` (fnmatch,
-    on the node's name) are marked ``ignored`` and not counted in ``summary["unmatched"]``."""
+    on the node's name) are marked ``ignored`` and not counted in ``summary["unmatched"]``.
+    Animations without a counterpart are in ``data["unmatched_animations"]``, ``ignored`` when
+    all their channels are, and counted in ``summary["unmatched_animations"]``."""
     t0 = time.perf_counter()
     ref, cand = (every_clip(load_checked(p, force=force)[0]) for p in (reference, candidate))
     data = measure(ref, cand, shell_distance=shell_distance).to_dict()
     for u in data["unmatched"]:
         u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in ignore_unmatched)
     data["summary"]["unmatched"] = sum(not u["ignored"] for u in data["unmatched"])
+    # An unmatched animation is ignored when every one of its channels is.
+    for u in data["unmatched_animations"]:
+        rows = [r for r in data["unmatched"] if r["side"] == u["side"] and r["animation"] == u["animation"]]
+        u["ignored"] = bool(rows) and len(rows) == u["channels"] and all(r["ignored"] for r in rows)
+    data["summary"]["unmatched_animations"] = sum(not u["ignored"] for u in data["unmatched_animations"])
     notes = geometry_notes(ref)
     if not html:
         return Compared(data, notes=notes)

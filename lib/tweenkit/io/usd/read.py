@@ -462,6 +462,9 @@ class _Builder:
         gltf_name = prim.GetCustomDataByKey("gltfName")  # the clip's name before tweenkit convert
         if gltf_name is not None:
             result.source["source_name"] = str(gltf_name)
+        gltf_index = prim.GetCustomDataByKey("tweenkit:gltfAnimation")  # convert's: the clip's glTF index
+        if gltf_index is not None:
+            result.source["source_index"] = int(gltf_index)
         attrs = [(n, p) for n, p in (("rotations", "rotation"), ("translations", "translation"),
                                      ("scales", "scale")) if prim.GetAttribute(n).GetNumTimeSamples() > 0]
         weights = self.blend_shape_weights(prim, skeleton_path)
