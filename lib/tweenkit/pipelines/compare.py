@@ -86,7 +86,9 @@ def compare_files(reference, candidate, options: CompareOptions = COMPARE_DEFAUL
     channels drawn (``progress(done, total, item)`` after each plot). Channels without a
     counterpart are listed in ``data["unmatched"]``; those of nodes matching a pattern of
     ``options.ignore_unmatched`` (fnmatch, on the node's name) are marked ``ignored`` and not
-    counted in ``summary["unmatched"]``. Whether the result is over the limits is
+    counted in ``summary["unmatched"]``. Animations without a counterpart are in
+    ``data["unmatched_animations"]``, ``ignored`` when all their channels are, and counted in
+    ``summary["unmatched_animations"]``. Whether the result is over the limits is
     :meth:`CompareOptions.exceeded` of ``data["summary"]``."""
     options = options.validated()
     t0 = time.perf_counter()
@@ -95,6 +97,11 @@ def compare_files(reference, candidate, options: CompareOptions = COMPARE_DEFAUL
     for u in data["unmatched"]:
         u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in options.ignore_unmatched)
     data["summary"]["unmatched"] = sum(not u["ignored"] for u in data["unmatched"])
+    # An unmatched animation is ignored when every one of its channels is.
+    for u in data["unmatched_animations"]:
+        rows = [r for r in data["unmatched"] if r["side"] == u["side"] and r["animation"] == u["animation"]]
+        u["ignored"] = bool(rows) and len(rows) == u["channels"] and all(r["ignored"] for r in rows)
+    data["summary"]["unmatched_animations"] = sum(not u["ignored"] for u in data["unmatched_animations"])
     notes = geometry_notes(ref)
     if not html:
         return Compared(data, notes=notes)
