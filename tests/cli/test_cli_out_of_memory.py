@@ -12,13 +12,13 @@ def test_out_of_memory_names_the_input(tmp_path, capsys, monkeypatch):
     def exhausted(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr(reduce_op, "reduce", exhausted)
+    monkeypatch.setattr(reduce_op, "reduce_scene", exhausted)
     code, out, err = run_cli(capsys, "reduce", src, "-o", tmp_path / "out.gltf")
     assert code == 2
     assert err.count("\n") == 1 and f"{src}: out of memory" in err, err
     assert not (tmp_path / "out.gltf").exists()
     # The next run in this process does not name the previous run's input.
-    monkeypatch.setattr(reduce_op, "reduce", exhausted)
+    monkeypatch.setattr(reduce_op, "reduce_scene", exhausted)
     other = rotation_file(tmp_path, "run.gltf")
     code, out, err = run_cli(capsys, "reduce", other, "-o", tmp_path / "out.gltf")
     assert str(other) in err and str(src) not in err, err

@@ -10,7 +10,7 @@ import struct
 import numpy as np
 import pytest
 from gltf_builder import Builder, quats_about_y
-from helpers import CORPUS, run_cli
+from helpers import CORPUS, require_module, run_cli
 
 import tweenkit as tk
 from tweenkit.measurement.matching import match_animations, unmatched_animations
@@ -137,7 +137,7 @@ def _blender_like_stage(path):
 
 
 def test_a_stage_meets_its_merged_conversion_channel_for_channel(tmp_path, capsys):
-    pytest.importorskip("pxr")
+    require_module("pxr")
     usd = _blender_like_stage(tmp_path / "rig.usda")
     code, _, err = run_cli(capsys, "convert", usd, tmp_path / "rig.glb")
     assert code == 0, err

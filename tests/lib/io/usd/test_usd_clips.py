@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module
+
+require_module("pxr")
 
 from hostile.usd_values_cases import deep_custom_data, many_variants  # noqa: E402
 from tweenkit import io as tio  # noqa: E402

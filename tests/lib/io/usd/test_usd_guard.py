@@ -5,7 +5,9 @@ import struct
 
 import pytest
 
-pytest.importorskip("pxr")
+from helpers import require_module
+
+require_module("pxr")
 
 from hostile.usd_bounds_cases import _section_huge, _section_outside, _toc_moved, _value_byte, mutated, small_crate  # noqa: E402
 from tweenkit.errors import InputError  # noqa: E402

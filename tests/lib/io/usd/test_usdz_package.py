@@ -7,7 +7,9 @@ import zipfile
 
 import pytest
 
-pxr = pytest.importorskip("pxr")
+from helpers import require_module
+
+pxr = require_module("pxr")
 
 from tweenkit.errors import InputError  # noqa: E402
 from tweenkit.io.usd.stage import pxr_modules  # noqa: E402
