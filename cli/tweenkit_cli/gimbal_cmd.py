@@ -82,6 +82,7 @@ def gimbal(
     results = [(r.path, r.findings, r.error) for r in done.results]   # files by path, then missing inputs
     for message in done.errors:
         error(message)
+    messages([f"note: {r.path}: {n}" for r in done.results for n in r.notes])
     renderers = {GimbalFormat.json: R.gimbal_json, GimbalFormat.csv: R.gimbal_csv}
     R.emit(renderers[format](results) if format in renderers else R.gimbal_text(results, threshold), output)
     if done.plots:

@@ -15,8 +15,8 @@ TANK = ROOT / "samples" / "tank.gltf"
 
 
 def _bad(tmp_path) -> Path:
-    """bad.gltf, pretty-printed, with a repeated key time (ACCESSOR_ANIMATION_INPUT_NON_INCREASING)."""
-    path = rotation_file(tmp_path, "bad.gltf", times=(0.0, 0.5, 0.5))
+    """bad.gltf, pretty-printed, with a key time that goes back (ACCESSOR_ANIMATION_INPUT_NON_INCREASING)."""
+    path = rotation_file(tmp_path, "bad.gltf", times=(0.0, 0.5, 0.4))
     path.write_text(json.dumps(json.loads(path.read_text()), indent=2))
     return path
 

@@ -128,7 +128,7 @@ def test_resample_repairs_what_has_one_repair_and_says_so_in_one_line(capsys, tm
     assert notes == ["note: repaired 1 non-unit rotation keys in 1 channel(s) (divided by their length)"]
     code, _, err = run(capsys, "resample", p, "-o", tmp_path / "q.glb", "--quiet")
     assert code == 0 and "note:" not in err
-    bad = rotation_file(tmp_path, "b.gltf", times=(0.0, 1.0, 1.0))
+    bad = rotation_file(tmp_path, "b.gltf", times=(0.0, 1.0, 0.5))
     for extra in ((), ("--force",)):
         code, _, err = run(capsys, "resample", bad, "-o", tmp_path / "b.glb", *extra)
         assert code == 2 and not (tmp_path / "b.glb").exists() and "ACCESSOR_ANIMATION_INPUT_NON_INCREASING" in err

@@ -23,7 +23,19 @@ same rotation at every time; nlerp players stop spinning the long way.
 CUBICSPLINE keys are left alone (flipping a key changes the Hermite curve).
 Resampled channels are written without flips in any case.
 
-Everything else (non-increasing or negative times, count or format errors,
+With ``force`` the operations also repair **duplicate key times**
+(``ACCESSOR_ANIMATION_INPUT_NON_INCREASING`` where a time *equals* the one
+before it: Blender writes a jump as two keys at the same time). Players read
+such a pair as a right-continuous jump: the curve runs into the earlier key's
+value and the later key holds from that time on. :func:`untie` keeps that
+curve with strictly increasing times: the first key of each run of equal
+times moves one float32 step earlier (dropped when that step would collide
+with the key before it or go below 0), the keys between the first and last
+are dropped (no player shows them). The reader (:mod:`tweenkit.io.gltf.read`)
+applies it to every track it reads, so ``inspect`` describes such a file; the
+operations refuse it without ``force``. Times that go *down* stay refused.
+
+Everything else (decreasing or negative times, count or format errors,
 unresolved references, NaN, duplicate targets, …) has no single right
 answer and is refused by ``load_checked``, ``force`` or not. USD inputs have no
 document rules: nothing is repaired.
@@ -42,6 +54,7 @@ from tweenkit.rules import UNIT_TOLERANCE
 NON_UNIT = "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"
 NO_BOUNDS = "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS"
 BYTESTRIDE = "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE"
+TIES = "ACCESSOR_ANIMATION_INPUT_NON_INCREASING"
 
 FLIP = "TWEENKIT_ROTATION_HEMISPHERE_FLIP"
 
@@ -51,6 +64,35 @@ REPAIRABLE = {
     NO_BOUNDS: "input accessor written anew, with min/max",
     BYTESTRIDE: "accessors written anew, tightly packed",
 }
+
+#: Error codes the operations repair only with ``force`` (the data is wrong, but players
+#: agree on what it means), and how.
+FORCE_REPAIRABLE = {
+    TIES: "at a time given twice the later key holds from that time on",
+}
+
+
+def untie(times: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, int]:
+    """``(times, keep, jumps)`` for key times (seconds, float64 values of float32 numbers,
+    never decreasing): new strictly increasing times for the kept keys, the boolean mask of
+    kept keys (None when ``times`` has no equal neighbours: nothing to do) and the number of
+    runs of equal times (jumps) repaired. See the module docstring for the rule."""
+    t = np.asarray(times, dtype=np.float64)
+    same = t[1:] == t[:-1]
+    if not same.any():
+        return t, None, 0
+    before = np.concatenate([[False], same])   # key k equals key k - 1
+    after = np.concatenate([same, [False]])    # key k equals key k + 1
+    first = after & ~before                    # the key the curve runs into
+    keep = ~(before & after)                   # the middle of a run: never shown
+    new = t.copy()
+    k = np.flatnonzero(first)
+    step = np.nextafter(t[k].astype(np.float32), np.float32(-np.inf)).astype(np.float64)
+    prev = np.where(k > 0, t[np.maximum(k - 1, 0)], -np.inf)
+    ok = (step >= 0) & (step > prev)
+    new[k[ok]] = step[ok]
+    keep[k[~ok]] = False
+    return new[keep], keep, int(len(k))
 
 
 @dataclass
@@ -72,6 +114,7 @@ REPAIR_SUMMARY = {
     NON_UNIT: "repaired {n} non-unit rotation keys in {channels} channel(s) (divided by their length)",
     NO_BOUNDS: "repaired {n} animation input accessors without min/max (written with min/max)",
     BYTESTRIDE: "repaired {n} animation accessors with byteStride (written tightly packed)",
+    TIES: "repaired {n} duplicate key times in {channels} channel(s) (the later key holds from that time on)",
     FLIP: "unflipped {n} rotation keys in {channels} channel(s) into their predecessor's hemisphere "
           "(the same rotations)",
 }
@@ -170,6 +213,13 @@ def _repair_track(ch, doc, flips: bool):
     :class:`Repair` fields it sets, ``count`` or ``accessors``)."""
     tr = ch.track
     notes = []
+    ties = tr.meta.get("ties", 0)
+    if ties:
+        s = tr.meta.get("sampler")
+        anim_pointer = ch.where.rsplit("/channels/", 1)[0] if "/channels/" in ch.where else ""
+        in_pointer = f"{anim_pointer}/samplers/{s}/input" if anim_pointer and s is not None else ch.where
+        notes.append((TIES, in_pointer, f"{ties} jump(s) written as two keys at one time: the later key "
+                                        "holds from that time on", {"count": ties}))
     if ch.path != "rotation" or type(tr) is not Track:
         return tr, notes
     s = tr.meta.get("sampler")

@@ -11,6 +11,7 @@ from tweenkit.measurement.metrics import geometry_notes, measure
 from tweenkit.measurement.ranking import plot_channels_compare
 from tweenkit.parallel.batch import BatchStats
 from tweenkit.pipelines.figures import pair_figures
+from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
 from tweenkit.report.html import compare_page
 
@@ -35,12 +36,14 @@ def compare_files(reference, candidate, *, shell_distance: float | None = None, 
     in ``data["unmatched"]``; those of nodes matching a pattern of ``ignore_unmatched`` (fnmatch,
     on the node's name) are marked ``ignored`` and not counted in ``summary["unmatched"]``."""
     t0 = time.perf_counter()
-    ref, cand = (every_clip(load_checked(p, force=force)[0]) for p in (reference, candidate))
+    (ref, fixed), (cand, fixed_c) = (load_checked(p, force=force) for p in (reference, candidate))
+    ref, cand = every_clip(ref), every_clip(cand)
+    repaired = [f"{p}: {n}" for p, r in ((reference, fixed), (candidate, fixed_c)) for n in repair_notes(r)]
     data = measure(ref, cand, shell_distance=shell_distance).to_dict()
     for u in data["unmatched"]:
         u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in ignore_unmatched)
     data["summary"]["unmatched"] = sum(not u["ignored"] for u in data["unmatched"])
-    notes = geometry_notes(ref)
+    notes = repaired + geometry_notes(ref)
     if not html:
         return Compared(data, notes=notes)
 

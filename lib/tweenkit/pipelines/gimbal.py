@@ -23,6 +23,7 @@ from tweenkit.measurement.gimbal import analyze
 from tweenkit.measurement.plot_curves import gimbal_curves
 from tweenkit.parallel.batch import crash_message
 from tweenkit.pipelines.figures import gimbal_html_page, write_page
+from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
 from tweenkit.report.figure import figure_bytes
 from tweenkit.report.html import DEFAULT_PLOT_TOP
@@ -37,6 +38,8 @@ class GimbalFileResult:
     findings: list | None
     error: str | None = None
     pngs: list = field(default_factory=list)
+    #: what reading repaired (:func:`tweenkit.operations.repair.repair_notes`), one line each
+    notes: list = field(default_factory=list)
 
 
 def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
@@ -47,7 +50,7 @@ def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
     in this process only). Never raises for a bad input: it comes back as ``error``."""
 
     try:
-        scene = load_checked(path, force=force)[0]
+        scene, repairs = load_checked(path, force=force)
         findings = analyze(scene, orders, threshold)
     except TweenkitError as exc:
         return GimbalFileResult(Path(path), None, str(exc))
@@ -58,7 +61,7 @@ def gimbal_file(path, orders=None, threshold: float = 10.0, plot: bool = False,
             pngs.append(figure_bytes(gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=threshold)))
             if progress is not None:
                 progress(n + 1, len(flagged), f)
-    return GimbalFileResult(Path(path), findings, None, pngs)
+    return GimbalFileResult(Path(path), findings, None, pngs, repair_notes(repairs))
 
 
 def gimbal_files(files, missing=(), *, runner, orders=None, threshold: float = 10.0, plot: bool = False,

@@ -22,7 +22,7 @@ from tweenkit.errors import InputError, LimitError
 from tweenkit.formats import GLTF_SUFFIXES, USD_SUFFIXES
 from tweenkit.io import load
 from tweenkit.io.gltf.document import load_document
-from tweenkit.operations.repair import REPAIRABLE, repair_scene
+from tweenkit.operations.repair import FORCE_REPAIRABLE, REPAIRABLE, repair_scene
 from tweenkit.rules import ALL_RULES, Finding, RuleConfig, check_document
 
 #: File types tweenkit reads, by extension.
@@ -103,9 +103,13 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
         findings, unreadable = check_document(scene.document, config)
         if unreadable is not None:
             raise unreadable
-    stuck = [f for f in findings if f.severity == "error" and f.code not in REPAIRABLE]
+    errors = [f for f in findings if f.severity == "error" and f.code not in REPAIRABLE]
+    stuck = [f for f in errors if f.code not in FORCE_REPAIRABLE]
     if stuck:
         raise _refusal(path, stuck, "it has no single right repair; `tweenkit check` lists the findings")
+    if errors and not force:
+        raise _refusal(path, errors, "--force repairs it as players read it "
+                                     f"({'; '.join(FORCE_REPAIRABLE[c] for c in dict.fromkeys(e.code for e in errors))})")
     return repair_scene(scene, findings, flips=force)
 
 

@@ -50,7 +50,7 @@ def test_valid_file_passes(tmp_path):
 
 
 def test_spec_errors_fail_with_findings_even_when_the_reader_refuses(tmp_path):
-    p = rotation_file(tmp_path, times=(0.0, 1.0, 1.0))
+    p = rotation_file(tmp_path, times=(0.0, 1.0, 0.5))
     with pytest.raises(InputError):
         load(p)
     r = check_file(p)
@@ -144,7 +144,7 @@ def test_threshold_findings_are_configurable_too(tmp_path):
 
 
 def test_ignoring_a_blocking_error_leaves_an_unreadable_file(tmp_path):
-    p = rotation_file(tmp_path, times=(0.0, 1.0, 1.0))
+    p = rotation_file(tmp_path, times=(0.0, 1.0, 0.5))
     r = check_file(p, CheckOptions(ignore=("ACCESSOR_ANIMATION_INPUT_NON_INCREASING",)))
     assert r.status == "error" and "increase strictly" in r.error
 
@@ -295,7 +295,7 @@ def test_force_writes_a_file_without_the_errors(tmp_path, validate):
 
 
 def test_force_cannot_repair_everything(tmp_path):
-    for p, why in ((rotation_file(tmp_path, "a.gltf", times=(0.0, 1.0, 1.0)), "ACCESSOR_ANIMATION_INPUT_NON_INCREASING"),
+    for p, why in ((rotation_file(tmp_path, "a.gltf", times=(0.0, 1.0, 0.5)), "ACCESSOR_ANIMATION_INPUT_NON_INCREASING"),
                    (rotation_file(tmp_path, "b.gltf", times=(-1.0, 0.0, 1.0)),
                     "ACCESSOR_ANIMATION_INPUT_NEGATIVE.*no single right repair")):
         for force in (False, True):

@@ -12,7 +12,7 @@ from tweenkit.rules import Finding
 
 def test_a_bad_gltf_gets_the_line_of_its_pointer(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    bad = rotation_file(tmp_path, "bad.gltf", times=(0.0, 0.5, 0.5))
+    bad = rotation_file(tmp_path, "bad.gltf", times=(0.0, 0.5, 0.4))
     bad.write_text(json.dumps(json.loads(bad.read_text()), indent=4))
     first, note = annotations([check_file(Path("bad.gltf"))], tmp_path)
     assert first.level == "error" and first.title == "ACCESSOR_ANIMATION_INPUT_NON_INCREASING"

@@ -22,8 +22,8 @@ def assert_valid(log: dict) -> None:
 
 
 def _non_increasing(tmp_path, name="bad.gltf"):
-    """A .gltf (pretty-printed) whose only sampler's input repeats a time: a spec error."""
-    path = rotation_file(tmp_path, name, times=(0.0, 0.5, 0.5))
+    """A .gltf (pretty-printed) whose only sampler's input goes back in time: a spec error the reader refuses."""
+    path = rotation_file(tmp_path, name, times=(0.0, 0.5, 0.4))
     path.write_text(json.dumps(json.loads(path.read_text()), indent=2))
     return path
 
@@ -66,7 +66,7 @@ def test_a_failed_a_broken_and_a_good_file(checked):
     first = results_[0]
     assert first["ruleId"] == "ACCESSOR_ANIMATION_INPUT_NON_INCREASING" and first["level"] == "error"
     assert run["tool"]["driver"]["rules"][first["ruleIndex"]]["id"] == first["ruleId"]
-    assert "key 2 at 0.5 s is not after key 1" in first["message"]["text"]
+    assert "key 2 at 0.4 s is not after key 1" in first["message"]["text"]
     loc = first["locations"][0]
     assert loc["physicalLocation"]["artifactLocation"] == {"uri": "bad.gltf", "uriBaseId": SRCROOT}
     assert loc["logicalLocations"] == [{"name": "input", "fullyQualifiedName": "/animations/0/samplers/0/input",

@@ -137,7 +137,7 @@ def test_a_valid_file_has_no_document_findings(tmp_path):
 
 
 def test_negative_and_non_increasing_times(tmp_path):
-    p = rotation_file(tmp_path, times=(-1.0, 0.0, 1.0, 1.0), quats=quats_about_y([0, 10, 20, 30]))
+    p = rotation_file(tmp_path, times=(-1.0, 0.0, 1.0, 0.5), quats=quats_about_y([0, 10, 20, 30]))
     with pytest.raises(Exception):
         load(p)  # the strict reader refuses it
     found = doc_findings(p)
@@ -145,10 +145,10 @@ def test_negative_and_non_increasing_times(tmp_path):
     assert codes == ["ACCESSOR_ANIMATION_INPUT_NEGATIVE", "ACCESSOR_ANIMATION_INPUT_NON_INCREASING"]
     neg, inc = found
     assert neg.pointer == "/animations/0/samplers/0/input" and neg.key == 0 and neg.time == -1.0
-    assert inc.key == 3 and inc.time == 1.0 and inc.animation == "wave" and inc.node == "arm"
+    assert inc.key == 3 and inc.time == 0.5 and inc.animation == "wave" and inc.node == "arm"
     # the message names the file, the pointer, the animation, the channel, the key and its time
     assert str(p) in inc.message and inc.pointer in inc.message and "wave" in inc.message
-    assert "arm rotation (channel 0)" in inc.message and "key 3 at 1 s" in inc.message
+    assert "arm rotation (channel 0)" in inc.message and "key 3 at 0.5 s" in inc.message
 
 
 @pytest.mark.parametrize("interp", ["LINEAR", "STEP", "CUBICSPLINE"])

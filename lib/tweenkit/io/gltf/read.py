@@ -401,16 +401,17 @@ def _checked_times(doc: GltfDocument, specs: list[tuple]) -> dict[int, np.ndarra
     return times
 
 
-def _check_inputs(doc: GltfDocument, specs: list[tuple]) -> dict[int, np.ndarray]:
+def _check_inputs(doc: GltfDocument, specs: list[tuple]) -> tuple[dict[int, np.ndarray], dict[int, tuple]]:
     """Decode every input accessor once and check them all together:
-    SCALAR, finite, strictly increasing (one vectorized pass over the concatenation).
+    SCALAR, finite, never decreasing (one vectorized pass over the concatenation); with
+    the inputs that hold equal neighbouring times, untied (:func:`_untied`).
 
     The times of all inputs live in one read-only float64 array; each input's times
     are a view of it, the same object for every channel that shares the input."""
     j = doc.json
     keys = list(dict.fromkeys(sp[8] for sp in specs))
     if not keys:
-        return {}
+        return {}, {}
     parts = None if doc.few_accessors() else _input_times(doc, keys)
     if parts is None:
         parts = list(_checked_times(doc, specs).values())  # same order: first use
@@ -422,8 +423,8 @@ def _check_inputs(doc: GltfDocument, specs: list[tuple]) -> dict[int, np.ndarray
     if not np.isfinite(cat).all():
         bad = int(np.searchsorted(ends, int(np.argmax(~np.isfinite(cat))), side="right"))
         j.fail(f"/accessors/{keys[bad]}", "animation input holds NaN or infinite times")
-    # t[k+1] <= t[k] is the same test as diff <= 0 for finite floats, without the float64 diff.
-    steps_bad = cat[1:] <= cat[:-1]
+    # t[k+1] < t[k] is the same test as diff < 0 for finite floats, without the float64 diff.
+    steps_bad = cat[1:] < cat[:-1]
     steps_bad[ends[:-1] - 1] = False  # the jump from one accessor to the next is not a step
     if steps_bad.any():
         pos = int(np.argmax(steps_bad))
@@ -432,8 +433,24 @@ def _check_inputs(doc: GltfDocument, specs: list[tuple]) -> dict[int, np.ndarray
         k = pos + 1 - (ends[acc - 1] if acc else 0)
         j.fail(f"/accessors/{keys[acc]}",
                f"animation input times must increase strictly (key {k}: {t[k]:g} after {t[k - 1]:g})")
-    doc._times.update(times)
-    return times
+    # Equal times (a jump written as two keys at one time) are read as players read them:
+    # tracks get untied times (repair.untie); the rules still see the stored ones.
+    ties = cat[1:] == cat[:-1]
+    ties[ends[:-1] - 1] = False
+    tied = set()
+    if ties.any():
+        tied = {keys[i] for i in np.unique(np.searchsorted(ends, np.flatnonzero(ties), side="right")).tolist()}
+    doc._times.update((k, t) for k, t in times.items() if k not in tied)
+    return times, {k: _untied(times[k]) for k in tied}
+
+
+def _untied(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """(times, kept keys, jumps) of an input with equal neighbouring times."""
+    from tweenkit.operations.repair import untie  # the one repair of duplicate times
+
+    new, keep, jumps = untie(t)
+    new.setflags(write=False)
+    return new, keep, jumps
 
 
 def _outputs(doc: GltfDocument, sp: _Spec, times: np.ndarray, node: Node):
@@ -638,9 +655,12 @@ def _channels(doc: GltfDocument, specs: list[tuple], nodes: list[Node], animatio
     j = doc.json
     if not specs:
         return
-    times = _check_inputs(doc, specs)
+    times, untied = _check_inputs(doc, specs)
     values, ctypes, normalized = (None if doc.few_accessors() else _output_values(doc, specs, nodes)) \
         or _checked_outputs(doc, specs, times, nodes)
+    if untied:
+        values = [v[untied[sp[8]][1]] if sp[8] in untied else v for sp, v in zip(specs, values)]
+        times = {**times, **{k: u[0] for k, u in untied.items()}}
     # Rotation keys (LINEAR/STEP: the values; CUBICSPLINE: the spline vertices) in one pass.
     rot = [i for i, sp in enumerate(specs) if sp[4] == "rotation"]
     finite, stats, kept = _rotation_norms(
@@ -676,6 +696,8 @@ def _channels(doc: GltfDocument, specs: list[tuple], nodes: list[Node], animatio
             specs, values, ctypes, normalized, errors, norms_of):
         meta = {"input": inp, "output": outp, "output_type": ctype, "normalized": norm,
                 "sampler": si, "input_has_bounds": bounds[inp]}
+        if inp in untied:
+            meta["ties"] = untied[inp][2]
         if error is not None:
             meta["max_norm_error"], meta["max_norm_error_key"] = error
         t = times[inp]

@@ -185,7 +185,7 @@ def test_bad_input_names_file_and_pointer(tmp_path, mutate, pointer, text):
 def test_non_increasing_times_are_an_input_error(tmp_path):
     b = Builder()
     b.node(name="n")
-    t = b.accessor([0.0, 1.0, 1.0, 2.0], minmax=True)
+    t = b.accessor([0.0, 1.0, 0.5, 2.0], minmax=True)
     q = b.accessor(quats_about_y(DEG))
     b.animation([(0, "rotation", t, q, "LINEAR")])
     with pytest.raises(InputError, match=r"/accessors/0: .*increase strictly"):
