@@ -1,6 +1,8 @@
 """File formats: read a path into a :class:`~tweenkit.model.scene.Scene`, write one back.
 
-The format is chosen by extension. USD support is imported lazily (pxr is heavy).
+An input's format is chosen by extension, and for any other extension by its
+content (:func:`input_format`: a glTF named ``.vrma`` or anything else is read as
+glTF); an output's by extension only (:func:`output_format`). USD support is imported lazily (pxr is heavy).
 In memory, ``pygltflib.GLTF2`` is the interchange type: :func:`from_gltf2` (or
 :func:`load` given a GLTF2) reads one, :func:`as_gltf2` hands a scene back as one.
 """
@@ -36,24 +38,55 @@ def load(path, *, uri_root=None, base_dir=None):
         raise UsageError(f"{path}: base_dir is for a GLTF2; a file's URIs resolve beside it (see uri_root)")
     p = Path(path)
     reading(p)  # an out-of-memory anywhere in the work names it
-    suffix = p.suffix.lower()
-    if suffix in GLTF_SUFFIXES:
-        if not p.exists():
-            raise InputError(p, "", "no such file")
-        if p.is_dir():
-            raise InputError(p, "", "is a folder, not a file")
+    if p.suffix.lower() in GLTF_SUFFIXES + USD_SUFFIXES and not p.exists():
+        raise InputError(p, "", "no such file")
+    if p.is_dir():
+        raise InputError(p, "", "is a folder, not a file")
+    if input_format(p) == "gltf":
         from tweenkit.io.gltf.read import read
 
         return read(p, uri_root=uri_root)
-    if suffix in USD_SUFFIXES:
-        if not p.exists():
-            raise InputError(p, "", "no such file")
-        from tweenkit.io.usd.read import (
-            read as read_usd,  # pxr is heavy: only when a USD file is read
-        )
+    from tweenkit.io.usd.read import (
+        read as read_usd,  # pxr is heavy: only when a USD file is read
+    )
 
-        return read_usd(p)
-    raise UsageError(f"{p}: unknown file type {suffix or '(none)'!r}; expected .gltf, .glb or .usd*")
+    return read_usd(p)
+
+
+#: Leading bytes of a GLB (glTF 2.0 §4.4.2) and of the JSON of a ``.gltf`` (whitespace and a
+#: UTF-8 byte order mark skipped): what makes a file of any other extension a glTF.
+GLB_MAGIC = b"glTF"
+_JSON_SKIP = b" \t\r\n\xef\xbb\xbf"
+
+
+def input_format(path) -> str:
+    """The format of input ``path`` ("gltf" or "usd"): by a known extension, else by its
+    first bytes (a GLB's ``glTF`` magic, or JSON's ``{``), so ``.vrma`` (VRM Animation) and
+    any other name of a glTF read as glTF. USD is known by extension only (its library opens
+    layers by extension). Anything else is a UsageError; a missing file an InputError."""
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix in GLTF_SUFFIXES:
+        return "gltf"
+    if suffix in USD_SUFFIXES:
+        return "usd"
+    from tweenkit.io.files.resources import check_input, open_input
+
+    check_input(p)   # missing, a FIFO, a device: refused without blocking
+    with open_input(p) as f:
+        head = f.read(64)
+    if head.startswith(GLB_MAGIC) or head.lstrip(_JSON_SKIP).startswith(b"{"):
+        return "gltf"
+    raise UsageError(f"{p}: unknown file type {suffix or '(none)'!r} and not a glTF by its content; "
+                     "expected .gltf, .glb, .usd* or a glTF (GLB or JSON) under any name")
+
+
+def is_gltf(path) -> bool:
+    """Whether input ``path`` is a glTF by :func:`input_format` (False when it cannot say)."""
+    try:
+        return input_format(path) == "gltf"
+    except (InputError, UsageError):
+        return False
 
 
 def output_format(path) -> str:

@@ -25,7 +25,7 @@ from functools import partial
 from pathlib import Path
 
 from tweenkit.errors import InputError, LimitError, TweenkitError, UsageError
-from tweenkit.io import GLTF_SUFFIXES, load
+from tweenkit.io import is_gltf, load
 from tweenkit.io.compression.draco import fallback_note
 from tweenkit.io.gltf.document import load_document
 from tweenkit.io.gltf.read import gc_paused
@@ -236,7 +236,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
         return FileResult(str(path), "error", f"{path}: {exc}")
     findings: list[Finding] = []
     labels = [a.label for a in scene.animations] if scene is not None else []
-    if path.suffix.lower() in GLTF_SUFFIXES and (scene is None or scene.format == "gltf"):
+    if (scene.format == "gltf") if scene is not None else is_gltf(path):
         doc = scene.document if scene is not None else None
         if doc is None:
             try:

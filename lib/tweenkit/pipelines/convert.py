@@ -80,7 +80,7 @@ from pathlib import Path
 
 from tweenkit.budget import animation_where, check, curves
 from tweenkit.errors import InputError, OutputError, UsageError
-from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
+from tweenkit.io import input_format, output_format
 from tweenkit.io.files.atomic import WriteResult, guard_targets
 from tweenkit.io.convert.gltf_from_usd import gltf_from_usd
 from tweenkit.io.gltf.write import write_document
@@ -105,9 +105,7 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
 
     src, dst = Path(input_path), Path(output_path)
     out_fmt = output_format(dst)
-    if src.suffix.lower() not in GLTF_SUFFIXES + USD_SUFFIXES:
-        load(src)  # raises the reader's own message (unknown file type)
-    in_fmt = output_format(src)
+    in_fmt = input_format(src)   # by extension, else by content (a .vrma is a glTF)
     if in_fmt == out_fmt:
         raise UsageError(f"{dst}: convert goes between glTF and USD; for {in_fmt} -> {in_fmt} use "
                          "`tweenkit resample`")

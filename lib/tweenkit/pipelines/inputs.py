@@ -20,7 +20,7 @@ from pathlib import Path
 
 from tweenkit.errors import InputError, LimitError
 from tweenkit.formats import GLTF_SUFFIXES, USD_SUFFIXES
-from tweenkit.io import load
+from tweenkit.io import is_gltf, load
 from tweenkit.io.gltf.document import load_document
 from tweenkit.operations.repair import FORCE_REPAIRABLE, REPAIRABLE, repair_scene
 from tweenkit.rules import ALL_RULES, Finding, RuleConfig, check_document
@@ -93,13 +93,13 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
     except InputError as exc:
         # Nothing that stops the reader is repairable. The reader's message points at the
         # exact field; the codes check gives the same file follow it.
-        errors = _document_errors(path, config, uri_root) if path.suffix.lower() in GLTF_SUFFIXES else []
+        errors = _document_errors(path, config, uri_root) if is_gltf(path) else []
         if not errors:
             raise
         codes = ", ".join(dict.fromkeys(e.code for e in errors))
         raise InputError(exc.file, exc.where, f"{exc.message} ({codes})") from None
     findings: list[Finding] = []
-    if scene.format == "gltf" and path.suffix.lower() in GLTF_SUFFIXES:
+    if scene.format == "gltf":
         findings, unreadable = check_document(scene.document, config)
         if unreadable is not None:
             raise unreadable
