@@ -154,11 +154,19 @@ def _array_values(pxr, type_name: str, data: np.ndarray) -> list:
 
 
 def time_codes(seconds: np.ndarray, tcps: float) -> np.ndarray:
-    """Time codes for frame times; codes within float32 rounding of four decimals are snapped."""
-    raw = np.asarray(seconds, dtype=np.float64) * tcps
+    """Time codes (``seconds * tcps``) for key times in seconds, each snapped to four decimals
+    when the snapped code still reads back (``code / tcps``) within half a float32 step of
+    its time: a key time stored as float32 (glTF) comes back as the very same float32, and
+    a code like 24.0000003 (float32 noise on frame 24) is written as 24.
+
+    Why half a step, not one: a code off by a whole float32 step of its time moves the key,
+    and a joint turning at 1,444°/s then comes back 0.003° off (BrainStem, 591.99934387
+    snapped to 591.9993)."""
+    sec = np.asarray(seconds, dtype=np.float64)
+    raw = sec * tcps
     snapped = np.round(raw, 4)
-    tol = np.maximum(np.abs(seconds) * 2.0 ** -23 * tcps, 1e-9)
-    out = np.where(np.abs(snapped - raw) <= tol, snapped, raw)
+    half_step = 0.5 * np.spacing(np.abs(sec).astype(np.float32)).astype(np.float64)
+    out = np.where(np.abs(snapped / tcps - sec) <= half_step, snapped, raw)
     # Keep them strictly increasing whatever the snapping did.
     if len(out) > 1 and np.any(np.diff(out) <= 0):
         out = raw

@@ -244,3 +244,19 @@ def test_morph_targets_become_blend_shapes_pxr_evaluates_as_the_source(tmp_path,
     t = dense(ch.track)
     got = np.array([query.ComputeBlendShapeWeights(Usd.TimeCode(x * 24.0)) for x in t])
     assert np.abs(got - ch.track.evaluate(t)).max() <= TOL_WEIGHT
+
+
+def test_a_fast_joint_comes_back_at_its_key_times(tmp_path):
+    """BrainStem: a key at 591.99934387 / 24 s on a joint turning at 1,444°/s came back 0.00275°
+    off (its code was snapped a whole float32 step away); every key time comes back exactly."""
+    from gltf_builder import Builder, quats_about_y
+
+    b = Builder()
+    b.node(name="joint")
+    t = np.array([24.625, 591.99934387 / 24, 24.7083333], dtype=np.float32).astype(np.float64)
+    b.animation([(0, "rotation", b.accessor(t, minmax=True), b.accessor(quats_about_y((t - 24.625) * 1444.0)),
+                  "LINEAR")], name="spin")
+    ref, back, _ = round_trip(b.write(tmp_path / "spin.gltf"), tmp_path)
+    a, z = ref.animations[0].channels[0].track, back.animations[0].channels[0].track
+    assert np.array_equal(a.times, z.times)
+    assert errors(ref, back)[0] < TOL_DEG

@@ -354,3 +354,19 @@ def test_package_assets_stay_reachable_from_a_plain_layer(tmp_path):
     resample(src, out)
     layers, assets, unresolved = UsdUtils.ComputeAllDependencies(Sdf.AssetPath(str(out)))
     assert unresolved == [] and any("CesiumMan.usdz[" in a for a in assets)
+
+
+def test_time_codes_bring_every_key_back_within_half_a_float32_step():
+    """BrainStem's key at 591.99934387 / 24 s was snapped to code 591.9993, a whole float32
+    step off its time; frame times with float32 noise still snap to whole frames."""
+    from tweenkit.io.usd.write import time_codes
+
+    t = np.array([0.0, 1 / 3, 2 / 3, 1.0, 100.0 / 30, 591.99934387 / 24, 12345.6789 / 24], dtype=np.float32)
+    for tcps in (24.0, 30.0, 60.0):
+        codes = time_codes(t.astype(np.float64), tcps)
+        back = codes / tcps
+        assert np.all(np.abs(back - t) <= 0.5 * np.spacing(t)), tcps
+        assert np.array_equal(back.astype(np.float32), t)
+    codes = time_codes(t.astype(np.float64), 30.0)
+    assert codes[:5].tolist() == [0.0, 10.0, 20.0, 30.0, 100.0]  # float32 noise snapped
+    assert time_codes(t.astype(np.float64), 24.0)[5] != 591.9993
