@@ -18,8 +18,8 @@ naming the JSON pointer or prim path, and nothing is written):
   glTF -> USD -> glTF gives back the same nodes in the same order, the same
   hierarchy and names (:mod:`tweenkit.io.gltf.order`).
 * **Time.** timeCodesPerSecond is 24 (or ``fps``); a key at ``t`` seconds is the
-  time code ``t * tcps``, a double (fractional when needed; codes within
-  float32 rounding of four decimals are snapped, as in the USD writer), so
+  time code ``t * tcps``, a double (fractional when needed; snapped to four
+  decimals when that reads back within half a float32 step, as in the USD writer), so
   keys land where they were whatever the source rate. start/endTimeCode
   span the keys; upAxis Y, metersPerUnit 1, framesPerSecond = tcps.
 * **Curves.** glTF LINEAR rotations are slerped on the short arc; USD slerps
@@ -27,8 +27,9 @@ naming the JSON pointer or prim path, and nothing is written):
   (neighbours with a positive dot) so both evaluate one curve. CUBICSPLINE
   has no USD equivalent: it needs ``fps`` (:func:`tweenkit.resample` first);
   STEP (held per attribute) has none at all and is refused. From USD, only sampled ``orient`` /
-  ``translate`` / ``scale`` ops and SkelAnimations are exact; Euler and
-  ``transform`` ops need ``fps``.
+  ``translate`` / ``scale`` ops and SkelAnimations are exact; animated Euler and
+  ``transform`` ops need ``fps`` (Euler ops holding one value, even as time
+  samples, beside at most one animated orient are exact: ``_as_slerp``).
 * **Rigid meshes.** Each triangle primitive becomes a ``UsdGeom.Mesh`` child
   ``<node>/mesh_<k>``: points, faceVertexCounts, faceVertexIndices, vertex
   normals, ``primvars:st`` (v flipped: USD's origin is bottom-left), extent,

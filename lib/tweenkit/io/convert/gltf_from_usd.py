@@ -310,6 +310,21 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
     return out
 
 
+def _as_slerp(track):
+    """A rotation op stack's track as a LINEAR :class:`Track` when glTF evaluates it exactly,
+    else None: at most one op moves and it is an ``orient`` (slerped, as glTF LINEAR), the
+    other ops hold one value, time samples or not (Blender's UsdSkel export writes static
+    ``rotateXYZ`` ops as samples of one value). A constant rotation on either side of a
+    slerp keeps it a slerp, so the composed keys are the curve."""
+    ops = getattr(track, "ops", None)
+    if not ops:
+        return None
+    moving = [op for op in ops if op.animated and not np.all(op.values == op.values[:1])]
+    if len(moving) > 1 or (moving and moving[0].op_type != "orient"):
+        return None
+    return Track(track.times, track.values, "LINEAR", True, meta=dict(track.meta))
+
+
 def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str]]:
     """A USD ``scene`` (read by :mod:`tweenkit.io.usd.read`) as a new glTF document: its JSON,
     the bytes of its one buffer (empty when it has none) and notes on what was not converted.
@@ -338,6 +353,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         per_node: dict[int, dict] = {}
         for ch in anim.channels:
             exact = type(ch.track) is Track and ch.track.interpolation in ("LINEAR", "STEP")
+            if not exact and ch.path == "rotation":
+                plain = _as_slerp(ch.track)
+                exact, ch = plain is not None, ch if plain is None else ch.with_track(plain)
             if not exact:
                 raise UsageError(f"{scene.path}: {ch.where}: this {ch.path} is not a sampled orient / translate / "
                                  "scale op (rotate or transform ops interpolate differently from glTF); give "

@@ -379,3 +379,48 @@ def test_a_chain_deeper_than_the_call_stack_converts_both_ways(tmp_path):
     assert deepest >= n + 1   # /Root/n0/.../n1499
     scene = tk.load(back)
     assert len(scene.nodes) == n and sorted(x.parent for x in scene.nodes if x.parent is not None) == list(range(n - 1))
+
+
+STATIC_EULER = """#usda 1.0
+(
+    defaultPrim = "Root"
+    timeCodesPerSecond = 24
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+def Xform "Root"
+{
+    double3 xformOp:translate.timeSamples = { 0: (0, 1, 0), 24: (0, 2, 0) }
+    float3 xformOp:rotateXYZ.timeSamples = { 0: (-90, 0, 30), 12: (-90, 0, 30), 24: (-90, 0, 30) }
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    def Xform "Arm"
+    {
+        float3 xformOp:rotateXYZ = (0, 45, 0)
+        quatf xformOp:orient.timeSamples = { 0: (1, 0, 0, 0), 24: (0.7071068, 0, 0.7071068, 0) }
+        uniform token[] xformOpOrder = ["xformOp:rotateXYZ", "xformOp:orient"]
+    }
+}
+"""
+
+
+def test_static_euler_ops_are_not_an_animation(tmp_path, validate):
+    """Blender 4.2's UsdSkel export: rotateXYZ ops that hold one value (as time samples, or as
+    a default beside an animated orient) are the rest pose, not an animation: no `fps` needed."""
+    src = tmp_path / "static.usda"
+    src.write_text(STATIC_EULER)
+    out = tmp_path / "static.glb"
+    convert(src, out)
+    assert validate([out])[str(out)]["numErrors"] == 0
+    back, stage = tk.load(out), Usd.Stage.Open(str(src))
+    got = {(back.nodes[c.node].name, c.path): c.track for c in back.animations[0].channels}
+    assert sorted(got) == [("Arm", "rotation"), ("Root", "rotation"), ("Root", "translation")]
+    held = got[("Root", "rotation")].values   # the samples of one value: a held rotation
+    assert np.allclose(held, held[:1])
+    for code in (0.0, 12.0, 24.0):  # pxr's world transform of each prim, against the glTF's
+        t = code / 24
+        for name in ("Root", "Arm"):
+            prim = stage.GetPrimAtPath("/Root" if name == "Root" else "/Root/Arm")
+            want = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(code)).T
+            node = next(n.index for n in back.nodes if n.name == name)
+            got = world_matrices(back, back.animations[0], t)[node]
+            assert np.allclose(got, want, atol=1e-5), (name, code)
