@@ -38,8 +38,10 @@ def test_convert_fps(tmp_path, capsys):
 
 
 def test_convert_fps_end_a_float32_step_past_a_frame(tmp_path, capsys):
-    # Issue #20: the end replaces frame 100, so the codes are 0, 1, ..., 100 (snapped),
-    # not ..., 99.9999976, 100.0000048 (two codes a rounding apart stop the snapping).
+    # Issue #20: the end replaces frame 100, so the codes are 0, 1, ..., 99 (snapped), then the
+    # end's own code, not ..., 99.9999976, 100.0000048 (two codes a rounding apart stopped the
+    # snapping). Issue #27: the end is a float32 step past frame 100; code 100 would read back
+    # as frame 100's float32, a step off the key, so it keeps its own code.
     import numpy as np
     from pxr import Usd
 
@@ -51,7 +53,8 @@ def test_convert_fps_end_a_float32_step_past_a_frame(tmp_path, capsys):
     stage = Usd.Stage.Open(str(usd))
     sampled = [a.GetTimeSamples() for prim in stage.Traverse()
                for a in prim.GetAttributes() if a.GetNumTimeSamples() > 1]
-    assert sampled and all(codes == [float(k) for k in range(101)] for codes in sampled)
+    assert sampled and all(codes[:100] == [float(k) for k in range(100)] for codes in sampled)
+    assert all(np.float32(codes[100] / 30) == end and codes[100] != 100.0 for codes in sampled)
 
 
 @pytest.mark.parametrize("args, message", [
