@@ -71,7 +71,9 @@ naming the JSON pointer or prim path, and nothing is written):
 
 Refused: KHR_animation_pointer channels, STEP samplers, morph targets on skinned
 meshes, non-triangle primitives, skins sharing joints, joints with meshes,
-nodes under joints other than childless rigid meshes, ``.usdz`` output.
+nodes under joints with meshes below them (childless rigid meshes are carried, and
+mesh-less subtrees such as ``*_end`` leaf bones become joints no vertex is bound to),
+``.usdz`` output.
 Not converted (a note says so): materials, cameras; non-Mesh gprims become
 empty nodes.
 """

@@ -461,6 +461,20 @@ def _joint_span(nodes, order_down: list, joints: list) -> tuple:
     return lca, parent, {i for i, b in enumerate(below) if b and i not in above}
 
 
+def _bare_below(nodes, members: set, bare: list) -> set:
+    """The nodes under ``members`` (a skeleton's joints) that are not members, in subtrees
+    without a mesh or a skin: Blender's leaf ``*_end`` bones, Mixamo end bones, eye bind
+    joints. They become joints of the skeleton that no vertex is bound to (bind transform:
+    their rest pose), so a round trip gives the same nodes, names and order back."""
+    out: set = set()
+    stack = [c for i in members for c in nodes[i].children if c not in members and bare[c]]
+    while stack:
+        c = stack.pop()
+        out.add(c)
+        stack.extend(nodes[c].children)
+    return out
+
+
 def _plan_skeletons(scene) -> list[dict]:
     """One UsdSkel skeleton per glTF skin: its joints (the skin's joints and the nodes between
     them), the node it hangs under, its skinned meshes and the rigid meshes attached to joints."""
@@ -472,6 +486,9 @@ def _plan_skeletons(scene) -> list[dict]:
     for n in nodes:
         if n.skin is not None:
             by_skin.setdefault(n.skin, []).append(n.index)
+    bare = [False] * len(nodes)  # no mesh and no skin in the node's whole subtree
+    for i in reversed(order_down):
+        bare[i] = nodes[i].mesh is None and nodes[i].skin is None and all(bare[c] for c in nodes[i].children)
 
     for si, skin in enumerate(raw.get("skins", [])):
         joints = list(skin.get("joints", []))
@@ -479,6 +496,7 @@ def _plan_skeletons(scene) -> list[dict]:
         if not joints:
             raise UsageError(f"{where}: a skin without joints")
         lca, parent, members = _joint_span(nodes, order_down, joints)
+        members |= _bare_below(nodes, members, bare)
         for i in members:
             if i in taken:
                 raise UsageError(f"{where}: shares node {nodes[i].name!r} with skin {taken[i]}; not supported")
@@ -503,7 +521,8 @@ def _plan_skeletons(scene) -> list[dict]:
                     continue
                 if nodes[c].mesh is None or nodes[c].children or nodes[c].skin is not None:
                     raise UsageError(f"{scene.path}: /nodes/{c}: node {nodes[c].name!r} under joint "
-                                     f"{nodes[i].name!r} is not a childless rigid mesh; not supported")
+                                     f"{nodes[i].name!r} has meshes below it, or is skinned; not supported "
+                                     "(childless rigid meshes and nodes without meshes are)")
                 rigid.append(c)
         out.append({"skin": si, "nodes": order, "parent": parent, "skinned": skinned, "rigid": rigid,
                     "name": skin.get("name") or f"skin_{si}", "gltf_name": gltf_name(raw, "skins", si)})

@@ -26,7 +26,7 @@ REFUSED = {
     "Animation_Skin_06.gltf": r"/skins/1: shares node",
     "Animation_Skin_08.gltf": r"/skins/0: joint node 'transformNode' has a mesh",
     "03_skinned_cylinder.gltf": r"/nodes/6: a skinned mesh node with children",
-    "24_animation_pointer.gltf": r"/nodes/40: node 'Bone.004_end' under joint 'Bone.004' is not a childless rigid",
+    "24_animation_pointer.gltf": r"/animations/0/channels/0: channel .*KHR_animation_pointer target other than",
 }
 #: Files with CUBICSPLINE channels: converted with `fps` (resampled), so the keys are compared
 #: with the resampled curve, not the spline.
@@ -260,3 +260,55 @@ def test_a_fast_joint_comes_back_at_its_key_times(tmp_path):
     a, z = ref.animations[0].channels[0].track, back.animations[0].channels[0].track
     assert np.array_equal(a.times, z.times)
     assert errors(ref, back)[0] < TOL_DEG
+
+
+def end_bone_rig(tmp_path):
+    """A skinned leg as exporters write it: Hips -> Foot.L (the skin's joints) -> Foot.L_end
+    (Blender's leaf bone, in no skin), and under Hips an eye bind chain Eye_bind -> Eye_end
+    that no vertex follows (Mixamo / eye bind joints); Foot.L and Foot.L_end are animated."""
+    from gltf_builder import Builder, quats_about_y
+
+    b = Builder()
+    pos = b.accessor(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]), minmax=True)
+    joints = b.accessor(np.array([[0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]]), "u1")
+    weights = b.accessor(np.array([[1.0, 0, 0, 0]] * 4))
+    idx = b.accessor(np.array([0, 1, 2, 1, 3, 2]), "u2")
+    b.doc["bufferViews"][b.doc["accessors"][idx]["bufferView"]]["target"] = 34963
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos, "JOINTS_0": joints, "WEIGHTS_0": weights},
+                                        "indices": idx}]}]
+    b.node(name="Hips", children=[1, 3])                              # 0
+    b.node(name="Foot.L", translation=[0, 1, 0], children=[2])        # 1
+    b.node(name="Foot.L_end", translation=[0, 0.5, 0])                # 2
+    b.node(name="Eye_bind", translation=[0.2, 1.5, 0], children=[4])  # 3
+    b.node(name="Eye_end", translation=[0, 0, 0.1])                   # 4
+    b.node(name="Body", mesh=0, skin=0)                               # 5
+    ibm = np.stack([np.eye(4), np.linalg.inv(np.array([[1, 0, 0, 0], [0, 1, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1.0]]))])
+    b.doc["skins"] = [{"joints": [0, 1], "inverseBindMatrices": b.accessor(ibm.transpose(0, 2, 1).reshape(2, 16))}]
+    b.doc["scenes"] = [{"nodes": [0, 5]}]
+    t = b.accessor(np.array([0.0, 0.5, 1.0]), minmax=True)
+    b.animation([(1, "rotation", t, b.accessor(quats_about_y([0, 40, 80])), "LINEAR"),
+                 (2, "rotation", t, b.accessor(quats_about_y([0, -30, 10])), "LINEAR")], name="walk")
+    return b.write(tmp_path / "rig.gltf")
+
+
+def test_nodes_under_joints_become_joints_no_vertex_follows(tmp_path, validate):
+    """Leaf end bones and bind joints under a skeleton (RobotExpressive's 'Foot.L_end') were
+    refused; they are carried as joints of the skeleton, and come back as the same nodes,
+    names and order, with their animation."""
+    src = end_bone_rig(tmp_path)
+    ref, back, path = round_trip(src, tmp_path)
+    assert node_rows(back.document.raw) == node_rows(ref.document.raw)
+    stage = Usd.Stage.Open(str(tmp_path / "x.usda"))
+    skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    assert [str(j).rsplit("/", 1)[-1] for j in skel.GetJointsAttr().Get()] == [
+        "Hips", "Foot_L", "Foot_L_end", "Eye_bind", "Eye_end"]
+    assert sorted((c.node, c.path) for c in back.animations[0].channels) == [(1, "rotation"), (2, "rotation")]
+    assert errors(ref, back)[0] <= TOL_DEG
+    assert validate([path])[str(path)]["numErrors"] == 0
+
+    def bound_to(scene):  # per vertex, the name of the node it follows (weights are 1, 0, 0, 0)
+        doc = scene.document
+        prim = doc.raw["meshes"][0]["primitives"][0]
+        j = doc.vertex_attribute(prim, "JOINTS_0", "")[:, 0].astype(int)
+        return [scene.nodes[doc.raw["skins"][0]["joints"][k]].name for k in j]
+    assert bound_to(back) == bound_to(ref) == ["Hips", "Hips", "Foot.L", "Foot.L"]
