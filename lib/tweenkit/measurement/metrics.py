@@ -36,7 +36,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from tweenkit.budget import animation_where, check, curves, dense_count
-from tweenkit.io.compression.draco import fallback_note
+from tweenkit.io.compression.draco import fallback_note, recount_note
 from tweenkit.maths import quat as Q
 from tweenkit.measurement.matching import (
     match_animations,
@@ -308,7 +308,8 @@ def geometry_notes(scene: Scene) -> list[str]:
     """The note a command gives after measuring ``scene`` when :func:`estimated_meshes` is not
     0 (one line), else none."""
     n = estimated_meshes(scene)
-    return [fallback_note(n)] if n else []
+    recounted = getattr(scene.document, "draco_recounted", None)
+    return ([fallback_note(n)] if n else []) + ([recount_note(recounted)] if recounted else [])
 
 
 def root_of(scene: Scene, node: int) -> int:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from tweenkit.errors import InputError, LimitError, TweenkitError, UsageError
 from tweenkit.io import is_gltf, load
-from tweenkit.io.compression.draco import fallback_note
+from tweenkit.io.compression.draco import fallback_note, recount_note
 from tweenkit.io.gltf.document import load_document
 from tweenkit.io.gltf.read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
@@ -162,6 +162,8 @@ class FileResult:
     animations: list[str] = field(default_factory=list)
     #: Draco meshes measured from POSITION min/max (no DracoPy); the CLI adds them up in one note
     estimated_meshes: int = 0
+    #: Draco primitives measured with a decoded vertex count not their accessors' (one note for all)
+    recounted: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"file": self.file, "status": self.status, "error": self.error,
@@ -271,7 +273,8 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
     findings = sort_findings(findings + _threshold_findings(report, options, config))
     data = report.to_dict()
     return FileResult(str(path), _status(findings, options.strict), None, findings, data["channels"],
-                      data["summary"], labels, estimated_meshes(scene))
+                      data["summary"], labels, estimated_meshes(scene),
+                      list(getattr(scene.document, "draco_recounted", None) or []))
 
 
 def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, runner=None,
@@ -332,6 +335,9 @@ def check_batch(files, missing=(), options: CheckOptions = CHECK_DEFAULTS, *, ru
     estimated = [r.estimated_meshes for r in results if r.estimated_meshes]
     if estimated:
         batch.notes.append(fallback_note(sum(estimated), len(estimated)))
+    recounted = [x for r in results for x in r.recounted]
+    if recounted:
+        batch.notes.append(recount_note(recounted))
     return batch
 
 

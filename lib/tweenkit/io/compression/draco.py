@@ -5,9 +5,14 @@ the bytes of its bufferView as they are (:mod:`tweenkit.io.gltf.write`), and no
 command but a few measures needs its vertices. Those that do (the shell distance
 taken from a mesh, the skinned-vertex error, ``convert`` to USD) decode it here with
 DracoPy, the maintained Python wrapper of Google's Draco (the ``draco`` extra). The
-accessors of a compressed attribute have no bufferView: their ``count``,
-``componentType``, ``type`` and ``normalized`` say what the decoded data must be, and
-decoded data that does not match is refused, never trusted.
+accessors of a compressed attribute have no bufferView: their ``componentType``,
+``type`` and ``normalized`` say what the decoded data must be, and decoded data that
+does not match is refused, never trusted. Their ``count`` is what an encoder meant:
+players (three.js) use the decoded vertices, and so does tweenkit when every
+compressed attribute decodes the same other number of rows and the indices stay
+within them (a Draco Monster decodes 784 rows where its accessors say 780); the
+primitive is then measured with the decoded data and the command says so in one note
+(:func:`recount_note`).
 
 Without DracoPy the measures fall back to the POSITION accessor's ``min``/``max`` (the
 eight corners of the box: no vertex of the primitive lies farther from any point than
@@ -48,6 +53,8 @@ class Decoded:
 
     attributes: dict
     indices: np.ndarray | None
+    #: ``(decoded rows, accessors' count)`` when they differ (the decoded data is used), else None
+    recounted: tuple | None = None
 
 
 def _dracopy():
@@ -111,11 +118,18 @@ def decode(doc, prim: dict, where: str) -> Decoded:
         values = np.asarray(got.get("data"))
         if values.ndim == 1:
             values = values.reshape(-1, 1)
-        if values.shape != (count, width):
+        if values.shape[1:] != (width,) or values.shape[0] * width * 8 > A.MAX_DECODED_BYTES:
             j.fail(aw, f"Draco decoded {values.shape[0]}×{values.shape[1] if values.ndim > 1 else 1} values, "
                        f"accessor {attrs[name]} says {count}×{width}")
         out[name] = values.astype(dtype, copy=False)
-    return Decoded(out, _indices(doc, prim, mesh, counts, where, ew))
+    rows = {v.shape[0] for v in out.values()}
+    if len(rows) > 1:   # the attributes of one mesh have one vertex count
+        j.fail(ew + "/attributes", "Draco decoded attributes of different lengths ("
+                                   + ", ".join(f"{n}: {v.shape[0]}" for n, v in out.items()) + ")")
+    decoded = rows.pop() if rows else next(iter(counts), 0)
+    said = next(iter(counts), decoded)
+    return Decoded(out, _indices(doc, prim, mesh, {decoded} if out else counts, where, ew),
+                   (decoded, said) if decoded != said else None)
 
 
 def _count(doc, prim: dict, where: str) -> int:
@@ -270,6 +284,17 @@ def corners(doc, prim: dict, where: str) -> np.ndarray:
         return np.zeros((0, 3))
     pick = np.array([[(k >> a) & 1 for a in range(3)] for k in range(8)], dtype=bool)
     return np.where(pick, hi, lo)
+
+
+def recount_note(where: list[tuple[str, int, int]]) -> str:
+    """The one note for Draco primitives measured with a decoded vertex count other than
+    their accessors' (``where``: ``(place, decoded, said)`` per primitive, ``place`` naming
+    the file and the primitive's pointer); the first is named."""
+    place, decoded, said = where[0]
+    more = f" (and {len(where) - 1} more)" if len(where) > 1 else ""
+    return (f"{len(where)} Draco primitive(s) decode a vertex count other than their accessors say: "
+            f"{place} decodes {decoded} vertices, its accessors say {said}{more}; measured with the "
+            "decoded vertices, as players draw them")
 
 
 def fallback_note(meshes: int, files: int = 1) -> str:

@@ -28,6 +28,7 @@ from tweenkit.io.convert.usd_from_gltf import (
     UNNAMED_KEY,
     WRAPPER_KEY,
     XFORM_ANIMATION_NAME_KEY,
+    unit_weights,
 )
 from tweenkit.io.usd.stage import (
     XFORM_ANIMATION,
@@ -154,7 +155,7 @@ def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
             J, W = J[fvi], W[fvi]
         k = -(-J.shape[1] // 4) * 4
         J = np.pad(J, ((0, 0), (0, k - J.shape[1])))
-        W = np.pad(W, ((0, 0), (0, k - W.shape[1])))
+        W = unit_weights(np.pad(W, ((0, 0), (0, k - W.shape[1]))))  # UsdSkel does not require sums of 1
         for n in range(k // 4):
             attrs[f"JOINTS_{n}"] = b.add(np.ascontiguousarray(J[:, 4 * n:4 * n + 4], dtype=np.uint16), "VEC4", 5123,
                                          34962)

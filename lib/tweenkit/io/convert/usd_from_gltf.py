@@ -256,7 +256,18 @@ def stage_from_gltf(scene, fps: float | None = None):
     if codes_all:
         stage.SetStartTimeCode(float(min(c.min() for c in codes_all)))
         stage.SetEndTimeCode(float(max(c.max() for c in codes_all)))
+    if scene.document.draco_recounted:
+        notes.append(draco.recount_note(scene.document.draco_recounted))
     return stage, notes
+
+
+def unit_weights(w: np.ndarray) -> np.ndarray:
+    """Skin weights ``(V, K)`` as float32 rows that sum to 1 (glTF 2.0 §3.7.3.3; the Khronos
+    validator's ACCESSOR_WEIGHTS_NON_NORMALIZED), divided by their sum in float64: a
+    quantizing Draco encoder leaves decoded rows a little off. Rows that sum to 0 stay."""
+    w = np.asarray(w, dtype=np.float64)
+    s = w.sum(axis=1, keepdims=True)
+    return np.where(s > 0, w / np.where(s > 0, s, 1.0), w).astype(np.float32)
 
 
 def _check_paths(scene, roots: list) -> None:
@@ -399,7 +410,7 @@ def _define_meshes(pxr, stage, doc, path, mesh_index: int, skin=None, notes=None
                 if not js:
                     raise UsageError(f"{doc.path}: {where}: a skinned node's primitive without JOINTS_0/WEIGHTS_0")
                 slots = np.concatenate(js, axis=1).astype(np.int64)
-                w = np.concatenate(ws, axis=1).astype(np.float32)
+                w = unit_weights(np.concatenate(ws, axis=1))
                 if slots.max(initial=0) >= len(skin[2]):
                     raise UsageError(f"{doc.path}: {where}/attributes/JOINTS_0: joint {slots.max()} is not in the skin")
                 idx = np.asarray(skin[2], dtype=np.int32)[slots]

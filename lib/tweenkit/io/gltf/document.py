@@ -277,6 +277,13 @@ class GltfDocument:
             self._geometry[key] = draco.decode(self, prim, where)
         return self._geometry[key]
 
+    @property
+    def draco_recounted(self) -> list[tuple[str, int, int]]:
+        """``(file: pointer, decoded, said)`` of each Draco primitive decoded so far whose vertex
+        count is not its accessors' (measured with the decoded one: :func:`draco.recount_note`)."""
+        return [(f"{self.path}: {key[1]}", *d.recounted) for key, d in self._geometry.items()
+                if key[0] == "draco" and d is not None and d.recounted]
+
     def _undecodable(self, prim: dict, where: str, mesh: int) -> bool:
         """Whether ``prim`` is a Draco primitive that cannot be decoded here (no DracoPy):
         its mesh is then measured from POSITION min/max and counted in :attr:`draco_estimated`."""

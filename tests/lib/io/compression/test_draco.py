@@ -139,8 +139,6 @@ HOSTILE = {
                              POINTER + "/bufferView", "runs past the end of buffer 0"),
     "vertex count": (lambda d: d["accessors"][1].update(count=9), POINTER + "/attributes",
                      "disagree on the vertex count"),
-    "all vertex counts": (lambda d: [a.update(count=9) for a in d["accessors"][1:4]], POINTER + "/attributes/POSITION",
-                          "Draco decoded 8×3 values, accessor 1 says 9×3"),
     "width": (lambda d: d["accessors"][3].update(type="VEC3"), POINTER + "/attributes/TEXCOORD_0",
               "Draco decoded 8×2 values, accessor 3 says 8×3"),
     "attribute id": (lambda d: _views(d)["attributes"].update(POSITION=7), POINTER + "/attributes/POSITION",
@@ -190,3 +188,22 @@ def test_writer_refuses_a_draco_view_that_does_not_exist(tmp_path):
         tk.save(scene, tmp_path / "out.glb")
     assert got.value.where == POINTER + "/bufferView" and "does not exist" in got.value.message
     assert not (tmp_path / "out.glb").exists()
+
+
+@pytest.mark.parametrize("said", [9, 6])
+def test_a_vertex_count_other_than_the_accessors_is_measured_decoded_with_one_note(tmp_path, capsys, said, dracopy):
+    """A Draco Monster decodes 784 rows where its accessors say 780: the validator cannot see
+    it and three.js draws the decoded vertices. Measured with them, one note, never refused;
+    indices past the decoded vertices are still refused."""
+    from helpers import run_cli
+
+    path = draco_box(tmp_path / "box.glb", edit=lambda d: [a.update(count=said) for a in d["accessors"][1:4]])
+    scene = tk.load(path)
+    assert len(scene.document.mesh_positions(0)) == 8
+    assert scene.document.draco_recounted == [(f"{path}: {PRIM}", 8, said)]
+    notes = geometry_notes(scene)
+    assert len(notes) == 1 and f"{PRIM} decodes 8 vertices, its accessors say {said}" in notes[0]
+    code, _, err = run_cli(capsys, "check", path)
+    assert code in (0, 1) and err.count("Draco primitive(s) decode a vertex count") == 1, err
+    code, _, err = run_cli(capsys, "convert", path, tmp_path / "box.usda")
+    assert code == 0 and err.count("Draco primitive(s) decode a vertex count") == 1, err

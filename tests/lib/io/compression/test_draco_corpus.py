@@ -138,3 +138,26 @@ def test_convert_to_usd_matches_the_source_mesh(tmp_path):
     assert fa == fb
     wa, wb = (UsdSkel.BindingAPI(m).GetJointWeightsPrimvar() for m in (a, b))
     assert len(wa.Get()) == len(pa) * wa.GetElementSize() and wa.GetElementSize() == wb.GetElementSize()
+
+
+def test_decoded_weights_are_written_out_summing_to_1(tmp_path, dracopy, validate):
+    """RiggedFigure's Draco weights decode up to 2.4e-4 off a sum of 1 (quantized); written out
+    decoded by convert they are renormalized, so the round trip back to glTF has no
+    ACCESSOR_WEIGHTS_NON_NORMALIZED (it had 54)."""
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdSkel
+
+    from tweenkit.pipelines.convert import convert
+
+    src = CORPUS / "gltf-compressed" / "RiggedFigure.draco.glb"
+    usd, back = tmp_path / "fig.usda", tmp_path / "fig.glb"
+    convert(src, usd)
+    convert(usd, back)
+    stage = Usd.Stage.Open(str(usd))
+    for prim in stage.Traverse():
+        w = UsdSkel.BindingAPI(prim).GetJointWeightsPrimvar()
+        if w and w.HasAuthoredValue():
+            rows = np.asarray(w.Get(), dtype=np.float64).reshape(-1, w.GetElementSize())
+            assert np.abs(rows.sum(axis=1) - 1).max() < 1e-6
+    codes = [m["code"] for m in validate([back])[str(back)]["messages"]]
+    assert "ACCESSOR_WEIGHTS_NON_NORMALIZED" not in codes and validate([back])[str(back)]["numErrors"] == 0
