@@ -26,8 +26,8 @@ from pathlib import Path
 from typing import ClassVar
 
 from tweenkit.errors import InputError, LimitError, TweenkitError, UsageError
-from tweenkit.io import GLTF_SUFFIXES, load
-from tweenkit.io.compression.draco import fallback_note
+from tweenkit.io import is_gltf, load
+from tweenkit.io.compression.draco import fallback_note, recount_note
 from tweenkit.io.gltf.document import load_document
 from tweenkit.io.gltf.read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
@@ -181,6 +181,8 @@ class FileResult:
     animations: list[str] = field(default_factory=list)
     #: Draco meshes measured from POSITION min/max (no DracoPy); the CLI adds them up in one note
     estimated_meshes: int = 0
+    #: Draco primitives measured with a decoded vertex count not their accessors' (one note for all)
+    recounted: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"file": self.file, "status": self.status, "error": self.error,
@@ -255,7 +257,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
         return FileResult(str(path), "error", f"{path}: {exc}")
     findings: list[Finding] = []
     labels = [a.label for a in scene.animations] if scene is not None else []
-    if path.suffix.lower() in GLTF_SUFFIXES and (scene is None or scene.format == "gltf"):
+    if (scene.format == "gltf") if scene is not None else is_gltf(path):
         doc = scene.document if scene is not None else None
         if doc is None:
             try:
@@ -289,7 +291,8 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
     findings = sort_findings(findings + _threshold_findings(report, options, config))
     data = report.to_dict()
     return FileResult(str(path), _status(findings, options.strict), None, findings, data["channels"],
-                      data["summary"], labels, estimated_meshes(scene))
+                      data["summary"], labels, estimated_meshes(scene),
+                      list(getattr(scene.document, "draco_recounted", None) or []))
 
 
 def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, runner=None,
@@ -349,6 +352,9 @@ def check_batch(files, missing=(), options: CheckOptions = CHECK_DEFAULTS, *, ru
     estimated = [r.estimated_meshes for r in results if r.estimated_meshes]
     if estimated:
         batch.notes.append(fallback_note(sum(estimated), len(estimated)))
+    recounted = [x for r in results for x in r.recounted]
+    if recounted:
+        batch.notes.append(recount_note(recounted))
     return batch
 
 

@@ -12,6 +12,7 @@ from tweenkit.measurement.metrics import geometry_notes, measure
 from tweenkit.measurement.ranking import plot_channels_compare
 from tweenkit.parallel.batch import BatchStats
 from tweenkit.pipelines.figures import pair_figures
+from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
 from tweenkit.report.html import DEFAULT_PLOT_TOP, compare_page
 from tweenkit.values import Options, angle_deg, non_negative, positive, strings
@@ -92,7 +93,9 @@ def compare_files(reference, candidate, options: CompareOptions = COMPARE_DEFAUL
     :meth:`CompareOptions.exceeded` of ``data["summary"]``."""
     options = options.validated()
     t0 = time.perf_counter()
-    ref, cand = (every_clip(load_checked(p, force=force)[0]) for p in (reference, candidate))
+    (ref, fixed), (cand, fixed_c) = (load_checked(p, force=force) for p in (reference, candidate))
+    ref, cand = every_clip(ref), every_clip(cand)
+    repaired = [f"{p}: {n}" for p, r in ((reference, fixed), (candidate, fixed_c)) for n in repair_notes(r)]
     data = measure(ref, cand, shell_distance=options.shell_distance).to_dict()
     for u in data["unmatched"]:
         u["ignored"] = any(fnmatch.fnmatchcase(u["node"], p) for p in options.ignore_unmatched)
@@ -102,7 +105,7 @@ def compare_files(reference, candidate, options: CompareOptions = COMPARE_DEFAUL
         rows = [r for r in data["unmatched"] if r["side"] == u["side"] and r["animation"] == u["animation"]]
         u["ignored"] = bool(rows) and len(rows) == u["channels"] and all(r["ignored"] for r in rows)
     data["summary"]["unmatched_animations"] = sum(not u["ignored"] for u in data["unmatched_animations"])
-    notes = geometry_notes(ref)
+    notes = repaired + geometry_notes(ref)
     if not html:
         return Compared(data, notes=notes)
 

@@ -18,8 +18,8 @@ naming the JSON pointer or prim path, and nothing is written):
   glTF -> USD -> glTF gives back the same nodes in the same order, the same
   hierarchy and names (:mod:`tweenkit.io.gltf.order`).
 * **Time.** timeCodesPerSecond is 24 (or ``fps``); a key at ``t`` seconds is the
-  time code ``t * tcps``, a double (fractional when needed; codes within
-  float32 rounding of four decimals are snapped, as in the USD writer), so
+  time code ``t * tcps``, a double (fractional when needed; snapped to four
+  decimals when that reads back within half a float32 step, as in the USD writer), so
   keys land where they were whatever the source rate. start/endTimeCode
   span the keys; upAxis Y, metersPerUnit 1, framesPerSecond = tcps.
 * **Curves.** glTF LINEAR rotations are slerped on the short arc; USD slerps
@@ -27,8 +27,9 @@ naming the JSON pointer or prim path, and nothing is written):
   (neighbours with a positive dot) so both evaluate one curve. CUBICSPLINE
   has no USD equivalent: it needs ``fps`` (:func:`tweenkit.resample` first);
   STEP (held per attribute) has none at all and is refused. From USD, only sampled ``orient`` /
-  ``translate`` / ``scale`` ops and SkelAnimations are exact; Euler and
-  ``transform`` ops need ``fps``.
+  ``translate`` / ``scale`` ops and SkelAnimations are exact; animated Euler and
+  ``transform`` ops need ``fps`` (Euler ops holding one value, even as time
+  samples, beside at most one animated orient are exact: ``_as_slerp``).
 * **Rigid meshes.** Each triangle primitive becomes a ``UsdGeom.Mesh`` child
   ``<node>/mesh_<k>``: points, faceVertexCounts, faceVertexIndices, vertex
   normals, ``primvars:st`` (v flipped: USD's origin is bottom-left), extent,
@@ -70,7 +71,9 @@ naming the JSON pointer or prim path, and nothing is written):
 
 Refused: KHR_animation_pointer channels, STEP samplers, morph targets on skinned
 meshes, non-triangle primitives, skins sharing joints, joints with meshes,
-nodes under joints other than childless rigid meshes, ``.usdz`` output.
+nodes under joints with meshes below them (childless rigid meshes are carried, and
+mesh-less subtrees such as ``*_end`` leaf bones become joints no vertex is bound to),
+``.usdz`` output.
 Not converted (a note says so): materials, cameras; non-Mesh gprims become
 empty nodes.
 """
@@ -80,7 +83,7 @@ from pathlib import Path
 
 from tweenkit.budget import animation_where, check, curves
 from tweenkit.errors import InputError, OutputError, UsageError
-from tweenkit.io import GLTF_SUFFIXES, USD_SUFFIXES, load, output_format
+from tweenkit.io import input_format, output_format
 from tweenkit.io.files.atomic import WriteResult, guard_targets
 from tweenkit.io.convert.gltf_from_usd import gltf_from_usd
 from tweenkit.io.gltf.write import write_document
@@ -105,9 +108,7 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
 
     src, dst = Path(input_path), Path(output_path)
     out_fmt = output_format(dst)
-    if src.suffix.lower() not in GLTF_SUFFIXES + USD_SUFFIXES:
-        load(src)  # raises the reader's own message (unknown file type)
-    in_fmt = output_format(src)
+    in_fmt = input_format(src)   # by extension, else by content (a .vrma is a glTF)
     if in_fmt == out_fmt:
         raise UsageError(f"{dst}: convert goes between glTF and USD; for {in_fmt} -> {in_fmt} use "
                          "`tweenkit resample`")

@@ -20,10 +20,10 @@ from pathlib import Path
 
 from tweenkit.errors import InputError, LimitError
 from tweenkit.formats import GLTF_SUFFIXES, USD_SUFFIXES
-from tweenkit.io import load
+from tweenkit.io import is_gltf, load
 from tweenkit.io.files.atomic import note_read
 from tweenkit.io.gltf.document import load_document
-from tweenkit.operations.repair import REPAIRABLE, repair_scene
+from tweenkit.operations.repair import FORCE_REPAIRABLE, REPAIRABLE, repair_scene
 from tweenkit.rules import ALL_RULES, Finding, RuleConfig, check_document
 
 #: File types tweenkit reads, by extension.
@@ -96,19 +96,23 @@ def load_checked(path, *, force: bool = False, config: RuleConfig = ALL_RULES, u
     except InputError as exc:
         # Nothing that stops the reader is repairable. The reader's message points at the
         # exact field; the codes check gives the same file follow it.
-        errors = _document_errors(path, config, uri_root) if path.suffix.lower() in GLTF_SUFFIXES else []
+        errors = _document_errors(path, config, uri_root) if is_gltf(path) else []
         if not errors:
             raise
         codes = ", ".join(dict.fromkeys(e.code for e in errors))
         raise InputError(exc.file, exc.where, f"{exc.message} ({codes})") from None
     findings: list[Finding] = []
-    if scene.format == "gltf" and path.suffix.lower() in GLTF_SUFFIXES:
+    if scene.format == "gltf":
         findings, unreadable = check_document(scene.document, config)
         if unreadable is not None:
             raise unreadable
-    stuck = [f for f in findings if f.severity == "error" and f.code not in REPAIRABLE]
+    errors = [f for f in findings if f.severity == "error" and f.code not in REPAIRABLE]
+    stuck = [f for f in errors if f.code not in FORCE_REPAIRABLE]
     if stuck:
         raise _refusal(path, stuck, "it has no single right repair; `tweenkit check` lists the findings")
+    if errors and not force:
+        raise _refusal(path, errors, "--force repairs it as players read it "
+                                     f"({'; '.join(FORCE_REPAIRABLE[c] for c in dict.fromkeys(e.code for e in errors))})")
     return repair_scene(scene, findings, flips=force)
 
 

@@ -28,6 +28,7 @@ from tweenkit.io.convert.usd_from_gltf import (
     UNNAMED_KEY,
     WRAPPER_KEY,
     XFORM_ANIMATION_NAME_KEY,
+    unit_weights,
 )
 from tweenkit.io.usd.stage import (
     XFORM_ANIMATION,
@@ -154,7 +155,7 @@ def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
             J, W = J[fvi], W[fvi]
         k = -(-J.shape[1] // 4) * 4
         J = np.pad(J, ((0, 0), (0, k - J.shape[1])))
-        W = np.pad(W, ((0, 0), (0, k - W.shape[1])))
+        W = unit_weights(np.pad(W, ((0, 0), (0, k - W.shape[1]))))  # UsdSkel does not require sums of 1
         for n in range(k // 4):
             attrs[f"JOINTS_{n}"] = b.add(np.ascontiguousarray(J[:, 4 * n:4 * n + 4], dtype=np.uint16), "VEC4", 5123,
                                          34962)
@@ -310,6 +311,21 @@ def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None
     return out
 
 
+def _as_slerp(track):
+    """A rotation op stack's track as a LINEAR :class:`Track` when glTF evaluates it exactly,
+    else None: at most one op moves and it is an ``orient`` (slerped, as glTF LINEAR), the
+    other ops hold one value, time samples or not (Blender's UsdSkel export writes static
+    ``rotateXYZ`` ops as samples of one value). A constant rotation on either side of a
+    slerp keeps it a slerp, so the composed keys are the curve."""
+    ops = getattr(track, "ops", None)
+    if not ops:
+        return None
+    moving = [op for op in ops if op.animated and not np.all(op.values == op.values[:1])]
+    if len(moving) > 1 or (moving and moving[0].op_type != "orient"):
+        return None
+    return Track(track.times, track.values, "LINEAR", True, meta=dict(track.meta))
+
+
 def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str]]:
     """A USD ``scene`` (read by :mod:`tweenkit.io.usd.read`) as a new glTF document: its JSON,
     the bytes of its one buffer (empty when it has none) and notes on what was not converted.
@@ -338,6 +354,9 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
         per_node: dict[int, dict] = {}
         for ch in anim.channels:
             exact = type(ch.track) is Track and ch.track.interpolation in ("LINEAR", "STEP")
+            if not exact and ch.path == "rotation":
+                plain = _as_slerp(ch.track)
+                exact, ch = plain is not None, ch if plain is None else ch.with_track(plain)
             if not exact:
                 raise UsageError(f"{scene.path}: {ch.where}: this {ch.path} is not a sampled orient / translate / "
                                  "scale op (rotate or transform ops interpolate differently from glTF); give "
