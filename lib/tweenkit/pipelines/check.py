@@ -63,11 +63,14 @@ class CheckOptions(Options):
     ==============  ===================  ================================================
     knob            default              meaning
     ==============  ===================  ================================================
-    resample        method ``"slerp"``   the in-memory resample
-                                         (:class:`~tweenkit.operations.resample.ResampleOptions`,
-                                         its defaults but for the method)
-    max_angle_deg   1.0                  fail a channel whose angle error exceeds this
-                                         many **degrees** (0 to 180; 180 never fails)
+    resample        None                 the in-memory resample
+                                         (:class:`~tweenkit.operations.resample.ResampleOptions`;
+                                         :func:`options_from` gives method ``"slerp"``);
+                                         ``None``: nothing is resampled or measured, only
+                                         the rules run
+    max_angle_deg   None                 fail a channel whose angle error exceeds this
+                                         many **degrees** (0 to 180; 180 never fails);
+                                         with a resample and no value: 1°
     max_distance    None                 fail above this world-space error, **scene units**
     max_weight      None                 fail above this morph-target weight error, absolute
     shell_distance  None                 virtual-vertex distance for ``max_distance``,
@@ -79,11 +82,14 @@ class CheckOptions(Options):
                                          ``error``, ``warning``, ``info`` or ``off``
     ==============  ===================  ================================================
 
-    A threshold of ``None`` is not checked.
+    A threshold of ``None`` is not checked. The thresholds (and ``shell_distance``) judge the
+    error of the in-memory resample, so they need one: without ``resample`` they are a
+    UsageError (a CI step that sets ``--max-angle`` and no ``--fps`` would otherwise pass
+    without measuring anything).
     """
 
-    resample: ResampleOptions = ResampleOptions(method="slerp")
-    max_angle_deg: float | None = 1.0
+    resample: ResampleOptions | None = None
+    max_angle_deg: float | None = None
     max_distance: float | None = None
     max_weight: float | None = None
     shell_distance: float | None = None
@@ -104,6 +110,24 @@ class CheckOptions(Options):
         "severity": parse_severity,
     }
 
+    def validated(self):
+        """The options as used (:func:`tweenkit.values.validated`); a threshold without a
+        resample is a UsageError, and a resample without ``max_angle_deg`` judges at
+        :data:`DEFAULT_MAX_ANGLE_DEG`. A threshold that is set keeps its rule whatever
+        ``only`` says (``only = ["ANIMATION_*"]`` beside ``max-distance`` in one table must not
+        turn the limit off unseen); ``ignore`` or ``severity … off`` still can, by its name."""
+        opts = super().validated()
+        if opts.only is not None:
+            kept = [code for name, code in THRESHOLD_RULES.items() if getattr(opts, name) is not None]
+            opts = replace(opts, only=tuple(dict.fromkeys(opts.only + tuple(kept))))
+        if opts.resample is None:
+            alone = [f"`{n}`" for n in MEASURED_FIELDS if getattr(opts, n) is not None]
+            if alone:
+                raise UsageError(f"{', '.join(alone)}: a threshold on the resampling error needs a target "
+                                 "rate; give `fps` too (without one, check only applies the rules)")
+            return opts
+        return opts if opts.max_angle_deg is not None else replace(opts, max_angle_deg=DEFAULT_MAX_ANGLE_DEG)
+
     def rules(self) -> RuleConfig:
         """The validated rule configuration (UsageError on an unknown code or level)."""
         return make_config(self.ignore or None, self.only, self.severity or None)
@@ -111,6 +135,20 @@ class CheckOptions(Options):
 
 
 CHECK_DEFAULTS = CheckOptions()
+
+#: The angle threshold of a check that resamples and sets none, degrees.
+DEFAULT_MAX_ANGLE_DEG = 1.0
+
+#: Each threshold -> the rule its failures are findings of (kept beside ``only``).
+THRESHOLD_RULES = {"max_angle_deg": "TWEENKIT_MAX_ANGLE_EXCEEDED", "max_distance": "TWEENKIT_MAX_DISTANCE_EXCEEDED",
+                   "max_weight": "TWEENKIT_MAX_WEIGHT_EXCEEDED"}
+
+#: The CheckOptions fields that only mean something with a resample (:meth:`CheckOptions.validated`).
+MEASURED_FIELDS = ("max_angle_deg", "max_distance", "max_weight", "shell_distance")
+
+#: The in-memory resample of a check given a rate: ResampleOptions' defaults but for the method
+#: (slerp: the shortest path, what an engine plays; ``auto`` would follow CUBICSPLINE tangents).
+CHECK_RESAMPLE = ResampleOptions(method="slerp")
 
 #: ``[tool.tweenkit]`` keys and ``check``'s flags, spelled as the CLI spells them (README), ->
 #: the CheckOptions field each sets (``resample.fps``: the field of the nested ResampleOptions).
@@ -123,11 +161,8 @@ SETTINGS = {
 
 
 def _field_check(path: str):
-    options = CHECK_DEFAULTS
-    *outer, name = path.split(".")
-    for part in outer:
-        options = getattr(options, part)
-    return type(options).CHECKS[name]
+    outer, _, name = path.rpartition(".")
+    return (type(CHECK_RESAMPLE) if outer else CheckOptions).CHECKS[name]
 
 
 #: How each setting is validated: the check of the field it sets, ``check(value, name)``
@@ -164,7 +199,12 @@ def options_from(config: dict, given: dict) -> CheckOptions:
     only = given.get("only") if given.get("only") is not None else config.get("only")
     severity = parse_severity(config.get("severity"), "tool.tweenkit.severity") + \
         parse_severity(given.get("severity"))
-    opts = replace(CHECK_DEFAULTS, **top, **{k: replace(getattr(CHECK_DEFAULTS, k), **v) for k, v in nested.items()},
+    resample = nested.get("resample", {})
+    if resample and resample.get("fps") is None:
+        raise UsageError(f"{', '.join(f'`{k}`' for k in resample)}: shapes the resample, which needs a "
+                         "target rate; give `fps` too (without one, check only applies the rules)")
+    top["resample"] = replace(CHECK_RESAMPLE, **resample) if resample else None
+    opts = replace(CHECK_DEFAULTS, **top,
                    ignore=split_codes(ignore), only=split_codes(only) if only is not None else None,
                    severity=severity)
     return opts.validated()  # now: a bad value or code is a usage error before any file is read
@@ -189,26 +229,28 @@ class FileResult:
 
 def _threshold_findings(report, opts: CheckOptions, config: RuleConfig) -> list[Finding]:
     out = []
-    angle, dist = RULES_BY_CODE["TWEENKIT_MAX_ANGLE_EXCEEDED"], RULES_BY_CODE["TWEENKIT_MAX_DISTANCE_EXCEEDED"]
-    weight = RULES_BY_CODE["TWEENKIT_MAX_WEIGHT_EXCEEDED"]
+    angle, dist, weight = (RULES_BY_CODE[THRESHOLD_RULES[k]] for k in ("max_angle_deg", "max_distance", "max_weight"))
 
     def where(c) -> str:   # formatted for the few channels over a threshold only
         return f"{report.reference}: {c.animation} / {c.node} {c.path}"
+
+    # The error judged is that of a resample the user chose: each failure says which one.
+    how = f" (resampled to {opts.resample.fps:g} fps, {opts.resample.method})"
 
     # Worst channel first (the ranking every report shows), so the first threshold finding of an
     # animation (JUnit's failure message) names its worst channel.
     for c in sorted(report.channels, key=lambda c: severity_key(vars(c))):
         if opts.max_angle_deg is not None and c.max_angle_deg is not None and c.max_angle_deg > opts.max_angle_deg:
             out.append(angle.finding(f"{where(c)}: {c.max_angle_deg:.4g}° at {c.worst_time:g} s exceeds "
-                                     f"`max_angle_deg` {opts.max_angle_deg:g}°",
+                                     f"`max_angle_deg` {opts.max_angle_deg:g}°{how}",
                                      animation=c.animation, node=c.node, time=c.worst_time))
         if opts.max_distance is not None and c.max_distance > opts.max_distance and c.path == "rotation":
             out.append(dist.finding(f"{where(c)}: {c.max_distance:.4g} units at {c.distance_time:g} s (shell "
-                                    f"{c.shell_distance:g}) exceeds `max_distance` {opts.max_distance:g}",
+                                    f"{c.shell_distance:g}) exceeds `max_distance` {opts.max_distance:g}{how}",
                                     animation=c.animation, node=c.node, time=c.distance_time))
         if opts.max_weight is not None and c.max_weight_error is not None and c.max_weight_error > opts.max_weight:
             out.append(weight.finding(f"{where(c)}: {c.max_weight_error:.4g} (morph target {c.worst_target}) at "
-                                      f"{c.worst_time:g} s exceeds `max_weight` {opts.max_weight:g}",
+                                      f"{c.worst_time:g} s exceeds `max_weight` {opts.max_weight:g}{how}",
                                       animation=c.animation, node=c.node, time=c.worst_time))
     return config.apply(out)
 
@@ -238,6 +280,7 @@ def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig 
     survivors again and again for nothing to free.
     """
 
+    options = options.validated()  # the thresholds as judged (the 1° default, the rules `only` keeps)
     with gc_paused():
         return _check_file(Path(path), options, options.rules() if config is None else config)
 
@@ -245,6 +288,7 @@ def check_file(path, options: CheckOptions = CHECK_DEFAULTS, config: RuleConfig 
 def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileResult:
 
     scene, refusal = None, None
+    fps = options.resample.fps if options.resample is not None else None  # rules on key spacing use it
     try:
         scene = load(path)
     except LimitError as exc:   # too much work, not a spec error: no rule explains it
@@ -263,7 +307,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
             except InputError:
                 return FileResult(str(path), "error", str(refusal))  # unreadable: the reader's own message
             labels = _labels(doc.raw)
-        findings, unreadable = check_document(doc, config, options.resample.fps)
+        findings, unreadable = check_document(doc, config, fps)
         if unreadable is not None:
             return FileResult(str(path), "error", str(unreadable), sort_findings(findings), animations=labels)
     if scene is None:
@@ -275,12 +319,15 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
             pointer=refusal.where)
         findings = sort_findings(findings + config.apply([note]))
         return FileResult(str(path), _status(findings, options.strict), None, findings, animations=labels)
-    findings += scene_findings(scene, config, options.resample.fps)
+    findings += scene_findings(scene, config, fps)
+    if options.resample is None:  # no target rate: the rules are the whole check
+        findings = sort_findings(findings)
+        return FileResult(str(path), _status(findings, options.strict), None, findings, animations=labels)
     try:
         new, _ = resample(scene, options.resample, summary=False)
         # check thresholds angles and shell distances; the skinned-vertex figure (the costliest
         # measurement, per vertex) belongs to compare and resample --report.
-        report = measure(scene, new, shell_distance=options.shell_distance, fps=options.resample.fps,
+        report = measure(scene, new, shell_distance=options.shell_distance, fps=fps,
                          method=options.resample.method, skinned=False)
     except InputError as exc:
         return FileResult(str(path), "error", str(exc), sort_findings(findings), animations=labels)

@@ -245,7 +245,9 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
     keys = plot_keys_check(ranking, plot_top)
     anchors = {k[:3]: f"plot-{n}" for n, k in enumerate(keys, 1)}
     opts = ""
-    if options is not None:
+    if options is not None and options.resample is None:
+        opts = "rules only (no --fps: nothing resampled)" + (" --strict" if options.strict else "")
+    elif options is not None:
         opts = (f"--fps {options.resample.fps:g} --method {options.resample.method} --max-angle "
                 f"{'off' if options.max_angle_deg is None else format(options.max_angle_deg, 'g')}"
                 + (f" --max-distance {options.max_distance:g}" if options.max_distance is not None else "")

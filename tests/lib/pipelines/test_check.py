@@ -27,6 +27,8 @@ from tweenkit.pipelines.check import (
 from tweenkit.pipelines.config import load_defaults
 
 INVALID = CORPUS / "invalid"
+#: A check given a target rate: it resamples and measures (a bare check only applies the rules).
+MEASURED = CheckOptions(ResampleOptions(fps=30, method="slerp"))
 
 
 def animation_code(code: str, pointer: str) -> bool:
@@ -46,8 +48,16 @@ def non_unit(tmp_path, name="n.gltf"):
 
 
 def test_valid_file_passes(tmp_path):
-    r = check_file(rotation_file(tmp_path))
+    r = check_file(rotation_file(tmp_path), MEASURED)
     assert r.status == "passed" and r.findings == [] and r.channels
+
+
+def test_without_a_rate_only_the_rules_run(tmp_path):
+    # A bare check (no rate) judges the data; it measures no resample nobody asked for.
+    r = check_file(rotation_file(tmp_path))
+    assert r.status == "passed" and r.channels == [] and r.summary == {}
+    assert CHECK_DEFAULTS.resample is None and CHECK_DEFAULTS.validated().max_angle_deg is None
+    assert MEASURED.validated().max_angle_deg == 1.0  # a rate without a limit: the 1° default
 
 
 def test_spec_errors_fail_with_findings_even_when_the_reader_refuses(tmp_path):
@@ -63,7 +73,7 @@ def test_spec_errors_fail_with_findings_even_when_the_reader_refuses(tmp_path):
 
 
 def test_spec_errors_on_a_readable_file_still_measure(tmp_path):
-    r = check_file(non_unit(tmp_path))
+    r = check_file(non_unit(tmp_path), MEASURED)
     assert r.status == "failed" and r.channels and r.summary
     assert r.findings[0].code == "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION"
 
