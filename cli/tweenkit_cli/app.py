@@ -189,12 +189,11 @@ def _resample(inputs, output, fps, method, euler_order, animation, in_place, rep
         emit(report_json(done.report.to_dict()), report)
     resample_summary(input, target, done.summary, done.written)
     if done.reduced is not None:
-        from .reduce_cmd import summary_lines
+        from .reduce_cmd import summary_lines, verdict
         from .render import messages
 
         messages(summary_lines(input, target, done.reduced, list(done.reduced.notes), verbose))
-        if not done.reduced.bound_met:
-            return exits.FINDINGS
+        return verdict(input, target, done.reduced, verbose)
     return exits.OK
 
 
@@ -263,7 +262,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     from tweenkit.report.escape import terminal
 
-    from .render import error, one_line, set_quiet
+    from .render import error, one_line, reason, set_quiet
 
     set_quiet(False)  # --quiet lasts one run (tests call main() again in one process)
     inputs(reset=True)  # so do the inputs an out-of-memory names
@@ -318,7 +317,12 @@ def main(argv: Optional[List[str]] = None) -> int:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    return rv if isinstance(rv, int) else exits.OK
+    if isinstance(rv, int) and rv == exits.FINDINGS:
+        # after the command's own output, and never silenced by --quiet; a command that returned
+        # a bare 1 (a bug: tests/cli/test_cli_exits.py) still leaves a line
+        why = rv.reason if isinstance(rv, exits.Verdict) else "failed (the report says why)"
+        reason(why, prefix=f"tweenkit {args[0]}" if args[0] in COMMANDS else "tweenkit")
+    return int(rv) if isinstance(rv, int) else exits.OK
 
 
 #: Environment variables an option may set for one run of :func:`main`.

@@ -92,4 +92,10 @@ def gimbal(
     if done.page is not None:
         messages([f"gimbal: wrote {html}"])
     finished_line("gimbal", len(files), runner.stats, bars.enabled)
-    return exits.USAGE if done.errors else exits.FINDINGS if done.flagged else exits.OK
+    if done.errors:
+        return exits.USAGE  # each error line above says why
+    flagged = [r.path for r in done.results if any(f.flagged for f in r.findings or [])]
+    if flagged:
+        return exits.failed(f"{len(flagged)} file(s) have channels within --margin {options.margin_deg:g}° of "
+                            f"gimbal lock: {exits.listed(flagged)}")
+    return exits.OK

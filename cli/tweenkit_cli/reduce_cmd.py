@@ -8,9 +8,10 @@ bound could not be met (the file is still written, keeping every key where
 it was needed), 2 for usage errors and bad input (raised, mapped in
 ``app.main``).
 
-Messages go to stderr: the overall line, notes, and a warning naming the
-worst channels that missed their bound; ``--verbose`` adds one line per
-channel (keys before and after, the achieved error); ``--quiet`` none.
+Messages go to stderr: the overall line and notes; ``--verbose`` adds one line per
+channel (keys before and after, the achieved error); ``--quiet`` none. A missed
+bound (exit 1) always leaves one line naming the worst channels that missed it,
+``--quiet`` or not.
 ``--report`` writes the summary as JSON (format in cli/README.md).
 """
 from __future__ import annotations
@@ -96,15 +97,28 @@ def summary_lines(src: Path, dst: Path, summary, notes, verbose: bool = False) -
                  f"{d['keys_out']} keys out ({pct:.1f}%); max error {', '.join(achieved) or '-'} "
                  f"(bounds: {', '.join(b for b in bounds if b)})")
     lines += [f"note: {n}" for n in notes]
+    return lines
+
+
+def missed(src: Path, dst: Path, summary, verbose: bool = False) -> str | None:
+    """Why a reduction exits 1, one line naming the worst channels that missed their bound (the
+    command returns it as :func:`tweenkit_cli.exits.failed`, which ``--quiet`` never silences);
+    None when every bound was met."""
     bad = sorted((c for c in summary.channels if not c.within_bound),
                  key=lambda c: -((c.max_error / c.bound) if c.bound else c.max_error))
-    if bad:
-        named = ", ".join(f"{c.animation} / {c.node} {c.path} {_err(c.path, c.max_error)} at {c.error_time:g} s"
-                          for c in bad[:MISSED_SHOWN])
-        more = f", and {len(bad) - MISSED_SHOWN} more" if len(bad) > MISSED_SHOWN else ""
-        lines.append(f"warning: {len(bad)} channel(s) could not meet the bound even keeping every key there, "
-                     f"worst first: {named}{more}" + ("" if verbose else " (--verbose lists every channel)"))
-    return lines
+    if not bad:
+        return None
+    named = ", ".join(f"{c.animation} / {c.node} {c.path} {_err(c.path, c.max_error)} at {c.error_time:g} s"
+                      for c in bad[:MISSED_SHOWN])
+    more = f", and {len(bad) - MISSED_SHOWN} more" if len(bad) > MISSED_SHOWN else ""
+    return (f"{src} -> {dst}: {len(bad)} channel(s) could not meet the bound even keeping every key there, "
+            f"worst first: {named}{more}" + ("" if verbose else " (--verbose lists every channel)"))
+
+
+def verdict(src: Path, dst: Path, summary, verbose: bool = False) -> int:
+    """The exit code of a reduction (``reduce``, ``resample --reduce``): 0, or 1 with :func:`missed`."""
+    why = missed(src, dst, summary, verbose)
+    return exits.OK if why is None else exits.failed(why)
 
 
 def reduce(
@@ -153,4 +167,4 @@ def reduce(
     if report is not None:
         emit(json.dumps(done.to_dict(), indent=2), report)
     messages(summary_lines(input, target, done.summary, done.notes, verbose))
-    return exits.OK if done.summary.bound_met else exits.FINDINGS
+    return verdict(input, target, done.summary, verbose)

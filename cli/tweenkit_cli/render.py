@@ -45,6 +45,13 @@ def error(text, prefix: str = "tweenkit") -> None:
     print(f"{prefix}: error: {one_line(terminal(as_flags(text)))}", file=sys.stderr)
 
 
+def reason(text, prefix: str = "tweenkit") -> None:
+    """Why a command exits 1 (or a batch 2): ``tweenkit check: …`` on one line of stderr,
+    never silenced by ``--quiet`` (:func:`tweenkit_cli.app.main` prints each
+    :class:`tweenkit_cli.exits.Verdict`'s)."""
+    print(f"{prefix}: {one_line(terminal(as_flags(text)))}", file=sys.stderr)
+
+
 def emit(text: str, output: Path | None) -> None:
     """Write a report to ``output`` atomically, or to stdout. Each report's renderer escapes
     names for its own format; on stdout, the terminal's escaping is applied too (a no-op on

@@ -214,7 +214,11 @@ def _compare(reference, candidate, format, output, options, html, plot_top, quie
     emit(REPORT_FORMATS[format.value](data), output)
     messages([f"note: {n}" for n in done.notes])
     s = data["summary"]
-    return exits.FINDINGS if options.exceeded(s) or s.get("unmatched") else exits.OK  # unmatched: a finding
+    why = [f"{name.replace('_deg', '').replace('_', ' ')} {value:.4g}{'°' if name.endswith('_deg') else ''} exceeds "
+           f"`{field}` {limit:g}{'°' if field.endswith('_deg') else ''}" for name, value, field, limit in options.over(s)]
+    if s.get("unmatched"):  # a finding too: a channel that could not be measured
+        why.append(f"{s['unmatched']} channel(s) have no counterpart (--ignore-unmatched NODE allows them)")
+    return exits.failed(f"{candidate} against {reference}: {'; '.join(why)}") if why else exits.OK
 
 
 def check(
@@ -278,7 +282,17 @@ def check(
     emit(CHECK_FORMATS[format.value](done.results, done.summary, flagged_rules(describe_rules(opts.rules())),
                                     verbose=verbose), output)
     messages([f"note: {n}" for n in done.notes])
-    return exits.worst(r.status for r in done.results)
+    failed = [f"{r.file} ({exits.listed(_failing_codes(r.findings))})" for r in done.results if r.status == "failed"]
+    return exits.batch([r.status for r in done.results], exits.listed(failed))
+
+
+def _failing_codes(findings) -> list[str]:
+    """The codes that failed a file: its errors, or (``--strict``: no error failed it) its warnings."""
+    for level in ("error", "warning"):
+        codes = [f.code for f in findings if f.severity == level]
+        if codes:
+            return codes
+    return []
 
 
 # resample DIR -o OUTDIR ------------------------------------------------------------------------
@@ -342,16 +356,14 @@ def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False
     with progress_bars(quiet, items=planned) as bars:
         results = run_tree(inputs, output, job, suffix=suffix, jobs=jobs, scheduler=dask_scheduler,
                            progress=bars.task("resample"), stats=stats)
-    bad = missed = 0
+    bad, missed = 0, []
     for r in results:
         if r.status != "ok":
             bad += 1
             error(r.message)
             continue
         if r.bound_met is False:
-            missed += 1
-            messages([f"warning: {r.input}: the reduction did not meet --max-angle {reduce_options.max_angle_deg:g}° "
-                      "on every channel (see `tweenkit reduce`)"])
+            missed.append(str(r.input))
         reduced = "" if r.reduced_keys is None else f", reduced to {r.reduced_keys} keys"
         messages([f"{r.input} -> {r.output}: {r.animations} animation(s), {r.channels} channel(s) at "
                   f"{r.fps:g} fps (--method {r.method}), {r.keys_in} keys in, {r.keys_out} keys out{reduced}",
@@ -359,4 +371,9 @@ def resample_tree(inputs, output: Optional[Path], job, *, in_place: bool = False
     messages([f"resample: {len(results) - bad} of {len(results)} file(s) written below {output}"
               + (f", {bad} error(s)" if bad else "")
               + (f" in {stats.elapsed:.1f} s {stats.where}" if bars.enabled else "")])
-    return exits.USAGE if bad else (exits.FINDINGS if missed else exits.OK)
+    if bad:
+        return exits.USAGE  # each bad file's error line says why
+    if missed:
+        return exits.failed(f"the reduction did not meet --max-angle {reduce_options.max_angle_deg:g}° on "
+                            f"every channel of {len(missed)} file(s): {exits.listed(missed)} (see `tweenkit reduce`)")
+    return exits.OK

@@ -55,7 +55,8 @@ def folder(tmp_path):
 
 def test_gimbal_demo_json(capsys):
     code, rep, err = run_json(capsys, DEMO)
-    assert code == 1 and err == ""
+    assert code == 1 and err.startswith("tweenkit gimbal: 1 file(s) have channels within --margin 10° of gimbal lock: ")
+    assert err.count("\n") == 1  # the reason of exit 1, even with --format json
     (entry,) = rep["files"]
     assert list(entry) == ["file", "channels"] and entry["file"] == str(DEMO)
     (ch,) = entry["channels"]
@@ -134,7 +135,7 @@ def test_csv_parses_with_the_issue_columns(capsys, folder):
 
 def test_text_lists_flagged_first_worst_first_with_a_suggestion(capsys, folder):
     code, out, err = run(capsys, folder)
-    assert code == 1 and err == ""
+    assert code == 1 and err.startswith("tweenkit gimbal: 3 file(s) have") and err.count("\n") == 1
     flagged, _, rest = out.partition("not flagged")
     assert "flagged, worst first" in flagged
     # Worst first: the turret reaches lock exactly (0.00), gimbal_demo 0.13, flip_demo 0.15 degrees.
@@ -148,7 +149,7 @@ def test_text_lists_flagged_first_worst_first_with_a_suggestion(capsys, folder):
 def test_output_file(tmp_path, capsys):
     target = tmp_path / "report.json"
     code, out, err = run(capsys, DEMO, "--format", "json", "-o", target)
-    assert code == 1 and out == "" and err == ""
+    assert code == 1 and out == "" and err.startswith("tweenkit gimbal: ") and err.count("\n") == 1
     assert json.loads(target.read_text())["files"][0]["channels"][0]["flagged"]
 
 

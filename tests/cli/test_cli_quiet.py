@@ -27,7 +27,10 @@ def test_quiet_leaves_only_errors_on_stderr(capsys, tmp_path, command):
     if name in ("resample", "reduce", "convert"):
         assert "note: repaired 2 animation accessors with byteStride" in err
     quiet_code, quiet_out, quiet_err = run_cli(capsys, name, *args, "--quiet")
-    assert (quiet_code, quiet_out, quiet_err) == (code, out, "")
+    # --quiet silences notes and progress, never the reason of a failure (its last line)
+    reason = err.splitlines()[-1] + "\n" if code else ""
+    assert reason.startswith(f"tweenkit {name}: ") or not code
+    assert (quiet_code, quiet_out, quiet_err) == (code, out, reason)
     bad = tmp_path / "bad.gltf"
     bad.write_text("{")
     if name in ("inspect", "check", "gimbal"):  # errors still reach stderr

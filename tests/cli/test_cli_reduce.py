@@ -108,7 +108,7 @@ def test_bound_below_float32_keeps_channels_unchanged(tmp_path, capsys):
 def test_unmet_bounds_are_reported(capsys):
     # Only a reduction against another curve (resample --reduce) can miss: say so.
     from tweenkit.operations.reduce import ReduceOptions, reduce_scene
-    from tweenkit_cli.reduce_cmd import summary_lines
+    from tweenkit_cli.reduce_cmd import missed, summary_lines
 
     src = tk.load(TANK)
     coarse, _ = tk.resample(src, tk.ResampleOptions(fps=3))
@@ -116,11 +116,12 @@ def test_unmet_bounds_are_reported(capsys):
     assert not summary.bound_met
     lines = summary_lines(TANK, Path("x.glb"), summary, [], verbose=True)
     assert any(line.endswith("[bound not met]") for line in lines)
-    assert lines[-1].startswith("warning: ") and "could not meet the bound" in lines[-1]
     short = summary_lines(TANK, Path("x.glb"), summary, [])
-    assert len(short) == 2 and short[0] == lines[-2]  # the overall line, then the warning
-    assert "worst first: " in short[-1] and short[-1].endswith(" more (--verbose lists every channel)")
-    assert short[-1].count(" at ") == 3  # MISSED_SHOWN channels named
+    assert len(short) == 1 and short[0] == lines[-1]  # the overall line; the reason is the exit's own line
+    why = missed(TANK, Path("x.glb"), summary)
+    assert "could not meet the bound" in why and "worst first: " in why
+    assert why.endswith(" more (--verbose lists every channel)")
+    assert why.count(" at ") == 3  # MISSED_SHOWN channels named
 
 
 @pytest.mark.parametrize("args,text", [

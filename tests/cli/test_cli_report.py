@@ -208,7 +208,7 @@ def test_check_max_weight_threshold_finding(morph1, tmp_path, capsys, monkeypatc
     code, out, _ = run(capsys, "check", src, "--fps", "1", "--max-weight", "0.5", "--format", "json")
     (f,) = [f for f in json.loads(out)["files"][0]["findings"] if f["severity"] == "error"]
     assert code == 1 and f["code"] == "TWEENKIT_MAX_WEIGHT_EXCEEDED"
-    assert f["message"].endswith("morph / blob weights: 1 (morph target 1) at 0.5 s exceeds --max-weight 0.5")
+    assert f["message"].endswith("morph / blob weights: 1 (morph target 1) at 0.5 s exceeds --max-weight 0.5 (resampled to 1 fps, slerp)")
     assert (f["animation"], f["node"], f["time"]) == ("morph", "blob", 0.5)
     code, text, _ = run(capsys, "check", src, "--fps", "1", "--max-weight", "0.5")
     assert code == 1 and "max angle -, max distance 0, max weight error 1," in text

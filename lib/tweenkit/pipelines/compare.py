@@ -55,13 +55,17 @@ class CompareOptions(Options):
     }
 
     def exceeded(self, summary: dict) -> bool:
-        """Whether a figure of a report's ``summary`` is over its limit: ``max_angle_deg``,
-        ``max_distance``, ``max_weight_error`` (the report's names); a figure nothing measured
+        """Whether a figure of a report's ``summary`` is over its limit (:meth:`over`)."""
+        return bool(self.over(summary))
+
+    def over(self, summary: dict) -> list[tuple[str, float, str, float]]:
+        """The figures of a report's ``summary`` over their limits, as ``(figure, value, field,
+        limit)``: ``max_angle_deg``, ``max_distance``, ``max_weight_error`` (the report's names)
+        against ``max_angle_deg``, ``max_distance``, ``max_weight``; a figure nothing measured
         (None) is over no limit."""
-        limits = {"max_angle_deg": self.max_angle_deg, "max_distance": self.max_distance,
-                  "max_weight_error": self.max_weight}
-        return any(limit is not None and summary.get(name) is not None and summary[name] > limit
-                   for name, limit in limits.items())
+        limits = {"max_angle_deg": "max_angle_deg", "max_distance": "max_distance", "max_weight_error": "max_weight"}
+        return [(name, summary[name], f, getattr(self, f)) for name, f in limits.items()
+                if getattr(self, f) is not None and summary.get(name) is not None and summary[name] > getattr(self, f)]
 
 
 COMPARE_DEFAULTS = CompareOptions()
