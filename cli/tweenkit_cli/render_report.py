@@ -184,14 +184,20 @@ def _xml(parent, tag: str, text: str | None = None, **attributes) -> ET.Element:
     return el
 
 
+def _finding_line(f) -> str:
+    """A finding in JUnit's text: ``[severity] CODE: message``."""
+    return f"[{f.severity}] {f.code}: {f.message}"
+
+
 def check_junit(results, summary, rules=None, verbose=False) -> str:
     """JUnit XML: one testcase per file and animation; failures name channel, figure and threshold."""
     suite = ET.Element("testsuite", name="tweenkit check")
     cases = failures = errors = 0
     for r in results:
-        if r.status == "error":
+        if r.status == "error":  # the findings found before the reader gave up are part of the error
             case = _xml(suite, "testcase", classname=r.file, name="(file)")
-            _xml(case, "error", r.error, message=r.error or "unreadable", type="InputError")
+            _xml(case, "error", "\n".join([r.error or "unreadable"] + [_finding_line(f) for f in r.findings]),
+                 message=r.error or "unreadable", type="InputError")
             cases += 1
             errors += 1
             continue
@@ -207,11 +213,11 @@ def check_junit(results, summary, rules=None, verbose=False) -> str:
             bad = [f for f in found if f.severity == "error" or (r.status == "failed" and f.severity == "warning")]
             if bad:
                 failures += 1
-                _xml(case, "failure", "\n".join(f"[{f.severity}] {f.code}: {f.message}" for f in bad),
+                _xml(case, "failure", "\n".join(map(_finding_line, bad)),
                      message=bad[0].message, type=bad[0].code)
             others = [f for f in found if f not in bad]
             if others:
-                _xml(case, "system-out", "\n".join(f"[{f.severity}] {f.code}: {f.message}" for f in others))
+                _xml(case, "system-out", "\n".join(map(_finding_line, others)))
     suite.set("tests", str(cases))
     suite.set("failures", str(failures))
     suite.set("errors", str(errors))
@@ -227,15 +233,16 @@ def check_text(results, summary, rules=None, verbose=False) -> str:
     mark = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}
     hidden = 0
     for r in results:
-        if r.status == "error":
+        if r.status == "error":  # then the findings found before the reader gave up, as every format
             con.print(f"{mark[r.status]:5} {r.error}")
-            continue
-        infos = sum(f.severity == "info" for f in r.findings)
-        count = f"{len(r.findings)} finding(s)" + (f", {infos} info" if infos else "")
-        weight = r.summary.get("max_weight_error")
-        con.print(f"{mark[r.status]:5} {r.file}: max angle {_deg(r.summary.get('max_angle_deg'))}, "
-                  f"max distance {_fmt(r.summary.get('max_distance'))}, "
-                  + (f"max weight error {_fmt(weight)}, " if weight is not None else "") + count)
+        else:
+            infos = sum(f.severity == "info" for f in r.findings)
+            count = f"{len(r.findings)} finding(s)" + (f", {infos} info" if infos else "")
+            weight = r.summary.get("max_weight_error")
+            con.print(f"{mark[r.status]:5} {r.file}: " + (
+                      f"max angle {_deg(r.summary.get('max_angle_deg'))}, "
+                      f"max distance {_fmt(r.summary.get('max_distance'))}, " if r.summary else "not measured, ")
+                      + (f"max weight error {_fmt(weight)}, " if weight is not None else "") + count)
         for f in sorted(r.findings, key=lambda f: ("error", "warning", "info").index(f.severity)):
             if f.severity == "info" and not verbose:
                 hidden += 1
