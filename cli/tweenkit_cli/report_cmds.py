@@ -223,16 +223,17 @@ def _compare(reference, candidate, format, output, options, html, plot_top, quie
 
 def check(
     inputs: List[Path] = typer.Argument(..., help="Files, folders (recursive) or glob patterns.", show_default=False),
-    fps: Optional[float] = typer.Option(None, "--fps", help="Resample at this rate (default 30)."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Resample at this rate and measure the error (default: no resample, only the data rules)."),
     method: Optional[Method] = typer.Option(None, "--method", case_sensitive=False,
-                                            help="Resampling method (default slerp)."),
+                                            help="Resampling method with --fps (default slerp)."),
     max_angle: Optional[float] = typer.Option(None, "--max-angle",
-                                              help="Fail above this angle error (degrees, default 1)."),
+                                              help="Fail above this angle error (degrees; needs --fps, which defaults it to 1)."),
     max_distance: Optional[float] = typer.Option(None, "--max-distance",
-                                                 help="Fail above this world-space error (scene units)."),
+                                                 help="Fail above this world-space error (scene units; needs --fps)."),
     max_weight: Optional[float] = typer.Option(None, "--max-weight",
-                                               help="Fail above this morph-target weight error (absolute)."),
-    shell_distance: Optional[float] = typer.Option(None, "--shell-distance", help="Virtual-vertex distance."),
+                                               help="Fail above this morph-target weight error (absolute; needs --fps)."),
+    shell_distance: Optional[float] = typer.Option(None, "--shell-distance",
+                                                   help="Virtual-vertex distance (needs --fps)."),
     strict: Optional[bool] = typer.Option(None, "--strict/--no-strict", help="Fail on warnings too."),
     format: CheckFormat = typer.Option(CheckFormat.text, "--format", case_sensitive=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the result here instead of stdout."),
@@ -252,7 +253,8 @@ def check(
     uri_root: Optional[Path] = uri_root_option(),
     max_samples: Optional[int] = max_samples_option(),
 ):
-    """Resample in memory, measure the error and apply the animation rules; exit 1 on failures (CI)."""
+    """Apply the animation rules and, with --fps, measure the error of resampling at that rate; exit 1 on
+    failures (CI)."""
     from tweenkit.parallel.batch import Runner
     from tweenkit.pipelines.check import check_batch, options_from
     from tweenkit.pipelines.config import load_defaults
