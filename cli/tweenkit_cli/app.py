@@ -319,7 +319,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 os.environ[k] = v
     if isinstance(rv, int) and rv == exits.FINDINGS:
         # after the command's own output, and never silenced by --quiet; a command that returned
-        # a bare 1 (a bug: tests/cli/test_cli_exits.py) still leaves a line
+        # a bare 1 (a bug) still leaves a line
         why = rv.reason if isinstance(rv, exits.Verdict) else "failed (the report says why)"
         reason(why, prefix=f"tweenkit {args[0]}" if args[0] in COMMANDS else "tweenkit")
     return int(rv) if isinstance(rv, int) else exits.OK
