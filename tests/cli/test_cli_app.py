@@ -199,7 +199,7 @@ def test_friction_a_new_user_met(capsys, tmp_path):
     assert code == 0 and out.is_file(), err
     code, _, err = run(capsys, "resample", TANK, "-o", tmp_path / "y.glb", "--animation", "7")
     assert code == 2 and "by index: 0: 'aim'" in err and not (tmp_path / "y.glb").exists()
-    for cmd in (("check", TANK), ("compare", TANK, TANK)):
+    for cmd in (("check", TANK, "--fps", "30"), ("compare", TANK, TANK)):
         for flag, value in (("--max-angle", "-1"), ("--max-angle", "180.5"), ("--max-distance", "nan")):
             code, out_text, err = run(capsys, *cmd, flag, value)
             assert code == 2 and err.startswith(f"tweenkit: error: {flag} must be") and out_text == "", (cmd, err)

@@ -58,7 +58,7 @@ def test_the_long_clip_is_refused_with_one_line(name, long_clip, tmp_path):
 
 def test_check_reports_the_refusal_as_the_file_s_error(long_clip):
     """``check`` reports a bad file in its report (stdout) and on stderr, as for any unreadable input."""
-    p = tweenkit("check", long_clip)
+    p = tweenkit("check", long_clip, "--fps", "30")
     assert p.returncode == 2 and p.stderr.startswith("tweenkit: error: ") and p.stderr.count("\n") == 1
     lines = [line for line in p.stdout.splitlines() if line.startswith("ERROR")]
     assert len(lines) == 1 and str(long_clip) in lines[0] and "over the limit" in lines[0]
@@ -91,7 +91,7 @@ def test_raising_the_limit_lets_a_long_clip_through(capsys, tmp_path, monkeypatc
     assert code == 0, err
     monkeypatch.setenv("TWEENKIT_MAX_SAMPLES", "20000000")
     code, out, err = run_cli(capsys, "gimbal", g)
-    assert code == 1 and err == "" and "flagged" in out  # 0 -> 90 degrees about Y: XYZ locks
+    assert code == 1 and err.startswith("tweenkit gimbal: 1 file(s)") and "flagged" in out  # 0 -> 90 degrees about Y: XYZ locks
     code, out, err = run_cli(capsys, "check", g, "--fps", "1")
     assert code == 0, out
 
@@ -102,4 +102,4 @@ def test_the_limit_reaches_worker_processes(capsys, tmp_path):
     code, out, err = run_cli(capsys, "gimbal", a, b, "--jobs", "2", "--max-samples", "1000000")
     assert code == 2 and err.count("over the limit") == 1 and str(a) in err
     code, out, err = run_cli(capsys, "gimbal", a, b, "--jobs", "2", "--max-samples", "20000000")
-    assert code == 1 and err == ""  # analysed (and flagged: 0 -> 90 degrees about Y locks XYZ)
+    assert code == 1 and err.startswith("tweenkit gimbal: 2 file(s)")  # analysed (and flagged: 0 -> 90 degrees about Y locks XYZ)

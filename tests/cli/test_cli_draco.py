@@ -51,11 +51,11 @@ def test_without_dracopy_compare_gives_one_note(capsys, tmp_path, monkeypatch):
 def test_without_dracopy_check_adds_the_files_up_in_one_note(capsys, tmp_path, monkeypatch):
     files = [draco_box(tmp_path / f"box{i}.glb") for i in range(3)]
     monkeypatch.setitem(sys.modules, "DracoPy", None)
-    code, _, err = run_cli(capsys, "check", *files)
+    code, _, err = run_cli(capsys, "check", *files, "--fps", "30")
     assert code == 0
     assert _notes(err) == ["note: 3 Draco meshes in 3 files measured from their POSITION min/max, not their "
                            "vertices (pip install 'tweenkit[draco]' decodes them)"]
-    assert not _notes(run_cli(capsys, "check", *files, "--quiet")[2])
+    assert not _notes(run_cli(capsys, "check", *files, "--fps", "30", "--quiet")[2])
 
 
 def test_without_dracopy_resample_report_and_reduce_note_it(capsys, tmp_path, monkeypatch):
@@ -84,7 +84,7 @@ def test_corrupt_draco_bytes_are_one_error_line(capsys, tmp_path, args):
 def test_check_reports_corrupt_draco_bytes_as_an_error(capsys, tmp_path):
     good = draco_box(tmp_path / "box.glb")
     bad = with_view_bytes(good, tmp_path / "bad.glb")
-    code, out, _ = run_cli(capsys, "check", good, bad)
+    code, out, _ = run_cli(capsys, "check", good, bad, "--fps", "30")
     assert code == 2 and f"{POINTER}: Draco cannot decode" in out
 
 

@@ -67,7 +67,7 @@ def _markdown_ok(text: str):
 
 def test_check_every_format(capsys, files):
     folder, ref, _, _, broken = files
-    args = ["check", ref, broken, "--max-angle", "0.0001"]
+    args = ["check", ref, broken, "--fps", "30", "--max-angle", "0.0001"]
     seen = {}
     for fmt in ("text", "json", "junit", "sarif", "github"):
         out, err, _ = _run(capsys, folder, *args, "--format", fmt, codes=(2,))

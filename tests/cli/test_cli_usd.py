@@ -83,11 +83,11 @@ def test_check_and_compare_usd(tmp_path, capsys):
     src = tmp_path / "spin.usda"
     spin_stage(src)
     # slerp cannot represent a 360° step between two samples: the check says so (exit 1).
-    code, stdout, _ = run(capsys, "check", src, "--method", "slerp", "--format", "json")
+    code, stdout, _ = run(capsys, "check", src, "--fps", "30", "--method", "slerp", "--format", "json")
     assert code == 1
     finding = json.loads(stdout)["files"][0]["findings"]
     assert any(f["code"] == "TWEENKIT_MAX_ANGLE_EXCEEDED" for f in finding)
-    code, stdout, _ = run(capsys, "check", src, "--method", "auto", "--format", "json")
+    code, stdout, _ = run(capsys, "check", src, "--fps", "30", "--method", "auto", "--format", "json")
     assert code == 0, stdout
     out = tmp_path / "o.usda"
     assert run(capsys, "resample", src, "-o", out)[0] == 0

@@ -43,7 +43,7 @@ def _oom_batch(folder: Path) -> list:
     rotation_gltf(src / "a_huge.gltf", 500_000.0, 9 << 20)   # largest: started first
     for name in "bcde":
         rotation_gltf(src / f"{name}_ok.gltf", 2.0, 2 << 20)
-    return ["check", "in", "--jobs", "2", "--format", "json"]
+    return ["check", "in", "--fps", "30", "--jobs", "2", "--format", "json"]
 
 
 def _oom_checked(folder: Path, proc) -> None:

@@ -56,9 +56,9 @@ def _markdown_columns(folder, proc):
 
 CASES = [
     Case("names-inspect-rich-markup", lambda f: ["inspect", _one(f).name], 0, check=_markup_kept),
-    Case("names-check-junit-parses", lambda f: ["check", _one(f).name, "--max-angle", "0.0001", "--format",
+    Case("names-check-junit-parses", lambda f: ["check", _one(f).name, "--fps", "30", "--max-angle", "0.0001", "--format",
                                                 "junit", "-o", "r.xml"], 1, check=_junit_parses),
-    Case("names-check-github-one-command", lambda f: ["check", _one(f).name, "--max-angle", "0.0001",
+    Case("names-check-github-one-command", lambda f: ["check", _one(f).name, "--fps", "30", "--max-angle", "0.0001",
                                                       "--format", "github"], 1,
          check=_github_one_command_per_line),
     Case("names-gimbal-text-escapes", lambda f: ["gimbal", _one(f).name], 1, check=_says_shown),

@@ -2,6 +2,8 @@
 the resample summary as data."""
 from __future__ import annotations
 
+from functools import partial
+
 from dataclasses import fields
 
 import pytest
@@ -17,13 +19,15 @@ OPTIONS = [tk.ResampleOptions, tk.ReduceOptions, tk.CheckOptions, tk.CompareOpti
 
 @pytest.mark.parametrize("cls", OPTIONS, ids=lambda c: c.__name__)
 def test_every_field_has_its_check_and_the_defaults_pass_it(cls):
-    nested = {f.name for f in fields(cls) if hasattr(f.default, "validated")}
+    nested = {f.name for f in fields(cls) if hasattr(f.default, "validated") or f.name == "resample"}
     assert set(cls.CHECKS) | nested == {f.name for f in fields(cls)}
     assert cls().validated() == cls().validated().validated()
 
 
 @pytest.mark.parametrize("cls", [tk.ReduceOptions, tk.CheckOptions, tk.CompareOptions], ids=lambda c: c.__name__)
 def test_max_angle_is_degrees_up_to_180_everywhere(cls):
+    if cls is tk.CheckOptions:  # check's thresholds judge a resample: they need its rate
+        cls = partial(cls, tk.ResampleOptions(fps=30))
     assert cls(max_angle_deg=180).validated().max_angle_deg == 180.0
     with pytest.raises(BadValue, match=r"^`max_angle_deg` must be at most 180 degrees, got 180.5$"):
         cls(max_angle_deg=180.5).validated()
