@@ -203,7 +203,7 @@ def test_a_vertex_count_other_than_the_accessors_is_measured_decoded_with_one_no
     assert scene.document.draco_recounted == [(f"{path}: {PRIM}", 8, said)]
     notes = geometry_notes(scene)
     assert len(notes) == 1 and f"{PRIM} decodes 8 vertices, its accessors say {said}" in notes[0]
-    code, _, err = run_cli(capsys, "check", path)
+    code, _, err = run_cli(capsys, "check", path, "--fps", "30")  # measured: the vertices are decoded
     assert code in (0, 1) and err.count("Draco primitive(s) decode a vertex count") == 1, err
     code, _, err = run_cli(capsys, "convert", path, tmp_path / "box.usda")
     assert code == 0 and err.count("Draco primitive(s) decode a vertex count") == 1, err

@@ -10,7 +10,7 @@ from collections import Counter
 import numpy as np
 import pytest
 from draco_files import EXT, draco_views, required
-from helpers import CORPUS, require, run_validator, require_module
+from helpers import CORPUS, require, require_module, run_validator
 
 import tweenkit as tk
 from tweenkit import extras
@@ -144,7 +144,7 @@ def test_decoded_weights_are_written_out_summing_to_1(tmp_path, dracopy, validat
     """RiggedFigure's Draco weights decode up to 2.4e-4 off a sum of 1 (quantized); written out
     decoded by convert they are renormalized, so the round trip back to glTF has no
     ACCESSOR_WEIGHTS_NON_NORMALIZED (it had 54)."""
-    pytest.importorskip("pxr")
+    require_module("pxr")
     from pxr import Usd, UsdSkel
 
     from tweenkit.pipelines.convert import convert
