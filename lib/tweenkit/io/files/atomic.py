@@ -95,6 +95,12 @@ def note_read(path, fd: int | None = None) -> None:
         tx = tx._parent
 
 
+def _twice(target: Path, other: Path) -> UsageError:
+    """The refusal of an output that another output of the same command already names."""
+    return UsageError(f"{target}: two outputs of this command name the same file"
+                      + ("" if str(other) == str(target) else f" ({other})"))
+
+
 class Transaction:
     """Files staged under temporary names, renamed into place together by :meth:`commit`."""
 
@@ -116,27 +122,23 @@ class Transaction:
             yield tx
             tx = tx._parent
 
-    def _guard(self, target: Path, sources, replace) -> None:
+    def _guard(self, target: Path, sources: dict, replace: set, hint: bool) -> None:
         """Refuse ``target`` when it is a file the command reads or another output's file
-        (the module docstring); ``sources`` are the files of the document being written
-        (its own file first), of which those in ``replace`` may be replaced (None: the
-        writer never replaces an input, so the message offers no ``overwrite_inputs``)."""
+        (the module docstring). ``sources``: the identities of the files of the document
+        being written, to their paths (its own file first); ``replace``: the identities of
+        those it may replace; ``hint``: whether the writer honours ``overwrite_inputs``."""
         key = os.path.realpath(target)
         ident = _identity(target)
         for tx in self._chain():
             other = tx._named.get(key) or (tx._named_ids.get(ident) if ident is not None else None)
             if other is not None:
-                raise UsageError(f"{target}: two outputs of this command name the same file"
-                                 + ("" if str(other) == str(target) else f" ({other})"))
-        if ident is None:
+                raise _twice(target, other)
+        if ident is None or ident in replace:
             return
-        if ident in {_identity(r) for r in replace or ()}:
-            return
-        sources = [Path(s) for s in sources or ()]
-        for i, src in enumerate(sources):
-            if _identity(src) == ident:
-                hint = "; use `overwrite_inputs` to replace the input" if i == 0 and replace is not None else ""
-                raise UsageError(f"{target}: refusing to overwrite an input file ({src}){hint}")
+        if ident in sources:
+            first = ident == next(iter(sources))
+            raise UsageError(f"{target}: refusing to overwrite an input file ({sources[ident]})"
+                             + ("; use `overwrite_inputs` to replace the input" if first and hint else ""))
         for tx in self._chain():
             if ident in tx._reads:
                 raise UsageError(f"{target}: refusing to overwrite an input file ({tx._reads[ident]}), "
@@ -144,14 +146,21 @@ class Transaction:
 
     def guard(self, targets, sources=(), replace=None) -> None:
         """:meth:`_guard` on each of ``targets`` (files, not streams: a device or a pipe is
-        no file to replace, and never an input), and no two of them the same file."""
+        no file to replace, and never an input), and no two of them the same file.
+        ``sources`` are the files of the document being written (its own file first), of
+        which those in ``replace`` may be replaced (None: the writer never replaces an input,
+        so the message offers no ``overwrite_inputs``); each is looked up once per call."""
+        own: dict = {}
+        for src in sources or ():
+            own.setdefault(_identity(src), Path(src))
+        own.pop(None, None)
+        allowed = {_identity(r) for r in replace or ()} - {None}
         seen: dict[object, Path] = {}
         for target in targets:
-            self._guard(target, sources, replace)
+            self._guard(target, own, allowed, replace is not None)
             for key in (os.path.realpath(target), _identity(target)):
                 if key is not None and key in seen:
-                    raise UsageError(f"{target}: two outputs of this command name the same file"
-                                     + ("" if str(seen[key]) == str(target) else f" ({seen[key]})"))
+                    raise _twice(target, seen[key])
                 if key is not None:
                     seen[key] = target
 
