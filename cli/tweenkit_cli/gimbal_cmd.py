@@ -23,7 +23,7 @@ from .options import force_option, max_samples_option, quiet_option, sample_budg
 from .render import error, messages
 from .report_cmds import (
     batch_inputs,
-    check_html_target,
+    check_output_targets,
     check_plot_top,
     dask_option,
     finished_line,
@@ -74,7 +74,7 @@ def gimbal(
 
     options = given(GimbalOptions, orders=order, margin_deg=margin).validated()
     plot_top = check_plot_top(plot_top)
-    check_html_target(html, output)
+    check_output_targets(html, output)
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     bar_items = max(len(files), 2 if plot is not None or html is not None else 0)  # plots take a while

@@ -64,7 +64,7 @@ def check_plot_top(plot_top: int) -> int:
     return count(plot_top, "--plot-top")
 
 
-def check_html_target(html: Path | None, *outputs: Path | None) -> None:
+def check_output_targets(html: Path | None, *outputs: Path | None) -> None:
     """Fail before the work when the --html folder does not exist, or when --html and the
     command's other ``outputs`` name one file (the output guard, run early: no page is
     announced that will not land)."""
@@ -191,7 +191,7 @@ def compare(
                     max_distance=max_distance, max_weight=max_weight,
                     ignore_unmatched=tuple(ignore_unmatched or ())).validated()
     plot_top = check_plot_top(plot_top)
-    check_html_target(html, output)
+    check_output_targets(html, output)
     with sample_budget(max_samples):
         return _compare(reference, candidate, format, output, options, html, plot_top, quiet, force)
 
@@ -271,7 +271,7 @@ def check(
         "max_distance": max_distance, "max_weight": max_weight, "shell_distance": shell_distance, "strict": strict,
         "ignore": ignore, "only": only, "severity": severity})
     plot_top = check_plot_top(plot_top)
-    check_html_target(html, output)
+    check_output_targets(html, output)
     runner = Runner(jobs, dask_scheduler)
     files, missing = expand(batch_inputs(inputs, dask_scheduler))
     with sample_budget(max_samples), runner, progress_bars(quiet, items=len(files)) as bars:
