@@ -20,34 +20,16 @@ from typing import List, Optional
 
 import typer
 
-from . import exits, usd_cmd
-from .options import (
-    Format,
-    Method,
-    Order,
-    force_option,
-    max_samples_option,
-    output_target,
-    quiet_option,
-    sample_budget,
-    uri_root_option,
-    verbose_option,
-)
-from .report_cmds import (
-    dask_option,
-    is_batch,
-    jobs_option,
-    resample_tree,
-    suffix_option,
-)
+from . import exits
+from .options import Format, quiet_option, uri_root_option
 
 #: Command name -> (module of this package, function), in ``--help`` order. The commands
 #: are plain functions; :func:`build_app` imports and registers them.
 COMMANDS = {
-    "resample": ("app", "resample"),
+    "resample": ("resample_cmd", "resample"),
     "inspect": ("app", "inspect"),
-    "compare": ("report_cmds", "compare"),
-    "check": ("report_cmds", "check"),
+    "compare": ("compare_cmd", "compare"),
+    "check": ("check_cmd", "check"),
     "gimbal": ("gimbal_cmd", "gimbal"),
     "rules": ("rules_cmd", "rules"),
     "reduce": ("reduce_cmd", "reduce"),
@@ -101,102 +83,6 @@ def _root(
     """Resample glTF rotation animations exactly, and report what it cost."""
 
 
-def resample(
-    inputs: List[Path] = typer.Argument(..., metavar="INPUT", show_default=False,
-                                        help="Input .gltf, .glb or .usd/.usda/.usdc/.usdz file; or folders "
-                                             "(recursive), glob patterns or several files, with -o OUTDIR."),
-    output: Optional[Path] = typer.Option(None, "-o", "--output",
-                                          help="Output .glb, .gltf (+ .bin) or .usd*; the extension picks the format."),
-    fps: Optional[float] = typer.Option(None, "--fps", show_default=False,
-                                        help="Target frames per second (default 30)."),
-    method: Optional[Method] = typer.Option(None, "--method", case_sensitive=False, show_default=False,
-                                            help="auto (the default) follows each sampler's own interpolation; "
-                                                 "slerp, lerp and euler shape the in-betweens of LINEAR rotation "
-                                                 "samplers."),
-    euler_order: Optional[Order] = typer.Option(None, "--euler-order", case_sensitive=False, show_default=False,
-                                                help="Euler order for --method euler (XYZ, the default: X first, "
-                                                     "fixed axes)."),
-    animation: Optional[List[str]] = typer.Option(None, "--animation",
-                                                  help="Resample only this animation (name or index); repeatable."),
-    in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
-    report: Optional[Path] = typer.Option(None, "--report",
-                                          help="Also write the error report (JSON) of this resample here."),
-    shell_distance: Optional[float] = typer.Option(None, "--shell-distance",
-                                                   help="Virtual-vertex distance for --report (scene units); "
-                                                        "default: the size of what each node moves."),
-    write_orient: bool = usd_cmd.WRITE_ORIENT,
-    flatten: bool = usd_cmd.FLATTEN,
-    reduce_keys: bool = typer.Option(False, "--reduce",
-                                     help="Then drop redundant frames, keeping the error against the SOURCE "
-                                          "curve within --max-angle (see `tweenkit reduce`)."),
-    max_angle: Optional[float] = typer.Option(None, "--max-angle",
-                                              help="Bound for --reduce, degrees (default 0.05)."),
-    suffix: Optional[str] = suffix_option(),
-    jobs: Optional[int] = jobs_option(),
-    quiet: bool = quiet_option(),
-    verbose: bool = verbose_option("each channel that --reduce kept or dropped keys on"),
-    dask_scheduler: Optional[str] = dask_option(),
-    force: bool = force_option(),
-    uri_root: Optional[Path] = uri_root_option(),
-    max_samples: Optional[int] = max_samples_option(),
-):
-    """Re-interpolate every animation onto a uniform frame grid and write the result.
-
-    With a folder, a glob pattern or several inputs, -o names an output folder and the input tree is
-    mirrored below it.
-    """
-    with sample_budget(max_samples):
-        return _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance,
-                         write_orient, flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force,
-                         verbose)
-
-
-def _resample(inputs, output, fps, method, euler_order, animation, in_place, report, shell_distance, write_orient,
-              flatten, reduce_keys, max_angle, suffix, jobs, quiet, dask_scheduler, force, verbose=False) -> int:
-    from tweenkit import ResampleOptions, UsageError
-    from tweenkit.pipelines.resample import ResampleJob, resample_file
-
-    from .flags import given
-
-    if max_angle is not None and not reduce_keys:
-        raise UsageError("--max-angle applies to --reduce; give --reduce too")
-    options = given(ResampleOptions, fps=fps, method=method and method.value,
-                    euler_order=euler_order and euler_order.value, animations=tuple(animation) if animation else None)
-    reduce = None
-    if reduce_keys:
-        from .reduce_cmd import reduce_options
-
-        reduce = reduce_options(max_angle, animations=options.animations)
-    if is_batch(inputs):
-        usd = {k: True for k, on in (("write_orient", write_orient), ("flatten", flatten)) if on}
-        job = ResampleJob(options, reduce=reduce, force=force, save_options=usd)
-        return resample_tree(inputs, output, job, in_place=in_place, report=report, suffix=suffix, jobs=jobs,
-                             quiet=quiet, dask_scheduler=dask_scheduler)
-    if suffix is not None:
-        raise UsageError("--suffix is for a folder, a pattern or several inputs; "
-                         "for one file the -o extension picks the container")
-    input = inputs[0]
-    target = output_target(input, output, in_place)
-    job = ResampleJob(options, reduce=reduce, force=force, measure=report is not None,
-                      shell_distance=shell_distance, overwrite_inputs=in_place,
-                      save_options=usd_cmd.save_options(target, write_orient=write_orient, flatten=flatten))
-    done = resample_file(input, target, job.validated())
-    from .render import emit, resample_summary
-
-    if done.report is not None:
-        from .render_report import report_json
-
-        emit(report_json(done.report.to_dict()), report)
-    resample_summary(input, target, done.summary, done.written)
-    if done.reduced is not None:
-        from .reduce_cmd import summary_lines, verdict
-        from .render import messages
-
-        messages(summary_lines(input, target, done.reduced, list(done.reduced.notes), verbose))
-        return verdict(input, target, done.reduced, verbose)
-    return exits.OK
-
-
 def inspect(
     input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd* file.", show_default=False),
     format: Format = typer.Option(Format.text, "--format", case_sensitive=False, help="Report format."),
@@ -205,11 +91,12 @@ def inspect(
     uri_root: Optional[Path] = uri_root_option(),
 ):
     """List animations, channels per path, interpolations, key counts, durations and source fps."""
-    from tweenkit import describe, load
+    from tweenkit import Loading, describe, load
 
     from .render import emit, inspect_json, inspect_text
 
-    info = describe(load(input))
+    with Loading(uri_root=None if uri_root is None else str(uri_root)).validated().applied():
+        info = describe(load(input))
     emit(inspect_json(info) if format is Format.json else inspect_text(info), output)
     return exits.OK
 
@@ -272,7 +159,6 @@ def main(argv: Optional[List[str]] = None) -> int:
     if "--debug" in head:  # anywhere before "--": main() takes it, Typer never sees it
         args.remove("--debug")
         debug = True
-    saved_env = {k: os.environ.get(k) for k in RUN_ENV}
     try:
         with _signals_stop(), transaction():
             # One command named first: an app of just that command (the same parsing, help and
@@ -311,22 +197,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"tweenkit: internal error: {type(exc).__name__}: {one_line(terminal(exc))} (a bug in tweenkit; "
               "--debug shows the traceback)", file=sys.stderr)
         return exits.USAGE
-    finally:
-        for k, v in saved_env.items():  # options that set them (--uri-root) last for one run
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
     if isinstance(rv, int) and rv == exits.FINDINGS:
         # after the command's own output, and never silenced by --quiet; a command that returned
         # a bare 1 (a bug) still leaves a line
         why = rv.reason if isinstance(rv, exits.Verdict) else "failed (the report says why)"
         reason(why, prefix=f"tweenkit {args[0]}" if args[0] in COMMANDS else "tweenkit")
     return int(rv) if isinstance(rv, int) else exits.OK
-
-
-#: Environment variables an option may set for one run of :func:`main`.
-RUN_ENV = ("TWEENKIT_URI_ROOT",)
 
 
 def run() -> None:

@@ -1,5 +1,5 @@
 """``tweenkit convert INPUT OUTPUT [--fps F]``: glTF <-> USD, one line over
-:func:`tweenkit.pipelines.convert.convert`. Registered by the app as
+:func:`tweenkit.pipelines.convert.run`. Registered by the app as
 ``app.command("convert")(convert)``."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option
+from .options import force_option, max_samples_option, quiet_option, request, run, uri_root_option
 from .render import messages
 
 
@@ -26,8 +26,8 @@ def convert(
     max_samples: Optional[int] = max_samples_option(),
 ):
     """Convert between glTF and USD: nodes, meshes, skins (UsdSkel) and animations, keys unchanged."""
-    from tweenkit.pipelines.convert import convert as do_convert
+    from tweenkit import ConvertOptions
 
-    with sample_budget(max_samples):
-        result = do_convert(input, output, fps=fps, force=force)
+    result, _ = run(request([input], ConvertOptions(fps=fps), force=force, uri_root=uri_root,
+                            max_samples=max_samples, output=output), quiet)
     messages([f"note: {note}" for note in result.notes] + [f"{input} -> {', '.join(str(f) for f in result.files)}"])

@@ -12,7 +12,7 @@ import re
 
 #: Library field -> CLI flag: the fields of the options classes (``ResampleOptions``,
 #: ``ReduceOptions``, ``CheckOptions``, ``CompareOptions``, ``GimbalOptions``) and the
-#: pipelines' other parameters. A flag keeps the CLI's units, which are the fields' own
+#: fields of the request (:class:`tweenkit.pipelines.request.Request`, ``Loading``). A flag keeps the CLI's units, which are the fields' own
 #: (``max_angle_deg`` is ``--max-angle``, degrees).
 FLAGS = {
     "fps": "--fps", "method": "--method", "euler_order": "--euler-order", "animations": "--animation",
@@ -20,9 +20,10 @@ FLAGS = {
     "max_scale": "--max-scale", "max_weight": "--max-weight", "shell_distance": "--shell-distance",
     "keep_constant": "--keep-constant", "strict": "--strict",
     "max_samples": "--max-samples", "force": "--force", "uri_root": "--uri-root", "overwrite_inputs": "--in-place",
+    "in_place": "--in-place", "output": "-o",
     "suffix": "--suffix", "jobs": "--jobs", "scheduler": "--dask-scheduler", "severity": "--severity",
     "only": "--only", "ignore": "--ignore", "orders": "--order", "margin_deg": "--margin",
-    "write_orient": "--write-orient", "plot_top": "--plot-top", "plot_dir": "--plot", "html": "--html",
+    "write_orient": "--write-orient", "flatten": "--flatten", "plot_top": "--plot-top", "plot_dir": "--plot", "html": "--html",
     "report": "--report",
 }
 

@@ -7,7 +7,7 @@ fast. The exit code is returned: 2 when any input is unreadable, else 1 when
 any channel is flagged, else 0. A bad file is reported and the batch goes on.
 
 The work (findings, plots, the HTML page) is
-:func:`tweenkit.pipelines.gimbal.gimbal_batch`; the command parses and renders.
+:func:`tweenkit.pipelines.gimbal.run`; the command makes its request and renders.
 """
 from __future__ import annotations
 
@@ -18,20 +18,11 @@ from typing import List, Optional
 import typer
 
 from . import exits
+from .batch_options import dask_option, html_option, jobs_option, plot_top_option
 from .flags import as_flags, given
-from .options import force_option, max_samples_option, quiet_option, sample_budget, uri_root_option, verbose_option
+from .options import force_option, max_samples_option, quiet_option, request, run, uri_root_option, verbose_option
+from .progress import finished_line
 from .render import error, messages
-from .report_cmds import (
-    batch_inputs,
-    check_output_targets,
-    check_plot_top,
-    dask_option,
-    finished_line,
-    html_option,
-    jobs_option,
-    plot_top_option,
-    progress_bars,
-)
 
 
 class GimbalFormat(str, Enum):
@@ -65,23 +56,15 @@ def gimbal(
     verbose: bool = verbose_option("every channel in the text report (by default 20 flagged and 20 others)"),
 ) -> int:
     """Report how close each rotation channel comes to gimbal lock, and the Euler order to re-key in."""
-    from tweenkit.measurement.gimbal import GimbalOptions
-    from tweenkit.parallel.batch import Runner
-    from tweenkit.pipelines.gimbal import gimbal_batch
-    from tweenkit.pipelines.inputs import expand
+    from tweenkit import GimbalOptions
 
     from . import render_gimbal as R
 
     options = given(GimbalOptions, orders=order, margin_deg=margin).validated()
-    plot_top = check_plot_top(plot_top)
-    check_output_targets(html, output)
-    runner = Runner(jobs, dask_scheduler)
-    files, missing = expand(batch_inputs(inputs, dask_scheduler))
-    bar_items = max(len(files), 2 if plot is not None or html is not None else 0)  # plots take a while
-    with sample_budget(max_samples), runner, progress_bars(quiet, items=bar_items) as bars:
-        done = gimbal_batch(files, missing, runner=runner, options=options, plot_dir=plot,
-                            html=html, plot_top=plot_top, force=force, progress=bars.task, wording=as_flags)
-    results = [(r.path, r.findings, r.error) for r in done.results]   # files by path, then missing inputs
+    done, bars = run(request(inputs, options, force=force, uri_root=uri_root, max_samples=max_samples, report=output,
+                             plot_dir=plot, html=html, plot_top=plot_top, jobs=jobs, scheduler=dask_scheduler), quiet)
+    # files by path, then missing inputs; the library's messages with the CLI's flags
+    results = [(r.path, r.findings, as_flags(r.error)) for r in done.results]
     for message in done.errors:
         error(message)
     messages([f"note: {r.path}: {n}" for r in done.results for n in r.notes])
@@ -92,7 +75,7 @@ def gimbal(
         messages([f"gimbal: wrote {len(done.plots)} plot(s) to {plot}"])
     if done.page is not None:
         messages([f"gimbal: wrote {html}"])
-    finished_line("gimbal", len(files), runner.stats, bars.enabled)
+    finished_line("gimbal", done.files, done.stats, bars.enabled)
     if done.errors:
         return exits.USAGE  # each error line above says why
     flagged = [r.path for r in done.results if any(f.flagged for f in r.findings or [])]

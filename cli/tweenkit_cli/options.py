@@ -1,4 +1,4 @@
-"""Choice types shared by the commands."""
+"""Choice types and options shared by the commands, and the request a command makes of its pipeline."""
 from __future__ import annotations
 
 from enum import Enum
@@ -40,49 +40,13 @@ class CheckFormat(str, Enum):
     github = "github"
 
 
-def output_target(input, output, in_place: bool):
-    """The file a single-file command writes: ``-o OUTPUT``, or the input with ``--in-place``.
-
-    Usage errors for a missing or conflicting choice, an unknown output type, and an
-    output that would replace the input without ``--in-place``.
-    """
-    from tweenkit import UsageError
-    from tweenkit.io import output_format
-
-    if in_place and output is not None and output.resolve() != input.resolve():
-        raise UsageError("--in-place and -o name different files; give one of them")
-    if output is None and not in_place:
-        raise UsageError("give -o OUTPUT, or --in-place to replace the input")
-    target = input if in_place else output
-    output_format(target)
-    if not in_place and target.resolve() == input.resolve():
-        raise UsageError(f"{target}: refusing to overwrite the input; use --in-place")
-    return target
-
-
 def uri_root_option():
-    """``--uri-root DIR``: sets ``$TWEENKIT_URI_ROOT`` for this run (``main`` restores it), which
-    the reader and the local worker processes of a batch take (:mod:`tweenkit.io.files.resources`)."""
+    """``--uri-root DIR``: the request's ``loading.uri_root`` (:class:`tweenkit.pipelines.request.Loading`)."""
     import typer
 
-    return typer.Option(None, "--uri-root", metavar="DIR", show_default=False, callback=_set_uri_root,
+    return typer.Option(None, "--uri-root", metavar="DIR", show_default=False,
                         help="Trust this tree: a glTF's buffer and image URIs may resolve anywhere inside DIR "
                              "(absolute paths and ../ included). Default: only the glTF's own folder.")
-
-
-def _set_uri_root(value):
-    if value is None:
-        return value
-    import os
-    from pathlib import Path
-
-    from tweenkit import UsageError
-    from tweenkit.io.files.resources import URI_ROOT_ENV
-
-    if not Path(value).is_dir():
-        raise UsageError(f"--uri-root {value}: not a folder")
-    os.environ[URI_ROOT_ENV] = os.path.realpath(value)
-    return value
 
 
 def quiet_option():
@@ -118,8 +82,25 @@ def max_samples_option():
                              "work held in memory at once gets N/4). Raise it for very long clips.")
 
 
-def sample_budget(max_samples):
-    """The context in which a command works: ``--max-samples`` (validated), or the default/env limit."""
-    from tweenkit.budget import limit
+def request(inputs, options, *, force: bool = False, uri_root=None, max_samples=None, **outputs):
+    """The :class:`tweenkit.pipelines.request.Request` of a command: its inputs, the options of
+    its pipeline, the loading flags (``--force``, ``--uri-root``, ``--max-samples``) and its
+    outputs (``output``, ``in_place``, ``report``, ``html``, ``plot_dir``, ``plot_top``, ``jobs``,
+    ``scheduler``). Pages name the options by their flags."""
+    from tweenkit.pipelines.request import Loading, Request
 
-    return limit(max_samples)
+    from .flags import as_flags
+
+    loading = Loading(force=force, uri_root=None if uri_root is None else str(uri_root), max_samples=max_samples)
+    return Request(tuple(inputs), options, loading=loading, wording=as_flags, **outputs)
+
+
+def run(request, quiet: bool = False):
+    """``(result, bars)``: ``request`` run by its pipeline (:func:`tweenkit.pipelines.request.run`)
+    with progress bars on stderr (:mod:`.progress`)."""
+    from tweenkit.pipelines.request import run as run_request
+
+    from .progress import progress_bars
+
+    with progress_bars(quiet) as bars:
+        return run_request(request, bars.task), bars

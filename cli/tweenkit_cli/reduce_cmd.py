@@ -23,15 +23,7 @@ from typing import Optional
 import typer
 
 from . import exits
-from .options import (
-    force_option,
-    max_samples_option,
-    output_target,
-    quiet_option,
-    sample_budget,
-    uri_root_option,
-    verbose_option,
-)
+from .options import force_option, max_samples_option, quiet_option, request, run, uri_root_option, verbose_option
 
 #: How each path's error is printed: (suffix, format).
 _UNITS = {"rotation": ("°", "{:.4g}"), "translation": (" units", "{:.3g}"),
@@ -41,26 +33,6 @@ _UNITS = {"rotation": ("°", "{:.4g}"), "translation": (" units", "{:.3g}"),
 def _err(path: str, value: float | None) -> str:
     suffix, fmt = _UNITS.get(path, ("", "{:.3g}"))
     return "-" if value is None else fmt.format(value) + suffix
-
-
-def reduce_options(max_angle=None, max_distance=None, max_translation=None, max_scale=None, shell_distance=None,
-                   keep_constant=False, max_weight=None, animations=None):
-    """CLI flags (the CLI's units are the library's: degrees, scene units, ratio) -> validated
-    ReduceOptions. With --max-distance, per-path bounds not given are off (the world-space bound
-    replaces them); without it, they take the library defaults. ``max_weight`` (absolute weight
-    units) is off unless given: weights are then kept."""
-    from tweenkit.operations.reduce import DEFAULTS, ReduceOptions
-
-    world = max_distance is not None
-
-    def pick(given, default):
-        return given if given is not None else (None if world else default)
-
-    return ReduceOptions(max_angle_deg=pick(max_angle, DEFAULTS.max_angle_deg), max_distance=max_distance,
-                         max_translation=pick(max_translation, DEFAULTS.max_translation),
-                         max_scale=pick(max_scale, DEFAULTS.max_scale), max_weight=max_weight,
-                         shell_distance=shell_distance, keep_constant=keep_constant,
-                         animations=animations).validated()
 
 
 #: Channels that missed their bound named without ``--verbose``; the count says how many in all.
@@ -155,16 +127,15 @@ def reduce(
     max_samples: Optional[int] = max_samples_option(),
 ) -> int:
     """Drop redundant keys while the dense error to the source stays within the bounds."""
-    from tweenkit.pipelines.reduce import reduce_file
+    from tweenkit import ReduceOptions
 
     from .render import emit, messages
 
-    target = output_target(input, output, in_place)
-    opts = reduce_options(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant,
-                          max_weight)
-    with sample_budget(max_samples):
-        done = reduce_file(input, target, opts, force=force, overwrite_inputs=in_place, report=report)
+    opts = ReduceOptions.bounded(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant,
+                                 max_weight)
+    done, _ = run(request([input], opts, force=force, uri_root=uri_root, max_samples=max_samples, output=output,
+                          in_place=in_place, report=report), quiet)
     if report is not None:
         emit(json.dumps(done.to_dict(), indent=2), report)
-    messages(summary_lines(input, target, done.summary, done.notes, verbose))
-    return verdict(input, target, done.summary, verbose)
+    messages(summary_lines(input, done.output, done.summary, done.notes, verbose))
+    return verdict(input, done.output, done.summary, verbose)

@@ -6,7 +6,7 @@ import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from tweenkit.measurement.ranking import worst_first
+from tweenkit.report.ranking import worst_first
 from tweenkit.report.escape import command_data, command_property, markdown, xml
 
 from .render import CsvWriter, text_console, records_json

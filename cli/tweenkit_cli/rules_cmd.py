@@ -39,13 +39,11 @@ def rules(
 
     from tweenkit.pipelines.check import options_from
     from tweenkit.pipelines.config import load_defaults
-    from tweenkit.rules import describe_rules
 
     from .flags import flagged_rules
     from .render import emit
 
-    config = options_from(load_defaults(), {}).rules()
-    data = flagged_rules(describe_rules(config))
+    data = flagged_rules(options_from(load_defaults(), {}).described_rules())
     if format is RulesFormat.json:
         emit(json.dumps({"rules": data}, indent=2), output)
         return exits.OK

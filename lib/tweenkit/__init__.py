@@ -7,10 +7,16 @@ Public API::
     tweenkit.save(new, "walk_30.glb")
     gltf = tweenkit.as_gltf2(new)      # a pygltflib.GLTF2; tweenkit.load(gltf) reads one
 
+    # A whole command (read as every command reads, write atomically, report): one request
+    # shape for every pipeline; the options' type picks it.
+    done = tweenkit.run(tweenkit.Request(("walk.glb",), tweenkit.ResampleJob(), output=Path("walk_30.glb")))
+
 Conventions: quaternions x, y, z, w; seconds; radians inside the library. An option
 in another unit says so in its name (``max_angle_deg``, ``margin_deg``). Each job has one
 options class whose ``validated()`` checks every field (:mod:`tweenkit.values`):
-ResampleOptions, ReduceOptions, CheckOptions, CompareOptions, GimbalOptions.
+ResampleOptions, ReduceOptions, CheckOptions, CompareOptions, GimbalOptions; a pipeline's
+options (ResampleJob, ReduceOptions, CheckOptions, CompareOptions, GimbalOptions,
+ConvertOptions) go in a Request with its inputs, outputs and Loading policy.
 See CONTRIBUTING.md. Names are imported on first use, so importing
 ``tweenkit.errors`` (as the CLI does at start-up) does not load numpy.
 """
@@ -32,6 +38,10 @@ _EXPORTS = {
     "find_gimbal": "measurement.gimbal", "GimbalOptions": "measurement.gimbal",
     # Not "reduce": the module tweenkit.operations.reduce would shadow a function of that name.
     "reduce_scene": "operations.reduce", "ReduceOptions": "operations.reduce",
+    # One request shape for every pipeline: the options' type picks the pipeline.
+    "Request": "pipelines.request", "Loading": "pipelines.request", "run": "pipelines.request",
+    "ResampleJob": "pipelines.resample", "ResampledTree": "pipelines.resample",
+    "ConvertOptions": "pipelines.convert",
 }
 
 __all__ = sorted(_EXPORTS)

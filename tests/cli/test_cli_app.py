@@ -133,7 +133,7 @@ def test_one_command_builds_only_itself():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                           env={**os.environ, "COLUMNS": "100"})
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip().splitlines()[-1] == "['tweenkit_cli.usd_cmd']"  # resample's own options
+    assert proc.stdout.strip().splitlines()[-1] == "['tweenkit_cli.resample_cmd']"  # resample's own module
     from typer.testing import CliRunner
 
     from tweenkit_cli.app import COMMANDS, app, build_app

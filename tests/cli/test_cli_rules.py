@@ -1,6 +1,6 @@
 """`tweenkit rules`, and the rule options of `check` and `resample --force` through main().
 
-The lead registers the commands and options in app.py / report_cmds.py; until then
+The lead registers the commands and options in app.py / check_cmd.py; until then
 the tests of unregistered options are skipped (the library side is tested in
 tests/lib/test_check.py).
 """

@@ -1,5 +1,5 @@
 """The tweenkit command on USD: resample, inspect, check, compare, gimbal, bad files (exit 2 with the
-prim path), and the USD flags in usd_cmd. Calls main() directly (tcps 0 runs in a subprocess:
+prim path), and the USD flags (ResampleJob's write_orient, flatten). Calls main() directly (tcps 0 runs in a subprocess:
 usd-core 26.11 hangs on it if it is ever queried)."""
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ from test_usd_read import euler_stage, skel_stage, spin_stage  # noqa: E402
 import tweenkit as tk  # noqa: E402
 from helpers import run_cli as run  # noqa: E402
 from tweenkit.errors import UsageError  # noqa: E402
-from tweenkit_cli import usd_cmd  # noqa: E402
+from tweenkit.pipelines.resample import ResampleJob  # noqa: E402
 
 
 def test_resample_usd(tmp_path, capsys):
@@ -131,20 +131,20 @@ def test_tcps_zero_exits_2(tmp_path):
     assert proc.returncode == 2 and "timeCodesPerSecond is 0" in proc.stderr
 
 
-def test_usd_cmd_save_options(tmp_path):
-    assert usd_cmd.save_options(tmp_path / "a.usda") == {}
-    assert usd_cmd.save_options(tmp_path / "a.usdz", write_orient=True) == {"write_orient": True, "flatten": False}
+def test_usd_save_options(tmp_path):
+    assert ResampleJob().save_options(tmp_path / "a.usda") == {}
+    assert ResampleJob(write_orient=True).save_options(tmp_path / "a.usdz") == {"write_orient": True, "flatten": False}
     with pytest.raises(UsageError, match="only apply to USD output"):
-        usd_cmd.save_options(tmp_path / "a.glb", flatten=True)
+        ResampleJob(flatten=True).save_options(tmp_path / "a.glb")
 
 
-def test_usd_cmd_options_reach_the_writer(tmp_path):
+def test_usd_options_reach_the_writer(tmp_path):
     src = tmp_path / "e.usda"
     euler_stage(src, "XYZ")
     scene = tk.load(src)
     new, _ = tk.resample(scene, tk.ResampleOptions(fps=30))
     out = tmp_path / "o.usda"
-    result = tk.save(new, out, **usd_cmd.save_options(out, write_orient=True))
+    result = tk.save(new, out, **ResampleJob(write_orient=True).save_options(out))
     stage = Usd.Stage.Open(str(out))
     order = list(stage.GetPrimAtPath("/Root/Arm").GetAttribute("xformOpOrder").Get())
     assert order == ["xformOp:translate", "xformOp:orient"] and result.notes

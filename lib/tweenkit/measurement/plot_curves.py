@@ -27,7 +27,7 @@ from tweenkit.budget import animation_where, check, dense_count
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
 from tweenkit.measurement.gimbal import DEFAULTS as GIMBAL_DEFAULTS
-from tweenkit.measurement.gimbal import authored_order, check_budget
+from tweenkit.measurement.gimbal import authored_order, check_budget, lock_bands
 from tweenkit.measurement.matching import (
     match_animations,
     node_map,
@@ -50,7 +50,9 @@ class Curves:
     sequence, unwrapped, the candidate on the same branch as the source;
     ``error`` is the rotation angle between them ``(T,)``; ``margin`` the
     source's distance from lock ``(T,)``. ``source_keys`` and
-    ``candidate_keys`` index ``times`` at the key times.
+    ``candidate_keys`` index ``times`` at the key times. ``bands`` are the lock zones of the
+    middle angle a plot shades, ``(low, high)`` degrees each, over ``band_range``, the range the
+    middle angles span (at least ±90°): :func:`tweenkit.measurement.gimbal.lock_bands`.
     """
 
     order: str
@@ -65,6 +67,13 @@ class Curves:
     source_label: str = "source"
     candidate_label: str = "resampled"
     error_label: str = "angle error"
+    bands: list = field(default_factory=list)
+    band_range: tuple = (-90.0, 90.0)
+
+    def __post_init__(self):
+        middles = [self.source[:, 1]] + ([self.candidate[:, 1]] if self.candidate is not None else [])
+        bands, lo, hi = lock_bands(middles, self.lock_margin)
+        self.bands, self.band_range = bands, (lo, hi)
 
 
 def _key_indices(t: np.ndarray, keys) -> np.ndarray:

@@ -193,6 +193,25 @@ class ReduceOptions(Options):
                              f"or `{BOUNDS[-1]}`)")
         return validated(self)
 
+    @classmethod
+    def bounded(cls, max_angle_deg=None, max_distance=None, max_translation=None, max_scale=None,
+                shell_distance=None, keep_constant=False, max_weight=None, animations=None) -> "ReduceOptions":
+        """Validated options from the bounds a user gave (None: not given). With
+        ``max_distance``, the per-path bounds not given are off (the world-space bound replaces
+        them); without it, they take :data:`DEFAULTS`'. ``max_weight`` is off unless given:
+        weights channels are then kept."""
+        world = max_distance is not None
+
+        def pick(given, default):
+            return given if given is not None else (None if world else default)
+
+        base = cls()
+        return cls(max_angle_deg=pick(max_angle_deg, base.max_angle_deg), max_distance=max_distance,
+                   max_translation=pick(max_translation, base.max_translation),
+                   max_scale=pick(max_scale, base.max_scale), max_weight=max_weight,
+                   shell_distance=shell_distance, keep_constant=keep_constant,
+                   animations=animations).validated()
+
     def bound(self, path: str) -> float | None:
         """The bound of a channel of ``path`` in its unit (:data:`PATH_BOUND`):
         degrees for rotations, scene units, ratio, weight value."""

@@ -31,10 +31,12 @@ from tweenkit.io.compression.draco import fallback_note, recount_note
 from tweenkit.io.gltf.document import load_document
 from tweenkit.io.gltf.read import gc_paused
 from tweenkit.measurement.metrics import estimated_meshes, measure
-from tweenkit.measurement.ranking import severity_key
+from tweenkit.report.ranking import severity_key
 from tweenkit.operations.resample import ResampleOptions, resample
 from tweenkit.parallel.batch import Runner, crash_message
 from tweenkit.pipelines.figures import check_html_page, write_page
+from tweenkit.pipelines.inputs import expand
+from tweenkit.pipelines.request import Request
 from tweenkit.report.html import DEFAULT_PLOT_TOP
 from tweenkit.rules import (
     ALL_RULES,
@@ -43,13 +45,15 @@ from tweenkit.rules import (
     RuleConfig,
     check_codes,
     check_document,
+    describe_rules,
     make_config,
     parse_severity,
     scene_findings,
     sort_findings,
     split_codes,
 )
-from tweenkit.values import Options, angle_deg, boolean, non_negative, positive, strings
+from tweenkit.pipelines.thresholds import Thresholds
+from tweenkit.values import boolean, strings
 
 
 def _codes(value, name: str) -> tuple[str, ...]:
@@ -57,7 +61,7 @@ def _codes(value, name: str) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
-class CheckOptions(Options):
+class CheckOptions(Thresholds):
     """Every knob of :func:`check_file`; :data:`CHECK_DEFAULTS` holds the defaults.
 
     ==============  ===================  ================================================
@@ -82,6 +86,7 @@ class CheckOptions(Options):
                                          ``error``, ``warning``, ``info`` or ``off``
     ==============  ===================  ================================================
 
+    The thresholds are :class:`~tweenkit.pipelines.thresholds.Thresholds`' (keyword-only).
     A threshold of ``None`` is not checked. The thresholds (and ``shell_distance``) judge the
     error of the in-memory resample, so they need one: without ``resample`` they are a
     UsageError (a CI step that sets ``--max-angle`` and no ``--fps`` would otherwise pass
@@ -89,10 +94,6 @@ class CheckOptions(Options):
     """
 
     resample: ResampleOptions | None = None
-    max_angle_deg: float | None = None
-    max_distance: float | None = None
-    max_weight: float | None = None
-    shell_distance: float | None = None
     strict: bool = False
     ignore: tuple = ()
     only: tuple | None = None
@@ -100,10 +101,7 @@ class CheckOptions(Options):
 
     #: How each field is validated (:func:`tweenkit.values.validated`; ``resample`` by its own).
     CHECKS: ClassVar[dict] = {
-        "max_angle_deg": angle_deg,
-        "max_distance": non_negative,
-        "max_weight": non_negative,
-        "shell_distance": positive,
+        **Thresholds.CHECKS,
         "strict": boolean,
         "ignore": _codes,
         "only": _codes,
@@ -131,6 +129,11 @@ class CheckOptions(Options):
     def rules(self) -> RuleConfig:
         """The validated rule configuration (UsageError on an unknown code or level)."""
         return make_config(self.ignore or None, self.only, self.severity or None)
+
+    def described_rules(self) -> list[dict]:
+        """Every rule as data under these options (:func:`tweenkit.rules.describe_rules`): code,
+        default and effective severity, scope, validator or not, description."""
+        return describe_rules(self.rules())
 
 
 
@@ -367,35 +370,39 @@ def check_files(paths, options: CheckOptions = CHECK_DEFAULTS, errors=(), *, run
 @dataclass
 class CheckBatch:
     """What ``tweenkit check`` produced: the results (by path), their summary, the HTML page
-    written (or None) and the run's notes (one line each)."""
+    written (or None), the run's notes (one line each), the number of files judged and how
+    the batch ran (:class:`~tweenkit.parallel.batch.BatchStats`)."""
 
     results: list[FileResult]
     summary: dict
     page: Path | None = None
     notes: list[str] = field(default_factory=list)
+    files: int = 0
+    stats: object = None
 
 
-def check_batch(files, missing=(), options: CheckOptions = CHECK_DEFAULTS, *, runner, html=None,
-                plot_top: int | None = None, progress=None, wording=None) -> CheckBatch:
-    """The whole ``check`` command: ``options`` validated (the in-memory resample's too) before
-    any file is read, :func:`check_files` on ``runner``, and with ``html`` the page of the
+def run(request: Request, progress=None) -> CheckBatch:
+    """The check pipeline (:func:`tweenkit.pipelines.request.run`): every file the inputs name
+    (:func:`tweenkit.pipelines.inputs.expand`) judged under the request's :class:`CheckOptions`
+    (validated, the in-memory resample's too, before any file is read) by
+    :func:`check_files` on the request's runner, and with ``html`` the page of the
     ``plot_top`` worst channels written there. ``progress(stage)``: a progress task for
-    ``"check"`` and ``"plots"``, or None. ``wording(message)``: how error and finding messages
-    read, in the page too (the CLI names its flags where the library names fields)."""
-    options = options.validated()
+    ``"check"`` and ``"plots"``, or None. The results keep the library's messages; the page
+    shows them in the request's ``wording``."""
+    options = request.options
     task = progress or (lambda stage: None)
-    results = check_files(files, options, missing, runner=runner, progress=task("check"))
-    if wording is not None:
-        for r in results:
-            r.error = wording(r.error)
-            for f in r.findings:
-                f.message = wording(f.message)
-    summary = summarize(results)
-    batch = CheckBatch(results, summary)
-    if html is not None:
-        page = check_html_page(results, summary, options, runner,
-                               plot_top=DEFAULT_PLOT_TOP if plot_top is None else plot_top, progress=task("plots"))
-        batch.page = write_page(page, html)
+    with request.runner() as runner:
+        files, missing = expand(request.inputs)
+        request.guard(sources=files)
+        results = check_files(files, options, missing, runner=runner,
+                              progress=task("check") if len(files) >= 2 else None)
+        summary = summarize(results)
+        batch = CheckBatch(results, summary, files=len(files), stats=runner.stats)
+        if request.html is not None:
+            page = check_html_page(results, summary, options, runner,
+                                   plot_top=DEFAULT_PLOT_TOP if request.plot_top is None else request.plot_top,
+                                   progress=task("plots"), wording=request.wording)
+            batch.page = write_page(page, request.html)
     estimated = [r.estimated_meshes for r in results if r.estimated_meshes]
     if estimated:
         batch.notes.append(fallback_note(sum(estimated), len(estimated)))
@@ -420,6 +427,6 @@ def summarize(results: list[FileResult]) -> dict:
             "max_weight_error": worst("max_weight_error")}
 
 
-__all__ = ["ALL_RULES", "CHECK_DEFAULTS", "CheckBatch", "CheckOptions", "FileResult", "check_batch",
+__all__ = ["ALL_RULES", "CHECK_DEFAULTS", "CheckBatch", "CheckOptions", "FileResult", "run",
            "check_file", "check_files",
            "options_from", "summarize"]

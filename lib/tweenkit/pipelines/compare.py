@@ -5,17 +5,21 @@ from __future__ import annotations
 import fnmatch
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import ClassVar
 
 from tweenkit.io.usd.read import every_clip
 from tweenkit.measurement.metrics import geometry_notes, measure
-from tweenkit.measurement.ranking import plot_channels_compare
+from tweenkit.report.ranking import plot_channels_compare
 from tweenkit.parallel.batch import BatchStats
-from tweenkit.pipelines.figures import pair_figures
+from tweenkit.errors import UsageError
+from tweenkit.pipelines.figures import pair_figures, write_page
+from tweenkit.pipelines.request import Request
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
 from tweenkit.report.html import DEFAULT_PLOT_TOP, compare_page
-from tweenkit.values import Options, angle_deg, non_negative, positive, strings
+from tweenkit.pipelines.thresholds import Thresholds
+from tweenkit.values import strings
 
 
 def _patterns(value, name: str) -> tuple[str, ...]:
@@ -23,7 +27,7 @@ def _patterns(value, name: str) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
-class CompareOptions(Options):
+class CompareOptions(Thresholds):
     """Every knob of :func:`compare_files`; :data:`COMPARE_DEFAULTS` holds the defaults.
 
     ================  =======  ====================================================
@@ -40,20 +44,11 @@ class CompareOptions(Options):
     ================  =======  ====================================================
     """
 
-    shell_distance: float | None = None
-    max_angle_deg: float | None = None
-    max_distance: float | None = None
-    max_weight: float | None = None
     ignore_unmatched: tuple = ()
 
-    #: How each field is validated (:func:`tweenkit.values.validated`).
-    CHECKS: ClassVar[dict] = {
-        "shell_distance": positive,
-        "max_angle_deg": angle_deg,
-        "max_distance": non_negative,
-        "max_weight": non_negative,
-        "ignore_unmatched": _patterns,
-    }
+    #: How each field is validated (:func:`tweenkit.values.validated`); the limits as
+    #: :class:`~tweenkit.pipelines.thresholds.Thresholds` checks them.
+    CHECKS: ClassVar[dict] = {**Thresholds.CHECKS, "ignore_unmatched": _patterns}
 
     def exceeded(self, summary: dict) -> bool:
         """Whether a figure of a report's ``summary`` is over its limit (:meth:`over`)."""
@@ -75,13 +70,33 @@ COMPARE_DEFAULTS = CompareOptions()
 @dataclass
 class Compared:
     """What :func:`compare_files` measured: the report as data (``Report.to_dict()``), the HTML
-    page (or None) and the number of plots on it."""
+    page (or None) and the number of plots on it; from :func:`run`, the page's file too."""
 
     data: dict
     page: str | None = None
     plots: int = 0
     #: notes on how it was measured (e.g. Draco meshes sized from POSITION min/max), one line each
     notes: list = field(default_factory=list)
+    #: where :func:`run` wrote the page (the request's ``html``), or None
+    written: Path | None = None
+
+
+def run(request: Request, progress=None) -> Compared:
+    """The compare pipeline (:func:`tweenkit.pipelines.request.run`): ``request.inputs`` are
+    the reference and the candidate; with ``request.html`` the page is written there
+    (``progress("plots")``: a callback after each plot)."""
+    if len(request.inputs) != 2:
+        raise UsageError(f"Expected two inputs (the reference and the candidate), got {len(request.inputs)}")
+    request.guard()
+    task = (progress or (lambda stage: None))("plots") if request.html is not None else None
+    reference, candidate = request.inputs
+    done = compare_files(reference, candidate, request.options, force=request.loading.force,
+                         html=request.html is not None,
+                         plot_top=DEFAULT_PLOT_TOP if request.plot_top is None else request.plot_top,
+                         progress=task)
+    if done.page is not None:
+        done.written = write_page(done.page, request.html)
+    return done
 
 
 def compare_files(reference, candidate, options: CompareOptions = COMPARE_DEFAULTS, *, force: bool = False,

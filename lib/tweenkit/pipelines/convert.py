@@ -79,7 +79,9 @@ empty nodes.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 from tweenkit.budget import animation_where, check, curves
 from tweenkit.errors import InputError, OutputError, UsageError
@@ -94,7 +96,28 @@ from tweenkit.io.usd.stage import pxr_modules
 from tweenkit.io.usd.write import export_bytes, write_output
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
+from tweenkit.pipelines.request import Request
+from tweenkit.values import Options
 from tweenkit.operations.resample import ResampleOptions, resample
+
+
+@dataclass(frozen=True)
+class ConvertOptions(Options):
+    """The options of ``convert``: ``fps``, resample every animation to this rate first
+    (frames per second; also the USD timeCodesPerSecond); None keeps the keys as they are."""
+
+    fps: float | None = None
+
+    #: How each field is validated (:func:`tweenkit.values.validated`): ``fps`` as a resample's.
+    CHECKS: ClassVar[dict] = {"fps": ResampleOptions.CHECKS["fps"]}
+
+
+def run(request: Request, progress=None) -> WriteResult:
+    """The convert pipeline (:func:`tweenkit.pipelines.request.run`): ``request.input`` into
+    ``request.output``, in the other format."""
+    if request.output is None:
+        raise UsageError("give `output` OUTPUT, the file in the other format")
+    return convert(request.input, request.output, request.options.fps, request.loading.force)
 
 
 def convert(input_path, output_path, fps: float | None = None, force: bool = False) -> WriteResult:

@@ -1,7 +1,7 @@
 """The plots of the ``--html`` pages: which channels, their curves computed, drawn, on the batch's workers.
 
 The pipeline owns the figure jobs; the report only draws and assembles. A
-page plots the channels :mod:`tweenkit.measurement.ranking` ranks first. For
+page plots the channels :mod:`tweenkit.report.ranking` ranks first. For
 a batch, the plots of one file are one small job (:func:`check_figures`,
 :func:`gimbal_figures`, module level so that :mod:`tweenkit.parallel.batch`
 runs them on the same workers as the batch itself, processes or Dask): it
@@ -24,7 +24,7 @@ from pathlib import Path
 from tweenkit.io import load
 from tweenkit.io.files.atomic import write_atomically
 from tweenkit.measurement.plot_curves import LOCK_MARGIN_DEG, gimbal_curves, rotation_curves
-from tweenkit.measurement.ranking import check_ranking, gimbal_ranking, plot_keys_check, plot_keys_gimbal
+from tweenkit.report.ranking import check_ranking, gimbal_ranking, plot_keys_check, plot_keys_gimbal
 from tweenkit.operations.resample import resample
 from tweenkit.report.figure import figure, unavailable
 from tweenkit.report.html import DEFAULT_PLOT_TOP, check_page, gimbal_page
@@ -108,7 +108,7 @@ def gimbal_figures(job, *, fmt: str = "png", lock_margin: float = LOCK_MARGIN_DE
 
 
 def check_html_page(results, summary: dict, options, runner, *, plot_top: int = DEFAULT_PLOT_TOP,
-                    progress=None) -> str:
+                    progress=None, wording=None) -> str:
     """The ``check --html`` page of ``results`` and their ``summary``: the worst ``plot_top``
     rotation channels drawn on ``runner``'s workers (a :class:`tweenkit.parallel.batch.Runner`),
     the rest in tables."""
@@ -117,10 +117,12 @@ def check_html_page(results, summary: dict, options, runner, *, plot_top: int = 
     jobs = plot_jobs(keys, plots_per_job(runner.backend, len(keys), max(runner.jobs, runner.stats.workers)))
     done = runner.map(partial(check_figures, options=options), jobs, progress=progress, on_error=lambda job, exc: {})
     figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
-    return check_page(results, summary, figures, plot_top=plot_top, options=options, stats=runner.stats)
+    return check_page(results, summary, figures, plot_top=plot_top, options=options, stats=runner.stats,
+                      wording=wording)
 
 
-def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None) -> str:
+def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAULT_PLOT_TOP, progress=None,
+                     wording=None) -> str:
     """The ``gimbal --html`` page; the plots are drawn on ``runner``'s workers."""
 
     keys = plot_keys_gimbal(gimbal_ranking(results), plot_top)
@@ -128,7 +130,7 @@ def gimbal_html_page(results, threshold: float, runner, *, plot_top: int = DEFAU
     done = runner.map(partial(gimbal_figures, lock_margin=threshold), jobs, progress=progress,
                       on_error=lambda job, exc: {})
     figures = {(f, *k): frag for (f, _), figs in zip(jobs, done) for k, frag in figs.items()}  # jobs may split a file
-    return gimbal_page(results, threshold, figures, plot_top=plot_top, stats=runner.stats)
+    return gimbal_page(results, threshold, figures, plot_top=plot_top, stats=runner.stats, wording=wording)
 
 
 def write_page(text: str, path) -> Path:

@@ -6,7 +6,7 @@ cluster): load as every command loads, analyse every rotation channel, and with
 ``plot`` draw each flagged channel with the one lock-zone figure
 (curves from :mod:`tweenkit.measurement.plot_curves`, drawn by :mod:`tweenkit.report.figure`). :func:`gimbal_files` maps it over a batch and
 returns the results in path order, missing inputs last; a bad file is an
-error result and the batch goes on. :func:`gimbal_batch` is the whole command:
+error result and the batch goes on. :func:`run` is the whole command:
 that, the plots written into a folder as they arrive, and the HTML page.
 """
 from __future__ import annotations
@@ -24,7 +24,8 @@ from tweenkit.measurement.plot_curves import gimbal_curves
 from tweenkit.parallel.batch import crash_message
 from tweenkit.pipelines.figures import gimbal_html_page, write_page
 from tweenkit.operations.repair import repair_notes
-from tweenkit.pipelines.inputs import load_checked
+from tweenkit.pipelines.inputs import expand, load_checked
+from tweenkit.pipelines.request import Request
 from tweenkit.report.figure import figure_bytes
 from tweenkit.report.html import DEFAULT_PLOT_TOP
 
@@ -123,11 +124,15 @@ def write_plots(result: GimbalFileResult, folder: Path, taken=()) -> list[Path]:
 @dataclass
 class GimbalBatch:
     """What ``tweenkit gimbal`` produced: the per-file results (path order, missing inputs
-    last), the plots written (when a ``plot_dir`` was given) and the HTML page written."""
+    last), the plots written (when a ``plot_dir`` was given), the HTML page written, the
+    number of files and the batch's stats."""
 
     results: list[GimbalFileResult]
     plots: list[Path] = field(default_factory=list)
     page: Path | None = None
+    #: files judged, and how the batch ran (:class:`~tweenkit.parallel.batch.BatchStats`)
+    files: int = 0
+    stats: object = None
 
     @property
     def errors(self) -> list[str]:
@@ -138,21 +143,21 @@ class GimbalBatch:
         return any(f.flagged for r in self.results for f in r.findings or [])
 
 
-def gimbal_batch(files, missing=(), *, runner, options: GimbalOptions = DEFAULTS, plot_dir=None,
-                 html=None, plot_top: int = DEFAULT_PLOT_TOP, force: bool = False, progress=None,
-                 wording=None) -> GimbalBatch:
-    """:func:`gimbal_files` under ``options`` (validated first, before any file is read), with ``plot_dir`` each flagged channel's PNG written there as its file
+def run(request: Request, progress=None) -> GimbalBatch:
+    """The gimbal pipeline (:func:`tweenkit.pipelines.request.run`): :func:`gimbal_files` over
+    every file the inputs name under the request's :class:`GimbalOptions` (validated before any
+    file is read); with ``plot_dir`` each flagged channel's PNG written there as its file
     arrives (so a large batch's memory stays flat), and with ``html`` the page
-    (:func:`tweenkit.pipelines.figures.gimbal_html_page`, ``plot_top`` plots) written to that path.
-    ``progress(stage)``: a progress task for ``"gimbal"`` and ``"plots"``, or None.
-    ``wording(message)``: how the results' error messages read, in the page too (the CLI
-    names its flags where the library names fields)."""
+    (:func:`tweenkit.pipelines.figures.gimbal_html_page`, ``plot_top`` plots) written there.
+    ``progress(stage)``: a progress task for ``"gimbal"`` and ``"plots"``, or None. The
+    results keep the library's messages; the page shows them in the request's ``wording``."""
+    plot_dir = request.plot_dir
     if plot_dir is not None:
         plot_dir = Path(plot_dir)
         if plot_dir.exists() and not plot_dir.is_dir():
             raise UsageError(f"`plot_dir` {plot_dir}: not a folder")
         require("plots", "`plot_dir`")  # the workers draw; say it here, once
-    options = options.validated()
+    options = request.options
     task = progress or (lambda stage: None)
     batch = GimbalBatch([])
 
@@ -161,14 +166,19 @@ def gimbal_batch(files, missing=(), *, runner, options: GimbalOptions = DEFAULTS
             batch.plots += write_plots(r, plot_dir, taken={p.name for p in batch.plots})
         r.pngs = []
 
-    batch.results = gimbal_files(files, missing, runner=runner, options=options,
-                                 plot=plot_dir is not None, force=force, progress=task("gimbal"), each=each,
-                                 progress_plots=task("plots"))
-    if wording is not None:
-        for r in batch.results:
-            r.error = wording(r.error)
-    if html is not None:
-        rows = [(r.path, r.findings, r.error) for r in batch.results]
-        page = gimbal_html_page(rows, options.margin_deg, runner, plot_top=plot_top, progress=task("plots"))
-        batch.page = write_page(page, html)
+    with request.runner() as runner:
+        files, missing = expand(request.inputs)
+        request.guard(sources=files)
+        batch.files, batch.stats = len(files), runner.stats
+        drawn = plot_dir is not None or request.html is not None
+        batch.results = gimbal_files(files, missing, runner=runner, options=options,
+                                     plot=plot_dir is not None, force=request.loading.force,
+                                     progress=task("gimbal") if len(files) >= 2 or drawn else None, each=each,
+                                     progress_plots=task("plots"))
+        if request.html is not None:
+            rows = [(r.path, r.findings, r.error) for r in batch.results]
+            page = gimbal_html_page(rows, options.margin_deg, runner,
+                                    plot_top=DEFAULT_PLOT_TOP if request.plot_top is None else request.plot_top,
+                                    progress=task("plots"), wording=request.wording)
+            batch.page = write_page(page, request.html)
     return batch

@@ -1,6 +1,7 @@
 """``tweenkit reduce``: load as every command loads, drop keys under the bounds, write.
 
-:func:`reduce_file` is the whole command: :func:`tweenkit.pipelines.inputs.load_checked`
+:func:`run` takes a :class:`~tweenkit.pipelines.request.Request` whose options are
+:class:`~tweenkit.operations.reduce.ReduceOptions`; :func:`reduce_file` is the work: :func:`tweenkit.pipelines.inputs.load_checked`
 (repairs included), :func:`tweenkit.operations.reduce.reduce_scene` against the file
 itself, then one atomic write (glTF or USD, by the target's extension). The
 summary's notes lead with the repairs and end with the writer's.
@@ -10,12 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from tweenkit.errors import UsageError
 from tweenkit.io import save
 from tweenkit.io.files.atomic import WriteResult
 from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce_scene
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
+from tweenkit.pipelines.request import Request
 
 
 @dataclass
@@ -36,14 +37,23 @@ class Reduced:
         return {"input": str(self.input), "output": str(self.output), **self.summary.to_dict()}
 
 
-def reduce_file(input, output, options: ReduceOptions, *, force: bool = False, overwrite_inputs: bool = False,
-                report=None) -> Reduced:
-    """Reduce ``input`` into ``output`` under ``options`` (see :class:`ReduceOptions`; angles in
-    degrees, ``max_angle_deg``). ``report``: a path the caller will write the report to; refused here, before
-    any work, when it names the input or the output. ``force``: as :func:`load_checked`."""
+def run(request: Request, progress=None) -> Reduced:
+    """The reduce pipeline (:func:`tweenkit.pipelines.request.run`): ``request.input`` reduced
+    under its :class:`ReduceOptions` (angles in degrees, ``max_angle_deg``) into
+    ``request.output`` (or over itself with ``in_place``). A ``report`` that names the input
+    or the output is refused before any work (the caller writes the report from
+    :meth:`Reduced.to_dict`)."""
+    target = request.target()
+    request.guard(target)
+    return reduce_file(request.input, target, request.options, force=request.loading.force,
+                       overwrite_inputs=request.in_place)
+
+
+def reduce_file(input, output, options: ReduceOptions, *, force: bool = False,
+                overwrite_inputs: bool = False) -> Reduced:
+    """Reduce ``input`` into ``output`` under ``options``; ``force``: as :func:`load_checked`;
+    ``overwrite_inputs``: ``output`` may be ``input``."""
     input, output = Path(input), Path(output)
-    if report is not None and Path(report).resolve() in (input.resolve(), output.resolve()):
-        raise UsageError(f"`report` {report}: names the input or the output; give another file")
     options = options.validated()
     scene, repairs = load_checked(input, force=force)
     new, summary = reduce_scene(scene, options)

@@ -1,12 +1,12 @@
 """``tweenkit resample``: one pipeline for one file and for a tree of files.
 
-:func:`resample_file` is the whole job for one file: load (as every command
-loads, :func:`tweenkit.pipelines.inputs.load_checked`), resample onto the
-frame grid, optionally reduce and measure against the *source*, write. The CLI
-calls it for one input; :func:`resample_tree` maps :func:`resample_item` (the
-same function as its own transaction, errors as results) over a tree with the
-batch runner (:mod:`tweenkit.parallel.batch`), mirroring the input folders
-below the output folder.
+:func:`run` takes a :class:`~tweenkit.pipelines.request.Request` whose options are a
+:class:`ResampleJob`. :func:`resample_file` is the whole job for one file: load (as
+every command loads, :func:`tweenkit.pipelines.inputs.load_checked`), resample onto the
+frame grid, optionally reduce and measure against the *source*, write. For a folder,
+a pattern or several inputs, :func:`resample_item` (the same function as its own
+transaction, errors as results) is mapped over the tree with the batch runner
+(:mod:`tweenkit.parallel.batch`), mirroring the input folders below the output folder.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import os
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from tweenkit.errors import InputError, OutputError, TweenkitError, UsageError
 from tweenkit.io import USD_SUFFIXES, save
@@ -27,8 +27,9 @@ from tweenkit.operations.resample import (
     ResampleSummary,
     resample,
 )
-from tweenkit.parallel.batch import BatchStats, crash_message, run
+from tweenkit.parallel.batch import BatchStats, crash_message
 from tweenkit.pipelines.inputs import expand, load_checked
+from tweenkit.pipelines.request import Request
 
 if TYPE_CHECKING:  # reduce and the metrics are imported when a job asks for them (see resample_file)
     from tweenkit.io.files.atomic import WriteResult
@@ -40,32 +41,41 @@ if TYPE_CHECKING:  # reduce and the metrics are imported when a job asks for the
 
 @dataclass(frozen=True)
 class ResampleJob:
-    """What a resample of one file does, every knob with its unit.
+    """The options of the resample pipeline (:func:`run`), every knob with its unit.
 
     options: the grid and method (:class:`~tweenkit.operations.resample.ResampleOptions`).
     reduce: then drop redundant frames within these bounds *of the source curves*
-    (:class:`~tweenkit.operations.reduce.ReduceOptions`), or None. force: repair spec
-    errors that have one repair instead of refusing the file. measure: also measure the
-    result against the source (the ``--report``), with ``shell_distance`` (scene units;
-    None: the size of what each node moves). save_options: for USD outputs only
-    (``write_orient``, ``flatten``). overwrite_inputs: the output may replace the input
-    (``--in-place``). uri_root: the tree buffer and image URIs may resolve into
-    (:func:`tweenkit.io.load`).
+    (:class:`~tweenkit.operations.reduce.ReduceOptions`), or None. measure: also measure
+    the result against the source (the request's ``report``), with ``shell_distance``
+    (scene units; None: the size of what each node moves). write_orient, flatten: for USD
+    outputs only (:func:`tweenkit.io.usd.write.save_usd`). suffix: the container of every
+    output of a tree (``.glb`` or ``.gltf``; None: each input's own). How inputs are read and where
+    outputs go are the :class:`~tweenkit.pipelines.request.Request`'s.
     """
 
     options: ResampleOptions = DEFAULTS
     reduce: ReduceOptions | None = None
-    force: bool = False
     measure: bool = False
     shell_distance: float | None = None
-    save_options: dict = field(default_factory=dict)
-    overwrite_inputs: bool = False
-    uri_root: str | None = None
+    write_orient: bool = False
+    flatten: bool = False
+    suffix: str | None = None
 
     def validated(self) -> "ResampleJob":
         """The same job with its options validated (UsageError naming the field otherwise)."""
         reduce = self.reduce.validated() if self.reduce is not None else None
         return replace(self, options=self.options.validated(), reduce=reduce)
+
+    def save_options(self, output) -> dict:
+        """Keyword options for :func:`tweenkit.io.save` of ``output``; UsageError when a USD
+        option is set for an output that is not USD."""
+        given = [name for name, on in (("`write_orient`", self.write_orient), ("`flatten`", self.flatten)) if on]
+        if not given:
+            return {}
+        if Path(output).suffix.lower() not in USD_SUFFIXES:
+            raise UsageError(f"{' and '.join(given)} only apply to USD output (.usd, .usda, .usdc, .usdz), "
+                             f"not {Path(output).name}")
+        return {"write_orient": self.write_orient, "flatten": self.flatten}
 
 
 @dataclass
@@ -199,12 +209,40 @@ def _key(p) -> str:
     return os.path.normcase(os.path.abspath(p))
 
 
-def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
-    """Resample ``src`` into ``dst`` as ``job`` says: load (as every command loads), resample,
-    reduce against the source, measure against the source, write. Raises for a bad input."""
+def run(request: Request, progress=None) -> "Resampled | ResampledTree":
+    """The resample pipeline (:func:`tweenkit.pipelines.request.run`): one input file into
+    ``request.output`` (or over itself with ``in_place``), or, for a folder, a glob pattern
+    or several inputs (:func:`is_tree`), every file below the folder ``request.output``."""
+    if is_tree(request.inputs):
+        return _tree(request, progress)
+    if request.options.suffix is not None:
+        raise UsageError("`suffix` is for a folder, a pattern or several inputs; "
+                         "for one file the `output` extension picks the container")
+    target = request.target()
+    job = request.options
+    job.save_options(target)  # a USD option for a glTF output: refused before the work
+    request.guard(target)
+    job = replace(job, measure=request.report is not None)
+    return resample_file(request.input, target, job, request.loading.force, request.in_place)
+
+
+def is_tree(inputs) -> bool:
+    """True when the inputs are a folder, a glob pattern or several inputs (the tree mode).
+    A file that exists is a file, even named ``[a].glb``."""
+    inputs = list(inputs)
+    one = Path(inputs[0]) if len(inputs) == 1 else None
+    return one is None or one.is_dir() or (_glob.has_magic(str(one)) and not one.exists())
+
+
+def resample_file(src, dst, job: ResampleJob = ResampleJob(), force: bool = False,
+                  overwrite_inputs: bool = False) -> Resampled:
+    """Resample ``src`` into ``dst`` as ``job`` says: load (as every command loads; ``force``:
+    :func:`~tweenkit.pipelines.inputs.load_checked`), resample, reduce against the source,
+    measure against the source, write (``overwrite_inputs``: ``dst`` may be ``src``). Raises
+    for a bad input."""
 
     src, dst = Path(src), Path(dst)
-    scene, repairs = load_checked(src, force=job.force, uri_root=job.uri_root)
+    scene, repairs = load_checked(src, force=force)
     new, summary = resample(scene, job.options)
     summary.notes[:0] = repair_notes(repairs)
     reduced = None
@@ -224,12 +262,13 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob()) -> Resampled:
         report.candidate = str(dst)
     if job.measure or job.reduce is not None:
         summary.notes.extend(geometry_notes(scene))
-    extra = dict(job.save_options) if dst.suffix.lower() in USD_SUFFIXES else {}
-    written = save(new, dst, overwrite_inputs=job.overwrite_inputs, **extra)
+    extra = {"write_orient": job.write_orient, "flatten": job.flatten} \
+        if dst.suffix.lower() in USD_SUFFIXES and (job.write_orient or job.flatten) else {}
+    written = save(new, dst, overwrite_inputs=overwrite_inputs, **extra)
     return Resampled(scene, new, summary, repairs, reduced, report, written)
 
 
-def resample_item(pair, job: ResampleJob = ResampleJob()) -> ResampleResult:
+def resample_item(pair, job: ResampleJob = ResampleJob(), force: bool = False) -> ResampleResult:
     """The per-file function of a resampled tree: :func:`resample_file` of ``pair = (input,
     output)`` as its own transaction (the output lands complete as soon as this file is done,
     whatever happens to the rest of the batch). Never raises for a bad input: it becomes an
@@ -238,7 +277,7 @@ def resample_item(pair, job: ResampleJob = ResampleJob()) -> ResampleResult:
     src, dst = (Path(p) for p in pair)
     try:
         with transaction():
-            done = resample_file(src, dst, job)
+            done = resample_file(src, dst, job, force)
     except InputError as exc:
         return ResampleResult(str(src), str(dst), "error", " ".join(str(exc).split()))
     except TweenkitError as exc:
@@ -253,35 +292,63 @@ def resample_item(pair, job: ResampleJob = ResampleJob()) -> ResampleResult:
                           None if reduced is None else bool(reduced.bound_met))
 
 
-def resample_tree(inputs, outdir, job: ResampleJob = ResampleJob(), *, suffix: str | None = None, jobs: int = 1,
-                  scheduler: str | None = None, progress: Callable | None = None,
-                  stats: BatchStats | None = None) -> list[ResampleResult]:
-    """Resample every file named by ``inputs`` into ``outdir``, mirroring the input tree.
+@dataclass
+class ResampledTree:
+    """What a tree resample did: one result per input file (by input path), the output
+    folder, and how the batch ran (:class:`~tweenkit.parallel.batch.BatchStats`)."""
 
-    See :func:`plan_tree` for the output names and :class:`ResampleJob` for what is done
-    to each file (:func:`resample_item`). The output folders are created before any work
-    and the ones left empty (every file in them failed) are removed again. One result
-    per input file, sorted by input path; a bad file is an ``"error"`` result and the
-    batch goes on.
-    """
+    results: list[ResampleResult]
+    output: Path
+    stats: BatchStats
 
-    job = job.validated()
-    pairs, errors = plan_tree(inputs, outdir, suffix)
-    created = _make_folders(Path(outdir), [dst.parent for _, dst in pairs]) if pairs else []
+
+def _tree(request: Request, progress=None) -> ResampledTree:
+    """``request``'s inputs mirrored below the folder ``request.output``: see :func:`plan_tree`
+    for the output names and :class:`ResampleJob` for what is done to each file
+    (:func:`resample_item`). The output folders are created before any work and the ones
+    left empty (every file in them failed) are removed again. A bad file is an ``"error"``
+    result and the batch goes on."""
+    from tweenkit.formats import GLTF_SUFFIXES
+
+    output = request.output
+    if request.in_place:
+        raise UsageError("`in_place` takes one file; for a folder, pattern or several inputs give `output` OUTDIR")
+    if request.report is not None:
+        raise UsageError("`report` takes one file; for a batch, `tweenkit check INPUT... --format json` "
+                         "measures every file")
+    if output is None:
+        raise UsageError("a folder, a pattern or several inputs need `output` OUTDIR, the folder to write into")
+    output = Path(output)
+    if output.exists() and not output.is_dir():
+        raise UsageError(f"`output` {output}: not a folder; a batch writes into a folder")
+    if not output.exists() and output.suffix.lower() in GLTF_SUFFIXES + USD_SUFFIXES:
+        raise UsageError(f"`output` {output}: a batch writes into a folder; give a folder name "
+                         "(`suffix` picks the container)")
+    job = request.options
+    suffix = check_suffix(job.suffix)
+    runner = request.runner()  # checks `jobs` / `scheduler` before any work
+    if request.scheduler is not None:
+        from tweenkit.parallel.batch import absolute_inputs
+
+        output = Path(absolute_inputs([output])[0])
+    pairs, errors = plan_tree(request.inputs, output, suffix)
+    task = (progress or (lambda stage: None))("resample") if len(pairs) + len(errors) >= 2 else None
+    created = _make_folders(output, [dst.parent for _, dst in pairs]) if pairs else []
 
     def failed(pair, exc):
         return ResampleResult(str(pair[0]), str(pair[1]), "error", crash_message(pair[0], exc))
 
     try:
-        results = run(partial(resample_item, job=job), [(str(a), str(b)) for a, b in pairs],
-                      jobs, scheduler, progress, on_error=failed, stats=stats)
+        with runner:
+            results = runner.map(partial(resample_item, job=job, force=request.loading.force),
+                                 [(str(a), str(b)) for a, b in pairs], progress=task, on_error=failed)
     finally:
         for d in reversed(created):
             try:
                 d.rmdir()  # only succeeds when nothing was written into it
             except OSError:
                 pass
-    return sorted(results + errors, key=lambda r: r.input)
+    return ResampledTree(sorted(results + errors, key=lambda r: r.input), output, runner.stats)
 
 
 def _make_folders(outdir: Path, folders) -> list[Path]:

@@ -20,10 +20,13 @@ import io
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from tweenkit.extras import missing
-from tweenkit.measurement.gimbal import lock_bands
-from tweenkit.measurement.plot_curves import Curves
 from tweenkit.report.escape import html as _e
+
+if TYPE_CHECKING:  # the data drawn; report imports nothing from measurement at run time
+    from tweenkit.measurement.plot_curves import Curves
 
 #: Figure size (inches) and resolution of a PNG plot.
 FIGURE_SIZE = (9.6, 6.4)
@@ -112,7 +115,7 @@ def draw_figure(curves: Curves):
         hi = max(float(x.max()) for x in curves_deg)
         # The bands are about the middle angle: only over the range it spans (at least ±90°).
 
-        bands, b_lo, b_hi = lock_bands([x[:, 1] for x in curves_deg], thr)
+        bands, (b_lo, b_hi) = c.bands, c.band_range
         for i, (z0, z1) in enumerate(bands):
             ax_e.axhspan(z0, z1, color="tab:red", alpha=0.12, lw=0,
                          label=f"lock zone (middle angle within {thr:g}° of ±90°)" if i == 0 else None)

@@ -12,7 +12,7 @@ and every plot is embedded (a base64 PNG, or inline SVG). It has
 
 Data flow: this module renders data and computes nothing. The report data of
 a command (``check``'s file results, ``compare``'s report, ``gimbal``'s
-findings) is ranked by :mod:`tweenkit.measurement.ranking`, the same ranking
+findings) is ranked by :mod:`.ranking`, the same ranking
 that chose which channels the pipeline plotted; the plots arrive drawn, as
 HTML fragments keyed by channel (the pipelines compute their curves,
 :mod:`tweenkit.measurement.plot_curves`, and draw them with
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tweenkit import __version__
-from tweenkit.measurement.ranking import (
+from tweenkit.report.ranking import (
     check_ranking,
     gimbal_ranking,
     plot_channels_compare,
@@ -83,6 +83,13 @@ figure.plot figcaption .rank { font-weight: 700; margin-right: 6px; }
 .plot-img { display: block; max-width: 100%; height: auto; }
 p.plot-error { color: var(--bad); }
 """
+
+
+def _worded(wording):
+    """``wording`` applied to a message that is there (an error may be None)."""
+    if wording is None:
+        return lambda text: text
+    return lambda text: text if text is None else wording(text)
 
 
 def _e(x) -> Html:
@@ -237,10 +244,13 @@ def _plot_link(anchor: str | None) -> Html:
 
 
 def check_page(results, summary: dict, figures: dict | None = None, *, plot_top: int = DEFAULT_PLOT_TOP,
-               options=None, stats=None) -> str:
+               options=None, stats=None, wording=None) -> str:
     """The page of a ``check`` batch. ``figures``: ``{(file, animation_index, node_index): fragment}``
-    (from :func:`tweenkit.pipelines.figures.check_figures`); channels without one are in the table only."""
+    (from :func:`tweenkit.pipelines.figures.check_figures`); channels without one are in the table only.
+    ``wording(message)``: how the page shows error and finding messages (the CLI names its flags
+    where the library names fields); the results are left as they are."""
     figures = figures or {}
+    say = _worded(wording)
     ranking = check_ranking(results)
     keys = plot_keys_check(ranking, plot_top)
     anchors = {k[:3]: f"plot-{n}" for n, k in enumerate(keys, 1)}
@@ -270,11 +280,11 @@ def check_page(results, summary: dict, figures: dict | None = None, *, plot_top:
                           _num(s.get("max_angle_deg")),
                           _e(f"{worst['animation']} / {worst['node']} at {_num(worst['time'])} s") if worst else "–",
                           _num(s.get("max_distance")), _num(s.get("max_weight_error")), f"{errs} / {warns}",
-                          _e(r.error or "")])
+                          _e(say(r.error) or "")])
     files_html = table(["file", "status", "animations", Column("channels", True), Column("rotations", True),
                         Column("max °", True), "worst", Column("max distance", True), Column("max weight", True),
                         Column("errors / warnings", True), "error"], file_rows, css="files")
-    finding_rows = [[name(r.file), _badge(f.severity), _e(f.code), _e(f.message)]
+    finding_rows = [[name(r.file), _badge(f.severity), _e(f.code), _e(say(f.message))]
                     for r in results for f in r.findings]
     findings_html = table(["file", "severity", "code", "message"], finding_rows, css="findings",
                           more="--format json lists them all") if finding_rows else ""
@@ -369,10 +379,12 @@ def _unmatched_table(rows: list[dict]) -> str:
 
 
 def gimbal_page(results, threshold: float, figures: dict | None = None, *, plot_top: int = DEFAULT_PLOT_TOP,
-                stats=None) -> str:
+                stats=None, wording=None) -> str:
     """The page of a ``gimbal`` batch. ``results``: ``(path, findings or None, error or None)`` as the
-    command collects them; ``figures``: ``{(file, animation_index, where, order): fragment}``."""
+    command collects them; ``figures``: ``{(file, animation_index, where, order): fragment}``;
+    ``wording`` as :func:`check_page`'s."""
     figures = figures or {}
+    say = _worded(wording)
     ranking = gimbal_ranking(results)
     keys = plot_keys_gimbal(ranking, plot_top)
     anchors = {k: f"plot-{n}" for n, k in enumerate(keys, 1)}
@@ -387,7 +399,7 @@ def gimbal_page(results, threshold: float, figures: dict | None = None, *, plot_
     file_rows = []
     for path, fs, err in results:
         if err is not None:
-            file_rows.append([name(path), _badge("error"), "0", "0", "–", "–", _e(" ".join(str(err).split()))])
+            file_rows.append([name(path), _badge("error"), "0", "0", "–", "–", _e(" ".join(str(say(err)).split()))])
             continue
         w = min(fs, key=lambda f: f.min_margin_deg, default=None)
         n_flag = sum(f.flagged for f in fs)

@@ -22,7 +22,16 @@ from tweenkit.errors import MissingDependencyError, UsageError
 from tweenkit.operations.resample import ResampleOptions
 from tweenkit.parallel import batch
 from tweenkit.pipelines.check import CheckOptions, check_file
-from tweenkit.pipelines.resample import ResampleJob, plan_tree, resample_tree
+from tweenkit.pipelines.request import Request, run
+from tweenkit.pipelines.resample import ResampleJob, plan_tree
+
+
+def resample_tree(inputs, out, job=ResampleJob(), *, suffix=None, jobs=None, scheduler=None):
+    """The results of one request of the resample pipeline over a tree."""
+    from dataclasses import replace
+
+    request = Request(tuple(inputs), replace(job, suffix=suffix), output=out, jobs=jobs, scheduler=scheduler)
+    return run(request).results
 
 ROOT = Path(__file__).resolve().parents[3]
 SAMPLES = ROOT / "samples"

@@ -22,7 +22,7 @@ from tweenkit.measurement.metrics import measure
 from tweenkit.operations.resample import ResampleOptions
 from tweenkit.pipelines.check import CheckOptions, FileResult, check_files, summarize
 from tweenkit.measurement import plot_curves as C
-from tweenkit.measurement import ranking as R
+from tweenkit.report import ranking as R
 from tweenkit.pipelines import figures as PF
 from tweenkit.report import figure as F
 from tweenkit.report import html as H

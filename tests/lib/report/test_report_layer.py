@@ -41,7 +41,7 @@ def test_the_checker_sees_every_form_of_import():
                 "from tweenkit.pipelines.figures import x", "def f():\n    from tweenkit.rules import run",
                 "from ..operations import repair", "import tweenkit.operations.resample as R"):
         assert _forbidden(src, "tweenkit.report.html"), src
-    assert not _forbidden("from tweenkit.measurement.ranking import worst_first\nfrom . import escape\n"
+    assert not _forbidden("from tweenkit.report.ranking import worst_first\nfrom . import escape\n"
                           "from tweenkit import iox", "tweenkit.report.html")
 
 

@@ -25,7 +25,7 @@ def worst_first(channels: list[dict]) -> list[dict]:
 
 
 def check_ranking(results) -> list[tuple[str, dict]]:
-    """Every channel of every readable file, worst first (:func:`tweenkit.measurement.ranking.worst_first`'s
+    """Every channel of every readable file, worst first (:func:`tweenkit.report.ranking.worst_first`'s
     order, files by path within a tie); ``(file, channel)``."""
 
     rows = [(r.file, c) for r in results if r.status != "error" for c in r.channels]
