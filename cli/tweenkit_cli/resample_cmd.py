@@ -72,7 +72,7 @@ def resample(
     With a folder, a glob pattern or several inputs, -o names an output folder and the input tree is
     mirrored below it.
     """
-    from tweenkit import ReduceOptions, ResampledTree, ResampleJob, ResampleOptions, UsageError
+    from tweenkit import ResampledTree, ResampleJob, ResampleOptions, UsageError
 
     from .flags import given
 
@@ -82,6 +82,8 @@ def resample(
                     euler_order=euler_order and euler_order.value, animations=tuple(animation) if animation else None)
     reduce = None
     if reduce_keys:
+        from tweenkit import ReduceOptions  # only then: a plain resample starts without reduce's imports
+
         reduce = ReduceOptions.bounded(max_angle, animations=options.animations)
     job = ResampleJob(options, reduce=reduce, shell_distance=shell_distance, write_orient=write_orient,
                       flatten=flatten, suffix=suffix)
