@@ -15,19 +15,15 @@ import os
 import sys
 import traceback
 from contextlib import contextmanager
-from pathlib import Path
 from typing import List, Optional
 
-import typer
-
 from . import exits
-from .options import Format, quiet_option, uri_root_option
 
 #: Command name -> (module of this package, function), in ``--help`` order. The commands
 #: are plain functions; :func:`build_app` imports and registers them.
 COMMANDS = {
     "resample": ("resample_cmd", "resample"),
-    "inspect": ("app", "inspect"),
+    "inspect": ("inspect_cmd", "inspect"),
     "compare": ("compare_cmd", "compare"),
     "check": ("check_cmd", "check"),
     "gimbal": ("gimbal_cmd", "gimbal"),
@@ -37,9 +33,13 @@ COMMANDS = {
 }
 
 
-def build_app(names=COMMANDS) -> typer.Typer:
+def build_app(names=COMMANDS):
     """A Typer app with the commands ``names`` (default: all of :data:`COMMANDS`)."""
     from importlib import import_module
+
+    import typer
+
+    from .root import root
 
     new = typer.Typer(
         name="tweenkit",
@@ -49,7 +49,7 @@ def build_app(names=COMMANDS) -> typer.Typer:
         pretty_exceptions_enable=False,
         context_settings={"help_option_names": ["-h", "--help"]},
     )
-    new.callback()(_root)
+    new.callback()(root)
     for name in names:
         module, function = COMMANDS[name]
         new.command(name)(getattr(import_module(f"{__package__}.{module}"), function))
@@ -66,39 +66,33 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _version(value: bool):
-    if value:
-        from importlib.metadata import version
+def _dispatch(args: list[str]):
+    """Run the command line ``args``: the plain form of ``resample`` without Typer
+    (:mod:`.plain`); one command named first by an app of just that command (the same
+    parsing, help and errors for it); anything else (--help, --version, a typo) by the
+    whole app."""
+    from .plain import parse
 
-        typer.echo(f"tweenkit {version('tweenkit')}")
-        raise typer.Exit(exits.OK)
+    params = parse(args)
+    if params is not None:
+        from .render import set_quiet
+        from .resample_run import execute
+
+        set_quiet(params["quiet"])
+        return execute(params)
+    cli = build_app([args[0]]) if args[0] in COMMANDS else __getattr__("app")
+    return cli(args=args, prog_name="tweenkit", standalone_mode=False)
 
 
-def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                 help="Print the version and exit."),
-    debug: bool = typer.Option(False, "--debug",
-                               help="Also print the traceback of an error (or set TWEENKIT_DEBUG=1)."),
-):
-    """Resample glTF rotation animations exactly, and report what it cost."""
+class _NeverRaised(Exception):
+    """Stands for a Typer exception class while Typer is not imported (no Typer code ran)."""
 
 
-def inspect(
-    input: Path = typer.Argument(..., help="Input .gltf, .glb or .usd* file.", show_default=False),
-    format: Format = typer.Option(Format.text, "--format", case_sensitive=False, help="Report format."),
-    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the report here instead of stdout."),
-    quiet: bool = quiet_option(),
-    uri_root: Optional[Path] = uri_root_option(),
-):
-    """List animations, channels per path, interpolations, key counts, durations and source fps."""
-    from tweenkit import Loading, describe, load
-
-    from .render import emit, inspect_json, inspect_text
-
-    with Loading(uri_root=None if uri_root is None else str(uri_root)).validated().applied():
-        info = describe(load(input))
-    emit(inspect_json(info) if format is Format.json else inspect_text(info), output)
-    return exits.OK
+def _typer(name: str):
+    """Typer's exception class ``name`` when Typer has been imported, else :class:`_NeverRaised`
+    (an ``except`` clause is evaluated only when an exception reaches it)."""
+    typer = sys.modules.get("typer")
+    return getattr(typer, name) if typer is not None else _NeverRaised
 
 
 class Stopped(BaseException):
@@ -161,19 +155,16 @@ def main(argv: Optional[List[str]] = None) -> int:
         debug = True
     try:
         with _signals_stop(), transaction():
-            # One command named first: an app of just that command (the same parsing, help and
-            # errors for it); anything else (--help, --version, a typo) goes to the whole app.
-            cli = build_app([args[0]]) if args[0] in COMMANDS else __getattr__("app")
-            rv = cli(args=args, prog_name="tweenkit", standalone_mode=False)
-    except typer.Exit as exc:
+            rv = _dispatch(args)
+    except _typer("Exit") as exc:
         return int(getattr(exc, "exit_code", 0) or 0)
-    except typer.TyperException as exc:  # click-style usage errors (Typer vendors click)
+    except _typer("TyperException") as exc:  # click-style usage errors (Typer vendors click)
         ctx = getattr(exc, "ctx", None)
         where = ctx.command_path if ctx is not None else "tweenkit"
         text = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         error(text, prefix=where)
         return exits.USAGE
-    except (typer.Abort, KeyboardInterrupt):
+    except (_typer("Abort"), KeyboardInterrupt):
         print("tweenkit: aborted; nothing half-written was left", file=sys.stderr)
         return 130
     except Stopped as exc:

@@ -27,11 +27,11 @@ from tweenkit.operations.resample import (
     ResampleSummary,
     resample,
 )
-from tweenkit.parallel.batch import BatchStats, crash_message
 from tweenkit.pipelines.inputs import expand, load_checked
 from tweenkit.pipelines.request import Request
 
-if TYPE_CHECKING:  # reduce and the metrics are imported when a job asks for them (see resample_file)
+if TYPE_CHECKING:  # reduce, the metrics and the batch runner are imported when a job asks for them
+    from tweenkit.parallel.batch import BatchStats
     from tweenkit.io.files.atomic import WriteResult
     from tweenkit.measurement.metrics import Report
     from tweenkit.model.scene import Scene
@@ -309,6 +309,7 @@ def _tree(request: Request, progress=None) -> ResampledTree:
     left empty (every file in them failed) are removed again. A bad file is an ``"error"``
     result and the batch goes on."""
     from tweenkit.formats import GLTF_SUFFIXES
+    from tweenkit.parallel.batch import crash_message
 
     output = request.output
     if request.in_place:
