@@ -20,13 +20,12 @@ import io
 
 import numpy as np
 
-from typing import TYPE_CHECKING
-
 from tweenkit.extras import missing
 from tweenkit.report.escape import html as _e
 
-if TYPE_CHECKING:  # the data drawn; report imports nothing from measurement at run time
-    from tweenkit.measurement.plot_curves import Curves
+#: What is drawn: :class:`tweenkit.measurement.plot_curves.Curves` (named, not imported: a
+#: report draws the data it is given and imports nothing from the layers that compute it).
+Curves = "tweenkit.measurement.plot_curves.Curves"
 
 #: Figure size (inches) and resolution of a PNG plot.
 FIGURE_SIZE = (9.6, 6.4)
