@@ -17,7 +17,7 @@ medians, each ratio beside its target:
 * the corpus batch: one ``tweenkit resample CORPUS -o DIR --fps 30`` against a
   loop of native gltfpack over the same files, and ``--jobs 2`` / ``--jobs 0``
   against ``--jobs 1``;
-* P5 (500 nodes x 2000 keys, 60 s, translations; 32 MB) through every
+* P5 (500 nodes x 2000 keys, 60 s, translations; 32 MB) at the default settings (a refusal is marked and timed with a raised budget) through every
   command: ``check``, ``compare`` (against tweenkit's 30 fps resample) and
   ``gimbal`` against the validator on the same file; ``reduce`` against
   glTF-Transform ``resample`` at the error glTF-Transform's default reaches;
@@ -57,7 +57,7 @@ VALIDATOR = ROOT / "tests" / "validator"
 #: Commands (by executable) whose nonzero exits are expected: the shell loop over gltfpack
 #: goes on past files gltfpack refuses.
 ALLOW_FAIL: dict[str, bool] = {"sh": True}
-#: Budget for the P5 commands (``--max-samples``): P5 is past the default on purpose.
+#: Budget for a P5 command the defaults refuse (``--max-samples``); the table says which were.
 P5_SAMPLES = "10000000000"
 
 #: Native gltfpack's command; set by main().
@@ -292,21 +292,50 @@ def p5_cases(work: Path, runs: int) -> dict:
     cases = {
         "validator": [node, str(VALIDATOR / "validate.js"), str(p5)],
         "glTF-Transform resample": gt + ["resample", str(p5), str(work / "p5_gt_timed.glb")],
-        "check": tweenkit_cmd() + ["check", str(p5), "--format", "json", "-o", str(work / "p5_check.json"), *big],
+        "check": tweenkit_cmd() + ["check", str(p5), "--fps", "30", "--format", "json",
+                                   "-o", str(work / "p5_check.json")],
         "compare": tweenkit_cmd() + ["compare", str(p5), str(res30), "--format", "json",
-                                     "-o", str(work / "p5_compare.json"), *big],
-        "gimbal": tweenkit_cmd() + ["gimbal", str(p5), "--format", "csv", "-o", str(work / "p5_gimbal.csv"), *big],
+                                     "-o", str(work / "p5_compare.json")],
+        "gimbal": tweenkit_cmd() + ["gimbal", str(p5), "--format", "csv", "-o", str(work / "p5_gimbal.csv")],
         "reduce": tweenkit_cmd() + ["reduce", str(p5), "-o", str(work / "p5_reduced.glb"),
-                                    "--max-angle", repr(gt_err), *big],
-        "convert": tweenkit_cmd() + ["convert", str(p5), str(work / "p5.usdc"), *big],
+                                    "--max-angle", repr(gt_err)],
+        "convert": tweenkit_cmd() + ["convert", str(p5), str(work / "p5.usdc")],
     }
+    # At the default settings: a command the defaults refuse is timed with a raised budget and
+    # marked, so the table never hides a refusal.
+    refused = {}
+    for name, cmd in cases.items():
+        if name in ("validator", "glTF-Transform resample"):
+            continue
+        proc = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+        if proc.returncode == 2:
+            refused[name] = (proc.stderr.strip().splitlines() or [""])[-1][:200]
+            cases[name] = cmd + big
     res = alternate(cases, runs)
     red = json.loads(subprocess.run(tweenkit_cmd() + ["compare", str(p5), str(work / "p5_reduced.glb"),
                                                       "--format", "json", *big],
                                     check=True, capture_output=True, text=True).stdout)
-    return {"input_mib": p5.stat().st_size / 2 ** 20, "gltf_transform_error_deg": gt_err,
+    usd_alone = timed([floor_python(), "-c", "from pxr import Sdf, Usd, UsdGeom, UsdSkel"])[1]
+    return {"input_mib": p5.stat().st_size / 2 ** 20, "gltf_transform_error_deg": gt_err, "refused": refused,
+            "usd_import_mib": usd_alone,
             "reduce_error_deg": float(red["summary"]["max_angle_deg"]),
             **{k: {"s": v[0], "mib": v[1]} for k, v in res.items()}}
+
+
+def meshopt_load(work: Path, runs: int) -> dict:
+    """Loading a gltfpack ``-c`` (EXT_meshopt_compression) scene against loading its twin that
+    gltfpack wrote the same way without ``-c``: ``tweenkit inspect`` of each, alternately."""
+    src = make(work, "p5.glb", "--nodes", "500", "--keys", "2000", "--duration", "60", "--seed", "5",
+               "--translations")
+    packed, twin = work / "p5_meshopt.glb", work / "p5_meshopt_twin.glb"
+    if not packed.exists():
+        timed(NATIVE + ["-i", str(src), "-o", str(packed), "-c"])
+    if not twin.exists():
+        timed(NATIVE + ["-i", str(src), "-o", str(twin)])
+    res = alternate({"compressed": tweenkit_cmd() + ["inspect", str(packed)],
+                     "twin": tweenkit_cmd() + ["inspect", str(twin)]}, runs)
+    return {"compressed_mib": packed.stat().st_size / 2 ** 20, "twin_mib": twin.stat().st_size / 2 ** 20,
+            "compressed_s": res["compressed"][0], "twin_s": res["twin"][0]}
 
 
 #: The scaling cases: (label, channels, keys per channel); every command runs on each.
@@ -396,7 +425,8 @@ def main(argv=None) -> int:
         line = (f"{name}: native gltfpack {gw:.3f} s {gm:.0f} MiB | npm gltfpack {nw:.3f} s {nm:.0f} MiB | "
                 f"tweenkit {tw:.3f} s {tm:.0f} MiB | floor {fw:.3f} s ({fw / gw:.2f}x native)\n")
         if name == "P1":
-            line += f"  P1 vs npm: {verdict(tw / nw, 1.0)}; P1 vs native: {verdict(tw / gw, 2.0)}"
+            line += (f"  P1 vs npm: {verdict(tw / nw, 1.0)}; P1 vs native: {verdict(tw / gw, 2.0)}; "
+                     f"P1 vs the floor: {verdict(tw / fw, 1.25)}")
         else:
             line += f"  P2 vs native: {verdict(tw / gw, 1.0)} (vs npm {tw / nw:.2f}x)"
         print(line)
@@ -412,6 +442,11 @@ def main(argv=None) -> int:
           f"  one run vs native loop: {verdict(cb['jobs 1'] / cb['gltfpack loop'], 1.0)}\n"
           f"  --jobs 2 vs --jobs 1: {verdict(cb['jobs 2'] / cb['jobs 1'], 1.0)}; "
           f"--jobs 0 vs --jobs 1: {verdict(cb['jobs 0'] / cb['jobs 1'], 1.0)}")
+    ml = meshopt_load(work, a.runs)
+    figures["meshopt_load"] = ml
+    print(f"meshopt load: gltfpack -c scene ({ml['compressed_mib']:.1f} MiB) {ml['compressed_s']:.2f} s | its "
+          f"uncompressed twin ({ml['twin_mib']:.1f} MiB) {ml['twin_s']:.2f} s: "
+          f"{verdict(ml['compressed_s'] / ml['twin_s'], 2.0)}")
     cv = check_vs_validator(a.runs)
     figures["check"] = {**cv, "ratio": cv["tweenkit check"] / cv["validator"]}
     print(f"check over {cv['files']} corpus files: validator {cv['validator']:.2f} s | tweenkit check "
@@ -430,8 +465,11 @@ def main(argv=None) -> int:
                 extra = (f"; error {p5['reduce_error_deg']:.4g} deg vs glTF-Transform's "
                          f"{p5['gltf_transform_error_deg']:.4g} deg")
             if cmd == "convert":
-                m = r["mib"] / p5["input_mib"]
-                extra = f"; peak memory {r['mib']:.0f} MiB = {verdict(m, 3.0)} the input's size"
+                cap = 3 * p5["input_mib"] + p5["usd_import_mib"]
+                extra = (f"; peak memory {r['mib']:.0f} MiB against 3x the input + usd-core's own "
+                         f"{p5['usd_import_mib']:.0f} MiB = {cap:.0f} MiB: {verdict(r['mib'] / cap, 1.0)}")
+            if cmd in p5["refused"]:
+                extra += f"; REFUSED at the defaults ({p5['refused'][cmd]}), timed with --max-samples {P5_SAMPLES}"
             print(f"  P5 {cmd}: {r['s']:.2f} s, {r['mib']:.0f} MiB: {verdict(r['s'] / peer, target)}{extra}")
     k = kernel_throughput()
     figures["kernel"] = k
