@@ -135,7 +135,7 @@ def test_unmet_bounds_are_reported(capsys):
      "--shell-distance must be a positive number"),
     (["reduce", str(TANK), "-o", "{tmp}/x.obj"], "unknown output type '.obj'"),
     (["reduce", str(TANK), "-o", str(TANK)], "refusing to overwrite the input"),
-    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--report", str(TANK)], "names the input or the output"),
+    (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--report", str(TANK)], "refusing to overwrite an input file"),
     (["reduce", str(TANK), "--in-place", "-o", "{tmp}/x.glb"], "--in-place and -o"),
     (["reduce", str(TANK), "-o", "{tmp}/x.glb", "--max-angle", "abc"], "Invalid value for '--max-angle'"),
 ])

@@ -177,9 +177,9 @@ class Request:
 
     def target(self) -> Path:
         """The file a single-file pipeline writes: ``output``, or the input with ``in_place``.
-        UsageError for a missing or conflicting choice, an unknown output type, an output
-        that would replace the input without ``in_place``, and a ``report`` that names the
-        input or the output (the guard refuses them too; this says which flag to change)."""
+        UsageError for a missing or conflicting choice, an unknown output type, and an output
+        that would replace the input without ``in_place`` (this says which flag to change; a
+        side output over an input or over another output is the guard's, :meth:`guard`)."""
         from tweenkit.io import output_format
 
         source, output = self.input, self.output
@@ -191,8 +191,6 @@ class Request:
         output_format(target)
         if not self.in_place and target.resolve() == source.resolve():
             raise UsageError(f"{target}: refusing to overwrite the input; use `in_place`")
-        if self.report is not None and Path(self.report).resolve() in (source.resolve(), target.resolve()):
-            raise UsageError(f"`report` {self.report}: names the input or the output; give another file")
         return target
 
     def runner(self):

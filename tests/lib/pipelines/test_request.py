@@ -58,14 +58,14 @@ def test_the_budget_of_the_request_refuses_the_work(tmp_path):
     ({}, "give `output` OUTPUT, or `in_place`"),
     ({"output": TANK}, "refusing to overwrite the input; use `in_place`"),
     ({"output": Path("o.glb"), "in_place": True}, "`in_place` and `output` name different files"),
-    ({"output": Path("o.glb"), "report": TANK}, "`report` .* names the input or the output"),
-    ({"output": Path("o.glb"), "report": Path("o.glb")}, "`report` .* names the input or the output"),
+    ({"output": Path("o.glb"), "report": TANK}, "refusing to overwrite an input file"),
+    ({"output": Path("o.glb"), "report": Path("o.glb")}, "two outputs of this command name the same file"),
 ])
 def test_single_file_outputs_are_refused_before_the_work(tmp_path, monkeypatch, fields, text):
     monkeypatch.chdir(tmp_path)
     before = TANK.read_bytes()
     for options in (tk.ResampleJob(), tk.ReduceOptions()):
-        with pytest.raises(tk.UsageError, match=text):
+        with pytest.raises(tk.TweenkitError, match=text):
             run(Request((TANK,), options, **fields))
     assert TANK.read_bytes() == before and list(tmp_path.iterdir()) == []
 
