@@ -111,9 +111,9 @@ def quaternion(quats, bits: int) -> Filtered:
 
 def _log2(v: np.ndarray) -> np.ndarray:
     """meshoptimizer's optlog2: the exponent ``e`` with ``|v| < 2^e`` read from the float32
-    bits (0 for +0.0; denormals come out small and are clamped by the caller)."""
-    u = v.view(np.uint32)
-    return np.where(u == 0, 0, ((u >> 23) & 0xFF).astype(np.int32) - 126)
+    bits. Zeros and denormals come out at -126 and are clamped by the caller, so a zero
+    never raises the exponent it shares with its neighbours."""
+    return ((v.view(np.uint32) >> 23) & 0xFF).astype(np.int32) - 126
 
 
 def exponential(values, bits: int, mode: str = "shared_vector") -> Filtered:

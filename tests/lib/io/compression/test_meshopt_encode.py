@@ -138,6 +138,9 @@ def test_filters_equal_meshoptimizers():
     rng = np.random.default_rng(8)
     q = _unit(rng, 3000)
     v = (rng.normal(size=(300, 3)) * np.exp(rng.normal(size=(300, 1)) * 5)).astype(np.float32)
+    v[::5, 1] = 0  # a zero shares its exponent without raising it
+    v[::11, 2] = -0.0
+    v[::13] = 0
     n = rng.normal(size=(300, 4)).astype(np.float32)
     n[:, :3] /= np.linalg.norm(n[:, :3], axis=1)[:, None]
     jobs, mine = [], []
