@@ -42,10 +42,13 @@ _MIN_EXP = -100
 @dataclass(frozen=True)
 class Filtered:
     """One filtered track: ``data`` the ``(count, stride)`` uint8 bytes to compress,
-    ``decoded`` what a loader reads back (float32, ``(count, components)``: normalized
-    integers already divided out), ``filter`` the extension's filter name."""
+    ``output`` the bufferView's bytes a loader gets from them (the filter decoded; what a
+    fallback buffer with data holds), ``decoded`` what the accessor reads from those
+    (float32, ``(count, components)``: normalized integers already divided out),
+    ``filter`` the extension's filter name."""
 
     data: np.ndarray
+    output: np.ndarray
     decoded: np.ndarray
     filter: str
 
@@ -66,6 +69,12 @@ def _values(values, width: int, what: str) -> np.ndarray:
     if not np.isfinite(v).all():
         raise UsageError(f"{what}: values must be finite (row {int(np.flatnonzero(~np.isfinite(v).all(1))[0])})")
     return v.astype(F32)
+
+
+def _filtered(data: np.ndarray, filter: str, read) -> Filtered:
+    """``data`` through tweenkit's decoder of ``filter``; ``read`` turns the bytes into values."""
+    output = M.FILTER_FUNCTIONS[filter](data) if filter != "NONE" else data
+    return Filtered(data, output, read(output), filter)
 
 
 def _bits(bits: int, low: int, high: int, what: str) -> int:
@@ -106,7 +115,7 @@ def quaternion(quats, bits: int) -> Filtered:
         out[:, j] = quantize_snorm(q[rows, (largest + 1 + j) & 3] * F32(np.sqrt(2)) * sign, bits)
     out[:, 3] = (int(quantize_snorm(F32(1), bits)) & ~3) | largest
     data = out.view(np.uint8)
-    return Filtered(data, _snorm(M.FILTER_FUNCTIONS["QUATERNION"](data).view("<i2"), 32767), "QUATERNION")
+    return _filtered(data, "QUATERNION", lambda b: _snorm(b.view("<i2"), 32767))
 
 
 def _log2(v: np.ndarray) -> np.ndarray:
@@ -139,7 +148,7 @@ def exponential(values, bits: int, mode: str = "shared_vector") -> Filtered:
     m = np.clip(m, -(1 << 23), (1 << 23) - 1)
     words = ((m & 0xFFFFFF) | ((exp.astype(np.int64) & 0xFF) << 24)).astype("<u4")
     data = words.view(np.uint8)
-    return Filtered(data, M.FILTER_FUNCTIONS["EXPONENTIAL"](data).view("<f4").copy(), "EXPONENTIAL")
+    return _filtered(data, "EXPONENTIAL", lambda b: b.view("<f4").copy())
 
 
 def octahedral(vectors, bits: int, stride: int = 8) -> Filtered:
@@ -164,7 +173,7 @@ def octahedral(vectors, bits: int, stride: int = 8) -> Filtered:
                    axis=1).astype(t)
     data = out.view(np.uint8)
     top = 127 if stride == 4 else 32767
-    return Filtered(data, _snorm(M.FILTER_FUNCTIONS["OCTAHEDRAL"](data).view(t), top), "OCTAHEDRAL")
+    return _filtered(data, "OCTAHEDRAL", lambda b: _snorm(b.view(t), top))
 
 
 def unfiltered(values, dtype="<f4") -> Filtered:
@@ -175,4 +184,5 @@ def unfiltered(values, dtype="<f4") -> Filtered:
     if v.shape[1] * v.itemsize % 4 or v.shape[1] * v.itemsize > 256:
         raise UsageError(f"unfiltered track: an element of {v.shape[1] * v.itemsize} bytes is not a multiple "
                          "of 4 up to 256")
-    return Filtered(np.ascontiguousarray(v).view(np.uint8).reshape(len(v), -1), v.astype(F32), "NONE")
+    return _filtered(np.ascontiguousarray(v).view(np.uint8).reshape(len(v), -1), "NONE",
+                     lambda b: b.view(v.dtype).astype(F32))

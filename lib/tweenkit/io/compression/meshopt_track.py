@@ -10,9 +10,10 @@ track, and the JSON the extension needs around the compressed bytes.
   EXPONENTIAL per value (FLOAT SCALAR). The QUATERNION filter stores unit quaternions
   only, so CUBICSPLINE rotation tangents must go another way (EXPONENTIAL).
 * :class:`Layout`: places each compressed stream in the data buffer and its parent
-  bufferView in the *fallback buffer*, a buffer without data tagged
+  bufferView in the *fallback buffer*: by default a buffer without data tagged
   ``{"fallback": true}`` whose ``byteLength`` holds every decoded view (the spec's
-  "placeholder"); a file with one needs the extension in ``extensionsRequired``.
+  "placeholder"; a file with one needs the extension in ``extensionsRequired``), or a
+  buffer holding the decoded data itself, for loaders without the extension.
 
 Each :class:`CompressedView` carries ``decoded``: the values a loader gets back, as the
 accessor reads them, so the caller measures the error of exactly what it stores.
@@ -109,24 +110,46 @@ def _align(n: int) -> int:
 class Layout:
     """Compressed views of one glTF file: each stream appended to ``data`` (the bytes of
     buffer ``buffer``) at a 4-byte boundary, each parent bufferView placed in the fallback
-    buffer (index ``fallback``) at a 4-byte boundary, so every accessor is aligned."""
+    buffer (index ``fallback``) at a 4-byte boundary, so every accessor is aligned.
 
-    def __init__(self, data: bytearray, buffer: int = 0, fallback: int = 1):
+    ``fallback_data``: when given (a bytearray), the fallback buffer holds real data: each
+    view's decoded bytes are appended to it, so loaders without the extension (and the
+    Khronos validator, which does not know it) read the same values, and the extension
+    may stay optional. Without it the fallback buffer is a placeholder."""
+
+    def __init__(self, data: bytearray, buffer: int = 0, fallback: int = 1, fallback_data: bytearray | None = None):
         if buffer == fallback:
             raise UsageError("the fallback buffer cannot hold the compressed data (the spec forbids it)")
         self.data, self.buffer, self.fallback = data, buffer, fallback
-        self.fallback_length = 0
+        self.fallback_data = fallback_data
+        self.fallback_length = 0 if fallback_data is None else len(fallback_data)
 
     def add(self, view: CompressedView) -> dict:
-        """The bufferView JSON of ``view``; its stream is appended to ``data``."""
-        self.data.extend(bytes(_align(len(self.data)) - len(self.data)))
-        offset = len(self.data)
-        self.data.extend(view.stream)
-        parent = {"buffer": self.fallback, "byteOffset": self.fallback_length, "byteLength": view.count * view.stride,
-                  "extensions": {EXTENSION: view.extension(self.buffer, offset)}}
-        self.fallback_length = _align(self.fallback_length + view.count * view.stride)
-        return parent
+        """The bufferView JSON of ``view``; its stream is appended to ``data`` (and its decoded
+        bytes to ``fallback_data``)."""
+        offset = _append(self.data, view.stream)
+        size = view.count * view.stride
+        if self.fallback_data is None:
+            parent_offset = self.fallback_length
+            self.fallback_length = _align(parent_offset + size)
+        else:
+            parent_offset = _append(self.fallback_data, view.filtered.output.tobytes())
+            self.fallback_length = len(self.fallback_data)
+        return {"buffer": self.fallback, "byteOffset": parent_offset, "byteLength": size,
+                "extensions": {EXTENSION: view.extension(self.buffer, offset)}}
 
     def fallback_buffer(self) -> dict:
-        """The fallback buffer's JSON (no ``uri``: the extension is then required)."""
+        """The fallback buffer's JSON: a placeholder (no ``uri``: the extension is then
+        required) tagged ``fallback``, or, with ``fallback_data``, its ``byteLength`` (the
+        caller gives it its ``uri`` or GLB chunk)."""
+        if self.fallback_data is not None:
+            return {"byteLength": len(self.fallback_data)}
         return {"byteLength": max(self.fallback_length, 1), "extensions": {EXTENSION: {"fallback": True}}}
+
+
+def _append(buf: bytearray, data: bytes) -> int:
+    """Append ``data`` to ``buf`` at a 4-byte boundary; its offset."""
+    buf.extend(bytes(_align(len(buf)) - len(buf)))
+    offset = len(buf)
+    buf.extend(data)
+    return offset

@@ -177,9 +177,10 @@ def test_meshoptimizer_decodes_tracks_to_the_reported_values():
         assert np.abs(values - v.decoded).max() <= (1.01 / 32767 if v.normalized else 0), v.filtered.filter
 
 
-def _animated_gltf(tmp_path, bits=12):
+def _animated_gltf(tmp_path, fallback_data=False, bits=12):
     """A .gltf + .bin: node ``arm`` with rotation, translation and scale channels sharing one
-    time track, every sampler's data compressed, parents in a fallback buffer."""
+    time track, every sampler's data compressed, parents in a placeholder fallback buffer
+    or (``fallback_data``) in a second .bin holding the decoded data."""
     rng = np.random.default_rng(11)
     keys = 90
     t = np.arange(keys) / 30.0
@@ -188,9 +189,9 @@ def _animated_gltf(tmp_path, bits=12):
     views = [T.encode_times(t), T.encode_track("rotation", rot, bits),
              T.encode_track("translation", np.cumsum(rng.normal(size=(keys, 3)), axis=0), 16),
              T.encode_track("scale", 1 + 0.1 * np.sin(angle)[:, None].repeat(3, 1), 12)]
-    data = bytearray()
-    layout = T.Layout(data)
-    doc = {"asset": {"version": "2.0"}, "extensionsUsed": [T.EXTENSION], "extensionsRequired": [T.EXTENSION],
+    data, plain = bytearray(), bytearray() if fallback_data else None
+    layout = T.Layout(data, fallback_data=plain)
+    doc = {"asset": {"version": "2.0"}, "extensionsUsed": [T.EXTENSION],
            "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"name": "arm"}],
            "bufferViews": [layout.add(v) for v in views],
            "accessors": [v.accessor(i) for i, v in enumerate(views)],
@@ -200,23 +201,37 @@ def _animated_gltf(tmp_path, bits=12):
                                         for k, p in enumerate(("rotation", "translation", "scale"))]}]}
     doc["buffers"] = [{"uri": "f.bin", "byteLength": len(data)}, layout.fallback_buffer()]
     (tmp_path / "f.bin").write_bytes(bytes(data))
+    if fallback_data:
+        doc["buffers"][1]["uri"] = "plain.bin"
+        (tmp_path / "plain.bin").write_bytes(bytes(plain))
+    else:
+        doc["extensionsRequired"] = [T.EXTENSION]
     path = tmp_path / "f.gltf"
     path.write_text(json.dumps(doc))
     return path, views
 
 
-def test_a_written_file_reads_back_through_tweenkit(tmp_path):
-    path, views = _animated_gltf(tmp_path)
+@pytest.mark.parametrize("fallback_data", [False, True])
+def test_a_written_file_reads_back_through_tweenkit(tmp_path, fallback_data):
+    path, views = _animated_gltf(tmp_path, fallback_data)
     doc = load_document(path)
     for i, v in enumerate(views):
         got = doc.accessor(i, float32=True)
         # tweenkit divides normalized shorts in float64, the encoder reports float32
         assert np.abs(np.asarray(got).reshape(v.decoded.shape) - v.decoded).max() <= 1e-7
+    if fallback_data:  # the plain copy is the same bytes the compressed views decode to
+        plain = (tmp_path / "plain.bin").read_bytes()
+        for view, v in zip(json.loads(path.read_text())["bufferViews"], views):
+            assert plain[view["byteOffset"]:view["byteOffset"] + view["byteLength"]] == v.filtered.output.tobytes()
 
 
 @pytest.mark.external
-def test_a_written_file_passes_the_khronos_validator(tmp_path):
-    path, views = _animated_gltf(tmp_path)
+@pytest.mark.parametrize("fallback_data", [False, True])
+def test_a_written_file_passes_the_khronos_validator(tmp_path, fallback_data):
+    # The validator does not know the extension (an info): with a placeholder it checks the
+    # JSON; with the decoded data in the fallback buffer it checks the data too (increasing
+    # times, min/max, unit quaternions).
+    path, views = _animated_gltf(tmp_path, fallback_data)
     report = run_validator([path])[str(path)]
     assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"]
     doc = json.loads(path.read_text())
