@@ -123,12 +123,13 @@ def test_bad_arguments_are_usage_errors(call, text):
 def test_streams_equal_meshoptimizers():
     rng = np.random.default_rng(7)
     jobs, mine = [], []
-    for count in (1, 15, 16, 17, 255, 256, 257, 1000, 3000):
-        for stride in (4, 8, 12, 16, 36, 100, 256):
-            data = _elements(rng, count, stride, count % 3)
-            jobs.append({"op": "encode", "data": data.tobytes(), "count": count, "stride": stride,
-                         "mode": "ATTRIBUTES", "version": 0})
-            mine.append(encode_attributes(data))
+    shapes = [(count, stride) for count in (1, 17, 300) for stride in STRIDES]  # every stride
+    shapes += [(count, stride) for count in (15, 16, 255, 256, 257, 1000, 3000) for stride in (4, 8, 12, 16, 36, 100)]
+    for count, stride in shapes:
+        data = _elements(rng, count, stride, (count + stride // 4) % 3)
+        jobs.append({"op": "encode", "data": data.tobytes(), "count": count, "stride": stride,
+                     "mode": "ATTRIBUTES", "version": 0})
+        mine.append(encode_attributes(data))
     for (job, ref), stream in zip(zip(jobs, meshopt_oracle(jobs)), mine):
         assert ref["data"] == stream, (job["count"], job["stride"])
 
