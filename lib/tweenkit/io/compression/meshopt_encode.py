@@ -76,18 +76,21 @@ def encode_attributes(data) -> bytes:
     body_end = 1 + int(segment.sum())
     tail = max(stride, 32)
     out = np.zeros(body_end + tail, np.uint8)
+    # Positions in the stream: 32-bit unless the stream is longer (halves the index arrays).
+    start = start.astype(np.int32 if len(out) < 2**31 else np.int64)
+    seg_start = seg_start.astype(start.dtype)
     out[0] = 0xA0
     out[-stride:] = a[0]
 
     # Headers: 2 bits per group, four groups a byte from the least significant bits.
     local = np.arange(groups) - first_group[block]
     codes = _CODES[pick]
-    pos = seg_start[:, block] + local // 4
+    pos = seg_start[:, block] + (local // 4).astype(start.dtype)
     np.add.at(out, pos.reshape(-1), (codes << (2 * (local % 4)).astype(np.uint8)).reshape(-1))
 
     vals, where, w = d.reshape(-1, 16), start.reshape(-1), width.reshape(-1)
     full = w == 8
-    out[where[full, None] + np.arange(16)] = vals[full]
+    out[where[full, None] + np.arange(16, dtype=start.dtype)] = vals[full]
     for bits, per_byte, sentinel in ((2, 4, 3), (4, 2, 15)):
         sel = w == bits
         if not sel.any():
@@ -96,9 +99,9 @@ def encode_attributes(data) -> bytes:
         packed = np.minimum(v, sentinel).reshape(len(v), 16 // per_byte, per_byte).astype(np.uint8)
         shifts = (bits * np.arange(per_byte - 1, -1, -1)).astype(np.uint8)  # the first delta in the high bits
         fixed = 16 * bits // 8
-        out[at[:, None] + np.arange(fixed)] = np.bitwise_or.reduce(packed << shifts, axis=2)
+        out[at[:, None] + np.arange(fixed, dtype=at.dtype)] = np.bitwise_or.reduce(packed << shifts, axis=2)
         escaped = v >= sentinel  # stored whole after the fixed part, in order
-        slot = at[:, None] + fixed + np.cumsum(escaped, axis=1) - 1
+        slot = at[:, None] + (np.cumsum(escaped, axis=1, dtype=at.dtype) + (fixed - 1))
         out[slot[escaped]] = v[escaped]
     return out.tobytes()
 

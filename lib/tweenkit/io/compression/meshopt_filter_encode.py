@@ -101,12 +101,14 @@ def quaternion(quats, bits: int) -> Filtered:
     not unit: the filter rebuilds the largest component from unit length); ``decoded`` is
     xyzw in [-1, 1], possibly the negated quaternion (the same rotation)."""
     bits = _bits(bits, 4, 16, "QUATERNION filter")
-    q = _values(quats, 4, "QUATERNION filter").astype(np.float64)
-    norm = np.linalg.norm(q, axis=1)
+    q = _values(quats, 4, "QUATERNION filter")
+    norm = np.sqrt(np.einsum("ij,ij->i", q, q, dtype=np.float64))
     if (norm == 0).any():
         raise UsageError(f"QUATERNION filter: quaternion {int(np.flatnonzero(norm == 0)[0])} has length 0")
     # Rows already unit to float32 precision are kept as given (so the bytes are meshoptimizer's).
-    q = np.where(np.abs(norm - 1)[:, None] > 2.0 ** -20, q / norm[:, None], q).astype(F32)
+    off = np.abs(norm - 1) > 2.0 ** -20
+    if off.any():
+        q[off] = (q[off] / norm[off, None]).astype(F32)
     largest = np.argmax(np.abs(q), axis=1)  # first of equals, as the reference's strict >
     rows = np.arange(len(q))
     sign = np.where(q[rows, largest] < 0, F32(-1), F32(1))
