@@ -3,7 +3,7 @@
 //   {"op": "decode", "data": base64, "count", "stride", "mode", "filter"} -> {"data": base64} or {"error": text}
 //   {"op": "encode", "data": base64 (raw bytes), "count", "stride", "mode", "version", "level"?} -> {"data": base64}
 //        (with "level", ATTRIBUTES at that compression level 0-3, by encodeVertexBufferLevel)
-//   {"op": "filter", "kind": "oct"|"quat"|"exp"|"color", "floats": [...], "count", "stride", "bits"}
+//   {"op": "filter", "kind": "oct"|"quat"|"exp"|"color", "floats": [...], "count", "stride", "bits", "mode"?}
 //        -> {"data": base64 (filtered bytes, to be encoded as ATTRIBUTES)}
 'use strict';
 import { MeshoptDecoder } from 'meshoptimizer/decoder';
@@ -33,7 +33,8 @@ async function main() {
       }
       if (job.op === 'filter') {
         const f = { oct: 'encodeFilterOct', quat: 'encodeFilterQuat', exp: 'encodeFilterExp', color: 'encodeFilterColor' }[job.kind];
-        return { data: b64(MeshoptEncoder[f](new Float32Array(job.floats), job.count, job.stride, job.bits)) };
+        const args = job.mode === undefined ? [] : [job.mode];  // exp: 'Separate', 'SharedVector', ...
+        return { data: b64(MeshoptEncoder[f](new Float32Array(job.floats), job.count, job.stride, job.bits, ...args)) };
       }
       return { error: `unknown op ${job.op}` };
     } catch (err) {

@@ -123,7 +123,7 @@ def quaternion(quats, bits: int) -> Filtered:
 def _log2(v: np.ndarray) -> np.ndarray:
     """meshoptimizer's optlog2: the exponent ``e`` with ``|v| < 2^e`` read from the float32
     bits. Zeros and denormals come out at -126 and are clamped by the caller, so a zero
-    never raises the exponent it shares with its neighbours."""
+    never raises an exponent it shares with its neighbours."""
     return ((v.view(np.uint32) >> 23) & 0xFF).astype(np.int32) - 126
 
 
@@ -136,7 +136,12 @@ def exponential(values, bits: int, mode: str = "shared_vector") -> Filtered:
     v = np.asarray(values)
     v = _values(v, v.shape[1] if v.ndim == 2 and 1 <= v.shape[1] <= 64 else -1, "EXPONENTIAL filter")
     e = np.maximum(_log2(v), _MIN_EXP)
-    if mode == "shared_vector":
+    if mode == "separate":
+        # A zero's exponent is free: like meshoptimizer 1.x, repeat the one of the component's
+        # last non-zero value (0 before any), so runs of bytes repeat and compress.
+        last = np.maximum.accumulate(np.where(v != 0, np.arange(len(v))[:, None], -1), axis=0)
+        e = np.where(last >= 0, np.take_along_axis(e, np.maximum(last, 0), axis=0), 0)
+    elif mode == "shared_vector":
         e = np.broadcast_to(e.max(axis=1, keepdims=True), e.shape)
     elif mode == "shared_component":
         e = np.broadcast_to(e.max(axis=0, keepdims=True), e.shape)

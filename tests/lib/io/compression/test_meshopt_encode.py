@@ -142,6 +142,7 @@ def test_filters_equal_meshoptimizers():
     v[::5, 1] = 0  # a zero shares its exponent without raising it
     v[::11, 2] = -0.0
     v[::13] = 0
+    v[::17, 0] = 1e-40  # a denormal
     n = rng.normal(size=(300, 4)).astype(np.float32)
     n[:, :3] /= np.linalg.norm(n[:, :3], axis=1)[:, None]
     jobs, mine = [], []
@@ -149,17 +150,20 @@ def test_filters_equal_meshoptimizers():
         jobs.append({"op": "filter", "kind": "quat", "floats": q.ravel().tolist(), "count": len(q), "stride": 8,
                      "bits": bits})
         mine.append(F.quaternion(q, bits))
-    for bits in range(1, 25):  # the npm module's default exponent mode is one per vector
-        jobs.append({"op": "filter", "kind": "exp", "floats": v.ravel().tolist(), "count": len(v), "stride": 12,
-                     "bits": bits})
-        mine.append(F.exponential(v, bits, "shared_vector"))
+    npm_modes = {"separate": "Separate", "shared_vector": "SharedVector", "shared_component": "SharedComponent",
+                 "clamped": "Clamped"}
+    for bits in range(1, 25):
+        for mode in F.EXP_MODES:
+            jobs.append({"op": "filter", "kind": "exp", "floats": v.ravel().tolist(), "count": len(v), "stride": 12,
+                         "bits": bits, "mode": npm_modes[mode]})
+            mine.append(F.exponential(v, bits, mode))
     for stride, top in ((4, 8), (8, 16)):
         for bits in range(2, top + 1):
             jobs.append({"op": "filter", "kind": "oct", "floats": n.ravel().tolist(), "count": len(n),
                          "stride": stride, "bits": bits})
             mine.append(F.octahedral(n, bits, stride))
     for (job, ref), f in zip(zip(jobs, meshopt_oracle(jobs)), mine):
-        assert ref["data"] == f.data.tobytes(), (job["kind"], job["bits"], job["stride"])
+        assert ref["data"] == f.data.tobytes(), (job["kind"], job["bits"], job["stride"], job.get("mode"))
 
 
 @pytest.mark.external
