@@ -18,12 +18,17 @@ few bytes cannot claim gigabytes), and it must end exactly where the format says
 the extension field it concerns); :mod:`tweenkit.io.gltf.document` turns it into an
 :class:`~tweenkit.errors.InputError` with the JSON pointer.
 
-How the attribute codec is vectorized: the positions of the variable-length byte
-groups (16 deltas each) depend on the bytes before them, so one Python loop walks
-the stream a group at a time, only adding up sizes; the unpacking of all groups,
-the zigzag decoding, the running sums over elements (``cumsum``, or XOR
-``accumulate`` for version 1's 4-byte channels) and the filters are numpy
-operations over the whole view.
+How the attribute codec is vectorized: the position of each byte group (16 deltas)
+depends on the lengths of all before it, and a 2-, 4- or 1-bit group's length on its
+own bytes (one escape byte per sentinel field), so the stream is one chain. numpy
+computes, for every byte position, the length a group of each width would have there
+(:func:`_group_lengths`); one Python loop then follows the chain a channel block (a
+header and up to 16 groups) at a time, with one table lookup per data-dependent group
+and none for the others (:func:`_chain`); numpy finds every group from the headers,
+all channel blocks in lockstep (:func:`_gather`). The unpacking of all groups, the
+zigzag decoding, the running sums over elements (``cumsum``, or XOR ``accumulate``
+for version 1's 4-byte channels) and the filters are numpy operations over the whole
+view.
 """
 from __future__ import annotations
 
@@ -110,6 +115,9 @@ _BITS_V1 = ((0, 1, 2, 4), (1, 2, 4, 8))
 #: Bits per delta -> (fixed bytes, shifts that take the deltas out of a byte, sentinel).
 #: 2- and 4-bit deltas are packed from the most significant bit, 1-bit deltas from the least.
 _UNPACK = {1: (2, (0, 1, 2, 3, 4, 5, 6, 7), 1), 2: (4, (6, 4, 2, 0), 3), 4: (8, (4, 0), 15)}
+#: Bits per delta -> per byte value, the fields it packs, in delta order (``uint8``, (256, 8 / bits)).
+_FIELDS = {bits: ((np.arange(256, dtype=np.uint8)[:, None] >> np.array(shifts, np.uint8)) & sentinel)
+           for bits, (_, shifts, sentinel) in _UNPACK.items()}
 
 
 def block_elements(stride: int) -> int:
@@ -182,76 +190,195 @@ def decode_attributes(src: bytes, count: int, stride: int) -> np.ndarray:
 def _walk(src: bytes, count: int, stride: int, version: int, end: int, groups: int):
     """Walk the attribute blocks: per delta width, the stream positions of its groups and
     their slots (``byte * groups + group``) in the deltas array; and the verbatim data
-    blocks of version 1 as ``(position, byte, first element, elements)``."""
+    blocks of version 1 as ``(position, byte, first element, elements)``.
+
+    Two passes. :func:`_chain` follows the stream in Python one byte channel of one block
+    (a *channel block*: a header and up to 16 groups) at a time, stepping only over the
+    groups whose length depends on their bytes (2-, 4- and 1-bit deltas: a table lookup
+    each); it yields where each channel block's header is. :func:`_gather` then finds
+    every group of every channel block with numpy, the channel blocks in lockstep (one
+    step per group index, at most 16)."""
+    arr = np.frombuffer(src, np.uint8)
+    lengths = _group_lengths(arr, version)
+    heads, controls, literal = _chain(src, count, stride, version, end, lengths)
+    return _gather(arr, heads, controls, count, stride, groups, lengths), literal
+
+
+#: Bits per delta -> sentinel fields per byte value (a 1-bit delta escapes on a set bit).
+_SENTINELS = {1: np.array(_POP, np.uint8), 2: np.array(_SENT2, np.uint8), 4: np.array(_SENT4, np.uint8)}
+#: Width tables of the channel blocks, by the index :func:`_chain` records: version 0,
+#: version 1 control mode 0, version 1 control mode 1.
+_WIDTHS = (_BITS_V0, *_BITS_V1)
+_WIDTH_TABLE = np.array(_WIDTHS, np.int64)
+
+
+def _sentinels(src: np.ndarray, bits: int) -> np.ndarray:
+    """Per byte of ``src``: how many of its ``bits``-bit fields are the sentinel (all ones)."""
+    count = getattr(np, "bitwise_count", None)  # numpy 2; a table lookup before
+    if count is None:
+        return _SENTINELS[bits][src]
+    if bits == 1:
+        return count(src)
+    both = src & (src >> 1)
+    if bits == 4:
+        both &= both >> 2
+    return count(both & (0x55 if bits == 2 else 0x11))
+
+
+def _group_lengths(src: np.ndarray, version: int) -> list:
+    """Indexed by bits per delta (1 only in version 1; 2, 4): for every byte position ``p`` of
+    the stream, the bytes a group of that width takes when it starts at ``p`` (its fixed
+    part and one byte per sentinel field in it), as ``bytes`` (which a Python loop indexes
+    fastest). Window sums by doubling (2, 4, 8 bytes), in ``uint8`` (at most 8 + 16).
+    Past the stream's end the window reads zeros: such a group runs past the blocks, and
+    :func:`_chain` refuses it."""
+    n = len(src)
+    out = [None] * 9
+    for bits, (fixed, _, _) in _UNPACK.items():
+        if bits == 1 and version == 0:
+            continue
+        w = np.zeros(n + fixed, np.uint8)
+        w[:n] = _sentinels(src, bits)
+        span = 1
+        while span < fixed:
+            w = w[:-span] + w[span:]
+            span *= 2
+        w = w[:n]
+        w += fixed
+        out[bits] = w.tobytes()
+    return out
+
+
+def _programs(widths: tuple) -> tuple:
+    """For one width table: indexed by how many groups a header byte covers (1-4), then by
+    the header byte, ``(steps, trail)``: ``steps`` are ``(bytes before, bits)`` per group of
+    data-dependent length, ``trail`` the fixed bytes after the last one (0- and 8-bit groups
+    take 0 and 16 bytes whatever they hold)."""
+    out = [None]
+    for r in range(1, 5):
+        table = []
+        for hb in range(256):
+            steps, off = [], 0
+            for g in range(r):
+                bits = widths[(hb >> (2 * g)) & 3]
+                if bits in (0, 8):
+                    off += 2 * bits
+                else:
+                    steps.append((off, bits))
+                    off = 0
+            table.append((tuple(steps), off))
+        out.append(tuple(table))
+    return tuple(out)
+
+
+_PROGRAMS = tuple(_programs(w) for w in _WIDTHS)
+#: Groups in a block -> groups covered by each of its header bytes.
+_HEADER_SHAPE = [()] + [(4,) * (n >> 2) + ((n & 3,) if n & 3 else ()) for n in range(1, 17)]
+
+
+def _chain(src: bytes, count: int, stride: int, version: int, end: int, lengths: list):
+    """The sequential pass of :func:`_walk`: the header position of every channel block in
+    stream order (block by block, byte by byte; -1 where version 1 stores none), the
+    position of each block's control bytes (version 1), and the verbatim data blocks.
+    Every channel block must end by ``end``."""
     per = block_elements(stride)
-    pos_of = {1: [], 2: [], 4: [], 8: []}
-    slot_of = {1: [], 2: [], 4: [], 8: []}
-    literal = []
-    s2, s4, pop = _SENT2, _SENT4, _POP
+    heads, controls, literal = [], [], []
+    head = heads.append
     pos = 1
+    table = 0
     try:
         for first in range(0, count, per):
             n = min(count - first, per)
             n_groups = (n + 15) >> 4
             header_size = (n_groups + 3) >> 2
+            by_table = [[p[r] for r in _HEADER_SHAPE[n_groups]] for p in _PROGRAMS]
             control = pos
             if version:
+                controls.append(pos)
                 pos += stride >> 2
             for k in range(stride):
                 if version:
                     cm = (src[control + (k >> 2)] >> ((k & 3) << 1)) & 3
-                    if cm == 2:  # all deltas 0, nothing stored
+                    if cm >= 2:
+                        head(-1)
+                        if cm == 3:  # a data block stored verbatim (cm 2: all deltas 0, nothing stored)
+                            literal.append((pos, k, first, n))
+                            pos += n
                         continue
-                    if cm == 3:
-                        literal.append((pos, k, first, n))
-                        pos += n
-                        continue
-                    widths = _BITS_V1[cm]
-                else:
-                    widths = _BITS_V0
+                    table = cm + 1
+                head(pos)
                 header = pos
                 pos += header_size
-                slot = k * groups + (first >> 4)
-                for g in range(n_groups):
-                    bits = widths[(src[header + (g >> 2)] >> ((g & 3) << 1)) & 3]
-                    if not bits:
-                        continue
-                    pos_of[bits].append(pos)
-                    slot_of[bits].append(slot + g)
-                    if bits == 8:
-                        pos += 16
-                    elif bits == 4:
-                        pos += (8 + s4[src[pos]] + s4[src[pos + 1]] + s4[src[pos + 2]] + s4[src[pos + 3]]
-                                + s4[src[pos + 4]] + s4[src[pos + 5]] + s4[src[pos + 6]] + s4[src[pos + 7]])
-                    elif bits == 2:
-                        pos += 4 + s2[src[pos]] + s2[src[pos + 1]] + s2[src[pos + 2]] + s2[src[pos + 3]]
-                    else:
-                        pos += 2 + pop[src[pos]] + pop[src[pos + 1]]
+                for hb, programs in zip(src[header:header + header_size], by_table[table]):
+                    steps, trail = programs[hb]
+                    for off, bits in steps:
+                        pos += off
+                        pos += lengths[bits][pos]
+                    pos += trail
                 if pos > end:
                     raise IndexError
     except IndexError:
         raise StreamError(f"attribute data is truncated (blocks run past byte {end})", "byteLength") from None
     if pos != end:
         raise StreamError(f"attribute data has {end - pos} bytes between its blocks and its tail", "byteLength")
-    found = {bits: (np.array(pos_of[bits], np.int64), np.array(slot_of[bits], np.int64)) for bits in pos_of}
-    return found, literal
+    return np.array(heads, np.int64), np.array(controls, np.int64), literal
+
+
+def _gather(src: np.ndarray, heads: np.ndarray, controls: np.ndarray, count: int, stride: int, groups: int,
+            lengths: list) -> dict:
+    """The vectorized pass of :func:`_walk`: from the channel blocks' headers, every group's
+    position and slot, per delta width. Each step takes group ``g`` of every channel block
+    that has one: its width from its header bits, its length from :func:`_group_lengths`.
+    :func:`_chain` checked that every channel block ends by the tail, so every read is in
+    the stream."""
+    per = block_elements(stride)
+    j = np.flatnonzero(heads >= 0)
+    block, k = np.divmod(j, stride)
+    header, first = heads[j], block * per
+    if len(controls):  # version 1: width table 1 or 2 by the channel block's control mode
+        table = 1 + ((src[controls[block] + (k >> 2)] >> ((k & 3) << 1)) & 3)
+    else:
+        table = np.zeros(len(j), np.int64)
+    n_groups = (np.minimum(count - first, per) + 15) >> 4
+    pos = header + ((n_groups + 3) >> 2)
+    slot = k * groups + (first >> 4)
+    tables = {b: np.frombuffer(t, np.uint8) for b, t in enumerate(lengths) if t is not None}
+    found = {1: ([], []), 2: ([], []), 4: ([], []), 8: ([], [])}
+    for g in range(int(n_groups.max(initial=0))):
+        if n_groups.min() <= g:  # only the last block has fewer groups
+            keep = n_groups > g
+            header, table, pos, slot, n_groups = header[keep], table[keep], pos[keep], slot[keep], n_groups[keep]
+        bits = _WIDTH_TABLE[table, (src[header + (g >> 2)] >> ((g & 3) << 1)) & 3]
+        step = (bits == 8).astype(np.int64) << 4
+        for b, (at, slots) in found.items():
+            mine = np.flatnonzero(bits == b)
+            at.append(pos[mine])
+            slots.append(slot[mine] + g)
+            if b in tables:
+                step[mine] = tables[b][pos[mine]]
+        pos = pos + step
+    return {b: (np.concatenate(at or [np.zeros(0, np.int64)]), np.concatenate(slots or [np.zeros(0, np.int64)]))
+            for b, (at, slots) in found.items()}
 
 
 def _unpack(src: np.ndarray, found: dict, slots: np.ndarray) -> None:
     """Fill ``slots`` (one row of 16 deltas per group) from the groups :func:`_walk` found;
-    every byte read lies before the tail (the walk checked the sizes)."""
+    every byte read lies before the tail (the walk checked the sizes). Rows of bytes are
+    taken from a sliding-window view (no index array per byte); a packed byte becomes its
+    fields by a lookup table; the escaped deltas, usually few, are looked up one by one."""
     pos, slot = found[8]
     if len(pos):
-        slots[slot] = src[pos[:, None] + np.arange(16)]
-    for bits, (fixed, shifts, sentinel) in _UNPACK.items():
+        slots[slot] = np.lib.stride_tricks.sliding_window_view(src, 16)[pos]
+    for bits, (fixed, _, sentinel) in _UNPACK.items():
         pos, slot = found[bits]
         if not len(pos):
             continue
-        packed = src[pos[:, None] + np.arange(fixed)]
-        v = ((packed[:, :, None] >> np.array(shifts, np.uint8)) & sentinel).reshape(len(pos), 16)
-        escaped = v == sentinel  # the delta follows the fixed part, as a whole byte
-        extra = pos[:, None] + fixed + np.cumsum(escaped, axis=1) - 1
-        slots[slot] = np.where(escaped, src[np.where(escaped, extra, 0)], v)
+        v = _FIELDS[bits][np.lib.stride_tricks.sliding_window_view(src, fixed)[pos]].reshape(len(pos), 16)
+        rows, cols = np.nonzero(v == sentinel)  # row by row, in field order
+        if len(rows):  # each group's escaped deltas follow its fixed part, one whole byte each
+            before = np.cumsum(np.bincount(rows, minlength=len(pos))) - np.bincount(rows, minlength=len(pos))
+            v[rows, cols] = src[pos[rows] + fixed + np.arange(len(rows)) - before[rows]]
+        slots[slot] = v
 
 
 def _unzigzag(v: np.ndarray) -> np.ndarray:

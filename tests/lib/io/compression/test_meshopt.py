@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+import meshopt_reference
 from meshopt_samples import STREAMS, raw_samples
 
 import tweenkit as tk
@@ -231,3 +232,43 @@ def test_fuzzed_compressed_files_load_or_raise_input_error(tmp_path, cut, flips)
         tk.load(path)
     except InputError:
         pass  # one line naming the field, never another exception
+
+
+# The two-pass walk (_chain in Python, _gather in numpy) against the one-step-per-group walk
+# it replaced (meshopt_reference.py), on random streams of every version, group width,
+# control mode and channel mode, whole and damaged.
+
+def _both(data: bytes, count: int, stride: int):
+    """(vectorized, reference): each the decoded bytes or the StreamError's (message, field)."""
+    out = []
+    for walk in (M._walk, meshopt_reference.walk):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(M, "_walk", walk)
+            try:
+                out.append(M.decode(data, count, stride, "ATTRIBUTES").tobytes())
+            except M.StreamError as e:
+                out.append((str(e), e.field))
+    return out
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), count=st.integers(1, 700), stride=st.sampled_from([4, 8, 12, 16, 28, 64]),
+       version=st.integers(0, 1), sentinels=st.sampled_from([0.0, 0.05, 0.5, 1.0]),
+       damage=st.sampled_from(["none", "cut", "flip", "pad"]))
+def test_the_vectorized_walk_decodes_as_the_sequential_one(seed, count, stride, version, sentinels, damage):
+    rng = np.random.default_rng(seed)
+    data = meshopt_reference.synthesize(rng, count, stride, version, sentinels)
+    if damage == "none":
+        new, ref = _both(data, count, stride)
+        assert isinstance(new, bytes) and len(new) == count * stride  # well-formed: it decodes
+    else:
+        b = bytearray(data)
+        if damage == "cut":
+            b = b[:int(rng.integers(0, len(b)))]
+        elif damage == "flip":
+            for i in rng.integers(0, len(b), 4):
+                b[i] = int(rng.integers(0, 256))
+        else:
+            b[-1:-1] = rng.bytes(int(rng.integers(1, 5)))
+        new, ref = _both(bytes(b), count, stride)
+    assert new == ref
