@@ -210,6 +210,8 @@ _SENTINELS = {1: np.array(_POP, np.uint8), 2: np.array(_SENT2, np.uint8), 4: np.
 #: version 1 control mode 0, version 1 control mode 1.
 _WIDTHS = (_BITS_V0, *_BITS_V1)
 _WIDTH_TABLE = np.array(_WIDTHS, np.int64)
+#: Bits per delta -> its row among the group lengths of :func:`_gather` (0, 1, 2, 4, 8 bits).
+_WIDTH_ROW = np.array([0, 1, 2, 0, 3, 0, 0, 0, 4], np.int64)
 
 
 def _sentinels(src: np.ndarray, bits: int) -> np.ndarray:
@@ -342,23 +344,24 @@ def _gather(src: np.ndarray, heads: np.ndarray, controls: np.ndarray, count: int
     n_groups = (np.minimum(count - first, per) + 15) >> 4
     pos = header + ((n_groups + 3) >> 2)
     slot = k * groups + (first >> 4)
-    tables = {b: np.frombuffer(t, np.uint8) for b, t in enumerate(lengths) if t is not None}
-    found = {1: ([], []), 2: ([], []), 4: ([], []), 8: ([], [])}
-    for g in range(int(n_groups.max(initial=0))):
-        if n_groups.min() <= g:  # only the last block has fewer groups
-            keep = n_groups > g
-            header, table, pos, slot, n_groups = header[keep], table[keep], pos[keep], slot[keep], n_groups[keep]
-        bits = _WIDTH_TABLE[table, (src[header + (g >> 2)] >> ((g & 3) << 1)) & 3]
-        step = (bits == 8).astype(np.int64) << 4
-        for b, (at, slots) in found.items():
-            mine = np.flatnonzero(bits == b)
-            at.append(pos[mine])
-            slots.append(slot[mine] + g)
-            if b in tables:
-                step[mine] = tables[b][pos[mine]]
-        pos = pos + step
-    return {b: (np.concatenate(at or [np.zeros(0, np.int64)]), np.concatenate(slots or [np.zeros(0, np.int64)]))
-            for b, (at, slots) in found.items()}
+    # Every group's width at once (a channel block of the last block may have fewer than 16:
+    # its missing groups read header bits past its header, inside the stream, and are dropped).
+    g = np.arange(16)
+    codes = (src[header[:, None] + (g >> 2)] >> ((g & 3) << 1)) & 3
+    widths = _WIDTH_TABLE[table[:, None], codes]
+    rows = np.where(g < n_groups[:, None], _WIDTH_ROW[widths], 0)  # length 0 past a block's groups
+    # a group's length by its row: 0, the tables of 1-, 2-, 4-bit groups, 16
+    tables = [np.frombuffer(lengths[b], np.uint8) if lengths[b] is not None else None for b in (1, 2, 4)]
+    at = np.empty((len(pos), 16), np.int64)
+    for i in range(16):
+        at[:, i] = pos
+        pos = pos + np.choose(rows[:, i], [0] + [t[pos] if t is not None else 0 for t in tables] + [16])
+    slots = slot[:, None] + g
+    found = {}
+    for b in (1, 2, 4, 8):
+        mine = (widths == b) & (rows > 0)
+        found[b] = (at[mine], slots[mine])
+    return found
 
 
 def _unpack(src: np.ndarray, found: dict, slots: np.ndarray) -> None:
