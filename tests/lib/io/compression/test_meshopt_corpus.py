@@ -19,7 +19,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from helpers import CORPUS, meshopt_oracle, npm_peer, rotation_file, run_cli, run_validator
+from helpers import CORPUS, make_scene, meshopt_oracle, npm_peer, rotation_file, run_cli, run_validator
 
 import tweenkit as tk
 from tweenkit.io.compression import meshopt as M
@@ -222,3 +222,24 @@ def test_the_extension_leaves_when_nothing_compressed_is_left(tmp_path, capsys):
     assert len(doc["buffers"]) == 1 and not _compressed_views(tmp_path / "out.glb")
     reports = run_validator([tmp_path / "out.glb"])
     assert reports[str(tmp_path / "out.glb")]["numErrors"] == 0
+
+
+@pytest.mark.parametrize("args", [["-c"], ["-cz"]])  # codec version 0; KHR and version 1
+def test_a_long_gltfpack_scene_decodes_as_meshoptimizer_decodes_it(tmp_path, args):
+    # Many blocks per view (thousands of keys, rotations and translations), the last one
+    # partial: the chain of channel blocks and the lockstep gather over all of them.
+    src = make_scene(tmp_path, "long.glb", "--nodes", "8", "--keys", "2400", "--duration", "80", "--translations")
+    _make("gltfpack", src, tmp_path / "long-c.glb", args)
+    views = _compressed_views(tmp_path / "long-c.glb")
+    jobs = [{"op": "decode", "data": data, "count": x["count"], "stride": x["byteStride"], "mode": x["mode"],
+             "filter": x.get("filter", "NONE")} for _, x, data in views]
+    assert max(x["count"] for _, x, _ in views) > 2000 and {data[0] for _, _, data in views} == \
+        ({0xA0} if args == ["-c"] else {0xA1})
+    for job, ref in zip(jobs, meshopt_oracle(jobs)):
+        mine = M.decode(job["data"], job["count"], job["stride"], job["mode"], job["filter"])
+        ref = np.frombuffer(ref["data"], np.uint8)
+        if job["filter"] in ("OCTAHEDRAL", "QUATERNION"):  # the spec allows 1 unit (ULP) either way
+            t = "<i1" if job["stride"] == 4 else "<i2"
+            assert np.abs(mine.view(t).astype(int) - ref.view(t).astype(int)).max() <= 1, job["stride"]
+        else:
+            assert mine.tobytes() == ref.tobytes(), (job["stride"], job["filter"])
