@@ -209,9 +209,9 @@ _SENTINELS = {1: np.array(_POP, np.uint8), 2: np.array(_SENT2, np.uint8), 4: np.
 #: Width tables of the channel blocks, by the index :func:`_chain` records: version 0,
 #: version 1 control mode 0, version 1 control mode 1.
 _WIDTHS = (_BITS_V0, *_BITS_V1)
-_WIDTH_TABLE = np.array(_WIDTHS, np.int64)
+_WIDTH_TABLE = np.array(_WIDTHS, np.uint8)
 #: Bits per delta -> its row among the group lengths of :func:`_gather` (0, 1, 2, 4, 8 bits).
-_WIDTH_ROW = np.array([0, 1, 2, 0, 3, 0, 0, 0, 4], np.int64)
+_WIDTH_ROW = np.array([0, 1, 2, 0, 3, 0, 0, 0, 4], np.uint8)
 
 
 def _sentinels(src: np.ndarray, bits: int) -> np.ndarray:
@@ -346,7 +346,7 @@ def _gather(src: np.ndarray, heads: np.ndarray, controls: np.ndarray, count: int
     slot = k * groups + (first >> 4)
     # Every group's width at once (a channel block of the last block may have fewer than 16:
     # its missing groups read header bits past its header, inside the stream, and are dropped).
-    g = np.arange(16)
+    g = np.arange(16, dtype=np.uint8)  # the per-group arrays in bytes: 16 per channel block
     codes = (src[header[:, None] + (g >> 2)] >> ((g & 3) << 1)) & 3
     widths = _WIDTH_TABLE[table[:, None], codes]
     rows = np.where(g < n_groups[:, None], _WIDTH_ROW[widths], 0)  # length 0 past a block's groups
@@ -356,11 +356,10 @@ def _gather(src: np.ndarray, heads: np.ndarray, controls: np.ndarray, count: int
     for i in range(16):
         at[:, i] = pos
         pos = pos + np.choose(rows[:, i], [0] + [t[pos] if t is not None else 0 for t in tables] + [16])
-    slots = slot[:, None] + g
     found = {}
     for b in (1, 2, 4, 8):
-        mine = (widths == b) & (rows > 0)
-        found[b] = (at[mine], slots[mine])
+        cb, i = np.nonzero((widths == b) & (rows > 0))
+        found[b] = (at[cb, i], slot[cb] + i)
     return found
 
 
