@@ -5,7 +5,8 @@
 
 start the interpreter, import numpy, read the input, parse its JSON chunk, and
 write OUTPUT_BYTES bytes (tweenkit's output size) to a temporary file in the
-target folder, fsync it and rename it into place, as tweenkit's writer does.
+target folder and rename it into place, as tweenkit's writer does (no fsync unless
+TWEENKIT_FSYNC=1).
 No resampling, no checks, no typer. A peer ratio below this floor's is out of
 reach for any tool built on Python and numpy.
 """
@@ -30,7 +31,6 @@ def main() -> None:
         view = memoryview(out)
         while view:
             view = view[os.write(fd, view):]
-        os.fsync(fd)
     finally:
         os.close(fd)
     os.replace(tmp, dst)

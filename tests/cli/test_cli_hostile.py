@@ -240,6 +240,7 @@ def test_a_full_disk_names_the_file_and_cleans_up(tmp_path, capsys, monkeypatch)
     def full(fd):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
+    monkeypatch.setenv("TWEENKIT_FSYNC", "1")  # the simulated ENOSPC is at a durable write's fsync
     monkeypatch.setattr(os, "fsync", full)
     code, _, err = run_cli(capsys, "resample", src, "-o", tmp_path / "x.gltf")
     monkeypatch.setattr(os, "fsync", real)

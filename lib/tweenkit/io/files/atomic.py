@@ -1,8 +1,8 @@
 """Atomic output, one transaction per command.
 
 Every file goes to a temporary name in its target folder (``.NAME.XXXX.tmp``),
-written and fsync'd in full, and is renamed into place only once *all* the files
-of the transaction are written. A failure anywhere (a full disk, a report that
+written in full, and is renamed into place only once *all* the files of the
+transaction are written. A failure anywhere (a full disk, a report that
 cannot be written, an exception, SIGINT, SIGTERM, SIGHUP turned into one by the
 CLI) removes every temporary and leaves earlier files as they were: a file
 that a commit had already replaced is put back from a hard-link backup.
@@ -33,6 +33,17 @@ which refuses, before anything is written:
 
 Reads and targets are recorded in every open transaction, so a batch's per-file
 transaction is checked against what the whole command read and wrote so far.
+
+**Durability is opt-in** (:func:`durable`, ``TWEENKIT_FSYNC=1``). The rename is what
+keeps a reader from ever seeing half a file, crash or not, and it needs no fsync: a
+process killed at any point leaves the old file or the new one, whole. What fsync adds
+is survival of a *power loss or kernel crash* in the seconds after the command ends:
+without it the kernel may not yet have put the new bytes on disk, and after such a
+crash the target can hold the old file or, on some filesystems, an empty one. Build
+tools leave that to the OS (gltfpack and glTF-Transform never fsync; neither do
+compilers or ``cp``); a batch paid ~1-3 ms a file for it (16% of the writer in issue
+#29). With ``TWEENKIT_FSYNC=1`` each file is fsync'd before its rename and each
+target folder after the renames, so a command that exits 0 has its outputs on disk.
 """
 from __future__ import annotations
 
@@ -47,6 +58,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tweenkit.errors import OutputError, UsageError
+
+#: The environment variable that turns durable writes on (:func:`durable`).
+FSYNC_ENV = "TWEENKIT_FSYNC"
+
+
+def durable() -> bool:
+    """Whether writes are fsync'd (``TWEENKIT_FSYNC`` set to anything but ``""``/``0``; read
+    at each write, so a test or a caller can set it at any time): see the module docstring."""
+    return os.environ.get(FSYNC_ENV, "").strip() not in ("", "0")
 
 
 @dataclass
@@ -175,6 +195,7 @@ class Transaction:
         streams = [_is_stream(target) for target, _ in files]
         self.guard([t for (t, _), stream in zip(files, streams) if not stream], sources, replace)
         out = []
+        sync = durable()
         for (target, content), stream in zip(files, streams):
             folder = target.parent if str(target.parent) else Path(".")
             if stream:
@@ -190,7 +211,8 @@ class Transaction:
                     with os.fdopen(fd, "wb") as fh:
                         _write_content(fh, content)
                         fh.flush()
-                        os.fsync(fh.fileno())
+                        if sync:
+                            os.fsync(fh.fileno())
                     os.chmod(tmp, 0o666 & ~_umask())
                 except BaseException:  # a half-written file is never staged, whatever stopped it
                     _quietly(os.unlink, tmp)
@@ -255,6 +277,8 @@ class Transaction:
                 _quietly(os.unlink, old)
         targets = self.targets
         self._staged, self._created = [], []
+        if durable():
+            _sync_folders(t for t, _, _ in done if os.path.isfile(t))   # files, not streams
         return targets
 
     def abort(self) -> None:
@@ -357,6 +381,25 @@ def _write_content(fh, content) -> None:
     else:
         with open(content, "rb") as src:
             shutil.copyfileobj(src, fh)
+
+
+def _sync_folders(targets) -> None:
+    """fsync the folder of each target once, so its rename survives a crash (durable writes
+    only). A filesystem that cannot sync a folder (EINVAL) has nothing more to give; any other
+    failure is an :class:`OutputError` naming the folder: the files are in place, not durable."""
+    for folder in dict.fromkeys(os.path.dirname(os.path.abspath(t)) for t in targets):
+        try:
+            fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        except OSError:
+            continue   # no folder to open for reading (Windows): nothing to sync
+        try:
+            os.fsync(fd)
+        except OSError as exc:
+            if exc.errno != errno.EINVAL:
+                raise OutputError(f"{folder}: cannot make the written files durable: "
+                                  f"{exc.strerror or exc}") from None
+        finally:
+            os.close(fd)
 
 
 def _backup(target: Path) -> Path | None:

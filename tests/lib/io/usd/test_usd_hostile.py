@@ -269,6 +269,7 @@ def test_simulated_enospc_is_one_output_error_naming_the_file(tmp_path, private_
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     target = out_dir / f"x{suffix}"
+    monkeypatch.setenv("TWEENKIT_FSYNC", "1")  # the simulated ENOSPC is at a durable write's fsync
     monkeypatch.setattr(files_mod.os, "fsync", _no_space)
     with pytest.raises(OutputError) as exc:
         tk.save(new, target)
@@ -283,6 +284,7 @@ def test_simulated_enospc_in_convert_through_the_cli(tmp_path, private_tmp, monk
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     target = out_dir / f"robot{suffix}"
+    monkeypatch.setenv("TWEENKIT_FSYNC", "1")  # the simulated ENOSPC is at a durable write's fsync
     monkeypatch.setattr(files_mod.os, "fsync", _no_space)
     code = main(["convert", str(GLB), str(target)])
     err = capfd.readouterr().err
