@@ -20,6 +20,9 @@ Two kinds of result:
 """
 from __future__ import annotations
 
+import operator
+from itertools import repeat
+
 import numpy as np
 
 from tweenkit.errors import InputError
@@ -262,6 +265,37 @@ def int_column(values: list, default: int = -1) -> np.ndarray:
     return out
 
 
+def json_field(objects: list, key: str, default=None) -> list:
+    """``[o.get(key, default) for o in objects]`` for a list of dicts (:func:`as_objects` makes
+    one of any list), walked by ``map`` in C: every column of the document rules starts
+    as one of these, one per JSON field, so a 10,000-accessor file costs no Python frame
+    per accessor and field."""
+    return list(map(dict.get, objects, repeat(key), repeat(default)))
+
+
+def is_none(values: list) -> np.ndarray:
+    """bool column: each value is None (JSON null or an absent field)."""
+    return np.fromiter(map(operator.is_, values, repeat(None)), dtype=bool, count=len(values))
+
+
+def equals(values: list, what) -> np.ndarray:
+    """bool column: each value ``== what`` (``what`` a str: any other type compares False)."""
+    return np.fromiter(map(operator.eq, values, repeat(what)), dtype=bool, count=len(values))
+
+
+def has_key(objects: list, key: str) -> np.ndarray:
+    """bool column: each dict of ``objects`` holds ``key`` (whatever its value, null too)."""
+    return np.fromiter(map(operator.contains, objects, repeat(key)), dtype=bool, count=len(objects))
+
+
+def code_column(values: list, codes: dict) -> np.ndarray:
+    """int64 column of ``codes[value]`` for the str values ``codes`` names, -1 for anything else
+    (another string, a number, a list: JSON values of any type)."""
+    if set(map(type, values)) <= {str}:  # the usual case, looked up in C
+        return np.fromiter(map(codes.get, values, repeat(-1)), dtype=np.int64, count=len(values))
+    return np.array([codes.get(v, -1) if type(v) is str else -1 for v in values], dtype=np.int64)
+
+
 def segment_any(mask: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """Per segment ``[offsets[j], offsets[j+1])`` of ``mask``: some entry is True.
     (Positions and a binary search: much faster than ``np.logical_or.reduceat`` on
@@ -270,9 +304,9 @@ def segment_any(mask: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return np.searchsorted(pos, offsets[1:]) > np.searchsorted(pos, offsets[:-1])
 
 
-def _objects(items: list) -> tuple[list, np.ndarray]:
+def as_objects(items: list) -> tuple[list, np.ndarray]:
     """``items`` with ``{}`` for anything not a JSON object, and which ones were objects."""
-    if all(type(o) is dict for o in items):
+    if set(map(type, items)) <= {dict}:  # checked in C
         return items, np.ones(len(items), dtype=bool)
     return [o if isinstance(o, dict) else {} for o in items], np.array([isinstance(o, dict) for o in items],
                                                                        dtype=bool)
@@ -281,9 +315,16 @@ def _objects(items: list) -> tuple[list, np.ndarray]:
 def take(column: np.ndarray, index: np.ndarray, fill) -> np.ndarray:
     """``column[index]``, with ``fill`` where ``index`` is outside ``[0, len(column))``."""
     ok = (index >= 0) & (index < len(column))
+    if ok.all():  # every reference resolves (the usual case): one gather, a new array as below
+        return column[index]
     out = np.full(len(index), fill, dtype=column.dtype)
     out[ok] = column[index[ok]]
     return out
+
+
+#: Accessor type -> code in :attr:`AccessorColumns.type_code`, and each code's width.
+_TYPE_CODE = {t: i for i, t in enumerate(TYPE_WIDTH)}
+_TYPE_WIDTHS = np.array(list(TYPE_WIDTH.values()), dtype=np.int64)
 
 
 class AccessorColumns:
@@ -306,32 +347,33 @@ class AccessorColumns:
 
         n = len(accessors)
         self.n = n
-        acc, self.exists = _objects(accessors)
-        self.count = index_column([a.get("count") for a in acc])
-        views_raw = [a.get("bufferView") for a in acc]
-        no_sparse = np.array([a.get("sparse") is None for a in acc], dtype=bool)
-        self.has_data = (np.array([v is not None for v in views_raw], dtype=bool) | ~no_sparse) & self.exists
-        types = [a.get("type") for a in acc]
-        self._types = types
-        self.ctype = int_column([a.get("componentType") for a in acc])
-        self.normalized = np.array([bool(a.get("normalized", False)) for a in acc], dtype=bool)
+        acc, self.exists = as_objects(accessors)
+        self.count = index_column(json_field(acc, "count"))
+        views_raw = json_field(acc, "bufferView")
+        no_sparse = is_none(json_field(acc, "sparse"))
+        self.has_data = (~is_none(views_raw) | ~no_sparse) & self.exists
+        self.type_code = code_column(json_field(acc, "type"), _TYPE_CODE)   # -1: not a type glTF knows
+        self.ctype = int_column(json_field(acc, "componentType"))
+        self.normalized = np.fromiter(map(bool, json_field(acc, "normalized", False)), dtype=bool, count=n)
         self._output_ok: dict = {}
-        self.width = np.array([TYPE_WIDTH.get(t, 0) if type(t) is str else 0 for t in types], dtype=np.int64)
+        self.width = np.append(_TYPE_WIDTHS, 0)[self.type_code]   # code -1: the appended 0
         floats = self.ctype == 5126
         # not SCALAR FLOAT: ANIMATION_SAMPLER_INPUT_ACCESSOR_INVALID_FORMAT (SCALAR is the one width-1 type)
         self.scalar_float = floats & (self.width == 1) & ~self.normalized
-        self.bounds = np.array(["min" in a and "max" in a for a in acc], dtype=bool)
+        self.bounds = has_key(acc, "min") & has_key(acc, "max")
         self.plain = self.exists & (self.count >= 1) & (self.count < HUGE) & (self.width > 0)
 
         # Where the float data is: the same checks decode() makes, column by column.
         view = index_column(views_raw)
         offset = int_column([a.get("byteOffset", 0) for a in acc])
-        vd, v_ok = _objects(views)
-        v_buffer = index_column([v.get("buffer") for v in vd])
-        v_offset = int_column([v.get("byteOffset", 0) for v in vd])
-        v_length = int_column([v.get("byteLength") for v in vd])
-        v_stride = int_column([v.get("byteStride", 0) for v in vd])
-        v_has_stride = np.array([v.get("byteStride") is not None for v in vd], dtype=bool)
+        vd, v_ok = as_objects(views)
+        # Per bufferView, shared with BUFFER_VIEW_TOO_LONG: buffer (index_column), byteOffset
+        # (default 0) and byteLength (int_column: -1 where not an int).
+        self.view_buffer = v_buffer = index_column(json_field(vd, "buffer"))
+        self.view_offset = v_offset = int_column(json_field(vd, "byteOffset", 0))
+        self.view_length = v_length = int_column(json_field(vd, "byteLength"))
+        v_stride = int_column(json_field(vd, "byteStride", 0))
+        v_has_stride = ~is_none(json_field(vd, "byteStride"))   # an explicit null: no stride either
         self.strided_view = take(v_has_stride & v_ok, view, False)  # ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE
         if not isinstance(raw.get("bufferViews", []), list):
             view = np.full(n, -1, dtype=np.int64)
@@ -367,7 +409,7 @@ class AccessorColumns:
             ok = np.zeros(self.n, dtype=bool)
             for ct, norm in formats:
                 ok |= (self.ctype == ct) & (self.normalized == norm)
-            self._output_ok[path] = ok & np.array([t == want for t in self._types], dtype=bool)
+            self._output_ok[path] = ok & (self.type_code == _TYPE_CODE[want])
         return self._output_ok[path]
 
     @staticmethod

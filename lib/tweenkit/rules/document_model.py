@@ -10,6 +10,10 @@ import numpy as np
 from tweenkit.errors import InputError
 from tweenkit.rules.data import (
     AccessorColumns,
+    as_objects,
+    code_column,
+    equals,
+    json_field,
     index_column,
 )
 from tweenkit.rules.framework import (
@@ -87,6 +91,7 @@ _NODE_POINTER = re.compile(r"^/nodes/(\d+)/(rotation|translation|scale|weights)$
 #: Target path -> code in the channel columns (-1: none glTF knows).
 PATH_CODE = {p: i for i, p in enumerate(GLTF_PATHS)}
 ROTATION_CODE, WEIGHTS_CODE = PATH_CODE["rotation"], PATH_CODE["weights"]
+_INTERP_CODE = {x: i for i, x in enumerate(INTERPOLATIONS)}
 
 
 def _node_pointer(pointer: str):
@@ -155,8 +160,8 @@ class DocumentContext:
         for ai, anim in enumerate(as_list(self.raw.get("animations"))):
             anim = as_dict(anim)
             name = anim.get("name")
-            samplers = [s if isinstance(s, dict) else {} for s in as_list(anim.get("samplers"))]
-            channels = [c if isinstance(c, dict) else {} for c in as_list(anim.get("channels"))]
+            samplers = as_objects(as_list(anim.get("samplers")))[0]
+            channels = as_objects(as_list(anim.get("channels")))[0]
             out.append(AnimInfo(ai, name if isinstance(name, str) and name else f"animation_{ai}",
                                 f"/animations/{ai}", len(samplers), len(channels), len(s_raw), len(c_raw)))
             s_raw += samplers
@@ -168,23 +173,23 @@ class DocumentContext:
 
         # samplers: input and output accessor (index_column: -1 when not an index), interpolation
         self.s_anim = np.repeat(np.arange(len(out)), n_s)
-        self.s_input = index_column([s.get("input") for s in s_raw])
-        self.s_output = index_column([s.get("output") for s in s_raw])
-        interp = [s.get("interpolation", "LINEAR") for s in s_raw]
-        self.s_known = np.array([isinstance(x, str) and x in INTERPOLATIONS for x in interp], dtype=bool)
-        self.s_cubic = np.array([x == "CUBICSPLINE" for x in interp], dtype=bool)
+        self.s_input = index_column(json_field(s_raw, "input"))
+        self.s_output = index_column(json_field(s_raw, "output"))
+        interp = json_field(s_raw, "interpolation", "LINEAR")
+        self.s_known = code_column(interp, _INTERP_CODE) >= 0
+        self.s_cubic = equals(interp, "CUBICSPLINE")
 
         # channels: global sampler (-1: none), target node (-1: none) and path code (-1: none)
         self.c_anim = np.repeat(np.arange(len(out)), n_c)
-        self.c_sampler_ref = index_column([c.get("sampler") for c in c_raw])
+        self.c_sampler_ref = index_column(json_field(c_raw, "sampler"))
         own_n, own_first = n_s[self.c_anim], first_s[self.c_anim]
         self.c_sampler = np.where((self.c_sampler_ref >= 0) & (self.c_sampler_ref < own_n),
                                   own_first + np.minimum(self.c_sampler_ref, own_n), -1)
-        targets = [t if isinstance(t, dict) else {} for t in (c.get("target") for c in c_raw)]
-        paths = [t.get("path") for t in targets]
-        self.c_node_ref = index_column([t.get("node") for t in targets])
-        self.c_path = np.array([PATH_CODE.get(p, -1) if type(p) is str else -1 for p in paths], dtype=np.int64)
-        self.c_pointer = np.array([p == "pointer" for p in paths], dtype=bool)
+        targets = as_objects(json_field(c_raw, "target"))[0]
+        paths = json_field(targets, "path")
+        self.c_node_ref = index_column(json_field(targets, "node"))
+        self.c_path = code_column(paths, PATH_CODE)
+        self.c_pointer = equals(paths, "pointer")
         for h in np.flatnonzero(self.c_pointer).tolist():  # KHR_animation_pointer: rare, read one by one
             c = self.channel_at(h)
             self.c_node_ref[h] = index_column([c.node_ref])[0]

@@ -8,6 +8,11 @@ from tweenkit.io.gltf.accessors import OUTPUT_FORMATS
 from tweenkit.io.gltf.scenes import scene_problems
 from tweenkit.model.arrays import sorted_unique
 from tweenkit.rules.data import (
+    as_objects,
+    has_key,
+    int_column,
+    is_none,
+    json_field,
     segment_any,
     take,
 )
@@ -134,10 +139,18 @@ class DuplicateTargets(DocumentRule):
                                            "players apply only one of them"), pointer=p, **ctx.where(o))
 
 
-def _node_flags(ctx: DocumentContext, test) -> np.ndarray:
-    """Per channel: its target node exists and ``test(node dict)`` holds."""
-    flags = np.array([bool(test(as_dict(n))) for n in ctx.nodes], dtype=bool)
+def _node_flags(ctx: DocumentContext, flag: str) -> np.ndarray:
+    """Per channel: its target node exists and has ``flag`` (:func:`_node_columns`)."""
+    flags = ctx.screen("nodes", lambda: _node_columns(ctx))[flag]
     return (ctx.c_node >= 0) & flags[np.maximum(ctx.c_node, 0)] if len(flags) else np.zeros(len(ctx.c_node), bool)
+
+
+def _node_columns(ctx: DocumentContext) -> dict:
+    """Per node (a non-object reads as ``{}``): ``matrix`` (it has a ``matrix`` key) and
+    ``skinned`` (``skin`` and ``mesh`` both set, not null)."""
+    nodes = as_objects(ctx.nodes)[0]
+    return {"matrix": has_key(nodes, "matrix"),
+            "skinned": ~is_none(json_field(nodes, "skin")) & ~is_none(json_field(nodes, "mesh"))}
 
 
 _TRS_CODES = [PATH_CODE[p] for p in TRS]
@@ -151,10 +164,13 @@ class BufferViewTooLong(DocumentRule):
         buffers = as_list(ctx.raw.get("buffers"))
         if not ctx.views or not buffers:
             return
-        blen = np.array([_int_or(as_dict(b).get("byteLength"), -1) for b in buffers], dtype=np.int64)
-        vb = np.array([_int_or(as_dict(v).get("buffer"), -1) for v in ctx.views], dtype=np.int64)
-        off = np.array([_int_or(as_dict(v).get("byteOffset", 0), 0) for v in ctx.views], dtype=np.int64)
-        vlen = np.array([_int_or(as_dict(v).get("byteLength"), 0) for v in ctx.views], dtype=np.int64)
+        # The view columns the accessor screen reads (int_column: -1 for what is not an int),
+        # read as this rule's values: a non-negative int below 2^62, else byteLength -1
+        # (no length: never too short), byteOffset 0, view byteLength 0.
+        blen = int_column(json_field(as_objects(buffers)[0], "byteLength"))
+        blen[blen < 0] = -1
+        a = ctx.acc
+        vb, off, vlen = a.view_buffer, np.maximum(a.view_offset, 0), np.maximum(a.view_length, 0)
         known = (vb >= 0) & (vb < len(blen))
         cap = np.where(known, blen[np.clip(vb, 0, len(blen) - 1)], -1)
         for i in np.flatnonzero(known & (cap >= 0) & (off + vlen > cap)).tolist():
@@ -163,17 +179,12 @@ class BufferViewTooLong(DocumentRule):
                                f"buffer {vb[i]} (byteLength {cap[i]})", pointer=p)
 
 
-def _int_or(v, default: int) -> int:
-    """``v`` when it is a usable non-negative int (not a bool, below 2^62), else ``default``."""
-    return v if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < (1 << 62) else default
-
-
 class TargetNodeMatrix(DocumentRule):
     code = "ANIMATION_CHANNEL_TARGET_NODE_MATRIX"
     description = "a channel animates translation, rotation or scale of a node defined by a matrix"
 
     def check(self, ctx):
-        for c in ctx.channel_items(np.isin(ctx.c_path, _TRS_CODES) & _node_flags(ctx, lambda n: "matrix" in n)):
+        for c in ctx.channel_items(np.isin(ctx.c_path, _TRS_CODES) & _node_flags(ctx, "matrix")):
             if c.node is not None and c.path in TRS and "matrix" in as_dict(ctx.nodes[c.node]):
                 p = f"{c.where}/target"
                 yield self.finding(ctx.message(p, ctx.subject(c), f"node {c.node} has a matrix; TRS channels "
@@ -198,7 +209,7 @@ class TargetNodeSkin(DocumentRule):
     description = "translation, rotation or scale animated on a skinned mesh node has no effect"
 
     def check(self, ctx):
-        skinned = _node_flags(ctx, lambda n: n.get("skin") is not None and n.get("mesh") is not None)
+        skinned = _node_flags(ctx, "skinned")
         for c in ctx.channel_items(np.isin(ctx.c_path, _TRS_CODES) & skinned):
             node = as_dict(ctx.nodes[c.node]) if c.node is not None else {}
             if c.path in TRS and node.get("skin") is not None and node.get("mesh") is not None and not c.pointer:
