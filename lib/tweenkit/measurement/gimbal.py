@@ -68,6 +68,7 @@ from tweenkit.budget import animation_where, check, dense_count
 from tweenkit.errors import BadValue, InputError
 from tweenkit.maths import euler as E
 from tweenkit.maths import quat as Q
+from tweenkit.measurement import gimbal_arcs as A
 from tweenkit.measurement import gimbal_screen as S
 from tweenkit.model.arrays import sorted_unique
 from tweenkit.model.curves import Track
@@ -349,6 +350,14 @@ def analyze_track(track: Track, options: GimbalOptions = DEFAULTS) -> list[Order
     orders, thr, rate, flip_window, keep_samples = (opts.orders or ("XYZ",), opts.margin_deg, opts.rate,
                                                     opts.flip_window, opts.keep_samples)
     t = dense_times([track.times], rate=rate)
+    if A.closed_form_applies(track):
+        results = _analyze_arcs(S.Curve(track, t), A.Arcs(track), orders, thr, flip_window)
+        if keep_samples:
+            q = Q.normalize(track.evaluate(t), return_mask=True)[0]
+            for r in results:
+                dec = E.decompose(q, r.order)
+                r.samples = GimbalSamples(t, dec.angles, dec.margin)
+        return results
     if not keep_samples:
         curve = S.Curve(track, t)
         if curve.q is not None:
@@ -385,11 +394,18 @@ def _order_result(order: str, t: np.ndarray, m_deg: np.ndarray, thr: float, flip
     """The :class:`OrderResult` of margins ``m_deg`` (degrees per sample of ``t``; ``inf`` where
     a sample cannot matter), ``flips`` and ``euler`` = (euler vs slerp degrees, applies)."""
     k = int(np.argmin(m_deg))
+    return _result(order, float(m_deg[k]), float(t[k]), thr, _intervals(t, m_deg, thr), flips, euler,
+                   margins_deg, samples)
+
+
+def _result(order: str, min_deg: float, worst_time: float, thr: float, intervals: list, flips: list,
+            euler: tuple, margins_deg: dict, samples=None) -> OrderResult:
+    """The :class:`OrderResult` of one order's figures (degrees, seconds) and the six orders'
+    minimum margins ``margins_deg`` (the recommendation)."""
     rec, rec_margin = _recommend(margins_deg, order)
     return OrderResult(
-        order=order, min_margin_deg=float(m_deg[k]), worst_time=float(t[k]),
-        flagged=bool(m_deg[k] < thr), intervals=_intervals(t, m_deg, thr),
-        euler_flips=flips, euler_vs_slerp_deg=euler[0], euler_method_applies=euler[1],
+        order=order, min_margin_deg=min_deg, worst_time=worst_time, flagged=bool(min_deg < thr),
+        intervals=intervals, euler_flips=flips, euler_vs_slerp_deg=euler[0], euler_method_applies=euler[1],
         recommended_order=rec, recommended_margin_deg=rec_margin, margins_deg=dict(margins_deg),
         samples=samples)
 
@@ -400,7 +416,7 @@ class _Exact:
 
     def __init__(self, curve: S.Curve, idx: np.ndarray):
         self.idx = idx
-        self.q = curve.exact(idx)
+        self.q = curve.exact(idx) if len(idx) else np.zeros((0, 4))
         self.m = Q.to_matrix(self.q)
         self._principal = {}
 
@@ -414,15 +430,16 @@ class _Exact:
         return self._principal[order]
 
 
-def _screened_flips(t: np.ndarray, ex: _Exact, order: str, hits: np.ndarray, partner: np.ndarray) -> list:
+def _screened_flips(t: np.ndarray, ex: _Exact, order: str, hits: np.ndarray, partners: np.ndarray) -> list:
     """:func:`_flips` from the exact principal angles at the screened samples ``hits`` (``i >= 1``),
-    ``i - 1`` and ``partner[i - 1]``: every other sample's jump test is false."""
+    ``i - 1`` and ``partners`` (each hit's sample one exporter frame earlier): every other
+    sample's jump test is false."""
     step, jump = np.zeros(max(len(t) - 1, 0)), np.zeros(max(len(t) - 1, 0), dtype=bool)
     if len(hits):
         p = ex.principal(order)
         cur = p[ex.at(hits)]
         step[hits - 1] = _change(cur, p[ex.at(hits - 1)])
-        jump[hits - 1] = np.maximum(_change(cur, p[ex.at(partner[hits - 1])]), step[hits - 1]) > np.radians(FLIP_DEG)
+        jump[hits - 1] = np.maximum(_change(cur, p[ex.at(partners)]), step[hits - 1]) > np.radians(FLIP_DEG)
     return _flip_times(t, step, jump)
 
 
@@ -439,28 +456,48 @@ def _analyze_screened(curve: S.Curve, orders: tuple, thr: float, flip_window: fl
         b = below[o]   # with their neighbours: the crossings interpolate to them
         margin = np.concatenate([at_min[o], b, np.maximum(b - 1, 0), np.minimum(b + 1, last)])
         hits = S.flip_samples(curve.entries, o, partner) if last > 0 else np.zeros(0, dtype=np.int64)
-        euler = None
-        if curve.linear:
-            keys = euler_keys(curve.track, o)
-            euler = S.euler_samples(curve, o, keys), keys
-        wanted[o] = (margin, hits, euler)
-    parts = [*at_min.values()] + [x for m, h, _ in wanted.values() for x in (m, h, h - 1, partner[h - 1])]
+        wanted[o] = (margin, hits)
+    parts = [*at_min.values()] + [x for m, h in wanted.values() for x in (m, h, h - 1, partner[h - 1])]
     ex = _Exact(curve, sorted_unique(np.concatenate(parts)))
     margins_deg = {o: float(np.degrees(np.min(E.lock_distance(E.middle_angle(ex.m[ex.at(at_min[o])], o)))))
                    for o in E.ORDERS}
     results = []
     for order in orders:
-        margin, hits, euler = wanted[order]
+        margin, hits = wanted[order]
         m_deg = np.full(len(t), np.inf)
         margin = sorted_unique(margin)
         m_deg[margin] = np.degrees(np.pi / 2 - np.abs(ex.principal(order)[ex.at(margin), 1]))
-        if euler is not None:
-            at, keys = euler
-            dev = _euler_vs_slerp(curve.track, t[at], curve.exact(at), order, keys)
-        else:
-            dev = _euler_vs_slerp(curve.track, t, curve.full, order)
-        results.append(_order_result(order, t, m_deg, thr, _screened_flips(t, ex, order, hits, partner),
+        dev = _euler_figure(curve, order) if curve.linear else _euler_vs_slerp(curve.track, t, curve.full, order)
+        results.append(_order_result(order, t, m_deg, thr, _screened_flips(t, ex, order, hits, partner[hits - 1]),
                                      dev, margins_deg))
+    return results
+
+
+def _euler_figure(curve: S.Curve, order: str) -> tuple[float, bool]:
+    """The euler-vs-slerp figure of a LINEAR screened curve, exact on the samples its screen keeps."""
+    keys = euler_keys(curve.track, order)
+    at = S.euler_samples(curve, order, keys)
+    return _euler_vs_slerp(curve.track, curve.t[at], curve.exact(at), order, keys)
+
+
+def _analyze_arcs(curve: S.Curve, arcs: A.Arcs, orders: tuple, thr: float, flip_window: float) -> list[OrderResult]:
+    """:func:`analyze_track` of a chain of slerp arcs (:mod:`tweenkit.measurement.gimbal_arcs`):
+    the margins, their minimum and the lock intervals of the continuous curve in closed form,
+    the flips exact on the dense samples of the arcs where one is possible, the euler figure
+    as the screened path works it."""
+    t = curve.t
+    per_order = {o: arcs.margin(o) for o in E.ORDERS}
+    margins_deg = {o: float(np.degrees(m.min_margin)) for o, m in per_order.items()}
+    hits = {o: arcs.flip_samples(t, per_order[o].arc_sin, flip_window, np.radians(FLIP_DEG)) for o in orders}
+    partners = {o: np.minimum(np.searchsorted(t, t[h] - flip_window, side="left"), h - 1) for o, h in hits.items()}
+    parts = [x for o, h in hits.items() for x in (h, h - 1, partners[o])]
+    ex = _Exact(curve, sorted_unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64))
+    results = []
+    for order in orders:
+        m = per_order[order]
+        flips = _screened_flips(t, ex, order, hits[order], partners[order])
+        results.append(_result(order, margins_deg[order], m.worst_time, thr, arcs.below(order, np.radians(thr)),
+                               flips, _euler_figure(curve, order), margins_deg))
     return results
 
 

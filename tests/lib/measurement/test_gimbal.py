@@ -19,6 +19,7 @@ import tweenkit as tk
 from tweenkit.errors import InputError, UsageError
 from tweenkit.maths.euler import ORDERS
 from tweenkit.measurement import gimbal as G
+from tweenkit.measurement import gimbal_arcs as A
 from tweenkit.model.curves import Track
 from tweenkit.model.scene import Animation, Channel, Node, Scene
 
@@ -87,8 +88,13 @@ def test_margin_matches_scipy_on_the_same_dense_samples(order, demo, bench):
         ref = scipy_margin_deg(track.evaluate(t), order)
         ours = np.degrees(r.samples.margin)
         assert np.max(np.abs(ours - ref)) < SCIPY_TOL_DEG
-        assert abs(r.min_margin_deg - ref.min()) < SCIPY_TOL_DEG
-        assert abs(ref[np.searchsorted(t, r.worst_time)] - ref.min()) < SCIPY_TOL_DEG
+        # The minimum is the continuous curve's (closed form on slerp arcs): no deeper than
+        # the dense samples by more than the grid can miss, never shallower; scipy agrees
+        # at the reported time itself.
+        miss = np.degrees(A.Arcs(track).dense_miss(t))
+        assert ref.min() - SCIPY_TOL_DEG - miss < r.min_margin_deg < ref.min() + 1e-9
+        at_worst = scipy_margin_deg(track.evaluate([r.worst_time]), order)[0]
+        assert abs(at_worst - r.min_margin_deg) < SCIPY_TOL_DEG
         assert r.margins_deg[order] == pytest.approx(r.min_margin_deg, abs=1e-9)
         assert r.flagged == (r.min_margin_deg < 10.0)
 

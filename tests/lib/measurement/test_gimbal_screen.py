@@ -1,6 +1,7 @@
 """The screened gimbal analysis (tweenkit.measurement.gimbal_screen) against the dense reference.
 
-:func:`gimbal.analyze_track` works the exact figures only on the samples the float32
+:func:`gimbal._analyze_screened` (what :func:`gimbal.analyze_track` runs on tracks that
+are not chains of unit slerp arcs) works the exact figures only on the samples the float32
 screens keep; :func:`gimbal.analyze_dense` works them on every dense sample. The two must
 agree exactly (every field, every bit), and the pieces the screened path relies on are
 checked on their own: exact values on a subset are the same bits as on the whole set, the
@@ -18,6 +19,7 @@ import tweenkit as tk
 from tweenkit.maths import quat as Q
 from tweenkit.maths.euler import ORDERS
 from tweenkit.measurement import gimbal as G
+from tweenkit.measurement import gimbal_arcs as A
 from tweenkit.measurement import gimbal_screen as S
 from tweenkit.model.arrays import count_below, sorted_unique
 from tweenkit.model.curves import Track
@@ -29,11 +31,23 @@ def fields(results) -> list[dict]:
     return [{k: v for k, v in vars(r).items() if k != "samples"} for r in results]
 
 
+def screened(track: Track, orders=ORDERS, margin_deg: float = 10.0, window: float = G.FLIP_WINDOW):
+    """The screened path on any track (analyze_track takes it for tracks the closed form of
+    :mod:`tweenkit.measurement.gimbal_arcs` does not apply to), the dense one where it cannot."""
+    t = dense_times([track.times])
+    curve = S.Curve(track, t)
+    if curve.q is None:
+        return G.analyze_dense(track, t, tuple(orders), margin_deg, window)
+    return G._analyze_screened(curve, tuple(orders), margin_deg, window)
+
+
 def assert_same(track: Track, orders=ORDERS, margin_deg: float = 10.0, window: float = G.FLIP_WINDOW):
     t = dense_times([track.times])
     ref = G.analyze_dense(track, t, tuple(orders), margin_deg, window)
-    got = G.analyze_track(track, G.GimbalOptions(orders=orders, margin_deg=margin_deg, flip_window=window))
-    assert fields(got) == fields(ref)
+    assert fields(screened(track, orders, margin_deg, window)) == fields(ref)
+    if not A.closed_form_applies(track):   # analyze_track takes the screened path itself
+        got = G.analyze_track(track, G.GimbalOptions(orders=orders, margin_deg=margin_deg, flip_window=window))
+        assert fields(got) == fields(ref)
 
 
 def wandering(seed: int) -> Track:
