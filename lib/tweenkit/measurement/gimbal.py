@@ -488,7 +488,7 @@ def _analyze_arcs(curve: S.Curve, arcs: A.Arcs, orders: tuple, thr: float, flip_
     t = curve.t
     per_order = {o: arcs.margin(o) for o in E.ORDERS}
     margins_deg = {o: float(np.degrees(m.min_margin)) for o, m in per_order.items()}
-    hits = {o: arcs.flip_samples(t, per_order[o].arc_sin, flip_window, np.radians(FLIP_DEG)) for o in orders}
+    hits = {o: arcs.flip_samples(t, per_order[o].cos_b, flip_window, np.radians(FLIP_DEG)) for o in orders}
     partners = {o: np.minimum(np.searchsorted(t, t[h] - flip_window, side="left"), h - 1) for o, h in hits.items()}
     parts = [x for o, h in hits.items() for x in (h, h - 1, partners[o])]
     ex = _Exact(curve, sorted_unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64))

@@ -11,13 +11,21 @@ the quaternion, so along the arc (``α = aMa``, ``β = aMc``, ``γ = cMc``)::
     m_ki(φ) = α cos²φ + 2β sin φ cos φ + γ sin²φ = A + B cos 2φ + C sin 2φ,
     A = (α + γ) / 2,   B = (α - γ) / 2,   C = β.
 
-Its only critical point on ``[0, π/2)`` is ``φ* = ½ atan2(C, B) mod π/2`` (the other is
-``π/2`` further), so ``|sin b|`` is largest at an end of the arc or at ``φ*`` when ``φ* < Ω``:
-the minimum margin ``90° - |b|`` of the continuous curve is found exactly, the margin at
-that point computed by the same functions as a sample's (:func:`tweenkit.maths.euler.
-middle_angle` of the rotation matrix). The margin is below ``thr`` exactly where
-``|m_ki| > cos thr``; ``B cos 2φ + C sin 2φ = ±cos thr - A`` has at most two roots per sign
-on the arc, so the lock intervals' ends are those roots.
+The form has eigenvalues ±1 on two planes ``P+``, ``P-`` of R⁴ (:func:`_lock_planes`), so
+``sin²(margin/2) = min(|P+ q|², |P- q|²)``, and each squared projection is a quadratic form
+too, ``A + B cos 2φ + C sin 2φ`` along the arc, a sum of squares that stays precise near
+lock (where ``1 - |sin b|`` is below float64's resolution). Its only minimum on the arc's
+``[0, π/2]`` is at ``φ* = (½ atan2(C, B) + π/2) mod π``, so the minimum margin of the
+continuous curve is at a key or at some arc's ``φ*`` on either plane: found exactly, the
+margin at that point computed by the same functions as a sample's
+(:func:`tweenkit.maths.euler.middle_angle` of the rotation matrix). The margin is below
+``thr`` exactly where a projection is below ``σ = sin²(thr/2)``; ``A + B cos 2φ + C sin 2φ = σ``
+has at most two roots on the arc per plane, and the lock intervals' ends are those roots.
+
+Euler flips are defined on the dense samples (:mod:`tweenkit.measurement.gimbal`) and stay
+so; the closed form only says where one is possible: every Euler angle moves no faster than
+``|ω| / cos b``, so an arc whose speed over one exporter frame, divided by its smallest
+``cos b``, stays below 90° holds no flip (:meth:`Arcs.flip_samples`).
 
 The slerp parameterization is exact for unit keys; the keys are normalized first, and a
 track is taken here only when every key is within :data:`UNIT_TOL` of unit length (the
@@ -71,59 +79,68 @@ def _lock_entry_form(order: str) -> tuple[int, int, int, float]:
     return k, i, 3 - k - i, 1.0 if (k - i) % 3 == 1 else -1.0
 
 
-#: Per order of :data:`tweenkit.maths.euler.ORDERS`: its lock entry's symmetric pair (an
-#: index into ``(yz, xz, xy)``, the one not involving axis ``s``) and the sign of its w term.
-_PAIR = np.array([_lock_entry_form(o)[2] for o in E.ORDERS])
-_SIGN = np.array([_lock_entry_form(o)[3] for o in E.ORDERS])[:, None]
+def _lock_planes() -> np.ndarray:
+    """``(2, 6, 2, 4)``: per side (``P-``, ``P+``) and order of :data:`tweenkit.maths.euler.ORDERS`,
+    an orthonormal basis of that eigenplane of the order's lock entry's form.
+
+    ``F(q) = m_ki = 2(q_r q_c + sign · q_w q_s)`` has eigenvalues ±1, each on a plane of R⁴:
+    ``P+`` spanned by ``(e_r + e_c)/√2, (e_w + sign e_s)/√2`` and ``P-`` by the differences.
+    So ``F(q) = |P+ q|² - |P- q|² = 1 - 2|P- q|² = 2|P+ q|² - 1`` and ``|P∓ q|² = (1 ∓ F)/2``:
+    the squared projection on one plane is ``sin²(margin/2)`` near one lock (``F = ±1``), on
+    the other near the other. A squared projection is a sum of squares, precise where
+    ``1 - |sin b|`` is below float64's resolution (near lock), and along an arc it is
+    ``A + B cos 2φ + C sin 2φ`` too: both sides are worked, each precise near its own lock.
+    """
+    out = np.zeros((2, len(E.ORDERS), 2, 4))
+    for n, o in enumerate(E.ORDERS):
+        r, c, s, sign = _lock_entry_form(o)
+        for side, pm in enumerate((-1.0, 1.0)):
+            out[side, n, 0, r], out[side, n, 0, c] = 1.0, pm
+            out[side, n, 1, 3], out[side, n, 1, s] = 1.0, pm * sign
+    return out / np.sqrt(2.0)
 
 
-def _bilinear(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The six orders' lock entries as symmetric bilinear forms of planes ``(4, M)``:
-    rows ``(6, M)`` in :data:`tweenkit.maths.euler.ORDERS`' sequence, ``F(q, q) = m_ki(q)``.
-    The six are the off-diagonal entries: three symmetric parts ``u_r v_c + u_c v_r`` and
-    three w terms ``u_w v_s + u_s v_w``, added or subtracted."""
-    sym = np.stack([u[1] * v[2] + u[2] * v[1], u[0] * v[2] + u[2] * v[0], u[0] * v[1] + u[1] * v[0]])
-    w = u[3] * v[:3] + u[:3] * v[3]
-    return sym[_PAIR] + _SIGN * w[_PAIR]
+_PLANES = _lock_planes()
 
 
-#: Candidates for a minimum are those whose ``|m_ki|`` is within this of the largest (the
-#: form's rounding is ~1e-15); their margins are then computed exactly.
-NEAR_MAX = 1e-9
+#: Candidates for a minimum are those whose ``sin²(margin/2)`` is within this of the
+#: smallest (the forms' rounding is ~1e-16); their margins are then computed exactly.
+NEAR_MIN = 1e-12
+
+
+class _Form:
+    """``|P q(φ)|² = A + B cos 2φ + C sin 2φ`` per side, order and arc (:func:`_lock_planes`),
+    rows ``(2, 6, M)``; each side's minimum point ``phi`` on the arc (``inside``: strictly
+    within it) and its value ``at``; the smallest ``sin²(margin/2)`` per arc (``low``,
+    ``(6, M)``) and at each key (``keys``, ``(6, K)``, from the projections themselves)."""
+
+    def __init__(self, arcs: "Arcs"):
+        pk = np.einsum("sopi,ik->sopk", _PLANES, arcs.key_planes)         # (2, 6, 2, K)
+        self.keys = np.einsum("sopk,sopk->sok", pk, pk).min(axis=0)
+        al = np.einsum("sopi,im->sopm", _PLANES, arcs.a)                    # (2, 6, 2, M)
+        be = np.einsum("sopi,im->sopm", _PLANES, arcs.c)
+        flat = arcs.flat
+        aa, bb, ab = (np.einsum("sopm,sopm->som", x, y) for x, y in ((al, al), (be, be), (al, be)))
+        self.A = np.where(flat, aa, 0.5 * (aa + bb))
+        self.B = np.where(flat, 0.0, 0.5 * (aa - bb))
+        self.C = np.where(flat, 0.0, ab)
+        self.R = np.hypot(self.B, self.C)
+        # The minimum A - R is at 2φ = atan2(C, B) + π, taken mod π (the arc is within [0, π/2]).
+        self.phi = np.mod(0.5 * np.arctan2(self.C, self.B) + np.pi / 2, np.pi)
+        self.inside = (self.phi > 0) & (self.phi < arcs.omega) & ~flat
+        self.at = self.A - self.R
+        ends = np.minimum(self.keys[:, arcs.first_key], self.keys[:, arcs.first_key + 1])
+        self.low = np.minimum(ends, np.where(self.inside, self.at, 1.0).min(axis=0))
 
 
 @dataclass
 class OrderMargin:
     """The closed-form margin of one order: the minimum (radians) and the first time it is
-    reached (s), and per arc the largest ``|sin b|`` (``(M,)``, for the flip bound)."""
+    reached (s), and per arc the smallest ``cos b`` (``(M,)``, for the flip bound)."""
 
     min_margin: float
     worst_time: float
-    arc_sin: np.ndarray
-
-
-class _Form:
-    """``m_ki(φ) = A + B cos 2φ + C sin 2φ`` per arc, rows ``(6, M)`` for the six orders, with
-    the arc's critical point ``phi`` (``inside``: strictly within the arc), the largest
-    ``|m_ki|`` per arc (``top``) and ``|m_ki|`` at each key (``keys``, ``(6, K)``)."""
-
-    def __init__(self, arcs: "Arcs"):
-        self.keys = np.abs(_bilinear(arcs.key_planes, arcs.key_planes))
-        alpha = _bilinear(arcs.a, arcs.a)
-        beta = _bilinear(arcs.a, arcs.c)
-        gamma = _bilinear(arcs.c, arcs.c)
-        flat = arcs.flat
-        self.A = np.where(flat, alpha, 0.5 * (alpha + gamma))
-        self.B = np.where(flat, 0.0, 0.5 * (alpha - gamma))
-        self.C = np.where(flat, 0.0, beta)
-        self.R = np.hypot(self.B, self.C)
-        half = 0.5 * np.arctan2(self.C, self.B)       # in (-π/2, π/2]: the maximum, A + R
-        # On [0, π/2) the critical point is that one (A + R) or the minimum π/2 later (A - R).
-        self.phi = np.where(half >= 0, half, half + np.pi / 2)
-        self.inside = (self.phi > 0) & (self.phi < arcs.omega) & ~flat
-        at = np.abs(self.A + np.where(half >= 0, self.R, -self.R))
-        ends = np.maximum(self.keys[:, arcs.first_key], self.keys[:, arcs.first_key + 1])
-        self.top = np.where(self.inside, np.maximum(ends, at), ends)
+    cos_b: np.ndarray
 
 
 class Arcs:
@@ -163,12 +180,13 @@ class Arcs:
         return len(self.t0)
 
     def form(self, order: str) -> tuple:
-        """``(A, B, C, R, phi, inside, top, keys)`` of ``order`` (see :class:`_Form`), all six
-        orders worked at once on first use."""
+        """``(A, B, C, R, phi, inside, at, low, keys)`` of ``order`` (see :class:`_Form`; the
+        first seven with both sides, ``(2, M)``), all six orders worked at once on first use."""
         if self._form is None:
             self._form = _Form(self)
         f, n = self._form, E.ORDERS.index(order)
-        return f.A[n], f.B[n], f.C[n], f.R[n], f.phi[n], f.inside[n], f.top[n], f.keys[n]
+        return (f.A[:, n], f.B[:, n], f.C[:, n], f.R[:, n], f.phi[:, n], f.inside[:, n], f.at[:, n],
+                f.low[n], f.keys[n])
 
     def _time(self, phi: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Seconds at arc angles ``phi`` of arcs ``rows`` (``φ >= Ω`` is the end key's time exactly)."""
@@ -188,49 +206,53 @@ class Arcs:
 
     def margin(self, order: str) -> OrderMargin:
         """The minimum margin over the whole curve: at a key or at an arc's critical point.
-        The points whose ``|m_ki|`` is within :data:`NEAR_MAX` of the largest get their margin
-        computed as a sample's is (:func:`tweenkit.maths.euler.middle_angle` of the matrix)."""
-        _, _, _, _, phi, inside, arc_top, key_top = self.form(order)
-        top = max(float(key_top.max()), float(arc_top.max(initial=0.0)))
-        keys = np.flatnonzero(key_top >= top - NEAR_MAX)
-        rows = np.flatnonzero(inside & (arc_top >= top - NEAR_MAX))
-        ph = phi[rows]
+        The points whose ``sin²(margin/2)`` is within :data:`NEAR_MIN` of the smallest get
+        their margin computed as a sample's is (:func:`tweenkit.maths.euler.middle_angle`)."""
+        _, _, _, _, phi, inside, at, arc_low, key_low = self.form(order)
+        low = min(float(key_low.min()), float(arc_low.min(initial=1.0)))
+        keys = np.flatnonzero(key_low <= low + NEAR_MIN)
+        side, rows = np.nonzero(inside & (at <= low + NEAR_MIN))
+        ph = phi[side, rows]
         q = self.a[:, rows] * np.cos(ph) + self.c[:, rows] * np.sin(ph)
         pts = np.concatenate([self.keys[keys], Q.normalize(q.T)])
         values = E.lock_distance(E.middle_angle(Q.to_matrix(pts), order))
         times = np.concatenate([self.key_times[keys], self._time(ph, rows)])
-        low = values.min()
-        return OrderMargin(float(low), float(times[values == low].min()), arc_top)
+        least = values.min()
+        # cos b = 2 sqrt(s (1 - s)) for s = sin²(margin/2): the flip bound's factor.
+        low_c = np.clip(arc_low, 0.0, 1.0)
+        cos_b = 2.0 * np.sqrt(low_c * (1.0 - low_c))
+        return OrderMargin(float(least), float(times[values == least].min()), cos_b)
 
     def below(self, order: str, thr: float) -> list:
         """The intervals ``(t0, t1)`` (seconds) where the margin is below ``thr`` (radians):
-        ``|m_ki| > cos thr`` between the roots of ``m_ki = ±cos thr`` on each arc, joined
-        across arcs that touch. Only arcs whose largest ``|m_ki|`` passes ``cos thr`` are solved."""
-        A, B, C, R, _, _, top, _ = self.form(order)
-        k = np.cos(thr)
-        rows = np.flatnonzero(top > k)
+        ``sin²(margin/2) < sin²(thr/2)``, between the roots of ``|P± q|² = σ = sin²(thr/2)``
+        on each arc, joined across arcs that touch. Only arcs that get below are solved."""
+        A, B, C, R, _, _, _, arc_low, _ = self.form(order)
+        sigma = np.sin(thr / 2) ** 2
+        rows = np.flatnonzero(arc_low < sigma)
         if not len(rows):
             return []
-        A, B, C, R = A[rows], B[rows], C[rows], R[rows]
+        A, B, C, R = A[:, rows], B[:, rows], C[:, rows], R[:, rows]
         om, flat = self.omega[rows], self.flat[rows]
         psi = np.arctan2(C, B)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = (sigma - A) / R
+        d = np.arccos(np.clip(x, -1.0, 1.0))
         cuts = [np.zeros_like(om), om]
-        for level in (k, -k):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                x = (level - A) / R
-            d = np.arccos(np.clip(x, -1.0, 1.0))
-            for r in ((psi + d) / 2, (psi - d) / 2):
+        for side in (0, 1):        # each side's own roots of |P q|² = σ
+            for r in ((psi[side] + d[side]) / 2, (psi[side] - d[side]) / 2):
                 r = np.mod(r, np.pi)
-                ok = (np.abs(x) <= 1.0) & (R > 0) & (r < om)
+                ok = (np.abs(x[side]) <= 1.0) & (R[side] > 0) & (r < om)
                 cuts.append(np.where(ok, r, 0.0))
         cuts = np.sort(np.stack(cuts, axis=1), axis=1)              # (M, 6) arc angles
         lo, hi = cuts[:, :-1], cuts[:, 1:]
         mid = 0.5 * (lo + hi)
-        val = A[:, None] + B[:, None] * np.cos(2 * mid) + C[:, None] * np.sin(2 * mid)
-        piece = (np.abs(val) > k) & (hi > lo)
+        c2, s2 = np.cos(2 * mid), np.sin(2 * mid)
+        val = np.minimum(*(A[n, :, None] + B[n, :, None] * c2 + C[n, :, None] * s2 for n in (0, 1)))
+        piece = (val < sigma) & (hi > lo)
         # A flat arc is one piece, the whole interval, below or not.
         piece[flat] = False
-        piece[flat, 0] = np.abs(A[flat]) > k
+        piece[flat, 0] = arc_low[rows][flat] < sigma
         r_, cols = np.nonzero(piece)
         if not len(r_):
             return []
@@ -246,12 +268,12 @@ class Arcs:
         ends = np.r_[starts[1:], len(t_lo)] - 1
         return [(float(a), float(b)) for a, b in zip(t_lo[starts], reach[ends])]
 
-    def flip_samples(self, t: np.ndarray, arc_sin: np.ndarray, window: float, flip_rad: float) -> np.ndarray:
+    def flip_samples(self, t: np.ndarray, cos_b: np.ndarray, window: float, flip_rad: float) -> np.ndarray:
         """Dense samples ``i >= 1`` (of sorted ``t``) whose principal angles may jump by more than
         ``flip_rad`` from sample ``i - 1`` or from the sample one ``window`` (s) earlier.
 
         Along an arc every Euler angle's rate is at most ``|ω| / cos b`` (the Euler-rate matrix
-        has rows of norm ``<= 1 / cos b``), ``cos b >= sqrt(1 - arc_sin²)`` on the arc; a sample compares
+        has rows of norm ``<= 1 / cos b``; ``cos_b``: its smallest per arc); a sample compares
         with samples at most ``L = max(window, largest step of t)`` earlier, so it can jump
         only if an arc within ``L`` before it has ``speed / cos b · L`` near ``flip_rad``,
         or comes within :data:`FLIP_NEAR_LOCK` (``cos b``) of lock, or the curve jumps (a
@@ -260,7 +282,6 @@ class Arcs:
         if len(t) < 2:
             return np.zeros(0, dtype=np.int64)
         span = max(float(window), float(np.max(np.diff(t))))
-        cos_b = np.sqrt(np.maximum(1.0 - arc_sin * arc_sin, 0.0))
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             bound = self.speed * span / cos_b
         risky = (cos_b < FLIP_NEAR_LOCK) | ~(bound < flip_rad * (1.0 - FLIP_SAFETY))
