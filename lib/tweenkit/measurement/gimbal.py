@@ -486,7 +486,7 @@ def _analyze_arcs(curve: S.Curve, arcs: A.Arcs, orders: tuple, thr: float, flip_
     the flips exact on the dense samples of the arcs where one is possible, the euler figure
     as the screened path works it."""
     t = curve.t
-    per_order = {o: arcs.margin(o) for o in E.ORDERS}
+    per_order = arcs.margins()
     margins_deg = {o: float(np.degrees(m.min_margin)) for o, m in per_order.items()}
     hits = {o: arcs.flip_samples(t, per_order[o].cos_b, flip_window, np.radians(FLIP_DEG)) for o in orders}
     partners = {o: np.minimum(np.searchsorted(t, t[h] - flip_window, side="left"), h - 1) for o, h in hits.items()}

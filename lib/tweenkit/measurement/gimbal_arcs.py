@@ -11,11 +11,12 @@ the quaternion, so along the arc (``α = aMa``, ``β = aMc``, ``γ = cMc``)::
     m_ki(φ) = α cos²φ + 2β sin φ cos φ + γ sin²φ = A + B cos 2φ + C sin 2φ,
     A = (α + γ) / 2,   B = (α - γ) / 2,   C = β.
 
-The form has eigenvalues ±1 on two planes ``P+``, ``P-`` of R⁴ (:func:`_lock_planes`), so
+The form has eigenvalues ±1 on two planes ``P+``, ``P-`` of R⁴ (:func:`_plane_index`), so
 ``sin²(margin/2) = min(|P+ q|², |P- q|²)``, and each squared projection is a quadratic form
 too, ``A + B cos 2φ + C sin 2φ`` along the arc, a sum of squares that stays precise near
 lock (where ``1 - |sin b|`` is below float64's resolution). Its only minimum on the arc's
-``[0, π/2]`` is at ``φ* = (½ atan2(C, B) + π/2) mod π``, so the minimum margin of the
+``[0, π/2]`` is at ``φ* = (½ atan2(C, B) + π/2) mod π``, inside the arc when the slope goes
+from negative to positive along it, so the minimum margin of the
 continuous curve is at a key or at some arc's ``φ*`` on either plane: found exactly, the
 margin at that point computed by the same functions as a sample's
 (:func:`tweenkit.maths.euler.middle_angle` of the rotation matrix). The margin is below
@@ -79,9 +80,9 @@ def _lock_entry_form(order: str) -> tuple[int, int, int, float]:
     return k, i, 3 - k - i, 1.0 if (k - i) % 3 == 1 else -1.0
 
 
-def _lock_planes() -> np.ndarray:
-    """``(2, 6, 2, 4)``: per side (``P-``, ``P+``) and order of :data:`tweenkit.maths.euler.ORDERS`,
-    an orthonormal basis of that eigenplane of the order's lock entry's form.
+def _plane_index() -> tuple[np.ndarray, np.ndarray]:
+    """Which rows of :func:`_projections` span each side and order's eigenplane: ``(2, 6)``
+    index arrays for the first basis vector and for the second.
 
     ``F(q) = m_ki = 2(q_r q_c + sign · q_w q_s)`` has eigenvalues ±1, each on a plane of R⁴:
     ``P+`` spanned by ``(e_r + e_c)/√2, (e_w + sign e_s)/√2`` and ``P-`` by the differences.
@@ -91,16 +92,33 @@ def _lock_planes() -> np.ndarray:
     ``1 - |sin b|`` is below float64's resolution (near lock), and along an arc it is
     ``A + B cos 2φ + C sin 2φ`` too: both sides are worked, each precise near its own lock.
     """
-    out = np.zeros((2, len(E.ORDERS), 2, 4))
+    first, second = np.zeros((2, len(E.ORDERS)), dtype=np.intp), np.zeros((2, len(E.ORDERS)), dtype=np.intp)
     for n, o in enumerate(E.ORDERS):
-        r, c, s, sign = _lock_entry_form(o)
+        _, _, s, sign = _lock_entry_form(o)       # the pair (r, c) is the two axes other than s
         for side, pm in enumerate((-1.0, 1.0)):
-            out[side, n, 0, r], out[side, n, 0, c] = 1.0, pm
-            out[side, n, 1, 3], out[side, n, 1, s] = 1.0, pm * sign
-    return out / np.sqrt(2.0)
+            first[side, n] = s + (3 if pm < 0 else 0)                 # q_r ± q_c
+            second[side, n] = s + (3 if pm * sign < 0 else 0)         # q_w ± q_s
+    return first, second
 
 
-_PLANES = _lock_planes()
+_FIRST, _SECOND = _plane_index()
+
+
+def _projections(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``√2×`` the projections of planes ``q`` ``(4, M)`` on the basis vectors of
+    :func:`_plane_index`: ``(q_r + q_c, q_r - q_c)`` per pair ``(r, c)`` (indexed by the axis
+    ``s`` left out, sums first) and ``(q_w + q_s, q_w - q_s)``, each ``(6, M)``."""
+    x, y, z, w = q
+    pairs = np.stack([y + z, x + z, x + y, y - z, x - z, x - y])
+    ws = np.stack([w + x, w + y, w + z, w - x, w - y, w - z])
+    return pairs, ws
+
+
+def _squared(p: tuple, u: tuple | None = None) -> np.ndarray:
+    """``(2, 6, M)``: per side and order, the dot product of the plane projections ``p`` and
+    ``u`` (of :func:`_projections`; ``u = p``: the squared projection)."""
+    u = p if u is None else u
+    return 0.5 * (p[0][_FIRST] * u[0][_FIRST] + p[1][_SECOND] * u[1][_SECOND])
 
 
 #: Candidates for a minimum are those whose ``sin²(margin/2)`` is within this of the
@@ -109,25 +127,24 @@ NEAR_MIN = 1e-12
 
 
 class _Form:
-    """``|P q(φ)|² = A + B cos 2φ + C sin 2φ`` per side, order and arc (:func:`_lock_planes`),
-    rows ``(2, 6, M)``; each side's minimum point ``phi`` on the arc (``inside``: strictly
-    within it) and its value ``at``; the smallest ``sin²(margin/2)`` per arc (``low``,
+    """``|P q(φ)|² = A + B cos 2φ + C sin 2φ`` per side, order and arc (:func:`_plane_index`),
+    rows ``(2, 6, M)``; whether each side's minimum lies strictly inside the arc (``inside``)
+    and its value ``at``; the smallest ``sin²(margin/2)`` per arc (``low``,
     ``(6, M)``) and at each key (``keys``, ``(6, K)``, from the projections themselves)."""
 
     def __init__(self, arcs: "Arcs"):
-        pk = np.einsum("sopi,ik->sopk", _PLANES, arcs.key_planes)         # (2, 6, 2, K)
-        self.keys = np.einsum("sopk,sopk->sok", pk, pk).min(axis=0)
-        al = np.einsum("sopi,im->sopm", _PLANES, arcs.a)                    # (2, 6, 2, M)
-        be = np.einsum("sopi,im->sopm", _PLANES, arcs.c)
+        self.keys = _squared(_projections(arcs.key_planes)).min(axis=0)
+        pa, pc = _projections(arcs.a), _projections(arcs.c)
         flat = arcs.flat
-        aa, bb, ab = (np.einsum("sopm,sopm->som", x, y) for x, y in ((al, al), (be, be), (al, be)))
+        aa, bb, ab = _squared(pa), _squared(pc), _squared(pa, pc)
         self.A = np.where(flat, aa, 0.5 * (aa + bb))
         self.B = np.where(flat, 0.0, 0.5 * (aa - bb))
         self.C = np.where(flat, 0.0, ab)
-        self.R = np.hypot(self.B, self.C)
-        # The minimum A - R is at 2φ = atan2(C, B) + π, taken mod π (the arc is within [0, π/2]).
-        self.phi = np.mod(0.5 * np.arctan2(self.C, self.B) + np.pi / 2, np.pi)
-        self.inside = (self.phi > 0) & (self.phi < arcs.omega) & ~flat
+        self.R = np.sqrt(self.B * self.B + self.C * self.C)
+        # The minimum A - R lies strictly inside the arc exactly when the slope
+        # 2(C cos 2φ - B sin 2φ) goes from negative at φ = 0 to positive at Ω (2Ω <= π: one
+        # period of the slope holds at most that one upward zero). Where, only where needed.
+        self.inside = (self.C < 0) & (self.C * arcs.cos2 - self.B * arcs.sin2 > 0) & ~flat
         self.at = self.A - self.R
         ends = np.minimum(self.keys[:, arcs.first_key], self.keys[:, arcs.first_key + 1])
         self.low = np.minimum(ends, np.where(self.inside, self.at, 1.0).min(axis=0))
@@ -174,19 +191,19 @@ class Arcs:
         self.a, self.c = a, c
         self.t0, self.t1 = times[arc], times[arc + 1]
         self.speed = 2.0 * self.omega / (self.t1 - self.t0)
+        self.cos2, self.sin2 = np.cos(2 * self.omega), np.sin(2 * self.omega)
         self._form = None
 
     def __len__(self) -> int:
         return len(self.t0)
 
     def form(self, order: str) -> tuple:
-        """``(A, B, C, R, phi, inside, at, low, keys)`` of ``order`` (see :class:`_Form`; the
-        first seven with both sides, ``(2, M)``), all six orders worked at once on first use."""
+        """``(A, B, C, R, inside, at, low, keys)`` of ``order`` (see :class:`_Form`; the first
+        six with both sides, ``(2, M)``), all six orders worked at once on first use."""
         if self._form is None:
             self._form = _Form(self)
         f, n = self._form, E.ORDERS.index(order)
-        return (f.A[:, n], f.B[:, n], f.C[:, n], f.R[:, n], f.phi[:, n], f.inside[:, n], f.at[:, n],
-                f.low[n], f.keys[n])
+        return (f.A[:, n], f.B[:, n], f.C[:, n], f.R[:, n], f.inside[:, n], f.at[:, n], f.low[n], f.keys[n])
 
     def _time(self, phi: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Seconds at arc angles ``phi`` of arcs ``rows`` (``φ >= Ω`` is the end key's time exactly)."""
@@ -204,30 +221,39 @@ class Arcs:
 
     # --- the figures -------------------------------------------------------------------
 
-    def margin(self, order: str) -> OrderMargin:
-        """The minimum margin over the whole curve: at a key or at an arc's critical point.
-        The points whose ``sin²(margin/2)`` is within :data:`NEAR_MIN` of the smallest get
-        their margin computed as a sample's is (:func:`tweenkit.maths.euler.middle_angle`)."""
-        _, _, _, _, phi, inside, at, arc_low, key_low = self.form(order)
-        low = min(float(key_low.min()), float(arc_low.min(initial=1.0)))
-        keys = np.flatnonzero(key_low <= low + NEAR_MIN)
-        side, rows = np.nonzero(inside & (at <= low + NEAR_MIN))
-        ph = phi[side, rows]
+    def margins(self) -> dict:
+        """:class:`OrderMargin` per order of :data:`tweenkit.maths.euler.ORDERS`: the minimum margin
+        over the whole curve, at a key or at an arc's critical point. The points whose
+        ``sin²(margin/2)`` is within :data:`NEAR_MIN` of their order's smallest get their
+        margin computed as a sample's is (:func:`tweenkit.maths.euler.middle_angle`), all
+        orders' points in one matrix stack."""
+        self.form(E.ORDERS[0])
+        f = self._form
+        low = np.minimum(f.keys.min(axis=1), f.low.min(axis=1, initial=1.0))[:, None]     # (6, 1)
+        k_order, keys = np.nonzero(f.keys <= low + NEAR_MIN)
+        side, i_order, rows = np.nonzero(f.inside & (f.at <= low + NEAR_MIN))
+        # The minimum A - R is at 2φ = atan2(C, B) + π, taken mod π (the arc is within [0, π/2]).
+        ph = np.mod(0.5 * np.arctan2(f.C[side, i_order, rows], f.B[side, i_order, rows]) + np.pi / 2, np.pi)
         q = self.a[:, rows] * np.cos(ph) + self.c[:, rows] * np.sin(ph)
-        pts = np.concatenate([self.keys[keys], Q.normalize(q.T)])
-        values = E.lock_distance(E.middle_angle(Q.to_matrix(pts), order))
+        m = Q.to_matrix(np.concatenate([self.keys[keys], Q.normalize(q.T)]))
+        of = np.concatenate([k_order, i_order])
         times = np.concatenate([self.key_times[keys], self._time(ph, rows)])
-        least = values.min()
         # cos b = 2 sqrt(s (1 - s)) for s = sin²(margin/2): the flip bound's factor.
-        low_c = np.clip(arc_low, 0.0, 1.0)
+        low_c = np.clip(f.low, 0.0, 1.0)
         cos_b = 2.0 * np.sqrt(low_c * (1.0 - low_c))
-        return OrderMargin(float(least), float(times[values == least].min()), cos_b)
+        out = {}
+        for n, order in enumerate(E.ORDERS):
+            mine = of == n
+            values = E.lock_distance(E.middle_angle(m[mine], order))
+            least = values.min()
+            out[order] = OrderMargin(float(least), float(times[mine][values == least].min()), cos_b[n])
+        return out
 
     def below(self, order: str, thr: float) -> list:
         """The intervals ``(t0, t1)`` (seconds) where the margin is below ``thr`` (radians):
         ``sin²(margin/2) < sin²(thr/2)``, between the roots of ``|P± q|² = σ = sin²(thr/2)``
         on each arc, joined across arcs that touch. Only arcs that get below are solved."""
-        A, B, C, R, _, _, _, arc_low, _ = self.form(order)
+        A, B, C, R, _, _, arc_low, _ = self.form(order)
         sigma = np.sin(thr / 2) ** 2
         rows = np.flatnonzero(arc_low < sigma)
         if not len(rows):
