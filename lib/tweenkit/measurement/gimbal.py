@@ -46,6 +46,13 @@ midpoint and a 240 Hz grid over the channel's own key range):
   :data:`tweenkit.maths.euler.ORDERS`;
 * **flagged**: the minimum margin is strictly below the threshold.
 
+On LINEAR rotation tracks with unit keys (:func:`gimbal_arcs.closed_form_applies`) the
+margins, their minimum and time, the intervals and the recommendation are those of the
+continuous slerp curve, in closed form (:mod:`tweenkit.measurement.gimbal_arcs`): a minimum
+is never above the dense samples' and at most ``Arcs.dense_miss`` below; an interval ends
+exactly where the margin crosses the threshold. The flips and euler vs slerp are the dense
+ones there too.
+
 Which order is analysed: the ``orders`` given, or by default the channel's
 *authored* order when it has one (a USD ``xformOp:rotateZXY`` is authored in
 ZXY; see :func:`authored_order`), else ``"XYZ"``.
