@@ -15,6 +15,8 @@ differ only in the direction and by the amount the grid allows (:func:`within_to
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from helpers import CORPUS
@@ -214,11 +216,16 @@ def test_keep_samples_keeps_the_closed_form_figures():
 
 # --- the corpus: every slerp rotation channel within the tolerance --------------------------
 
+SAMPLES = Path(__file__).resolve().parents[3] / "samples"
+
+
 def corpus_files():
-    if not (CORPUS / "gltf").is_dir():
-        return []
-    return sorted(p for d in ("gltf", "usd") for p in (CORPUS / d).rglob("*")
-                  if p.suffix.lower() in (".gltf", ".glb", ".usda", ".usdc", ".usdz"))
+    """Every corpus glTF and USD file and the samples: the inputs of tests/bench/differential.py."""
+    files = sorted(SAMPLES.glob("*.gltf"))
+    if (CORPUS / "gltf").is_dir():
+        files += sorted(p for d in ("gltf", "gltf-compressed", "usd") for p in (CORPUS / d).rglob("*")
+                        if p.suffix.lower() in (".gltf", ".glb", ".usd", ".usda", ".usdc", ".usdz"))
+    return files
 
 
 @pytest.mark.corpus
