@@ -138,8 +138,9 @@ def test_text_lists_flagged_first_worst_first_with_a_suggestion(capsys, folder):
     assert code == 1 and err.startswith("tweenkit gimbal: 3 file(s) have") and err.count("\n") == 1
     flagged, _, rest = out.partition("not flagged")
     assert "flagged, worst first" in flagged
-    # Worst first: the turret reaches lock exactly (0.00), gimbal_demo 0.13, flip_demo 0.15 degrees.
-    pos = [flagged.index(f"· {node} · XYZ: min margin") for node in ("turret", "gimbal", "flipper")]
+    # Worst first: the turret reaches lock exactly (0.00), flip_demo too between two samples (the
+    # closed form of its slerp arcs; 0.15 degrees on the 240 Hz samples), gimbal_demo 0.12 degrees.
+    pos = [flagged.index(f"· {node} · XYZ: min margin") for node in ("turret", "flipper", "gimbal")]
     assert pos == sorted(pos)
     assert "→ re-key in YXZ (margin 79°) or keep quaternions" in flagged
     assert "Euler flips: 2" in flagged

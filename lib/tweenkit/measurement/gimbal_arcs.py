@@ -127,15 +127,15 @@ NEAR_MIN = 1e-12
 
 
 class _Form:
-    """``|P q(φ)|² = A + B cos 2φ + C sin 2φ`` per side, order and arc (:func:`_plane_index`),
-    rows ``(2, 6, M)``; whether each side's minimum lies strictly inside the arc (``inside``)
-    and its value ``at``; the smallest ``sin²(margin/2)`` per arc (``low``,
-    ``(6, M)``) and at each key (``keys``, ``(6, K)``, from the projections themselves)."""
+    """``|P q(φ)|² = A + B cos 2φ + C sin 2φ`` per side, order and arc of ``rows`` (indices into
+    the arcs; :func:`_plane_index`), ``(2, 6, len(rows))``; whether each side's minimum lies
+    strictly inside the arc (``inside``) and its value ``at``; the smallest
+    ``sin²(margin/2)`` per arc (``low``, ``(6, len(rows))``). Elementwise per arc, so a subset
+    gives the same bits as the whole."""
 
-    def __init__(self, arcs: "Arcs"):
-        self.keys = _squared(_projections(arcs.key_planes)).min(axis=0)
-        pa, pc = _projections(arcs.a), _projections(arcs.c)
-        flat = arcs.flat
+    def __init__(self, arcs: "Arcs", rows: np.ndarray):
+        pa, pc = _projections(arcs.a[:, rows]), _projections(arcs.c[:, rows])
+        flat = arcs.flat[rows]
         aa, bb, ab = _squared(pa), _squared(pc), _squared(pa, pc)
         self.A = np.where(flat, aa, 0.5 * (aa + bb))
         self.B = np.where(flat, 0.0, 0.5 * (aa - bb))
@@ -144,9 +144,10 @@ class _Form:
         # The minimum A - R lies strictly inside the arc exactly when the slope
         # 2(C cos 2φ - B sin 2φ) goes from negative at φ = 0 to positive at Ω (2Ω <= π: one
         # period of the slope holds at most that one upward zero). Where, only where needed.
-        self.inside = (self.C < 0) & (self.C * arcs.cos2 - self.B * arcs.sin2 > 0) & ~flat
+        self.inside = (self.C < 0) & (self.C * arcs.cos2[rows] - self.B * arcs.sin2[rows] > 0) & ~flat
         self.at = self.A - self.R
-        ends = np.minimum(self.keys[:, arcs.first_key], self.keys[:, arcs.first_key + 1])
+        k = arcs.first_key[rows]
+        ends = np.minimum(arcs.key_low[:, k], arcs.key_low[:, k + 1])
         self.low = np.minimum(ends, np.where(self.inside, self.at, 1.0).min(axis=0))
 
 
@@ -192,18 +193,16 @@ class Arcs:
         self.t0, self.t1 = times[arc], times[arc + 1]
         self.speed = 2.0 * self.omega / (self.t1 - self.t0)
         self.cos2, self.sin2 = np.cos(2 * self.omega), np.sin(2 * self.omega)
-        self._form = None
+        # sin²(margin/2) at the keys (the projections themselves), and per arc a lower bound:
+        # |P q| is 1-Lipschitz along the arc and every point is within Ω/2 of an end, so the
+        # exact form is worked only on the arcs this bound cannot rule out.
+        ks = _squared(_projections(self.key_planes))                       # (2, 6, K)
+        self.key_low = ks.min(axis=0)
+        ends = np.sqrt(np.minimum(ks[:, :, arc], ks[:, :, arc + 1]))
+        self.bound = (np.maximum(ends - 0.5 * self.omega, 0.0) ** 2).min(axis=0)   # (6, M)
 
     def __len__(self) -> int:
         return len(self.t0)
-
-    def form(self, order: str) -> tuple:
-        """``(A, B, C, R, inside, at, low, keys)`` of ``order`` (see :class:`_Form`; the first
-        six with both sides, ``(2, M)``), all six orders worked at once on first use."""
-        if self._form is None:
-            self._form = _Form(self)
-        f, n = self._form, E.ORDERS.index(order)
-        return (f.A[:, n], f.B[:, n], f.C[:, n], f.R[:, n], f.inside[:, n], f.at[:, n], f.low[n], f.keys[n])
 
     def _time(self, phi: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Seconds at arc angles ``phi`` of arcs ``rows`` (``φ >= Ω`` is the end key's time exactly)."""
@@ -226,21 +225,27 @@ class Arcs:
         over the whole curve, at a key or at an arc's critical point. The points whose
         ``sin²(margin/2)`` is within :data:`NEAR_MIN` of their order's smallest get their
         margin computed as a sample's is (:func:`tweenkit.maths.euler.middle_angle`), all
-        orders' points in one matrix stack."""
-        self.form(E.ORDERS[0])
-        f = self._form
-        low = np.minimum(f.keys.min(axis=1), f.low.min(axis=1, initial=1.0))[:, None]     # (6, 1)
-        k_order, keys = np.nonzero(f.keys <= low + NEAR_MIN)
-        side, i_order, rows = np.nonzero(f.inside & (f.at <= low + NEAR_MIN))
+        orders' points in one matrix stack. Arcs whose lower bound lies above every order's
+        smallest key value are not worked."""
+        kl = self.key_low
+        rows = np.flatnonzero((self.bound <= kl.min(axis=1)[:, None] + NEAR_MIN).any(axis=0))
+        f = _Form(self, rows)
+        low = np.minimum(kl.min(axis=1), f.low.min(axis=1, initial=1.0))[:, None]         # (6, 1)
+        k_order, keys = np.nonzero(kl <= low + NEAR_MIN)
+        side, i_order, r = np.nonzero(f.inside & (f.at <= low + NEAR_MIN))
+        arcs = rows[r]
         # The minimum A - R is at 2φ = atan2(C, B) + π, taken mod π (the arc is within [0, π/2]).
-        ph = np.mod(0.5 * np.arctan2(f.C[side, i_order, rows], f.B[side, i_order, rows]) + np.pi / 2, np.pi)
-        q = self.a[:, rows] * np.cos(ph) + self.c[:, rows] * np.sin(ph)
+        ph = np.mod(0.5 * np.arctan2(f.C[side, i_order, r], f.B[side, i_order, r]) + np.pi / 2, np.pi)
+        q = self.a[:, arcs] * np.cos(ph) + self.c[:, arcs] * np.sin(ph)
         m = Q.to_matrix(np.concatenate([self.keys[keys], Q.normalize(q.T)]))
         of = np.concatenate([k_order, i_order])
-        times = np.concatenate([self.key_times[keys], self._time(ph, rows)])
-        # cos b = 2 sqrt(s (1 - s)) for s = sin²(margin/2): the flip bound's factor.
-        low_c = np.clip(f.low, 0.0, 1.0)
-        cos_b = 2.0 * np.sqrt(low_c * (1.0 - low_c))
+        times = np.concatenate([self.key_times[keys], self._time(ph, arcs)])
+        # cos b = 2 sqrt(s (1 - s)), increasing in s = sin²(margin/2) <= 1/2: the flip bound's
+        # factor, from the exact low where worked, else the lower bound.
+        s = self.bound.copy()
+        s[:, rows] = f.low
+        np.clip(s, 0.0, 0.5, out=s)
+        cos_b = 2.0 * np.sqrt(s * (1.0 - s))
         out = {}
         for n, order in enumerate(E.ORDERS):
             mine = of == n
@@ -253,12 +258,15 @@ class Arcs:
         """The intervals ``(t0, t1)`` (seconds) where the margin is below ``thr`` (radians):
         ``sin²(margin/2) < sin²(thr/2)``, between the roots of ``|P± q|² = σ = sin²(thr/2)``
         on each arc, joined across arcs that touch. Only arcs that get below are solved."""
-        A, B, C, R, _, _, arc_low, _ = self.form(order)
+        n = E.ORDERS.index(order)
         sigma = np.sin(thr / 2) ** 2
-        rows = np.flatnonzero(arc_low < sigma)
+        rows = np.flatnonzero(self.bound[n] < sigma)
+        f = _Form(self, rows)
+        sel = np.flatnonzero(f.low[n] < sigma)
+        rows, arc_low = rows[sel], f.low[n, sel]
         if not len(rows):
             return []
-        A, B, C, R = A[:, rows], B[:, rows], C[:, rows], R[:, rows]
+        A, B, C, R = f.A[:, n, sel], f.B[:, n, sel], f.C[:, n, sel], f.R[:, n, sel]
         om, flat = self.omega[rows], self.flat[rows]
         psi = np.arctan2(C, B)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -278,7 +286,7 @@ class Arcs:
         piece = (val < sigma) & (hi > lo)
         # A flat arc is one piece, the whole interval, below or not.
         piece[flat] = False
-        piece[flat, 0] = arc_low[rows][flat] < sigma
+        piece[flat, 0] = arc_low[flat] < sigma
         r_, cols = np.nonzero(piece)
         if not len(r_):
             return []

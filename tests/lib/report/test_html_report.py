@@ -76,7 +76,9 @@ def test_gimbal_curves_match_the_findings():
     scene = load(DEMO)
     (f,) = find_gimbal(scene)
     cv = C.gimbal_curves(scene, f.animation_index, f.where, f.order, lock_margin=f.margin_deg)
-    assert cv.margin.min() == pytest.approx(f.min_margin_deg, abs=1e-9)
+    # The plot draws the dense samples; the finding is the continuous curve's (closed form on slerp
+    # arcs), at most the samples' minimum and within the grid's bound below it.
+    assert f.min_margin_deg - 1e-9 <= cv.margin.min() <= f.min_margin_deg + 0.05
     assert cv.error.max() == pytest.approx(f.euler_vs_slerp_deg, abs=1e-9)
     assert cv.order == "XYZ" and cv.candidate_label == "--method euler" and len(cv.source_keys) == scene.animations[0].channels[0].track.keys
     with pytest.raises(LookupError):
