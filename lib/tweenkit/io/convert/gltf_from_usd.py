@@ -8,15 +8,17 @@ writes it.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from tweenkit.errors import OutputError, UsageError
+from tweenkit.io.convert import gltf_from_usd_animations as A
+from tweenkit.io.convert.gltf_buffer import GltfBuffer, f32
 from tweenkit.io.usd import blendshapes as B
 from tweenkit.io.gltf.order import restore_hierarchy, restore_order
 from tweenkit.io.usd.curves import matrix_trs, trs_matrix
 from tweenkit.io.convert.usd_from_gltf import (
-    ANIMATED_KEY,
-    ANIMATION_INDEX_KEY,
     CHILDREN_KEY,
     INDEX_KEY,
     JOINT_INDICES_KEY,
@@ -27,49 +29,13 @@ from tweenkit.io.convert.usd_from_gltf import (
     SKIN_INDEX_KEY,
     UNNAMED_KEY,
     WRAPPER_KEY,
-    XFORM_ANIMATION_NAME_KEY,
     unit_weights,
 )
-from tweenkit.io.usd.stage import (
-    XFORM_ANIMATION,
-    gf_matrix_to_numpy,
-    pxr_modules,
-    quats_from_vt,
-)
+from tweenkit.io.usd.stage import gf_matrix_to_numpy, pxr_modules
 from tweenkit.maths import quat as Q
-from tweenkit.model.curves import Track
 
 
-class _Bin:
-    def __init__(self):
-        self.blob = bytearray()
-        self.views: list[dict] = []
-        self.accessors: list[dict] = []
-
-    def add(self, data: np.ndarray, type_: str, component: int, target=None, minmax=False, normalized=False) -> int:
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        raw = np.ascontiguousarray(data).tobytes()
-        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(raw)}
-        if target is not None:
-            view["target"] = target
-        self.blob += raw
-        self.views.append(view)
-        acc = {"bufferView": len(self.views) - 1, "componentType": component, "count": int(len(data)),
-               "type": type_}
-        if minmax:
-            d = np.asarray(data).reshape(len(data), -1)
-            acc["min"] = [float(x) for x in d.min(0)]
-            acc["max"] = [float(x) for x in d.max(0)]
-        self.accessors.append(acc)
-        return len(self.accessors) - 1
-
-
-def _f32(a) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(a, dtype=np.float32))
-
-
-def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
+def _mesh_primitive(pxr, prim, b: GltfBuffer, file, skin=None) -> dict:
     """A glTF primitive from a UsdGeom.Mesh prim (default-time values). ``skin``: None or
     (joint indices (V, K), weights (V, K), geomBindTransform 4×4 to bake into the points)."""
     UsdGeom = pxr.UsdGeom
@@ -138,15 +104,15 @@ def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
         N = per_corner(normals, n_interp, "normals")
         T = per_corner(st, st_interp, "primvars:st")
         indices = corners
-    attrs["POSITION"] = b.add(_f32(P), "VEC3", 5126, 34962, minmax=True)
+    attrs["POSITION"] = b.add(f32(P), "VEC3", 5126, 34962, minmax=True)
     if N is not None and geom is not None:
         N = N @ np.linalg.inv(geom[:3, :3])  # normals: inverse transpose
     if N is not None:
         lengths = np.linalg.norm(N, axis=1, keepdims=True)
         N = np.where(lengths > 0, N / np.where(lengths > 0, lengths, 1), [[0.0, 1.0, 0.0]])
-        attrs["NORMAL"] = b.add(_f32(N), "VEC3", 5126, 34962)
+        attrs["NORMAL"] = b.add(f32(N), "VEC3", 5126, 34962)
     if T is not None:
-        attrs["TEXCOORD_0"] = b.add(_f32(np.stack([T[:, 0], 1.0 - T[:, 1]], axis=1)), "VEC2", 5126, 34962)
+        attrs["TEXCOORD_0"] = b.add(f32(np.stack([T[:, 0], 1.0 - T[:, 1]], axis=1)), "VEC2", 5126, 34962)
     if skin is not None:
         J, W = np.asarray(skin[0], dtype=np.int64), np.asarray(skin[1], dtype=np.float64)
         if len(J) != len(pts):
@@ -159,7 +125,7 @@ def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
         for n in range(k // 4):
             attrs[f"JOINTS_{n}"] = b.add(np.ascontiguousarray(J[:, 4 * n:4 * n + 4], dtype=np.uint16), "VEC4", 5123,
                                          34962)
-            attrs[f"WEIGHTS_{n}"] = b.add(_f32(W[:, 4 * n:4 * n + 4]), "VEC4", 5126, 34962)
+            attrs[f"WEIGHTS_{n}"] = b.add(f32(W[:, 4 * n:4 * n + 4]), "VEC4", 5126, 34962)
     n = len(P)
     if n < 65536:
         ind = b.add(np.ascontiguousarray(indices, dtype=np.uint16), "SCALAR", 5123, 34963)
@@ -173,9 +139,9 @@ def _mesh_primitive(pxr, prim, b: _Bin, file, skin=None) -> dict:
             if geom is not None:
                 off = off @ geom[:3, :3].T
                 nrm = None if nrm is None else nrm @ np.linalg.inv(geom[:3, :3])
-            target = {"POSITION": b.add(_f32(off if vertex_only else off[fvi]), "VEC3", 5126, 34962, minmax=True)}
+            target = {"POSITION": b.add(f32(off if vertex_only else off[fvi]), "VEC3", 5126, 34962, minmax=True)}
             if nrm is not None and N is not None:
-                target["NORMAL"] = b.add(_f32(nrm if vertex_only else nrm[fvi]), "VEC3", 5126, 34962)
+                target["NORMAL"] = b.add(f32(nrm if vertex_only else nrm[fvi]), "VEC3", 5126, 34962)
             out["targets"].append(target)
     return out
 
@@ -246,84 +212,50 @@ def _skel_info(pxr, stage, file):
     return skels, bound, morph, cache
 
 
-def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None):
-    """glTF-side animations of each skeleton: {skeleton path: [(name, {(joint, path): Track})]}."""
-    UsdSkel = pxr.UsdSkel
-
-    out = {}
-    anim_prims = [p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)]
-    for sp, info in skels.items():
-        chosen = []
-        q = cache.GetSkelQuery(UsdSkel.Skeleton(info["prim"]))
-        aq = q.GetAnimQuery() if q else None
-        if aq:
-            chosen.append(aq.GetPrim())
-        for p in anim_prims:
-            if p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in chosen:
-                chosen.append(p)
-        slot = {j: i for i, j in enumerate(info["joints"])}
-        result = []
-        for prim in chosen:
-            sa = UsdSkel.Animation(prim)
-            tokens = [str(j) for j in (sa.GetJointsAttr().Get() or [])]
-            chans = {}
-            keyed = prim.GetCustomDataByKey(ANIMATED_KEY)  # from glTF: exactly its channels
-            keyed = None if keyed is None else {path: {int(k) for k in v} for path, v in keyed.items()}
-            for attr, path in ((sa.GetRotationsAttr(), "rotation"), (sa.GetTranslationsAttr(), "translation"),
-                               (sa.GetScalesAttr(), "scale")):
-                if keyed is not None and path not in keyed:
-                    continue
-                codes = attr.GetTimeSamples()
-                if not codes:
-                    value = attr.Get()
-                    if value is None:
-                        continue
-                    codes, values = [None], [value]
-                else:
-                    values = [attr.Get(c) for c in codes]
-                arrays = []
-                for c, v in zip(codes, values):
-                    if v is None or len(v) != len(tokens):
-                        raise UsageError(f"{file}: {attr.GetPath()}: sample at {c} holds "
-                                         f"{0 if v is None else len(v)} values for {len(tokens)} joints")
-                    arrays.append(quats_from_vt(v) if path == "rotation" else np.array(v, dtype=np.float64))
-                data = np.stack(arrays)
-                times = np.array([0.0 if c is None else c for c in codes]) / tcps
-                for k, tok in enumerate(tokens):
-                    if tok not in slot or (keyed is not None and k not in keyed[path]):
-                        continue
-                    vals = data[:, k]
-                    if path == "rotation":
-                        vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-                    tr = (resampled or {}).get((str(prim.GetPath()), tok, path))
-                    if tr is not None:  # --fps: the resampled track of this joint
-                        vals = np.asarray(tr.values, dtype=np.float64)
-                        vals = Q.unflip(Q.normalize(vals, return_mask=True)[0]) if path == "rotation" else vals
-                        chans[(slot[tok], path)] = Track(tr.times, vals, "LINEAR", path == "rotation")
-                        continue
-                    chans[(slot[tok], path)] = Track(times, vals, "LINEAR", path == "rotation")
-            if chans:
-                result.append((_clip_key(prim.GetCustomDataByKey, ANIMATION_INDEX_KEY),
-                               _clip_name(prim.GetCustomDataByKey, NAME_KEY), chans))
-        if not chosen:
-            continue
-        out[sp] = result
-    return out
+@dataclass
+class _Stage:
+    """What the passes read: the stage's Xformable prims in traversal order (prim ``i`` is
+    scene node ``i``, ``index`` its path -> ``i``), the nodes any Xform animation moves
+    (``tracks``: ``{i: {path: Track}}``), the default prim (None without one), the glTF
+    indices of nodes that had no name, and the notes to return."""
+    pxr: object
+    scene: object
+    stage: object
+    prims: list
+    index: dict[str, int]
+    tracks: dict[int, dict]
+    dp: object
+    unnamed: set[int]
+    notes: list[str]
 
 
-def _as_slerp(track):
-    """A rotation op stack's track as a LINEAR :class:`Track` when glTF evaluates it exactly,
-    else None: at most one op moves and it is an ``orient`` (slerped, as glTF LINEAR), the
-    other ops hold one value, time samples or not (Blender's UsdSkel export writes static
-    ``rotateXYZ`` ops as samples of one value). A constant rotation on either side of a
-    slerp keeps it a slerp, so the composed keys are the curve."""
-    ops = getattr(track, "ops", None)
-    if not ops:
-        return None
-    moving = [op for op in ops if op.animated and not np.all(op.values == op.values[:1])]
-    if len(moving) > 1 or (moving and moving[0].op_type != "orient"):
-        return None
-    return Track(track.times, track.values, "LINEAR", True, meta=dict(track.meta))
+@dataclass
+class _Skeletons:
+    """UsdSkel as :func:`_skel_info` reads it: skeletons, mesh bindings, morph skeletons, the cache."""
+    skels: dict
+    bound: dict
+    morph: dict
+    cache: object
+
+
+@dataclass
+class _Out:
+    """The glTF document as the passes build it. ``gl_index``: prim position -> output node;
+    ``parent_of``: output node -> output parent (None: a root); ``origin``: each output node's
+    glTF index when the stage came from glTF; ``joint_gl``: skeleton path -> its joints' nodes;
+    ``weight_sources``: per morph mesh ``(node, blend shape tokens, SkelAnimation prims)``."""
+    b: GltfBuffer = field(default_factory=GltfBuffer)
+    nodes: list[dict] = field(default_factory=list)
+    origin: list = field(default_factory=list)
+    gl_index: dict[int, int] = field(default_factory=dict)
+    parent_of: dict[int, int | None] = field(default_factory=dict)
+    joint_gl: dict[str, list[int]] = field(default_factory=dict)
+    meshes: list[dict] = field(default_factory=list)
+    mesh_origin: list = field(default_factory=list)
+    skins: list[dict] = field(default_factory=list)
+    skin_of: dict[str, int] = field(default_factory=dict)
+    skin_origin: list = field(default_factory=list)
+    weight_sources: list[tuple] = field(default_factory=list)
 
 
 def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str]]:
@@ -333,280 +265,269 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
     ``resampled``: the scene's skeleton tracks were resampled (``fps``) and replace the
     SkelAnimation samples. Raises :class:`~tweenkit.errors.UsageError` naming the prim path
     for what has no glTF form."""
-
     pxr = pxr_modules()
-    UsdGeom = pxr.UsdGeom
-    doc = scene.document
-    stage = doc.stage
-    notes: list[str] = list(getattr(doc, "diagnostics", []))  # what USD said while the input was read
-    prims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Xformable)]
+    notes: list[str] = list(getattr(scene.document, "diagnostics", []))  # what USD said while it was read
+    prims = _xformable_prims(pxr, scene)
+    skel = _Skeletons(*_skel_info(pxr, scene.document.stage, scene.path))
+    resampled_skel = A.resampled_skel_tracks(scene, resampled)
+    xclips = A.xform_clips(scene)
+    src = _stage(pxr, scene, prims, A.moved_nodes(xclips), notes)
+    out = _Out()
+    _prim_nodes(src, out)
+    _joint_nodes(src, skel, out)
+    _meshes(src, skel, out)
+    roots = _stage_axes(src, out, _hierarchy(out))
+    clips = A.collect_clips(src, skel, out, xclips, resampled_skel)
+    gltf = _document(src, out, roots, A.animations_json(src, out, clips))
+    return gltf, bytes(out.b.blob), notes
+
+
+def _xformable_prims(pxr, scene) -> list:
+    """The stage's Xformable prims, which must be the scene's nodes in order (OutputError if not)."""
+    prims = [p for p in scene.document.stage.Traverse() if p.IsA(pxr.UsdGeom.Xformable)]
     if len(prims) > len(scene.nodes) or any(scene.nodes[i].name != p.GetName() for i, p in enumerate(prims)):
         raise OutputError(f"{scene.path}: the prims and the scene's nodes do not match")  # reader changed
-    skels, bound, morph, cache = _skel_info(pxr, stage, scene.path)
-    resampled_skel = {(c.source["prim"], c.source["joint"], c.path): c.track for a in scene.animations
-                      for c in a.channels if resampled and c.source.get("kind") == "skel"}
-    xanims = [a for a in scene.animations if a.name == XFORM_ANIMATION and (a.channels or a.passthrough)]
-    xclips = []  # per Xform animation (one, or one per clip variant): (customData getter, {node: {path: Track}})
-    for anim in xanims:
-        if anim.passthrough:
-            p = anim.passthrough[0]
-            raise UsageError(f"{scene.path}: {p.where}: {p.target!r} ({p.reason}) cannot be converted")
-        per_node: dict[int, dict] = {}
-        for ch in anim.channels:
-            exact = type(ch.track) is Track and ch.track.interpolation in ("LINEAR", "STEP")
-            if not exact and ch.path == "rotation":
-                plain = _as_slerp(ch.track)
-                exact, ch = plain is not None, ch if plain is None else ch.with_track(plain)
-            if not exact:
-                raise UsageError(f"{scene.path}: {ch.where}: this {ch.path} is not a sampled orient / translate / "
-                                 "scale op (rotate or transform ops interpolate differently from glTF); give "
-                                 "`fps` to sample it")
-            per_node.setdefault(ch.node, {})[ch.path] = ch.track
-        custom = anim.source.get("custom")  # a clip variant's root customData (io/usd/clips.py)
-        xclips.append((custom.get if custom is not None else None, per_node))
-    tracks: dict[int, dict] = {}  # every node any Xform animation moves
-    for _, per_node in xclips:
-        for node, per in per_node.items():
-            tracks.setdefault(node, {}).update(per)
-    index = {str(p.GetPath()): i for i, p in enumerate(prims)}
+    return prims
 
-    def is_wrapper(p) -> bool:
-        return bool(p.GetCustomDataByKey(WRAPPER_KEY)) and not UsdGeom.Xformable(p).GetOrderedXformOps() \
-            and index[str(p.GetPath())] not in tracks
 
-    def absorbed(p) -> bool:
-        """A transform-less, childless Mesh: a primitive of its parent node."""
-        if not p.IsA(UsdGeom.Mesh) or UsdGeom.Xformable(p).GetOrderedXformOps():
-            return False
-        if any(c.IsA(UsdGeom.Xformable) for c in p.GetAllChildren()):
-            return False
-        par = scene.nodes[index[str(p.GetPath())]].parent
-        return par is not None and not is_wrapper(prims[par]) and index[str(p.GetPath())] not in tracks
-
-    b = _Bin()
-    nodes_out: list[dict] = []
-    origin: list[int | None] = []  # each output node's glTF index when the stage came from glTF
+def _stage(pxr, scene, prims: list, tracks: dict, notes: list[str]) -> _Stage:
+    stage = scene.document.stage
     dp = stage.GetDefaultPrim()
     unnamed = {int(x) for x in (dp.GetCustomDataByKey(UNNAMED_KEY) or [])} if dp else set()
-    gl_index: dict[int, int] = {}
-    parent_of: dict[int, int | None] = {}  # glTF node -> glTF parent
-    for i, p in enumerate(prims):
-        if is_wrapper(p) or absorbed(p):
+    return _Stage(pxr, scene, stage, prims, {str(p.GetPath()): i for i, p in enumerate(prims)}, tracks,
+                  dp, unnamed, notes)
+
+
+# ---------------------------------------------------------------------------------------------
+# Nodes
+
+
+def _is_wrapper(src: _Stage, p) -> bool:
+    """A prim ``tweenkit convert`` wrapped around a glTF node that still has no transform of its own."""
+    return bool(p.GetCustomDataByKey(WRAPPER_KEY)) and not src.pxr.UsdGeom.Xformable(p).GetOrderedXformOps() \
+        and src.index[str(p.GetPath())] not in src.tracks
+
+
+def _absorbed(src: _Stage, p) -> bool:
+    """A transform-less, childless Mesh: a primitive of its parent node."""
+    UsdGeom = src.pxr.UsdGeom
+    if not p.IsA(UsdGeom.Mesh) or UsdGeom.Xformable(p).GetOrderedXformOps():
+        return False
+    if any(c.IsA(UsdGeom.Xformable) for c in p.GetAllChildren()):
+        return False
+    par = src.scene.nodes[src.index[str(p.GetPath())]].parent
+    return par is not None and not _is_wrapper(src, src.prims[par]) and src.index[str(p.GetPath())] not in src.tracks
+
+
+def _prim_nodes(src: _Stage, out: _Out) -> None:
+    """One output node per kept prim (not a wrapper, not absorbed), parented to the nearest kept ancestor."""
+    for i, p in enumerate(src.prims):
+        if _is_wrapper(src, p) or _absorbed(src, p):
             continue
-        gl_index[i] = len(nodes_out)
-        n = scene.nodes[i]
-        name = p.GetCustomDataByKey(NAME_KEY)
+        out.gl_index[i] = len(out.nodes)
         gi = p.GetCustomDataByKey(INDEX_KEY)
-        origin.append(int(gi) if gi is not None else None)
-        out = {} if origin[-1] in unnamed else {"name": str(name) if name is not None else p.GetName()}
-        if n.matrix is not None and i not in tracks:
-            out["matrix"] = [float(x) for x in np.asarray(n.matrix, dtype=np.float64).T.reshape(-1)]
-        else:
-            if n.matrix is not None:
-                recomposed = trs_matrix(*(np.asarray(v, dtype=np.float64)[None] for v in
-                                          (n.translation, n.rotation, n.scale)))[0]
-                if not np.allclose(recomposed, n.matrix, atol=1e-6):
-                    raise UsageError(f"{scene.path}: {p.GetPath()}: animated op stack with pivots or shear is not "
-                                     "translate · rotate · scale; not representable in glTF")
-            _set_trs(out, n.translation, n.rotation, n.scale)
-        nodes_out.append(out)
+        out.origin.append(int(gi) if gi is not None else None)
+        out.nodes.append(_node_json(src, i, p, out.origin[-1]))
+    for i, g in out.gl_index.items():
+        out.parent_of[g] = _kept_ancestor(src, out, i)
 
-    def kept_ancestor(i):
-        par = scene.nodes[i].parent
-        while par is not None and par not in gl_index:
-            par = scene.nodes[par].parent
-        return None if par is None else gl_index[par]
 
-    for i, g in gl_index.items():
-        parent_of[g] = kept_ancestor(i)
+def _node_json(src: _Stage, i: int, p, origin) -> dict:
+    """Node ``i``'s name and rest transform: its matrix when it is static, else T, R, S, which
+    must recompose it (UsageError for pivots or shear)."""
+    n = src.scene.nodes[i]
+    name = p.GetCustomDataByKey(NAME_KEY)
+    out = {} if origin in src.unnamed else {"name": str(name) if name is not None else p.GetName()}
+    if n.matrix is not None and i not in src.tracks:
+        out["matrix"] = [float(x) for x in np.asarray(n.matrix, dtype=np.float64).T.reshape(-1)]
+        return out
+    if n.matrix is not None:
+        recomposed = trs_matrix(*(np.asarray(v, dtype=np.float64)[None] for v in
+                                  (n.translation, n.rotation, n.scale)))[0]
+        if not np.allclose(recomposed, n.matrix, atol=1e-6):
+            raise UsageError(f"{src.scene.path}: {p.GetPath()}: animated op stack with pivots or shear is not "
+                             "translate · rotate · scale; not representable in glTF")
+    _set_trs(out, n.translation, n.rotation, n.scale)
+    return out
 
-    # Skeleton joints: nodes under the Skeleton prim's node (or its nearest kept ancestor).
-    joint_gl: dict[str, list[int]] = {}
-    for sp, info in skels.items():
-        si = index[sp]
-        base = gl_index[si] if si in gl_index else kept_ancestor(si)
+
+def _kept_ancestor(src: _Stage, out: _Out, i: int) -> int | None:
+    """The output node of prim ``i``'s nearest kept ancestor (None: a root)."""
+    par = src.scene.nodes[i].parent
+    while par is not None and par not in out.gl_index:
+        par = src.scene.nodes[par].parent
+    return None if par is None else out.gl_index[par]
+
+
+def _joint_nodes(src: _Stage, skel: _Skeletons, out: _Out) -> None:
+    """Skeleton joints: nodes under the Skeleton prim's node (or its nearest kept ancestor), at rest."""
+    for sp, info in skel.skels.items():
+        si = src.index[sp]
+        base = out.gl_index[si] if si in out.gl_index else _kept_ancestor(src, out, si)
         ids = []
         for j, (name, m) in enumerate(zip(info["names"], info["local"])):
             t, q, s = matrix_trs(np.asarray(m)[None])
-            origin.append(info["gltf"][j])
-            out = {} if origin[-1] in unnamed else {"name": name}
-            _set_trs(out, t[0], q[0], s[0])
-            ids.append(len(nodes_out))
-            nodes_out.append(out)
-            parent_of[ids[-1]] = base if info["parents"][j] < 0 else ids[info["parents"][j]]
-        joint_gl[sp] = ids
+            out.origin.append(info["gltf"][j])
+            node = {} if out.origin[-1] in src.unnamed else {"name": name}
+            _set_trs(node, t[0], q[0], s[0])
+            ids.append(len(out.nodes))
+            out.nodes.append(node)
+            out.parent_of[ids[-1]] = base if info["parents"][j] < 0 else ids[info["parents"][j]]
+        out.joint_gl[sp] = ids
 
-    # Meshes: primitives grouped by their glTF node; skinned ones get a skin per skeleton.
-    groups: dict[int, list] = {}
-    for i, p in enumerate(prims):
-        if not p.IsA(UsdGeom.Mesh):
-            if p.IsA(UsdGeom.Gprim) and i in gl_index:
-                notes.append(f"{p.GetPath()}: {p.GetTypeName()} is not a Mesh; written as an empty node")
-            continue
-        g = gl_index[i] if i in gl_index else gl_index[scene.nodes[i].parent]
-        groups.setdefault(g, []).append(p)
-    meshes, skins, skin_of, skin_origin, mesh_origin = [], [], {}, [], []
-    weight_sources = []  # per morph mesh: (node, blend shape tokens, SkelAnimation prims)
-    prim_of = {g: prims[i] for i, g in gl_index.items()}
-    for g, mprims in groups.items():
-        binds = [bound.get(str(p.GetPath())) for p in mprims]
-        if any(x is None for x in binds) and any(x is not None for x in binds):
-            raise UsageError(f"{scene.path}: {mprims[0].GetPath()}: skinned and unskinned meshes in one node")
-        if binds[0] is None:
-            prims_out = [_mesh_primitive(pxr, p, b, scene.path) for p in mprims]
-        else:
-            sps = {x[0] for x in binds}
-            if len(sps) > 1:
-                raise UsageError(f"{scene.path}: {mprims[0].GetPath()}: meshes of one node bound to several skeletons")
-            sp = binds[0][0]
-            rigid = [x for x in binds if x[4] and x[1].shape == (1, 1) and abs(x[2][0, 0] - 1) < 1e-6]
-            same = len(rigid) == len(binds) and all(int(x[1][0, 0]) == int(binds[0][1][0, 0]) and
-                                                    np.allclose(x[3], binds[0][3]) for x in binds)
-            if same and not any(gi == g for gi in parent_of.values()) and \
-                    not any(gl_index.get(i) == g for i in tracks):
-                # A rigidly bound mesh: a child of its joint, at inverse(bind) · geomBindTransform.
-                j = int(binds[0][1][0, 0])
-                local = np.linalg.inv(skels[sp]["bind"][j]) @ binds[0][3]
-                t, q, s = matrix_trs(local[None])
-                for key in ("translation", "rotation", "scale", "matrix"):
-                    nodes_out[g].pop(key, None)
-                _set_trs(nodes_out[g], t[0], q[0], s[0])
-                parent_of[g] = joint_gl[sp][j]
-                prims_out = [_mesh_primitive(pxr, p, b, scene.path) for p in mprims]
-            else:
-                prims_out = []
-                for p, x in zip(mprims, binds):
-                    n_pts = len(UsdGeom.Mesh(p).GetPointsAttr().Get() or [])
-                    idx, w = x[1], x[2]
-                    if x[4] or len(idx) == 1:
-                        idx, w = np.repeat(idx[:1], n_pts, 0), np.repeat(w[:1], n_pts, 0)
-                    prims_out.append(_mesh_primitive(pxr, p, b, scene.path, (idx, w, x[3])))
-                if sp not in skin_of:
-                    info = skels[sp]
-                    ibm = np.stack([np.linalg.inv(m) for m in info["bind"]]).transpose(0, 2, 1)  # column-major
-                    acc = b.add(_f32(ibm.reshape(-1, 16)), "MAT4", 5126, None)
-                    skin_of[sp] = len(skins)
-                    holder = info["prim"].GetParent()
-                    skins.append({"joints": joint_gl[sp], "inverseBindMatrices": acc})
-                    skin_origin.append(holder.GetCustomDataByKey(SKIN_INDEX_KEY))
-                    name = _clip_name(holder.GetCustomDataByKey, NAME_KEY) if skin_origin[-1] is not None else \
-                        str(holder.GetCustomDataByKey(NAME_KEY) or info["prim"].GetName())
-                    if name is not None:
-                        skins[-1]["name"] = name
-                nodes_out[g]["skin"] = skin_of[sp]
-        nodes_out[g]["mesh"] = len(meshes)
-        meshes.append({"primitives": prims_out})
-        if any("targets" in p for p in prims_out):
-            weight_sources.append(_morph_weights(pxr, mprims[0], morph.get(str(mprims[0].GetPath())), g,
-                                                 prim_of.get(g), nodes_out[g], meshes[-1]))
-        mesh_origin.append(mprims[0].GetCustomDataByKey(MESH_INDEX_KEY))
-        mesh_name = mprims[0].GetCustomDataByKey(MESH_NAME_KEY)
-        if mesh_name is None and origin[g] is None:
-            mesh_name = nodes_out[g].get("name")  # not from glTF: the node's name
-        if mesh_name is not None:
-            meshes[-1]["name"] = str(mesh_name)
 
-    roots = [g for g in range(len(nodes_out)) if parent_of.get(g) is None]
-    for g in range(len(nodes_out)):
-        par = parent_of.get(g)
+def _hierarchy(out: _Out) -> list[int]:
+    """Each node's ``children`` from ``parent_of``; returns the roots."""
+    roots = [g for g in range(len(out.nodes)) if out.parent_of.get(g) is None]
+    for g in range(len(out.nodes)):
+        par = out.parent_of.get(g)
         if par is not None:
-            nodes_out[par].setdefault("children", []).append(g)
+            out.nodes[par].setdefault("children", []).append(g)
+    return roots
 
-    up = UsdGeom.GetStageUpAxis(stage)
-    mpu = UsdGeom.GetStageMetersPerUnit(stage)
-    if roots and (up != UsdGeom.Tokens.y or mpu != 1.0):
-        # glTF is Y-up in metres: one root node carries the stage's axes and units.
-        axes = {"name": "usd_stage_axes", "children": roots}
-        if up != UsdGeom.Tokens.y:
-            axes["rotation"] = [-float(np.sqrt(0.5)), 0.0, 0.0, float(np.sqrt(0.5))]  # Z-up -> Y-up
-        if mpu != 1.0:
-            axes["scale"] = [float(mpu)] * 3
-        nodes_out.append(axes)
-        origin.append(None)
-        roots = [len(nodes_out) - 1]
-        notes.append(f"the stage is {up}-up with metersPerUnit {mpu:g}; a root node 'usd_stage_axes' converts "
+
+def _stage_axes(src: _Stage, out: _Out, roots: list[int]) -> list[int]:
+    """glTF is Y-up in metres: a stage that is not gets one root node ``usd_stage_axes`` that
+    carries its axes and units. Returns the scene's roots."""
+    UsdGeom = src.pxr.UsdGeom
+    up = UsdGeom.GetStageUpAxis(src.stage)
+    mpu = UsdGeom.GetStageMetersPerUnit(src.stage)
+    if not roots or (up == UsdGeom.Tokens.y and mpu == 1.0):
+        return roots
+    axes = {"name": "usd_stage_axes", "children": roots}
+    if up != UsdGeom.Tokens.y:
+        axes["rotation"] = [-float(np.sqrt(0.5)), 0.0, 0.0, float(np.sqrt(0.5))]  # Z-up -> Y-up
+    if mpu != 1.0:
+        axes["scale"] = [float(mpu)] * 3
+    out.nodes.append(axes)
+    out.origin.append(None)
+    src.notes.append(f"the stage is {up}-up with metersPerUnit {mpu:g}; a root node 'usd_stage_axes' converts "
                      "it to glTF's Y-up metres")
+    return [len(out.nodes) - 1]
 
-    # Animations: the clips of one glTF animation (its SkelAnimations, its Xform samples) become
-    # one again, in glTF order; a SkelAnimation not from glTF is one of its own, and Xform
-    # samples not from glTF join the first.
-    clips: dict[tuple, list] = {}
-    for sp, result in _skel_animations(pxr, stage, skels, cache, doc.tcps, scene.path, notes,
-                                            resampled_skel).items():
-        for n, (key, name, chans) in enumerate(result):
-            clip = clips.setdefault(key if key is not None else (1, sp, n), [name, {}])
-            clip[1].update({(joint_gl[sp][j], path): tr for (j, path), tr in chans.items()})
-    for get, per_node in xclips:
-        if not per_node:
+
+# ---------------------------------------------------------------------------------------------
+# Meshes and skins
+
+
+def _mesh_groups(src: _Stage, out: _Out) -> dict[int, list]:
+    """Mesh prims grouped by their output node (an absorbed mesh: its parent's); a Gprim that
+    is not a Mesh is noted and stays an empty node."""
+    UsdGeom = src.pxr.UsdGeom
+    groups: dict[int, list] = {}
+    for i, p in enumerate(src.prims):
+        if not p.IsA(UsdGeom.Mesh):
+            if p.IsA(UsdGeom.Gprim) and i in out.gl_index:
+                src.notes.append(f"{p.GetPath()}: {p.GetTypeName()} is not a Mesh; written as an empty node")
             continue
-        x = {}
-        for i, per in per_node.items():
-            if i not in gl_index:
-                raise UsageError(f"{scene.path}: {prims[i].GetPath()}: animated wrapper prim")
-            for path, tr in per.items():
-                x[(gl_index[i], path)] = tr
-        get = get or (dp.GetCustomDataByKey if dp else (lambda key: None))
-        key = _clip_key(get, ANIMATION_INDEX_KEY)
-        if key is None and clips:
-            clips[min(clips)][1].update(x)
-        else:
-            name = _clip_name(get, XFORM_ANIMATION_NAME_KEY)
-            if key is None and name is None:
-                name = "animation"
-            clips.setdefault(key if key is not None else (1, "", 0), [name, {}])[1].update(x)
-    for g, tokens, anim_prims in weight_sources:
-        for ap in anim_prims:
-            tr = B.weight_track(pxr, ap, tokens, doc.seconds, scene.path)
-            if tr is not None:
-                key = _clip_key(ap.GetCustomDataByKey, ANIMATION_INDEX_KEY)
-                clip = clips.setdefault(key if key is not None else (1, str(ap.GetPath()), 0),
-                                        [_clip_name(ap.GetCustomDataByKey, NAME_KEY) if key is not None
-                                         else ap.GetName(), {}])
-                clip[1][(g, "weights")] = tr
-    animations = []
-    time_acc: dict[bytes, int] = {}
-    for _, (name, chans) in sorted(clips.items()):
-        samplers, channels = [], []
-        order = ("translation", "rotation", "scale", "weights")
-        for (g, path), tr in sorted(chans.items(), key=lambda kv: (kv[0][0], order.index(kv[0][1]))):
-            times = _f32(tr.times)
-            if len(times) > 1 and np.any(np.diff(times) <= 0):
-                raise UsageError(f"{scene.path}: time samples of {nodes_out[g]['name']!r} {path} collide in "
-                                 "float32 seconds")
-            key = times.tobytes()
-            if key not in time_acc:
-                time_acc[key] = b.add(times, "SCALAR", 5126, None, minmax=True)
-            vals = np.asarray(tr.values, dtype=np.float64)
-            if path == "rotation":
-                vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-            kind = {"rotation": "VEC4", "weights": "SCALAR"}.get(path, "VEC3")
-            out_acc = b.add(_f32(vals).reshape(len(times), -1) if path != "weights" else _f32(vals).reshape(-1),
-                            kind, 5126, None)
-            samplers.append({"input": time_acc[key], "output": out_acc, "interpolation": tr.interpolation})
-            channels.append({"sampler": len(samplers) - 1, "target": {"node": g, "path": path}})
-        animations.append({"samplers": samplers, "channels": channels})
+        g = out.gl_index[i] if i in out.gl_index else out.gl_index[src.scene.nodes[i].parent]
+        groups.setdefault(g, []).append(p)
+    return groups
+
+
+def _meshes(src: _Stage, skel: _Skeletons, out: _Out) -> None:
+    """One glTF mesh per group of mesh prims, its primitives in prim order; a morph mesh's
+    weight sources are kept for the animation passes."""
+    prim_of = {g: src.prims[i] for i, g in out.gl_index.items()}
+    for g, mprims in _mesh_groups(src, out).items():
+        prims_out = _group_primitives(src, skel, out, g, mprims)
+        out.nodes[g]["mesh"] = len(out.meshes)
+        out.meshes.append({"primitives": prims_out})
+        if any("targets" in p for p in prims_out):
+            out.weight_sources.append(_morph_weights(src.pxr, mprims[0], skel.morph.get(str(mprims[0].GetPath())), g,
+                                                     prim_of.get(g), out.nodes[g], out.meshes[-1]))
+        out.mesh_origin.append(mprims[0].GetCustomDataByKey(MESH_INDEX_KEY))
+        mesh_name = mprims[0].GetCustomDataByKey(MESH_NAME_KEY)
+        if mesh_name is None and out.origin[g] is None:
+            mesh_name = out.nodes[g].get("name")  # not from glTF: the node's name
+        if mesh_name is not None:
+            out.meshes[-1]["name"] = str(mesh_name)
+
+
+def _group_primitives(src: _Stage, skel: _Skeletons, out: _Out, g: int, mprims: list) -> list[dict]:
+    """The primitives of output node ``g``: unskinned; rigidly bound to one joint (the node
+    moves under it); or skinned, with the skeleton's skin on the node."""
+    path = src.scene.path
+    binds = [skel.bound.get(str(p.GetPath())) for p in mprims]
+    if any(x is None for x in binds) and any(x is not None for x in binds):
+        raise UsageError(f"{path}: {mprims[0].GetPath()}: skinned and unskinned meshes in one node")
+    if binds[0] is None:
+        return [_mesh_primitive(src.pxr, p, out.b, path) for p in mprims]
+    if len({x[0] for x in binds}) > 1:
+        raise UsageError(f"{path}: {mprims[0].GetPath()}: meshes of one node bound to several skeletons")
+    sp = binds[0][0]
+    rigid = [x for x in binds if x[4] and x[1].shape == (1, 1) and abs(x[2][0, 0] - 1) < 1e-6]
+    same = len(rigid) == len(binds) and all(int(x[1][0, 0]) == int(binds[0][1][0, 0]) and
+                                            np.allclose(x[3], binds[0][3]) for x in binds)
+    if same and not any(gi == g for gi in out.parent_of.values()) and \
+            not any(out.gl_index.get(i) == g for i in src.tracks):
+        _attach_to_joint(skel, out, g, sp, binds[0])
+        return [_mesh_primitive(src.pxr, p, out.b, path) for p in mprims]
+    prims_out = []
+    for p, x in zip(mprims, binds):
+        n_pts = len(src.pxr.UsdGeom.Mesh(p).GetPointsAttr().Get() or [])
+        idx, w = x[1], x[2]
+        if x[4] or len(idx) == 1:
+            idx, w = np.repeat(idx[:1], n_pts, 0), np.repeat(w[:1], n_pts, 0)
+        prims_out.append(_mesh_primitive(src.pxr, p, out.b, path, (idx, w, x[3])))
+    out.nodes[g]["skin"] = _skin(skel, out, sp)
+    return prims_out
+
+
+def _attach_to_joint(skel: _Skeletons, out: _Out, g: int, sp: str, bind: tuple) -> None:
+    """A rigidly bound mesh's node: a child of its joint, at inverse(bind) · geomBindTransform."""
+    j = int(bind[1][0, 0])
+    local = np.linalg.inv(skel.skels[sp]["bind"][j]) @ bind[3]
+    t, q, s = matrix_trs(local[None])
+    for key in ("translation", "rotation", "scale", "matrix"):
+        out.nodes[g].pop(key, None)
+    _set_trs(out.nodes[g], t[0], q[0], s[0])
+    out.parent_of[g] = out.joint_gl[sp][j]
+
+
+def _skin(skel: _Skeletons, out: _Out, sp: str) -> int:
+    """The skin of skeleton ``sp`` (made on first use): its joints and inverse bind matrices
+    (column-major 4×4), named as in glTF or after the skeleton."""
+    if sp not in out.skin_of:
+        info = skel.skels[sp]
+        ibm = np.stack([np.linalg.inv(m) for m in info["bind"]]).transpose(0, 2, 1)  # column-major
+        acc = out.b.add(f32(ibm.reshape(-1, 16)), "MAT4", 5126, None)
+        out.skin_of[sp] = len(out.skins)
+        holder = info["prim"].GetParent()
+        out.skins.append({"joints": out.joint_gl[sp], "inverseBindMatrices": acc})
+        out.skin_origin.append(holder.GetCustomDataByKey(SKIN_INDEX_KEY))
+        name = A.clip_name(holder.GetCustomDataByKey, NAME_KEY) if out.skin_origin[-1] is not None else \
+            str(holder.GetCustomDataByKey(NAME_KEY) or info["prim"].GetName())
         if name is not None:
-            animations[-1]["name"] = name
+            out.skins[-1]["name"] = name
+    return out.skin_of[sp]
+
+
+def _document(src: _Stage, out: _Out, roots: list[int], animations: list[dict]) -> dict:
+    """The glTF JSON (its one buffer padded to 4 bytes), in the order and hierarchy the source
+    glTF had when the stage came from one."""
+    b = out.b
     while len(b.blob) % 4:
         b.blob.append(0)
     gltf = {"asset": {"version": "2.0", "generator": "tweenkit convert"},
             "scene": 0, "scenes": [{"nodes": roots} if roots else {}]}
-    if nodes_out:
-        gltf["nodes"] = nodes_out
-    if meshes:
-        gltf["meshes"] = meshes
-    if skins:
-        gltf["skins"] = skins
+    if out.nodes:
+        gltf["nodes"] = out.nodes
+    if out.meshes:
+        gltf["meshes"] = out.meshes
+    if out.skins:
+        gltf["skins"] = out.skins
     if animations:
         gltf["animations"] = animations
     if b.accessors:
         gltf["accessors"] = b.accessors
         gltf["bufferViews"] = b.views
         gltf["buffers"] = [{"byteLength": len(b.blob)}]
-    if dp:
-        restore_hierarchy(gltf, origin, dp.GetCustomDataByKey(CHILDREN_KEY), dp.GetCustomDataByKey(ROOTS_KEY))
-    restore_order(gltf, origin, skin_origin, mesh_origin)
-    return gltf, bytes(b.blob), notes
+    if src.dp:
+        restore_hierarchy(gltf, out.origin, src.dp.GetCustomDataByKey(CHILDREN_KEY),
+                          src.dp.GetCustomDataByKey(ROOTS_KEY))
+    restore_order(gltf, out.origin, out.skin_origin, out.mesh_origin)
+    return gltf
 
 
 def _morph_weights(pxr, mesh_prim, skel, g: int, node_prim, node: dict, mesh: dict):
@@ -627,18 +548,6 @@ def _morph_weights(pxr, mesh_prim, skel, g: int, node_prim, node: dict, mesh: di
         anims += [p for p in mesh_prim.GetStage().Traverse() if p.IsA(pxr.UsdSkel.Animation)
                   and p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in anims]
     return g, tokens, anims
-
-
-def _clip_key(get, key: str):
-    """The glTF index a converted prim keeps under customData ``key`` (``get``: the prim's
-    ``GetCustomDataByKey``), as a sort key (None: not from glTF)."""
-    value = get(key)
-    return None if value is None else (0, int(value))
-
-
-def _clip_name(get, key: str) -> str | None:
-    value = get(key)
-    return None if value is None else str(value)
 
 
 def _set_trs(out: dict, t, r, s) -> None:
