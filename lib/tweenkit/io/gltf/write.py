@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import struct
 import urllib.parse
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -591,6 +592,27 @@ def _new_views(runs: list[_Run], first_offset: int) -> tuple[list[int], str, int
     return firsts, text[:-1], offset
 
 
+@dataclass
+class _Packed:
+    """The one output buffer as the passes fill it: its bytes so far and their bufferViews
+    (kept source views, then embedded images), and the meshopt pass-through that places and
+    remaps compressed views."""
+    blob: bytearray
+    views: list[dict]
+    passthrough: Passthrough
+
+
+@dataclass
+class _NewData:
+    """The new accessors packed behind the kept views: their runs, each run's first bufferView,
+    the views' JSON items, the buffer's pieces in order (bytes-like) and its length in bytes."""
+    runs: list[_Run]
+    first_views: list[int]
+    views_text: str
+    parts: list
+    blob_length: int
+
+
 def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], WriteResult]:
     """Compute the output files for ``scene`` at ``path`` without writing anything."""
     doc = scene.document
@@ -600,26 +622,46 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     _check_writable(doc)
     glb = path.suffix.lower() == ".glb"
     result = WriteResult()
-    # Copy only what this writer changes; the rest is shared with the source, read-only.
+    d = _working_copy(doc)
+    unknown = sorted(set(d.get("extensionsUsed") or []) - KNOWN_EXTENSIONS - MESHOPT_EXTENSIONS)
+    builder = _Builder(len(d.get("accessors") or []))
+    anim_refs_before = _anim_refs(d.get("animations"))
+    rebuilt = _rebuild_animations(scene, doc, d, builder)
+    d["animations"] = rebuilt.animations
+    if not d["animations"]:
+        del d["animations"]
+    dropped_views = _drop_accessors(d, builder, rebuilt, anim_refs_before, unknown, result)
+    packed = _copy_views(doc, d, _drop_views(d, dropped_views))
+    bin_path = _bin_path(doc, path)
+    files = _place_images(doc, d, path, glb, bin_path, packed, result)
+    new = _pack_new(d, builder, packed)
+    _buffer_json(d, path, glb, bin_path, new, files)
+    packed.passthrough.finish(d)
+    text = _json_text(d, path, builder, packed.views, new)
+    files.append((path, _glb(text, new.parts, new.blob_length) if glb else text))
+    return files, result
+
+
+def _working_copy(doc: GltfDocument) -> dict:
+    """The source's JSON, copied only where this writer changes it; the rest is shared with
+    the source, read-only."""
     d = dict(doc.raw)
     for key in ("meshes", "skins", "images"):
         if key in d:
             d[key] = _clone(d[key])
     if "nodes" in d:  # only instancing extensions are remapped
         d["nodes"] = [_clone(n) if "extensions" in n else n for n in d["nodes"]]
-    used = set(d.get("extensionsUsed") or [])
-    unknown = sorted(used - KNOWN_EXTENSIONS - MESHOPT_EXTENSIONS)
+    return d
 
+
+def _drop_accessors(d: dict, builder: _Builder, rebuilt: _Rebuilt, anim_refs_before: set[int],
+                    unknown: list[str], result: WriteResult) -> set:
+    """Drop the old accessors that only the replaced animation data used (none when an
+    unknown extension may hold indices), renumber the references to the kept ones, and put
+    the new accessors after them. Returns the bufferViews the dropped accessors used.
+
+    New samplers reference only new accessors, so they play no part in what is dropped."""
     old_accessors = d.get("accessors") or []
-    builder = _Builder(len(old_accessors))
-    anim_refs_before = _anim_refs(d.get("animations"))
-    rebuilt = _rebuild_animations(scene, doc, d, builder)
-    d["animations"] = rebuilt.animations
-    if not d["animations"]:
-        del d["animations"]
-
-    # Accessors: drop old ones that only the replaced animation data used. New samplers
-    # reference only new accessors, so they play no part in what is dropped.
     if unknown:
         drop = set()
         result.notes.append(f"extensions {', '.join(unknown)} are not known to tweenkit; "
@@ -627,8 +669,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     else:
         drop = anim_refs_before - _accessor_refs(d) - _sampler_refs(rebuilt.reused)
     keep = [i for i in range(len(old_accessors)) if i not in drop] if drop else range(len(old_accessors))
-    amap = {old: new for new, old in enumerate(keep)}
-    _remap_accessors(d, amap, rebuilt.reused)
+    _remap_accessors(d, {old: new for new, old in enumerate(keep)}, rebuilt.reused)
     shift = len(keep) - builder.first  # new accessors follow the kept ones
     if shift:
         for s in rebuilt.fresh:
@@ -645,19 +686,29 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
                       for i in keep]
     if not d["accessors"] and not len(builder):
         del d["accessors"]
+    return dropped_views
 
-    # BufferViews: drop the ones only dropped accessors used, then consolidate buffers.
-    old_views = d.get("bufferViews") or []
+
+def _drop_views(d: dict, dropped_views: set) -> list[int]:
+    """Drop the bufferViews only dropped accessors used and renumber every reference to the
+    others. Returns the kept views' source indices, in order."""
     still = {c[k] for c, k in _view_sites(d)}
     vdrop = {v for v in dropped_views if isinstance(v, int) and v not in still}
-    vkeep = [i for i in range(len(old_views)) if i not in vdrop]
+    vkeep = [i for i in range(len(d.get("bufferViews") or [])) if i not in vdrop]
     vmap = {old: new for new, old in enumerate(vkeep)}
     for c, k in _view_sites(d):
         if isinstance(c[k], int) and c[k] in vmap:
             c[k] = vmap[c[k]]
-    blob = bytearray()
-    views = []
-    passthrough = Passthrough(doc)
+    return vkeep
+
+
+def _copy_views(doc: GltfDocument, d: dict, vkeep: list[int]) -> _Packed:
+    """The kept bufferViews' bytes copied into one buffer (each at its source offset's
+    residue mod 4, so its data keeps the alignment it had); meshopt views are placed by the
+    pass-through."""
+    old_views = d.get("bufferViews") or []
+    packed = _Packed(bytearray(), [], Passthrough(doc))
+    blob = packed.blob
 
     def place(chunk, residue: int = 0) -> int:
         _pad(blob, residue)
@@ -666,8 +717,8 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
 
     for i in vkeep:
         v = dict(old_views[i])
-        if passthrough.view(i, v, place):
-            views.append(v)
+        if packed.passthrough.view(i, v, place):
+            packed.views.append(v)
             continue
         start = int(v.get("byteOffset", 0))
         data = doc.buffer(v.get("buffer"), where=f"/bufferViews/{i}/buffer")
@@ -679,9 +730,15 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
         _pad(blob, start)
         v["buffer"], v["byteOffset"] = 0, len(blob)
         blob.extend(chunk)
-        views.append(v)
+        packed.views.append(v)
+    return packed
+
+
+def _place_images(doc: GltfDocument, d: dict, path: Path, glb: bool, bin_path: Path, packed: _Packed,
+                  result: WriteResult) -> list[tuple[Path, bytes | Path]]:
+    """External images (and, in a ``.glb``, data-URI images) embedded into the buffer of a
+    ``.glb``, or copied next to a ``.gltf``. Returns the image files to write."""
     files: list[tuple[Path, bytes | Path]] = []
-    bin_path = _bin_path(doc, path)
     placer = None if glb else ImagePlacer(path.parent, reserved=(path, bin_path))
     moved = 0
     for ii, img in enumerate(d.get("images") or []):
@@ -695,11 +752,11 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
             # (DATA_URI_GLB): its bytes go into the binary chunk like a file's.
             mime = _data_uri_mime(uri) if is_data_uri(uri) else MIME.get(doc.resource_path(uri, where).suffix.lower())
             moved += is_data_uri(uri)
-            _pad(blob)
-            views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
-            blob.extend(data)
+            _pad(packed.blob)
+            packed.views.append({"buffer": 0, "byteOffset": len(packed.blob), "byteLength": len(data)})
+            packed.blob.extend(data)
             del img["uri"]
-            img["bufferView"] = len(views) - 1
+            img["bufferView"] = len(packed.views) - 1
             img.setdefault("mimeType", mime or "image/png")
         else:
             src = doc.resource_path(uri, where)
@@ -708,43 +765,53 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
                 files.append((dest, data))
     if moved:
         result.notes.append(f"repaired {moved} data-URI image(s) going into a .glb (moved into its binary chunk)")
+    return files
 
-    # New data: 4-aligned views packed behind the kept ones, one run per shape.
-    _pad(blob)
+
+def _pack_new(d: dict, builder: _Builder, packed: _Packed) -> _NewData:
+    """The new accessors' data: 4-aligned views packed behind the kept ones, one run per shape."""
+    _pad(packed.blob)
     runs = builder.encode()
-    firsts, views_text, blob_length = _new_views(runs, len(blob))
-    first_views = [len(views) + f for f in firsts]
-    parts = [blob, *(v for run in runs for v in run.arrays)]  # bytes-like, written in order
-    if views or runs:
-        d["bufferViews"] = views
+    firsts, views_text, blob_length = _new_views(runs, len(packed.blob))
+    first_views = [len(packed.views) + f for f in firsts]
+    parts = [packed.blob, *(v for run in runs for v in run.arrays)]  # bytes-like, written in order
+    if packed.views or runs:
+        d["bufferViews"] = packed.views
     else:
         d.pop("bufferViews", None)
-    src_buffers = d.get("buffers") or []
-    if blob_length:
-        buf = {k: v for k, v in (src_buffers[0].items() if src_buffers else []) if k in ("name", "extras")}
-        buf["byteLength"] = blob_length
-        if not glb:
-            buf["uri"] = urllib.parse.quote(bin_path.relative_to(path.parent).as_posix())
-            files.insert(0, (bin_path, parts))
-        d["buffers"] = [buf]
-    else:
-        d.pop("buffers", None)
-    passthrough.finish(d)
+    return _NewData(runs, first_views, views_text, parts, blob_length)
 
+
+def _buffer_json(d: dict, path: Path, glb: bool, bin_path: Path, new: _NewData,
+                 files: list[tuple[Path, bytes | Path]]) -> None:
+    """The one buffer (keeping the source's first buffer's name and extras); a ``.gltf``'s
+    goes first among ``files``, as ``bin_path``."""
+    src_buffers = d.get("buffers") or []
+    if not new.blob_length:
+        d.pop("buffers", None)
+        return
+    buf = {k: v for k, v in (src_buffers[0].items() if src_buffers else []) if k in ("name", "extras")}
+    buf["byteLength"] = new.blob_length
+    if not glb:
+        buf["uri"] = urllib.parse.quote(bin_path.relative_to(path.parent).as_posix())
+        files.insert(0, (bin_path, new.parts))
+    d["buffers"] = [buf]
+
+
+def _json_text(d: dict, path: Path, builder: _Builder, views: list[dict], new: _NewData) -> list[bytes]:
+    """The document's JSON as pieces of UTF-8 (:func:`_dumps`), the new accessors and views
+    formatted a run at a time; OutputError for what JSON cannot hold."""
     try:
         if builder.finite():
             enc = _encoder()
-            literal = {"accessors": lambda: [enc(d["accessors"])[1:-1], builder.accessor_json(first_views)],
-                       "bufferViews": lambda: [enc(views)[1:-1], views_text]} if runs else {}
-            text = _dumps(d, literal)
-        else:  # let json name the bad number, as for any other
-            if runs:
-                d["accessors"] = d["accessors"] + builder.accessor_dicts(first_views)
-            text = _dumps(d, {})
+            literal = {"accessors": lambda: [enc(d["accessors"])[1:-1], builder.accessor_json(new.first_views)],
+                       "bufferViews": lambda: [enc(views)[1:-1], new.views_text]} if new.runs else {}
+            return _dumps(d, literal)
+        if new.runs:  # let json name the bad number, as for any other
+            d["accessors"] = d["accessors"] + builder.accessor_dicts(new.first_views)
+        return _dumps(d, {})
     except ValueError as exc:  # UnicodeEncodeError included
         raise OutputError(f"{path}: cannot write: {exc}") from None
-    files.append((path, _glb(text, parts, blob_length) if glb else text))
-    return files, result
 
 
 def _bin_path(doc: GltfDocument, path: Path) -> Path:
