@@ -68,170 +68,34 @@ import numpy as np
 
 from tweenkit.errors import InputError
 from tweenkit.io.files.resources import check_input
-from tweenkit.io.usd.curves import (
-    AXIS_OPS,
-    EULER3_OPS,
-    ROTATION_OPS,
-    EulerOpTrack,
-    MatrixScaleTrack,
-    OpStackTrack,
-    RotationOp,
-    compose,
-    matrix_trs,
-)
-from tweenkit.io.usd.blendshapes import weight_track
+from tweenkit.io.usd.curves import matrix_trs
 from tweenkit.io.usd.clips import read_clips
 from tweenkit.io.usd.diagnostics import captured
+from tweenkit.io.usd.read_skel import skel_animation, skeleton
+from tweenkit.io.usd.read_xform import rest_matrix, xform_channels
 from tweenkit.io.usd.stage import (
     XFORM_ANIMATION,
     UsdDocument,
     check_seconds,
     composition_problems,
     gf_matrix_to_numpy,
-    gf_quat_to_xyzw,
     open_stage,
     pxr_modules,
     tf_message,
 )
-from tweenkit.maths import euler as E
-from tweenkit.maths import quat as Q
 from tweenkit.model.curves import Track
-from tweenkit.model.scene import Animation, Channel, Node, PassThrough, Scene, Skin
-
-_PRECISION = {"PrecisionHalf": "half", "PrecisionFloat": "float", "PrecisionDouble": "double"}
-
-
-# ---------------------------------------------------------------------------------------------
-# Values
-
-
-def _as_array(value, attr, code, shape, what: str, file) -> np.ndarray:
-    """A sample as float64 of ``shape``; InputError (attribute path) when it is not one."""
-    where = str(attr.GetPath())
-    if value is None:
-        raise InputError(file, where, f"time sample at time code {code:g} is blocked (None); "
-                         "tweenkit cannot resample a curve with blocked samples")
-    if isinstance(value, (str, bytes, bool)):
-        raise InputError(file, where, f"value at time code {code:g} is {type(value).__name__} "
-                         f"{value!r}; expected {what}")
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(file, where, f"value at time code {code:g} is {type(value).__name__}; "
-                         f"expected {what}") from None
-    if arr.shape != shape:
-        raise InputError(file, where, f"value at time code {code:g} has shape {arr.shape}; expected {what}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(file, where, f"value at time code {code:g} is not finite ({value})")
-    return arr
-
-
-_OP_SHAPES = {"translate": ((3,), "3 numbers"), "scale": ((3,), "3 numbers"),
-              "transform": ((4, 4), "a 4x4 matrix"), "orient": ((4,), "a quaternion")}
-
-
-def _op_shape(op_type: str):
-    if op_type in AXIS_OPS or op_type in ("translateX", "translateY", "translateZ", "scaleX", "scaleY", "scaleZ"):
-        return (), "a number (degrees)" if op_type in AXIS_OPS else "a number"
-    if op_type in EULER3_OPS:
-        return (3,), "3 numbers (degrees, packed X, Y, Z)"
-    return _OP_SHAPES.get(op_type, ((), "a number"))
-
-
-def _op_value(pxr, value, op_type, attr, code, file) -> np.ndarray:
-    shape, what = _op_shape(op_type)
-    if op_type == "orient":
-        if value is None or not hasattr(value, "GetReal"):
-            _as_array(value if value is None else str(value), attr, code, shape, what, file)
-        return _as_array(gf_quat_to_xyzw(value), attr, code, shape, what, file)
-    arr = _as_array(value, attr, code, shape, what, file)
-    if op_type == "transform":
-        return arr.T  # row-vector GfMatrix4d -> column-vector
-    return arr
-
-
-#: Gf value class name -> the Vt array class whose numpy view is a stack of such values
-#: (quaternions convert as x, y, z, w: Gf stores the imaginary part first).
-_VT_ARRAYS = {"float": "FloatArray", "Vec3f": "Vec3fArray", "Vec3d": "Vec3dArray", "Vec3h": "Vec3hArray",
-              "Quatf": "QuatfArray", "Quatd": "QuatdArray", "Quath": "QuathArray", "Matrix4d": "Matrix4dArray"}
-
-
-def _op_samples(pxr, op, op_type, file):
-    """(codes, values) of an op: its time samples, or its single resolved value."""
-    attr = op.GetAttr()
-    codes = list(attr.GetTimeSamples())
-    if codes:
-        query = pxr.Usd.AttributeQuery(attr)  # resolves where the value comes from once, not per sample
-        raw = [query.Get(c) for c in codes]
-        return np.asarray(codes, dtype=np.float64), _op_values(pxr, raw, op_type, attr, codes, file), True
-    value = attr.Get(pxr.Usd.TimeCode.Default())
-    if value is None:
-        raise InputError(file, str(attr.GetPath()), "xformOp has no value (neither a default nor time samples)")
-    return np.zeros(1), _op_value(pxr, value, op_type, attr, 0.0, file)[None], False
-
-
-def _op_values(pxr, raw: list, op_type, attr, codes, file) -> np.ndarray:
-    """Samples ``raw`` (as USD returns them) -> ``(K, ...)`` float64 op values, converted in
-    one step when every sample is a value of one Gf type of the op's shape, all finite;
-    otherwise sample by sample, which names the first one that is not (:func:`_op_value`)."""
-    shape, _ = _op_shape(op_type)
-    kinds = {type(v) for v in raw}
-    name = kinds.pop().__name__ if len(kinds) == 1 else None
-    arr = None
-    if name in _VT_ARRAYS:
-        try:
-            arr = np.array(getattr(pxr.Vt, _VT_ARRAYS[name])(raw), dtype=np.float64)
-        except (TypeError, ValueError, pxr.Tf.ErrorException):
-            arr = None
-    if arr is None or arr.shape[1:] != shape or not np.all(np.isfinite(arr)):
-        return np.stack([_op_value(pxr, v, op_type, attr, c, file) for c, v in zip(codes, raw)])
-    return arr.transpose(0, 2, 1) if op_type == "transform" else arr  # row-vector GfMatrix4d -> column
-
-
-def _rotation_values(op_type: str, raw: np.ndarray, attr, codes, file) -> np.ndarray:
-    """Raw op values -> RotationOp.values (radians in the order's sequence; unit quats)."""
-
-    if op_type in AXIS_OPS:
-        return np.radians(raw).reshape(-1, 1)
-    if op_type in EULER3_OPS:
-        return E.unpack_xyz(np.radians(raw), EULER3_OPS[op_type])
-    if op_type == "orient":
-        q, zero = Q.normalize(raw, return_mask=True)
-        if np.any(zero):
-            k = int(np.argmax(zero))
-            raise InputError(file, str(attr.GetPath()), f"orient at time code {codes[k]:g} is a zero-length quaternion")
-        return q
-    return raw
-
-
-def _rest_matrix(pxr, xf) -> np.ndarray:
-    """Local transform (column vectors) at the default time, or the earliest when an op has no default."""
-    Usd = pxr.Usd
-    ops = xf.GetOrderedXformOps()
-    use_default = all(op.GetAttr().Get(Usd.TimeCode.Default()) is not None for op in ops)
-    t = Usd.TimeCode.Default() if use_default else Usd.TimeCode.EarliestTime()
-    try:
-        m = xf.GetLocalTransformation(t)
-    except Exception:  # noqa: BLE001 - pxr raises Tf errors for broken stacks; rest = identity
-        return np.eye(4)
-    m = gf_matrix_to_numpy(m)
-    return m if np.all(np.isfinite(m)) else np.eye(4)
-
-
-def _precision(op) -> str:
-    p = str(op.GetPrecision())
-    return next((v for k, v in _PRECISION.items() if p.endswith(k)), "float")
-
-
-def _op_type_token(pxr, op) -> str:
-    return str(pxr.UsdGeom.XformOp.GetOpTypeToken(op.GetOpType()))
-
+from tweenkit.model.scene import Animation, Channel, Node, Scene, Skin
 
 # ---------------------------------------------------------------------------------------------
 # Scene building
 
 
 class _Builder:
+    """The scene as the passes read it: nodes (by prim path in ``by_path``), the Xform
+    animation, skins, joint nodes per skeleton, notes, and every animated attribute's span of
+    time codes. The op-stack passes are in :mod:`tweenkit.io.usd.read_xform`, the UsdSkel
+    passes in :mod:`tweenkit.io.usd.read_skel`; they add nodes and channels through it."""
+
     def __init__(self, pxr, doc: UsdDocument, path: Path):
         self.pxr = pxr
         self.doc = doc
@@ -251,7 +115,7 @@ class _Builder:
 
     # nodes
 
-    def _source(self, node: int, name, index) -> None:
+    def keep_source(self, node: int, name, index) -> None:
         """The glTF name and index ``tweenkit convert`` kept for ``node`` (customData), if any; an
         index listed as unnamed (``tweenkit:unnamedNodes`` on the stage's root) had no name."""
         if index is None and name is None:
@@ -286,6 +150,7 @@ class _Builder:
         return None
 
     def times(self, codes: np.ndarray, where: str = "") -> np.ndarray:
+        """Time codes -> seconds, refused (:func:`check_seconds`) when they overflow or merge."""
         seconds = self.doc.seconds(codes)
         check_seconds(self.file, self.doc, codes, seconds, where)
         return seconds
@@ -293,265 +158,21 @@ class _Builder:
     # xformables
 
     def xformable(self, prim):
+        """A node for an Xformable prim (parent: nearest Xformable ancestor), and its channels."""
         UsdGeom = self.pxr.UsdGeom
         xf = UsdGeom.Xformable(prim)
         parent = None if xf.GetResetXformStack() else self.parent_of(prim)
-        node = self.add_node(prim.GetName(), parent, _rest_matrix(self.pxr, xf))
+        node = self.add_node(prim.GetName(), parent, rest_matrix(self.pxr, xf))
         self.by_path[str(prim.GetPath())] = node
-        self._source(node, prim.GetCustomDataByKey("gltfName"), prim.GetCustomDataByKey("tweenkit:gltfIndex"))
+        self.keep_source(node, prim.GetCustomDataByKey("gltfName"), prim.GetCustomDataByKey("tweenkit:gltfIndex"))
         if prim.IsA(UsdGeom.Boundable):
             self.doc.mesh_prims.append(str(prim.GetPath()))
             self.nodes[node].mesh = len(self.doc.mesh_prims) - 1
-        self.xform_channels(prim, xf, node)
-
-    def xform_channels(self, prim, xf, node: int):
-        pxr = self.pxr
-        ops = xf.GetOrderedXformOps()
-        if not any(op.GetNumTimeSamples() > 0 for op in ops):
-            return
-        prim_path = str(prim.GetPath())
-        rot_ops: list[RotationOp] = []
-        stack = []
-        translate = scale = matrix_op = None
-        for i, op in enumerate(ops):
-            op_type = _op_type_token(pxr, op)
-            attr = op.GetAttr()
-            codes, raw, animated = _op_samples(pxr, op, op_type, self.file)
-            entry = {"index": i, "name": str(attr.GetName()), "op_name": str(op.GetOpName()), "op_type": op_type,
-                     "inverted": bool(op.IsInverseOp()), "precision": _precision(op),
-                     "type_name": str(attr.GetTypeName()), "animated": animated}
-            stack.append(entry)
-            if animated:
-                self.samples_span.append((str(attr.GetPath()), float(codes[0]), float(codes[-1])))
-            if op_type in ROTATION_OPS:
-                rot_ops.append(RotationOp(entry["name"], op_type, entry["inverted"], entry["precision"],
-                                          entry["type_name"], self.times(codes, str(attr.GetPath())),
-                                          _rotation_values(op_type, raw, attr, codes, self.file), animated))
-                entry["rotation_index"] = len(rot_ops) - 1
-                if op_type == "transform" and animated and matrix_op is None:
-                    matrix_op = (entry, codes, raw)
-                continue
-            if not animated:
-                continue
-            if op_type == "translate" and not entry["inverted"] and translate is None:
-                translate = (entry, codes, raw)
-            elif op_type == "scale" and not entry["inverted"] and scale is None:
-                scale = (entry, codes, raw)
-            else:
-                self.xform.passthrough.append(PassThrough(
-                    str(attr.GetPath()), f"{prim_path} {entry['op_name']}",
-                    "an animated op tweenkit does not map to a channel (the node's first translate and scale "
-                    "ops are its channels); its samples are kept as they are",
-                    source={"kind": "xform", "prim": prim_path, "op": entry}))
-        source = {"kind": "xform", "prim": prim_path, "stack": stack}
-        self.doc.xform_ops[prim_path] = rot_ops
-        animated_rot = [op for op in rot_ops if op.animated]
-        if animated_rot:
-            meta = {"usd_attributes": [op.name for op in animated_rot]}
-            if len(animated_rot) == 1 and animated_rot[0].op_type == "orient":
-                times = animated_rot[0].times
-
-                track = Track(times, compose(rot_ops, times), "LINEAR", True, meta=meta)
-            elif any(op.is_euler for op in animated_rot):
-                track = EulerOpTrack.from_ops(rot_ops, meta)
-            else:
-                track = OpStackTrack.from_ops(rot_ops, meta)
-            where = f"{prim_path}.{animated_rot[0].name}"
-            src = dict(source, authored_order=getattr(track, "authored_order", None))
-            self.add_channel(self.xform, node, "rotation", track, where, src)
-        if translate is None and matrix_op is not None:
-            entry, codes, raw = matrix_op
-            translate = (entry, codes, raw[:, :3, 3])
-        if translate is not None:
-            entry, codes, raw = translate
-            track = Track(self.times(codes, f"{prim_path}.{entry['name']}"), raw, "LINEAR", False,
-                          meta={"usd_attributes": [entry["name"]]})
-            self.add_channel(self.xform, node, "translation", track, f"{prim_path}.{entry['name']}", source)
-        if scale is not None:
-            entry, codes, raw = scale
-            track = Track(self.times(codes, f"{prim_path}.{entry['name']}"), raw, "LINEAR", False,
-                          meta={"usd_attributes": [entry["name"]]})
-            self.add_channel(self.xform, node, "scale", track, f"{prim_path}.{entry['name']}", source)
-        elif matrix_op is not None:
-            entry, codes, raw = matrix_op
-            mats = raw
-            track = MatrixScaleTrack(self.times(codes, f"{prim_path}.{entry['name']}"), matrix_trs(mats)[2], "LINEAR", False,
-                                     meta={"usd_attributes": [entry["name"]]}, matrices=mats)
-            self.add_channel(self.xform, node, "scale", track, f"{prim_path}.{entry['name']}", source)
+        xform_channels(self, prim, xf, node)
 
     def add_channel(self, anim: Animation, node: int, path: str, track: Track, where: str, source: dict):
         anim.channels.append(Channel(node=node, path=path, track=track, where=where, source=source))
         self.doc.original_tracks[(path, where)] = track
-
-    # skeletons
-
-    def skeleton(self, prim):
-        UsdSkel = self.pxr.UsdSkel
-        node = self.by_path.get(str(prim.GetPath()))
-        skel = UsdSkel.Skeleton(prim)
-        joints = [str(j) for j in (skel.GetJointsAttr().Get() or [])]
-        if not joints:
-            return
-        rest = skel.GetRestTransformsAttr().Get()
-        bind = skel.GetBindTransformsAttr().Get()
-        n = len(joints)
-        local = None
-        if rest is not None and len(rest) == n:
-            local = [gf_matrix_to_numpy(m) for m in rest]
-        topo = UsdSkel.Topology(joints)
-        parents = list(topo.GetParentIndices())
-        if local is None and bind is not None and len(bind) == n:
-            world = [gf_matrix_to_numpy(m) for m in bind]
-            local = [world[j] if parents[j] < 0 else np.linalg.solve(world[parents[j]], world[j]) for j in range(n)]
-        if local is None:
-            local = [np.eye(4)] * n
-        ids = {}
-        names = list(prim.GetCustomDataByKey("tweenkit:jointNames") or [])
-        indices = list(prim.GetCustomDataByKey("tweenkit:jointIndices") or [])
-        for j, token in enumerate(joints):
-            par = node if parents[j] < 0 else ids.get(joints[parents[j]], node)
-            ids[token] = self.add_node(token.split("/")[-1], par, local[j])
-            if len(names) == n and len(indices) == n:  # written by tweenkit convert
-                self._source(ids[token], names[j], indices[j])
-        self.joint_nodes[str(prim.GetPath())] = ids
-        inv_bind = None
-        if bind is not None and len(bind) == n:
-            inv_bind = np.stack([np.linalg.inv(gf_matrix_to_numpy(m)) for m in bind])
-        self.doc.skinning.setdefault("_skeletons", {})[str(prim.GetPath())] = (joints, inv_bind)
-
-    def blend_shape_weights(self, anim_prim, skeleton_path: str | None) -> list:
-        """``[(node, weights track, blend shape tokens)]``: one per Mesh under the skeleton's
-        SkelRoot with ``skel:blendShapes`` that ``anim_prim`` animates all of (UsdSkel blend
-        shapes, as ``tweenkit convert`` writes glTF morph targets). The node is the nearest
-        prim, the mesh or above it, that ``tweenkit convert`` made from a glTF node (that node
-        held the mesh), else the mesh's own."""
-        UsdSkel, UsdGeom = self.pxr.UsdSkel, self.pxr.UsdGeom
-        if not skeleton_path or anim_prim.GetAttribute("blendShapeWeights").GetNumTimeSamples() == 0:
-            return []
-        root = self.doc.stage.GetPrimAtPath(skeleton_path)
-        while root and not root.IsA(UsdSkel.Root):
-            root = root.GetParent()
-        if not root:
-            return []
-        out = []
-        for mesh in self.pxr.Usd.PrimRange(root):
-            if not mesh.IsA(UsdGeom.Mesh):
-                continue
-            tokens = [str(t) for t in (UsdSkel.BindingAPI(mesh).GetBlendShapesAttr().Get() or [])]
-            if not tokens:
-                continue
-            where = str(anim_prim.GetPath())
-            track = weight_track(self.pxr, anim_prim, tokens, lambda codes: self.times(codes, where), self.file)
-            if track is None:
-                continue
-            holder = mesh
-            while holder and holder.GetCustomDataByKey("tweenkit:gltfIndex") is None:
-                holder = holder.GetParent()
-            node = self.by_path.get(str((holder or mesh).GetPath()), self.by_path.get(str(mesh.GetPath())))
-            if node is not None:
-                track.meta["usd_attributes"] = ["blendShapeWeights"]
-                out.append((node, track, tokens))
-        return out
-
-    def skel_animation(self, prim, skeleton_path: str | None, index: int):
-        UsdSkel = self.pxr.UsdSkel
-        anim_path = str(prim.GetPath())
-        anim = UsdSkel.Animation(prim)
-        joints = [str(j) for j in (anim.GetJointsAttr().Get() or [])]
-        result = Animation(anim_path, index, source={"kind": "skel", "prim": anim_path})
-        gltf_name = prim.GetCustomDataByKey("gltfName")  # the clip's name before tweenkit convert
-        if gltf_name is not None:
-            result.source["source_name"] = str(gltf_name)
-        gltf_index = prim.GetCustomDataByKey("tweenkit:gltfAnimation")  # convert's: the clip's glTF index
-        if gltf_index is not None:
-            result.source["source_index"] = int(gltf_index)
-        attrs = [(n, p) for n, p in (("rotations", "rotation"), ("translations", "translation"),
-                                     ("scales", "scale")) if prim.GetAttribute(n).GetNumTimeSamples() > 0]
-        weights = self.blend_shape_weights(prim, skeleton_path)
-        for node, track, tokens in weights:
-            source = {"kind": "skel_weights", "prim": anim_path, "attr": "blendShapeWeights", "tokens": tokens}
-            self.add_channel(result, node, "weights", track, f"{anim_path}.blendShapeWeights", source)
-        if not attrs:
-            return result if weights else None
-        if not joints:
-            raise InputError(self.file, anim_path, "SkelAnimation has time samples but no joints")
-        ids = dict(self.joint_nodes.get(skeleton_path, {})) if skeleton_path else {}
-        missing = [j for j in joints if j not in ids]
-        if missing:
-            holder = self.add_node(prim.GetName(), self.by_path.get(skeleton_path) if skeleton_path else None, None)
-            topo = UsdSkel.Topology(joints)
-            parents = list(topo.GetParentIndices())
-            for j, token in enumerate(joints):
-                if token in ids:
-                    continue
-                par = ids.get(joints[parents[j]], holder) if parents[j] >= 0 else holder
-                ids[token] = self.add_node(token.split("/")[-1], par, None)
-            if skeleton_path:
-                self.notes.append(f"{anim_path}: {len(missing)} joint(s) not in the bound skeleton "
-                                  f"{skeleton_path}; they get nodes of their own")
-        node_of = [ids[j] for j in joints]
-        for name, path in attrs:
-            attr = prim.GetAttribute(name)
-            codes = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
-            self.samples_span.append((str(attr.GetPath()), float(codes[0]), float(codes[-1])))
-            data = []
-            for c in codes:
-                v = attr.Get(c)
-                where = str(attr.GetPath())
-                if v is None:
-                    raise InputError(self.file, where, f"time sample at time code {c:g} is blocked (None); "
-                                     "tweenkit cannot resample a curve with blocked samples")
-                if len(v) != len(joints):
-                    raise InputError(self.file, where, f"time sample at time code {c:g} holds {len(v)} "
-                                     f"{name} for {len(joints)} joints; UsdSkel needs one per joint")
-                width = 4 if path == "rotation" else 3
-                try:
-                    # Vt quaternion arrays convert as x, y, z, w (Gf stores the imaginary part first).
-                    arr = np.array(v, dtype=np.float64).reshape(len(joints), width)
-                except (TypeError, ValueError):
-                    raise InputError(self.file, where, f"value at time code {c:g} is not an array of "
-                                     f"{'quaternions' if width == 4 else '3-vectors'}") from None
-                if not np.all(np.isfinite(arr)):
-                    raise InputError(self.file, where, f"value at time code {c:g} holds NaN or infinite numbers")
-                data.append(arr)
-            data = np.stack(data)  # (K, J, C)
-            times = self.times(codes, str(attr.GetPath()))
-            type_name = str(attr.GetTypeName())
-            for j, token in enumerate(joints):
-                values = data[:, j]
-                meta = {"usd_attributes": [name], "joint": token}
-                if path == "rotation":
-                    values, zero = Q.normalize(values, return_mask=True)
-                    if np.any(zero):
-                        k = int(np.argmax(zero))
-                        raise InputError(self.file, str(attr.GetPath()),
-                                         f"rotation of joint {token} at time code {codes[k]:g} is a "
-                                         "zero-length quaternion")
-                track = Track(times, values, "LINEAR", path == "rotation", meta=meta)
-                source = {"kind": "skel", "prim": anim_path, "attr": name, "type_name": type_name,
-                          "joint": token, "joint_index": j, "joints": len(joints)}
-                self.add_channel(result, node_of[j], path, track, f"{attr.GetPath()}[{j}]", source)
-        # Rest pose from the animation's own static values where it has them.
-        for name, path in (("rotations", "rotation"), ("translations", "translation"), ("scales", "scale")):
-            attr = prim.GetAttribute(name)
-            if (name, path) in attrs or not attr:
-                continue
-            v = attr.Get(self.pxr.Usd.TimeCode.Default())
-            if v is None or len(v) != len(joints):
-                continue
-            arr = np.array(v, dtype=np.float64).reshape(len(joints), -1)
-            if not np.all(np.isfinite(arr)):
-                continue
-            for j in range(len(joints)):
-                n = self.nodes[node_of[j]]
-                if path == "rotation":
-                    n.rotation = Q.normalize(arr[j], return_mask=True)[0]
-                elif path == "translation":
-                    n.translation = arr[j]
-                else:
-                    n.scale = arr[j]
-                n.matrix = None
-        return result
 
 
 def xform_animation(scene) -> Animation:
@@ -738,7 +359,7 @@ def _read(pxr, path: Path, diag) -> Scene:
         elif prim.IsA(UsdSkel.Animation):
             anim_prims.append(prim)
     for prim in skel_prims:
-        b.skeleton(prim)
+        skeleton(b, prim)
     bound = _bound_skeletons(pxr, stage)
     animations = [b.xform] if b.xform.channels or b.xform.passthrough else []
     for prim in sorted(anim_prims, key=lambda p: str(p.GetPath())):
@@ -746,7 +367,7 @@ def _read(pxr, path: Path, diag) -> Scene:
         marked = prim.GetCustomDataByKey("tweenkit:skeleton")  # tweenkit convert: another clip of it
         if not skels and marked is not None and str(marked) in b.joint_nodes:
             skels = [str(marked)]
-        anim = b.skel_animation(prim, skels[0] if skels else None, len(animations))
+        anim = skel_animation(b, prim, skels[0] if skels else None, len(animations))
         if anim is not None:
             if len(skels) > 1:
                 b.notes.append(f"{prim.GetPath()}: bound to {len(skels)} skeletons; its joints are the nodes of "
