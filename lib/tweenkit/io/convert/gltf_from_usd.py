@@ -15,6 +15,7 @@ import numpy as np
 from tweenkit.errors import OutputError, UsageError
 from tweenkit.io.convert import gltf_from_usd_animations as A
 from tweenkit.io.convert.gltf_buffer import GltfBuffer, f32
+from tweenkit.io.convert.gltf_primitive import mesh_primitive
 from tweenkit.io.usd import blendshapes as B
 from tweenkit.io.gltf.order import restore_hierarchy, restore_order
 from tweenkit.io.usd.curves import matrix_trs, trs_matrix
@@ -29,187 +30,9 @@ from tweenkit.io.convert.usd_from_gltf import (
     SKIN_INDEX_KEY,
     UNNAMED_KEY,
     WRAPPER_KEY,
-    unit_weights,
 )
 from tweenkit.io.usd.stage import gf_matrix_to_numpy, pxr_modules
 from tweenkit.maths import quat as Q
-
-
-def _mesh_primitive(pxr, prim, b: GltfBuffer, file, skin=None) -> dict:
-    """A glTF primitive from a UsdGeom.Mesh prim (default-time values). ``skin``: None or
-    (joint indices (V, K), weights (V, K), geomBindTransform 4×4 to bake into the points)."""
-    UsdGeom = pxr.UsdGeom
-    mesh = UsdGeom.Mesh(prim)
-    where = str(prim.GetPath())
-    pts = mesh.GetPointsAttr().Get()
-    counts = mesh.GetFaceVertexCountsAttr().Get()
-    fvi = mesh.GetFaceVertexIndicesAttr().Get()
-    if pts is None or counts is None or fvi is None:
-        raise UsageError(f"{file}: {where}: mesh without points, faceVertexCounts or faceVertexIndices")
-    pts = np.array(pts, dtype=np.float64).reshape(-1, 3)
-    geom = None if skin is None else np.asarray(skin[2], dtype=np.float64)
-    if geom is not None and not np.array_equal(geom, np.eye(4)):
-        pts = pts @ geom[:3, :3].T + geom[:3, 3]
-    else:
-        geom = None
-    counts = np.array(counts, dtype=np.int64)
-    fvi = np.array(fvi, dtype=np.int64)
-    if counts.sum() != len(fvi) or (len(fvi) and (fvi.min() < 0 or fvi.max() >= len(pts))) or np.any(counts < 3):
-        raise UsageError(f"{file}: {where}: faceVertexCounts / faceVertexIndices do not describe faces of the "
-                         f"{len(pts)} points")
-    n_interp = mesh.GetNormalsInterpolation()
-    normals = mesh.GetNormalsAttr().Get() if mesh.GetNormalsAttr().HasAuthoredValue() else None
-    if normals is None:
-        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals")
-        if pv and pv.HasAuthoredValue():
-            normals, n_interp = pv.ComputeFlattened(), pv.GetInterpolation()
-    st, st_interp = None, None
-    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("st")
-    if pv and pv.HasAuthoredValue():
-        st, st_interp = pv.ComputeFlattened(), pv.GetInterpolation()
-    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
-        raise UsageError(f"{file}: {where}: leftHanded orientation is not supported by convert")
-
-    def per_corner(values, interp, name):
-        if values is None:
-            return None
-        v = np.array(values, dtype=np.float64).reshape(len(values), -1)
-        if interp in ("vertex", "varying") and len(v) == len(pts):
-            return v[fvi]
-        if interp == "faceVarying" and len(v) == len(fvi):
-            return v
-        if interp == "uniform" and len(v) == len(counts):
-            return np.repeat(v, counts, axis=0)
-        if interp == "constant" and len(v) >= 1:
-            return np.repeat(v[:1], len(fvi), axis=0)
-        raise UsageError(f"{file}: {where}: {name} has {len(v)} values for {interp} interpolation")
-
-    vertex_only = all(x is None or (i in ("vertex", "varying") and len(x) == len(pts))
-                      for x, i in ((normals, n_interp), (st, st_interp)))
-    # Fan triangulation of each face (corner offsets).
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    tri = []
-    for s, c in zip(starts, counts):
-        for k in range(1, c - 1):
-            tri.append((s, s + k, s + k + 1))
-    corners = np.array(tri, dtype=np.int64).reshape(-1)
-    attrs = {}
-    if vertex_only:
-        P = pts
-        N = None if normals is None else np.array(normals, dtype=np.float64).reshape(-1, 3)
-        T = None if st is None else np.array(st, dtype=np.float64).reshape(-1, 2)
-        indices = fvi[corners]
-    else:
-        P = pts[fvi]
-        N = per_corner(normals, n_interp, "normals")
-        T = per_corner(st, st_interp, "primvars:st")
-        indices = corners
-    attrs["POSITION"] = b.add(f32(P), "VEC3", 5126, 34962, minmax=True)
-    if N is not None and geom is not None:
-        N = N @ np.linalg.inv(geom[:3, :3])  # normals: inverse transpose
-    if N is not None:
-        lengths = np.linalg.norm(N, axis=1, keepdims=True)
-        N = np.where(lengths > 0, N / np.where(lengths > 0, lengths, 1), [[0.0, 1.0, 0.0]])
-        attrs["NORMAL"] = b.add(f32(N), "VEC3", 5126, 34962)
-    if T is not None:
-        attrs["TEXCOORD_0"] = b.add(f32(np.stack([T[:, 0], 1.0 - T[:, 1]], axis=1)), "VEC2", 5126, 34962)
-    if skin is not None:
-        J, W = np.asarray(skin[0], dtype=np.int64), np.asarray(skin[1], dtype=np.float64)
-        if len(J) != len(pts):
-            raise UsageError(f"{file}: {where}: {len(J)} joint influences for {len(pts)} points")
-        if not vertex_only:
-            J, W = J[fvi], W[fvi]
-        k = -(-J.shape[1] // 4) * 4
-        J = np.pad(J, ((0, 0), (0, k - J.shape[1])))
-        W = unit_weights(np.pad(W, ((0, 0), (0, k - W.shape[1]))))  # UsdSkel does not require sums of 1
-        for n in range(k // 4):
-            attrs[f"JOINTS_{n}"] = b.add(np.ascontiguousarray(J[:, 4 * n:4 * n + 4], dtype=np.uint16), "VEC4", 5123,
-                                         34962)
-            attrs[f"WEIGHTS_{n}"] = b.add(f32(W[:, 4 * n:4 * n + 4]), "VEC4", 5126, 34962)
-    n = len(P)
-    if n < 65536:
-        ind = b.add(np.ascontiguousarray(indices, dtype=np.uint16), "SCALAR", 5123, 34963)
-    else:
-        ind = b.add(np.ascontiguousarray(indices, dtype=np.uint32), "SCALAR", 5125, 34963)
-    out = {"attributes": attrs, "indices": ind, "mode": 4}
-    _, shapes = B.mesh_blend_shapes(pxr, prim, len(pts), file)
-    if shapes:
-        out["targets"] = []
-        for off, nrm in shapes:
-            if geom is not None:
-                off = off @ geom[:3, :3].T
-                nrm = None if nrm is None else nrm @ np.linalg.inv(geom[:3, :3])
-            target = {"POSITION": b.add(f32(off if vertex_only else off[fvi]), "VEC3", 5126, 34962, minmax=True)}
-            if nrm is not None and N is not None:
-                target["NORMAL"] = b.add(f32(nrm if vertex_only else nrm[fvi]), "VEC3", 5126, 34962)
-            out["targets"].append(target)
-    return out
-
-
-def _skel_info(pxr, stage, file):
-    """Skeletons (path -> joints, parents, rest locals, binds, names), the skin binding of
-    each mesh prim (path -> (skeleton path, joint indices (V, K) into the skeleton, weights,
-    geomBindTransform, rigid)), the morph skeleton of each rigid morph mesh (path -> Skeleton)
-    and the UsdSkel cache."""
-    Usd, UsdSkel = pxr.Usd, pxr.UsdSkel
-
-    skels, bound, morph = {}, {}, {}
-    cache = UsdSkel.Cache()
-    for prim in stage.Traverse():
-        if prim.IsA(UsdSkel.Skeleton) and prim.GetCustomDataByKey(B.MORPH_SKELETON_KEY):
-            continue  # a rigid morph mesh's one-joint skeleton: no skin, no joint nodes
-        if prim.IsA(UsdSkel.Skeleton):
-            sk = UsdSkel.Skeleton(prim)
-            joints = [str(j) for j in (sk.GetJointsAttr().Get() or [])]
-            n = len(joints)
-            parents = list(UsdSkel.Topology(joints).GetParentIndices()) if n else []
-            bind = sk.GetBindTransformsAttr().Get()
-            rest = sk.GetRestTransformsAttr().Get()
-            if bind is None or len(bind) != n:
-                raise UsageError(f"{file}: {prim.GetPath()}: bindTransforms has {0 if bind is None else len(bind)} "
-                                 f"matrices for {n} joints")
-            bind = [gf_matrix_to_numpy(m) for m in bind]
-            if rest is not None and len(rest) == n:
-                local = [gf_matrix_to_numpy(m) for m in rest]
-            else:
-                local = [bind[j] if parents[j] < 0 else np.linalg.solve(bind[parents[j]], bind[j]) for j in range(n)]
-            names = prim.GetCustomDataByKey("tweenkit:jointNames")
-            names = [str(x) for x in names] if names is not None and len(names) == n else \
-                [j.split("/")[-1] for j in joints]
-            indices = prim.GetCustomDataByKey(JOINT_INDICES_KEY)
-            indices = [int(x) for x in indices] if indices is not None and len(indices) == n else [None] * n
-            skels[str(prim.GetPath())] = {"joints": joints, "parents": parents, "bind": bind, "local": local,
-                                          "names": names, "prim": prim, "gltf": indices}
-        if prim.IsA(UsdSkel.Root):
-            root = UsdSkel.Root(prim)
-            cache.Populate(root, Usd.PrimDefaultPredicate)
-            for binding in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
-                skel_path = str(binding.GetSkeleton().GetPrim().GetPath())
-                if binding.GetSkeleton().GetPrim().GetCustomDataByKey(B.MORPH_SKELETON_KEY):
-                    morph.update({str(t.GetPrim().GetPath()): binding.GetSkeleton() for t in binding.GetSkinningTargets()})
-                    continue
-                joints = [str(j) for j in (binding.GetSkeleton().GetJointsAttr().Get() or [])]
-                slot = {j: i for i, j in enumerate(joints)}
-                for target in binding.GetSkinningTargets():
-                    mp = target.GetPrim()
-                    if not mp.IsA(pxr.UsdGeom.Mesh):
-                        continue
-                    res = target.ComputeJointInfluences()
-                    if not res:
-                        raise UsageError(f"{file}: {mp.GetPath()}: cannot read its joint influences")
-                    k = target.GetNumInfluencesPerComponent()
-                    idx = np.array(res[0], dtype=np.int64).reshape(-1, k)
-                    w = np.array(res[1], dtype=np.float64).reshape(-1, k)
-                    order = target.GetJointOrder()
-                    if order:
-                        missing = [str(t) for t in order if str(t) not in slot]
-                        if missing:
-                            raise UsageError(f"{file}: {mp.GetPath()}: skel:joints {missing[0]!r} is not a joint of "
-                                             f"{skel_path}")
-                        idx = np.array([slot[str(t)] for t in order], dtype=np.int64)[idx]
-                    geom = gf_matrix_to_numpy(target.GetGeomBindTransform())
-                    bound[str(mp.GetPath())] = (skel_path, idx, w, geom, target.IsRigidlyDeformed())
-    return skels, bound, morph, cache
 
 
 @dataclass
@@ -231,7 +54,9 @@ class _Stage:
 
 @dataclass
 class _Skeletons:
-    """UsdSkel as :func:`_skel_info` reads it: skeletons, mesh bindings, morph skeletons, the cache."""
+    """UsdSkel as :func:`_skel_info` reads it: skeletons (path -> :func:`_skeleton`), the skin
+    binding of each mesh prim (path -> :func:`_influences`), the morph skeleton of each rigid
+    morph mesh (path -> UsdSkel.Skeleton) and the UsdSkel cache."""
     skels: dict
     bound: dict
     morph: dict
@@ -268,7 +93,7 @@ def gltf_from_usd(scene, resampled: bool = False) -> tuple[dict, bytes, list[str
     pxr = pxr_modules()
     notes: list[str] = list(getattr(scene.document, "diagnostics", []))  # what USD said while it was read
     prims = _xformable_prims(pxr, scene)
-    skel = _Skeletons(*_skel_info(pxr, scene.document.stage, scene.path))
+    skel = _skel_info(pxr, scene.document.stage, scene.path)
     resampled_skel = A.resampled_skel_tracks(scene, resampled)
     xclips = A.xform_clips(scene)
     src = _stage(pxr, scene, prims, A.moved_nodes(xclips), notes)
@@ -296,6 +121,87 @@ def _stage(pxr, scene, prims: list, tracks: dict, notes: list[str]) -> _Stage:
     unnamed = {int(x) for x in (dp.GetCustomDataByKey(UNNAMED_KEY) or [])} if dp else set()
     return _Stage(pxr, scene, stage, prims, {str(p.GetPath()): i for i, p in enumerate(prims)}, tracks,
                   dp, unnamed, notes)
+
+
+def _skel_info(pxr, stage, file) -> _Skeletons:
+    """Every Skeleton of the stage (a rigid morph mesh's one-joint skeleton aside) and the
+    skin binding of every Mesh a SkelRoot binds, in one traversal."""
+    UsdSkel = pxr.UsdSkel
+    skel = _Skeletons({}, {}, {}, UsdSkel.Cache())
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Skeleton) and prim.GetCustomDataByKey(B.MORPH_SKELETON_KEY):
+            continue  # a rigid morph mesh's one-joint skeleton: no skin, no joint nodes
+        if prim.IsA(UsdSkel.Skeleton):
+            skel.skels[str(prim.GetPath())] = _skeleton(pxr, prim, file)
+        if prim.IsA(UsdSkel.Root):
+            _root_bindings(pxr, prim, skel, file)
+    return skel
+
+
+def _skeleton(pxr, prim, file) -> dict:
+    """A Skeleton's joints, parents, bind (world) and rest (local) matrices, joint names and
+    the glTF node index of each joint (None: not from glTF)."""
+    UsdSkel = pxr.UsdSkel
+    sk = UsdSkel.Skeleton(prim)
+    joints = [str(j) for j in (sk.GetJointsAttr().Get() or [])]
+    n = len(joints)
+    parents = list(UsdSkel.Topology(joints).GetParentIndices()) if n else []
+    bind = sk.GetBindTransformsAttr().Get()
+    rest = sk.GetRestTransformsAttr().Get()
+    if bind is None or len(bind) != n:
+        raise UsageError(f"{file}: {prim.GetPath()}: bindTransforms has {0 if bind is None else len(bind)} "
+                         f"matrices for {n} joints")
+    bind = [gf_matrix_to_numpy(m) for m in bind]
+    if rest is not None and len(rest) == n:
+        local = [gf_matrix_to_numpy(m) for m in rest]
+    else:
+        local = [bind[j] if parents[j] < 0 else np.linalg.solve(bind[parents[j]], bind[j]) for j in range(n)]
+    names = prim.GetCustomDataByKey("tweenkit:jointNames")
+    names = [str(x) for x in names] if names is not None and len(names) == n else \
+        [j.split("/")[-1] for j in joints]
+    indices = prim.GetCustomDataByKey(JOINT_INDICES_KEY)
+    indices = [int(x) for x in indices] if indices is not None and len(indices) == n else [None] * n
+    return {"joints": joints, "parents": parents, "bind": bind, "local": local,
+            "names": names, "prim": prim, "gltf": indices}
+
+
+def _root_bindings(pxr, prim, skel: _Skeletons, file) -> None:
+    """The bindings under a SkelRoot: each skinned Mesh's influences into ``skel.bound``, each
+    rigid morph mesh's skeleton into ``skel.morph``."""
+    Usd, UsdSkel = pxr.Usd, pxr.UsdSkel
+    root = UsdSkel.Root(prim)
+    skel.cache.Populate(root, Usd.PrimDefaultPredicate)
+    for binding in skel.cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
+        skel_path = str(binding.GetSkeleton().GetPrim().GetPath())
+        if binding.GetSkeleton().GetPrim().GetCustomDataByKey(B.MORPH_SKELETON_KEY):
+            skel.morph.update({str(t.GetPrim().GetPath()): binding.GetSkeleton() for t in binding.GetSkinningTargets()})
+            continue
+        joints = [str(j) for j in (binding.GetSkeleton().GetJointsAttr().Get() or [])]
+        slot = {j: i for i, j in enumerate(joints)}
+        for target in binding.GetSkinningTargets():
+            if target.GetPrim().IsA(pxr.UsdGeom.Mesh):
+                skel.bound[str(target.GetPrim().GetPath())] = _influences(target, slot, skel_path, file)
+
+
+def _influences(target, slot: dict[str, int], skel_path: str, file) -> tuple:
+    """``(skeleton path, joint indices (V, K) into the skeleton, weights (V, K),
+    geomBindTransform 4×4, rigid)`` of one skinning target."""
+    mp = target.GetPrim()
+    res = target.ComputeJointInfluences()
+    if not res:
+        raise UsageError(f"{file}: {mp.GetPath()}: cannot read its joint influences")
+    k = target.GetNumInfluencesPerComponent()
+    idx = np.array(res[0], dtype=np.int64).reshape(-1, k)
+    w = np.array(res[1], dtype=np.float64).reshape(-1, k)
+    order = target.GetJointOrder()
+    if order:
+        missing = [str(t) for t in order if str(t) not in slot]
+        if missing:
+            raise UsageError(f"{file}: {mp.GetPath()}: skel:joints {missing[0]!r} is not a joint of "
+                             f"{skel_path}")
+        idx = np.array([slot[str(t)] for t in order], dtype=np.int64)[idx]
+    geom = gf_matrix_to_numpy(target.GetGeomBindTransform())
+    return skel_path, idx, w, geom, target.IsRigidlyDeformed()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -452,7 +358,7 @@ def _group_primitives(src: _Stage, skel: _Skeletons, out: _Out, g: int, mprims: 
     if any(x is None for x in binds) and any(x is not None for x in binds):
         raise UsageError(f"{path}: {mprims[0].GetPath()}: skinned and unskinned meshes in one node")
     if binds[0] is None:
-        return [_mesh_primitive(src.pxr, p, out.b, path) for p in mprims]
+        return [mesh_primitive(src.pxr, p, out.b, path) for p in mprims]
     if len({x[0] for x in binds}) > 1:
         raise UsageError(f"{path}: {mprims[0].GetPath()}: meshes of one node bound to several skeletons")
     sp = binds[0][0]
@@ -462,14 +368,14 @@ def _group_primitives(src: _Stage, skel: _Skeletons, out: _Out, g: int, mprims: 
     if same and not any(gi == g for gi in out.parent_of.values()) and \
             not any(out.gl_index.get(i) == g for i in src.tracks):
         _attach_to_joint(skel, out, g, sp, binds[0])
-        return [_mesh_primitive(src.pxr, p, out.b, path) for p in mprims]
+        return [mesh_primitive(src.pxr, p, out.b, path) for p in mprims]
     prims_out = []
     for p, x in zip(mprims, binds):
         n_pts = len(src.pxr.UsdGeom.Mesh(p).GetPointsAttr().Get() or [])
         idx, w = x[1], x[2]
         if x[4] or len(idx) == 1:
             idx, w = np.repeat(idx[:1], n_pts, 0), np.repeat(w[:1], n_pts, 0)
-        prims_out.append(_mesh_primitive(src.pxr, p, out.b, path, (idx, w, x[3])))
+        prims_out.append(mesh_primitive(src.pxr, p, out.b, path, (idx, w, x[3])))
     out.nodes[g]["skin"] = _skin(skel, out, sp)
     return prims_out
 
@@ -503,6 +409,26 @@ def _skin(skel: _Skeletons, out: _Out, sp: str) -> int:
     return out.skin_of[sp]
 
 
+def _morph_weights(pxr, mesh_prim, skel, g: int, node_prim, node: dict, mesh: dict):
+    """``(g, blend shape tokens, SkelAnimation prims)`` of a morph mesh of output node ``g``: the
+    animations bound to (or marked for) its skeleton. Sets the node's and the mesh's glTF rest
+    ``weights`` kept in customData."""
+    for key, out in (("nodes", node), ("meshes", mesh)):
+        value = node_prim.GetCustomDataByKey(f"{B.WEIGHTS_KEY}:{key}") if node_prim else None
+        if value is not None:
+            out["weights"] = [float(x) for x in value]
+    tokens = [str(t) for t in (pxr.UsdSkel.BindingAPI(mesh_prim).GetBlendShapesAttr().Get() or [])]
+    anims = []
+    if skel is not None:
+        src = pxr.UsdSkel.BindingAPI(skel.GetPrim()).GetAnimationSource()
+        if src:
+            anims.append(src)
+        sp = str(skel.GetPrim().GetPath())
+        anims += [p for p in mesh_prim.GetStage().Traverse() if p.IsA(pxr.UsdSkel.Animation)
+                  and p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in anims]
+    return g, tokens, anims
+
+
 def _document(src: _Stage, out: _Out, roots: list[int], animations: list[dict]) -> dict:
     """The glTF JSON (its one buffer padded to 4 bytes), in the order and hierarchy the source
     glTF had when the stage came from one."""
@@ -528,26 +454,6 @@ def _document(src: _Stage, out: _Out, roots: list[int], animations: list[dict]) 
                           src.dp.GetCustomDataByKey(ROOTS_KEY))
     restore_order(gltf, out.origin, out.skin_origin, out.mesh_origin)
     return gltf
-
-
-def _morph_weights(pxr, mesh_prim, skel, g: int, node_prim, node: dict, mesh: dict):
-    """``(g, blend shape tokens, SkelAnimation prims)`` of a morph mesh of output node ``g``: the
-    animations bound to (or marked for) its skeleton. Sets the node's and the mesh's glTF rest
-    ``weights`` kept in customData."""
-    for key, out in (("nodes", node), ("meshes", mesh)):
-        value = node_prim.GetCustomDataByKey(f"{B.WEIGHTS_KEY}:{key}") if node_prim else None
-        if value is not None:
-            out["weights"] = [float(x) for x in value]
-    tokens = [str(t) for t in (pxr.UsdSkel.BindingAPI(mesh_prim).GetBlendShapesAttr().Get() or [])]
-    anims = []
-    if skel is not None:
-        src = pxr.UsdSkel.BindingAPI(skel.GetPrim()).GetAnimationSource()
-        if src:
-            anims.append(src)
-        sp = str(skel.GetPrim().GetPath())
-        anims += [p for p in mesh_prim.GetStage().Traverse() if p.IsA(pxr.UsdSkel.Animation)
-                  and p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in anims]
-    return g, tokens, anims
 
 
 def _set_trs(out: dict, t, r, s) -> None:

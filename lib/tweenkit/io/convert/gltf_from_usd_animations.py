@@ -173,68 +173,91 @@ def _as_slerp(track):
 
 
 def _skel_animations(pxr, stage, skels, cache, tcps, file, notes, resampled=None):
-    """glTF-side animations of each skeleton: {skeleton path: [(name, {(joint, path): Track})]}."""
-    UsdSkel = pxr.UsdSkel
-
+    """glTF-side animations of each skeleton: {skeleton path: [(sort key, name, {(joint, path): Track})]}."""
     out = {}
-    anim_prims = [p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)]
+    anim_prims = [p for p in stage.Traverse() if p.IsA(pxr.UsdSkel.Animation)]
     for sp, info in skels.items():
-        chosen = []
-        q = cache.GetSkelQuery(UsdSkel.Skeleton(info["prim"]))
-        aq = q.GetAnimQuery() if q else None
-        if aq:
-            chosen.append(aq.GetPrim())
-        for p in anim_prims:
-            if p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in chosen:
-                chosen.append(p)
+        chosen = _skeleton_animations(pxr, sp, info, cache, anim_prims)
+        if not chosen:
+            continue
         slot = {j: i for i, j in enumerate(info["joints"])}
         result = []
         for prim in chosen:
-            sa = UsdSkel.Animation(prim)
-            tokens = [str(j) for j in (sa.GetJointsAttr().Get() or [])]
-            chans = {}
-            keyed = prim.GetCustomDataByKey(ANIMATED_KEY)  # from glTF: exactly its channels
-            keyed = None if keyed is None else {path: {int(k) for k in v} for path, v in keyed.items()}
-            for attr, path in ((sa.GetRotationsAttr(), "rotation"), (sa.GetTranslationsAttr(), "translation"),
-                               (sa.GetScalesAttr(), "scale")):
-                if keyed is not None and path not in keyed:
-                    continue
-                codes = attr.GetTimeSamples()
-                if not codes:
-                    value = attr.Get()
-                    if value is None:
-                        continue
-                    codes, values = [None], [value]
-                else:
-                    values = [attr.Get(c) for c in codes]
-                arrays = []
-                for c, v in zip(codes, values):
-                    if v is None or len(v) != len(tokens):
-                        raise UsageError(f"{file}: {attr.GetPath()}: sample at {c} holds "
-                                         f"{0 if v is None else len(v)} values for {len(tokens)} joints")
-                    arrays.append(quats_from_vt(v) if path == "rotation" else np.array(v, dtype=np.float64))
-                data = np.stack(arrays)
-                times = np.array([0.0 if c is None else c for c in codes]) / tcps
-                for k, tok in enumerate(tokens):
-                    if tok not in slot or (keyed is not None and k not in keyed[path]):
-                        continue
-                    vals = data[:, k]
-                    if path == "rotation":
-                        vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
-                    tr = (resampled or {}).get((str(prim.GetPath()), tok, path))
-                    if tr is not None:  # --fps: the resampled track of this joint
-                        vals = np.asarray(tr.values, dtype=np.float64)
-                        vals = Q.unflip(Q.normalize(vals, return_mask=True)[0]) if path == "rotation" else vals
-                        chans[(slot[tok], path)] = Track(tr.times, vals, "LINEAR", path == "rotation")
-                        continue
-                    chans[(slot[tok], path)] = Track(times, vals, "LINEAR", path == "rotation")
+            chans = _joint_tracks(pxr, prim, slot, tcps, file, resampled or {})
             if chans:
                 result.append((clip_key(prim.GetCustomDataByKey, ANIMATION_INDEX_KEY),
                                clip_name(prim.GetCustomDataByKey, NAME_KEY), chans))
-        if not chosen:
-            continue
         out[sp] = result
     return out
+
+
+def _skeleton_animations(pxr, sp: str, info: dict, cache, anim_prims: list) -> list:
+    """The SkelAnimations of skeleton ``sp``: the one bound to it, then those ``tweenkit
+    convert`` marked as its other clips."""
+    chosen = []
+    q = cache.GetSkelQuery(pxr.UsdSkel.Skeleton(info["prim"]))
+    aq = q.GetAnimQuery() if q else None
+    if aq:
+        chosen.append(aq.GetPrim())
+    for p in anim_prims:
+        if p.GetCustomDataByKey("tweenkit:skeleton") == sp and p not in chosen:
+            chosen.append(p)
+    return chosen
+
+
+def _joint_tracks(pxr, prim, slot: dict[str, int], tcps: float, file, resampled: dict) -> dict:
+    """{(joint slot, path): LINEAR Track} of one SkelAnimation: each attribute's samples (or
+    its one default value, at time 0), for the skeleton's joints (only the channels the glTF
+    had, when it came from one); ``--fps``: the resampled track instead."""
+    sa = pxr.UsdSkel.Animation(prim)
+    tokens = [str(j) for j in (sa.GetJointsAttr().Get() or [])]
+    chans = {}
+    keyed = prim.GetCustomDataByKey(ANIMATED_KEY)  # from glTF: exactly its channels
+    keyed = None if keyed is None else {path: {int(k) for k in v} for path, v in keyed.items()}
+    for attr, path in ((sa.GetRotationsAttr(), "rotation"), (sa.GetTranslationsAttr(), "translation"),
+                       (sa.GetScalesAttr(), "scale")):
+        if keyed is not None and path not in keyed:
+            continue
+        samples = _attr_samples(attr, path, tokens, file)
+        if samples is None:
+            continue
+        codes, data = samples
+        times = np.array([0.0 if c is None else c for c in codes]) / tcps
+        for k, tok in enumerate(tokens):
+            if tok not in slot or (keyed is not None and k not in keyed[path]):
+                continue
+            vals = data[:, k]
+            if path == "rotation":
+                vals = Q.unflip(Q.normalize(vals, return_mask=True)[0])
+            tr = resampled.get((str(prim.GetPath()), tok, path))
+            if tr is not None:  # --fps: the resampled track of this joint
+                vals = np.asarray(tr.values, dtype=np.float64)
+                vals = Q.unflip(Q.normalize(vals, return_mask=True)[0]) if path == "rotation" else vals
+                chans[(slot[tok], path)] = Track(tr.times, vals, "LINEAR", path == "rotation")
+                continue
+            chans[(slot[tok], path)] = Track(times, vals, "LINEAR", path == "rotation")
+    return chans
+
+
+def _attr_samples(attr, path: str, tokens: list[str], file):
+    """``(time codes, values (K, J, C))`` of a SkelAnimation attribute (codes ``[None]``: its
+    default value only; quaternions xyzw), None when it has no value; UsageError when a
+    sample's length is not the joint count."""
+    codes = attr.GetTimeSamples()
+    if not codes:
+        value = attr.Get()
+        if value is None:
+            return None
+        codes, values = [None], [value]
+    else:
+        values = [attr.Get(c) for c in codes]
+    arrays = []
+    for c, v in zip(codes, values):
+        if v is None or len(v) != len(tokens):
+            raise UsageError(f"{file}: {attr.GetPath()}: sample at {c} holds "
+                             f"{0 if v is None else len(v)} values for {len(tokens)} joints")
+        arrays.append(quats_from_vt(v) if path == "rotation" else np.array(v, dtype=np.float64))
+    return codes, np.stack(arrays)
 
 
 def clip_key(get, key: str):
