@@ -27,6 +27,7 @@ from tweenkit.io.compression import meshopt
 from tweenkit.io.files.atomic import WriteResult, same_file, write_atomically
 from tweenkit.io.gltf.document import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.gltf.model import gltf_from_dict
+from tweenkit.io.gltf.write_check import check_writable
 from tweenkit.io.compression.meshopt_write import Passthrough
 from tweenkit.io.files.placement import ImagePlacer
 from tweenkit.io.files.resources import is_data_uri
@@ -236,84 +237,98 @@ class _Rebuilt:
 
 def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Builder) -> _Rebuilt:
     """Animations JSON for ``scene``: channels in source order, untouched tracks with their
-    own samplers, new tracks with new samplers and accessors.
+    own samplers, new tracks with new samplers and accessors; an animation left without
+    channels is dropped.
 
     JSON taken from the source is copied one level deep where a key changes (a channel
     whose sampler index stays the same is the source's own object); nested values stay
-    shared and are never written to. This loop runs once per channel (10,000 in a big
+    shared and are never written to. The channel loop runs once per channel (10,000 in a big
     file), so it does as little per channel as it can.
     """
     src_anims = d.get("animations") or []
-    original = doc.original_tracks
-    times, add = builder.times, builder.add
     done = _Rebuilt()
     for anim in scene.animations:
         src = src_anims[anim.index] if 0 <= anim.index < len(src_anims) else {}
-        src_channels = src.get("channels") or []
-        src_samplers = src.get("samplers") or []
-        new = {k: v for k, v in src.items() if k not in ("channels", "samplers")}
-        if anim.name and "name" not in new:
-            new["name"] = anim.name
-        samplers: list[dict] = []
-        reuse: dict[int, int] = {}
-        keys: list[int] = []         # source channel index of each channel, for the order
-        channels: list[dict] = []
-
-        def reuse_sampler(si: int) -> int:
-            if si not in reuse:
-                reuse[si] = len(samplers)
-                samplers.append(dict(src_samplers[si]))
-                done.reused.append(samplers[-1])
-            return reuse[si]
-
-        def channel(cj: dict, sampler: int) -> dict:
-            old = cj.get("sampler")
-            if type(old) is int and old == sampler:
-                return cj
-            cj = dict(cj)
-            cj["sampler"] = sampler
-            return cj
-
-        aindex, n_src, n_smp = anim.index, len(src_channels), len(src_samplers)
-        for ch in anim.channels:
-            source = ch.source
-            ci = source.get("channel")
-            track = ch.track
-            if original.get((aindex, ci)) is track:
-                sampler = reuse_sampler(source["sampler"])
-            else:
-                si = source.get("sampler")
-                ssrc = src_samplers[si] if si is not None and si < n_smp else {}
-                values = track.values if track.interpolation != "CUBICSPLINE" and ch.path != "weights" \
-                    and track.values.ndim == 2 else _output_elements(track, ch.path)
-                if ssrc.keys() <= SAMPLER_DATA:  # nothing else of the source sampler to keep
-                    sj = {"input": times(track.times), "output": add(values),
-                          "interpolation": track.interpolation}
-                else:
-                    sj = {k: v for k, v in ssrc.items() if k not in SAMPLER_DATA}
-                    sj["input"] = times(track.times)
-                    sj["output"] = add(values)
-                    sj["interpolation"] = track.interpolation
-                sampler = len(samplers)
-                samplers.append(sj)
-                done.fresh.append(sj)
-            if ci is not None and ci < n_src:
-                channels.append(channel(src_channels[ci], sampler))
-            else:
-                target = ({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": ch.pointer}}}
-                          if ch.pointer else {"node": ch.node, "path": ch.path})
-                channels.append({"target": target, "sampler": sampler})
-            keys.append(ci if ci is not None else 1 << 30)
-        for p in anim.passthrough:
-            channels.append(channel(src_channels[p.source["channel"]], reuse_sampler(p.source["sampler"])))
-            keys.append(p.source["channel"])
-        if any(a > b for a, b in zip(keys, keys[1:])):  # stable, as sorting (key, channel) pairs
-            channels = [channels[i] for i in sorted(range(len(keys)), key=keys.__getitem__)]
-        new["channels"] = channels
-        new["samplers"] = samplers
+        new = _rebuild_animation(anim, src, doc.original_tracks, builder, done)
         if new["channels"]:
             done.animations.append(new)
     return done
+
+
+def _rebuild_animation(anim, src: dict, original: dict, builder: _Builder, done: _Rebuilt) -> dict:
+    """One animation's JSON from its source object ``src`` ({} when it has none): the source's
+    other keys, its channels and samplers rebuilt (samplers recorded in ``done``)."""
+    times, add = builder.times, builder.add
+    src_channels = src.get("channels") or []
+    src_samplers = src.get("samplers") or []
+    new = {k: v for k, v in src.items() if k not in ("channels", "samplers")}
+    if anim.name and "name" not in new:
+        new["name"] = anim.name
+    samplers: list[dict] = []
+    reuse: dict[int, int] = {}
+    keys: list[int] = []         # source channel index of each channel, for the order
+    channels: list[dict] = []
+
+    def reuse_sampler(si: int) -> int:
+        if si not in reuse:
+            reuse[si] = len(samplers)
+            samplers.append(dict(src_samplers[si]))
+            done.reused.append(samplers[-1])
+        return reuse[si]
+
+    aindex, n_src, n_smp = anim.index, len(src_channels), len(src_samplers)
+    for ch in anim.channels:
+        source = ch.source
+        ci = source.get("channel")
+        track = ch.track
+        if original.get((aindex, ci)) is track:
+            sampler = reuse_sampler(source["sampler"])
+        else:
+            si = source.get("sampler")
+            sj = _new_sampler(ch, src_samplers[si] if si is not None and si < n_smp else {}, times, add)
+            sampler = len(samplers)
+            samplers.append(sj)
+            done.fresh.append(sj)
+        if ci is not None and ci < n_src:
+            channels.append(_with_sampler(src_channels[ci], sampler))
+        else:
+            target = ({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": ch.pointer}}}
+                      if ch.pointer else {"node": ch.node, "path": ch.path})
+            channels.append({"target": target, "sampler": sampler})
+        keys.append(ci if ci is not None else 1 << 30)
+    for p in anim.passthrough:
+        channels.append(_with_sampler(src_channels[p.source["channel"]], reuse_sampler(p.source["sampler"])))
+        keys.append(p.source["channel"])
+    if any(a > b for a, b in zip(keys, keys[1:])):  # stable, as sorting (key, channel) pairs
+        channels = [channels[i] for i in sorted(range(len(keys)), key=keys.__getitem__)]
+    new["channels"] = channels
+    new["samplers"] = samplers
+    return new
+
+
+def _new_sampler(ch, ssrc: dict, times, add) -> dict:
+    """A sampler for a new track: new time and output accessors (``times``, ``add``: the
+    builder's), the source sampler's other keys (``ssrc``) kept."""
+    track = ch.track
+    values = track.values if track.interpolation != "CUBICSPLINE" and ch.path != "weights" \
+        and track.values.ndim == 2 else _output_elements(track, ch.path)
+    if ssrc.keys() <= SAMPLER_DATA:  # nothing else of the source sampler to keep
+        return {"input": times(track.times), "output": add(values), "interpolation": track.interpolation}
+    sj = {k: v for k, v in ssrc.items() if k not in SAMPLER_DATA}
+    sj["input"] = times(track.times)
+    sj["output"] = add(values)
+    sj["interpolation"] = track.interpolation
+    return sj
+
+
+def _with_sampler(cj: dict, sampler: int) -> dict:
+    """A source channel pointing at ``sampler``: itself when it already does, else a copy."""
+    old = cj.get("sampler")
+    if type(old) is int and old == sampler:
+        return cj
+    cj = dict(cj)
+    cj["sampler"] = sampler
+    return cj
 
 
 def _anim_refs(animations) -> set[int]:
@@ -405,136 +420,6 @@ def _pad(blob: bytearray, residue: int = 0) -> None:
         blob.append(0)
 
 
-def _all_of(objs, kind=dict) -> bool:
-    """True when ``objs`` is a list of exactly ``kind`` (a C-speed pass, no per-item Python)."""
-    return type(objs) is list and set(map(type, objs)) <= {kind}
-
-
-def _ints_ok(values: list, minimum: int) -> bool:
-    """True when every value is an ``int`` (not a bool) ≥ ``minimum``."""
-    return set(map(type, values)) <= {int} and (not values or min(values) >= minimum)
-
-
-def _check_writable(doc: GltfDocument) -> None:
-    """Type-check every part of the JSON this writer walks (the reader only needed the
-    animation data), so a malformed mesh or image is an InputError with its pointer.
-
-    Long arrays (nodes, bufferViews, accessors, animations) are first checked in a few
-    C-speed passes; only when one fails is it walked item by item, which finds the
-    first bad item and raises the same error as always.
-    """
-    j = doc.json
-    raw = doc.raw
-
-    def objects(name):
-        for i, o in enumerate(j.list(raw, name, "")):
-            if not isinstance(o, dict):
-                j.fail(f"/{name}/{i}", f"expected an object, got {type(o).__name__}")
-            yield f"/{name}/{i}", o
-
-    def index_map(obj, key, where):
-        m = obj.get(key, {})
-        if not isinstance(m, dict):
-            j.fail(f"{where}/{key}", f"expected an object, got {type(m).__name__}")
-        for k, v in m.items():
-            if isinstance(v, bool) or not isinstance(v, int):
-                j.fail(f"{where}/{key}/{k}", f"expected an accessor index, got {v!r}"[:200])
-
-    def ext(obj, where):
-        e = obj.get("extensions", {})
-        if not isinstance(e, dict):
-            j.fail(f"{where}/extensions", f"expected an object, got {type(e).__name__}")
-        for name, body in e.items():
-            if not isinstance(body, dict):
-                j.fail(f"{where}/extensions/{name}", f"expected an object, got {type(body).__name__}")
-        return e
-
-    def check_node(nw, node):
-        inst = ext(node, nw).get("EXT_mesh_gpu_instancing")
-        if inst is not None:
-            index_map(inst, "attributes", f"{nw}/extensions/EXT_mesh_gpu_instancing")
-
-    def check_view(vw, view):
-        j.int(view, "buffer", vw, None)
-        if "buffer" not in view:
-            j.fail(vw + "/buffer", "bufferView has no buffer")
-        j.int(view, "byteOffset", vw)
-        j.int(view, "byteLength", vw, minimum=1)
-        if "byteLength" not in view:
-            j.fail(vw + "/byteLength", "bufferView has no byteLength")
-
-    def check_sparse(aw, acc):
-        sparse = acc.get("sparse")
-        if sparse is not None:
-            if not isinstance(sparse, dict):
-                j.fail(aw + "/sparse", f"expected an object, got {type(sparse).__name__}")
-            for part in ("indices", "values"):
-                if not isinstance(sparse.get(part), dict):
-                    j.fail(f"{aw}/sparse/{part}", "expected an object")
-                j.int(sparse[part], "bufferView", f"{aw}/sparse/{part}")
-
-    for mw, mesh in objects("meshes"):
-        for pi, prim in enumerate(j.list(mesh, "primitives", mw)):
-            pw = f"{mw}/primitives/{pi}"
-            if not isinstance(prim, dict):
-                j.fail(pw, f"expected an object, got {type(prim).__name__}")
-            index_map(prim, "attributes", pw)
-            j.int(prim, "indices", pw)
-            for ti, tgt in enumerate(j.list(prim, "targets", pw)):
-                if not isinstance(tgt, dict):
-                    j.fail(f"{pw}/targets/{ti}", f"expected an object, got {type(tgt).__name__}")
-                index_map({"t": tgt}, "t", f"{pw}/targets/{ti}")
-            draco = ext(prim, pw).get("KHR_draco_mesh_compression")
-            if draco is not None:  # copied byte for byte: its bufferView must exist (and fit, below)
-                dw = f"{pw}/extensions/KHR_draco_mesh_compression"
-                j.item("bufferViews", j.int(draco, "bufferView", dw), dw + "/bufferView")
-    for i, name in enumerate(j.list(raw, "extensionsUsed", "")):
-        if not isinstance(name, str):
-            j.fail(f"/extensionsUsed/{i}", f"expected an extension name, got {name!r}"[:200])
-    for sw, skin in objects("skins"):
-        j.int(skin, "inverseBindMatrices", sw)
-
-    nodes = raw.get("nodes", [])
-    if _all_of(nodes):  # only a node with extensions can fail now
-        for i in [i for i, node in enumerate(nodes) if "extensions" in node]:
-            check_node(f"/nodes/{i}", nodes[i])
-    else:
-        for nw, node in objects("nodes"):
-            check_node(nw, node)
-    for iw, img in objects("images"):
-        j.str(img, "uri", iw)
-        j.int(img, "bufferView", iw)
-
-    views = raw.get("bufferViews", [])
-    if not (_all_of(views) and _ints_ok([v.get("buffer") for v in views], 0)
-            and _ints_ok([v.get("byteOffset", 0) for v in views], 0)
-            and _ints_ok([v.get("byteLength") for v in views], 1)):
-        for vw, view in objects("bufferViews"):
-            check_view(vw, view)
-
-    accessors = raw.get("accessors", [])
-    if _all_of(accessors) and _ints_ok([a.get("bufferView", 0) for a in accessors], 0):
-        for i in [i for i, acc in enumerate(accessors) if acc.get("sparse") is not None]:
-            check_sparse(f"/accessors/{i}", accessors[i])
-    else:
-        for aw, acc in objects("accessors"):
-            j.int(acc, "bufferView", aw)
-            check_sparse(aw, acc)
-
-    anims = raw.get("animations", [])
-    if not (_all_of(anims) and all(_all_of(a.get("samplers", [])) and _all_of(a.get("channels", []))
-                                   for a in anims)):
-        for aw, anim in objects("animations"):
-            for si, smp in enumerate(j.list(anim, "samplers", aw)):
-                if not isinstance(smp, dict):
-                    j.fail(f"{aw}/samplers/{si}", f"expected an object, got {type(smp).__name__}")
-            for ci, ch in enumerate(j.list(anim, "channels", aw)):
-                if not isinstance(ch, dict):
-                    j.fail(f"{aw}/channels/{ci}", f"expected an object, got {type(ch).__name__}")
-    for bw, buf in objects("buffers"):
-        j.str(buf, "uri", bw)
-
-
 def _data_uri_mime(uri: str) -> str | None:
     """The media type of a ``data:`` URI (``data:image/png;base64,...`` -> ``image/png``)."""
     head = uri[5:uri.find(",")] if "," in uri else ""
@@ -619,7 +504,7 @@ def build(scene: Scene, path: Path) -> tuple[list[tuple[Path, bytes | Path]], Wr
     if not isinstance(doc, GltfDocument):
         raise UsageError(f"{path}: writing a {scene.format} scene as glTF needs a glTF source; "
                          "`tweenkit convert` converts USD to glTF")
-    _check_writable(doc)
+    check_writable(doc)
     glb = path.suffix.lower() == ".glb"
     result = WriteResult()
     d = _working_copy(doc)
