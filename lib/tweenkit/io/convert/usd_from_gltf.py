@@ -8,6 +8,7 @@ converted where they are set.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -83,27 +84,87 @@ def _unique_names(pxr, names: list[str]) -> list[str]:
     return out
 
 
-def stage_from_gltf(scene, fps: float | None = None):
-    """An in-memory ``Usd.Stage`` of a glTF ``scene`` and the notes on what was not converted.
+@dataclass
+class Plan:
+    """What :func:`plan_conversion` decided about a glTF scene before any prim exists.
+
+    ``skels``: one dict per glTF skin (:func:`_plan_skeletons`), ``skels_under`` the node each
+    hangs under -> its skeletons in order (None: the root); ``joint_of`` joint node -> skeleton
+    index; ``hidden`` the nodes that are no Xform of their own (joints, skinned and
+    joint-attached meshes). ``anims`` the animations written, ``variants`` whether there are
+    several (a variant set, io/usd/clips.py); per animation ``clips`` {(node, path): Track} of
+    the non-joint nodes and ``weights`` {node: weights Track}; ``by_node`` node -> the paths
+    any animation moves. ``roots`` the nodes written at the top, ``tcps`` the stage's time
+    codes per second, ``notes`` what is not converted (the later passes add to it)."""
+    tcps: float
+    skels: list
+    skels_under: dict
+    joint_of: dict
+    hidden: set
+    anims: list
+    variants: bool
+    clips: list
+    weights: list
+    by_node: dict
+    roots: list
+    notes: list
+
+
+@dataclass
+class Built:
+    """What :func:`define_prims` left for the animation pass: the time codes of every sample set
+    authored so far (the stage's range), the nodes reached from the roots, ``op_attrs``
+    {(node, path): (its xformOp attribute, the rest value)} and ``skel_clips`` {Skeleton path:
+    {glTF animation index: SkelAnimation path}}."""
+    codes: list = field(default_factory=list)
+    reached: set = field(default_factory=set)
+    op_attrs: dict = field(default_factory=dict)
+    skel_clips: dict = field(default_factory=dict)
+
+
+class NoSink:
+    """Where :func:`stage_from_gltf` reports the samples it authors when the stage stays in
+    memory: nowhere (:class:`tweenkit.io.convert.usd_output.CrateSink` saves to a file)."""
+    layer = None
+
+    def authored(self, values: int) -> None:
+        pass
+
+
+def stage_from_gltf(scene, fps: float | None = None, sink=None):
+    """A ``Usd.Stage`` of a glTF ``scene`` and the notes on what was not converted.
 
     ``fps``: the stage's timeCodesPerSecond (default :data:`DEFAULT_TCPS`); keys stay at
     their times in seconds whatever the rate. Raises :class:`~tweenkit.errors.UsageError`
-    naming the JSON pointer for what has no USD form (see :mod:`tweenkit.pipelines.convert`)."""
+    naming the JSON pointer for what has no USD form (see :mod:`tweenkit.pipelines.convert`).
+    ``sink``: None for a stage in memory, else a :class:`~tweenkit.io.convert.usd_output.CrateSink`
+    whose layer becomes the root layer and is told the count of each attribute's samples.
 
+    Four passes, each handing the next its data: :func:`plan_conversion` (checks, no USD),
+    :func:`new_stage`, :func:`define_prims` (hierarchy, meshes, skeletons, joint samples),
+    :func:`author_animations` (Xform samples, variants), then the stage's time range."""
     pxr = pxr_modules()
-    Usd, UsdGeom, Gf = pxr.Usd, pxr.UsdGeom, pxr.Gf
-    doc = scene.document
-    raw = doc.raw
-    notes: list[str] = []
-    for mi, m in enumerate(raw.get("meshes", [])):
-        for pi, prim in enumerate(m.get("primitives", [])):
-            if prim.get("mode", 4) != 4:
-                raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: mode {prim.get('mode')} "
-                                 "(only triangles, mode 4, are converted)")
-            if "POSITION" not in prim.get("attributes", {}):
-                raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: no POSITION")
+    sink = sink if sink is not None else NoSink()
+    plan = plan_conversion(scene, fps)
+    stage, root = new_stage(pxr, scene, plan, sink.layer)
+    built = define_prims(pxr, stage, root, scene, plan, sink)
+    author_animations(pxr, stage, root, scene, plan, built, sink)
+    if built.codes:
+        stage.SetStartTimeCode(float(min(c.min() for c in built.codes)))
+        stage.SetEndTimeCode(float(max(c.max() for c in built.codes)))
+    if scene.document.draco_recounted:
+        plan.notes.append(draco.recount_note(scene.document.draco_recounted))
+    return stage, plan.notes
+
+
+def plan_conversion(scene, fps: float | None) -> Plan:
+    """Pass 1: refuse what has no USD form (a UsageError naming the JSON pointer), in the order
+    a reader meets it, and decide the skeletons, the animations and their split into Xform
+    clips and morph weights. Makes no USD object."""
+    raw = scene.document.raw
+    _refuse_primitives(scene)
     skels = _plan_skeletons(scene)
-    skels_under: dict = {}   # the node each skeleton hangs under -> its skeletons, in order
+    skels_under: dict = {}
     for sk in skels:
         skels_under.setdefault(sk["parent"], []).append(sk)
     for sk in skels:
@@ -112,9 +173,8 @@ def stage_from_gltf(scene, fps: float | None = None):
                 raise UsageError(f"{scene.path}: /meshes/{scene.nodes[m].mesh}: morph targets on a skinned mesh (or "
                                  "one under a joint) are not converted; only rigid meshes' are")
     joint_of = {j: k for k, sk in enumerate(skels) for j in sk["nodes"]}
-    hidden = set(joint_of) | {m for sk in skels for m in sk["skinned"]} | {m for sk in skels for m in sk["rigid"]}
+    hidden = set(joint_of) | {m for sk in skels for m in sk["skinned"] + sk["rigid"]}
     anims = [a for a in scene.animations if a.channels or a.passthrough]
-    variants = len(anims) > 1  # several clips: a variant set (io/usd/clips.py)
     for a in anims:
         if a.passthrough:
             p = a.passthrough[0]
@@ -123,13 +183,38 @@ def stage_from_gltf(scene, fps: float | None = None):
             if ch.node in hidden and ch.node not in joint_of:
                 raise UsageError(f"{scene.path}: {ch.where}: an animated mesh node inside a skeleton cannot be "
                                  "converted")
-    for key in ("materials", "cameras"):
-        if raw.get(key):
-            notes.append(f"{len(raw[key])} {key} not converted (geometry and animation only)")
-    tcps = float(fps) if fps is not None else DEFAULT_TCPS
+    notes = [f"{len(raw[key])} {key} not converted (geometry and animation only)"
+             for key in ("materials", "cameras") if raw.get(key)]
+    clips, weights = _split_channels(scene, anims, joint_of)
+    by_node: dict[int, set] = {}
+    for clip in clips:
+        for node, path in clip:
+            by_node.setdefault(node, set()).add(path)
+    roots = default_roots(scene.path, raw)   # each listed once, and a root: written once each
+    if roots is None:
+        roots = [n.index for n in scene.nodes if n.parent is None]
+    _check_paths(scene, roots)
+    return Plan(tcps=float(fps) if fps is not None else DEFAULT_TCPS, skels=skels, skels_under=skels_under,
+                joint_of=joint_of, hidden=hidden, anims=anims, variants=len(anims) > 1, clips=clips,
+                weights=weights, by_node=by_node, roots=roots, notes=notes)
 
-    clips: list[dict] = [{} for _ in anims]  # per animation: {(node, path): Track} of non-joint nodes
-    weights: list[dict] = [{} for _ in anims]  # per animation: {node: weights Track}
+
+def _refuse_primitives(scene) -> None:
+    """Only triangle primitives with positions are converted."""
+    for mi, m in enumerate(scene.document.raw.get("meshes", [])):
+        for pi, prim in enumerate(m.get("primitives", [])):
+            if prim.get("mode", 4) != 4:
+                raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: mode {prim.get('mode')} "
+                                 "(only triangles, mode 4, are converted)")
+            if "POSITION" not in prim.get("attributes", {}):
+                raise UsageError(f"{scene.path}: /meshes/{mi}/primitives/{pi}: no POSITION")
+
+
+def _split_channels(scene, anims: list, joint_of: dict) -> tuple[list, list]:
+    """Per animation, ``({(node, path): Track}`` of the non-joint nodes' TRS channels,
+    ``{node: weights Track})``; refuses STEP and CUBICSPLINE (give ``fps`` to resample)."""
+    clips: list[dict] = [{} for _ in anims]
+    weights: list[dict] = [{} for _ in anims]
     for a, clip, wclip in zip(anims, clips, weights):
         for ch in a.channels:
             if ch.path == "weights" and ch.track.interpolation == "LINEAR":
@@ -142,37 +227,62 @@ def stage_from_gltf(scene, fps: float | None = None):
                                  "equivalent; give `fps` to resample it")
             if ch.node not in joint_of and ch.path != "weights":
                 clip[(ch.node, ch.path)] = ch.track
-    by_node: dict[int, set] = {}  # node -> the paths any animation moves
-    for clip in clips:
-        for node, path in clip:
-            by_node.setdefault(node, set()).add(path)
+    return clips, weights
 
-    roots = default_roots(scene.path, raw)   # each listed once, and a root: written once each
-    if roots is None:
-        roots = [n.index for n in scene.nodes if n.parent is None]
-    _check_paths(scene, roots)
-    stage = Usd.Stage.CreateInMemory()
+
+def new_stage(pxr, scene, plan: Plan, layer=None):
+    """Pass 2: the stage (in memory, or on ``layer``) with its metadata and the ``/Root`` wrapper
+    that keeps the glTF hierarchy and unnamed nodes; returns ``(stage, root Xform)``."""
+    Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
+    stage = Usd.Stage.CreateInMemory() if layer is None else Usd.Stage.Open(layer)
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(tcps)
-    stage.SetFramesPerSecond(tcps)
+    stage.SetTimeCodesPerSecond(plan.tcps)
+    stage.SetFramesPerSecond(plan.tcps)
     root = UsdGeom.Xform.Define(stage, "/Root")
     root.GetPrim().SetCustomDataByKey(WRAPPER_KEY, True)
     stage.SetDefaultPrim(root.GetPrim())
-    unnamed = [i for i in range(len(scene.nodes)) if gltf_name(raw, "nodes", i) is None]
+    unnamed = [i for i in range(len(scene.nodes)) if gltf_name(scene.document.raw, "nodes", i) is None]
     if unnamed:
         root.GetPrim().SetCustomDataByKey(UNNAMED_KEY, pxr.Vt.IntArray(unnamed))
-    _keep_hierarchy(pxr, root.GetPrim(), scene, roots)
-    codes_all: list[np.ndarray] = []
-    reached = set()
-    op_attrs: dict[tuple, tuple] = {}  # (node, path) -> (its op's attribute, the rest value)
-    skel_clips: dict = {}  # Skeleton path -> {glTF animation index: SkelAnimation path}
+    _keep_hierarchy(pxr, root.GetPrim(), scene, plan.roots)
+    return stage, root
 
-    def define(index: int, parent_path, name: str) -> list:
+
+def define_prims(pxr, stage, root, scene, plan: Plan, sink) -> Built:
+    """Pass 3: every node's prim under ``root`` depth first (each node's children, then the
+    skeletons hanging under it), the skeletons under no node, and a note for the nodes
+    outside the default scene. Joint and morph weight samples are authored here."""
+    built = Built()
+    prims = _PrimPass(pxr, stage, scene, plan, built, sink)
+    top = [r for r in plan.roots if r not in plan.hidden]
+    free = plan.skels_under.get(None, [])
+    names = _unique_names(pxr, [scene.nodes[r].name for r in top] + [sk["name"] for sk in free])
+    _walk([(prims.node, (r, root.GetPath(), rname)) for r, rname in zip(top, names)])
+    for sk, sname in zip(free, names[len(top):]):
+        prims.skeleton(sk, root.GetPath().AppendChild(sname))
+    left = [n.index for n in scene.nodes if n.index not in built.reached and n.index not in plan.hidden]
+    if left:
+        animated = [i for i in left if i in plan.by_node]
+        plan.notes.append(f"{len(left)} node(s) outside the default scene not converted"
+                          + (f" ({len(animated)} animated, first {scene.node_name(animated[0])!r})"
+                             if animated else ""))
+    return built
+
+
+class _PrimPass:
+    """The state :func:`define_prims` shares between its node and skeleton steps."""
+
+    def __init__(self, pxr, stage, scene, plan: Plan, built: Built, sink):
+        self.pxr, self.stage, self.scene, self.plan, self.built, self.sink = pxr, stage, scene, plan, built, sink
+
+    def node(self, index: int, parent_path, name: str) -> list:
         """Node ``index``'s prim under ``parent_path``; returns the work that follows it: its
-        children's ``define`` calls, then its skeletons (:func:`_walk` runs them in that order)."""
+        children's ``node`` calls, then its skeletons (:func:`_walk` runs them in that order)."""
+        pxr, stage, scene, plan = self.pxr, self.stage, self.scene, self.plan
+        UsdGeom, raw = pxr.UsdGeom, scene.document.raw
         node = scene.nodes[index]
-        reached.add(index)
+        self.built.reached.add(index)
         path = parent_path.AppendChild(name)
         morphs = _morph_count(raw, node.mesh)
         # A mesh node with morph targets is a SkelRoot, for the skeleton its blend shapes need.
@@ -180,85 +290,83 @@ def stage_from_gltf(scene, fps: float | None = None):
         prim = xf.GetPrim()
         set_name(prim, gltf_name(raw, "nodes", index))
         prim.SetCustomDataByKey(INDEX_KEY, index)
-        tracks = by_node.get(index, set())
+        self._xform_ops(xf, index)
+        if morphs:
+            self.built.codes.extend(_define_morph_skeleton(pxr, stage, scene, index, path, plan.anims, plan.weights,
+                                                           plan.tcps, self.built.skel_clips, not plan.variants,
+                                                           plan.notes, self.sink))
+        elif node.mesh is not None:
+            _define_meshes(pxr, stage, scene.document, path, node.mesh)
+        kids = [c for c in node.children if c not in plan.hidden]
+        under = plan.skels_under.get(index, [])
+        names = _unique_names(pxr, (["Skeleton"] if morphs else []) + [scene.nodes[c].name for c in kids]
+                              + [sk["name"] for sk in under])[1 if morphs else 0:]
+        then = [(self.node, (c, path, cname)) for c, cname in zip(kids, names)]
+        then.extend((self.skeleton, (sk, path.AppendChild(sname))) for sk, sname in zip(under, names[len(kids):]))
+        return then
+
+    def _xform_ops(self, xf, index: int) -> None:
+        """A matrix op for a still node with a matrix, else translate / orient / scale ops
+        holding the rest pose (with clips, each variant holds its own rest value of an animated
+        op); the animated ones are listed in ``built.op_attrs`` for the animation pass."""
+        Gf, UsdGeom = self.pxr.Gf, self.pxr.UsdGeom
+        node = self.scene.nodes[index]
+        tracks = self.plan.by_node.get(index, set())
         if node.matrix is not None and not tracks:
             m = np.asarray(node.matrix, dtype=np.float64)
             xf.AddTransformOp().Set(Gf.Matrix4d(*[float(x) for x in m.T.reshape(-1)]))
-        else:
-            if node.matrix is not None:
-                raise UsageError(f"{scene.path}: /nodes/{index}: animated node with a matrix")
-            t_op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
-            r_op = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
-            s_op = xf.AddScaleOp(UsdGeom.XformOp.PrecisionFloat)
-            q = np.asarray(node.rotation, dtype=np.float64)
-            for kind, op, rest in (("translation", t_op, Gf.Vec3f(*map(float, node.translation))),
-                                   ("rotation", r_op, Gf.Quatf(float(q[3]), Gf.Vec3f(*map(float, q[:3])))),
-                                   ("scale", s_op, Gf.Vec3f(*map(float, node.scale)))):
-                if kind in tracks:
-                    op_attrs[(index, kind)] = (op.GetAttr(), rest)
-                if not (variants and kind in tracks):  # with clips, each variant holds its own rest value
-                    op.Set(rest)
-        if morphs:
-            codes_all.extend(_define_morph_skeleton(pxr, stage, scene, index, path, anims, weights, tcps,
-                                                    skel_clips, not variants, notes))
-        elif node.mesh is not None:
-            _define_meshes(pxr, stage, doc, path, node.mesh)
-        kids = [c for c in node.children if c not in hidden]
-        names = _unique_names(pxr, (["Skeleton"] if morphs else []) + [scene.nodes[c].name for c in kids]
-                              + [sk["name"] for sk in skels_under.get(index, [])])[1 if morphs else 0:]
-        then = [(define, (c, path, cname)) for c, cname in zip(kids, names)]
-        for sk, sname in zip(skels_under.get(index, []), names[len(kids):]):
-            then.append((skeleton, (sk, path.AppendChild(sname))))
-        return then
+            return
+        if node.matrix is not None:
+            raise UsageError(f"{self.scene.path}: /nodes/{index}: animated node with a matrix")
+        t_op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
+        r_op = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
+        s_op = xf.AddScaleOp(UsdGeom.XformOp.PrecisionFloat)
+        q = np.asarray(node.rotation, dtype=np.float64)
+        for kind, op, rest in (("translation", t_op, Gf.Vec3f(*map(float, node.translation))),
+                               ("rotation", r_op, Gf.Quatf(float(q[3]), Gf.Vec3f(*map(float, q[:3])))),
+                               ("scale", s_op, Gf.Vec3f(*map(float, node.scale)))):
+            if kind in tracks:
+                self.built.op_attrs[(index, kind)] = (op.GetAttr(), rest)
+            if not (self.plan.variants and kind in tracks):
+                op.Set(rest)
 
-    def skeleton(sk, path) -> list:
-        codes_all.extend(_define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips,
-                                          bind_first=not variants))
+    def skeleton(self, sk, path) -> list:
+        self.built.codes.extend(_define_skeleton(self.pxr, self.stage, self.scene, sk, path, self.plan.anims,
+                                                 self.plan.tcps, self.built.skel_clips,
+                                                 bind_first=not self.plan.variants, sink=self.sink))
         return []
 
-    top = [r for r in roots if r not in hidden]
-    names = _unique_names(pxr, [scene.nodes[r].name for r in top]
-                          + [sk["name"] for sk in skels if sk["parent"] is None])
-    _walk([(define, (r, root.GetPath(), rname)) for r, rname in zip(top, names)])
-    for sk, sname in zip([sk for sk in skels if sk["parent"] is None], names[len(top):]):
-        codes_all.extend(_define_skeleton(pxr, stage, scene, sk, root.GetPath().AppendChild(sname), anims, tcps,
-                                          skel_clips, bind_first=not variants))
-    left = [n.index for n in scene.nodes if n.index not in reached and n.index not in hidden]
-    if left:
-        animated = [i for i in left if i in by_node]
-        notes.append(f"{len(left)} node(s) outside the default scene not converted"
-                     + (f" ({len(animated)} animated, first {scene.node_name(animated[0])!r})" if animated else ""))
+
+def author_animations(pxr, stage, root, scene, plan: Plan, built: Built, sink) -> None:
+    """Pass 4: each animation's Xform samples and skeleton bindings; with several animations,
+    each inside its variant of ``root`` (io/usd/clips.py)."""
+    raw = scene.document.raw
 
     def author_clip(k: int) -> None:
-        """Animation ``k``'s Xform samples and skeleton bindings (with clips: inside its variant)."""
-        a, clip = anims[k], clips[k]
-        for key, (attr, rest) in op_attrs.items():
+        a, clip = plan.anims[k], plan.clips[k]
+        for key, (attr, rest) in built.op_attrs.items():
             if key in clip:
-                codes_all.append(_author_op_samples(pxr, attr, key[1], clip[key], tcps))
-            elif variants:
+                codes = _author_op_samples(pxr, attr, key[1], clip[key], plan.tcps)
+                built.codes.append(codes)
+                sink.authored(len(codes))
+            elif plan.variants:
                 attr.Set(rest)
-        if variants:
-            for skel_path, by_anim in skel_clips.items():
+        if plan.variants:
+            for skel_path, by_anim in built.skel_clips.items():
                 rel = pxr.UsdSkel.BindingAPI(stage.GetPrimAtPath(skel_path)).CreateAnimationSourceRel()
                 target = by_anim.get(a.index, by_anim.get(None))  # None: a morph mesh's rest weights
                 rel.SetTargets([target] if target is not None else [])
-        if clip or variants:
+        if clip or plan.variants:
             name = gltf_name(raw, "animations", a.index)  # the Xform samples' glTF animation
             if name is not None:
                 root.GetPrim().SetCustomDataByKey(XFORM_ANIMATION_NAME_KEY, name)
             root.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
 
-    if variants:
-        labels = _unique_names(pxr, [a.name or f"animation_{a.index}" for a in anims])
-        author_variants(root.GetPrim(), [(v, a.index) for v, a in zip(labels, anims)], author_clip)
-    elif anims:
+    if plan.variants:
+        labels = _unique_names(pxr, [a.name or f"animation_{a.index}" for a in plan.anims])
+        author_variants(root.GetPrim(), [(v, a.index) for v, a in zip(labels, plan.anims)], author_clip)
+    elif plan.anims:
         author_clip(0)
-    if codes_all:
-        stage.SetStartTimeCode(float(min(c.min() for c in codes_all)))
-        stage.SetEndTimeCode(float(max(c.max() for c in codes_all)))
-    if scene.document.draco_recounted:
-        notes.append(draco.recount_note(scene.document.draco_recounted))
-    return stage, notes
 
 
 def unit_weights(w: np.ndarray) -> np.ndarray:
@@ -306,7 +414,7 @@ def _morph_count(raw: dict, mesh_index) -> int:
 
 
 def _define_morph_skeleton(pxr, stage, scene, index, path, anims, weights, tcps, skel_clips, bind_first,
-                           notes) -> list[np.ndarray]:
+                           notes, sink) -> list[np.ndarray]:
     """Under the SkelRoot ``path`` of mesh node ``index``: the minimal skeleton, the meshes bound
     to it with their blend shapes, and one SkelAnimation per glTF animation that animates the
     node's weights (a ``Rest`` one holding non-zero rest weights; see :mod:`usd_blendshapes`)."""
@@ -331,11 +439,12 @@ def _define_morph_skeleton(pxr, stage, scene, index, path, anims, weights, tcps,
         sa.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
         codes.append(B.define_weight_samples(pxr, sa, weights[anims.index(a)][index], count, rest, tcps))
+        sink.authored(len(codes[-1]) * count)
         sources[a.index] = sa.GetPath()
     if any(rest):
         sa = UsdSkel.Animation.Define(stage, path.AppendChild(names[-1]))
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
-        B.define_weight_samples(pxr, sa, None, count, rest, tcps)
+        sink.authored(len(B.define_weight_samples(pxr, sa, None, count, rest, tcps)) * count)
         sources[None] = sa.GetPath()
     if sources:
         skel_clips[str(skel.GetPath())] = sources
@@ -540,7 +649,8 @@ def _plan_skeletons(scene) -> list[dict]:
     return out
 
 
-def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips, bind_first=True) -> list[np.ndarray]:
+def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips, *, bind_first: bool,
+                     sink) -> list[np.ndarray]:
     """SkelRoot at ``path`` with a Skeleton, one SkelAnimation per glTF animation that moves its
     joints (with ``bind_first``, the first one bound; each listed in ``skel_clips[skeleton path]`` by
     glTF animation index), its skinned meshes and its rigidly attached meshes."""
@@ -597,7 +707,7 @@ def _define_skeleton(pxr, stage, scene, sk, path, anims, tcps, skel_clips, bind_
         set_name(sa.GetPrim(), gltf_name(doc.raw, "animations", a.index))
         sa.GetPrim().SetCustomDataByKey(ANIMATION_INDEX_KEY, a.index)
         sa.GetPrim().SetCustomDataByKey("tweenkit:skeleton", str(skel.GetPath()))
-        codes_all.append(_define_joint_samples(pxr, sa, [nodes[n] for n in order], tokens, chans, tcps))
+        codes_all.append(_define_joint_samples(pxr, sa, [nodes[n] for n in order], tokens, chans, tcps, sink))
         anim_paths.append(ap)
         skel_clips.setdefault(str(skel.GetPath()), {})[a.index] = ap
     if anim_paths:
@@ -646,7 +756,7 @@ def _rest_trs(node):
     return node.translation, node.rotation, node.scale
 
 
-def _define_joint_samples(pxr, sa, joints, tokens, chans, tcps) -> np.ndarray:
+def _define_joint_samples(pxr, sa, joints, tokens, chans, tcps, sink) -> np.ndarray:
     """The joint curves of one glTF animation on SkelAnimation ``sa``; returns the time codes.
 
     ``joints``: the skeleton's nodes, ``tokens`` their joint paths, ``chans``
@@ -683,5 +793,6 @@ def _define_joint_samples(pxr, sa, joints, tokens, chans, tcps) -> np.ndarray:
             values = Q.unflip(Q.normalize(values, return_mask=True)[0])  # along time, per joint
         frames = np.ascontiguousarray(values, dtype=dtype)  # (T, J, C): one Vt array per time code
         set_time_samples(pxr, attrs[path], codes, (array.FromNumpy(f) for f in frames))
+        sink.authored(frames.shape[0] * frames.shape[1])
     sa.GetPrim().SetCustomDataByKey(ANIMATED_KEY, animated)
     return codes
