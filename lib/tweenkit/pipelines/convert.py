@@ -88,10 +88,9 @@ from tweenkit.io.files.atomic import WriteResult, guard_targets
 from tweenkit.io.convert.gltf_from_usd import gltf_from_usd
 from tweenkit.io.gltf.write import write_document
 from tweenkit.io.usd.diagnostics import captured, tf_error_text
-from tweenkit.io.convert.usd_from_gltf import stage_from_gltf
+from tweenkit.io.convert.usd_output import write_usd_from_gltf
 from tweenkit.io.usd.read import every_clip
 from tweenkit.io.usd.stage import pxr_modules
-from tweenkit.io.usd.write import export_bytes, write_output
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
 from tweenkit.operations.resample import ResampleOptions, resample
@@ -132,10 +131,9 @@ def convert(input_path, output_path, fps: float | None = None, force: bool = Fal
     with captured() as diag:  # USD's own messages: one error line or one note, never stderr
         try:
             if out_fmt == "usd":
-                stage, notes = stage_from_gltf(scene, fps)
-                # The root layer as bytes (in memory, or in a private temporary folder, never
-                # next to ``dst``), then written atomically (the extension picks the format).
-                result = WriteResult(write_output(dst, export_bytes(pxr, stage.GetRootLayer(), dst)), notes)
+                # Made in memory or in a private temporary folder (never next to ``dst``), then
+                # written atomically (the extension picks the format; .usdc is streamed).
+                result = WriteResult(*write_usd_from_gltf(pxr, scene, fps, dst))
             else:
                 gltf, blob, notes = gltf_from_usd(scene, resampled=fps is not None)
                 result = WriteResult(write_document(gltf, blob, dst), notes)
