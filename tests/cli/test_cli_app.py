@@ -206,3 +206,21 @@ def test_friction_a_new_user_met(capsys, tmp_path):
         # a limit of 180° is "never fail on the angle", a fair thing to write
         code, out_text, err = run(capsys, *cmd, "--max-angle", "180")
         assert code == 0 and out_text, (cmd, err)
+
+
+def test_the_cli_reaches_no_layer_below_the_pipelines():
+    """The commands make requests of the pipelines (tweenkit.pipelines.request) with the public
+    options classes (tweenkit) and render with tweenkit.report: they import nothing from the
+    layers that compute (measurement, operations, rules, model, maths, parallel)."""
+    import ast
+
+    below = ("tweenkit.measurement", "tweenkit.operations", "tweenkit.rules", "tweenkit.model",
+             "tweenkit.maths", "tweenkit.parallel")
+    found = []
+    for path in sorted((ROOT / "cli" / "tweenkit_cli").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            found += [f"{path.name}: {n}" for n in names if n.startswith(below)]
+    assert found == []
+    assert any("tweenkit.pipelines.request" in p.read_text() for p in (ROOT / "cli" / "tweenkit_cli").glob("*.py"))
