@@ -368,11 +368,14 @@ def composition_problems(stage, path: Path) -> list[str]:
         errors = stage.GetCompositionErrors()
     except Exception:  # noqa: BLE001 - older pxr without the call
         errors = []
-    for err in errors:
+    # pxr composes in parallel, so it lists its errors in no fixed order: they are sorted by
+    # their text, so that the error named and the note's example are the same on every run.
+    texts = [" ".join(str(err).split()) for err in errors]
+    for text, err in sorted(zip(texts, errors), key=lambda pair: pair[0]):
         site = getattr(err, "rootSite", None)
         where = str(site.path) if site is not None and hasattr(site, "path") else ""
         if err.errorType in missing:
-            raise InputError(path, where, " ".join(str(err).split()))
+            raise InputError(path, where, text)
     if errors:
-        notes.append(f"{len(errors)} composition error(s) in the stage (first: {' '.join(str(errors[0]).split())})")
+        notes.append(f"{len(errors)} composition error(s) in the stage (first: {min(texts)})")
     return notes
