@@ -199,10 +199,6 @@ class Request:
 
         return Runner(self.jobs, self.scheduler)
 
-    def worded(self, text):
-        """``text`` as a page of this request shows it (:attr:`wording`)."""
-        return text if self.wording is None or text is None else self.wording(text)
-
 
 def run(request: Request, progress: Callable | None = None):
     """Run ``request`` on the pipeline its options pick; returns that pipeline's result."""
