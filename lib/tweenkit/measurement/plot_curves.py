@@ -1,6 +1,6 @@
 """The dense curves a plot shows: what the ``--html`` pages and ``gimbal --plot`` draw, computed.
 
-A :class:`Curves` holds one rotation channel as Euler angles over time, the
+A :class:`~tweenkit.report.curves.Curves` holds one rotation channel as Euler angles over time, the
 angle between it and a candidate curve, and its margin to gimbal lock, each
 sampled densely (:func:`tweenkit.model.sampling.dense_times`: every key, the
 midpoints, a 240 Hz grid, plus the reported worst time, so the plotted maximum
@@ -19,8 +19,6 @@ analysed). For order ``ABC`` the lock is at ``B = ±90°``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from tweenkit.budget import animation_where, check, dense_count
@@ -37,43 +35,10 @@ from tweenkit.measurement.metrics import values_at
 from tweenkit.model.pose import channel_map
 from tweenkit.model.sampling import dense_times
 from tweenkit.model.track_grid import resample_track
+from tweenkit.report.curves import Curves
 
 #: Degrees: the middle angle this close to ±90° is shaded as the lock zone (gimbal's own margin).
 LOCK_MARGIN_DEG = GIMBAL_DEFAULTS.margin_deg
-
-
-@dataclass
-class Curves:
-    """The dense curves behind one plot. Degrees and seconds.
-
-    ``source`` and ``candidate`` are Euler angles ``(T, 3)`` in ``order``'s
-    sequence, unwrapped, the candidate on the same branch as the source;
-    ``error`` is the rotation angle between them ``(T,)``; ``margin`` the
-    source's distance from lock ``(T,)``. ``source_keys`` and
-    ``candidate_keys`` index ``times`` at the key times. ``bands`` are the lock zones of the
-    middle angle a plot shades, ``(low, high)`` degrees each, over ``band_range``, the range the
-    middle angles span (at least ±90°): :func:`tweenkit.measurement.gimbal.lock_bands`.
-    """
-
-    order: str
-    times: np.ndarray
-    source: np.ndarray
-    margin: np.ndarray
-    source_keys: np.ndarray
-    candidate: np.ndarray | None = None
-    error: np.ndarray | None = None
-    candidate_keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    lock_margin: float = LOCK_MARGIN_DEG
-    source_label: str = "source"
-    candidate_label: str = "resampled"
-    error_label: str = "angle error"
-    bands: list = field(default_factory=list)
-    band_range: tuple = (-90.0, 90.0)
-
-    def __post_init__(self):
-        middles = [self.source[:, 1]] + ([self.candidate[:, 1]] if self.candidate is not None else [])
-        bands, lo, hi = lock_bands(middles, self.lock_margin)
-        self.bands, self.band_range = bands, (lo, hi)
 
 
 def _key_indices(t: np.ndarray, keys) -> np.ndarray:
@@ -108,10 +73,12 @@ def euler_curves(times, source_q, candidate_q=None, *, order: str = "XYZ", sourc
         c = Q.normalize(np.asarray(candidate_q, dtype=np.float64), return_mask=True)[0]
         cand = np.degrees(_align(src.angles, E.decompose(c, order).angles))
         err = np.degrees(Q.angle(q, c))
-    return Curves(order=E.check_order(order), times=t, source=np.degrees(src.angles),
+    source = np.degrees(src.angles)
+    bands, lo, hi = lock_bands([source[:, 1]] + ([cand[:, 1]] if cand is not None else []), lock_margin)
+    return Curves(order=E.check_order(order), times=t, source=source,
                   margin=np.degrees(src.margin), source_keys=_key_indices(t, source_keys),
-                  candidate=cand, error=err, candidate_keys=_key_indices(t, candidate_keys),
-                  lock_margin=float(lock_margin), **labels)
+                  lock_margin=float(lock_margin), bands=bands, band_range=(lo, hi),
+                  candidate=cand, error=err, candidate_keys=_key_indices(t, candidate_keys), **labels)
 
 
 def _channel_order(scene, animation_index: int, node_index: int) -> str:

@@ -1,4 +1,4 @@
-"""The one plot of a rotation channel, drawn with matplotlib from :class:`~tweenkit.measurement.plot_curves.Curves`.
+"""The one plot of a rotation channel, drawn with matplotlib from :class:`~tweenkit.report.curves.Curves`.
 
 Three axes sharing time: the source and the candidate rotation as Euler
 angles with their keys marked, the angle between them, the margin to gimbal
@@ -21,11 +21,8 @@ import io
 import numpy as np
 
 from tweenkit.extras import missing
+from tweenkit.report.curves import Curves
 from tweenkit.report.escape import html as _e
-
-#: What is drawn: :class:`tweenkit.measurement.plot_curves.Curves` (named, not imported: a
-#: report draws the data it is given and imports nothing from the layers that compute it).
-Curves = "tweenkit.measurement.plot_curves.Curves"
 
 #: Figure size (inches) and resolution of a PNG plot.
 FIGURE_SIZE = (9.6, 6.4)
