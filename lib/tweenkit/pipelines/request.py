@@ -132,14 +132,14 @@ class Request:
     def validated(self) -> "Request":
         """The request as run: options and loading validated, ``plot_top`` a count, the
         inputs of a cluster run made absolute (its workers do not share our folder), and
-        the outputs checked before any work: the ``html`` page's folder exists and plots can
-        be drawn, and the output guard (:func:`tweenkit.io.files.atomic.guard_targets`)
-        refuses an output that names an input or another output."""
+        the ``html`` page's folder there and plots drawable (:meth:`check_pages`). Each
+        pipeline then runs :meth:`guard` over its outputs once it knows its input files,
+        still before the work."""
         from tweenkit.values import count
 
         if not self.inputs:
             raise UsageError("Expected at least one input, got none")
-        options = self.options.validated() if hasattr(self.options, "validated") else self.options
+        options = self.options.validated()
         inputs = tuple(self.inputs)
         if self.scheduler is not None:
             from tweenkit.parallel.batch import absolute_inputs
