@@ -23,7 +23,9 @@ def html_option():
 
 
 def plot_top_option():
-    return typer.Option(20, "--plot-top", metavar="N",
+    from tweenkit.report.ranking import DEFAULT_PLOT_TOP  # no numpy: help stays fast
+
+    return typer.Option(DEFAULT_PLOT_TOP, "--plot-top", metavar="N",
                         help="Plots on the --html page: the worst N channels (the rest are in a table).")
 
 

@@ -37,7 +37,6 @@ from tweenkit.parallel.batch import Runner, crash_message
 from tweenkit.pipelines.figures import check_html_page, write_page
 from tweenkit.pipelines.inputs import expand
 from tweenkit.pipelines.request import Request
-from tweenkit.report.html import DEFAULT_PLOT_TOP
 from tweenkit.rules import (
     ALL_RULES,
     RULES_BY_CODE,
@@ -400,7 +399,7 @@ def run(request: Request, progress=None) -> CheckBatch:
         batch = CheckBatch(results, summary, files=len(files), stats=runner.stats)
         if request.html is not None:
             page = check_html_page(results, summary, options, runner,
-                                   plot_top=DEFAULT_PLOT_TOP if request.plot_top is None else request.plot_top,
+                                   plot_top=request.plot_top,
                                    progress=task("plots"), wording=request.wording)
             batch.page = write_page(page, request.html)
     estimated = [r.estimated_meshes for r in results if r.estimated_meshes]

@@ -17,7 +17,8 @@ from tweenkit.pipelines.figures import pair_figures, write_page
 from tweenkit.pipelines.request import Request
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
-from tweenkit.report.html import DEFAULT_PLOT_TOP, compare_page
+from tweenkit.report.html import compare_page
+from tweenkit.report.ranking import DEFAULT_PLOT_TOP
 from tweenkit.pipelines.thresholds import Thresholds
 from tweenkit.values import strings
 
@@ -92,7 +93,7 @@ def run(request: Request, progress=None) -> Compared:
     reference, candidate = request.inputs
     done = compare_files(reference, candidate, request.options, force=request.loading.force,
                          html=request.html is not None,
-                         plot_top=DEFAULT_PLOT_TOP if request.plot_top is None else request.plot_top,
+                         plot_top=request.plot_top,
                          progress=task)
     if done.page is not None:
         done.written = write_page(done.page, request.html)

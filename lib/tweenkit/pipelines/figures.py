@@ -24,10 +24,10 @@ from pathlib import Path
 from tweenkit.io import load
 from tweenkit.io.files.atomic import write_atomically
 from tweenkit.measurement.plot_curves import LOCK_MARGIN_DEG, gimbal_curves, rotation_curves
-from tweenkit.report.ranking import check_ranking, gimbal_ranking, plot_keys_check, plot_keys_gimbal
+from tweenkit.report.ranking import DEFAULT_PLOT_TOP, check_ranking, gimbal_ranking, plot_keys_check, plot_keys_gimbal
 from tweenkit.operations.resample import resample
 from tweenkit.report.figure import figure, unavailable
-from tweenkit.report.html import DEFAULT_PLOT_TOP, check_page, gimbal_page
+from tweenkit.report.html import check_page, gimbal_page
 
 
 def _drawn(make, alt: str, fmt: str) -> str:

@@ -27,7 +27,6 @@ from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import expand, load_checked
 from tweenkit.pipelines.request import Request
 from tweenkit.report.figure import figure_bytes
-from tweenkit.report.html import DEFAULT_PLOT_TOP
 
 
 @dataclass
@@ -178,7 +177,7 @@ def run(request: Request, progress=None) -> GimbalBatch:
         if request.html is not None:
             rows = [(r.path, r.findings, r.error) for r in batch.results]
             page = gimbal_html_page(rows, options.margin_deg, runner,
-                                    plot_top=DEFAULT_PLOT_TOP if request.plot_top is None else request.plot_top,
+                                    plot_top=request.plot_top,
                                     progress=task("plots"), wording=request.wording)
             batch.page = write_page(page, request.html)
     return batch

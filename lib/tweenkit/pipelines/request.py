@@ -9,8 +9,8 @@ A :class:`Request` says what one run of a pipeline works on and where its result
   lock, ``ConvertOptions`` converts);
 * the outputs: ``output`` (a file, or the folder of a batch resample), ``in_place``
   (the output may be the input), the side outputs ``report`` (JSON), ``html`` (a page),
-  ``plot_dir`` (a folder of PNGs) and ``plot_top`` (the plots on a page; None: the
-  page's default, :data:`tweenkit.report.html.DEFAULT_PLOT_TOP`);
+  ``plot_dir`` (a folder of PNGs) and ``plot_top`` (the plots on a page, by default
+  :data:`tweenkit.report.ranking.DEFAULT_PLOT_TOP`);
 * ``loading`` (:class:`Loading`): how every input is read, the same for every pipeline:
   ``force``, ``uri_root`` and the work budget ``max_samples``;
 * where a batch runs: ``jobs`` local worker processes, or a Dask ``scheduler``;
@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from tweenkit.errors import UsageError
+from tweenkit.report.ranking import DEFAULT_PLOT_TOP
 
 #: Options class name -> the module of :mod:`tweenkit.pipelines` whose ``run`` takes it
 #: (by name, so a request imports only the pipeline it runs).
@@ -109,7 +110,7 @@ class Request:
     report: Path | None = None
     html: Path | None = None
     plot_dir: Path | None = None
-    plot_top: int | None = None
+    plot_top: int = DEFAULT_PLOT_TOP
     loading: Loading = field(default_factory=Loading)
     jobs: int | None = None
     scheduler: str | None = None
@@ -146,7 +147,7 @@ class Request:
 
             inputs = tuple(absolute_inputs(inputs))
         done = replace(self, inputs=inputs, options=options, loading=self.loading.validated(),
-                       plot_top=None if self.plot_top is None else count(self.plot_top, "`plot_top`"))
+                       plot_top=count(self.plot_top, "`plot_top`"))
         done.check_pages()
         return done
 

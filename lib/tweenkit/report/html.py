@@ -6,7 +6,7 @@ and every plot is embedded (a base64 PNG, or inline SVG). It has
 * a summary of the run (what was asked, the totals, and how long it took);
 * a table with one row per file;
 * plots of the *worst* channels, worst first (``plot_top``, default
-  :data:`DEFAULT_PLOT_TOP`);
+  :data:`tweenkit.report.ranking.DEFAULT_PLOT_TOP`);
 * a table of every channel, worst first, linking to its plot when it has one
   (so 1,000 channels make 20 plots and one table).
 
@@ -33,6 +33,7 @@ import numpy as np
 
 from tweenkit import __version__
 from tweenkit.report.ranking import (
+    DEFAULT_PLOT_TOP,
     check_ranking,
     gimbal_ranking,
     plot_channels_compare,
@@ -44,8 +45,6 @@ from tweenkit.report.escape import Html
 from tweenkit.report.escape import html as escape_html
 from tweenkit.report.figure import unavailable
 
-#: Plots per page unless told otherwise; the other channels are listed in a table.
-DEFAULT_PLOT_TOP = 20
 
 #: A table stops after this many rows (the JSON and CSV reports list everything).
 TABLE_MAX_ROWS = 5000

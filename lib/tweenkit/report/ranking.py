@@ -7,6 +7,9 @@ depend on input order. The rankings of the ``--html`` pages (:func:`check_rankin
 lists them must agree on them."""
 from __future__ import annotations
 
+#: Plots per page unless told otherwise: the worst N channels; the others are listed in a table.
+DEFAULT_PLOT_TOP = 20
+
 
 def severity_key(channel: dict, file: str = "") -> tuple:
     """Sort key of one channel entry of a report (``ErrorReport.to_dict()["channels"]``)."""

@@ -182,7 +182,7 @@ def _fake_channels(n: int, file: str) -> FileResult:
 
 def test_a_thousand_channels_make_twenty_plots_and_one_table():
     results = [_fake_channels(600, "a/crowd.glb"), _fake_channels(400, "a/b/horde.glb")]
-    keys = R.plot_keys_check(R.check_ranking(results), H.DEFAULT_PLOT_TOP)
+    keys = R.plot_keys_check(R.check_ranking(results), R.DEFAULT_PLOT_TOP)
     fake = '<img class="plot-img" alt="" src="data:image/png;base64,iVBORw0KGgo=">'
     t0 = time.perf_counter()
     page = H.check_page(results, summarize(results), {k[:3]: fake for k in keys})
