@@ -39,12 +39,22 @@ def _err(path: str, value: float | None) -> str:
 MISSED_SHOWN = 3
 
 
+def _storage(s) -> str:
+    """``; stored QUATERNION 12-bit, 1,234 B, max 0.04°`` for a compact channel (else "")."""
+    if s is None:
+        return ""
+    how = "float32" if s.bits is None else f"{s.bits}-bit"
+    return f"; stored {s.filter} {how}, {s.bytes:,} B"
+
+
 def _channel_line(c) -> str:
     dist = "" if c.max_distance is None else f", shell {c.max_distance:.3g} units"
     mark = "" if c.within_bound else "  [bound not met]"
     out = c.interpolation_out or "dropped"
+    err = c.max_error if c.storage is None or c.storage.error is None else c.storage.error
     return (f"  {c.animation} / {c.node} {c.path} ({c.interpolation_in} -> {out}): "
-            f"{c.keys_in} -> {c.keys_out} keys ({c.action}), max {_err(c.path, c.max_error)}{dist}{mark}")
+            f"{c.keys_in} -> {c.keys_out} keys ({c.action}), max {_err(c.path, err)}{dist}"
+            f"{_storage(c.storage)}{mark}")
 
 
 def summary_lines(src: Path, dst: Path, summary, notes, verbose: bool = False) -> list[str]:
@@ -117,6 +127,10 @@ def reduce(
                                                         "default: the size of what each node moves."),
     keep_constant: bool = typer.Option(False, "--keep-constant",
                                        help="Keep constant tracks (as one key) even when they equal the rest pose."),
+    compact: bool = typer.Option(False, "--compact",
+                                 help="Also quantize and meshopt-compress the animation (EXT_meshopt_compression), "
+                                      "at the fewest bits per channel that keep the same bounds, verified on the "
+                                      "written bytes (glTF output only)."),
     report: Optional[Path] = typer.Option(None, "--report", metavar="FILE.json",
                                           help="Also write the reduction summary (JSON) here."),
     in_place: bool = typer.Option(False, "--in-place", help="Replace the input file."),
@@ -132,7 +146,7 @@ def reduce(
     from .render import emit, messages
 
     opts = ReduceOptions.bounded(max_angle, max_distance, max_translation, max_scale, shell_distance, keep_constant,
-                                 max_weight)
+                                 max_weight, compact=compact)
     done, _ = run(request([input], opts, force=force, uri_root=uri_root, max_samples=max_samples, output=output,
                           in_place=in_place, report=report), quiet)
     if report is not None:

@@ -53,7 +53,7 @@ def test_reduce_writes_a_valid_file_and_a_report(tmp_path, capsys, validate, fli
     assert set(data["channels"][0]) == {
         "animation", "animation_index", "node", "node_index", "path", "where", "interpolation_in",
         "interpolation_out", "action", "keys_in", "keys_out", "bound", "unit", "max_error", "error_time",
-        "within_bound", "max_distance"}
+        "within_bound", "max_distance", "storage"}
     # The report's achieved error is the error report's, measured on the written file.
     measured = measure(tk.load(flips), tk.load(out), skinned=False)
     assert measured.summary["max_angle_deg"] <= 0.1

@@ -162,6 +162,8 @@ class ReduceOptions(Options):
     keep_constant    False    keep constant tracks (as one key) even when they
                               equal the node's rest value
     animations       None     names or indices of the animations to reduce; ``None``: all
+    compact          False    also store the animation compactly within the same bounds
+                              (:mod:`tweenkit.operations.compact`; glTF output only)
     ===============  =======  ======================================================
 
     A path whose bound is ``None`` (and, but for weights, no ``max_distance``)
@@ -176,13 +178,14 @@ class ReduceOptions(Options):
     shell_distance: float | None = None
     keep_constant: bool = False
     animations: tuple | None = None
+    compact: bool = False
 
     #: How each field is validated (:func:`tweenkit.values.validated`).
     CHECKS: ClassVar[dict] = {
         "max_angle_deg": angle_deg,
         "max_distance": non_negative, "max_translation": non_negative, "max_scale": non_negative,
         "max_weight": non_negative, "shell_distance": positive, "keep_constant": boolean,
-        "animations": names_or_indices,
+        "animations": names_or_indices, "compact": boolean,
     }
 
     def validated(self) -> "ReduceOptions":
@@ -195,7 +198,8 @@ class ReduceOptions(Options):
 
     @classmethod
     def bounded(cls, max_angle_deg=None, max_distance=None, max_translation=None, max_scale=None,
-                shell_distance=None, keep_constant=False, max_weight=None, animations=None) -> "ReduceOptions":
+                shell_distance=None, keep_constant=False, max_weight=None, animations=None,
+                compact=False) -> "ReduceOptions":
         """Validated options from the bounds a user gave (None: not given). With
         ``max_distance``, the per-path bounds not given are off (the world-space bound replaces
         them); without it, they take :data:`DEFAULTS`'. ``max_weight`` is off unless given:
@@ -210,7 +214,7 @@ class ReduceOptions(Options):
                    max_translation=pick(max_translation, base.max_translation),
                    max_scale=pick(max_scale, base.max_scale), max_weight=max_weight,
                    shell_distance=shell_distance, keep_constant=keep_constant,
-                   animations=animations).validated()
+                   animations=animations, compact=compact).validated()
 
     def bound(self, path: str) -> float | None:
         """The bound of a channel of ``path`` in its unit (:data:`PATH_BOUND`):
@@ -252,6 +256,9 @@ class ChannelReduction:
     error_time: float | None
     within_bound: bool
     max_distance: float | None = None
+    #: With ``compact``: how the channel is stored and its error after storage
+    #: (:class:`tweenkit.operations.compact.ChannelStorage`); None otherwise.
+    storage: object = None
 
 
 @dataclass
@@ -261,6 +268,8 @@ class ReduceSummary(KeyCounts):
     notes: list[str] = field(default_factory=list)
     #: Largest world-space shell error per animation (only with ``max_distance``).
     distances: dict = field(default_factory=dict)
+    #: With ``compact``: the compressed bytes of the stored sampler outputs.
+    stored_bytes: int | None = None
 
     @property
     def bound_met(self) -> bool:
@@ -268,7 +277,8 @@ class ReduceSummary(KeyCounts):
 
     def max_error(self, path: str) -> float | None:
         """The largest error of the channels of ``path``, in its unit; None when there is none."""
-        return max((c.max_error for c in self.channels if c.path == path), default=None)
+        return max((c.max_error if c.storage is None or c.storage.error is None else c.storage.error
+                    for c in self.channels if c.path == path), default=None)
 
     def to_dict(self) -> dict:
         o = self.options
@@ -277,7 +287,7 @@ class ReduceSummary(KeyCounts):
             "options": {"max_angle_deg": o.max_angle_deg, "max_distance": o.max_distance,
                         "max_translation": o.max_translation, "max_scale": o.max_scale,
                         "max_weight": o.max_weight, "shell_distance": o.shell_distance,
-                        "keep_constant": o.keep_constant},
+                        "keep_constant": o.keep_constant, "compact": o.compact},
             "channels": [asdict(c) for c in self.channels],
             "summary": {"channels": len(self.channels), "keys_in": self.keys_in, "keys_out": self.keys_out,
                         "ratio": (self.keys_out / self.keys_in) if self.keys_in else 1.0,
@@ -286,7 +296,7 @@ class ReduceSummary(KeyCounts):
                         "max_scale": self.max_error("scale"),
                         "max_weight": self.max_error("weights"),
                         "max_distance": max(dist) if dist else None,
-                        "bound_met": self.bound_met},
+                        "bound_met": self.bound_met, "stored_bytes": self.stored_bytes},
             "notes": list(self.notes),
         }
 

@@ -13,6 +13,8 @@ from pathlib import Path
 
 from tweenkit.io import save
 from tweenkit.io.files.atomic import WriteResult
+from tweenkit.errors import UsageError
+from tweenkit.operations.compact import compact_scene
 from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce_scene
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
@@ -55,8 +57,13 @@ def reduce_file(input, output, options: ReduceOptions, *, force: bool = False,
     ``overwrite_inputs``: ``output`` may be ``input``."""
     input, output = Path(input), Path(output)
     options = options.validated()
+    if options.compact and output.suffix.lower() not in (".glb", ".gltf"):
+        raise UsageError(f"{output}: compact output is glTF (.glb or .gltf), not {output.suffix or 'no suffix'}")
     scene, repairs = load_checked(input, force=force)
-    new, summary = reduce_scene(scene, options)
+    if options.compact:
+        new, summary = compact_scene(scene, options)
+    else:
+        new, summary = reduce_scene(scene, options)
     summary.notes[:0] = repair_notes(repairs)
     written = save(new, output, overwrite_inputs=overwrite_inputs)
     return Reduced(input, output, summary, written)

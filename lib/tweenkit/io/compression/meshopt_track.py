@@ -17,10 +17,18 @@ track, and the JSON the extension needs around the compressed bytes.
 
 Each :class:`CompressedView` carries ``decoded``: the values a loader gets back, as the
 accessor reads them, so the caller measures the error of exactly what it stores.
+
+* :class:`Stored` / :func:`store` / :func:`stored`: how a :class:`~tweenkit.model.curves.Track`
+  asks the glTF writer to write it compressed. The track's ``values`` become the very
+  decoded array (so every measurement of the track is a measurement of the bytes written),
+  and the writer (:mod:`tweenkit.io.gltf.write`) puts the view's stream in the file as it
+  is. A track whose values are no longer that array (a later operation replaced them) is
+  written as float32 again: a stale encoding is never written.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -36,15 +44,19 @@ PATHS = {"rotation": (4, "VEC4"), "translation": (3, "VEC3"), "scale": (3, "VEC3
 
 @dataclass(frozen=True)
 class CompressedView:
-    """One track, compressed: ``stream`` the ATTRIBUTES bytes, ``filtered`` the filter's
-    output (its ``decoded`` values are what the accessor reads), and the accessor's
-    ``component_type``, ``type`` and ``normalized``."""
+    """One track, compressed: ``filtered`` the filter's output (its ``decoded`` values are
+    what the accessor reads), the accessor's ``component_type``, ``type`` and ``normalized``,
+    and ``stream``, the ATTRIBUTES bytes (encoded when first asked for: a writer that packs
+    many tracks into one view (:func:`pack`) never needs each one's)."""
 
-    stream: bytes
     filtered: F.Filtered
     component_type: int
     type: str
     normalized: bool = False
+
+    @cached_property
+    def stream(self) -> bytes:
+        return encode_attributes(self.filtered.data)
 
     @property
     def count(self) -> int:
@@ -77,8 +89,58 @@ class CompressedView:
         return acc
 
 
+#: Rotation keys further than this from unit length are normalized by the glTF reader
+#: (:data:`tweenkit.io.gltf.read.UNIT_SLACK`), and so by :func:`store`.
+UNIT_SLACK = 1e-6
+#: The :attr:`Track.meta <tweenkit.model.curves.Track.meta>` key of a track's :class:`Stored`.
+META_KEY = "meshopt"
+
+
+@dataclass(frozen=True)
+class Stored:
+    """One track's compressed storage: ``output`` the sampler output's view, ``values`` the
+    track's values as the accessor reads them (``output.decoded``, reshaped to the track's
+    ``(keys, width)``), ``times`` the time view (None: the writer encodes the times
+    losslessly, one view per distinct time array)."""
+
+    output: CompressedView
+    values: np.ndarray
+    times: CompressedView | None = None
+
+
+def store(track, view: CompressedView, times: CompressedView | None = None):
+    """A copy of ``track`` (LINEAR or STEP) whose values are what ``view`` decodes to and
+    which the glTF writer writes as ``view``."""
+    from tweenkit.model.curves import Track
+
+    if view.normalized:   # as the glTF reader widens normalized integers (float64), so a
+        # measurement of the track is one of the file read back, to the last bit
+        from tweenkit.io.gltf.accessors import finish
+
+        values = finish(view.filtered.output.reshape(-1).view("<i2"), view.component_type, True, False)
+        values = values.reshape(track.values.shape[0], -1)
+        if track.rotation:   # and as it then makes keys off unit length by > 1e-6 unit
+            norms = np.sqrt(np.einsum("ij,ij->i", values, values))
+            if np.abs(norms - 1.0).max() > UNIT_SLACK:
+                values = values / norms[:, None]
+    else:
+        values = np.asarray(view.decoded).reshape(track.values.shape[0], -1)
+    if values.shape != track.values.shape or track.interpolation == "CUBICSPLINE":
+        raise UsageError(f"a view of {values.shape} values cannot store a {track.interpolation} "
+                         f"track of {track.values.shape}")
+    times_array = track.times if times is None else np.asarray(times.decoded, np.float64).reshape(-1)
+    meta = {**track.meta, META_KEY: Stored(view, values, times)}
+    return Track.trusted(times_array, values, track.interpolation, track.rotation, meta)
+
+
+def stored(track) -> Stored | None:
+    """The :class:`Stored` of ``track``, if it has one that still holds its values."""
+    s = track.meta.get(META_KEY) if track.meta else None
+    return s if s is not None and s.values is track.values else None
+
+
 def _view(filtered: F.Filtered, component_type: int, type_: str, normalized: bool = False) -> CompressedView:
-    return CompressedView(encode_attributes(filtered.data), filtered, component_type, type_, normalized)
+    return CompressedView(filtered, component_type, type_, normalized)
 
 
 def encode_times(times, bits: int | None = None) -> CompressedView:
@@ -89,18 +151,78 @@ def encode_times(times, bits: int | None = None) -> CompressedView:
     return _view(filtered, FLOAT, "SCALAR")
 
 
-def encode_track(path: str, values, bits: int, mode: str = "shared_vector") -> CompressedView:
+def encode_track(path: str, values, bits: int | None, mode: str = "shared_vector") -> CompressedView:
     """A sampler output of glTF ``path`` (rotation xyzw, translation, scale: ``(keys, n)``;
     weights: any shape, flattened) with ``bits`` per component: 4..16 for rotation (the
     QUATERNION filter), 1..24 of mantissa otherwise (EXPONENTIAL with exponent ``mode``;
-    weights always take one exponent per value)."""
+    weights always take one exponent per value); ``None``: lossless (float32, no filter)."""
     if path not in PATHS:
         raise UsageError(f"no meshopt encoding for animation path {path!r} (expected one of {', '.join(PATHS)})")
     width, type_ = PATHS[path]
     v = np.asarray(values, dtype=np.float64).reshape(-1, width)
+    if bits is None:
+        return _view(F.unfiltered(v), FLOAT, type_)
     if path == "rotation":
         return _view(F.quaternion(v, bits), SHORT, type_, normalized=True)
     return _view(F.exponential(v, bits, "separate" if path == "weights" else mode), FLOAT, type_)
+
+
+@dataclass(frozen=True)
+class Packed:
+    """Tracks of one filter and element size in one compressed bufferView: ``stream`` the
+    ATTRIBUTES bytes of all their elements back to back, ``output`` what the view decodes
+    to, ``count`` and ``stride`` its elements, ``filter``, and each track's first element
+    (``starts``, in the order given). One stream per kind of track rather than one per
+    track: each stream pays a header and a tail of at least 32 bytes, more than a short
+    track's data."""
+
+    stream: bytes
+    output: bytes
+    count: int
+    stride: int
+    filter: str
+    starts: list[int]
+
+    def extension(self, buffer: int, byte_offset: int) -> dict:
+        """The bufferView's extension object, the stream being at ``byte_offset`` in ``buffer``."""
+        ext = {"buffer": buffer, "byteOffset": byte_offset, "byteLength": len(self.stream),
+               "byteStride": self.stride, "count": self.count, "mode": "ATTRIBUTES"}
+        if self.filter != "NONE":
+            ext["filter"] = self.filter
+        return ext
+
+
+def pack(views: list[CompressedView]) -> list[tuple[Packed, list[int]]]:
+    """``views`` grouped by (filter, element size), each group as one :class:`Packed` with
+    the positions in ``views`` of its members. The stream is decoded again by tweenkit's
+    decoder and must give the bytes the filters produced: what is written is what was
+    measured (an OutputError otherwise, never a silently different file)."""
+    from tweenkit.errors import OutputError
+    from tweenkit.io.compression.meshopt import decode
+
+    groups: dict[tuple, list[int]] = {}
+    for i, v in enumerate(views):
+        groups.setdefault((v.filtered.filter, v.stride), []).append(i)
+    out = []
+    for (filter_, stride), members in groups.items():
+        data = np.concatenate([views[i].filtered.data for i in members])
+        output = np.concatenate([views[i].filtered.output.reshape(-1) for i in members])
+        counts = [views[i].count for i in members]
+        stream = encode_attributes(data)
+        if not np.array_equal(decode(stream, len(data), stride, "ATTRIBUTES", filter_), output):
+            raise OutputError(f"meshopt: a {filter_} stream of {len(data)} elements does not decode to what "
+                              "was encoded (a tweenkit bug; nothing was written)")
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int).tolist()
+        out.append((Packed(stream, output.tobytes(), len(data), stride, filter_, starts), members))
+    return out
+
+
+def packed_size(views: list[CompressedView]) -> int:
+    """Bytes of the streams :func:`pack` would write for ``views`` (without the round trip)."""
+    groups: dict[tuple, list] = {}
+    for v in views:
+        groups.setdefault((v.filtered.filter, v.stride), []).append(v.filtered.data)
+    return sum(len(encode_attributes(np.concatenate(g))) for g in groups.values())
 
 
 def _align(n: int) -> int:

@@ -28,7 +28,8 @@ from tweenkit.io.files.atomic import WriteResult, same_file, write_atomically
 from tweenkit.io.gltf.document import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.gltf.model import gltf_from_dict
 from tweenkit.io.gltf.write_check import check_writable
-from tweenkit.io.compression.meshopt_write import Passthrough
+from tweenkit.io.compression import meshopt_track
+from tweenkit.io.compression.meshopt_write import FALLBACK_BUFFER, Passthrough
 from tweenkit.io.files.placement import ImagePlacer
 from tweenkit.io.files.resources import is_data_uri
 from tweenkit.model.scene import Scene
@@ -145,9 +146,15 @@ class _Builder:
 
     def __init__(self, first_index: int):
         self.first = first_index
-        self._pending: list[np.ndarray] = []
+        self._pending: list[np.ndarray | None] = []   # None: a compressed accessor's place
         self._times: dict[bytes, int] = {}
         self._times_by_id: dict[int, tuple[np.ndarray, int]] = {}
+        self._compressed_times: dict[bytes, int] = {}
+        #: Position among the new accessors -> its compressed view (tracks with a
+        #: :class:`~tweenkit.io.compression.meshopt_track.Stored`).
+        self.compressed: dict[int, meshopt_track.CompressedView] = {}
+        #: Position -> (bufferView, byteOffset) of a compressed accessor, once packed.
+        self.compressed_refs: dict[int, tuple[int, int]] = {}
         self.runs: list[_Run] = []
 
     def __len__(self) -> int:
@@ -171,21 +178,46 @@ class _Builder:
         self._times_by_id[id(t)] = (t, self._times[key])
         return self._times[key]
 
+    def add_compressed(self, view: meshopt_track.CompressedView) -> int:
+        """Index of a new accessor over a new EXT_meshopt_compression bufferView."""
+        self.compressed[len(self._pending)] = view
+        self._pending.append(None)
+        return self.first + len(self._pending) - 1
+
+    def compressed_times(self, t: np.ndarray, view: meshopt_track.CompressedView | None) -> int:
+        """A compressed time accessor: ``view``, or one lossless view per distinct time array."""
+        if view is not None:
+            return self.add_compressed(view)
+        key = np.ascontiguousarray(t, dtype="<f4").tobytes()
+        if key not in self._compressed_times:
+            self._compressed_times[key] = self.add_compressed(meshopt_track.encode_times(t))
+        return self._compressed_times[key]
+
     def encode(self) -> list[_Run]:
         """Group the pending arrays into runs, one per shape in order of first use, and take
         their min/max; every accessor's data is a multiple of 4 bytes (float32)."""
         groups: dict[tuple, list[int]] = {}
         for i, v in enumerate(self._pending):
-            groups.setdefault(v.shape, []).append(i)
+            if v is not None:
+                groups.setdefault(v.shape, []).append(i)
         self.runs = [_Run(members, [self._pending[i] for i in members]) for members in groups.values()]
         return self.runs
 
     def finite(self) -> bool:
         return all(r.finite() for r in self.runs)
 
+    def _compressed_accessor(self, i: int) -> dict:
+        view_index, offset = self.compressed_refs[i]
+        acc = self.compressed[i].accessor(view_index)
+        if offset:
+            acc["byteOffset"] = offset
+        return acc
+
     def accessor_dicts(self, views: list[int]) -> list[dict]:
         """The new accessors as JSON objects (``views``: each run's first bufferView)."""
         out: list[dict] = [None] * len(self._pending)
+        for i in self.compressed:
+            out[i] = self._compressed_accessor(i)
         for run, first_view in zip(self.runs, views):
             count, width = run.count, run.width
             for n, i in enumerate(run.members):
@@ -199,6 +231,9 @@ class _Builder:
         ``json.dumps`` writes them (floats by ``repr``), formatted a run at a time.
         Only for finite min/max (see :meth:`finite`)."""
         out = np.empty(len(self._pending), dtype=object)
+        enc = _encoder()
+        for i in self.compressed:
+            out[i] = enc(self._compressed_accessor(i))
         for run, first_view in zip(self.runs, views):
             n, count, width = len(run.members), run.count, run.width
             nums = ",".join(["%r"] * width)
@@ -258,7 +293,6 @@ def _rebuild_animations(scene: Scene, doc: GltfDocument, d: dict, builder: _Buil
 def _rebuild_animation(anim, src: dict, original: dict, builder: _Builder, done: _Rebuilt) -> dict:
     """One animation's JSON from its source object ``src`` ({} when it has none): the source's
     other keys, its channels and samplers rebuilt (samplers recorded in ``done``)."""
-    times, add = builder.times, builder.add
     src_channels = src.get("channels") or []
     src_samplers = src.get("samplers") or []
     new = {k: v for k, v in src.items() if k not in ("channels", "samplers")}
@@ -285,7 +319,7 @@ def _rebuild_animation(anim, src: dict, original: dict, builder: _Builder, done:
             sampler = reuse_sampler(source["sampler"])
         else:
             si = source.get("sampler")
-            sj = _new_sampler(ch, src_samplers[si] if si is not None and si < n_smp else {}, times, add)
+            sj = _new_sampler(ch, src_samplers[si] if si is not None and si < n_smp else {}, builder)
             sampler = len(samplers)
             samplers.append(sj)
             done.fresh.append(sj)
@@ -306,17 +340,23 @@ def _rebuild_animation(anim, src: dict, original: dict, builder: _Builder, done:
     return new
 
 
-def _new_sampler(ch, ssrc: dict, times, add) -> dict:
-    """A sampler for a new track: new time and output accessors (``times``, ``add``: the
-    builder's), the source sampler's other keys (``ssrc``) kept."""
+def _new_sampler(ch, ssrc: dict, builder: _Builder) -> dict:
+    """A sampler for a new track: new time and output accessors (float32, or compressed for
+    a track with a :class:`~tweenkit.io.compression.meshopt_track.Stored`), the source
+    sampler's other keys (``ssrc``) kept."""
     track = ch.track
-    values = track.values if track.interpolation != "CUBICSPLINE" and ch.path != "weights" \
-        and track.values.ndim == 2 else _output_elements(track, ch.path)
+    stored = meshopt_track.stored(track) if track.meta else None
+    if stored is not None:
+        input, output = builder.compressed_times(track.times, stored.times), builder.add_compressed(stored.output)
+    else:
+        values = track.values if track.interpolation != "CUBICSPLINE" and ch.path != "weights" \
+            and track.values.ndim == 2 else _output_elements(track, ch.path)
+        input, output = builder.times(track.times), builder.add(values)
     if ssrc.keys() <= SAMPLER_DATA:  # nothing else of the source sampler to keep
-        return {"input": times(track.times), "output": add(values), "interpolation": track.interpolation}
+        return {"input": input, "output": output, "interpolation": track.interpolation}
     sj = {k: v for k, v in ssrc.items() if k not in SAMPLER_DATA}
-    sj["input"] = times(track.times)
-    sj["output"] = add(values)
+    sj["input"] = input
+    sj["output"] = output
     sj["interpolation"] = track.interpolation
     return sj
 
@@ -660,11 +700,46 @@ def _pack_new(d: dict, builder: _Builder, packed: _Packed) -> _NewData:
     firsts, views_text, blob_length = _new_views(runs, len(packed.blob))
     first_views = [len(packed.views) + f for f in firsts]
     parts = [packed.blob, *(v for run in runs for v in run.arrays)]  # bytes-like, written in order
-    if packed.views or runs:
+    if builder.compressed:
+        first = len(packed.views) + sum(len(r.members) for r in runs)
+        blob_length = _pack_compressed(builder, first, blob_length, parts, packed.passthrough, views := [])
+        views_text = ",".join(filter(None, [views_text, _encoder()(views)[1:-1]]))
+    if packed.views or runs or builder.compressed:
         d["bufferViews"] = packed.views
     else:
         d.pop("bufferViews", None)
     return _NewData(runs, first_views, views_text, parts, blob_length)
+
+
+def _pack_compressed(builder: _Builder, first_view: int, offset: int, parts: list, passthrough: Passthrough,
+                     views: list) -> int:
+    """New compressed accessors, one bufferView per kind (:func:`meshopt_track.pack`, views
+    numbered from ``first_view``): each stream appended to ``parts`` (the data buffer, from
+    ``offset`` on) at a 4-byte boundary, each parent bufferView placed in the fallback
+    placeholder buffer behind the source's compressed views (the pass-through's), so the
+    extension is required, as a placeholder needs. Their JSON goes to ``views`` and the
+    accessors' places to ``builder.compressed_refs``; returns the data buffer's new length."""
+    positions = list(builder.compressed)
+    for packed, members in meshopt_track.pack(list(builder.compressed.values())):
+        pad = -offset % 4
+        if pad:
+            parts.append(bytes(pad))
+            offset += pad
+        parts.append(packed.stream)
+        passthrough.fallback_length += -passthrough.fallback_length % 4
+        size = packed.count * packed.stride
+        for m, start in zip(members, packed.starts):
+            builder.compressed_refs[positions[m]] = (first_view + len(views), start * packed.stride)
+        views.append({"buffer": FALLBACK_BUFFER, "byteOffset": passthrough.fallback_length, "byteLength": size,
+                      "extensions": {meshopt_track.EXTENSION: packed.extension(0, offset)}})
+        passthrough.fallback_length += size
+        offset += len(packed.stream)
+    passthrough.names.add(meshopt_track.EXTENSION)
+    passthrough.placeholder_names.add(meshopt_track.EXTENSION)
+    pad = -offset % 4
+    if pad:
+        parts.append(bytes(pad))
+    return offset + pad
 
 
 def _buffer_json(d: dict, path: Path, glb: bool, bin_path: Path, new: _NewData,
@@ -689,10 +764,11 @@ def _json_text(d: dict, path: Path, builder: _Builder, views: list[dict], new: _
     try:
         if builder.finite():
             enc = _encoder()
-            literal = {"accessors": lambda: [enc(d["accessors"])[1:-1], builder.accessor_json(new.first_views)],
-                       "bufferViews": lambda: [enc(views)[1:-1], new.views_text]} if new.runs else {}
+            literal = {"accessors": lambda: [enc(d["accessors"])[1:-1],
+                                             builder.accessor_json(new.first_views)],
+                       "bufferViews": lambda: [enc(views)[1:-1], new.views_text]} if len(builder) else {}
             return _dumps(d, literal)
-        if new.runs:  # let json name the bad number, as for any other
+        if len(builder):  # let json name the bad number, as for any other
             d["accessors"] = d["accessors"] + builder.accessor_dicts(new.first_views)
         return _dumps(d, {})
     except ValueError as exc:  # UnicodeEncodeError included

@@ -1,0 +1,453 @@
+"""Compact output with a guaranteed bound: the core of ``tweenkit reduce --compact``.
+
+The smallest file this module knows how to make whose error, measured the way ``tweenkit
+compare`` measures it (:func:`tweenkit.measurement.metrics.measure`), stays within the
+user's bounds (degrees for rotations, scene units for translations and the world-space
+shell distance, a ratio for scales, weight units):
+
+1. **Keys.** :func:`tweenkit.operations.reduce.reduce_scene` at :data:`KEY_SHARE` of every
+   bound. The rest of each bound is left to quantization. (Keys of a smooth curve grow
+   like ``bound^-1/2`` while each halving of a quantization step costs a bit per value,
+   so most of the budget goes to the keys: 0.8 minimizes ``keys x bits`` for 12-bit
+   values. On the corpus bakes the share hardly matters, 0.5 to 0.9 within 2 % in bytes,
+   because there the third layout below wins.)
+2. **Bits per channel.** Each LINEAR or STEP channel is stored through an
+   EXT_meshopt_compression filter at the fewest bits whose error *at its keys*, added to
+   the error the key removal left (the two add at most: each metric is a distance), fits
+   the channel's bound: rotations through the QUATERNION filter (4..16 bits per stored
+   component), translations and scales through EXPONENTIAL (mantissa bits; of the
+   exponent modes ``shared_component`` and ``shared_vector``, the one that encodes
+   smaller), weights through EXPONENTIAL per value. The search runs every bit depth over
+   all keys of a path at once (numpy, one pass per depth). A channel without a bound
+   (``max_translation`` off, weights without ``max_weight``) is stored losslessly (float32,
+   no filter), and so is a CUBICSPLINE channel (written as float32).
+3. **Layout,** per animation, whichever of :data:`LAYOUTS` encodes to fewer bytes: the
+   reduced keys on their own times; the reduced keys on the union of their times (one
+   shared time track; values at the new times are the reduced curves' own, so the curve
+   does not change); or, for the channels the reduction thinned, every source key again,
+   on one time track, with the whole bound left to quantization (meshopt's codec stores
+   the small deltas of a uniform bake in far fewer bits than a few irregular keys).
+   Times are stored losslessly (filter NONE). The writer packs all tracks of one filter
+   and element size into one compressed bufferView (:func:`meshopt_track.pack`).
+4. **Verification.** The stored values are decoded from the very bytes the file will hold
+   (:func:`tweenkit.io.compression.meshopt.decode` on each stream, checked equal to what the
+   filter said it stores), and the whole scene is measured against the source with
+   ``compare``'s metrics. A channel over its bound gets more bits (rotations one, the others
+   two); a node over ``max_distance`` gets more bits on every stored channel of its chain to
+   the root; after :data:`MAX_ROUNDS` rounds what still fails is stored losslessly, which
+   leaves only the key removal's error (at most :data:`KEY_SHARE` of the bound). So the
+   bound holds on the bytes written, by check.
+
+Checks per path: rotation ``max_angle_deg`` (degrees); translation ``compare``'s
+``max_value_error`` (largest component difference, scene units); scale the same difference
+against ``max_scale`` times the smallest ``max(|s|, 1e-6)`` of the source channel's keys (a
+sufficient test of the relative bound); weights ``max_weight_error``; ``max_distance`` each
+node's world-space shell error. The skinned-vertex metric is not a bound here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from tweenkit.errors import UsageError
+from tweenkit.io.compression import meshopt_filter_encode as F
+from tweenkit.io.compression import meshopt_track as MT
+from tweenkit.model.curves import Track
+from tweenkit.model.scene import Animation, Scene
+
+#: The share of each bound the key removal may spend; quantization gets the rest.
+KEY_SHARE = 0.8
+#: Key-error target of the bit search, as a share of the quantization budget: the curve
+#: between quantized keys strays a little further than the keys do.
+KEY_MARGIN = 0.9
+#: Verification rounds (a measure each) before what still fails is stored losslessly.
+MAX_ROUNDS = 5
+#: Bit depths tried per filter.
+ROTATION_BITS = tuple(range(4, 17))
+MANTISSA_BITS = tuple(range(2, 25))
+#: Exponent modes tried for translations and scales.
+EXP_MODES = ("shared_component", "shared_vector")
+SCALE_FLOOR = 1e-6
+LOSSLESS = None
+BOUNDED = ("rotation", "translation", "scale", "weights")
+
+
+@dataclass
+class ChannelStorage:
+    """How one channel is stored: ``filter`` (``QUATERNION``, ``EXPONENTIAL`` or ``NONE``),
+    ``bits`` per stored value (None when lossless), ``mode`` (EXPONENTIAL's exponent mode),
+    and ``error``: its measured error after storage in its path's unit (see the module
+    docstring)."""
+
+    filter: str
+    bits: int | None
+    mode: str | None
+    error: float | None = None
+
+
+# --------------------------------------------------------------------------- bits
+
+def _bound(options, path: str) -> float | None:
+    return {"rotation": options.max_angle_deg, "translation": options.max_translation,
+            "scale": options.max_scale, "weights": options.max_weight}.get(path)
+
+
+def _key_errors(path: str, keys: np.ndarray, decoded: np.ndarray) -> np.ndarray:
+    """Per-key error of ``decoded`` against ``keys`` in the path's unit."""
+    decoded = decoded.astype(np.float64)   # float32 norms would cost ~0.03° near identity
+    if path == "rotation":
+        a = keys / np.linalg.norm(keys, axis=1, keepdims=True)
+        b = decoded / np.linalg.norm(decoded, axis=1, keepdims=True)
+        dot = np.clip(np.abs(np.einsum("ij,ij->i", a, b)), 0.0, 1.0)
+        return np.degrees(2.0 * np.arccos(dot))
+    diff = np.abs(decoded - keys)
+    if path == "translation":
+        return np.linalg.norm(diff, axis=1)
+    if path == "scale":
+        return (diff / np.maximum(np.abs(keys), SCALE_FLOOR)).max(axis=1)
+    return diff.max(axis=1)
+
+
+def _filter(path: str, values: np.ndarray, bits: int, mode: str) -> F.Filtered:
+    if path == "rotation":
+        return F.quaternion(values, bits)
+    return F.exponential(values, bits, "separate" if path == "weights" else mode)
+
+
+def _fewest_bits(path: str, tracks: list[np.ndarray], budgets: np.ndarray, mode: str) -> np.ndarray:
+    """Per track (``(keys, width)`` values of one path), the fewest bits whose key error is
+    within its budget; -1 where no depth is (lossless storage). One filter pass per depth
+    over all tracks' keys at once."""
+    depths = ROTATION_BITS if path == "rotation" else MANTISSA_BITS
+    out = np.full(len(tracks), -1, np.int64)
+    if not tracks:
+        return out
+    if path == "weights" or path != "rotation" and mode == "shared_component":
+        # a per-track exponent (shared_component, weights' separate) needs the tracks apart
+        for i, v in enumerate(tracks):
+            out[i] = _fewest_one(path, v, budgets[i], depths, mode)
+        return out
+    allv = np.concatenate(tracks).astype(np.float64)
+    starts = np.cumsum([0] + [len(v) for v in tracks[:-1]])
+    open_ = np.ones(len(tracks), bool)
+    for b in depths:
+        err = np.maximum.reduceat(_key_errors(path, allv, _filter(path, allv, b, mode).decoded), starts)
+        hit = open_ & (err <= budgets)
+        out[hit] = b
+        open_ &= ~hit
+        if not open_.any():
+            break
+    return out
+
+
+def _fewest_one(path: str, v: np.ndarray, budget: float, depths, mode: str) -> int:
+    v = v.astype(np.float64)
+    lo, hi = 0, len(depths) - 1
+    if _key_errors(path, v, _filter(path, v, depths[hi], mode).decoded).max() > budget:
+        return -1
+    while lo < hi:   # the error falls as the bits grow: bisect the depths
+        mid = (lo + hi) // 2
+        if _key_errors(path, v, _filter(path, v, depths[mid], mode).decoded).max() <= budget:
+            hi = mid
+        else:
+            lo = mid + 1
+    return depths[lo]
+
+
+# --------------------------------------------------------------------------- storage
+
+def _encode(path: str, values: np.ndarray, bits: int | None, mode: str | None) -> MT.CompressedView:
+    """The compressed view of one track (its stream is encoded only when asked for)."""
+    return MT.encode_track(path, values, bits, mode or "shared_vector")
+
+
+def _store(track: Track, path: str, bits, mode) -> tuple[Track, ChannelStorage]:
+    view = _encode(path, _rows(path, track.values), bits, mode)
+    storage = ChannelStorage(view.filtered.filter, bits, mode if view.filtered.filter == "EXPONENTIAL"
+                             and path != "weights" else None)
+    return MT.store(track, view), storage
+
+
+def _storable(ch) -> bool:
+    """Whether a channel can be stored through a filter: LINEAR or STEP, finite values of its
+    path's width (weights: any number of targets), not a KHR_animation_pointer target."""
+    t = ch.track
+    return (ch.path in BOUNDED and ch.pointer is None and t.interpolation in ("LINEAR", "STEP")
+            and (ch.path == "weights" or t.values.shape[1] == MT.PATHS[ch.path][0])
+            and bool(np.isfinite(t.values).all()))
+
+
+def _rows(path: str, values) -> np.ndarray:
+    """A track's values as the filter takes them: ``(keys, width)``, weights one per row."""
+    return np.asarray(values, np.float64).reshape(-1, MT.PATHS[path][0])
+
+
+# --------------------------------------------------------------------------- the scene
+
+@dataclass
+class _Plan:
+    """Per channel key ``(animation index, channel position)``: bits (None: lossless) and mode."""
+    bits: dict
+    modes: dict
+
+
+#: The layouts :func:`_smallest_layout` weighs per animation.
+LAYOUTS = ("reduced keys, own times", "reduced keys, one time track", "every source key, one time track")
+
+
+def _source_keys(source: Scene, reduced: Scene, summary) -> Scene:
+    """``reduced`` with each *reduced* channel back on its source keys (constant and dropped
+    channels stay as the reduction left them): on a dense bake, uniform keys delta-encode far
+    better than the few irregular keys a reduction keeps."""
+    src = {(a.index, c.node, c.path): c.track for a in source.animations for c in a.channels}
+    action = {(c.animation_index, c.node_index, c.path): c.action for c in summary.channels}
+    anims = []
+    for a in reduced.animations:
+        chans = [c.with_track(src[(a.index, c.node, c.path)]) if action.get((a.index, c.node, c.path)) == "reduced"
+                 and (a.index, c.node, c.path) in src else c for c in a.channels]
+        anims.append(Animation(a.name, a.index, chans, list(a.passthrough), dict(a.source)))
+    return reduced.replace_animations(anims)
+
+
+def _views(anim: Animation, plan: "_Plan") -> list:
+    """The compressed views ``anim`` would write: stored outputs and distinct time tracks."""
+    views, seen = [], set()
+    for i, c in enumerate(anim.channels):
+        k = (anim.index, i)
+        if k not in plan.bits:
+            continue
+        views.append(_encode(c.path, _rows(c.path, c.track.values), plan.bits[k], plan.modes.get(k)))
+        key = np.asarray(c.track.times, "<f4").tobytes()
+        if key not in seen:
+            seen.add(key)
+            views.append(MT.encode_times(c.track.times))
+    return views
+
+
+def _written_size(stored: Scene) -> int:
+    """Bytes of the compressed animation streams the writer will write for ``stored``: the
+    stored outputs and each distinct time array of theirs, packed as it packs them."""
+    views, seen = [], set()
+    for a in stored.animations:
+        for c in a.channels:
+            s = MT.stored(c.track)
+            if s is None:
+                continue
+            views.append(s.output)
+            key = np.asarray(c.track.times, "<f4").tobytes()
+            if key not in seen:
+                seen.add(key)
+                views.append(MT.encode_times(c.track.times))
+    return MT.packed_size(views)
+
+
+def _encoded_size(anim: Animation, plan: "_Plan") -> int:
+    """Bytes of ``anim``'s stored outputs and time tracks, packed as the writer packs them."""
+    return MT.packed_size(_views(anim, plan))
+
+
+def _smallest_layout(source: Scene, reduced: Scene, summary, key_errors: dict, opts):
+    """Per animation, the :data:`LAYOUTS` entry whose first encoding is smallest: the scene
+    so laid out, its bit plan, and how many animations took each layout."""
+    dense = _source_keys(source, reduced, summary)
+    dense_errors = {(c.animation_index, c.node_index, c.path): 0.0 if c.action == "reduced" else c.max_error
+                    for c in summary.channels}
+    variants = [(reduced, key_errors), (_shared(reduced), key_errors), (_shared(dense), dense_errors)]
+    plans = [_initial_plan(source, v, errs, opts) for v, errs in variants]
+    anims, plan, taken = [], _Plan({}, {}), [0] * len(LAYOUTS)
+    for n, a in enumerate(reduced.animations):
+        sizes = [_encoded_size(v.animations[n], p) for (v, _), p in zip(variants, plans)]
+        pick = int(np.argmin(sizes))
+        taken[pick] += 1
+        anims.append(variants[pick][0].animations[n])
+        p = plans[pick]
+        plan.bits.update({k: v for k, v in p.bits.items() if k[0] == a.index})
+        plan.modes.update({k: v for k, v in p.modes.items() if k[0] == a.index})
+    names = ", ".join(f"{t} {name}" for t, name in zip(taken, LAYOUTS) if t)
+    return reduced.replace_animations(anims), plan, names
+
+
+def _shared(scene: Scene) -> Scene:
+    return scene.replace_animations([_union_times(a) or a for a in scene.animations])
+
+
+def _union_times(anim: Animation) -> Animation | None:
+    """``anim`` with every storable channel on the union of their key times, or None when
+    that changes nothing (they already share one time array)."""
+    chans = [c for c in anim.channels if _storable(c)]
+    if len(chans) < 2:
+        return None
+    t = np.unique(np.concatenate([c.track.times for c in chans]).astype(np.float32)).astype(np.float64)
+    if all(c.track.keys == len(t) for c in chans):
+        return None
+    out = []
+    for c in anim.channels:
+        if _storable(c):
+            v = c.track.evaluate(t).astype(np.float32)
+            c = c.with_track(Track.trusted(t, v, c.track.interpolation, c.track.rotation, c.track.meta))
+        out.append(c)
+    return Animation(anim.name, anim.index, out, list(anim.passthrough), dict(anim.source))
+
+
+def _initial_plan(scene: Scene, reduced: Scene, key_errors: dict, options) -> _Plan:
+    """The fewest bits per storable channel from its remaining budget at the keys."""
+    plan = _Plan({}, {})
+    for path in BOUNDED:
+        bound = _bound(options, path)
+        items = [((a.index, i), c) for a in reduced.animations for i, c in enumerate(a.channels)
+                 if c.path == path and _storable(c)]
+        if not items:
+            continue
+        if bound is None and not (options.max_distance is not None and path != "weights"):
+            for k, _ in items:
+                plan.bits[k] = LOSSLESS
+            continue
+        if bound is None:   # only the world-space bound: start at a depth the verification refines
+            for k, _ in items:
+                plan.bits[k], plan.modes[k] = (12 if path == "rotation" else 14), EXP_MODES[0]
+            continue
+        budgets = np.array([(bound - key_errors.get((k[0], c.node, path), 0.0)) * KEY_MARGIN
+                            for k, c in items])
+        values = [_rows(path, c.track.values) for _, c in items]
+        best = {}
+        for mode in (EXP_MODES if path in ("translation", "scale") else (EXP_MODES[1],)):
+            bits = _fewest_bits(path, values, budgets, mode)
+            for (k, _), v, b in zip(items, values, bits):
+                b = None if b < 0 else int(b)
+                size = len(_encode(path, v, b, mode).stream)
+                if k not in best or size < best[k][0]:
+                    best[k] = (size, b, mode)
+        for k, (_, b, mode) in best.items():
+            plan.bits[k], plan.modes[k] = b, mode
+    return plan
+
+
+def _stored_scene(reduced: Scene, plan: _Plan) -> tuple[Scene, dict]:
+    anims, storage = [], {}
+    for a in reduced.animations:
+        chans = []
+        for i, c in enumerate(a.channels):
+            k = (a.index, i)
+            if k in plan.bits:
+                track, storage[k] = _store(c.track, c.path, plan.bits[k], plan.modes.get(k))
+                c = c.with_track(track)
+            chans.append(c)
+        anims.append(Animation(a.name, a.index, chans, list(a.passthrough), dict(a.source)))
+    return reduced.replace_animations(anims), storage
+
+
+def _bump(plan: _Plan, k, path: str) -> None:
+    b = plan.bits.get(k)
+    if b is None:
+        return
+    top = ROTATION_BITS[-1] if path == "rotation" else MANTISSA_BITS[-1]
+    step = 1 if path == "rotation" else 2
+    plan.bits[k] = b + step if b + step <= top else LOSSLESS
+
+
+def _scale_floor(source: Scene) -> dict:
+    """(animation index, node) -> the smallest ``max(|s|, floor)`` of the source's scale keys."""
+    out = {}
+    for a in source.animations:
+        for c in a.channels:
+            if c.path == "scale":
+                out[(a.index, c.node)] = float(np.maximum(np.abs(np.asarray(c.track.values)), SCALE_FLOOR).min())
+    return out
+
+
+def _overs(report, options, floors: dict) -> tuple[set, set]:
+    """Channels ``(animation index, node, path)`` over their bound, and nodes
+    ``(animation index, node)`` over ``max_distance``."""
+    over, far = set(), set()
+    for c in report.channels:
+        key = (c.animation_index, c.node_index, c.path)
+        bound = _bound(options, c.path)
+        if bound is not None:
+            if c.path == "rotation":
+                e = c.max_angle_deg
+            elif c.path == "weights":
+                e, bound = c.max_weight_error, bound
+            else:
+                e = c.max_value_error
+                if c.path == "scale":
+                    bound = bound * floors.get((c.animation_index, c.node_index), 1.0)
+            if e is not None and e > bound:
+                over.add(key)
+        if options.max_distance is not None and c.max_distance > options.max_distance:
+            far.add((c.animation_index, c.node_index))
+    return over, far
+
+
+def _chain(scene: Scene, node: int) -> set[int]:
+    out, seen = set(), 0
+    while node is not None and 0 <= node < len(scene.nodes) and seen <= len(scene.nodes):
+        out.add(node)
+        node, seen = scene.nodes[node].parent, seen + 1
+    return out
+
+
+def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
+    """Reduce and store ``scene`` compactly within ``options``' bounds
+    (:class:`~tweenkit.operations.reduce.ReduceOptions`); returns the new scene, whose
+    compressible tracks carry their :class:`~tweenkit.io.compression.meshopt_track.Stored`,
+    and the :class:`~tweenkit.operations.reduce.ReduceSummary`, whose channels carry their
+    storage and stored error (``storage``), and whose ``notes`` say what the verification did."""
+    from tweenkit.measurement.metrics import measure
+    from tweenkit.operations.reduce import reduce_scene
+
+    opts = options.validated()
+    if scene.format != "gltf":
+        raise UsageError(f"{scene.path}: compact output writes glTF animation; this is a {scene.format} scene")
+    keyed = replace(opts, **{k: (None if getattr(opts, k) is None else getattr(opts, k) * KEY_SHARE)
+                             for k in ("max_angle_deg", "max_distance", "max_translation", "max_scale",
+                                       "max_weight")})
+    reduced, summary = reduce_scene(scene, keyed)
+    summary.options = opts
+    key_errors = {(c.animation_index, c.node_index, c.path): c.max_error for c in summary.channels}
+    floors = _scale_floor(scene)
+    candidate, plan, names = _smallest_layout(scene, reduced, summary, key_errors, opts)
+    by_key = {(a.index, c.node, c.path): (a.index, i) for a in candidate.animations
+              for i, c in enumerate(a.channels)}
+    rounds = 0
+    while True:
+        stored, storage = _stored_scene(candidate, plan)
+        report = measure(scene, stored, shell_distance=opts.shell_distance, skinned=False,
+                         **(measure_kw or {}))
+        over, far = _overs(report, opts, floors)
+        bump = {by_key[k] for k in over if k in by_key and plan.bits.get(by_key[k]) is not None}
+        for ai, node in far:
+            chain = _chain(scene, node)
+            bump |= {(a.index, i) for a in candidate.animations if a.index == ai
+                     for i, c in enumerate(a.channels) if c.node in chain and plan.bits.get((a.index, i)) is not None}
+        if not bump:
+            break
+        rounds += 1
+        if rounds > MAX_ROUNDS:
+            for k in bump:
+                plan.bits[k] = LOSSLESS
+            continue
+        paths = {(a.index, i): c.path for a in candidate.animations for i, c in enumerate(a.channels)}
+        for k in bump:
+            _bump(plan, k, paths[k])
+    errors = {(c.animation_index, c.node_index, c.path): c for c in report.channels}
+    for c in summary.channels:
+        k = by_key.get((c.animation_index, c.node_index, c.path))
+        s = storage.get(k)
+        e = errors.get((c.animation_index, c.node_index, c.path))
+        if s is not None and e is not None:
+            s.error = (e.max_angle_deg if c.path == "rotation" else
+                       e.max_weight_error if c.path == "weights" else e.max_value_error)
+        c.storage = s
+        if e is not None and opts.max_distance is not None:
+            c.max_distance = e.max_distance
+    if opts.max_distance is not None:
+        for a in candidate.animations:
+            summary.distances[a.label] = max((c.max_distance for c in report.channels
+                                              if c.animation_index == a.index), default=0.0)
+    summary.stored_bytes = _written_size(stored)
+    summary.notes.append(
+        f"compact: {len(storage)} channel(s) stored through EXT_meshopt_compression "
+        f"({summary.stored_bytes:,} bytes of animation data, times included); layouts: {names}; verified on the decoded "
+        f"bytes in {rounds + 1} measure(s)")
+    return stored, summary
