@@ -69,6 +69,9 @@ MANTISSA_BITS = tuple(range(2, 25))
 #: Exponent modes tried for translations and scales.
 EXP_MODES = ("shared_component", "shared_vector")
 SCALE_FLOOR = 1e-6
+#: A shared time track is weighed only while it at most doubles the values stored: one
+#: time per key saved cannot pay for more (and the guard bounds the memory it takes).
+UNION_GROWTH = 2.0
 LOSSLESS = None
 BOUNDED = ("rotation", "translation", "scale", "weights")
 
@@ -109,35 +112,64 @@ def _key_errors(path: str, keys: np.ndarray, decoded: np.ndarray) -> np.ndarray:
     return diff.max(axis=1)
 
 
-def _filter(path: str, values: np.ndarray, bits: int, mode: str) -> F.Filtered:
+def _filter(path: str, values: np.ndarray, bits: int, mode: str, segments=None) -> F.Filtered:
+    """The filter of ``path`` over ``values`` (several tracks back to back from ``segments``)."""
     if path == "rotation":
         return F.quaternion(values, bits)
-    return F.exponential(values, bits, "separate" if path == "weights" else mode)
+    return F.exponential(values, bits, "separate" if path == "weights" else mode, segments)
 
 
 def _fewest_bits(path: str, tracks: list[np.ndarray], budgets: np.ndarray, mode: str) -> np.ndarray:
     """Per track (``(keys, width)`` values of one path), the fewest bits whose key error is
-    within its budget; -1 where no depth is (lossless storage). One filter pass per depth
-    over all tracks' keys at once."""
+    within its budget; -1 where no depth is (lossless storage). All tracks are searched at
+    once: each round runs one filter pass per distinct depth under test, over the keys of the
+    tracks testing it. The first pass, at the deepest depth, finds the tracks no depth serves
+    and calibrates the rest: a quantization error halves per bit, so ``d + log2(e_d /
+    budget)`` is each track's first probe, and then the bracket it leaves is bisected (the
+    error falls as the bits grow). Most tracks settle in the probe and its neighbour: three
+    passes over all keys instead of a dozen."""
     depths = ROTATION_BITS if path == "rotation" else MANTISSA_BITS
     out = np.full(len(tracks), -1, np.int64)
     if not tracks:
         return out
-    if path == "weights" or path != "rotation" and mode == "shared_component":
-        # a per-track exponent (shared_component, weights' separate) needs the tracks apart
+    if path == "weights":   # separate exponents carry over zeros within a track: one at a time
         for i, v in enumerate(tracks):
             out[i] = _fewest_one(path, v, budgets[i], depths, mode)
         return out
-    allv = np.concatenate(tracks).astype(np.float64)
-    starts = np.cumsum([0] + [len(v) for v in tracks[:-1]])
-    open_ = np.ones(len(tracks), bool)
-    for b in depths:
-        err = np.maximum.reduceat(_key_errors(path, allv, _filter(path, allv, b, mode).decoded), starts)
-        hit = open_ & (err <= budgets)
-        out[hit] = b
-        open_ &= ~hit
-        if not open_.any():
+    def errors_at(members: np.ndarray, depth: int) -> np.ndarray:
+        v = np.concatenate([tracks[i] for i in members]).astype(np.float64)
+        starts = np.cumsum([0] + [len(tracks[i]) for i in members[:-1]])
+        return np.maximum.reduceat(_key_errors(path, v, _filter(path, v, depth, mode, starts).decoded), starts)
+
+    every = np.arange(len(tracks))
+    top = len(depths) - 1
+    e_top = errors_at(every, depths[-1])
+    ok_top = e_top <= budgets
+    lo = np.zeros(len(tracks), np.int64)
+    hi = np.full(len(tracks), top, np.int64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        guess = top + np.ceil(np.log2(np.where(e_top > 0, e_top, 1e-300) / np.maximum(budgets, 1e-300)))
+    probe = np.clip(np.nan_to_num(guess, nan=0, neginf=0, posinf=top), 0, top).astype(np.int64)
+    passed_probe = np.zeros(len(tracks), bool)
+    for round_ in range(64):
+        live = np.flatnonzero(ok_top & (lo < hi))
+        if not len(live):
             break
+        # the calibrated probe, then the depth next to it on the side still open, then bisection
+        if round_ == 0:
+            mid = np.clip(probe[live], lo[live], hi[live])
+        elif round_ == 1:
+            mid = np.where(passed_probe[live], hi[live] - 1, lo[live])
+        else:
+            mid = (lo[live] + hi[live]) // 2
+        for m in np.unique(mid):
+            members = live[mid == m]
+            passed = errors_at(members, depths[m]) <= budgets[members]
+            hi[members[passed]] = m
+            lo[members[~passed]] = m + 1
+            if round_ == 0:
+                passed_probe[members] = passed
+    out[ok_top] = np.asarray(depths)[lo[ok_top]]
     return out
 
 
@@ -249,18 +281,24 @@ def _encoded_size(anim: Animation, plan: "_Plan") -> int:
 
 def _smallest_layout(source: Scene, reduced: Scene, summary, key_errors: dict, opts):
     """Per animation, the :data:`LAYOUTS` entry whose first encoding is smallest: the scene
-    so laid out, its bit plan, and how many animations took each layout."""
+    so laid out, its bit plan, and how many animations took each layout. A layout no
+    animation can take (no shared track worth building) is not planned."""
     dense = _source_keys(source, reduced, summary)
     dense_errors = {(c.animation_index, c.node_index, c.path): 0.0 if c.action == "reduced" else c.max_error
                     for c in summary.channels}
-    variants = [(reduced, key_errors), (_shared(reduced), key_errors), (_shared(dense), dense_errors)]
-    plans = [_initial_plan(source, v, errs, opts) for v, errs in variants]
+    shared, dense_shared = _shared(reduced), _shared(dense)
+    variants = [(0, reduced, key_errors)]
+    if shared is not None:
+        variants.append((1, shared, key_errors))
+    if dense_shared is not None:
+        variants.append((2, dense_shared, dense_errors))
+    plans = [_initial_plan(source, v, errs, opts) for _, v, errs in variants]
     anims, plan, taken = [], _Plan({}, {}), [0] * len(LAYOUTS)
     for n, a in enumerate(reduced.animations):
-        sizes = [_encoded_size(v.animations[n], p) for (v, _), p in zip(variants, plans)]
+        sizes = [_encoded_size(v.animations[n], p) for (_, v, _), p in zip(variants, plans)]
         pick = int(np.argmin(sizes))
-        taken[pick] += 1
-        anims.append(variants[pick][0].animations[n])
+        taken[variants[pick][0]] += 1
+        anims.append(variants[pick][1].animations[n])
         p = plans[pick]
         plan.bits.update({k: v for k, v in p.bits.items() if k[0] == a.index})
         plan.modes.update({k: v for k, v in p.modes.items() if k[0] == a.index})
@@ -268,8 +306,13 @@ def _smallest_layout(source: Scene, reduced: Scene, summary, key_errors: dict, o
     return reduced.replace_animations(anims), plan, names
 
 
-def _shared(scene: Scene) -> Scene:
-    return scene.replace_animations([_union_times(a) or a for a in scene.animations])
+def _shared(scene: Scene) -> Scene | None:
+    """``scene`` with each animation on one time track where that is worth building; None
+    when no animation is."""
+    anims = [_union_times(a) for a in scene.animations]
+    if all(a is None for a in anims):
+        return None
+    return scene.replace_animations([u or a for u, a in zip(anims, scene.animations)])
 
 
 def _union_times(anim: Animation) -> Animation | None:
@@ -279,7 +322,10 @@ def _union_times(anim: Animation) -> Animation | None:
     if len(chans) < 2:
         return None
     t = np.unique(np.concatenate([c.track.times for c in chans]).astype(np.float32)).astype(np.float64)
-    if all(c.track.keys == len(t) for c in chans):
+    keys = sum(c.track.keys for c in chans)
+    if all(c.track.keys == len(t) for c in chans) or len(t) * len(chans) > UNION_GROWTH * keys:
+        # the same layout, or one whose extra values outweigh any time track saved (channels
+        # keyed on times of their own, as mocap takes are): not worth building
         return None
     out = []
     for c in anim.channels:
@@ -310,16 +356,14 @@ def _initial_plan(scene: Scene, reduced: Scene, key_errors: dict, options) -> _P
         budgets = np.array([(bound - key_errors.get((k[0], c.node, path), 0.0)) * KEY_MARGIN
                             for k, c in items])
         values = [_rows(path, c.track.values) for _, c in items]
-        best = {}
+        best = None   # one exponent mode per path: the one whose tracks pack smaller
         for mode in (EXP_MODES if path in ("translation", "scale") else (EXP_MODES[1],)):
-            bits = _fewest_bits(path, values, budgets, mode)
-            for (k, _), v, b in zip(items, values, bits):
-                b = None if b < 0 else int(b)
-                size = len(_encode(path, v, b, mode).stream)
-                if k not in best or size < best[k][0]:
-                    best[k] = (size, b, mode)
-        for k, (_, b, mode) in best.items():
-            plan.bits[k], plan.modes[k] = b, mode
+            bits = [None if b < 0 else int(b) for b in _fewest_bits(path, values, budgets, mode)]
+            size = MT.packed_size([_encode(path, v, b, mode) for v, b in zip(values, bits)])
+            if best is None or size < best[0]:
+                best = (size, bits, mode)
+        for (k, _), b in zip(items, best[1]):
+            plan.bits[k], plan.modes[k] = b, best[2]
     return plan
 
 

@@ -169,3 +169,14 @@ def animation_bytes_float(src, tmp_path) -> int:
     plain, _ = reduce_scene(scene, ReduceOptions.bounded())
     save(plain, tmp_path / "plain.glb")
     return animation_bytes(tmp_path / "plain.glb")
+
+
+def test_shared_component_over_segments_equals_each_track_filtered_alone():
+    from tweenkit.io.compression import meshopt_filter_encode as F
+
+    rng = np.random.default_rng(3)
+    tracks = [rng.normal(scale=s, size=(n, 3)) for s, n in ((0.01, 7), (30.0, 40), (1.0, 1))]
+    starts = [0, 7, 47]
+    together = F.exponential(np.concatenate(tracks), 11, "shared_component", starts)
+    alone = np.concatenate([F.exponential(t, 11, "shared_component").data for t in tracks])
+    assert together.data.tobytes() == alone.tobytes()

@@ -127,15 +127,26 @@ def _log2(v: np.ndarray) -> np.ndarray:
     return ((v.view(np.uint32) >> 23) & 0xFF).astype(np.int32) - 126
 
 
-def exponential(values, bits: int, mode: str = "shared_vector") -> Filtered:
+def exponential(values, bits: int, mode: str = "shared_vector", segments=None) -> Filtered:
     """EXPONENTIAL filter of ``(count, n)`` floats (``n`` 1..64) with ``bits`` of mantissa
-    (1..24) and the exponent chosen by ``mode`` (one of :data:`EXP_MODES`)."""
+    (1..24) and the exponent chosen by ``mode`` (one of :data:`EXP_MODES`). ``segments``
+    (first rows, ascending from 0): the values are several tracks back to back, and
+    ``shared_component`` shares each exponent within a track, as filtering each track on
+    its own would (the other modes never look past a row or a column's previous values;
+    ``separate`` is not allowed with segments)."""
     bits = _bits(bits, 1, 24, "EXPONENTIAL filter")
     if mode not in EXP_MODES:
         raise UsageError(f"EXPONENTIAL filter: mode must be one of {', '.join(EXP_MODES)}, got {mode!r}")
     v = np.asarray(values)
     v = _values(v, v.shape[1] if v.ndim == 2 and 1 <= v.shape[1] <= 64 else -1, "EXPONENTIAL filter")
     e = np.maximum(_log2(v), _MIN_EXP)
+    if segments is not None and mode == "shared_component":
+        starts = np.asarray(segments, np.int64)
+        per = np.maximum.reduceat(e, starts, axis=0)
+        e = np.repeat(per, np.diff(np.append(starts, len(v))), axis=0)
+        mode = "given"
+    elif segments is not None and mode == "separate":
+        raise UsageError("EXPONENTIAL filter: the separate mode takes one track at a time")
     if mode == "separate":
         # A zero's exponent is free: like meshoptimizer 1.x, repeat the one of the component's
         # last non-zero value (0 before any), so runs of bytes repeat and compress.
