@@ -437,7 +437,6 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
     compressible tracks carry their :class:`~tweenkit.io.compression.meshopt_track.Stored`,
     and the :class:`~tweenkit.operations.reduce.ReduceSummary`, whose channels carry their
     storage and stored error (``storage``), and whose ``notes`` say what the verification did."""
-    from tweenkit.measurement.metrics import measure
     from tweenkit.operations.reduce import reduce_scene
 
     opts = options.validated()
@@ -449,15 +448,32 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
     reduced, summary = reduce_scene(scene, keyed)
     summary.options = opts
     key_errors = {(c.animation_index, c.node_index, c.path): c.max_error for c in summary.channels}
-    floors = _scale_floor(scene)
     candidate, plan, names = _smallest_layout(scene, reduced, summary, key_errors, opts)
+    stored, storage, rounds = verified(scene, candidate, plan, summary, opts, measure_kw)
+    summary.notes.append(
+        f"compact: {len(storage)} channel(s) stored through EXT_meshopt_compression "
+        f"({summary.stored_bytes:,} bytes of animation data, times included); layouts: {names}; verified on the decoded "
+        f"bytes in {rounds} measure(s)")
+    return stored, summary
+
+
+def verified(scene: Scene, candidate: Scene, plan: "_Plan", summary, opts, measure_kw: dict | None = None):
+    """Store ``candidate`` as ``plan`` says, measure it against ``scene`` with ``compare``'s
+    metrics and add bits where a bound is missed (step 4 of the module docstring) until it
+    holds; the channels of ``summary`` get their storage and error. Returns the stored scene,
+    the storage per channel key and how many measures it took."""
+    from tweenkit.measurement.metrics import measure
+
+    floors = _scale_floor(scene)
     by_key = {(a.index, c.node, c.path): (a.index, i) for a in candidate.animations
               for i, c in enumerate(a.channels)}
+    paths = {(a.index, i): c.path for a in candidate.animations for i, c in enumerate(a.channels)}
     rounds = 0
     while True:
         stored, storage = _stored_scene(candidate, plan)
         report = measure(scene, stored, shell_distance=opts.shell_distance, skinned=False,
                          **(measure_kw or {}))
+        rounds += 1
         over, far = _overs(report, opts, floors)
         bump = {by_key[k] for k in over if k in by_key and plan.bits.get(by_key[k]) is not None}
         for ai, node in far:
@@ -466,14 +482,11 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
                      for i, c in enumerate(a.channels) if c.node in chain and plan.bits.get((a.index, i)) is not None}
         if not bump:
             break
-        rounds += 1
-        if rounds > MAX_ROUNDS:
-            for k in bump:
-                plan.bits[k] = LOSSLESS
-            continue
-        paths = {(a.index, i): c.path for a in candidate.animations for i, c in enumerate(a.channels)}
         for k in bump:
-            _bump(plan, k, paths[k])
+            if rounds > MAX_ROUNDS:
+                plan.bits[k] = LOSSLESS
+            else:
+                _bump(plan, k, paths[k])
     errors = {(c.animation_index, c.node_index, c.path): c for c in report.channels}
     for c in summary.channels:
         k = by_key.get((c.animation_index, c.node_index, c.path))
@@ -490,8 +503,21 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
             summary.distances[a.label] = max((c.max_distance for c in report.channels
                                               if c.animation_index == a.index), default=0.0)
     summary.stored_bytes = _written_size(stored)
-    summary.notes.append(
-        f"compact: {len(storage)} channel(s) stored through EXT_meshopt_compression "
-        f"({summary.stored_bytes:,} bytes of animation data, times included); layouts: {names}; verified on the decoded "
-        f"bytes in {rounds + 1} measure(s)")
-    return stored, summary
+    return stored, storage, rounds
+
+
+def plan_from(scene: Scene, precision) -> "_Plan":
+    """A plan storing every storable channel of ``scene`` as ``precision(animation, channel)``
+    says: ``(bits, mode)`` (bits None: lossless), or None to leave the channel as float32."""
+    plan = _Plan({}, {})
+    for a in scene.animations:
+        for i, c in enumerate(a.channels):
+            got = precision(a, c) if _storable(c) else None
+            if got is not None:
+                plan.bits[(a.index, i)], plan.modes[(a.index, i)] = got
+    return plan
+
+
+def store(scene: Scene, plan: "_Plan") -> Scene:
+    """``scene`` stored as ``plan`` says, without measuring (the caller measures)."""
+    return _stored_scene(scene, plan)[0]

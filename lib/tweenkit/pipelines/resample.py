@@ -253,6 +253,11 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob(), force: bool = Fals
         from tweenkit.operations.reduce import reduce_scene
 
         new, reduced = reduce_scene(new, job.reduce, reference=scene)
+    if scene.format == "gltf":
+        from tweenkit.operations.input_storage import like_input
+
+        new, notes = like_input(scene, new, dst, options=job.reduce, summary=reduced)
+        summary.notes.extend(notes)
     report = None
     if job.measure or job.reduce is not None:
         from tweenkit.measurement.metrics import geometry_notes, measure

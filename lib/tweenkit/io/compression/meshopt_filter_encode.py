@@ -194,6 +194,17 @@ def octahedral(vectors, bits: int, stride: int = 8) -> Filtered:
     return _filtered(data, "OCTAHEDRAL", lambda b: _snorm(b.view(t), top))
 
 
+def snorm16(values) -> Filtered:
+    """No filter: ``(count, n)`` values in [-1, 1] as normalized SHORT (``round(v * 32767)``,
+    what glTF's normalized integers mean), ``decoded`` as a loader reads them."""
+    v = _values(np.asarray(values), np.asarray(values).shape[1] if np.ndim(values) == 2 else -1, "snorm16 track")
+    ints = quantize_snorm(np.clip(v, -1, 1).astype(F32), 16).astype("<i2")
+    if ints.shape[1] * 2 % 4:
+        raise UsageError(f"snorm16 track: an element of {ints.shape[1] * 2} bytes is not a multiple of 4")
+    return _filtered(np.ascontiguousarray(ints).view(np.uint8).reshape(len(ints), -1), "NONE",
+                     lambda b: _snorm(b.view("<i2"), 32767))
+
+
 def unfiltered(values, dtype="<f4") -> Filtered:
     """No filter: ``(count, n)`` values stored as ``dtype`` (the element must be a multiple
     of 4 bytes, as ATTRIBUTES mode needs); ``decoded`` is the stored values themselves."""

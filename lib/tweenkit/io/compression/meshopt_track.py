@@ -155,13 +155,16 @@ def encode_track(path: str, values, bits: int | None, mode: str = "shared_vector
     """A sampler output of glTF ``path`` (rotation xyzw, translation, scale: ``(keys, n)``;
     weights: any shape, flattened) with ``bits`` per component: 4..16 for rotation (the
     QUATERNION filter), 1..24 of mantissa otherwise (EXPONENTIAL with exponent ``mode``;
-    weights always take one exponent per value); ``None``: lossless (float32, no filter)."""
+    weights always take one exponent per value); ``None``: lossless (float32, no filter).
+    A rotation with ``mode`` ``"snorm"`` is stored as normalized SHORT without a filter."""
     if path not in PATHS:
         raise UsageError(f"no meshopt encoding for animation path {path!r} (expected one of {', '.join(PATHS)})")
     width, type_ = PATHS[path]
     v = np.asarray(values, dtype=np.float64).reshape(-1, width)
     if bits is None:
         return _view(F.unfiltered(v), FLOAT, type_)
+    if path == "rotation" and mode == "snorm":   # normalized SHORT without a filter (gltfpack -c)
+        return _view(F.snorm16(v), SHORT, type_, normalized=True)
     if path == "rotation":
         return _view(F.quaternion(v, bits), SHORT, type_, normalized=True)
     return _view(F.exponential(v, bits, "separate" if path == "weights" else mode), FLOAT, type_)

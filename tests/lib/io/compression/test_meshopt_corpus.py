@@ -214,12 +214,20 @@ def test_the_extension_leaves_when_nothing_compressed_is_left(tmp_path, capsys):
     _make("gltf-transform", src, tmp_path / "packed.glb", ["meshopt"])
     doc, _ = _glb(tmp_path / "packed.glb")
     assert "EXT_meshopt_compression" in doc["extensionsRequired"] and _compressed_views(tmp_path / "packed.glb")
-    code, _, err = run_cli(capsys, "resample", tmp_path / "packed.glb", "-o", tmp_path / "out.glb")
-    assert code == 0, err
+    # the library's resample writes float32 tracks: nothing compressed is left
+    new, _ = tk.resample(tk.load(tmp_path / "packed.glb"), tk.ResampleOptions())
+    tk.save(new, tmp_path / "out.glb")
     doc, _ = _glb(tmp_path / "out.glb")
     names = set(M.EXTENSIONS)
     assert not names & set(doc.get("extensionsUsed", []) + doc.get("extensionsRequired", []))
     assert len(doc["buffers"]) == 1 and not _compressed_views(tmp_path / "out.glb")
+    # the command keeps the input's compression for the new tracks (never a bigger file)
+    code, _, err = run_cli(capsys, "resample", tmp_path / "packed.glb", "-o", tmp_path / "cli.glb")
+    assert code == 0, err
+    assert "written with EXT_meshopt_compression at its precision" in err
+    doc, _ = _glb(tmp_path / "cli.glb")
+    assert "EXT_meshopt_compression" in doc["extensionsRequired"] and _compressed_views(tmp_path / "cli.glb")
+    assert run_validator([tmp_path / "cli.glb"])[str(tmp_path / "cli.glb")]["numErrors"] == 0
     reports = run_validator([tmp_path / "out.glb"])
     assert reports[str(tmp_path / "out.glb")]["numErrors"] == 0
 
