@@ -48,11 +48,14 @@ goes through the Khronos validator (tests/validator/validate.js): 0 errors.
 241 --duration 10 --translations`` (a bake at a mean 24 keys/s; make_scene jitters the key
 times); a dense take ``make_scene.py --nodes 60 --keys 3601 --duration 60 --translations``
 (60 keys/s, 60 s); P5 as bench_perf.py makes it (500 nodes x 2000 keys, 60 s,
-translations; ``--skip-p5`` leaves it out, it is slow).
+translations; ``--skip-p5`` leaves it out, it is slow). The take and P5 are "takes", the
+rest "bakes".
 
 **Keys row**: tweenkit ``reduce`` (not compact) at glTF-Transform ``resample``'s rotation
-error, rotation keys counted from both files (as bench_reduce.py compares them); target
-≤ 0.6× on bakes, ≤ 0.95× on takes.
+error (its other bounds at their defaults, as bench_reduce.py runs it), rotation keys
+counted from both files' JSON; target ≤ 0.6× on bakes, ≤ 0.95× on takes. It also has
+bench_reduce.py's smooth scene (``make_scene.py --nodes 30 --keys 1500 --duration 10``,
+150 keys/s), the scene on which the issue says the target is met today.
 
 ``--work DIR`` runs that checkout's tweenkit (``python -m tweenkit_cli`` with
 PYTHONPATH=DIR/lib:DIR/cli; default this checkout). When its ``reduce`` has no ``--compact``,
@@ -87,9 +90,15 @@ UNAVAILABLE = "tweenkit --compact not available"
 REL = 1e-9
 #: (name, kind, how to get it): kind "bake" or "take" picks the targets.
 CORPUS_CASES = [("Robot", "gltf/Robot/robot.glb"), ("Wizard", "gltf/Wizard/Wizard.glb"), ("Girl", "gltf/Girl/girl.glb")]
-SCENES = {"bake24": ["--nodes", "60", "--keys", "241", "--duration", "10", "--seed", "3", "--translations"],
+SCENES = {"smooth150": ["--nodes", "30", "--keys", "1500", "--duration", "10", "--seed", "0"],
+          "bake24": ["--nodes", "60", "--keys", "241", "--duration", "10", "--seed", "3", "--translations"],
           "take60": ["--nodes", "60", "--keys", "3601", "--duration", "60", "--seed", "4", "--translations"],
           "P5": ["--nodes", "500", "--keys", "2000", "--duration", "60", "--seed", "5", "--translations"]}
+#: Inputs of the keys table only: bench_reduce.py's smooth scene (its defaults), where the
+#: keys target is "met today".
+KEYS_ONLY = {"smooth150"}
+#: The takes (the rest are bakes): the issue's "dense take" and P5.
+TAKES = {"take60", "P5"}
 
 
 @dataclass
@@ -239,7 +248,10 @@ def decoder_check(tk: Tweenkit, src: Path, o: Output, oracle) -> str:
     e = tk.errors(src, plain, plain.with_suffix(".compare.json"))
     o.decoded, o.decoded_errors = plain, e
     ok = within(e, o.bounds)
-    return f"{'holds' if ok else 'BROKEN'} ({n} views; {e['rot']:.4g}°, {e['trans']:.3g}, {e['dist']:.3g})"
+    # tweenkit reads the compressed file with its own decoder: the two readings must agree
+    same = all(abs(e[k] - o.errors[k]) <= 1e-9 * max(1.0, o.errors[k]) for k in ("rot", "trans", "dist"))
+    return (f"{'holds' if ok else 'BROKEN'} ({n} views; {fmt_err(e)}; "
+            f"{'the same as' if same else 'NOT the same as'} tweenkit's reading of the compressed file)")
 
 
 def fmt_err(e: dict) -> str:
@@ -301,13 +313,11 @@ def self_test(work: Path, gltfpack: list[str], oracle, tk: "Tweenkit") -> int:
         print(f"gltfpack -cc robot.glb: the hand count is for gltfpack 0.18, not {version!r}: skipped")
     o = measure(tk, src, Output("gltfpack -cc", out))
     o.bounds = bounds_at(o.errors)
-    verdict = decoder_check(tk, src, o, oracle)
-    same = all(abs(o.decoded_errors[k] - o.errors[k]) <= 1e-9 * max(1.0, o.errors[k]) for k in ("rot", "trans", "dist"))
+    check = decoder_check(tk, src, o, oracle)
     rep = validate([out, o.decoded])
     nerr = {Path(p).name: r["numErrors"] for p, r in rep.items()}
-    print(f"decoded twin of gltfpack -cc robot.glb: {verdict}; errors equal the compressed file's: {same}; "
-          f"validator errors {nerr}")
-    failures |= not same or any(nerr.values()) or not verdict.startswith("holds")
+    print(f"decoded twin of gltfpack -cc robot.glb: {check}; validator errors {nerr}")
+    failures |= any(nerr.values()) or not check.startswith("holds") or "NOT the same" in check
     print("self-test", "FAILED" if failures else "passed")
     return 1 if failures else 0
 
@@ -322,9 +332,11 @@ def validate(paths) -> dict:
 
 
 def verdict(ratio: float | None, target: float, errors_ok: bool) -> str:
+    """MET, or NOT MET saying which: the ratio, the errors or both."""
     if ratio is None:
         return "-"
-    return "MET" if ratio <= target and errors_ok else "**NOT MET**"
+    why = [w for w, bad in (("ratio", ratio > target), ("errors", not errors_ok)) if bad]
+    return "MET" if not why else f"**NOT MET** ({', '.join(why)})"
 
 
 def main() -> int:
@@ -350,7 +362,7 @@ def main() -> int:
     for name, scene_args in SCENES.items():
         if name == "P5" and args.skip_p5:
             continue
-        cases.append((name, "bake" if name == "bake24" else "take", make(scratch, f"{name}.glb", *scene_args)))
+        cases.append((name, "take" if name in TAKES else "bake", make(scratch, f"{name}.glb", *scene_args)))
     if args.only:
         cases = [c for c in cases if args.only.lower() in c[0].lower()]
 
@@ -370,17 +382,19 @@ def main() -> int:
         if kind == "bake":
             b = {"--max-angle": 0.05}
             b["--max-translation"] = cc.errors["trans"] if cc.errors["has_trans"] and cc.errors["trans"] > 0 else 1e-4
-            todo.append((cc, b, 1.0, "rotation ≤ 0.05°", "tk_005.glb", lambda e: e["rot"] <= 0.05 * (1 + REL)))
+            todo.append((cc, b, 1.0, "rotation ≤ 0.05°", "tk_005.glb"))
         else:
-            todo.append((cc, bounds_at(cc.errors), 1.0, "at its errors", "tk_at_cc.glb", None))
-        todo.append((af, bounds_at(af.errors), 1.0, "at its errors", "tk_at_af.glb", None))
-        todo.append((gtm, bounds_at(gtm.errors), 0.75, "at its errors", "tk_at_gt.glb", None))
-        for peer, b, target, how, fname, ok in todo:
+            todo.append((cc, bounds_at(cc.errors), 1.0, "at its errors", "tk_at_cc.glb"))
+        todo.append((af, bounds_at(af.errors), 1.0, "at its errors", "tk_at_af.glb"))
+        todo.append((gtm, bounds_at(gtm.errors), 0.75, "at its errors", "tk_at_gt.glb"))
+        if name in KEYS_ONLY:
+            todo = []
+        for peer, b, target, how, fname in todo:
             print(f"{name}: tweenkit at {peer.label} ...", file=sys.stderr)
             t = tweenkit_row(tk, src, d / fname, b)
             ratio = t.bytes["total"] / peer.bytes["total"] if t.bytes else None
             if t.path is not None:
-                err_ok = ok(t.errors) if ok else within(t.errors, {k: v for k, v in bounds_at(peer.errors).items()})
+                err_ok = within(t.errors, b)  # b: 0.05° and gltfpack's translation error, or the peer's errors
                 outputs.append(t.path)
                 check = decoder_check(tk, src, t, meshopt_oracle)
                 outputs.append(t.decoded)
@@ -448,7 +462,8 @@ def main() -> int:
                 print(f"| {name} | {o.label} | {b['total']:,} | " + " | ".join(
                     f"{b[k]:,.0f}" for k in ("times", "rotations", "translations", "scales", "weights", "container"))
                       + " |")
-    met = all(r[-1] == "MET" for r in rows) and all(r[-1] == "MET" for r in keyrows) and not bad
+    met = (all(r[-1] == "MET" for r in rows) and all(r[-1] == "MET" for r in keyrows) and not bad
+           and all(c.startswith("holds") and "NOT the same" not in c for _, _, c in checks))
     print(f"\nscratch: {scratch}")
     return 0 if met else 1
 
