@@ -88,7 +88,7 @@ BIG = ["--max-samples", "10000000000"]
 UNAVAILABLE = "tweenkit --compact not available"
 #: Slack on "no larger than the peer's error": the JSON's decimal rounding and float64 noise.
 REL = 1e-9
-#: (name, kind, how to get it): kind "bake" or "take" picks the targets.
+#: The corpus inputs (name, path under the corpus) and the generated ones (name, make_scene.py's arguments).
 CORPUS_CASES = [("Robot", "gltf/Robot/robot.glb"), ("Wizard", "gltf/Wizard/Wizard.glb"), ("Girl", "gltf/Girl/girl.glb")]
 SCENES = {"smooth150": ["--nodes", "30", "--keys", "1500", "--duration", "10", "--seed", "0"],
           "bake24": ["--nodes", "60", "--keys", "241", "--duration", "10", "--seed", "3", "--translations"],
@@ -179,8 +179,7 @@ class Tweenkit:
                  if c["path"] == "translation" and c["max_value_error"] is not None]
         return {"rot": float(s["max_angle_deg"] or 0.0), "trans": float(max(trans, default=0.0)),
                 "dist": float(s["max_distance"] or 0.0), "has_trans": bool(trans),
-                "unmatched": int(s.get("unmatched") or 0) + int(s.get("unmatched_animations") or 0),
-                "rot_keys": sum(c["keys_out"] for c in rep["channels"] if c["path"] == "rotation")}
+                "unmatched": int(s.get("unmatched") or 0) + int(s.get("unmatched_animations") or 0)}
 
 
 def measure(tk: Tweenkit, src: Path, o: Output) -> Output:
