@@ -37,7 +37,10 @@ translation channel), the world bound off. Every tweenkit command gets ``--max-s
 **Independent decoder check**: every EXT_meshopt_compression view of each compact output is
 decoded by npm meshoptimizer's decoder (tests/validator/meshopt.mjs), written into a plain
 .glb without the extension, and ``tweenkit compare SOURCE DECODED`` must stay within the
-bounds the output was made with. Every output (peers', tweenkit's and the decoded ones)
+bounds the output was made with; the check also says whether that twin measures as tweenkit's
+own reading of the compressed file does (they can differ: the spec lets a QUATERNION or
+OCTAHEDRAL decoder round by one unit either way, and meshoptimizer's and tweenkit's
+decoders do on some keys; a difference makes the run exit 1). Every output (peers', tweenkit's and the decoded ones)
 goes through the Khronos validator (tests/validator/validate.js): 0 errors.
 
 **Peers**: native ``/usr/bin/gltfpack`` ``-cc`` and ``-cc -af F`` with F the source's key rate
