@@ -36,7 +36,9 @@ shell distance, a ratio for scales, weight units):
    two); a node over ``max_distance`` gets more bits on every stored channel of its chain to
    the root; after :data:`MAX_ROUNDS` rounds what still fails is stored losslessly, which
    leaves only the key removal's error (at most :data:`KEY_SHARE` of the bound). So the
-   bound holds on the bytes written, by check.
+   bound holds on the bytes written, by check. A QUATERNION-filtered rotation must meet
+   its bound with :data:`DECODER_SLACK_DEG` (0.007°) to spare: another conforming decoder
+   may round each component one unit differently from tweenkit's.
 
 Checks per path: rotation ``max_angle_deg`` (degrees); translation ``compare``'s
 ``max_value_error`` (largest component difference, scene units); scale the same difference
@@ -69,6 +71,12 @@ MANTISSA_BITS = tuple(range(2, 25))
 #: Exponent modes tried for translations and scales.
 EXP_MODES = ("shared_component", "shared_vector")
 SCALE_FLOOR = 1e-6
+#: The QUATERNION filter's decoding is float maths, and the spec lets a decoder's result
+#: differ by one unit in 32767 per component (meshoptimizer's SIMD path does, on ~0.1 % of
+#: values, against tweenkit's): a rotation so stored must meet its bound with this much to
+#: spare, 2 asin(2 / 32767) (all four components a unit off), so the bound holds in any
+#: conforming decoder, not only in tweenkit's.
+DECODER_SLACK_DEG = float(np.degrees(2 * np.arcsin(2 / 32767)))
 #: A shared time track is weighed only while it at most doubles the values stored: one
 #: time per key saved cannot pay for more (and the guard bounds the memory it takes).
 UNION_GROWTH = 2.0
@@ -353,7 +361,8 @@ def _initial_plan(scene: Scene, reduced: Scene, key_errors: dict, options) -> _P
             for k, _ in items:
                 plan.bits[k], plan.modes[k] = (12 if path == "rotation" else 14), EXP_MODES[0]
             continue
-        budgets = np.array([(bound - key_errors.get((k[0], c.node, path), 0.0)) * KEY_MARGIN
+        spare = DECODER_SLACK_DEG if path == "rotation" else 0.0
+        budgets = np.array([(bound - spare - key_errors.get((k[0], c.node, path), 0.0)) * KEY_MARGIN
                             for k, c in items])
         values = [_rows(path, c.track.values) for _, c in items]
         best = None   # one exponent mode per path: the one whose tracks pack smaller
@@ -400,9 +409,10 @@ def _scale_floor(source: Scene) -> dict:
     return out
 
 
-def _overs(report, options, floors: dict) -> tuple[set, set]:
+def _overs(report, options, floors: dict, slack: set) -> tuple[set, set]:
     """Channels ``(animation index, node, path)`` over their bound, and nodes
-    ``(animation index, node)`` over ``max_distance``."""
+    ``(animation index, node)`` over ``max_distance``; the rotations in ``slack`` (stored
+    through the QUATERNION filter) must also leave :data:`DECODER_SLACK_DEG`."""
     over, far = set(), set()
     for c in report.channels:
         key = (c.animation_index, c.node_index, c.path)
@@ -410,6 +420,8 @@ def _overs(report, options, floors: dict) -> tuple[set, set]:
         if bound is not None:
             if c.path == "rotation":
                 e = c.max_angle_deg
+                if e is not None and key in slack:
+                    e += DECODER_SLACK_DEG
             elif c.path == "weights":
                 e, bound = c.max_weight_error, bound
             else:
@@ -474,7 +486,9 @@ def verified(scene: Scene, candidate: Scene, plan: "_Plan", summary, opts, measu
         report = measure(scene, stored, shell_distance=opts.shell_distance, skinned=False,
                          **(measure_kw or {}))
         rounds += 1
-        over, far = _overs(report, opts, floors)
+        quaternion = {(a.index, c.node, c.path) for a in stored.animations for c in a.channels
+                      if (s := MT.stored(c.track)) is not None and s.output.filtered.filter == "QUATERNION"}
+        over, far = _overs(report, opts, floors, quaternion)
         bump = {by_key[k] for k in over if k in by_key and plan.bits.get(by_key[k]) is not None}
         for ai, node in far:
             chain = _chain(scene, node)

@@ -70,6 +70,8 @@ def test_the_bounds_hold_on_the_written_file(tmp_path, take, validate):
     stored = [c for c in summary.channels if c.storage is not None]
     assert stored and all(c.storage.error is not None for c in stored)
     assert {c.storage.filter for c in stored if c.path == "rotation"} <= {"QUATERNION", "NONE"}
+    # room for another decoder's one-unit rounding of the QUATERNION filter
+    assert all(c.storage.error + C.DECODER_SLACK_DEG <= 0.1 for c in stored if c.storage.filter == "QUATERNION")
     assert summary.max_error("rotation") == pytest.approx(_worst(back, "rotation"), rel=1e-6, abs=1e-9)
     assert summary.stored_bytes == animation_bytes(out)
 
@@ -96,7 +98,7 @@ def test_each_rotation_takes_the_fewest_bits_its_key_budget_allows(take):
             if c.path != "rotation" or b is None:
                 continue
             v = np.asarray(c.track.values, np.float64)
-            budget = (0.2 - errs[(a.index, c.node, c.path)]) * C.KEY_MARGIN
+            budget = (0.2 - C.DECODER_SLACK_DEG - errs[(a.index, c.node, c.path)]) * C.KEY_MARGIN
             assert C._key_errors("rotation", v, MT.encode_track("rotation", v, b).decoded).max() <= budget
             if b > C.ROTATION_BITS[0]:
                 assert C._key_errors("rotation", v, MT.encode_track("rotation", v, b - 1).decoded).max() > budget
