@@ -40,11 +40,11 @@ MISSED_SHOWN = 3
 
 
 def _storage(s) -> str:
-    """``; stored QUATERNION 12-bit, 1,234 B, max 0.04°`` for a compact channel (else "")."""
+    """``; stored QUATERNION 12-bit`` for a compact channel (else "")."""
     if s is None:
         return ""
     how = "float32" if s.bits is None else f"{s.bits}-bit"
-    return f"; stored {s.filter} {how}, {s.bytes:,} B"
+    return f"; stored {s.filter} {how}" + (f" ({s.mode})" if s.mode else "")
 
 
 def _channel_line(c) -> str:

@@ -270,3 +270,25 @@ def test_reduce_max_weight_on_animated_morph_cube(tmp_path, capsys, bound):
     assert _raw_weights(out)[0].size < 127
     assert _dense_weight_error(src, out) <= bound + 1e-7
     assert run(capsys, "compare", src, out, "--max-weight", bound)[0] == 0
+
+
+def test_compact_writes_meshopt_and_says_how_each_channel_is_stored(capsys, tmp_path, flips, validate):
+    out, rep = tmp_path / "c.glb", tmp_path / "c.json"
+    code, stdout, err = run(capsys, "reduce", flips, "-o", out, "--compact", "--max-angle", "0.1", "--verbose",
+                            "--report", rep)
+    assert code == 0 and stdout == "", err
+    lines = err.rstrip().splitlines()
+    assert sum("; stored QUATERNION " in ln or "; stored NONE float32" in ln for ln in lines) == 10
+    assert any(ln.startswith("note: compact: 10 channel(s) stored through EXT_meshopt_compression") for ln in lines)
+    data = json.loads(rep.read_text())
+    assert data["options"]["compact"] is True and data["summary"]["stored_bytes"] > 0
+    assert {"filter", "bits", "mode", "error"} <= set(data["channels"][0]["storage"])
+    assert measure(tk.load(flips), tk.load(out), skinned=False).summary["max_angle_deg"] <= 0.1
+    assert validate([out])[str(out)]["numErrors"] == 0
+    code, _, err = run(capsys, "compare", flips, out, "--max-angle", "0.1")
+    assert code == 0, err
+
+
+def test_compact_to_usd_is_refused_before_anything_is_read(capsys, tmp_path, flips):
+    assert_clean_refusal(capsys, tmp_path, ["reduce", flips, "-o", tmp_path / "c.usda", "--compact"],
+                         "compact output is glTF (.glb or .gltf)", flips)
