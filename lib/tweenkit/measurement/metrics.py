@@ -47,6 +47,7 @@ from tweenkit.measurement.matching import (
     unmatched_channels,
 )
 from tweenkit.measurement.weights import WeightError, weight_errors
+from tweenkit.model.arcs import is_arc, largest_angles
 from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
 from tweenkit.model.pose import (
@@ -511,6 +512,7 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
             tg = t if not split else partial(
                 dense_chunks, [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
             s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
+            _exact_angles(reference, sub_ref, sub_cand, s)
             return s, dd, weight_errors(sub_ref, sub_cand, sorted(g_channels), tg)
 
         for s, dd, w in in_threads(group, _sample_groups(reference, channels, nodes, split)):
@@ -533,6 +535,45 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
         if skinned:
             report.skins.extend(_skin_errors(reference, a, ref_tracks, cand_tracks, holds))
     return report
+
+
+def _arc_curve(scene: Scene, tracks: dict, key):
+    """The rotation curve of ``key`` as :func:`values_at` evaluates it (its track, or the
+    node's rest rotation), or None when it is not an arc (:func:`tweenkit.model.arcs.is_arc`)."""
+    curve = tracks.get(key)
+    if curve is None:
+        rest = scene.nodes[key[0]].rotation
+        curve = None if rest is None else np.asarray(rest, dtype=np.float64)
+    return curve if curve is not None and is_arc(curve) else None
+
+
+def _exact_angles(reference: Scene, ref_tracks: dict, cand_tracks: dict, stats: dict) -> None:
+    """Raise the dense largest angle of every rotation channel whose two curves are arcs to
+    the certified one (:func:`tweenkit.model.arcs.largest_angles`, over the range of the
+    group's dense set), with its time; ``stats`` is ``{channel: (max, time, mean, rms)}``.
+
+    Mean and RMS stay the dense set's (time averages); the largest angle is exact to
+    :data:`tweenkit.maths.arc_bounds.TOLERANCE` where a 240 Hz grid could miss up to half a
+    step at the curves' summed speed. The dense max is kept where it is larger (it is a
+    reached value too, at most the tolerance above the certified one)."""
+    keys = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
+    keys = [k for k in keys if len(k)]
+    if not keys:
+        return
+    lo = min(float(np.min(k)) for k in keys)
+    hi = max(float(np.max(k)) for k in keys)
+    pairs, which = [], []
+    for key in stats:
+        if key[1] != "rotation":
+            continue
+        ref, cand = _arc_curve(reference, ref_tracks, key), _arc_curve(reference, cand_tracks, key)
+        if ref is not None and cand is not None:
+            pairs.append((ref, cand))
+            which.append(key)
+    for key, got in zip(which, largest_angles(pairs, lo, hi)):
+        e_max, e_time, e_mean, e_rms = stats[key]
+        if got is not None and (e_time is None or got[0] > e_max):
+            stats[key] = (got[0], got[1], e_mean, e_rms)
 
 
 def _weight_fields(w: WeightError | None) -> dict:

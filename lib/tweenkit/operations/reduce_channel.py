@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.maths import quat as Q
+from tweenkit.model.arcs import is_arc, largest_angles
 from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
 from tweenkit.model.sampling import dense_times
@@ -449,6 +450,11 @@ class ChannelSearch:
             pick = ties[first] if first.any() else ties
             i = int(pick[np.argmin(t[pick])])
         self.max_error, self.error_time = float(e[i]), float(t[i])
+        exact = self._exact_error(float(t.min()), float(t.max())) if len(t) else None
+        if exact is not None and exact[0] > self.max_error:
+            # Between the samples, where measure's certified bound looks (model.arcs).
+            self.max_error, self.error_time = exact
+            e, t = np.append(e, exact[0]), np.append(t, exact[1])
         if self.bound is None or self.action == "kept":
             # The source against itself is exact; what is measured is rounding (~1e-14°).
             exact = self.track is self.src and self.ref is self.src
@@ -470,6 +476,23 @@ class ChannelSearch:
             self._build()
             return True
         return self._insert(np.sort(t[bad]))
+
+    def _exact_error(self, lo: float, hi: float):
+        """``(degrees, seconds)``: the certified largest angle of a rotation channel whose kept
+        curve and reference are arcs (:func:`tweenkit.model.arcs.largest_angles`, as
+        :func:`tweenkit.measurement.metrics.measure` reports it), in memory and as read back
+        from a file; None for other channels."""
+        if not self.rotation or self.track is None:
+            return None
+        ref = self.ref if self.ref is not None else self.rest
+        if ref is None or not is_arc(ref) or not is_arc(self.track):
+            return None
+        curves = [self.track]
+        back = _storable(self.track.values, True)
+        if np.any(back != self.track.values):
+            curves.append(Track(self.track.times, back, self.track.interpolation, True))
+        found = [g for g in largest_angles([(ref, c) for c in curves], lo, hi) if g is not None]
+        return max(found, key=lambda g: g[0]) if found else None
 
     def _insert(self, times: np.ndarray) -> bool:
         kt = self.ct[self.kept]
