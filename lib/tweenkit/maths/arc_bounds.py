@@ -110,22 +110,22 @@ def max_angle(a, b, groups: np.ndarray, n_groups: int, tol: float = TOLERANCE, b
     budget = max(PIECE_BUDGET, 8 * n) if budget is None else budget
     speed = arc_speed(*a) + arc_speed(*b)
     speed = speed * (1.0 + SPEED_SLACK) + SPEED_SLACK
-    wa, wb = body_rate(*a), body_rate(*b)
-    diff = np.linalg.norm(wb - wa, axis=1) * (1.0 + SPEED_SLACK) + SPEED_SLACK
-    slow = np.minimum(np.linalg.norm(wa, axis=1), np.linalg.norm(wb, axis=1)) * (1.0 + SPEED_SLACK) + SPEED_SLACK
+    # The relative-rate bound's rates, worked only for the intervals the first bound leaves open.
+    diff, slow = np.zeros(n), np.full(n, np.inf)
+    rated = False
     idx = np.arange(n, dtype=np.int64)
     zeros, ones = np.zeros(n), np.ones(n)
     th0 = Q.angle(_at(*a, zeros), _at(*b, zeros))
     th1 = Q.angle(_at(*a, ones), _at(*b, ones))
 
     def take(theta, ivl, tau):
-        """Raise ``best`` per group with the new samples (the first of equal maxima wins)."""
+        """Raise ``best`` per group with the new samples (of equal maxima, the first piece)."""
         g = groups[ivl]
-        order = np.lexsort((-theta, g))   # per group, its largest sample first
-        g_sorted = g[order]
-        first = np.flatnonzero(np.r_[True, g_sorted[1:] != g_sorted[:-1]])
-        top = order[first]
-        gg = g[top]
+        top_g = np.full(n_groups, -np.inf)
+        np.maximum.at(top_g, g, theta)
+        hit = np.flatnonzero(theta == top_g[g])      # a few per group: the sort is on them only
+        gg, first = np.unique(g[hit], return_index=True)
+        top = hit[first]
         better = theta[top] > best[gg]
         gg, top = gg[better], top[better]
         best[gg] = theta[top]
@@ -138,6 +138,15 @@ def max_angle(a, b, groups: np.ndarray, n_groups: int, tol: float = TOLERANCE, b
     for _ in range(MAX_ROUNDS):
         bound = _bound(th0, th1, width, speed[idx], diff[idx], slow[idx])
         live = bound > best[groups[idx]] + tol
+        if live.any() and not rated:
+            rated = True
+            open_ = idx[live]
+            wa = body_rate(*(x[open_] for x in a))
+            wb = body_rate(*(x[open_] for x in b))
+            diff[open_] = np.linalg.norm(wb - wa, axis=1) * (1.0 + SPEED_SLACK) + SPEED_SLACK
+            slow[open_] = np.minimum(np.linalg.norm(wa, axis=1), np.linalg.norm(wb, axis=1)) * (1.0 + SPEED_SLACK) + SPEED_SLACK
+            bound = _bound(th0, th1, width, speed[idx], diff[idx], slow[idx])
+            live = bound > best[groups[idx]] + tol
         if not live.any():
             break
         if 2 * np.count_nonzero(live) > budget:
