@@ -47,7 +47,7 @@ from tweenkit.measurement.matching import (
     unmatched_channels,
 )
 from tweenkit.measurement.weights import WeightError, weight_errors
-from tweenkit.model.arcs import is_arc, largest_angles
+from tweenkit.model.arcs import angle_averages, is_arc, is_linear, largest_angles, largest_differences
 from tweenkit.model.curves import Track
 from tweenkit.model.kernels import evaluate_tracks
 from tweenkit.model.pose import (
@@ -155,8 +155,9 @@ class ChannelError:
     mean_angle_deg: float | None
     rms_angle_deg: float | None
     worst_time: float | None
-    max_distance: float
-    distance_time: float
+    #: None when the shell distance was not measured (``measure(world=False)``)
+    max_distance: float | None
+    distance_time: float | None
     shell_distance: float
     max_value_error: float | None = None
     #: weights channels only (None otherwise): :mod:`tweenkit.measurement.weights`, absolute weight units
@@ -199,7 +200,8 @@ class Report:
         ``max_angle_deg``; no weights channel: no ``max_weight_error``)."""
         rot = [c for c in self.channels if c.max_angle_deg is not None]
         worst = max(rot, key=lambda c: c.max_angle_deg, default=None)
-        far = max(self.channels, key=lambda c: c.max_distance, default=None)
+        far = max((c for c in self.channels if c.max_distance is not None), key=lambda c: c.max_distance,
+                  default=None)
         skin = max(self.skins, key=lambda s: s.max_vertex_error, default=None)
         return {
             "channels": len(self.channels),
@@ -423,6 +425,8 @@ def _measure_group(reference: Scene, ref_tracks: dict, cand_tracks: dict, channe
             diff = np.stack([rv[k][:, :width] for k in ks]) - np.stack([cv[k][:, :width] for k in ks])
             np.abs(diff, out=diff)
             err[ks] = np.maximum.reduce(diff, axis=2) if width > 4 else _column_max(diff)
+        if not nodes:   # no shell distance asked for
+            return tc, err, np.empty((0, len(tc)))
         return tc, err, _distances(reference, ref_tracks, cand_tracks, tc, nodes, ref_vals, cand_vals, plan,
                                    pick, node_shells, metric)
 
@@ -475,9 +479,14 @@ def node_distances(reference: Scene, ref_tracks: dict, cand_tracks: dict, nodes:
 
 def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None = None,
             fps: float | None = None, method: str | None = None, metric: ShellMetric | None = None,
-            skinned: bool = True) -> Report:
+            skinned: bool = True, world: bool = True, dense: bool = False) -> Report:
     """Compare ``candidate`` with ``reference`` animation by animation, paired as
-    :mod:`tweenkit.measurement.matching` says (by name; by index only when both are unnamed)."""
+    :mod:`tweenkit.measurement.matching` says (by name; by index only when both are unnamed).
+
+    Without ``world`` the shell distances are not measured (``max_distance`` and
+    ``distance_time`` None): a comparison of arc and piecewise-linear curves then samples no
+    dense set at all. ``dense`` is the reference path: every figure from the dense samples,
+    as before the exact figures (the tests and tests/bench/arc_vs_dense.py compare with it)."""
     metric = metric or ShellMetric()
     report = Report(str(reference.path), str(candidate.path), fps, method,
                     shell_distance=shell_distance, metric=metric.name)
@@ -511,8 +520,18 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
             sub_cand = {k: v for k, v in cand_tracks.items() if k in g_channels}
             tg = t if not split else partial(
                 dense_chunks, [v.times for v in sub_ref.values()] + [v.times for v in sub_cand.values()])
-            s, dd = _measure_group(reference, sub_ref, sub_cand, sorted(g_channels), g_nodes, tg, shells, metric)
-            _exact_angles(reference, sub_ref, sub_cand, s)
+            exact = {} if dense else _exact_stats(reference, sub_ref, sub_cand, sorted(g_channels))
+            rest = [k for k in sorted(g_channels) if k not in exact]
+            s, dd = {}, {}
+            if rest or world:
+                # The dense set, for the curves with no exact figures and the shell distances
+                # (which need every track's values: the world transforms compose them all).
+                if not world:
+                    sub_ref = {k: v for k, v in sub_ref.items() if k in rest}
+                    sub_cand = {k: v for k, v in sub_cand.items() if k in rest}
+                s, dd = _measure_group(reference, sub_ref, sub_cand, rest, g_nodes if world else [], tg,
+                                       shells, metric)
+            s.update(exact)
             return s, dd, weight_errors(sub_ref, sub_cand, sorted(g_channels), tg)
 
         for s, dd, w in in_threads(group, _sample_groups(reference, channels, nodes, split)):
@@ -521,7 +540,7 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
             per_weights.update(w)
         for key in channels:
             node, path = key
-            (e_max, e_time, e_mean, e_rms), (d_max, d_time) = per_channel[key], per_node[node]
+            (e_max, e_time, e_mean, e_rms), (d_max, d_time) = per_channel[key], per_node.get(node, (None, None))
             rot = path == "rotation"
             w = per_weights.get(key)
             report.channels.append(ChannelError(
@@ -547,33 +566,62 @@ def _arc_curve(scene: Scene, tracks: dict, key):
     return curve if curve is not None and is_arc(curve) else None
 
 
-def _exact_angles(reference: Scene, ref_tracks: dict, cand_tracks: dict, stats: dict) -> None:
-    """Raise the dense largest angle of every rotation channel whose two curves are arcs to
-    the certified one (:func:`tweenkit.model.arcs.largest_angles`, over the range of the
-    group's dense set), with its time; ``stats`` is ``{channel: (max, time, mean, rms)}``.
+def _vector_curve(scene: Scene, tracks: dict, key):
+    """The translation or scale curve of ``key`` as :func:`values_at` evaluates it, or None
+    when it is not piecewise linear of width 3 (:func:`tweenkit.model.arcs.is_linear`)."""
+    curve = tracks.get(key)
+    if curve is None:
+        rest = getattr(scene.nodes[key[0]], key[1], None)
+        curve = None if rest is None else np.asarray(rest, dtype=np.float64)
+    if curve is None or not is_linear(curve):
+        return None
+    return curve if (curve.shape if isinstance(curve, np.ndarray) else curve.values.shape[1:]) == (3,) else None
 
-    Mean and RMS stay the dense set's (time averages); the largest angle is exact to
-    :data:`tweenkit.maths.arc_bounds.TOLERANCE` where a 240 Hz grid could miss up to half a
-    step at the curves' summed speed. The dense max is kept where it is larger (it is a
-    reached value too, at most the tolerance above the certified one)."""
+
+def _exact_stats(reference: Scene, ref_tracks: dict, cand_tracks: dict, channels: list) -> dict:
+    """``{channel: (max, time, mean, rms)}`` without dense samples, for the channels whose two
+    curves allow it, over the range of the group's dense set (its keys' range):
+
+    * rotations whose curves are arcs (:func:`tweenkit.model.arcs.is_arc`): the certified
+      largest angle (:func:`~tweenkit.model.arcs.largest_angles`, within
+      :data:`tweenkit.maths.arc_bounds.TOLERANCE` of the supremum, where a 240 Hz grid can
+      miss up to half a step at the curves' summed speed) and the time averages of the angle
+      and its square (:func:`~tweenkit.model.arcs.angle_averages`; the dense figures were
+      sample means, weighted towards keys and midpoints);
+    * translations and scales that are piecewise linear: the exact largest component
+      difference (:func:`~tweenkit.model.arcs.largest_differences`); no mean or RMS is
+      reported for them.
+
+    The other channels (CUBICSPLINE, weights, USD's other curve types, single-time groups)
+    are not in the result: the dense samples measure them."""
     keys = [tr.times for tr in ref_tracks.values()] + [tr.times for tr in cand_tracks.values()]
     keys = [k for k in keys if len(k)]
     if not keys:
-        return
+        return {}
     lo = min(float(np.min(k)) for k in keys)
     hi = max(float(np.max(k)) for k in keys)
-    pairs, which = [], []
-    for key in stats:
-        if key[1] != "rotation":
-            continue
-        ref, cand = _arc_curve(reference, ref_tracks, key), _arc_curve(reference, cand_tracks, key)
-        if ref is not None and cand is not None:
-            pairs.append((ref, cand))
-            which.append(key)
-    for key, got in zip(which, largest_angles(pairs, lo, hi)):
-        e_max, e_time, e_mean, e_rms = stats[key]
-        if got is not None and (e_time is None or got[0] > e_max):
-            stats[key] = (got[0], got[1], e_mean, e_rms)
+    if not hi > lo:
+        return {}
+    rot, rot_keys, vec, vec_keys = [], [], [], []
+    for key in channels:
+        if key[1] == "rotation":
+            ref, cand = _arc_curve(reference, ref_tracks, key), _arc_curve(reference, cand_tracks, key)
+            if ref is not None and cand is not None:
+                rot.append((ref, cand))
+                rot_keys.append(key)
+        elif key[1] in ("translation", "scale"):
+            ref, cand = _vector_curve(reference, ref_tracks, key), _vector_curve(reference, cand_tracks, key)
+            if ref is not None and cand is not None:
+                vec.append((ref, cand))
+                vec_keys.append(key)
+    out = {}
+    for key, top, avg in zip(rot_keys, largest_angles(rot, lo, hi), angle_averages(rot, lo, hi)):
+        if top is not None and avg is not None:
+            out[key] = (top[0], top[1], avg[0], avg[1])
+    for key, top in zip(vec_keys, largest_differences(vec, lo, hi)):
+        if top is not None:
+            out[key] = (top[0], top[1], None, None)
+    return out
 
 
 def _weight_fields(w: WeightError | None) -> dict:
