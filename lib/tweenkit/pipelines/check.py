@@ -332,7 +332,7 @@ def _check_file(path: Path, options: CheckOptions, config: RuleConfig) -> FileRe
         # check thresholds angles and shell distances; the skinned-vertex figure (the costliest
         # measurement, per vertex) belongs to compare and resample --report.
         report = measure(scene, new, shell_distance=options.shell_distance, fps=fps,
-                         method=options.resample.method, skinned=False)
+                         method=options.resample.method, skinned=False, world=options.max_distance is not None)
     except InputError as exc:
         return FileResult(str(path), "error", str(exc), sort_findings(findings), animations=labels)
     except TweenkitError as exc:
