@@ -211,7 +211,8 @@ def test_check_max_weight_threshold_finding(morph1, tmp_path, capsys, monkeypatc
     assert f["message"].endswith("morph / blob weights: 1 (morph target 1) at 0.5 s exceeds --max-weight 0.5 (resampled to 1 fps, slerp)")
     assert (f["animation"], f["node"], f["time"]) == ("morph", "blob", 0.5)
     code, text, _ = run(capsys, "check", src, "--fps", "1", "--max-weight", "0.5")
-    assert code == 1 and "max angle -, max distance 0, max weight error 1," in text
+    # No --max-distance: check measures no shell distance (README: check).
+    assert code == 1 and "max angle -, max distance -, max weight error 1," in text
     code, text, _ = run(capsys, "check", src, "--fps", "1", "--max-weight", "0.5", "--format", "junit")
     failure = ET.fromstring(text.split("\n", 1)[1]).find("testcase/failure")
     assert failure.get("type") == "TWEENKIT_MAX_WEIGHT_EXCEEDED" and "--max-weight 0.5" in failure.get("message")

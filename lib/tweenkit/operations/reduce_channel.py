@@ -450,7 +450,10 @@ class ChannelSearch:
             pick = ties[first] if first.any() else ties
             i = int(pick[np.argmin(t[pick])])
         self.max_error, self.error_time = float(e[i]), float(t[i])
-        exact = self._exact_error(float(t.min()), float(t.max())) if len(t) else None
+        # The source against itself (kept unchanged) is 0 on the samples; the certified angle
+        # would only add the rounding of its float32 write (~1e-15°), not an error.
+        same = self.track is self.src and self.ref is self.src
+        exact = self._exact_error(float(t.min()), float(t.max())) if len(t) and not same else None
         if exact is not None and exact[0] > self.max_error:
             # Between the samples, where measure's certified bound looks (model.arcs).
             self.max_error, self.error_time = exact
