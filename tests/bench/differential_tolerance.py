@@ -14,7 +14,7 @@ a recorded file) that differs, each channel row is compared field by field:
 * ``mean_angle_deg``, ``rms_angle_deg``: within 15% + 1e-6° (time averages against the dense
   sample means, which were up to 14% off on the corpus);
 * ``max_value_error`` (translation, scale): equal to 1e-9 relative;
-* ``max_distance``: equal, or null where check measures no shell distance (no --max-distance);
+* ``max_distance``: equal, or null in check's outputs (no shell distance without --max-distance);
 * times (``worst_time``, ``distance_time``): free, a tie between equal maxima may move;
 * every other field: equal.
 
@@ -35,6 +35,7 @@ def _close(old, new, rel, ab) -> bool:
 
 
 def _field(key: str, old, new, where: str, bad: list) -> None:
+    """Append to ``bad`` what of ``old`` -> ``new`` (field ``key`` at ``where``) is outside the tolerance."""
     if old == new or key in FREE:
         return
     num = isinstance(old, (int, float)) and isinstance(new, (int, float))
@@ -47,7 +48,7 @@ def _field(key: str, old, new, where: str, bad: list) -> None:
     elif key == "max_value_error" and num:
         if not _close(old, new, 1e-9, 1e-12):
             bad.append(f"{where}: max_value_error {old} -> {new}")
-    elif key == "max_distance" and new is None:
+    elif key == "max_distance" and new is None and "::check" in where:
         return
     elif isinstance(old, dict) and isinstance(new, dict):
         _walk(old, new, f"{where}.{key}", bad)
