@@ -8,14 +8,16 @@ The two folders are differential.py's records (``rec-REV`` and ``rec-change`` un
 folder). For every command whose exit code must not change, and every JSON output (stdout or
 a recorded file) that differs, each channel row is compared field by field:
 
-* ``max_angle_deg``: the certified one is never below the dense one by more than 1e-4°, and
+* ``max_angle_deg`` (and reduce's ``max_error``, the same figure for rotations; other paths
+  are unchanged, so equal): the certified one is never below the dense one by more than 1e-4°, and
   above it by at most 5% + 1e-4° (the grid's miss; tests/bench/arc_vs_dense.py asserts the
   tight speed-based bound on the library figures);
 * ``mean_angle_deg``, ``rms_angle_deg``: within 15% + 1e-6° (time averages against the dense
   sample means, which were up to 14% off on the corpus);
 * ``max_value_error`` (translation, scale): equal to 1e-9 relative;
 * ``max_distance``: equal, or null in check's outputs (no shell distance without --max-distance);
-* times (``worst_time``, ``distance_time``): free, a tie between equal maxima may move;
+* times (``worst_time``, ``distance_time``, reduce's ``error_time``): free, a tie between
+  equal maxima may move;
 * every other field: equal.
 
 Text, Markdown and other outputs are counted, not parsed (they print the same figures).
@@ -27,7 +29,7 @@ import json
 import sys
 from pathlib import Path
 
-FREE = {"worst_time", "distance_time", "time"}
+FREE = {"worst_time", "distance_time", "time", "error_time"}
 
 
 def _close(old, new, rel, ab) -> bool:
@@ -39,7 +41,7 @@ def _field(key: str, old, new, where: str, bad: list) -> None:
     if old == new or key in FREE:
         return
     num = isinstance(old, (int, float)) and isinstance(new, (int, float))
-    if key == "max_angle_deg" and num:
+    if key in ("max_angle_deg", "max_error") and num:
         if not (new >= old - 1e-4 and new <= old * 1.05 + 1e-4):
             bad.append(f"{where}: max_angle_deg {old} -> {new}")
     elif key in ("mean_angle_deg", "rms_angle_deg") and num:
