@@ -430,7 +430,7 @@ def _overs(report, options, floors: dict, slack: set) -> tuple[set, set]:
                     bound = bound * floors.get((c.animation_index, c.node_index), 1.0)
             if e is not None and e > bound:
                 over.add(key)
-        if options.max_distance is not None and c.max_distance > options.max_distance:
+        if options.max_distance is not None and c.max_distance is not None and c.max_distance > options.max_distance:
             far.add((c.animation_index, c.node_index))
     return over, far
 
@@ -484,7 +484,7 @@ def verified(scene: Scene, candidate: Scene, plan: "_Plan", summary, opts, measu
     while True:
         stored, storage = _stored_scene(candidate, plan)
         report = measure(scene, stored, shell_distance=opts.shell_distance, skinned=False,
-                         **(measure_kw or {}))
+                         world=opts.max_distance is not None, **(measure_kw or {}))
         rounds += 1
         quaternion = {(a.index, c.node, c.path) for a in stored.animations for c in a.channels
                       if (s := MT.stored(c.track)) is not None and s.output.filtered.filter == "QUATERNION"}
