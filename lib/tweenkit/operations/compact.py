@@ -5,8 +5,8 @@ compare`` measures it (:func:`tweenkit.measurement.metrics.measure`), stays with
 user's bounds (degrees for rotations, scene units for translations and the world-space
 shell distance, a ratio for scales, weight units):
 
-1. **Keys.** :func:`tweenkit.operations.reduce.reduce_scene` at :data:`KEY_SHARE` of every
-   bound. The rest of each bound is left to quantization. (Keys of a smooth curve grow
+1. **Keys.** :func:`tweenkit.operations.reduce.reduce_scene` at :func:`key_share` of every
+   bound (:data:`KEY_SHARE`, 0.8, for rotation bounds of 0.14° and up, down to 0.5 below). The rest of each bound is left to quantization. (Keys of a smooth curve grow
    like ``bound^-1/2`` while each halving of a quantization step costs a bit per value,
    so most of the budget goes to the keys: 0.8 minimizes ``keys x bits`` for 12-bit
    values. On the corpus bakes the share hardly matters, 0.5 to 0.9 within 2 % in bytes,
@@ -60,6 +60,21 @@ from tweenkit.model.scene import Animation, Scene
 
 #: The share of each bound the key removal may spend; quantization gets the rest.
 KEY_SHARE = 0.8
+#: The fewest of it: below ~0.1° a rotation bound leaves quantization too little at 0.8.
+MIN_KEY_SHARE = 0.5
+#: The rotation error quantization needs room for, in degrees: four times the decoder slack
+#: (about what 14-bit QUATERNION keys cost, with a decoder's rounding).
+QUANT_ROOM_DEG = 0.028
+
+
+def key_share(max_angle_deg: float | None) -> float:
+    """The share of each bound the key removal gets: :data:`KEY_SHARE`, less where the
+    rotation bound is tight, so quantization keeps :data:`QUANT_ROOM_DEG` (never below
+    :data:`MIN_KEY_SHARE`). On the corpus's Girl at 0.0356° that is 0.5 and 20 % fewer bytes
+    than 0.8; on bounds of 0.14° and up it is 0.8."""
+    if max_angle_deg is None or max_angle_deg <= 0:
+        return KEY_SHARE
+    return float(np.clip(1.0 - QUANT_ROOM_DEG / max_angle_deg, MIN_KEY_SHARE, KEY_SHARE))
 #: Key-error target of the bit search, as a share of the quantization budget: the curve
 #: between quantized keys strays a little further than the keys do.
 KEY_MARGIN = 0.9
@@ -454,7 +469,8 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
     opts = options.validated()
     if scene.format != "gltf":
         raise UsageError(f"{scene.path}: compact output writes glTF animation; this is a {scene.format} scene")
-    keyed = replace(opts, **{k: (None if getattr(opts, k) is None else getattr(opts, k) * KEY_SHARE)
+    share = key_share(opts.max_angle_deg)
+    keyed = replace(opts, **{k: (None if getattr(opts, k) is None else getattr(opts, k) * share)
                              for k in ("max_angle_deg", "max_distance", "max_translation", "max_scale",
                                        "max_weight")})
     reduced, summary = reduce_scene(scene, keyed)

@@ -88,7 +88,7 @@ def test_compact_is_smaller_than_the_float_reduction(tmp_path, take):
 def test_each_rotation_takes_the_fewest_bits_its_key_budget_allows(take):
     scene = load(take)
     opts = ReduceOptions.bounded(max_angle_deg=0.2, compact=True)
-    reduced, summary = reduce_scene(scene, ReduceOptions.bounded(max_angle_deg=0.2 * C.KEY_SHARE))
+    reduced, summary = reduce_scene(scene, ReduceOptions.bounded(max_angle_deg=0.2 * C.key_share(0.2)))
     errs = {(c.animation_index, c.node_index, c.path): c.max_error for c in summary.channels}
     plan = C._initial_plan(scene, reduced, errs, opts)
     checked = 0
