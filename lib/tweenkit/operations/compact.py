@@ -67,6 +67,15 @@ MIN_KEY_SHARE = 0.5
 QUANT_ROOM_DEG = 0.028
 
 
+def keyed(opts):
+    """``opts`` (:class:`~tweenkit.operations.reduce.ReduceOptions`) with every bound at
+    :func:`key_share` of itself: the key removal's part, the rest left to quantization."""
+    share = key_share(opts.max_angle_deg)
+    return replace(opts, **{k: (None if getattr(opts, k) is None else getattr(opts, k) * share)
+                            for k in ("max_angle_deg", "max_distance", "max_translation", "max_scale",
+                                      "max_weight")})
+
+
 def key_share(max_angle_deg: float | None) -> float:
     """The share of each bound the key removal gets: :data:`KEY_SHARE`, less where the
     rotation bound is tight, so quantization keeps :data:`QUANT_ROOM_DEG` (never below
@@ -469,11 +478,7 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
     opts = options.validated()
     if scene.format != "gltf":
         raise UsageError(f"{scene.path}: compact output writes glTF animation; this is a {scene.format} scene")
-    share = key_share(opts.max_angle_deg)
-    keyed = replace(opts, **{k: (None if getattr(opts, k) is None else getattr(opts, k) * share)
-                             for k in ("max_angle_deg", "max_distance", "max_translation", "max_scale",
-                                       "max_weight")})
-    reduced, summary = reduce_scene(scene, keyed)
+    reduced, summary = reduce_scene(scene, keyed(opts))
     summary.options = opts
     key_errors = {(c.animation_index, c.node_index, c.path): c.max_error for c in summary.channels}
     candidate, plan, names = _smallest_layout(scene, reduced, summary, key_errors, opts)
@@ -526,6 +531,11 @@ def verified(scene: Scene, candidate: Scene, plan: "_Plan", summary, opts, measu
             s.error = (e.max_angle_deg if c.path == "rotation" else
                        e.max_weight_error if c.path == "weights" else e.max_value_error)
         c.storage = s
+        bound = opts.bound(c.path)
+        if bound is not None:   # the user's bound (the keys were reduced at a share of it)
+            c.bound = bound
+            final = s.error if s is not None and s.error is not None else c.max_error
+            c.within_bound = c.within_bound or (final is not None and final <= bound)
         if e is not None and opts.max_distance is not None:
             c.max_distance = e.max_distance
     if opts.max_distance is not None:

@@ -31,6 +31,30 @@ def _precisions(source: Scene) -> dict:
     return sampler_precisions(doc)
 
 
+#: Inputs stored at fewer bits than this (gltfpack -cc's 12-bit QUATERNION rotations) are
+#: reduced at a share of the bounds; at 16 bits a 0.05° bound has room enough as it is
+#: (on robot.gltfpack-c and robot.gt-meshopt a share costs 4-6 % more bytes).
+COARSE_BITS = 15
+
+
+def reduction_options(source: Scene, output, options):
+    """The bounds a reduction of ``source`` into ``output`` should run at: ``options`` as
+    they are, or, when :func:`like_input` will store the result at a coarse input precision
+    (fewer than :data:`COARSE_BITS` bits), at :func:`tweenkit.operations.compact.key_share` of them, so the quantization has room
+    inside the user's bounds (reduced at the full bound, every channel the input's bits do
+    not fit would be raised to more bits or to float32)."""
+    from pathlib import Path
+
+    if options is None or Path(output).suffix.lower() not in (".glb", ".gltf"):
+        return options
+    coarse = [b for b, mode in _precisions(source).values() if b is not None and b < COARSE_BITS]
+    if not coarse:   # float32 or 16-bit keys leave a reduction at the full bound room enough
+        return options
+    from tweenkit.operations.compact import keyed
+
+    return keyed(options)
+
+
 def _input_bytes(source: Scene) -> int:
     from tweenkit.io.compression.meshopt_precision import animation_bytes
 

@@ -15,7 +15,7 @@ from tweenkit.io import save
 from tweenkit.io.files.atomic import WriteResult
 from tweenkit.errors import UsageError
 from tweenkit.operations.compact import compact_scene
-from tweenkit.operations.input_storage import like_input
+from tweenkit.operations.input_storage import like_input, reduction_options
 from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce_scene
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
@@ -64,7 +64,8 @@ def reduce_file(input, output, options: ReduceOptions, *, force: bool = False,
     if options.compact:
         new, summary = compact_scene(scene, options)
     else:
-        new, summary = reduce_scene(scene, options)
+        new, summary = reduce_scene(scene, reduction_options(scene, output, options))
+        summary.options = options
         new, notes = like_input(scene, new, output, options=options, summary=summary, unchanged_if_bigger=True)
         summary.notes.extend(notes)
     summary.notes[:0] = repair_notes(repairs)

@@ -252,7 +252,10 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob(), force: bool = Fals
         # usual call) then starts without their imports.
         from tweenkit.operations.reduce import reduce_scene
 
-        new, reduced = reduce_scene(new, job.reduce, reference=scene)
+        from tweenkit.operations.input_storage import reduction_options
+
+        new, reduced = reduce_scene(new, reduction_options(scene, dst, job.reduce), reference=scene)
+        reduced.options = job.reduce
     if scene.format == "gltf":
         from tweenkit.operations.input_storage import like_input
 

@@ -77,3 +77,19 @@ def test_a_reduction_that_would_grow_the_file_writes_it_unchanged(tmp_path, caps
     report = json.loads((tmp_path / "r.json").read_text())
     assert all(c["action"] == "kept" and c["keys_out"] == c["keys_in"] for c in report["channels"])
     assert measure(tk.load(src), tk.load(out), skinned=False).summary["max_angle_deg"] == 0
+
+
+def test_a_coarse_input_is_reduced_with_room_for_its_precision(tmp_path, capsys):
+    # gltfpack -cc's 12-bit rotations: reduced at the full 0.05 deg bound, the channels its bits
+    # do not fit went to 16 bits or float32; reduced at key_share of it, they keep 12 bits
+    src = COMPRESSED / "robot.gltfpack-cc.glb"
+    out = tmp_path / "rr.glb"
+    code, _, err = run_cli(capsys, "resample", src, "-o", out, "--fps", "30", "--reduce", "--report",
+                           tmp_path / "rr.json")
+    assert code == 0, err
+    note = next(ln for ln in err.splitlines() if "at its precision" in ln)
+    assert "rotation 12-bit" in note and "rotation float32" not in note and "in 1 measure(s)" in note
+    assert measure(tk.load(src), tk.load(out), skinned=False).summary["max_angle_deg"] <= 0.05
+    # the --report measures the file as stored: within the user's bound, not the key share's
+    report = json.loads((tmp_path / "rr.json").read_text())
+    assert 0 < report["summary"]["max_angle_deg"] <= 0.05
