@@ -29,6 +29,10 @@ INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
 
 #: Value width per animated property; ``None``: the morph-target count.
 PATH_WIDTH = {"rotation": 4, "translation": 3, "scale": 3, "weights": None}
+#: The :attr:`Track.meta` key of a track's compressed storage
+#: (:class:`tweenkit.io.compression.meshopt_track.Stored`): named here so the glTF writer can
+#: tell a stored track without importing the encoder on every write.
+STORED = "meshopt"
 
 
 @dataclass

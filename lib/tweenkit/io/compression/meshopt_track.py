@@ -35,6 +35,7 @@ import numpy as np
 from tweenkit.errors import UsageError
 from tweenkit.io.compression import meshopt_filter_encode as F
 from tweenkit.io.compression.meshopt_encode import encode_attributes
+from tweenkit.model.curves import STORED
 
 EXTENSION = "EXT_meshopt_compression"
 FLOAT, SHORT = 5126, 5122
@@ -93,7 +94,7 @@ class CompressedView:
 #: (:data:`tweenkit.io.gltf.read.UNIT_SLACK`), and so by :func:`store`.
 UNIT_SLACK = 1e-6
 #: The :attr:`Track.meta <tweenkit.model.curves.Track.meta>` key of a track's :class:`Stored`.
-META_KEY = "meshopt"
+META_KEY = STORED
 
 
 @dataclass(frozen=True)

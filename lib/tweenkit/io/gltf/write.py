@@ -28,10 +28,10 @@ from tweenkit.io.files.atomic import WriteResult, same_file, write_atomically
 from tweenkit.io.gltf.document import CHUNK_BIN, CHUNK_JSON, GLB_MAGIC, GltfDocument
 from tweenkit.io.gltf.model import gltf_from_dict
 from tweenkit.io.gltf.write_check import check_writable
-from tweenkit.io.compression import meshopt_track
 from tweenkit.io.compression.meshopt_write import FALLBACK_BUFFER, Passthrough
 from tweenkit.io.files.placement import ImagePlacer
 from tweenkit.io.files.resources import is_data_uri
+from tweenkit.model.curves import STORED
 from tweenkit.model.scene import Scene
 
 #: Extensions whose references to accessors and bufferViews this writer knows
@@ -152,7 +152,7 @@ class _Builder:
         self._compressed_times: dict[bytes, int] = {}
         #: Position among the new accessors -> its compressed view (tracks with a
         #: :class:`~tweenkit.io.compression.meshopt_track.Stored`).
-        self.compressed: dict[int, meshopt_track.CompressedView] = {}
+        self.compressed: dict = {}
         #: Position -> (bufferView, byteOffset) of a compressed accessor, once packed.
         self.compressed_refs: dict[int, tuple[int, int]] = {}
         self.runs: list[_Run] = []
@@ -178,19 +178,21 @@ class _Builder:
         self._times_by_id[id(t)] = (t, self._times[key])
         return self._times[key]
 
-    def add_compressed(self, view: meshopt_track.CompressedView) -> int:
+    def add_compressed(self, view) -> int:
         """Index of a new accessor over a new EXT_meshopt_compression bufferView."""
         self.compressed[len(self._pending)] = view
         self._pending.append(None)
         return self.first + len(self._pending) - 1
 
-    def compressed_times(self, t: np.ndarray, view: meshopt_track.CompressedView | None) -> int:
+    def compressed_times(self, t: np.ndarray, view) -> int:
         """A compressed time accessor: ``view``, or one lossless view per distinct time array."""
         if view is not None:
             return self.add_compressed(view)
         key = np.ascontiguousarray(t, dtype="<f4").tobytes()
         if key not in self._compressed_times:
-            self._compressed_times[key] = self.add_compressed(meshopt_track.encode_times(t))
+            from tweenkit.io.compression.meshopt_track import encode_times
+
+            self._compressed_times[key] = self.add_compressed(encode_times(t))
         return self._compressed_times[key]
 
     def encode(self) -> list[_Run]:
@@ -345,7 +347,11 @@ def _new_sampler(ch, ssrc: dict, builder: _Builder) -> dict:
     a track with a :class:`~tweenkit.io.compression.meshopt_track.Stored`), the source
     sampler's other keys (``ssrc``) kept."""
     track = ch.track
-    stored = meshopt_track.stored(track) if track.meta else None
+    stored = None
+    if track.meta and STORED in track.meta:   # the encoder is imported only for stored tracks
+        from tweenkit.io.compression.meshopt_track import stored as stored_of
+
+        stored = stored_of(track)
     if stored is not None:
         input, output = builder.compressed_times(track.times, stored.times), builder.add_compressed(stored.output)
     else:
@@ -719,6 +725,8 @@ def _pack_compressed(builder: _Builder, first_view: int, offset: int, parts: lis
     placeholder buffer behind the source's compressed views (the pass-through's), so the
     extension is required, as a placeholder needs. Their JSON goes to ``views`` and the
     accessors' places to ``builder.compressed_refs``; returns the data buffer's new length."""
+    from tweenkit.io.compression import meshopt_track
+
     positions = list(builder.compressed)
     for packed, members in meshopt_track.pack(list(builder.compressed.values())):
         pad = -offset % 4
