@@ -17,14 +17,23 @@ the stored values, so it includes the quantization.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
+from tweenkit.formats import GLTF_SUFFIXES
 from tweenkit.model.scene import Scene
 
 
-def _precisions(source: Scene) -> dict:
+def precisions(source: Scene, output) -> dict:
+    """What :func:`like_input` and :func:`reduction_options` work from: the precision of each
+    of ``source``'s compressed sampler outputs
+    (:func:`~tweenkit.io.compression.meshopt_precision.sampler_precisions`), or ``{}`` when
+    ``output`` is not glTF or ``source`` has no compressed animation (then both do nothing).
+    The pipelines read it once per file (it decodes the views' streams again)."""
     from tweenkit.io.gltf.document import GltfDocument
 
     doc = source.document
-    if not isinstance(doc, GltfDocument) or not (doc.raw.get("extensionsUsed") or []):
+    if Path(output).suffix.lower() not in GLTF_SUFFIXES or not isinstance(doc, GltfDocument) \
+            or not (doc.raw.get("extensionsUsed") or []):
         return {}
     from tweenkit.io.compression.meshopt_precision import sampler_precisions
 
@@ -37,19 +46,15 @@ def _precisions(source: Scene) -> dict:
 COARSE_BITS = 15
 
 
-def reduction_options(source: Scene, output, options):
-    """The bounds a reduction of ``source`` into ``output`` should run at: ``options`` as
-    they are, or, when :func:`like_input` will store the result at a coarse input precision
-    (fewer than :data:`COARSE_BITS` bits), at :func:`tweenkit.operations.compact.key_share` of them, so the quantization has room
-    inside the user's bounds (reduced at the full bound, every channel the input's bits do
-    not fit would be raised to more bits or to float32)."""
-    from pathlib import Path
-
-    if options is None or Path(output).suffix.lower() not in (".glb", ".gltf"):
-        return options
-    coarse = [b for b, mode in _precisions(source).values() if b is not None and b < COARSE_BITS]
-    if not coarse:   # float32 or 16-bit keys leave a reduction at the full bound room enough
-        return options
+def reduction_options(options, found: dict):
+    """The bounds a reduction should run at: ``options`` as they are, or, when
+    :func:`like_input` will store the result at a coarse input precision (``found``, from
+    :func:`precisions`: fewer than :data:`COARSE_BITS` bits), at
+    :func:`tweenkit.operations.compact.key_share` of them, so the quantization has room inside
+    the user's bounds (reduced at the full bound, every channel the input's bits do not fit
+    would be raised to more bits or to float32)."""
+    if options is None or not any(b is not None and b < COARSE_BITS for b, _ in found.values()):
+        return options   # float32 or 16-bit keys leave a reduction at the full bound room enough
     from tweenkit.operations.compact import keyed
 
     return keyed(options)
@@ -75,19 +80,14 @@ def _unchanged(source: Scene, new: Scene, summary, before: int) -> tuple[Scene, 
         f"not fewer than its {before:,}: written unchanged (exact)"]
 
 
-def like_input(source: Scene, new: Scene, output, *, options=None, summary=None,
+def like_input(source: Scene, new: Scene, found: dict, *, options=None, summary=None,
                unchanged_if_bigger: bool = False) -> tuple[Scene, list[str]]:
     """``new`` (made from ``source``) with its new tracks stored as ``source`` stores its
-    animation, when that is meshopt-compressed and ``output`` is glTF; and the notes saying
-    so. ``options`` / ``summary``: a reduction's :class:`~tweenkit.operations.reduce.ReduceOptions`
+    animation (``found``, from :func:`precisions`: nothing is done when it is empty); and the
+    notes saying so. ``options`` / ``summary``: a reduction's :class:`~tweenkit.operations.reduce.ReduceOptions`
     and :class:`~tweenkit.operations.reduce.ReduceSummary`, whose bounds then still hold.
     ``unchanged_if_bigger`` (``reduce``): when the stored reduction is no smaller than the
     input's animation, the input's animation is kept as it is (:func:`_unchanged`)."""
-    from pathlib import Path
-
-    if Path(output).suffix.lower() not in (".glb", ".gltf"):
-        return new, []
-    found = _precisions(source)
     if not found:
         return new, []
     from tweenkit.operations import compact as C
@@ -111,8 +111,8 @@ def like_input(source: Scene, new: Scene, output, *, options=None, summary=None,
             return _unchanged(source, new, summary, before)
     else:
         stored, checked = C.store(new, plan), ""
-    depths = sorted({(new.animations[[a.index for a in new.animations].index(k[0])].channels[k[1]].path, b)
-                     for k, b in plan.bits.items()}, key=str)
+    paths = {(a.index, i): c.path for a in new.animations for i, c in enumerate(a.channels)}
+    depths = sorted({(paths[k], b) for k, b in plan.bits.items()}, key=str)
     said = ", ".join(f"{p} {'float32' if b is None else f'{b}-bit'}" for p, b in depths[:6])
     more = f", and {len(depths) - 6} more" if len(depths) > 6 else ""
     return stored, [f"the input's animation is meshopt-compressed: {len(plan.bits)} new track(s) written "

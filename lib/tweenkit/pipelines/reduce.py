@@ -15,7 +15,8 @@ from tweenkit.io import save
 from tweenkit.io.files.atomic import WriteResult
 from tweenkit.errors import UsageError
 from tweenkit.operations.compact import compact_scene
-from tweenkit.operations.input_storage import like_input, reduction_options
+from tweenkit.formats import GLTF_SUFFIXES
+from tweenkit.operations.input_storage import like_input, precisions, reduction_options
 from tweenkit.operations.reduce import ReduceOptions, ReduceSummary, reduce_scene
 from tweenkit.operations.repair import repair_notes
 from tweenkit.pipelines.inputs import load_checked
@@ -58,15 +59,16 @@ def reduce_file(input, output, options: ReduceOptions, *, force: bool = False,
     ``overwrite_inputs``: ``output`` may be ``input``."""
     input, output = Path(input), Path(output)
     options = options.validated()
-    if options.compact and output.suffix.lower() not in (".glb", ".gltf"):
+    if options.compact and output.suffix.lower() not in GLTF_SUFFIXES:
         raise UsageError(f"{output}: compact output is glTF (.glb or .gltf), not {output.suffix or 'no suffix'}")
     scene, repairs = load_checked(input, force=force)
     if options.compact:
         new, summary = compact_scene(scene, options)
     else:
-        new, summary = reduce_scene(scene, reduction_options(scene, output, options))
+        found = precisions(scene, output)
+        new, summary = reduce_scene(scene, reduction_options(options, found))
         summary.options = options
-        new, notes = like_input(scene, new, output, options=options, summary=summary, unchanged_if_bigger=True)
+        new, notes = like_input(scene, new, found, options=options, summary=summary, unchanged_if_bigger=True)
         summary.notes.extend(notes)
     summary.notes[:0] = repair_notes(repairs)
     written = save(new, output, overwrite_inputs=overwrite_inputs)

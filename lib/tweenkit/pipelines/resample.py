@@ -246,20 +246,22 @@ def resample_file(src, dst, job: ResampleJob = ResampleJob(), force: bool = Fals
     new, summary = resample(scene, job.options)
     summary.notes[:0] = repair_notes(repairs)
     reduced = None
+    found = {}
+    if scene.format == "gltf":   # a meshopt-compressed input's new tracks stay compressed
+        from tweenkit.operations.input_storage import like_input, precisions, reduction_options
+
+        found = precisions(scene, dst)
     if job.reduce is not None:
         # The guarantee is relative to the original source, not to the frame grid.
         # reduce and the metrics are imported when asked for: a plain resample (a pipeline's
         # usual call) then starts without their imports.
         from tweenkit.operations.reduce import reduce_scene
 
-        from tweenkit.operations.input_storage import reduction_options
-
-        new, reduced = reduce_scene(new, reduction_options(scene, dst, job.reduce), reference=scene)
+        new, reduced = reduce_scene(new, reduction_options(job.reduce, found) if found else job.reduce,
+                                    reference=scene)
         reduced.options = job.reduce
-    if scene.format == "gltf":
-        from tweenkit.operations.input_storage import like_input
-
-        new, notes = like_input(scene, new, dst, options=job.reduce, summary=reduced)
+    if found:
+        new, notes = like_input(scene, new, found, options=job.reduce, summary=reduced)
         summary.notes.extend(notes)
     report = None
     if job.measure or job.reduce is not None:
