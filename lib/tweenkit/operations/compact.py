@@ -57,6 +57,8 @@ from tweenkit.io.compression import meshopt_filter_encode as F
 from tweenkit.io.compression import meshopt_track as MT
 from tweenkit.model.curves import Track
 from tweenkit.model.scene import Animation, Scene
+from tweenkit.operations.reduce import BOUNDS, reduce_scene
+from tweenkit.operations.reduce_channel import SCALE_FLOOR
 
 #: The share of each bound the key removal may spend; quantization gets the rest.
 KEY_SHARE = 0.8
@@ -65,25 +67,6 @@ MIN_KEY_SHARE = 0.5
 #: The rotation error quantization needs room for, in degrees: four times the decoder slack
 #: (about what 14-bit QUATERNION keys cost, with a decoder's rounding).
 QUANT_ROOM_DEG = 0.028
-
-
-def keyed(opts):
-    """``opts`` (:class:`~tweenkit.operations.reduce.ReduceOptions`) with every bound at
-    :func:`key_share` of itself: the key removal's part, the rest left to quantization."""
-    share = key_share(opts.max_angle_deg)
-    return replace(opts, **{k: (None if getattr(opts, k) is None else getattr(opts, k) * share)
-                            for k in ("max_angle_deg", "max_distance", "max_translation", "max_scale",
-                                      "max_weight")})
-
-
-def key_share(max_angle_deg: float | None) -> float:
-    """The share of each bound the key removal gets: :data:`KEY_SHARE`, less where the
-    rotation bound is tight, so quantization keeps :data:`QUANT_ROOM_DEG` (never below
-    :data:`MIN_KEY_SHARE`). On the corpus's Girl at 0.0356° that is 0.5 and 20 % fewer bytes
-    than 0.8; on bounds of 0.14° and up it is 0.8."""
-    if max_angle_deg is None or max_angle_deg <= 0:
-        return KEY_SHARE
-    return float(np.clip(1.0 - QUANT_ROOM_DEG / max_angle_deg, MIN_KEY_SHARE, KEY_SHARE))
 #: Key-error target of the bit search, as a share of the quantization budget: the curve
 #: between quantized keys strays a little further than the keys do.
 KEY_MARGIN = 0.9
@@ -94,7 +77,6 @@ ROTATION_BITS = tuple(range(4, 17))
 MANTISSA_BITS = tuple(range(2, 25))
 #: Exponent modes tried for translations and scales.
 EXP_MODES = ("shared_component", "shared_vector")
-SCALE_FLOOR = 1e-6
 #: The QUATERNION filter's decoding is float maths, and the spec lets a decoder's result
 #: differ by one unit in 32767 per component (meshoptimizer's SIMD path does, on ~0.1 % of
 #: values, against tweenkit's): a rotation so stored must meet its bound with this much to
@@ -106,6 +88,24 @@ DECODER_SLACK_DEG = float(np.degrees(2 * np.arcsin(2 / 32767)))
 UNION_GROWTH = 2.0
 LOSSLESS = None
 BOUNDED = ("rotation", "translation", "scale", "weights")
+
+
+def keyed(opts):
+    """``opts`` (:class:`~tweenkit.operations.reduce.ReduceOptions`) with every bound at
+    :func:`key_share` of itself: the key removal's part, the rest left to quantization."""
+    share = key_share(opts.max_angle_deg)
+    return replace(opts, **{k: (None if getattr(opts, k) is None else getattr(opts, k) * share)
+                            for k in BOUNDS})
+
+
+def key_share(max_angle_deg: float | None) -> float:
+    """The share of each bound the key removal gets: :data:`KEY_SHARE`, less where the
+    rotation bound is tight, so quantization keeps :data:`QUANT_ROOM_DEG` (never below
+    :data:`MIN_KEY_SHARE`). On the corpus's Girl at 0.0356° that is 0.5 and 20 % fewer bytes
+    than 0.8; on bounds of 0.14° and up it is 0.8."""
+    if max_angle_deg is None or max_angle_deg <= 0:
+        return KEY_SHARE
+    return float(np.clip(1.0 - QUANT_ROOM_DEG / max_angle_deg, MIN_KEY_SHARE, KEY_SHARE))
 
 
 @dataclass
@@ -122,11 +122,6 @@ class ChannelStorage:
 
 
 # --------------------------------------------------------------------------- bits
-
-def _bound(options, path: str) -> float | None:
-    return {"rotation": options.max_angle_deg, "translation": options.max_translation,
-            "scale": options.max_scale, "weights": options.max_weight}.get(path)
-
 
 def _key_errors(path: str, keys: np.ndarray, decoded: np.ndarray) -> np.ndarray:
     """Per-key error of ``decoded`` against ``keys`` in the path's unit."""
@@ -274,41 +269,31 @@ def _source_keys(source: Scene, reduced: Scene, summary) -> Scene:
     return reduced.replace_animations(anims)
 
 
-def _views(anim: Animation, plan: "_Plan") -> list:
-    """The compressed views ``anim`` would write: stored outputs and distinct time tracks."""
+def _packed_size(outputs) -> int:
+    """Bytes of the compressed streams the writer writes for ``outputs``, pairs of a track's
+    output view and its times: the views and each distinct time array (lossless, as the
+    writer encodes them), packed as it packs them."""
     views, seen = [], set()
-    for i, c in enumerate(anim.channels):
-        k = (anim.index, i)
-        if k not in plan.bits:
-            continue
-        views.append(_encode(c.path, _rows(c.path, c.track.values), plan.bits[k], plan.modes.get(k)))
-        key = np.asarray(c.track.times, "<f4").tobytes()
+    for view, times in outputs:
+        views.append(view)
+        key = np.asarray(times, "<f4").tobytes()
         if key not in seen:
             seen.add(key)
-            views.append(MT.encode_times(c.track.times))
-    return views
-
-
-def _written_size(stored: Scene) -> int:
-    """Bytes of the compressed animation streams the writer will write for ``stored``: the
-    stored outputs and each distinct time array of theirs, packed as it packs them."""
-    views, seen = [], set()
-    for a in stored.animations:
-        for c in a.channels:
-            s = MT.stored(c.track)
-            if s is None:
-                continue
-            views.append(s.output)
-            key = np.asarray(c.track.times, "<f4").tobytes()
-            if key not in seen:
-                seen.add(key)
-                views.append(MT.encode_times(c.track.times))
+            views.append(MT.encode_times(times))
     return MT.packed_size(views)
 
 
+def _written_size(stored: Scene) -> int:
+    """:func:`_packed_size` of the stored tracks of ``stored``."""
+    return _packed_size((s.output, c.track.times) for a in stored.animations for c in a.channels
+                        if (s := MT.stored(c.track)) is not None)
+
+
 def _encoded_size(anim: Animation, plan: "_Plan") -> int:
-    """Bytes of ``anim``'s stored outputs and time tracks, packed as the writer packs them."""
-    return MT.packed_size(_views(anim, plan))
+    """:func:`_packed_size` of ``anim``'s channels stored as ``plan`` says."""
+    return _packed_size((_encode(c.path, _rows(c.path, c.track.values), plan.bits[(anim.index, i)],
+                                 plan.modes.get((anim.index, i))), c.track.times)
+                        for i, c in enumerate(anim.channels) if (anim.index, i) in plan.bits)
 
 
 def _smallest_layout(source: Scene, reduced: Scene, summary, key_errors: dict, opts):
@@ -324,7 +309,7 @@ def _smallest_layout(source: Scene, reduced: Scene, summary, key_errors: dict, o
         variants.append((1, shared, key_errors))
     if dense_shared is not None:
         variants.append((2, dense_shared, dense_errors))
-    plans = [_initial_plan(source, v, errs, opts) for _, v, errs in variants]
+    plans = [_initial_plan(v, errs, opts) for _, v, errs in variants]
     anims, plan, taken = [], _Plan({}, {}), [0] * len(LAYOUTS)
     for n, a in enumerate(reduced.animations):
         sizes = [_encoded_size(v.animations[n], p) for (_, v, _), p in zip(variants, plans)]
@@ -368,11 +353,11 @@ def _union_times(anim: Animation) -> Animation | None:
     return Animation(anim.name, anim.index, out, list(anim.passthrough), dict(anim.source))
 
 
-def _initial_plan(scene: Scene, reduced: Scene, key_errors: dict, options) -> _Plan:
+def _initial_plan(reduced: Scene, key_errors: dict, options) -> _Plan:
     """The fewest bits per storable channel from its remaining budget at the keys."""
     plan = _Plan({}, {})
     for path in BOUNDED:
-        bound = _bound(options, path)
+        bound = options.bound(path)
         items = [((a.index, i), c) for a in reduced.animations for i, c in enumerate(a.channels)
                  if c.path == path and _storable(c)]
         if not items:
@@ -440,14 +425,14 @@ def _overs(report, options, floors: dict, slack: set) -> tuple[set, set]:
     over, far = set(), set()
     for c in report.channels:
         key = (c.animation_index, c.node_index, c.path)
-        bound = _bound(options, c.path)
+        bound = options.bound(c.path)
         if bound is not None:
             if c.path == "rotation":
                 e = c.max_angle_deg
                 if e is not None and key in slack:
                     e += DECODER_SLACK_DEG
             elif c.path == "weights":
-                e, bound = c.max_weight_error, bound
+                e = c.max_weight_error
             else:
                 e = c.max_value_error
                 if c.path == "scale":
@@ -467,14 +452,12 @@ def _chain(scene: Scene, node: int) -> set[int]:
     return out
 
 
-def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
+def compact_scene(scene: Scene, options):
     """Reduce and store ``scene`` compactly within ``options``' bounds
     (:class:`~tweenkit.operations.reduce.ReduceOptions`); returns the new scene, whose
     compressible tracks carry their :class:`~tweenkit.io.compression.meshopt_track.Stored`,
     and the :class:`~tweenkit.operations.reduce.ReduceSummary`, whose channels carry their
     storage and stored error (``storage``), and whose ``notes`` say what the verification did."""
-    from tweenkit.operations.reduce import reduce_scene
-
     opts = options.validated()
     if scene.format != "gltf":
         raise UsageError(f"{scene.path}: compact output writes glTF animation; this is a {scene.format} scene")
@@ -482,7 +465,7 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
     summary.options = opts
     key_errors = {(c.animation_index, c.node_index, c.path): c.max_error for c in summary.channels}
     candidate, plan, names = _smallest_layout(scene, reduced, summary, key_errors, opts)
-    stored, storage, rounds = verified(scene, candidate, plan, summary, opts, measure_kw)
+    stored, storage, rounds = verified(scene, candidate, plan, summary, opts)
     summary.notes.append(
         f"compact: {len(storage)} channel(s) stored through EXT_meshopt_compression "
         f"({summary.stored_bytes:,} bytes of animation data, times included); layouts: {names}; verified on the decoded "
@@ -490,7 +473,7 @@ def compact_scene(scene: Scene, options, *, measure_kw: dict | None = None):
     return stored, summary
 
 
-def verified(scene: Scene, candidate: Scene, plan: "_Plan", summary, opts, measure_kw: dict | None = None):
+def verified(scene: Scene, candidate: Scene, plan: "_Plan", summary, opts):
     """Store ``candidate`` as ``plan`` says, measure it against ``scene`` with ``compare``'s
     metrics and add bits where a bound is missed (step 4 of the module docstring) until it
     holds; the channels of ``summary`` get their storage and error. Returns the stored scene,
@@ -505,7 +488,7 @@ def verified(scene: Scene, candidate: Scene, plan: "_Plan", summary, opts, measu
     while True:
         stored, storage = _stored_scene(candidate, plan)
         report = measure(scene, stored, shell_distance=opts.shell_distance, skinned=False,
-                         world=opts.max_distance is not None, **(measure_kw or {}))
+                         world=opts.max_distance is not None)
         rounds += 1
         quaternion = {(a.index, c.node, c.path) for a in stored.animations for c in a.channels
                       if (s := MT.stored(c.track)) is not None and s.output.filtered.filter == "QUATERNION"}

@@ -90,7 +90,7 @@ def test_each_rotation_takes_the_fewest_bits_its_key_budget_allows(take):
     opts = ReduceOptions.bounded(max_angle_deg=0.2, compact=True)
     reduced, summary = reduce_scene(scene, ReduceOptions.bounded(max_angle_deg=0.2 * C.key_share(0.2)))
     errs = {(c.animation_index, c.node_index, c.path): c.max_error for c in summary.channels}
-    plan = C._initial_plan(scene, reduced, errs, opts)
+    plan = C._initial_plan(reduced, errs, opts)
     checked = 0
     for a in reduced.animations:
         for i, c in enumerate(a.channels):
