@@ -71,13 +71,14 @@ class CompressedView:
     def decoded(self) -> np.ndarray:
         return self.filtered.decoded
 
+    @property
+    def output(self) -> np.ndarray:
+        """The bytes the view decodes to (what a fallback buffer with data holds)."""
+        return self.filtered.output
+
     def extension(self, buffer: int, byte_offset: int) -> dict:
         """The bufferView's extension object, the stream being at ``byte_offset`` in ``buffer``."""
-        ext = {"buffer": buffer, "byteOffset": byte_offset, "byteLength": len(self.stream),
-               "byteStride": self.stride, "count": self.count, "mode": "ATTRIBUTES"}
-        if self.filtered.filter != "NONE":
-            ext["filter"] = self.filtered.filter
-        return ext
+        return _extension(buffer, byte_offset, self.stream, self.stride, self.count, self.filtered.filter)
 
     def accessor(self, buffer_view: int) -> dict:
         """An accessor of the whole view (with min/max, which glTF requires of sampler inputs)."""
@@ -189,11 +190,16 @@ class Packed:
 
     def extension(self, buffer: int, byte_offset: int) -> dict:
         """The bufferView's extension object, the stream being at ``byte_offset`` in ``buffer``."""
-        ext = {"buffer": buffer, "byteOffset": byte_offset, "byteLength": len(self.stream),
-               "byteStride": self.stride, "count": self.count, "mode": "ATTRIBUTES"}
-        if self.filter != "NONE":
-            ext["filter"] = self.filter
-        return ext
+        return _extension(buffer, byte_offset, self.stream, self.stride, self.count, self.filter)
+
+
+def _extension(buffer: int, byte_offset: int, stream: bytes, stride: int, count: int, filter_: str) -> dict:
+    """An ATTRIBUTES view's extension object: ``stream`` at ``byte_offset`` in ``buffer``."""
+    ext = {"buffer": buffer, "byteOffset": byte_offset, "byteLength": len(stream),
+           "byteStride": stride, "count": count, "mode": "ATTRIBUTES"}
+    if filter_ != "NONE":
+        ext["filter"] = filter_
+    return ext
 
 
 def pack(views: list[CompressedView]) -> list[tuple[Packed, list[int]]]:
@@ -204,11 +210,8 @@ def pack(views: list[CompressedView]) -> list[tuple[Packed, list[int]]]:
     from tweenkit.errors import OutputError
     from tweenkit.io.compression.meshopt import decode
 
-    groups: dict[tuple, list[int]] = {}
-    for i, v in enumerate(views):
-        groups.setdefault((v.filtered.filter, v.stride), []).append(i)
     out = []
-    for (filter_, stride), members in groups.items():
+    for (filter_, stride), members in _kinds(views).items():
         data = np.concatenate([views[i].filtered.data for i in members])
         output = np.concatenate([views[i].filtered.output.reshape(-1) for i in members])
         counts = [views[i].count for i in members]
@@ -223,10 +226,17 @@ def pack(views: list[CompressedView]) -> list[tuple[Packed, list[int]]]:
 
 def packed_size(views: list[CompressedView]) -> int:
     """Bytes of the streams :func:`pack` would write for ``views`` (without the round trip)."""
-    groups: dict[tuple, list] = {}
-    for v in views:
-        groups.setdefault((v.filtered.filter, v.stride), []).append(v.filtered.data)
-    return sum(len(encode_attributes(np.concatenate(g))) for g in groups.values())
+    return sum(len(encode_attributes(np.concatenate([views[i].filtered.data for i in members])))
+               for members in _kinds(views).values())
+
+
+def _kinds(views: list[CompressedView]) -> dict[tuple, list[int]]:
+    """(filter, element size) -> the positions in ``views`` of the views of that kind, in order:
+    the groups :func:`pack` writes one stream each."""
+    groups: dict[tuple, list[int]] = {}
+    for i, v in enumerate(views):
+        groups.setdefault((v.filtered.filter, v.stride), []).append(i)
+    return groups
 
 
 def _align(n: int) -> int:
@@ -234,32 +244,35 @@ def _align(n: int) -> int:
 
 
 class Layout:
-    """Compressed views of one glTF file: each stream appended to ``data`` (the bytes of
-    buffer ``buffer``) at a 4-byte boundary, each parent bufferView placed in the fallback
-    buffer (index ``fallback``) at a 4-byte boundary, so every accessor is aligned.
+    """Compressed views of one glTF file (:class:`CompressedView` or :class:`Packed`): each
+    stream appended to ``data`` (the bytes of buffer ``buffer`` from byte ``base`` on, a
+    multiple of 4) at a 4-byte boundary, each parent bufferView placed in the fallback buffer
+    (index ``fallback``, free from ``fallback_start`` on) at a 4-byte boundary, so every
+    accessor is aligned.
 
     ``fallback_data``: when given (a bytearray), the fallback buffer holds real data: each
     view's decoded bytes are appended to it, so loaders without the extension (and the
     Khronos validator, which does not know it) read the same values, and the extension
     may stay optional. Without it the fallback buffer is a placeholder."""
 
-    def __init__(self, data: bytearray, buffer: int = 0, fallback: int = 1, fallback_data: bytearray | None = None):
+    def __init__(self, data: bytearray, buffer: int = 0, fallback: int = 1, fallback_data: bytearray | None = None,
+                 base: int = 0, fallback_start: int = 0):
         if buffer == fallback:
             raise UsageError("the fallback buffer cannot hold the compressed data (the spec forbids it)")
-        self.data, self.buffer, self.fallback = data, buffer, fallback
+        self.data, self.buffer, self.fallback, self.base = data, buffer, fallback, base
         self.fallback_data = fallback_data
-        self.fallback_length = 0 if fallback_data is None else len(fallback_data)
+        self.fallback_length = fallback_start if fallback_data is None else len(fallback_data)
 
-    def add(self, view: CompressedView) -> dict:
+    def add(self, view) -> dict:
         """The bufferView JSON of ``view``; its stream is appended to ``data`` (and its decoded
-        bytes to ``fallback_data``)."""
-        offset = _append(self.data, view.stream)
+        bytes to ``fallback_data``). ``fallback_length`` is then the fallback buffer's end."""
+        offset = self.base + _append(self.data, view.stream)
         size = view.count * view.stride
         if self.fallback_data is None:
-            parent_offset = self.fallback_length
-            self.fallback_length = _align(parent_offset + size)
+            parent_offset = _align(self.fallback_length)
+            self.fallback_length = parent_offset + size
         else:
-            parent_offset = _append(self.fallback_data, view.filtered.output.tobytes())
+            parent_offset = _append(self.fallback_data, bytes(view.output))
             self.fallback_length = len(self.fallback_data)
         return {"buffer": self.fallback, "byteOffset": parent_offset, "byteLength": size,
                 "extensions": {EXTENSION: view.extension(self.buffer, offset)}}

@@ -727,27 +727,21 @@ def _pack_compressed(builder: _Builder, first_view: int, offset: int, parts: lis
     accessors' places to ``builder.compressed_refs``; returns the data buffer's new length."""
     from tweenkit.io.compression import meshopt_track
 
+    lead = bytes(-offset % 4)   # so ``offset`` and each stream after it are 4-aligned
+    offset += len(lead)
+    layout = meshopt_track.Layout(bytearray(), fallback=FALLBACK_BUFFER, base=offset,
+                                  fallback_start=passthrough.fallback_length)
     positions = list(builder.compressed)
     for packed, members in meshopt_track.pack(list(builder.compressed.values())):
-        pad = -offset % 4
-        if pad:
-            parts.append(bytes(pad))
-            offset += pad
-        parts.append(packed.stream)
-        passthrough.fallback_length += -passthrough.fallback_length % 4
-        size = packed.count * packed.stride
         for m, start in zip(members, packed.starts):
             builder.compressed_refs[positions[m]] = (first_view + len(views), start * packed.stride)
-        views.append({"buffer": FALLBACK_BUFFER, "byteOffset": passthrough.fallback_length, "byteLength": size,
-                      "extensions": {meshopt_track.EXTENSION: packed.extension(0, offset)}})
-        passthrough.fallback_length += size
-        offset += len(packed.stream)
+        views.append(layout.add(packed))
+    _pad(layout.data)
+    parts += [lead, layout.data]
+    passthrough.fallback_length = layout.fallback_length
     passthrough.names.add(meshopt_track.EXTENSION)
     passthrough.placeholder_names.add(meshopt_track.EXTENSION)
-    pad = -offset % 4
-    if pad:
-        parts.append(bytes(pad))
-    return offset + pad
+    return offset + len(layout.data)
 
 
 def _buffer_json(d: dict, path: Path, glb: bool, bin_path: Path, new: _NewData,
