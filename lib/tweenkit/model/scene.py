@@ -106,6 +106,11 @@ class Animation:
         ``tweenkit convert`` when known (``source["source_name"]``), else its own."""
         return self.source.get("source_name") or self.name
 
+    def with_channels(self, channels: list[Channel]) -> "Animation":
+        """This animation with ``channels`` instead of its own (pass-throughs and source info
+        copied one level, as every operation that rebuilds an animation keeps them)."""
+        return Animation(self.name, self.index, channels, list(self.passthrough), dict(self.source))
+
     def selected(self, wanted) -> bool:
         """Whether ``wanted`` (names or indices; ``None``: all) picks this animation."""
         if wanted is None:

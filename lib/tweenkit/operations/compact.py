@@ -265,7 +265,7 @@ def _source_keys(source: Scene, reduced: Scene, summary) -> Scene:
     for a in reduced.animations:
         chans = [c.with_track(src[(a.index, c.node, c.path)]) if action.get((a.index, c.node, c.path)) == "reduced"
                  and (a.index, c.node, c.path) in src else c for c in a.channels]
-        anims.append(Animation(a.name, a.index, chans, list(a.passthrough), dict(a.source)))
+        anims.append(a.with_channels(chans))
     return reduced.replace_animations(anims)
 
 
@@ -350,7 +350,7 @@ def _union_times(anim: Animation) -> Animation | None:
             v = c.track.evaluate(t).astype(np.float32)
             c = c.with_track(Track.trusted(t, v, c.track.interpolation, c.track.rotation, c.track.meta))
         out.append(c)
-    return Animation(anim.name, anim.index, out, list(anim.passthrough), dict(anim.source))
+    return anim.with_channels(out)
 
 
 def _initial_plan(reduced: Scene, key_errors: dict, options) -> _Plan:
@@ -395,7 +395,7 @@ def _stored_scene(reduced: Scene, plan: _Plan) -> tuple[Scene, dict]:
                 track, storage[k] = _store(c.track, c.path, plan.bits[k], plan.modes.get(k))
                 c = c.with_track(track)
             chans.append(c)
-        anims.append(Animation(a.name, a.index, chans, list(a.passthrough), dict(a.source)))
+        anims.append(a.with_channels(chans))
     return reduced.replace_animations(anims), storage
 
 

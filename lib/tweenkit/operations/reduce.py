@@ -659,7 +659,7 @@ def reduce_scene(scene: Scene, options: ReduceOptions = DEFAULTS, *,
                           label)
             elif w.reason == "resolution":
                 tally.add("kept unchanged; the bound is below what float32 keys can reproduce", label)
-        out.append(Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
+        out.append(anim.with_channels(channels))
     summary.notes.extend(tally.lines())
     return scene.replace_animations(out), summary
 

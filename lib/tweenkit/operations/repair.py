@@ -179,7 +179,7 @@ def repair_scene(scene, findings=(), *, flips: bool = False):
             for code, pointer, what, counts in notes:
                 repairs.append(Repair(code, pointer, f"{scene.path}: {pointer}: {subject}: {what}", **counts))
             channels.append(ch.with_track(track) if track is not ch.track else ch)
-        animations.append(type(anim)(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)))
+        animations.append(anim.with_channels(channels))
     if not repairs:
         return scene, []
     return scene.replace_animations(animations), repairs

@@ -265,4 +265,4 @@ def _resample_animation(anim: Animation, opts: ResampleOptions, file=None) -> tu
         raise InputError(file, animation_where(anim), f"{exc}; use a lower `fps`") from None
     results = _resample_channels(anim.channels, t, opts.method, opts.euler_order)
     channels = [ch.with_track(track) for ch, (track, _) in zip(anim.channels, results)]
-    return Animation(anim.name, anim.index, channels, list(anim.passthrough), dict(anim.source)), t, results
+    return anim.with_channels(channels), t, results
