@@ -101,12 +101,7 @@ def sampler_precisions(doc) -> dict[tuple[int, int], tuple[int | None, str]]:
                 c = Compressed(doc, vi)
                 if c.mode != "ATTRIBUTES":
                     continue
-                stream = c.compressed(doc)
-                try:
-                    data = M.decode(stream, c.count, c.stride, "ATTRIBUTES", "NONE")
-                except M.StreamError as exc:
-                    c.fail(doc, exc)
-                decoded[vi] = (c, data.reshape(c.count, c.stride))
+                decoded[vi] = (c, c.decode(doc, unfiltered=True).reshape(c.count, c.stride))
             c, data = decoded[vi]
             offset, count = acc.get("byteOffset", 0), acc.get("count")
             if type(offset) is not int or type(count) is not int or offset % c.stride or count < 1:

@@ -92,9 +92,12 @@ class Compressed:
                                                       f"({self.offset + self.length} > {len(data)} bytes)")
         return bytes(data[self.offset:self.offset + self.length])
 
-    def decode(self, doc) -> np.ndarray:
+    def decode(self, doc, unfiltered: bool = False) -> np.ndarray:
+        """The bytes the view decodes to; ``unfiltered``: before its filter (what the filter
+        stored, e.g. the QUATERNION filter's bit depth)."""
         try:
-            return M.decode(self.compressed(doc), self.count, self.stride, self.mode, self.filter)
+            return M.decode(self.compressed(doc), self.count, self.stride, self.mode,
+                            "NONE" if unfiltered else self.filter)
         except M.StreamError as exc:
             self.fail(doc, exc)
 
