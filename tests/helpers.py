@@ -49,6 +49,16 @@ def corpus_gltf_files() -> list[Path]:
     return sorted(p for p in (CORPUS / "gltf").rglob("*") if p.suffix.lower() in (".gltf", ".glb"))
 
 
+def glb_parts(path) -> tuple[dict, bytes]:
+    """(JSON document, BIN chunk data) of a .glb whose BIN chunk directly follows its JSON."""
+    import json
+    import struct
+
+    b = Path(path).read_bytes()
+    n, = struct.unpack_from("<I", b, 12)
+    return json.loads(b[20:20 + n]), b[28 + n:]
+
+
 def run_validator(paths) -> dict[str, dict]:
     """Validate files in one node process; returns {str(path): summary}."""
     node = shutil.which("node")

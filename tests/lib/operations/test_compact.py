@@ -4,40 +4,23 @@ chosen are the fewest the key budget allows; the verification repairs a plan tha
 the written file passes the Khronos validator and is smaller than the float32 reduction."""
 from __future__ import annotations
 
-import json
-import struct
 
 import numpy as np
 import pytest
-from helpers import CORPUS, make_scene, meshopt_oracle
+from helpers import CORPUS, glb_parts, make_scene, meshopt_oracle
 
 from tweenkit.io import load, save
 from tweenkit.io.gltf.document import load_document
+from tweenkit.io.compression import meshopt_precision
 from tweenkit.io.compression import meshopt_track as MT
 from tweenkit.measurement.metrics import measure
 from tweenkit.operations import compact as C
 from tweenkit.operations.reduce import ReduceOptions, reduce_scene
 
 
-def _glb_json(path) -> tuple[dict, bytes]:
-    b = path.read_bytes()
-    n = struct.unpack_from("<I", b, 12)[0]
-    return json.loads(b[20:20 + n]), b[20 + n + 8:]
-
-
 def animation_bytes(path) -> int:
     """Bytes of the bufferViews samplers use (compressed length for meshopt views)."""
-    d, _ = _glb_json(path)
-    views = set()
-    for a in d.get("animations", []):
-        for s in a["samplers"]:
-            views |= {d["accessors"][s["input"]]["bufferView"], d["accessors"][s["output"]]["bufferView"]}
-    total = 0
-    for v in views:
-        bv = d["bufferViews"][v]
-        ext = (bv.get("extensions") or {}).get("EXT_meshopt_compression")
-        total += ext["byteLength"] if ext else bv["byteLength"]
-    return total
+    return meshopt_precision.animation_bytes(load_document(path))
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +42,7 @@ def test_the_bounds_hold_on_the_written_file(tmp_path, take, validate):
     new, summary = C.compact_scene(scene, opts)
     out = tmp_path / "c.glb"
     save(new, out)
-    d, _ = _glb_json(out)
+    d, _ = glb_parts(out)
     assert "EXT_meshopt_compression" in d["extensionsRequired"]
     assert d["buffers"][1]["extensions"]["EXT_meshopt_compression"]["fallback"] is True
     back = measure(scene, load(out), skinned=False)
@@ -130,7 +113,7 @@ def test_meshoptimizer_decodes_the_written_views_as_tweenkit_does(tmp_path, take
     new, _ = C.compact_scene(scene, ReduceOptions.bounded(max_angle_deg=0.1, max_translation=1e-3, compact=True))
     out = tmp_path / "c.glb"
     save(new, out)
-    d, blob = _glb_json(out)
+    d, blob = glb_parts(out)
     jobs, mine = [], []
     doc = load_document(out)
     for i, bv in enumerate(d["bufferViews"]):

@@ -5,10 +5,9 @@ the input's animation unchanged when a reduction would store it bigger."""
 from __future__ import annotations
 
 import json
-import struct
 
 import pytest
-from helpers import CORPUS, run_cli
+from helpers import CORPUS, glb_parts, run_cli
 
 import tweenkit as tk
 from tweenkit.io.compression.meshopt_precision import animation_bytes, sampler_precisions
@@ -19,19 +18,14 @@ pytestmark = pytest.mark.corpus
 COMPRESSED = CORPUS / "gltf-compressed"
 
 
-def _json(path) -> dict:
-    b = path.read_bytes()
-    return json.loads(b[20:20 + struct.unpack_from("<I", b, 12)[0]])
-
-
 def _filters(path) -> set:
     return {(v.get("extensions") or {}).get("EXT_meshopt_compression", {}).get("filter", "NONE")
-            for v in _json(path)["bufferViews"] if "extensions" in v}
+            for v in glb_parts(path)[0]["bufferViews"] if "extensions" in v}
 
 
 def test_the_precision_is_read_back_from_the_bytes():
     cc = sampler_precisions(load_document(COMPRESSED / "robot.gltfpack-cc.glb"))
-    doc = _json(COMPRESSED / "robot.gltfpack-cc.glb")
+    doc, _ = glb_parts(COMPRESSED / "robot.gltfpack-cc.glb")
     paths = {(ai, ci): ch["target"]["path"] for ai, a in enumerate(doc["animations"])
              for ci, ch in enumerate(a["channels"])}
     assert {b for k, (b, _) in cc.items() if paths[k] == "rotation"} == {12}   # gltfpack's default -ar 12
@@ -47,7 +41,7 @@ def test_resample_keeps_the_inputs_compression(tmp_path, capsys, validate):
     code, _, err = run_cli(capsys, "resample", src, "-o", out, "--fps", "24")
     assert code == 0, err
     assert "at its precision (rotation 12-bit" in err
-    assert "QUATERNION" in _filters(out) and "EXT_meshopt_compression" in _json(out)["extensionsRequired"]
+    assert "QUATERNION" in _filters(out) and "EXT_meshopt_compression" in glb_parts(out)[0]["extensionsRequired"]
     assert validate([out])[str(out)]["numErrors"] == 0
     # against the same keys written as float32 (what resample wrote before)
     new, _ = tk.resample(tk.load(src), tk.ResampleOptions(fps=24))

@@ -197,8 +197,9 @@ def octahedral(vectors, bits: int, stride: int = 8) -> Filtered:
 def snorm16(values) -> Filtered:
     """No filter: ``(count, n)`` values in [-1, 1] as normalized SHORT (``round(v * 32767)``,
     what glTF's normalized integers mean), ``decoded`` as a loader reads them."""
-    v = _values(np.asarray(values), np.asarray(values).shape[1] if np.ndim(values) == 2 else -1, "snorm16 track")
-    ints = quantize_snorm(np.clip(v, -1, 1).astype(F32), 16).astype("<i2")
+    v = np.asarray(values)
+    v = _values(v, v.shape[1] if v.ndim == 2 else -1, "snorm16 track")
+    ints = quantize_snorm(v, 16).astype("<i2")   # float32 from _values; quantize_snorm clips to [-1, 1]
     if ints.shape[1] * 2 % 4:
         raise UsageError(f"snorm16 track: an element of {ints.shape[1] * 2} bytes is not a multiple of 4")
     return _filtered(np.ascontiguousarray(ints).view(np.uint8).reshape(len(ints), -1), "NONE",

@@ -13,13 +13,11 @@ uncompressed twin's within 0.01 degrees.
 from __future__ import annotations
 
 import hashlib
-import json
-import struct
 import subprocess
 
 import numpy as np
 import pytest
-from helpers import CORPUS, make_scene, meshopt_oracle, npm_peer, rotation_file, run_cli, run_validator
+from helpers import CORPUS, glb_parts, make_scene, meshopt_oracle, npm_peer, rotation_file, run_cli, run_validator
 
 import tweenkit as tk
 from tweenkit.io.compression import meshopt as M
@@ -64,16 +62,9 @@ def files(tmp_path_factory, corpus):
     return outs, run_validator([*outs, *outs.values()])
 
 
-def _glb(path):
-    b = path.read_bytes()
-    n, = struct.unpack_from("<I", b, 12)
-    doc = json.loads(b[20:20 + n])
-    return doc, b[28 + n:]
-
-
 def _compressed_views(path):
     """[(view index, extension object, compressed bytes)] of a .glb whose compressed data is in its BIN chunk."""
-    doc, blob = _glb(path)
+    doc, blob = glb_parts(path)
     out = []
     for i, v in enumerate(doc.get("bufferViews", [])):
         found = M.extension(v)
@@ -111,7 +102,7 @@ def test_compressed_mesh_views_pass_through_and_animation_leaves_them(files):
         before = {hashlib.sha256(data).digest() for _, _, data in _compressed_views(src)}
         kept = _compressed_views(out)
         assert kept and {hashlib.sha256(data).digest() for _, _, data in kept} <= before, src.name
-        doc, _ = _glb(out)
+        doc, _ = glb_parts(out)
         anim = {a for an in doc["animations"] for s in an["samplers"] for a in (s["input"], s["output"])}
         anim_views = {doc["accessors"][a]["bufferView"] for a in anim}
         assert not anim_views & {i for i, _, _ in kept}, "resampled animation data is written uncompressed"
@@ -212,12 +203,12 @@ def test_resampled_keys_equal_the_uncompressed_twins(files, tmp_path):
 def test_the_extension_leaves_when_nothing_compressed_is_left(tmp_path, capsys):
     src = rotation_file(tmp_path, "plain.glb", times=np.linspace(0, 1, 40))
     _make("gltf-transform", src, tmp_path / "packed.glb", ["meshopt"])
-    doc, _ = _glb(tmp_path / "packed.glb")
+    doc, _ = glb_parts(tmp_path / "packed.glb")
     assert "EXT_meshopt_compression" in doc["extensionsRequired"] and _compressed_views(tmp_path / "packed.glb")
     # the library's resample writes float32 tracks: nothing compressed is left
     new, _ = tk.resample(tk.load(tmp_path / "packed.glb"), tk.ResampleOptions())
     tk.save(new, tmp_path / "out.glb")
-    doc, _ = _glb(tmp_path / "out.glb")
+    doc, _ = glb_parts(tmp_path / "out.glb")
     names = set(M.EXTENSIONS)
     assert not names & set(doc.get("extensionsUsed", []) + doc.get("extensionsRequired", []))
     assert len(doc["buffers"]) == 1 and not _compressed_views(tmp_path / "out.glb")
@@ -225,7 +216,7 @@ def test_the_extension_leaves_when_nothing_compressed_is_left(tmp_path, capsys):
     code, _, err = run_cli(capsys, "resample", tmp_path / "packed.glb", "-o", tmp_path / "cli.glb")
     assert code == 0, err
     assert "written with EXT_meshopt_compression at its precision" in err
-    doc, _ = _glb(tmp_path / "cli.glb")
+    doc, _ = glb_parts(tmp_path / "cli.glb")
     assert "EXT_meshopt_compression" in doc["extensionsRequired"] and _compressed_views(tmp_path / "cli.glb")
     assert run_validator([tmp_path / "cli.glb"])[str(tmp_path / "cli.glb")]["numErrors"] == 0
     reports = run_validator([tmp_path / "out.glb"])
