@@ -556,23 +556,31 @@ def measure(reference: Scene, candidate: Scene, *, shell_distance: float | None 
     return report
 
 
-def _arc_curve(scene: Scene, tracks: dict, key):
-    """The rotation curve of ``key`` as :func:`values_at` evaluates it (its track, or the
-    node's rest rotation), or None when it is not an arc (:func:`tweenkit.model.arcs.is_arc`)."""
+def _curve(scene: Scene, tracks: dict, key):
+    """The curve of ``key`` as :func:`values_at` evaluates it: its track, or the node's rest
+    value of ``key[1]`` as an array (None when it has none)."""
     curve = tracks.get(key)
     if curve is None:
-        rest = scene.nodes[key[0]].rotation
+        rest = _rest_value(scene.nodes[key[0]], key[1])
         curve = None if rest is None else np.asarray(rest, dtype=np.float64)
+    return curve
+
+
+def _rest_value(node, path: str):
+    """A node's rest rotation, translation or scale (None for other paths, e.g. weights)."""
+    return {"rotation": node.rotation, "translation": node.translation, "scale": node.scale}.get(path)
+
+
+def _arc_curve(scene: Scene, tracks: dict, key):
+    """:func:`_curve`, or None when it is not an arc (:func:`tweenkit.model.arcs.is_arc`)."""
+    curve = _curve(scene, tracks, key)
     return curve if curve is not None and is_arc(curve) else None
 
 
 def _vector_curve(scene: Scene, tracks: dict, key):
-    """The translation or scale curve of ``key`` as :func:`values_at` evaluates it, or None
-    when it is not piecewise linear of width 3 (:func:`tweenkit.model.arcs.is_linear`)."""
-    curve = tracks.get(key)
-    if curve is None:
-        rest = getattr(scene.nodes[key[0]], key[1], None)
-        curve = None if rest is None else np.asarray(rest, dtype=np.float64)
+    """:func:`_curve`, or None when it is not piecewise linear of width 3
+    (:func:`tweenkit.model.arcs.is_linear`)."""
+    curve = _curve(scene, tracks, key)
     if curve is None or not is_linear(curve):
         return None
     return curve if (curve.shape if isinstance(curve, np.ndarray) else curve.values.shape[1:]) == (3,) else None
@@ -744,8 +752,7 @@ def values_at(scene: Scene, tracks: dict, key, t: np.ndarray) -> np.ndarray:
     track = tracks.get(key)
     if track is not None:
         return track.evaluate(t)
-    node = scene.nodes[key[0]]
-    rest = {"rotation": node.rotation, "translation": node.translation, "scale": node.scale}.get(key[1])
+    rest = _rest_value(scene.nodes[key[0]], key[1])
     if rest is None:  # weights without a rest value in the scene model: the mesh defaults, unknown here
         other = next(iter(tracks.values()), None)
         rest = np.zeros(other.values.shape[1] if other is not None else 1)
